@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.25)
+project(flow4d_vk VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(FLOW4D_NATIVE "Compile the CPU reference for this machine's instruction set (-march=native)" ON)
+option(FLOW4D_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(FLOW4D_BUILD_BENCH "Build the Google Benchmark binary" ON)
+
+# Warping and voxel assignment must match the GPU bit for bit (flow4d-model.md sections 1-2):
+# no contraction of a*b+c into FMA anywhere in our own code.
+add_compile_options(-Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
+if(FLOW4D_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
+find_package(Vulkan REQUIRED)          # headers only; the loader is opened by volk at run time
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
+
+# volk ships as a single source in Debian's libvulkan-volk-dev (no CMake package).
+find_path(VOLK_INCLUDE_DIR volk.h REQUIRED)
+find_file(VOLK_SOURCE volk.c PATHS ${VOLK_INCLUDE_DIR} NO_DEFAULT_PATH REQUIRED)
+add_library(volk STATIC ${VOLK_SOURCE})
+target_include_directories(volk PUBLIC ${VOLK_INCLUDE_DIR})
+target_compile_definitions(volk PUBLIC VK_NO_PROTOTYPES)
+target_link_libraries(volk PUBLIC Vulkan::Headers ${CMAKE_DL_LIBS})
+set_target_properties(volk PROPERTIES C_STANDARD 11 COMPILE_OPTIONS "-w")
+
+add_subdirectory(shaders)    # -> flow4d_shaders: every shaders/*.comp as embedded SPIR-V
+add_subdirectory(host_ref)   # -> flow4d_host_ref: the CPU definition of every op
+add_subdirectory(src)        # -> flow4d (engine library) and the flow4d command
+
+if(FLOW4D_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(FLOW4D_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,22 @@
+find_package(CLI11 REQUIRED)
+
+# The engine: Vulkan runtime (vk/), one host wrapper per shader family (ops/).
+add_library(flow4d STATIC
+  vk/check.cpp
+  vk/instance.cpp
+  vk/context.cpp
+  vk/buffer.cpp
+  vk/kernel.cpp
+  vk/sequence.cpp
+  ops/axpy.cpp
+)
+target_include_directories(flow4d PUBLIC ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(flow4d PUBLIC volk flow4d_shaders flow4d_host_ref Threads::Threads)
+
+add_executable(flow4d_cli
+  cli/main.cpp
+  cli/devices_command.cpp
+  cli/selftest_command.cpp
+)
+set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+target_link_libraries(flow4d_cli PRIVATE flow4d CLI11::CLI11)

@@ -1,0 +1,41 @@
+// The `flow4d` command: one subcommand per job, each in its own *_command.cpp.
+#include <cstdio>
+#include <vector>
+
+#include "cli/commands.h"
+#include "flow4d/error.h"
+
+int main(int argc, char** argv) {
+  using namespace flow4d::cli;
+  CLI::App app{"flow4d-vk: Flow4D LiDAR scene flow on any Vulkan device"};
+  app.require_subcommand(1);
+  GlobalOptions global;
+  app.add_option("--device", global.device,
+                 "Vulkan device: index or name substring (default: FLOW4D_DEVICE, else the best device)");
+
+  std::vector<std::pair<CLI::App*, Action>> commands;
+  auto add = [&](auto adder) {
+    const size_t before = app.get_subcommands({}).size();
+    Action action = adder(app, global);
+    commands.emplace_back(app.get_subcommands({})[before], std::move(action));
+  };
+  add(add_devices_command);
+  add(add_selftest_command);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    for (auto& [sub, action] : commands)
+      if (sub->parsed()) return action();
+  } catch (const flow4d::Error& e) {
+    std::fprintf(stderr, "flow4d: error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "flow4d: internal error: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}

@@ -1,0 +1,116 @@
+#include "vk/buffer.h"
+
+#include <algorithm>
+#include <cstring>
+#include <numeric>
+#include <string>
+
+#include "vk/check.h"
+#include "vk/context.h"
+
+namespace flow4d::vk {
+
+namespace {
+constexpr uint64_t kStagingChunk = 32ull << 20;  // bounded staging memory whatever the transfer size
+
+std::string mib(uint64_t bytes) { return std::to_string((bytes + (1 << 20) - 1) >> 20) + " MiB"; }
+}  // namespace
+
+Buffer::Buffer(Context& ctx, uint64_t bytes, bool host_visible) : ctx_(ctx), size_(bytes) {
+  // Vulkan has no zero-sized buffers; vkCmdFillBuffer wants multiples of 4.
+  const uint64_t physical = std::max<uint64_t>(16, (bytes + 3) & ~uint64_t(3));
+  VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+  info.size = physical;
+  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+  info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
+  VkResult r = vkCreateBuffer(ctx.device(), &info, nullptr, &buffer_);
+  if (r != VK_SUCCESS)
+    throw Error("cannot create a buffer of " + mib(bytes) + " on " + ctx.info().name + ": " + result_name(r));
+
+  VkMemoryRequirements req;
+  vkGetBufferMemoryRequirements(ctx.device(), buffer_, &req);
+  VkMemoryAllocateInfo alloc{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+  alloc.allocationSize = req.size;
+  try {
+    alloc.memoryTypeIndex = ctx.memory_type(req.memoryTypeBits, host_visible);
+  } catch (...) {
+    vkDestroyBuffer(ctx.device(), buffer_, nullptr);
+    throw;
+  }
+  r = vkAllocateMemory(ctx.device(), &alloc, nullptr, &memory_);
+  if (r != VK_SUCCESS) {
+    vkDestroyBuffer(ctx.device(), buffer_, nullptr);
+    throw Error("out of device memory: cannot allocate " + mib(bytes) + " on " + ctx.info().name + " (" +
+                result_name(r) + ")");
+  }
+  FLOW4D_VK(vkBindBufferMemory(ctx.device(), buffer_, memory_, 0));
+  if (host_visible || ctx.maps_device_memory()) FLOW4D_VK(vkMapMemory(ctx.device(), memory_, 0, VK_WHOLE_SIZE, 0, &mapped_));
+}
+
+Buffer::~Buffer() {
+  if (mapped_) vkUnmapMemory(ctx_.device(), memory_);
+  if (buffer_) vkDestroyBuffer(ctx_.device(), buffer_, nullptr);
+  if (memory_) vkFreeMemory(ctx_.device(), memory_, nullptr);
+}
+
+void Buffer::check_range(uint64_t bytes, uint64_t offset, const char* what) const {
+  if (offset > size_ || bytes > size_ - offset)
+    throw Error(std::string(what) + " of " + std::to_string(bytes) + " bytes at offset " + std::to_string(offset) +
+                " runs past the end of a " + std::to_string(size_) + "-byte buffer");
+}
+
+void Buffer::upload(const void* src, uint64_t bytes, uint64_t offset) {
+  check_range(bytes, offset, "upload");
+  if (bytes == 0) return;
+  if (mapped_) {
+    std::memcpy(static_cast<char*>(mapped_) + offset, src, bytes);
+    return;
+  }
+  Buffer& staging = ctx_.staging(std::min(bytes, kStagingChunk));
+  for (uint64_t done = 0; done < bytes;) {
+    const uint64_t n = std::min(bytes - done, staging.size());
+    std::memcpy(staging.data(), static_cast<const char*>(src) + done, n);
+    ctx_.run_now([&](VkCommandBuffer cb) {
+      VkBufferCopy region{0, offset + done, n};
+      vkCmdCopyBuffer(cb, staging.handle(), buffer_, 1, &region);
+    });
+    done += n;
+  }
+}
+
+void Buffer::download(void* dst, uint64_t bytes, uint64_t offset) const {
+  check_range(bytes, offset, "download");
+  if (bytes == 0) return;
+  if (mapped_) {
+    std::memcpy(dst, static_cast<const char*>(mapped_) + offset, bytes);
+    return;
+  }
+  Buffer& staging = ctx_.staging(std::min(bytes, kStagingChunk));
+  for (uint64_t done = 0; done < bytes;) {
+    const uint64_t n = std::min(bytes - done, staging.size());
+    ctx_.run_now([&](VkCommandBuffer cb) {
+      VkBufferCopy region{offset + done, 0, n};
+      vkCmdCopyBuffer(cb, buffer_, staging.handle(), 1, &region);
+    });
+    std::memcpy(static_cast<char*>(dst) + done, staging.data(), n);
+    done += n;
+  }
+}
+
+std::vector<ElementRange> element_ranges(const Context& ctx, uint64_t count, uint64_t element_bytes) {
+  const uint64_t align = ctx.limits().storage_offset_alignment;
+  uint64_t per_run = std::min<uint64_t>(ctx.limits().max_storage_buffer_range / element_bytes, 1ull << 30);
+  // Round the run down so every run starts on an aligned byte offset.
+  const uint64_t step = std::lcm(align, element_bytes) / element_bytes;
+  if (per_run > step) per_run -= per_run % step;
+  if (per_run == 0) throw Error("element of " + std::to_string(element_bytes) + " bytes exceeds the binding limit");
+  std::vector<ElementRange> out;
+  for (uint64_t first = 0; first < count; first += per_run) out.push_back({first, std::min(per_run, count - first)});
+  return out;
+}
+
+uint64_t BufferRange::size() const {
+  return bytes == VK_WHOLE_SIZE ? buffer->size() - offset : bytes;
+}
+
+}  // namespace flow4d::vk

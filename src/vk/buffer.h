@@ -1,0 +1,73 @@
+#pragma once
+// A storage buffer on the device (Kompute's "Tensor", untyped). Device-local memory; on devices that share
+// memory with the host (lavapipe, integrated GPUs) it is mapped and read/written directly, elsewhere
+// transfers go through the Context's staging buffer in chunks.
+#include <volk.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace flow4d::vk {
+
+class Context;
+
+class Buffer {
+ public:
+  // `bytes` may be 0: such a buffer binds (Vulkan has no empty buffers, so a few bytes are allocated) and
+  // transfers nothing. `host_visible` forces mappable memory (staging).
+  Buffer(Context& ctx, uint64_t bytes, bool host_visible = false);
+  ~Buffer();
+  Buffer(const Buffer&) = delete;
+  Buffer& operator=(const Buffer&) = delete;
+
+  uint64_t size() const { return size_; }
+  VkBuffer handle() const { return buffer_; }
+  bool mapped() const { return mapped_ != nullptr; }
+  void* data() { return mapped_; }
+
+  // Synchronous transfers at a byte offset; they wait for the device, so call them outside a Sequence.
+  void upload(const void* src, uint64_t bytes, uint64_t offset = 0);
+  void download(void* dst, uint64_t bytes, uint64_t offset = 0) const;
+
+  template <class T>
+  void upload(std::span<const T> src, uint64_t offset = 0) { upload(src.data(), src.size_bytes(), offset); }
+  template <class T>
+  void upload(const std::vector<T>& src, uint64_t offset = 0) { upload(src.data(), src.size() * sizeof(T), offset); }
+  template <class T>
+  std::vector<T> download_as(size_t count, uint64_t offset = 0) const {
+    std::vector<T> out(count);
+    download(out.data(), count * sizeof(T), offset);
+    return out;
+  }
+
+ private:
+  void check_range(uint64_t bytes, uint64_t offset, const char* what) const;
+
+  Context& ctx_;
+  uint64_t size_ = 0;
+  VkBuffer buffer_ = VK_NULL_HANDLE;
+  VkDeviceMemory memory_ = VK_NULL_HANDLE;
+  void* mapped_ = nullptr;
+};
+
+// A sub-range of a buffer bound to one shader binding. A whole-buffer range is implicit from a Buffer&.
+struct BufferRange {
+  Buffer* buffer = nullptr;
+  uint64_t offset = 0;
+  uint64_t bytes = VK_WHOLE_SIZE;  // to the end of the buffer
+  BufferRange(Buffer& b) : buffer(&b) {}  // NOLINT: implicit on purpose, bindings read as {a, b, c}
+  BufferRange(Buffer& b, uint64_t off, uint64_t n) : buffer(&b), offset(off), bytes(n) {}
+  uint64_t size() const;
+};
+
+// Splits `count` elements of `element_bytes` each into runs that can be bound one at a time: each run's
+// bytes fit maxStorageBufferRange and its byte offset meets minStorageBufferOffsetAlignment. Ops bind
+// buffers larger than the device's binding limit this way. No runs for count 0.
+struct ElementRange {
+  uint64_t first = 0, count = 0;
+};
+std::vector<ElementRange> element_ranges(const Context& ctx, uint64_t count, uint64_t element_bytes);
+
+}  // namespace flow4d::vk

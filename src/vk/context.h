@@ -1,0 +1,108 @@
+#pragma once
+// The Vulkan runtime's entry point (Kompute's "Manager"): instance, the chosen device and its compute queue,
+// the validation messenger, the kernel cache and a staging area for uploads. Everything else in src/vk/
+// (Buffer, Kernel, Sequence) is created from a Context and must be destroyed before it.
+#include <volk.h>
+
+#include <atomic>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flow4d/device.h"
+
+namespace flow4d::vk {
+
+class Buffer;
+class Kernel;
+
+struct ContextOptions {
+  std::string device;       // selector as in select_device(); empty -> FLOW4D_DEVICE, then the best device
+  bool validation = false;  // Khronos validation layer + messenger; also turned on by FLOW4D_VALIDATION=1
+};
+
+// The limits and capabilities ops consult instead of assuming a particular device.
+struct DeviceLimits {
+  uint32_t subgroup_size = 0;
+  uint64_t max_shared_memory = 0;
+  uint64_t max_storage_buffer_range = 0;
+  uint64_t storage_offset_alignment = 0;
+  uint32_t max_workgroup_invocations = 0;
+  uint32_t max_workgroup_count[3] = {0, 0, 0};
+  bool timestamps = false;
+  uint32_t timestamp_valid_bits = 0;
+  double timestamp_period_ns = 0;
+};
+
+class Context {
+ public:
+  explicit Context(const ContextOptions& options = {});
+  ~Context();
+  Context(const Context&) = delete;
+  Context& operator=(const Context&) = delete;
+
+  const DeviceInfo& info() const { return info_; }
+  const DeviceLimits& limits() const { return limits_; }
+  bool validation_enabled() const { return validation_; }
+  // Validation-layer messages of severity warning or error since the Context was made.
+  uint64_t validation_errors() const { return validation_errors_.load(); }
+  uint64_t validation_warnings() const { return validation_warnings_.load(); }
+
+  // A compute pipeline for an embedded shader, built once per (shader, specialization constants).
+  // Specialization constant i gets spec[i] (raw 32-bit pattern; use spec_float() for floats).
+  Kernel& kernel(const std::string& shader, const std::vector<uint32_t>& spec = {});
+
+  // Records `record` into a one-time command buffer, submits it and waits.
+  template <class F>
+  void run_now(F&& record) {
+    VkCommandBuffer cb = begin_one_time();
+    record(cb);
+    end_one_time(cb);
+  }
+
+  // Raw handles for the rest of src/vk/; ops never need these.
+  VkDevice device() const { return device_; }
+  VkPhysicalDevice physical_device() const { return physical_; }
+  VkQueue queue() const { return queue_; }
+  uint32_t queue_family() const { return queue_family_; }
+  VkCommandPool command_pool() const { return command_pool_; }
+  // Memory type for a buffer: device-local, mapped directly when the device shares memory with the host.
+  uint32_t memory_type(uint32_t type_bits, bool host_visible) const;
+  bool maps_device_memory() const { return map_device_memory_; }
+  Buffer& staging(uint64_t min_bytes);  // reusable host-visible buffer for chunked transfers
+
+  static void count_message(Context* self, bool error);
+
+ private:
+  VkCommandBuffer begin_one_time();
+  void end_one_time(VkCommandBuffer cb);
+
+  DeviceInfo info_;
+  DeviceLimits limits_;
+  bool validation_ = false;
+  bool map_device_memory_ = false;
+  std::atomic<uint64_t> validation_errors_{0}, validation_warnings_{0};
+
+  VkInstance instance_ = VK_NULL_HANDLE;
+  VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
+  VkPhysicalDevice physical_ = VK_NULL_HANDLE;
+  VkDevice device_ = VK_NULL_HANDLE;
+  VkQueue queue_ = VK_NULL_HANDLE;
+  uint32_t queue_family_ = 0;
+  VkCommandPool command_pool_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+  VkPhysicalDeviceMemoryProperties memory_{};
+
+  std::map<std::pair<std::string, std::vector<uint32_t>>, std::unique_ptr<Kernel>> kernels_;
+  std::unique_ptr<Buffer> staging_;
+};
+
+inline uint32_t spec_float(float f) {
+  uint32_t u;
+  static_assert(sizeof u == sizeof f);
+  __builtin_memcpy(&u, &f, sizeof u);
+  return u;
+}
+
+}  // namespace flow4d::vk

@@ -1,0 +1,130 @@
+#include "vk/kernel.h"
+
+#include <algorithm>
+#include <map>
+#include <set>
+
+#include "vk/check.h"
+#include "vk/context.h"
+#include "vk/shader_registry.h"
+
+namespace flow4d::vk {
+
+namespace {
+
+const shaders::EmbeddedShader& find_shader(const std::string& name) {
+  for (const auto& s : shaders::all())
+    if (name == s.name) return s;
+  std::string known;
+  for (const auto& s : shaders::all()) known += std::string(known.empty() ? "" : ", ") + s.name;
+  throw Error("no embedded shader named '" + name + "' (built in: " + known + ")");
+}
+
+// SPIR-V opcodes and decorations read by reflect().
+enum : uint32_t {
+  OpExecutionMode = 16, OpConstant = 43, OpConstantComposite = 44, OpSpecConstant = 50,
+  OpSpecConstantComposite = 51, OpDecorate = 71,
+  ModeLocalSize = 17,
+  DecSpecId = 1, DecBuiltIn = 11, DecBinding = 33, DecDescriptorSet = 34,
+  BuiltInWorkgroupSize = 25,
+};
+
+}  // namespace
+
+ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& name) {
+  if (count < 5 || words[0] != 0x07230203u) throw Error("shader " + name + " is not SPIR-V");
+  ShaderInterface out;
+  std::set<uint32_t> bindings;
+  std::map<uint32_t, uint32_t> spec_id_of, value_of;  // result id -> SpecId / literal value
+  std::map<uint32_t, std::vector<uint32_t>> composite_of;
+  uint32_t workgroup_size_id = 0;
+  for (size_t i = 5; i < count;) {
+    const uint32_t op = words[i] & 0xffff, n = words[i] >> 16;
+    if (n == 0 || i + n > count) throw Error("shader " + name + ": malformed SPIR-V");
+    const uint32_t* w = words + i;
+    if (op == OpExecutionMode && n >= 6 && w[2] == ModeLocalSize) {
+      for (int a = 0; a < 3; ++a) out.local_size[a] = w[3 + a];
+    } else if (op == OpDecorate && n >= 3) {
+      if (w[2] == DecBinding) bindings.insert(w[3]);
+      if (w[2] == DecDescriptorSet && w[3] != 0) throw Error("shader " + name + " uses a descriptor set other than 0");
+      if (w[2] == DecSpecId) spec_id_of[w[1]] = w[3];
+      if (w[2] == DecBuiltIn && w[3] == BuiltInWorkgroupSize) workgroup_size_id = w[1];
+    } else if ((op == OpConstant || op == OpSpecConstant) && n >= 4) {
+      value_of[w[2]] = w[3];
+    } else if ((op == OpConstantComposite || op == OpSpecConstantComposite) && n >= 3) {
+      composite_of[w[2]] = std::vector<uint32_t>(w + 3, w + n);
+    }
+    i += n;
+  }
+  if (!bindings.empty()) {
+    out.bindings = *bindings.rbegin() + 1;
+    if (bindings.size() != out.bindings) throw Error("shader " + name + ": bindings must be numbered 0..n-1");
+  }
+  if (workgroup_size_id && composite_of.count(workgroup_size_id)) {
+    const auto& parts = composite_of[workgroup_size_id];
+    for (size_t a = 0; a < 3 && a < parts.size(); ++a) {
+      out.local_size[a] = value_of.count(parts[a]) ? value_of[parts[a]] : 1;
+      if (spec_id_of.count(parts[a])) out.local_size_spec_id[a] = static_cast<int>(spec_id_of[parts[a]]);
+    }
+  }
+  return out;
+}
+
+Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32_t>& spec) : ctx_(ctx), name_(shader) {
+  const auto& blob = find_shader(shader);
+  const ShaderInterface iface = reflect(blob.words, blob.word_count, shader);
+  bindings_ = iface.bindings;
+  for (int a = 0; a < 3; ++a) {
+    local_size_[a] = iface.local_size[a];
+    const int id = iface.local_size_spec_id[a];
+    if (id >= 0 && static_cast<size_t>(id) < spec.size()) local_size_[a] = spec[id];
+  }
+  const uint64_t invocations = uint64_t(local_size_[0]) * local_size_[1] * local_size_[2];
+  if (invocations == 0 || invocations > ctx.limits().max_workgroup_invocations)
+    throw Error("kernel " + shader + ": workgroup of " + std::to_string(invocations) +
+                " invocations exceeds the device limit of " + std::to_string(ctx.limits().max_workgroup_invocations));
+
+  VkDevice dev = ctx.device();
+  VkShaderModuleCreateInfo module_info{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  module_info.codeSize = blob.word_count * sizeof(uint32_t);
+  module_info.pCode = blob.words;
+  FLOW4D_VK(vkCreateShaderModule(dev, &module_info, nullptr, &module_));
+
+  std::vector<VkDescriptorSetLayoutBinding> layout_bindings(bindings_);
+  for (uint32_t b = 0; b < bindings_; ++b)
+    layout_bindings[b] = {b, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr};
+  VkDescriptorSetLayoutCreateInfo set_info{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+  set_info.bindingCount = bindings_;
+  set_info.pBindings = layout_bindings.data();
+  FLOW4D_VK(vkCreateDescriptorSetLayout(dev, &set_info, nullptr, &set_layout_));
+
+  VkPushConstantRange push{VK_SHADER_STAGE_COMPUTE_BIT, 0, kMaxPushBytes};
+  VkPipelineLayoutCreateInfo layout_info{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  layout_info.setLayoutCount = 1;
+  layout_info.pSetLayouts = &set_layout_;
+  layout_info.pushConstantRangeCount = 1;
+  layout_info.pPushConstantRanges = &push;
+  FLOW4D_VK(vkCreatePipelineLayout(dev, &layout_info, nullptr, &layout_));
+
+  std::vector<VkSpecializationMapEntry> entries(spec.size());
+  for (uint32_t i = 0; i < spec.size(); ++i) entries[i] = {i, i * 4u, 4};
+  VkSpecializationInfo spec_info{static_cast<uint32_t>(entries.size()), entries.data(), spec.size() * 4, spec.data()};
+  VkComputePipelineCreateInfo info{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  info.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+  info.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  info.stage.module = module_;
+  info.stage.pName = "main";
+  info.stage.pSpecializationInfo = spec.empty() ? nullptr : &spec_info;
+  info.layout = layout_;
+  FLOW4D_VK(vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &info, nullptr, &pipeline_));
+}
+
+Kernel::~Kernel() {
+  VkDevice dev = ctx_.device();
+  if (pipeline_) vkDestroyPipeline(dev, pipeline_, nullptr);
+  if (layout_) vkDestroyPipelineLayout(dev, layout_, nullptr);
+  if (set_layout_) vkDestroyDescriptorSetLayout(dev, set_layout_, nullptr);
+  if (module_) vkDestroyShaderModule(dev, module_, nullptr);
+}
+
+}  // namespace flow4d::vk

@@ -1,0 +1,49 @@
+#pragma once
+// A compute pipeline built from one embedded shader and its specialization constants (Kompute's
+// "Algorithm"). Its bindings are the shader's storage buffers, read from the SPIR-V; push constants may use
+// up to 128 bytes, the limit every Vulkan device guarantees. Get one from Context::kernel(), which caches.
+#include <volk.h>
+
+#include <string>
+#include <vector>
+
+namespace flow4d::vk {
+
+class Context;
+
+inline constexpr uint32_t kMaxPushBytes = 128;
+
+class Kernel {
+ public:
+  Kernel(Context& ctx, const std::string& shader, const std::vector<uint32_t>& spec);
+  ~Kernel();
+  Kernel(const Kernel&) = delete;
+  Kernel& operator=(const Kernel&) = delete;
+
+  const std::string& name() const { return name_; }
+  uint32_t binding_count() const { return bindings_; }
+  uint32_t local_size_x() const { return local_size_[0]; }
+  VkPipeline pipeline() const { return pipeline_; }
+  VkPipelineLayout layout() const { return layout_; }
+  VkDescriptorSetLayout set_layout() const { return set_layout_; }
+
+ private:
+  Context& ctx_;
+  std::string name_;
+  uint32_t bindings_ = 0;
+  uint32_t local_size_[3] = {1, 1, 1};
+  VkShaderModule module_ = VK_NULL_HANDLE;
+  VkDescriptorSetLayout set_layout_ = VK_NULL_HANDLE;
+  VkPipelineLayout layout_ = VK_NULL_HANDLE;
+  VkPipeline pipeline_ = VK_NULL_HANDLE;
+};
+
+// What a shader declares, read straight from its SPIR-V words (no reflection library needed).
+struct ShaderInterface {
+  uint32_t bindings = 0;               // storage buffers at set 0, bindings 0..n-1
+  uint32_t local_size[3] = {1, 1, 1};  // literal local size, or the default of a local_size_*_id constant
+  int local_size_spec_id[3] = {-1, -1, -1};
+};
+ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& name);
+
+}  // namespace flow4d::vk

@@ -1,0 +1,80 @@
+#pragma once
+// A recorded chain of GPU work submitted at once (Kompute's "Sequence"): dispatches, copies and fills,
+// with a barrier inserted wherever a command touches a buffer an earlier one since the last barrier did,
+// and timestamps around every dispatch so the chain comes back with its per-dispatch GPU times.
+#include <volk.h>
+
+#include <cstdint>
+#include <initializer_list>
+#include <string>
+#include <unordered_set>
+#include <vector>
+
+#include "vk/buffer.h"
+
+namespace flow4d::vk {
+
+class Context;
+class Kernel;
+
+struct DispatchTiming {
+  std::string name;
+  uint64_t start_ns = 0, end_ns = 0;  // device clock, relative to the first timestamp of the submission
+  uint64_t ns() const { return end_ns - start_ns; }
+};
+
+class Sequence {
+ public:
+  explicit Sequence(Context& ctx);
+  ~Sequence();
+  Sequence(const Sequence&) = delete;
+  Sequence& operator=(const Sequence&) = delete;
+
+  // groups = workgroup counts. `push` is copied into push constants (at most kMaxPushBytes).
+  void dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+                uint32_t push_bytes, uint32_t gx, uint32_t gy = 1, uint32_t gz = 1, std::string name = {});
+  template <class P>
+  void dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindings, const P& push, uint32_t gx,
+                uint32_t gy = 1, uint32_t gz = 1, std::string name = {}) {
+    dispatch(kernel, bindings, &push, sizeof(P), gx, gy, gz, std::move(name));
+  }
+  // One invocation per item over `items` (kernel's local_size_x per workgroup), folding workgroups that
+  // exceed maxComputeWorkGroupCount[0] into y; shaders use flat_index() from common/index.glsl.
+  template <class P>
+  void dispatch_items(Kernel& kernel, std::initializer_list<BufferRange> bindings, const P& push,
+                      uint64_t items, std::string name = {}) {
+    uint32_t gx, gy;
+    grid_for(kernel, items, &gx, &gy);
+    if (gx) dispatch(kernel, bindings, &push, sizeof(P), gx, gy, 1, std::move(name));
+  }
+
+  void copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset = 0, uint64_t dst_offset = 0);
+  void fill(Buffer& dst, uint32_t value, uint64_t bytes = VK_WHOLE_SIZE, uint64_t offset = 0);
+
+  // Submits what was recorded and waits. Timings are then available; the Sequence can record again.
+  void run();
+  const std::vector<DispatchTiming>& timings() const { return timings_; }
+  Context& context() const { return ctx_; }
+  size_t recorded() const { return names_.size(); }
+
+ private:
+  void begin_if_needed();
+  void track(const std::vector<VkBuffer>& buffers);
+  void grid_for(const Kernel& k, uint64_t items, uint32_t* gx, uint32_t* gy) const;
+  VkDescriptorSet allocate_set(const Kernel& k);
+  uint32_t next_query();
+
+  Context& ctx_;
+  VkCommandBuffer cb_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+  bool recording_ = false;
+  std::vector<VkDescriptorPool> pools_;
+  uint32_t sets_in_last_pool_ = 0;
+  std::vector<VkQueryPool> query_pools_;
+  uint32_t queries_used_ = 0;
+  std::unordered_set<VkBuffer> touched_;  // buffers used since the last barrier
+  std::vector<std::string> names_;        // dispatch names in recording order
+  std::vector<DispatchTiming> timings_;
+};
+
+}  // namespace flow4d::vk
