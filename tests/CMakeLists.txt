@@ -1,1 +1,20 @@
+find_package(GTest REQUIRED)
 
+add_executable(flow4d_tests
+  gpu_test.cpp
+  device_select_test.cpp
+  vk_buffer_test.cpp
+  vk_kernel_test.cpp
+)
+target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(flow4d_tests PRIVATE flow4d GTest::gtest GTest::gtest_main)
+target_compile_definitions(flow4d_tests PRIVATE
+  FLOW4D_CLI_PATH="$<TARGET_FILE:flow4d_cli>"
+  FLOW4D_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+add_dependencies(flow4d_tests flow4d_cli)
+
+include(GoogleTest)
+# Every test runs with the validation layer (the fixtures ask for it); FLOW4D_VALIDATION covers the CLI too.
+gtest_discover_tests(flow4d_tests
+  PROPERTIES ENVIRONMENT "FLOW4D_VALIDATION=1"
+  DISCOVERY_TIMEOUT 60)

@@ -42,6 +42,7 @@ Context::Context(const ContextOptions& options) {
   Instance instance = create_instance({validation_, &on_message, this});
   instance_ = instance.handle;
   messenger_ = instance.messenger;
+  destroy_messenger_ = instance.destroy_messenger;
   try {
     auto physical = physical_devices(instance_);
     std::vector<DeviceInfo> infos;
@@ -70,7 +71,7 @@ Context::Context(const ContextOptions& options) {
     vkGetPhysicalDeviceMemoryProperties(physical_, &memory_);
     // Mapping device memory directly pays off where it is the host's own memory; a discrete GPU's
     // host-visible VRAM (resizable BAR) is slow to read back, so those go through staging copies.
-    map_device_memory_ = info_.host_visible_device_memory && info_.type_rank != 4;
+    map_device_memory_ = info_.host_visible_device_memory && info_.type_rank != 4 && !options.force_staging;
 
     // Enable the optional features the device has; shaders that need one check DeviceInfo first.
     VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
@@ -118,7 +119,7 @@ Context::~Context() {
   if (fence_) vkDestroyFence(device_, fence_, nullptr);
   if (command_pool_) vkDestroyCommandPool(device_, command_pool_, nullptr);
   if (device_) vkDestroyDevice(device_, nullptr);
-  Instance instance{instance_, messenger_};
+  Instance instance{instance_, messenger_, destroy_messenger_};
   destroy_instance(instance);
 }
 

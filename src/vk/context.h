@@ -20,6 +20,7 @@ class Kernel;
 struct ContextOptions {
   std::string device;       // selector as in select_device(); empty -> FLOW4D_DEVICE, then the best device
   bool validation = false;  // Khronos validation layer + messenger; also turned on by FLOW4D_VALIDATION=1
+  bool force_staging = false;  // transfer through staging copies even where device memory is mappable
 };
 
 // The limits and capabilities ops consult instead of assuming a particular device.
@@ -86,6 +87,7 @@ class Context {
 
   VkInstance instance_ = VK_NULL_HANDLE;
   VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
+  PFN_vkDestroyDebugUtilsMessengerEXT destroy_messenger_ = nullptr;
   VkPhysicalDevice physical_ = VK_NULL_HANDLE;
   VkDevice device_ = VK_NULL_HANDLE;
   VkQueue queue_ = VK_NULL_HANDLE;

@@ -125,7 +125,12 @@ Instance create_instance(const InstanceRequest& request) {
   check(r, "vkCreateInstance");
   volkLoadInstance(out.handle);  // device functions too, as loader trampolines
   if (request.validation) {
-    r = vkCreateDebugUtilsMessengerEXT(out.handle, &messenger_info, nullptr, &out.messenger);
+    auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
+        vkGetInstanceProcAddr(out.handle, "vkCreateDebugUtilsMessengerEXT"));
+    out.destroy_messenger = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
+        vkGetInstanceProcAddr(out.handle, "vkDestroyDebugUtilsMessengerEXT"));
+    r = create && out.destroy_messenger ? create(out.handle, &messenger_info, nullptr, &out.messenger)
+                                        : VK_ERROR_EXTENSION_NOT_PRESENT;
     if (r != VK_SUCCESS) {
       vkDestroyInstance(out.handle, nullptr);
       check(r, "vkCreateDebugUtilsMessengerEXT");
@@ -135,7 +140,7 @@ Instance create_instance(const InstanceRequest& request) {
 }
 
 void destroy_instance(Instance& instance) {
-  if (instance.messenger) vkDestroyDebugUtilsMessengerEXT(instance.handle, instance.messenger, nullptr);
+  if (instance.messenger) instance.destroy_messenger(instance.handle, instance.messenger, nullptr);
   if (instance.handle) vkDestroyInstance(instance.handle, nullptr);
   instance = {};
 }

@@ -21,6 +21,9 @@ struct InstanceRequest {
 struct Instance {
   VkInstance handle = VK_NULL_HANDLE;
   VkDebugUtilsMessengerEXT messenger = VK_NULL_HANDLE;
+  // Kept per instance: volk's global pointer is reloaded by every new instance, and one made without
+  // debug utils (list_devices) would leave it null for a Context that needs it at destruction.
+  PFN_vkDestroyDebugUtilsMessengerEXT destroy_messenger = nullptr;
 };
 
 Instance create_instance(const InstanceRequest& request);

@@ -1,0 +1,35 @@
+// Google Benchmark entry point. Vulkan benchmarks report GPU time from timestamp queries through
+// manual timing (state.SetIterationTime), so host-side submission overhead shows up separately.
+#include <benchmark/benchmark.h>
+
+#include <cstdio>
+#include <memory>
+
+#include "bench/bench_context.h"
+#include "flow4d/error.h"
+
+namespace flow4d::bench {
+
+vk::Context& context() {
+  static std::unique_ptr<vk::Context> ctx = [] {
+    auto c = std::make_unique<vk::Context>(vk::ContextOptions{.validation = false});
+    std::fprintf(stderr, "flow4d_bench: device %s [%s]\n", c->info().name.c_str(), c->info().type.c_str());
+    return c;
+  }();
+  return *ctx;
+}
+
+}  // namespace flow4d::bench
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  try {
+    benchmark::RunSpecifiedBenchmarks();
+  } catch (const flow4d::Error& e) {
+    std::fprintf(stderr, "flow4d_bench: error: %s\n", e.what());
+    return 1;
+  }
+  benchmark::Shutdown();
+  return 0;
+}

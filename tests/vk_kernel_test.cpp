@@ -1,0 +1,181 @@
+// The self-test kernel against its CPU twin, specialization constants, ranged bindings above the device's
+// binding limit, timestamps, and the runtime's refusals.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <vector>
+
+#include "flow4d/error.h"
+#include "host_ref/axpy.h"
+#include "ops/axpy.h"
+#include "tests/gpu_test.h"
+#include "vk/kernel.h"
+#include "vk/sequence.h"
+#include "vk/shader_registry.h"
+
+namespace flow4d {
+namespace {
+
+void fill_inputs(size_t n, std::vector<float>& x, std::vector<float>& y) {
+  x.resize(n);
+  y.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    x[i] = float(int(i % 2001) - 1000) * 0.37f;
+    y[i] = float((i * 2654435761u) % 10007) * 1e-3f;
+  }
+}
+
+size_t bitwise_mismatches(const std::vector<float>& a, const std::vector<float>& b) {
+  size_t m = 0;
+  for (size_t i = 0; i < a.size(); ++i) m += std::memcmp(&a[i], &b[i], sizeof(float)) != 0;
+  return m + (a.size() != b.size());
+}
+
+// Runs ops::axpy on the device and returns y.
+std::vector<float> gpu_axpy(vk::Context& ctx, const std::vector<float>& x, const std::vector<float>& y, float a,
+                            float bias) {
+  vk::Buffer bx(ctx, x.size() * 4), by(ctx, y.size() * 4);
+  bx.upload(x);
+  by.upload(y);
+  vk::Sequence seq(ctx);
+  ops::axpy(seq, bx, by, x.size(), a, bias);
+  seq.run();
+  return by.download_as<float>(y.size());
+}
+
+class KernelTest : public test::GpuTest {};
+
+TEST_F(KernelTest, AxpyMatchesHostRefBitwise) {
+  for (size_t n : {0, 1, 63, 64, 65, 1000, 1 << 20}) {
+    std::vector<float> x, y;
+    fill_inputs(n, x, y);
+    const auto got = gpu_axpy(ctx(), x, y, -1.25f, 0.5f);
+    ref::axpy(-1.25f, x, y, 0.5f);
+    EXPECT_EQ(bitwise_mismatches(got, y), 0u) << "n = " << n;
+  }
+}
+
+TEST_F(KernelTest, SpecializationConstantsTakeEffect) {
+  std::vector<float> x, y;
+  fill_inputs(257, x, y);
+  const auto plain = gpu_axpy(ctx(), x, y, 2.0f, 0.0f);
+  const auto biased = gpu_axpy(ctx(), x, y, 2.0f, 3.0f);
+  for (size_t i = 0; i < x.size(); ++i) {
+    const float ax = 2.0f * x[i];
+    const float s = ax + y[i];
+    ASSERT_EQ(plain[i], s) << i;
+    ASSERT_EQ(biased[i], s + 3.0f) << i;
+  }
+  // Workgroup size is specialization constant 0: a different value is a different pipeline and still
+  // covers every element.
+  vk::Kernel& k64 = ctx().kernel("axpy", {64, vk::spec_float(0)});
+  vk::Kernel& k32 = ctx().kernel("axpy", {32, vk::spec_float(0)});
+  EXPECT_NE(&k64, &k32);
+  EXPECT_EQ(&k64, &ctx().kernel("axpy", {64, vk::spec_float(0)})) << "kernels are cached";
+  EXPECT_EQ(k64.local_size_x(), 64u);
+  EXPECT_EQ(k32.local_size_x(), 32u);
+  vk::Buffer bx(ctx(), x.size() * 4), by(ctx(), y.size() * 4);
+  bx.upload(x);
+  by.upload(y);
+  vk::Sequence seq(ctx());
+  struct Push { uint32_t n; float a; };
+  seq.dispatch_items(k32, {bx, by}, Push{uint32_t(x.size()), 2.0f}, x.size());
+  seq.run();
+  EXPECT_EQ(bitwise_mismatches(by.download_as<float>(y.size()), plain), 0u);
+}
+
+TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
+  const shaders::EmbeddedShader* axpy = nullptr;
+  for (const auto& s : shaders::all())
+    if (std::string(s.name) == "axpy") axpy = &s;
+  ASSERT_NE(axpy, nullptr);
+  const vk::ShaderInterface iface = vk::reflect(axpy->words, axpy->word_count, "axpy");
+  EXPECT_EQ(iface.bindings, 2u);
+  EXPECT_EQ(iface.local_size_spec_id[0], 0);
+  const uint32_t junk[] = {1, 2, 3, 4, 5, 6};
+  EXPECT_THROW(vk::reflect(junk, 6, "junk"), Error);
+  EXPECT_THROW(ctx().kernel("no_such_shader"), Error);
+}
+
+// Above maxStorageBufferRange the op binds the buffer in ranges; every element must still be right, and
+// >33 M items also exercises folding workgroups into y.
+TEST_F(KernelTest, RangedBindingsAboveTheBindingLimit) {
+  const uint64_t limit = ctx().limits().max_storage_buffer_range;
+  if (limit > (1ull << 30)) GTEST_SKIP() << "binding limit " << limit << " B: a test buffer above it is too large here";
+  const size_t n = (limit + (32ull << 20)) / 4;  // the limit plus 32 MiB
+  std::vector<float> x, y;
+  fill_inputs(n, x, y);
+  const auto got = gpu_axpy(ctx(), x, y, 0.75f, 0.0f);
+  ref::axpy(0.75f, x, y, 0.0f);
+  EXPECT_EQ(bitwise_mismatches(got, y), 0u);
+
+  vk::Buffer big(ctx(), n * 4), other(ctx(), n * 4);
+  vk::Sequence seq(ctx());
+  struct Push { uint32_t n; float a; };
+  try {
+    seq.dispatch_items(ctx().kernel("axpy", {64, vk::spec_float(0)}), {big, other}, Push{1, 1.0f}, 1);
+    ADD_FAILURE() << "binding more than maxStorageBufferRange was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("maxStorageBufferRange"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {
+  if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
+  std::vector<float> x, y;
+  fill_inputs(1 << 18, x, y);
+  vk::Buffer bx(ctx(), x.size() * 4), by(ctx(), y.size() * 4);
+  bx.upload(x);
+  by.upload(y);
+  vk::Sequence seq(ctx());
+  for (int i = 0; i < 5; ++i) ops::axpy(seq, bx, by, x.size(), 1.0f);  // a dependent chain
+  seq.run();
+  const auto& t = seq.timings();
+  ASSERT_EQ(t.size(), 5u);
+  for (size_t i = 0; i < t.size(); ++i) {
+    EXPECT_EQ(t[i].name, "axpy");
+    EXPECT_GT(t[i].ns(), 0u) << "dispatch " << i;
+    EXPECT_GE(t[i].end_ns, t[i].start_ns);
+    if (i) EXPECT_GE(t[i].start_ns, t[i - 1].end_ns) << "dependent dispatches overlap";
+  }
+  // A Sequence records again after run(); its next timings describe only the new work.
+  ops::axpy(seq, bx, by, x.size(), 1.0f);
+  seq.run();
+  EXPECT_EQ(seq.timings().size(), 1u);
+  std::vector<float> expect = y;
+  for (int i = 0; i < 6; ++i) ref::axpy(1.0f, x, expect);
+  EXPECT_EQ(bitwise_mismatches(by.download_as<float>(y.size()), expect), 0u);
+}
+
+TEST_F(KernelTest, BadDispatchesAreRefused) {
+  vk::Buffer a(ctx(), 1024), b(ctx(), 1024);
+  vk::Kernel& k = ctx().kernel("axpy", {64, vk::spec_float(0)});
+  vk::Sequence seq(ctx());
+  struct Push { uint32_t n; float a; };
+  EXPECT_THROW(seq.dispatch(k, {a}, Push{1, 1}, 1), Error) << "too few bindings";
+  EXPECT_THROW(seq.dispatch(k, {a, {b, 4, 16}}, Push{1, 1}, 1), Error) << "misaligned offset";
+  EXPECT_THROW(seq.dispatch(k, {a, {b, 1008, 32}}, Push{1, 1}, 1), Error) << "range past the end";
+  EXPECT_THROW(seq.dispatch(k, {a, b}, Push{1, 1}, ctx().limits().max_workgroup_count[0] + 1ull), Error);
+  EXPECT_THROW(ops::axpy(seq, a, b, 1000, 1.0f), Error) << "n larger than the buffers";
+  seq.run();  // nothing was recorded; must be a no-op
+  EXPECT_TRUE(seq.timings().empty());
+}
+
+// The validation counter must see real errors, or "zero validation errors" in every other test means
+// nothing. A deliberately invalid call on a private Context.
+TEST(ValidationTest, ErrorsAreCounted) {
+  FLOW4D_REQUIRE_VULKAN();
+  vk::Context ctx({.validation = true});
+  ASSERT_TRUE(ctx.validation_enabled());
+  EXPECT_EQ(ctx.validation_errors(), 0u);
+  VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+  info.size = 0;  // VUID-VkBufferCreateInfo-size-00912
+  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT;
+  VkBuffer buf = VK_NULL_HANDLE;
+  std::fprintf(stderr, "[expected] the next validation error is provoked on purpose:\n");
+  if (vkCreateBuffer(ctx.device(), &info, nullptr, &buf) == VK_SUCCESS && buf) vkDestroyBuffer(ctx.device(), buf, nullptr);
+  EXPECT_GE(ctx.validation_errors(), 1u);
+}
+
+}  // namespace
+}  // namespace flow4d
