@@ -1,6 +1,12 @@
 # The CPU reference: the definition every GPU op is held to. Clarity first; Eigen for the GEMMs.
+find_package(OpenMP REQUIRED)   # Eigen's GEMM uses every core through OpenMP
 add_library(flow4d_host_ref STATIC
   axpy.cpp
+  primitives.cpp
+  sparse.cpp
+  voxelize.cpp
+  kernel_map.cpp
+  sparse_conv.cpp
 )
 target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(flow4d_host_ref PUBLIC Eigen3::Eigen)
+target_link_libraries(flow4d_host_ref PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)

@@ -9,6 +9,15 @@ add_library(flow4d STATIC
   vk/kernel.cpp
   vk/sequence.cpp
   ops/axpy.cpp
+  ops/scan.cpp
+  ops/sort.cpp
+  ops/unique_runs.cpp
+  ops/voxelize.cpp
+  ops/hash_table.cpp
+  ops/kernel_map.cpp
+  ops/sparse_conv.cpp
+  ops/rows.cpp
+  sparse/site_set.cpp
 )
 target_include_directories(flow4d PUBLIC ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(flow4d PUBLIC volk flow4d_shaders flow4d_host_ref Threads::Threads)

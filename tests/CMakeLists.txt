@@ -5,6 +5,9 @@ add_executable(flow4d_tests
   device_select_test.cpp
   vk_buffer_test.cpp
   vk_kernel_test.cpp
+  sparse_util.cpp
+  primitives_test.cpp
+  voxelize_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_tests PRIVATE flow4d GTest::gtest GTest::gtest_main)

@@ -138,10 +138,15 @@ TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {
     EXPECT_GE(t[i].end_ns, t[i].start_ns);
     if (i) EXPECT_GE(t[i].start_ns, t[i - 1].end_ns) << "dependent dispatches overlap";
   }
-  // A Sequence records again after run(); its next timings describe only the new work.
+  // A Sequence records again after run(); timings accumulate, placed after the earlier ones.
+  const uint64_t first_end = t.back().end_ns;
   ops::axpy(seq, bx, by, x.size(), 1.0f);
   seq.run();
-  EXPECT_EQ(seq.timings().size(), 1u);
+  ASSERT_EQ(seq.timings().size(), 6u);
+  EXPECT_GE(seq.timings()[5].start_ns, first_end);
+  EXPECT_GT(seq.timings()[5].ns(), 0u);
+  seq.clear_timings();
+  EXPECT_TRUE(seq.timings().empty());
   std::vector<float> expect = y;
   for (int i = 0; i < 6; ++i) ref::axpy(1.0f, x, expect);
   EXPECT_EQ(bitwise_mismatches(by.download_as<float>(y.size()), expect), 0u);

@@ -109,7 +109,10 @@ uint32_t Sequence::next_query() {
 }
 
 void Sequence::grid_for(const Kernel& k, uint64_t items, uint32_t* gx, uint32_t* gy) const {
-  const uint64_t groups = (items + k.local_size_x() - 1) / k.local_size_x();
+  fold_groups(k, (items + k.local_size_x() - 1) / k.local_size_x(), gx, gy);
+}
+
+void Sequence::fold_groups(const Kernel& k, uint64_t groups, uint32_t* gx, uint32_t* gy) const {
   const uint64_t max_x = ctx_.limits().max_workgroup_count[0];
   if (groups <= max_x) {
     *gx = static_cast<uint32_t>(groups);
@@ -118,7 +121,7 @@ void Sequence::grid_for(const Kernel& k, uint64_t items, uint32_t* gx, uint32_t*
   }
   const uint64_t y = (groups + max_x - 1) / max_x;
   if (y > ctx_.limits().max_workgroup_count[1])
-    throw Error("kernel " + k.name() + ": " + std::to_string(items) + " items exceed the device's dispatch size");
+    throw Error("kernel " + k.name() + ": " + std::to_string(groups) + " workgroups exceed the device's dispatch size");
   *gx = static_cast<uint32_t>((groups + y - 1) / y);
   *gy = static_cast<uint32_t>(y);
 }
@@ -210,9 +213,16 @@ void Sequence::fill(Buffer& dst, uint32_t value, uint64_t bytes, uint64_t offset
   vkCmdFillBuffer(cb_, dst.handle(), offset, bytes, value);
 }
 
+Buffer& Sequence::scratch(uint64_t bytes) {
+  scratch_.push_back(std::make_unique<Buffer>(ctx_, bytes));
+  return *scratch_.back();
+}
+
 void Sequence::run() {
-  timings_.clear();
-  if (!recording_) return;
+  if (!recording_) {
+    scratch_.clear();
+    return;
+  }
   VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};  // results readable through mapped memory
   barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
   barrier.dstAccessMask = VK_ACCESS_HOST_READ_BIT | VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT;
@@ -243,7 +253,8 @@ void Sequence::run() {
     const uint64_t mask = bits >= 64 ? ~0ull : ((1ull << bits) - 1);
     const double period = ctx_.limits().timestamp_period_ns;
     const uint64_t t0 = ticks[0] & mask;
-    auto ns = [&](uint64_t t) { return uint64_t(double((t & mask) - t0) * period); };
+    const uint64_t base = timings_.empty() ? 0 : timings_.back().end_ns;
+    auto ns = [&](uint64_t t) { return base + uint64_t(double((t & mask) - t0) * period); };
     for (size_t i = 0; i < names_.size(); ++i) timings_.push_back({names_[i], ns(ticks[2 * i]), ns(ticks[2 * i + 1])});
   } else {
     for (auto& n : names_) timings_.push_back({n, 0, 0});
@@ -259,6 +270,7 @@ void Sequence::run() {
   queries_used_ = 0;
   touched_.clear();
   names_.clear();
+  scratch_.clear();
 }
 
 }  // namespace flow4d::vk

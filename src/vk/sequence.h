@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <initializer_list>
+#include <memory>
 #include <string>
 #include <unordered_set>
 #include <vector>
@@ -48,12 +49,27 @@ class Sequence {
     if (gx) dispatch(kernel, bindings, &push, sizeof(P), gx, gy, 1, std::move(name));
   }
 
+  // `groups` workgroups, folded into y past maxComputeWorkGroupCount[0]; shaders use flat_group() from
+  // common/flat_group.glsl and return when it is >= the group count they are given.
+  template <class P>
+  void dispatch_groups(Kernel& kernel, std::initializer_list<BufferRange> bindings, const P& push, uint64_t groups,
+                       std::string name = {}) {
+    uint32_t gx, gy;
+    fold_groups(kernel, groups, &gx, &gy);
+    if (gx) dispatch(kernel, bindings, &push, sizeof(P), gx, gy, 1, std::move(name));
+  }
+
   void copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset = 0, uint64_t dst_offset = 0);
   void fill(Buffer& dst, uint32_t value, uint64_t bytes = VK_WHOLE_SIZE, uint64_t offset = 0);
 
-  // Submits what was recorded and waits. Timings are then available; the Sequence can record again.
+  // A temporary buffer that lives until the end of the next run(): ops use it for intermediates.
+  Buffer& scratch(uint64_t bytes);
+
+  // Submits what was recorded and waits; the Sequence can then record again. Timings of successive
+  // run()s accumulate (each submission placed after the previous one) until clear_timings().
   void run();
   const std::vector<DispatchTiming>& timings() const { return timings_; }
+  void clear_timings() { timings_.clear(); }
   Context& context() const { return ctx_; }
   size_t recorded() const { return names_.size(); }
 
@@ -61,6 +77,7 @@ class Sequence {
   void begin_if_needed();
   void track(const std::vector<VkBuffer>& buffers);
   void grid_for(const Kernel& k, uint64_t items, uint32_t* gx, uint32_t* gy) const;
+  void fold_groups(const Kernel& k, uint64_t groups, uint32_t* gx, uint32_t* gy) const;
   VkDescriptorSet allocate_set(const Kernel& k);
   uint32_t next_query();
 
@@ -75,6 +92,7 @@ class Sequence {
   std::unordered_set<VkBuffer> touched_;  // buffers used since the last barrier
   std::vector<std::string> names_;        // dispatch names in recording order
   std::vector<DispatchTiming> timings_;
+  std::vector<std::unique_ptr<Buffer>> scratch_;
 };
 
 }  // namespace flow4d::vk

@@ -1,0 +1,18 @@
+#include "host_ref/primitives.h"
+
+#include <algorithm>
+
+namespace flow4d::ref {
+
+uint32_t exclusive_scan(std::span<const uint32_t> in, std::span<uint32_t> out) {
+  uint32_t sum = 0;
+  for (size_t i = 0; i < in.size(); ++i) {
+    out[i] = sum;
+    sum += in[i];
+  }
+  return sum;
+}
+
+void sort_pairs(std::vector<std::pair<uint32_t, uint32_t>>& pairs) { std::sort(pairs.begin(), pairs.end()); }
+
+}  // namespace flow4d::ref

@@ -1,0 +1,48 @@
+#pragma once
+// Sparse convolution as gather -> GEMM -> scatter (design.md principle 5), and the row ops of the VFE and
+// point head. Weights are [K][Cin][Cout]: offset k's matrix maps an input row to an output row.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "host_ref/sparse.h"
+
+namespace flow4d::ref {
+
+enum class Activation : uint32_t { None = 0, ReLU = 1, LeakyReLU = 2 };
+
+struct Epilogue {
+  const float* bias = nullptr;  // Cout values, or none
+  Activation act = Activation::None;
+  float slope = 0.01f;          // LeakyReLU negative slope
+};
+
+// (K * Cin) x Cout: rows k*Cin .. k*Cin+Cin-1 are W[k].
+struct ConvWeights {
+  uint32_t K = 1, cin = 0, cout = 0;
+  RowMatrix w;
+  ConvWeights() = default;
+  ConvWeights(uint32_t k, uint32_t ci, uint32_t co) : K(k), cin(ci), cout(co), w(RowMatrix::Zero(k * ci, co)) {}
+};
+
+// One term of y = sum_j conv(x_j, W_j): map == nullptr is the identity (1x1x1x1) map.
+struct ConvTerm {
+  const RowMatrix* x = nullptr;
+  const KernelMap* map = nullptr;
+  const ConvWeights* w = nullptr;
+};
+
+// y[o] = act(bias + sum_j sum_k W_j[k]^T x_j[map_j(o, k)]), missing neighbours contributing nothing.
+// Every term must produce the same number of output rows.
+RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi = {});
+
+// y = act(x W + bias) row by row; W is Cin x Cout.
+RowMatrix linear_rows(const RowMatrix& x, const RowMatrix& w, const Epilogue& epi = {});
+// y[i] = x[index[i]], a zero row where index[i] < 0.
+RowMatrix gather_rows(const RowMatrix& x, std::span<const int32_t> index);
+// [a | b] side by side (same row count).
+RowMatrix concat_rows(const RowMatrix& a, const RowMatrix& b);
+
+void apply_epilogue(RowMatrix& y, const Epilogue& epi);
+
+}  // namespace flow4d::ref

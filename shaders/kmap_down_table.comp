@@ -1,0 +1,16 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Pooling map, out -> in: table[parent(i) * K + r(i)] = i. Each (output, offset) has at most one input.
+layout(local_size_x = 256) in;
+#include "index.glsl"
+
+layout(std430, binding = 0) readonly buffer Parents { int parent[]; };
+layout(std430, binding = 1) readonly buffer Offsets { int offsets[]; };
+layout(std430, binding = 2) writeonly buffer Map { int table[]; };
+layout(push_constant) uniform Push { uint n; uint K; } p;
+
+void main() {
+  uint i = flat_index();
+  if (i >= p.n || parent[i] < 0) return;
+  table[uint(parent[i]) * p.K + uint(offsets[i])] = int(i);
+}

@@ -1,0 +1,78 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Sparse convolution, gather -> GEMM -> write, output-stationary (design.md principle 5): each invocation
+// owns ROWS output rows x 8 output channels in registers, gathers its rows' inputs through the dense
+// kernel map for each offset k in order, and multiplies by W[k]. Invocations along x share the same
+// input rows (cache reuse); no shared memory, no barriers, no atomics: the result is deterministic.
+// ACCUMULATE continues sums already in y, which is how y = sum_j conv(x_j, W_j) is computed over a
+// concatenation without building it. The epilogue (bias, ReLU / LeakyReLU) runs on the last term only.
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+layout(constant_id = 2) const uint CIN = 16;
+layout(constant_id = 3) const uint COUT = 16;       // a multiple of 8
+layout(constant_id = 4) const uint K = 1;
+layout(constant_id = 5) const uint IDENTITY = 0;    // 1: no map, output row o reads input row o
+layout(constant_id = 6) const uint ACCUMULATE = 0;  // 1: start from y
+layout(constant_id = 7) const uint EPILOGUE = 0;    // 0 raw sums, 1 +bias, 2 +bias ReLU, 3 +bias LeakyReLU
+layout(constant_id = 8) const float SLOPE = 0.01;
+const uint ROWS = 16;
+const uint C4 = COUT / 4u;
+
+layout(std430, binding = 0) readonly buffer X { float x[]; };
+layout(std430, binding = 1) readonly buffer Map { int table[]; };
+layout(std430, binding = 2) readonly buffer W { vec4 w[]; };  // [K][CIN][COUT / 4]
+layout(std430, binding = 3) readonly buffer Bias { vec4 bias[]; };
+layout(std430, binding = 4) buffer Y { vec4 y[]; };          // [n_out][COUT / 4]
+layout(push_constant) uniform Push { uint n_out; } p;
+
+vec4 finish(vec4 v, uint c4) {
+  if (EPILOGUE >= 1u) v += bias[c4];
+  if (EPILOGUE == 2u) v = max(v, vec4(0.0));
+  if (EPILOGUE == 3u) v = mix(v, v * SLOPE, lessThan(v, vec4(0.0)));
+  return v;
+}
+
+void main() {
+  uint col8 = gl_GlobalInvocationID.x;
+  uint row0 = gl_GlobalInvocationID.y * ROWS;
+  if (col8 * 8u >= COUT || row0 >= p.n_out) return;
+  uint c4 = col8 * 2u;
+
+  vec4 acc0[ROWS], acc1[ROWS];
+  for (uint r = 0; r < ROWS; ++r) {
+    uint o = row0 + r;
+    bool live = ACCUMULATE == 1u && o < p.n_out;
+    acc0[r] = live ? y[o * C4 + c4] : vec4(0.0);
+    acc1[r] = live ? y[o * C4 + c4 + 1u] : vec4(0.0);
+  }
+
+  for (uint k = 0; k < K; ++k) {
+    uint base[ROWS];
+    bool valid[ROWS];
+    bool any = false;
+    for (uint r = 0; r < ROWS; ++r) {
+      uint o = row0 + r;
+      int src = o >= p.n_out ? -1 : (IDENTITY == 1u ? int(o) : table[o * K + k]);
+      valid[r] = src >= 0;
+      base[r] = uint(max(src, 0)) * CIN;
+      any = any || valid[r];
+    }
+    if (!any) continue;
+    uint wrow = k * CIN * C4 + c4;
+    for (uint ci = 0; ci < CIN; ++ci) {
+      vec4 w0 = w[wrow + ci * C4];
+      vec4 w1 = w[wrow + ci * C4 + 1u];
+      for (uint r = 0; r < ROWS; ++r) {
+        float xv = valid[r] ? x[base[r] + ci] : 0.0;
+        acc0[r] += xv * w0;
+        acc1[r] += xv * w1;
+      }
+    }
+  }
+
+  for (uint r = 0; r < ROWS; ++r) {
+    uint o = row0 + r;
+    if (o >= p.n_out) break;
+    y[o * C4 + c4] = finish(acc0[r], c4);
+    y[o * C4 + c4 + 1u] = finish(acc1[r], c4 + 1u);
+  }
+}

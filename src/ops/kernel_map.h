@@ -1,0 +1,40 @@
+#pragma once
+// Kernel maps (rulebooks) on the device as dense out -> in tables (shaders/kmap_*.comp). CPU twin:
+// host_ref/kernel_map.h. Most callers want sparse::SiteSet, which builds each map once and caches it.
+#include <cstdint>
+#include <memory>
+
+#include "host_ref/kernel_map.h"
+#include "ops/hash_table.h"
+#include "vk/buffer.h"
+#include "vk/sequence.h"
+
+namespace flow4d::ops {
+
+struct DeviceKernelMap {
+  uint32_t n_out = 0, K = 0;
+  std::unique_ptr<vk::Buffer> table;  // n_out * K ints, -1 where no neighbour
+};
+
+// Records the submanifold map of `n` sites (keys in canonical order, indexed by `hash`).
+DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                const HashTable& hash, const ref::KernelShape& kernel);
+
+struct DeviceDownsample {
+  ref::KernelShape stride;
+  ref::Grid out_grid;
+  uint32_t n_in = 0, n_out = 0;
+  std::shared_ptr<vk::Buffer> out_keys;  // n_out keys, canonical order
+  std::unique_ptr<vk::Buffer> parent;    // n_in ints: output site of each input, -1 beyond the grid
+  std::unique_ptr<vk::Buffer> offset;    // n_in ints: offset index r of each input
+  DeviceKernelMap map;                   // out -> in, K = stride volume
+};
+
+// Pooling with kernel = stride. Runs `seq` once to learn the output site count, then records the map.
+DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                            const ref::KernelShape& stride);
+
+// Records the inverse conv's map: rows = the pooling's input sites, in their order.
+DeviceKernelMap inverse_map(vk::Sequence& seq, const DeviceDownsample& down);
+
+}  // namespace flow4d::ops

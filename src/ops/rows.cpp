@@ -1,0 +1,41 @@
+#include "ops/rows.h"
+
+#include "flow4d/error.h"
+#include "vk/context.h"
+#include "vk/kernel.h"
+
+namespace flow4d::ops {
+
+void linear_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t n, uint32_t cin, vk::Buffer& w, uint32_t cout,
+                 const Epilogue& epilogue, vk::Buffer& y) {
+  if (x.size() < uint64_t(n) * cin * 4 || y.size() < uint64_t(n) * cout * 4 || w.size() < uint64_t(cin) * cout * 4)
+    throw Error("linear_rows: a buffer is smaller than its shape");
+  const uint32_t code = epilogue.act == ref::Activation::ReLU        ? 2
+                        : epilogue.act == ref::Activation::LeakyReLU ? 3
+                        : epilogue.bias                              ? 1
+                                                                     : 0;
+  vk::Buffer* bias = epilogue.bias;
+  if (!bias) {
+    bias = &seq.scratch(cout * 4);
+    seq.fill(*bias, 0);
+  }
+  struct Push { uint32_t n; };
+  seq.dispatch_items(seq.context().kernel("rows_linear", {cin, cout, code, vk::spec_float(epilogue.slope)}),
+                     {x, w, *bias, y}, Push{n}, uint64_t(n) * cout, "linear");
+}
+
+void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer& index, uint32_t n, vk::Buffer& y) {
+  if (index.size() < uint64_t(n) * 4 || y.size() < uint64_t(n) * channels * 4) throw Error("gather_rows: buffer too small");
+  struct Push { uint32_t n, channels; };
+  seq.dispatch_items(seq.context().kernel("rows_gather"), {x, index, y}, Push{n, channels}, uint64_t(n) * channels,
+                     "gather");
+}
+
+void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, uint32_t cb, uint32_t n, vk::Buffer& y) {
+  if (a.size() < uint64_t(n) * ca * 4 || b.size() < uint64_t(n) * cb * 4 || y.size() < uint64_t(n) * (ca + cb) * 4)
+    throw Error("concat_rows: buffer too small");
+  struct Push { uint32_t n, ca, cb; };
+  seq.dispatch_items(seq.context().kernel("rows_concat"), {a, b, y}, Push{n, ca, cb}, uint64_t(n) * (ca + cb), "concat");
+}
+
+}  // namespace flow4d::ops

@@ -1,0 +1,35 @@
+#pragma once
+// Sparse convolution on the device (shaders/sparse_conv.comp): gather through a dense kernel map, GEMM with
+// W[k], fused bias + activation. CPU twin: ref::sparse_conv.
+#include <cstdint>
+#include <span>
+
+#include "host_ref/sparse_conv.h"
+#include "ops/kernel_map.h"
+#include "vk/buffer.h"
+#include "vk/sequence.h"
+
+namespace flow4d::ops {
+
+struct ConvTerm {
+  vk::Buffer* x = nullptr;               // n_in rows x cin floats
+  uint32_t cin = 0;
+  const DeviceKernelMap* map = nullptr;  // nullptr: identity (1x1x1x1), row o reads row o
+  vk::Buffer* w = nullptr;               // [K][cin][cout] floats
+};
+
+struct Epilogue {
+  vk::Buffer* bias = nullptr;  // cout floats, or none
+  ref::Activation act = ref::Activation::None;
+  float slope = 0.01f;
+};
+
+// y (n_out x cout) = act(bias + sum_j conv(x_j, W_j)), terms accumulated in order. cout must be a
+// multiple of 8. Output rows are processed in ranges that respect the device's binding limit.
+void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
+                 const Epilogue& epilogue, vk::Buffer& y);
+
+// Floating-point operations of a conv over real (input, output) pairs: 2 * pairs * cin * cout.
+uint64_t conv_flops(const ref::KernelMap& map, uint32_t cin, uint32_t cout);
+
+}  // namespace flow4d::ops

@@ -1,0 +1,90 @@
+#include "ops/voxelize.h"
+
+#include <cstring>
+
+#include "flow4d/error.h"
+#include "ops/sort.h"
+#include "ops/unique_runs.h"
+#include "vk/context.h"
+#include "vk/kernel.h"
+
+namespace flow4d::ops {
+
+DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec) {
+  vk::Context& ctx = seq.context();
+  DeviceVoxelization v;
+  v.grid = spec.grid();
+  uint64_t total = 0;
+  for (const auto& f : frames) {
+    if (f.xyz.size() % 3) throw Error("a frame's points are not a multiple of 3 floats");
+    if (f.t >= v.grid.t) throw Error("frame time index " + std::to_string(f.t) + " is outside the grid's T");
+    total += f.xyz.size() / 3;
+  }
+  if (total >= (1u << 31)) throw Error("voxelize: more than 2^31 points");
+  const uint32_t n = v.n_points = uint32_t(total);
+  v.capacity = sort_capacity(n);
+
+  v.points = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
+  v.warped = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
+  v.pairs = std::make_unique<vk::Buffer>(ctx, uint64_t(v.capacity) * 8);
+  v.site_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(n) * 4);
+  v.site_start = std::make_unique<vk::Buffer>(ctx, uint64_t(n + 1) * 4);
+  v.point_site = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
+  v.site_mean = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
+  v.count = std::make_unique<vk::Buffer>(ctx, 4);
+  uint64_t at = 0;
+  for (const auto& f : frames) {
+    v.points->upload(f.xyz.data(), f.xyz.size_bytes(), at);
+    at += f.xyz.size_bytes();
+  }
+
+  seq.fill(*v.pairs, 0xFFFFFFFFu);  // padding sorts last
+  struct WarpPush { float row[3][4]; uint32_t base, n; };
+  struct KeysPush { float min_voxel[4]; uint32_t grid[4]; uint32_t base, n, t; };
+  vk::Kernel& warp = ctx.kernel("warp_points");
+  vk::Kernel& keys = ctx.kernel("voxel_keys");
+  uint32_t base = 0;
+  for (const auto& f : frames) {
+    const uint32_t count = uint32_t(f.xyz.size() / 3);
+    WarpPush wp{};
+    std::memcpy(wp.row, f.to_reference.m.data(), sizeof wp.row);
+    wp.base = base;
+    wp.n = count;
+    seq.dispatch_items(warp, {*v.points, *v.warped}, wp, count, "warp");
+    const KeysPush kp{{spec.min[0], spec.min[1], spec.min[2], spec.voxel},
+                      {v.grid.x, v.grid.y, v.grid.z, v.grid.t}, base, count, f.t};
+    seq.dispatch_items(keys, {*v.warped, *v.pairs}, kp, count, "voxelize");
+    base += count;
+  }
+  sort_pairs(seq, *v.pairs, v.capacity);
+  unique_runs(seq, *v.pairs, v.capacity, n, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
+  segment_mean(seq, v, *v.warped, 3, *v.site_mean);
+  seq.run();
+  v.count->download(&v.n_sites, 4);
+  return v;
+}
+
+ref::Voxelization to_host(const DeviceVoxelization& v) {
+  ref::Voxelization h;
+  h.sites.grid = v.grid;
+  h.sites.keys = v.site_keys->download_as<uint32_t>(v.n_sites);
+  h.warped = v.warped->download_as<float>(size_t(v.n_points) * 3);
+  h.point_site = v.point_site->download_as<int32_t>(v.n_points);
+  h.site_start = v.site_start->download_as<uint32_t>(size_t(v.n_sites) + 1);
+  const auto pairs = v.pairs->download_as<uint32_t>(size_t(h.site_start.back()) * 2);
+  for (uint32_t j = 0; j < h.site_start.back(); ++j) h.order.push_back(pairs[2 * j + 1]);
+  h.site_mean = v.site_mean->download_as<float>(size_t(v.n_sites) * 3);
+  return h;
+}
+
+void segment_mean(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffer& rows, uint32_t channels,
+                  vk::Buffer& means) {
+  if (rows.size() < uint64_t(v.n_points) * channels * 4) throw Error("segment_mean: fewer rows than points");
+  if (means.size() < uint64_t(v.n_sites ? v.n_sites : 0) * channels * 4) throw Error("segment_mean: output too small");
+  struct Push { uint32_t channels; };
+  // Sized by the point count: the site count may not be known on the host yet (it is read on the device).
+  seq.dispatch_items(seq.context().kernel("segment_mean"), {*v.pairs, *v.site_start, rows, means, *v.count},
+                     Push{channels}, uint64_t(v.n_points) * channels, "segment mean");
+}
+
+}  // namespace flow4d::ops

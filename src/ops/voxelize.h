@@ -1,0 +1,41 @@
+#pragma once
+// Warping and dynamic voxelization on the device (shaders/warp_points, voxel_keys, segment_mean), with
+// the sort and run extraction that put sites in canonical order. CPU twin: host_ref/voxelize.h.
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include "host_ref/voxelize.h"
+#include "vk/buffer.h"
+#include "vk/sequence.h"
+
+namespace flow4d::ops {
+
+// Device buffers of a voxelization; the layout of ref::Voxelization. Site buffers are sized for the
+// worst case (one site per point); n_sites says how many are filled.
+struct DeviceVoxelization {
+  ref::Grid grid;
+  uint32_t n_points = 0, n_sites = 0;
+  uint32_t capacity = 0;                      // sorted pair slots (power of two)
+  std::unique_ptr<vk::Buffer> points;         // 3 floats per point, frames concatenated (as given)
+  std::unique_ptr<vk::Buffer> warped;         // 3 floats per point
+  std::unique_ptr<vk::Buffer> pairs;          // uvec2 (key, point), sorted: .y in site order is `order`
+  std::shared_ptr<vk::Buffer> site_keys;      // n_sites keys, ascending
+  std::unique_ptr<vk::Buffer> site_start;     // n_sites + 1
+  std::unique_ptr<vk::Buffer> point_site;     // int per point, -1 when dropped
+  std::unique_ptr<vk::Buffer> site_mean;      // 3 floats per site
+  std::unique_ptr<vk::Buffer> count;          // the number of sites, on the device
+};
+
+// Uploads the frames, warps, voxelizes and runs the sequence (the site count is read back).
+DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec);
+
+// Reads everything back into the CPU reference's layout (for checks and tests).
+ref::Voxelization to_host(const DeviceVoxelization& v);
+
+// means[s] = mean of rows[p] over the points p of site s (`channels` floats per row, one row per point).
+// Records into `seq`.
+void segment_mean(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffer& rows, uint32_t channels,
+                  vk::Buffer& means);
+
+}  // namespace flow4d::ops

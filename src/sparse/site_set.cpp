@@ -1,0 +1,99 @@
+#include "sparse/site_set.h"
+
+#include "flow4d/error.h"
+#include "ops/sort.h"
+#include "ops/unique_runs.h"
+#include "vk/context.h"
+#include "vk/kernel.h"
+
+namespace flow4d::sparse {
+
+SiteSet::SiteSet(ref::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> keys)
+    : grid_(grid), count_(count), keys_(std::move(keys)) {
+  ref::check_grid(grid_);
+  if (keys_->size() < uint64_t(count_) * 4) throw Error("SiteSet: key buffer smaller than the site count");
+}
+
+std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const ref::Coord> coords, const ref::Grid& grid) {
+  ref::check_grid(grid);
+  vk::Context& ctx = seq.context();
+  if (coords.size() >= (1u << 31)) throw Error("SiteSet: more than 2^31 coordinates");
+  const uint32_t n = uint32_t(coords.size());
+  const uint32_t capacity = ops::sort_capacity(n);
+  vk::Buffer& coord_buf = seq.scratch(uint64_t(n) * 16);
+  vk::Buffer& pairs = seq.scratch(uint64_t(capacity) * 8);
+  vk::Buffer status(ctx, 8), count(ctx, 4);  // read after run(), so not scratch
+  vk::Buffer& starts = seq.scratch(uint64_t(n + 1) * 4);
+  vk::Buffer& rows = seq.scratch(uint64_t(n) * 4);
+  auto keys = std::make_shared<vk::Buffer>(ctx, uint64_t(n) * 4);
+  coord_buf.upload(coords.data(), coords.size_bytes());
+  const uint32_t status_init[2] = {0, 0xFFFFFFFFu};
+  status.upload(status_init, 8);
+  seq.fill(pairs, 0xFFFFFFFFu);
+  struct Push { uint32_t grid[4]; uint32_t n; };
+  seq.dispatch_items(ctx.kernel("coords_to_keys"), {coord_buf, pairs, status}, Push{{grid.x, grid.y, grid.z, grid.t}, n},
+                     n, "site keys");
+  ops::sort_pairs(seq, pairs, capacity);
+  ops::unique_runs(seq, pairs, capacity, n, {keys.get(), &starts, &rows, count});
+  seq.run();
+  uint32_t bad[2], sites = 0;
+  status.download(bad, 8);
+  if (bad[0] > 0) {
+    const ref::Coord& c = coords[bad[1]];
+    throw Error(std::to_string(bad[0]) + " site coordinate(s) outside the grid " + std::to_string(grid.x) + " x " +
+                std::to_string(grid.y) + " x " + std::to_string(grid.z) + " x " + std::to_string(grid.t) +
+                ", the first at index " + std::to_string(bad[1]) + ": (" + std::to_string(c.x) + ", " +
+                std::to_string(c.y) + ", " + std::to_string(c.z) + ", " + std::to_string(c.t) + ")");
+  }
+  count.download(&sites, 4);
+  return std::make_unique<SiteSet>(grid, sites, std::move(keys));
+}
+
+std::vector<uint32_t> SiteSet::download_keys() const { return keys_->download_as<uint32_t>(count_); }
+
+const ops::HashTable& SiteSet::hash(vk::Sequence& seq) {
+  if (!hash_) {
+    hash_ = std::make_unique<ops::HashTable>(ops::build_hash(seq, *keys_, count_));
+    ++builds_;
+  }
+  return *hash_;
+}
+
+const ops::DeviceKernelMap& SiteSet::submanifold(vk::Sequence& seq, const ref::KernelShape& kernel) {
+  auto it = submanifold_.find(key(kernel));
+  if (it == submanifold_.end()) {
+    const ops::HashTable& h = hash(seq);
+    it = submanifold_.emplace(key(kernel), ops::submanifold_map(seq, *keys_, count_, grid_, h, kernel)).first;
+    ++builds_;
+  }
+  return it->second;
+}
+
+const ops::DeviceDownsample& SiteSet::downsample(vk::Sequence& seq, const ref::KernelShape& stride) {
+  auto it = pooling_.find(key(stride));
+  if (it == pooling_.end()) {
+    Pooling p;
+    p.down = ops::downsample(seq, *keys_, count_, grid_, stride);
+    p.coarse = std::make_unique<SiteSet>(p.down.out_grid, p.down.n_out, p.down.out_keys);
+    it = pooling_.emplace(key(stride), std::move(p)).first;
+    ++builds_;
+  }
+  return it->second.down;
+}
+
+SiteSet& SiteSet::coarser(vk::Sequence& seq, const ref::KernelShape& stride) {
+  downsample(seq, stride);
+  return *pooling_.at(key(stride)).coarse;
+}
+
+const ops::DeviceKernelMap& SiteSet::inverse(vk::Sequence& seq, const ref::KernelShape& stride) {
+  downsample(seq, stride);
+  Pooling& p = pooling_.at(key(stride));
+  if (!p.inverse) {
+    p.inverse = std::make_unique<ops::DeviceKernelMap>(ops::inverse_map(seq, p.down));
+    ++builds_;
+  }
+  return *p.inverse;
+}
+
+}  // namespace flow4d::sparse

@@ -1,0 +1,57 @@
+#pragma once
+// A site set on the device with everything derived from it built once and cached (design.md principle 4):
+// its hash table, its submanifold maps per kernel, and per pooling stride the coarser site set, the
+// pooling map and the inverse conv's map. Nobody passes cache keys by hand.
+#include <map>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "host_ref/sparse.h"
+#include "ops/hash_table.h"
+#include "ops/kernel_map.h"
+#include "vk/sequence.h"
+
+namespace flow4d::sparse {
+
+class SiteSet {
+ public:
+  // `keys` holds `count` canonical keys (sorted, unique) of `grid`.
+  SiteSet(ref::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> keys);
+  // Sorts and de-duplicates coordinates on the device; a coordinate outside the grid is an error that
+  // names it. Runs `seq`.
+  static std::unique_ptr<SiteSet> from_coords(vk::Sequence& seq, std::span<const ref::Coord> coords, const ref::Grid& grid);
+
+  const ref::Grid& grid() const { return grid_; }
+  uint32_t size() const { return count_; }
+  vk::Buffer& keys() const { return *keys_; }
+  std::vector<uint32_t> download_keys() const;
+
+  // Each records its build into `seq` the first time it is asked for; coarser() runs `seq`.
+  const ops::HashTable& hash(vk::Sequence& seq);
+  const ops::DeviceKernelMap& submanifold(vk::Sequence& seq, const ref::KernelShape& kernel);
+  const ops::DeviceDownsample& downsample(vk::Sequence& seq, const ref::KernelShape& stride);
+  SiteSet& coarser(vk::Sequence& seq, const ref::KernelShape& stride);
+  const ops::DeviceKernelMap& inverse(vk::Sequence& seq, const ref::KernelShape& stride);
+
+  // How many maps were built (not served from the cache): for tests and the profile.
+  int builds() const { return builds_; }
+
+ private:
+  struct Pooling {
+    ops::DeviceDownsample down;
+    std::unique_ptr<SiteSet> coarse;
+    std::unique_ptr<ops::DeviceKernelMap> inverse;
+  };
+  static std::array<int32_t, 4> key(const ref::KernelShape& s) { return s.k; }
+
+  ref::Grid grid_;
+  uint32_t count_ = 0;
+  std::shared_ptr<vk::Buffer> keys_;
+  std::unique_ptr<ops::HashTable> hash_;
+  std::map<std::array<int32_t, 4>, ops::DeviceKernelMap> submanifold_;
+  std::map<std::array<int32_t, 4>, Pooling> pooling_;
+  int builds_ = 0;
+};
+
+}  // namespace flow4d::sparse

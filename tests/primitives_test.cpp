@@ -1,0 +1,84 @@
+// Scan and sort, the GPU building blocks, against their CPU twins from empty to a few million items.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "flow4d/error.h"
+#include "host_ref/primitives.h"
+#include "ops/scan.h"
+#include "ops/sort.h"
+#include "tests/gpu_test.h"
+#include "tests/sparse_util.h"
+
+namespace flow4d {
+namespace {
+
+class PrimitivesTest : public test::GpuTest {};
+
+TEST_F(PrimitivesTest, ExclusiveScanMatchesReference) {
+  std::mt19937 rng(1);
+  for (uint32_t n : {0u, 1u, 2u, 1023u, 1024u, 1025u, 4096u + 17u, 1u << 20, 3000001u}) {
+    std::vector<uint32_t> in(n);
+    for (auto& v : in) v = rng() % 7;
+    if (n > 5) in[n / 2] = 0xFFFFFFF0u;  // the total wraps modulo 2^32 on both sides
+    std::vector<uint32_t> expect(n);
+    const uint32_t expect_total = ref::exclusive_scan(in, expect);
+    auto bin = test::upload_vector(ctx(), in);
+    vk::Buffer out(ctx(), uint64_t(n) * 4), total(ctx(), 8);
+    total.upload(std::vector<uint32_t>{123, 456});
+    vk::Sequence seq(ctx());
+    ops::exclusive_scan(seq, *bin, out, n, {total, 4, 4});
+    seq.run();
+    EXPECT_EQ(out.download_as<uint32_t>(n), expect) << "n = " << n;
+    const auto t = total.download_as<uint32_t>(2);
+    EXPECT_EQ(t[1], expect_total) << "n = " << n;
+    EXPECT_EQ(t[0], 123u) << "the total must land at its offset only";
+  }
+}
+
+std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx, const std::vector<std::pair<uint32_t, uint32_t>>& in) {
+  const uint32_t cap = ops::sort_capacity(uint32_t(in.size()));
+  std::vector<uint32_t> flat(size_t(cap) * 2, 0xFFFFFFFFu);
+  for (size_t i = 0; i < in.size(); ++i) flat[2 * i] = in[i].first, flat[2 * i + 1] = in[i].second;
+  auto buf = test::upload_vector(ctx, flat);
+  vk::Sequence seq(ctx);
+  ops::sort_pairs(seq, *buf, cap);
+  seq.run();
+  const auto back = buf->download_as<uint32_t>(size_t(cap) * 2);
+  std::vector<std::pair<uint32_t, uint32_t>> out(in.size());
+  for (size_t i = 0; i < in.size(); ++i) out[i] = {back[2 * i], back[2 * i + 1]};
+  for (size_t i = in.size(); i < cap; ++i) EXPECT_EQ(back[2 * i], 0xFFFFFFFFu) << "padding must stay at the end";
+  return out;
+}
+
+TEST_F(PrimitivesTest, SortPairsMatchesReference) {
+  std::mt19937 rng(2);
+  for (uint32_t n : {0u, 1u, 5u, 1000u, 1024u, 1025u, 70000u, 600000u}) {
+    for (int pattern = 0; pattern < 4; ++pattern) {
+      std::vector<std::pair<uint32_t, uint32_t>> v(n);
+      for (uint32_t i = 0; i < n; ++i) {
+        const uint32_t key = pattern == 0 ? rng()                 // random
+                             : pattern == 1 ? rng() % 13          // many duplicates
+                             : pattern == 2 ? i                   // already sorted
+                                            : n - i;              // reversed
+        v[i] = {key, i};
+      }
+      if (n > 10) v[3].first = 0xFFFFFFFFu;  // a NO_KEY item, as dropped points have
+      auto expect = v;
+      ref::sort_pairs(expect);
+      EXPECT_EQ(gpu_sort(ctx(), v), expect) << "n = " << n << " pattern " << pattern;
+    }
+  }
+}
+
+TEST_F(PrimitivesTest, SortRefusesBadCapacity) {
+  vk::Buffer b(ctx(), 8 * 3000);
+  vk::Sequence seq(ctx());
+  EXPECT_THROW(ops::sort_pairs(seq, b, 3000), Error);
+  EXPECT_THROW(ops::sort_pairs(seq, b, 4096), Error) << "buffer smaller than its capacity";
+  EXPECT_EQ(ops::sort_capacity(0), 1024u);
+  EXPECT_EQ(ops::sort_capacity(1025), 2048u);
+}
+
+}  // namespace
+}  // namespace flow4d

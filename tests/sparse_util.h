@@ -1,0 +1,37 @@
+#pragma once
+// Helpers for the sparse-engine tests: site generators, host <-> device rows, and error measures.
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "host_ref/sparse.h"
+#include "host_ref/sparse_conv.h"
+#include "vk/buffer.h"
+#include "vk/context.h"
+
+namespace flow4d::test {
+
+// Uniformly random distinct coordinates of `grid`.
+std::vector<ref::Coord> random_coords(const ref::Grid& grid, size_t n, uint32_t seed);
+// LiDAR-like: sites on a ground plane, a few vertical walls and boxes, repeated over t with small shifts.
+std::vector<ref::Coord> surface_coords(const ref::Grid& grid, size_t approx_n, uint32_t seed);
+
+ref::RowMatrix random_rows(size_t n, size_t c, uint32_t seed, float scale = 1.0f);
+ref::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_t seed);
+
+std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& m);
+ref::RowMatrix download_rows(const vk::Buffer& b, size_t n, size_t c);
+template <class T>
+std::unique_ptr<vk::Buffer> upload_vector(vk::Context& ctx, const std::vector<T>& v) {
+  auto b = std::make_unique<vk::Buffer>(ctx, v.size() * sizeof(T));
+  b->upload(v);
+  return b;
+}
+
+// max |a - b| / max(1, max |b|): the error relative to the output scale.
+double relative_error(const ref::RowMatrix& a, const ref::RowMatrix& b);
+bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b);
+
+}  // namespace flow4d::test

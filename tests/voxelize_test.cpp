@@ -1,0 +1,275 @@
+// Warping and voxelization: the CPU reference against the definition (flow4d-model.md §1-2), and the GPU
+// against the CPU bit for bit on every integer output and every warped point, with points aimed at voxel
+// faces where float division on a GPU would otherwise put them in the neighbouring voxel.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <set>
+#include <limits>
+#include <random>
+
+#include "flow4d/error.h"
+#include "host_ref/voxelize.h"
+#include "ops/voxelize.h"
+#include "tests/gpu_test.h"
+#include "tests/sparse_util.h"
+
+namespace flow4d {
+namespace {
+
+using ref::FramePoints;
+using ref::Transform;
+using ref::VoxelSpec;
+
+// A rotation about z by `yaw` and a translation, rounded to float32.
+Transform yaw_transform(double yaw, float tx, float ty, float tz) {
+  Transform T;
+  const float c = float(std::cos(yaw)), s = float(std::sin(yaw));
+  T.m = {{{c, -s, 0.001f, tx}, {s, c, -0.002f, ty}, {-0.001f, 0.002f, 1.0f, tz}}};
+  return T;
+}
+
+std::vector<float> random_points(size_t n, uint32_t seed, float spread = 60.0f) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> xy(-spread, spread), z(-4.0f, 4.0f);
+  std::vector<float> p(3 * n);
+  for (size_t i = 0; i < n; ++i) p[3 * i] = xy(rng), p[3 * i + 1] = xy(rng), p[3 * i + 2] = z(rng);
+  return p;
+}
+
+// Floats in a monotonic integer order, to bisect between two floats.
+int64_t ordered(float f) {
+  int32_t i;
+  std::memcpy(&i, &f, 4);
+  return i >= 0 ? int64_t(i) : -int64_t(i & 0x7fffffff);
+}
+float from_ordered(int64_t o) {
+  const int32_t i = o >= 0 ? int32_t(o) : int32_t(uint32_t(-o) | 0x80000000u);
+  float f;
+  std::memcpy(&f, &i, 4);
+  return f;
+}
+
+// The smallest float p with voxel_cell(p) >= k: the face as float arithmetic sees it.
+float first_in_cell(int64_t k, float min, float voxel) {
+  const float guess = min + float(k) * voxel;
+  int64_t lo = ordered(guess - 0.01f), hi = ordered(guess + 0.01f);
+  while (lo < hi) {
+    const int64_t mid = lo + (hi - lo) / 2;
+    if (ref::voxel_cell(from_ordered(mid), min, voxel) >= k) hi = mid;
+    else lo = mid + 1;
+  }
+  return from_ordered(lo);
+}
+
+// Points within a few ulps of every voxel face along each axis (and of the range ends).
+std::vector<float> face_points(const VoxelSpec& spec, uint32_t seed) {
+  const ref::Grid g = spec.grid();
+  const uint32_t dims[3] = {g.x, g.y, g.z};
+  std::mt19937 rng(seed);
+  std::vector<float> pts;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (uint32_t k = 0; k <= dims[axis]; ++k) {
+      float p = first_in_cell(k, spec.min[axis], spec.voxel);
+      for (int i = 0; i < 3; ++i) p = std::nextafter(p, -INFINITY);
+      for (int step = 0; step < 7; ++step, p = std::nextafter(p, INFINITY)) {
+        float xyz[3] = {spec.min[0] + 1.0f + float(rng() % 500) * 0.2f, spec.min[1] + 0.3f, spec.min[2] + 0.1f};
+        xyz[axis] = p;
+        pts.insert(pts.end(), xyz, xyz + 3);
+      }
+    }
+  }
+  return pts;
+}
+
+// floor(RN32(d / v)) via float64: double rounding is exact for division (53 >= 2 * 24 + 2 bits).
+int64_t cell_by_definition(float p, float min, float voxel) {
+  const float d = p - min;
+  const float q = float(double(d) / double(voxel));
+  if (std::isnan(q) || q < 0) return -1;
+  if (q >= 4294967296.0f) return INT64_MAX;
+  return int64_t(std::floor(q));
+}
+
+TEST(VoxelRefTest, CellIsTheFloorOfTheCorrectlyRoundedQuotient) {
+  const VoxelSpec spec;
+  const auto pts = face_points(spec, 1);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-60, 60);
+  size_t checked = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const int a = int(i % 3);
+    ASSERT_EQ(ref::voxel_cell(pts[i], spec.min[a], spec.voxel), cell_by_definition(pts[i], spec.min[a], spec.voxel)) << pts[i];
+    ++checked;
+  }
+  for (int i = 0; i < 200000; ++i) {
+    const float p = u(rng);
+    ASSERT_EQ(ref::voxel_cell(p, -51.2f, 0.2f), cell_by_definition(p, -51.2f, 0.2f)) << p;
+  }
+  EXPECT_EQ(ref::voxel_cell(NAN, -51.2f, 0.2f), -1);
+  EXPECT_EQ(ref::voxel_cell(-51.2f, -51.2f, 0.2f), 0);
+  EXPECT_EQ(ref::voxel_cell(std::nextafter(-51.2f, -INFINITY), -51.2f, 0.2f), -1);
+  EXPECT_GT(checked, 3000u);
+}
+
+TEST(VoxelRefTest, WarpIsTheFixedOrderOfRoundedOperations) {
+  const Transform T = yaw_transform(0.3, 1.5f, -2.25f, 0.125f);
+  const auto w = ref::warp_point(T, 10.1f, -3.7f, 1.3f);
+  for (int r = 0; r < 3; ++r) {
+    volatile float a = T.m[r][0] * 10.1f, b = T.m[r][1] * -3.7f, c = T.m[r][2] * 1.3f;
+    volatile float s = a + b;
+    volatile float s2 = s + c;
+    volatile float expect = s2 + T.m[r][3];
+    EXPECT_EQ(w[r], expect);
+  }
+}
+
+TEST(VoxelRefTest, GridFromRangeAndBadSpecs) {
+  VoxelSpec spec;
+  spec.frames = 5;
+  EXPECT_EQ(spec.grid(), (ref::Grid{512, 512, 32, 5}));
+  spec.min = {-51.2f, -51.2f, -2.2f};
+  spec.max = {51.2f, 51.2f, 4.2f};
+  EXPECT_EQ(spec.grid(), (ref::Grid{512, 512, 32, 5}));
+  spec.voxel = 0;
+  EXPECT_THROW(spec.grid(), Error);
+  spec.voxel = NAN;
+  EXPECT_THROW(spec.grid(), Error);
+  spec.voxel = 0.2f;
+  spec.frames = 0;
+  EXPECT_THROW(spec.grid(), Error);
+  spec.frames = 2;
+  spec.max[0] = spec.min[0];
+  EXPECT_THROW(spec.grid(), Error);
+}
+
+class VoxelizeTest : public test::GpuTest {
+ protected:
+  ref::Voxelization run_gpu(std::span<const FramePoints> frames, const VoxelSpec& spec) {
+    vk::Sequence seq(ctx());
+    const auto d = ops::voxelize(seq, frames, spec);
+    auto h = ops::to_host(d);
+    EXPECT_EQ(d.n_sites, h.sites.size());
+    return h;
+  }
+
+  void expect_same(const ref::Voxelization& gpu, const ref::Voxelization& cpu) {
+    ASSERT_EQ(gpu.warped.size(), cpu.warped.size());
+    EXPECT_EQ(std::memcmp(gpu.warped.data(), cpu.warped.data(), cpu.warped.size() * 4), 0) << "warped points differ";
+    EXPECT_EQ(gpu.sites.keys, cpu.sites.keys);
+    EXPECT_EQ(gpu.point_site, cpu.point_site);
+    EXPECT_EQ(gpu.site_start, cpu.site_start);
+    EXPECT_EQ(gpu.order, cpu.order);
+    ASSERT_EQ(gpu.site_mean.size(), cpu.site_mean.size());
+    double worst = 0;
+    for (size_t i = 0; i < cpu.site_mean.size(); ++i)
+      worst = std::max(worst, double(std::abs(gpu.site_mean[i] - cpu.site_mean[i])) / std::max(1.0f, std::abs(cpu.site_mean[i])));
+    EXPECT_LE(worst, 1e-6) << "site means";  // GPU division is within 2.5 ulp
+  }
+};
+
+TEST_F(VoxelizeTest, PointsAtVoxelFacesLandInTheSameVoxel) {
+  VoxelSpec spec;
+  const auto pts = face_points(spec, 7);
+  const FramePoints frame{pts, Transform::identity(), 0};
+  const auto cpu = ref::voxelize({&frame, 1}, spec);
+  const auto gpu = run_gpu({&frame, 1}, spec);
+  expect_same(gpu, cpu);
+  size_t dropped = std::count(cpu.point_site.begin(), cpu.point_site.end(), -1);
+  EXPECT_GT(dropped, 0u) << "points past both range ends must be dropped";
+  EXPECT_LT(dropped, pts.size() / 3 / 4);
+}
+
+TEST_F(VoxelizeTest, FiveWarpedFramesMatchTheReference) {
+  VoxelSpec spec;
+  spec.frames = 5;
+  std::vector<std::vector<float>> pts;
+  std::vector<FramePoints> frames;
+  for (uint32_t t = 0; t < 5; ++t) pts.push_back(random_points(3000 + 500 * t, 10 + t));
+  for (uint32_t t = 0; t < 5; ++t) frames.push_back({pts[t], yaw_transform(0.01 * t, 0.7f * t, -0.1f * t, 0.01f), t});
+  const auto cpu = ref::voxelize(frames, spec);
+  expect_same(run_gpu(frames, spec), cpu);
+  // Sites of every frame are present, interleaved in key order (t fastest).
+  std::set<int> ts;
+  for (uint32_t k : cpu.sites.keys) ts.insert(ref::coord_of(k, cpu.sites.grid).t);
+  EXPECT_EQ(ts.size(), 5u);
+}
+
+TEST_F(VoxelizeTest, EdgeCases) {
+  VoxelSpec spec;
+  spec.frames = 2;
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = INFINITY;
+  const std::vector<std::vector<float>> cases = {
+      {},                                                   // empty
+      {1.0f, 2.0f, 0.5f},                                   // one point
+      {1.01f, 1.01f, 0.01f, 1.02f, 1.03f, 0.02f, 1.05f, 1.1f, 0.1f, 1.01f, 1.01f, 0.01f},  // one voxel, a duplicate
+      {nan, 0, 0, 0, nan, 0, 0, 0, nan, 1, 1, 1},           // NaN in each coordinate, then a good point
+      {100, 0, 0, 0, -100, 0, 0, 0, 9, inf, 0, 0, -inf, 0, 0},  // all out of range
+      {-51.2f, -51.2f, -3.2f, 51.2f, 0, 0, std::nextafter(51.2f, 0.0f), std::nextafter(51.2f, 0.0f),
+       std::nextafter(3.2f, 0.0f)},                         // the grid's borders
+  };
+  for (size_t c = 0; c < cases.size(); ++c) {
+    const FramePoints f[2] = {{cases[c], Transform::identity(), 0}, {cases[c], Transform::identity(), 1}};
+    const auto cpu = ref::voxelize(f, spec);
+    SCOPED_TRACE("case " + std::to_string(c));
+    expect_same(run_gpu(f, spec), cpu);
+  }
+  // Expectations that pin the reference itself.
+  const FramePoints one{cases[2], Transform::identity(), 0};
+  const auto v = ref::voxelize({&one, 1}, spec);
+  ASSERT_EQ(v.sites.size(), 1u);
+  EXPECT_EQ(v.site_points(0), 4u);
+  const FramePoints border{cases[5], Transform::identity(), 0};
+  const auto b = ref::voxelize({&border, 1}, spec);
+  EXPECT_EQ(b.point_site[0], 0) << "the range minimum is inside";
+  EXPECT_EQ(b.point_site[1], -1) << "x = max is outside (cell 512)";
+  EXPECT_EQ(b.sites.coord(1), (ref::Coord{511, 511, 31, 0})) << "just below max is the last cell";
+}
+
+TEST_F(VoxelizeTest, SegmentMeanOfPointFeatures) {
+  VoxelSpec spec;
+  auto pts = random_points(20000, 5, 1.0f);  // dense: several points per voxel
+  const FramePoints frame{pts, Transform::identity(), 0};
+  const auto cpu = ref::voxelize({&frame, 1}, spec);
+  const ref::RowMatrix feats = test::random_rows(20000, 16, 9);
+  const ref::RowMatrix expect = ref::segment_mean(feats, cpu);
+
+  vk::Sequence seq(ctx());
+  const auto d = ops::voxelize(seq, {&frame, 1}, spec);
+  auto fbuf = test::upload_rows(ctx(), feats);
+  vk::Buffer means(ctx(), uint64_t(d.n_sites) * 16 * 4);
+  ops::segment_mean(seq, d, *fbuf, 16, means);
+  seq.run();
+  const auto got = test::download_rows(means, d.n_sites, 16);
+  EXPECT_LE(test::relative_error(got, expect), 1e-6);
+  EXPECT_LT(cpu.sites.size(), 20000u / 2) << "the test wants several points per voxel";
+}
+
+TEST_F(VoxelizeTest, DeterministicRunToRun) {
+  VoxelSpec spec;
+  spec.frames = 2;
+  auto a = random_points(30000, 21), b = random_points(30000, 22);
+  const FramePoints f[2] = {{a, yaw_transform(0.2, 1, 2, 0), 0}, {b, Transform::identity(), 1}};
+  const auto first = run_gpu(f, spec), second = run_gpu(f, spec);
+  EXPECT_EQ(first.sites.keys, second.sites.keys);
+  EXPECT_EQ(first.point_site, second.point_site);
+  EXPECT_EQ(std::memcmp(first.site_mean.data(), second.site_mean.data(), first.site_mean.size() * 4), 0);
+  const auto c1 = ref::voxelize(f, spec), c2 = ref::voxelize(f, spec);
+  EXPECT_EQ(std::memcmp(c1.site_mean.data(), c2.site_mean.data(), c1.site_mean.size() * 4), 0);
+}
+
+TEST_F(VoxelizeTest, BadInputIsRefused) {
+  VoxelSpec spec;
+  std::vector<float> bad = {1, 2};  // not a multiple of 3
+  const FramePoints f{bad, Transform::identity(), 0};
+  vk::Sequence seq(ctx());
+  EXPECT_THROW(ops::voxelize(seq, {&f, 1}, spec), Error);
+  EXPECT_THROW(ref::voxelize({&f, 1}, spec), Error);
+  std::vector<float> ok = {1, 2, 3};
+  const FramePoints late{ok, Transform::identity(), 3};  // t beyond the grid's single frame
+  EXPECT_THROW(ops::voxelize(seq, {&late, 1}, spec), Error);
+}
+
+}  // namespace
+}  // namespace flow4d
