@@ -8,6 +8,8 @@ add_executable(flow4d_tests
   sparse_util.cpp
   primitives_test.cpp
   voxelize_test.cpp
+  kernel_map_test.cpp
+  sparse_conv_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_tests PRIVATE flow4d GTest::gtest GTest::gtest_main)

@@ -40,7 +40,7 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
   const uint32_t capacity = sort_capacity(n);
   vk::Buffer& pairs = seq.scratch(uint64_t(capacity) * 8);
   vk::Buffer& starts = seq.scratch(uint64_t(n + 1) * 4);
-  vk::Buffer& count = seq.scratch(4);
+  vk::Buffer count(ctx, 4);  // read after run(), which releases scratch buffers
   d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(n) * 4);
   d.parent = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
   d.offset = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);

@@ -62,7 +62,8 @@ class Sequence {
   void copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset = 0, uint64_t dst_offset = 0);
   void fill(Buffer& dst, uint32_t value, uint64_t bytes = VK_WHOLE_SIZE, uint64_t offset = 0);
 
-  // A temporary buffer that lives until the end of the next run(): ops use it for intermediates.
+  // A temporary buffer that lives until the end of the next run(): ops use it for intermediates. It is
+  // gone once run() returns, so anything the host reads afterwards must be a Buffer of its own.
   Buffer& scratch(uint64_t bytes);
 
   // Submits what was recorded and waits; the Sequence can then record again. Timings of successive

@@ -1,0 +1,230 @@
+// Hash table, site sets and kernel maps: the CPU reference against brute force on tiny grids (the
+// semantics of flow4d-model.md §4), and the GPU against the CPU, identical, from 0 sites to tens of
+// thousands, uniform and LiDAR-like.
+#include <gtest/gtest.h>
+
+#include <random>
+#include <unordered_map>
+
+#include "flow4d/error.h"
+#include "host_ref/kernel_map.h"
+#include "ops/hash_table.h"
+#include "sparse/site_set.h"
+#include "tests/gpu_test.h"
+#include "tests/sparse_util.h"
+
+namespace flow4d {
+namespace {
+
+using ref::Coord;
+using ref::Grid;
+using ref::KernelShape;
+
+// Brute force: the input row whose coordinate equals `c`, by scanning every site.
+int32_t find_site(const ref::SiteSet& s, const Coord& c) {
+  for (size_t i = 0; i < s.size(); ++i)
+    if (s.coord(i) == c) return int32_t(i);
+  return -1;
+}
+
+TEST(KernelMapRefTest, SubmanifoldMatchesBruteForce) {
+  const Grid g{6, 5, 4, 3};
+  const auto sites = ref::site_set_from_coords(test::random_coords(g, 150, 1), g);
+  for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
+                              KernelShape{{3, 3, 3, 3}}, KernelShape{{3, 1, 3, 1}}}) {
+    const auto m = ref::submanifold_map(sites, k);
+    ASSERT_EQ(m.K, uint32_t(k.volume()));
+    for (uint32_t o = 0; o < sites.size(); ++o) {
+      const Coord c = sites.coord(o);
+      uint32_t idx = 0;
+      // Offsets row-major over (x, y, z, t), t fastest: k = ((rx * ky + ry) * kz + rz) * kt + rt.
+      for (int rx = 0; rx < k.k[0]; ++rx)
+        for (int ry = 0; ry < k.k[1]; ++ry)
+          for (int rz = 0; rz < k.k[2]; ++rz)
+            for (int rt = 0; rt < k.k[3]; ++rt, ++idx) {
+              const Coord n{c.x + rx - k.k[0] / 2, c.y + ry - k.k[1] / 2, c.z + rz - k.k[2] / 2, c.t + rt - k.k[3] / 2};
+              ASSERT_EQ(m.at(o, idx), find_site(sites, n)) << k.str() << " o=" << o << " k=" << idx;
+            }
+    }
+  }
+  // The centre offset of a submanifold map is the site itself: (3,3,3,1) -> k = 13, (1,1,1,3) -> k = 1.
+  const auto m = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+  for (uint32_t o = 0; o < sites.size(); ++o) EXPECT_EQ(m.at(o, 13), int32_t(o));
+  EXPECT_THROW(ref::submanifold_map(sites, {{2, 3, 3, 1}}), Error);
+}
+
+TEST(KernelMapRefTest, DownsampleAndInverseMatchBruteForce) {
+  const Grid g{9, 8, 5, 3};  // odd sizes: the last x and z planes lie beyond a (2,2,2,1) output grid
+  const auto sites = ref::site_set_from_coords(test::random_coords(g, 200, 2), g);
+  for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}}) {
+    const auto d = ref::downsample(sites, s);
+    EXPECT_EQ(d.out.grid, (Grid{(9 - 2) / 2 + 1, 4, s.k[2] == 2 ? 2u : 5u, 3}));
+    // Output sites: every cell of the output grid that some input falls into, in key order.
+    std::vector<uint32_t> expect_keys;
+    for (uint32_t key = 0; key < d.out.grid.volume(); ++key) {
+      const Coord o = ref::coord_of(key, d.out.grid);
+      bool any = false;
+      for (size_t i = 0; i < sites.size(); ++i) {
+        const Coord c = sites.coord(i);
+        any |= c.x / s.k[0] == o.x && c.y / s.k[1] == o.y && c.z / s.k[2] == o.z && c.t / s.k[3] == o.t;
+      }
+      if (any) expect_keys.push_back(key);
+    }
+    EXPECT_EQ(d.out.keys, expect_keys);
+    ASSERT_EQ(d.map.K, uint32_t(s.volume()));
+    for (uint32_t o = 0; o < d.out.size(); ++o) {
+      const Coord oc = d.out.coord(o);
+      for (uint32_t k = 0; k < d.map.K; ++k) {
+        // k = ((rx * sy + ry) * sz + rz) * st + rt reads input o * s + r.
+        const Coord r = ref::offset_of(int32_t(k), s);
+        const Coord in{oc.x * s.k[0] + r.x, oc.y * s.k[1] + r.y, oc.z * s.k[2] + r.z, oc.t * s.k[3] + r.t};
+        EXPECT_EQ(d.map.at(o, k), find_site(sites, in)) << s.str();
+      }
+    }
+    const auto inv = ref::inverse_map(d);
+    ASSERT_EQ(inv.n_out, sites.size());
+    for (uint32_t i = 0; i < sites.size(); ++i) {
+      const Coord c = sites.coord(i);
+      const bool kept = d.out.grid.contains({c.x / s.k[0], c.y / s.k[1], c.z / s.k[2], c.t / s.k[3]});
+      const int32_t r = ((c.x % s.k[0] * s.k[1] + c.y % s.k[1]) * s.k[2] + c.z % s.k[2]) * s.k[3] + c.t % s.k[3];
+      for (uint32_t k = 0; k < inv.K; ++k) {
+        const int32_t want = kept && int32_t(k) == r ? d.parent[i] : -1;
+        EXPECT_EQ(inv.at(i, k), want);
+      }
+      if (kept) EXPECT_EQ(d.map.at(d.parent[i], r), int32_t(i)) << "pooling and inverse are transposes";
+    }
+  }
+}
+
+class SparseGpuTest : public test::GpuTest {
+ protected:
+  std::unique_ptr<sparse::SiteSet> upload_sites(const ref::SiteSet& s) {
+    auto keys = std::shared_ptr<vk::Buffer>(test::upload_vector(ctx(), s.keys));
+    return std::make_unique<sparse::SiteSet>(s.grid, uint32_t(s.size()), keys);
+  }
+};
+
+TEST_F(SparseGpuTest, HashTableMatchesAMap) {
+  std::mt19937 rng(4);
+  for (uint32_t n : {0u, 1u, 1000u, 200000u}) {
+    std::vector<uint32_t> keys(n);
+    for (auto& k : keys) k = rng() % (4 * n + 10);  // duplicates on purpose
+    if (n > 2) keys[1] = 0xFFFFFFFFu;               // NO_KEY entries are skipped
+    std::unordered_map<uint32_t, int32_t> expect;
+    for (uint32_t i = 0; i < n; ++i)
+      if (keys[i] != 0xFFFFFFFFu && !expect.count(keys[i])) expect[keys[i]] = int32_t(i);
+    std::vector<uint32_t> queries;
+    for (uint32_t i = 0; i < 2 * n + 5; ++i) queries.push_back(i % 3 == 0 && n ? keys[rng() % n] : rng() % (8 * n + 20));
+    queries.push_back(0xFFFFFFFFu);
+    auto kb = test::upload_vector(ctx(), keys);
+    auto qb = test::upload_vector(ctx(), queries);
+    vk::Buffer rows(ctx(), queries.size() * 4);
+    vk::Sequence seq(ctx());
+    const ops::HashTable table = ops::build_hash(seq, *kb, n);
+    ops::query_hash(seq, table, *qb, uint32_t(queries.size()), rows);
+    seq.run();
+    EXPECT_GE(table.capacity, 2 * n);
+    EXPECT_EQ(table.capacity & (table.capacity - 1), 0u);
+    const auto got = rows.download_as<int32_t>(queries.size());
+    for (size_t i = 0; i < queries.size(); ++i) {
+      auto it = expect.find(queries[i]);
+      ASSERT_EQ(got[i], it == expect.end() ? -1 : it->second) << "n = " << n << " query " << queries[i];
+    }
+  }
+}
+
+TEST_F(SparseGpuTest, SiteSetFromCoordsIsCanonical) {
+  const Grid g{64, 64, 8, 5};
+  auto coords = test::random_coords(g, 5000, 5);
+  coords.insert(coords.end(), coords.begin(), coords.begin() + 100);  // duplicates collapse
+  coords.push_back({63, 63, 7, 4});                                      // grid corners are inside
+  coords.push_back({0, 0, 0, 0});
+  vk::Sequence seq(ctx());
+  const auto gpu = sparse::SiteSet::from_coords(seq, coords, g);
+  const auto cpu = ref::site_set_from_coords(coords, g);
+  EXPECT_EQ(gpu->download_keys(), cpu.keys);
+  EXPECT_EQ(sparse::SiteSet::from_coords(seq, std::vector<Coord>{}, g)->size(), 0u);
+
+  coords.push_back({64, 0, 0, 0});
+  coords.push_back({0, -1, 0, 0});
+  try {
+    sparse::SiteSet::from_coords(seq, coords, g);
+    ADD_FAILURE() << "a coordinate outside the grid was accepted";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("2 site coordinate(s) outside the grid"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("(64, 0, 0, 0)"), std::string::npos) << msg;
+  }
+  EXPECT_THROW(ref::site_set_from_coords(coords, g), Error);
+}
+
+void expect_map_eq(const ops::DeviceKernelMap& gpu, const ref::KernelMap& cpu, const std::string& what) {
+  ASSERT_EQ(gpu.n_out, cpu.n_out) << what;
+  ASSERT_EQ(gpu.K, cpu.K) << what;
+  EXPECT_EQ(gpu.table->download_as<int32_t>(cpu.table.size()), cpu.table) << what;
+}
+
+TEST_F(SparseGpuTest, SubmanifoldMapsMatchTheReference) {
+  const Grid g{128, 128, 16, 5};
+  std::vector<std::vector<Coord>> site_lists = {{}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6),
+                                                test::surface_coords(g, 20000, 7)};
+  site_lists.push_back({{0, 0, 0, 0}, {127, 127, 15, 4}, {127, 0, 15, 0}, {126, 127, 15, 4}, {127, 127, 14, 3}});
+  for (size_t l = 0; l < site_lists.size(); ++l) {
+    const auto cpu_sites = ref::site_set_from_coords(site_lists[l], g);
+    auto gpu_sites = upload_sites(cpu_sites);
+    vk::Sequence seq(ctx());
+    for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
+                                KernelShape{{3, 3, 3, 3}}}) {
+      const auto& gm = gpu_sites->submanifold(seq, k);
+      seq.run();
+      expect_map_eq(gm, ref::submanifold_map(cpu_sites, k), "list " + std::to_string(l) + " kernel " + k.str());
+    }
+  }
+}
+
+TEST_F(SparseGpuTest, DownsampleAndInverseMatchTheReference) {
+  const Grid g{128, 128, 16, 5};
+  const std::vector<std::vector<Coord>> site_lists = {{}, {{127, 127, 15, 4}}, test::random_coords(g, 20000, 8),
+                                                      test::surface_coords(g, 30000, 9)};
+  for (size_t l = 0; l < site_lists.size(); ++l) {
+    const auto cpu_sites = ref::site_set_from_coords(site_lists[l], g);
+    auto gpu_sites = upload_sites(cpu_sites);
+    for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}}) {
+      const std::string what = "list " + std::to_string(l) + " stride " + s.str();
+      const auto cpu = ref::downsample(cpu_sites, s);
+      vk::Sequence seq(ctx());
+      const auto& gd = gpu_sites->downsample(seq, s);
+      const auto& ginv = gpu_sites->inverse(seq, s);
+      seq.run();
+      EXPECT_EQ(gd.out_grid, cpu.out.grid) << what;
+      ASSERT_EQ(gd.n_out, cpu.out.size()) << what;
+      EXPECT_EQ(gpu_sites->coarser(seq, s).download_keys(), cpu.out.keys) << what;
+      EXPECT_EQ(gd.parent->download_as<int32_t>(cpu.parent.size()), cpu.parent) << what;
+      EXPECT_EQ(gd.offset->download_as<int32_t>(cpu.offset.size()), cpu.offset) << what;
+      expect_map_eq(gd.map, cpu.map, what + " pooling map");
+      expect_map_eq(ginv, ref::inverse_map(cpu), what + " inverse map");
+    }
+  }
+}
+
+TEST_F(SparseGpuTest, MapsAreBuiltOncePerSiteSet) {
+  const Grid g{64, 64, 8, 5};
+  const auto cpu_sites = ref::site_set_from_coords(test::random_coords(g, 3000, 10), g);
+  auto s = upload_sites(cpu_sites);
+  vk::Sequence seq(ctx());
+  const auto* a = &s->submanifold(seq, {{3, 3, 3, 1}});
+  const auto* b = &s->submanifold(seq, {{1, 1, 1, 3}});
+  EXPECT_EQ(s->builds(), 3);  // the hash table and two maps
+  EXPECT_EQ(&s->submanifold(seq, {{3, 3, 3, 1}}), a);
+  EXPECT_EQ(&s->submanifold(seq, {{1, 1, 1, 3}}), b);
+  const auto* pool = &s->downsample(seq, {{2, 2, 2, 1}});
+  const auto* inv = &s->inverse(seq, {{2, 2, 2, 1}});  // served by the same pooling
+  EXPECT_EQ(&s->downsample(seq, {{2, 2, 2, 1}}), pool);
+  EXPECT_EQ(&s->inverse(seq, {{2, 2, 2, 1}}), inv);
+  EXPECT_EQ(s->builds(), 5);
+  seq.run();
+  EXPECT_THROW(s->submanifold(seq, {{2, 2, 2, 1}}), Error);
+}
+
+}  // namespace
+}  // namespace flow4d
