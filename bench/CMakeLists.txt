@@ -3,6 +3,8 @@ find_package(benchmark REQUIRED)
 add_executable(flow4d_bench
   bench_main.cpp
   runtime_bench.cpp
+  scene.cpp
+  sparse_bench.cpp
 )
 target_include_directories(flow4d_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_bench PRIVATE flow4d benchmark::benchmark)

@@ -10,3 +10,6 @@ add_library(flow4d_host_ref STATIC
 )
 target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(flow4d_host_ref PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+# Convolutions are compared with a tolerance, not bit for bit, so they may fuse multiply-adds (the global
+# -ffp-contract=off exists for warping and voxel assignment).
+set_source_files_properties(sparse_conv.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast")

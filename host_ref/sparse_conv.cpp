@@ -10,39 +10,92 @@ void apply_epilogue(RowMatrix& y, const Epilogue& epi) {
   if (epi.act == Activation::LeakyReLU) y = y.unaryExpr([s = epi.slope](float v) { return v >= 0 ? v : v * s; });
 }
 
+namespace {
+
+// y[o] += x[map(o, k)] . W[k] for the rows of one block, offsets in order.
+template <int CIN, int COUT>
+void accumulate_pairs(const KernelMap& m, const RowMatrix& x, const ConvWeights& w, Eigen::Index first,
+                      Eigen::Index rows, RowMatrix& y) {
+  using RowOut = Eigen::Matrix<float, 1, COUT>;
+  static_assert(CIN % 4 == 0);
+  for (Eigen::Index o = first; o < first + rows; ++o) {
+    // Four partial sums over interleaved input channels: one chain of dependent adds would leave the
+    // core waiting on each add's latency.
+    RowOut acc[4] = {y.row(o), RowOut::Zero(), RowOut::Zero(), RowOut::Zero()};
+    for (uint32_t k = 0; k < m.K; ++k) {
+      const int32_t i = m.at(uint32_t(o), k);
+      if (i < 0) continue;
+      const float* xi = x.row(i).data();
+      const float* wk = w.w.data() + size_t(k) * CIN * COUT;
+      for (int ci = 0; ci < CIN; ci += 4)
+        for (int j = 0; j < 4; ++j) acc[j] += xi[ci + j] * Eigen::Map<const RowOut>(wk + (ci + j) * COUT);
+    }
+    y.row(o) = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+  }
+}
+
+}  // namespace
+
 RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
   const uint32_t cout = terms[0].w->cout;
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
-  RowMatrix y = RowMatrix::Zero(n_out, cout);
-  RowMatrix gathered, product;
   for (const ConvTerm& t : terms) {
     const ConvWeights& w = *t.w;
     if (w.cout != cout) throw Error("sparse_conv: inputs disagree on output channels");
     if (uint32_t(t.x->cols()) != w.cin) throw Error("sparse_conv: input has " + std::to_string(t.x->cols()) +
                                                     " channels, weights expect " + std::to_string(w.cin));
-    if (!t.map) {  // identity map: a plain GEMM
-      if (t.x->rows() != n_out || w.K != 1) throw Error("sparse_conv: identity term with mismatched rows or K");
-      y.noalias() += *t.x * w.w;
-      continue;
+    if (!t.map && (t.x->rows() != n_out || w.K != 1)) throw Error("sparse_conv: identity term with mismatched rows or K");
+    if (t.map && (t.map->n_out != n_out || t.map->K != w.K)) throw Error("sparse_conv: kernel map does not match weights or outputs");
+    if (t.map) {
+      const int32_t* table = t.map->table.data();
+      const int64_t entries = int64_t(t.map->table.size()), rows_in = t.x->rows();
+      int64_t bad = 0;
+#pragma omp parallel for reduction(+ : bad)
+      for (int64_t e = 0; e < entries; ++e) bad += table[e] >= rows_in;
+      if (bad) throw Error("sparse_conv: kernel map points past the input rows");
     }
-    const KernelMap& m = *t.map;
-    if (m.n_out != n_out || m.K != w.K) throw Error("sparse_conv: kernel map does not match weights or outputs");
-    std::vector<uint32_t> outs;
-    for (uint32_t k = 0; k < m.K; ++k) {
-      // Gather the rows that have a neighbour through offset k, multiply once, scatter-add back.
-      outs.clear();
-      for (uint32_t o = 0; o < m.n_out; ++o)
-        if (m.at(o, k) >= 0) outs.push_back(o);
-      if (outs.empty()) continue;
-      gathered.resize(outs.size(), w.cin);
-      for (size_t r = 0; r < outs.size(); ++r) {
-        const int32_t i = m.at(outs[r], k);
-        if (i >= t.x->rows()) throw Error("sparse_conv: kernel map points past the input rows");
-        gathered.row(r) = t.x->row(i);
+  }
+  RowMatrix y = RowMatrix::Zero(n_out, cout);
+  // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
+  // blocks are independent, so they run in parallel and the result does not depend on the thread count.
+  constexpr Eigen::Index kBlock = 1024;
+  const Eigen::Index blocks = (n_out + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(dynamic)
+  for (Eigen::Index b = 0; b < blocks; ++b) {
+    const Eigen::Index first = b * kBlock, rows = std::min(kBlock, n_out - first);
+    auto y_block = y.middleRows(first, rows);
+    RowMatrix gathered, product;
+    std::vector<Eigen::Index> outs;
+    for (const ConvTerm& t : terms) {
+      const ConvWeights& w = *t.w;
+      if (!t.map) {  // identity map: a plain GEMM
+        y_block.noalias() += t.x->middleRows(first, rows) * w.w;
+        continue;
       }
-      product.noalias() = gathered * w.w.middleRows(size_t(k) * w.cin, w.cin);
-      for (size_t r = 0; r < outs.size(); ++r) y.row(outs[r]) += product.row(r);
+      const KernelMap& m = *t.map;
+      // Where per-offset GEMMs would be small (16 input channels, or pooling / inverse maps in which a
+      // row has only a few of its K neighbours), each (row, offset) pair is one fixed-size vector-matrix
+      // product instead, which the compiler keeps in registers.
+      if (w.cin == 16 || m.K <= 8) {
+        const auto shape = std::make_pair(w.cin, w.cout);
+        if (shape == std::make_pair(16u, 16u)) { accumulate_pairs<16, 16>(m, *t.x, w, first, rows, y); continue; }
+        if (shape == std::make_pair(16u, 32u)) { accumulate_pairs<16, 32>(m, *t.x, w, first, rows, y); continue; }
+        if (shape == std::make_pair(32u, 32u)) { accumulate_pairs<32, 32>(m, *t.x, w, first, rows, y); continue; }
+        if (shape == std::make_pair(64u, 32u)) { accumulate_pairs<64, 32>(m, *t.x, w, first, rows, y); continue; }
+        if (shape == std::make_pair(64u, 64u)) { accumulate_pairs<64, 64>(m, *t.x, w, first, rows, y); continue; }
+      }
+      for (uint32_t k = 0; k < m.K; ++k) {
+        // Gather the rows that have a neighbour through offset k, multiply once, scatter-add back.
+        outs.clear();
+        for (Eigen::Index o = first; o < first + rows; ++o)
+          if (m.at(uint32_t(o), k) >= 0) outs.push_back(o);
+        if (outs.empty()) continue;
+        gathered.resize(Eigen::Index(outs.size()), w.cin);
+        for (size_t r = 0; r < outs.size(); ++r) gathered.row(Eigen::Index(r)) = t.x->row(m.at(uint32_t(outs[r]), k));
+        product.noalias() = gathered * w.w.middleRows(Eigen::Index(k) * w.cin, w.cin);
+        for (size_t r = 0; r < outs.size(); ++r) y.row(outs[r]) += product.row(Eigen::Index(r));
+      }
     }
   }
   apply_epilogue(y, epi);

@@ -258,6 +258,21 @@ TEST_F(SparseConvTest, EmptyAndSingleSite) {
   }
 }
 
+// The upper end of the site counts: 400 k sites at 64 channels is ~100 MiB per tensor, just inside
+// lavapipe's 128 MiB binding limit; a temporal map keeps the test quick.
+TEST_F(SparseConvTest, FourHundredThousandSites) {
+  const Grid g{512, 512, 32, 5};
+  const auto cpu_sites = ref::site_set_from_coords(test::random_coords(g, 400000, 60), g);
+  auto sites = upload_sites(cpu_sites);
+  vk::Sequence seq(ctx());
+  const auto& gm = sites->submanifold(seq, {{1, 1, 1, 3}});
+  seq.run();
+  const auto m = ref::submanifold_map(cpu_sites, {{1, 1, 1, 3}});
+  EXPECT_EQ(gm.table->download_as<int32_t>(m.table.size()), m.table);
+  auto [gpu, cpu] = both({test::random_rows(400000, 64, 61)}, {&m}, {&gm}, {test::random_weights(3, 64, 64, 62)}, 400000, {});
+  EXPECT_LE(test::relative_error(gpu, cpu), kTolerance);
+}
+
 TEST_F(SparseConvTest, DeterministicRunToRun) {
   const Grid g{64, 64, 8, 5};
   const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 5000, 40), g);

@@ -1,0 +1,278 @@
+// The sparse engine on an Argoverse-scale LiDAR-like input (5 sweeps, ~100 k points each, ~300 k level-1
+// sites): voxelization, hash build, each kernel-map type and the conv at Flow4D's shapes, on Vulkan (GPU
+// time from timestamps) and on the CPU reference. GFLOP/s count real (input, output) pairs only.
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <unordered_map>
+
+#include "bench/bench_context.h"
+#include "bench/scene.h"
+#include "host_ref/kernel_map.h"
+#include "host_ref/sparse_conv.h"
+#include "ops/hash_table.h"
+#include "ops/kernel_map.h"
+#include "ops/sparse_conv.h"
+#include "ops/voxelize.h"
+#include "sparse/site_set.h"
+
+namespace flow4d::bench {
+namespace {
+
+// Argoverse-scale sweeps (5 x ~94 k points) for voxelization; a denser 5 x ~280 k-point scene whose ~280 k
+// level-1 sites are the stress case for maps and convs (the real AV2 sample has ~21 k voxels per sweep
+// after ground removal, so ~105 k for five).
+const Scene& sweeps() {
+  static const Scene s = lidar_scene(5, 100000, 7);
+  return s;
+}
+const std::vector<ref::SiteSet>& levels() {
+  static const std::vector<ref::SiteSet> l = scene_levels(lidar_scene(5, 300000, 7));
+  return l;
+}
+
+std::vector<ref::FramePoints> frame_inputs() {
+  std::vector<ref::FramePoints> f;
+  for (size_t t = 0; t < sweeps().frames.size(); ++t) f.push_back({sweeps().frames[t], ref::Transform::identity(), uint32_t(t)});
+  return f;
+}
+
+uint64_t gpu_ns(const vk::Sequence& seq) {
+  uint64_t ns = 0;
+  for (const auto& t : seq.timings()) ns += t.ns();
+  return ns;
+}
+
+std::shared_ptr<vk::Buffer> upload_keys(const ref::SiteSet& s) {
+  auto b = std::make_shared<vk::Buffer>(context(), s.size() * 4);
+  b->upload(s.keys);
+  return b;
+}
+
+ref::RowMatrix random_rows(Eigen::Index n, Eigen::Index c) { return ref::RowMatrix::Random(n, c); }
+
+void BM_VoxelizeVulkan(benchmark::State& state) {
+  const auto frames = frame_inputs();
+  size_t points = 0;
+  for (const auto& f : frames) points += f.xyz.size() / 3;
+  for (auto _ : state) {
+    vk::Sequence seq(context());
+    const auto v = ops::voxelize(seq, frames, sweeps().spec);
+    state.SetIterationTime(gpu_ns(seq) * 1e-9);
+    state.counters["sites"] = v.n_sites;
+  }
+  state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_VoxelizeVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void BM_VoxelizeCpu(benchmark::State& state) {
+  const auto frames = frame_inputs();
+  size_t points = 0;
+  for (const auto& f : frames) points += f.xyz.size() / 3;
+  for (auto _ : state) benchmark::DoNotOptimize(ref::voxelize(frames, sweeps().spec));
+  state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_VoxelizeCpu)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void BM_HashBuildVulkan(benchmark::State& state) {
+  const ref::SiteSet& s = levels()[0];
+  auto keys = upload_keys(s);
+  for (auto _ : state) {
+    vk::Sequence seq(context());
+    auto table = ops::build_hash(seq, *keys, uint32_t(s.size()));
+    seq.run();
+    state.SetIterationTime(gpu_ns(seq) * 1e-9);
+  }
+  state.counters["sites/s"] = benchmark::Counter(double(s.size()) * state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_HashBuildVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(5);
+
+void BM_HashBuildCpu(benchmark::State& state) {
+  const ref::SiteSet& s = levels()[0];
+  for (auto _ : state) {
+    std::unordered_map<uint32_t, int32_t> m;
+    m.reserve(s.size() * 2);
+    for (size_t i = 0; i < s.size(); ++i) m.emplace(s.keys[i], int32_t(i));
+    benchmark::DoNotOptimize(m);
+  }
+  state.counters["sites/s"] = benchmark::Counter(double(s.size()) * state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_HashBuildCpu)->Unit(benchmark::kMillisecond)->Iterations(5);
+
+// Map kinds: 0 submanifold (3,3,3,1), 1 submanifold (1,1,1,3), 2 submanifold (3,3,3,3), 3 pooling (2,2,2,1),
+// 4 pooling (2,2,1,1), 5 inverse (2,2,2,1). Level from the second argument.
+const ref::KernelShape kKernels[] = {{{3, 3, 3, 1}}, {{1, 1, 1, 3}}, {{3, 3, 3, 3}}, {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
+
+void BM_KernelMapVulkan(benchmark::State& state) {
+  const int kind = int(state.range(0));
+  const ref::SiteSet& s = levels()[state.range(1)];
+  for (auto _ : state) {
+    sparse::SiteSet sites(s.grid, uint32_t(s.size()), upload_keys(s));
+    vk::Sequence seq(context());
+    if (kind <= 2) {
+      sites.hash(seq);
+      seq.run();
+      seq.clear_timings();  // the hash build is measured on its own
+      sites.submanifold(seq, kKernels[kind]);
+    } else if (kind <= 4) {
+      sites.downsample(seq, kKernels[kind]);
+    } else {
+      sites.downsample(seq, kKernels[kind]);
+      seq.run();
+      seq.clear_timings();
+      sites.inverse(seq, kKernels[kind]);
+    }
+    seq.run();
+    state.SetIterationTime(gpu_ns(seq) * 1e-9);
+  }
+  state.SetLabel(kKernels[kind].str() + (kind <= 2 ? " submanifold" : kind <= 4 ? " pooling" : " inverse"));
+  state.counters["sites/s"] = benchmark::Counter(double(s.size()) * state.iterations(), benchmark::Counter::kIsRate);
+}
+
+void BM_KernelMapCpu(benchmark::State& state) {
+  const int kind = int(state.range(0));
+  const ref::SiteSet& s = levels()[state.range(1)];
+  const ref::Downsample d = ref::downsample(s, kKernels[kind]);
+  for (auto _ : state) {
+    if (kind <= 2) benchmark::DoNotOptimize(ref::submanifold_map(s, kKernels[kind]));
+    else if (kind <= 4) benchmark::DoNotOptimize(ref::downsample(s, kKernels[kind]));
+    else benchmark::DoNotOptimize(ref::inverse_map(d));
+  }
+  state.SetLabel(kKernels[kind].str() + (kind <= 2 ? " submanifold" : kind <= 4 ? " pooling" : " inverse"));
+  state.counters["sites/s"] = benchmark::Counter(double(s.size()) * state.iterations(), benchmark::Counter::kIsRate);
+}
+
+void MapArgs(benchmark::internal::Benchmark* b) {
+  for (int kind = 0; kind < 6; ++kind) b->Args({kind, 0});
+  b->Args({0, 2});
+}
+BENCHMARK(BM_KernelMapVulkan)->Apply(MapArgs)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_KernelMapCpu)->Apply(MapArgs)->Unit(benchmark::kMillisecond)->Iterations(2);
+
+// Conv configurations: (level, cin, cout, kernel kind as above; 6 = identity 1x1x1x1).
+struct ConvCase {
+  const ref::SiteSet* sites;
+  ref::KernelMap map;  // empty for identity
+  bool identity;
+  uint32_t n_out;
+};
+ConvCase conv_case(int level, int kind) {
+  ConvCase c{&levels()[level], {}, kind == 6, uint32_t(levels()[level].size())};
+  if (kind <= 2) c.map = ref::submanifold_map(levels()[level], kKernels[kind]);
+  else if (kind <= 4) c.map = ref::downsample(levels()[level], kKernels[kind]).map;
+  else if (kind == 5) c.map = ref::inverse_map(ref::downsample(levels()[level], kKernels[kind]));
+  if (!c.identity) c.n_out = c.map.n_out;
+  return c;
+}
+
+uint64_t case_flops(const ConvCase& c, uint32_t cin, uint32_t cout) {
+  return c.identity ? 2ull * c.n_out * cin * cout : ops::conv_flops(c.map, cin, cout);
+}
+
+void BM_ConvVulkan(benchmark::State& state) {
+  const int level = int(state.range(0)), kind = int(state.range(3));
+  const uint32_t cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
+  const ConvCase c = conv_case(level, kind);
+  const uint32_t K = c.identity ? 1 : c.map.K;
+  const uint32_t n_in = kind == 5 ? uint32_t(levels()[level].size()) : uint32_t(c.sites->size());  // inverse reads the coarse level
+  const uint32_t rows_in = kind == 5 ? uint32_t(ref::downsample(levels()[level], kKernels[5]).out.size()) : n_in;
+  const ref::RowMatrix x = random_rows(rows_in, cin), w = random_rows(K * cin, cout);
+  vk::Buffer xb(context(), x.size() * 4ull), wb(context(), w.size() * 4ull), y(context(), uint64_t(c.n_out) * cout * 4);
+  xb.upload(x.data(), x.size() * 4ull);
+  wb.upload(w.data(), w.size() * 4ull);
+  ops::DeviceKernelMap map;
+  if (!c.identity) {
+    map.n_out = c.map.n_out;
+    map.K = c.map.K;
+    map.table = std::make_unique<vk::Buffer>(context(), c.map.table.size() * 4);
+    map.table->upload(c.map.table);
+  }
+  const ops::ConvTerm term{&xb, cin, c.identity ? nullptr : &map, &wb};
+  vk::Sequence seq(context());
+  ops::sparse_conv(seq, {&term, 1}, c.n_out, cout, {}, y);  // warm-up: pipeline compilation
+  seq.run();
+  seq.clear_timings();
+  for (auto _ : state) {
+    ops::sparse_conv(seq, {&term, 1}, c.n_out, cout, {}, y);
+    seq.run();
+    state.SetIterationTime(gpu_ns(seq) * 1e-9);
+    seq.clear_timings();
+  }
+  const uint64_t flops = case_flops(c, cin, cout);
+  state.counters["GFLOP/s"] = benchmark::Counter(double(flops) * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["sites/s"] = benchmark::Counter(double(c.n_out) * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["GFLOP"] = double(flops) * 1e-9;
+  state.SetLabel("L" + std::to_string(level + 1) + " " + std::to_string(c.n_out) + " sites, " +
+                 (c.identity ? "1x1x1x1" : kKernels[kind].str()));
+}
+
+void BM_ConvCpu(benchmark::State& state) {
+  const int level = int(state.range(0)), kind = int(state.range(3));
+  const uint32_t cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
+  const ConvCase c = conv_case(level, kind);
+  const uint32_t rows_in = kind == 5 ? uint32_t(ref::downsample(levels()[level], kKernels[5]).out.size()) : uint32_t(c.sites->size());
+  const ref::RowMatrix x = random_rows(rows_in, cin);
+  ref::ConvWeights w(c.identity ? 1 : c.map.K, cin, cout);
+  w.w = random_rows(w.K * cin, cout);
+  const ref::ConvTerm term{&x, c.identity ? nullptr : &c.map, &w};
+  for (auto _ : state) benchmark::DoNotOptimize(ref::sparse_conv({&term, 1}));
+  const uint64_t flops = case_flops(c, cin, cout);
+  state.counters["GFLOP/s"] = benchmark::Counter(double(flops) * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["sites/s"] = benchmark::Counter(double(c.n_out) * state.iterations(), benchmark::Counter::kIsRate);
+  state.SetLabel("L" + std::to_string(level + 1) + " " + std::to_string(c.n_out) + " sites, " +
+                 (c.identity ? "1x1x1x1" : kKernels[kind].str()));
+}
+
+// Flow4D's conv shapes at the level where each occurs, plus the 64 -> 64 stress case on level 1.
+void ConvArgs(benchmark::internal::Benchmark* b) {
+  b->Args({0, 16, 16, 0})->Args({0, 16, 16, 1})->Args({0, 48, 16, 6})->Args({0, 32, 32, 3})
+      ->Args({1, 32, 32, 0})->Args({1, 96, 32, 6})->Args({2, 64, 64, 0})->Args({2, 64, 64, 1})->Args({2, 192, 64, 6})
+      ->Args({3, 64, 64, 0})->Args({3, 64, 64, 4})->Args({4, 64, 64, 0})->Args({0, 64, 32, 5})->Args({1, 128, 64, 0})
+      ->Args({0, 64, 64, 0});
+}
+BENCHMARK(BM_ConvVulkan)->Apply(ConvArgs)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ConvCpu)->Apply(ConvArgs)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// Dense GEMM baselines on the same machine: rows x cin times cin x cout. Vulkan runs the conv shader with the
+// identity map (no gather), Eigen a plain product.
+void BM_DenseGemmVulkan(benchmark::State& state) {
+  const uint32_t n = uint32_t(state.range(0)), cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
+  const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
+  vk::Buffer xb(context(), x.size() * 4ull), wb(context(), w.size() * 4ull), y(context(), uint64_t(n) * cout * 4);
+  xb.upload(x.data(), x.size() * 4ull);
+  wb.upload(w.data(), w.size() * 4ull);
+  const ops::ConvTerm term{&xb, cin, nullptr, &wb};
+  vk::Sequence seq(context());
+  ops::sparse_conv(seq, {&term, 1}, n, cout, {}, y);
+  seq.run();
+  seq.clear_timings();
+  for (auto _ : state) {
+    ops::sparse_conv(seq, {&term, 1}, n, cout, {}, y);
+    seq.run();
+    state.SetIterationTime(gpu_ns(seq) * 1e-9);
+    seq.clear_timings();
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+}
+// The first rows repeat the sparse cases' shapes (level-1 16 -> 16, level-2 32 -> 32, 64 -> 64 on levels 1
+// and 3) so each conv can be read against dense GEMM of the same shape.
+BENCHMARK(BM_DenseGemmVulkan)->Args({278217, 16, 16})->Args({78799, 32, 32})->Args({278217, 64, 64})->Args({22626, 64, 64})
+    ->Args({65536, 64, 64})->Args({32768, 576, 64})->Args({16384, 1728, 64})
+    ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void BM_DenseGemmEigen(benchmark::State& state) {
+  const Eigen::Index n = state.range(0), cin = state.range(1), cout = state.range(2);
+  const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
+  ref::RowMatrix y(n, cout);
+  for (auto _ : state) {
+    y.noalias() = x * w;
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_DenseGemmEigen)->Args({278217, 16, 16})->Args({78799, 32, 32})->Args({278217, 64, 64})->Args({22626, 64, 64})
+    ->Args({65536, 64, 64})->Args({32768, 576, 64})->Args({16384, 1728, 64})
+    ->UseRealTime()->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace flow4d::bench
