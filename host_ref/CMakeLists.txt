@@ -7,6 +7,8 @@ add_library(flow4d_host_ref STATIC
   voxelize.cpp
   kernel_map.cpp
   sparse_conv.cpp
+  flow4d_graph.cpp
+  flow4d_cpu.cpp
 )
 target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(flow4d_host_ref PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)

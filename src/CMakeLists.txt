@@ -1,4 +1,6 @@
 find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C)
 
 # The engine: Vulkan runtime (vk/), one host wrapper per shader family (ops/).
 add_library(flow4d STATIC
@@ -18,14 +20,22 @@ add_library(flow4d STATIC
   ops/sparse_conv.cpp
   ops/rows.cpp
   sparse/site_set.cpp
+  io/safetensors.cpp
+  io/h5log.cpp
+  model/weights.cpp
+  model/profile.cpp
+  model/flow4d_vulkan.cpp
+  model/pipeline.cpp
+  synth/lidar_scene.cpp
 )
 target_include_directories(flow4d PUBLIC ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(flow4d PUBLIC volk flow4d_shaders flow4d_host_ref Threads::Threads)
+target_link_libraries(flow4d PUBLIC volk flow4d_shaders flow4d_host_ref Threads::Threads nlohmann_json::nlohmann_json HDF5::HDF5)
 
 add_executable(flow4d_cli
   cli/main.cpp
   cli/devices_command.cpp
   cli/selftest_command.cpp
+  cli/infer_command.cpp
 )
 set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(flow4d_cli PRIVATE flow4d CLI11::CLI11)

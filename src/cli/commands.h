@@ -5,6 +5,8 @@
 #include <functional>
 #include <string>
 
+#include "model/pipeline.h"
+
 namespace flow4d::cli {
 
 struct GlobalOptions {
@@ -15,5 +17,18 @@ using Action = std::function<int()>;
 
 Action add_devices_command(CLI::App& app, const GlobalOptions& global);
 Action add_selftest_command(CLI::App& app, const GlobalOptions& global);
+Action add_infer_command(CLI::App& app, const GlobalOptions& global);
+
+struct InferOptions {
+  InferOptions();
+  std::string weights, input, output, frames, trace;
+  bool untrained = false, check = false, profile = false, force = false;
+  uint32_t seed = 1, num_frames = 0;
+  model::Backend backend = model::Backend::Vulkan;
+  double check_tolerance = 1e-4;
+  size_t max_points = 2000000;
+};
+// The body of `flow4d infer`, shared with `flow4d demo`.
+int run_infer(const InferOptions& options, const GlobalOptions& global);
 
 }  // namespace flow4d::cli

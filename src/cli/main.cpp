@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   };
   add(add_devices_command);
   add(add_selftest_command);
+  add(add_infer_command);
 
   try {
     app.parse(argc, argv);

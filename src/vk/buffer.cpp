@@ -44,10 +44,15 @@ Buffer::Buffer(Context& ctx, uint64_t bytes, bool host_visible) : ctx_(ctx), siz
                 result_name(r) + ")");
   }
   FLOW4D_VK(vkBindBufferMemory(ctx.device(), buffer_, memory_, 0));
+  if (!host_visible) {  // staging buffers are host memory, not counted
+    counted_ = req.size;
+    ctx.note_allocation(int64_t(counted_));
+  }
   if (host_visible || ctx.maps_device_memory()) FLOW4D_VK(vkMapMemory(ctx.device(), memory_, 0, VK_WHOLE_SIZE, 0, &mapped_));
 }
 
 Buffer::~Buffer() {
+  ctx_.note_allocation(-int64_t(counted_));
   if (mapped_) vkUnmapMemory(ctx_.device(), memory_);
   if (buffer_) vkDestroyBuffer(ctx_.device(), buffer_, nullptr);
   if (memory_) vkFreeMemory(ctx_.device(), memory_, nullptr);

@@ -47,6 +47,7 @@ class Buffer {
 
   Context& ctx_;
   uint64_t size_ = 0;
+  uint64_t counted_ = 0;  // bytes added to the Context's device-memory count
   VkBuffer buffer_ = VK_NULL_HANDLE;
   VkDeviceMemory memory_ = VK_NULL_HANDLE;
   void* mapped_ = nullptr;

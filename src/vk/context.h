@@ -4,6 +4,7 @@
 // (Buffer, Kernel, Sequence) is created from a Context and must be destroyed before it.
 #include <volk.h>
 
+#include <algorithm>
 #include <atomic>
 #include <map>
 #include <memory>
@@ -75,6 +76,15 @@ class Context {
 
   static void count_message(Context* self, bool error);
 
+  // Device memory held by Buffers now, and the most ever held at once (reset_peak() starts a new watch).
+  uint64_t memory_in_use() const { return memory_in_use_; }
+  uint64_t memory_peak() const { return memory_peak_; }
+  void reset_peak() { memory_peak_ = memory_in_use_; }
+  void note_allocation(int64_t bytes) {
+    memory_in_use_ += uint64_t(bytes);
+    memory_peak_ = std::max(memory_peak_, memory_in_use_);
+  }
+
  private:
   VkCommandBuffer begin_one_time();
   void end_one_time(VkCommandBuffer cb);
@@ -84,6 +94,7 @@ class Context {
   bool validation_ = false;
   bool map_device_memory_ = false;
   std::atomic<uint64_t> validation_errors_{0}, validation_warnings_{0};
+  uint64_t memory_in_use_ = 0, memory_peak_ = 0;
 
   VkInstance instance_ = VK_NULL_HANDLE;
   VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;

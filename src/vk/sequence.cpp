@@ -190,7 +190,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
     const uint32_t q = next_query();
     vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool], q % kQueriesPerPool);
   }
-  names_.push_back(name.empty() ? kernel.name() : std::move(name));
+  names_.push_back({name.empty() ? kernel.name() : std::move(name), stage_, layer_});
 }
 
 void Sequence::copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset, uint64_t dst_offset) {
@@ -255,9 +255,10 @@ void Sequence::run() {
     const uint64_t t0 = ticks[0] & mask;
     const uint64_t base = timings_.empty() ? 0 : timings_.back().end_ns;
     auto ns = [&](uint64_t t) { return base + uint64_t(double((t & mask) - t0) * period); };
-    for (size_t i = 0; i < names_.size(); ++i) timings_.push_back({names_[i], ns(ticks[2 * i]), ns(ticks[2 * i + 1])});
+    for (size_t i = 0; i < names_.size(); ++i)
+      timings_.push_back({names_[i].name, names_[i].stage, names_[i].layer, ns(ticks[2 * i]), ns(ticks[2 * i + 1])});
   } else {
-    for (auto& n : names_) timings_.push_back({n, 0, 0});
+    for (auto& n : names_) timings_.push_back({n.name, n.stage, n.layer, 0, 0});
   }
 
   FLOW4D_VK(vkResetCommandBuffer(cb_, 0));

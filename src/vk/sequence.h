@@ -19,7 +19,8 @@ class Context;
 class Kernel;
 
 struct DispatchTiming {
-  std::string name;
+  std::string name;                   // the op's own name ("sparse conv", "sort", ...)
+  std::string stage, layer;           // what the caller was doing (Sequence::set_stage)
   uint64_t start_ns = 0, end_ns = 0;  // device clock, relative to the first timestamp of the submission
   uint64_t ns() const { return end_ns - start_ns; }
 };
@@ -62,6 +63,12 @@ class Sequence {
   void copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset = 0, uint64_t dst_offset = 0);
   void fill(Buffer& dst, uint32_t value, uint64_t bytes = VK_WHOLE_SIZE, uint64_t offset = 0);
 
+  // Labels the dispatches recorded from now on, for per-stage and per-layer profiles.
+  void set_stage(std::string stage, std::string layer = {}) {
+    stage_ = std::move(stage);
+    layer_ = std::move(layer);
+  }
+
   // A temporary buffer that lives until the end of the next run(): ops use it for intermediates. It is
   // gone once run() returns, so anything the host reads afterwards must be a Buffer of its own.
   Buffer& scratch(uint64_t bytes);
@@ -91,7 +98,11 @@ class Sequence {
   std::vector<VkQueryPool> query_pools_;
   uint32_t queries_used_ = 0;
   std::unordered_set<VkBuffer> touched_;  // buffers used since the last barrier
-  std::vector<std::string> names_;        // dispatch names in recording order
+  struct Label {
+    std::string name, stage, layer;
+  };
+  std::vector<Label> names_;              // dispatch labels in recording order
+  std::string stage_, layer_;
   std::vector<DispatchTiming> timings_;
   std::vector<std::unique_ptr<Buffer>> scratch_;
 };

@@ -1,0 +1,71 @@
+#pragma once
+// The Flow4D model as one description that both executors run (design.md principle 1): the point stage
+// (VFE), the 4D network as an ordered list of sparse convs over tensor slots, and the point head, with
+// BatchNorm folded into the weights and the 1x1x1x1 layout quirk applied once, here (flow4d-model.md §3-6).
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "host_ref/sparse_conv.h"
+#include "host_ref/voxelize.h"
+
+namespace flow4d::ref {
+
+// A checkpoint tensor as stored (float32, row-major, the checkpoint's own shape).
+struct RawTensor {
+  std::vector<int64_t> shape;
+  std::vector<float> data;
+};
+using TensorMap = std::map<std::string, RawTensor>;
+
+struct ModelConfig {
+  VoxelSpec voxels;              // range, voxel size, frames (num_frames)
+  std::string block = "STDB-P";  // the only block type of the released weights
+  uint32_t num_frames() const { return voxels.frames; }
+};
+
+// Every learned tensor of the official checkpoint (prefix `model.` stripped, num_batches_tracked left out:
+// it is a counter, not a weight), with its shape.
+std::map<std::string, std::vector<int64_t>> flow4d_tensor_shapes();
+
+// Deterministic pseudo-random weights of the official shapes: convs scaled by 1/sqrt(fan-in), BatchNorm
+// statistics near (0, 1), so activations stay O(1) through the network. For tests and the demo.
+TensorMap random_flow4d_weights(uint32_t seed);
+
+struct ConvStep {
+  enum class Map { Submanifold, Pool, Inverse, Identity };
+  std::string name;                  // checkpoint module, e.g. "network_4D.STDB_1_1_1.spatial_conv_1"
+  Map map = Map::Identity;
+  KernelShape kernel;                // submanifold kernel, or the pooling stride (Pool, Inverse)
+  int level = 0;                     // output site level (0 = finest); Pool reads level-1, Inverse level+1
+  std::vector<int> inputs;           // tensor slots, in concatenation order
+  int output = -1;
+  uint32_t cout = 0;
+  std::vector<ConvWeights> weights;  // one per input: that input's rows of W, BN folded in
+  std::vector<float> bias;           // folded BN shift; empty when the conv has no BN
+  Activation act = Activation::None;
+};
+
+struct Flow4DGraph {
+  ModelConfig config;
+  RowMatrix vfe_w;                   // 9 x 16, BN folded
+  std::vector<float> vfe_b;          // 16
+  std::vector<ConvStep> steps;       // execution order
+  std::vector<std::string> slot_names;
+  std::vector<uint32_t> slot_channels;
+  std::vector<int> slot_levels;
+  int input_slot = 0, output_slot = -1;
+  RowMatrix head_w1, head_w2;        // 32 x 32 (BN folded), 32 x 3
+  std::vector<float> head_b1, head_b2;
+  static constexpr int kLevels = 5;
+  // Pooling stride from level l to l + 1.
+  static KernelShape pool_stride(int level);
+  uint64_t parameter_count() const;
+};
+
+// Builds the graph; every expected key must be present with its shape (the error names the key), and no
+// other key may be present.
+Flow4DGraph build_flow4d_graph(const ModelConfig& config, const TensorMap& weights);
+
+}  // namespace flow4d::ref

@@ -1,0 +1,169 @@
+#include "io/h5log.h"
+
+#include <hdf5.h>
+
+#include <algorithm>
+#include <filesystem>
+
+#include "flow4d/error.h"
+
+namespace flow4d::io {
+
+namespace {
+
+// HDF5 prints its own error stack by default; the engine reports errors itself.
+struct QuietHdf5 {
+  QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
+};
+const QuietHdf5 quiet;
+
+struct Handle {  // closes any HDF5 id with the matching function
+  hid_t id = -1;
+  herr_t (*close)(hid_t) = nullptr;
+  Handle(hid_t i, herr_t (*c)(hid_t)) : id(i), close(c) {}
+  ~Handle() {
+    if (id >= 0 && close) close(id);
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+};
+
+bool numeric_less(const std::string& a, const std::string& b) {
+  if (a.size() != b.size()) return a.size() < b.size();
+  return a < b;
+}
+
+// Reads a whole dataset as `mem_type`, checking its shape against `dims` (0 = any).
+template <class T>
+bool read_dataset(hid_t group, const char* name, hid_t mem_type, std::vector<T>& out, std::vector<hsize_t> want,
+                  bool required, const std::string& where) {
+  if (H5Lexists(group, name, H5P_DEFAULT) <= 0) {
+    if (required) throw Error(where + ": dataset '" + name + "' is missing");
+    return false;
+  }
+  Handle ds(H5Dopen2(group, name, H5P_DEFAULT), H5Dclose);
+  if (ds.id < 0) throw Error(where + ": cannot open dataset '" + name + "'");
+  Handle space(H5Dget_space(ds.id), H5Sclose);
+  const int rank = H5Sget_simple_extent_ndims(space.id);
+  std::vector<hsize_t> dims(std::max(rank, 0));
+  H5Sget_simple_extent_dims(space.id, dims.data(), nullptr);
+  bool ok = dims.size() == want.size();
+  for (size_t i = 0; ok && i < dims.size(); ++i) ok = want[i] == 0 || dims[i] == want[i];
+  if (!ok) {
+    std::string got;
+    for (hsize_t d : dims) got += (got.empty() ? "" : " x ") + std::to_string(d);
+    throw Error(where + ": dataset '" + name + "' has shape [" + got + "]");
+  }
+  hsize_t count = 1;
+  for (hsize_t d : dims) count *= d;
+  out.resize(count);
+  if (count && H5Dread(ds.id, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
+    throw Error(where + ": cannot read dataset '" + name + "' as the expected type");
+  return true;
+}
+
+herr_t collect_name(hid_t, const char* name, const H5L_info_t*, void* data) {
+  static_cast<std::vector<std::string>*>(data)->push_back(name);
+  return 0;
+}
+
+// h5py's bool: an int8 enum FALSE = 0, TRUE = 1. Reading into uint8 converts it.
+hid_t bool_type() {
+  hid_t t = H5Tenum_create(H5T_NATIVE_INT8);
+  int8_t v = 0;
+  H5Tenum_insert(t, "FALSE", &v);
+  v = 1;
+  H5Tenum_insert(t, "TRUE", &v);
+  return t;
+}
+
+}  // namespace
+
+LogReader::LogReader(const std::string& path) : path_(path) {
+  if (!std::filesystem::exists(path)) throw Error("input log '" + path + "' does not exist");
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw Error("input log '" + path + "' is not an HDF5 file");
+  file_ = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (file_ < 0) throw Error("cannot open '" + path + "'");
+  std::vector<std::string> names;
+  H5Literate(file_, H5_INDEX_NAME, H5_ITER_NATIVE, nullptr, collect_name, &names);
+  for (auto& n : names) {
+    const bool digits = !n.empty() && std::all_of(n.begin(), n.end(), [](unsigned char c) { return std::isdigit(c); });
+    if (digits) frames_.push_back(n);
+  }
+  std::sort(frames_.begin(), frames_.end(), numeric_less);
+  if (frames_.empty()) throw Error("input log '" + path + "' has no frame groups (groups named by timestamp)");
+}
+
+LogReader::~LogReader() {
+  if (file_ >= 0) H5Fclose(file_);
+}
+
+FrameData LogReader::read(size_t index, bool with_truth) const {
+  if (index >= frames_.size()) throw Error("frame index " + std::to_string(index) + " is past the end of the log");
+  FrameData f;
+  f.timestamp = frames_[index];
+  const std::string where = path_ + " frame " + f.timestamp;
+  Handle g(H5Gopen2(file_, f.timestamp.c_str(), H5P_DEFAULT), H5Gclose);
+  if (g.id < 0) throw Error(where + ": cannot open the group");
+  read_dataset(g.id, "lidar", H5T_NATIVE_FLOAT, f.lidar, {0, 3}, true, where);
+  const hsize_t n = f.lidar.size() / 3;
+  Handle b(bool_type(), H5Tclose);
+  read_dataset(g.id, "ground_mask", b.id, f.ground_mask, {n}, false, where);
+  std::vector<float> pose;
+  read_dataset(g.id, "pose", H5T_NATIVE_FLOAT, pose, {4, 4}, true, where);
+  std::copy(pose.begin(), pose.end(), f.pose.begin());
+  if (with_truth) {
+    read_dataset(g.id, "flow", H5T_NATIVE_FLOAT, f.flow, {n, 3}, false, where);
+    read_dataset(g.id, "flow_is_valid", b.id, f.flow_is_valid, {n}, false, where);
+    read_dataset(g.id, "flow_category_indices", H5T_NATIVE_UINT8, f.flow_category_indices, {n}, false, where);
+    read_dataset(g.id, "eval_mask", b.id, f.eval_mask, {n}, false, where);
+  }
+  return f;
+}
+
+FlowWriter::FlowWriter(const std::string& path, bool force, const std::string& protect) : path_(path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!protect.empty() && fs::exists(path) && fs::equivalent(path, protect, ec))
+    throw Error("output '" + path + "' is the input log; refusing to write into it");
+  if (fs::exists(path) && !force) throw Error("output '" + path + "' exists; pass --force to replace it");
+  file_ = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  if (file_ < 0) throw Error("cannot create output '" + path + "'");
+}
+
+FlowWriter::~FlowWriter() {
+  if (file_ >= 0) H5Fclose(file_);
+}
+
+void FlowWriter::write(const std::string& timestamp, const std::vector<float>& flow, const std::vector<uint8_t>& is_dynamic) {
+  Handle g(H5Gcreate2(file_, timestamp.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+  if (g.id < 0) throw Error("cannot create group " + timestamp + " in '" + path_ + "'");
+  const hsize_t n = is_dynamic.size();
+  const hsize_t dims[2] = {n, 3};
+  {
+    Handle space(H5Screate_simple(2, dims, nullptr), H5Sclose);
+    Handle ds(H5Dcreate2(g.id, "flow", H5T_IEEE_F32LE, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+    if (ds.id < 0 || (n && H5Dwrite(ds.id, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, flow.data()) < 0))
+      throw Error("cannot write flow of frame " + timestamp);
+  }
+  Handle b(bool_type(), H5Tclose);
+  Handle space(H5Screate_simple(1, dims, nullptr), H5Sclose);
+  Handle ds(H5Dcreate2(g.id, "is_dynamic", b.id, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+  if (ds.id < 0 || (n && H5Dwrite(ds.id, b.id, H5S_ALL, H5S_ALL, H5P_DEFAULT, is_dynamic.data()) < 0))
+    throw Error("cannot write is_dynamic of frame " + timestamp);
+}
+
+FlowFrame read_flow(const std::string& path, const std::string& timestamp) {
+  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (file.id < 0) throw Error("cannot open '" + path + "'");
+  const std::string where = path + " frame " + timestamp;
+  if (H5Lexists(file.id, timestamp.c_str(), H5P_DEFAULT) <= 0) throw Error(where + ": no such group");
+  Handle g(H5Gopen2(file.id, timestamp.c_str(), H5P_DEFAULT), H5Gclose);
+  FlowFrame f;
+  read_dataset(g.id, "flow", H5T_NATIVE_FLOAT, f.flow, {0, 3}, true, where);
+  Handle b(bool_type(), H5Tclose);
+  read_dataset(g.id, "is_dynamic", b.id, f.is_dynamic, {f.flow.size() / 3}, true, where);
+  return f;
+}
+
+}  // namespace flow4d::io

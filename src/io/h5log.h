@@ -1,0 +1,66 @@
+#pragma once
+// OpenSceneFlow / DeFlow .h5 logs (flow4d-model.md §7): one group per frame named by its timestamp in
+// nanoseconds, and flow4d's own output files with the same grouping.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace flow4d::io {
+
+struct FrameData {
+  std::string timestamp;
+  std::vector<float> lidar;                 // 3 per point
+  std::vector<uint8_t> ground_mask;         // empty when the file has none
+  std::array<float, 16> pose{};             // city_SE3_egovehicle
+  // Ground truth and evaluation fields, where present (empty otherwise).
+  std::vector<float> flow;
+  std::vector<uint8_t> flow_is_valid;
+  std::vector<uint8_t> flow_category_indices;
+  std::vector<uint8_t> eval_mask;
+  size_t points() const { return lidar.size() / 3; }
+};
+
+class LogReader {
+ public:
+  explicit LogReader(const std::string& path);
+  ~LogReader();
+  LogReader(const LogReader&) = delete;
+  LogReader& operator=(const LogReader&) = delete;
+
+  // Timestamps, sorted numerically.
+  const std::vector<std::string>& frames() const { return frames_; }
+  // Reads one frame; ground truth too when `with_truth`.
+  FrameData read(size_t index, bool with_truth = false) const;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  int64_t file_ = -1;
+  std::vector<std::string> frames_;
+};
+
+// Writes one group per frame. Refuses an existing file unless `force`, and never writes over `protect`
+// (the input log), whatever `force` says.
+class FlowWriter {
+ public:
+  FlowWriter(const std::string& path, bool force, const std::string& protect);
+  ~FlowWriter();
+  FlowWriter(const FlowWriter&) = delete;
+  FlowWriter& operator=(const FlowWriter&) = delete;
+  void write(const std::string& timestamp, const std::vector<float>& flow, const std::vector<uint8_t>& is_dynamic);
+
+ private:
+  std::string path_;
+  int64_t file_ = -1;
+};
+
+// A frame written by FlowWriter, read back (for evaluation and tests).
+struct FlowFrame {
+  std::vector<float> flow;
+  std::vector<uint8_t> is_dynamic;
+};
+FlowFrame read_flow(const std::string& path, const std::string& timestamp);
+
+}  // namespace flow4d::io

@@ -1,0 +1,24 @@
+#pragma once
+// The safetensors format: an 8-byte little-endian header length, a JSON header naming each tensor's dtype,
+// shape and byte range, then the raw data. Read with every offset checked (a truncated or corrupt file is
+// an error that says so, never a crash).
+#include <cstdint>
+#include <map>
+#include <string>
+
+#include "host_ref/flow4d_graph.h"
+
+namespace flow4d::io {
+
+struct SafetensorsFile {
+  ref::TensorMap tensors;                       // float32 tensors
+  std::map<std::string, std::string> metadata;  // "__metadata__"
+  std::map<std::string, std::string> skipped;   // name -> dtype of tensors that are not float32
+};
+
+SafetensorsFile read_safetensors(const std::string& path);
+// Writes float32 tensors and metadata; refuses to replace an existing file unless `overwrite`.
+void write_safetensors(const std::string& path, const ref::TensorMap& tensors,
+                       const std::map<std::string, std::string>& metadata, bool overwrite = false);
+
+}  // namespace flow4d::io

@@ -1,0 +1,160 @@
+#include "model/flow4d_vulkan.h"
+
+#include <chrono>
+
+#include "flow4d/error.h"
+#include "ops/rows.h"
+#include "ops/sparse_conv.h"
+#include "ops/voxelize.h"
+#include "sparse/site_set.h"
+#include "vk/kernel.h"
+
+namespace flow4d::model {
+
+namespace {
+
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const float* data, size_t n) {
+  auto b = std::make_unique<vk::Buffer>(ctx, n * 4);
+  b->upload(data, n * 4);
+  return b;
+}
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const ref::RowMatrix& m) { return upload(ctx, m.data(), size_t(m.size())); }
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const std::vector<float>& v) { return upload(ctx, v.data(), v.size()); }
+
+ref::RowMatrix download(const vk::Buffer& b, size_t rows, size_t cols) {
+  ref::RowMatrix m(rows, cols);
+  b.download(m.data(), rows * cols * 4);
+  return m;
+}
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+VulkanFlow4D::VulkanFlow4D(vk::Context& ctx, const ref::Flow4DGraph& graph) : ctx_(ctx), graph_(graph) {
+  for (const auto& s : graph.steps) {
+    StepWeights w;
+    for (const auto& part : s.weights) w.w.push_back(upload(ctx, part.w));
+    if (!s.bias.empty()) w.bias = upload(ctx, s.bias);
+    steps_.push_back(std::move(w));
+  }
+  vfe_w_ = upload(ctx, graph.vfe_w);
+  vfe_b_ = upload(ctx, graph.vfe_b);
+  head_w1_ = upload(ctx, graph.head_w1);
+  head_b1_ = upload(ctx, graph.head_b1);
+  head_w2_ = upload(ctx, graph.head_w2);
+  head_b2_ = upload(ctx, graph.head_b2);
+}
+
+VulkanFlow4D::~VulkanFlow4D() = default;
+
+ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, Profile* profile) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const ref::ModelConfig& cfg = graph_.config;
+  const uint32_t F = cfg.num_frames();
+  if (in.points.size() != F) throw Error("VulkanFlow4D: wrong number of frames");
+  ctx_.reset_peak();
+  vk::Sequence seq(ctx_);
+
+  // Warp, voxelize (the op labels its own dispatches "warp" and "voxelize"; stage them here).
+  std::vector<ref::FramePoints> frames;
+  for (uint32_t t = 0; t < F; ++t) frames.push_back({in.points[t], in.to_reference[t], t});
+  seq.set_stage(kStageVoxelize);
+  ops::DeviceVoxelization v = ops::voxelize(seq, frames, cfg.voxels);
+  const uint32_t N = v.n_points, M = v.n_sites;
+
+  // VFE: 9 features -> Linear + BN + ReLU -> mean per voxel.
+  vk::Buffer features(ctx_, uint64_t(N) * 9 * 4), point_feats(ctx_, uint64_t(N) * 16 * 4);
+  std::vector<std::unique_ptr<vk::Buffer>> slots(graph_.slot_names.size());
+  slots[graph_.input_slot] = std::make_unique<vk::Buffer>(ctx_, uint64_t(M) * 16 * 4);
+  struct VfePush { float min_voxel[4]; uint32_t grid[4]; uint32_t n; };
+  const auto& vs = cfg.voxels;
+  seq.dispatch_items(ctx_.kernel("vfe_features"), {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, features},
+                     VfePush{{vs.min[0], vs.min[1], vs.min[2], vs.voxel}, {v.grid.x, v.grid.y, v.grid.z, v.grid.t}, N}, N, "vfe");
+  ops::linear_rows(seq, features, N, 9, *vfe_w_, 16, {vfe_b_.get(), ref::Activation::ReLU}, point_feats);
+  ops::segment_mean(seq, v, point_feats, 16, *slots[graph_.input_slot]);
+
+  // Site sets of every level, and every kernel map, built once (SiteSet caches them).
+  seq.set_stage(kStageMaps);
+  std::vector<sparse::SiteSet*> levels;
+  sparse::SiteSet level0(v.grid, M, v.site_keys);
+  levels.push_back(&level0);
+  for (int l = 0; l + 1 < ref::Flow4DGraph::kLevels; ++l)
+    levels.push_back(&levels[l]->coarser(seq, ref::Flow4DGraph::pool_stride(l)));
+  std::vector<const ops::DeviceKernelMap*> maps(graph_.steps.size(), nullptr);
+  for (size_t i = 0; i < graph_.steps.size(); ++i) {
+    const ref::ConvStep& s = graph_.steps[i];
+    switch (s.map) {
+      case ref::ConvStep::Map::Submanifold: maps[i] = &levels[s.level]->submanifold(seq, s.kernel); break;
+      case ref::ConvStep::Map::Pool: maps[i] = &levels[s.level - 1]->downsample(seq, s.kernel).map; break;
+      case ref::ConvStep::Map::Inverse: maps[i] = &levels[s.level]->inverse(seq, s.kernel); break;
+      case ref::ConvStep::Map::Identity: break;
+    }
+  }
+
+  // The 4D network, step by step.
+  for (size_t i = 0; i < graph_.steps.size(); ++i) {
+    const ref::ConvStep& s = graph_.steps[i];
+    seq.set_stage(kStageNetwork, s.name);
+    const uint32_t n_out = levels[s.level]->size();
+    slots[s.output] = std::make_unique<vk::Buffer>(ctx_, uint64_t(n_out) * s.cout * 4);
+    std::vector<ops::ConvTerm> terms;
+    for (size_t j = 0; j < s.inputs.size(); ++j)
+      terms.push_back({slots[s.inputs[j]].get(), graph_.slot_channels[s.inputs[j]], maps[i], steps_[i].w[j].get()});
+    ops::sparse_conv(seq, terms, n_out, s.cout, {steps_[i].bias.get(), s.act, 0.01f}, *slots[s.output]);
+  }
+
+  // Point head on pc0's points (time index F - 2).
+  seq.set_stage(kStageHead);
+  uint32_t base = 0;
+  for (uint32_t t = 0; t + 2 < F; ++t) base += uint32_t(in.points[t].size() / 3);
+  const uint32_t n0 = uint32_t(in.points[F - 2].size() / 3);
+  vk::Buffer pc0_site(ctx_, uint64_t(n0) * 4), pc0_feats(ctx_, uint64_t(n0) * 16 * 4), voxel_of_point(ctx_, uint64_t(n0) * 16 * 4),
+      head_in(ctx_, uint64_t(n0) * 32 * 4), hidden(ctx_, uint64_t(n0) * 32 * 4), residual(ctx_, uint64_t(n0) * 3 * 4);
+  seq.copy(*v.point_site, pc0_site, uint64_t(n0) * 4, uint64_t(base) * 4);
+  seq.copy(point_feats, pc0_feats, uint64_t(n0) * 64, uint64_t(base) * 64);
+  ops::gather_rows(seq, *slots[graph_.output_slot], 16, pc0_site, n0, voxel_of_point);
+  ops::concat_rows(seq, voxel_of_point, 16, pc0_feats, 16, n0, head_in);
+  ops::linear_rows(seq, head_in, n0, 32, *head_w1_, 32, {head_b1_.get(), ref::Activation::ReLU}, hidden);
+  ops::linear_rows(seq, hidden, n0, 32, *head_w2_, 3, {head_b2_.get(), ref::Activation::None}, residual);
+  seq.run();
+
+  const auto t0 = std::chrono::steady_clock::now();
+  ref::ModelOutput out;
+  out.sites = M;
+  out.pc0_site = pc0_site.download_as<int32_t>(n0);
+  out.residual = residual.download_as<float>(size_t(n0) * 3);
+  for (uint32_t j = 0; j < n0; ++j)
+    if (out.pc0_site[j] < 0) out.residual[3 * j] = out.residual[3 * j + 1] = out.residual[3 * j + 2] = 0.0f;
+  if (keep_layers) {
+    out.layers["point features"] = download(point_feats, N, 16);
+    for (size_t i = 0; i < slots.size(); ++i)
+      out.layers[graph_.slot_names[i]] = download(*slots[i], levels[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
+    out.layers["head hidden"] = download(hidden, n0, 32);
+    ref::RowMatrix r(n0, 3);
+    std::copy(out.residual.begin(), out.residual.end(), r.data());
+    out.layers["residual flow"] = r;
+  }
+  if (profile) {
+    Profile sample;
+    sample.add(seq);
+    for (auto& d : sample.dispatches)  // ops::voxelize names its warp dispatches "warp"
+      if (d.name == "warp") d.stage = kStageWarp;
+    const uint64_t offset = profile->dispatches.empty() ? 0 : profile->dispatches.back().end_ns;
+    for (auto& d : sample.dispatches) {
+      d.start_ns += offset;
+      d.end_ns += offset;
+      profile->dispatches.push_back(std::move(d));
+    }
+    profile->add_host(kStageTransfer, "download results", ms_since(t0));
+    profile->wall_ms += ms_since(t_start);
+    profile->peak_device_bytes = std::max(profile->peak_device_bytes, ctx_.memory_peak());
+    profile->samples += 1;
+    profile->device = ctx_.info().name;
+  }
+  return out;
+}
+
+}  // namespace flow4d::model

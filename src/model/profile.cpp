@@ -1,0 +1,100 @@
+#include "model/profile.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "flow4d/error.h"
+
+namespace flow4d::model {
+
+void Profile::add(const vk::Sequence& seq) {
+  // Each sequence's timestamps start at its own zero: place it after what is already recorded.
+  const uint64_t base = dispatches.empty() ? 0 : dispatches.back().end_ns;
+  for (auto t : seq.timings()) {
+    t.start_ns += base;
+    t.end_ns += base;
+    dispatches.push_back(std::move(t));
+  }
+}
+
+std::vector<std::pair<std::string, double>> stage_times(const Profile& p) {
+  const char* order[] = {kStageWarp, kStageVoxelize, kStageMaps, kStageNetwork, kStageHead, kStageTransfer};
+  std::map<std::string, double> ms;
+  for (const auto& d : p.dispatches) ms[d.stage] += d.ns() * 1e-6;
+  for (const auto& h : p.host) ms[h.stage] += h.ms;
+  const double per = p.samples > 0 ? 1.0 / p.samples : 1.0;
+  std::vector<std::pair<std::string, double>> out;
+  for (const char* s : order) out.push_back({s, ms[s] * per});
+  for (const auto& [s, v] : ms)
+    if (std::none_of(std::begin(order), std::end(order), [&](const char* o) { return s == o; })) out.push_back({s.empty() ? "other" : s, v * per});
+  return out;
+}
+
+std::string Profile::table(size_t top_layers) const {
+  std::string out;
+  char line[256];
+  const double per = samples > 0 ? 1.0 / samples : 1.0;
+  std::snprintf(line, sizeof line, "profile: %d sample(s) on %s (GPU times from timestamps, ms per sample)\n", samples,
+                device.c_str());
+  out += line;
+  double total = 0;
+  const auto stages = stage_times(*this);
+  for (const auto& [s, v] : stages) total += v;
+  for (const auto& [s, v] : stages) {
+    std::snprintf(line, sizeof line, "  %-16s %10.2f ms  %5.1f%%\n", s.c_str(), v, total > 0 ? 100 * v / total : 0.0);
+    out += line;
+  }
+  std::snprintf(line, sizeof line, "  %-16s %10.2f ms\n", "total", total);
+  out += line;
+  std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, all stages and waits)\n", "wall", wall_ms * per);
+  out += line;
+  std::snprintf(line, sizeof line, "  peak device memory %.1f MiB\n", peak_device_bytes / double(1 << 20));
+  out += line;
+
+  std::map<std::string, double> layers;
+  for (const auto& d : dispatches)
+    if (!d.layer.empty()) layers[d.layer] += d.ns() * 1e-6 * per;
+  std::vector<std::pair<double, std::string>> sorted;
+  for (const auto& [l, v] : layers) sorted.push_back({v, l});
+  std::sort(sorted.rbegin(), sorted.rend());
+  if (!sorted.empty()) {
+    std::snprintf(line, sizeof line, "  slowest layers (of %zu):\n", sorted.size());
+    out += line;
+  }
+  for (size_t i = 0; i < sorted.size() && i < top_layers; ++i) {
+    std::snprintf(line, sizeof line, "    %-48s %9.2f ms\n", sorted[i].second.c_str(), sorted[i].first);
+    out += line;
+  }
+  return out;
+}
+
+void Profile::write_trace(const std::string& path) const {
+  using nlohmann::json;
+  json events = json::array();
+  events.push_back({{"name", "process_name"}, {"ph", "M"}, {"pid", 1}, {"args", {{"name", "flow4d " + device}}}});
+  events.push_back({{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", 1}, {"args", {{"name", "GPU"}}}});
+  events.push_back({{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", 2}, {"args", {{"name", "host"}}}});
+  for (const auto& d : dispatches) {
+    events.push_back({{"name", d.layer.empty() ? d.name : d.layer + " / " + d.name},
+                      {"cat", d.stage.empty() ? "other" : d.stage},
+                      {"ph", "X"},
+                      {"pid", 1},
+                      {"tid", 1},
+                      {"ts", d.start_ns / 1000.0},
+                      {"dur", d.ns() / 1000.0},
+                      {"args", {{"stage", d.stage}, {"op", d.name}}}});
+  }
+  double t = 0;
+  for (const auto& h : host) {
+    events.push_back({{"name", h.name}, {"cat", h.stage}, {"ph", "X"}, {"pid", 1}, {"tid", 2}, {"ts", t * 1000}, {"dur", h.ms * 1000}});
+    t += h.ms;
+  }
+  std::ofstream f(path);
+  if (!f) throw Error("cannot write trace '" + path + "'");
+  f << json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump(1);
+}
+
+}  // namespace flow4d::model

@@ -1,0 +1,45 @@
+#pragma once
+// Where the time goes: GPU dispatch times (from timestamps) grouped by stage and by layer, host-measured
+// transfers, and peak device memory; printed as a table or written as a Chrome trace (chrome://tracing,
+// Perfetto).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "vk/sequence.h"
+
+namespace flow4d::model {
+
+// The stages of one sample, in the paper's terms.
+inline constexpr const char* kStageWarp = "warp";
+inline constexpr const char* kStageVoxelize = "voxelize + VFE";
+inline constexpr const char* kStageMaps = "kernel maps";
+inline constexpr const char* kStageNetwork = "4D network";
+inline constexpr const char* kStageHead = "head";
+inline constexpr const char* kStageTransfer = "upload/download";
+
+struct HostSpan {
+  std::string stage, name;
+  double ms = 0;
+};
+
+struct Profile {
+  std::vector<vk::DispatchTiming> dispatches;  // GPU, accumulated over samples
+  std::vector<HostSpan> host;                  // transfers and other host-side work
+  double wall_ms = 0;                          // end to end, host clock
+  uint64_t peak_device_bytes = 0;
+  int samples = 0;
+  std::string device;
+
+  void add(const vk::Sequence& seq);
+  void add_host(const std::string& stage, const std::string& name, double ms) { host.push_back({stage, name, ms}); }
+  // The per-stage table, the slowest layers, and memory, as text.
+  std::string table(size_t top_layers = 12) const;
+  // Chrome trace-event JSON.
+  void write_trace(const std::string& path) const;
+};
+
+// Per-stage GPU + host time in ms, per sample, in the order of kStage*.
+std::vector<std::pair<std::string, double>> stage_times(const Profile& p);
+
+}  // namespace flow4d::model

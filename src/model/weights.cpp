@@ -1,0 +1,72 @@
+#include "model/weights.h"
+
+#include <nlohmann/json.hpp>
+
+#include "flow4d/error.h"
+#include "io/safetensors.h"
+
+namespace flow4d::model {
+
+using nlohmann::json;
+
+ref::ModelConfig config_from_metadata(const std::map<std::string, std::string>& m, const std::string& path) {
+  auto need = [&](const char* key) -> const std::string& {
+    auto it = m.find(key);
+    if (it == m.end())
+      throw Error("weights file '" + path + "' has no '" + key + "' in its metadata: convert the checkpoint with "
+                  "tools/convert_checkpoint.py");
+    return it->second;
+  };
+  if (need("format") != kFormat)
+    throw Error("weights file '" + path + "' has format '" + need("format") + "', this build reads '" + kFormat + "'");
+  ref::ModelConfig c;
+  try {
+    c.voxels.frames = uint32_t(std::stoul(need("num_frames")));
+    const json voxel = json::parse(need("voxel_size"));
+    const json range = json::parse(need("point_cloud_range"));
+    if (!range.is_array() || range.size() != 6) throw Error("point_cloud_range must have 6 numbers");
+    std::array<float, 3> vs{};
+    if (voxel.is_array()) {
+      if (voxel.size() != 3) throw Error("voxel_size must have 3 numbers");
+      for (int a = 0; a < 3; ++a) vs[a] = voxel[a].get<float>();
+    } else {
+      vs = {voxel.get<float>(), voxel.get<float>(), voxel.get<float>()};
+    }
+    if (vs[0] != vs[1] || vs[1] != vs[2]) throw Error("only cubic voxels are supported");
+    c.voxels.voxel = vs[0];
+    for (int a = 0; a < 3; ++a) c.voxels.min[a] = range[a].get<float>(), c.voxels.max[a] = range[3 + a].get<float>();
+  } catch (const json::exception& e) {
+    throw Error("weights file '" + path + "': unreadable model metadata (" + e.what() + ")");
+  } catch (const std::logic_error& e) {
+    throw Error("weights file '" + path + "': unreadable model metadata (" + e.what() + ")");
+  }
+  if (m.count("block")) c.block = m.at("block");
+  c.voxels.grid();  // throws a clear message on a degenerate range
+  return c;
+}
+
+std::map<std::string, std::string> metadata_for(const ref::ModelConfig& c, const std::string& source) {
+  json range = {c.voxels.min[0], c.voxels.min[1], c.voxels.min[2], c.voxels.max[0], c.voxels.max[1], c.voxels.max[2]};
+  json voxel = {c.voxels.voxel, c.voxels.voxel, c.voxels.voxel};
+  return {{"format", kFormat}, {"num_frames", std::to_string(c.num_frames())}, {"voxel_size", voxel.dump()},
+          {"point_cloud_range", range.dump()}, {"block", c.block}, {"source", source}};
+}
+
+ref::Flow4DGraph load_graph(const std::string& path) {
+  io::SafetensorsFile f = io::read_safetensors(path);
+  const ref::ModelConfig config = config_from_metadata(f.metadata, path);
+  for (const auto& [name, dtype] : f.skipped)
+    if (name.find("num_batches_tracked") == std::string::npos)
+      throw Error("weights file '" + path + "': tensor '" + name + "' is " + dtype + ", expected F32");
+  try {
+    return ref::build_flow4d_graph(config, f.tensors);
+  } catch (const Error& e) {
+    throw Error("weights file '" + path + "': " + e.what());
+  }
+}
+
+ref::Flow4DGraph untrained_graph(const ref::ModelConfig& config, uint32_t seed) {
+  return ref::build_flow4d_graph(config, ref::random_flow4d_weights(seed));
+}
+
+}  // namespace flow4d::model

@@ -1,0 +1,32 @@
+#pragma once
+// Synthetic LiDAR logs, deterministic by seed: a spinning multi-beam sensor on an ego vehicle driving
+// along a road, ray cast against the ground, two building facades, tree crowns, parked and moving cars.
+// Each frame comes with its pose, ground mask, ground-truth flow (total, ego motion included) and AV2
+// category per point, in the OpenSceneFlow layout (io::FrameData).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "io/h5log.h"
+
+namespace flow4d::synth {
+
+struct SceneOptions {
+  int frames = 5;
+  int beams = 32;
+  int azimuth_steps = 1800;       // per beam and sweep
+  float max_range = 60.0f;
+  float ego_speed = 8.0f;         // m/s along x
+  int moving_cars = 6;
+  uint32_t seed = 1;
+  static SceneOptions tiny();     // a few thousand points per frame, for tests
+  static SceneOptions av2();      // about 100 k points per frame within 51.2 m
+};
+
+// Frames at 10 Hz; timestamps in ns from 315966265259836000 (an AV2-like epoch).
+std::vector<io::FrameData> make_scene(const SceneOptions& options);
+
+// Writes frames in the OpenSceneFlow .h5 layout; refuses to replace a file unless `force`.
+void write_log(const std::string& path, const std::vector<io::FrameData>& frames, bool force);
+
+}  // namespace flow4d::synth
