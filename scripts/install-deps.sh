@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages flow4d-vk needs to build, test and run.
 # Idempotent: when every package is already present it changes nothing and asks no mirror.
+#   --with-torch   also try python3-torch and python3-omegaconf, which only the checkpoint-converter test
+#                  uses (to write real torch checkpoints); if they cannot be installed that test skips.
 set -euo pipefail
 
 packages=(
@@ -11,36 +13,43 @@ packages=(
   libhdf5-dev nlohmann-json3-dev libcli11-dev libpng-dev
   python3-numpy
 )
-# Extra packages only some test paths use (writing real torch checkpoints); install on request.
-if [ "${FLOW4D_WITH_TORCH:-0}" = "1" ]; then
-  packages+=(python3-torch python3-omegaconf)
-fi
+optional=()
+if [ "${1:-}" = "--with-torch" ]; then optional=(python3-torch python3-omegaconf); fi
 
-missing=()
-for p in "${packages[@]}"; do
-  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
-    missing+=("$p")
-  fi
-done
+missing_of() {
+  local p
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || echo "$p"
+  done
+}
+mapfile -t missing < <(missing_of "${packages[@]}")
+mapfile -t missing_optional < <(missing_of "${optional[@]}")
 
-if [ ${#missing[@]} -eq 0 ]; then
-  echo "install-deps: all ${#packages[@]} packages present"
+if [ ${#missing[@]} -eq 0 ] && [ ${#missing_optional[@]} -eq 0 ]; then
+  echo "install-deps: all packages present"
   exit 0
 fi
 
-echo "install-deps: missing: ${missing[*]}"
+SUDO=
 if [ "$(id -u)" -ne 0 ]; then
   if command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then
     SUDO=sudo
   else
     echo "install-deps: not root and no password-less sudo; install them with:" >&2
-    echo "  sudo apt-get install --no-install-recommends ${missing[*]}" >&2
+    echo "  sudo apt-get install --no-install-recommends ${missing[*]} ${missing_optional[*]}" >&2
+    [ ${#missing[@]} -eq 0 ] && exit 0  # only optional packages are missing
     exit 1
   fi
-else
-  SUDO=
 fi
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
-echo "install-deps: installed ${#missing[@]} packages"
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "install-deps: installing ${missing[*]}"
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+if [ ${#missing_optional[@]} -gt 0 ]; then
+  echo "install-deps: installing optional ${missing_optional[*]}"
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing_optional[@]}" >/dev/null ||
+    echo "install-deps: warning: could not install ${missing_optional[*]}; the checkpoint-converter test will skip" >&2
+fi
+echo "install-deps: done"

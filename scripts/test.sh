@@ -3,7 +3,7 @@
 # validation layer on (any validation error or warning fails the test it happened in).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-./scripts/install-deps.sh
+./scripts/install-deps.sh --with-torch
 ./scripts/build.sh
 export FLOW4D_VALIDATION=1
 cd build

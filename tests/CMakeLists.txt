@@ -23,3 +23,9 @@ include(GoogleTest)
 gtest_discover_tests(flow4d_tests
   PROPERTIES ENVIRONMENT "FLOW4D_VALIDATION=1"
   DISCOVERY_TIMEOUT 60)
+
+# The checkpoint converter against real torch.save output (skipped, exit 77, without python3-torch).
+add_test(NAME checkpoint_converter
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_test.py $<TARGET_FILE:flow4d_cli>
+          ${PROJECT_SOURCE_DIR}/tools/convert_checkpoint.py)
+set_tests_properties(checkpoint_converter PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

@@ -18,6 +18,7 @@ using Action = std::function<int()>;
 Action add_devices_command(CLI::App& app, const GlobalOptions& global);
 Action add_selftest_command(CLI::App& app, const GlobalOptions& global);
 Action add_infer_command(CLI::App& app, const GlobalOptions& global);
+Action add_weights_command(CLI::App& app, const GlobalOptions& global);
 
 struct InferOptions {
   InferOptions();

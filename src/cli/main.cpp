@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   add(add_devices_command);
   add(add_selftest_command);
   add(add_infer_command);
+  add(add_weights_command);
 
   try {
     app.parse(argc, argv);
