@@ -20,6 +20,7 @@ struct RawTensor {
 using TensorMap = std::map<std::string, RawTensor>;
 
 struct ModelConfig {
+  ModelConfig() { voxels.frames = 5; }  // the released model: 5 frames, OpenSceneFlow's range
   VoxelSpec voxels;              // range, voxel size, frames (num_frames)
   std::string block = "STDB-P";  // the only block type of the released weights
   uint32_t num_frames() const { return voxels.frames; }

@@ -10,6 +10,8 @@ add_executable(flow4d_tests
   voxelize_test.cpp
   kernel_map_test.cpp
   sparse_conv_test.cpp
+  model_bruteforce_test.cpp
+  model_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_tests PRIVATE flow4d GTest::gtest GTest::gtest_main)

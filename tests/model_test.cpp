@@ -1,0 +1,344 @@
+// The Flow4D model: checkpoint layout and loading, Vulkan against the CPU executor on the real AV2 sample
+// (2 frames) and on a generated 5-frame log, and bad input through the library and the flow4d command.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "flow4d/error.h"
+#include "io/h5log.h"
+#include "io/safetensors.h"
+#include "model/pipeline.h"
+#include "model/weights.h"
+#include "synth/lidar_scene.h"
+#include "tests/gpu_test.h"
+
+namespace flow4d {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kAv2 = std::string(FLOW4D_SHARED_DIR) + "/data/av2_sample/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.h5";
+
+fs::path temp_dir() {
+  fs::path d = fs::temp_directory_path() / ("flow4d_test_" + std::to_string(::getpid()));
+  fs::create_directories(d);
+  return d;
+}
+
+TEST(ModelLayoutTest, OfficialShapesAreTheReleasedCheckpoint) {
+  const auto shapes = ref::flow4d_tensor_shapes();
+  EXPECT_EQ(shapes.size(), 527u - 86u);  // 86 num_batches_tracked counters are not weights
+  uint64_t learnable = 0;
+  for (const auto& [k, s] : shapes) {
+    if (k.find("running_") != std::string::npos) continue;
+    uint64_t n = 1;
+    for (auto d : s) n *= uint64_t(d);
+    learnable += n;
+  }
+  EXPECT_EQ(learnable, 4603059u);
+  EXPECT_EQ(shapes.at("network_4D.STDB_1_2_1.fusion_conv_1.weight"), (std::vector<int64_t>{32, 1, 1, 1, 1, 128}));
+  EXPECT_EQ(shapes.at("network_4D.up_subm_5.weight"), (std::vector<int64_t>{64, 2, 2, 1, 1, 64}));
+}
+
+// BN folded into the weights; the 1x1x1x1 weight read as [in][out]; concat inputs split in order.
+TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
+  ref::ModelConfig cfg;
+  ref::TensorMap w = ref::random_flow4d_weights(3);
+  const std::string p = "network_4D.STDB_1_1_1.";
+  // Identity BatchNorm for fusion_conv_1, so the folded weight is the stored one.
+  for (const char* leaf : {"weight", "bias", "running_mean", "running_var"})
+    for (auto& v : w[p + "bn_fusion_1." + leaf].data) v = leaf == std::string("weight") ? 1.0f : leaf == std::string("running_var") ? 1.0f - 1e-5f : 0.0f;
+  auto& fused = w[p + "fusion_conv_1.weight"];  // stored [16, 1, 1, 1, 1, 48]
+  for (size_t i = 0; i < fused.data.size(); ++i) fused.data[i] = float(i);
+  const ref::Flow4DGraph g = ref::build_flow4d_graph(cfg, w);
+  const ref::ConvStep* f1 = nullptr;
+  for (const auto& s : g.steps)
+    if (s.name == p + "fusion_conv_1") f1 = &s;
+  ASSERT_NE(f1, nullptr);
+  ASSERT_EQ(f1->weights.size(), 3u);  // S1 (16), T1 (16), x (16)
+  for (uint32_t part = 0; part < 3; ++part)
+    for (uint32_t ci = 0; ci < 16; ++ci)
+      for (uint32_t co = 0; co < 16; ++co)
+        ASSERT_FLOAT_EQ(f1->weights[part].w(ci, co), float((part * 16 + ci) * 16 + co)) << "flat buffer read as [in][out]";
+  // A spatial conv: W[k][ci][co] = stored[co][k][ci] * gamma / sqrt(var + eps); bias = beta - mean * scale.
+  const ref::ConvStep& s1 = g.steps[0];
+  ASSERT_EQ(s1.name, p + "spatial_conv_1");
+  const auto& raw = w[p + "spatial_conv_1.weight"].data;
+  const auto& bn = p + "bn_s_1.";
+  for (uint32_t co : {0u, 7u, 15u}) {
+    const double scale = w[bn + "weight"].data[co] / std::sqrt(double(w[bn + "running_var"].data[co]) + 1e-5);
+    EXPECT_NEAR(s1.weights[0].w(13 * 16 + 5, co), raw[(co * 27 + 13) * 16 + 5] * scale, 1e-6);
+    EXPECT_NEAR(s1.bias[co], w[bn + "bias"].data[co] - w[bn + "running_mean"].data[co] * scale, 1e-6);
+  }
+  EXPECT_EQ(s1.act, ref::Activation::LeakyReLU);
+}
+
+std::string build_error(const ref::TensorMap& w, const ref::ModelConfig& cfg = {}) {
+  try {
+    ref::build_flow4d_graph(cfg, w);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ModelLayoutTest, BadWeightsAreNamed) {
+  ref::TensorMap w = ref::random_flow4d_weights(4);
+  auto missing = w;
+  missing.erase("network_4D.STDB_3_2_1.temporal_conv_2.weight");
+  EXPECT_NE(build_error(missing).find("missing tensor 'network_4D.STDB_3_2_1.temporal_conv_2.weight'"), std::string::npos);
+  auto shaped = w;
+  shaped["network_4D.up_subm_3.weight"].shape = {64, 2, 2, 2, 1, 32};
+  EXPECT_NE(build_error(shaped).find("'network_4D.up_subm_3.weight' has shape [64, 2, 2, 2, 1, 32]"), std::string::npos);
+  auto extra = w;
+  extra["network_4D.STDB_6_1_1.spatial_conv_1.weight"] = {{1}, {0.0f}};
+  EXPECT_NE(build_error(extra).find("unexpected tensor 'network_4D.STDB_6_1_1"), std::string::npos);
+  ref::ModelConfig frames11;
+  frames11.voxels.frames = 11;
+  EXPECT_NE(build_error(w, frames11).find("num_frames must be 2 to 10"), std::string::npos);
+}
+
+TEST(ModelLayoutTest, SafetensorsRoundTripAndCorruptFiles) {
+  const fs::path dir = temp_dir();
+  const std::string path = (dir / "w.safetensors").string();
+  ref::ModelConfig cfg;
+  cfg.voxels.frames = 3;
+  const ref::TensorMap w = ref::random_flow4d_weights(5);
+  io::write_safetensors(path, w, model::metadata_for(cfg, "test"), true);
+  EXPECT_THROW(io::write_safetensors(path, w, {}, false), Error) << "existing files are kept";
+  const ref::Flow4DGraph g = model::load_graph(path);
+  EXPECT_EQ(g.config.num_frames(), 3u);
+  EXPECT_EQ(g.config.voxels.grid(), (ref::Grid{512, 512, 32, 3}));
+
+  const auto size = fs::file_size(path);
+  auto expect_error = [&](const std::string& file, const std::string& needle) {
+    try {
+      model::load_graph(file);
+      ADD_FAILURE() << "loaded " << file;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  const std::string cut = (dir / "cut.safetensors").string();
+  fs::copy_file(path, cut, fs::copy_options::overwrite_existing);
+  fs::resize_file(cut, size - 1000);
+  expect_error(cut, "truncated");
+  fs::resize_file(cut, 5);
+  expect_error(cut, "shorter than its 8-byte header");
+  {
+    std::ofstream junk(cut, std::ios::binary | std::ios::trunc);
+    const uint64_t n = 6;
+    junk.write(reinterpret_cast<const char*>(&n), 8);
+    junk << "{oops}";
+  }
+  expect_error(cut, "header is not JSON");
+  io::write_safetensors(cut, w, {{"format", "flow4d-vk/1"}}, true);
+  expect_error(cut, "no 'num_frames'");
+  expect_error((dir / "absent.safetensors").string(), "cannot open");
+  fs::remove_all(dir);
+}
+
+TEST(ModelPipelineTest, WindowsClampHistoryAtTheStart) {
+  EXPECT_EQ(model::window_indices(0, 5, 10), (std::vector<size_t>{0, 0, 0, 0, 1}));
+  EXPECT_EQ(model::window_indices(2, 5, 10), (std::vector<size_t>{0, 0, 1, 2, 3}));
+  EXPECT_EQ(model::window_indices(6, 5, 10), (std::vector<size_t>{3, 4, 5, 6, 7}));
+  EXPECT_EQ(model::window_indices(0, 2, 2), (std::vector<size_t>{0, 1}));
+  EXPECT_THROW(model::window_indices(9, 5, 10), Error) << "the last frame has no successor";
+}
+
+class ModelGpuTest : public test::GpuTest {
+ protected:
+  // Both executors on one window; returns the largest final flow difference.
+  double compare(const ref::Flow4DGraph& g, const std::vector<io::FrameData>& window, ref::ModelOutput* gpu_out = nullptr) {
+    std::vector<ref::LogFrame> frames;
+    for (const auto& f : window) frames.push_back({f.lidar, f.ground_mask, f.pose});
+    const ref::ModelInput in = ref::prepare_input(frames, g.config);
+    model::Executor gpu(g, model::Backend::Vulkan, &ctx()), cpu(g, model::Backend::Cpu, nullptr);
+    const ref::ModelOutput a = gpu.run(in, true), b = cpu.run(in, true);
+    for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
+    EXPECT_EQ(a.pc0_site, b.pc0_site);
+    EXPECT_GT(a.sites, 0u);
+    const auto& pc0 = window[window.size() - 2];
+    const ref::SceneFlow fa = ref::compose_flow(pc0.lidar, in, a), fb = ref::compose_flow(pc0.lidar, in, b);
+    EXPECT_EQ(fa.is_dynamic.size(), pc0.points());
+    if (gpu_out) *gpu_out = a;
+    return model::max_abs_diff(fa.flow, fb.flow);
+  }
+};
+
+TEST_F(ModelGpuTest, Av2SampleTwoFrameModelMatchesTheCpu) {
+  if (!fs::exists(kAv2)) GTEST_SKIP() << "optional data absent: " << kAv2;
+  io::LogReader log(kAv2);
+  ASSERT_EQ(log.frames().size(), 2u);
+  std::vector<io::FrameData> window = {log.read(0), log.read(1)};
+  EXPECT_EQ(window[0].points(), 99229u);
+  ref::ModelConfig cfg;
+  cfg.voxels.frames = 2;
+  const ref::Flow4DGraph g = model::untrained_graph(cfg, 7);
+  ref::ModelOutput out;
+  const double diff = compare(g, window, &out);
+  EXPECT_LE(diff, 1e-4) << "max |flow difference| in metres";
+  EXPECT_GT(out.sites, 20000u);
+  std::printf("AV2 sample: %u sites, max |flow difference| Vulkan vs CPU %.3g m\n", out.sites, diff);
+}
+
+TEST_F(ModelGpuTest, FiveFrameGeneratedLogMatchesTheCpu) {
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.frames = 6;
+  const auto frames = synth::make_scene(o);
+  std::vector<io::FrameData> window;
+  for (size_t i : model::window_indices(1, 5, frames.size())) window.push_back(frames[i]);  // clamped history
+  ref::ModelConfig cfg;
+  const double diff = compare(model::untrained_graph(cfg, 9), window);
+  EXPECT_LE(diff, 1e-4);
+}
+
+TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
+  ref::ModelConfig cfg;
+  cfg.voxels.frames = 2;
+  const ref::Flow4DGraph g = model::untrained_graph(cfg, 2);
+  model::Executor gpu(g, model::Backend::Vulkan, &ctx()), cpu(g, model::Backend::Cpu, nullptr);
+  const std::array<float, 16> I = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  std::array<float, 16> moved = I;
+  moved[3] = 0.5f;  // pc1 half a metre ahead: pose flow -0.5 m in x
+  const std::vector<float> far = {100, 0, 0, 0, 200, 0, -80, -80, 1};
+  const std::vector<float> some = {1, 2, 0.5f, 3, 4, 1, NAN, 0, 0, 2, 2, 0.2f};
+  const std::vector<float> none;
+  struct Case {
+    const char* what;
+    const std::vector<float>* pc0;
+    const std::vector<float>* pc1;
+  } cases[] = {{"every point out of range", &far, &far}, {"empty pc0", &none, &some}, {"empty pc1", &some, &none},
+               {"a NaN point", &some, &some}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    const std::vector<ref::LogFrame> frames = {{*c.pc0, {}, I}, {*c.pc1, {}, moved}};
+    const ref::ModelInput in = ref::prepare_input(frames, cfg);
+    const ref::ModelOutput a = gpu.run(in), b = cpu.run(in);
+    const ref::SceneFlow fa = ref::compose_flow(*c.pc0, in, a), fb = ref::compose_flow(*c.pc0, in, b);
+    ASSERT_EQ(fa.flow.size(), c.pc0->size());
+    EXPECT_LE(model::max_abs_diff(fa.flow, fb.flow), 1e-4);
+    for (size_t i = 0; i < c.pc0->size() / 3; ++i) {
+      const bool finite = std::isfinite((*c.pc0)[3 * i]) && std::isfinite((*c.pc0)[3 * i + 1]) && std::isfinite((*c.pc0)[3 * i + 2]);
+      if (!finite) continue;
+      EXPECT_TRUE(std::isfinite(fa.flow[3 * i])) << i;
+      if (c.pc0 == &far) EXPECT_FLOAT_EQ(fa.flow[3 * i], -0.5f) << "out of range: pose flow only";
+    }
+  }
+}
+
+// The command, as a user runs it: bad input must give a clear message and a non-zero exit.
+struct CommandResult {
+  int status;
+  std::string out;
+};
+CommandResult flow4d(const std::string& args) {
+  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[512];
+  while (p && fgets(buf, sizeof buf, p)) out += buf;
+  const int st = p ? pclose(p) : -1;
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+class InferCommandTest : public test::GpuTest {
+ protected:
+  void SetUp() override {
+    test::GpuTest::SetUp();
+    dir_ = temp_dir();
+    log_ = (dir_ / "scene.h5").string();
+    synth::SceneOptions o = synth::SceneOptions::tiny();
+    o.frames = 3;
+    o.azimuth_steps = 120;
+    synth::write_log(log_, synth::make_scene(o), true);
+  }
+  void TearDown() override {
+    fs::remove_all(dir_);
+    test::GpuTest::TearDown();
+  }
+  fs::path dir_;
+  std::string log_;
+};
+
+TEST_F(InferCommandTest, WritesFlowForEveryFrameWithASuccessor) {
+  const std::string out = (dir_ / "out.h5").string(), trace = (dir_ / "trace.json").string();
+  const CommandResult r = flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out + " --profile --trace " + trace);
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("UNTRAINED"), std::string::npos) << "untrained weights must be announced";
+  EXPECT_NE(r.out.find("4D network"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("peak device memory"), std::string::npos);
+  io::LogReader in(log_);
+  for (size_t i = 0; i + 1 < in.frames().size(); ++i) {
+    const io::FlowFrame f = io::read_flow(out, in.frames()[i]);
+    EXPECT_EQ(f.flow.size(), in.read(i).lidar.size()) << "row-aligned with the frame's lidar";
+  }
+  EXPECT_THROW(io::read_flow(out, in.frames().back()), Error) << "the last frame has no successor";
+  std::ifstream t(trace);
+  std::string json((std::istreambuf_iterator<char>(t)), {});
+  EXPECT_NE(json.find("\"traceEvents\""), std::string::npos);
+  EXPECT_NE(json.find("\"ph\": \"X\""), std::string::npos);
+}
+
+TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
+  const std::string out = (dir_ / "out.h5").string();
+  {  // the output exists: kept without --force
+    std::ofstream(out) << "precious";
+    const CommandResult r = flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out);
+    EXPECT_EQ(r.status, 1) << r.out;
+    EXPECT_NE(r.out.find("--force"), std::string::npos) << r.out;
+    std::ifstream f(out);
+    std::string s;
+    f >> s;
+    EXPECT_EQ(s, "precious");
+  }
+  CommandResult r = flow4d("infer --untrained --input " + log_ + " --output " + log_ + " --force");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("is the input log"), std::string::npos) << r.out;
+  r = flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out + " --force --max-points 10");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("more than --max-points 10"), std::string::npos) << r.out;
+  r = flow4d("infer --untrained --input " + (dir_ / "missing.h5").string() + " --output " + out + " --force");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("does not exist"), std::string::npos) << r.out;
+  r = flow4d("infer --input " + log_ + " --output " + out + " --force");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("--weights is required"), std::string::npos) << r.out;
+
+  // Weights: another model's frame count, and a truncated file.
+  const std::string w = (dir_ / "w.safetensors").string();
+  ref::ModelConfig cfg;
+  cfg.voxels.frames = 5;
+  io::write_safetensors(w, ref::random_flow4d_weights(1), model::metadata_for(cfg, "test"), true);
+  r = flow4d("infer --weights " + w + " --num-frames 3 --input " + log_ + " --output " + out + " --force");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("are for 5 frames, --num-frames asked for 3"), std::string::npos) << r.out;
+  fs::resize_file(w, fs::file_size(w) / 2);
+  r = flow4d("infer --weights " + w + " --input " + log_ + " --output " + out + " --force");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("truncated"), std::string::npos) << r.out;
+
+  // A log with a single frame has nothing to predict towards.
+  const std::string one = (dir_ / "one.h5").string();
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.frames = 1;
+  synth::write_log(one, synth::make_scene(o), true);
+  r = flow4d("infer --untrained --input " + one + " --output " + out + " --force");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("needs at least 2"), std::string::npos) << r.out;
+}
+
+TEST_F(InferCommandTest, CheckComparesBothExecutors) {
+  const std::string out = (dir_ / "out.h5").string();
+  const CommandResult r = flow4d("infer --untrained --num-frames 2 --frames 0:1 --check --input " + log_ + " --output " + out);
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("network_4D.STDB_1_2_1"), std::string::npos) << "a row per layer";
+  EXPECT_NE(r.out.find("check: PASS"), std::string::npos) << r.out;
+}
+
+}  // namespace
+}  // namespace flow4d
