@@ -37,6 +37,7 @@ add_executable(flow4d_cli
   cli/selftest_command.cpp
   cli/infer_command.cpp
   cli/weights_command.cpp
+  cli/demo_command.cpp
 )
 set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(flow4d_cli PRIVATE flow4d CLI11::CLI11)

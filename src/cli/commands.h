@@ -19,6 +19,7 @@ Action add_devices_command(CLI::App& app, const GlobalOptions& global);
 Action add_selftest_command(CLI::App& app, const GlobalOptions& global);
 Action add_infer_command(CLI::App& app, const GlobalOptions& global);
 Action add_weights_command(CLI::App& app, const GlobalOptions& global);
+Action add_demo_command(CLI::App& app, const GlobalOptions& global);
 
 struct InferOptions {
   InferOptions();

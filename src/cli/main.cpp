@@ -7,6 +7,7 @@
 
 int main(int argc, char** argv) {
   using namespace flow4d::cli;
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // keep stdout and stderr lines in order when piped
   CLI::App app{"flow4d-vk: Flow4D LiDAR scene flow on any Vulkan device"};
   app.require_subcommand(1);
   GlobalOptions global;
@@ -19,6 +20,7 @@ int main(int argc, char** argv) {
     Action action = adder(app, global);
     commands.emplace_back(app.get_subcommands({})[before], std::move(action));
   };
+  add(add_demo_command);
   add(add_devices_command);
   add(add_selftest_command);
   add(add_infer_command);
