@@ -5,6 +5,7 @@ add_executable(flow4d_bench
   runtime_bench.cpp
   scene.cpp
   sparse_bench.cpp
+  model_bench.cpp
 )
 target_include_directories(flow4d_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_bench PRIVATE flow4d benchmark::benchmark)

@@ -1,6 +1,7 @@
 #include "host_ref/flow4d_cpu.h"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 
 #include "flow4d/error.h"
@@ -88,12 +89,74 @@ RowMatrix vfe_features(const Voxelization& v, const VoxelSpec& spec) {
   return f;
 }
 
-ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep_layers) {
+namespace {
+
+// Site sets of every level and the maps between them, each built once, on demand.
+class NetworkMaps {
+ public:
+  explicit NetworkMaps(const SiteSet& level0) {
+    levels_.push_back(level0);
+    for (int l = 0; l + 1 < Flow4DGraph::kLevels; ++l) {
+      pools_.push_back(downsample(levels_[l], Flow4DGraph::pool_stride(l)));
+      levels_.push_back(pools_.back().out);
+    }
+  }
+  const SiteSet& level(int l) const { return levels_[l]; }
+  // The map a step reads through; nullptr for the identity (1x1x1x1) map.
+  const KernelMap* map_for(const ConvStep& s) {
+    switch (s.map) {
+      case ConvStep::Map::Submanifold: {
+        auto key = std::make_pair(s.level, s.kernel.k);
+        if (!submanifold_.count(key)) submanifold_[key] = submanifold_map(levels_[s.level], s.kernel);
+        return &submanifold_[key];
+      }
+      case ConvStep::Map::Pool: return &pools_[s.level - 1].map;
+      case ConvStep::Map::Inverse:
+        if (!inverse_.count(s.level)) inverse_[s.level] = inverse_map(pools_[s.level]);
+        return &inverse_[s.level];
+      case ConvStep::Map::Identity: return nullptr;
+    }
+    return nullptr;
+  }
+
+ private:
+  std::vector<SiteSet> levels_;
+  std::vector<Downsample> pools_;
+  std::map<std::pair<int, std::array<int32_t, 4>>, KernelMap> submanifold_;
+  std::map<int, KernelMap> inverse_;
+};
+
+Voxelization voxelize_input(const Flow4DGraph& g, const ModelInput& in) {
   const ModelConfig& cfg = g.config;
-  if (in.points.size() != cfg.num_frames()) throw Error("run_flow4d_cpu: wrong number of frames");
+  if (in.points.size() != cfg.num_frames()) throw Error("the model input has the wrong number of frames");
   std::vector<FramePoints> frames;
   for (uint32_t t = 0; t < cfg.num_frames(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
-  const Voxelization v = voxelize(frames, cfg.voxels);
+  return voxelize(frames, cfg.voxels);
+}
+
+}  // namespace
+
+uint64_t network_flops(const Flow4DGraph& g, const ModelInput& in) {
+  NetworkMaps maps(voxelize_input(g, in).sites);
+  uint64_t flops = 0;
+  for (const ConvStep& s : g.steps) {
+    const KernelMap* map = maps.map_for(s);
+    for (int slot : s.inputs) {
+      const uint64_t cin = g.slot_channels[slot];
+      if (!map) {
+        flops += 2 * uint64_t(maps.level(s.level).size()) * cin * s.cout;
+        continue;
+      }
+      const uint64_t pairs = std::count_if(map->table.begin(), map->table.end(), [](int32_t i) { return i >= 0; });
+      flops += 2 * pairs * cin * s.cout;
+    }
+  }
+  return flops;
+}
+
+ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep_layers) {
+  const ModelConfig& cfg = g.config;
+  const Voxelization v = voxelize_input(g, in);
 
   ModelOutput out;
   out.sites = uint32_t(v.sites.size());
@@ -102,32 +165,10 @@ ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep
   std::vector<RowMatrix> slots(g.slot_names.size());
   slots[g.input_slot] = segment_mean(point_feats, v);
 
-  // Site sets of every level and the maps between them, each built once.
-  std::vector<SiteSet> levels = {v.sites};
-  std::vector<Downsample> pools;
-  for (int l = 0; l + 1 < Flow4DGraph::kLevels; ++l) {
-    pools.push_back(downsample(levels[l], Flow4DGraph::pool_stride(l)));
-    levels.push_back(pools.back().out);
-  }
-  std::map<std::pair<int, std::array<int32_t, 4>>, KernelMap> submanifold;
-  std::map<int, KernelMap> inverse;
+  NetworkMaps maps(v.sites);
   for (const ConvStep& s : g.steps) {
-    const KernelMap* map = nullptr;
-    uint32_t n_out = uint32_t(levels[s.level].size());
-    switch (s.map) {
-      case ConvStep::Map::Submanifold: {
-        auto key = std::make_pair(s.level, s.kernel.k);
-        if (!submanifold.count(key)) submanifold[key] = submanifold_map(levels[s.level], s.kernel);
-        map = &submanifold[key];
-        break;
-      }
-      case ConvStep::Map::Pool: map = &pools[s.level - 1].map; break;
-      case ConvStep::Map::Inverse:
-        if (!inverse.count(s.level)) inverse[s.level] = inverse_map(pools[s.level]);
-        map = &inverse[s.level];
-        break;
-      case ConvStep::Map::Identity: break;
-    }
+    const KernelMap* map = maps.map_for(s);
+    const uint32_t n_out = uint32_t(maps.level(s.level).size());
     std::vector<ConvTerm> terms;
     for (size_t j = 0; j < s.inputs.size(); ++j) terms.push_back({&slots[s.inputs[j]], map, &s.weights[j]});
     if (n_out == 0) {

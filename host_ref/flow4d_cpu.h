@@ -52,4 +52,7 @@ RowMatrix vfe_features(const Voxelization& v, const VoxelSpec& spec);
 
 ModelOutput run_flow4d_cpu(const Flow4DGraph& graph, const ModelInput& input, bool keep_layers = false);
 
+// Floating-point operations of the 4D network on this input, over real (input, output) pairs.
+uint64_t network_flops(const Flow4DGraph& graph, const ModelInput& input);
+
 }  // namespace flow4d::ref
