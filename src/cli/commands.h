@@ -20,11 +20,15 @@ Action add_selftest_command(CLI::App& app, const GlobalOptions& global);
 Action add_infer_command(CLI::App& app, const GlobalOptions& global);
 Action add_weights_command(CLI::App& app, const GlobalOptions& global);
 Action add_demo_command(CLI::App& app, const GlobalOptions& global);
+Action add_eval_command(CLI::App& app, const GlobalOptions& global);
+Action add_render_command(CLI::App& app, const GlobalOptions& global);
+Action add_synth_command(CLI::App& app, const GlobalOptions& global);
 
 struct InferOptions {
   InferOptions();
   std::string weights, input, output, frames, trace;
   bool untrained = false, check = false, profile = false, force = false;
+  std::string baseline;  // "pose": ego-motion flow only, no model
   uint32_t seed = 1, num_frames = 0;
   model::Backend backend = model::Backend::Vulkan;
   double check_tolerance = 1e-4;

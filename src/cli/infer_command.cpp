@@ -58,13 +58,20 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   const auto t_start = std::chrono::steady_clock::now();
   // Weights first: a bad weights file fails before any work.
   ref::Flow4DGraph graph;
-  if (o.untrained) {
+  const bool baseline = o.baseline == "pose";
+  if (!o.baseline.empty() && !baseline) throw Error("--baseline '" + o.baseline + "' is unknown (pose)");
+  if (baseline) {
+    ref::ModelConfig cfg;
+    cfg.voxels.frames = 2;
+    graph = model::untrained_graph(cfg, 1);  // only its frame count is used: no model runs
+    std::fprintf(stderr, "flow4d: pose-flow baseline: every point gets the ego-motion flow, no model runs\n");
+  } else if (o.untrained) {
     ref::ModelConfig cfg;
     cfg.voxels.frames = o.num_frames ? o.num_frames : 5;
     graph = model::untrained_graph(cfg, o.seed);
     std::fprintf(stderr, "flow4d: using UNTRAINED pseudo-random weights (seed %u): the flow is not meaningful\n", o.seed);
   } else {
-    if (o.weights.empty()) throw Error("--weights is required (or --untrained for pseudo-random weights)");
+    if (o.weights.empty()) throw Error("--weights is required (or --untrained for pseudo-random weights, --baseline pose for no model)");
     graph = model::load_graph(o.weights);
     if (o.num_frames && o.num_frames != graph.config.num_frames())
       throw Error("weights '" + o.weights + "' are for " + std::to_string(graph.config.num_frames()) +
@@ -82,12 +89,14 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   io::FlowWriter writer(out_path, o.force, o.input);
 
   std::unique_ptr<vk::Context> ctx;
-  if (o.backend == model::Backend::Vulkan || o.check) ctx = std::make_unique<vk::Context>(vk::ContextOptions{.device = global.device});
-  model::Executor exec(graph, o.backend, ctx.get());
+  if (!baseline && (o.backend == model::Backend::Vulkan || o.check)) ctx = std::make_unique<vk::Context>(vk::ContextOptions{.device = global.device});
+  std::unique_ptr<model::Executor> exec;
+  if (!baseline) exec = std::make_unique<model::Executor>(graph, o.backend, ctx.get());
   std::unique_ptr<model::Executor> cpu;
-  if (o.check && o.backend == model::Backend::Vulkan) cpu = std::make_unique<model::Executor>(graph, model::Backend::Cpu, nullptr);
-  std::fprintf(stderr, "flow4d: %zu frame(s), %u-frame model, backend %s%s\n", last - first, F,
-               o.backend == model::Backend::Vulkan ? ctx->info().name.c_str() : "cpu", o.check ? ", checking against the CPU" : "");
+  if (!baseline && o.check && o.backend == model::Backend::Vulkan) cpu = std::make_unique<model::Executor>(graph, model::Backend::Cpu, nullptr);
+  if (!baseline)
+    std::fprintf(stderr, "flow4d: %zu frame(s), %u-frame model, backend %s%s\n", last - first, F,
+                 o.backend == model::Backend::Vulkan ? ctx->info().name.c_str() : "cpu", o.check ? ", checking against the CPU" : "");
 
   model::Profile profile;
   Progress progress(last - first);
@@ -110,8 +119,10 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
     if (not_finite) std::fprintf(stderr, "flow4d: warning: frame %s has non-finite coordinates; those points get NaN flow\n", pc0.timestamp.c_str());
 
     const ref::ModelInput in = ref::prepare_input(frames, graph.config);
-    const ref::ModelOutput out = exec.run(in, o.check, &profile);
-    if (out.sites == 0) std::fprintf(stderr, "flow4d: warning: no point of frame %s's window is inside the model's range; flow is ego motion only\n", pc0.timestamp.c_str());
+    ref::ModelOutput out;
+    if (baseline) out.pc0_site.assign(in.pc0_kept.size(), -1);
+    else out = exec->run(in, o.check, &profile);
+    if (!baseline && out.sites == 0) std::fprintf(stderr, "flow4d: warning: no point of frame %s's window is inside the model's range; flow is ego motion only\n", pc0.timestamp.c_str());
     const ref::SceneFlow flow = ref::compose_flow(pc0.lidar, in, out);
     if (cpu) {
       const ref::ModelOutput ref_out = cpu->run(in, true);
@@ -151,6 +162,7 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   auto* sub = app.add_subcommand("infer", "Scene flow for the frames of an OpenSceneFlow .h5 log");
   static InferOptions o;
   sub->add_option("--weights", o.weights, "converted checkpoint (.safetensors, tools/convert_checkpoint.py)");
+  sub->add_option("--baseline", o.baseline, "'pose': write ego-motion flow only (no weights, no model)");
   sub->add_flag("--untrained", o.untrained, "use deterministic pseudo-random weights instead (no meaningful flow)");
   sub->add_option("--seed", o.seed, "seed of --untrained weights")->capture_default_str();
   sub->add_option("--input", o.input, "OpenSceneFlow .h5 log")->required();

@@ -25,6 +25,9 @@ int main(int argc, char** argv) {
   add(add_selftest_command);
   add(add_infer_command);
   add(add_weights_command);
+  add(add_eval_command);
+  add(add_render_command);
+  add(add_synth_command);
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,99 @@
+// `flow4d eval`, `flow4d render`, `flow4d synth`: scoring, pictures and generated logs.
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+
+#include "cli/commands.h"
+#include "eval/evaluate_log.h"
+#include "eval/render.h"
+#include "flow4d/error.h"
+#include "io/h5log.h"
+#include "synth/lidar_scene.h"
+
+namespace flow4d::cli {
+
+Action add_eval_command(CLI::App& app, const GlobalOptions&) {
+  auto* sub = app.add_subcommand("eval", "Score predicted flow against a log's ground truth (AV2 metrics)");
+  static std::string pred, gt, json;
+  sub->add_option("--pred", pred, "flow file written by flow4d infer")->required();
+  sub->add_option("--gt", gt, "the OpenSceneFlow log with ground truth")->required();
+  sub->add_option("--json", json, "also write the metrics (and every bucket) as JSON");
+  return [] {
+    const eval::Report r = eval::evaluate(pred, gt);
+    std::printf("%s", r.table().c_str());
+    if (!json.empty()) {
+      std::ofstream f(json);
+      if (!f) throw Error("cannot write '" + json + "'");
+      f << r.json() << "\n";
+    }
+    return 0;
+  };
+}
+
+Action add_render_command(CLI::App& app, const GlobalOptions&) {
+  auto* sub = app.add_subcommand("render", "Bird's-eye-view PNG (and PLY) of a frame's flow");
+  static std::string pred, log, frame, png, ply;
+  static eval::BevOptions o;
+  sub->add_option("--log", log, "the input log (points, poses, ground truth if any)")->required();
+  sub->add_option("--pred", pred, "flow file written by flow4d infer (default: ground truth only)");
+  sub->add_option("--frame", frame, "timestamp or index of the frame (default: the first)");
+  sub->add_option("--png", png, "output PNG")->required();
+  sub->add_option("--ply", ply, "also write a coloured PLY point cloud of the prediction");
+  sub->add_option("--range", o.range, "metres shown around the ego vehicle")->capture_default_str();
+  sub->add_option("--pixels", o.pixels, "panel size")->capture_default_str();
+  sub->add_option("--max-flow", o.max_flow, "m per frame at full colour")->capture_default_str();
+  return [] {
+    io::LogReader reader(log);
+    size_t index = 0;
+    if (!frame.empty()) {
+      const auto& fs = reader.frames();
+      auto it = std::find(fs.begin(), fs.end(), frame);
+      if (it != fs.end()) index = size_t(it - fs.begin());
+      else if (frame.find_first_not_of("0123456789") == std::string::npos && std::stoull(frame) < fs.size()) index = std::stoull(frame);
+      else throw Error("frame '" + frame + "' is neither a timestamp nor an index of " + log);
+    }
+    if (index + 1 >= reader.frames().size()) throw Error("frame " + std::to_string(index) + " has no next frame, so no flow");
+    const io::FrameData f = reader.read(index, true), next = reader.read(index + 1);
+    const std::vector<float> pf = eval::pose_flow(f, next);
+    std::vector<float> flow = f.flow;
+    if (!pred.empty()) flow = io::read_flow(pred, f.timestamp).flow;
+    if (flow.empty()) throw Error("frame " + f.timestamp + " has no ground truth; pass --pred");
+    if (flow.size() != f.lidar.size()) throw Error("the prediction does not match the frame's points");
+    std::vector<uint8_t> mask(f.points(), 1);
+    for (size_t i = 0; i < f.ground_mask.size(); ++i) mask[i] = !f.ground_mask[i];
+    const bool both = !pred.empty() && !f.flow.empty();
+    const io::Image img = eval::render_bev(f.lidar, flow, both ? std::span<const float>(f.flow) : std::span<const float>(), pf, mask, o);
+    io::write_png(png, img);
+    std::printf("render: frame %s, %zu points -> %s (%dx%d%s)\n", f.timestamp.c_str(), f.points(), png.c_str(), img.width,
+                img.height, both ? ": ground truth | prediction | error" : "");
+    if (!ply.empty()) eval::write_ply(ply, f.lidar, flow, pf, o.max_flow);
+    return 0;
+  };
+}
+
+Action add_synth_command(CLI::App& app, const GlobalOptions&) {
+  auto* sub = app.add_subcommand("synth", "Generate a synthetic LiDAR log with ground-truth flow");
+  static std::string out, scale = "tiny";
+  static int frames = 5;
+  static uint32_t seed = 1;
+  static bool force = false;
+  sub->add_option("--out", out, "output .h5 (OpenSceneFlow layout)")->required();
+  sub->add_option("--frames", frames, "frames at 10 Hz")->capture_default_str()->check(CLI::Range(1, 1000));
+  sub->add_option("--seed", seed, "scene seed")->capture_default_str();
+  sub->add_option("--scale", scale, "tiny (tests) or av2 (about 100 k points per frame)")
+      ->check(CLI::IsMember({"tiny", "av2"}))->capture_default_str();
+  sub->add_flag("--force", force, "replace an existing file");
+  return [] {
+    synth::SceneOptions o = scale == "av2" ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
+    o.frames = frames;
+    o.seed = seed;
+    const auto f = synth::make_scene(o);
+    synth::write_log(out, f, force);
+    size_t points = 0;
+    for (const auto& x : f) points += x.points();
+    std::printf("synth: %d frames, %zu points -> %s\n", frames, points, out.c_str());
+    return 0;
+  };
+}
+
+}  // namespace flow4d::cli

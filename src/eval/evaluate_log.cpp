@@ -1,0 +1,54 @@
+#include "eval/evaluate_log.h"
+
+#include "flow4d/error.h"
+#include "host_ref/flow4d_cpu.h"
+
+namespace flow4d::eval {
+
+std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next) {
+  const ref::Transform T = ref::relative_transform(frame.pose, next.pose);
+  std::vector<float> out(frame.lidar.size());
+  for (size_t i = 0; i < frame.points(); ++i) {
+    const auto p = ref::warp_point(T, frame.lidar[3 * i], frame.lidar[3 * i + 1], frame.lidar[3 * i + 2]);
+    for (int a = 0; a < 3; ++a) out[3 * i + a] = p[a] - frame.lidar[3 * i + a];
+  }
+  return out;
+}
+
+Report evaluate(const std::string& pred_path, const std::string& gt_path) {
+  io::LogReader gt(gt_path);
+  io::LogReader pred_file(pred_path);  // fails clearly when the prediction is missing or not HDF5
+  Report report;
+  size_t missing_truth = 0;
+  for (size_t i = 0; i + 1 < gt.frames().size(); ++i) {
+    io::FlowFrame pred;
+    try {
+      pred = io::read_flow(pred_path, gt.frames()[i]);
+    } catch (const Error&) {
+      continue;  // not predicted: not scored
+    }
+    const io::FrameData f = gt.read(i, true), next = gt.read(i + 1);
+    if (f.flow.empty() || f.flow_is_valid.empty() || f.flow_category_indices.empty()) {
+      ++missing_truth;
+      continue;
+    }
+    if (pred.flow.size() != f.lidar.size())
+      throw Error("prediction for frame " + f.timestamp + " has " + std::to_string(pred.flow.size() / 3) + " rows, the log " +
+                  std::to_string(f.points()));
+    std::vector<uint8_t> mask(f.points(), 1);
+    for (size_t k = 0; k < f.points(); ++k) {
+      if (!f.ground_mask.empty() && f.ground_mask[k]) mask[k] = 0;
+      if (!f.eval_mask.empty() && !f.eval_mask[k]) mask[k] = 0;
+    }
+    const std::vector<float> pf = pose_flow(f, next);
+    const FrameInput in{f.lidar, pred.flow, f.flow, pf, f.flow_is_valid, f.flow_category_indices, mask};
+    report.add(three_way_frame(in), bucketed_frame(in));
+  }
+  if (report.frames == 0)
+    throw Error("no frame of '" + pred_path + "' has ground truth in '" + gt_path + "'" +
+                (missing_truth ? " (" + std::to_string(missing_truth) + " predicted frame(s) lack flow labels)" : ""));
+  report.finish();
+  return report;
+}
+
+}  // namespace flow4d::eval

@@ -1,0 +1,17 @@
+#pragma once
+// Scoring a flow file against a log's ground truth, frame by frame.
+#include <string>
+#include <vector>
+
+#include "eval/metrics.h"
+#include "io/h5log.h"
+
+namespace flow4d::eval {
+
+// Pose flow T p - p of frame `index` towards `index + 1` (the same transform the model warps with).
+std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next);
+
+// Every frame of `pred_path` that the log has ground truth for. Throws when none match.
+Report evaluate(const std::string& pred_path, const std::string& gt_path);
+
+}  // namespace flow4d::eval
