@@ -4,6 +4,9 @@
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
+#include "eval/evaluate_log.h"
+#include "eval/render.h"
+#include "io/h5log.h"
 #include "synth/lidar_scene.h"
 
 namespace flow4d::cli {
@@ -45,8 +48,28 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
       std::printf("demo: no --weights given: running UNTRAINED pseudo-random weights, so the flow shows the engine "
                   "working, not Flow4D's accuracy\n");
     const int rc = run_infer(io, global);
-    if (rc == 0) std::printf("demo: flow in %s, trace in %s (open in ui.perfetto.dev)\n", io.output.c_str(), io.trace.c_str());
-    return rc;
+    if (rc != 0) return rc;
+
+    // Score it against the generated ground truth, next to the ego-motion-only baseline.
+    const eval::Report model = eval::evaluate(io.output, scene);
+    std::printf("\nmetrics of this run (%s weights):\n%s", io.untrained ? "untrained" : "given", model.table().c_str());
+    const io::LogReader log(scene);
+    const io::FrameData f = log.read(4, true), next = log.read(5);
+    const std::vector<float> pf = eval::pose_flow(f, next);
+    const io::FlowFrame pred = io::read_flow(io.output, f.timestamp);
+    std::vector<uint8_t> mask(f.points());
+    for (size_t i = 0; i < mask.size(); ++i) mask[i] = !f.ground_mask[i];
+    eval::Report baseline;
+    const eval::FrameInput pose_only{f.lidar, pf, f.flow, pf, f.flow_is_valid, f.flow_category_indices, mask};
+    baseline.add(eval::three_way_frame(pose_only), eval::bucketed_frame(pose_only));
+    baseline.finish();
+    std::printf("\nthe pose-flow baseline on the same frame (ego motion only, what any model must beat):\n%s",
+                baseline.table().c_str());
+    const std::string png = (fs::path(out_dir) / "flow.png").string();
+    io::write_png(png, eval::render_bev(f.lidar, pred.flow, f.flow, pf, mask, {}));
+    std::printf("\ndemo: flow in %s, picture (ground truth | prediction | error) in %s, trace in %s\n", io.output.c_str(),
+                png.c_str(), io.trace.c_str());
+    return 0;
   };
 }
 

@@ -117,6 +117,7 @@ FrameData LogReader::read(size_t index, bool with_truth) const {
     read_dataset(g.id, "flow_is_valid", b.id, f.flow_is_valid, {n}, false, where);
     read_dataset(g.id, "flow_category_indices", H5T_NATIVE_UINT8, f.flow_category_indices, {n}, false, where);
     read_dataset(g.id, "eval_mask", b.id, f.eval_mask, {n}, false, where);
+    read_dataset(g.id, "flow_instance_id", H5T_NATIVE_INT32, f.instance, {n}, false, where);
   }
   return f;
 }

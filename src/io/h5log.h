@@ -19,6 +19,7 @@ struct FrameData {
   std::vector<uint8_t> flow_is_valid;
   std::vector<uint8_t> flow_category_indices;
   std::vector<uint8_t> eval_mask;
+  std::vector<int32_t> instance;            // flow_instance_id: 0 background, else one id per object
   size_t points() const { return lidar.size() / 3; }
 };
 

@@ -13,12 +13,14 @@ namespace flow4d::synth {
 
 namespace {
 
-constexpr float kSensorHeight = 1.8f;   // above the ground, in the ego frame z = 0 is the ground
-constexpr uint8_t kRegularVehicle = 19;  // AV2 category index (1 + position in the sorted list)
+constexpr float kSensorHeight = 1.8f;  // above the ground, in the ego frame z = 0 is the ground
 constexpr double kDt = 0.1;
+// AV2 category indices (1 + position in the sorted category list).
+constexpr uint8_t kBicyclist = 4, kBoxTruck = 6, kPedestrian = 17, kRegularVehicle = 19;
 
-struct Box {  // axis-aligned in the world, moving with velocity (vx, vy)
+struct Box {  // axis-aligned in the world, moving with velocity (vx, vy); category 0 = static structure
   float x, y, len, wid, hgt, vx, vy;
+  uint8_t category;
 };
 struct Sphere {
   float x, y, z, r;
@@ -102,17 +104,28 @@ SceneOptions SceneOptions::av2() {
 std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
   if (opt.frames < 1 || opt.frames > 1000) throw Error("synthetic scene: frames must be 1 to 1000");
   if (opt.beams < 1 || opt.azimuth_steps < 1) throw Error("synthetic scene: beams and azimuth steps must be positive");
+  if (!(opt.elevation_max > opt.elevation_min) || opt.elevation_min < -90 || opt.elevation_max > 90)
+    throw Error("synthetic scene: the vertical field of view must be within -90..90 degrees, min < max");
   std::mt19937 rng(opt.seed);
   std::uniform_real_distribution<float> u(0, 1);
   World w;
   const float road = float(opt.ego_speed * opt.frames * kDt) + 60;
-  for (int i = 0; i < 16; ++i)  // parked cars along both kerbs
-    w.cars.push_back({-60 + u(rng) * (road + 60), (u(rng) < 0.5f ? 8.0f : -9.8f), 4.5f, 1.8f, 1.5f, 0, 0});
-  for (int i = 0; i < opt.moving_cars; ++i) {  // traffic in both lanes, 5 to 15 m/s
-    const bool same = i % 2 == 0;
+  auto along = [&] { return -60 + u(rng) * (road + 60); };
+  for (int i = 0; i < 16; ++i)  // parked cars along both kerbs: static foreground
+    w.cars.push_back({along(), (u(rng) < 0.5f ? 8.0f : -9.8f), 4.5f, 1.8f, 1.5f, 0, 0, kRegularVehicle});
+  for (int i = 0; i < 12; ++i)  // poles and sign posts: static background
+    w.cars.push_back({along(), (u(rng) < 0.5f ? 10.2f : -10.6f), 0.25f, 0.25f, 4.0f, 0, 0, 0});
+  for (int i = 0; i < opt.moving_cars; ++i) {  // traffic in both lanes, 5 to 15 m/s; every third a box truck
+    const bool same = i % 2 == 0, truck = i % 3 == 2;
     const float speed = 5 + 10 * u(rng);
-    w.cars.push_back({-40 + u(rng) * 80, same ? -3.5f : 1.7f, 4.5f, 1.8f, 1.5f, same ? speed : -speed, 0});
+    w.cars.push_back({-40 + u(rng) * 80, same ? -3.5f : 1.7f, truck ? 7.5f : 4.5f, truck ? 2.4f : 1.8f, truck ? 3.0f : 1.5f,
+                      same ? speed : -speed, 0, truck ? kBoxTruck : kRegularVehicle});
   }
+  for (int i = 0; i < 3; ++i)  // cyclists in the bike lanes, 4 to 7 m/s
+    w.cars.push_back({-30 + u(rng) * 60, i % 2 ? 5.6f : -6.2f, 1.8f, 0.6f, 1.7f, (i % 2 ? -1.0f : 1.0f) * (4 + 3 * u(rng)), 0, kBicyclist});
+  for (int i = 0; i < 5; ++i)  // pedestrians on the pavements and crossing, 1 to 1.6 m/s
+    w.cars.push_back({-25 + u(rng) * 50, -12 + u(rng) * 24, 0.5f, 0.5f, 1.75f, 0.3f * (u(rng) - 0.5f),
+                      (u(rng) < 0.5f ? 1.0f : -1.0f) * (1.0f + 0.6f * u(rng)), kPedestrian});
   for (int i = 0; i < 50; ++i)
     w.trees.push_back({-60 + u(rng) * (road + 60), (u(rng) < 0.5f ? 11.5f : -11.5f), 4.5f + u(rng) * 2, 1.5f + u(rng)});
 
@@ -126,7 +139,8 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
     fr.pose = {float(c), float(-s), 0, float(ego_x), float(s), float(c), 0, 0.3f, 0, 0, 1, 0, 0, 0, 0, 1};
     const float origin[3] = {float(ego_x), 0.3f, kSensorHeight};
     for (int b = 0; b < opt.beams; ++b) {
-      const float elev = float((-25.0 + 40.0 * b / std::max(1, opt.beams - 1)) * M_PI / 180.0);
+      const double deg = opt.elevation_min + (opt.elevation_max - opt.elevation_min) * b / std::max(1, opt.beams - 1);
+      const float elev = float(deg * M_PI / 180.0);
       for (int a = 0; a < opt.azimuth_steps; ++a) {
         const float az = float(2 * M_PI * (a + u(rng) * 0.5) / opt.azimuth_steps + ego_yaw);
         const float d[3] = {std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az), std::sin(elev)};
@@ -139,7 +153,8 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
         const float p[3] = {float(c * lx + s * ly), float(-s * lx + c * ly), float(wz)};
         fr.lidar.insert(fr.lidar.end(), p, p + 3);
         fr.ground_mask.push_back(h.ground ? 1 : 0);
-        fr.flow_category_indices.push_back(h.box >= 0 ? kRegularVehicle : 0);
+        fr.flow_category_indices.push_back(h.box >= 0 ? w.cars[h.box].category : 0);
+        fr.instance.push_back(h.box >= 0 && w.cars[h.box].category ? h.box + 1 : 0);
         // Ground truth: where this surface point is at t + 0.1 s, in that frame's ego coordinates.
         double nx = wx, ny = wy;
         if (h.box >= 0) nx += w.cars[h.box].vx * kDt, ny += w.cars[h.box].vy * kDt;
@@ -153,6 +168,8 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
     if (f + 1 == opt.frames) {  // the last frame has no successor: no ground truth
       fr.flow.clear();
       fr.flow_is_valid.clear();
+      fr.flow_category_indices.clear();
+      fr.instance.clear();
     }
     frames.push_back(std::move(fr));
   }
@@ -160,10 +177,14 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
 }
 
 namespace {
+// No modification times in the file (H5Pset_obj_track_times): the same seed must give the same bytes.
 void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, const void* data, hsize_t rows, hsize_t cols) {
   const hsize_t dims[2] = {rows, cols};
   const hid_t space = H5Screate_simple(cols ? 2 : 1, dims, nullptr);
-  const hid_t ds = H5Dcreate2(g, name, file_type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
+  H5Pset_obj_track_times(dcpl, false);
+  const hid_t ds = H5Dcreate2(g, name, file_type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+  H5Pclose(dcpl);
   const herr_t r = ds >= 0 && rows ? H5Dwrite(ds, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) : 0;
   if (ds >= 0) H5Dclose(ds);
   H5Sclose(space);
@@ -183,7 +204,10 @@ void write_log(const std::string& path, const std::vector<io::FrameData>& frames
   try {
     for (size_t i = 0; i < frames.size(); ++i) {
       const io::FrameData& f = frames[i];
-      const hid_t g = H5Gcreate2(file, f.timestamp.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+      const hid_t gcpl = H5Pcreate(H5P_GROUP_CREATE);
+      H5Pset_obj_track_times(gcpl, false);
+      const hid_t g = H5Gcreate2(file, f.timestamp.c_str(), H5P_DEFAULT, gcpl, H5P_DEFAULT);
+      H5Pclose(gcpl);
       if (g < 0) throw Error("cannot create group " + f.timestamp);
       const hsize_t n = f.points();
       write_dataset(g, "lidar", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, f.lidar.data(), n, 3);
@@ -193,6 +217,7 @@ void write_log(const std::string& path, const std::vector<io::FrameData>& frames
         write_dataset(g, "flow", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, f.flow.data(), n, 3);
         write_dataset(g, "flow_is_valid", boolean, boolean, f.flow_is_valid.data(), n, 0);
         write_dataset(g, "flow_category_indices", H5T_STD_U8LE, H5T_NATIVE_UINT8, f.flow_category_indices.data(), n, 0);
+        write_dataset(g, "flow_instance_id", H5T_STD_I32LE, H5T_NATIVE_INT32, f.instance.data(), n, 0);
       }
       if (i + 1 < frames.size()) {  // ego1_SE3_ego0, as OpenSceneFlow stores it
         const io::FrameData& next = frames[i + 1];

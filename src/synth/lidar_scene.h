@@ -1,6 +1,7 @@
 #pragma once
 // Synthetic LiDAR logs, deterministic by seed: a spinning multi-beam sensor on an ego vehicle driving
-// along a road, ray cast against the ground, two building facades, tree crowns, parked and moving cars.
+// along a road, ray cast against the ground, two building facades, tree crowns, poles, parked cars, and
+// moving cars, box trucks, cyclists and pedestrians (rigid boxes translating at constant velocity).
 // Each frame comes with its pose, ground mask, ground-truth flow (total, ego motion included) and AV2
 // category per point, in the OpenSceneFlow layout (io::FrameData).
 #include <cstdint>
@@ -14,6 +15,7 @@ namespace flow4d::synth {
 struct SceneOptions {
   int frames = 5;
   int beams = 32;
+  double elevation_min = -25.0, elevation_max = 15.0;  // vertical field of view, degrees
   int azimuth_steps = 1800;       // per beam and sweep
   float max_range = 60.0f;
   float ego_speed = 8.0f;         // m/s along x
