@@ -1,24 +1,17 @@
 #pragma once
-// LiDAR-like input for the benchmarks: sweeps of a spinning multi-beam sensor (about 1500 azimuth steps per
-// beam, so more points mean more rings) over a ground plane, two building facades, tree crowns and parked
-// cars, voxelized at 0.2 m exactly as the model does.
+// Benchmark inputs from the synthetic LiDAR generator (src/synth): site sets of every Flow4D level.
 #include <vector>
 
 #include "host_ref/sparse.h"
-#include "host_ref/voxelize.h"
+#include "io/h5log.h"
 
 namespace flow4d::bench {
 
-struct Scene {
-  std::vector<std::vector<float>> frames;  // xyz per frame
-  ref::VoxelSpec spec;
-};
+// Frames of a synthetic log with `beams` x `azimuth_steps` rays per sweep.
+std::vector<io::FrameData> lidar_frames(int frames, int beams, int azimuth_steps, unsigned seed);
 
-// `points_per_frame` points per sweep (Argoverse 2: about 100 k within range).
-Scene lidar_scene(int frames, int points_per_frame, unsigned seed);
-
-// The level-1 site set of a scene (frames stacked along t), and the levels below it as Flow4D pools them:
-// (2,2,2,1) three times, then (2,2,1,1).
-std::vector<ref::SiteSet> scene_levels(const Scene& scene);
+// The level-1 site set of the frames stacked along t (0.2 m voxels, OpenSceneFlow's range), and the
+// levels below it as Flow4D pools them: (2,2,2,1) three times, then (2,2,1,1).
+std::vector<ref::SiteSet> scene_levels(const std::vector<io::FrameData>& frames);
 
 }  // namespace flow4d::bench

@@ -19,22 +19,28 @@
 namespace flow4d::bench {
 namespace {
 
-// Argoverse-scale sweeps (5 x ~94 k points) for voxelization; a denser 5 x ~280 k-point scene whose ~280 k
-// level-1 sites are the stress case for maps and convs (the real AV2 sample has ~21 k voxels per sweep
-// after ground removal, so ~105 k for five).
-const Scene& sweeps() {
-  static const Scene s = lidar_scene(5, 100000, 7);
+// Argoverse-scale sweeps (5 x ~100 k points, 64 beams) for voxelization; a denser 5-sweep scene
+// (512 beams, 9.8 M points) whose ~290 k level-1 sites are the stress case for maps and convs (the real
+// AV2 sample has ~21 k voxels per sweep after ground removal, so ~105 k for five).
+const std::vector<io::FrameData>& sweeps() {
+  static const auto s = lidar_frames(5, 64, 1700, 7);
   return s;
 }
 const std::vector<ref::SiteSet>& levels() {
-  static const std::vector<ref::SiteSet> l = scene_levels(lidar_scene(5, 300000, 7));
+  static const std::vector<ref::SiteSet> l = scene_levels(lidar_frames(5, 512, 4000, 7));
   return l;
 }
 
 std::vector<ref::FramePoints> frame_inputs() {
   std::vector<ref::FramePoints> f;
-  for (size_t t = 0; t < sweeps().frames.size(); ++t) f.push_back({sweeps().frames[t], ref::Transform::identity(), uint32_t(t)});
+  for (size_t t = 0; t < sweeps().size(); ++t) f.push_back({sweeps()[t].lidar, ref::Transform::identity(), uint32_t(t)});
   return f;
+}
+
+ref::VoxelSpec sweep_spec() {
+  ref::VoxelSpec spec;
+  spec.frames = uint32_t(sweeps().size());
+  return spec;
 }
 
 uint64_t gpu_ns(const vk::Sequence& seq) {
@@ -57,7 +63,7 @@ void BM_VoxelizeVulkan(benchmark::State& state) {
   for (const auto& f : frames) points += f.xyz.size() / 3;
   for (auto _ : state) {
     vk::Sequence seq(context());
-    const auto v = ops::voxelize(seq, frames, sweeps().spec);
+    const auto v = ops::voxelize(seq, frames, sweep_spec());
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
     state.counters["sites"] = v.n_sites;
   }
@@ -69,7 +75,7 @@ void BM_VoxelizeCpu(benchmark::State& state) {
   const auto frames = frame_inputs();
   size_t points = 0;
   for (const auto& f : frames) points += f.xyz.size() / 3;
-  for (auto _ : state) benchmark::DoNotOptimize(ref::voxelize(frames, sweeps().spec));
+  for (auto _ : state) benchmark::DoNotOptimize(ref::voxelize(frames, sweep_spec()));
   state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_VoxelizeCpu)->Unit(benchmark::kMillisecond)->Iterations(3);
@@ -256,7 +262,7 @@ void BM_DenseGemmVulkan(benchmark::State& state) {
 }
 // The first rows repeat the sparse cases' shapes (level-1 16 -> 16, level-2 32 -> 32, 64 -> 64 on levels 1
 // and 3) so each conv can be read against dense GEMM of the same shape.
-BENCHMARK(BM_DenseGemmVulkan)->Args({278217, 16, 16})->Args({78799, 32, 32})->Args({278217, 64, 64})->Args({22626, 64, 64})
+BENCHMARK(BM_DenseGemmVulkan)->Args({288434, 16, 16})->Args({67368, 32, 32})->Args({288434, 64, 64})->Args({21907, 64, 64})
     ->Args({65536, 64, 64})->Args({32768, 576, 64})->Args({16384, 1728, 64})
     ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
@@ -270,7 +276,7 @@ void BM_DenseGemmEigen(benchmark::State& state) {
   }
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_DenseGemmEigen)->Args({278217, 16, 16})->Args({78799, 32, 32})->Args({278217, 64, 64})->Args({22626, 64, 64})
+BENCHMARK(BM_DenseGemmEigen)->Args({288434, 16, 16})->Args({67368, 32, 32})->Args({288434, 64, 64})->Args({21907, 64, 64})
     ->Args({65536, 64, 64})->Args({32768, 576, 64})->Args({16384, 1728, 64})
     ->UseRealTime()->Unit(benchmark::kMillisecond);
 

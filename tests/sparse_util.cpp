@@ -80,9 +80,12 @@ ref::RowMatrix download_rows(const vk::Buffer& b, size_t n, size_t c) {
 
 double relative_error(const ref::RowMatrix& a, const ref::RowMatrix& b) {
   if (a.rows() != b.rows() || a.cols() != b.cols()) return INFINITY;
-  if (a.size() == 0) return 0;
-  const double scale = std::max(1.0, double(b.cwiseAbs().maxCoeff()));
-  return double((a - b).cwiseAbs().maxCoeff()) / scale;
+  double scale = 1.0, worst = 0.0;  // plain loops: GCC 12 warns spuriously on Eigen's AVX-512 maxCoeff
+  for (Eigen::Index i = 0; i < a.size(); ++i) {
+    scale = std::max(scale, double(std::abs(b.data()[i])));
+    worst = std::max(worst, double(std::abs(a.data()[i] - b.data()[i])));
+  }
+  return worst / scale;
 }
 
 bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b) {
