@@ -9,3 +9,4 @@ add_executable(flow4d_bench
 )
 target_include_directories(flow4d_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_bench PRIVATE flow4d benchmark::benchmark)
+target_compile_definitions(flow4d_bench PRIVATE FLOW4D_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

@@ -1,10 +1,14 @@
-// Flow4D end to end on an Argoverse-scale 5-frame input (generated: 64 beams, ~100 k points per sweep),
+// Flow4D end to end on an Argoverse-scale 5-frame input (generated: 64 beams x 1700 steps per sweep),
 // on Vulkan (per-stage GPU time from timestamps) and on the CPU executor, with the 4D network's GFLOP.
 // Paper figures (RTX 3090): warping 0.8 ms, voxelization 18.4, 4D network 46.4, head 0.6, total 66.2.
 #include <benchmark/benchmark.h>
 
+#include <filesystem>
+#include <memory>
+
 #include "bench/bench_context.h"
 #include "host_ref/flow4d_cpu.h"
+#include "io/h5log.h"
 #include "model/pipeline.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
@@ -19,20 +23,40 @@ struct Sample {
   uint64_t flops = 0;
 };
 
+Sample make_sample(std::vector<io::FrameData> frames) {
+  Sample s;
+  s.frames = std::move(frames);
+  s.graph = model::untrained_graph(ref::ModelConfig{}, 1);
+  std::vector<ref::LogFrame> window;
+  for (const auto& f : s.frames) window.push_back({f.lidar, f.ground_mask, f.pose});
+  s.input = ref::prepare_input(window, s.graph.config);
+  s.flops = ref::network_flops(s.graph, s.input);
+  return s;
+}
+
+// Generated: 5 sweeps of 64 x 1700 rays.
 const Sample& sample() {
   static const Sample s = [] {
-    Sample s;
     synth::SceneOptions o = synth::SceneOptions::av2();
     o.frames = 5;
-    s.frames = synth::make_scene(o);
-    s.graph = model::untrained_graph(ref::ModelConfig{}, 1);
-    std::vector<ref::LogFrame> window;
-    for (const auto& f : s.frames) window.push_back({f.lidar, f.ground_mask, f.pose});
-    s.input = ref::prepare_input(window, s.graph.config);
-    s.flops = ref::network_flops(s.graph, s.input);
-    return s;
+    o.max_range = 75.0f;  // fill the +-51.2 m box to its corners
+    return make_sample(synth::make_scene(o));
   }();
   return s;
+}
+
+// The real AV2 sample (../shared, when present) as a 5-frame window with its history clamped, as at the
+// start of a log: frames 0, 0, 0, 0, 1.
+const Sample* av2_sample() {
+  static const std::unique_ptr<Sample> s = []() -> std::unique_ptr<Sample> {
+    const std::string path = std::string(FLOW4D_SHARED_DIR) + "/data/av2_sample/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.h5";
+    if (!std::filesystem::exists(path)) return nullptr;
+    io::LogReader log(path);
+    std::vector<io::FrameData> frames;
+    for (size_t i : model::window_indices(0, 5, log.frames().size())) frames.push_back(log.read(i));
+    return std::make_unique<Sample>(make_sample(std::move(frames)));
+  }();
+  return s.get();
 }
 
 void set_counters(benchmark::State& state, const Sample& s, uint32_t sites) {
@@ -43,8 +67,7 @@ void set_counters(benchmark::State& state, const Sample& s, uint32_t sites) {
   state.counters["network GFLOP"] = s.flops * 1e-9;
 }
 
-void BM_Flow4DVulkan(benchmark::State& state) {
-  const Sample& s = sample();
+void run_vulkan(benchmark::State& state, const Sample& s) {
   model::Executor exec(s.graph, model::Backend::Vulkan, &context());
   exec.run(s.input);  // warm-up: pipeline compilation
   model::Profile profile;
@@ -68,15 +91,26 @@ void BM_Flow4DVulkan(benchmark::State& state) {
     if (stage == model::kStageNetwork) network_ms = ms;
   state.counters["network GFLOP/s"] = network_ms > 0 ? s.flops * 1e-9 / (network_ms * 1e-3) : 0;
 }
-BENCHMARK(BM_Flow4DVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
-
-void BM_Flow4DCpu(benchmark::State& state) {
-  const Sample& s = sample();
+void run_cpu(benchmark::State& state, const Sample& s) {
   uint32_t sites = 0;
   for (auto _ : state) sites = ref::run_flow4d_cpu(s.graph, s.input).sites;
   set_counters(state, s, sites);
 }
+
+void BM_Flow4DVulkan(benchmark::State& state) { run_vulkan(state, sample()); }
+void BM_Flow4DCpu(benchmark::State& state) { run_cpu(state, sample()); }
+void BM_Flow4DVulkanAv2(benchmark::State& state) {
+  if (const Sample* s = av2_sample()) run_vulkan(state, *s);
+  else state.SkipWithError("optional data absent: ../shared/data/av2_sample");
+}
+void BM_Flow4DCpuAv2(benchmark::State& state) {
+  if (const Sample* s = av2_sample()) run_cpu(state, *s);
+  else state.SkipWithError("optional data absent: ../shared/data/av2_sample");
+}
+BENCHMARK(BM_Flow4DVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_Flow4DCpu)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_Flow4DVulkanAv2)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_Flow4DCpuAv2)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
 }  // namespace
 }  // namespace flow4d::bench

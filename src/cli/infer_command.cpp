@@ -150,6 +150,8 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
     profile.write_trace(o.trace);
     std::fprintf(stderr, "flow4d: trace written to %s (open in chrome://tracing or ui.perfetto.dev)\n", o.trace.c_str());
   }
+  if (ctx && ctx->validation_enabled() && ctx->validation_errors() > 0)
+    throw Error(std::to_string(ctx->validation_errors()) + " Vulkan validation error(s) during the run (see above)");
   if (cpu) {
     std::printf("check: %s (largest final flow difference %.3g m, tolerance %.3g m)\n", check_failed ? "FAIL" : "PASS",
                 worst_flow_diff, o.check_tolerance);
