@@ -36,13 +36,14 @@ TEST_F(PrimitivesTest, ExclusiveScanMatchesReference) {
   }
 }
 
-std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx, const std::vector<std::pair<uint32_t, uint32_t>>& in) {
+std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx, const std::vector<std::pair<uint32_t, uint32_t>>& in,
+                                                    uint32_t max_invocations = 0) {
   const uint32_t cap = ops::sort_capacity(uint32_t(in.size()));
   std::vector<uint32_t> flat(size_t(cap) * 2, 0xFFFFFFFFu);
   for (size_t i = 0; i < in.size(); ++i) flat[2 * i] = in[i].first, flat[2 * i + 1] = in[i].second;
   auto buf = test::upload_vector(ctx, flat);
   vk::Sequence seq(ctx);
-  ops::sort_pairs(seq, *buf, cap);
+  ops::sort_pairs(seq, *buf, cap, max_invocations);
   seq.run();
   const auto back = buf->download_as<uint32_t>(size_t(cap) * 2);
   std::vector<std::pair<uint32_t, uint32_t>> out(in.size());
@@ -68,6 +69,19 @@ TEST_F(PrimitivesTest, SortPairsMatchesReference) {
       ref::sort_pairs(expect);
       EXPECT_EQ(gpu_sort(ctx(), v), expect) << "n = " << n << " pattern " << pattern;
     }
+  }
+}
+
+// Vulkan guarantees only 128 invocations per workgroup: the sort then works in 256-pair chunks.
+TEST_F(PrimitivesTest, SortWithSmallWorkgroups) {
+  std::mt19937 rng(3);
+  for (uint32_t n : {1u, 300u, 5000u}) {
+    std::vector<std::pair<uint32_t, uint32_t>> v(n);
+    for (uint32_t i = 0; i < n; ++i) v[i] = {rng() % 97, i};
+    auto expect = v;
+    ref::sort_pairs(expect);
+    EXPECT_EQ(gpu_sort(ctx(), v, 128), expect) << "n = " << n;
+    EXPECT_EQ(gpu_sort(ctx(), v, 32), expect) << "n = " << n;
   }
 }
 

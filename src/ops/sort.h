@@ -11,7 +11,8 @@ namespace flow4d::ops {
 uint32_t sort_capacity(uint32_t n);
 
 // Sorts `capacity` pairs (uvec2: key, value) ascending by key then value. Pad unused slots with
-// 0xFFFFFFFF pairs so they sort to the end.
-void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t capacity);
+// 0xFFFFFFFF pairs so they sort to the end. `max_invocations` caps the workgroup size below the device's
+// (0: no cap), which is how tests run the path small devices take.
+void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t capacity, uint32_t max_invocations = 0);
 
 }  // namespace flow4d::ops
