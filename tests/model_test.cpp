@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -195,6 +196,30 @@ TEST_F(ModelGpuTest, FiveFrameGeneratedLogMatchesTheCpu) {
   ref::ModelConfig cfg;
   const double diff = compare(model::untrained_graph(cfg, 9), window);
   EXPECT_LE(diff, 1e-4);
+}
+
+// Buffers are sized once and reused while they fit; the same input twice gives bitwise the same flow.
+TEST_F(ModelGpuTest, SecondSampleReusesBuffersAndRepeatsBitwise) {
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.frames = 3;
+  const auto frames = synth::make_scene(o);
+  ref::ModelConfig cfg;
+  cfg.voxels.frames = 2;
+  const ref::Flow4DGraph g = model::untrained_graph(cfg, 4);
+  const std::vector<ref::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
+                                             {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
+  const ref::ModelInput in = ref::prepare_input(window, cfg);
+  model::Executor gpu(g, model::Backend::Vulkan, &ctx());
+  const uint64_t before = ctx().allocations();
+  const ref::ModelOutput first = gpu.run(in);
+  const uint64_t first_allocs = ctx().allocations() - before;
+  const ref::ModelOutput second = gpu.run(in);
+  const uint64_t second_allocs = ctx().allocations() - before - first_allocs;
+  EXPECT_LT(second_allocs * 2, first_allocs) << "most buffers should be reused: " << first_allocs << " then " << second_allocs;
+  ASSERT_EQ(first.residual.size(), second.residual.size());
+  EXPECT_EQ(std::memcmp(first.residual.data(), second.residual.data(), first.residual.size() * 4), 0);
+  const ref::ModelOutput cpu1 = ref::run_flow4d_cpu(g, in), cpu2 = ref::run_flow4d_cpu(g, in);
+  EXPECT_EQ(std::memcmp(cpu1.residual.data(), cpu2.residual.data(), cpu1.residual.size() * 4), 0);
 }
 
 TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {

@@ -50,6 +50,15 @@ VulkanFlow4D::VulkanFlow4D(vk::Context& ctx, const ref::Flow4DGraph& graph) : ct
 
 VulkanFlow4D::~VulkanFlow4D() = default;
 
+vk::Buffer& VulkanFlow4D::workspace(const std::string& role, uint64_t bytes) {
+  auto& b = workspace_[role];
+  if (!b || b->size() < bytes) {
+    b.reset();  // free first: the old and the new need not coexist
+    b = std::make_unique<vk::Buffer>(ctx_, bytes);
+  }
+  return *b;
+}
+
 ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, Profile* profile) {
   const auto t_start = std::chrono::steady_clock::now();
   const ref::ModelConfig& cfg = graph_.config;
@@ -66,9 +75,10 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
   const uint32_t N = v.n_points, M = v.n_sites;
 
   // VFE: 9 features -> Linear + BN + ReLU -> mean per voxel.
-  vk::Buffer features(ctx_, uint64_t(N) * 9 * 4), point_feats(ctx_, uint64_t(N) * 16 * 4);
-  std::vector<std::unique_ptr<vk::Buffer>> slots(graph_.slot_names.size());
-  slots[graph_.input_slot] = std::make_unique<vk::Buffer>(ctx_, uint64_t(M) * 16 * 4);
+  vk::Buffer& features = workspace("vfe features", uint64_t(N) * 9 * 4);
+  vk::Buffer& point_feats = workspace("point features", uint64_t(N) * 16 * 4);
+  std::vector<vk::Buffer*> slots(graph_.slot_names.size(), nullptr);
+  slots[graph_.input_slot] = &workspace(graph_.slot_names[graph_.input_slot], uint64_t(M) * 16 * 4);
   struct VfePush { float min_voxel[4]; uint32_t grid[4]; uint32_t n; };
   const auto& vs = cfg.voxels;
   seq.dispatch_items(ctx_.kernel("vfe_features"), {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, features},
@@ -99,10 +109,10 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
     const ref::ConvStep& s = graph_.steps[i];
     seq.set_stage(kStageNetwork, s.name);
     const uint32_t n_out = levels[s.level]->size();
-    slots[s.output] = std::make_unique<vk::Buffer>(ctx_, uint64_t(n_out) * s.cout * 4);
+    slots[s.output] = &workspace(graph_.slot_names[s.output], uint64_t(n_out) * s.cout * 4);
     std::vector<ops::ConvTerm> terms;
     for (size_t j = 0; j < s.inputs.size(); ++j)
-      terms.push_back({slots[s.inputs[j]].get(), graph_.slot_channels[s.inputs[j]], maps[i], steps_[i].w[j].get()});
+      terms.push_back({slots[s.inputs[j]], graph_.slot_channels[s.inputs[j]], maps[i], steps_[i].w[j].get()});
     ops::sparse_conv(seq, terms, n_out, s.cout, {steps_[i].bias.get(), s.act, 0.01f}, *slots[s.output]);
   }
 
@@ -111,8 +121,12 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
   uint32_t base = 0;
   for (uint32_t t = 0; t + 2 < F; ++t) base += uint32_t(in.points[t].size() / 3);
   const uint32_t n0 = uint32_t(in.points[F - 2].size() / 3);
-  vk::Buffer pc0_site(ctx_, uint64_t(n0) * 4), pc0_feats(ctx_, uint64_t(n0) * 16 * 4), voxel_of_point(ctx_, uint64_t(n0) * 16 * 4),
-      head_in(ctx_, uint64_t(n0) * 32 * 4), hidden(ctx_, uint64_t(n0) * 32 * 4), residual(ctx_, uint64_t(n0) * 3 * 4);
+  vk::Buffer& pc0_site = workspace("head: pc0 sites", uint64_t(n0) * 4);
+  vk::Buffer& pc0_feats = workspace("head: point features", uint64_t(n0) * 16 * 4);
+  vk::Buffer& voxel_of_point = workspace("head: voxel features", uint64_t(n0) * 16 * 4);
+  vk::Buffer& head_in = workspace("head: input", uint64_t(n0) * 32 * 4);
+  vk::Buffer& hidden = workspace("head: hidden", uint64_t(n0) * 32 * 4);
+  vk::Buffer& residual = workspace("head: residual", uint64_t(n0) * 3 * 4);
   seq.copy(*v.point_site, pc0_site, uint64_t(n0) * 4, uint64_t(base) * 4);
   seq.copy(point_feats, pc0_feats, uint64_t(n0) * 64, uint64_t(base) * 64);
   ops::gather_rows(seq, *slots[graph_.output_slot], 16, pc0_site, n0, voxel_of_point);

@@ -1,7 +1,9 @@
 #pragma once
 // The Vulkan executor of the Flow4D graph: the same description the CPU executor (host_ref/flow4d_cpu.h)
 // runs, on the device. Weights are uploaded once; each run() takes one prepared window of frames.
+#include <map>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "host_ref/flow4d_cpu.h"
@@ -21,8 +23,13 @@ class VulkanFlow4D {
     std::vector<std::unique_ptr<vk::Buffer>> w;
     std::unique_ptr<vk::Buffer> bias;
   };
+  // A buffer kept across runs under `role`, grown when a sample needs more (design.md principle 6:
+  // sized once per sample, reused while sizes fit).
+  vk::Buffer& workspace(const std::string& role, uint64_t bytes);
+
   vk::Context& ctx_;
   const ref::Flow4DGraph& graph_;
+  std::map<std::string, std::unique_ptr<vk::Buffer>> workspace_;
   std::vector<StepWeights> steps_;
   std::unique_ptr<vk::Buffer> vfe_w_, vfe_b_, head_w1_, head_b1_, head_w2_, head_b2_;
 };

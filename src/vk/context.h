@@ -80,7 +80,9 @@ class Context {
   uint64_t memory_in_use() const { return memory_in_use_; }
   uint64_t memory_peak() const { return memory_peak_; }
   void reset_peak() { memory_peak_ = memory_in_use_; }
+  uint64_t allocations() const { return allocations_; }  // device allocations made so far
   void note_allocation(int64_t bytes) {
+    if (bytes > 0) ++allocations_;
     memory_in_use_ += uint64_t(bytes);
     memory_peak_ = std::max(memory_peak_, memory_in_use_);
   }
@@ -94,7 +96,7 @@ class Context {
   bool validation_ = false;
   bool map_device_memory_ = false;
   std::atomic<uint64_t> validation_errors_{0}, validation_warnings_{0};
-  uint64_t memory_in_use_ = 0, memory_peak_ = 0;
+  uint64_t memory_in_use_ = 0, memory_peak_ = 0, allocations_ = 0;
 
   VkInstance instance_ = VK_NULL_HANDLE;
   VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
