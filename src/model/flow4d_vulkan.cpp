@@ -152,16 +152,10 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
     out.layers["residual flow"] = r;
   }
   if (profile) {
-    Profile sample;
-    sample.add(seq);
-    for (auto& d : sample.dispatches)  // ops::voxelize names its warp dispatches "warp"
-      if (d.name == "warp") d.stage = kStageWarp;
-    const uint64_t offset = profile->dispatches.empty() ? 0 : profile->dispatches.back().end_ns;
-    for (auto& d : sample.dispatches) {
-      d.start_ns += offset;
-      d.end_ns += offset;
-      profile->dispatches.push_back(std::move(d));
-    }
+    const size_t first = profile->dispatches.size();
+    profile->add(seq, std::chrono::duration<double, std::milli>(t_start - profile->origin).count());
+    for (size_t i = first; i < profile->dispatches.size(); ++i)  // ops::voxelize names its warp dispatches "warp"
+      if (profile->dispatches[i].name == "warp") profile->dispatches[i].stage = kStageWarp;
     profile->add_host(kStageTransfer, "download results", ms_since(t0));
     profile->wall_ms += ms_since(t_start);
     profile->peak_device_bytes = std::max(profile->peak_device_bytes, ctx_.memory_peak());

@@ -10,9 +10,9 @@
 
 namespace flow4d::model {
 
-void Profile::add(const vk::Sequence& seq) {
-  // Each sequence's timestamps start at its own zero: place it after what is already recorded.
-  const uint64_t base = dispatches.empty() ? 0 : dispatches.back().end_ns;
+void Profile::add(const vk::Sequence& seq, double host_start_ms) {
+  const uint64_t after = dispatches.empty() ? 0 : dispatches.back().end_ns;
+  const uint64_t base = std::max(after, uint64_t(std::max(0.0, host_start_ms) * 1e6));
   for (auto t : seq.timings()) {
     t.start_ns += base;
     t.end_ns += base;
@@ -87,11 +87,8 @@ void Profile::write_trace(const std::string& path) const {
                       {"dur", d.ns() / 1000.0},
                       {"args", {{"stage", d.stage}, {"op", d.name}}}});
   }
-  double t = 0;
-  for (const auto& h : host) {
-    events.push_back({{"name", h.name}, {"cat", h.stage}, {"ph", "X"}, {"pid", 1}, {"tid", 2}, {"ts", t * 1000}, {"dur", h.ms * 1000}});
-    t += h.ms;
-  }
+  for (const auto& h : host)
+    events.push_back({{"name", h.name}, {"cat", h.stage}, {"ph", "X"}, {"pid", 1}, {"tid", 2}, {"ts", h.start_ms * 1000}, {"dur", h.ms * 1000}});
   std::ofstream f(path);
   if (!f) throw Error("cannot write trace '" + path + "'");
   f << json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump(1);

@@ -2,6 +2,7 @@
 // Where the time goes: GPU dispatch times (from timestamps) grouped by stage and by layer, host-measured
 // transfers, and peak device memory; printed as a table or written as a Chrome trace (chrome://tracing,
 // Perfetto).
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -21,6 +22,7 @@ inline constexpr const char* kStageTransfer = "upload/download";
 struct HostSpan {
   std::string stage, name;
   double ms = 0;
+  double start_ms = 0;  // host clock, from the Profile's creation
 };
 
 struct Profile {
@@ -31,8 +33,18 @@ struct Profile {
   int samples = 0;
   std::string device;
 
-  void add(const vk::Sequence& seq);
-  void add_host(const std::string& stage, const std::string& name, double ms) { host.push_back({stage, name, ms}); }
+  std::chrono::steady_clock::time_point origin = std::chrono::steady_clock::now();
+  double elapsed_ms() const {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - origin).count();
+  }
+
+  // GPU dispatches of a sequence, placed at `host_start_ms` on the host clock (or after the last
+  // recorded dispatch, if later): the device's own clock only orders work within a submission.
+  void add(const vk::Sequence& seq, double host_start_ms = 0);
+  // A span of host work that just ended and took `ms`.
+  void add_host(const std::string& stage, const std::string& name, double ms) {
+    host.push_back({stage, name, ms, elapsed_ms() - ms});
+  }
   // The per-stage table, the slowest layers, and memory, as text.
   std::string table(size_t top_layers = 12) const;
   // Chrome trace-event JSON.
