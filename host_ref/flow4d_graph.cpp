@@ -195,8 +195,8 @@ class Builder {
       b = bt.data;
     };
     linear(h + "0", 32, 32, g_.head_w1, g_.head_b1);
-    bn(h + "1", 32, 1e-5, scale, g_.head_b2);  // head_b2 borrowed as scratch for the BN shift
-    const std::vector<float> shift = g_.head_b2;
+    std::vector<float> shift;
+    bn(h + "1", 32, 1e-5, scale, shift);
     for (int o = 0; o < 32; ++o) {
       for (int i = 0; i < 32; ++i) g_.head_w1(i, o) *= scale[o];
       g_.head_b1[o] = g_.head_b1[o] * scale[o] + shift[o];
