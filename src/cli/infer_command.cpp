@@ -88,6 +88,8 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   if (out_path.empty()) out_path = std::filesystem::path(o.input).stem().string() + "_flow4d.h5";
   io::FlowWriter writer(out_path, o.force, o.input);
 
+  if (o.check && o.backend == model::Backend::Cpu)
+    std::fprintf(stderr, "flow4d: warning: --check compares Vulkan against the CPU; with --backend cpu there is nothing to compare\n");
   std::unique_ptr<vk::Context> ctx;
   if (!baseline && (o.backend == model::Backend::Vulkan || o.check)) ctx = std::make_unique<vk::Context>(vk::ContextOptions{.device = global.device});
   std::unique_ptr<model::Executor> exec;

@@ -62,6 +62,9 @@ bool read_dataset(hid_t group, const char* name, hid_t mem_type, std::vector<T>&
   return true;
 }
 
+// A boolean mask as h5py writes it (an int8 enum), or as plain 8-bit integers from other writers.
+bool read_mask(hid_t group, const char* name, std::vector<uint8_t>& out, hsize_t n, const std::string& where);
+
 herr_t collect_name(hid_t, const char* name, const H5L_info_t*, void* data) {
   static_cast<std::vector<std::string>*>(data)->push_back(name);
   return 0;
@@ -75,6 +78,15 @@ hid_t bool_type() {
   v = 1;
   H5Tenum_insert(t, "TRUE", &v);
   return t;
+}
+
+bool read_mask(hid_t group, const char* name, std::vector<uint8_t>& out, hsize_t n, const std::string& where) {
+  if (H5Lexists(group, name, H5P_DEFAULT) <= 0) return false;
+  Handle ds(H5Dopen2(group, name, H5P_DEFAULT), H5Dclose);
+  Handle type(H5Dget_type(ds.id), H5Tclose);
+  const bool is_enum = H5Tget_class(type.id) == H5T_ENUM;
+  Handle b(bool_type(), H5Tclose);
+  return read_dataset(group, name, is_enum ? b.id : H5T_NATIVE_UINT8, out, {n}, false, where);
 }
 
 }  // namespace
@@ -107,16 +119,15 @@ FrameData LogReader::read(size_t index, bool with_truth) const {
   if (g.id < 0) throw Error(where + ": cannot open the group");
   read_dataset(g.id, "lidar", H5T_NATIVE_FLOAT, f.lidar, {0, 3}, true, where);
   const hsize_t n = f.lidar.size() / 3;
-  Handle b(bool_type(), H5Tclose);
-  read_dataset(g.id, "ground_mask", b.id, f.ground_mask, {n}, false, where);
+  read_mask(g.id, "ground_mask", f.ground_mask, n, where);
   std::vector<float> pose;
   read_dataset(g.id, "pose", H5T_NATIVE_FLOAT, pose, {4, 4}, true, where);
   std::copy(pose.begin(), pose.end(), f.pose.begin());
   if (with_truth) {
     read_dataset(g.id, "flow", H5T_NATIVE_FLOAT, f.flow, {n, 3}, false, where);
-    read_dataset(g.id, "flow_is_valid", b.id, f.flow_is_valid, {n}, false, where);
+    read_mask(g.id, "flow_is_valid", f.flow_is_valid, n, where);
     read_dataset(g.id, "flow_category_indices", H5T_NATIVE_UINT8, f.flow_category_indices, {n}, false, where);
-    read_dataset(g.id, "eval_mask", b.id, f.eval_mask, {n}, false, where);
+    read_mask(g.id, "eval_mask", f.eval_mask, n, where);
     read_dataset(g.id, "flow_instance_id", H5T_NATIVE_INT32, f.instance, {n}, false, where);
   }
   return f;
@@ -162,8 +173,7 @@ FlowFrame read_flow(const std::string& path, const std::string& timestamp) {
   Handle g(H5Gopen2(file.id, timestamp.c_str(), H5P_DEFAULT), H5Gclose);
   FlowFrame f;
   read_dataset(g.id, "flow", H5T_NATIVE_FLOAT, f.flow, {0, 3}, true, where);
-  Handle b(bool_type(), H5Tclose);
-  read_dataset(g.id, "is_dynamic", b.id, f.is_dynamic, {f.flow.size() / 3}, true, where);
+  if (!read_mask(g.id, "is_dynamic", f.is_dynamic, f.flow.size() / 3, where)) throw Error(where + ": dataset 'is_dynamic' is missing");
   return f;
 }
 
