@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // keep stdout and stderr lines in order when piped
   CLI::App app{"flow4d-vk: Flow4D LiDAR scene flow on any Vulkan device"};
   app.require_subcommand(1);
+  app.fallthrough();  // `flow4d infer --device 1 ...` as well as `flow4d --device 1 infer ...`
   GlobalOptions global;
   app.add_option("--device", global.device,
                  "Vulkan device: index or name substring (default: FLOW4D_DEVICE, else the best device)");
