@@ -173,9 +173,11 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--output", o.output, "output .h5 (default: <input name>_flow4d.h5 here)");
   sub->add_option("--frames", o.frames, "target frames a:b (indices into the log, b exclusive; default all with a successor)");
   sub->add_option("--num-frames", o.num_frames, "frames the model takes (must match the weights)");
-  sub->add_option("--backend", o.backend, "vulkan or cpu")
-      ->transform(CLI::CheckedTransformer(std::map<std::string, model::Backend>{{"vulkan", model::Backend::Vulkan}, {"cpu", model::Backend::Cpu}}))
-      ->capture_default_str();
+  static std::string backend = "vulkan";
+  sub->add_option("--backend", backend, "vulkan or cpu (the CPU reference executor)")
+      ->check(CLI::IsMember({"vulkan", "cpu"}))
+      ->capture_default_str()
+      ->each([](const std::string& b) { o.backend = b == "cpu" ? model::Backend::Cpu : model::Backend::Vulkan; });
   sub->add_flag("--check", o.check, "also run the CPU reference and print the largest difference per layer");
   sub->add_option("--check-tolerance", o.check_tolerance, "largest final flow difference --check accepts, m")->capture_default_str();
   sub->add_flag("--profile", o.profile, "print time per stage and per layer, and peak device memory");
