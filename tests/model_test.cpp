@@ -327,6 +327,13 @@ TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
   r = flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out + " --force --max-points 10");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.out.find("more than --max-points 10"), std::string::npos) << r.out;
+  {
+    std::ifstream f(out);
+    std::string s;
+    f >> s;
+    EXPECT_EQ(s, "precious") << "a failed run, even with --force, leaves the old output as it was";
+    EXPECT_FALSE(fs::exists(out + ".partial")) << "and no partial file";
+  }
   r = flow4d("infer --untrained --input " + (dir_ / "missing.h5").string() + " --output " + out + " --force");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.out.find("does not exist"), std::string::npos) << r.out;

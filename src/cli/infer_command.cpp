@@ -145,6 +145,9 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
     profile.add_host(model::kStageTransfer, "write output", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     progress.step(target - first + 1, pc0.timestamp);
   }
+  if (ctx && ctx->validation_enabled() && ctx->validation_errors() > 0)
+    throw Error(std::to_string(ctx->validation_errors()) + " Vulkan validation error(s) during the run (see above)");
+  writer.commit();
   std::fprintf(stderr, "flow4d: wrote %zu frame(s) to %s (%.1f s)\n", last - first, out_path.c_str(),
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
   if (o.profile) std::printf("%s", profile.table().c_str());
@@ -152,8 +155,6 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
     profile.write_trace(o.trace);
     std::fprintf(stderr, "flow4d: trace written to %s (open in chrome://tracing or ui.perfetto.dev)\n", o.trace.c_str());
   }
-  if (ctx && ctx->validation_enabled() && ctx->validation_errors() > 0)
-    throw Error(std::to_string(ctx->validation_errors()) + " Vulkan validation error(s) during the run (see above)");
   if (cpu) {
     std::printf("check: %s (largest final flow difference %.3g m, tolerance %.3g m)\n", check_failed ? "FAIL" : "PASS",
                 worst_flow_diff, o.check_tolerance);

@@ -139,12 +139,26 @@ FlowWriter::FlowWriter(const std::string& path, bool force, const std::string& p
   if (!protect.empty() && fs::exists(path) && fs::equivalent(path, protect, ec))
     throw Error("output '" + path + "' is the input log; refusing to write into it");
   if (fs::exists(path) && !force) throw Error("output '" + path + "' exists; pass --force to replace it");
-  file_ = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-  if (file_ < 0) throw Error("cannot create output '" + path + "'");
+  partial_ = path + ".partial";
+  file_ = H5Fcreate(partial_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  if (file_ < 0) throw Error("cannot create output '" + partial_ + "'");
 }
 
 FlowWriter::~FlowWriter() {
-  if (file_ >= 0) H5Fclose(file_);
+  if (file_ >= 0) {
+    H5Fclose(file_);
+    std::error_code ec;
+    std::filesystem::remove(partial_, ec);
+  }
+}
+
+void FlowWriter::commit() {
+  if (file_ < 0) return;
+  H5Fclose(file_);
+  file_ = -1;
+  std::error_code ec;
+  std::filesystem::rename(partial_, path_, ec);
+  if (ec) throw Error("cannot move '" + partial_ + "' to '" + path_ + "': " + ec.message());
 }
 
 void FlowWriter::write(const std::string& timestamp, const std::vector<float>& flow, const std::vector<uint8_t>& is_dynamic) {

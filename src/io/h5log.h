@@ -42,18 +42,20 @@ class LogReader {
   std::vector<std::string> frames_;
 };
 
-// Writes one group per frame. Refuses an existing file unless `force`, and never writes over `protect`
-// (the input log), whatever `force` says.
+// Writes one group per frame into `path`.partial and moves it to `path` on commit(), so a run that fails
+// leaves no half-written output and an existing file (replaced only with `force`) survives until then.
+// Never writes over `protect` (the input log), whatever `force` says.
 class FlowWriter {
  public:
   FlowWriter(const std::string& path, bool force, const std::string& protect);
-  ~FlowWriter();
+  ~FlowWriter();  // without commit(): removes the partial file
   FlowWriter(const FlowWriter&) = delete;
   FlowWriter& operator=(const FlowWriter&) = delete;
   void write(const std::string& timestamp, const std::vector<float>& flow, const std::vector<uint8_t>& is_dynamic);
+  void commit();
 
  private:
-  std::string path_;
+  std::string path_, partial_;
   int64_t file_ = -1;
 };
 
