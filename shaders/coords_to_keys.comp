@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Linear keys of integer coordinates (x, y, z, t). A coordinate outside the grid is an error the host
 // reports: status[0] counts them, status[1] holds the first offending index.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 #include "keys.glsl"
 

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Inserts key -> row into the open-addressing table; a duplicate key keeps the smallest row, so the
 // table's contents do not depend on which invocation wins a race.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer Keys { uint keys[]; };

@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Row of each query key, or -1 when the key is absent (NO_KEY queries are absent by definition).
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer Queries { uint queries[]; };

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Pooling with kernel = stride: each input site's output key floor(c / s) (NO_KEY beyond the output grid),
 // paired with the input row for sorting, and its offset index r = c mod s (row-major, t fastest).
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 #include "keys.glsl"
 

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Submanifold kernel map: table[o * K + k] = row of site o + r(k) - kernel/2, or -1. Offsets are row-major
 // over the kernel dims, t fastest (flow4d-model.md §4).
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer Keys { uint site_keys[]; };

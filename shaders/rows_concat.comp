@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // y = [a | b] row by row. Only where a concatenation cannot be avoided (the convs never need it).
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer A { float a[]; };

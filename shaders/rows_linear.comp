@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // y = act(x W + bias) row by row, any channel counts (the VFE's 9 -> 16, the head's 32 -> 3).
 // One invocation per output value; the sum runs over input channels in order.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 layout(constant_id = 0) const uint CIN = 1;
 layout(constant_id = 1) const uint COUT = 1;
 layout(constant_id = 2) const uint EPILOGUE = 0;  // 0 none, 1 +bias, 2 +bias ReLU, 3 +bias LeakyReLU

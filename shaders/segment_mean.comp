@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Mean of each site's rows (C channels per row), summed in sorted order (ascending item index within a
 // site) and divided by the count: one invocation per (site, channel), no atomics, so runs are identical.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer Pairs { uvec2 pairs[]; };

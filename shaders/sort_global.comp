@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // One bitonic compare-exchange step (stage k, stride j >= 1024) across chunks, in global memory.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 
 layout(std430, binding = 0) buffer Pairs { uvec2 pairs[]; };

@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Over sorted (key, item) pairs: 1 where a run of equal valid keys starts, else 0.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 #include "keys.glsl"
 

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // From sorted pairs and the exclusive scan of their run heads: the unique keys in order, where each run
 // starts (site_start, with the total valid count after the last), and each item's run (site) index.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 #include "keys.glsl"
 

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Voxel key of each warped point of one frame, paired with the point's index for sorting; NO_KEY for
 // points that are NaN or outside the range. Cell = floor(fl32(fl32(p - min) / voxel)), exactly.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 #include "keys.glsl"
 #include "exact_cell.glsl"

@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Warps one frame's points into the reference ego frame: x' = ((r00*x + r01*y) + r02*z) + t0, every
 // operation separately rounded (`precise` forbids fused multiply-add) so the CPU matches bit for bit.
-layout(local_size_x = 256) in;
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer Points { float points[]; };

@@ -16,6 +16,7 @@
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
 #include "tests/gpu_test.h"
+#include "vk/kernel.h"
 
 namespace flow4d {
 namespace {
@@ -370,6 +371,36 @@ TEST_F(InferCommandTest, CheckComparesBothExecutors) {
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("network_4D.STDB_1_2_1"), std::string::npos) << "a row per layer";
   EXPECT_NE(r.out.find("check: PASS"), std::string::npos) << r.out;
+}
+
+}  // namespace
+}  // namespace flow4d
+
+namespace flow4d {
+namespace {
+
+// Vulkan guarantees only 128 invocations per workgroup: every kernel must fit such a device. Run the whole
+// model on a Context capped that low and hold it to the CPU.
+TEST(SmallDeviceTest, WholeModelWith128InvocationWorkgroups) {
+  FLOW4D_REQUIRE_VULKAN();
+  vk::Context small({.validation = true, .max_workgroup_invocations = 128});
+  ASSERT_EQ(small.limits().max_workgroup_invocations, 128u);
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.frames = 3;
+  const auto frames = synth::make_scene(o);
+  ref::ModelConfig cfg;
+  cfg.voxels.frames = 2;
+  const ref::Flow4DGraph g = model::untrained_graph(cfg, 6);
+  const std::vector<ref::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
+                                             {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
+  const ref::ModelInput in = ref::prepare_input(window, cfg);
+  model::Executor gpu(g, model::Backend::Vulkan, &small);
+  const ref::ModelOutput a = gpu.run(in, true), b = ref::run_flow4d_cpu(g, in, true);
+  EXPECT_EQ(a.pc0_site, b.pc0_site);
+  for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
+  EXPECT_EQ(small.kernel("scan_blocks").local_size_x(), 128u);
+  EXPECT_EQ(small.validation_errors(), 0u);
+  EXPECT_EQ(small.validation_warnings(), 0u);
 }
 
 }  // namespace

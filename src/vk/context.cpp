@@ -64,6 +64,8 @@ Context::Context(const ContextOptions& options) {
     limits_.max_storage_buffer_range = info_.max_storage_buffer_range;
     limits_.storage_offset_alignment = std::max<uint64_t>(info_.min_storage_buffer_offset_alignment, 4);
     limits_.max_workgroup_invocations = info_.max_workgroup_invocations;
+    if (options.max_workgroup_invocations)
+      limits_.max_workgroup_invocations = std::min(limits_.max_workgroup_invocations, options.max_workgroup_invocations);
     for (int i = 0; i < 3; ++i) limits_.max_workgroup_count[i] = info_.max_workgroup_count[i];
     limits_.timestamps = info_.timestamps;
     limits_.timestamp_valid_bits = families[queue_family_].timestampValidBits;

@@ -22,6 +22,7 @@ struct ContextOptions {
   std::string device;       // selector as in select_device(); empty -> FLOW4D_DEVICE, then the best device
   bool validation = false;  // Khronos validation layer + messenger; also turned on by FLOW4D_VALIDATION=1
   bool force_staging = false;  // transfer through staging copies even where device memory is mappable
+  uint32_t max_workgroup_invocations = 0;  // cap the device's limit (0: none), to test small devices' paths
 };
 
 // The limits and capabilities ops consult instead of assuming a particular device.

@@ -1,6 +1,7 @@
 #include "vk/kernel.h"
 
 #include <algorithm>
+#include <bit>
 #include <map>
 #include <set>
 
@@ -70,14 +71,22 @@ ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& 
   return out;
 }
 
-Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32_t>& spec) : ctx_(ctx), name_(shader) {
+Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32_t>& given) : ctx_(ctx), name_(shader) {
   const auto& blob = find_shader(shader);
   const ShaderInterface iface = reflect(blob.words, blob.word_count, shader);
+  // Map entries: spec[i] -> constant i; the automatic local size, if used, goes to kAutoLocalSizeId.
+  std::vector<uint32_t> spec = given;
+  std::vector<uint32_t> ids(given.size());
+  for (uint32_t i = 0; i < ids.size(); ++i) ids[i] = i;
+  if (iface.local_size_spec_id[0] == int(kAutoLocalSizeId) && given.size() <= kAutoLocalSizeId) {
+    spec.push_back(std::min(kAutoLocalSize, std::bit_floor(std::max(ctx.limits().max_workgroup_invocations, 1u))));
+    ids.push_back(kAutoLocalSizeId);
+  }
   bindings_ = iface.bindings;
   for (int a = 0; a < 3; ++a) {
     local_size_[a] = iface.local_size[a];
-    const int id = iface.local_size_spec_id[a];
-    if (id >= 0 && static_cast<size_t>(id) < spec.size()) local_size_[a] = spec[id];
+    for (size_t i = 0; i < ids.size(); ++i)
+      if (iface.local_size_spec_id[a] == int(ids[i])) local_size_[a] = spec[i];
   }
   const uint64_t invocations = uint64_t(local_size_[0]) * local_size_[1] * local_size_[2];
   if (invocations == 0 || invocations > ctx.limits().max_workgroup_invocations)
@@ -107,7 +116,7 @@ Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32
   FLOW4D_VK(vkCreatePipelineLayout(dev, &layout_info, nullptr, &layout_));
 
   std::vector<VkSpecializationMapEntry> entries(spec.size());
-  for (uint32_t i = 0; i < spec.size(); ++i) entries[i] = {i, i * 4u, 4};
+  for (uint32_t i = 0; i < spec.size(); ++i) entries[i] = {ids[i], i * 4u, 4};
   VkSpecializationInfo spec_info{static_cast<uint32_t>(entries.size()), entries.data(), spec.size() * 4, spec.data()};
   VkComputePipelineCreateInfo info{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   info.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};

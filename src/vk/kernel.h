@@ -12,6 +12,11 @@ namespace flow4d::vk {
 class Context;
 
 inline constexpr uint32_t kMaxPushBytes = 128;
+// Specialization constant id that 1-D shaders use for their local size. When the caller's spec vector
+// does not reach it, the Kernel fills it with the device's best size: 256 invocations, or fewer where the
+// device allows fewer (Vulkan guarantees only 128).
+inline constexpr uint32_t kAutoLocalSizeId = 15;
+inline constexpr uint32_t kAutoLocalSize = 256;
 
 class Kernel {
  public:
