@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "flow4d/error.h"
@@ -154,8 +155,14 @@ uint64_t network_flops(const Flow4DGraph& g, const ModelInput& in) {
   return flops;
 }
 
-ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep_layers) {
+ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep_layers, const StageTimer& timer) {
   const ModelConfig& cfg = g.config;
+  auto t0 = std::chrono::steady_clock::now();
+  auto lap = [&](const char* stage, const std::string& layer = {}) {
+    const auto now = std::chrono::steady_clock::now();
+    if (timer) timer(stage, layer, std::chrono::duration<double, std::milli>(now - t0).count());
+    t0 = now;
+  };
   const Voxelization v = voxelize_input(g, in);
 
   ModelOutput out;
@@ -164,8 +171,11 @@ ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep
   const RowMatrix point_feats = linear_rows(features, g.vfe_w, {g.vfe_b.data(), Activation::ReLU});
   std::vector<RowMatrix> slots(g.slot_names.size());
   slots[g.input_slot] = segment_mean(point_feats, v);
+  lap("voxelize + VFE");
 
   NetworkMaps maps(v.sites);
+  for (const ConvStep& s : g.steps) maps.map_for(s);  // every map up front, so they are timed as one stage
+  lap("kernel maps");
   for (const ConvStep& s : g.steps) {
     const KernelMap* map = maps.map_for(s);
     const uint32_t n_out = uint32_t(maps.level(s.level).size());
@@ -176,6 +186,7 @@ ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep
       continue;
     }
     slots[s.output] = sparse_conv(terms, {s.bias.empty() ? nullptr : s.bias.data(), s.act, 0.01f});
+    lap("4D network", s.name);
   }
 
   // Point head on pc0's points (time index num_frames - 2).
@@ -190,6 +201,7 @@ ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep
   for (uint32_t j = 0; j < n0; ++j)
     if (out.pc0_site[j] < 0) residual.row(j).setZero();
   out.residual.assign(residual.data(), residual.data() + residual.size());
+  lap("head");
 
   if (keep_layers) {
     out.layers["point features"] = point_feats;

@@ -3,6 +3,7 @@
 // graph: the reference the Vulkan executor is checked against, layer by layer.
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <span>
 #include <string>
@@ -50,7 +51,12 @@ SceneFlow compose_flow(std::span<const float> pc0_xyz, const ModelInput& in, con
 // The 9 VFE features of each point (flow4d-model.md §2) from a voxelization; zeros for dropped points.
 RowMatrix vfe_features(const Voxelization& v, const VoxelSpec& spec);
 
-ModelOutput run_flow4d_cpu(const Flow4DGraph& graph, const ModelInput& input, bool keep_layers = false);
+// Told how long each part of a run took on the host: stage is "voxelize + VFE", "kernel maps",
+// "4D network" (with the layer's name) or "head".
+using StageTimer = std::function<void(const std::string& stage, const std::string& layer, double ms)>;
+
+ModelOutput run_flow4d_cpu(const Flow4DGraph& graph, const ModelInput& input, bool keep_layers = false,
+                           const StageTimer& timer = {});
 
 // Floating-point operations of the 4D network on this input, over real (input, output) pairs.
 uint64_t network_flops(const Flow4DGraph& graph, const ModelInput& input);

@@ -24,11 +24,15 @@ Executor::Executor(const ref::Flow4DGraph& graph, Backend backend, vk::Context* 
 ref::ModelOutput Executor::run(const ref::ModelInput& in, bool keep_layers, Profile* profile) {
   if (vulkan_) return vulkan_->run(in, keep_layers, profile);
   const auto t0 = std::chrono::steady_clock::now();
-  ref::ModelOutput out = ref::run_flow4d_cpu(graph_, in, keep_layers);
+  ref::StageTimer timer;
+  if (profile)
+    timer = [profile](const std::string& stage, const std::string& layer, double ms) {
+      profile->add_host(stage, layer.empty() ? stage : layer, ms);
+      if (!layer.empty()) profile->host.back().layer = layer;
+    };
+  ref::ModelOutput out = ref::run_flow4d_cpu(graph_, in, keep_layers, timer);
   if (profile) {
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    profile->add_host("CPU executor", "run_flow4d_cpu", ms);
-    profile->wall_ms += ms;
+    profile->wall_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     profile->samples += 1;
     profile->device = "CPU reference (Eigen)";
   }

@@ -27,7 +27,8 @@ std::vector<std::pair<std::string, double>> stage_times(const Profile& p) {
   for (const auto& h : p.host) ms[h.stage] += h.ms;
   const double per = p.samples > 0 ? 1.0 / p.samples : 1.0;
   std::vector<std::pair<std::string, double>> out;
-  for (const char* s : order) out.push_back({s, ms[s] * per});
+  for (const char* s : order)
+    if (ms.count(s)) out.push_back({s, ms[s] * per});  // stages this run recorded (the CPU has no "warp" of its own)
   for (const auto& [s, v] : ms)
     if (std::none_of(std::begin(order), std::end(order), [&](const char* o) { return s == o; })) out.push_back({s.empty() ? "other" : s, v * per});
   return out;
@@ -37,8 +38,8 @@ std::string Profile::table(size_t top_layers) const {
   std::string out;
   char line[256];
   const double per = samples > 0 ? 1.0 / samples : 1.0;
-  std::snprintf(line, sizeof line, "profile: %d sample(s) on %s (GPU times from timestamps, ms per sample)\n", samples,
-                device.c_str());
+  std::snprintf(line, sizeof line, "profile: %d sample(s) on %s (%s, ms per sample)\n", samples, device.c_str(),
+                dispatches.empty() ? "host clock" : "GPU times from timestamps");
   out += line;
   double total = 0;
   const auto stages = stage_times(*this);
@@ -51,12 +52,16 @@ std::string Profile::table(size_t top_layers) const {
   out += line;
   std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, all stages and waits)\n", "wall", wall_ms * per);
   out += line;
-  std::snprintf(line, sizeof line, "  peak device memory %.1f MiB\n", peak_device_bytes / double(1 << 20));
-  out += line;
+  if (!dispatches.empty()) {
+    std::snprintf(line, sizeof line, "  peak device memory %.1f MiB\n", peak_device_bytes / double(1 << 20));
+    out += line;
+  }
 
   std::map<std::string, double> layers;
   for (const auto& d : dispatches)
     if (!d.layer.empty()) layers[d.layer] += d.ns() * 1e-6 * per;
+  for (const auto& h : host)
+    if (!h.layer.empty()) layers[h.layer] += h.ms * per;
   std::vector<std::pair<double, std::string>> sorted;
   for (const auto& [l, v] : layers) sorted.push_back({v, l});
   std::sort(sorted.rbegin(), sorted.rend());

@@ -1,6 +1,6 @@
 #pragma once
 // Where the time goes: GPU dispatch times (from timestamps) grouped by stage and by layer, host-measured
-// transfers, and peak device memory; printed as a table or written as a Chrome trace (chrome://tracing,
+// transfers (and, for the CPU executor, every stage), and peak device memory; printed as a table or written as a Chrome trace (chrome://tracing,
 // Perfetto).
 #include <chrono>
 #include <cstdint>
@@ -21,6 +21,7 @@ inline constexpr const char* kStageTransfer = "upload/download";
 
 struct HostSpan {
   std::string stage, name;
+  std::string layer;    // for per-layer tables (the CPU executor's convs)
   double ms = 0;
   double start_ms = 0;  // host clock, from the Profile's creation
 };
@@ -43,7 +44,7 @@ struct Profile {
   void add(const vk::Sequence& seq, double host_start_ms = 0);
   // A span of host work that just ended and took `ms`.
   void add_host(const std::string& stage, const std::string& name, double ms) {
-    host.push_back({stage, name, ms, elapsed_ms() - ms});
+    host.push_back({stage, name, {}, ms, elapsed_ms() - ms});
   }
   // The per-stage table, the slowest layers, and memory, as text.
   std::string table(size_t top_layers = 12) const;
