@@ -176,11 +176,16 @@ TEST(SynthTest, Invariants) {
       for (int a = 0; a < 3; ++a) rel[a] = double(f.flow[3 * i + a]) - pf[3 * i + a];
       const double speed = std::sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]);
       const int32_t id = f.instance[i];
-      if (f.flow_category_indices[i] == 0) ASSERT_LT(speed, 2e-3) << "static point " << i << " moves on its own";
+      if (f.flow_category_indices[i] == 0) {
+        ASSERT_LT(speed, 2e-3) << "static point " << i << " moves on its own";
+      }
       if (id == 0) continue;
       auto [it, fresh] = object_motion.emplace(id, std::array<double, 3>{rel[0], rel[1], rel[2]});
-      if (!fresh)
-        for (int a = 0; a < 3; ++a) ASSERT_NEAR(rel[a], it->second[a], 2e-3) << "object " << id << " is not rigid";
+      if (!fresh) {
+        for (int a = 0; a < 3; ++a) {
+          ASSERT_NEAR(rel[a], it->second[a], 2e-3) << "object " << id << " is not rigid";
+        }
+      }
     }
     for (const auto& [id, m] : object_motion) moving_objects += std::hypot(m[0], m[1]) > 0.05;
   }

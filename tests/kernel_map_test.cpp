@@ -91,7 +91,9 @@ TEST(KernelMapRefTest, DownsampleAndInverseMatchBruteForce) {
         const int32_t want = kept && int32_t(k) == r ? d.parent[i] : -1;
         EXPECT_EQ(inv.at(i, k), want);
       }
-      if (kept) EXPECT_EQ(d.map.at(d.parent[i], r), int32_t(i)) << "pooling and inverse are transposes";
+      if (kept) {
+        EXPECT_EQ(d.map.at(d.parent[i], r), int32_t(i)) << "pooling and inverse are transposes";
+      }
     }
   }
 }

@@ -252,7 +252,9 @@ TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
       const bool finite = std::isfinite((*c.pc0)[3 * i]) && std::isfinite((*c.pc0)[3 * i + 1]) && std::isfinite((*c.pc0)[3 * i + 2]);
       if (!finite) continue;
       EXPECT_TRUE(std::isfinite(fa.flow[3 * i])) << i;
-      if (c.pc0 == &far) EXPECT_FLOAT_EQ(fa.flow[3 * i], -0.5f) << "out of range: pose flow only";
+      if (c.pc0 == &far) {
+        EXPECT_FLOAT_EQ(fa.flow[3 * i], -0.5f) << "out of range: pose flow only";
+      }
     }
   }
 }

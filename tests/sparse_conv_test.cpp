@@ -217,7 +217,9 @@ TEST_F(SparseConvTest, FusionConvOverThreeInputsWithEveryEpilogue) {
                                   ref::Epilogue{nullptr, ref::Activation::ReLU}}) {
     auto [gpu, cpu] = both(xs, {nullptr, nullptr, nullptr}, {nullptr, nullptr, nullptr}, ws, n, epi);
     EXPECT_LE(test::relative_error(gpu, cpu), kTolerance) << "activation " << int(epi.act);
-    if (epi.act == ref::Activation::ReLU) EXPECT_GE(gpu.minCoeff(), 0.0f);
+    if (epi.act == ref::Activation::ReLU) {
+      EXPECT_GE(gpu.minCoeff(), 0.0f);
+    }
   }
 }
 

@@ -136,7 +136,9 @@ TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {
     EXPECT_EQ(t[i].name, "axpy");
     EXPECT_GT(t[i].ns(), 0u) << "dispatch " << i;
     EXPECT_GE(t[i].end_ns, t[i].start_ns);
-    if (i) EXPECT_GE(t[i].start_ns, t[i - 1].end_ns) << "dependent dispatches overlap";
+    if (i) {
+      EXPECT_GE(t[i].start_ns, t[i - 1].end_ns) << "dependent dispatches overlap";
+    }
   }
   // A Sequence records again after run(); timings accumulate, placed after the earlier ones.
   const uint64_t first_end = t.back().end_ns;
