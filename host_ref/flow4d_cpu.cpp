@@ -176,7 +176,9 @@ ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep
   NetworkMaps maps(v.sites);
   for (const ConvStep& s : g.steps) maps.map_for(s);  // every map up front, so they are timed as one stage
   lap("kernel maps");
-  for (const ConvStep& s : g.steps) {
+  const std::vector<int> last_use = g.slot_last_use();
+  for (size_t i = 0; i < g.steps.size(); ++i) {
+    const ConvStep& s = g.steps[i];
     const KernelMap* map = maps.map_for(s);
     const uint32_t n_out = uint32_t(maps.level(s.level).size());
     std::vector<ConvTerm> terms;
@@ -186,6 +188,9 @@ ModelOutput run_flow4d_cpu(const Flow4DGraph& g, const ModelInput& in, bool keep
       continue;
     }
     slots[s.output] = sparse_conv(terms, {s.bias.empty() ? nullptr : s.bias.data(), s.act, 0.01f});
+    if (!keep_layers)  // a slot nobody reads again is freed, as the Vulkan executor's memory plan reuses it
+      for (int in : s.inputs)
+        if (last_use[in] == int(i)) slots[in] = RowMatrix();
     lap("4D network", s.name);
   }
 

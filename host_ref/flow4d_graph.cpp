@@ -1,5 +1,6 @@
 #include "host_ref/flow4d_graph.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <set>
@@ -241,6 +242,16 @@ uint64_t Flow4DGraph::parameter_count() const {
     n += s.bias.size();
   }
   return n;
+}
+
+std::vector<int> Flow4DGraph::slot_last_use() const {
+  std::vector<int> last(slot_names.size(), -1);
+  for (size_t i = 0; i < steps.size(); ++i) {
+    last[steps[i].output] = std::max(last[steps[i].output], int(i));
+    for (int in : steps[i].inputs) last[in] = int(i);
+  }
+  if (output_slot >= 0) last[output_slot] = int(steps.size());
+  return last;
 }
 
 std::map<std::string, std::vector<int64_t>> flow4d_tensor_shapes() {

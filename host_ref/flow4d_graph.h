@@ -63,6 +63,9 @@ struct Flow4DGraph {
   // Pooling stride from level l to l + 1.
   static KernelShape pool_stride(int level);
   uint64_t parameter_count() const;
+  // For every slot, the last step that reads it (steps.size() for the output slot, which the head reads;
+  // its own step for a slot nobody reads): after that step its memory may be reused.
+  std::vector<int> slot_last_use() const;
 };
 
 // Builds the graph; every expected key must be present with its shape (the error names the key), and no

@@ -25,6 +25,7 @@ add_library(flow4d STATIC
   io/h5log.cpp
   model/weights.cpp
   model/profile.cpp
+  model/slot_plan.cpp
   model/flow4d_vulkan.cpp
   model/pipeline.cpp
   synth/lidar_scene.cpp

@@ -12,6 +12,7 @@ add_executable(flow4d_tests
   sparse_conv_test.cpp
   model_bruteforce_test.cpp
   model_test.cpp
+  slot_plan_test.cpp
   eval_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})

@@ -162,6 +162,10 @@ class ModelGpuTest : public test::GpuTest {
     model::Executor gpu(g, model::Backend::Vulkan, &ctx()), cpu(g, model::Backend::Cpu, nullptr);
     const ref::ModelOutput a = gpu.run(in, true), b = cpu.run(in, true);
     for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
+    // Without the layers kept, both executors reuse slot memory; the flow must not change by a bit.
+    const ref::ModelOutput lean_gpu = gpu.run(in), lean_cpu = cpu.run(in);
+    EXPECT_EQ(lean_gpu.residual, a.residual) << "the Vulkan memory plan changed the result";
+    EXPECT_EQ(lean_cpu.residual, b.residual) << "freeing dead slots on the CPU changed the result";
     EXPECT_EQ(a.pc0_site, b.pc0_site);
     EXPECT_GT(a.sites, 0u);
     const auto& pc0 = window[window.size() - 2];
@@ -195,8 +199,21 @@ TEST_F(ModelGpuTest, FiveFrameGeneratedLogMatchesTheCpu) {
   std::vector<io::FrameData> window;
   for (size_t i : model::window_indices(1, 5, frames.size())) window.push_back(frames[i]);  // clamped history
   ref::ModelConfig cfg;
-  const double diff = compare(model::untrained_graph(cfg, 9), window);
+  const ref::Flow4DGraph g = model::untrained_graph(cfg, 9);
+  const double diff = compare(g, window);
   EXPECT_LE(diff, 1e-4);
+
+  // Peak device memory of a fresh executor: with the slot plan (the default) against every layer kept.
+  std::vector<ref::LogFrame> lf;
+  for (const auto& f : window) lf.push_back({f.lidar, f.ground_mask, f.pose});
+  const ref::ModelInput in = ref::prepare_input(lf, cfg);
+  uint64_t peak[2];
+  for (int keep = 0; keep < 2; ++keep) {
+    model::Executor gpu(g, model::Backend::Vulkan, &ctx());
+    gpu.run(in, keep == 1);
+    peak[keep] = ctx().memory_peak();
+  }
+  EXPECT_LT(peak[0], peak[1]) << "sharing slot buffers should lower peak device memory";
 }
 
 // Buffers are sized once and reused while they fit; the same input twice gives bitwise the same flow.
@@ -216,7 +233,8 @@ TEST_F(ModelGpuTest, SecondSampleReusesBuffersAndRepeatsBitwise) {
   const uint64_t first_allocs = ctx().allocations() - before;
   const ref::ModelOutput second = gpu.run(in);
   const uint64_t second_allocs = ctx().allocations() - before - first_allocs;
-  EXPECT_LT(second_allocs * 2, first_allocs) << "most buffers should be reused: " << first_allocs << " then " << second_allocs;
+  // The workspace (slot buffers, VFE and head buffers: more than 8) is kept; site sets and maps are per sample.
+  EXPECT_LE(second_allocs + 8, first_allocs) << "workspace buffers should be reused: " << first_allocs << " then " << second_allocs;
   ASSERT_EQ(first.residual.size(), second.residual.size());
   EXPECT_EQ(std::memcmp(first.residual.data(), second.residual.data(), first.residual.size() * 4), 0);
   const ref::ModelOutput cpu1 = ref::run_flow4d_cpu(g, in), cpu2 = ref::run_flow4d_cpu(g, in);

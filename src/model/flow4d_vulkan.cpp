@@ -6,6 +6,7 @@
 #include "ops/rows.h"
 #include "ops/sparse_conv.h"
 #include "ops/voxelize.h"
+#include "model/slot_plan.h"
 #include "sparse/site_set.h"
 #include "vk/kernel.h"
 
@@ -74,18 +75,6 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
   ops::DeviceVoxelization v = ops::voxelize(seq, frames, cfg.voxels);
   const uint32_t N = v.n_points, M = v.n_sites;
 
-  // VFE: 9 features -> Linear + BN + ReLU -> mean per voxel.
-  vk::Buffer& features = workspace("vfe features", uint64_t(N) * 9 * 4);
-  vk::Buffer& point_feats = workspace("point features", uint64_t(N) * 16 * 4);
-  std::vector<vk::Buffer*> slots(graph_.slot_names.size(), nullptr);
-  slots[graph_.input_slot] = &workspace(graph_.slot_names[graph_.input_slot], uint64_t(M) * 16 * 4);
-  struct VfePush { float min_voxel[4]; uint32_t grid[4]; uint32_t n; };
-  const auto& vs = cfg.voxels;
-  seq.dispatch_items(ctx_.kernel("vfe_features"), {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, features},
-                     VfePush{{vs.min[0], vs.min[1], vs.min[2], vs.voxel}, {v.grid.x, v.grid.y, v.grid.z, v.grid.t}, N}, N, "vfe");
-  ops::linear_rows(seq, features, N, 9, *vfe_w_, 16, {vfe_b_.get(), ref::Activation::ReLU}, point_feats);
-  ops::segment_mean(seq, v, point_feats, 16, *slots[graph_.input_slot]);
-
   // Site sets of every level, and every kernel map, built once (SiteSet caches them).
   seq.set_stage(kStageMaps);
   std::vector<sparse::SiteSet*> levels;
@@ -104,12 +93,35 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
     }
   }
 
+  // The memory plan: every level's size is known now, so slots with disjoint lifetimes share buffers.
+  std::vector<uint32_t> level_sites;
+  for (const sparse::SiteSet* l : levels) level_sites.push_back(l->size());
+  const SlotPlan plan = plan_slots(graph_, level_sites, !keep_layers);
+  std::vector<vk::Buffer*> slots(graph_.slot_names.size(), nullptr);
+  for (size_t b = 0; b < plan.buffer_bytes.size(); ++b) {
+    vk::Buffer& buf = workspace("slots " + std::to_string(b), plan.buffer_bytes[b]);
+    for (size_t s = 0; s < slots.size(); ++s)
+      if (plan.buffer_of_slot[s] == int(b)) slots[s] = &buf;
+  }
+  size_t unused = plan.buffer_bytes.size();  // free the buffers an earlier plan needed and this one does not
+  while (workspace_.erase("slots " + std::to_string(unused)) > 0) ++unused;
+
+  // VFE: 9 features -> Linear + BN + ReLU -> mean per voxel.
+  seq.set_stage(kStageVoxelize);
+  vk::Buffer& features = workspace("vfe features", uint64_t(N) * 9 * 4);
+  vk::Buffer& point_feats = workspace("point features", uint64_t(N) * 16 * 4);
+  struct VfePush { float min_voxel[4]; uint32_t grid[4]; uint32_t n; };
+  const auto& vs = cfg.voxels;
+  seq.dispatch_items(ctx_.kernel("vfe_features"), {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, features},
+                     VfePush{{vs.min[0], vs.min[1], vs.min[2], vs.voxel}, {v.grid.x, v.grid.y, v.grid.z, v.grid.t}, N}, N, "vfe");
+  ops::linear_rows(seq, features, N, 9, *vfe_w_, 16, {vfe_b_.get(), ref::Activation::ReLU}, point_feats);
+  ops::segment_mean(seq, v, point_feats, 16, *slots[graph_.input_slot]);
+
   // The 4D network, step by step.
   for (size_t i = 0; i < graph_.steps.size(); ++i) {
     const ref::ConvStep& s = graph_.steps[i];
     seq.set_stage(kStageNetwork, s.name);
     const uint32_t n_out = levels[s.level]->size();
-    slots[s.output] = &workspace(graph_.slot_names[s.output], uint64_t(n_out) * s.cout * 4);
     std::vector<ops::ConvTerm> terms;
     for (size_t j = 0; j < s.inputs.size(); ++j)
       terms.push_back({slots[s.inputs[j]], graph_.slot_channels[s.inputs[j]], maps[i], steps_[i].w[j].get()});
