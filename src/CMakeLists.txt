@@ -9,6 +9,7 @@ add_library(flow4d STATIC
   vk/instance.cpp
   vk/context.cpp
   vk/buffer.cpp
+  vk/buffer_pool.cpp
   vk/kernel.cpp
   vk/sequence.cpp
   ops/axpy.cpp

@@ -14,7 +14,7 @@ vk::Context* shared_context(std::string* why) {
   if (!tried) {
     tried = true;
     try {
-      ctx = std::make_unique<vk::Context>(vk::ContextOptions{.validation = true});
+      ctx = std::make_unique<vk::Context>(vk::ContextOptions{.validation = true, .poison_buffers = true});
     } catch (const Error& e) {
       failure = e.what();
     }

@@ -209,6 +209,7 @@ TEST_F(ModelGpuTest, FiveFrameGeneratedLogMatchesTheCpu) {
   const ref::ModelInput in = ref::prepare_input(lf, cfg);
   uint64_t peak[2];
   for (int keep = 0; keep < 2; ++keep) {
+    ctx().free_buffer_pool();  // neither run may count the other's freed buffers
     model::Executor gpu(g, model::Backend::Vulkan, &ctx());
     gpu.run(in, keep == 1);
     peak[keep] = ctx().memory_peak();
@@ -216,28 +217,45 @@ TEST_F(ModelGpuTest, FiveFrameGeneratedLogMatchesTheCpu) {
   EXPECT_LT(peak[0], peak[1]) << "sharing slot buffers should lower peak device memory";
 }
 
-// Buffers are sized once and reused while they fit; the same input twice gives bitwise the same flow.
-TEST_F(ModelGpuTest, SecondSampleReusesBuffersAndRepeatsBitwise) {
+// Buffers are sized once and reused while they fit (the workspace by role, everything else through the
+// Context's buffer pool); the same input twice gives bitwise the same flow, and what a reused buffer held
+// before never leaks into a result.
+TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   synth::SceneOptions o = synth::SceneOptions::tiny();
   o.frames = 3;
   const auto frames = synth::make_scene(o);
   ref::ModelConfig cfg;
   cfg.voxels.frames = 2;
   const ref::Flow4DGraph g = model::untrained_graph(cfg, 4);
-  const std::vector<ref::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
-                                             {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
-  const ref::ModelInput in = ref::prepare_input(window, cfg);
+  auto window = [&](size_t i) {
+    const std::vector<ref::LogFrame> w = {{frames[i].lidar, frames[i].ground_mask, frames[i].pose},
+                                          {frames[i + 1].lidar, frames[i + 1].ground_mask, frames[i + 1].pose}};
+    return ref::prepare_input(w, cfg);
+  };
+  const ref::ModelInput a = window(0), b = window(1);
   model::Executor gpu(g, model::Backend::Vulkan, &ctx());
-  const uint64_t before = ctx().allocations();
-  const ref::ModelOutput first = gpu.run(in);
-  const uint64_t first_allocs = ctx().allocations() - before;
-  const ref::ModelOutput second = gpu.run(in);
-  const uint64_t second_allocs = ctx().allocations() - before - first_allocs;
-  // The workspace (slot buffers, VFE and head buffers: more than 8) is kept; site sets and maps are per sample.
-  EXPECT_LE(second_allocs + 8, first_allocs) << "workspace buffers should be reused: " << first_allocs << " then " << second_allocs;
-  ASSERT_EQ(first.residual.size(), second.residual.size());
-  EXPECT_EQ(std::memcmp(first.residual.data(), second.residual.data(), first.residual.size() * 4), 0);
-  const ref::ModelOutput cpu1 = ref::run_flow4d_cpu(g, in), cpu2 = ref::run_flow4d_cpu(g, in);
+  uint64_t allocs[3];
+  ref::ModelOutput out[3];
+  const ref::ModelInput* inputs[3] = {&a, &a, &b};
+  for (int i = 0; i < 3; ++i) {
+    const uint64_t before = ctx().allocations();
+    out[i] = gpu.run(*inputs[i]);
+    allocs[i] = ctx().allocations() - before;
+  }
+  std::printf("device allocations per sample: %llu, the same again %llu, the next window %llu\n",
+              (unsigned long long)allocs[0], (unsigned long long)allocs[1], (unsigned long long)allocs[2]);
+  EXPECT_GT(allocs[0], 20u);
+  EXPECT_EQ(allocs[1], 0u) << "the same sizes again must allocate nothing";
+  EXPECT_LE(allocs[2] * 4, allocs[0]) << "a similar sample should find most buffers in the pool";
+  ASSERT_EQ(out[0].residual.size(), out[1].residual.size());
+  EXPECT_EQ(std::memcmp(out[0].residual.data(), out[1].residual.data(), out[0].residual.size() * 4), 0);
+
+  ctx().free_buffer_pool();
+  model::Executor fresh(g, model::Backend::Vulkan, &ctx());
+  const ref::ModelOutput b_fresh = fresh.run(b);
+  EXPECT_EQ(b_fresh.residual, out[2].residual) << "a reused buffer's old contents changed a result";
+
+  const ref::ModelOutput cpu1 = ref::run_flow4d_cpu(g, a), cpu2 = ref::run_flow4d_cpu(g, a);
   EXPECT_EQ(std::memcmp(cpu1.residual.data(), cpu2.residual.data(), cpu1.residual.size() * 4), 0);
 }
 

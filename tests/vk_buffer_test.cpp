@@ -8,6 +8,7 @@
 #include "flow4d/error.h"
 #include "tests/gpu_test.h"
 #include "vk/buffer.h"
+#include "vk/buffer_pool.h"
 
 namespace flow4d {
 namespace {
@@ -57,14 +58,61 @@ TEST_F(BufferTest, TransfersPastTheEndAreRefused) {
   EXPECT_THROW(b.download(big.data(), 1, ~0ull), Error);  // offset overflow must not wrap
 }
 
+TEST(BufferPoolTest, SizeClassesAreTightAndOrdered) {
+  uint64_t prev = 0;
+  for (uint64_t bytes = 0; bytes < (1ull << 34); bytes = bytes < 64 ? bytes + 1 : bytes + bytes / 7 + 3) {
+    const uint64_t c = vk::BufferPool::size_class(bytes);
+    ASSERT_GE(c, bytes);
+    ASSERT_GE(c, 16u);
+    ASSERT_EQ(c % 4, 0u) << "vkCmdFillBuffer needs multiples of 4";
+    if (bytes > 4096) ASSERT_LE(c, bytes + bytes / 8) << "at most 12.5% slack";
+    ASSERT_GE(c, prev) << "classes grow with the size";
+    ASSERT_EQ(vk::BufferPool::size_class(c), c) << "a class is its own class";
+    prev = c;
+  }
+}
+
+// A freed buffer's memory serves the next buffer of its size class without a new device allocation; the
+// pool gives memory back to the device when nobody took it between two trims.
+TEST_F(BufferTest, FreedBuffersAreReusedAndTrimmed) {
+  ctx().free_buffer_pool();
+  const uint64_t base = ctx().memory_in_use(), allocs = ctx().allocations();
+  VkBuffer first_handle;
+  {
+    vk::Buffer a(ctx(), 1 << 20);
+    first_handle = a.handle();
+    a.upload(std::vector<uint32_t>(1 << 18, 7u));
+  }
+  EXPECT_EQ(ctx().allocations(), allocs + 1);
+  EXPECT_GE(ctx().pooled_bytes(), 1u << 20);
+  EXPECT_GT(ctx().memory_in_use(), base) << "pooled memory is still device memory in use";
+  {
+    vk::Buffer b(ctx(), (1 << 20) - 100);  // same class
+    EXPECT_EQ(b.handle(), first_handle);
+    EXPECT_EQ(b.size(), (1u << 20) - 100) << "size() is what was asked for";
+    EXPECT_EQ(ctx().allocations(), allocs + 1) << "reused, not allocated";
+    if (ctx().poisons_buffers()) {
+      EXPECT_EQ(b.download_as<uint32_t>(4), std::vector<uint32_t>(4, 0xFFFFFFFFu)) << "reused memory is poisoned again";
+    }
+    vk::Buffer c(ctx(), 3 << 20);  // another class
+    EXPECT_EQ(ctx().allocations(), allocs + 2);
+  }
+  ctx().trim_buffer_pool();  // both were given back since the last trim: kept
+  EXPECT_GE(ctx().pooled_bytes(), 4u << 20);
+  ctx().trim_buffer_pool();  // not taken since: freed
+  EXPECT_EQ(ctx().pooled_bytes(), 0u);
+  EXPECT_EQ(ctx().memory_in_use(), base);
+}
+
 // Discrete GPUs take the staging path; lavapipe maps memory. Force staging so both paths run here.
 TEST(BufferStagingTest, RoundTripsThroughStaging) {
   FLOW4D_REQUIRE_VULKAN();
-  vk::Context ctx({.validation = true, .force_staging = true});
+  vk::Context ctx({.validation = true, .force_staging = true, .poison_buffers = true});
   ASSERT_FALSE(ctx.maps_device_memory());
   {
     vk::Buffer probe(ctx, 4);
     EXPECT_FALSE(probe.mapped());
+    EXPECT_EQ(probe.download_as<uint32_t>(1)[0], 0xFFFFFFFFu) << "poisoned by a fill where memory is not mapped";
   }
   // 0, 1, and 40 MiB + 3 floats: more than one 32 MiB staging chunk with a ragged tail.
   for (size_t n : {size_t(0), size_t(1), size_t((40ull << 20) / 4 + 3)}) round_trip(ctx, n);

@@ -65,7 +65,9 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
   const ref::ModelConfig& cfg = graph_.config;
   const uint32_t F = cfg.num_frames();
   if (in.points.size() != F) throw Error("VulkanFlow4D: wrong number of frames");
+  ctx_.trim_buffer_pool();  // the previous sample's buffers stay for this one; older unused ones go
   ctx_.reset_peak();
+  const uint64_t allocations_before = ctx_.allocations();
   vk::Sequence seq(ctx_);
 
   // Warp, voxelize (the op labels its own dispatches "warp" and "voxelize"; stage them here).
@@ -171,6 +173,7 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
     profile->add_host(kStageTransfer, "download results", ms_since(t0));
     profile->wall_ms += ms_since(t_start);
     profile->peak_device_bytes = std::max(profile->peak_device_bytes, ctx_.memory_peak());
+    (profile->samples == 0 ? profile->first_allocations : profile->later_allocations) += ctx_.allocations() - allocations_before;
     profile->samples += 1;
     profile->device = ctx_.info().name;
   }

@@ -53,7 +53,14 @@ std::string Profile::table(size_t top_layers) const {
   std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, all stages and waits)\n", "wall", wall_ms * per);
   out += line;
   if (!dispatches.empty()) {
-    std::snprintf(line, sizeof line, "  peak device memory %.1f MiB\n", peak_device_bytes / double(1 << 20));
+    std::snprintf(line, sizeof line, "  peak device memory %.1f MiB; device allocations %llu for the first sample",
+                  peak_device_bytes / double(1 << 20), (unsigned long long)first_allocations);
+    out += line;
+    if (samples > 1) {
+      std::snprintf(line, sizeof line, ", %.1f per later one", double(later_allocations) / (samples - 1));
+      out += line;
+    }
+    std::snprintf(line, sizeof line, "\n");
     out += line;
   }
 

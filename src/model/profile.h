@@ -1,7 +1,7 @@
 #pragma once
 // Where the time goes: GPU dispatch times (from timestamps) grouped by stage and by layer, host-measured
-// transfers (and, for the CPU executor, every stage), and peak device memory; printed as a table or written as a Chrome trace (chrome://tracing,
-// Perfetto).
+// transfers (and, for the CPU executor, every stage), peak device memory and device allocations; printed
+// as a table or written as a Chrome trace (chrome://tracing, Perfetto).
 #include <chrono>
 #include <cstdint>
 #include <string>
@@ -31,6 +31,7 @@ struct Profile {
   std::vector<HostSpan> host;                  // transfers and other host-side work
   double wall_ms = 0;                          // end to end, host clock
   uint64_t peak_device_bytes = 0;
+  uint64_t first_allocations = 0, later_allocations = 0;  // device allocations: the first sample, the rest
   int samples = 0;
   std::string device;
 

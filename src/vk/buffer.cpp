@@ -17,46 +17,60 @@ std::string mib(uint64_t bytes) { return std::to_string((bytes + (1 << 20) - 1) 
 }  // namespace
 
 Buffer::Buffer(Context& ctx, uint64_t bytes, bool host_visible) : ctx_(ctx), size_(bytes) {
-  // Vulkan has no zero-sized buffers; vkCmdFillBuffer wants multiples of 4.
-  const uint64_t physical = std::max<uint64_t>(16, (bytes + 3) & ~uint64_t(3));
+  const uint64_t size_class = BufferPool::size_class(bytes);  // Vulkan has no zero-sized buffers
+  bool reused = false;
+  block_ = ctx.take_block(size_class, host_visible, reused);
+  if (!reused) block_ = allocate(ctx, size_class, host_visible, bytes);
+  buffer_ = block_.buffer;
+  mapped_ = block_.mapped;
+  if (ctx.poisons_buffers()) {
+    if (mapped_) {
+      std::memset(mapped_, 0xFF, size_class);
+    } else {
+      ctx.run_now([&](VkCommandBuffer cb) { vkCmdFillBuffer(cb, buffer_, 0, VK_WHOLE_SIZE, 0xFFFFFFFFu); });
+    }
+  }
+}
+
+DeviceBlock Buffer::allocate(Context& ctx, uint64_t size_class, bool host_visible, uint64_t asked) {
+  DeviceBlock b;
+  b.size_class = size_class;
+  b.host_visible = host_visible;
   VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
-  info.size = physical;
+  info.size = size_class;
   info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
   info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
-  VkResult r = vkCreateBuffer(ctx.device(), &info, nullptr, &buffer_);
+  VkResult r = vkCreateBuffer(ctx.device(), &info, nullptr, &b.buffer);
   if (r != VK_SUCCESS)
-    throw Error("cannot create a buffer of " + mib(bytes) + " on " + ctx.info().name + ": " + result_name(r));
+    throw Error("cannot create a buffer of " + mib(asked) + " on " + ctx.info().name + ": " + result_name(r));
 
   VkMemoryRequirements req;
-  vkGetBufferMemoryRequirements(ctx.device(), buffer_, &req);
+  vkGetBufferMemoryRequirements(ctx.device(), b.buffer, &req);
   VkMemoryAllocateInfo alloc{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
   alloc.allocationSize = req.size;
   try {
     alloc.memoryTypeIndex = ctx.memory_type(req.memoryTypeBits, host_visible);
   } catch (...) {
-    vkDestroyBuffer(ctx.device(), buffer_, nullptr);
+    vkDestroyBuffer(ctx.device(), b.buffer, nullptr);
     throw;
   }
-  r = vkAllocateMemory(ctx.device(), &alloc, nullptr, &memory_);
+  r = vkAllocateMemory(ctx.device(), &alloc, nullptr, &b.memory);
   if (r != VK_SUCCESS) {
-    vkDestroyBuffer(ctx.device(), buffer_, nullptr);
-    throw Error("out of device memory: cannot allocate " + mib(bytes) + " on " + ctx.info().name + " (" +
+    vkDestroyBuffer(ctx.device(), b.buffer, nullptr);
+    throw Error("out of device memory: cannot allocate " + mib(asked) + " on " + ctx.info().name + " (" +
                 result_name(r) + ")");
   }
-  FLOW4D_VK(vkBindBufferMemory(ctx.device(), buffer_, memory_, 0));
+  FLOW4D_VK(vkBindBufferMemory(ctx.device(), b.buffer, b.memory, 0));
   if (!host_visible) {  // staging buffers are host memory, not counted
-    counted_ = req.size;
-    ctx.note_allocation(int64_t(counted_));
+    b.counted = req.size;
+    ctx.note_allocation(int64_t(b.counted));
   }
-  if (host_visible || ctx.maps_device_memory()) FLOW4D_VK(vkMapMemory(ctx.device(), memory_, 0, VK_WHOLE_SIZE, 0, &mapped_));
+  if (host_visible || ctx.maps_device_memory()) FLOW4D_VK(vkMapMemory(ctx.device(), b.memory, 0, VK_WHOLE_SIZE, 0, &b.mapped));
+  return b;
 }
 
-Buffer::~Buffer() {
-  ctx_.note_allocation(-int64_t(counted_));
-  if (mapped_) vkUnmapMemory(ctx_.device(), memory_);
-  if (buffer_) vkDestroyBuffer(ctx_.device(), buffer_, nullptr);
-  if (memory_) vkFreeMemory(ctx_.device(), memory_, nullptr);
-}
+// The memory stays held (and counted) in the pool until the pool frees it.
+Buffer::~Buffer() { ctx_.give_block(block_); }
 
 void Buffer::check_range(uint64_t bytes, uint64_t offset, const char* what) const {
   if (offset > size_ || bytes > size_ - offset)

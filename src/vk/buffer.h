@@ -9,6 +9,8 @@
 #include <span>
 #include <vector>
 
+#include "vk/buffer_pool.h"
+
 namespace flow4d::vk {
 
 class Context;
@@ -16,7 +18,8 @@ class Context;
 class Buffer {
  public:
   // `bytes` may be 0: such a buffer binds (Vulkan has no empty buffers, so a few bytes are allocated) and
-  // transfers nothing. `host_visible` forces mappable memory (staging).
+  // transfers nothing. `host_visible` forces mappable memory (staging). The contents start undefined:
+  // the memory may be a freed buffer's, reused (vk/buffer_pool.h).
   Buffer(Context& ctx, uint64_t bytes, bool host_visible = false);
   ~Buffer();
   Buffer(const Buffer&) = delete;
@@ -44,12 +47,12 @@ class Buffer {
 
  private:
   void check_range(uint64_t bytes, uint64_t offset, const char* what) const;
+  static DeviceBlock allocate(Context& ctx, uint64_t size_class, bool host_visible, uint64_t asked);
 
   Context& ctx_;
-  uint64_t size_ = 0;
-  uint64_t counted_ = 0;  // bytes added to the Context's device-memory count
+  uint64_t size_ = 0;      // what was asked for; the block behind it may be a little larger
+  DeviceBlock block_;      // from the Context's pool or newly allocated; given back to the pool at the end
   VkBuffer buffer_ = VK_NULL_HANDLE;
-  VkDeviceMemory memory_ = VK_NULL_HANDLE;
   void* mapped_ = nullptr;
 };
 

@@ -39,6 +39,7 @@ void Context::count_message(Context* self, bool error) {
 
 Context::Context(const ContextOptions& options) {
   validation_ = options.validation || env_flag("FLOW4D_VALIDATION");
+  poison_ = options.poison_buffers || env_flag("FLOW4D_POISON_BUFFERS");
   Instance instance = create_instance({validation_, &on_message, this});
   instance_ = instance.handle;
   messenger_ = instance.messenger;
@@ -99,6 +100,9 @@ Context::Context(const ContextOptions& options) {
     // Device functions stay the loader's trampolines (no volkLoadDevice), so several Contexts on
     // different devices can live in one process.
     vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
+    pool_ = std::make_unique<BufferPool>(device_);
+    // Freed buffers kept for reuse: up to a quarter of device memory, at most 1 GiB.
+    if (info_.device_local_bytes > 0) pool_->set_limit(std::min<uint64_t>(1ull << 30, info_.device_local_bytes / 4));
 
     VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
     pool_info.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
@@ -118,6 +122,7 @@ Context::~Context() {
   if (device_) vkDeviceWaitIdle(device_);
   kernels_.clear();
   staging_.reset();
+  pool_.reset();
   if (fence_) vkDestroyFence(device_, fence_, nullptr);
   if (command_pool_) vkDestroyCommandPool(device_, command_pool_, nullptr);
   if (device_) vkDestroyDevice(device_, nullptr);

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "flow4d/device.h"
+#include "vk/buffer_pool.h"
 
 namespace flow4d::vk {
 
@@ -23,6 +24,10 @@ struct ContextOptions {
   bool validation = false;  // Khronos validation layer + messenger; also turned on by FLOW4D_VALIDATION=1
   bool force_staging = false;  // transfer through staging copies even where device memory is mappable
   uint32_t max_workgroup_invocations = 0;  // cap the device's limit (0: none), to test small devices' paths
+  // Fill every new or reused buffer with 0xFF bytes (a NaN in every float), so an op that reads memory it
+  // never wrote shows up in tests instead of passing on a driver that happens to hand out zeroes. Also
+  // FLOW4D_POISON_BUFFERS=1.
+  bool poison_buffers = false;
 };
 
 // The limits and capabilities ops consult instead of assuming a particular device.
@@ -48,6 +53,7 @@ class Context {
   const DeviceInfo& info() const { return info_; }
   const DeviceLimits& limits() const { return limits_; }
   bool validation_enabled() const { return validation_; }
+  bool poisons_buffers() const { return poison_; }
   // Validation-layer messages of severity warning or error since the Context was made.
   uint64_t validation_errors() const { return validation_errors_.load(); }
   uint64_t validation_warnings() const { return validation_warnings_.load(); }
@@ -77,11 +83,21 @@ class Context {
 
   static void count_message(Context* self, bool error);
 
-  // Device memory held by Buffers now, and the most ever held at once (reset_peak() starts a new watch).
+  // Freed Buffers' device memory is kept for the next Buffer of the same size class (vk/buffer_pool.h).
+  // trim_buffer_pool() frees what was not reused since the previous call: call it once per unit of work
+  // (the executor does, per sample), so a log's frames reuse each other's buffers.
+  void trim_buffer_pool() { note_allocation(-int64_t(pool_->trim())); }
+  void free_buffer_pool() { note_allocation(-int64_t(pool_->free_all())); }
+  uint64_t pooled_bytes() const { return pool_->held_bytes(); }
+  DeviceBlock take_block(uint64_t size_class, bool host_visible, bool& found) { return pool_->take(size_class, host_visible, found); }
+  void give_block(const DeviceBlock& b) { note_allocation(-int64_t(pool_->give(b))); }
+
+  // Device memory held now (by Buffers and the pool), and the most ever held at once (reset_peak() starts
+  // a new watch).
   uint64_t memory_in_use() const { return memory_in_use_; }
   uint64_t memory_peak() const { return memory_peak_; }
   void reset_peak() { memory_peak_ = memory_in_use_; }
-  uint64_t allocations() const { return allocations_; }  // device allocations made so far
+  uint64_t allocations() const { return allocations_; }  // device allocations made so far (the pool's reuses are not)
   void note_allocation(int64_t bytes) {
     if (bytes > 0) ++allocations_;
     memory_in_use_ += uint64_t(bytes);
@@ -95,6 +111,7 @@ class Context {
   DeviceInfo info_;
   DeviceLimits limits_;
   bool validation_ = false;
+  bool poison_ = false;
   bool map_device_memory_ = false;
   std::atomic<uint64_t> validation_errors_{0}, validation_warnings_{0};
   uint64_t memory_in_use_ = 0, memory_peak_ = 0, allocations_ = 0;
@@ -112,6 +129,7 @@ class Context {
 
   std::map<std::pair<std::string, std::vector<uint32_t>>, std::unique_ptr<Kernel>> kernels_;
   std::unique_ptr<Buffer> staging_;
+  std::unique_ptr<BufferPool> pool_;  // made with the device; emptied after every Buffer the Context owns
 };
 
 inline uint32_t spec_float(float f) {
