@@ -2,6 +2,7 @@
 // nothing, one element, a million, and more than lavapipe's 128 MiB binding limit.
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <numeric>
 #include <vector>
 
@@ -9,6 +10,7 @@
 #include "tests/gpu_test.h"
 #include "vk/buffer.h"
 #include "vk/buffer_pool.h"
+#include "vk/sequence.h"
 
 namespace flow4d {
 namespace {
@@ -102,6 +104,29 @@ TEST_F(BufferTest, FreedBuffersAreReusedAndTrimmed) {
   ctx().trim_buffer_pool();  // not taken since: freed
   EXPECT_EQ(ctx().pooled_bytes(), 0u);
   EXPECT_EQ(ctx().memory_in_use(), base);
+}
+
+// The pool must not hide a buffer freed before the commands that use it ran: that is reported as an error
+// and the memory is kept, so the commands still run on valid memory.
+TEST(BufferPoolGuardTest, FreeingARecordedBufferIsAnError) {
+  FLOW4D_REQUIRE_VULKAN();
+  vk::Context ctx({.validation = true});
+  vk::Sequence seq(ctx);
+  auto early = std::make_unique<vk::Buffer>(ctx, 64);
+  vk::Buffer kept(ctx, 64);
+  seq.fill(*early, 1u);
+  seq.fill(kept, 2u);
+  early.reset();
+  EXPECT_EQ(ctx.validation_errors(), 1u) << "freed while recorded";
+  vk::Buffer next(ctx, 64);  // same size class: must not get the recorded buffer's memory
+  seq.run();
+  EXPECT_EQ(kept.download_as<uint32_t>(1)[0], 2u);
+  {
+    vk::Buffer after(ctx, 64);
+    seq.fill(after, 3u);
+    seq.run();
+  }  // freed after its commands ran: fine
+  EXPECT_EQ(ctx.validation_errors(), 1u);
 }
 
 // Discrete GPUs take the staging path; lavapipe maps memory. Force staging so both paths run here.

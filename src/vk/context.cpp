@@ -123,11 +123,32 @@ Context::~Context() {
   kernels_.clear();
   staging_.reset();
   pool_.reset();
+  for (const DeviceBlock& b : freed_while_recorded_) {
+    if (b.mapped) vkUnmapMemory(device_, b.memory);
+    vkDestroyBuffer(device_, b.buffer, nullptr);
+    vkFreeMemory(device_, b.memory, nullptr);
+  }
   if (fence_) vkDestroyFence(device_, fence_, nullptr);
   if (command_pool_) vkDestroyCommandPool(device_, command_pool_, nullptr);
   if (device_) vkDestroyDevice(device_, nullptr);
   Instance instance{instance_, messenger_, destroy_messenger_};
   destroy_instance(instance);
+}
+
+void Context::give_block(const DeviceBlock& b) {
+  if (recorded_.count(b.buffer)) {
+    std::fprintf(stderr, "flow4d: internal error: a buffer was freed while a Sequence that uses it has not run\n");
+    count_message(this, true);
+    freed_while_recorded_.push_back(b);
+    return;
+  }
+  note_allocation(-int64_t(pool_->give(b)));
+}
+
+void Context::note_recorded(VkBuffer b, int delta) {
+  int& n = recorded_[b];
+  n += delta;
+  if (n <= 0) recorded_.erase(b);
 }
 
 Kernel& Context::kernel(const std::string& shader, const std::vector<uint32_t>& spec) {

@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "flow4d/device.h"
@@ -90,7 +91,11 @@ class Context {
   void free_buffer_pool() { note_allocation(-int64_t(pool_->free_all())); }
   uint64_t pooled_bytes() const { return pool_->held_bytes(); }
   DeviceBlock take_block(uint64_t size_class, bool host_visible, bool& found) { return pool_->take(size_class, host_visible, found); }
-  void give_block(const DeviceBlock& b) { note_allocation(-int64_t(pool_->give(b))); }
+  // A Buffer's end. Freeing a buffer that a Sequence recorded and has not run yet is a bug the pool would
+  // otherwise hide (the memory could go to a new buffer before the commands run): it counts as a validation
+  // error, and that block is kept aside until the Context ends.
+  void give_block(const DeviceBlock& b);
+  void note_recorded(VkBuffer b, int delta);  // Sequences: +1 when first recorded, -1 after run()
 
   // Device memory held now (by Buffers and the pool), and the most ever held at once (reset_peak() starts
   // a new watch).
@@ -130,6 +135,8 @@ class Context {
   std::map<std::pair<std::string, std::vector<uint32_t>>, std::unique_ptr<Kernel>> kernels_;
   std::unique_ptr<Buffer> staging_;
   std::unique_ptr<BufferPool> pool_;  // made with the device; emptied after every Buffer the Context owns
+  std::unordered_map<VkBuffer, int> recorded_;  // buffers in Sequences not yet run, with their counts
+  std::vector<DeviceBlock> freed_while_recorded_;
 };
 
 inline uint32_t spec_float(float f) {

@@ -32,6 +32,8 @@ Sequence::Sequence(Context& ctx) : ctx_(ctx) {
 }
 
 Sequence::~Sequence() {
+  release_recorded();  // never submitted, or already run: nothing of it is in flight
+  scratch_.clear();
   VkDevice dev = ctx_.device();
   if (recording_) vkEndCommandBuffer(cb_);
   for (auto p : pools_) vkDestroyDescriptorPool(dev, p, nullptr);
@@ -64,6 +66,13 @@ void Sequence::track(const std::vector<VkBuffer>& buffers) {
     touched_.clear();
   }
   touched_.insert(buffers.begin(), buffers.end());
+  for (VkBuffer b : buffers)
+    if (recorded_.insert(b).second) ctx_.note_recorded(b, +1);
+}
+
+void Sequence::release_recorded() {
+  for (VkBuffer b : recorded_) ctx_.note_recorded(b, -1);
+  recorded_.clear();
 }
 
 VkDescriptorSet Sequence::allocate_set(const Kernel& k) {
@@ -271,6 +280,7 @@ void Sequence::run() {
   queries_used_ = 0;
   touched_.clear();
   names_.clear();
+  release_recorded();
   scratch_.clear();
 }
 

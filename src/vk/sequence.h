@@ -98,6 +98,8 @@ class Sequence {
   std::vector<VkQueryPool> query_pools_;
   uint32_t queries_used_ = 0;
   std::unordered_set<VkBuffer> touched_;  // buffers used since the last barrier
+  std::unordered_set<VkBuffer> recorded_;  // every buffer the commands not yet run use (Context is told)
+  void release_recorded();
   struct Label {
     std::string name, stage, layer;
   };
