@@ -16,6 +16,26 @@ std::vector<io::FrameData> lidar_frames(int frames, int beams, int azimuth_steps
   return synth::make_scene(o);
 }
 
+std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimuth_steps, std::initializer_list<unsigned> seeds) {
+  std::vector<io::FrameData> out;
+  for (unsigned seed : seeds) {
+    std::vector<io::FrameData> f = lidar_frames(frames, beams, azimuth_steps, seed);
+    if (out.empty()) {
+      out = std::move(f);
+      continue;
+    }
+    for (int t = 0; t < frames; ++t) out[t].lidar.insert(out[t].lidar.end(), f[t].lidar.begin(), f[t].lidar.end());
+  }
+  for (io::FrameData& o : out) {  // only the points are merged: drop the per-point labels of the first scene
+    o.ground_mask.clear();
+    o.flow.clear();
+    o.flow_is_valid.clear();
+    o.flow_category_indices.clear();
+    o.instance.clear();
+  }
+  return out;
+}
+
 std::vector<ref::SiteSet> scene_levels(const std::vector<io::FrameData>& frames) {
   ref::VoxelSpec spec;
   spec.frames = uint32_t(frames.size());

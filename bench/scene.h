@@ -1,5 +1,6 @@
 #pragma once
 // Benchmark inputs from the synthetic LiDAR generator (src/synth): site sets of every Flow4D level.
+#include <initializer_list>
 #include <vector>
 
 #include "host_ref/sparse.h"
@@ -9,6 +10,10 @@ namespace flow4d::bench {
 
 // Frames of a synthetic log with `beams` x `azimuth_steps` rays per sweep.
 std::vector<io::FrameData> lidar_frames(int frames, int beams, int azimuth_steps, unsigned seed);
+
+// Several scenes (one per seed, same ego path) overlaid frame by frame: a denser street, still LiDAR-like.
+// Points only (labels dropped).
+std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimuth_steps, std::initializer_list<unsigned> seeds);
 
 // The level-1 site set of the frames stacked along t (0.2 m voxels, OpenSceneFlow's range), and the
 // levels below it as Flow4D pools them: (2,2,2,1) three times, then (2,2,1,1).

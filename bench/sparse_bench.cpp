@@ -19,15 +19,15 @@
 namespace flow4d::bench {
 namespace {
 
-// Argoverse-scale sweeps (5 x ~100 k points, 64 beams) for voxelization; a denser 5-sweep scene
-// (512 beams, 9.8 M points) whose ~290 k level-1 sites are the stress case for maps and convs (the real
+// Argoverse-scale sweeps (5 x ~100 k points, 64 beams) for voxelization; for maps and convs, two generated
+// streets overlaid (5 sweeps of 512 x 2500 rays each): ~324 k level-1 sites, the stress case (the real
 // AV2 sample has ~21 k voxels per sweep after ground removal, so ~105 k for five).
 const std::vector<io::FrameData>& sweeps() {
   static const auto s = lidar_frames(5, 64, 1700, 7);
   return s;
 }
 const std::vector<ref::SiteSet>& levels() {
-  static const std::vector<ref::SiteSet> l = scene_levels(lidar_frames(5, 512, 4000, 7));
+  static const std::vector<ref::SiteSet> l = scene_levels(merged_lidar_frames(5, 512, 2500, {7, 8}));
   return l;
 }
 
@@ -241,8 +241,11 @@ BENCHMARK(BM_ConvCpu)->Apply(ConvArgs)->UseRealTime()->Unit(benchmark::kMillisec
 
 // Dense GEMM baselines on the same machine: rows x cin times cin x cout. Vulkan runs the conv shader with the
 // identity map (no gather), Eigen a plain product.
+// Rows: a level's site count for arg 0 in 0..4, else -arg rows.
+uint32_t gemm_rows(int64_t arg) { return arg >= 0 ? uint32_t(levels()[arg].size()) : uint32_t(-arg); }
+
 void BM_DenseGemmVulkan(benchmark::State& state) {
-  const uint32_t n = uint32_t(state.range(0)), cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
+  const uint32_t n = gemm_rows(state.range(0)), cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
   const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
   vk::Buffer xb(context(), x.size() * 4ull), wb(context(), w.size() * 4ull), y(context(), uint64_t(n) * cout * 4);
   xb.upload(x.data(), x.size() * 4ull);
@@ -259,15 +262,16 @@ void BM_DenseGemmVulkan(benchmark::State& state) {
     seq.clear_timings();
   }
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.SetLabel(std::to_string(n) + " rows");
 }
 // The first rows repeat the sparse cases' shapes (level-1 16 -> 16, level-2 32 -> 32, 64 -> 64 on levels 1
 // and 3) so each conv can be read against dense GEMM of the same shape.
-BENCHMARK(BM_DenseGemmVulkan)->Args({288434, 16, 16})->Args({67368, 32, 32})->Args({288434, 64, 64})->Args({21907, 64, 64})
-    ->Args({65536, 64, 64})->Args({32768, 576, 64})->Args({16384, 1728, 64})
+BENCHMARK(BM_DenseGemmVulkan)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64, 64})->Args({2, 64, 64})
+    ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
     ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_DenseGemmEigen(benchmark::State& state) {
-  const Eigen::Index n = state.range(0), cin = state.range(1), cout = state.range(2);
+  const Eigen::Index n = gemm_rows(state.range(0)), cin = state.range(1), cout = state.range(2);
   const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
   ref::RowMatrix y(n, cout);
   for (auto _ : state) {
@@ -275,9 +279,10 @@ void BM_DenseGemmEigen(benchmark::State& state) {
     benchmark::DoNotOptimize(y.data());
   }
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.SetLabel(std::to_string(n) + " rows");
 }
-BENCHMARK(BM_DenseGemmEigen)->Args({288434, 16, 16})->Args({67368, 32, 32})->Args({288434, 64, 64})->Args({21907, 64, 64})
-    ->Args({65536, 64, 64})->Args({32768, 576, 64})->Args({16384, 1728, 64})
+BENCHMARK(BM_DenseGemmEigen)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64, 64})->Args({2, 64, 64})
+    ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
     ->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
