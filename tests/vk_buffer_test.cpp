@@ -67,7 +67,9 @@ TEST(BufferPoolTest, SizeClassesAreTightAndOrdered) {
     ASSERT_GE(c, bytes);
     ASSERT_GE(c, 16u);
     ASSERT_EQ(c % 4, 0u) << "vkCmdFillBuffer needs multiples of 4";
-    if (bytes > 4096) ASSERT_LE(c, bytes + bytes / 8) << "at most 12.5% slack";
+    if (bytes > 4096) {
+      ASSERT_LE(c, bytes + bytes / 8) << "at most 12.5% slack";
+    }
     ASSERT_GE(c, prev) << "classes grow with the size";
     ASSERT_EQ(vk::BufferPool::size_class(c), c) << "a class is its own class";
     prev = c;

@@ -87,7 +87,8 @@ void Profile::write_trace(const std::string& path) const {
   using nlohmann::json;
   json events = json::array();
   events.push_back({{"name", "process_name"}, {"ph", "M"}, {"pid", 1}, {"args", {{"name", "flow4d " + device}}}});
-  events.push_back({{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", 1}, {"args", {{"name", "GPU"}}}});
+  if (!dispatches.empty())  // the CPU executor has host spans only
+    events.push_back({{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", 1}, {"args", {{"name", "GPU"}}}});
   events.push_back({{"name", "thread_name"}, {"ph", "M"}, {"pid", 1}, {"tid", 2}, {"args", {{"name", "host"}}}});
   for (const auto& d : dispatches) {
     events.push_back({{"name", d.layer.empty() ? d.name : d.layer + " / " + d.name},
