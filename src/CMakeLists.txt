@@ -24,6 +24,7 @@ add_library(flow4d STATIC
   sparse/site_set.cpp
   io/safetensors.cpp
   io/h5log.cpp
+  io/output_path.cpp
   model/weights.cpp
   model/profile.cpp
   model/slot_plan.cpp

@@ -11,6 +11,7 @@
 
 #include "flow4d/error.h"
 #include "io/h5log.h"
+#include "io/png.h"
 #include "io/safetensors.h"
 #include "model/pipeline.h"
 #include "model/weights.h"
@@ -348,6 +349,51 @@ TEST_F(InferCommandTest, WritesFlowForEveryFrameWithASuccessor) {
   EXPECT_NE(json.find("\"ph\": \"X\""), std::string::npos);
 }
 
+// Every command that writes a file keeps an existing one unless --force is given, and never writes into
+// an input even with it.
+TEST_F(InferCommandTest, NoCommandReplacesAFileUnasked) {
+  const std::string flow = (dir_ / "pose.h5").string();
+  ASSERT_EQ(flow4d("infer --baseline pose --input " + log_ + " --output " + flow).status, 0);
+  const std::string kept = (dir_ / "precious").string();
+  auto reset = [&] { std::ofstream(kept, std::ios::trunc) << "precious"; };
+  auto still_there = [&] {
+    std::ifstream f(kept);
+    std::string s;
+    f >> s;
+    return s == "precious";
+  };
+  const std::vector<std::string> commands = {
+      "render --log " + log_ + " --png " + kept,
+      "render --log " + log_ + " --png " + (dir_ / "ok.png").string() + " --ply " + kept,
+      "eval --pred " + flow + " --gt " + log_ + " --json " + kept,
+      "infer --baseline pose --input " + log_ + " --output " + (dir_ / "other.h5").string() + " --trace " + kept,
+      "synth --out " + kept + " --frames 2",
+  };
+  for (const std::string& c : commands) {
+    SCOPED_TRACE(c);
+    fs::remove(dir_ / "ok.png");
+    fs::remove(dir_ / "other.h5");
+    reset();
+    const CommandResult r = flow4d(c);
+    EXPECT_EQ(r.status, 1) << r.out;
+    EXPECT_NE(r.out.find("exists; pass --force"), std::string::npos) << r.out;
+    EXPECT_TRUE(still_there());
+    const CommandResult forced = flow4d(c + " --force");
+    EXPECT_EQ(forced.status, 0) << forced.out;
+    EXPECT_FALSE(still_there()) << "--force replaces it";
+    if (c.find("ok.png") != std::string::npos) {
+      EXPECT_GT(io::read_png((dir_ / "ok.png").string()).width, 0);
+    }
+  }
+  for (const std::string& c : {"render --log " + log_ + " --png " + log_ + " --force",
+                               "eval --pred " + flow + " --gt " + log_ + " --json " + flow + " --force"}) {
+    const CommandResult r = flow4d(c);
+    EXPECT_EQ(r.status, 1) << c << "\n" << r.out;
+    EXPECT_NE(r.out.find("is the input"), std::string::npos) << r.out;
+  }
+  EXPECT_EQ(flow4d("eval --pred " + flow + " --gt " + log_).status, 0) << "the inputs are intact";
+}
+
 TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
   const std::string out = (dir_ / "out.h5").string();
   {  // the output exists: kept without --force
@@ -362,7 +408,7 @@ TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
   }
   CommandResult r = flow4d("infer --untrained --input " + log_ + " --output " + log_ + " --force");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.out.find("is the input log"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("is the input"), std::string::npos) << r.out;
   r = flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out + " --force --max-points 10");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.out.find("more than --max-points 10"), std::string::npos) << r.out;

@@ -6,6 +6,7 @@
 #include "flow4d/error.h"
 #include "eval/evaluate_log.h"
 #include "eval/render.h"
+#include "io/output_path.h"
 #include "io/h5log.h"
 #include "synth/lidar_scene.h"
 
@@ -26,6 +27,8 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     namespace fs = std::filesystem;
     fs::create_directories(out_dir);
     const std::string scene = (fs::path(out_dir) / "scene.h5").string();
+    const std::string png = (fs::path(out_dir) / "flow.png").string();
+    io::check_output_path(png, force);  // before any work (the other outputs are checked where they are made)
     synth::SceneOptions o;
     o.frames = 6;  // five frames of history for the last target
     o.seed = seed;
@@ -65,7 +68,6 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     baseline.finish();
     std::printf("\nthe pose-flow baseline on the same frame (ego motion only, what any model must beat):\n%s",
                 baseline.table().c_str());
-    const std::string png = (fs::path(out_dir) / "flow.png").string();
     io::write_png(png, eval::render_bev(f.lidar, pred.flow, f.flow, pf, mask, {}));
     std::printf("\ndemo: flow in %s, picture (ground truth | prediction | error) in %s, trace in %s\n", io.output.c_str(),
                 png.c_str(), io.trace.c_str());

@@ -8,6 +8,7 @@
 #include "eval/render.h"
 #include "flow4d/error.h"
 #include "io/h5log.h"
+#include "io/output_path.h"
 #include "synth/lidar_scene.h"
 
 namespace flow4d::cli {
@@ -15,10 +16,13 @@ namespace flow4d::cli {
 Action add_eval_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("eval", "Score predicted flow against a log's ground truth (AV2 metrics)");
   static std::string pred, gt, json;
+  static bool force = false;
   sub->add_option("--pred", pred, "flow file written by flow4d infer")->required();
   sub->add_option("--gt", gt, "the OpenSceneFlow log with ground truth")->required();
   sub->add_option("--json", json, "also write the metrics (and every bucket) as JSON");
+  sub->add_flag("--force", force, "replace an existing --json file");
   return [] {
+    if (!json.empty()) io::check_output_path(json, force, {pred, gt});
     const eval::Report r = eval::evaluate(pred, gt);
     std::printf("%s", r.table().c_str());
     if (!json.empty()) {
@@ -33,6 +37,7 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
 Action add_render_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("render", "Bird's-eye-view PNG (and PLY) of a frame's flow");
   static std::string pred, log, frame, png, ply;
+  static bool force = false;
   static eval::BevOptions o;
   sub->add_option("--log", log, "the input log (points, poses, ground truth if any)")->required();
   sub->add_option("--pred", pred, "flow file written by flow4d infer (default: ground truth only)");
@@ -42,7 +47,10 @@ Action add_render_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--range", o.range, "metres shown around the ego vehicle")->capture_default_str();
   sub->add_option("--pixels", o.pixels, "panel size")->capture_default_str();
   sub->add_option("--max-flow", o.max_flow, "m per frame at full colour")->capture_default_str();
+  sub->add_flag("--force", force, "replace an existing --png / --ply file");
   return [] {
+    io::check_output_path(png, force, {log, pred});
+    if (!ply.empty()) io::check_output_path(ply, force, {log, pred, png});
     io::LogReader reader(log);
     size_t index = 0;
     if (!frame.empty()) {

@@ -10,6 +10,7 @@
 #include "cli/commands.h"
 #include "flow4d/error.h"
 #include "io/h5log.h"
+#include "io/output_path.h"
 #include "model/pipeline.h"
 #include "model/weights.h"
 
@@ -86,6 +87,7 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
 
   std::string out_path = o.output;
   if (out_path.empty()) out_path = std::filesystem::path(o.input).stem().string() + "_flow4d.h5";
+  if (!o.trace.empty()) io::check_output_path(o.trace, o.force, {o.input, out_path});
   io::FlowWriter writer(out_path, o.force, o.input);
 
   if (o.check && o.backend == model::Backend::Cpu)
@@ -182,9 +184,9 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_flag("--check", o.check, "also run the CPU reference and print the largest difference per layer");
   sub->add_option("--check-tolerance", o.check_tolerance, "largest final flow difference --check accepts, m")->capture_default_str();
   sub->add_flag("--profile", o.profile, "print time per stage and per layer, and peak device memory");
-  sub->add_option("--trace", o.trace, "write a Chrome trace (chrome://tracing, Perfetto) of the GPU work");
+  sub->add_option("--trace", o.trace, "write a Chrome trace (chrome://tracing, Perfetto) of the GPU work (--force replaces it too)");
   sub->add_option("--max-points", o.max_points, "refuse frames with more points than this")->capture_default_str();
-  sub->add_flag("--force", o.force, "replace an existing output file");
+  sub->add_flag("--force", o.force, "replace an existing output file (and --trace file)");
   return [&global] { return run_infer(o, global); };
 }
 

@@ -1,4 +1,5 @@
 #include "io/h5log.h"
+#include "io/output_path.h"
 
 #include <hdf5.h>
 
@@ -134,11 +135,7 @@ FrameData LogReader::read(size_t index, bool with_truth) const {
 }
 
 FlowWriter::FlowWriter(const std::string& path, bool force, const std::string& protect) : path_(path) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  if (!protect.empty() && fs::exists(path) && fs::equivalent(path, protect, ec))
-    throw Error("output '" + path + "' is the input log; refusing to write into it");
-  if (fs::exists(path) && !force) throw Error("output '" + path + "' exists; pass --force to replace it");
+  check_output_path(path, force, {protect});
   partial_ = path + ".partial";
   file_ = H5Fcreate(partial_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
   if (file_ < 0) throw Error("cannot create output '" + partial_ + "'");

@@ -1,5 +1,7 @@
 #include "synth/lidar_scene.h"
 
+#include "io/output_path.h"
+
 #include <hdf5.h>
 
 #include <array>
@@ -193,7 +195,7 @@ void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, c
 }  // namespace
 
 void write_log(const std::string& path, const std::vector<io::FrameData>& frames, bool force) {
-  if (std::filesystem::exists(path) && !force) throw Error("'" + path + "' exists; pass --force to replace it");
+  io::check_output_path(path, force);
   const hid_t file = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
   if (file < 0) throw Error("cannot create '" + path + "'");
   hid_t boolean = H5Tenum_create(H5T_NATIVE_INT8);
