@@ -30,6 +30,7 @@ add_library(flow4d STATIC
   model/slot_plan.cpp
   model/flow4d_vulkan.cpp
   model/pipeline.cpp
+  check/device_check.cpp
   synth/lidar_scene.cpp
   eval/metrics.cpp
   eval/evaluate_log.cpp

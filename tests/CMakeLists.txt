@@ -13,6 +13,7 @@ add_executable(flow4d_tests
   model_bruteforce_test.cpp
   model_test.cpp
   slot_plan_test.cpp
+  device_check_test.cpp
   eval_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})

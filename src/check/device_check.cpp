@@ -1,0 +1,271 @@
+#include "check/device_check.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <set>
+
+#include "host_ref/flow4d_cpu.h"
+#include "host_ref/kernel_map.h"
+#include "host_ref/sparse_conv.h"
+#include "model/pipeline.h"
+#include "model/weights.h"
+#include "ops/hash_table.h"
+#include "ops/rows.h"
+#include "ops/sparse_conv.h"
+#include "ops/voxelize.h"
+#include "sparse/site_set.h"
+#include "synth/lidar_scene.h"
+#include "vk/buffer.h"
+#include "vk/sequence.h"
+
+namespace flow4d::check {
+
+namespace {
+
+constexpr double kFloatTolerance = 1e-5;  // max |gpu - cpu| / max(1, max |cpu|)
+constexpr double kFlowTolerance = 1e-4;   // metres
+
+double gpu_ms(const vk::Sequence& seq) {
+  uint64_t ns = 0;
+  for (const auto& t : seq.timings()) ns += t.ns();
+  return ns * 1e-6;
+}
+
+std::string count(size_t n, const char* what) {
+  std::string digits = std::to_string(n), out;
+  for (size_t i = 0; i < digits.size(); ++i) {
+    if (i > 0 && (digits.size() - i) % 3 == 0) out += ',';
+    out += digits[i];
+  }
+  return out + " " + what;
+}
+
+std::string sci(const char* label, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%s %.2g", label, v);
+  return b;
+}
+
+double relative_error(const ref::RowMatrix& gpu, const ref::RowMatrix& cpu) {
+  if (gpu.rows() != cpu.rows() || gpu.cols() != cpu.cols()) return INFINITY;
+  double scale = 1.0, worst = 0.0;
+  for (Eigen::Index i = 0; i < cpu.size(); ++i) {
+    scale = std::max(scale, double(std::abs(cpu.data()[i])));
+    const double d = std::abs(double(gpu.data()[i]) - cpu.data()[i]);
+    worst = std::isnan(d) ? INFINITY : std::max(worst, d);
+  }
+  return worst / scale;
+}
+
+template <class T>
+bool bitwise(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+// Integer results: identical, or the first index where they differ.
+template <class T>
+std::string compare_ints(const std::vector<T>& gpu, const std::vector<T>& cpu, bool& pass) {
+  pass = gpu == cpu;
+  if (pass) return "identical";
+  if (gpu.size() != cpu.size()) return "size " + std::to_string(gpu.size()) + " vs " + std::to_string(cpu.size());
+  const size_t i = size_t(std::mismatch(gpu.begin(), gpu.end(), cpu.begin()).first - gpu.begin());
+  return "first difference at " + std::to_string(i) + ": " + std::to_string(gpu[i]) + " vs " + std::to_string(cpu[i]);
+}
+
+ref::RowMatrix random_rows(uint32_t rows, uint32_t cols, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  ref::RowMatrix m(rows, cols);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
+  return m;
+}
+
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const ref::RowMatrix& m) {
+  auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(m.size()) * 4);
+  b->upload(m.data(), uint64_t(m.size()) * 4);
+  return b;
+}
+
+ref::RowMatrix download(const vk::Buffer& b, uint32_t rows, uint32_t cols) {
+  ref::RowMatrix m(rows, cols);
+  b.download(m.data(), uint64_t(rows) * cols * 4);
+  return m;
+}
+
+CheckResult float_result(std::string op, std::string size, double err, double ms) {
+  return {std::move(op), std::move(size), sci("max rel", err), err <= kFloatTolerance, ms};
+}
+
+// One conv through a map (nullptr: identity) on the device and on the CPU, with bias and LeakyReLU.
+CheckResult check_conv(vk::Context& ctx, const std::string& op, const ref::KernelMap* cpu_map, const ops::DeviceKernelMap* gpu_map,
+                       uint32_t n_in, uint32_t n_out, uint32_t cin, uint32_t cout, std::mt19937& rng) {
+  const uint32_t K = cpu_map ? cpu_map->K : 1;
+  const ref::RowMatrix x = random_rows(n_in, cin, rng);
+  ref::ConvWeights w(K, cin, cout);
+  w.w = random_rows(K * cin, cout, rng) * (1.0f / std::sqrt(float(K * cin)));
+  std::vector<float> bias(cout);
+  for (auto& b : bias) b = std::uniform_real_distribution<float>(-0.5f, 0.5f)(rng);
+  const ref::ConvTerm cpu_term{&x, cpu_map, &w};
+  const ref::RowMatrix want = ref::sparse_conv({&cpu_term, 1}, {bias.data(), ref::Activation::LeakyReLU, 0.01f});
+
+  auto xb = upload(ctx, x), wb = upload(ctx, w.w);
+  vk::Buffer bb(ctx, cout * 4ull), y(ctx, uint64_t(n_out) * cout * 4);
+  bb.upload(bias);
+  vk::Sequence seq(ctx);
+  const ops::ConvTerm term{xb.get(), cin, gpu_map, wb.get()};
+  // Twice: the second run is timed (the first may include pipeline compilation) and must repeat the
+  // first bit for bit (design.md principle 2).
+  ref::RowMatrix got[2];
+  for (ref::RowMatrix& g : got) {
+    seq.clear_timings();
+    ops::sparse_conv(seq, {&term, 1}, n_out, cout, {&bb, ref::Activation::LeakyReLU, 0.01f}, y);
+    seq.run();
+    g = download(y, n_out, cout);
+  }
+  const std::string size = count(n_out, "sites") + ", " + std::to_string(cin) + " -> " + std::to_string(cout);
+  if (got[0].size() > 0 && std::memcmp(got[0].data(), got[1].data(), size_t(got[0].size()) * 4) != 0)
+    return {op, size, "two runs differ (not deterministic)", false, gpu_ms(seq)};
+  return float_result(op, size, relative_error(got[1], want), gpu_ms(seq));
+}
+
+}  // namespace
+
+std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions& o) {
+  std::vector<CheckResult> results;
+  synth::SceneOptions so = o.av2_scale ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
+  so.frames = 5;
+  so.seed = o.seed;
+  const std::vector<io::FrameData> frames = synth::make_scene(so);
+  ref::ModelConfig cfg;  // the released model: 5 frames, OpenSceneFlow's range
+  std::vector<ref::LogFrame> window;
+  for (const auto& f : frames) window.push_back({f.lidar, f.ground_mask, f.pose});
+  const ref::ModelInput in = ref::prepare_input(window, cfg);
+  std::vector<ref::FramePoints> points;
+  size_t n_points = 0;
+  for (uint32_t t = 0; t < cfg.num_frames(); ++t) {
+    points.push_back({in.points[t], in.to_reference[t], t});
+    n_points += in.points[t].size() / 3;
+  }
+
+  // Warp and voxelize: every integer identical, the warped points and the voxel means bitwise.
+  const ref::Voxelization cv = ref::voxelize(points, cfg.voxels);
+  {
+    vk::Sequence seq(ctx);
+    const ops::DeviceVoxelization dv = ops::voxelize(seq, points, cfg.voxels);
+    const ref::Voxelization gv = ops::to_host(dv);
+    bool pass = false;
+    std::string measure = "site keys: " + compare_ints(gv.sites.keys, cv.sites.keys, pass);
+    if (pass) measure = "point sites: " + compare_ints(gv.point_site, cv.point_site, pass);
+    if (pass) {
+      pass = bitwise(gv.warped, cv.warped) && bitwise(gv.site_mean, cv.site_mean);
+      measure = pass ? "identical (warp and means bitwise)" : "warped points or voxel means differ in some bit";
+    }
+    results.push_back({"warp + voxelize", count(n_points, "points") + " -> " + count(cv.sites.size(), "sites"), measure, pass, gpu_ms(seq)});
+  }
+
+  // The site set on the device, from the CPU's keys, so each later check depends on its op alone.
+  const ref::SiteSet& sites = cv.sites;
+  const uint32_t n = uint32_t(sites.size());
+  auto keys = std::make_shared<vk::Buffer>(ctx, uint64_t(n) * 4);
+  keys->upload(sites.keys);
+  sparse::SiteSet level0(sites.grid, n, keys);
+
+  {  // Hash table: every key finds its row; keys that are absent find -1.
+    vk::Sequence seq(ctx);
+    const ops::HashTable& h = level0.hash(seq);
+    std::vector<uint32_t> queries = sites.keys;
+    const std::set<uint32_t> present(sites.keys.begin(), sites.keys.end());
+    for (uint32_t k : sites.keys)
+      if (k + 1 < sites.grid.volume() && !present.count(k + 1)) queries.push_back(k + 1);
+    std::vector<int32_t> want(queries.size(), -1);
+    for (uint32_t i = 0; i < n; ++i) want[i] = int32_t(i);
+    vk::Buffer qb(ctx, queries.size() * 4), rows(ctx, queries.size() * 4);
+    qb.upload(queries);
+    ops::query_hash(seq, h, qb, uint32_t(queries.size()), rows);
+    seq.run();
+    bool pass = false;
+    const std::string measure = compare_ints(rows.download_as<int32_t>(queries.size()), want, pass);
+    results.push_back({"hash build + query", count(n, "keys") + ", " + count(queries.size() - n, "absent"), measure, pass, gpu_ms(seq)});
+  }
+
+  // Kernel maps: identical tables.
+  const ref::KernelShape pool{{2, 2, 2, 1}};
+  for (const ref::KernelShape k : {ref::KernelShape{{3, 3, 3, 1}}, ref::KernelShape{{1, 1, 1, 3}}, ref::KernelShape{{3, 3, 3, 3}}}) {
+    vk::Sequence seq(ctx);
+    const ops::DeviceKernelMap& m = level0.submanifold(seq, k);
+    seq.run();
+    bool pass = false;
+    const std::string measure =
+        compare_ints(m.table->download_as<int32_t>(size_t(m.n_out) * m.K), ref::submanifold_map(sites, k).table, pass);
+    results.push_back({"kernel map " + k.str(), count(n, "sites"), measure, pass, gpu_ms(seq)});
+  }
+  const ref::Downsample cd = ref::downsample(sites, pool);
+  {
+    vk::Sequence seq(ctx);
+    const ops::DeviceDownsample& d = level0.downsample(seq, pool);
+    seq.run();
+    bool pass = false;
+    std::string measure = compare_ints(d.out_keys->download_as<uint32_t>(d.n_out), cd.out.keys, pass);
+    if (pass) measure = compare_ints(d.map.table->download_as<int32_t>(size_t(d.map.n_out) * d.map.K), cd.map.table, pass);
+    results.push_back({"pooling map " + pool.str(), count(n, "sites") + " -> " + count(cd.out.size(), "sites"), measure, pass,
+                       gpu_ms(seq)});
+  }
+  const ref::KernelMap c_inverse = ref::inverse_map(cd);
+  {
+    vk::Sequence seq(ctx);
+    const ops::DeviceKernelMap& m = level0.inverse(seq, pool);
+    seq.run();
+    bool pass = false;
+    const std::string measure = compare_ints(m.table->download_as<int32_t>(size_t(m.n_out) * m.K), c_inverse.table, pass);
+    results.push_back({"inverse map " + pool.str(), count(cd.out.size(), "sites") + " -> " + count(n, "sites"), measure, pass,
+                       gpu_ms(seq)});
+  }
+
+  // Convolutions through those maps (the device's own maps, checked identical above).
+  std::mt19937 rng(o.seed);
+  {
+    vk::Sequence seq(ctx);
+    const ops::DeviceKernelMap& m = level0.submanifold(seq, {{3, 3, 3, 1}});
+    const ops::DeviceDownsample& d = level0.downsample(seq, pool);
+    const ops::DeviceKernelMap& inv = level0.inverse(seq, pool);
+    seq.run();
+    const ref::KernelMap cm = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+    results.push_back(check_conv(ctx, "sparse conv (3,3,3,1)", &cm, &m, n, n, 16, 16, rng));
+    results.push_back(check_conv(ctx, "sparse conv (3,3,3,1)", &cm, &m, n, n, 32, 64, rng));
+    results.push_back(check_conv(ctx, "pooling conv " + pool.str(), &cd.map, &d.map, n, uint32_t(cd.out.size()), 16, 32, rng));
+    results.push_back(check_conv(ctx, "inverse conv " + pool.str(), &c_inverse, &inv, uint32_t(cd.out.size()), n, 32, 16, rng));
+    results.push_back(check_conv(ctx, "conv 1x1x1x1", nullptr, nullptr, n, n, 48, 16, rng));
+  }
+
+  {  // Row op of the VFE and the head: Linear + bias + ReLU on every point.
+    const ref::RowMatrix x = random_rows(uint32_t(n_points), 9, rng), w = random_rows(9, 16, rng);
+    std::vector<float> bias(16, 0.1f);
+    const ref::RowMatrix want = ref::linear_rows(x, w, {bias.data(), ref::Activation::ReLU});
+    auto xb = upload(ctx, x), wb = upload(ctx, w);
+    vk::Buffer bb(ctx, 64), y(ctx, n_points * 64);
+    bb.upload(bias);
+    vk::Sequence seq(ctx);
+    ops::linear_rows(seq, *xb, uint32_t(n_points), 9, *wb, 16, {&bb, ref::Activation::ReLU}, y);
+    seq.run();
+    results.push_back(float_result("linear rows + ReLU", count(n_points, "rows") + ", 9 -> 16",
+                                   relative_error(download(y, uint32_t(n_points), 16), want), gpu_ms(seq)));
+  }
+
+  {  // The whole network with deterministic pseudo-random weights of the official shapes.
+    const ref::Flow4DGraph g = model::untrained_graph(cfg, o.seed);
+    model::Executor gpu(g, model::Backend::Vulkan, &ctx), cpu(g, model::Backend::Cpu, nullptr);
+    model::Profile profile;
+    const ref::ModelOutput a = gpu.run(in, false, &profile), b = cpu.run(in);
+    const auto& pc0 = frames[frames.size() - 2].lidar;
+    const double diff = model::max_abs_diff(ref::compose_flow(pc0, in, a).flow, ref::compose_flow(pc0, in, b).flow);
+    double ms = 0;
+    for (const auto& d : profile.dispatches) ms += d.ns() * 1e-6;
+    results.push_back({"Flow4D, 5 frames (untrained weights)", count(a.sites, "sites"), sci("max |flow diff| m", diff),
+                       diff <= kFlowTolerance, ms});
+  }
+  return results;
+}
+
+}  // namespace flow4d::check
