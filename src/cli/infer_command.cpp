@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include "cli/commands.h"
@@ -106,18 +107,26 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   Progress progress(last - first);
   double worst_flow_diff = 0;
   bool check_failed = false;
+  std::map<size_t, io::FrameData> cache;  // consecutive windows share all frames but one: read each once
   for (size_t target = first; target < last; ++target) {
     const auto window = model::window_indices(target, F, total);
-    std::vector<io::FrameData> data;
-    for (size_t i : window) data.push_back(log.read(i));
-    std::vector<ref::LogFrame> frames;
-    for (const auto& d : data) {
-      if (d.points() > o.max_points)
-        throw Error("frame " + d.timestamp + " has " + std::to_string(d.points()) + " points, more than --max-points " +
-                    std::to_string(o.max_points));
-      frames.push_back({d.lidar, d.ground_mask, d.pose});
+    const auto t_read = std::chrono::steady_clock::now();
+    for (auto it = cache.begin(); it != cache.end();) it = it->first < window.front() ? cache.erase(it) : std::next(it);
+    std::vector<const io::FrameData*> data;
+    for (size_t i : window) {
+      auto it = cache.find(i);
+      if (it == cache.end()) it = cache.emplace(i, log.read(i)).first;
+      data.push_back(&it->second);
     }
-    const io::FrameData& pc0 = data[data.size() - 2];
+    profile.add_host(model::kStageTransfer, "read input", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_read).count());
+    std::vector<ref::LogFrame> frames;
+    for (const io::FrameData* d : data) {
+      if (d->points() > o.max_points)
+        throw Error("frame " + d->timestamp + " has " + std::to_string(d->points()) + " points, more than --max-points " +
+                    std::to_string(o.max_points));
+      frames.push_back({d->lidar, d->ground_mask, d->pose});
+    }
+    const io::FrameData& pc0 = *data[data.size() - 2];
     size_t not_finite = 0;
     for (float v : pc0.lidar) not_finite += !std::isfinite(v);
     if (not_finite) std::fprintf(stderr, "flow4d: warning: frame %s has non-finite coordinates; those points get NaN flow\n", pc0.timestamp.c_str());
@@ -152,7 +161,8 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   writer.commit();
   std::fprintf(stderr, "flow4d: wrote %zu frame(s) to %s (%.1f s)\n", last - first, out_path.c_str(),
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
-  if (o.profile) std::printf("%s", profile.table().c_str());
+  if (o.profile && baseline) std::fprintf(stderr, "flow4d: --profile: the pose baseline runs no model, so there is nothing to profile\n");
+  else if (o.profile) std::printf("%s", profile.table().c_str());
   if (!o.trace.empty()) {
     profile.write_trace(o.trace);
     std::fprintf(stderr, "flow4d: trace written to %s (open in chrome://tracing or ui.perfetto.dev)\n", o.trace.c_str());
