@@ -347,6 +347,17 @@ TEST_F(InferCommandTest, WritesFlowForEveryFrameWithASuccessor) {
   std::string json((std::istreambuf_iterator<char>(t)), {});
   EXPECT_NE(json.find("\"traceEvents\""), std::string::npos);
   EXPECT_NE(json.find("\"ph\": \"X\""), std::string::npos);
+
+  // A 5-frame model over the whole log (windows share frames, read once) gives each frame exactly what a
+  // run on that frame alone gives.
+  const std::string all = (dir_ / "all.h5").string();
+  ASSERT_EQ(flow4d("infer --untrained --backend cpu --input " + log_ + " --output " + all).status, 0);
+  for (size_t i = 0; i + 1 < in.frames().size(); ++i) {
+    const std::string one = (dir_ / ("one" + std::to_string(i) + ".h5")).string();
+    const std::string range = std::to_string(i) + ":" + std::to_string(i + 1);
+    ASSERT_EQ(flow4d("infer --untrained --backend cpu --frames " + range + " --input " + log_ + " --output " + one).status, 0);
+    EXPECT_EQ(io::read_flow(all, in.frames()[i]).flow, io::read_flow(one, in.frames()[i]).flow) << "frame " << i;
+  }
 }
 
 // Every command that writes a file keeps an existing one unless --force is given, and never writes into
