@@ -101,8 +101,14 @@ TEST_F(BufferTest, FreedBuffersAreReusedAndTrimmed) {
     vk::Buffer c(ctx(), 3 << 20);  // another class
     EXPECT_EQ(ctx().allocations(), allocs + 2);
   }
-  ctx().trim_buffer_pool();  // both were given back since the last trim: kept
-  EXPECT_GE(ctx().pooled_bytes(), 4u << 20);
+  {
+    vk::Buffer d(ctx(), (26 << 20) / 10);  // 2.6 MiB: a class below c's 3 MiB, near enough to take c's block
+    EXPECT_EQ(ctx().allocations(), allocs + 2);
+    vk::Buffer e(ctx(), 128 << 10);  // nothing held near 128 KiB: the 1 MiB block is too large to give
+    EXPECT_EQ(ctx().allocations(), allocs + 3);
+  }
+  ctx().trim_buffer_pool();  // all were given back since the last trim: kept
+  EXPECT_GE(ctx().pooled_bytes(), (4u << 20) + (128u << 10));
   ctx().trim_buffer_pool();  // not taken since: freed
   EXPECT_EQ(ctx().pooled_bytes(), 0u);
   EXPECT_EQ(ctx().memory_in_use(), base);

@@ -14,16 +14,21 @@ uint64_t BufferPool::size_class(uint64_t bytes) {
 
 DeviceBlock BufferPool::take(uint64_t size_class, bool host_visible, bool& found) {
   found = false;
-  // The most recently given back first: its memory is the likeliest to be warm in caches.
+  // The smallest held block of this class or up to two classes larger (a sample's sizes drift a little
+  // from the previous one's); among equals the most recently given back, likeliest warm in caches.
+  const uint64_t largest = size_class <= 4096 ? size_class : size_class + size_class / 4;
+  size_t best = blocks_.size();
   for (size_t i = blocks_.size(); i-- > 0;) {
-    if (blocks_[i].size_class != size_class || blocks_[i].host_visible != host_visible) continue;
-    DeviceBlock b = blocks_[i];
-    blocks_.erase(blocks_.begin() + i);
-    held_ -= b.size_class;
-    found = true;
-    return b;
+    const DeviceBlock& b = blocks_[i];
+    if (b.host_visible != host_visible || b.size_class < size_class || b.size_class > largest) continue;
+    if (best == blocks_.size() || b.size_class < blocks_[best].size_class) best = i;
   }
-  return {};
+  if (best == blocks_.size()) return {};
+  DeviceBlock b = blocks_[best];
+  blocks_.erase(blocks_.begin() + best);
+  held_ -= b.size_class;
+  found = true;
+  return b;
 }
 
 uint64_t BufferPool::give(const DeviceBlock& block) {

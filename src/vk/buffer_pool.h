@@ -1,5 +1,5 @@
 #pragma once
-// Device buffers that Buffers gave back, kept for the next Buffer of the same size class. Each sample's
+// Device buffers that Buffers gave back, kept for the next Buffer of the same or a slightly larger size class. Each sample's
 // site sets, kernel maps and scratch come in nearly the same sizes as the previous sample's, and device
 // allocation is slow on real drivers (the driver clears the memory), so a log's second frame should
 // allocate next to nothing (design.md principle 6). Sizes round up to eighth-octave classes: at most
@@ -33,7 +33,8 @@ class BufferPool {
   // The size a buffer for `bytes` is created with: >= bytes, a multiple of 4, at least 16.
   static uint64_t size_class(uint64_t bytes);
 
-  // A block of exactly this class and memory kind, if one is held; `found` false otherwise.
+  // A held block of this memory kind and this class or up to 25% larger (at most 37.5% slack over the
+  // bytes asked for), if there is one; `found` false otherwise.
   DeviceBlock take(uint64_t size_class, bool host_visible, bool& found);
   // Returns the device-memory bytes freed to stay under the limit (the caller keeps the count).
   uint64_t give(const DeviceBlock& block);
