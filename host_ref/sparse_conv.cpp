@@ -1,5 +1,8 @@
 #include "host_ref/sparse_conv.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include "flow4d/error.h"
 
 namespace flow4d::ref {
@@ -123,6 +126,18 @@ RowMatrix concat_rows(const RowMatrix& a, const RowMatrix& b) {
   RowMatrix y(a.rows(), a.cols() + b.cols());
   y << a, b;
   return y;
+}
+
+double relative_error(const RowMatrix& got, const RowMatrix& want) {
+  if (got.rows() != want.rows() || got.cols() != want.cols()) return INFINITY;
+  double scale = 1.0, worst = 0.0;  // plain loops: GCC 12 warns spuriously on Eigen's AVX-512 maxCoeff
+  for (Eigen::Index i = 0; i < want.size(); ++i) {
+    const double g = got.data()[i], w = want.data()[i];
+    if (std::isnan(g) || std::isnan(w)) return INFINITY;
+    scale = std::max(scale, std::abs(w));
+    worst = std::max(worst, std::abs(g - w));
+  }
+  return worst / scale;
 }
 
 }  // namespace flow4d::ref

@@ -45,4 +45,9 @@ RowMatrix concat_rows(const RowMatrix& a, const RowMatrix& b);
 
 void apply_epilogue(RowMatrix& y, const Epilogue& epi);
 
+// How far `got` is from the reference `want`: max |got - want| / max(1, max |want|), the error relative to
+// the output's scale that GPU-vs-CPU checks hold to a tolerance. A NaN anywhere, or a shape mismatch, is
+// infinitely wrong (a plain max would skip NaNs and let a poisoned, never-written output pass).
+double relative_error(const RowMatrix& got, const RowMatrix& want);
+
 }  // namespace flow4d::ref

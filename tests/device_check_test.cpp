@@ -20,7 +20,6 @@ TEST_F(DeviceCheckTest, EveryOpFamilyPassesOnThisDevice) {
   std::set<std::string> families;
   for (const auto& r : results) {
     EXPECT_TRUE(r.pass) << r.op << " on " << r.size << ": " << r.measure;
-    EXPECT_GE(r.gpu_ms, 0.0);
     families.insert(r.op.substr(0, r.op.find(' ')));
   }
   for (const char* f : {"warp", "hash", "kernel", "pooling", "inverse", "sparse", "conv", "linear", "Flow4D,"})

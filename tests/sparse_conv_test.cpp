@@ -79,6 +79,21 @@ RowMatrix dense_conv(const Dense& x, const ref::SiteSet& out, const StoredWeight
   return y;
 }
 
+// The measure every GPU-vs-CPU float check uses: scaled by the output, and a NaN (what a never-written,
+// poisoned output holds) or a shape mismatch can never pass.
+TEST(SparseConvRefTest, RelativeErrorScalesAndRejectsNaN) {
+  ref::RowMatrix want(2, 2), got(2, 2);
+  want << 10, -20, 0.5f, 0;
+  got << 10, -19, 0.5f, 0;
+  EXPECT_DOUBLE_EQ(ref::relative_error(got, want), 1.0 / 20.0);
+  EXPECT_NEAR(ref::relative_error(want * 1e-3f, want * 0), 0.02, 1e-6) << "scale at least 1";
+  got(1, 1) = NAN;
+  EXPECT_EQ(ref::relative_error(got, want), INFINITY);
+  EXPECT_EQ(ref::relative_error(want, got), INFINITY);
+  EXPECT_EQ(ref::relative_error(ref::RowMatrix(2, 3), want), INFINITY);
+  EXPECT_EQ(ref::relative_error(ref::RowMatrix(0, 16), ref::RowMatrix(0, 16)), 0.0);
+}
+
 TEST(SparseConvRefTest, SubmanifoldConvIsCrossCorrelation) {
   const Grid g{7, 6, 5, 3};
   const auto sites = ref::site_set_from_coords(test::random_coords(g, 120, 1), g);

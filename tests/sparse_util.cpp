@@ -66,28 +66,6 @@ ref::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_
   return w;
 }
 
-std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& m) {
-  auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(m.size()) * 4);
-  b->upload(m.data(), uint64_t(m.size()) * 4);
-  return b;
-}
-
-ref::RowMatrix download_rows(const vk::Buffer& b, size_t n, size_t c) {
-  ref::RowMatrix m(n, c);
-  b.download(m.data(), uint64_t(n) * c * 4);
-  return m;
-}
-
-double relative_error(const ref::RowMatrix& a, const ref::RowMatrix& b) {
-  if (a.rows() != b.rows() || a.cols() != b.cols()) return INFINITY;
-  double scale = 1.0, worst = 0.0;  // plain loops: GCC 12 warns spuriously on Eigen's AVX-512 maxCoeff
-  for (Eigen::Index i = 0; i < a.size(); ++i) {
-    scale = std::max(scale, double(std::abs(b.data()[i])));
-    worst = std::max(worst, double(std::abs(a.data()[i] - b.data()[i])));
-  }
-  return worst / scale;
-}
-
 bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b) {
   return a.rows() == b.rows() && a.cols() == b.cols() &&
          std::memcmp(a.data(), b.data(), size_t(a.size()) * sizeof(float)) == 0;

@@ -8,6 +8,7 @@
 
 #include "host_ref/sparse.h"
 #include "host_ref/sparse_conv.h"
+#include "ops/rows.h"
 #include "vk/buffer.h"
 #include "vk/context.h"
 
@@ -21,8 +22,8 @@ std::vector<ref::Coord> surface_coords(const ref::Grid& grid, size_t approx_n, u
 ref::RowMatrix random_rows(size_t n, size_t c, uint32_t seed, float scale = 1.0f);
 ref::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_t seed);
 
-std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& m);
-ref::RowMatrix download_rows(const vk::Buffer& b, size_t n, size_t c);
+using ops::download_rows;
+using ops::upload_rows;
 template <class T>
 std::unique_ptr<vk::Buffer> upload_vector(vk::Context& ctx, const std::vector<T>& v) {
   auto b = std::make_unique<vk::Buffer>(ctx, v.size() * sizeof(T));
@@ -30,8 +31,7 @@ std::unique_ptr<vk::Buffer> upload_vector(vk::Context& ctx, const std::vector<T>
   return b;
 }
 
-// max |a - b| / max(1, max |b|): the error relative to the output scale.
-double relative_error(const ref::RowMatrix& a, const ref::RowMatrix& b);
+using ref::relative_error;  // max |a - b| / max(1, max |b|); NaN is infinitely wrong
 bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b);
 
 }  // namespace flow4d::test

@@ -49,17 +49,6 @@ std::string sci(const char* label, double v) {
   return b;
 }
 
-double relative_error(const ref::RowMatrix& gpu, const ref::RowMatrix& cpu) {
-  if (gpu.rows() != cpu.rows() || gpu.cols() != cpu.cols()) return INFINITY;
-  double scale = 1.0, worst = 0.0;
-  for (Eigen::Index i = 0; i < cpu.size(); ++i) {
-    scale = std::max(scale, double(std::abs(cpu.data()[i])));
-    const double d = std::abs(double(gpu.data()[i]) - cpu.data()[i]);
-    worst = std::isnan(d) ? INFINITY : std::max(worst, d);
-  }
-  return worst / scale;
-}
-
 template <class T>
 bool bitwise(const std::vector<T>& a, const std::vector<T>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
@@ -82,18 +71,6 @@ ref::RowMatrix random_rows(uint32_t rows, uint32_t cols, std::mt19937& rng) {
   return m;
 }
 
-std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const ref::RowMatrix& m) {
-  auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(m.size()) * 4);
-  b->upload(m.data(), uint64_t(m.size()) * 4);
-  return b;
-}
-
-ref::RowMatrix download(const vk::Buffer& b, uint32_t rows, uint32_t cols) {
-  ref::RowMatrix m(rows, cols);
-  b.download(m.data(), uint64_t(rows) * cols * 4);
-  return m;
-}
-
 CheckResult float_result(std::string op, std::string size, double err, double ms) {
   return {std::move(op), std::move(size), sci("max rel", err), err <= kFloatTolerance, ms};
 }
@@ -110,7 +87,7 @@ CheckResult check_conv(vk::Context& ctx, const std::string& op, const ref::Kerne
   const ref::ConvTerm cpu_term{&x, cpu_map, &w};
   const ref::RowMatrix want = ref::sparse_conv({&cpu_term, 1}, {bias.data(), ref::Activation::LeakyReLU, 0.01f});
 
-  auto xb = upload(ctx, x), wb = upload(ctx, w.w);
+  auto xb = ops::upload_rows(ctx, x), wb = ops::upload_rows(ctx, w.w);
   vk::Buffer bb(ctx, cout * 4ull), y(ctx, uint64_t(n_out) * cout * 4);
   bb.upload(bias);
   vk::Sequence seq(ctx);
@@ -122,12 +99,12 @@ CheckResult check_conv(vk::Context& ctx, const std::string& op, const ref::Kerne
     seq.clear_timings();
     ops::sparse_conv(seq, {&term, 1}, n_out, cout, {&bb, ref::Activation::LeakyReLU, 0.01f}, y);
     seq.run();
-    g = download(y, n_out, cout);
+    g = ops::download_rows(y, n_out, cout);
   }
   const std::string size = count(n_out, "sites") + ", " + std::to_string(cin) + " -> " + std::to_string(cout);
   if (got[0].size() > 0 && std::memcmp(got[0].data(), got[1].data(), size_t(got[0].size()) * 4) != 0)
     return {op, size, "two runs differ (not deterministic)", false, gpu_ms(seq)};
-  return float_result(op, size, relative_error(got[1], want), gpu_ms(seq));
+  return float_result(op, size, ref::relative_error(got[1], want), gpu_ms(seq));
 }
 
 }  // namespace
@@ -243,14 +220,14 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     const ref::RowMatrix x = random_rows(uint32_t(n_points), 9, rng), w = random_rows(9, 16, rng);
     std::vector<float> bias(16, 0.1f);
     const ref::RowMatrix want = ref::linear_rows(x, w, {bias.data(), ref::Activation::ReLU});
-    auto xb = upload(ctx, x), wb = upload(ctx, w);
+    auto xb = ops::upload_rows(ctx, x), wb = ops::upload_rows(ctx, w);
     vk::Buffer bb(ctx, 64), y(ctx, n_points * 64);
     bb.upload(bias);
     vk::Sequence seq(ctx);
     ops::linear_rows(seq, *xb, uint32_t(n_points), 9, *wb, 16, {&bb, ref::Activation::ReLU}, y);
     seq.run();
     results.push_back(float_result("linear rows + ReLU", count(n_points, "rows") + ", 9 -> 16",
-                                   relative_error(download(y, uint32_t(n_points), 16), want), gpu_ms(seq)));
+                                   ref::relative_error(ops::download_rows(y, uint32_t(n_points), 16), want), gpu_ms(seq)));
   }
 
   {  // The whole network with deterministic pseudo-random weights of the official shapes.

@@ -19,14 +19,8 @@ std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const float* data, size_t n
   b->upload(data, n * 4);
   return b;
 }
-std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const ref::RowMatrix& m) { return upload(ctx, m.data(), size_t(m.size())); }
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const ref::RowMatrix& m) { return ops::upload_rows(ctx, m); }
 std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const std::vector<float>& v) { return upload(ctx, v.data(), v.size()); }
-
-ref::RowMatrix download(const vk::Buffer& b, size_t rows, size_t cols) {
-  ref::RowMatrix m(rows, cols);
-  b.download(m.data(), rows * cols * 4);
-  return m;
-}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -157,10 +151,10 @@ ref::ModelOutput VulkanFlow4D::run(const ref::ModelInput& in, bool keep_layers, 
   for (uint32_t j = 0; j < n0; ++j)
     if (out.pc0_site[j] < 0) out.residual[3 * j] = out.residual[3 * j + 1] = out.residual[3 * j + 2] = 0.0f;
   if (keep_layers) {
-    out.layers["point features"] = download(point_feats, N, 16);
+    out.layers["point features"] = ops::download_rows(point_feats, N, 16);
     for (size_t i = 0; i < slots.size(); ++i)
-      out.layers[graph_.slot_names[i]] = download(*slots[i], levels[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
-    out.layers["head hidden"] = download(hidden, n0, 32);
+      out.layers[graph_.slot_names[i]] = ops::download_rows(*slots[i], levels[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
+    out.layers["head hidden"] = ops::download_rows(hidden, n0, 32);
     ref::RowMatrix r(n0, 3);
     std::copy(out.residual.begin(), out.residual.end(), r.data());
     out.layers["residual flow"] = r;

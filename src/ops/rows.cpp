@@ -38,4 +38,16 @@ void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, u
   seq.dispatch_items(seq.context().kernel("rows_concat"), {a, b, y}, Push{n, ca, cb}, uint64_t(n) * (ca + cb), "concat");
 }
 
+std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& m) {
+  auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(m.size()) * 4);
+  b->upload(m.data(), uint64_t(m.size()) * 4);
+  return b;
+}
+
+ref::RowMatrix download_rows(const vk::Buffer& b, size_t rows, size_t cols) {
+  ref::RowMatrix m(rows, cols);
+  b.download(m.data(), uint64_t(rows) * cols * 4);
+  return m;
+}
+
 }  // namespace flow4d::ops

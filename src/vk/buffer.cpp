@@ -21,13 +21,11 @@ Buffer::Buffer(Context& ctx, uint64_t bytes, bool host_visible) : ctx_(ctx), siz
   bool reused = false;
   block_ = ctx.take_block(size_class, host_visible, reused);
   if (!reused) block_ = allocate(ctx, size_class, host_visible, bytes);
-  buffer_ = block_.buffer;
-  mapped_ = block_.mapped;
   if (ctx.poisons_buffers()) {
-    if (mapped_) {
-      std::memset(mapped_, 0xFF, size_class);
+    if (block_.mapped) {
+      std::memset(block_.mapped, 0xFF, block_.size_class);
     } else {
-      ctx.run_now([&](VkCommandBuffer cb) { vkCmdFillBuffer(cb, buffer_, 0, VK_WHOLE_SIZE, 0xFFFFFFFFu); });
+      ctx.run_now([&](VkCommandBuffer cb) { vkCmdFillBuffer(cb, block_.buffer, 0, VK_WHOLE_SIZE, 0xFFFFFFFFu); });
     }
   }
 }
@@ -81,8 +79,8 @@ void Buffer::check_range(uint64_t bytes, uint64_t offset, const char* what) cons
 void Buffer::upload(const void* src, uint64_t bytes, uint64_t offset) {
   check_range(bytes, offset, "upload");
   if (bytes == 0) return;
-  if (mapped_) {
-    std::memcpy(static_cast<char*>(mapped_) + offset, src, bytes);
+  if (block_.mapped) {
+    std::memcpy(static_cast<char*>(block_.mapped) + offset, src, bytes);
     return;
   }
   Buffer& staging = ctx_.staging(std::min(bytes, kStagingChunk));
@@ -91,7 +89,7 @@ void Buffer::upload(const void* src, uint64_t bytes, uint64_t offset) {
     std::memcpy(staging.data(), static_cast<const char*>(src) + done, n);
     ctx_.run_now([&](VkCommandBuffer cb) {
       VkBufferCopy region{0, offset + done, n};
-      vkCmdCopyBuffer(cb, staging.handle(), buffer_, 1, &region);
+      vkCmdCopyBuffer(cb, staging.handle(), block_.buffer, 1, &region);
     });
     done += n;
   }
@@ -100,8 +98,8 @@ void Buffer::upload(const void* src, uint64_t bytes, uint64_t offset) {
 void Buffer::download(void* dst, uint64_t bytes, uint64_t offset) const {
   check_range(bytes, offset, "download");
   if (bytes == 0) return;
-  if (mapped_) {
-    std::memcpy(dst, static_cast<const char*>(mapped_) + offset, bytes);
+  if (block_.mapped) {
+    std::memcpy(dst, static_cast<const char*>(block_.mapped) + offset, bytes);
     return;
   }
   Buffer& staging = ctx_.staging(std::min(bytes, kStagingChunk));
@@ -109,7 +107,7 @@ void Buffer::download(void* dst, uint64_t bytes, uint64_t offset) const {
     const uint64_t n = std::min(bytes - done, staging.size());
     ctx_.run_now([&](VkCommandBuffer cb) {
       VkBufferCopy region{offset + done, 0, n};
-      vkCmdCopyBuffer(cb, buffer_, staging.handle(), 1, &region);
+      vkCmdCopyBuffer(cb, block_.buffer, staging.handle(), 1, &region);
     });
     std::memcpy(static_cast<char*>(dst) + done, staging.data(), n);
     done += n;

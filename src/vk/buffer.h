@@ -26,9 +26,9 @@ class Buffer {
   Buffer& operator=(const Buffer&) = delete;
 
   uint64_t size() const { return size_; }
-  VkBuffer handle() const { return buffer_; }
-  bool mapped() const { return mapped_ != nullptr; }
-  void* data() { return mapped_; }
+  VkBuffer handle() const { return block_.buffer; }
+  bool mapped() const { return block_.mapped != nullptr; }
+  void* data() { return block_.mapped; }
 
   // Synchronous transfers at a byte offset; they wait for the device, so call them outside a Sequence.
   void upload(const void* src, uint64_t bytes, uint64_t offset = 0);
@@ -52,8 +52,6 @@ class Buffer {
   Context& ctx_;
   uint64_t size_ = 0;      // what was asked for; the block behind it may be a little larger
   DeviceBlock block_;      // from the Context's pool or newly allocated; given back to the pool at the end
-  VkBuffer buffer_ = VK_NULL_HANDLE;
-  void* mapped_ = nullptr;
 };
 
 // A sub-range of a buffer bound to one shader binding. A whole-buffer range is implicit from a Buffer&.

@@ -59,10 +59,14 @@ uint64_t BufferPool::release(size_t i) {
   const DeviceBlock b = blocks_[i];
   blocks_.erase(blocks_.begin() + i);
   held_ -= b.size_class;
-  if (b.mapped) vkUnmapMemory(device_, b.memory);
-  vkDestroyBuffer(device_, b.buffer, nullptr);
-  vkFreeMemory(device_, b.memory, nullptr);
+  destroy_block(device_, b);
   return b.counted;
+}
+
+void destroy_block(VkDevice device, const DeviceBlock& b) {
+  if (b.mapped) vkUnmapMemory(device, b.memory);
+  vkDestroyBuffer(device, b.buffer, nullptr);
+  vkFreeMemory(device, b.memory, nullptr);
 }
 
 }  // namespace flow4d::vk

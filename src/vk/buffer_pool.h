@@ -1,9 +1,9 @@
 #pragma once
-// Device buffers that Buffers gave back, kept for the next Buffer of the same or a slightly larger size class. Each sample's
-// site sets, kernel maps and scratch come in nearly the same sizes as the previous sample's, and device
-// allocation is slow on real drivers (the driver clears the memory), so a log's second frame should
-// allocate next to nothing (design.md principle 6). Sizes round up to eighth-octave classes: at most
-// 12.5% slack. Blocks not taken again between two trim() calls are freed, and the pool never holds more
+// Device buffers that Buffers gave back, kept for the next Buffer of the same or a slightly larger size
+// class. Each sample's site sets, kernel maps and scratch come in nearly the same sizes as the previous
+// sample's, and device allocation is slow on real drivers (the driver clears the memory), so a log's
+// second frame should allocate next to nothing (design.md principle 6). Sizes round up to eighth-octave
+// classes (at most 12.5% slack); a reused block may be up to two classes larger. Blocks not taken again between two trim() calls are freed, and the pool never holds more
 // than its limit (oldest blocks go first). Contents of a reused block are whatever was left in it: ops
 // must not expect zeroed memory (Vulkan never promised it).
 #include <volk.h>
@@ -22,6 +22,9 @@ struct DeviceBlock {
   bool host_visible = false;
   uint64_t generation = 0;   // the trim generation in which it was given back
 };
+
+// Unmaps and frees a block's buffer and memory.
+void destroy_block(VkDevice device, const DeviceBlock& block);
 
 class BufferPool {
  public:

@@ -123,11 +123,7 @@ Context::~Context() {
   kernels_.clear();
   staging_.reset();
   pool_.reset();
-  for (const DeviceBlock& b : freed_while_recorded_) {
-    if (b.mapped) vkUnmapMemory(device_, b.memory);
-    vkDestroyBuffer(device_, b.buffer, nullptr);
-    vkFreeMemory(device_, b.memory, nullptr);
-  }
+  for (const DeviceBlock& b : freed_while_recorded_) destroy_block(device_, b);
   if (fence_) vkDestroyFence(device_, fence_, nullptr);
   if (command_pool_) vkDestroyCommandPool(device_, command_pool_, nullptr);
   if (device_) vkDestroyDevice(device_, nullptr);
