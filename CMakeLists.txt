@@ -9,9 +9,12 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(FLOW4D_NATIVE "Compile the CPU reference for this machine's instruction set (-march=native)" ON)
-option(FLOW4D_BUILD_TESTS "Build the GoogleTest suite" ON)
-option(FLOW4D_BUILD_BENCH "Build the Google Benchmark binary" ON)
+# Off by default: a binary built with -march=native may not run on another machine of the same fleet.
+option(FLOW4D_NATIVE "Compile for this machine's instruction set (-march=native)" OFF)
+# Tests, benchmarks and the Python module only when flow4d is the project being built, not a subproject.
+option(FLOW4D_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(FLOW4D_BUILD_BENCH "Build the Google Benchmark binary" ${PROJECT_IS_TOP_LEVEL})
+option(FLOW4D_BUILD_PYTHON "Build the Python module (needs pybind11-dev)" ${PROJECT_IS_TOP_LEVEL})
 
 # Warping and voxel assignment must match the GPU bit for bit (flow4d-model.md sections 1-2):
 # no contraction of a*b+c into FMA anywhere in our own code.
@@ -23,12 +26,15 @@ endif()
 find_package(Vulkan REQUIRED)          # headers only; the loader is opened by volk at run time
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+find_package(OpenMP REQUIRED)          # Eigen's GEMM in the CPU reference uses every core through OpenMP
 find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 
 # volk ships as a single source in Debian's libvulkan-volk-dev (no CMake package).
 find_path(VOLK_INCLUDE_DIR volk.h REQUIRED)
 find_file(VOLK_SOURCE volk.c PATHS ${VOLK_INCLUDE_DIR} NO_DEFAULT_PATH REQUIRED)
-add_library(volk STATIC ${VOLK_SOURCE})
+# An object library: its code goes into libflow4d once, and everything in the tree uses that one copy of
+# the loader's function pointers.
+add_library(volk OBJECT ${VOLK_SOURCE})
 target_include_directories(volk PUBLIC ${VOLK_INCLUDE_DIR})
 target_compile_definitions(volk PUBLIC VK_NO_PROTOTYPES)
 target_link_libraries(volk PUBLIC Vulkan::Headers ${CMAKE_DL_LIBS})
@@ -36,7 +42,8 @@ set_target_properties(volk PROPERTIES C_STANDARD 11 COMPILE_OPTIONS "-w")
 
 add_subdirectory(shaders)    # -> flow4d_shaders: every shaders/*.comp as embedded SPIR-V
 add_subdirectory(host_ref)   # -> flow4d_host_ref: the CPU definition of every op
-add_subdirectory(src)        # -> flow4d (engine library) and the flow4d command
+add_subdirectory(src)        # -> flow4d::flow4d (the engine), flow4d::tools (file formats, metrics) and the flow4d command
+include(cmake/install.cmake) # -> the installable CMake package
 
 if(FLOW4D_BUILD_TESTS)
   enable_testing()
@@ -44,4 +51,7 @@ if(FLOW4D_BUILD_TESTS)
 endif()
 if(FLOW4D_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(FLOW4D_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()

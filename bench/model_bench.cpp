@@ -9,7 +9,8 @@
 #include "bench/bench_context.h"
 #include "host_ref/flow4d_cpu.h"
 #include "io/h5log.h"
-#include "model/pipeline.h"
+#include "model/layer_check.h"
+#include "model/vulkan_network.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
 
@@ -18,18 +19,18 @@ namespace {
 
 struct Sample {
   std::vector<io::FrameData> frames;
-  ref::Flow4DGraph graph;
-  ref::ModelInput input;
+  model::Flow4DGraph graph;
+  model::ModelInput input;
   uint64_t flops = 0;
 };
 
 Sample make_sample(std::vector<io::FrameData> frames) {
   Sample s;
   s.frames = std::move(frames);
-  s.graph = model::untrained_graph(ref::ModelConfig{}, 1);
-  std::vector<ref::LogFrame> window;
+  s.graph = model::untrained_graph(model::ModelConfig{}, 1);
+  std::vector<model::LogFrame> window;
   for (const auto& f : s.frames) window.push_back({f.lidar, f.ground_mask, f.pose});
-  s.input = ref::prepare_input(window, s.graph.config);
+  s.input = model::prepare_input(window, s.graph.config);
   s.flops = ref::network_flops(s.graph, s.input);
   return s;
 }
@@ -68,13 +69,14 @@ void set_counters(benchmark::State& state, const Sample& s, uint32_t sites) {
 }
 
 void run_vulkan(benchmark::State& state, const Sample& s) {
-  model::Executor exec(s.graph, model::Backend::Vulkan, &context());
+  model::VulkanNetwork exec(context(), s.graph);
   exec.run(s.input);  // warm-up: pipeline compilation
   model::Profile profile;
   uint32_t sites = 0;
   for (auto _ : state) {
     model::Profile one;
-    sites = exec.run(s.input, false, &one).sites;
+    exec.set_profile(&one);
+    sites = exec.run(s.input).sites;
     double gpu_ms = 0;
     for (const auto& [stage, ms] : model::stage_times(one)) gpu_ms += ms;
     state.SetIterationTime(gpu_ms * 1e-3);

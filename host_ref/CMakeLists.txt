@@ -1,16 +1,18 @@
 # The CPU reference: the definition every GPU op is held to. Clarity first; Eigen for the GEMMs.
-find_package(OpenMP REQUIRED)   # Eigen's GEMM uses every core through OpenMP
-add_library(flow4d_host_ref STATIC
+
+# An object library, linked into libflow4d. flow4d_cpu (the CPU executor) implements model/network.h's
+# executor interface; every other file is the definition of one op and knows nothing of the model.
+add_library(flow4d_host_ref OBJECT
   axpy.cpp
   primitives.cpp
   sparse.cpp
   voxelize.cpp
   kernel_map.cpp
   sparse_conv.cpp
-  flow4d_graph.cpp
+  point_features.cpp
   flow4d_cpu.cpp
 )
-target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include)
+target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(flow4d_host_ref PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
 # Convolutions are compared with a tolerance, not bit for bit, so they may fuse multiply-adds (the global
 # -ffp-contract=off exists for warping and voxel assignment).

@@ -1,64 +1,70 @@
 #pragma once
-// Input preparation shared by both executors (flow4d-model.md §1, §5) and the CPU executor of the Flow4D
-// graph: the reference the Vulkan executor is checked against, layer by layer.
-#include <array>
-#include <cstdint>
+// The CPU executor of the Flow4D network: each NetworkExecutor operation done with the CPU definition of
+// its op. It is the reference the Vulkan executor is checked against, layer by layer; the walk itself is
+// model/network.h's, shared by both.
+#include <chrono>
+#include <deque>
 #include <functional>
 #include <map>
-#include <span>
 #include <string>
 #include <vector>
 
-#include "host_ref/flow4d_graph.h"
+#include "host_ref/kernel_map.h"
+#include "model/network.h"
 
 namespace flow4d::ref {
 
-// One frame of a log, as the OpenSceneFlow .h5 layout stores it.
-struct LogFrame {
-  std::span<const float> xyz;        // 3 per point
-  std::span<const uint8_t> ground;   // 1 per point, non-zero = ground (empty: no ground mask)
-  std::array<float, 16> pose;        // city_SE3_egovehicle, row-major 4x4
-};
-
-// inv(to) * from in float64 from the float32 poses, rounded to float32 once.
-Transform relative_transform(const std::array<float, 16>& from, const std::array<float, 16>& to);
-
-// The model's view of a window of num_frames frames (oldest first, pc0 second to last, pc1 last).
-struct ModelInput {
-  std::vector<std::vector<float>> points;  // non-ground points per frame
-  std::vector<Transform> to_reference;     // per frame, into pc1's ego frame
-  std::vector<uint32_t> pc0_kept;          // pc0 point indices that were fed to the model (non-ground)
-  Transform pc0_to_pc1;
-  uint32_t pc0_points = 0;                 // all of pc0's points, ground included
-};
-ModelInput prepare_input(std::span<const LogFrame> window, const ModelConfig& config);
-
-// What an executor returns.
-struct ModelOutput {
-  std::vector<float> residual;             // 3 per pc0 model point (ModelInput::pc0_kept order); 0 if dropped
-  std::vector<int32_t> pc0_site;           // per pc0 model point: its level-1 site, or -1 (out of range)
-  uint32_t sites = 0;                      // level-1 sites
-  std::map<std::string, RowMatrix> layers; // every named tensor, when asked for (--check)
-};
-
-// Flow for every pc0 point: pose flow T p - p, plus the residual where the point went through the model.
-struct SceneFlow {
-  std::vector<float> flow;                 // 3 per pc0 point
-  std::vector<uint8_t> is_dynamic;         // |residual| >= 0.05 m
-};
-SceneFlow compose_flow(std::span<const float> pc0_xyz, const ModelInput& in, const ModelOutput& out);
-
-// The 9 VFE features of each point (flow4d-model.md §2) from a voxelization; zeros for dropped points.
-RowMatrix vfe_features(const Voxelization& v, const VoxelSpec& spec);
-
-// Told how long each part of a run took on the host: stage is "voxelize + VFE", "kernel maps",
-// "4D network" (with the layer's name) or "head".
+// Told how long each part of a run took on the host: `stage` is one of model::kStage*, `layer` the conv's
+// name in the 4D network (else empty).
 using StageTimer = std::function<void(const std::string& stage, const std::string& layer, double ms)>;
 
-ModelOutput run_flow4d_cpu(const Flow4DGraph& graph, const ModelInput& input, bool keep_layers = false,
-                           const StageTimer& timer = {});
+class CpuNetwork final : public model::NetworkExecutor {
+ public:
+  explicit CpuNetwork(const model::Flow4DGraph& graph, StageTimer timer = {});
+
+  void begin_stage(const char* stage, const std::string& layer) override;
+  void voxelize(const model::ModelInput& in) override;
+  void add_level(int level, const KernelShape& stride) override;
+  uint32_t sites(int level) const override { return uint32_t(levels_.at(level).size()); }
+  MapId submanifold_map(int level, const KernelShape& kernel) override;
+  MapId pooling_map(int level, const KernelShape& stride) override;
+  MapId inverse_map(int level, const KernelShape& stride) override;
+  void allocate_slots(const model::SlotPlan&) override;
+  void point_features(int slot) override;
+  void conv(size_t step, MapId map) override;
+  void release_slot(int slot) override { slots_[slot] = RowMatrix(); }
+  void point_head(uint32_t first, uint32_t count, int slot) override;
+  model::ModelOutput finish(bool keep_layers) override;
+
+  // Real (input, output) pairs of every map built so far, for counting the network's work.
+  uint64_t map_pairs(MapId map) const;
+
+ private:
+  void lap();
+
+  const model::Flow4DGraph& graph_;
+  StageTimer timer_;
+  std::string stage_, layer_;
+  std::chrono::steady_clock::time_point stage_start_;
+
+  Voxelization voxels_;
+  RowMatrix point_feats_;
+  std::vector<SiteSet> levels_;
+  std::deque<Downsample> pools_;  // level l -> l + 1 (a deque: maps_ points into it)
+  std::deque<KernelMap> owned_;   // submanifold and inverse maps
+  std::vector<const KernelMap*> maps_;  // MapId -> map
+  std::map<std::pair<int, std::array<int32_t, 4>>, MapId> submanifold_ids_;
+  std::map<int, MapId> inverse_ids_;
+  std::vector<RowMatrix> slots_;
+  model::ModelOutput out_;
+  RowMatrix hidden_;
+};
+
+// The whole network on the CPU (the walk with a CpuNetwork).
+model::ModelOutput run_flow4d_cpu(const model::Flow4DGraph& graph, const model::ModelInput& input,
+                                  bool keep_layers = false, const StageTimer& timer = {});
 
 // Floating-point operations of the 4D network on this input, over real (input, output) pairs.
-uint64_t network_flops(const Flow4DGraph& graph, const ModelInput& input);
+uint64_t network_flops(const model::Flow4DGraph& graph, const model::ModelInput& input);
 
 }  // namespace flow4d::ref

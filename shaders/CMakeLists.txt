@@ -51,5 +51,5 @@ std::span<const EmbeddedShader> all() { return {table, sizeof(table) / sizeof(ta
 }
 ")
 
-add_library(flow4d_shaders STATIC ${unit_sources} ${registry})
+add_library(flow4d_shaders OBJECT ${unit_sources} ${registry})
 target_include_directories(flow4d_shaders PUBLIC ${PROJECT_SOURCE_DIR}/src PRIVATE ${gen})

@@ -3,8 +3,24 @@ find_package(nlohmann_json REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(PNG REQUIRED)
 
-# The engine: Vulkan runtime (vk/), one host wrapper per shader family (ops/).
-add_library(flow4d STATIC
+configure_file(${PROJECT_SOURCE_DIR}/include/flow4d/version.h.in ${PROJECT_BINARY_DIR}/include/flow4d/version.h @ONLY)
+
+# What code inside this repository may include beyond the public headers: src/ and host_ref/, Eigen,
+# volk. Consumers of the installed package never see it.
+add_library(flow4d_internal INTERFACE)
+target_include_directories(flow4d_internal INTERFACE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR})
+target_link_libraries(flow4d_internal INTERFACE Eigen3::Eigen Vulkan::Headers)
+target_include_directories(flow4d_internal INTERFACE ${VOLK_INCLUDE_DIR})
+target_compile_definitions(flow4d_internal INTERFACE VK_NO_PROTOTYPES)
+
+# flow4d::flow4d, the engine: the public API (api/), the model core (model/), the Vulkan runtime (vk/),
+# one host wrapper per shader family (ops/), site sets (sparse/), the CPU reference (host_ref/) and the
+# embedded shaders. Links nothing a user must install beyond the C++ runtime: the Vulkan loader is
+# opened at run time.
+add_library(flow4d SHARED
+  api/model.cpp
+  api/engine.cpp
+  api/predict_log.cpp
   vk/check.cpp
   vk/instance.cpp
   vk/context.cpp
@@ -23,22 +39,41 @@ add_library(flow4d STATIC
   ops/rows.cpp
   sparse/site_set.cpp
   io/safetensors.cpp
-  io/h5log.cpp
-  io/output_path.cpp
+  model/graph.cpp
+  model/window_input.cpp
+  model/network.cpp
   model/weights.cpp
   model/profile.cpp
   model/slot_plan.cpp
-  model/flow4d_vulkan.cpp
-  model/pipeline.cpp
+  model/vulkan_network.cpp
+  model/layer_check.cpp
+)
+add_library(flow4d::flow4d ALIAS flow4d)
+target_include_directories(flow4d PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(flow4d PRIVATE flow4d_internal volk flow4d_shaders flow4d_host_ref Threads::Threads
+  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+set_target_properties(flow4d PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+
+# flow4d::tools: file formats (OpenSceneFlow .h5, PNG), the metrics, generated scenes, pictures and the
+# device checks. Kept apart so that the engine links no HDF5 or libpng.
+add_library(flow4d_tools SHARED
+  api/opensceneflow.cpp
+  api/metrics.cpp
+  io/h5log.cpp
+  io/output_path.cpp
+  io/png.cpp
   check/device_check.cpp
   synth/lidar_scene.cpp
   eval/metrics.cpp
   eval/evaluate_log.cpp
   eval/render.cpp
-  io/png.cpp
 )
-target_include_directories(flow4d PUBLIC ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(flow4d PUBLIC volk flow4d_shaders flow4d_host_ref Threads::Threads nlohmann_json::nlohmann_json HDF5::HDF5 PNG::PNG)
+add_library(flow4d::tools ALIAS flow4d_tools)
+target_link_libraries(flow4d_tools PUBLIC flow4d PRIVATE flow4d_internal nlohmann_json::nlohmann_json HDF5::HDF5 PNG::PNG)
+set_target_properties(flow4d_tools PROPERTIES EXPORT_NAME tools VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 
 add_executable(flow4d_cli
   cli/main.cpp
@@ -50,4 +85,4 @@ add_executable(flow4d_cli
   cli/eval_command.cpp
 )
 set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
-target_link_libraries(flow4d_cli PRIVATE flow4d CLI11::CLI11)
+target_link_libraries(flow4d_cli PRIVATE flow4d_tools flow4d_internal CLI11::CLI11)

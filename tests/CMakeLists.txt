@@ -17,7 +17,7 @@ add_executable(flow4d_tests
   eval_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(flow4d_tests PRIVATE flow4d GTest::gtest GTest::gtest_main)
+target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal GTest::gtest GTest::gtest_main)
 target_compile_definitions(flow4d_tests PRIVATE
   FLOW4D_CLI_PATH="$<TARGET_FILE:flow4d_cli>"
   FLOW4D_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

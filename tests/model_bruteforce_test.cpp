@@ -11,7 +11,7 @@
 namespace flow4d {
 namespace {
 
-using ref::RawTensor;
+using model::RawTensor;
 
 struct Grid4 {
   int x, y, z, t;
@@ -31,10 +31,10 @@ struct Dense {
   const double* at(int cell) const { return &v[size_t(cell) * c]; }
 };
 
-const RawTensor& W(const ref::TensorMap& w, const std::string& k) { return w.at(k); }
+const RawTensor& W(const model::TensorMap& w, const std::string& k) { return w.at(k); }
 
 // Eval-mode BatchNorm then an activation, at active cells.
-void bn_act(Dense& d, const ref::TensorMap& w, const std::string& p, double eps, int act /*0 none 1 relu 2 leaky*/) {
+void bn_act(Dense& d, const model::TensorMap& w, const std::string& p, double eps, int act /*0 none 1 relu 2 leaky*/) {
   const auto &ga = W(w, p + ".weight").data, &be = W(w, p + ".bias").data, &mu = W(w, p + ".running_mean").data,
              &var = W(w, p + ".running_var").data;
   for (int cell = 0; cell < d.g.cells(); ++cell) {
@@ -141,7 +141,7 @@ Dense inverse(const Dense& x, const RawTensor& w, std::array<int, 4> s, const De
   return out;
 }
 
-Dense stdb(const ref::TensorMap& w, const std::string& name, const Dense& x) {
+Dense stdb(const model::TensorMap& w, const std::string& name, const Dense& x) {
   const std::string p = "network_4D." + name + ".";
   Dense s1 = subm(x, W(w, p + "spatial_conv_1.weight"), {3, 3, 3, 1});
   bn_act(s1, w, p + "bn_s_1", 1e-5, 2);
@@ -159,13 +159,13 @@ Dense stdb(const ref::TensorMap& w, const std::string& name, const Dense& x) {
 }
 
 TEST(ModelBruteForceTest, TinyConfigurationMatchesTheCpuExecutor) {
-  ref::ModelConfig cfg;
+  model::ModelConfig cfg;
   cfg.voxels.min = {0.0f, 0.0f, 0.0f};
   cfg.voxels.max = {3.2f, 3.2f, 1.6f};  // 16 x 16 x 8: one cell left after all four poolings
   cfg.voxels.voxel = 0.2f;
   cfg.voxels.frames = 3;
-  const ref::TensorMap w = ref::random_flow4d_weights(11);
-  const ref::Flow4DGraph graph = ref::build_flow4d_graph(cfg, w);
+  const model::TensorMap w = model::random_flow4d_weights(11);
+  const model::Flow4DGraph graph = model::build_flow4d_graph(cfg, w);
 
   // Three frames of points in (and a little outside) the box; identity poses.
   std::mt19937 rng(5);
@@ -173,11 +173,11 @@ TEST(ModelBruteForceTest, TinyConfigurationMatchesTheCpuExecutor) {
   std::vector<std::vector<float>> pts(3);
   for (auto& f : pts)
     for (int i = 0; i < 400; ++i) f.insert(f.end(), {ux(rng), ux(rng), uz(rng)});
-  std::vector<ref::LogFrame> frames;
+  std::vector<model::LogFrame> frames;
   const std::array<float, 16> I = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   for (auto& f : pts) frames.push_back({f, {}, I});
-  const ref::ModelInput in = ref::prepare_input(frames, cfg);
-  const ref::ModelOutput out = ref::run_flow4d_cpu(graph, in);
+  const model::ModelInput in = model::prepare_input(frames, cfg);
+  const model::ModelOutput out = ref::run_flow4d_cpu(graph, in);
 
   // Dense evaluation. Voxel cell: floor(fl32(fl32(p - min) / voxel)) (the definition).
   const Grid4 g0{16, 16, 8, 3};

@@ -13,7 +13,9 @@
 #include "io/h5log.h"
 #include "io/png.h"
 #include "io/safetensors.h"
-#include "model/pipeline.h"
+#include "host_ref/flow4d_cpu.h"
+#include "model/layer_check.h"
+#include "model/vulkan_network.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
 #include "tests/gpu_test.h"
@@ -33,7 +35,7 @@ fs::path temp_dir() {
 }
 
 TEST(ModelLayoutTest, OfficialShapesAreTheReleasedCheckpoint) {
-  const auto shapes = ref::flow4d_tensor_shapes();
+  const auto shapes = model::flow4d_tensor_shapes();
   EXPECT_EQ(shapes.size(), 527u - 86u);  // 86 num_batches_tracked counters are not weights
   uint64_t learnable = 0;
   for (const auto& [k, s] : shapes) {
@@ -49,16 +51,16 @@ TEST(ModelLayoutTest, OfficialShapesAreTheReleasedCheckpoint) {
 
 // BN folded into the weights; the 1x1x1x1 weight read as [in][out]; concat inputs split in order.
 TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
-  ref::ModelConfig cfg;
-  ref::TensorMap w = ref::random_flow4d_weights(3);
+  model::ModelConfig cfg;
+  model::TensorMap w = model::random_flow4d_weights(3);
   const std::string p = "network_4D.STDB_1_1_1.";
   // Identity BatchNorm for fusion_conv_1, so the folded weight is the stored one.
   for (const char* leaf : {"weight", "bias", "running_mean", "running_var"})
     for (auto& v : w[p + "bn_fusion_1." + leaf].data) v = leaf == std::string("weight") ? 1.0f : leaf == std::string("running_var") ? 1.0f - 1e-5f : 0.0f;
   auto& fused = w[p + "fusion_conv_1.weight"];  // stored [16, 1, 1, 1, 1, 48]
   for (size_t i = 0; i < fused.data.size(); ++i) fused.data[i] = float(i);
-  const ref::Flow4DGraph g = ref::build_flow4d_graph(cfg, w);
-  const ref::ConvStep* f1 = nullptr;
+  const model::Flow4DGraph g = model::build_flow4d_graph(cfg, w);
+  const model::ConvStep* f1 = nullptr;
   for (const auto& s : g.steps)
     if (s.name == p + "fusion_conv_1") f1 = &s;
   ASSERT_NE(f1, nullptr);
@@ -68,7 +70,7 @@ TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
       for (uint32_t co = 0; co < 16; ++co)
         ASSERT_FLOAT_EQ(f1->weights[part].w(ci, co), float((part * 16 + ci) * 16 + co)) << "flat buffer read as [in][out]";
   // A spatial conv: W[k][ci][co] = stored[co][k][ci] * gamma / sqrt(var + eps); bias = beta - mean * scale.
-  const ref::ConvStep& s1 = g.steps[0];
+  const model::ConvStep& s1 = g.steps[0];
   ASSERT_EQ(s1.name, p + "spatial_conv_1");
   const auto& raw = w[p + "spatial_conv_1.weight"].data;
   const auto& bn = p + "bn_s_1.";
@@ -80,9 +82,9 @@ TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
   EXPECT_EQ(s1.act, ref::Activation::LeakyReLU);
 }
 
-std::string build_error(const ref::TensorMap& w, const ref::ModelConfig& cfg = {}) {
+std::string build_error(const model::TensorMap& w, const model::ModelConfig& cfg = {}) {
   try {
-    ref::build_flow4d_graph(cfg, w);
+    model::build_flow4d_graph(cfg, w);
   } catch (const Error& e) {
     return e.what();
   }
@@ -90,7 +92,7 @@ std::string build_error(const ref::TensorMap& w, const ref::ModelConfig& cfg = {
 }
 
 TEST(ModelLayoutTest, BadWeightsAreNamed) {
-  ref::TensorMap w = ref::random_flow4d_weights(4);
+  model::TensorMap w = model::random_flow4d_weights(4);
   auto missing = w;
   missing.erase("network_4D.STDB_3_2_1.temporal_conv_2.weight");
   EXPECT_NE(build_error(missing).find("missing tensor 'network_4D.STDB_3_2_1.temporal_conv_2.weight'"), std::string::npos);
@@ -100,7 +102,7 @@ TEST(ModelLayoutTest, BadWeightsAreNamed) {
   auto extra = w;
   extra["network_4D.STDB_6_1_1.spatial_conv_1.weight"] = {{1}, {0.0f}};
   EXPECT_NE(build_error(extra).find("unexpected tensor 'network_4D.STDB_6_1_1"), std::string::npos);
-  ref::ModelConfig frames11;
+  model::ModelConfig frames11;
   frames11.voxels.frames = 11;
   EXPECT_NE(build_error(w, frames11).find("num_frames must be 2 to 10"), std::string::npos);
 }
@@ -108,12 +110,12 @@ TEST(ModelLayoutTest, BadWeightsAreNamed) {
 TEST(ModelLayoutTest, SafetensorsRoundTripAndCorruptFiles) {
   const fs::path dir = temp_dir();
   const std::string path = (dir / "w.safetensors").string();
-  ref::ModelConfig cfg;
+  model::ModelConfig cfg;
   cfg.voxels.frames = 3;
-  const ref::TensorMap w = ref::random_flow4d_weights(5);
+  const model::TensorMap w = model::random_flow4d_weights(5);
   io::write_safetensors(path, w, model::metadata_for(cfg, "test"), true);
   EXPECT_THROW(io::write_safetensors(path, w, {}, false), Error) << "existing files are kept";
-  const ref::Flow4DGraph g = model::load_graph(path);
+  const model::Flow4DGraph g = model::load_graph(path);
   EXPECT_EQ(g.config.num_frames(), 3u);
   EXPECT_EQ(g.config.voxels.grid(), (ref::Grid{512, 512, 32, 3}));
 
@@ -156,21 +158,21 @@ TEST(ModelPipelineTest, WindowsClampHistoryAtTheStart) {
 class ModelGpuTest : public test::GpuTest {
  protected:
   // Both executors on one window; returns the largest final flow difference.
-  double compare(const ref::Flow4DGraph& g, const std::vector<io::FrameData>& window, ref::ModelOutput* gpu_out = nullptr) {
-    std::vector<ref::LogFrame> frames;
+  double compare(const model::Flow4DGraph& g, const std::vector<io::FrameData>& window, model::ModelOutput* gpu_out = nullptr) {
+    std::vector<model::LogFrame> frames;
     for (const auto& f : window) frames.push_back({f.lidar, f.ground_mask, f.pose});
-    const ref::ModelInput in = ref::prepare_input(frames, g.config);
-    model::Executor gpu(g, model::Backend::Vulkan, &ctx()), cpu(g, model::Backend::Cpu, nullptr);
-    const ref::ModelOutput a = gpu.run(in, true), b = cpu.run(in, true);
+    const model::ModelInput in = model::prepare_input(frames, g.config);
+    model::VulkanNetwork gpu(ctx(), g);
+    const model::ModelOutput a = gpu.run(in, true), b = ref::run_flow4d_cpu(g, in, true);
     for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
     // Without the layers kept, both executors reuse slot memory; the flow must not change by a bit.
-    const ref::ModelOutput lean_gpu = gpu.run(in), lean_cpu = cpu.run(in);
+    const model::ModelOutput lean_gpu = gpu.run(in), lean_cpu = ref::run_flow4d_cpu(g, in);
     EXPECT_EQ(lean_gpu.residual, a.residual) << "the Vulkan memory plan changed the result";
     EXPECT_EQ(lean_cpu.residual, b.residual) << "freeing dead slots on the CPU changed the result";
     EXPECT_EQ(a.pc0_site, b.pc0_site);
     EXPECT_GT(a.sites, 0u);
     const auto& pc0 = window[window.size() - 2];
-    const ref::SceneFlow fa = ref::compose_flow(pc0.lidar, in, a), fb = ref::compose_flow(pc0.lidar, in, b);
+    const model::SceneFlow fa = model::compose_flow(pc0.lidar, in, a), fb = model::compose_flow(pc0.lidar, in, b);
     EXPECT_EQ(fa.is_dynamic.size(), pc0.points());
     if (gpu_out) *gpu_out = a;
     return model::max_abs_diff(fa.flow, fb.flow);
@@ -183,10 +185,10 @@ TEST_F(ModelGpuTest, Av2SampleTwoFrameModelMatchesTheCpu) {
   ASSERT_EQ(log.frames().size(), 2u);
   std::vector<io::FrameData> window = {log.read(0), log.read(1)};
   EXPECT_EQ(window[0].points(), 99229u);
-  ref::ModelConfig cfg;
+  model::ModelConfig cfg;
   cfg.voxels.frames = 2;
-  const ref::Flow4DGraph g = model::untrained_graph(cfg, 7);
-  ref::ModelOutput out;
+  const model::Flow4DGraph g = model::untrained_graph(cfg, 7);
+  model::ModelOutput out;
   const double diff = compare(g, window, &out);
   EXPECT_LE(diff, 1e-4) << "max |flow difference| in metres";
   EXPECT_GT(out.sites, 20000u);
@@ -199,19 +201,19 @@ TEST_F(ModelGpuTest, FiveFrameGeneratedLogMatchesTheCpu) {
   const auto frames = synth::make_scene(o);
   std::vector<io::FrameData> window;
   for (size_t i : model::window_indices(1, 5, frames.size())) window.push_back(frames[i]);  // clamped history
-  ref::ModelConfig cfg;
-  const ref::Flow4DGraph g = model::untrained_graph(cfg, 9);
+  model::ModelConfig cfg;
+  const model::Flow4DGraph g = model::untrained_graph(cfg, 9);
   const double diff = compare(g, window);
   EXPECT_LE(diff, 1e-4);
 
   // Peak device memory of a fresh executor: with the slot plan (the default) against every layer kept.
-  std::vector<ref::LogFrame> lf;
+  std::vector<model::LogFrame> lf;
   for (const auto& f : window) lf.push_back({f.lidar, f.ground_mask, f.pose});
-  const ref::ModelInput in = ref::prepare_input(lf, cfg);
+  const model::ModelInput in = model::prepare_input(lf, cfg);
   uint64_t peak[2];
   for (int keep = 0; keep < 2; ++keep) {
     ctx().free_buffer_pool();  // neither run may count the other's freed buffers
-    model::Executor gpu(g, model::Backend::Vulkan, &ctx());
+    model::VulkanNetwork gpu(ctx(), g);
     gpu.run(in, keep == 1);
     peak[keep] = ctx().memory_peak();
   }
@@ -225,19 +227,19 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   synth::SceneOptions o = synth::SceneOptions::tiny();
   o.frames = 3;
   const auto frames = synth::make_scene(o);
-  ref::ModelConfig cfg;
+  model::ModelConfig cfg;
   cfg.voxels.frames = 2;
-  const ref::Flow4DGraph g = model::untrained_graph(cfg, 4);
+  const model::Flow4DGraph g = model::untrained_graph(cfg, 4);
   auto window = [&](size_t i) {
-    const std::vector<ref::LogFrame> w = {{frames[i].lidar, frames[i].ground_mask, frames[i].pose},
+    const std::vector<model::LogFrame> w = {{frames[i].lidar, frames[i].ground_mask, frames[i].pose},
                                           {frames[i + 1].lidar, frames[i + 1].ground_mask, frames[i + 1].pose}};
-    return ref::prepare_input(w, cfg);
+    return model::prepare_input(w, cfg);
   };
-  const ref::ModelInput a = window(0), b = window(1);
-  model::Executor gpu(g, model::Backend::Vulkan, &ctx());
+  const model::ModelInput a = window(0), b = window(1);
+  model::VulkanNetwork gpu(ctx(), g);
   uint64_t allocs[3];
-  ref::ModelOutput out[3];
-  const ref::ModelInput* inputs[3] = {&a, &a, &b};
+  model::ModelOutput out[3];
+  const model::ModelInput* inputs[3] = {&a, &a, &b};
   for (int i = 0; i < 3; ++i) {
     const uint64_t before = ctx().allocations();
     out[i] = gpu.run(*inputs[i]);
@@ -253,19 +255,19 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   EXPECT_EQ(std::memcmp(out[0].residual.data(), out[1].residual.data(), out[0].residual.size() * 4), 0);
 
   ctx().free_buffer_pool();
-  model::Executor fresh(g, model::Backend::Vulkan, &ctx());
-  const ref::ModelOutput b_fresh = fresh.run(b);
+  model::VulkanNetwork fresh(ctx(), g);
+  const model::ModelOutput b_fresh = fresh.run(b);
   EXPECT_EQ(b_fresh.residual, out[2].residual) << "a reused buffer's old contents changed a result";
 
-  const ref::ModelOutput cpu1 = ref::run_flow4d_cpu(g, a), cpu2 = ref::run_flow4d_cpu(g, a);
+  const model::ModelOutput cpu1 = ref::run_flow4d_cpu(g, a), cpu2 = ref::run_flow4d_cpu(g, a);
   EXPECT_EQ(std::memcmp(cpu1.residual.data(), cpu2.residual.data(), cpu1.residual.size() * 4), 0);
 }
 
 TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
-  ref::ModelConfig cfg;
+  model::ModelConfig cfg;
   cfg.voxels.frames = 2;
-  const ref::Flow4DGraph g = model::untrained_graph(cfg, 2);
-  model::Executor gpu(g, model::Backend::Vulkan, &ctx()), cpu(g, model::Backend::Cpu, nullptr);
+  const model::Flow4DGraph g = model::untrained_graph(cfg, 2);
+  model::VulkanNetwork gpu(ctx(), g);
   const std::array<float, 16> I = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   std::array<float, 16> moved = I;
   moved[3] = 0.5f;  // pc1 half a metre ahead: pose flow -0.5 m in x
@@ -280,10 +282,10 @@ TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
                {"a NaN point", &some, &some}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.what);
-    const std::vector<ref::LogFrame> frames = {{*c.pc0, {}, I}, {*c.pc1, {}, moved}};
-    const ref::ModelInput in = ref::prepare_input(frames, cfg);
-    const ref::ModelOutput a = gpu.run(in), b = cpu.run(in);
-    const ref::SceneFlow fa = ref::compose_flow(*c.pc0, in, a), fb = ref::compose_flow(*c.pc0, in, b);
+    const std::vector<model::LogFrame> frames = {{*c.pc0, {}, I}, {*c.pc1, {}, moved}};
+    const model::ModelInput in = model::prepare_input(frames, cfg);
+    const model::ModelOutput a = gpu.run(in), b = ref::run_flow4d_cpu(g, in);
+    const model::SceneFlow fa = model::compose_flow(*c.pc0, in, a), fb = model::compose_flow(*c.pc0, in, b);
     ASSERT_EQ(fa.flow.size(), c.pc0->size());
     EXPECT_LE(model::max_abs_diff(fa.flow, fb.flow), 1e-4);
     for (size_t i = 0; i < c.pc0->size() / 3; ++i) {
@@ -423,7 +425,7 @@ TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
   EXPECT_NE(r.out.find("is the input"), std::string::npos) << r.out;
   r = flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out + " --force --max-points 10");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.out.find("more than --max-points 10"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("more than max_points = 10"), std::string::npos) << r.out;
   {
     std::ifstream f(out);
     std::string s;
@@ -440,9 +442,9 @@ TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
 
   // Weights: another model's frame count, and a truncated file.
   const std::string w = (dir_ / "w.safetensors").string();
-  ref::ModelConfig cfg;
+  model::ModelConfig cfg;
   cfg.voxels.frames = 5;
-  io::write_safetensors(w, ref::random_flow4d_weights(1), model::metadata_for(cfg, "test"), true);
+  io::write_safetensors(w, model::random_flow4d_weights(1), model::metadata_for(cfg, "test"), true);
   r = flow4d("infer --weights " + w + " --num-frames 3 --input " + log_ + " --output " + out + " --force");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.out.find("are for 5 frames, --num-frames asked for 3"), std::string::npos) << r.out;
@@ -484,14 +486,14 @@ TEST(SmallDeviceTest, WholeModelWith128InvocationWorkgroups) {
   synth::SceneOptions o = synth::SceneOptions::tiny();
   o.frames = 3;
   const auto frames = synth::make_scene(o);
-  ref::ModelConfig cfg;
+  model::ModelConfig cfg;
   cfg.voxels.frames = 2;
-  const ref::Flow4DGraph g = model::untrained_graph(cfg, 6);
-  const std::vector<ref::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
+  const model::Flow4DGraph g = model::untrained_graph(cfg, 6);
+  const std::vector<model::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
                                              {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
-  const ref::ModelInput in = ref::prepare_input(window, cfg);
-  model::Executor gpu(g, model::Backend::Vulkan, &small);
-  const ref::ModelOutput a = gpu.run(in, true), b = ref::run_flow4d_cpu(g, in, true);
+  const model::ModelInput in = model::prepare_input(window, cfg);
+  model::VulkanNetwork gpu(small, g);
+  const model::ModelOutput a = gpu.run(in, true), b = ref::run_flow4d_cpu(g, in, true);
   EXPECT_EQ(a.pc0_site, b.pc0_site);
   for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
   EXPECT_EQ(small.kernel("scan_blocks").local_size_x(), 128u);

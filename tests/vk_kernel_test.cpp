@@ -1,5 +1,6 @@
 // The self-test kernel against its CPU twin, specialization constants, ranged bindings above the device's
 // binding limit, timestamps, and the runtime's refusals.
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -180,7 +181,16 @@ TEST(ValidationTest, ErrorsAreCounted) {
   info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT;
   VkBuffer buf = VK_NULL_HANDLE;
   std::fprintf(stderr, "[expected] the next validation error is provoked on purpose:\n");
-  if (vkCreateBuffer(ctx.device(), &info, nullptr, &buf) == VK_SUCCESS && buf) vkDestroyBuffer(ctx.device(), buf, nullptr);
+  // volk's function pointers are private to libflow4d, so the test asks the loader for its own.
+  void* loader = dlopen("libvulkan.so.1", RTLD_NOW | RTLD_LOCAL);
+  ASSERT_NE(loader, nullptr);
+  const auto get_proc = reinterpret_cast<PFN_vkGetDeviceProcAddr>(dlsym(loader, "vkGetDeviceProcAddr"));
+  ASSERT_NE(get_proc, nullptr);
+  const auto create = reinterpret_cast<PFN_vkCreateBuffer>(get_proc(ctx.device(), "vkCreateBuffer"));
+  const auto destroy = reinterpret_cast<PFN_vkDestroyBuffer>(get_proc(ctx.device(), "vkDestroyBuffer"));
+  ASSERT_TRUE(create && destroy);
+  if (create(ctx.device(), &info, nullptr, &buf) == VK_SUCCESS && buf) destroy(ctx.device(), buf, nullptr);
+  dlclose(loader);
   EXPECT_GE(ctx.validation_errors(), 1u);
 }
 

@@ -10,7 +10,8 @@
 #include "host_ref/flow4d_cpu.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/sparse_conv.h"
-#include "model/pipeline.h"
+#include "model/layer_check.h"
+#include "model/vulkan_network.h"
 #include "model/weights.h"
 #include "ops/hash_table.h"
 #include "ops/rows.h"
@@ -115,10 +116,10 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   so.frames = 5;
   so.seed = o.seed;
   const std::vector<io::FrameData> frames = synth::make_scene(so);
-  ref::ModelConfig cfg;  // the released model: 5 frames, OpenSceneFlow's range
-  std::vector<ref::LogFrame> window;
+  model::ModelConfig cfg;  // the released model: 5 frames, OpenSceneFlow's range
+  std::vector<model::LogFrame> window;
   for (const auto& f : frames) window.push_back({f.lidar, f.ground_mask, f.pose});
-  const ref::ModelInput in = ref::prepare_input(window, cfg);
+  const model::ModelInput in = model::prepare_input(window, cfg);
   std::vector<ref::FramePoints> points;
   size_t n_points = 0;
   for (uint32_t t = 0; t < cfg.num_frames(); ++t) {
@@ -231,12 +232,13 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   }
 
   {  // The whole network with deterministic pseudo-random weights of the official shapes.
-    const ref::Flow4DGraph g = model::untrained_graph(cfg, o.seed);
-    model::Executor gpu(g, model::Backend::Vulkan, &ctx), cpu(g, model::Backend::Cpu, nullptr);
+    const model::Flow4DGraph g = model::untrained_graph(cfg, o.seed);
+    model::VulkanNetwork gpu(ctx, g);
     model::Profile profile;
-    const ref::ModelOutput a = gpu.run(in, false, &profile), b = cpu.run(in);
+    gpu.set_profile(&profile);
+    const model::ModelOutput a = model::run_network(g, in, gpu), b = ref::run_flow4d_cpu(g, in);
     const auto& pc0 = frames[frames.size() - 2].lidar;
-    const double diff = model::max_abs_diff(ref::compose_flow(pc0, in, a).flow, ref::compose_flow(pc0, in, b).flow);
+    const double diff = model::max_abs_diff(model::compose_flow(pc0, in, a).flow, model::compose_flow(pc0, in, b).flow);
     double ms = 0;
     for (const auto& d : profile.dispatches) ms += d.ns() * 1e-6;
     results.push_back({"Flow4D, 5 frames (untrained weights)", count(a.sites, "sites"), sci("max |flow diff| m", diff),

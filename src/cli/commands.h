@@ -5,7 +5,7 @@
 #include <functional>
 #include <string>
 
-#include "model/pipeline.h"
+#include "flow4d/engine.h"
 
 namespace flow4d::cli {
 
@@ -30,7 +30,7 @@ struct InferOptions {
   bool untrained = false, check = false, profile = false, force = false;
   std::string baseline;  // "pose": ego-motion flow only, no model
   uint32_t seed = 1, num_frames = 0;
-  model::Backend backend = model::Backend::Vulkan;
+  Backend backend = Backend::Vulkan;
   double check_tolerance = 1e-4;
   size_t max_points = 2000000;
 };

@@ -46,7 +46,7 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     io.profile = true;
     io.check = check;
     io.force = force;
-    io.backend = backend == "cpu" ? model::Backend::Cpu : model::Backend::Vulkan;
+    io.backend = backend_from_string(backend);
     if (io.untrained)
       std::printf("demo: no --weights given: running UNTRAINED pseudo-random weights, so the flow shows the engine "
                   "working, not Flow4D's accuracy\n");

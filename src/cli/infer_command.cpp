@@ -1,19 +1,15 @@
 // `flow4d infer`: scene flow for every frame of an OpenSceneFlow .h5 log, on Vulkan or the CPU reference.
 #include <unistd.h>
 
-#include <chrono>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <map>
-#include <memory>
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "flow4d/engine.h"
+#include "flow4d/log.h"
+#include "flow4d/opensceneflow.h"
 #include "io/output_path.h"
-#include "model/pipeline.h"
-#include "model/weights.h"
 
 namespace flow4d::cli {
 
@@ -56,121 +52,77 @@ std::pair<size_t, size_t> parse_range(const std::string& s, size_t limit) {
 
 InferOptions::InferOptions() = default;
 
-int run_infer(const InferOptions& o, const GlobalOptions& global) {
-  const auto t_start = std::chrono::steady_clock::now();
-  // Weights first: a bad weights file fails before any work.
-  ref::Flow4DGraph graph;
-  const bool baseline = o.baseline == "pose";
-  if (!o.baseline.empty() && !baseline) throw Error("--baseline '" + o.baseline + "' is unknown (pose)");
-  if (baseline) {
-    ref::ModelConfig cfg;
-    cfg.voxels.frames = 2;
-    graph = model::untrained_graph(cfg, 1);  // only its frame count is used: no model runs
+namespace {
+
+// Weights first: a bad weights file fails before any work.
+Model model_for(const InferOptions& o) {
+  if (!o.baseline.empty() && o.baseline != "pose") throw Error("--baseline '" + o.baseline + "' is unknown (pose)");
+  if (o.baseline == "pose") {
     std::fprintf(stderr, "flow4d: pose-flow baseline: every point gets the ego-motion flow, no model runs\n");
-  } else if (o.untrained) {
-    ref::ModelConfig cfg;
-    cfg.voxels.frames = o.num_frames ? o.num_frames : 5;
-    graph = model::untrained_graph(cfg, o.seed);
-    std::fprintf(stderr, "flow4d: using UNTRAINED pseudo-random weights (seed %u): the flow is not meaningful\n", o.seed);
-  } else {
-    if (o.weights.empty()) throw Error("--weights is required (or --untrained for pseudo-random weights, --baseline pose for no model)");
-    graph = model::load_graph(o.weights);
-    if (o.num_frames && o.num_frames != graph.config.num_frames())
-      throw Error("weights '" + o.weights + "' are for " + std::to_string(graph.config.num_frames()) +
-                  " frames, --num-frames asked for " + std::to_string(o.num_frames));
+    return Model::untrained(2, 1);  // only its frame count is used
   }
-  const uint32_t F = graph.config.num_frames();
+  if (o.untrained) {
+    std::fprintf(stderr, "flow4d: using UNTRAINED pseudo-random weights (seed %u): the flow is not meaningful\n", o.seed);
+    return Model::untrained(o.num_frames ? o.num_frames : 5, o.seed);
+  }
+  if (o.weights.empty()) throw Error("--weights is required (or --untrained for pseudo-random weights, --baseline pose for no model)");
+  Model m = Model::load(o.weights);
+  if (o.num_frames && o.num_frames != m.info().frames)
+    throw Error("weights '" + o.weights + "' are for " + std::to_string(m.info().frames) + " frames, --num-frames asked for " +
+                std::to_string(o.num_frames));
+  return m;
+}
 
-  io::LogReader log(o.input);
-  const size_t total = log.frames().size();
-  if (total < 2) throw Error("input log '" + o.input + "' has " + std::to_string(total) + " frame(s); scene flow needs at least 2");
-  const auto [first, last] = parse_range(o.frames, total - 1);
+void print_check(const Prediction& p, bool first) {
+  if (first) {
+    std::printf("check: Vulkan against CPU, frame %s (%u sites)\n", p.timestamp.c_str(), p.sites);
+    std::printf("  %-44s %10s %12s %12s\n", "layer", "values", "max |diff|", "max rel");
+    for (const auto& l : p.check->layers)
+      std::printf("  %-44s %10zu %12.3g %12.3g\n", l.layer.c_str(), l.values, l.max_abs, l.max_rel);
+  }
+  std::printf("check: frame %s final flow max |diff| %.3g m\n", p.timestamp.c_str(), p.check->flow_max_abs);
+}
 
+}  // namespace
+
+int run_infer(const InferOptions& o, const GlobalOptions& global) {
+  const Model model = model_for(o);
+  OpenSceneFlowLog log(o.input);
+  const auto [first, last] = parse_range(o.frames, log.size() < 2 ? 1 : log.size() - 1);
   std::string out_path = o.output;
   if (out_path.empty()) out_path = std::filesystem::path(o.input).stem().string() + "_flow4d.h5";
   if (!o.trace.empty()) io::check_output_path(o.trace, o.force, {o.input, out_path});
-  io::FlowWriter writer(out_path, o.force, o.input);
+  FlowFileSink sink(out_path, o.force, o.input);
 
-  if (o.check && o.backend == model::Backend::Cpu)
+  const bool baseline = o.baseline == "pose";
+  if (o.check && o.backend == Backend::Cpu)
     std::fprintf(stderr, "flow4d: warning: --check compares Vulkan against the CPU; with --backend cpu there is nothing to compare\n");
-  std::unique_ptr<vk::Context> ctx;
-  if (!baseline && (o.backend == model::Backend::Vulkan || o.check)) ctx = std::make_unique<vk::Context>(vk::ContextOptions{.device = global.device});
-  std::unique_ptr<model::Executor> exec;
-  if (!baseline) exec = std::make_unique<model::Executor>(graph, o.backend, ctx.get());
-  std::unique_ptr<model::Executor> cpu;
-  if (!baseline && o.check && o.backend == model::Backend::Vulkan) cpu = std::make_unique<model::Executor>(graph, model::Backend::Cpu, nullptr);
+  EngineOptions eo{.backend = baseline ? Backend::PoseFlow : o.backend, .device = global.device, .check = o.check && !baseline,
+                   .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points};
+  Engine engine(model, eo);
   if (!baseline)
-    std::fprintf(stderr, "flow4d: %zu frame(s), %u-frame model, backend %s%s\n", last - first, F,
-                 o.backend == model::Backend::Vulkan ? ctx->info().name.c_str() : "cpu", o.check ? ", checking against the CPU" : "");
+    std::fprintf(stderr, "flow4d: %zu frame(s), %u-frame model, backend %s%s\n", last - first, model.info().frames,
+                 o.backend == Backend::Vulkan ? engine.device_name().c_str() : "cpu", eo.check ? ", checking against the CPU" : "");
 
-  model::Profile profile;
   Progress progress(last - first);
-  double worst_flow_diff = 0;
-  bool check_failed = false;
-  std::map<size_t, io::FrameData> cache;  // consecutive windows share all frames but one: read each once
-  for (size_t target = first; target < last; ++target) {
-    const auto window = model::window_indices(target, F, total);
-    const auto t_read = std::chrono::steady_clock::now();
-    for (auto it = cache.begin(); it != cache.end();) it = it->first < window.front() ? cache.erase(it) : std::next(it);
-    std::vector<const io::FrameData*> data;
-    for (size_t i : window) {
-      auto it = cache.find(i);
-      if (it == cache.end()) it = cache.emplace(i, log.read(i)).first;
-      data.push_back(&it->second);
-    }
-    profile.add_host(model::kStageTransfer, "read input", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_read).count());
-    std::vector<ref::LogFrame> frames;
-    for (const io::FrameData* d : data) {
-      if (d->points() > o.max_points)
-        throw Error("frame " + d->timestamp + " has " + std::to_string(d->points()) + " points, more than --max-points " +
-                    std::to_string(o.max_points));
-      frames.push_back({d->lidar, d->ground_mask, d->pose});
-    }
-    const io::FrameData& pc0 = *data[data.size() - 2];
-    size_t not_finite = 0;
-    for (float v : pc0.lidar) not_finite += !std::isfinite(v);
-    if (not_finite) std::fprintf(stderr, "flow4d: warning: frame %s has non-finite coordinates; those points get NaN flow\n", pc0.timestamp.c_str());
-
-    const ref::ModelInput in = ref::prepare_input(frames, graph.config);
-    ref::ModelOutput out;
-    if (baseline) out.pc0_site.assign(in.pc0_kept.size(), -1);
-    else out = exec->run(in, o.check, &profile);
-    if (!baseline && out.sites == 0) std::fprintf(stderr, "flow4d: warning: no point of frame %s's window is inside the model's range; flow is ego motion only\n", pc0.timestamp.c_str());
-    const ref::SceneFlow flow = ref::compose_flow(pc0.lidar, in, out);
-    if (cpu) {
-      const ref::ModelOutput ref_out = cpu->run(in, true);
-      const ref::SceneFlow ref_flow = ref::compose_flow(pc0.lidar, in, ref_out);
-      const double d = model::max_abs_diff(flow.flow, ref_flow.flow);
-      worst_flow_diff = std::max(worst_flow_diff, d);
-      check_failed |= !(d <= o.check_tolerance);
-      if (target == first) {
-        std::printf("check: Vulkan against CPU, frame %s (%u sites)\n", pc0.timestamp.c_str(), out.sites);
-        std::printf("  %-44s %10s %12s %12s\n", "layer", "values", "max |diff|", "max rel");
-        for (const auto& l : model::compare_layers(graph, out, ref_out))
-          std::printf("  %-44s %10zu %12.3g %12.3g\n", l.name.c_str(), l.values, l.max_abs, l.max_rel);
-      }
-      std::printf("check: frame %s final flow max |diff| %.3g m\n", pc0.timestamp.c_str(), d);
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    writer.write(pc0.timestamp, flow.flow, flow.is_dynamic);
-    profile.add_host(model::kStageTransfer, "write output", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    progress.step(target - first + 1, pc0.timestamp);
-  }
-  if (ctx && ctx->validation_enabled() && ctx->validation_errors() > 0)
-    throw Error(std::to_string(ctx->validation_errors()) + " Vulkan validation error(s) during the run (see above)");
-  writer.commit();
-  std::fprintf(stderr, "flow4d: wrote %zu frame(s) to %s (%.1f s)\n", last - first, out_path.c_str(),
-               std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count());
+  const LogSummary summary = predict_log(engine, log, sink, {first, last}, [&](size_t done, size_t, const Prediction& p) {
+    for (const auto& w : p.warnings) std::fprintf(stderr, "flow4d: warning: %s\n", w.c_str());
+    if (p.check) print_check(p, done == 1);
+    progress.step(done, p.timestamp);
+    if (engine.validation_errors() > 0)
+      throw Error(std::to_string(engine.validation_errors()) + " Vulkan validation error(s) during the run (see above)");
+  });
+  std::fprintf(stderr, "flow4d: wrote %zu frame(s) to %s (%.1f s)\n", summary.frames, out_path.c_str(), summary.seconds);
   if (o.profile && baseline) std::fprintf(stderr, "flow4d: --profile: the pose baseline runs no model, so there is nothing to profile\n");
-  else if (o.profile) std::printf("%s", profile.table().c_str());
+  else if (o.profile) std::printf("%s", engine.profile_table().c_str());
   if (!o.trace.empty()) {
-    profile.write_trace(o.trace);
+    engine.write_trace(o.trace);
     std::fprintf(stderr, "flow4d: trace written to %s (open in chrome://tracing or ui.perfetto.dev)\n", o.trace.c_str());
   }
-  if (cpu) {
-    std::printf("check: %s (largest final flow difference %.3g m, tolerance %.3g m)\n", check_failed ? "FAIL" : "PASS",
-                worst_flow_diff, o.check_tolerance);
-    if (check_failed) return 3;
+  if (eo.check) {
+    std::printf("check: %s (largest final flow difference %.3g m, tolerance %.3g m)\n", summary.check_passed ? "PASS" : "FAIL",
+                summary.worst_check_diff, o.check_tolerance);
+    if (!summary.check_passed) return 3;
   }
   return 0;
 }
@@ -190,7 +142,7 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--backend", backend, "vulkan or cpu (the CPU reference executor)")
       ->check(CLI::IsMember({"vulkan", "cpu"}))
       ->capture_default_str()
-      ->each([](const std::string& b) { o.backend = b == "cpu" ? model::Backend::Cpu : model::Backend::Vulkan; });
+      ->each([](const std::string& b) { o.backend = backend_from_string(b); });
   sub->add_flag("--check", o.check, "also run the CPU reference and print the largest difference per layer");
   sub->add_option("--check-tolerance", o.check_tolerance, "largest final flow difference --check accepts, m")->capture_default_str();
   sub->add_flag("--profile", o.profile, "print time per stage and per layer, and peak device memory");

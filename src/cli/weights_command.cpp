@@ -2,8 +2,7 @@
 #include <cstdio>
 
 #include "cli/commands.h"
-#include "io/safetensors.h"
-#include "model/weights.h"
+#include "flow4d/model.h"
 
 namespace flow4d::cli {
 
@@ -12,22 +11,12 @@ Action add_weights_command(CLI::App& app, const GlobalOptions&) {
   static std::string path;
   sub->add_option("file", path, ".safetensors written by tools/convert_checkpoint.py")->required();
   return [] {
-    const ref::Flow4DGraph g = model::load_graph(path);
-    const auto& v = g.config.voxels;
-    const ref::Grid grid = v.grid();
-    uint64_t learnable = 0;
-    for (const auto& [key, shape] : ref::flow4d_tensor_shapes()) {
-      if (key.find("running_") != std::string::npos) continue;
-      uint64_t n = 1;
-      for (int64_t d : shape) n *= uint64_t(d);
-      learnable += n;
-    }
+    const ModelInfo m = Model::load(path).info();
     std::printf("%s: Flow4D %s, %u frames, voxel %.3g m, range [%g, %g, %g] .. [%g, %g, %g], grid %u x %u x %u x %u\n",
-                path.c_str(), g.config.block.c_str(), g.config.num_frames(), v.voxel, v.min[0], v.min[1], v.min[2],
-                v.max[0], v.max[1], v.max[2], grid.x, grid.y, grid.z, grid.t);
+                path.c_str(), m.block.c_str(), m.frames, m.voxel_size, m.range_min[0], m.range_min[1], m.range_min[2],
+                m.range_max[0], m.range_max[1], m.range_max[2], m.grid[0], m.grid[1], m.grid[2], m.grid[3]);
     std::printf("  %llu learnable parameters; %zu sparse convs after BatchNorm folding (%llu values)\n",
-                static_cast<unsigned long long>(learnable), g.steps.size(),
-                static_cast<unsigned long long>(g.parameter_count()));
+                static_cast<unsigned long long>(m.parameters), m.convs, static_cast<unsigned long long>(m.folded_values));
     return 0;
   };
 }

@@ -6,7 +6,7 @@
 namespace flow4d::eval {
 
 std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next) {
-  const ref::Transform T = ref::relative_transform(frame.pose, next.pose);
+  const ref::Transform T = model::relative_transform(frame.pose, next.pose);
   std::vector<float> out(frame.lidar.size());
   for (size_t i = 0; i < frame.points(); ++i) {
     const auto p = ref::warp_point(T, frame.lidar[3 * i], frame.lidar[3 * i + 1], frame.lidar[3 * i + 2]);

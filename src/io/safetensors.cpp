@@ -49,7 +49,7 @@ SafetensorsFile read_safetensors(const std::string& path) {
     if (!t.is_object() || !t.contains("dtype") || !t.contains("shape") || !t.contains("data_offsets") ||
         !t["dtype"].is_string() || !t["shape"].is_array() || !t["data_offsets"].is_array() || t["data_offsets"].size() != 2)
       throw bad("entry '" + it.key() + "' lacks dtype, shape or data_offsets");
-    ref::RawTensor r;
+    model::RawTensor r;
     uint64_t count = 1;
     for (const json& d : t["shape"]) {
       if (!d.is_number_unsigned()) throw bad("entry '" + it.key() + "' has a non-integer dimension");
@@ -76,7 +76,7 @@ SafetensorsFile read_safetensors(const std::string& path) {
   return out;
 }
 
-void write_safetensors(const std::string& path, const ref::TensorMap& tensors,
+void write_safetensors(const std::string& path, const model::TensorMap& tensors,
                        const std::map<std::string, std::string>& metadata, bool overwrite) {
   if (!overwrite && std::filesystem::exists(path)) throw Error("'" + path + "' exists; not replacing it");
   json h;

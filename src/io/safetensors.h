@@ -6,19 +6,19 @@
 #include <map>
 #include <string>
 
-#include "host_ref/flow4d_graph.h"
+#include "model/tensor.h"
 
 namespace flow4d::io {
 
 struct SafetensorsFile {
-  ref::TensorMap tensors;                       // float32 tensors
+  model::TensorMap tensors;                       // float32 tensors
   std::map<std::string, std::string> metadata;  // "__metadata__"
   std::map<std::string, std::string> skipped;   // name -> dtype of tensors that are not float32
 };
 
 SafetensorsFile read_safetensors(const std::string& path);
 // Writes float32 tensors and metadata; refuses to replace an existing file unless `overwrite`.
-void write_safetensors(const std::string& path, const ref::TensorMap& tensors,
+void write_safetensors(const std::string& path, const model::TensorMap& tensors,
                        const std::map<std::string, std::string>& metadata, bool overwrite = false);
 
 }  // namespace flow4d::io

@@ -7,17 +7,10 @@
 #include <string>
 #include <vector>
 
+#include "model/network.h"  // the stage names
 #include "vk/sequence.h"
 
 namespace flow4d::model {
-
-// The stages of one sample, in the paper's terms.
-inline constexpr const char* kStageWarp = "warp";
-inline constexpr const char* kStageVoxelize = "voxelize + VFE";
-inline constexpr const char* kStageMaps = "kernel maps";
-inline constexpr const char* kStageNetwork = "4D network";
-inline constexpr const char* kStageHead = "head";
-inline constexpr const char* kStageTransfer = "upload/download";
 
 struct HostSpan {
   std::string stage, name;

@@ -8,9 +8,9 @@ namespace flow4d::model {
 
 uint64_t SlotPlan::total_bytes() const { return std::accumulate(buffer_bytes.begin(), buffer_bytes.end(), uint64_t(0)); }
 
-SlotPlan plan_slots(const ref::Flow4DGraph& g, const std::vector<uint32_t>& level_sites, bool share) {
+SlotPlan plan_slots(const model::Flow4DGraph& g, const std::vector<uint32_t>& level_sites, bool share) {
   const size_t n_slots = g.slot_names.size();
-  if (level_sites.size() < size_t(ref::Flow4DGraph::kLevels)) throw Error("plan_slots: site counts for every level needed");
+  if (level_sites.size() < size_t(model::Flow4DGraph::kLevels)) throw Error("plan_slots: site counts for every level needed");
   auto bytes_of = [&](int slot) { return uint64_t(level_sites[g.slot_levels[slot]]) * g.slot_channels[slot] * 4; };
 
   SlotPlan plan;

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "host_ref/flow4d_graph.h"
+#include "model/graph.h"
 
 namespace flow4d::model {
 
@@ -20,6 +20,6 @@ struct SlotPlan {
 // `level_sites[l]`: sites at level l. With `share` false every slot gets its own buffer (the executor
 // keeps every layer for --check). A slot is never placed in a buffer that a slot live at the same step
 // uses: a step's inputs stay live while it writes its output.
-SlotPlan plan_slots(const ref::Flow4DGraph& graph, const std::vector<uint32_t>& level_sites, bool share);
+SlotPlan plan_slots(const model::Flow4DGraph& graph, const std::vector<uint32_t>& level_sites, bool share);
 
 }  // namespace flow4d::model

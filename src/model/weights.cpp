@@ -9,7 +9,7 @@ namespace flow4d::model {
 
 using nlohmann::json;
 
-ref::ModelConfig config_from_metadata(const std::map<std::string, std::string>& m, const std::string& path) {
+model::ModelConfig config_from_metadata(const std::map<std::string, std::string>& m, const std::string& path) {
   auto need = [&](const char* key) -> const std::string& {
     auto it = m.find(key);
     if (it == m.end())
@@ -19,7 +19,7 @@ ref::ModelConfig config_from_metadata(const std::map<std::string, std::string>& 
   };
   if (need("format") != kFormat)
     throw Error("weights file '" + path + "' has format '" + need("format") + "', this build reads '" + kFormat + "'");
-  ref::ModelConfig c;
+  model::ModelConfig c;
   try {
     c.voxels.frames = uint32_t(std::stoul(need("num_frames")));
     const json voxel = json::parse(need("voxel_size"));
@@ -45,28 +45,28 @@ ref::ModelConfig config_from_metadata(const std::map<std::string, std::string>& 
   return c;
 }
 
-std::map<std::string, std::string> metadata_for(const ref::ModelConfig& c, const std::string& source) {
+std::map<std::string, std::string> metadata_for(const model::ModelConfig& c, const std::string& source) {
   json range = {c.voxels.min[0], c.voxels.min[1], c.voxels.min[2], c.voxels.max[0], c.voxels.max[1], c.voxels.max[2]};
   json voxel = {c.voxels.voxel, c.voxels.voxel, c.voxels.voxel};
   return {{"format", kFormat}, {"num_frames", std::to_string(c.num_frames())}, {"voxel_size", voxel.dump()},
           {"point_cloud_range", range.dump()}, {"block", c.block}, {"source", source}};
 }
 
-ref::Flow4DGraph load_graph(const std::string& path) {
+model::Flow4DGraph load_graph(const std::string& path) {
   io::SafetensorsFile f = io::read_safetensors(path);
-  const ref::ModelConfig config = config_from_metadata(f.metadata, path);
+  const model::ModelConfig config = config_from_metadata(f.metadata, path);
   for (const auto& [name, dtype] : f.skipped)
     if (name.find("num_batches_tracked") == std::string::npos)
       throw Error("weights file '" + path + "': tensor '" + name + "' is " + dtype + ", expected F32");
   try {
-    return ref::build_flow4d_graph(config, f.tensors);
+    return model::build_flow4d_graph(config, f.tensors);
   } catch (const Error& e) {
     throw Error("weights file '" + path + "': " + e.what());
   }
 }
 
-ref::Flow4DGraph untrained_graph(const ref::ModelConfig& config, uint32_t seed) {
-  return ref::build_flow4d_graph(config, ref::random_flow4d_weights(seed));
+model::Flow4DGraph untrained_graph(const model::ModelConfig& config, uint32_t seed) {
+  return model::build_flow4d_graph(config, model::random_flow4d_weights(seed));
 }
 
 }  // namespace flow4d::model

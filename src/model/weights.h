@@ -3,18 +3,18 @@
 // flow4d-model.md §2) and the Flow4D graph built from its tensors.
 #include <string>
 
-#include "host_ref/flow4d_graph.h"
+#include "model/graph.h"
 
 namespace flow4d::model {
 
 // Metadata keys written by tools/convert_checkpoint.py.
 inline constexpr const char* kFormat = "flow4d-vk/1";
 
-ref::ModelConfig config_from_metadata(const std::map<std::string, std::string>& metadata, const std::string& path);
-std::map<std::string, std::string> metadata_for(const ref::ModelConfig& config, const std::string& source);
+model::ModelConfig config_from_metadata(const std::map<std::string, std::string>& metadata, const std::string& path);
+std::map<std::string, std::string> metadata_for(const model::ModelConfig& config, const std::string& source);
 
-ref::Flow4DGraph load_graph(const std::string& path);
+model::Flow4DGraph load_graph(const std::string& path);
 // The untrained stand-in: deterministic pseudo-random weights of the official shapes.
-ref::Flow4DGraph untrained_graph(const ref::ModelConfig& config, uint32_t seed = 1);
+model::Flow4DGraph untrained_graph(const model::ModelConfig& config, uint32_t seed = 1);
 
 }  // namespace flow4d::model

@@ -1,5 +1,5 @@
 #pragma once
-// The Flow4D model as one description that both executors run (design.md principle 1): the point stage
+// The Flow4D model as one description that every executor runs (design.md principle 1): the point stage
 // (VFE), the 4D network as an ordered list of sparse convs over tensor slots, and the point head, with
 // BatchNorm folded into the weights and the 1x1x1x1 layout quirk applied once, here (flow4d-model.md §3-6).
 #include <cstdint>
@@ -9,15 +9,17 @@
 
 #include "host_ref/sparse_conv.h"
 #include "host_ref/voxelize.h"
+#include "model/tensor.h"
 
-namespace flow4d::ref {
+namespace flow4d::model {
 
-// A checkpoint tensor as stored (float32, row-major, the checkpoint's own shape).
-struct RawTensor {
-  std::vector<int64_t> shape;
-  std::vector<float> data;
-};
-using TensorMap = std::map<std::string, RawTensor>;
+// The op vocabulary the graph is written in: the CPU definitions' own types.
+using ref::Activation;
+using ref::ConvWeights;
+using ref::Grid;
+using ref::KernelShape;
+using ref::RowMatrix;
+using ref::VoxelSpec;
 
 struct ModelConfig {
   ModelConfig() { voxels.frames = 5; }  // the released model: 5 frames, OpenSceneFlow's range
@@ -72,4 +74,4 @@ struct Flow4DGraph {
 // other key may be present.
 Flow4DGraph build_flow4d_graph(const ModelConfig& config, const TensorMap& weights);
 
-}  // namespace flow4d::ref
+}  // namespace flow4d::model

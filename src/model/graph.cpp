@@ -1,4 +1,4 @@
-#include "host_ref/flow4d_graph.h"
+#include "model/graph.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 
 #include "flow4d/error.h"
 
-namespace flow4d::ref {
+namespace flow4d::model {
 
 namespace {
 
@@ -314,4 +314,4 @@ TensorMap random_flow4d_weights(uint32_t seed) {
   return out;
 }
 
-}  // namespace flow4d::ref
+}  // namespace flow4d::model

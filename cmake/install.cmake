@@ -1,0 +1,21 @@
+# The installable package: `cmake --install build --prefix P` puts the two libraries, the public headers
+# and flow4dConfig.cmake under P, and a consumer writes find_package(flow4d) and links flow4d::flow4d
+# (the engine) or flow4d::tools (file formats and metrics too). Shaders are embedded in the library, so
+# nothing else is needed beside it.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+install(TARGETS flow4d flow4d_tools EXPORT flow4dTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS flow4d_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/flow4d DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(FILES ${PROJECT_BINARY_DIR}/include/flow4d/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/flow4d)
+install(EXPORT flow4dTargets NAMESPACE flow4d:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/flow4d)
+
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/flow4dConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/flow4dConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/flow4d)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/flow4dConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/flow4dConfig.cmake ${PROJECT_BINARY_DIR}/flow4dConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/flow4d)

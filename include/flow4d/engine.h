@@ -1,0 +1,98 @@
+#pragma once
+// Running Flow4D: an Engine holds a model on one device and predicts scene flow for windows of frames.
+//
+// Thread safety: an Engine is used by one thread at a time (give each thread its own Engine; Engines on
+// the same Model share its weights on the host). Models are immutable and may be shared freely.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "flow4d/frame.h"
+#include "flow4d/model.h"
+
+namespace flow4d {
+
+enum class Backend {
+  Vulkan,    // the GLSL compute shaders on a Vulkan device
+  Cpu,       // the CPU reference executor (Eigen): the definition the GPU is checked against
+  PoseFlow,  // no network: every point gets the ego-motion flow, the baseline any model must beat
+};
+// "vulkan", "cpu", "pose"; from_string throws flow4d::Error on anything else.
+const char* to_string(Backend backend);
+Backend backend_from_string(const std::string& name);
+
+struct EngineOptions {
+  Backend backend = Backend::Vulkan;
+  std::string device;             // Vulkan device index or name substring; empty: FLOW4D_DEVICE, else the best
+  bool check = false;             // also run the CPU reference and compare, layer by layer (Vulkan only)
+  double check_tolerance = 1e-4;  // largest final flow difference, m, a check passes with
+  bool profile = false;           // time every stage (and, on Vulkan, every dispatch)
+  bool validation = false;        // Khronos validation layer (also FLOW4D_VALIDATION=1)
+  size_t max_points = 2000000;    // frames with more points are refused
+};
+
+struct StageTime {
+  std::string stage;  // "warp", "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
+  double ms = 0;
+};
+
+struct LayerDiff {
+  std::string layer;
+  size_t values = 0;
+  double max_abs = 0, max_rel = 0;  // rel: max |diff| / max |reference| over the layer
+};
+
+struct CheckReport {
+  std::vector<LayerDiff> layers;  // every layer, in the network's order
+  double flow_max_abs = 0;        // largest final flow difference, m
+  bool passed = false;            // flow_max_abs <= EngineOptions::check_tolerance
+};
+
+// Scene flow for the target frame pc0 (the window's second to last frame) towards pc1 (the last).
+struct Prediction {
+  std::string timestamp;            // pc0's
+  std::vector<float> flow;          // N x 3, m, one row per pc0 point in its order (ground points included)
+  std::vector<uint8_t> is_dynamic;  // N: the network's residual is at least 0.05 m
+  uint32_t sites = 0;               // occupied 4D voxels of the window (0: nothing inside the range)
+  std::vector<StageTime> stages;    // when EngineOptions::profile
+  std::optional<CheckReport> check; // when EngineOptions::check
+  std::vector<std::string> warnings;  // things the caller should know (non-finite points, empty range)
+  size_t size() const { return is_dynamic.size(); }
+};
+
+class Engine {
+ public:
+  // Opens the device (for the Vulkan backend) and uploads the weights. Throws flow4d::Error when no
+  // usable device matches or the options contradict each other.
+  explicit Engine(const Model& model, const EngineOptions& options = {});
+  ~Engine();
+  Engine(Engine&&) noexcept;
+  Engine& operator=(Engine&&) noexcept;
+
+  // `window` holds info().frames frames, oldest first. Points outside the model's range and ground points
+  // get the ego-motion flow only. Throws flow4d::Error on a wrong frame count, a points array that is not
+  // N x 3, a ground mask of another length, a non-finite pose or more than max_points points.
+  Prediction predict(std::span<const FrameView> window);
+
+  const ModelInfo& model_info() const;
+  const EngineOptions& options() const;
+  std::string device_name() const;  // the Vulkan device, "CPU reference (Eigen)" or "pose flow"
+
+  // Over every prediction so far (EngineOptions::profile): the per-stage table, the slowest layers and
+  // memory, as text; or as a Chrome trace file (chrome://tracing, ui.perfetto.dev).
+  std::string profile_table() const;
+  void write_trace(const std::string& path) const;
+  // Time the caller spent reading or writing frames, listed under "upload/download" in the profile.
+  void add_io_time(const std::string& what, double ms);
+  // Validation-layer errors so far (0 without EngineOptions::validation).
+  uint64_t validation_errors() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace flow4d

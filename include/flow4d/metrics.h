@@ -1,0 +1,33 @@
+#pragma once
+// The scene-flow metrics users compare against (docs/metrics.md): Three-way EPE with Dynamic IoU, and
+// Bucketed Normalized EPE, over a flow file scored against a log's ground truth. Part of flow4d::tools.
+#include <array>
+#include <cstddef>
+#include <string>
+
+namespace flow4d {
+
+struct ThreeWayEpe {
+  double foreground_dynamic = 0, background_static = 0, foreground_static = 0;  // mean EPE, m
+  double three_way = 0;    // their mean
+  double dynamic_iou = 0;
+};
+
+struct MetricsReport {
+  size_t frames = 0;
+  ThreeWayEpe frame_mean;      // per-frame values averaged over frames (an empty subset counts 0), as OpenSceneFlow does
+  ThreeWayEpe count_weighted;  // pooled over all points
+  // Bucketed Normalized EPE per meta-class (background, car, other vehicles, pedestrian, wheeled VRU): the
+  // static EPE and the normalized dynamic EPE; NaN where a class has no points.
+  std::array<const char*, 5> classes{};
+  std::array<double, 5> static_epe{}, dynamic_epe{};
+  double mean_static = 0, mean_dynamic = 0;
+  std::string table;  // the text `flow4d eval` prints
+  std::string json;   // what `flow4d eval --json` writes
+};
+
+// Every frame of the flow file `prediction` that the log `ground_truth` has ground truth for. Throws
+// flow4d::Error when none match or a file cannot be read.
+MetricsReport evaluate_flow_file(const std::string& prediction, const std::string& ground_truth);
+
+}  // namespace flow4d

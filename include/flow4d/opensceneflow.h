@@ -1,0 +1,61 @@
+#pragma once
+// OpenSceneFlow / DeFlow .h5 logs (one group per frame, named by its timestamp in nanoseconds, holding
+// `lidar`, `pose`, `ground_mask` and, where present, ground truth), and flow4d's flow files, which use
+// the same grouping. Part of flow4d::tools (links HDF5), not of the engine itself.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flow4d/log.h"
+
+namespace flow4d {
+
+// Ground truth and evaluation fields of one frame; empty vectors where the log has none.
+struct GroundTruth {
+  std::vector<float> flow;                    // N x 3
+  std::vector<uint8_t> flow_is_valid;         // N
+  std::vector<uint8_t> flow_category_indices; // N: 0 background, 1..30 AV2 classes
+  std::vector<uint8_t> eval_mask;             // N
+  std::vector<int32_t> instance;              // N: 0 background, else one id per object
+};
+
+class OpenSceneFlowLog final : public FrameSource {
+ public:
+  // Throws flow4d::Error when the file is missing or is not an OpenSceneFlow log.
+  explicit OpenSceneFlowLog(const std::string& path);
+  ~OpenSceneFlowLog() override;
+  size_t size() const override;
+  std::string timestamp(size_t index) const override;  // sorted numerically
+  Frame read(size_t index) override;
+  std::string name() const override;
+  GroundTruth read_truth(size_t index) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// A flow file: one group per predicted frame with `flow` float32 [N,3] and `is_dynamic` bool [N]. Written
+// to PATH.partial and moved to PATH by commit(), so a run that fails leaves no half-written output. An
+// existing PATH is replaced only with `force`; `protect` (the input log) is never written, even with it.
+class FlowFileSink final : public FlowSink {
+ public:
+  FlowFileSink(const std::string& path, bool force = false, const std::string& protect = {});
+  ~FlowFileSink() override;
+  void write(const Prediction& prediction) override;
+  void commit() override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// One frame of a flow file, read back.
+struct FlowFrame {
+  std::vector<float> flow;
+  std::vector<uint8_t> is_dynamic;
+};
+FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp);
+
+}  // namespace flow4d

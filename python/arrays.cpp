@@ -1,0 +1,110 @@
+#include "arrays.h"
+
+#include <cmath>
+#include <cstring>
+
+namespace flow4d::python {
+
+namespace {
+
+std::string dtype_name(const py::array& a) { return py::str(a.dtype()).cast<std::string>(); }
+
+std::string shape_of(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+py::array as_array(const py::handle& obj, const std::string& what) {
+  if (!py::isinstance<py::array>(obj)) throw py::type_error(what + " must be a numpy array, got " + std::string(py::str(obj.get_type())));
+  return py::reinterpret_borrow<py::array>(obj);
+}
+
+}  // namespace
+
+py::array_t<float> points_array(const py::handle& obj, const std::string& what) {
+  const py::array a = as_array(obj, what);
+  if (!a.dtype().is(py::dtype::of<float>()))
+    throw py::type_error(what + " must be float32, got " + dtype_name(a) + " (use .astype(numpy.float32))");
+  if (a.ndim() != 2 || a.shape(1) != 3) throw py::value_error(what + " must have shape (N, 3), got " + shape_of(a));
+  auto c = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(a);  // a view when already contiguous
+  const float* p = c.data();
+  for (py::ssize_t i = 0; i < c.size(); ++i)
+    if (!std::isfinite(p[i]))
+      throw py::value_error(what + " has a non-finite value at point " + std::to_string(i / 3) + " (NaN or Inf); drop or fix such points");
+  return c;
+}
+
+std::array<float, 16> pose_array(const py::handle& obj, const std::string& what) {
+  const py::array a = as_array(obj, what);
+  if (!a.dtype().is(py::dtype::of<float>()) && !a.dtype().is(py::dtype::of<double>()))
+    throw py::type_error(what + " must be float32 or float64, got " + dtype_name(a));
+  if (a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4) throw py::value_error(what + " must have shape (4, 4), got " + shape_of(a));
+  const auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
+  std::array<float, 16> pose{};
+  for (int i = 0; i < 16; ++i) {
+    if (!std::isfinite(d.data()[i])) throw py::value_error(what + " has a non-finite entry");
+    pose[i] = float(d.data()[i]);
+  }
+  return pose;
+}
+
+py::array_t<uint8_t> mask_array(const py::handle& obj, size_t n, const std::string& what) {
+  const py::array a = as_array(obj, what);
+  if (!a.dtype().is(py::dtype::of<bool>()) && !a.dtype().is(py::dtype::of<uint8_t>()))
+    throw py::type_error(what + " must be bool or uint8, got " + dtype_name(a));
+  if (a.ndim() != 1 || size_t(a.shape(0)) != n)
+    throw py::value_error(what + " must have shape (" + std::to_string(n) + ",) like its points, got " + shape_of(a));
+  py::array_t<uint8_t> out{py::ssize_t(n)};
+  const py::array c = py::array::ensure(a, py::array::c_style);
+  std::memcpy(out.mutable_data(), c.data(), n);
+  return out;
+}
+
+py::array_t<float> float_array(const std::vector<float>& v, size_t cols) {
+  py::array_t<float> a({py::ssize_t(v.size() / cols), py::ssize_t(cols)});
+  std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(float));
+  return a;
+}
+
+py::array_t<float> flow_array(const std::vector<float>& flow) { return float_array(flow, 3); }
+
+py::array_t<bool> bool_array(const std::vector<uint8_t>& v) {
+  py::array_t<bool> a(py::ssize_t(v.size()));
+  bool* p = a.mutable_data();
+  for (size_t i = 0; i < v.size(); ++i) p[i] = v[i] != 0;
+  return a;
+}
+
+py::array_t<uint8_t> uint8_array(const std::vector<uint8_t>& v) {
+  py::array_t<uint8_t> a(py::ssize_t(v.size()));
+  std::memcpy(a.mutable_data(), v.data(), v.size());
+  return a;
+}
+
+py::dict prediction_dict(const Prediction& p) {
+  py::dict d;
+  d["timestamp"] = p.timestamp;
+  d["flow"] = flow_array(p.flow);
+  d["is_dynamic"] = bool_array(p.is_dynamic);
+  d["sites"] = p.sites;
+  py::dict stages;
+  for (const auto& s : p.stages) stages[py::str(s.stage)] = s.ms;
+  d["stages"] = stages;
+  d["warnings"] = p.warnings;
+  if (p.check) {
+    py::dict c;
+    c["flow_max_abs"] = p.check->flow_max_abs;
+    c["passed"] = p.check->passed;
+    py::list layers;
+    for (const auto& l : p.check->layers) layers.append(py::dict(py::arg("layer") = l.layer, py::arg("values") = l.values,
+                                                                 py::arg("max_abs") = l.max_abs, py::arg("max_rel") = l.max_rel));
+    c["layers"] = layers;
+    d["check"] = c;
+  } else {
+    d["check"] = py::none();
+  }
+  return d;
+}
+
+}  // namespace flow4d::python

@@ -1,0 +1,98 @@
+// flow4d.OpenSceneFlowLog, flow4d.read_flow and flow4d.evaluate (the file formats and metrics of flow4d::tools).
+#include <pybind11/stl.h>
+
+#include <cmath>
+
+#include "arrays.h"
+#include "flow4d/metrics.h"
+#include "flow4d/opensceneflow.h"
+
+namespace flow4d::python {
+
+namespace {
+
+py::dict frame_dict(const Frame& f) {
+  py::dict d;
+  d["timestamp"] = f.timestamp;
+  d["points"] = float_array(f.points, 3);
+  py::array_t<float> pose({4, 4});
+  std::copy(f.pose.begin(), f.pose.end(), pose.mutable_data());
+  d["pose"] = pose;
+  d["ground"] = f.ground.empty() ? py::object(py::none()) : py::object(bool_array(f.ground));
+  return d;
+}
+
+py::dict truth_dict(const GroundTruth& t) {
+  py::dict d;
+  d["flow"] = float_array(t.flow, 3);
+  d["flow_is_valid"] = bool_array(t.flow_is_valid);
+  d["flow_category_indices"] = uint8_array(t.flow_category_indices);
+  d["eval_mask"] = bool_array(t.eval_mask);
+  py::array_t<int32_t> inst(py::ssize_t(t.instance.size()));
+  std::copy(t.instance.begin(), t.instance.end(), inst.mutable_data());
+  d["instance"] = inst;
+  return d;
+}
+
+py::dict three_way_dict(const ThreeWayEpe& t) {
+  return py::dict(py::arg("EPE_FD") = t.foreground_dynamic, py::arg("EPE_BS") = t.background_static,
+                  py::arg("EPE_FS") = t.foreground_static, py::arg("three_way") = t.three_way,
+                  py::arg("dynamic_iou") = t.dynamic_iou);
+}
+
+py::dict metrics_dict(const MetricsReport& r) {
+  py::dict d, buckets;
+  d["frames"] = r.frames;
+  d["frame_mean"] = three_way_dict(r.frame_mean);
+  d["count_weighted"] = three_way_dict(r.count_weighted);
+  for (size_t c = 0; c < r.classes.size(); ++c)
+    buckets[py::str(r.classes[c])] = py::dict(py::arg("static") = r.static_epe[c], py::arg("dynamic") = r.dynamic_epe[c]);
+  d["bucketed"] = buckets;
+  d["bucketed_mean_static"] = r.mean_static;
+  d["bucketed_mean_dynamic"] = r.mean_dynamic;
+  d["table"] = r.table;
+  return d;
+}
+
+}  // namespace
+
+void bind_tools(py::module_& m) {
+  py::class_<OpenSceneFlowLog>(m, "OpenSceneFlowLog", "An OpenSceneFlow / DeFlow .h5 log, one frame per timestamp.")
+      .def(py::init<const std::string&>(), py::arg("path"))
+      .def("__len__", &OpenSceneFlowLog::size)
+      .def_property_readonly("timestamps", [](const OpenSceneFlowLog& log) {
+        std::vector<std::string> t;
+        for (size_t i = 0; i < log.size(); ++i) t.push_back(log.timestamp(i));
+        return t;
+      })
+      .def("__getitem__", [](OpenSceneFlowLog& log, py::ssize_t i) {
+        if (i < 0) i += py::ssize_t(log.size());
+        if (i < 0 || size_t(i) >= log.size()) throw py::index_error("frame index out of range");
+        Frame f;
+        {
+          py::gil_scoped_release release;
+          f = log.read(size_t(i));
+        }
+        return frame_dict(f);
+      })
+      .def("truth", [](const OpenSceneFlowLog& log, size_t i) {
+        if (i >= log.size()) throw py::index_error("frame index out of range");
+        return truth_dict(log.read_truth(i));
+      }, py::arg("index"), "Ground truth of frame `index` (empty arrays where the log has none).");
+
+  m.def("read_flow", [](const std::string& path, const std::string& timestamp) {
+    const FlowFrame f = read_flow_frame(path, timestamp);
+    return py::make_tuple(float_array(f.flow, 3), bool_array(f.is_dynamic));
+  }, py::arg("path"), py::arg("timestamp"), "(flow, is_dynamic) of one frame of a flow file.");
+
+  m.def("evaluate", [](const std::string& prediction, const std::string& ground_truth) {
+    MetricsReport r;
+    {
+      py::gil_scoped_release release;
+      r = evaluate_flow_file(prediction, ground_truth);
+    }
+    return metrics_dict(r);
+  }, py::arg("prediction"), py::arg("ground_truth"), "The AV2 metrics of a flow file against a log's ground truth.");
+}
+
+}  // namespace flow4d::python

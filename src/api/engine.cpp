@@ -1,0 +1,170 @@
+// flow4d::Engine: one model on one executor, predicting a window at a time.
+#include "flow4d/engine.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "api/model_data.h"
+#include "flow4d/error.h"
+#include "host_ref/flow4d_cpu.h"
+#include "model/layer_check.h"
+#include "model/profile.h"
+#include "model/vulkan_network.h"
+
+namespace flow4d {
+
+const char* to_string(Backend b) {
+  switch (b) {
+    case Backend::Vulkan: return "vulkan";
+    case Backend::Cpu: return "cpu";
+    case Backend::PoseFlow: return "pose";
+  }
+  return "?";
+}
+
+Backend backend_from_string(const std::string& name) {
+  for (Backend b : {Backend::Vulkan, Backend::Cpu, Backend::PoseFlow})
+    if (name == to_string(b)) return b;
+  throw Error("unknown backend '" + name + "' (vulkan, cpu or pose)");
+}
+
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Per-stage times of what `p` recorded after the first `dispatches` dispatches and `host` host spans.
+std::vector<StageTime> stages_since(const model::Profile& p, size_t dispatches, size_t host) {
+  model::Profile one;
+  one.dispatches.assign(p.dispatches.begin() + ptrdiff_t(dispatches), p.dispatches.end());
+  one.host.assign(p.host.begin() + ptrdiff_t(host), p.host.end());
+  one.samples = 1;
+  std::vector<StageTime> out;
+  for (const auto& [stage, ms] : model::stage_times(one)) out.push_back({stage, ms});
+  return out;
+}
+
+std::vector<model::LogFrame> model_frames(std::span<const FrameView> window, const EngineOptions& o, uint32_t frames) {
+  if (window.size() != frames)
+    throw Error("the model takes windows of " + std::to_string(frames) + " frames, got " + std::to_string(window.size()));
+  std::vector<model::LogFrame> out;
+  for (size_t f = 0; f < window.size(); ++f) {
+    const FrameView& v = window[f];
+    const std::string which = "frame " + std::to_string(f) + (v.timestamp.empty() ? "" : " (" + v.timestamp + ")");
+    if (v.points.size() % 3) throw Error(which + ": points must be N x 3 floats, got " + std::to_string(v.points.size()) + " values");
+    if (v.size() > o.max_points)
+      throw Error(which + " has " + std::to_string(v.size()) + " points, more than max_points = " + std::to_string(o.max_points) +
+                  " (flow4d infer --max-points)");
+    out.push_back({v.points, v.ground, v.pose});
+  }
+  return out;
+}
+
+}  // namespace
+
+struct Engine::Impl {
+  Model model;
+  EngineOptions options;
+  std::unique_ptr<vk::Context> ctx;
+  std::unique_ptr<model::VulkanNetwork> vulkan;
+  model::Profile profile;
+
+  const model::Flow4DGraph& graph() const { return model.data().graph; }
+  model::ModelOutput run(const model::ModelInput& in);
+  void check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0, Prediction& p);
+};
+
+model::ModelOutput Engine::Impl::run(const model::ModelInput& in) {
+  if (options.backend == Backend::PoseFlow) {
+    model::ModelOutput out;
+    out.pc0_site.assign(in.pc0_kept.size(), -1);
+    out.residual.assign(3 * in.pc0_kept.size(), 0.0f);
+    return out;
+  }
+  if (vulkan) {
+    vulkan->set_profile(options.profile ? &profile : nullptr);
+    return model::run_network(graph(), in, *vulkan, options.check);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  ref::StageTimer timer;
+  if (options.profile)
+    timer = [this](const std::string& stage, const std::string& layer, double ms) {
+      profile.add_host(stage, layer.empty() ? stage : layer, ms);
+      profile.host.back().layer = layer;
+    };
+  model::ModelOutput out = ref::run_flow4d_cpu(graph(), in, false, timer);
+  if (options.profile) {
+    profile.wall_ms += ms_since(t0);
+    profile.samples += 1;
+    profile.device = "CPU reference (Eigen)";
+  }
+  return out;
+}
+
+void Engine::Impl::check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0,
+                         Prediction& p) {
+  const model::ModelOutput ref_out = ref::run_flow4d_cpu(graph(), in, true);
+  const model::SceneFlow ref_flow = model::compose_flow(pc0, in, ref_out);
+  CheckReport report;
+  report.flow_max_abs = model::max_abs_diff(p.flow, ref_flow.flow);
+  report.passed = report.flow_max_abs <= options.check_tolerance;
+  for (const auto& l : model::compare_layers(graph(), out, ref_out)) report.layers.push_back({l.name, l.values, l.max_abs, l.max_rel});
+  p.check = std::move(report);
+}
+
+Engine::Engine(const Model& model, const EngineOptions& options) : impl_(std::make_unique<Impl>(Impl{model, options, {}, {}, {}})) {
+  if (options.check_tolerance < 0 || std::isnan(options.check_tolerance)) throw Error("the check tolerance must be >= 0");
+  if (options.backend == Backend::Vulkan) {
+    impl_->ctx = std::make_unique<vk::Context>(vk::ContextOptions{.device = options.device, .validation = options.validation});
+    impl_->vulkan = std::make_unique<model::VulkanNetwork>(*impl_->ctx, impl_->graph());
+  }
+  impl_->profile.device = device_name();
+}
+
+Engine::~Engine() = default;
+Engine::Engine(Engine&&) noexcept = default;
+Engine& Engine::operator=(Engine&&) noexcept = default;
+
+Prediction Engine::predict(std::span<const FrameView> window) {
+  Impl& m = *impl_;
+  const std::vector<model::LogFrame> frames = model_frames(window, m.options, m.graph().config.num_frames());
+  const FrameView& pc0 = window[window.size() - 2];
+  Prediction p;
+  p.timestamp = pc0.timestamp;
+  size_t not_finite = 0;
+  for (float v : pc0.points) not_finite += !std::isfinite(v);
+  if (not_finite) p.warnings.push_back("frame " + pc0.timestamp + " has non-finite coordinates; those points get NaN flow");
+
+  const size_t dispatches = m.profile.dispatches.size(), host = m.profile.host.size();
+  const model::ModelInput in = model::prepare_input(frames, m.graph().config);
+  const model::ModelOutput out = m.run(in);
+  p.sites = out.sites;
+  if (m.options.backend != Backend::PoseFlow && out.sites == 0)
+    p.warnings.push_back("no point of frame " + pc0.timestamp + "'s window is inside the model's range; flow is ego motion only");
+  model::SceneFlow flow = model::compose_flow(pc0.points, in, out);
+  p.flow = std::move(flow.flow);
+  p.is_dynamic = std::move(flow.is_dynamic);
+  if (m.options.check && m.vulkan) m.check(in, out, pc0.points, p);
+  if (m.options.profile) p.stages = stages_since(m.profile, dispatches, host);
+  return p;
+}
+
+const ModelInfo& Engine::model_info() const { return impl_->model.info(); }
+const EngineOptions& Engine::options() const { return impl_->options; }
+
+std::string Engine::device_name() const {
+  if (impl_->ctx) return impl_->ctx->info().name;
+  return impl_->options.backend == Backend::Cpu ? "CPU reference (Eigen)" : "pose flow (no network)";
+}
+
+std::string Engine::profile_table() const { return impl_->profile.table(); }
+void Engine::write_trace(const std::string& path) const { impl_->profile.write_trace(path); }
+void Engine::add_io_time(const std::string& what, double ms) {
+  if (impl_->options.profile) impl_->profile.add_host(model::kStageTransfer, what, ms);
+}
+uint64_t Engine::validation_errors() const {
+  return impl_->ctx && impl_->ctx->validation_enabled() ? impl_->ctx->validation_errors() : 0;
+}
+
+}  // namespace flow4d

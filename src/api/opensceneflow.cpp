@@ -1,0 +1,44 @@
+// The OpenSceneFlow .h5 reader and flow-file writer as a FrameSource and a FlowSink.
+#include "flow4d/opensceneflow.h"
+
+#include "io/h5log.h"
+
+namespace flow4d {
+
+struct OpenSceneFlowLog::Impl {
+  io::LogReader reader;
+};
+
+OpenSceneFlowLog::OpenSceneFlowLog(const std::string& path) : impl_(new Impl{io::LogReader(path)}) {}
+OpenSceneFlowLog::~OpenSceneFlowLog() = default;
+size_t OpenSceneFlowLog::size() const { return impl_->reader.frames().size(); }
+std::string OpenSceneFlowLog::timestamp(size_t index) const { return impl_->reader.frames().at(index); }
+std::string OpenSceneFlowLog::name() const { return impl_->reader.path(); }
+
+Frame OpenSceneFlowLog::read(size_t index) {
+  io::FrameData d = impl_->reader.read(index);
+  return {std::move(d.timestamp), std::move(d.lidar), d.pose, std::move(d.ground_mask)};
+}
+
+GroundTruth OpenSceneFlowLog::read_truth(size_t index) const {
+  io::FrameData d = impl_->reader.read(index, true);
+  return {std::move(d.flow), std::move(d.flow_is_valid), std::move(d.flow_category_indices), std::move(d.eval_mask),
+          std::move(d.instance)};
+}
+
+struct FlowFileSink::Impl {
+  io::FlowWriter writer;
+};
+
+FlowFileSink::FlowFileSink(const std::string& path, bool force, const std::string& protect)
+    : impl_(new Impl{io::FlowWriter(path, force, protect)}) {}
+FlowFileSink::~FlowFileSink() = default;
+void FlowFileSink::write(const Prediction& p) { impl_->writer.write(p.timestamp, p.flow, p.is_dynamic); }
+void FlowFileSink::commit() { impl_->writer.commit(); }
+
+FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp) {
+  io::FlowFrame f = io::read_flow(path, timestamp);
+  return {std::move(f.flow), std::move(f.is_dynamic)};
+}
+
+}  // namespace flow4d

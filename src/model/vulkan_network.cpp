@@ -1,0 +1,186 @@
+#include "model/vulkan_network.h"
+
+#include "flow4d/error.h"
+#include "ops/rows.h"
+#include "ops/sparse_conv.h"
+#include "vk/kernel.h"
+
+namespace flow4d::model {
+
+namespace {
+
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const float* data, size_t n) {
+  auto b = std::make_unique<vk::Buffer>(ctx, n * 4);
+  b->upload(data, n * 4);
+  return b;
+}
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const RowMatrix& m) { return ops::upload_rows(ctx, m); }
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const std::vector<float>& v) { return upload(ctx, v.data(), v.size()); }
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph) : ctx_(ctx), graph_(graph) {
+  for (const auto& s : graph.steps) {
+    StepWeights w;
+    for (const auto& part : s.weights) w.w.push_back(upload(ctx, part.w));
+    if (!s.bias.empty()) w.bias = upload(ctx, s.bias);
+    steps_.push_back(std::move(w));
+  }
+  vfe_w_ = upload(ctx, graph.vfe_w);
+  vfe_b_ = upload(ctx, graph.vfe_b);
+  head_w1_ = upload(ctx, graph.head_w1);
+  head_b1_ = upload(ctx, graph.head_b1);
+  head_w2_ = upload(ctx, graph.head_w2);
+  head_b2_ = upload(ctx, graph.head_b2);
+}
+
+VulkanNetwork::~VulkanNetwork() { release_sample(); }
+
+void VulkanNetwork::release_sample() {
+  seq_.reset();  // before the buffers it recorded
+  maps_.clear();
+  levels_.clear();
+  level0_.reset();
+  vox_ = {};
+}
+
+vk::Buffer& VulkanNetwork::workspace(const std::string& role, uint64_t bytes) {
+  auto& b = workspace_[role];
+  if (!b || b->size() < bytes) {
+    b.reset();  // free first: the old and the new need not coexist
+    b = std::make_unique<vk::Buffer>(ctx_, bytes);
+  }
+  return *b;
+}
+
+void VulkanNetwork::begin_stage(const char* stage, const std::string& layer) {
+  stage_ = stage;
+  layer_ = layer;
+  if (seq_) seq_->set_stage(stage_, layer_);
+}
+
+void VulkanNetwork::voxelize(const ModelInput& in) {
+  start_ = std::chrono::steady_clock::now();
+  release_sample();  // only left over when the previous sample failed half-way
+  ctx_.trim_buffer_pool();  // the previous sample's buffers stay for this one; older unused ones go
+  ctx_.reset_peak();
+  allocations_before_ = ctx_.allocations();
+  seq_ = std::make_unique<vk::Sequence>(ctx_);
+  seq_->set_stage(stage_, layer_);
+  std::vector<ref::FramePoints> frames;
+  for (uint32_t t = 0; t < in.points.size(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
+  vox_ = ops::voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches "warp"
+  level0_ = std::make_unique<sparse::SiteSet>(vox_.grid, vox_.n_sites, vox_.site_keys);
+  levels_ = {level0_.get()};
+}
+
+void VulkanNetwork::add_level(int level, const KernelShape& stride) {
+  if (level + 1 != int(levels_.size())) throw Error("VulkanNetwork: levels must be added in order");
+  levels_.push_back(&levels_[level]->coarser(*seq_, stride));
+}
+
+NetworkExecutor::MapId VulkanNetwork::add_map(const ops::DeviceKernelMap& map) {
+  maps_.push_back(&map);
+  return MapId(maps_.size() - 1);
+}
+
+// SiteSet caches every map, so asking twice records one build.
+NetworkExecutor::MapId VulkanNetwork::submanifold_map(int level, const KernelShape& kernel) {
+  return add_map(levels_.at(level)->submanifold(*seq_, kernel));
+}
+NetworkExecutor::MapId VulkanNetwork::pooling_map(int level, const KernelShape& stride) {
+  return add_map(levels_.at(level)->downsample(*seq_, stride).map);
+}
+NetworkExecutor::MapId VulkanNetwork::inverse_map(int level, const KernelShape& stride) {
+  return add_map(levels_.at(level)->inverse(*seq_, stride));
+}
+
+void VulkanNetwork::allocate_slots(const SlotPlan& plan) {
+  slots_.assign(graph_.slot_names.size(), nullptr);
+  for (size_t b = 0; b < plan.buffer_bytes.size(); ++b) {
+    vk::Buffer& buf = workspace("slots " + std::to_string(b), plan.buffer_bytes[b]);
+    for (size_t s = 0; s < slots_.size(); ++s)
+      if (plan.buffer_of_slot[s] == int(b)) slots_[s] = &buf;
+  }
+  size_t unused = plan.buffer_bytes.size();  // free the buffers an earlier plan needed and this one does not
+  while (workspace_.erase("slots " + std::to_string(unused)) > 0) ++unused;
+}
+
+// 9 features -> Linear + BN + ReLU -> mean per voxel.
+void VulkanNetwork::point_features(int slot) {
+  const uint32_t N = vox_.n_points;
+  vk::Buffer& features = workspace("vfe features", uint64_t(N) * 9 * 4);
+  point_feats_ = &workspace("point features", uint64_t(N) * 16 * 4);
+  struct VfePush { float min_voxel[4]; uint32_t grid[4]; uint32_t n; };
+  const auto& vs = graph_.config.voxels;
+  const ref::Grid& g = vox_.grid;
+  seq_->dispatch_items(ctx_.kernel("vfe_features"), {*vox_.warped, *vox_.point_site, *vox_.site_keys, *vox_.site_mean, features},
+                       VfePush{{vs.min[0], vs.min[1], vs.min[2], vs.voxel}, {g.x, g.y, g.z, g.t}, N}, N, "vfe");
+  ops::linear_rows(*seq_, features, N, 9, *vfe_w_, 16, {vfe_b_.get(), Activation::ReLU}, *point_feats_);
+  ops::segment_mean(*seq_, vox_, *point_feats_, 16, *slots_[slot]);
+}
+
+void VulkanNetwork::conv(size_t step, MapId map) {
+  const ConvStep& s = graph_.steps[step];
+  const ops::DeviceKernelMap* m = map == kIdentityMap ? nullptr : maps_.at(map);
+  std::vector<ops::ConvTerm> terms;
+  for (size_t j = 0; j < s.inputs.size(); ++j)
+    terms.push_back({slots_[s.inputs[j]], graph_.slot_channels[s.inputs[j]], m, steps_[step].w[j].get()});
+  ops::sparse_conv(*seq_, terms, levels_.at(s.level)->size(), s.cout, {steps_[step].bias.get(), s.act, 0.01f}, *slots_[s.output]);
+}
+
+void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot) {
+  pc0_count_ = n0;
+  pc0_site_ = &workspace("head: pc0 sites", uint64_t(n0) * 4);
+  vk::Buffer& pc0_feats = workspace("head: point features", uint64_t(n0) * 16 * 4);
+  vk::Buffer& voxel_of_point = workspace("head: voxel features", uint64_t(n0) * 16 * 4);
+  vk::Buffer& head_in = workspace("head: input", uint64_t(n0) * 32 * 4);
+  hidden_ = &workspace("head: hidden", uint64_t(n0) * 32 * 4);
+  residual_ = &workspace("head: residual", uint64_t(n0) * 3 * 4);
+  seq_->copy(*vox_.point_site, *pc0_site_, uint64_t(n0) * 4, uint64_t(first) * 4);
+  seq_->copy(*point_feats_, pc0_feats, uint64_t(n0) * 64, uint64_t(first) * 64);
+  ops::gather_rows(*seq_, *slots_[slot], 16, *pc0_site_, n0, voxel_of_point);
+  ops::concat_rows(*seq_, voxel_of_point, 16, pc0_feats, 16, n0, head_in);
+  ops::linear_rows(*seq_, head_in, n0, 32, *head_w1_, 32, {head_b1_.get(), Activation::ReLU}, *hidden_);
+  ops::linear_rows(*seq_, *hidden_, n0, 32, *head_w2_, 3, {head_b2_.get(), Activation::None}, *residual_);
+}
+
+ModelOutput VulkanNetwork::finish(bool keep_layers) {
+  seq_->run();
+  const auto t0 = std::chrono::steady_clock::now();
+  ModelOutput out;
+  out.sites = vox_.n_sites;
+  out.pc0_site = pc0_site_->download_as<int32_t>(pc0_count_);
+  out.residual = residual_->download_as<float>(size_t(pc0_count_) * 3);
+  if (keep_layers) {
+    out.layers["point features"] = ops::download_rows(*point_feats_, vox_.n_points, 16);
+    for (size_t i = 0; i < slots_.size(); ++i)
+      out.layers[graph_.slot_names[i]] = ops::download_rows(*slots_[i], levels_[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
+    out.layers["head hidden"] = ops::download_rows(*hidden_, pc0_count_, 32);
+  }
+  if (profile_) {
+    profile_->add_host(kStageTransfer, "download results", ms_since(t0));
+    record_profile();
+  }
+  release_sample();
+  return out;
+}
+
+void VulkanNetwork::record_profile() {
+  Profile& p = *profile_;
+  const size_t first = p.dispatches.size();
+  p.add(*seq_, std::chrono::duration<double, std::milli>(start_ - p.origin).count());
+  for (size_t i = first; i < p.dispatches.size(); ++i)  // ops::voxelize names its warp dispatches "warp"
+    if (p.dispatches[i].name == "warp") p.dispatches[i].stage = kStageWarp;
+  p.wall_ms += ms_since(start_);
+  p.peak_device_bytes = std::max(p.peak_device_bytes, ctx_.memory_peak());
+  (p.samples == 0 ? p.first_allocations : p.later_allocations) += ctx_.allocations() - allocations_before_;
+  p.samples += 1;
+  p.device = ctx_.info().name;
+}
+
+}  // namespace flow4d::model

@@ -1,0 +1,77 @@
+#pragma once
+// The Vulkan executor of the Flow4D network: each NetworkExecutor operation recorded into one Sequence per
+// sample, run at finish(). Weights are uploaded once; workspace buffers are kept across samples and grown
+// when a sample needs more (docs/principles.md principle 6).
+#include <chrono>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "model/network.h"
+#include "model/profile.h"
+#include "ops/voxelize.h"
+#include "sparse/site_set.h"
+#include "vk/context.h"
+
+namespace flow4d::model {
+
+class VulkanNetwork final : public NetworkExecutor {
+ public:
+  VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph);
+  ~VulkanNetwork() override;
+  // Where the next samples' GPU times, transfers and memory are added (nullptr: nowhere).
+  void set_profile(Profile* profile) { profile_ = profile; }
+  // The whole network on this executor (run_network with it).
+  ModelOutput run(const ModelInput& in, bool keep_layers = false) { return run_network(graph_, in, *this, keep_layers); }
+
+  void begin_stage(const char* stage, const std::string& layer) override;
+  void voxelize(const ModelInput& in) override;
+  void add_level(int level, const KernelShape& stride) override;
+  uint32_t sites(int level) const override { return levels_.at(level)->size(); }
+  MapId submanifold_map(int level, const KernelShape& kernel) override;
+  MapId pooling_map(int level, const KernelShape& stride) override;
+  MapId inverse_map(int level, const KernelShape& stride) override;
+  void allocate_slots(const SlotPlan& plan) override;
+  void point_features(int slot) override;
+  void conv(size_t step, MapId map) override;
+  void release_slot(int) override {}  // the slot plan already shares memory between disjoint lifetimes
+  void point_head(uint32_t first, uint32_t count, int slot) override;
+  ModelOutput finish(bool keep_layers) override;
+
+ private:
+  struct StepWeights {
+    std::vector<std::unique_ptr<vk::Buffer>> w;
+    std::unique_ptr<vk::Buffer> bias;
+  };
+  // A buffer kept across runs under `role`, grown when a sample needs more.
+  vk::Buffer& workspace(const std::string& role, uint64_t bytes);
+  MapId add_map(const ops::DeviceKernelMap& map);
+  void record_profile();
+  // Returns the sample's site sets, maps and voxelization to the buffer pool, where the next sample
+  // finds them (the pool frees only what a whole sample did not reuse).
+  void release_sample();
+
+  vk::Context& ctx_;
+  const Flow4DGraph& graph_;
+  Profile* profile_ = nullptr;
+  std::map<std::string, std::unique_ptr<vk::Buffer>> workspace_;
+  std::vector<StepWeights> steps_;
+  std::unique_ptr<vk::Buffer> vfe_w_, vfe_b_, head_w1_, head_b1_, head_w2_, head_b2_;
+
+  // The sample being recorded.
+  std::string stage_, layer_;
+  std::chrono::steady_clock::time_point start_;
+  uint64_t allocations_before_ = 0;
+  std::unique_ptr<vk::Sequence> seq_;
+  ops::DeviceVoxelization vox_;
+  std::unique_ptr<sparse::SiteSet> level0_;
+  std::vector<sparse::SiteSet*> levels_;  // level0_ and the coarser sets it owns
+  std::vector<const ops::DeviceKernelMap*> maps_;
+  std::vector<vk::Buffer*> slots_;
+  vk::Buffer* point_feats_ = nullptr;
+  vk::Buffer *pc0_site_ = nullptr, *hidden_ = nullptr, *residual_ = nullptr;
+  uint32_t pc0_count_ = 0;
+};
+
+}  // namespace flow4d::model
