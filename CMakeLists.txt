@@ -14,9 +14,12 @@ option(FLOW4D_NATIVE "Compile for this machine's instruction set (-march=native)
 # Tests, benchmarks and the Python module only when flow4d is the project being built, not a subproject.
 option(FLOW4D_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(FLOW4D_BUILD_BENCH "Build the Google Benchmark binary" ${PROJECT_IS_TOP_LEVEL})
+# Where tests and benchmarks look for optional data that cannot ship with the code (the AV2 sample, in
+# data/av2_sample/); without it those tests skip and say so.
+set(FLOW4D_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "optional test data (data/av2_sample/)")
 option(FLOW4D_BUILD_PYTHON "Build the Python module (needs pybind11-dev)" ${PROJECT_IS_TOP_LEVEL})
 
-# Warping and voxel assignment must match the GPU bit for bit (flow4d-model.md sections 1-2):
+# Warping and voxel assignment must match the GPU bit for bit (docs/model.md sections 1-2):
 # no contraction of a*b+c into FMA anywhere in our own code.
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
 if(FLOW4D_NATIVE)
@@ -40,11 +43,18 @@ target_compile_definitions(volk PUBLIC VK_NO_PROTOTYPES)
 target_link_libraries(volk PUBLIC Vulkan::Headers ${CMAKE_DL_LIBS})
 set_target_properties(volk PROPERTIES C_STANDARD 11 COMPILE_OPTIONS "-w")
 
+include(GNUInstallDirs)
+# Installed binaries find the installed libraries beside them, wherever the prefix is.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
 add_subdirectory(shaders)    # -> flow4d_shaders: every shaders/*.comp as embedded SPIR-V
 add_subdirectory(host_ref)   # -> flow4d_host_ref: the CPU definition of every op
 add_subdirectory(src)        # -> flow4d::flow4d (the engine), flow4d::tools (file formats, metrics) and the flow4d command
 include(cmake/install.cmake) # -> the installable CMake package
 
+if(FLOW4D_BUILD_PYTHON)
+  add_subdirectory(python)     # -> the flow4d Python module (before tests/, which runs its pytest suite)
+endif()
 if(FLOW4D_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
@@ -52,6 +62,4 @@ endif()
 if(FLOW4D_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
-if(FLOW4D_BUILD_PYTHON)
-  add_subdirectory(python)
-endif()
+

@@ -9,4 +9,4 @@ add_executable(flow4d_bench
 )
 target_include_directories(flow4d_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_bench PRIVATE flow4d_tools flow4d_internal benchmark::benchmark)
-target_compile_definitions(flow4d_bench PRIVATE FLOW4D_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+target_compile_definitions(flow4d_bench PRIVATE FLOW4D_SHARED_DIR="${FLOW4D_SHARED_DIR}")

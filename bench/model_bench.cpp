@@ -103,11 +103,11 @@ void BM_Flow4DVulkan(benchmark::State& state) { run_vulkan(state, sample()); }
 void BM_Flow4DCpu(benchmark::State& state) { run_cpu(state, sample()); }
 void BM_Flow4DVulkanAv2(benchmark::State& state) {
   if (const Sample* s = av2_sample()) run_vulkan(state, *s);
-  else state.SkipWithError("optional data absent: ../shared/data/av2_sample");
+  else state.SkipWithError("optional data absent: the AV2 sample under FLOW4D_SHARED_DIR/data/av2_sample (docs/metrics.md)");
 }
 void BM_Flow4DCpuAv2(benchmark::State& state) {
   if (const Sample* s = av2_sample()) run_cpu(state, *s);
-  else state.SkipWithError("optional data absent: ../shared/data/av2_sample");
+  else state.SkipWithError("optional data absent: the AV2 sample under FLOW4D_SHARED_DIR/data/av2_sample (docs/metrics.md)");
 }
 BENCHMARK(BM_Flow4DVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_Flow4DCpu)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);

@@ -1,5 +1,5 @@
 #pragma once
-// Kernel maps (rulebooks) of spconv 2.x semantics (flow4d-model.md §4), as dense out -> in tables.
+// Kernel maps (rulebooks) of spconv 2.x semantics (docs/model.md §4), as dense out -> in tables.
 #include <cstdint>
 #include <vector>
 

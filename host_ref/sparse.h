@@ -1,6 +1,6 @@
 #pragma once
-// The sparse 4D tensor vocabulary shared by the CPU reference and the GPU engine (flow4d-model.md §4,
-// design.md principle 3): grids, linear keys, site sets, kernel shapes and kernel maps.
+// The sparse 4D tensor vocabulary shared by the CPU reference and the GPU engine (docs/model.md §4,
+// docs/principles.md principle 3): grids, linear keys, site sets, kernel shapes and kernel maps.
 #include <Eigen/Core>
 
 #include <array>

@@ -1,5 +1,5 @@
 #pragma once
-// Sparse convolution as gather -> GEMM -> scatter (design.md principle 5), and the row ops of the VFE and
+// Sparse convolution as gather -> GEMM -> scatter (docs/principles.md principle 5), and the row ops of the VFE and
 // point head. Weights are [K][Cin][Cout]: offset k's matrix maps an input row to an output row.
 #include <cstdint>
 #include <span>

@@ -1,5 +1,5 @@
 #pragma once
-// Warping and dynamic voxelization (flow4d-model.md §1-2): the CPU definition the GPU path must match bit
+// Warping and dynamic voxelization (docs/model.md §1-2): the CPU definition the GPU path must match bit
 // for bit on every integer output and on the warped points.
 #include <array>
 #include <cstdint>

@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Submanifold kernel map: table[o * K + k] = row of site o + r(k) - kernel/2, or -1. Offsets are row-major
-// over the kernel dims, t fastest (flow4d-model.md §4).
+// over the kernel dims, t fastest (docs/model.md §4).
 layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 

@@ -1,6 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Sparse convolution, gather -> GEMM -> write, output-stationary (design.md principle 5): each invocation
+// Sparse convolution, gather -> GEMM -> write, output-stationary (docs/principles.md principle 5): each invocation
 // owns ROWS output rows x 8 output channels in registers, gathers its rows' inputs through the dense
 // kernel map for each offset k in order, and multiplies by W[k]. Invocations along x share the same
 // input rows (cache reuse); no shared memory, no barriers, no atomics: the result is deterministic.

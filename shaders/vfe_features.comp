@@ -1,6 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// The 9 VFE features of each point (flow4d-model.md §2): xyz, xyz minus its voxel's point mean, xyz minus
+// The 9 VFE features of each point (docs/model.md §2): xyz, xyz minus its voxel's point mean, xyz minus
 // its voxel's centre c * voxel + voxel / 2 + min. Zeros for dropped points.
 layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"

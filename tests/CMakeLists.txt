@@ -12,6 +12,7 @@ add_executable(flow4d_tests
   sparse_conv_test.cpp
   model_bruteforce_test.cpp
   model_test.cpp
+  api_test.cpp
   slot_plan_test.cpp
   device_check_test.cpp
   eval_test.cpp
@@ -20,7 +21,7 @@ target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal GTest::gtest GTest::gtest_main)
 target_compile_definitions(flow4d_tests PRIVATE
   FLOW4D_CLI_PATH="$<TARGET_FILE:flow4d_cli>"
-  FLOW4D_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  FLOW4D_SHARED_DIR="${FLOW4D_SHARED_DIR}")
 add_dependencies(flow4d_tests flow4d_cli)
 
 include(GoogleTest)
@@ -34,3 +35,16 @@ add_test(NAME checkpoint_converter
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_test.py $<TARGET_FILE:flow4d_cli>
           ${PROJECT_SOURCE_DIR}/tools/convert_checkpoint.py)
 set_tests_properties(checkpoint_converter PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The installed package: headers on their own, the example built against it, its flow equal to infer's.
+add_test(NAME install_and_example
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${CMAKE_CXX_COMPILER})
+set_tests_properties(install_and_example PROPERTIES TIMEOUT 600 ENVIRONMENT "FLOW4D_VALIDATION=1")
+
+# The Python module (pytest from Debian's python3-pytest) against the flow4d command.
+if(TARGET flow4d_python)
+  add_test(NAME python_module
+    COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_module PROPERTIES TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;FLOW4D_CLI=$<TARGET_FILE:flow4d_cli>;FLOW4D_VALIDATION=1")
+endif()

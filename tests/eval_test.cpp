@@ -1,4 +1,4 @@
-// Metrics against hand-computed values (evaluation.md), on the real AV2 sample, the generator's
+// Metrics against hand-computed values (docs/metrics.md), on the real AV2 sample, the generator's
 // invariants, and pictures read back.
 #include <gtest/gtest.h>
 

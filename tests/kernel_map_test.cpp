@@ -1,5 +1,5 @@
 // Hash table, site sets and kernel maps: the CPU reference against brute force on tiny grids (the
-// semantics of flow4d-model.md §4), and the GPU against the CPU, identical, from 0 sites to tens of
+// semantics of docs/model.md §4), and the GPU against the CPU, identical, from 0 sites to tens of
 // thousands, uniform and LiDAR-like.
 #include <gtest/gtest.h>
 

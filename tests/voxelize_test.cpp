@@ -1,4 +1,4 @@
-// Warping and voxelization: the CPU reference against the definition (flow4d-model.md §1-2), and the GPU
+// Warping and voxelization: the CPU reference against the definition (docs/model.md §1-2), and the GPU
 // against the CPU bit for bit on every integer output and every warped point, with points aimed at voxel
 // faces where float division on a GPU would otherwise put them in the neighbouring voxel.
 #include <gtest/gtest.h>

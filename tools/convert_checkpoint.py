@@ -28,7 +28,7 @@ class ConvertError(Exception):
 
 
 # ---------------------------------------------------------------------------------------------------------
-# The official tensor layout (flow4d-model.md sections 3 and 6), as the C++ loader also checks it.
+# The official tensor layout (docs/model.md sections 3 and 6), as the C++ loader also checks it.
 ENCODER = [("STDB_1_1_1", 16, 16, 16, None), ("STDB_1_1_2", 16, 16, 32, (2, 2, 2, 1)),
            ("STDB_2_1_1", 32, 32, 32, None), ("STDB_2_1_2", 32, 32, 64, (2, 2, 2, 1)),
            ("STDB_3_1_1", 64, 64, 64, None), ("STDB_3_1_2", 64, 64, 64, (2, 2, 2, 1)),

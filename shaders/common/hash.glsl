@@ -1,4 +1,4 @@
-// Open addressing with linear probing over a power-of-two table (design.md principle 3). The including
+// Open addressing with linear probing over a power-of-two table (docs/principles.md principle 3). The including
 // shader declares buffers `table_keys` (uint) and `table_rows` (uint) before including this file.
 #ifndef FLOW4D_HASH_GLSL
 #define FLOW4D_HASH_GLSL

@@ -1,4 +1,4 @@
-// Linear site keys (design.md principle 3): key = ((x * Y + y) * Z + z) * T + t.
+// Linear site keys (docs/principles.md principle 3): key = ((x * Y + y) * Z + z) * T + t.
 #ifndef FLOW4D_KEYS_GLSL
 #define FLOW4D_KEYS_GLSL
 const uint NO_KEY = 0xFFFFFFFFu;  // empty hash slot, dropped point; never a site (grids are checked)

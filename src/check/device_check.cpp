@@ -94,7 +94,7 @@ CheckResult check_conv(vk::Context& ctx, const std::string& op, const ref::Kerne
   vk::Sequence seq(ctx);
   const ops::ConvTerm term{xb.get(), cin, gpu_map, wb.get()};
   // Twice: the second run is timed (the first may include pipeline compilation) and must repeat the
-  // first bit for bit (design.md principle 2).
+  // first bit for bit (docs/principles.md principle 2).
   ref::RowMatrix got[2];
   for (ref::RowMatrix& g : got) {
     seq.clear_timings();

@@ -1,6 +1,6 @@
 #pragma once
 // The scene-flow metrics users compare against, as OpenSceneFlow's local evaluation computes them
-// (../shared/docs/evaluation.md): Three-way EPE with Dynamic IoU, and Bucketed Normalized EPE.
+// (docs/metrics.md): Three-way EPE with Dynamic IoU, and Bucketed Normalized EPE.
 #include <array>
 #include <cstdint>
 #include <span>

@@ -1,5 +1,5 @@
 #pragma once
-// OpenSceneFlow / DeFlow .h5 logs (flow4d-model.md §7): one group per frame named by its timestamp in
+// OpenSceneFlow / DeFlow .h5 logs (docs/model.md §7): one group per frame named by its timestamp in
 // nanoseconds, and flow4d's own output files with the same grouping.
 #include <array>
 #include <cstdint>

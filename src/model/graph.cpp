@@ -17,7 +17,7 @@ struct BlockSpec {
   int pool_level;  // -1, or the level whose sites this block's pool reads (its own level)
 };
 
-// flow4d-model.md §3, encoder then decoder. Levels: 0 = 512^2 x 32, 4 = 32^2 x 4.
+// docs/model.md §3, encoder then decoder. Levels: 0 = 512^2 x 32, 4 = 32^2 x 4.
 const BlockSpec kEncoder[] = {
     {"STDB_1_1_1", 16, 16, 16, -1}, {"STDB_1_1_2", 16, 16, 32, 0}, {"STDB_2_1_1", 32, 32, 32, -1},
     {"STDB_2_1_2", 32, 32, 64, 1},  {"STDB_3_1_1", 64, 64, 64, -1}, {"STDB_3_1_2", 64, 64, 64, 2},
@@ -108,7 +108,7 @@ class Builder {
       for (uint32_t ci = 0; ci < cin; ++ci)
         for (uint32_t co = 0; co < cout; ++co) {
           // spconv computes a kernel of volume 1 as features @ weight.view(in, out): the stored
-          // [out,1,1,1,1,in] buffer is read as a row-major [in][out] matrix (flow4d-model.md §4).
+          // [out,1,1,1,1,in] buffer is read as a row-major [in][out] matrix (docs/model.md §4).
           const size_t at = K == 1 ? size_t(ci) * cout + co : (size_t(co) * K + k) * cin + ci;
           full.w(k * cin + ci, co) = raw.data[at];
         }

@@ -1,7 +1,7 @@
 #pragma once
-// The Flow4D model as one description that every executor runs (design.md principle 1): the point stage
+// The Flow4D model as one description that every executor runs (docs/principles.md principle 1): the point stage
 // (VFE), the 4D network as an ordered list of sparse convs over tensor slots, and the point head, with
-// BatchNorm folded into the weights and the 1x1x1x1 layout quirk applied once, here (flow4d-model.md §3-6).
+// BatchNorm folded into the weights and the 1x1x1x1 layout quirk applied once, here (docs/model.md §3-6).
 #include <cstdint>
 #include <map>
 #include <string>

@@ -1,6 +1,6 @@
 #pragma once
 // Loading a converted checkpoint: the model configuration from the safetensors metadata (never hard-coded,
-// flow4d-model.md §2) and the Flow4D graph built from its tensors.
+// docs/model.md §2) and the Flow4D graph built from its tensors.
 #include <string>
 
 #include "model/graph.h"

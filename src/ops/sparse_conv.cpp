@@ -10,7 +10,7 @@ namespace flow4d::ops {
 
 namespace {
 constexpr uint32_t kRowsPerInvocation = 16;  // ROWS in sparse_conv.comp
-constexpr uint32_t kInvocations = 32;        // per workgroup: 8 x 4 for 64 channels (design.md)
+constexpr uint32_t kInvocations = 32;        // per workgroup: 8 x 4 for 64 channels (docs/principles.md, measured lavapipe facts)
 
 uint32_t epilogue_code(const Epilogue& e, bool has_bias) {
   switch (e.act) {

@@ -1,5 +1,5 @@
 #pragma once
-// A site set on the device with everything derived from it built once and cached (design.md principle 4):
+// A site set on the device with everything derived from it built once and cached (docs/principles.md principle 4):
 // its hash table, its submanifold maps per kernel, and per pooling stride the coarser site set, the
 // pooling map and the inverse conv's map. Nobody passes cache keys by hand.
 #include <map>

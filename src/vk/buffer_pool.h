@@ -2,7 +2,7 @@
 // Device buffers that Buffers gave back, kept for the next Buffer of the same or a slightly larger size
 // class. Each sample's site sets, kernel maps and scratch come in nearly the same sizes as the previous
 // sample's, and device allocation is slow on real drivers (the driver clears the memory), so a log's
-// second frame should allocate next to nothing (design.md principle 6). Sizes round up to eighth-octave
+// second frame should allocate next to nothing (docs/principles.md principle 6). Sizes round up to eighth-octave
 // classes (at most 12.5% slack); a reused block may be up to two classes larger. Blocks not taken again between two trim() calls are freed, and the pool never holds more
 // than its limit (oldest blocks go first). Contents of a reused block are whatever was left in it: ops
 // must not expect zeroed memory (Vulkan never promised it).

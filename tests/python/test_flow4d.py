@@ -1,0 +1,132 @@
+# The Python module against the flow4d command: the same log gives bitwise the same flow, bad input raises.
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import flow4d
+
+FRAMES = 3  # a 3-frame model keeps lavapipe runs short; the window logic is the same as for 5
+
+
+def window(log, target, frames=FRAMES):
+    """The frames feeding `target`: history clamped to the first frame, then the next frame."""
+    return [log[max(0, i)] for i in range(target - frames + 2, target + 2)]
+
+
+def predict(engine, frames):
+    return engine.predict(points=[f["points"] for f in frames], poses=[f["pose"] for f in frames],
+                          ground=[f["ground"] for f in frames], timestamps=[f["timestamp"] for f in frames])
+
+
+def cli_flow(cli, scene, out, backend):
+    subprocess.run([cli, "infer", "--untrained", "--num-frames", str(FRAMES), "--seed", "1", "--backend", backend,
+                    "--input", scene, "--output", out, "--frames", "0:2"], check=True, capture_output=True)
+    return out
+
+
+def test_module_basics():
+    assert flow4d.__version__.count(".") == 2
+    info = flow4d.Model.untrained(frames=FRAMES).info
+    assert info["frames"] == FRAMES and info["grid"][3] == FRAMES and info["convs"] > 0
+    assert info["parameters"] > 4_000_000 and info["untrained"]
+
+
+@pytest.mark.parametrize("backend", ["cpu", "vulkan"])
+def test_predict_equals_cli_bitwise(backend, cli, scene, tmp_path, request):
+    if backend == "vulkan":
+        request.getfixturevalue("vulkan_available")
+    out = cli_flow(cli, scene, str(tmp_path / "cli.h5"), backend)
+    log = flow4d.OpenSceneFlowLog(scene)
+    engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES, seed=1), backend=backend)
+    for target in (0, 1):  # target 0 has its history clamped to frame 0
+        got = predict(engine, window(log, target))
+        flow, dynamic = flow4d.read_flow(out, log.timestamps[target])
+        assert got["timestamp"] == log.timestamps[target]
+        assert got["flow"].dtype == np.float32 and got["flow"].shape == (len(log[target]["points"]), 3)
+        assert np.array_equal(got["flow"], flow), f"target {target}: Python and CLI flow differ"
+        assert np.array_equal(got["is_dynamic"], dynamic)
+
+
+def test_predict_log_equals_cli(cli, scene, tmp_path):
+    out = cli_flow(cli, scene, str(tmp_path / "cli.h5"), "cpu")
+    engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES, seed=1), backend="cpu")
+    mine = str(tmp_path / "py.h5")
+    summary = engine.predict_log(scene, mine, first=0, last=2)
+    assert summary["frames"] == 2
+    for ts in flow4d.OpenSceneFlowLog(scene).timestamps[:2]:
+        assert np.array_equal(flow4d.read_flow(mine, ts)[0], flow4d.read_flow(out, ts)[0])
+    with pytest.raises(flow4d.Error, match="exists"):
+        engine.predict_log(scene, mine, first=0, last=1)  # an existing output is kept without force
+    m = flow4d.evaluate(mine, scene)
+    assert m["frames"] == 2 and np.isfinite(m["frame_mean"]["three_way"])
+
+
+def test_callers_arrays_are_not_modified(scene):
+    frames = window(flow4d.OpenSceneFlowLog(scene), 1)
+    before = [(f["points"].copy(), f["pose"].copy(), f["ground"].copy()) for f in frames]
+    predict(flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu"), frames)
+    for f, (p, q, g) in zip(frames, before):
+        assert np.array_equal(f["points"], p) and np.array_equal(f["pose"], q) and np.array_equal(f["ground"], g)
+
+
+def test_gil_is_released_while_predicting(scene):
+    frames = window(flow4d.OpenSceneFlowLog(scene), 1)
+    engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu")
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (predict(engine, frames), done.set()))
+    ticks = 0
+    start = time.monotonic()
+    worker.start()
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    worker.join()
+    elapsed = time.monotonic() - start
+    # A predict that held the GIL would stop this loop for its whole duration.
+    assert elapsed < 0.05 or ticks > 0.2 * elapsed / 0.001, f"{ticks} ticks in {elapsed:.2f} s"
+
+
+def test_bad_input_raises_clearly(scene, tmp_path):
+    frames = window(flow4d.OpenSceneFlowLog(scene), 1)
+    engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu")
+    pts = [f["points"] for f in frames]
+    poses = [f["pose"] for f in frames]
+
+    def with_points(i, a):
+        p = list(pts)
+        p[i] = a
+        return p
+
+    with pytest.raises(TypeError, match=r"points\[0\] must be float32, got float64"):
+        engine.predict(points=with_points(0, pts[0].astype(np.float64)), poses=poses)
+    with pytest.raises(ValueError, match=r"points\[1\] must have shape \(N, 3\)"):
+        engine.predict(points=with_points(1, pts[1][:, :2].copy()), poses=poses)
+    nan = pts[2].copy()
+    nan[5, 1] = np.nan
+    with pytest.raises(ValueError, match=r"points\[2\] has a non-finite value at point 5"):
+        engine.predict(points=with_points(2, nan), poses=poses)
+    with pytest.raises(ValueError, match=r"poses\[0\] must have shape \(4, 4\)"):
+        engine.predict(points=pts, poses=[np.eye(3)] + poses[1:])
+    with pytest.raises(ValueError, match="non-finite"):
+        engine.predict(points=pts, poses=[np.full((4, 4), np.inf)] + poses[1:])
+    with pytest.raises(ValueError, match=r"ground\[0\] must have shape"):
+        engine.predict(points=pts, poses=poses, ground=[np.zeros(3, bool), None, None])
+    with pytest.raises(TypeError, match="numpy array"):
+        engine.predict(points=[pts[0].tolist()] + pts[1:], poses=poses)
+    with pytest.raises(TypeError, match="list with one array per frame"):
+        engine.predict(points=pts[0], poses=poses)
+    with pytest.raises(flow4d.Error, match=f"windows of {FRAMES} frames, got 2"):
+        engine.predict(points=pts[:2], poses=poses[:2])
+    with pytest.raises(flow4d.Error, match="unknown backend"):
+        flow4d.Engine(flow4d.Model.untrained(), backend="cuda")
+    with pytest.raises(flow4d.Error, match="cannot open weights file"):
+        flow4d.Model(str(tmp_path / "missing.safetensors"))
+    garbage = tmp_path / "garbage.safetensors"
+    garbage.write_bytes(b"\x10\x00\x00\x00\x00\x00\x00\x00not json at all!")
+    with pytest.raises(flow4d.Error, match="garbage.safetensors"):
+        flow4d.Model(str(garbage))
+    with pytest.raises(flow4d.Error):
+        flow4d.OpenSceneFlowLog(str(tmp_path / "missing.h5"))
