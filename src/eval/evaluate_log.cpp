@@ -1,7 +1,7 @@
 #include "eval/evaluate_log.h"
 
 #include "flow4d/error.h"
-#include "host_ref/flow4d_cpu.h"
+#include "model/window_input.h"
 
 namespace flow4d::eval {
 
