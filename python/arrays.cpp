@@ -22,14 +22,14 @@ py::array as_array(const py::handle& obj, const std::string& what) {
 
 }  // namespace
 
-py::array_t<float> points_array(const py::handle& obj, const std::string& what) {
+py::array_t<float> points_array(const py::handle& obj, const std::string& what, bool allow_nonfinite) {
   const py::array a = as_array(obj, what);
   if (!a.dtype().is(py::dtype::of<float>()))
     throw py::type_error(what + " must be float32, got " + dtype_name(a) + " (use .astype(numpy.float32))");
   if (a.ndim() != 2 || a.shape(1) != 3) throw py::value_error(what + " must have shape (N, 3), got " + shape_of(a));
   auto c = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(a);  // a view when already contiguous
   const float* p = c.data();
-  for (py::ssize_t i = 0; i < c.size(); ++i)
+  for (py::ssize_t i = 0; i < c.size() && !allow_nonfinite; ++i)
     if (!std::isfinite(p[i]))
       throw py::value_error(what + " has a non-finite value at point " + std::to_string(i / 3) + " (NaN or Inf); drop or fix such points");
   return c;

@@ -15,8 +15,9 @@ namespace flow4d::python {
 
 namespace py = pybind11;
 
-// A float32 (N, 3) C-contiguous array with finite values; `what` names it in messages ("points[2]").
-py::array_t<float> points_array(const py::handle& obj, const std::string& what);
+// A float32 (N, 3) C-contiguous array (with finite values unless `allow_nonfinite`); `what` names it in
+// messages ("points[2]").
+py::array_t<float> points_array(const py::handle& obj, const std::string& what, bool allow_nonfinite = false);
 // A (4, 4) float32 or float64 pose with finite values, row-major.
 std::array<float, 16> pose_array(const py::handle& obj, const std::string& what);
 // A bool or uint8 (N,) mask as uint8 (a copy: numpy's bool is one byte of 0/1, uint8 passes as is).

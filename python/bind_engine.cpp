@@ -113,18 +113,27 @@ void bind_engine(py::module_& m) {
           "Scene flow of the window's second to last frame: dict with flow (N, 3) float32, is_dynamic (N,) bool, ...")
       .def(
           "predict_log",
-          [](Engine& e, const std::string& input, const std::string& output, bool force, size_t first, size_t last) {
+          [](Engine& e, const std::string& input, const std::string& output, bool force, size_t first, size_t last,
+             const py::object& progress) {
             OpenSceneFlowLog log(input);
             FlowFileSink sink(output, force, input);
+            ProgressFn report;
+            if (!progress.is_none())
+              report = [&progress](size_t done, size_t total, const Prediction& p) {
+                py::gil_scoped_acquire acquire;  // an exception it raises ends the run, uncommitted
+                progress(done, total, p.timestamp);
+              };
             LogSummary summary;
             {
               py::gil_scoped_release release;
-              summary = predict_log(e, log, sink, {first, last});
+              summary = predict_log(e, log, sink, {first, last}, report);
             }
             return summary_dict(summary);
           },
           py::arg("input"), py::arg("output"), py::kw_only(), py::arg("force") = false, py::arg("first") = 0,
-          py::arg("last") = SIZE_MAX, "Every frame of an OpenSceneFlow .h5 log into a flow file, as `flow4d infer` writes it.")
+          py::arg("last") = SIZE_MAX, py::arg("progress") = py::none(),
+          "Every frame of an OpenSceneFlow .h5 log into a flow file, as `flow4d infer` writes it; "
+          "progress(done, total, timestamp) is called after each frame.")
       .def_property_readonly("device", &Engine::device_name)
       .def_property_readonly("model_info", [](const Engine& e) { return info_dict(e.model_info()); })
       .def("profile_table", &Engine::profile_table)

@@ -54,6 +54,44 @@ py::dict metrics_dict(const MetricsReport& r) {
   return d;
 }
 
+// The arrays of one frame to score, checked, kept alive while the metrics read them.
+struct EvalArrays {
+  py::array_t<float> points, flow, gt_flow, pose_flow;
+  py::array_t<uint8_t> valid, category, mask;
+  EvalFrame frame() const {
+    return {{points.data(), size_t(points.size())},     {flow.data(), size_t(flow.size())},
+            {gt_flow.data(), size_t(gt_flow.size())},   {pose_flow.data(), size_t(pose_flow.size())},
+            {valid.data(), size_t(valid.size())},       {category.data(), size_t(category.size())},
+            {mask.data(), size_t(mask.size())}};
+  }
+};
+
+EvalArrays eval_arrays(const py::handle& obj, size_t index) {
+  if (!py::isinstance<py::dict>(obj)) throw py::type_error("frames[" + std::to_string(index) + "] must be a dict");
+  const auto d = py::reinterpret_borrow<py::dict>(obj);
+  const std::string at = "frames[" + std::to_string(index) + "]";
+  auto get = [&](const char* key) -> py::handle {
+    if (!d.contains(key)) throw py::value_error(at + " has no '" + key + "'");
+    return d[key];
+  };
+  EvalArrays a;
+  a.points = points_array(get("points"), at + "['points']");
+  const size_t n = size_t(a.points.shape(0));
+  auto rows = [&](const char* key, bool allow_nonfinite) {
+    py::array_t<float> v = points_array(get(key), at + "['" + key + "']", allow_nonfinite);
+    if (size_t(v.shape(0)) != n) throw py::value_error(at + "['" + key + "'] has " + std::to_string(v.shape(0)) + " rows, points " + std::to_string(n));
+    return v;
+  };
+  a.flow = rows("flow", false);  // a NaN prediction is refused, not scored as perfect
+  a.gt_flow = rows("gt_flow", true);
+  a.pose_flow = rows("pose_flow", false);
+  a.valid = mask_array(get("flow_is_valid"), n, at + "['flow_is_valid']");
+  a.category = mask_array(get("flow_category_indices"), n, at + "['flow_category_indices']");
+  if (d.contains("mask") && !d["mask"].is_none()) a.mask = mask_array(d["mask"], n, at + "['mask']");
+  else a.mask = py::array_t<uint8_t>(0);
+  return a;
+}
+
 }  // namespace
 
 void bind_tools(py::module_& m) {
@@ -93,6 +131,27 @@ void bind_tools(py::module_& m) {
     }
     return metrics_dict(r);
   }, py::arg("prediction"), py::arg("ground_truth"), "The AV2 metrics of a flow file against a log's ground truth.");
+
+  m.def("evaluate_frames", [](const py::list& frames) {
+    std::vector<EvalArrays> arrays;
+    for (size_t i = 0; i < frames.size(); ++i) arrays.push_back(eval_arrays(frames[i], i));
+    std::vector<EvalFrame> views;
+    for (const auto& a : arrays) views.push_back(a.frame());
+    MetricsReport r;
+    {
+      py::gil_scoped_release release;
+      r = evaluate_frames(views);
+    }
+    return metrics_dict(r);
+  }, py::arg("frames"),
+  "The AV2 metrics over frames in memory: each a dict of points, flow, gt_flow, pose_flow (N, 3) float32, "
+  "flow_is_valid, flow_category_indices (N,) and optionally mask (N,) of the points to score.");
+
+  m.def("pose_flow", [](const py::handle& points, const py::handle& pose, const py::handle& next_pose) {
+    const py::array_t<float> p = points_array(points, "points");
+    const auto a = pose_array(pose, "pose"), b = pose_array(next_pose, "next_pose");
+    return flow_array(flow4d::pose_flow({p.data(), size_t(p.size())}, a, b));
+  }, py::arg("points"), py::arg("pose"), py::arg("next_pose"), "Ego-motion flow T p - p of every point.");
 }
 
 }  // namespace flow4d::python

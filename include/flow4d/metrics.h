@@ -3,7 +3,10 @@
 // Bucketed Normalized EPE, over a flow file scored against a log's ground truth. Part of flow4d::tools.
 #include <array>
 #include <cstddef>
+#include <cstdint>
+#include <span>
 #include <string>
+#include <vector>
 
 namespace flow4d {
 
@@ -25,6 +28,21 @@ struct MetricsReport {
   std::string table;  // the text `flow4d eval` prints
   std::string json;   // what `flow4d eval --json` writes
 };
+
+// One frame's arrays, N points (3 floats per point where a vector), as the caller holds them.
+struct EvalFrame {
+  std::span<const float> points, flow, gt_flow, pose_flow;  // predicted flow, ground-truth flow, ego-motion flow
+  std::span<const uint8_t> flow_is_valid;                  // N
+  std::span<const uint8_t> flow_category_indices;          // N: 0 background, 1..30 AV2 classes
+  std::span<const uint8_t> mask;                           // N points to score (non-ground, eval_mask); empty: all
+};
+// The same metrics over frames in memory. Throws flow4d::Error when a frame's arrays disagree on N.
+MetricsReport evaluate_frames(std::span<const EvalFrame> frames);
+
+// T p - p for every point: the flow of a static world seen from a vehicle moving from `pose` to
+// `next_pose` (ego -> world, row-major 4x4), as the engine computes it for ground and out-of-range points.
+std::vector<float> pose_flow(std::span<const float> points, const std::array<float, 16>& pose,
+                             const std::array<float, 16>& next_pose);
 
 // Every frame of the flow file `prediction` that the log `ground_truth` has ground truth for. Throws
 // flow4d::Error when none match or a file cannot be read.

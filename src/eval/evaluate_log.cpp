@@ -5,14 +5,19 @@
 
 namespace flow4d::eval {
 
-std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next) {
-  const ref::Transform T = model::relative_transform(frame.pose, next.pose);
-  std::vector<float> out(frame.lidar.size());
-  for (size_t i = 0; i < frame.points(); ++i) {
-    const auto p = ref::warp_point(T, frame.lidar[3 * i], frame.lidar[3 * i + 1], frame.lidar[3 * i + 2]);
-    for (int a = 0; a < 3; ++a) out[3 * i + a] = p[a] - frame.lidar[3 * i + a];
+std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose, const std::array<float, 16>& next_pose) {
+  if (xyz.size() % 3) throw Error("pose flow: points must be N x 3 floats");
+  const ref::Transform T = model::relative_transform(pose, next_pose);
+  std::vector<float> out(xyz.size());
+  for (size_t i = 0; i < xyz.size() / 3; ++i) {
+    const auto p = ref::warp_point(T, xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
+    for (int a = 0; a < 3; ++a) out[3 * i + a] = p[a] - xyz[3 * i + a];
   }
   return out;
+}
+
+std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next) {
+  return pose_flow(frame.lidar, frame.pose, next.pose);
 }
 
 Report evaluate(const std::string& pred_path, const std::string& gt_path) {

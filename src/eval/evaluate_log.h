@@ -1,5 +1,7 @@
 #pragma once
 // Scoring a flow file against a log's ground truth, frame by frame.
+#include <array>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -8,7 +10,8 @@
 
 namespace flow4d::eval {
 
-// Pose flow T p - p of frame `index` towards `index + 1` (the same transform the model warps with).
+// Pose flow T p - p of a frame's points towards the next frame (the same transform the model warps with).
+std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose, const std::array<float, 16>& next_pose);
 std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next);
 
 // Every frame of `pred_path` that the log has ground truth for. Throws when none match.

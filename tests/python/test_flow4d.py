@@ -16,6 +16,10 @@ def window(log, target, frames=FRAMES):
     return [log[max(0, i)] for i in range(target - frames + 2, target + 2)]
 
 
+def log_timestamps(path):
+    return flow4d.OpenSceneFlowLog(path).timestamps
+
+
 def predict(engine, frames):
     return engine.predict(points=[f["points"] for f in frames], poses=[f["pose"] for f in frames],
                           ground=[f["ground"] for f in frames], timestamps=[f["timestamp"] for f in frames])
@@ -54,8 +58,10 @@ def test_predict_log_equals_cli(cli, scene, tmp_path):
     out = cli_flow(cli, scene, str(tmp_path / "cli.h5"), "cpu")
     engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES, seed=1), backend="cpu")
     mine = str(tmp_path / "py.h5")
-    summary = engine.predict_log(scene, mine, first=0, last=2)
+    seen = []
+    summary = engine.predict_log(scene, mine, first=0, last=2, progress=lambda d, t, ts: seen.append((d, t, ts)))
     assert summary["frames"] == 2
+    assert seen == [(1, 2, log_timestamps(scene)[0]), (2, 2, log_timestamps(scene)[1])]
     for ts in flow4d.OpenSceneFlowLog(scene).timestamps[:2]:
         assert np.array_equal(flow4d.read_flow(mine, ts)[0], flow4d.read_flow(out, ts)[0])
     with pytest.raises(flow4d.Error, match="exists"):
@@ -130,3 +136,26 @@ def test_bad_input_raises_clearly(scene, tmp_path):
         flow4d.Model(str(garbage))
     with pytest.raises(flow4d.Error):
         flow4d.OpenSceneFlowLog(str(tmp_path / "missing.h5"))
+
+
+def test_evaluate_frames_equals_evaluate_on_files(cli, scene, tmp_path):
+    out = cli_flow(cli, scene, str(tmp_path / "cli.h5"), "cpu")
+    log = flow4d.OpenSceneFlowLog(scene)
+    frames = []
+    for i in range(2):
+        f, nxt, truth = log[i], log[i + 1], log.truth(i)
+        mask = ~f["ground"] & (truth["eval_mask"] if len(truth["eval_mask"]) else True)
+        frames.append(dict(points=f["points"], flow=flow4d.read_flow(out, f["timestamp"])[0], gt_flow=truth["flow"],
+                           pose_flow=flow4d.pose_flow(f["points"], f["pose"], nxt["pose"]),
+                           flow_is_valid=truth["flow_is_valid"], flow_category_indices=truth["flow_category_indices"],
+                           mask=mask))
+    mine, theirs = flow4d.evaluate_frames(frames), flow4d.evaluate(out, scene)
+    assert mine["frames"] == theirs["frames"] == 2
+    assert mine["frame_mean"] == theirs["frame_mean"] and mine["count_weighted"] == theirs["count_weighted"]
+    bad = dict(frames[0])
+    bad["flow"] = bad["flow"].copy()
+    bad["flow"][0, 0] = np.nan
+    with pytest.raises(ValueError, match=r"frames\[0\]\['flow'\] has a non-finite value"):
+        flow4d.evaluate_frames([bad])
+    with pytest.raises(ValueError, match="has 3 rows"):
+        flow4d.evaluate_frames([dict(frames[0], gt_flow=frames[0]["gt_flow"][:3].copy())])
