@@ -61,7 +61,13 @@ set_target_properties(flow4d PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${P
 add_library(flow4d_tools SHARED
   api/opensceneflow.cpp
   api/metrics.cpp
+  api/sweeps.cpp
   io/h5log.cpp
+  io/lzf.cpp
+  io/point_cloud.cpp
+  io/pcd.cpp
+  io/ply.cpp
+  io/poses.cpp
   io/output_path.cpp
   io/png.cpp
   check/device_check.cpp

@@ -13,6 +13,8 @@ add_executable(flow4d_tests
   model_bruteforce_test.cpp
   model_test.cpp
   api_test.cpp
+  point_cloud_files_test.cpp
+  sweep_directory_test.cpp
   slot_plan_test.cpp
   device_check_test.cpp
   eval_test.cpp

@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include "api/model_data.h"
 #include "flow4d/error.h"
@@ -59,6 +60,26 @@ std::vector<model::LogFrame> model_frames(std::span<const FrameView> window, con
     out.push_back({v.points, v.ground, v.pose});
   }
   return out;
+}
+
+// Most points outside the range usually means the points are in another frame than the weights expect
+// (sensor against vehicle frame): the prediction would be ego motion for nearly everything.
+std::optional<std::string> range_warning(const FrameView& pc0, const ModelInfo& m) {
+  size_t inside = 0, considered = 0;
+  for (size_t i = 0; i < pc0.size(); ++i) {
+    if (!pc0.ground.empty() && pc0.ground[i]) continue;
+    ++considered;
+    bool in = true;
+    for (int a = 0; a < 3; ++a) in = in && pc0.points[3 * i + a] >= m.range_min[a] && pc0.points[3 * i + a] < m.range_max[a];
+    inside += in;
+  }
+  if (considered == 0 || 2 * inside >= considered) return std::nullopt;
+  char text[400];
+  std::snprintf(text, sizeof text,
+                "only %.1f%% of frame %s's non-ground points lie inside the model's range (z %.1f .. %.1f m): are the points "
+                "in the frame the weights expect (sensor or vehicle; see --extrinsic / --z-offset)?",
+                100.0 * double(inside) / double(considered), pc0.timestamp.c_str(), m.range_min[2], m.range_max[2]);
+  return std::string(text);
 }
 
 }  // namespace
@@ -142,6 +163,8 @@ Prediction Engine::predict(std::span<const FrameView> window) {
   p.sites = out.sites;
   if (m.options.backend != Backend::PoseFlow && out.sites == 0)
     p.warnings.push_back("no point of frame " + pc0.timestamp + "'s window is inside the model's range; flow is ego motion only");
+  else if (m.options.backend != Backend::PoseFlow)
+    if (auto w = range_warning(pc0, m.model.info())) p.warnings.push_back(*w);
   model::SceneFlow flow = model::compose_flow(pc0.points, in, out);
   p.flow = std::move(flow.flow);
   p.is_dynamic = std::move(flow.is_dynamic);

@@ -3,9 +3,11 @@
 #include <CLI/CLI.hpp>
 
 #include <functional>
+#include <memory>
 #include <string>
 
 #include "flow4d/engine.h"
+#include "flow4d/log.h"
 
 namespace flow4d::cli {
 
@@ -33,7 +35,12 @@ struct InferOptions {
   Backend backend = Backend::Vulkan;
   double check_tolerance = 1e-4;
   size_t max_points = 2000000;
+  // A directory of sweeps instead of an .h5 log (flow4d/sweeps.h).
+  std::string poses, pose_format = "kitti", calib, match = "order", ground = "file", extrinsic;
+  double match_tolerance = 0.02, z_offset = 0;
 };
+// The frames `--input` names: an OpenSceneFlow .h5 log, or a directory of sweeps with --poses.
+std::unique_ptr<FrameSource> open_frames(const InferOptions& options);
 // The body of `flow4d infer`, shared with `flow4d demo`.
 int run_infer(const InferOptions& options, const GlobalOptions& global);
 

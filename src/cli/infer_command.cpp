@@ -3,12 +3,14 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <sstream>
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
 #include "flow4d/engine.h"
 #include "flow4d/log.h"
 #include "flow4d/opensceneflow.h"
+#include "flow4d/sweeps.h"
 #include "io/output_path.h"
 
 namespace flow4d::cli {
@@ -85,12 +87,37 @@ void print_check(const Prediction& p, bool first) {
 
 }  // namespace
 
+std::unique_ptr<FrameSource> open_frames(const InferOptions& o) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(o.input, ec)) {
+    if (!o.poses.empty()) throw Error("--poses is for a directory of sweeps; '" + o.input + "' is a file (an .h5 log carries its poses)");
+    return std::make_unique<OpenSceneFlowLog>(o.input);
+  }
+  SweepOptions s;
+  s.poses = o.poses;
+  s.pose_format = pose_format_from_string(o.pose_format);
+  s.calib = o.calib;
+  s.match = o.match == "timestamp" ? PoseMatch::ByTimestamp : PoseMatch::ByOrder;
+  s.match_tolerance_s = o.match_tolerance;
+  s.ground = o.ground == "none" ? GroundSource::None : GroundSource::File;
+  if (!o.extrinsic.empty()) {
+    std::istringstream in(o.extrinsic);
+    for (float& v : s.extrinsic)
+      if (!(in >> v)) throw Error("--extrinsic needs 16 numbers (a row-major 4x4), got '" + o.extrinsic + "'");
+    std::string rest;
+    if (in >> rest) throw Error("--extrinsic needs 16 numbers, got more: '" + o.extrinsic + "'");
+  }
+  if (o.z_offset != 0) s.extrinsic[11] += float(o.z_offset);
+  return std::make_unique<SweepDirectory>(o.input, s);
+}
+
 int run_infer(const InferOptions& o, const GlobalOptions& global) {
   const Model model = model_for(o);
-  OpenSceneFlowLog log(o.input);
+  const std::unique_ptr<FrameSource> source = open_frames(o);
+  FrameSource& log = *source;
   const auto [first, last] = parse_range(o.frames, log.size() < 2 ? 1 : log.size() - 1);
   std::string out_path = o.output;
-  if (out_path.empty()) out_path = std::filesystem::path(o.input).stem().string() + "_flow4d.h5";
+  if (out_path.empty()) out_path = std::filesystem::path(o.input).lexically_normal().filename().replace_extension().string() + "_flow4d.h5";
   if (!o.trace.empty()) io::check_output_path(o.trace, o.force, {o.input, out_path});
   FlowFileSink sink(out_path, o.force, o.input);
 
@@ -134,7 +161,18 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--baseline", o.baseline, "'pose': write ego-motion flow only (no weights, no model)");
   sub->add_flag("--untrained", o.untrained, "use deterministic pseudo-random weights instead (no meaningful flow)");
   sub->add_option("--seed", o.seed, "seed of --untrained weights")->capture_default_str();
-  sub->add_option("--input", o.input, "OpenSceneFlow .h5 log")->required();
+  sub->add_option("--input", o.input, "OpenSceneFlow .h5 log, or a directory of .bin/.pcd/.ply sweeps (with --poses)")->required();
+  sub->add_option("--poses", o.poses, "sweep directories: the trajectory file");
+  sub->add_option("--pose-format", o.pose_format, "kitti (poses.txt, 3x4 per line) or tum (t tx ty tz qx qy qz qw)")
+      ->check(CLI::IsMember({"kitti", "tum"}))->capture_default_str();
+  sub->add_option("--calib", o.calib, "KITTI calib.txt whose Tr takes LiDAR points to the camera (kitti poses)");
+  sub->add_option("--match", o.match, "sweeps to poses: order, or timestamp (file names are times)")
+      ->check(CLI::IsMember({"order", "timestamp"}))->capture_default_str();
+  sub->add_option("--match-tolerance", o.match_tolerance, "--match timestamp: the largest time difference, s")->capture_default_str();
+  sub->add_option("--ground", o.ground, "sweep directories: file (a 'ground' field of each sweep) or none (no ground mask)")
+      ->check(CLI::IsMember({"file", "none"}))->capture_default_str();
+  sub->add_option("--extrinsic", o.extrinsic, "sensor -> vehicle transform: 16 numbers, row-major 4x4");
+  sub->add_option("--z-offset", o.z_offset, "sensor height above the vehicle frame's origin, m (a translation along z)");
   sub->add_option("--output", o.output, "output .h5 (default: <input name>_flow4d.h5 here)");
   sub->add_option("--frames", o.frames, "target frames a:b (indices into the log, b exclusive; default all with a successor)");
   sub->add_option("--num-frames", o.num_frames, "frames the model takes (must match the weights)");

@@ -1,0 +1,19 @@
+#pragma once
+// LZF, the compression of PCD's `binary_compressed` data: a stream of literal runs (control byte < 32:
+// that many plus one bytes follow) and back references (length in the top 3 bits, extended by a byte when
+// they are all set; offset in the low 5 bits and the next byte).
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace flow4d::io {
+
+// Decompresses `in` into exactly `size` bytes. Throws flow4d::Error on a truncated or inconsistent stream
+// (a reference before the start, output longer or shorter than `size`).
+std::vector<uint8_t> lzf_decompress(std::span<const uint8_t> in, size_t size);
+
+// A valid LZF stream for `in` (greedy matching through a small hash table): for writing test files and
+// converted sweeps.
+std::vector<uint8_t> lzf_compress(std::span<const uint8_t> in);
+
+}  // namespace flow4d::io
