@@ -6,6 +6,7 @@
 #include "arrays.h"
 #include "flow4d/metrics.h"
 #include "flow4d/opensceneflow.h"
+#include "flow4d/sweeps.h"
 
 namespace flow4d::python {
 
@@ -117,6 +118,46 @@ void bind_tools(py::module_& m) {
         if (i >= log.size()) throw py::index_error("frame index out of range");
         return truth_dict(log.read_truth(i));
       }, py::arg("index"), "Ground truth of frame `index` (empty arrays where the log has none).");
+
+  py::class_<SweepDirectory>(m, "SweepDirectory",
+                             "A directory of .bin/.pcd/.ply sweeps with a KITTI or TUM trajectory, read like OpenSceneFlowLog.")
+      .def(py::init([](const std::string& dir, const std::string& poses, const std::string& pose_format, const std::string& calib,
+                       const std::string& match, double tolerance, const py::object& extrinsic, const std::string& ground) {
+             SweepOptions o;
+             o.poses = poses;
+             o.pose_format = pose_format_from_string(pose_format);
+             o.calib = calib;
+             if (match != "order" && match != "timestamp") throw py::value_error("match must be 'order' or 'timestamp'");
+             o.match = match == "timestamp" ? PoseMatch::ByTimestamp : PoseMatch::ByOrder;
+             o.match_tolerance_s = tolerance;
+             if (!extrinsic.is_none()) o.extrinsic = pose_array(extrinsic, "extrinsic");
+             if (ground != "file" && ground != "none") throw py::value_error("ground must be 'file' or 'none'");
+             o.ground = ground == "none" ? GroundSource::None : GroundSource::File;
+             return std::make_unique<SweepDirectory>(dir, o);
+           }),
+           py::arg("dir"), py::kw_only(), py::arg("poses"), py::arg("pose_format") = "kitti", py::arg("calib") = "",
+           py::arg("match") = "order", py::arg("match_tolerance") = 0.02, py::arg("extrinsic") = py::none(),
+           py::arg("ground") = "file")
+      .def("__len__", &SweepDirectory::size)
+      .def_property_readonly("timestamps", [](const SweepDirectory& d) {
+        std::vector<std::string> t;
+        for (size_t i = 0; i < d.size(); ++i) t.push_back(d.timestamp(i));
+        return t;
+      })
+      .def("file", &SweepDirectory::file, py::arg("index"))
+      .def("__getitem__", [](SweepDirectory& d, py::ssize_t i) {
+        if (i < 0) i += py::ssize_t(d.size());
+        if (i < 0 || size_t(i) >= d.size()) throw py::index_error("sweep index out of range");
+        Frame f;
+        {
+          py::gil_scoped_release release;
+          f = d.read(size_t(i));
+        }
+        return frame_dict(f);
+      });
+
+  m.def("read_sweep", [](const std::string& path) { return frame_dict(read_sweep_file(path)); }, py::arg("path"),
+        "One .bin/.pcd/.ply sweep: points (N, 3) float32 and its ground field, if any.");
 
   m.def("read_flow", [](const std::string& path, const std::string& timestamp) {
     const FlowFrame f = read_flow_frame(path, timestamp);

@@ -159,3 +159,33 @@ def test_evaluate_frames_equals_evaluate_on_files(cli, scene, tmp_path):
         flow4d.evaluate_frames([bad])
     with pytest.raises(ValueError, match="has 3 rows"):
         flow4d.evaluate_frames([dict(frames[0], gt_flow=frames[0]["gt_flow"][:3].copy())])
+
+
+def test_sweep_directory_reads_like_the_log(tmp_path, scene):
+    import os
+    import struct
+
+    log = flow4d.OpenSceneFlowLog(scene)
+    sweeps = tmp_path / "sweeps"
+    sweeps.mkdir()
+    with open(tmp_path / "poses.txt", "w") as poses:
+        for i in range(len(log)):
+            f = log[i]
+            with open(sweeps / f"{i:06d}.bin", "wb") as out:  # KITTI .bin: x y z intensity
+                for p in f["points"]:
+                    out.write(struct.pack("<4f", *p, 0.0))
+            poses.write(" ".join(repr(float(v)) for v in f["pose"][:3].reshape(-1)) + "\n")
+    d = flow4d.SweepDirectory(str(sweeps), poses=str(tmp_path / "poses.txt"), ground="none")
+    assert len(d) == len(log) and d.timestamps[0] == "000000"
+    for i in range(len(log)):
+        assert np.array_equal(d[i]["points"], log[i]["points"])
+        assert np.array_equal(d[i]["pose"], log[i]["pose"])
+        assert d[i]["ground"] is None
+    assert np.array_equal(flow4d.read_sweep(d.file(1))["points"], log[1]["points"])
+    with pytest.raises(flow4d.Error, match="has no 'ground' field"):
+        flow4d.SweepDirectory(str(sweeps), poses=str(tmp_path / "poses.txt"))[0]
+    with pytest.raises(ValueError, match="match must be"):
+        flow4d.SweepDirectory(str(sweeps), poses=str(tmp_path / "poses.txt"), match="nearest")
+    os.remove(sweeps / "000000.bin")
+    with pytest.raises(flow4d.Error, match="poses for"):
+        flow4d.SweepDirectory(str(sweeps), poses=str(tmp_path / "poses.txt"), ground="none")
