@@ -10,6 +10,7 @@ add_library(flow4d_host_ref OBJECT
   kernel_map.cpp
   sparse_conv.cpp
   point_features.cpp
+  ground_segmentation.cpp
   flow4d_cpu.cpp
 )
 target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)

@@ -92,6 +92,7 @@ py::dict prediction_dict(const Prediction& p) {
   for (const auto& s : p.stages) stages[py::str(s.stage)] = s.ms;
   d["stages"] = stages;
   d["warnings"] = p.warnings;
+  d["ground"] = p.ground.empty() ? py::object(py::none()) : py::object(bool_array(p.ground));
   if (p.check) {
     py::dict c;
     c["flow_max_abs"] = p.check->flow_max_abs;

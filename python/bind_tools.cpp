@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "arrays.h"
+#include "flow4d/ground.h"
 #include "flow4d/metrics.h"
 #include "flow4d/opensceneflow.h"
 #include "flow4d/sweeps.h"
@@ -155,6 +156,31 @@ void bind_tools(py::module_& m) {
         }
         return frame_dict(f);
       });
+
+  m.def("segment_ground", [](const py::handle& points, const py::kwargs& kw) {
+    const py::array_t<float> p = points_array(points, "points");
+    GroundParams g;
+    for (const auto& [key, value] : kw) {
+      const std::string k = py::str(key);
+      if (k == "segments") g.segments = value.cast<uint32_t>();
+      else if (k == "bin_size") g.bin_size = value.cast<float>();
+      else if (k == "max_range") g.max_range = value.cast<float>();
+      else if (k == "ground_z") g.ground_z = value.cast<float>();
+      else if (k == "max_start_offset") g.max_start_offset = value.cast<float>();
+      else if (k == "max_slope") g.max_slope = value.cast<float>();
+      else if (k == "max_fit_error") g.max_fit_error = value.cast<float>();
+      else if (k == "max_step") g.max_step = value.cast<float>();
+      else if (k == "max_gap") g.max_gap = value.cast<float>();
+      else if (k == "threshold") g.threshold = value.cast<float>();
+      else throw py::type_error("segment_ground() got an unknown parameter '" + k + "'");
+    }
+    std::vector<uint8_t> mask;
+    {
+      py::gil_scoped_release release;
+      mask = segment_ground({p.data(), size_t(p.size())}, g);
+    }
+    return bool_array(mask);
+  }, py::arg("points"), "The ground mask of one sweep (line fits in polar bins); parameters as keywords (see flow4d/ground.h).");
 
   m.def("read_sweep", [](const std::string& path) { return frame_dict(read_sweep_file(path)); }, py::arg("path"),
         "One .bin/.pcd/.ply sweep: points (N, 3) float32 and its ground field, if any.");

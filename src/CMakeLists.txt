@@ -21,6 +21,7 @@ add_library(flow4d SHARED
   api/model.cpp
   api/engine.cpp
   api/predict_log.cpp
+  api/ground.cpp
   vk/check.cpp
   vk/instance.cpp
   vk/context.cpp
@@ -37,6 +38,7 @@ add_library(flow4d SHARED
   ops/kernel_map.cpp
   ops/sparse_conv.cpp
   ops/rows.cpp
+  ops/ground_segmentation.cpp
   sparse/site_set.cpp
   io/safetensors.cpp
   model/graph.cpp

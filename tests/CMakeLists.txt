@@ -15,6 +15,7 @@ add_executable(flow4d_tests
   api_test.cpp
   point_cloud_files_test.cpp
   sweep_directory_test.cpp
+  ground_segmentation_test.cpp
   slot_plan_test.cpp
   device_check_test.cpp
   eval_test.cpp

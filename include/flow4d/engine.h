@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "flow4d/frame.h"
+#include "flow4d/ground.h"
 #include "flow4d/model.h"
 
 namespace flow4d {
@@ -24,6 +25,13 @@ enum class Backend {
 const char* to_string(Backend backend);
 Backend backend_from_string(const std::string& name);
 
+// Which points are ground (ground points get the ego-motion flow and do not enter the network).
+enum class GroundMode {
+  Given,  // the frames' own masks (FrameView::ground; a frame without one has no ground points)
+  Auto,   // computed from each frame's points (flow4d/ground.h), on the engine's device; given masks are ignored
+  None,   // no ground: every point enters the network
+};
+
 struct EngineOptions {
   Backend backend = Backend::Vulkan;
   std::string device;             // Vulkan device index or name substring; empty: FLOW4D_DEVICE, else the best
@@ -32,10 +40,12 @@ struct EngineOptions {
   bool profile = false;           // time every stage (and, on Vulkan, every dispatch)
   bool validation = false;        // Khronos validation layer (also FLOW4D_VALIDATION=1)
   size_t max_points = 2000000;    // frames with more points are refused
+  GroundMode ground = GroundMode::Given;
+  GroundParams ground_params;     // for GroundMode::Auto
 };
 
 struct StageTime {
-  std::string stage;  // "warp", "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
+  std::string stage;  // "ground", "warp", "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
   double ms = 0;
 };
 
@@ -60,6 +70,7 @@ struct Prediction {
   std::vector<StageTime> stages;    // when EngineOptions::profile
   std::optional<CheckReport> check; // when EngineOptions::check
   std::vector<std::string> warnings;  // things the caller should know (non-finite points, empty range)
+  std::vector<uint8_t> ground;      // N: the ground mask pc0 was predicted with, when GroundMode::Auto
   size_t size() const { return is_dynamic.size(); }
 };
 

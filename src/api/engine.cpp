@@ -8,6 +8,8 @@
 #include "api/model_data.h"
 #include "flow4d/error.h"
 #include "host_ref/flow4d_cpu.h"
+#include "host_ref/ground_segmentation.h"
+#include "ops/ground_segmentation.h"
 #include "model/layer_check.h"
 #include "model/profile.h"
 #include "model/vulkan_network.h"
@@ -93,6 +95,8 @@ struct Engine::Impl {
 
   const model::Flow4DGraph& graph() const { return model.data().graph; }
   model::ModelOutput run(const model::ModelInput& in);
+  // GroundMode::Auto: every frame's mask, on the engine's device, timed as the "ground" stage.
+  std::vector<std::vector<uint8_t>> segment_ground(std::span<const FrameView> window);
   void check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0, Prediction& p);
 };
 
@@ -123,6 +127,17 @@ model::ModelOutput Engine::Impl::run(const model::ModelInput& in) {
   return out;
 }
 
+std::vector<std::vector<uint8_t>> Engine::Impl::segment_ground(std::span<const FrameView> window) {
+  std::vector<std::vector<uint8_t>> masks;
+  for (const FrameView& f : window) {
+    const auto t0 = std::chrono::steady_clock::now();
+    ops::GroundTimes t;
+    masks.push_back(ctx ? ops::segment_ground(*ctx, f.points, options.ground_params, &t) : ref::segment_ground(f.points, options.ground_params));
+    if (options.profile) profile.add_host(model::kStageGround, "ground segmentation", ctx ? t.gpu_ms + t.fit_ms : ms_since(t0));
+  }
+  return masks;
+}
+
 void Engine::Impl::check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0,
                          Prediction& p) {
   const model::ModelOutput ref_out = ref::run_flow4d_cpu(graph(), in, true);
@@ -149,7 +164,7 @@ Engine& Engine::operator=(Engine&&) noexcept = default;
 
 Prediction Engine::predict(std::span<const FrameView> window) {
   Impl& m = *impl_;
-  const std::vector<model::LogFrame> frames = model_frames(window, m.options, m.graph().config.num_frames());
+  std::vector<model::LogFrame> frames = model_frames(window, m.options, m.graph().config.num_frames());
   const FrameView& pc0 = window[window.size() - 2];
   Prediction p;
   p.timestamp = pc0.timestamp;
@@ -158,17 +173,23 @@ Prediction Engine::predict(std::span<const FrameView> window) {
   if (not_finite) p.warnings.push_back("frame " + pc0.timestamp + " has non-finite coordinates; those points get NaN flow");
 
   const size_t dispatches = m.profile.dispatches.size(), host = m.profile.host.size();
+  std::vector<std::vector<uint8_t>> masks;
+  if (m.options.ground == GroundMode::Auto) masks = m.segment_ground(window);
+  for (size_t f = 0; f < frames.size(); ++f)
+    frames[f].ground = m.options.ground == GroundMode::Auto ? std::span<const uint8_t>(masks[f])
+                       : m.options.ground == GroundMode::None ? std::span<const uint8_t>() : frames[f].ground;
   const model::ModelInput in = model::prepare_input(frames, m.graph().config);
   const model::ModelOutput out = m.run(in);
   p.sites = out.sites;
   if (m.options.backend != Backend::PoseFlow && out.sites == 0)
     p.warnings.push_back("no point of frame " + pc0.timestamp + "'s window is inside the model's range; flow is ego motion only");
   else if (m.options.backend != Backend::PoseFlow)
-    if (auto w = range_warning(pc0, m.model.info())) p.warnings.push_back(*w);
+    if (auto w = range_warning({pc0.points, pc0.pose, frames[frames.size() - 2].ground, pc0.timestamp}, m.model.info())) p.warnings.push_back(*w);
   model::SceneFlow flow = model::compose_flow(pc0.points, in, out);
   p.flow = std::move(flow.flow);
   p.is_dynamic = std::move(flow.is_dynamic);
   if (m.options.check && m.vulkan) m.check(in, out, pc0.points, p);
+  if (m.options.ground == GroundMode::Auto) p.ground = std::move(masks[masks.size() - 2]);
   if (m.options.profile) p.stages = stages_since(m.profile, dispatches, host);
   return p;
 }

@@ -13,6 +13,7 @@
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
 #include "model/weights.h"
+#include "ops/ground_segmentation.h"
 #include "ops/hash_table.h"
 #include "ops/rows.h"
 #include "ops/sparse_conv.h"
@@ -141,6 +142,16 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
       measure = pass ? "identical (warp and means bitwise)" : "warped points or voxel means differ in some bit";
     }
     results.push_back({"warp + voxelize", count(n_points, "points") + " -> " + count(cv.sites.size(), "sites"), measure, pass, gpu_ms(seq)});
+  }
+
+  {  // Ground segmentation of pc0 (generated logs are in the ego frame: the ground is z = 0).
+    ref::GroundParams gp;
+    gp.ground_z = 0;
+    const auto& pc0 = frames[frames.size() - 2].lidar;
+    ops::GroundTimes t;
+    const std::vector<uint8_t> gpu = ops::segment_ground(ctx, pc0, gp, &t), cpu = ref::segment_ground(pc0, gp);
+    const bool pass = gpu == cpu;
+    results.push_back({"ground segmentation", count(pc0.size() / 3, "points"), pass ? "identical labels" : "labels differ", pass, t.gpu_ms});
   }
 
   // The site set on the device, from the CPU's keys, so each later check depends on its op alone.

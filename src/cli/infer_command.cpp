@@ -99,7 +99,7 @@ std::unique_ptr<FrameSource> open_frames(const InferOptions& o) {
   s.calib = o.calib;
   s.match = o.match == "timestamp" ? PoseMatch::ByTimestamp : PoseMatch::ByOrder;
   s.match_tolerance_s = o.match_tolerance;
-  s.ground = o.ground == "none" ? GroundSource::None : GroundSource::File;
+  s.ground = o.ground == "file" ? GroundSource::File : GroundSource::None;  // auto: computed by the engine
   if (!o.extrinsic.empty()) {
     std::istringstream in(o.extrinsic);
     for (float& v : s.extrinsic)
@@ -125,7 +125,9 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   if (o.check && o.backend == Backend::Cpu)
     std::fprintf(stderr, "flow4d: warning: --check compares Vulkan against the CPU; with --backend cpu there is nothing to compare\n");
   EngineOptions eo{.backend = baseline ? Backend::PoseFlow : o.backend, .device = global.device, .check = o.check && !baseline,
-                   .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points};
+                   .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points,
+                   .ground = o.ground == "auto" ? GroundMode::Auto : o.ground == "none" ? GroundMode::None : GroundMode::Given};
+  if (o.ground_z) eo.ground_params.ground_z = float(*o.ground_z);
   Engine engine(model, eo);
   if (!baseline)
     std::fprintf(stderr, "flow4d: %zu frame(s), %u-frame model, backend %s%s\n", last - first, model.info().frames,
@@ -169,8 +171,11 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--match", o.match, "sweeps to poses: order, or timestamp (file names are times)")
       ->check(CLI::IsMember({"order", "timestamp"}))->capture_default_str();
   sub->add_option("--match-tolerance", o.match_tolerance, "--match timestamp: the largest time difference, s")->capture_default_str();
-  sub->add_option("--ground", o.ground, "sweep directories: file (a 'ground' field of each sweep) or none (no ground mask)")
-      ->check(CLI::IsMember({"file", "none"}))->capture_default_str();
+  sub->add_option("--ground", o.ground, "file: the input's ground mask (.h5 ground_mask, a sweep's 'ground' field); auto: "
+                                        "computed by line fits on the device; none: no ground points")
+      ->check(CLI::IsMember({"file", "auto", "none"}))->capture_default_str();
+  sub->add_option("--ground-z", o.ground_z, "--ground auto: the ground's height at the points' origin, m (default -1.73, a roof "
+                                            "sensor's frame; 0 for vehicle-frame points such as Argoverse 2 sweeps)");
   sub->add_option("--extrinsic", o.extrinsic, "sensor -> vehicle transform: 16 numbers, row-major 4x4");
   sub->add_option("--z-offset", o.z_offset, "sensor height above the vehicle frame's origin, m (a translation along z)");
   sub->add_option("--output", o.output, "output .h5 (default: <input name>_flow4d.h5 here)");

@@ -14,6 +14,7 @@
 namespace flow4d::model {
 
 // The stages of one sample, in the paper's terms (profiles and traces group time by them).
+inline constexpr const char* kStageGround = "ground";
 inline constexpr const char* kStageWarp = "warp";
 inline constexpr const char* kStageVoxelize = "voxelize + VFE";
 inline constexpr const char* kStageMaps = "kernel maps";

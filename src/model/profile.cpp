@@ -21,7 +21,7 @@ void Profile::add(const vk::Sequence& seq, double host_start_ms) {
 }
 
 std::vector<std::pair<std::string, double>> stage_times(const Profile& p) {
-  const char* order[] = {kStageWarp, kStageVoxelize, kStageMaps, kStageNetwork, kStageHead, kStageTransfer};
+  const char* order[] = {kStageGround, kStageWarp, kStageVoxelize, kStageMaps, kStageNetwork, kStageHead, kStageTransfer};
   std::map<std::string, double> ms;
   for (const auto& d : p.dispatches) ms[d.stage] += d.ns() * 1e-6;
   for (const auto& h : p.host) ms[h.stage] += h.ms;

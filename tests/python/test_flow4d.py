@@ -189,3 +189,17 @@ def test_sweep_directory_reads_like_the_log(tmp_path, scene):
     os.remove(sweeps / "000000.bin")
     with pytest.raises(flow4d.Error, match="poses for"):
         flow4d.SweepDirectory(str(sweeps), poses=str(tmp_path / "poses.txt"), ground="none")
+
+
+def test_ground_segmentation(scene):
+    f = flow4d.OpenSceneFlowLog(scene)[1]
+    mask = flow4d.segment_ground(f["points"], ground_z=0)  # generated logs: the ground is z = 0
+    assert mask.dtype == np.bool_ and mask.shape == (len(f["points"]),)
+    iou = (mask & f["ground"]).sum() / (mask | f["ground"]).sum()
+    assert iou > 0.9, iou
+    with pytest.raises(TypeError, match="unknown parameter"):
+        flow4d.segment_ground(f["points"], height=1)
+    frames = window(flow4d.OpenSceneFlowLog(scene), 1)
+    engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu", ground="auto", ground_z=0)
+    r = predict(engine, frames)
+    assert np.array_equal(r["ground"], mask)

@@ -1,0 +1,180 @@
+#include "host_ref/ground_segmentation.h"
+
+#include <algorithm>
+#include <cstring>
+#include <numbers>
+
+#include "flow4d/error.h"
+
+namespace flow4d::ref {
+
+namespace {
+
+// b.x * p.y - b.y * p.x, each operation rounded to float32 (the shader marks them precise).
+float cross(const float* b, float x, float y) {
+  const float u = b[0] * y;
+  const float v = b[1] * x;
+  return u - v;
+}
+
+struct LineFit {
+  double m = 0, b = 0, rms = 0;
+};
+
+// Least squares z = m r + b through the points (one point: flat through it).
+LineFit fit(const std::vector<std::pair<double, double>>& pts) {
+  const double n = double(pts.size());
+  double sr = 0, sz = 0, srr = 0, srz = 0;
+  for (const auto& [r, z] : pts) sr += r, sz += z, srr += r * r, srz += r * z;
+  LineFit f;
+  const double den = n * srr - sr * sr;
+  f.m = pts.size() < 2 || den <= 0 ? 0 : (n * srz - sr * sz) / den;
+  f.b = (sz - f.m * sr) / n;
+  double e = 0;
+  for (const auto& [r, z] : pts) e += (z - f.m * r - f.b) * (z - f.m * r - f.b);
+  f.rms = std::sqrt(e / n);
+  return f;
+}
+
+struct GroundLine {
+  double m, b;
+  int first, last;  // bins
+};
+
+// The ground lines of one segment, walking its bins outwards.
+std::vector<GroundLine> segment_lines(std::span<const uint32_t> lowest, const GroundParams& p) {
+  std::vector<GroundLine> lines;
+  std::vector<std::pair<double, double>> pts;
+  int first = -1, last = -1;
+  auto close = [&] {
+    if (pts.empty()) return;
+    const LineFit f = fit(pts);
+    const double r0 = pts.front().first, start = f.m * r0 + f.b;
+    const double expected = lines.empty() ? p.ground_z : lines.back().m * r0 + lines.back().b;
+    const double tolerance = lines.empty() ? p.max_start_offset : p.max_step;
+    if (std::abs(f.m) <= p.max_slope && std::abs(start - expected) <= tolerance) lines.push_back({f.m, f.b, first, last});
+    pts.clear();
+  };
+  for (int k = 0; k < int(lowest.size()); ++k) {
+    if (lowest[k] == kEmptyBin) {
+      if (!pts.empty() && (k - last) * double(p.bin_size) > p.max_gap) close();
+      continue;
+    }
+    const double r = (k + 0.5) * double(p.bin_size), z = double(from_ordered_key(lowest[k]));
+    if (!pts.empty()) {
+      pts.emplace_back(r, z);
+      const LineFit f = fit(pts);
+      if (std::abs(f.m) <= p.max_slope && f.rms <= p.max_fit_error) {
+        last = k;
+        continue;
+      }
+      pts.pop_back();
+      close();
+    }
+    pts.emplace_back(r, z);
+    first = last = k;
+  }
+  close();
+  return lines;
+}
+
+}  // namespace
+
+std::vector<float> segment_boundaries(const GroundParams& p) {
+  if (p.segments < 3 || p.segments > 4096) throw Error("ground segmentation: segments must be 3 .. 4096");
+  std::vector<float> b;
+  for (uint32_t j = 0; j < p.segments; ++j) {
+    const double a = -std::numbers::pi + 2 * std::numbers::pi * j / p.segments;
+    b.push_back(float(std::cos(a)));
+    b.push_back(float(std::sin(a)));
+  }
+  return b;
+}
+
+uint32_t ordered_key(float z) {
+  uint32_t u;
+  std::memcpy(&u, &z, 4);
+  return (u >> 31) ? ~u : (u | 0x80000000u);
+}
+
+float from_ordered_key(uint32_t key) {
+  const uint32_t u = (key >> 31) ? (key & 0x7fffffffu) : ~key;
+  float z;
+  std::memcpy(&z, &u, 4);
+  return z;
+}
+
+int32_t ground_bin(float x, float y, const GroundParams& p, std::span<const float> boundaries) {
+  if (!std::isfinite(x) || !std::isfinite(y)) return -1;
+  const float xx = x * x;
+  const float yy = y * y;
+  const float r2 = xx + yy;
+  const float top = float(p.bins()) * p.bin_size;
+  if (r2 == 0.0f || !(r2 < top * top)) return -1;
+  // A first guess from any square root, then exact comparisons with the bin edges.
+  int32_t k = std::clamp(int32_t(std::sqrt(double(r2)) / p.bin_size), 0, int32_t(p.bins()) - 1);
+  for (int it = 0; it < 4 && k > 0; ++it) {
+    const float lo = float(k) * p.bin_size;
+    if (lo * lo <= r2) break;
+    --k;
+  }
+  for (int it = 0; it < 4 && k + 1 < int32_t(p.bins()); ++it) {
+    const float hi = float(k + 1) * p.bin_size;
+    if (r2 < hi * hi) break;
+    ++k;
+  }
+  // Segment j holds the directions from boundary j (inclusive) to boundary j + 1.
+  const int32_t M = int32_t(p.segments);
+  int32_t j = int32_t(std::floor((std::atan2(double(y), double(x)) + std::numbers::pi) / (2 * std::numbers::pi) * M));
+  j = ((j % M) + M) % M;
+  for (int it = 0; it < 4 && cross(&boundaries[2 * j], x, y) < 0.0f; ++it) j = (j + M - 1) % M;
+  for (int it = 0; it < 4 && cross(&boundaries[2 * ((j + 1) % M)], x, y) >= 0.0f; ++it) j = (j + 1) % M;
+  return j * int32_t(p.bins()) + k;
+}
+
+GroundBins ground_bins(std::span<const float> xyz, const GroundParams& p) {
+  const std::vector<float> boundaries = segment_boundaries(p);
+  GroundBins g;
+  g.lowest.assign(size_t(p.segments) * p.bins(), kEmptyBin);
+  for (size_t i = 0; i < xyz.size() / 3; ++i) {
+    const int32_t b = std::isfinite(xyz[3 * i + 2]) ? ground_bin(xyz[3 * i], xyz[3 * i + 1], p, boundaries) : -1;
+    g.bin_of_point.push_back(b);
+    if (b >= 0) g.lowest[b] = std::min(g.lowest[b], ordered_key(xyz[3 * i + 2]));
+  }
+  return g;
+}
+
+std::vector<float> ground_limits(std::span<const uint32_t> lowest, const GroundParams& p) {
+  const uint32_t N = p.bins();
+  if (lowest.size() != size_t(p.segments) * N) throw Error("ground_limits: wrong number of bins");
+  std::vector<float> limits(lowest.size(), -INFINITY);
+  for (uint32_t s = 0; s < p.segments; ++s) {
+    const std::vector<GroundLine> lines = segment_lines(lowest.subspan(size_t(s) * N, N), p);
+    for (int k = 0; k < int(N); ++k) {
+      const GroundLine* best = nullptr;
+      double best_gap = p.max_gap;
+      for (const GroundLine& l : lines) {
+        const double gap = k < l.first ? (l.first - k) * double(p.bin_size) : k > l.last ? (k - l.last) * double(p.bin_size) : 0.0;
+        if (gap <= best_gap) best = &l, best_gap = gap;
+      }
+      if (best) limits[size_t(s) * N + k] = float(best->m * ((k + 0.5) * double(p.bin_size)) + best->b + p.threshold);
+    }
+  }
+  return limits;
+}
+
+std::vector<uint8_t> ground_labels(std::span<const float> xyz, std::span<const int32_t> bin_of_point, std::span<const float> limits) {
+  std::vector<uint8_t> ground(bin_of_point.size(), 0);
+  for (size_t i = 0; i < ground.size(); ++i) {
+    const int32_t b = bin_of_point[i];
+    ground[i] = b >= 0 && xyz[3 * i + 2] <= limits[b];
+  }
+  return ground;
+}
+
+std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& p) {
+  const GroundBins g = ground_bins(xyz, p);
+  return ground_labels(xyz, g.bin_of_point, ground_limits(g.lowest, p));
+}
+
+}  // namespace flow4d::ref
