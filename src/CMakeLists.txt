@@ -64,6 +64,7 @@ add_library(flow4d_tools SHARED
   api/opensceneflow.cpp
   api/metrics.cpp
   api/sweeps.cpp
+  api/dataset.cpp
   io/h5log.cpp
   io/lzf.cpp
   io/point_cloud.cpp

@@ -51,3 +51,7 @@ if(TARGET flow4d_python)
   set_tests_properties(python_module PROPERTIES TIMEOUT 600
     ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;FLOW4D_CLI=$<TARGET_FILE:flow4d_cli>;FLOW4D_VALIDATION=1")
 endif()
+
+# A dataset split into shards (GNU parallel) and resumed after SIGKILL gives the files one process writes.
+add_test(NAME dataset_shards_and_resume COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/shard_test.sh $<TARGET_FILE:flow4d_cli>)
+set_tests_properties(dataset_shards_and_resume PROPERTIES TIMEOUT 600)

@@ -431,7 +431,8 @@ TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
     std::string s;
     f >> s;
     EXPECT_EQ(s, "precious") << "a failed run, even with --force, leaves the old output as it was";
-    EXPECT_FALSE(fs::exists(out + ".partial")) << "and no partial file";
+    for (const auto& e : fs::directory_iterator(fs::path(out).parent_path()))
+      EXPECT_EQ(e.path().string().find(out + ".partial"), std::string::npos) << "and no partial file: " << e.path();
   }
   r = flow4d("infer --untrained --input " + (dir_ / "missing.h5").string() + " --output " + out + " --force");
   EXPECT_EQ(r.status, 1);

@@ -39,7 +39,8 @@ struct InferOptions {
   // A directory of sweeps instead of an .h5 log (flow4d/sweeps.h).
   std::string poses, pose_format = "kitti", calib, match = "order", ground = "file", extrinsic;
   double match_tolerance = 0.02, z_offset = 0;
-  std::optional<double> ground_z;  // --ground auto: the expected ground height at the origin
+  std::optional<double> ground_z;
+  std::string dataset, out_dir, shard;  // --dataset DIR --out-dir OUT --shard i/n  // --ground auto: the expected ground height at the origin
 };
 // The frames `--input` names: an OpenSceneFlow .h5 log, or a directory of sweeps with --poses.
 std::unique_ptr<FrameSource> open_frames(const InferOptions& options);

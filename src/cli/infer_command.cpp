@@ -7,6 +7,7 @@
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
+#include "flow4d/dataset.h"
 #include "flow4d/engine.h"
 #include "flow4d/log.h"
 #include "flow4d/opensceneflow.h"
@@ -75,6 +76,15 @@ Model model_for(const InferOptions& o) {
   return m;
 }
 
+EngineOptions engine_options(const InferOptions& o, const GlobalOptions& global) {
+  const bool baseline = o.baseline == "pose";
+  EngineOptions eo{.backend = baseline ? Backend::PoseFlow : o.backend, .device = global.device, .check = o.check && !baseline,
+                   .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points,
+                   .ground = o.ground == "auto" ? GroundMode::Auto : o.ground == "none" ? GroundMode::None : GroundMode::Given};
+  if (o.ground_z) eo.ground_params.ground_z = float(*o.ground_z);
+  return eo;
+}
+
 void print_check(const Prediction& p, bool first) {
   if (first) {
     std::printf("check: Vulkan against CPU, frame %s (%u sites)\n", p.timestamp.c_str(), p.sites);
@@ -111,8 +121,34 @@ std::unique_ptr<FrameSource> open_frames(const InferOptions& o) {
   return std::make_unique<SweepDirectory>(o.input, s);
 }
 
+namespace {
+
+// --dataset DIR --out-dir OUT [--shard i/n]: every log of a directory, resumable, split over processes.
+int run_dataset(const InferOptions& o, const GlobalOptions& global, const Model& model, const EngineOptions& eo) {
+  DatasetOptions d{o.dataset, o.out_dir, 0, 1, o.force};
+  if (!o.shard.empty()) parse_shard(o.shard, d.shard, d.shards);
+  if (d.out_dir.empty()) throw Error("--dataset needs --out-dir");
+  Engine engine(model, eo);
+  std::fprintf(stderr, "flow4d: dataset %s, shard %u/%u, backend %s\n", d.dir.c_str(), d.shard, d.shards, engine.device_name().c_str());
+  const DatasetSummary s = predict_dataset(engine, d, [](const std::string& log, const std::string& what) {
+    std::fprintf(stderr, "flow4d: %s: %s\n", log.c_str(), what.c_str());
+  });
+  std::printf("dataset: %zu log(s), %zu in shard %u/%u: %zu done, %zu skipped (already written), %zu failed; %zu frame(s) in %.1f s\n",
+              s.logs, s.in_shard, d.shard, d.shards, s.done, s.skipped, s.failures.size(), s.frames, s.seconds);
+  for (const auto& f : s.failures) std::printf("  failed: %s\n", f.c_str());
+  (void)global;
+  return s.failures.empty() ? 0 : 1;
+}
+
+}  // namespace
+
 int run_infer(const InferOptions& o, const GlobalOptions& global) {
   const Model model = model_for(o);
+  if (!o.dataset.empty()) {
+    if (!o.input.empty() || !o.output.empty()) throw Error("--dataset replaces --input and --output (use --out-dir)");
+    return run_dataset(o, global, model, engine_options(o, global));
+  }
+  if (o.input.empty()) throw Error("--input (a log or a directory of sweeps) or --dataset is required");
   const std::unique_ptr<FrameSource> source = open_frames(o);
   FrameSource& log = *source;
   const auto [first, last] = parse_range(o.frames, log.size() < 2 ? 1 : log.size() - 1);
@@ -124,10 +160,7 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   const bool baseline = o.baseline == "pose";
   if (o.check && o.backend == Backend::Cpu)
     std::fprintf(stderr, "flow4d: warning: --check compares Vulkan against the CPU; with --backend cpu there is nothing to compare\n");
-  EngineOptions eo{.backend = baseline ? Backend::PoseFlow : o.backend, .device = global.device, .check = o.check && !baseline,
-                   .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points,
-                   .ground = o.ground == "auto" ? GroundMode::Auto : o.ground == "none" ? GroundMode::None : GroundMode::Given};
-  if (o.ground_z) eo.ground_params.ground_z = float(*o.ground_z);
+  const EngineOptions eo = engine_options(o, global);
   Engine engine(model, eo);
   if (!baseline)
     std::fprintf(stderr, "flow4d: %zu frame(s), %u-frame model, backend %s%s\n", last - first, model.info().frames,
@@ -163,7 +196,10 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--baseline", o.baseline, "'pose': write ego-motion flow only (no weights, no model)");
   sub->add_flag("--untrained", o.untrained, "use deterministic pseudo-random weights instead (no meaningful flow)");
   sub->add_option("--seed", o.seed, "seed of --untrained weights")->capture_default_str();
-  sub->add_option("--input", o.input, "OpenSceneFlow .h5 log, or a directory of .bin/.pcd/.ply sweeps (with --poses)")->required();
+  sub->add_option("--input", o.input, "OpenSceneFlow .h5 log, or a directory of .bin/.pcd/.ply sweeps (with --poses)");
+  sub->add_option("--dataset", o.dataset, "a directory of .h5 logs: each log's flow into --out-dir, skipping outputs that exist");
+  sub->add_option("--out-dir", o.out_dir, "--dataset: where <log>_flow4d.h5 files go");
+  sub->add_option("--shard", o.shard, "--dataset: i/n, this process's share of the logs (sorted by name, every n-th from i)");
   sub->add_option("--poses", o.poses, "sweep directories: the trajectory file");
   sub->add_option("--pose-format", o.pose_format, "kitti (poses.txt, 3x4 per line) or tum (t tx ty tz qx qy qz qw)")
       ->check(CLI::IsMember({"kitti", "tum"}))->capture_default_str();

@@ -2,6 +2,7 @@
 #include "io/output_path.h"
 
 #include <hdf5.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -136,7 +137,7 @@ FrameData LogReader::read(size_t index, bool with_truth) const {
 
 FlowWriter::FlowWriter(const std::string& path, bool force, const std::string& protect) : path_(path) {
   check_output_path(path, force, {protect});
-  partial_ = path + ".partial";
+  partial_ = path + ".partial." + std::to_string(::getpid());  // two runs writing one output never share a file
   file_ = H5Fcreate(partial_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
   if (file_ < 0) throw Error("cannot create output '" + partial_ + "'");
 }
@@ -158,20 +159,28 @@ void FlowWriter::commit() {
   if (ec) throw Error("cannot move '" + partial_ + "' to '" + path_ + "': " + ec.message());
 }
 
+// Creation properties without modification times, so the same flow gives the same file, byte for byte.
+static hid_t untimed(hid_t property_class) {
+  const hid_t p = H5Pcreate(property_class);
+  H5Pset_obj_track_times(p, 0);
+  return p;
+}
+
 void FlowWriter::write(const std::string& timestamp, const std::vector<float>& flow, const std::vector<uint8_t>& is_dynamic) {
-  Handle g(H5Gcreate2(file_, timestamp.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+  Handle gcpl(untimed(H5P_GROUP_CREATE), H5Pclose), dcpl(untimed(H5P_DATASET_CREATE), H5Pclose);
+  Handle g(H5Gcreate2(file_, timestamp.c_str(), H5P_DEFAULT, gcpl.id, H5P_DEFAULT), H5Gclose);
   if (g.id < 0) throw Error("cannot create group " + timestamp + " in '" + path_ + "'");
   const hsize_t n = is_dynamic.size();
   const hsize_t dims[2] = {n, 3};
   {
     Handle space(H5Screate_simple(2, dims, nullptr), H5Sclose);
-    Handle ds(H5Dcreate2(g.id, "flow", H5T_IEEE_F32LE, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+    Handle ds(H5Dcreate2(g.id, "flow", H5T_IEEE_F32LE, space.id, H5P_DEFAULT, dcpl.id, H5P_DEFAULT), H5Dclose);
     if (ds.id < 0 || (n && H5Dwrite(ds.id, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, flow.data()) < 0))
       throw Error("cannot write flow of frame " + timestamp);
   }
   Handle b(bool_type(), H5Tclose);
   Handle space(H5Screate_simple(1, dims, nullptr), H5Sclose);
-  Handle ds(H5Dcreate2(g.id, "is_dynamic", b.id, space.id, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose);
+  Handle ds(H5Dcreate2(g.id, "is_dynamic", b.id, space.id, H5P_DEFAULT, dcpl.id, H5P_DEFAULT), H5Dclose);
   if (ds.id < 0 || (n && H5Dwrite(ds.id, b.id, H5S_ALL, H5S_ALL, H5P_DEFAULT, is_dynamic.data()) < 0))
     throw Error("cannot write is_dynamic of frame " + timestamp);
 }
