@@ -71,6 +71,7 @@ add_library(flow4d_tools SHARED
   io/pcd.cpp
   io/ply.cpp
   io/poses.cpp
+  io/npy.cpp
   io/output_path.cpp
   io/png.cpp
   check/device_check.cpp
@@ -89,6 +90,8 @@ add_executable(flow4d_cli
   cli/devices_command.cpp
   cli/selftest_command.cpp
   cli/infer_command.cpp
+  cli/input_options.cpp
+  cli/convert_command.cpp
   cli/weights_command.cpp
   cli/demo_command.cpp
   cli/eval_command.cpp

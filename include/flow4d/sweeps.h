@@ -59,6 +59,22 @@ class SweepDirectory final : public FrameSource {
   std::unique_ptr<Impl> impl_;
 };
 
+// One flow file per prediction in a directory: <timestamp>_flow.npy (float32 N x 3) and
+// <timestamp>_dynamic.npy (bool N), as numpy reads them. Written into a temporary directory beside `dir`
+// and moved to `dir` by commit(); an existing `dir` is replaced only with `force`, and `protect` (the
+// input directory) never.
+class NpyFlowSink final : public FlowSink {
+ public:
+  NpyFlowSink(const std::string& dir, bool force = false, const std::string& protect = {});
+  ~NpyFlowSink() override;  // without commit(): removes the temporary directory
+  void write(const Prediction& prediction) override;
+  void commit() override;
+
+ private:
+  std::string dir_, partial_;
+  bool force_ = false, committed_ = false;
+};
+
 // One sweep file (.bin, .pcd, .ply) as a frame at the identity pose, its ground field as the mask.
 Frame read_sweep_file(const std::string& path);
 

@@ -5,11 +5,16 @@
 #include <cmath>
 #include <filesystem>
 
+#include <unistd.h>
+
 #include "flow4d/error.h"
+#include "io/npy.h"
 #include "io/point_cloud.h"
 #include "io/poses.h"
 
 namespace flow4d {
+
+namespace fs = std::filesystem;
 
 PoseFormat pose_format_from_string(const std::string& name) {
   if (name == "kitti") return PoseFormat::Kitti;
@@ -130,6 +135,40 @@ Frame SweepDirectory::read(size_t index) {
     }
   }
   return f;
+}
+
+NpyFlowSink::NpyFlowSink(const std::string& dir, bool force, const std::string& protect) : dir_(dir), force_(force) {
+  std::error_code ec;
+  if (!protect.empty() && fs::exists(dir, ec) && fs::equivalent(dir, protect, ec))
+    throw Error("output directory '" + dir + "' is the input; choose another");
+  if (fs::exists(dir, ec) && !force) throw Error("output directory '" + dir + "' exists; give --force to replace it");
+  partial_ = dir + ".partial." + std::to_string(::getpid());
+  fs::remove_all(partial_, ec);
+  if (!fs::create_directories(partial_, ec)) throw Error("cannot create '" + partial_ + "': " + ec.message());
+}
+
+NpyFlowSink::~NpyFlowSink() {
+  std::error_code ec;
+  if (!committed_) fs::remove_all(partial_, ec);
+}
+
+void NpyFlowSink::write(const Prediction& p) {
+  io::write_new_file(partial_ + "/" + p.timestamp + "_flow.npy", io::npy_float32(p.flow, p.size(), 3));
+  io::write_new_file(partial_ + "/" + p.timestamp + "_dynamic.npy", io::npy_bool(p.is_dynamic));
+}
+
+void NpyFlowSink::commit() {
+  std::error_code ec;
+  const std::string old = dir_ + ".old." + std::to_string(::getpid());
+  if (fs::exists(dir_, ec)) {
+    if (!force_) throw Error("output directory '" + dir_ + "' appeared while running; not replacing it");
+    fs::rename(dir_, old, ec);
+    if (ec) throw Error("cannot move the old '" + dir_ + "' aside: " + ec.message());
+  }
+  fs::rename(partial_, dir_, ec);
+  if (ec) throw Error("cannot move '" + partial_ + "' to '" + dir_ + "': " + ec.message());
+  committed_ = true;
+  fs::remove_all(old, ec);
 }
 
 Frame read_sweep_file(const std::string& path) {

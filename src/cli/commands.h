@@ -26,24 +26,27 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global);
 Action add_eval_command(CLI::App& app, const GlobalOptions& global);
 Action add_render_command(CLI::App& app, const GlobalOptions& global);
 Action add_synth_command(CLI::App& app, const GlobalOptions& global);
+Action add_convert_command(CLI::App& app, const GlobalOptions& global);
 
-struct InferOptions {
+// Where frames come from: an .h5 log, or a directory of sweeps with a trajectory (flow4d/sweeps.h).
+struct InputOptions {
+  std::string input;
+  std::string poses, pose_format = "kitti", calib, match = "order", ground = "file", extrinsic;
+  double match_tolerance = 0.02, z_offset = 0;
+  std::optional<double> ground_z;  // --ground auto: the expected ground height at the origin
+};
+
+struct InferOptions : InputOptions {
   InferOptions();
-  std::string weights, input, output, frames, trace;
+  std::string weights, output, frames, trace;
   bool untrained = false, check = false, profile = false, force = false;
   std::string baseline;  // "pose": ego-motion flow only, no model
   uint32_t seed = 1, num_frames = 0;
   Backend backend = Backend::Vulkan;
   double check_tolerance = 1e-4;
   size_t max_points = 2000000;
-  // A directory of sweeps instead of an .h5 log (flow4d/sweeps.h).
-  std::string poses, pose_format = "kitti", calib, match = "order", ground = "file", extrinsic;
-  double match_tolerance = 0.02, z_offset = 0;
-  std::optional<double> ground_z;
-  std::string dataset, out_dir, shard;  // --dataset DIR --out-dir OUT --shard i/n  // --ground auto: the expected ground height at the origin
+  std::string dataset, out_dir, shard;  // --dataset DIR --out-dir OUT --shard i/n
 };
-// The frames `--input` names: an OpenSceneFlow .h5 log, or a directory of sweeps with --poses.
-std::unique_ptr<FrameSource> open_frames(const InferOptions& options);
 // The body of `flow4d infer`, shared with `flow4d demo`.
 int run_infer(const InferOptions& options, const GlobalOptions& global);
 

@@ -3,7 +3,6 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <sstream>
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
@@ -12,6 +11,7 @@
 #include "flow4d/log.h"
 #include "flow4d/opensceneflow.h"
 #include "flow4d/sweeps.h"
+#include "cli/input_options.h"
 #include "io/output_path.h"
 
 namespace flow4d::cli {
@@ -80,9 +80,26 @@ EngineOptions engine_options(const InferOptions& o, const GlobalOptions& global)
   const bool baseline = o.baseline == "pose";
   EngineOptions eo{.backend = baseline ? Backend::PoseFlow : o.backend, .device = global.device, .check = o.check && !baseline,
                    .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points,
-                   .ground = o.ground == "auto" ? GroundMode::Auto : o.ground == "none" ? GroundMode::None : GroundMode::Given};
+                   .ground = ground_mode(o)};
   if (o.ground_z) eo.ground_params.ground_z = float(*o.ground_z);
   return eo;
+}
+
+// An .h5 log gives an .h5 flow file (default <log>_flow4d.h5 here); a directory of sweeps gives a
+// directory of .npy files beside it (default <dir>_flow4d), or an .h5 file when --output names one.
+std::unique_ptr<FlowSink> open_sink(const InferOptions& o, std::string& out_path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const bool sweeps = fs::is_directory(o.input, ec);
+  const fs::path in = fs::path(o.input).lexically_normal();
+  const std::string name = (in.has_filename() ? in : in.parent_path()).filename().replace_extension().string() + "_flow4d";
+  out_path = o.output;
+  if (!sweeps || fs::path(o.output).extension() == ".h5") {
+    if (out_path.empty()) out_path = name + ".h5";
+    return std::make_unique<FlowFileSink>(out_path, o.force, o.input);
+  }
+  if (out_path.empty()) out_path = ((in.has_filename() ? in : in.parent_path()).parent_path() / name).string();
+  return std::make_unique<NpyFlowSink>(out_path, o.force, o.input);
 }
 
 void print_check(const Prediction& p, bool first) {
@@ -96,30 +113,6 @@ void print_check(const Prediction& p, bool first) {
 }
 
 }  // namespace
-
-std::unique_ptr<FrameSource> open_frames(const InferOptions& o) {
-  std::error_code ec;
-  if (!std::filesystem::is_directory(o.input, ec)) {
-    if (!o.poses.empty()) throw Error("--poses is for a directory of sweeps; '" + o.input + "' is a file (an .h5 log carries its poses)");
-    return std::make_unique<OpenSceneFlowLog>(o.input);
-  }
-  SweepOptions s;
-  s.poses = o.poses;
-  s.pose_format = pose_format_from_string(o.pose_format);
-  s.calib = o.calib;
-  s.match = o.match == "timestamp" ? PoseMatch::ByTimestamp : PoseMatch::ByOrder;
-  s.match_tolerance_s = o.match_tolerance;
-  s.ground = o.ground == "file" ? GroundSource::File : GroundSource::None;  // auto: computed by the engine
-  if (!o.extrinsic.empty()) {
-    std::istringstream in(o.extrinsic);
-    for (float& v : s.extrinsic)
-      if (!(in >> v)) throw Error("--extrinsic needs 16 numbers (a row-major 4x4), got '" + o.extrinsic + "'");
-    std::string rest;
-    if (in >> rest) throw Error("--extrinsic needs 16 numbers, got more: '" + o.extrinsic + "'");
-  }
-  if (o.z_offset != 0) s.extrinsic[11] += float(o.z_offset);
-  return std::make_unique<SweepDirectory>(o.input, s);
-}
 
 namespace {
 
@@ -152,10 +145,10 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   const std::unique_ptr<FrameSource> source = open_frames(o);
   FrameSource& log = *source;
   const auto [first, last] = parse_range(o.frames, log.size() < 2 ? 1 : log.size() - 1);
-  std::string out_path = o.output;
-  if (out_path.empty()) out_path = std::filesystem::path(o.input).lexically_normal().filename().replace_extension().string() + "_flow4d.h5";
+  std::string out_path;
+  const std::unique_ptr<FlowSink> flow_sink = open_sink(o, out_path);
+  FlowSink& sink = *flow_sink;
   if (!o.trace.empty()) io::check_output_path(o.trace, o.force, {o.input, out_path});
-  FlowFileSink sink(out_path, o.force, o.input);
 
   const bool baseline = o.baseline == "pose";
   if (o.check && o.backend == Backend::Cpu)
@@ -196,24 +189,10 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--baseline", o.baseline, "'pose': write ego-motion flow only (no weights, no model)");
   sub->add_flag("--untrained", o.untrained, "use deterministic pseudo-random weights instead (no meaningful flow)");
   sub->add_option("--seed", o.seed, "seed of --untrained weights")->capture_default_str();
-  sub->add_option("--input", o.input, "OpenSceneFlow .h5 log, or a directory of .bin/.pcd/.ply sweeps (with --poses)");
+  add_input_options(sub, o);
   sub->add_option("--dataset", o.dataset, "a directory of .h5 logs: each log's flow into --out-dir, skipping outputs that exist");
   sub->add_option("--out-dir", o.out_dir, "--dataset: where <log>_flow4d.h5 files go");
   sub->add_option("--shard", o.shard, "--dataset: i/n, this process's share of the logs (sorted by name, every n-th from i)");
-  sub->add_option("--poses", o.poses, "sweep directories: the trajectory file");
-  sub->add_option("--pose-format", o.pose_format, "kitti (poses.txt, 3x4 per line) or tum (t tx ty tz qx qy qz qw)")
-      ->check(CLI::IsMember({"kitti", "tum"}))->capture_default_str();
-  sub->add_option("--calib", o.calib, "KITTI calib.txt whose Tr takes LiDAR points to the camera (kitti poses)");
-  sub->add_option("--match", o.match, "sweeps to poses: order, or timestamp (file names are times)")
-      ->check(CLI::IsMember({"order", "timestamp"}))->capture_default_str();
-  sub->add_option("--match-tolerance", o.match_tolerance, "--match timestamp: the largest time difference, s")->capture_default_str();
-  sub->add_option("--ground", o.ground, "file: the input's ground mask (.h5 ground_mask, a sweep's 'ground' field); auto: "
-                                        "computed by line fits on the device; none: no ground points")
-      ->check(CLI::IsMember({"file", "auto", "none"}))->capture_default_str();
-  sub->add_option("--ground-z", o.ground_z, "--ground auto: the ground's height at the points' origin, m (default -1.73, a roof "
-                                            "sensor's frame; 0 for vehicle-frame points such as Argoverse 2 sweeps)");
-  sub->add_option("--extrinsic", o.extrinsic, "sensor -> vehicle transform: 16 numbers, row-major 4x4");
-  sub->add_option("--z-offset", o.z_offset, "sensor height above the vehicle frame's origin, m (a translation along z)");
   sub->add_option("--output", o.output, "output .h5 (default: <input name>_flow4d.h5 here)");
   sub->add_option("--frames", o.frames, "target frames a:b (indices into the log, b exclusive; default all with a successor)");
   sub->add_option("--num-frames", o.num_frames, "frames the model takes (must match the weights)");

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   add(add_eval_command);
   add(add_render_command);
   add(add_synth_command);
+  add(add_convert_command);
 
   try {
     app.parse(argc, argv);

@@ -203,3 +203,39 @@ def test_ground_segmentation(scene):
     engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu", ground="auto", ground_z=0)
     r = predict(engine, frames)
     assert np.array_equal(r["ground"], mask)
+
+
+def test_sweep_directory_outputs_npy_and_converts(cli, scene, tmp_path):
+    import os
+    import struct
+
+    log = flow4d.OpenSceneFlowLog(scene)
+    sweeps = tmp_path / "drive"
+    sweeps.mkdir()
+    with open(tmp_path / "poses.txt", "w") as poses:
+        for i in range(len(log)):
+            f = log[i]
+            with open(sweeps / f"{i:06d}.bin", "wb") as out:
+                out.write(b"".join(struct.pack("<4f", *p, 0.0) for p in f["points"]))
+            poses.write(" ".join(repr(float(v)) for v in f["pose"][:3].reshape(-1)) + "\n")
+    common = [cli, "infer", "--untrained", "--num-frames", str(FRAMES), "--backend", "cpu", "--input", str(sweeps),
+              "--poses", str(tmp_path / "poses.txt"), "--ground", "auto", "--ground-z", "0"]
+    subprocess.run(common, check=True, capture_output=True)
+    out = tmp_path / "drive_flow4d"  # beside the input, never in it
+    assert sorted(os.listdir(sweeps)) == [f"{i:06d}.bin" for i in range(len(log))]
+    files = sorted(os.listdir(out))
+    assert files == sorted([f"{i:06d}_{k}.npy" for i in range(len(log) - 1) for k in ("flow", "dynamic")])
+    flow, dyn = np.load(out / "000001_flow.npy"), np.load(out / "000001_dynamic.npy")
+    assert flow.dtype == np.float32 and flow.shape == (len(log[1]["points"]), 3) and dyn.dtype == np.bool_
+    again = subprocess.run(common, capture_output=True, text=True)
+    assert again.returncode == 1 and "exists" in again.stderr
+
+    # convert: the same frames as an .h5 log with the computed ground mask; infer on it gives the same flow.
+    converted = str(tmp_path / "converted.h5")
+    subprocess.run([cli, "convert", "--input", str(sweeps), "--poses", str(tmp_path / "poses.txt"), "--ground", "auto",
+                    "--ground-z", "0", "--output", converted], check=True, capture_output=True)
+    c = flow4d.OpenSceneFlowLog(converted)
+    assert np.array_equal(c[1]["ground"], flow4d.segment_ground(log[1]["points"], ground_z=0))
+    subprocess.run([cli, "infer", "--untrained", "--num-frames", str(FRAMES), "--backend", "cpu", "--input", converted,
+                    "--output", str(tmp_path / "c_flow.h5")], check=True, capture_output=True)
+    assert np.array_equal(flow4d.read_flow(str(tmp_path / "c_flow.h5"), "000001")[0], flow)

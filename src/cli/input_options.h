@@ -1,0 +1,16 @@
+#pragma once
+// The options that say where frames come from, shared by `infer` and `convert`.
+#include <memory>
+
+#include "cli/commands.h"
+#include "flow4d/log.h"
+
+namespace flow4d::cli {
+
+void add_input_options(CLI::App* sub, InputOptions& o);
+// The frames `--input` names: an .h5 log, or a directory of sweeps with --poses.
+std::unique_ptr<FrameSource> open_frames(const InputOptions& o);
+// --ground auto|none|file as the engine's mode, with --ground-z.
+GroundMode ground_mode(const InputOptions& o);
+
+}  // namespace flow4d::cli
