@@ -94,6 +94,19 @@ EvalArrays eval_arrays(const py::handle& obj, size_t index) {
   return a;
 }
 
+// source[i] for any FrameSource, negative indices from the end, read without the GIL.
+template <class Source>
+py::dict frame_at(Source& source, py::ssize_t i) {
+  if (i < 0) i += py::ssize_t(source.size());
+  if (i < 0 || size_t(i) >= source.size()) throw py::index_error("frame index out of range");
+  Frame f;
+  {
+    py::gil_scoped_release release;
+    f = source.read(size_t(i));
+  }
+  return frame_dict(f);
+}
+
 }  // namespace
 
 void bind_tools(py::module_& m) {
@@ -105,16 +118,7 @@ void bind_tools(py::module_& m) {
         for (size_t i = 0; i < log.size(); ++i) t.push_back(log.timestamp(i));
         return t;
       })
-      .def("__getitem__", [](OpenSceneFlowLog& log, py::ssize_t i) {
-        if (i < 0) i += py::ssize_t(log.size());
-        if (i < 0 || size_t(i) >= log.size()) throw py::index_error("frame index out of range");
-        Frame f;
-        {
-          py::gil_scoped_release release;
-          f = log.read(size_t(i));
-        }
-        return frame_dict(f);
-      })
+      .def("__getitem__", &frame_at<OpenSceneFlowLog>)
       .def("truth", [](const OpenSceneFlowLog& log, size_t i) {
         if (i >= log.size()) throw py::index_error("frame index out of range");
         return truth_dict(log.read_truth(i));
@@ -146,16 +150,7 @@ void bind_tools(py::module_& m) {
         return t;
       })
       .def("file", &SweepDirectory::file, py::arg("index"))
-      .def("__getitem__", [](SweepDirectory& d, py::ssize_t i) {
-        if (i < 0) i += py::ssize_t(d.size());
-        if (i < 0 || size_t(i) >= d.size()) throw py::index_error("sweep index out of range");
-        Frame f;
-        {
-          py::gil_scoped_release release;
-          f = d.read(size_t(i));
-        }
-        return frame_dict(f);
-      });
+      .def("__getitem__", &frame_at<SweepDirectory>);
 
   m.def("segment_ground", [](const py::handle& points, const py::kwargs& kw) {
     const py::array_t<float> p = points_array(points, "points");

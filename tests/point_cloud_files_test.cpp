@@ -11,6 +11,7 @@
 #include "io/lzf.h"
 #include "io/point_cloud.h"
 #include "io/poses.h"
+#include "tests/error_of.h"
 #include "tests/scratch_dir.h"
 
 namespace flow4d {
@@ -30,14 +31,7 @@ PointCloud random_cloud(size_t n, bool ground, uint32_t seed) {
 
 void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "no error";
-}
+using test::error_of;
 
 TEST(LzfTest, RoundTripsAndRefusesCorruptStreams) {
   std::mt19937 rng(3);

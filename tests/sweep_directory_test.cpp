@@ -15,6 +15,7 @@
 #include "io/point_cloud.h"
 #include "io/poses.h"
 #include "synth/lidar_scene.h"
+#include "tests/error_of.h"
 #include "tests/scratch_dir.h"
 
 namespace flow4d {
@@ -58,14 +59,7 @@ SweepOptions tum_options(const TwoForms& t) {
   return s;
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "no error";
-}
+using test::error_of;
 
 TEST(SweepDirectoryTest, PcdSweepsWithTumPosesGiveTheLogsFlowBitwise) {
   test::ScratchDir dir("sweeps_e2e");

@@ -16,6 +16,21 @@ def window(log, target, frames=FRAMES):
     return [log[max(0, i)] for i in range(target - frames + 2, target + 2)]
 
 
+def write_kitti_sweeps(log, parent, name):
+    """The log as a KITTI-style drive: NAME/000000.bin ... (x y z intensity) and parent/poses.txt (3x4 rows)."""
+    import struct
+
+    sweeps = parent / name
+    sweeps.mkdir()
+    with open(parent / "poses.txt", "w") as poses:
+        for i in range(len(log)):
+            f = log[i]
+            with open(sweeps / f"{i:06d}.bin", "wb") as out:
+                out.write(b"".join(struct.pack("<4f", *p, 0.0) for p in f["points"]))
+            poses.write(" ".join(repr(float(v)) for v in f["pose"][:3].reshape(-1)) + "\n")
+    return sweeps
+
+
 def log_timestamps(path):
     return flow4d.OpenSceneFlowLog(path).timestamps
 
@@ -163,18 +178,9 @@ def test_evaluate_frames_equals_evaluate_on_files(cli, scene, tmp_path):
 
 def test_sweep_directory_reads_like_the_log(tmp_path, scene):
     import os
-    import struct
 
     log = flow4d.OpenSceneFlowLog(scene)
-    sweeps = tmp_path / "sweeps"
-    sweeps.mkdir()
-    with open(tmp_path / "poses.txt", "w") as poses:
-        for i in range(len(log)):
-            f = log[i]
-            with open(sweeps / f"{i:06d}.bin", "wb") as out:  # KITTI .bin: x y z intensity
-                for p in f["points"]:
-                    out.write(struct.pack("<4f", *p, 0.0))
-            poses.write(" ".join(repr(float(v)) for v in f["pose"][:3].reshape(-1)) + "\n")
+    sweeps = write_kitti_sweeps(log, tmp_path, "sweeps")
     d = flow4d.SweepDirectory(str(sweeps), poses=str(tmp_path / "poses.txt"), ground="none")
     assert len(d) == len(log) and d.timestamps[0] == "000000"
     for i in range(len(log)):
@@ -207,17 +213,9 @@ def test_ground_segmentation(scene):
 
 def test_sweep_directory_outputs_npy_and_converts(cli, scene, tmp_path):
     import os
-    import struct
 
     log = flow4d.OpenSceneFlowLog(scene)
-    sweeps = tmp_path / "drive"
-    sweeps.mkdir()
-    with open(tmp_path / "poses.txt", "w") as poses:
-        for i in range(len(log)):
-            f = log[i]
-            with open(sweeps / f"{i:06d}.bin", "wb") as out:
-                out.write(b"".join(struct.pack("<4f", *p, 0.0) for p in f["points"]))
-            poses.write(" ".join(repr(float(v)) for v in f["pose"][:3].reshape(-1)) + "\n")
+    sweeps = write_kitti_sweeps(log, tmp_path, "drive")
     common = [cli, "infer", "--untrained", "--num-frames", str(FRAMES), "--backend", "cpu", "--input", str(sweeps),
               "--poses", str(tmp_path / "poses.txt"), "--ground", "auto", "--ground-z", "0"]
     subprocess.run(common, check=True, capture_output=True)
