@@ -7,6 +7,7 @@
 #include "flow4d/log.h"
 #include "flow4d/model.h"
 #include "flow4d/opensceneflow.h"
+#include "flow4d/sweeps.h"
 
 namespace flow4d::python {
 
@@ -119,10 +120,25 @@ void bind_engine(py::module_& m) {
           "Scene flow of the window's second to last frame: dict with flow (N, 3) float32, is_dynamic (N,) bool, ...")
       .def(
           "predict_log",
-          [](Engine& e, const std::string& input, const std::string& output, bool force, size_t first, size_t last,
+          [](Engine& e, const py::object& input, const std::string& output, bool force, size_t first, size_t last,
              const py::object& progress) {
-            OpenSceneFlowLog log(input);
-            FlowFileSink sink(output, force, input);
+            // A path names an .h5 log; a flow4d.OpenSceneFlowLog or flow4d.SweepDirectory is used as it is.
+            std::unique_ptr<OpenSceneFlowLog> opened;
+            FrameSource* source = nullptr;
+            std::string protect;
+            if (py::isinstance<py::str>(input)) {
+              protect = input.cast<std::string>();
+              opened = std::make_unique<OpenSceneFlowLog>(protect);
+              source = opened.get();
+            } else if (py::isinstance<OpenSceneFlowLog>(input)) {
+              source = &input.cast<OpenSceneFlowLog&>();
+              protect = source->name();
+            } else if (py::isinstance<SweepDirectory>(input)) {
+              source = &input.cast<SweepDirectory&>();
+            } else {
+              throw py::type_error("input must be a path, a flow4d.OpenSceneFlowLog or a flow4d.SweepDirectory");
+            }
+            FlowFileSink sink(output, force, protect);
             ProgressFn report;
             if (!progress.is_none())
               report = [&progress](size_t done, size_t total, const Prediction& p) {
@@ -132,14 +148,14 @@ void bind_engine(py::module_& m) {
             LogSummary summary;
             {
               py::gil_scoped_release release;
-              summary = predict_log(e, log, sink, {first, last}, report);
+              summary = predict_log(e, *source, sink, {first, last}, report);
             }
             return summary_dict(summary);
           },
           py::arg("input"), py::arg("output"), py::kw_only(), py::arg("force") = false, py::arg("first") = 0,
           py::arg("last") = SIZE_MAX, py::arg("progress") = py::none(),
-          "Every frame of an OpenSceneFlow .h5 log into a flow file, as `flow4d infer` writes it; "
-          "progress(done, total, timestamp) is called after each frame.")
+          "Every frame of a log (a path, an OpenSceneFlowLog or a SweepDirectory) into an .h5 flow file, as "
+          "`flow4d infer` writes it; progress(done, total, timestamp) is called after each frame.")
       .def_property_readonly("device", &Engine::device_name)
       .def_property_readonly("model_info", [](const Engine& e) { return info_dict(e.model_info()); })
       .def("profile_table", &Engine::profile_table)

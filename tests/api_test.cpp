@@ -100,6 +100,26 @@ TEST(ApiTest, PoseFlowAndEmptyRange) {
   EXPECT_NE(q.warnings[0].find("inside the model's range"), std::string::npos) << q.warnings[0];
 }
 
+// Empty sweeps and non-finite points are not errors: an empty frame gives an empty prediction, and a point
+// with a NaN or Inf coordinate stays out of the network, gets NaN flow, and is counted in a warning.
+TEST(ApiTest, EmptySweepsAndNonFinitePoints) {
+  std::vector<Frame> frames = scene_frames(2, 9);
+  Engine engine(Model::untrained(2), {.backend = Backend::Cpu});
+  std::vector<Frame> empty = frames;
+  empty[0].points.clear();
+  empty[0].ground.clear();
+  const Prediction e = engine.predict(views(empty, 0, 2));
+  EXPECT_EQ(e.size(), 0u);
+  EXPECT_TRUE(e.flow.empty());
+  frames[0].points[3 * 5 + 1] = NAN;
+  frames[0].points[3 * 8] = INFINITY;
+  const Prediction p = engine.predict(views(frames, 0, 2));
+  EXPECT_TRUE(std::isnan(p.flow[3 * 5 + 1]));
+  ASSERT_FALSE(p.warnings.empty());
+  EXPECT_NE(p.warnings[0].find("has 2 point(s) with non-finite coordinates"), std::string::npos) << p.warnings[0];
+  EXPECT_TRUE(std::isfinite(p.flow[3 * 6]));
+}
+
 TEST(ApiTest, BadInputIsRefusedWithAMessage) {
   std::vector<Frame> frames = scene_frames(2, 6);
   Engine engine(Model::untrained(2), {.backend = Backend::Cpu, .max_points = 100000});

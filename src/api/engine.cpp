@@ -169,8 +169,11 @@ Prediction Engine::predict(std::span<const FrameView> window) {
   Prediction p;
   p.timestamp = pc0.timestamp;
   size_t not_finite = 0;
-  for (float v : pc0.points) not_finite += !std::isfinite(v);
-  if (not_finite) p.warnings.push_back("frame " + pc0.timestamp + " has non-finite coordinates; those points get NaN flow");
+  for (size_t i = 0; i < pc0.size(); ++i)
+    not_finite += !(std::isfinite(pc0.points[3 * i]) && std::isfinite(pc0.points[3 * i + 1]) && std::isfinite(pc0.points[3 * i + 2]));
+  if (not_finite)
+    p.warnings.push_back("frame " + pc0.timestamp + " has " + std::to_string(not_finite) +
+                         " point(s) with non-finite coordinates: they stay out of the network and get NaN flow");
 
   const size_t dispatches = m.profile.dispatches.size(), host = m.profile.host.size();
   std::vector<std::vector<uint8_t>> masks;

@@ -188,6 +188,10 @@ def test_sweep_directory_reads_like_the_log(tmp_path, scene):
         assert np.array_equal(d[i]["pose"], log[i]["pose"])
         assert d[i]["ground"] is None
     assert np.array_equal(flow4d.read_sweep(d.file(1))["points"], log[1]["points"])
+    engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu")
+    assert engine.predict_log(d, str(tmp_path / "d.h5"))["frames"] == len(log) - 1
+    with pytest.raises(TypeError, match="input must be"):
+        engine.predict_log(3, str(tmp_path / "e.h5"))
     with pytest.raises(flow4d.Error, match="has no 'ground' field"):
         flow4d.SweepDirectory(str(sweeps), poses=str(tmp_path / "poses.txt"))[0]
     with pytest.raises(ValueError, match="match must be"):
