@@ -79,6 +79,7 @@ add_library(flow4d_tools SHARED
   eval/metrics.cpp
   eval/evaluate_log.cpp
   eval/render.cpp
+  eval/bev_annotations.cpp
 )
 add_library(flow4d::tools ALIAS flow4d_tools)
 target_link_libraries(flow4d_tools PUBLIC flow4d PRIVATE flow4d_internal nlohmann_json::nlohmann_json HDF5::HDF5 PNG::PNG)

@@ -271,3 +271,36 @@ TEST(RenderTest, PngAndPlyReadBack) {
 
 }  // namespace
 }  // namespace flow4d
+
+namespace flow4d {
+namespace {
+
+// A picture that reads without the README: titles, the colour wheel, a scale bar, the ego vehicle.
+TEST(RenderTest, PanelsCarryTitlesLegendScaleAndEgo) {
+  const std::vector<float> pts = {10, 0, 0}, zero = {0, 0, 0};
+  eval::BevOptions o;
+  const io::Image img = eval::render_bev(pts, zero, zero, zero, {}, o);
+  ASSERT_EQ(img.width, 3 * o.pixels + 4);
+  auto white = [&](int x, int y) { const uint8_t* p = img.at(x, y); return p[0] == 255 && p[1] == 255 && p[2] == 255; };
+  auto lit_in = [&](int x0, int y0, int x1, int y1) {
+    int n = 0;
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) n += white(x, y);
+    return n;
+  };
+  for (int panel = 0; panel < 3; ++panel) {
+    const int x0 = panel * (o.pixels + 2);
+    EXPECT_GT(lit_in(x0, 0, x0 + 200, 24), 40) << "title of panel " << panel;
+    EXPECT_GT(lit_in(x0, o.pixels - 20, x0 + 120, o.pixels), 60) << "scale bar of panel " << panel;
+  }
+  const auto front = eval::bev_pixel(3.8f, 0.0f, o);
+  EXPECT_TRUE(white(front[0], front[1])) << "the ego vehicle's front edge";
+  // The wheel: forward motion (up in the picture) at the rim has the colour flow_color gives it.
+  const int r = std::max(8, o.pixels / 14), cx = o.pixels - r - 12, cy = o.pixels - r - 32;
+  const auto want = eval::flow_color(o.max_flow * (r - 1.0) / r, 0, o.max_flow);
+  const uint8_t* rim = img.at(cx, cy - (r - 1));
+  EXPECT_EQ(std::vector<uint8_t>(rim, rim + 3), std::vector<uint8_t>(want.begin(), want.end()));
+}
+
+}  // namespace
+}  // namespace flow4d

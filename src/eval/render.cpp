@@ -5,6 +5,7 @@
 #include <fstream>
 #include <vector>
 
+#include "eval/bev_annotations.h"
 #include "flow4d/error.h"
 
 namespace flow4d::eval {
@@ -93,6 +94,13 @@ io::Image render_bev(std::span<const float> points, std::span<const float> pred,
     double e = 0;
     for (int a = 0; a < 3; ++a) e += double(pred[3 * i + a] - gt[3 * i + a]) * (pred[3 * i + a] - gt[3 * i + a]);
     plot(2, i, error_color(std::sqrt(e), o.max_error));
+  }
+  if (truth) {
+    annotate_panel(img, 0, "ground truth", PanelKind::Motion, o);
+    annotate_panel(img, o.pixels + 2, "prediction", PanelKind::Motion, o);
+    annotate_panel(img, 2 * (o.pixels + 2), "error", PanelKind::Error, o);
+  } else {
+    annotate_panel(img, 0, "prediction", PanelKind::Motion, o);
   }
   return img;
 }
