@@ -41,6 +41,7 @@ add_library(flow4d SHARED
   ops/ground_segmentation.cpp
   sparse/site_set.cpp
   io/safetensors.cpp
+  io/output_path.cpp
   model/graph.cpp
   model/window_input.cpp
   model/network.cpp
@@ -72,7 +73,6 @@ add_library(flow4d_tools SHARED
   io/ply.cpp
   io/poses.cpp
   io/npy.cpp
-  io/output_path.cpp
   io/png.cpp
   check/device_check.cpp
   synth/lidar_scene.cpp

@@ -55,3 +55,7 @@ endif()
 # A dataset split into shards (GNU parallel) and resumed after SIGKILL gives the files one process writes.
 add_test(NAME dataset_shards_and_resume COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/shard_test.sh $<TARGET_FILE:flow4d_cli>)
 set_tests_properties(dataset_shards_and_resume PROPERTIES TIMEOUT 600)
+
+# A full disk: every writing command fails cleanly (skips without root or tmpfs, exit 77).
+add_test(NAME full_disk_fault_injection COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/full_disk_test.sh $<TARGET_FILE:flow4d_cli>)
+set_tests_properties(full_disk_fault_injection PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

@@ -2,8 +2,6 @@
 // as an OpenSceneFlow .h5 log, with the ground mask it was given or computed, so that `eval`, `render`
 // and every OpenSceneFlow tool read converted data.
 #include <cstdio>
-#include <filesystem>
-#include <unistd.h>
 
 #include "cli/commands.h"
 #include "cli/input_options.h"
@@ -41,15 +39,7 @@ int run_convert(const ConvertOptions& o) {
     points += d.points();
     frames.push_back(std::move(d));
   }
-  // Written under a temporary name and moved into place whole.
-  const std::string partial = o.output + ".partial." + std::to_string(::getpid());
-  synth::write_log(partial, frames, true);
-  std::error_code ec;
-  std::filesystem::rename(partial, o.output, ec);
-  if (ec) {
-    std::filesystem::remove(partial, ec);
-    throw Error("cannot move the converted log to '" + o.output + "'");
-  }
+  synth::write_log(o.output, frames, o.force);  // whole or not at all
   std::printf("convert: %zu frame(s), %zu points (%.1f%% ground, %s) -> %s\n", frames.size(), points,
               points ? 100.0 * double(ground) / double(points) : 0.0, o.ground.c_str(), o.output.c_str());
   return 0;

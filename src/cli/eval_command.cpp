@@ -26,9 +26,7 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
     const eval::Report r = eval::evaluate(pred, gt);
     std::printf("%s", r.table().c_str());
     if (!json.empty()) {
-      std::ofstream f(json);
-      if (!f) throw Error("cannot write '" + json + "'");
-      f << r.json() << "\n";
+      io::write_file_atomically(json, r.json() + "\n");
     }
     return 0;
   };

@@ -2,11 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
+#include <sstream>
 #include <vector>
 
 #include "eval/bev_annotations.h"
 #include "flow4d/error.h"
+#include "io/output_path.h"
 
 namespace flow4d::eval {
 
@@ -109,8 +110,7 @@ void write_ply(const std::string& path, std::span<const float> points, std::span
                std::span<const float> pose_flow, float max_flow) {
   const size_t n = points.size() / 3;
   if (flow.size() != 3 * n || pose_flow.size() != 3 * n) throw Error("ply: points and flow disagree");
-  std::ofstream f(path);
-  if (!f) throw Error("cannot write '" + path + "'");
+  std::ostringstream f;
   f << "ply\nformat ascii 1.0\ncomment flow4d-vk: colour = motion relative to the ego vehicle (Middlebury wheel)\n"
     << "element vertex " << n << "\nproperty float x\nproperty float y\nproperty float z\n"
     << "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
@@ -119,7 +119,7 @@ void write_ply(const std::string& path, std::span<const float> points, std::span
     f << points[3 * i] << ' ' << points[3 * i + 1] << ' ' << points[3 * i + 2] << ' ' << int(c[0]) << ' ' << int(c[1]) << ' '
       << int(c[2]) << '\n';
   }
-  if (!f) throw Error("writing '" + path + "' failed");
+  io::write_file_atomically(path, f.str());
 }
 
 }  // namespace flow4d::eval

@@ -135,28 +135,44 @@ FrameData LogReader::read(size_t index, bool with_truth) const {
   return f;
 }
 
+int64_t create_memory_file(const std::string& name) {
+  // HDF5's core driver without a backing store: the file lives in memory until save_memory_file() writes
+  // its image with checked I/O. HDF5 itself never writes to disk, so a full disk is an error we see and
+  // report, not a flush that fails inside HDF5 (and crashes it at exit).
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  H5Pset_fapl_core(fapl.id, 16 << 20, 0);
+  const hid_t file = H5Fcreate(name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.id);
+  if (file < 0) throw Error("cannot create HDF5 file '" + name + "' in memory");
+  return file;
+}
+
+void save_memory_file(int64_t file, const std::string& path) {
+  std::string image;
+  const bool ok = H5Fflush(file, H5F_SCOPE_GLOBAL) >= 0 && [&] {
+    const ssize_t size = H5Fget_file_image(file, nullptr, 0);
+    if (size < 0) return false;
+    image.resize(size_t(size));
+    return H5Fget_file_image(file, image.data(), size_t(size)) == size;
+  }();
+  H5Fclose(file);
+  if (!ok) throw Error("cannot serialise the HDF5 file for '" + path + "'");
+  write_file_atomically(path, image);
+}
+
 FlowWriter::FlowWriter(const std::string& path, bool force, const std::string& protect) : path_(path) {
   check_output_path(path, force, {protect});
-  partial_ = path + ".partial." + std::to_string(::getpid());  // two runs writing one output never share a file
-  file_ = H5Fcreate(partial_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-  if (file_ < 0) throw Error("cannot create output '" + partial_ + "'");
+  file_ = create_memory_file(path);
 }
 
 FlowWriter::~FlowWriter() {
-  if (file_ >= 0) {
-    H5Fclose(file_);
-    std::error_code ec;
-    std::filesystem::remove(partial_, ec);
-  }
+  if (file_ >= 0) H5Fclose(file_);  // in memory only: nothing to remove
 }
 
 void FlowWriter::commit() {
   if (file_ < 0) return;
-  H5Fclose(file_);
+  const hid_t file = file_;
   file_ = -1;
-  std::error_code ec;
-  std::filesystem::rename(partial_, path_, ec);
-  if (ec) throw Error("cannot move '" + partial_ + "' to '" + path_ + "': " + ec.message());
+  save_memory_file(file, path_);
 }
 
 // Creation properties without modification times, so the same flow gives the same file, byte for byte.

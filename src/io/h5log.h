@@ -42,8 +42,9 @@ class LogReader {
   std::vector<std::string> frames_;
 };
 
-// Writes one group per frame into `path`.partial and moves it to `path` on commit(), so a run that fails
-// leaves no half-written output and an existing file (replaced only with `force`) survives until then.
+// Builds one group per frame in memory and writes the file at commit(), under a temporary name renamed to
+// `path`, so a run that fails leaves no half-written output and an existing file (replaced only with
+// `force`) survives until then.
 // Never writes over `protect` (the input log), whatever `force` says.
 class FlowWriter {
  public:
@@ -55,9 +56,14 @@ class FlowWriter {
   void commit();
 
  private:
-  std::string path_, partial_;
+  std::string path_;
   int64_t file_ = -1;
 };
+
+// An HDF5 file built in memory, and written to `path` in one checked, atomic step (a temporary name in
+// the same directory, then a rename); on failure (a full disk) nothing is left and the error names `path`.
+int64_t create_memory_file(const std::string& name);
+void save_memory_file(int64_t file, const std::string& path);
 
 // A frame written by FlowWriter, read back (for evaluation and tests).
 struct FlowFrame {

@@ -10,4 +10,9 @@ namespace flow4d::io {
 // file as one of `inputs` (empty strings are ignored). Call it before any work, so nothing is lost to a refusal.
 void check_output_path(const std::string& path, bool force, std::initializer_list<std::string> inputs = {});
 
+// Writes `bytes` to a temporary name beside `path` (unique to this process), checks every write and the
+// close, and renames it to `path`. On any failure (a full disk, a missing directory) the temporary file is
+// removed, `path` is left as it was, and the flow4d::Error says why.
+void write_file_atomically(const std::string& path, const std::string& bytes);
+
 }  // namespace flow4d::io

@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "flow4d/error.h"
+#include "io/output_path.h"
 
 namespace flow4d::io {
 
@@ -14,8 +15,7 @@ Image::Image(int w, int h, uint8_t r, uint8_t g, uint8_t b) : width(w), height(h
 }
 
 void write_png(const std::string& path, const Image& img) {
-  std::unique_ptr<FILE, int (*)(FILE*)> f(std::fopen(path.c_str(), "wb"), std::fclose);
-  if (!f) throw Error("cannot write '" + path + "'");
+  std::string bytes;  // encoded in memory, written with checked I/O
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
   png_infop info = png ? png_create_info_struct(png) : nullptr;
   if (!info) throw Error("libpng could not start");
@@ -23,13 +23,18 @@ void write_png(const std::string& path, const Image& img) {
     png_destroy_write_struct(&png, &info);
     throw Error("writing '" + path + "' failed");
   }
-  png_init_io(png, f.get());
+  png_set_write_fn(
+      png, &bytes, [](png_structp p, png_bytep data, png_size_t n) {
+        static_cast<std::string*>(png_get_io_ptr(p))->append(reinterpret_cast<const char*>(data), n);
+      },
+      [](png_structp) {});
   png_set_IHDR(png, info, img.width, img.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
                PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
   for (int y = 0; y < img.height; ++y) png_write_row(png, img.rgb.data() + size_t(y) * img.width * 3);
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
+  write_file_atomically(path, bytes);
 }
 
 Image read_png(const std::string& path) {

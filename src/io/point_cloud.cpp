@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "flow4d/error.h"
+#include "io/output_path.h"
 
 namespace flow4d::io {
 
@@ -32,17 +33,7 @@ std::string read_file(const std::string& path, uint64_t limit) {
 
 void write_new_file(const std::string& path, const std::string& bytes) {
   if (std::filesystem::exists(path)) throw Error("'" + path + "' exists; not replacing it");
-  const std::string partial = path + ".partial";
-  {
-    std::ofstream out(partial, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), std::streamsize(bytes.size()));
-    out.close();
-    if (!out) {
-      std::filesystem::remove(partial);
-      throw Error("cannot write '" + path + "'");
-    }
-  }
-  std::filesystem::rename(partial, path);
+  write_file_atomically(path, bytes);
 }
 
 bool is_point_cloud_file(const std::string& path) {

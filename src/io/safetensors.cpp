@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "flow4d/error.h"
+#include "io/output_path.h"
 
 namespace flow4d::io {
 
@@ -88,14 +89,11 @@ void write_safetensors(const std::string& path, const model::TensorMap& tensors,
   }
   std::string header = h.dump();
   while ((header.size() + 8) % 8) header += ' ';  // keep the data 8-byte aligned, as the format suggests
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) throw Error("cannot write '" + path + "'");
-  uint8_t len[8];
-  for (int i = 0; i < 8; ++i) len[i] = uint8_t(uint64_t(header.size()) >> (8 * i));
-  f.write(reinterpret_cast<const char*>(len), 8);
-  f.write(header.data(), std::streamsize(header.size()));
-  for (const auto& [name, t] : tensors) f.write(reinterpret_cast<const char*>(t.data.data()), std::streamsize(t.data.size() * 4));
-  if (!f) throw Error("writing '" + path + "' failed");
+  std::string bytes(8, '\0');
+  for (int i = 0; i < 8; ++i) bytes[i] = char(uint8_t(uint64_t(header.size()) >> (8 * i)));
+  bytes += header;
+  for (const auto& [name, t] : tensors) bytes.append(reinterpret_cast<const char*>(t.data.data()), t.data.size() * 4);
+  write_file_atomically(path, bytes);
 }
 
 }  // namespace flow4d::io

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "flow4d/error.h"
+#include "io/output_path.h"
 
 namespace flow4d::model {
 
@@ -102,9 +103,7 @@ void Profile::write_trace(const std::string& path) const {
   }
   for (const auto& h : host)
     events.push_back({{"name", h.name}, {"cat", h.stage}, {"ph", "X"}, {"pid", 1}, {"tid", 2}, {"ts", h.start_ms * 1000}, {"dur", h.ms * 1000}});
-  std::ofstream f(path);
-  if (!f) throw Error("cannot write trace '" + path + "'");
-  f << json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump(1);
+  io::write_file_atomically(path, json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump(1));
 }
 
 }  // namespace flow4d::model

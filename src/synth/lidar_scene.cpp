@@ -196,8 +196,7 @@ void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, c
 
 void write_log(const std::string& path, const std::vector<io::FrameData>& frames, bool force) {
   io::check_output_path(path, force);
-  const hid_t file = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-  if (file < 0) throw Error("cannot create '" + path + "'");
+  const hid_t file = io::create_memory_file(path);  // written whole, with checked I/O, at the end
   hid_t boolean = H5Tenum_create(H5T_NATIVE_INT8);
   int8_t v = 0;
   H5Tenum_insert(boolean, "FALSE", &v);
@@ -247,7 +246,7 @@ void write_log(const std::string& path, const std::vector<io::FrameData>& frames
     throw;
   }
   H5Tclose(boolean);
-  H5Fclose(file);
+  io::save_memory_file(file, path);
 }
 
 }  // namespace flow4d::synth
