@@ -44,6 +44,7 @@ add_library(flow4d SHARED
   io/output_path.cpp
   model/graph.cpp
   model/window_input.cpp
+  model/rigid.cpp
   model/network.cpp
   model/weights.cpp
   model/profile.cpp

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <functional>
 
 #include "flow4d/engine.h"
 #include "flow4d/error.h"
@@ -141,6 +142,17 @@ TEST(ApiTest, BadInputIsRefusedWithAMessage) {
   bad = frames;
   bad[0].pose[3] = NAN;
   EXPECT_NE(message(bad, 2).find("pose is not finite"), std::string::npos);
+  // Poses that are finite but not rigid would give finite nonsense: all zeros, a scaled rotation, a
+  // projective bottom row, a huge rotation.
+  for (const auto& [edit, want] : std::vector<std::pair<std::function<void(std::array<float, 16>&)>, std::string>>{
+           {[](auto& p) { p.fill(0); }, "bottom row"},
+           {[](auto& p) { for (int i : {0, 1, 2, 4, 5, 6, 8, 9, 10}) p[i] *= 2; }, "not rigid"},
+           {[](auto& p) { p[12] = 1, p[13] = 2, p[14] = 3, p[15] = 0; }, "bottom row"},
+           {[](auto& p) { p[0] = 1e30f; }, "not rigid"}}) {
+    bad = frames;
+    edit(bad[1].pose);
+    EXPECT_NE(message(bad, 2).find(want), std::string::npos) << message(bad, 2);
+  }
   Engine small(Model::untrained(2), {.backend = Backend::Cpu, .max_points = 10});
   try {
     small.predict(views(frames, 0, 2));

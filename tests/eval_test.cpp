@@ -45,10 +45,9 @@ TEST(MetricsTest, ThreeWayByHand) {
   f.add(4, 0, {0.07f, 0, 0}, {0.04f, 0, 0}, 0);  // background static (0.04 < 0.05), EPE 0.03, predicted dynamic (FP)
   f.add(5, 0, {0, 0, 0}, {0, 0.03f, 0}, 17);     // foreground static, EPE 0.03
   f.add(6, 0, {0, 0, 0}, {0.2f, 0, 0}, 4);       // foreground dynamic, EPE 0.2, missed (FN)
-  f.add(40, 0, {9, 9, 9}, {0, 0, 0}, 0);         // beyond 35 m: excluded
-  f.add(7, 0, {NAN, 0, 0}, {1, 0, 0}, 19);       // non-finite prediction: excluded
-  f.add(8, 0, {5, 5, 5}, {0, 0, 0}, 0, false);   // invalid ground truth: excluded
-  f.add(9, 0, {5, 5, 5}, {0, 0, 0}, 0, true, false);  // outside the mask (ground): excluded
+  f.add(40, 0, {NAN, 9, 9}, {0, 0, 0}, 0);       // beyond 35 m: excluded (its NaN prediction with it)
+  f.add(8, 0, {NAN, 5, 5}, {0, 0, 0}, 0, false); // invalid ground truth: excluded
+  f.add(9, 0, {5, 5, INFINITY}, {0, 0, 0}, 0, true, false);  // outside the mask (ground): excluded
   const eval::ThreeWay t = eval::three_way_frame(f.input());
   EXPECT_EQ(t.n_fd, 3u);
   EXPECT_EQ(t.n_bs, 2u);
@@ -61,6 +60,22 @@ TEST(MetricsTest, ThreeWayByHand) {
   EXPECT_EQ(t.fp, 1u);
   EXPECT_EQ(t.fn, 1u);
   EXPECT_NEAR(t.iou, 2.0 / (4 + 1e-6), 1e-9);
+}
+
+// A non-finite prediction at an evaluated point is an error: dropping it would score it as perfect (an
+// all-NaN prediction would win every metric).
+TEST(MetricsTest, NonFinitePredictionsAreRefused) {
+  Frame f;
+  f.add(1, 0, {1.1f, 0, 0}, {1, 0, 0}, 19);
+  f.add(7, 0, {NAN, 0, 0}, {1, 0, 0}, 19);
+  f.add(8, 0, {0, INFINITY, 0}, {0, 0, 0}, 0);
+  try {
+    eval::three_way_frame(f.input());
+    FAIL() << "a NaN prediction must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("non-finite flow at 2 evaluated point(s)"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(eval::bucketed_frame(f.input()), Error);
 }
 
 TEST(MetricsTest, EmptySubsetsAndFrameMeanVersusCountWeighted) {

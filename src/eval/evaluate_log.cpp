@@ -47,7 +47,11 @@ Report evaluate(const std::string& pred_path, const std::string& gt_path) {
     }
     const std::vector<float> pf = pose_flow(f, next);
     const FrameInput in{f.lidar, pred.flow, f.flow, pf, f.flow_is_valid, f.flow_category_indices, mask};
-    report.add(three_way_frame(in), bucketed_frame(in));
+    try {
+      report.add(three_way_frame(in), bucketed_frame(in));
+    } catch (const Error& e) {
+      throw Error("'" + pred_path + "' frame " + f.timestamp + ": " + e.what());
+    }
   }
   if (report.frames == 0)
     throw Error("no frame of '" + pred_path + "' has ground truth in '" + gt_path + "'" +

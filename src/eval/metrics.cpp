@@ -16,20 +16,26 @@ double norm3(const float* a, const float* b) {
 }
 bool finite3(const float* a) { return std::isfinite(a[0]) && std::isfinite(a[1]) && std::isfinite(a[2]); }
 
+// The points both metrics look at: in the mask, with valid and finite ground truth, within 35 m. A point
+// there whose prediction is not finite is an error (check() refuses the frame), never a perfect point.
+bool evaluated(const FrameInput& f, size_t i) {
+  const float* p = &f.points[3 * i];
+  if (!f.mask.empty() && !f.mask[i]) return false;
+  if (!f.valid[i]) return false;
+  if (!finite3(p) || !finite3(&f.gt[3 * i]) || !finite3(&f.pose_flow[3 * i])) return false;
+  return std::sqrt(double(p[0]) * p[0] + double(p[1]) * p[1]) <= kRadius;
+}
+
 void check(const FrameInput& f) {
   const size_t n = f.points.size() / 3;
   if (f.points.size() % 3 || f.pred.size() != 3 * n || f.gt.size() != 3 * n || f.pose_flow.size() != 3 * n ||
       f.valid.size() != n || f.category.size() != n || (!f.mask.empty() && f.mask.size() != n))
     throw Error("evaluation: prediction, ground truth and masks disagree on the number of points");
-}
-
-// The points both metrics may look at: in the mask, finite, within 35 m, with valid ground truth.
-bool kept(const FrameInput& f, size_t i) {
-  const float* p = &f.points[3 * i];
-  if (!f.mask.empty() && !f.mask[i]) return false;
-  if (!f.valid[i]) return false;
-  if (!finite3(p) || !finite3(&f.pred[3 * i]) || !finite3(&f.gt[3 * i]) || !finite3(&f.pose_flow[3 * i])) return false;
-  return std::sqrt(double(p[0]) * p[0] + double(p[1]) * p[1]) <= kRadius;
+  size_t bad = 0;
+  for (size_t i = 0; i < n; ++i) bad += !finite3(&f.pred[3 * i]) && evaluated(f, i);
+  if (bad)
+    throw Error("evaluation: the prediction has non-finite flow at " + std::to_string(bad) +
+                " evaluated point(s); a NaN or Inf prediction is an error, not a perfect point");
 }
 
 }  // namespace
@@ -38,7 +44,7 @@ ThreeWay three_way_frame(const FrameInput& f) {
   check(f);
   ThreeWay t;
   for (size_t i = 0; i < f.points.size() / 3; ++i) {
-    if (!kept(f, i)) continue;
+    if (!evaluated(f, i)) continue;
     const float *pred = &f.pred[3 * i], *gt = &f.gt[3 * i], *pose = &f.pose_flow[3 * i];
     const bool gt_dyn = norm3(gt, pose) >= kDynamic, pred_dyn = norm3(pred, pose) >= kDynamic;
     const bool fg = f.category[i] != 0;
@@ -96,7 +102,7 @@ Bucketed bucketed_frame(const FrameInput& f) {
   check(f);
   Bucketed out;
   for (size_t i = 0; i < f.points.size() / 3; ++i) {
-    if (!kept(f, i)) continue;
+    if (!evaluated(f, i)) continue;
     const int c = meta_class_of(f.category[i]);
     if (c < 0) continue;
     float pred_rel[3], gt_rel[3];

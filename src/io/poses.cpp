@@ -5,6 +5,7 @@
 
 #include "flow4d/error.h"
 #include "io/point_cloud.h"
+#include "model/rigid.h"
 
 namespace flow4d::io {
 
@@ -58,22 +59,7 @@ Pose rigid_inverse(const Pose& p) {
   return q;
 }
 
-void check_rigid(const Pose& p, const std::string& where, double tolerance) {
-  for (double v : p)
-    if (!std::isfinite(v)) throw Error(where + ": pose is not finite");
-  if (p[12] != 0 || p[13] != 0 || p[14] != 0 || p[15] != 1) throw Error(where + ": pose's bottom row is not 0 0 0 1");
-  double worst = 0;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
-      double d = 0;
-      for (int k = 0; k < 3; ++k) d += p[k * 4 + i] * p[k * 4 + j];
-      worst = std::max(worst, std::abs(d - (i == j)));
-    }
-  const double det = p[0] * (p[5] * p[10] - p[6] * p[9]) - p[1] * (p[4] * p[10] - p[6] * p[8]) + p[2] * (p[4] * p[9] - p[5] * p[8]);
-  if (worst > tolerance || std::abs(det - 1) > tolerance)
-    throw Error(where + ": pose is not rigid (|R^T R - I| up to " + std::to_string(worst) + ", det " + std::to_string(det) +
-                "; tolerance " + std::to_string(tolerance) + ")");
-}
+void check_rigid(const Pose& p, const std::string& where, double tolerance) { model::check_rigid(p, where, tolerance); }
 
 Pose read_kitti_calibration(const std::string& path) {
   const std::string text = read_file(path, 1 << 20);
