@@ -1,3 +1,4 @@
+find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(GTest REQUIRED)
 
 add_executable(flow4d_tests
@@ -16,12 +17,13 @@ add_executable(flow4d_tests
   point_cloud_files_test.cpp
   sweep_directory_test.cpp
   ground_segmentation_test.cpp
+  hardening_test.cpp
   slot_plan_test.cpp
   device_check_test.cpp
   eval_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal GTest::gtest GTest::gtest_main)
+target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal HDF5::HDF5 GTest::gtest GTest::gtest_main)
 target_compile_definitions(flow4d_tests PRIVATE
   FLOW4D_CLI_PATH="$<TARGET_FILE:flow4d_cli>"
   FLOW4D_SHARED_DIR="${FLOW4D_SHARED_DIR}")

@@ -18,6 +18,7 @@
 #include "model/vulkan_network.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
+#include "tests/bitwise.h"
 #include "tests/gpu_test.h"
 #include "vk/kernel.h"
 
@@ -252,7 +253,7 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   EXPECT_LE(allocs[1] * 20, allocs[0]) << "the same sizes again should allocate next to nothing";
   EXPECT_LE(allocs[2] * 4, allocs[0]) << "a similar sample should find most buffers in the pool";
   ASSERT_EQ(out[0].residual.size(), out[1].residual.size());
-  EXPECT_EQ(std::memcmp(out[0].residual.data(), out[1].residual.data(), out[0].residual.size() * 4), 0);
+  EXPECT_TRUE(test::bitwise_equal(out[0].residual, out[1].residual));
 
   ctx().free_buffer_pool();
   model::VulkanNetwork fresh(ctx(), g);
@@ -260,7 +261,7 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   EXPECT_EQ(b_fresh.residual, out[2].residual) << "a reused buffer's old contents changed a result";
 
   const model::ModelOutput cpu1 = ref::run_flow4d_cpu(g, a), cpu2 = ref::run_flow4d_cpu(g, a);
-  EXPECT_EQ(std::memcmp(cpu1.residual.data(), cpu2.residual.data(), cpu1.residual.size() * 4), 0);
+  EXPECT_TRUE(test::bitwise_equal(cpu1.residual, cpu2.residual));
 }
 
 TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {

@@ -68,7 +68,7 @@ ref::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_
 
 bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b) {
   return a.rows() == b.rows() && a.cols() == b.cols() &&
-         std::memcmp(a.data(), b.data(), size_t(a.size()) * sizeof(float)) == 0;
+         (a.size() == 0 || std::memcmp(a.data(), b.data(), size_t(a.size()) * sizeof(float)) == 0);
 }
 
 }  // namespace flow4d::test

@@ -12,6 +12,7 @@
 #include "flow4d/error.h"
 #include "host_ref/voxelize.h"
 #include "ops/voxelize.h"
+#include "tests/bitwise.h"
 #include "tests/gpu_test.h"
 #include "tests/sparse_util.h"
 
@@ -156,7 +157,7 @@ class VoxelizeTest : public test::GpuTest {
 
   void expect_same(const ref::Voxelization& gpu, const ref::Voxelization& cpu) {
     ASSERT_EQ(gpu.warped.size(), cpu.warped.size());
-    EXPECT_EQ(std::memcmp(gpu.warped.data(), cpu.warped.data(), cpu.warped.size() * 4), 0) << "warped points differ";
+    EXPECT_TRUE(test::bitwise_equal(gpu.warped, cpu.warped)) << "warped points differ";
     EXPECT_EQ(gpu.sites.keys, cpu.sites.keys);
     EXPECT_EQ(gpu.point_site, cpu.point_site);
     EXPECT_EQ(gpu.site_start, cpu.site_start);
@@ -254,9 +255,9 @@ TEST_F(VoxelizeTest, DeterministicRunToRun) {
   const auto first = run_gpu(f, spec), second = run_gpu(f, spec);
   EXPECT_EQ(first.sites.keys, second.sites.keys);
   EXPECT_EQ(first.point_site, second.point_site);
-  EXPECT_EQ(std::memcmp(first.site_mean.data(), second.site_mean.data(), first.site_mean.size() * 4), 0);
+  EXPECT_TRUE(test::bitwise_equal(first.site_mean, second.site_mean));
   const auto c1 = ref::voxelize(f, spec), c2 = ref::voxelize(f, spec);
-  EXPECT_EQ(std::memcmp(c1.site_mean.data(), c2.site_mean.data(), c1.site_mean.size() * 4), 0);
+  EXPECT_TRUE(test::bitwise_equal(c1.site_mean, c2.site_mean));
 }
 
 TEST_F(VoxelizeTest, BadInputIsRefused) {

@@ -55,7 +55,8 @@ Action add_render_command(CLI::App& app, const GlobalOptions&) {
       const auto& fs = reader.frames();
       auto it = std::find(fs.begin(), fs.end(), frame);
       if (it != fs.end()) index = size_t(it - fs.begin());
-      else if (frame.find_first_not_of("0123456789") == std::string::npos && std::stoull(frame) < fs.size()) index = std::stoull(frame);
+      else if (frame.size() <= 15 && frame.find_first_not_of("0123456789") == std::string::npos && std::stoull(frame) < fs.size())
+        index = std::stoull(frame);
       else throw Error("frame '" + frame + "' is neither a timestamp nor an index of " + log);
     }
     if (index + 1 >= reader.frames().size()) throw Error("frame " + std::to_string(index) + " has no next frame, so no flow");

@@ -42,7 +42,7 @@ std::pair<size_t, size_t> parse_range(const std::string& s, size_t limit) {
   const auto colon = s.find(':');
   auto num = [&](const std::string& t, size_t fallback) -> size_t {
     if (t.empty()) return fallback;
-    if (t.find_first_not_of("0123456789") != std::string::npos) throw Error("--frames '" + s + "' is not a:b");
+    if (t.find_first_not_of("0123456789") != std::string::npos || t.size() > 15) throw Error("--frames '" + s + "' is not a:b (frame indices)");
     return size_t(std::stoull(t));
   };
   size_t a = num(s.substr(0, colon), 0), b = colon == std::string::npos ? a + 1 : num(s.substr(colon + 1), limit);

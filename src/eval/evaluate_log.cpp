@@ -1,5 +1,7 @@
 #include "eval/evaluate_log.h"
 
+#include <set>
+
 #include "flow4d/error.h"
 #include "model/window_input.h"
 
@@ -25,13 +27,10 @@ Report evaluate(const std::string& pred_path, const std::string& gt_path) {
   io::LogReader pred_file(pred_path);  // fails clearly when the prediction is missing or not HDF5
   Report report;
   size_t missing_truth = 0;
+  const std::set<std::string> predicted(pred_file.frames().begin(), pred_file.frames().end());
   for (size_t i = 0; i + 1 < gt.frames().size(); ++i) {
-    io::FlowFrame pred;
-    try {
-      pred = io::read_flow(pred_path, gt.frames()[i]);
-    } catch (const Error&) {
-      continue;  // not predicted: not scored
-    }
+    if (!predicted.count(gt.frames()[i])) continue;  // not predicted: not scored
+    const io::FlowFrame pred = io::read_flow(pred_path, gt.frames()[i]);  // a broken frame is an error
     const io::FrameData f = gt.read(i, true), next = gt.read(i + 1);
     if (f.flow.empty() || f.flow_is_valid.empty() || f.flow_category_indices.empty()) {
       ++missing_truth;

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <string_view>
 
 #include "flow4d/error.h"
 
@@ -30,9 +31,23 @@ struct Handle {  // closes any HDF5 id with the matching function
   Handle& operator=(const Handle&) = delete;
 };
 
+// Timestamps by value: leading zeros do not count ("0100" is 100, before "999").
+std::string_view significant(const std::string& s) {
+  const size_t first = s.find_first_not_of('0');
+  return first == std::string::npos ? std::string_view("0") : std::string_view(s).substr(first);
+}
 bool numeric_less(const std::string& a, const std::string& b) {
-  if (a.size() != b.size()) return a.size() < b.size();
-  return a < b;
+  const std::string_view x = significant(a), y = significant(b);
+  if (x.size() != y.size()) return x.size() < y.size();
+  return x < y;
+}
+
+// The most bytes any dataset of the file holding `object` may declare.
+uint64_t file_limit(hid_t object) {
+  Handle file(H5Iget_file_id(object), H5Fclose);
+  hsize_t size = 0;
+  if (file.id < 0 || H5Fget_filesize(file.id, &size) < 0) return uint64_t(1) << 32;
+  return std::min<uint64_t>(uint64_t(size) * 64 + (1 << 20), uint64_t(1) << 34);
 }
 
 // Reads a whole dataset as `mem_type`, checking its shape against `dims` (0 = any).
@@ -57,7 +72,17 @@ bool read_dataset(hid_t group, const char* name, hid_t mem_type, std::vector<T>&
     throw Error(where + ": dataset '" + name + "' has shape [" + got + "]");
   }
   hsize_t count = 1;
-  for (hsize_t d : dims) count *= d;
+  for (hsize_t d : dims) {
+    if (d && count > (hsize_t(1) << 40) / d) throw Error(where + ": dataset '" + name + "' declares an impossible size");
+    count *= d;
+  }
+  // What a dataset declares is checked before it is allocated: even compressed, a dataset does not hold
+  // more than 64 times the whole file (a corrupt or hostile header would otherwise take gigabytes).
+  const uint64_t bytes = uint64_t(count) * sizeof(T);
+  if (bytes > file_limit(group)) {
+    throw Error(where + ": dataset '" + name + "' declares " + std::to_string(count) + " values (" + std::to_string(bytes >> 20) +
+                " MiB), more than the file could hold; it is corrupt or truncated");
+  }
   out.resize(count);
   if (count && H5Dread(ds.id, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
     throw Error(where + ": cannot read dataset '" + name + "' as the expected type");
@@ -100,11 +125,17 @@ LogReader::LogReader(const std::string& path) : path_(path) {
   if (file_ < 0) throw Error("cannot open '" + path + "'");
   std::vector<std::string> names;
   H5Literate(file_, H5_INDEX_NAME, H5_ITER_NATIVE, nullptr, collect_name, &names);
+  // A frame is a group named by a decimal timestamp; other names, and datasets with such names, are not.
   for (auto& n : names) {
     const bool digits = !n.empty() && std::all_of(n.begin(), n.end(), [](unsigned char c) { return std::isdigit(c); });
-    if (digits) frames_.push_back(n);
+    if (!digits) continue;
+    Handle g(H5Gopen2(file_, n.c_str(), H5P_DEFAULT), H5Gclose);
+    if (g.id >= 0) frames_.push_back(n);
   }
   std::sort(frames_.begin(), frames_.end(), numeric_less);
+  for (size_t i = 1; i < frames_.size(); ++i)
+    if (!numeric_less(frames_[i - 1], frames_[i]))
+      throw Error("input log '" + path + "' has two frames with the same timestamp: '" + frames_[i - 1] + "' and '" + frames_[i] + "'");
   if (frames_.empty()) throw Error("input log '" + path + "' has no frame groups (groups named by timestamp)");
 }
 

@@ -58,6 +58,8 @@ SafetensorsFile read_safetensors(const std::string& path) {
       count *= d.get<uint64_t>();
       if (count > (1ull << 34)) throw bad("entry '" + it.key() + "' is implausibly large");
     }
+    if (!t["data_offsets"][0].is_number_unsigned() || !t["data_offsets"][1].is_number_unsigned())
+      throw bad("entry '" + it.key() + "' has data_offsets that are not two non-negative integers");
     const uint64_t begin = t["data_offsets"][0].get<uint64_t>(), end = t["data_offsets"][1].get<uint64_t>();
     if (begin > end || end > data_size)
       throw bad("entry '" + it.key() + "' points past the end of the file (truncated?)");

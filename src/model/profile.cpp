@@ -30,8 +30,11 @@ std::vector<std::pair<std::string, double>> stage_times(const Profile& p) {
   std::vector<std::pair<std::string, double>> out;
   for (const char* s : order)
     if (ms.count(s)) out.push_back({s, ms[s] * per});  // stages this run recorded (the CPU has no "warp" of its own)
-  for (const auto& [s, v] : ms)
-    if (std::none_of(std::begin(order), std::end(order), [&](const char* o) { return s == o; })) out.push_back({s.empty() ? "other" : s, v * per});
+  for (const auto& [stage, v] : ms) {
+    const std::string& name = stage;  // a structured binding cannot be captured before C++20's clang 16
+    if (std::none_of(std::begin(order), std::end(order), [&](const char* o) { return name == o; }))
+      out.push_back({name.empty() ? "other" : name, v * per});
+  }
   return out;
 }
 

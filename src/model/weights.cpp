@@ -1,5 +1,6 @@
 #include "model/weights.h"
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 #include "flow4d/error.h"
@@ -21,20 +22,31 @@ model::ModelConfig config_from_metadata(const std::map<std::string, std::string>
     throw Error("weights file '" + path + "' has format '" + need("format") + "', this build reads '" + kFormat + "'");
   model::ModelConfig c;
   try {
-    c.voxels.frames = uint32_t(std::stoul(need("num_frames")));
+    const std::string& frames = need("num_frames");
+    if (frames.empty() || frames.size() > 2 || frames.find_first_not_of("0123456789") != std::string::npos || std::stoul(frames) < 2)
+      throw Error("num_frames '" + frames + "' is not a whole number of frames from 2 to 99");
+    c.voxels.frames = uint32_t(std::stoul(frames));
     const json voxel = json::parse(need("voxel_size"));
     const json range = json::parse(need("point_cloud_range"));
+    auto number = [](const json& v, const char* what) {
+      if (!v.is_number() || !std::isfinite(v.get<double>())) throw Error(std::string(what) + " must hold finite numbers, got " + v.dump());
+      return v.get<float>();
+    };
     if (!range.is_array() || range.size() != 6) throw Error("point_cloud_range must have 6 numbers");
     std::array<float, 3> vs{};
     if (voxel.is_array()) {
       if (voxel.size() != 3) throw Error("voxel_size must have 3 numbers");
-      for (int a = 0; a < 3; ++a) vs[a] = voxel[a].get<float>();
+      for (int a = 0; a < 3; ++a) vs[a] = number(voxel[a], "voxel_size");
     } else {
-      vs = {voxel.get<float>(), voxel.get<float>(), voxel.get<float>()};
+      vs.fill(number(voxel, "voxel_size"));
     }
+    if (!(vs[0] > 0)) throw Error("voxel_size must be positive");
+    for (int a = 0; a < 6; ++a) number(range[a], "point_cloud_range");
     if (vs[0] != vs[1] || vs[1] != vs[2]) throw Error("only cubic voxels are supported");
     c.voxels.voxel = vs[0];
     for (int a = 0; a < 3; ++a) c.voxels.min[a] = range[a].get<float>(), c.voxels.max[a] = range[3 + a].get<float>();
+  } catch (const Error& e) {
+    throw Error("weights file '" + path + "': model metadata: " + e.what());
   } catch (const json::exception& e) {
     throw Error("weights file '" + path + "': unreadable model metadata (" + e.what() + ")");
   } catch (const std::logic_error& e) {
@@ -52,12 +64,32 @@ std::map<std::string, std::string> metadata_for(const model::ModelConfig& c, con
           {"point_cloud_range", range.dump()}, {"block", c.block}, {"source", source}};
 }
 
+namespace {
+
+// Values no trained Flow4D has: NaN or Inf anywhere, a negative BatchNorm variance, a magnitude above
+// 1e6. The converter refuses them; a file that did not come through it is held to the same rule here.
+void check_values(const TensorMap& tensors, const std::string& path) {
+  for (const auto& [name, t] : tensors) {
+    const bool variance = name.find("running_var") != std::string::npos;
+    for (size_t i = 0; i < t.data.size(); ++i) {
+      const float v = t.data[i];
+      const char* why = !std::isfinite(v) ? "is not finite" : variance && v < 0 ? "is a negative variance"
+                        : std::abs(v) > 1e6f ? "is implausibly large (above 1e6)" : nullptr;
+      if (why)
+        throw Error("weights file '" + path + "': tensor '" + name + "' value " + std::to_string(i) + " (" + std::to_string(v) + ") " + why);
+    }
+  }
+}
+
+}  // namespace
+
 model::Flow4DGraph load_graph(const std::string& path) {
   io::SafetensorsFile f = io::read_safetensors(path);
   const model::ModelConfig config = config_from_metadata(f.metadata, path);
   for (const auto& [name, dtype] : f.skipped)
     if (name.find("num_batches_tracked") == std::string::npos)
       throw Error("weights file '" + path + "': tensor '" + name + "' is " + dtype + ", expected F32");
+  check_values(f.tensors, path);
   try {
     return model::build_flow4d_graph(config, f.tensors);
   } catch (const Error& e) {
