@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "flow4d/error.h"
+#include "host_ref/voxelize.h"
 
 namespace flow4d::ref {
 
@@ -172,9 +173,63 @@ std::vector<uint8_t> ground_labels(std::span<const float> xyz, std::span<const i
   return ground;
 }
 
+int32_t refine_cell_of(float x, float y, const GroundParams& p) {
+  const int64_t n = p.cells();
+  const int64_t cx = voxel_cell(x, -p.max_range, p.refine_cell), cy = voxel_cell(y, -p.max_range, p.refine_cell);
+  if (cx < 0 || cy < 0 || cx >= n || cy >= n) return -1;
+  return int32_t(cx * n + cy);
+}
+
+std::vector<uint32_t> cell_lowest(std::span<const float> xyz, std::span<const uint8_t> labels, const GroundParams& p) {
+  std::vector<uint32_t> lowest(size_t(p.cells()) * p.cells(), kEmptyBin);
+  for (size_t i = 0; i < labels.size(); ++i) {
+    if (!labels[i]) continue;
+    const int32_t c = refine_cell_of(xyz[3 * i], xyz[3 * i + 1], p);
+    if (c >= 0) lowest[c] = std::min(lowest[c], ordered_key(xyz[3 * i + 2]));
+  }
+  return lowest;
+}
+
+std::vector<float> cell_bands(std::span<const uint32_t> lowest, const GroundParams& p) {
+  const int n = int(p.cells());
+  std::vector<float> bands(2 * lowest.size(), NAN);
+  std::vector<float> around;
+  for (int cx = 0; cx < n; ++cx)
+    for (int cy = 0; cy < n; ++cy) {
+      around.clear();
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy) {
+          const int x = cx + dx, y = cy + dy;
+          if (x >= 0 && y >= 0 && x < n && y < n && lowest[size_t(x) * n + y] != kEmptyBin)
+            around.push_back(from_ordered_key(lowest[size_t(x) * n + y]));
+        }
+      if (around.empty()) continue;  // no ground point nearby: the labels stand
+      std::sort(around.begin(), around.end());
+      const size_t k = around.size();
+      const double h = k % 2 ? around[k / 2] : (double(around[k / 2 - 1]) + around[k / 2]) / 2;
+      bands[2 * (size_t(cx) * n + cy)] = float(h - p.refine_band);
+      bands[2 * (size_t(cx) * n + cy) + 1] = float(h + p.refine_band);
+    }
+  return bands;
+}
+
+std::vector<uint8_t> refine_labels(std::span<const float> xyz, std::span<const uint8_t> labels, std::span<const float> bands,
+                                   const GroundParams& p) {
+  std::vector<uint8_t> out(labels.begin(), labels.end());
+  for (size_t i = 0; i < out.size(); ++i) {
+    const int32_t c = refine_cell_of(xyz[3 * i], xyz[3 * i + 1], p);
+    const float z = xyz[3 * i + 2];
+    if (c < 0 || std::isnan(bands[2 * size_t(c)]) || !std::isfinite(z)) continue;
+    out[i] = z >= bands[2 * size_t(c)] && z <= bands[2 * size_t(c) + 1];
+  }
+  return out;
+}
+
 std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& p) {
   const GroundBins g = ground_bins(xyz, p);
-  return ground_labels(xyz, g.bin_of_point, ground_limits(g.lowest, p));
+  const std::vector<uint8_t> labels = ground_labels(xyz, g.bin_of_point, ground_limits(g.lowest, p));
+  if (p.cells() == 0) return labels;
+  return refine_labels(xyz, labels, cell_bands(cell_lowest(xyz, labels, p), p), p);
 }
 
 }  // namespace flow4d::ref

@@ -7,9 +7,10 @@
 // continue the ground (from the expected height near the origin outwards) are ground; a point is ground
 // when it lies at most `threshold` above the ground line of its bin.
 //
-// Three steps: binning (per point: its bin, and the lowest z per bin), the line fits (per segment,
+// Four steps: binning (per point: its bin, and the lowest z per bin), the line fits (per segment,
 // sequential; on the host in both the CPU and the GPU path, so both decide with the same float64
-// arithmetic), and labelling (per point). Binning and labelling use only exactly rounded float32
+// arithmetic), labelling (per point), and a refinement in square cells that follows the ground's local
+// height (a lowest point per cell, a median over the neighbourhood on the host, a band per point). Binning and labelling use only exactly rounded float32
 // operations and comparisons, so the GPU path matches the CPU bit for bit.
 #include <cmath>
 #include <cstdint>
@@ -46,7 +47,17 @@ std::vector<float> ground_limits(std::span<const uint32_t> lowest, const GroundP
 std::vector<uint8_t> ground_labels(std::span<const float> xyz, std::span<const int32_t> bin_of_point,
                                    std::span<const float> limits);
 
-// All three steps.
+// Step 4, the refinement in cells (GroundParams::refine_cell): each point's cell (-1: outside the grid of
+// cells() x cells() around the origin), the lowest z's key per cell over the points `labels` call ground,
+// then per cell the band [low, high] a ground point must lie in (NaN: the cell keeps the labels), and the
+// labels inside the bands.
+int32_t refine_cell_of(float x, float y, const GroundParams& p);
+std::vector<uint32_t> cell_lowest(std::span<const float> xyz, std::span<const uint8_t> labels, const GroundParams& p);
+std::vector<float> cell_bands(std::span<const uint32_t> lowest, const GroundParams& p);  // 2 per cell
+std::vector<uint8_t> refine_labels(std::span<const float> xyz, std::span<const uint8_t> labels, std::span<const float> bands,
+                                   const GroundParams& p);
+
+// All four steps.
 std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& p = {});
 
 }  // namespace flow4d::ref

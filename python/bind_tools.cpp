@@ -167,6 +167,8 @@ void bind_tools(py::module_& m) {
       else if (k == "max_step") g.max_step = value.cast<float>();
       else if (k == "max_gap") g.max_gap = value.cast<float>();
       else if (k == "threshold") g.threshold = value.cast<float>();
+      else if (k == "refine_cell") g.refine_cell = value.cast<float>();
+      else if (k == "refine_band") g.refine_band = value.cast<float>();
       else throw py::type_error("segment_ground() got an unknown parameter '" + k + "'");
     }
     std::vector<uint8_t> mask;

@@ -69,12 +69,12 @@ TEST(GroundDefinitionTest, GeneratedLogsGroundIsFound) {
   p.ground_z = 0;  // generated logs are in the ego frame: the ground is z = 0
   const double iou = ground_iou(ref::segment_ground(f.lidar, p), f.ground_mask);
   std::printf("generated scene: ground IoU %.4f over %zu points\n", iou, f.points());
-  EXPECT_GE(iou, 0.93);  // 0.942 when the defaults were chosen
+  EXPECT_GE(iou, 0.92);  // 0.930 when the defaults were chosen (0.943 with the line fits alone)
 }
 
-// The AV2 mask comes from the map's ground height, not from the points; the line fits reach about 0.90
-// IoU against it (0.896 and 0.897 on the two frames when the defaults were chosen), short of the 0.95 the
-// project aims for. This bound catches a regression, not the aim.
+// The AV2 mask comes from the map's ground height, not from the points; line fits and the cell refinement
+// reach 0.938 and 0.941 IoU against it on the two frames (0.896 and 0.897 with the line fits alone), short
+// of the 0.95 the project aims for. This bound catches a regression, not the aim.
 TEST(GroundDefinitionTest, Av2SampleAgreesWithItsMapBasedMask) {
   if (!std::filesystem::exists(kAv2)) GTEST_SKIP() << "optional data absent: " << kAv2;
   const io::LogReader log(kAv2);
@@ -84,7 +84,7 @@ TEST(GroundDefinitionTest, Av2SampleAgreesWithItsMapBasedMask) {
     const io::FrameData f = log.read(i);
     const double iou = ground_iou(ref::segment_ground(f.lidar, p), f.ground_mask);
     std::printf("AV2 sample frame %s: ground IoU %.4f over %zu points\n", f.timestamp.c_str(), iou, f.points());
-    EXPECT_GE(iou, 0.88);
+    EXPECT_GE(iou, 0.93);
   }
 }
 
@@ -102,6 +102,8 @@ TEST_F(GroundGpuTest, MatchesTheCpuBitwiseFromEmptyToLarge) {
       const float r = float(k) * p.bin_size;
       edges.insert(edges.end(), {b[2 * j] * r, b[2 * j + 1] * r, -1.7f + 0.01f * float(k % 5)});
     }
+  for (int k = 40; k < 80; k += 3)  // on the refinement cells' edges, x = -120 + 2 k exactly
+    edges.insert(edges.end(), {-p.max_range + float(k) * p.refine_cell, float(k - 60) * p.refine_cell, -1.7f + 0.05f * float(k % 4)});
   edges.insert(edges.end(), {0, 0, -1.7f, NAN, 1, -1.7f, 1, 2, INFINITY, 500, 0, -1.7f});
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> u(-30, 30);

@@ -62,7 +62,8 @@ TEST(HardeningTest, WeightsMetadataIsParsedStrictly) {
       {{"voxel_size", "-0.2"}, "voxel_size"},       {{"point_cloud_range", "[0, 0, 0, 1, 1, null]"}, "point_cloud_range"},
   };
   for (size_t i = 0; i < std::size(cases); ++i) {
-    const auto& [kv, want] = cases[i];
+    const auto& kv = cases[i].first;
+    const std::string& want = cases[i].second;
     const std::string path = weights_with(dir, "m" + std::to_string(i) + ".safetensors", [](auto&) {},
                                           [&](auto& m) { m[kv.first] = kv.second; });
     const std::string e = error_of([&] { Model::load(path); });

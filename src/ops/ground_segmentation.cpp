@@ -17,6 +17,28 @@ double gpu_ms(const vk::Sequence& seq) {
   return ms;
 }
 
+// Step 4: the lowest ground point per cell on the device, the bands on the host, the labels on the device.
+double refine(vk::Context& ctx, vk::Buffer& points, vk::Buffer& labels, uint32_t n, const ref::GroundParams& p, double& fit_ms) {
+  const uint64_t cells = uint64_t(p.cells()) * p.cells();
+  if (cells * 8 > ctx.limits().max_storage_buffer_range) throw Error("ground segmentation: too many refinement cells for this device");
+  struct Push { uint32_t n; int32_t cells; float range, cell; };
+  const Push push{n, int32_t(p.cells()), p.max_range, p.refine_cell};
+  vk::Buffer lowest(ctx, cells * 4), bands(ctx, cells * 8);
+  vk::Sequence first(ctx);
+  first.set_stage("ground");
+  first.fill(lowest, ref::kEmptyBin);
+  first.dispatch_items(ctx.kernel("ground_cells"), {points, labels, lowest}, push, n, "ground cells");
+  first.run();
+  const auto t0 = std::chrono::steady_clock::now();
+  bands.upload(ref::cell_bands(lowest.download_as<uint32_t>(cells), p));
+  fit_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  vk::Sequence second(ctx);
+  second.set_stage("ground");
+  second.dispatch_items(ctx.kernel("ground_refine"), {points, labels, bands}, push, n, "ground refine");
+  second.run();
+  return gpu_ms(first) + gpu_ms(second);
+}
+
 }  // namespace
 
 std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz, const ref::GroundParams& p, GroundTimes* times) {
@@ -40,7 +62,7 @@ std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz
 
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<float> limits = ref::ground_limits(lowest.download_as<uint32_t>(cells), p);
-  const double fit_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  double fit_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 
   vk::Buffer limit(ctx, cells * 4), ground(ctx, n * 4);
   limit.upload(limits);
@@ -49,9 +71,11 @@ std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz
   struct LabelPush { uint32_t n; };
   label.dispatch_items(ctx.kernel("ground_label"), {points, bin_of_point, limit, ground}, LabelPush{uint32_t(n)}, uint32_t(n), "ground labels");
   label.run();
+  double refine_ms = 0;
+  if (p.cells() > 0) refine_ms = refine(ctx, points, ground, uint32_t(n), p, fit_ms);
   const std::vector<uint32_t> g = ground.download_as<uint32_t>(n);
   out.assign(g.begin(), g.end());
-  if (times) *times = {gpu_ms(bin) + gpu_ms(label), fit_ms};
+  if (times) *times = {gpu_ms(bin) + gpu_ms(label) + refine_ms, fit_ms};
   return out;
 }
 

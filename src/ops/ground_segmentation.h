@@ -1,7 +1,8 @@
 #pragma once
 // Ground segmentation on the device (shaders/ground_bins.comp, ground_label.comp), the twin of
-// host_ref/ground_segmentation.h: binning and labelling on the GPU, the per-segment line fits between them
-// on the host with the CPU definition's own code. Two submissions (the fits need the lowest z per bin).
+// host_ref/ground_segmentation.h: binning, labelling and the per-point parts of the refinement on the GPU,
+// the per-segment line fits and the per-cell bands between them on the host with the CPU definition's own
+// code. Four submissions (the fits need the lowest z per bin, the bands the lowest z per cell).
 #include <cstdint>
 #include <span>
 #include <vector>
