@@ -39,6 +39,8 @@ def lightning_checkpoint(drop=None, extra=None, reshape=None, frames=5):
             t = torch.tensor(1234, dtype=torch.int64)
         else:
             t = torch.randn(*shape, generator=gen) if shape else torch.randn((), generator=gen)
+            if name.endswith("running_var"):
+                t = t.abs() + 0.1  # a variance, as training leaves it (the loader refuses negative ones)
         if name == reshape:
             t = t.reshape(-1)
         sd["model." + name] = t
