@@ -17,6 +17,7 @@ option(FLOW4D_BUILD_BENCH "Build the Google Benchmark binary" ${PROJECT_IS_TOP_L
 # Where tests and benchmarks look for optional data that cannot ship with the code (the AV2 sample, in
 # data/av2_sample/); without it those tests skip and say so.
 set(FLOW4D_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "optional test data (data/av2_sample/)")
+option(FLOW4D_FUZZ "Build the libFuzzer harnesses (clang; see scripts/fuzz.sh)" OFF)
 option(FLOW4D_BUILD_PYTHON "Build the Python module (needs pybind11-dev)" ${PROJECT_IS_TOP_LEVEL})
 
 # Warping and voxel assignment must match the GPU bit for bit (docs/model.md sections 1-2):
@@ -61,5 +62,8 @@ if(FLOW4D_BUILD_TESTS)
 endif()
 if(FLOW4D_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(FLOW4D_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 

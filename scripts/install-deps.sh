@@ -11,7 +11,7 @@ packages=(
   glslang-tools
   libeigen3-dev libgtest-dev libbenchmark-dev
   libhdf5-dev nlohmann-json3-dev libcli11-dev libpng-dev
-  python3-numpy python3-dev pybind11-dev python3-pytest parallel clang
+  python3-numpy python3-dev pybind11-dev python3-pytest parallel clang libclang-rt-14-dev
 )
 optional=()
 if [ "${1:-}" = "--with-torch" ]; then optional=(python3-torch python3-omegaconf); fi

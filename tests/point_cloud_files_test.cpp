@@ -140,6 +140,11 @@ TEST(PointCloudTest, MalformedFilesAreRefusedWithAMessage) {
   write_text(dir / "short.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 9\nproperty float x\nproperty float y\n"
                                 "property float z\nend_header\n" + std::string(12, '\0'));
   EXPECT_NE(error_of([&] { io::read_ply(dir / "short.ply"); }).find("truncated"), std::string::npos);
+  write_text(dir / "skip.ply", "ply\nformat binary_little_endian 1.0\nelement meta 999999999999\nproperty int a\nelement vertex 1\n"
+                               "property float x\nproperty float y\nproperty float z\nend_header\n" + std::string(12, '\0'));
+  EXPECT_NE(error_of([&] { io::read_ply(dir / "skip.ply"); }).find("declares more data than the file holds"), std::string::npos);
+  write_text(dir / "wh.pcd", "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 999999999999\nHEIGHT 999999999999\nDATA binary\n");
+  EXPECT_NE(error_of([&] { io::read_pcd(dir / "wh.pcd"); }).find("implausibly large"), std::string::npos);
   write_text(dir / "x.txt", "");
   EXPECT_NE(error_of([&] { io::read_point_cloud(dir / "x.txt"); }).find("unknown sweep format"), std::string::npos);
   EXPECT_NE(error_of([&] { io::read_point_cloud(dir / "missing.pcd"); }).find("cannot read"), std::string::npos);

@@ -93,6 +93,7 @@ PcdHeader parse_header(const std::string& bytes, const std::string& path) {
   describe_fields(h, keys, path);
   const uint64_t width = keys.count("WIDTH") && !keys["WIDTH"].empty() ? number(keys["WIDTH"][0], "WIDTH", path) : 0;
   const uint64_t height = keys.count("HEIGHT") && !keys["HEIGHT"].empty() ? number(keys["HEIGHT"][0], "HEIGHT", path) : 1;
+  if (width && height > (uint64_t(1) << 40) / width) throw Error("'" + path + "': PCD WIDTH x HEIGHT is implausibly large");
   h.points = keys.count("POINTS") && !keys["POINTS"].empty() ? number(keys["POINTS"][0], "POINTS", path) : width * height;
   if (h.data != "ascii" && h.data != "binary" && h.data != "binary_compressed")
     throw Error("'" + path + "': PCD DATA '" + h.data + "' is not ascii, binary or binary_compressed");
@@ -170,7 +171,7 @@ PointCloud read_pcd(const std::string& path) {
   std::memcpy(&packed, bytes.data() + h.body, 4);
   std::memcpy(&unpacked, bytes.data() + h.body + 4, 4);
   if (packed > available - 8) throw Error("'" + path + "': PCD compressed size " + std::to_string(packed) + " exceeds the file");
-  if (uint64_t(h.points) * h.record != unpacked)
+  if (h.record == 0 || unpacked % h.record != 0 || h.points != unpacked / h.record)
     throw Error("'" + path + "': PCD declares " + std::to_string(h.points) + " points of " + std::to_string(h.record) +
                 " bytes, its compressed data holds " + std::to_string(unpacked) + " bytes");
   if (uint64_t(unpacked) > uint64_t(packed) * 90 + 64) throw Error("'" + path + "': PCD uncompressed size is implausible for its compressed size");

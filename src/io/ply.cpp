@@ -1,5 +1,6 @@
 // PLY: a text header of elements and their properties, then the elements in order, as text lines or
 // packed little-endian values. The points are the `vertex` element's x, y and z.
+#include <algorithm>
 #include <array>
 #include <cstring>
 #include <sstream>
@@ -140,7 +141,12 @@ PointCloud read_ply(const std::string& path) {
     for (size_t i = 0; i < vertex; ++i)  // elements before the vertices must be skippable
       for (const auto& p : h.elements[i].props)
         if (p.list) throw Error("'" + path + "': PLY element '" + h.elements[i].name + "' before the vertices has a list property");
-    for (size_t i = 0; i < vertex; ++i) offset += h.elements[i].count * h.elements[i].record();
+    for (size_t i = 0; i < vertex; ++i) {
+      const size_t rec = std::max<size_t>(h.elements[i].record(), 1);
+      if (h.elements[i].count > (bytes.size() - std::min(offset, bytes.size())) / rec)
+        throw Error("'" + path + "': PLY element '" + h.elements[i].name + "' declares more data than the file holds");
+      offset += h.elements[i].count * h.elements[i].record();
+    }
     const size_t rec = v.record();
     if (offset > bytes.size() || v.count > (bytes.size() - offset) / std::max<size_t>(rec, 1))
       throw Error("'" + path + "': PLY declares " + std::to_string(v.count) + " vertices, more than the file holds (truncated?)");
@@ -157,8 +163,10 @@ PointCloud read_ply(const std::string& path) {
   }
   std::istringstream in(bytes.substr(h.body));
   std::string line;
-  for (size_t e = 0; e < vertex; ++e)
+  for (size_t e = 0; e < vertex; ++e) {
+    if (h.elements[e].count > bytes.size()) throw Error("'" + path + "': PLY element '" + h.elements[e].name + "' declares more lines than the file holds");
     for (uint64_t i = 0; i < h.elements[e].count; ++i) std::getline(in, line);
+  }
   if (v.count > bytes.size() / 6 + 1) throw Error("'" + path + "': PLY declares " + std::to_string(v.count) + " vertices, more than the file can hold");
   std::vector<double> vals(v.props.size());
   for (uint64_t i = 0; i < v.count; ++i) {

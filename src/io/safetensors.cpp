@@ -54,6 +54,7 @@ SafetensorsFile read_safetensors(const std::string& path) {
     uint64_t count = 1;
     for (const json& d : t["shape"]) {
       if (!d.is_number_unsigned()) throw bad("entry '" + it.key() + "' has a non-integer dimension");
+      if (d.get<uint64_t>() > (1ull << 34)) throw bad("entry '" + it.key() + "' is implausibly large");
       r.shape.push_back(d.get<int64_t>());
       count *= d.get<uint64_t>();
       if (count > (1ull << 34)) throw bad("entry '" + it.key() + "' is implausibly large");

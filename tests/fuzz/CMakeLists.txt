@@ -1,0 +1,18 @@
+# libFuzzer harnesses for every reader (FLOW4D_FUZZ=ON, clang only). Build the whole tree with
+# -fsanitize=fuzzer-no-link,address,undefined so the readers are instrumented; scripts/fuzz.sh does it.
+if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "FLOW4D_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+endif()
+set(targets safetensors pcd ply bin trajectory h5)
+set(index 1)
+foreach(t IN LISTS targets)
+  add_executable(fuzz_${t} fuzz_readers.cpp)
+  target_compile_definitions(fuzz_${t} PRIVATE FLOW4D_FUZZ_TARGET=${index})
+  target_include_directories(fuzz_${t} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(fuzz_${t} PRIVATE flow4d_tools flow4d_internal)
+  target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+  math(EXPR index "${index} + 1")
+endforeach()
+add_executable(flow4d_fuzz_seeds make_seeds.cpp)
+target_include_directories(flow4d_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(flow4d_fuzz_seeds PRIVATE flow4d_tools flow4d_internal)
