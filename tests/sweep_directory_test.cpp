@@ -148,6 +148,9 @@ TEST(SweepDirectoryTest, GroundExtrinsicAndBadDirectories) {
   EXPECT_EQ(SweepDirectory(dir / "bins", k).read(1).pose[11], 1.0f);
   k.match = PoseMatch::ByTimestamp;  // "000001" is a time in seconds, 1 s apart from the poses' indices 0, 1
   EXPECT_EQ(SweepDirectory(dir / "bins", k).size(), 2u);
+  io::write_kitti_bin(dir / "bins/1234567890123456789012345.bin", {{1, 2, 3}, {}});  // nanoseconds beyond 64 bits
+  EXPECT_NE(error_of([&] { SweepDirectory(dir / "bins", k); }).find("no pose within"), std::string::npos);
+  fs::remove(dir / "bins/1234567890123456789012345.bin");
 
   io::write_ply(dir / "bins/000002.ply", {{1, 2, 3}, {}}, false);
   EXPECT_NE(error_of([&] { SweepDirectory(dir / "bins", k); }).find("mixes"), std::string::npos);

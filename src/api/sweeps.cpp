@@ -11,6 +11,7 @@
 #include "io/npy.h"
 #include "io/point_cloud.h"
 #include "io/poses.h"
+#include "model/rigid.h"
 
 namespace flow4d {
 
@@ -34,7 +35,7 @@ bool sweep_less(const std::filesystem::path& a, const std::filesystem::path& b) 
 }
 
 double stem_seconds(const std::string& stem, const std::string& file) {
-  if (digits(stem) && stem.size() >= 16) return double(std::stoull(stem)) * 1e-9;
+  if (digits(stem) && stem.size() >= 16) return std::strtod(stem.c_str(), nullptr) * 1e-9;  // nanoseconds
   char* end = nullptr;
   const double t = std::strtod(stem.c_str(), &end);
   if (stem.empty() || *end || !std::isfinite(t))
@@ -106,7 +107,7 @@ SweepDirectory::SweepDirectory(const std::string& dir, const SweepOptions& o) : 
   if (o.poses.empty()) throw Error("sweeps in '" + dir + "' need a trajectory (--poses FILE)");
   const auto trajectory = o.pose_format == PoseFormat::Kitti ? io::read_kitti_poses(o.poses, o.calib) : io::read_tum_trajectory(o.poses);
   for (int i = 0; i < 16; ++i) m.extrinsic[i] = double(o.extrinsic[i]);
-  io::check_rigid(m.extrinsic, "the extrinsic (sensor -> vehicle)");
+  model::check_rigid(m.extrinsic, "the extrinsic (sensor -> vehicle)");
   m.moved = o.extrinsic != kIdentityPose;
   m.match(trajectory);
   if (m.moved)  // world = pose_sensor * p = (pose_sensor * E^-1) * (E p)

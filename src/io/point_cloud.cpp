@@ -32,7 +32,7 @@ std::string read_file(const std::string& path, uint64_t limit) {
 }
 
 void write_new_file(const std::string& path, const std::string& bytes) {
-  if (std::filesystem::exists(path)) throw Error("'" + path + "' exists; not replacing it");
+  check_output_path(path, false);
   write_file_atomically(path, bytes);
 }
 

@@ -30,7 +30,7 @@ void write_pcd(const std::string& path, const PointCloud& cloud, PcdData data);
 void write_ply(const std::string& path, const PointCloud& cloud, bool binary);
 
 // The whole file (refusing more than `limit` bytes), and the output helper the writers share.
-std::string read_file(const std::string& path, uint64_t limit = uint64_t(1) << 34);
+std::string read_file(const std::string& path, uint64_t limit = uint64_t(1) << 32);
 void write_new_file(const std::string& path, const std::string& bytes);
 
 }  // namespace flow4d::io

@@ -22,10 +22,7 @@ std::vector<TimedPose> read_kitti_poses(const std::string& path, const std::stri
 std::vector<TimedPose> read_tum_trajectory(const std::string& path);
 Pose read_kitti_calibration(const std::string& path);
 
-// Throws flow4d::Error naming `where` unless the pose is finite, its bottom row is 0 0 0 1 and its rotation
-// is orthonormal with determinant +1 within `tolerance` (largest entry of |R^T R - I|, and |det R - 1|).
-inline constexpr double kRigidTolerance = 1e-3;  // as model::kRigidTolerance
-void check_rigid(const Pose& pose, const std::string& where, double tolerance = kRigidTolerance);
+// Every pose read is checked with model::check_rigid (model/rigid.h).
 
 Pose multiply(const Pose& a, const Pose& b);
 Pose rigid_inverse(const Pose& p);

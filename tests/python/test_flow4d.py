@@ -97,7 +97,7 @@ def test_gil_is_released_while_predicting(scene):
     frames = window(flow4d.OpenSceneFlowLog(scene), 1)
     engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu")
     done = threading.Event()
-    worker = threading.Thread(target=lambda: (predict(engine, frames), done.set()))
+    worker = threading.Thread(target=lambda: ([predict(engine, frames) for _ in range(3)], done.set()))
     ticks = 0
     start = time.monotonic()
     worker.start()
@@ -107,7 +107,8 @@ def test_gil_is_released_while_predicting(scene):
     worker.join()
     elapsed = time.monotonic() - start
     # A predict that held the GIL would stop this loop for its whole duration.
-    assert elapsed < 0.05 or ticks > 0.2 * elapsed / 0.001, f"{ticks} ticks in {elapsed:.2f} s"
+    assert elapsed > 0.05, "the work is too short to tell"
+    assert ticks > 0.2 * elapsed / 0.001, f"{ticks} ticks in {elapsed:.2f} s"
 
 
 def test_bad_input_raises_clearly(scene, tmp_path):
