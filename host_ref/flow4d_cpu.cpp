@@ -95,7 +95,8 @@ void CpuNetwork::conv(size_t step, MapId map) {
 void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot) {
   const model::Flow4DGraph& g = graph_;
   out_.pc0_site.assign(voxels_.point_site.begin() + first, voxels_.point_site.begin() + first + count);
-  const RowMatrix head_in = concat_rows(gather_rows(slots_[slot], out_.pc0_site), point_feats_.middleRows(first, count));
+  point_feats_ = RowMatrix(point_feats_.middleRows(first, count));  // only pc0's rows are reported
+  const RowMatrix head_in = concat_rows(gather_rows(slots_[slot], out_.pc0_site), point_feats_);
   hidden_ = linear_rows(head_in, g.head_w1, {g.head_b1.data(), Activation::ReLU});
   const RowMatrix residual = linear_rows(hidden_, g.head_w2, {g.head_b2.data(), Activation::None});
   out_.residual.assign(residual.data(), residual.data() + residual.size());

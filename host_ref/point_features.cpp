@@ -23,3 +23,11 @@ RowMatrix vfe_features(const Voxelization& v, const VoxelSpec& spec) {
 }
 
 }  // namespace flow4d::ref
+
+namespace flow4d::ref {
+
+RowMatrix voxel_features(const Voxelization& v, const VoxelSpec& spec, const RowMatrix& w, const float* bias) {
+  return segment_mean(linear_rows(vfe_features(v, spec), w, {bias, Activation::ReLU}), v);
+}
+
+}  // namespace flow4d::ref

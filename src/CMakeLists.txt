@@ -38,6 +38,7 @@ add_library(flow4d SHARED
   ops/kernel_map.cpp
   ops/sparse_conv.cpp
   ops/rows.cpp
+  ops/vfe.cpp
   ops/ground_segmentation.cpp
   sparse/site_set.cpp
   io/safetensors.cpp

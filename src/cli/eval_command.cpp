@@ -84,14 +84,20 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   static int frames = 5;
   static uint32_t seed = 1;
   static bool force = false;
+  static int beams = 0, azimuth_steps = 0;
   sub->add_option("--out", out, "output .h5 (OpenSceneFlow layout)")->required();
   sub->add_option("--frames", frames, "frames at 10 Hz")->capture_default_str()->check(CLI::Range(1, 1000));
   sub->add_option("--seed", seed, "scene seed")->capture_default_str();
   sub->add_option("--scale", scale, "tiny (tests) or av2 (about 100 k points per frame)")
       ->check(CLI::IsMember({"tiny", "av2"}))->capture_default_str();
+  sub->add_option("--beams", beams, "laser beams (default: the scale's)")->check(CLI::Range(1, 1024));
+  sub->add_option("--azimuth-steps", azimuth_steps, "rays per beam and sweep (default: the scale's)")
+      ->check(CLI::Range(1, 100000));
   sub->add_flag("--force", force, "replace an existing file");
   return [] {
     synth::SceneOptions o = scale == "av2" ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
+    if (beams) o.beams = beams;  // a denser sensor, e.g. 128 beams x 8000 steps for about 1 M points per sweep
+    if (azimuth_steps) o.azimuth_steps = azimuth_steps;
     o.frames = frames;
     o.seed = seed;
     const auto f = synth::make_scene(o);

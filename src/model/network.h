@@ -53,7 +53,7 @@ class NetworkExecutor {
   // reading the network's output `slot`.
   virtual void point_head(uint32_t first, uint32_t count, int slot) = 0;
   // Ends the sample: residual and pc0_site (as the executor computed them), the level-0 site count, and
-  // with `keep_layers` every named tensor ("point features", each slot, "head hidden").
+  // with `keep_layers` every named tensor ("point features" of pc0's points, each slot, "head hidden").
   virtual ModelOutput finish(bool keep_layers) = 0;
 };
 

@@ -2,6 +2,7 @@
 
 #include "flow4d/error.h"
 #include "ops/rows.h"
+#include "ops/vfe.h"
 #include "ops/sparse_conv.h"
 #include "vk/kernel.h"
 
@@ -110,18 +111,9 @@ void VulkanNetwork::allocate_slots(const SlotPlan& plan) {
   while (workspace_.erase("slots " + std::to_string(unused)) > 0) ++unused;
 }
 
-// 9 features -> Linear + BN + ReLU -> mean per voxel.
+// 9 features -> Linear + BN + ReLU -> mean per voxel, in one pass (no per-point rows for all frames).
 void VulkanNetwork::point_features(int slot) {
-  const uint32_t N = vox_.n_points;
-  vk::Buffer& features = workspace("vfe features", uint64_t(N) * 9 * 4);
-  point_feats_ = &workspace("point features", uint64_t(N) * 16 * 4);
-  struct VfePush { float min_voxel[4]; uint32_t grid[4]; uint32_t n; };
-  const auto& vs = graph_.config.voxels;
-  const ref::Grid& g = vox_.grid;
-  seq_->dispatch_items(ctx_.kernel("vfe_features"), {*vox_.warped, *vox_.point_site, *vox_.site_keys, *vox_.site_mean, features},
-                       VfePush{{vs.min[0], vs.min[1], vs.min[2], vs.voxel}, {g.x, g.y, g.z, g.t}, N}, N, "vfe");
-  ops::linear_rows(*seq_, features, N, 9, *vfe_w_, 16, {vfe_b_.get(), Activation::ReLU}, *point_feats_);
-  ops::segment_mean(*seq_, vox_, *point_feats_, 16, *slots_[slot]);
+  ops::voxel_features(*seq_, vox_, graph_.config.voxels, *vfe_w_, *vfe_b_, 16, *slots_[slot]);
 }
 
 void VulkanNetwork::conv(size_t step, MapId map) {
@@ -141,8 +133,9 @@ void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot) {
   vk::Buffer& head_in = workspace("head: input", uint64_t(n0) * 32 * 4);
   hidden_ = &workspace("head: hidden", uint64_t(n0) * 32 * 4);
   residual_ = &workspace("head: residual", uint64_t(n0) * 3 * 4);
+  point_feats_ = &pc0_feats;
   seq_->copy(*vox_.point_site, *pc0_site_, uint64_t(n0) * 4, uint64_t(first) * 4);
-  seq_->copy(*point_feats_, pc0_feats, uint64_t(n0) * 64, uint64_t(first) * 64);
+  ops::point_features(*seq_, vox_, graph_.config.voxels, *vfe_w_, *vfe_b_, 16, first, n0, pc0_feats);
   ops::gather_rows(*seq_, *slots_[slot], 16, *pc0_site_, n0, voxel_of_point);
   ops::concat_rows(*seq_, voxel_of_point, 16, pc0_feats, 16, n0, head_in);
   ops::linear_rows(*seq_, head_in, n0, 32, *head_w1_, 32, {head_b1_.get(), Activation::ReLU}, *hidden_);
@@ -157,7 +150,7 @@ ModelOutput VulkanNetwork::finish(bool keep_layers) {
   out.pc0_site = pc0_site_->download_as<int32_t>(pc0_count_);
   out.residual = residual_->download_as<float>(size_t(pc0_count_) * 3);
   if (keep_layers) {
-    out.layers["point features"] = ops::download_rows(*point_feats_, vox_.n_points, 16);
+    out.layers["point features"] = ops::download_rows(*point_feats_, pc0_count_, 16);
     for (size_t i = 0; i < slots_.size(); ++i)
       out.layers[graph_.slot_names[i]] = ops::download_rows(*slots_[i], levels_[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
     out.layers["head hidden"] = ops::download_rows(*hidden_, pc0_count_, 32);

@@ -24,9 +24,13 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, n, uint32_t(kernel.volume()));
   struct Push { uint32_t grid[4]; int32_t kernel[4]; uint32_t n, K, mask; };
-  const Push p{{grid.x, grid.y, grid.z, grid.t}, {kernel.k[0], kernel.k[1], kernel.k[2], kernel.k[3]}, n, m.K, hash.mask()};
-  seq.dispatch_items(ctx.kernel("kmap_submanifold"), {keys, *hash.keys, *hash.rows, *m.table}, p, uint64_t(n) * m.K,
-                     "kernel map " + kernel.str());
+  vk::Kernel& k = ctx.kernel("kmap_submanifold");
+  for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {4u, m.K * 4u})) {  // the hash table is bound whole
+    const Push p{{grid.x, grid.y, grid.z, grid.t}, {kernel.k[0], kernel.k[1], kernel.k[2], kernel.k[3]},
+                 uint32_t(r.count), m.K, hash.mask()};
+    seq.dispatch_items(k, {vk::rows_of(keys, r, 4), *hash.keys, *hash.rows, vk::rows_of(*m.table, r, m.K * 4u)}, p,
+                       r.count * m.K, "kernel map " + kernel.str());
+  }
   return m;
 }
 
@@ -67,8 +71,10 @@ DeviceKernelMap inverse_map(vk::Sequence& seq, const DeviceDownsample& down) {
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, down.n_in, down.map.K);
   struct Push { uint32_t n, K; };
-  seq.dispatch_items(ctx.kernel("kmap_inverse"), {*down.parent, *down.offset, *m.table}, Push{down.n_in, m.K},
-                     uint64_t(down.n_in) * m.K, "kernel map inverse " + down.stride.str());
+  vk::Kernel& k = ctx.kernel("kmap_inverse");
+  for (const vk::ElementRange& r : vk::row_ranges(ctx, down.n_in, {4u, m.K * 4u}))
+    seq.dispatch_items(k, {vk::rows_of(*down.parent, r, 4), vk::rows_of(*down.offset, r, 4), vk::rows_of(*m.table, r, m.K * 4u)},
+                       Push{uint32_t(r.count), m.K}, r.count * m.K, "kernel map inverse " + down.stride.str());
   return m;
 }
 

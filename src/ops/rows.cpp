@@ -20,22 +20,29 @@ void linear_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t n, uint32_t cin, vk:
     seq.fill(*bias, 0);
   }
   struct Push { uint32_t n; };
-  seq.dispatch_items(seq.context().kernel("rows_linear", {cin, cout, code, vk::spec_float(epilogue.slope)}),
-                     {x, w, *bias, y}, Push{n}, uint64_t(n) * cout, "linear");
+  vk::Kernel& k = seq.context().kernel("rows_linear", {cin, cout, code, vk::spec_float(epilogue.slope)});
+  for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {cin * 4u, cout * 4u}))
+    seq.dispatch_items(k, {vk::rows_of(x, r, cin * 4u), w, *bias, vk::rows_of(y, r, cout * 4u)},
+                       Push{uint32_t(r.count)}, r.count * cout, "linear");
 }
 
 void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer& index, uint32_t n, vk::Buffer& y) {
   if (index.size() < uint64_t(n) * 4 || y.size() < uint64_t(n) * channels * 4) throw Error("gather_rows: buffer too small");
   struct Push { uint32_t n, channels; };
-  seq.dispatch_items(seq.context().kernel("rows_gather"), {x, index, y}, Push{n, channels}, uint64_t(n) * channels,
-                     "gather");
+  vk::Kernel& k = seq.context().kernel("rows_gather");
+  for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {4u, channels * 4u}))  // x is read whole
+    seq.dispatch_items(k, {x, vk::rows_of(index, r, 4), vk::rows_of(y, r, channels * 4u)},
+                       Push{uint32_t(r.count), channels}, r.count * channels, "gather");
 }
 
 void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, uint32_t cb, uint32_t n, vk::Buffer& y) {
   if (a.size() < uint64_t(n) * ca * 4 || b.size() < uint64_t(n) * cb * 4 || y.size() < uint64_t(n) * (ca + cb) * 4)
     throw Error("concat_rows: buffer too small");
   struct Push { uint32_t n, ca, cb; };
-  seq.dispatch_items(seq.context().kernel("rows_concat"), {a, b, y}, Push{n, ca, cb}, uint64_t(n) * (ca + cb), "concat");
+  vk::Kernel& k = seq.context().kernel("rows_concat");
+  for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {ca * 4u, cb * 4u, (ca + cb) * 4u}))
+    seq.dispatch_items(k, {vk::rows_of(a, r, ca * 4u), vk::rows_of(b, r, cb * 4u), vk::rows_of(y, r, (ca + cb) * 4u)},
+                       Push{uint32_t(r.count), ca, cb}, r.count * (ca + cb), "concat");
 }
 
 std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& m) {

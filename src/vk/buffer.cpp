@@ -115,14 +115,25 @@ void Buffer::download(void* dst, uint64_t bytes, uint64_t offset) const {
 }
 
 std::vector<ElementRange> element_ranges(const Context& ctx, uint64_t count, uint64_t element_bytes) {
+  return row_ranges(ctx, count, {element_bytes});
+}
+
+std::vector<ElementRange> row_ranges(const Context& ctx, uint64_t rows, std::initializer_list<uint64_t> row_bytes) {
   const uint64_t align = ctx.limits().storage_offset_alignment;
-  uint64_t per_run = std::min<uint64_t>(ctx.limits().max_storage_buffer_range / element_bytes, 1ull << 30);
-  // Round the run down so every run starts on an aligned byte offset.
-  const uint64_t step = std::lcm(align, element_bytes) / element_bytes;
-  if (per_run > step) per_run -= per_run % step;
-  if (per_run == 0) throw Error("element of " + std::to_string(element_bytes) + " bytes exceeds the binding limit");
+  uint64_t widest = 1, step = 1;  // step: the fewest rows that keep every binding's offset aligned
+  for (uint64_t b : row_bytes) {
+    if (b == 0) throw Error("row_ranges: a binding with 0 bytes per row");
+    widest = std::max(widest, b);
+    step = std::lcm(step, align / std::gcd(align, b));
+  }
+  uint64_t per_run = std::min<uint64_t>(ctx.limits().max_storage_buffer_range / widest, 1ull << 30);
+  if (per_run >= step) per_run -= per_run % step;
+  else if (rows > per_run) per_run = 0;  // a second run would start misaligned
+  if (per_run == 0)
+    throw Error("a row of " + std::to_string(widest) + " bytes cannot be bound in aligned runs within this device's "
+                "maxStorageBufferRange (" + std::to_string(ctx.limits().max_storage_buffer_range) + " bytes)");
   std::vector<ElementRange> out;
-  for (uint64_t first = 0; first < count; first += per_run) out.push_back({first, std::min(per_run, count - first)});
+  for (uint64_t first = 0; first < rows; first += per_run) out.push_back({first, std::min(per_run, rows - first)});
   return out;
 }
 

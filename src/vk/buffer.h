@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <initializer_list>
 #include <vector>
 
 #include "vk/buffer_pool.h"
@@ -71,5 +72,14 @@ struct ElementRange {
   uint64_t first = 0, count = 0;
 };
 std::vector<ElementRange> element_ranges(const Context& ctx, uint64_t count, uint64_t element_bytes);
+
+// The same for an op whose bindings are indexed by one row number, each with its own bytes per row: every
+// run's rows fit maxStorageBufferRange in the widest binding and start at an aligned offset in all of
+// them. A shader that only indexes those bindings by row runs unchanged on each run (push n = run.count).
+std::vector<ElementRange> row_ranges(const Context& ctx, uint64_t rows, std::initializer_list<uint64_t> row_bytes);
+// A binding's share of one run: bytes [first * row_bytes, (first + count) * row_bytes).
+inline BufferRange rows_of(Buffer& b, const ElementRange& run, uint64_t row_bytes) {
+  return {b, run.first * row_bytes, run.count * row_bytes};
+}
 
 }  // namespace flow4d::vk

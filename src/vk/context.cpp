@@ -31,6 +31,17 @@ bool env_flag(const char* name) {
   return v && *v && std::strcmp(v, "0") != 0;
 }
 
+// ContextOptions::max_storage_buffer_range, else FLOW4D_MAX_STORAGE_RANGE; 0 for none.
+uint64_t storage_range_cap(const ContextOptions& options) {
+  if (options.max_storage_buffer_range) return options.max_storage_buffer_range;
+  const char* v = std::getenv("FLOW4D_MAX_STORAGE_RANGE");
+  if (!v || !*v) return 0;
+  char* end = nullptr;
+  const unsigned long long bytes = std::strtoull(v, &end, 10);
+  if (*end || bytes < 256) throw Error(std::string("FLOW4D_MAX_STORAGE_RANGE='") + v + "': give a byte count >= 256");
+  return bytes;
+}
+
 }  // namespace
 
 void Context::count_message(Context* self, bool error) {
@@ -63,6 +74,8 @@ Context::Context(const ContextOptions& options) {
     limits_.subgroup_size = info_.subgroup_size;
     limits_.max_shared_memory = info_.max_shared_memory;
     limits_.max_storage_buffer_range = info_.max_storage_buffer_range;
+    if (const uint64_t cap = storage_range_cap(options); cap)
+      limits_.max_storage_buffer_range = std::min(limits_.max_storage_buffer_range, cap);
     limits_.storage_offset_alignment = std::max<uint64_t>(info_.min_storage_buffer_offset_alignment, 4);
     limits_.max_workgroup_invocations = info_.max_workgroup_invocations;
     if (options.max_workgroup_invocations)

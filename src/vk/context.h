@@ -25,6 +25,9 @@ struct ContextOptions {
   bool validation = false;  // Khronos validation layer + messenger; also turned on by FLOW4D_VALIDATION=1
   bool force_staging = false;  // transfer through staging copies even where device memory is mappable
   uint32_t max_workgroup_invocations = 0;  // cap the device's limit (0: none), to test small devices' paths
+  // Cap maxStorageBufferRange (0: none; also FLOW4D_MAX_STORAGE_RANGE=bytes), so the ops' ranged bindings,
+  // which a real device needs only for frames of millions of points, run in tests at small sizes.
+  uint64_t max_storage_buffer_range = 0;
   // Fill every new or reused buffer with 0xFF bytes (a NaN in every float), so an op that reads memory it
   // never wrote shows up in tests instead of passing on a driver that happens to hand out zeroes. Also
   // FLOW4D_POISON_BUFFERS=1.

@@ -1,0 +1,37 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// The VFE in one pass (docs/model.md §2): for each site, the mean over its points of
+// ReLU(features(point) W + bias), with the point features, the sum over the 9 inputs and the sum over
+// the points in the same order as vfe_features -> rows_linear -> segment_mean, without the per-point
+// 16-channel rows in between (64 bytes a point: more than one binding holds for millions of points).
+// One invocation per (site, channel) of sites first .. first + n - 1; row i of `out` is site first + i.
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
+layout(constant_id = 0) const uint COUT = 16;
+#include "index.glsl"
+
+layout(std430, binding = 0) readonly buffer Warped { float warped[]; };
+layout(std430, binding = 1) readonly buffer Pairs { uvec2 pairs[]; };  // (key, point) in canonical order
+layout(std430, binding = 2) readonly buffer Starts { uint site_start[]; };
+layout(std430, binding = 3) readonly buffer Keys { uint site_keys[]; };
+layout(std430, binding = 4) readonly buffer Means { float site_mean[]; };
+layout(std430, binding = 5) readonly buffer W { float w[]; };  // [9][COUT]
+layout(std430, binding = 6) readonly buffer Bias { float bias[]; };
+layout(std430, binding = 7) writeonly buffer Out { float voxel_features[]; };
+layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; } p;
+#include "vfe_point.glsl"
+
+void main() {
+  uint i = flat_index();
+  if (i >= p.n * COUT) return;
+  uint site = p.first + i / COUT, c = i % COUT;
+  uint begin = site_start[site], end = site_start[site + 1u];
+  float sum = 0.0;
+  for (uint j = begin; j < end; ++j) {
+    float f[9];
+    vfe_point_features(pairs[j].y, site, f);
+    float acc = 0.0;
+    for (uint k = 0; k < 9u; ++k) acc += f[k] * w[k * COUT + c];
+    sum += max(acc + bias[c], 0.0);
+  }
+  voxel_features[i] = sum / float(end - begin);
+}

@@ -1,0 +1,49 @@
+#include "ops/vfe.h"
+
+#include "flow4d/error.h"
+#include "ops/rows.h"
+#include "vk/context.h"
+#include "vk/kernel.h"
+
+namespace flow4d::ops {
+
+namespace {
+struct VfePush {
+  float min_voxel[4];
+  uint32_t grid[4];
+  uint32_t first, n;
+};
+VfePush vfe_push(const DeviceVoxelization& v, const ref::VoxelSpec& spec, uint64_t first, uint64_t n) {
+  return {{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, {v.grid.x, v.grid.y, v.grid.z, v.grid.t},
+          uint32_t(first), uint32_t(n)};
+}
+}  // namespace
+
+void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+                    vk::Buffer& bias, uint32_t cout, vk::Buffer& out) {
+  if (out.size() < uint64_t(v.n_sites) * cout * 4) throw Error("voxel_features: output smaller than sites x channels");
+  if (w.size() < 9ull * cout * 4 || bias.size() < cout * 4ull) throw Error("voxel_features: weights smaller than 9 x cout");
+  vk::Context& ctx = seq.context();
+  vk::Kernel& k = ctx.kernel("vfe_voxel", {cout});
+  // Everything indexed by point is read whole (12 bytes a point); only the site rows are bound in ranges.
+  for (const vk::ElementRange& r : vk::row_ranges(ctx, v.n_sites, {cout * 4u}))
+    seq.dispatch_items(k, {*v.warped, *v.pairs, *v.site_start, *v.site_keys, *v.site_mean, w, bias,
+                           vk::rows_of(out, r, cout * 4u)},
+                       vfe_push(v, spec, r.first, r.count), r.count * cout, "vfe");
+}
+
+void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+                    vk::Buffer& bias, uint32_t cout, uint32_t first, uint32_t n, vk::Buffer& out) {
+  if (uint64_t(first) + n > v.n_points) throw Error("point_features: points beyond the voxelization");
+  if (out.size() < uint64_t(n) * cout * 4) throw Error("point_features: output smaller than n x cout");
+  if (n == 0) return;
+  vk::Context& ctx = seq.context();
+  vk::Buffer& features = seq.scratch(uint64_t(n) * 9 * 4);
+  vk::Kernel& k = ctx.kernel("vfe_features");
+  for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {9 * 4}))
+    seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, vk::rows_of(features, r, 9 * 4)},
+                       vfe_push(v, spec, first + r.first, r.count), r.count, "vfe");
+  linear_rows(seq, features, n, 9, w, cout, {&bias, ref::Activation::ReLU}, out);
+}
+
+}  // namespace flow4d::ops

@@ -1,0 +1,20 @@
+#pragma once
+// The voxel feature encoder on the device (shaders/vfe_features, vfe_voxel; docs/model.md §2). CPU twins:
+// ref::vfe_features and ref::voxel_features (host_ref/point_features.h).
+#include <cstdint>
+
+#include "ops/voxelize.h"
+
+namespace flow4d::ops {
+
+// Site features (n_sites x cout): the mean over each site's points of ReLU(features(point) W + bias),
+// fused, so no per-point rows are stored. W is 9 x cout.
+void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+                    vk::Buffer& bias, uint32_t cout, vk::Buffer& out);
+
+// Per-point features of points first .. first + n - 1 (n x cout rows), for the point head:
+// ReLU(features(point) W + bias), zeros through the linear layer for dropped points.
+void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+                    vk::Buffer& bias, uint32_t cout, uint32_t first, uint32_t n, vk::Buffer& out);
+
+}  // namespace flow4d::ops
