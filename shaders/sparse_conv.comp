@@ -6,6 +6,10 @@
 // input rows (cache reuse); no shared memory, no barriers, no atomics: the result is deterministic.
 // ACCUMULATE continues sums already in y, which is how y = sum_j conv(x_j, W_j) is computed over a
 // concatenation without building it. The epilogue (bias, ReLU / LeakyReLU) runs on the last term only.
+// X holds input rows in_first .. in_first + in_count - 1: when the input is larger than one binding may
+// be, the host runs one pass per window of rows (accumulating) and each pass skips map entries outside it.
+// W holds offsets k_first .. k_first + k_count - 1 (all K unless the weights exceed one binding); passes
+// over successive offsets continue each output's sum in the same order, so the split changes no bit.
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(constant_id = 2) const uint CIN = 16;
 layout(constant_id = 3) const uint COUT = 16;       // a multiple of 8
@@ -22,7 +26,7 @@ layout(std430, binding = 1) readonly buffer Map { int table[]; };
 layout(std430, binding = 2) readonly buffer W { vec4 w[]; };  // [K][CIN][COUT / 4]
 layout(std430, binding = 3) readonly buffer Bias { vec4 bias[]; };
 layout(std430, binding = 4) buffer Y { vec4 y[]; };          // [n_out][COUT / 4]
-layout(push_constant) uniform Push { uint n_out; } p;
+layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; uint k_first; uint k_count; } p;
 
 vec4 finish(vec4 v, uint c4) {
   if (EPILOGUE >= 1u) v += bias[c4];
@@ -45,19 +49,21 @@ void main() {
     acc1[r] = live ? y[o * C4 + c4 + 1u] : vec4(0.0);
   }
 
-  for (uint k = 0; k < K; ++k) {
+  for (uint kk = 0; kk < p.k_count; ++kk) {
+    uint k = p.k_first + kk;
     uint base[ROWS];
     bool valid[ROWS];
     bool any = false;
     for (uint r = 0; r < ROWS; ++r) {
       uint o = row0 + r;
       int src = o >= p.n_out ? -1 : (IDENTITY == 1u ? int(o) : table[o * K + k]);
-      valid[r] = src >= 0;
-      base[r] = uint(max(src, 0)) * CIN;
+      uint row = uint(src) - p.in_first;  // wraps for src < in_first
+      valid[r] = src >= 0 && row < p.in_count;
+      base[r] = valid[r] ? row * CIN : 0u;
       any = any || valid[r];
     }
     if (!any) continue;
-    uint wrow = k * CIN * C4 + c4;
+    uint wrow = kk * CIN * C4 + c4;
     for (uint ci = 0; ci < CIN; ++ci) {
       vec4 w0 = w[wrow + ci * C4];
       vec4 w1 = w[wrow + ci * C4 + 1u];

@@ -62,8 +62,11 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
 
   d.map = make_map(ctx, d.n_out, uint32_t(stride.volume()));
   seq.fill(*d.map.table, 0xFFFFFFFFu);
-  struct TablePush { uint32_t n, K; };
-  seq.dispatch_items(ctx.kernel("kmap_down_table"), {*d.parent, *d.offset, *d.map.table}, TablePush{n, d.map.K}, n, name);
+  struct TablePush { uint32_t n, K, out_first, out_count; };
+  vk::Kernel& table = ctx.kernel("kmap_down_table");
+  for (const vk::ElementRange& r : vk::row_ranges(ctx, d.n_out, {d.map.K * 4u}))  // a scatter: one pass per window
+    seq.dispatch_items(table, {*d.parent, *d.offset, vk::rows_of(*d.map.table, r, d.map.K * 4u)},
+                       TablePush{n, d.map.K, uint32_t(r.first), uint32_t(r.count)}, n, name);
   return d;
 }
 

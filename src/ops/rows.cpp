@@ -1,5 +1,8 @@
 #include "ops/rows.h"
 
+#include <algorithm>
+#include <vector>
+
 #include "flow4d/error.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
@@ -28,11 +31,20 @@ void linear_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t n, uint32_t cin, vk:
 
 void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer& index, uint32_t n, vk::Buffer& y) {
   if (index.size() < uint64_t(n) * 4 || y.size() < uint64_t(n) * channels * 4) throw Error("gather_rows: buffer too small");
-  struct Push { uint32_t n, channels; };
-  vk::Kernel& k = seq.context().kernel("rows_gather");
-  for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {4u, channels * 4u}))  // x is read whole
-    seq.dispatch_items(k, {x, vk::rows_of(index, r, 4), vk::rows_of(y, r, channels * 4u)},
-                       Push{uint32_t(r.count), channels}, r.count * channels, "gather");
+  struct Push { uint32_t n, channels, in_first, in_count, first_pass; };
+  vk::Context& ctx = seq.context();
+  vk::Kernel& k = ctx.kernel("rows_gather");
+  const uint64_t row_bytes = uint64_t(channels) * 4, x_rows = x.size() / row_bytes;
+  std::vector<vk::ElementRange> windows = vk::row_ranges(ctx, x_rows, {row_bytes});  // of x, usually one
+  if (windows.size() <= 1) windows = {{0, x_rows}};
+  for (size_t w = 0; w < windows.size(); ++w) {
+    const vk::BufferRange xw = windows.size() == 1 ? vk::BufferRange(x) : vk::rows_of(x, windows[w], row_bytes);
+    for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {4u, row_bytes}))
+      seq.dispatch_items(k, {xw, vk::rows_of(index, r, 4), vk::rows_of(y, r, row_bytes)},
+                         Push{uint32_t(r.count), channels, uint32_t(windows[w].first),
+                              uint32_t(std::min<uint64_t>(windows[w].count, UINT32_MAX)), w == 0 ? 1u : 0u},
+                         r.count * channels, "gather");
+  }
 }
 
 void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, uint32_t cb, uint32_t n, vk::Buffer& y) {

@@ -1,6 +1,7 @@
 #include "ops/sparse_conv.h"
 
 #include <algorithm>
+#include <vector>
 
 #include "flow4d/error.h"
 #include "vk/context.h"
@@ -21,18 +22,74 @@ uint32_t epilogue_code(const Epilogue& e, bool has_bias) {
 }
 }  // namespace
 
+namespace {
+// One pass of one term over a window of its input rows, recorded in output runs whose y and map bindings
+// (and, for an identity conv, x rows) fit the device limits; 256-row steps keep offsets aligned.
+struct ConvPass {
+  const ConvTerm* term;
+  vk::ElementRange input;  // rows of term->x bound in this pass (unused by identity convs)
+  bool whole_input;        // one window: bind x whole
+  vk::ElementRange offsets;  // kernel offsets whose weights are bound in this pass
+  bool whole_weights;
+  uint32_t wg_x, wg_y;
+  bool accumulate;
+  uint32_t epilogue;
+};
+
+void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32_t cout, vk::Buffer* bias, float slope,
+                 vk::Buffer& y) {
+  vk::Context& ctx = seq.context();
+  const auto& lim = ctx.limits();
+  const ConvTerm& t = *pass.term;
+  const uint32_t K = t.map ? t.map->K : 1;
+  vk::Kernel& k = ctx.kernel("sparse_conv", {pass.wg_x, pass.wg_y, t.cin, cout, K, t.map ? 0u : 1u,
+                                             pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope)});
+  const uint32_t rows_per_group = pass.wg_y * kRowsPerInvocation;
+  // Output runs: within the binding limit for y, the map and (identity) x, and within the workgroup
+  // count in y; a multiple of 256 rows keeps every later run aligned.
+  uint64_t most_rows = uint64_t(lim.max_workgroup_count[1]) * rows_per_group;
+  most_rows -= most_rows % 256;
+  std::vector<vk::ElementRange> runs;
+  for (const vk::ElementRange& r : t.map ? vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(K) * 4})
+                                         : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(t.cin) * 4}))
+    for (uint64_t f = 0; f < r.count; f += most_rows) runs.push_back({r.first + f, std::min(most_rows, r.count - f)});
+  struct Push { uint32_t n_out, in_first, in_count, k_first, k_count; };
+  const uint64_t k_bytes = uint64_t(t.cin) * cout * 4;
+  const vk::BufferRange w = pass.whole_weights ? vk::BufferRange(*t.w) : vk::rows_of(*t.w, pass.offsets, k_bytes);
+  const uint32_t k_first = uint32_t(pass.offsets.first), k_count = uint32_t(pass.offsets.count);
+  for (const vk::ElementRange& run : runs) {
+    const uint32_t count = uint32_t(run.count);
+    const vk::BufferRange x = !t.map            ? vk::rows_of(*t.x, run, t.cin * 4)
+                              : pass.whole_input ? vk::BufferRange(*t.x)
+                                                 : vk::rows_of(*t.x, pass.input, t.cin * 4);
+    const Push push = t.map ? Push{count, uint32_t(pass.input.first), uint32_t(pass.input.count), k_first, k_count}
+                            : Push{count, 0, count, k_first, k_count};
+    const vk::BufferRange table = t.map ? vk::rows_of(*t.map->table, run, K * 4) : w;  // identity: unused binding
+    seq.dispatch(k, {x, table, w, bias ? vk::BufferRange(*bias) : w, vk::rows_of(y, run, cout * 4)}, push,
+                 cout / 8 / pass.wg_x, (count + rows_per_group - 1) / rows_per_group, 1, "sparse conv");
+  }
+}
+
+void check_term(const ConvTerm& t, uint32_t n_out, uint32_t cout) {
+  const uint32_t K = t.map ? t.map->K : 1;
+  if (t.map && t.map->n_out != n_out) throw Error("sparse_conv: kernel map has " + std::to_string(t.map->n_out) +
+                                                  " output rows, expected " + std::to_string(n_out));
+  if (t.w->size() < uint64_t(K) * t.cin * cout * 4) throw Error("sparse_conv: weight buffer smaller than K x Cin x Cout");
+  if (!t.map && t.x->size() < uint64_t(n_out) * t.cin * 4) throw Error("sparse_conv: identity conv input smaller than its output rows");
+}
+}  // namespace
+
 void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
                  const Epilogue& epilogue, vk::Buffer& y) {
   vk::Context& ctx = seq.context();
-  const auto& lim = ctx.limits();
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
   if (cout == 0 || cout % 8) throw Error("sparse_conv: output channels must be a multiple of 8, got " + std::to_string(cout));
   if (y.size() < uint64_t(n_out) * cout * 4) throw Error("sparse_conv: output buffer too small");
   if (epilogue.bias && epilogue.bias->size() < cout * 4u) throw Error("sparse_conv: bias shorter than the output channels");
+  for (const ConvTerm& t : terms) check_term(t, n_out, cout);
   if (n_out == 0) return;
 
   const uint32_t wg_x = std::min(cout / 8, 8u), wg_y = kInvocations / wg_x;
-  const uint32_t rows_per_group = wg_y * kRowsPerInvocation;
   vk::Buffer* bias = epilogue.bias;
   if (!bias && epilogue.act != ref::Activation::None) {  // activation without bias: add zeros
     bias = &seq.scratch(cout * 4);
@@ -40,30 +97,23 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
   }
   for (size_t j = 0; j < terms.size(); ++j) {
     const ConvTerm& t = terms[j];
+    // A gathered input larger than one binding is read in windows of rows, one accumulating pass each; in
+    // the usual case there is one window and the summation order is that of the CPU reference.
+    std::vector<vk::ElementRange> windows;
+    if (t.map) windows = vk::row_ranges(ctx, t.x->size() / (uint64_t(t.cin) * 4), {uint64_t(t.cin) * 4});
+    if (windows.size() <= 1) windows = {{0, uint32_t(std::min<uint64_t>(t.x->size() / (uint64_t(t.cin) * 4), UINT32_MAX))}};
+    // Weights beyond one binding (only on a device capped for tests: Flow4D's largest is 1.8 MiB) go in
+    // runs of kernel offsets; continuing the sums offset by offset keeps every bit.
     const uint32_t K = t.map ? t.map->K : 1;
-    if (t.map && t.map->n_out != n_out) throw Error("sparse_conv: kernel map has " + std::to_string(t.map->n_out) +
-                                                    " output rows, expected " + std::to_string(n_out));
-    if (t.w->size() < uint64_t(K) * t.cin * cout * 4) throw Error("sparse_conv: weight buffer smaller than K x Cin x Cout");
-    if (t.x->size() > lim.max_storage_buffer_range)
-      throw Error("sparse_conv: an input of " + std::to_string(t.x->size() >> 20) + " MiB exceeds this device's " +
-                  "maxStorageBufferRange; split its channels into several inputs");
-    const bool last = j + 1 == terms.size();
-    const uint32_t code = last ? epilogue_code(epilogue, bias != nullptr) : 0;
-    vk::Kernel& k = ctx.kernel("sparse_conv", {wg_x, wg_y, t.cin, cout, K, t.map ? 0u : 1u, j > 0 ? 1u : 0u, code,
-                                               vk::spec_float(epilogue.slope)});
-    // Output rows in ranges whose y and map bindings fit the device limits; 256-row steps keep offsets aligned.
-    uint64_t rows = std::min<uint64_t>(lim.max_storage_buffer_range / (uint64_t(cout) * 4),
-                                       lim.max_storage_buffer_range / (uint64_t(K) * 4));
-    rows = std::min<uint64_t>(rows, uint64_t(lim.max_workgroup_count[1]) * rows_per_group);
-    rows = std::max<uint64_t>(256, rows - rows % 256);
-    for (uint64_t first = 0; first < n_out; first += rows) {
-      const uint64_t count = std::min<uint64_t>(rows, n_out - first);
-      vk::Buffer& table = t.map ? *t.map->table : *t.w;  // identity: any buffer fills the unused binding
-      const vk::BufferRange table_range = t.map ? vk::BufferRange(table, first * K * 4, count * K * 4) : vk::BufferRange(table);
-      struct Push { uint32_t n_out; };
-      seq.dispatch(k, {*t.x, table_range, *t.w, bias ? *bias : *t.w, {y, first * cout * 4, count * cout * 4}},
-                   Push{uint32_t(count)}, cout / 8 / wg_x, uint32_t((count + rows_per_group - 1) / rows_per_group), 1,
-                   "sparse conv");
+    const std::vector<vk::ElementRange> offsets = vk::row_ranges(ctx, K, {uint64_t(t.cin) * cout * 4});
+    for (size_t w = 0; w < windows.size(); ++w) {
+      for (size_t o = 0; o < offsets.size(); ++o) {
+        const bool first = j == 0 && w == 0 && o == 0;
+        const bool last = j + 1 == terms.size() && w + 1 == windows.size() && o + 1 == offsets.size();
+        const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o], offsets.size() == 1, wg_x, wg_y, !first,
+                            last ? epilogue_code(epilogue, bias != nullptr) : 0};
+        record_pass(seq, pass, n_out, cout, bias, epilogue.slope, y);
+      }
     }
   }
 }

@@ -1,5 +1,7 @@
 #include "ops/voxelize.h"
 
+#include <algorithm>
+#include <bit>
 #include <cstring>
 
 #include "flow4d/error.h"
@@ -23,6 +25,15 @@ DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints>
   if (total >= (1u << 31)) throw Error("voxelize: more than 2^31 points");
   const uint32_t n = v.n_points = uint32_t(total);
   v.capacity = sort_capacity(n);
+  // The sort and the per-point coordinates are bound whole (8 bytes a pair slot, 12 a point); everything
+  // wider is bound in ranges. Say so up front rather than fail on some binding half-way.
+  const uint64_t limit = ctx.limits().max_storage_buffer_range;
+  if (uint64_t(v.capacity) * 8 > limit || uint64_t(n) * 12 > limit) {
+    const uint64_t most = std::min<uint64_t>(std::bit_floor(limit / 8), limit / 12);
+    throw Error("a window of " + std::to_string(n) + " points is more than this device can voxelize (" +
+                std::to_string(most) + " at most with " + std::to_string(limit) +
+                " bytes per binding): lower --max-points or the frame count, or use --backend cpu");
+  }
 
   v.points = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
   v.warped = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
 
 #include "vk/buffer.h"
 #include "vk/check.h"
@@ -146,8 +147,12 @@ Context::~Context() {
 
 void Context::give_block(const DeviceBlock& b) {
   if (recorded_.count(b.buffer)) {
-    std::fprintf(stderr, "flow4d: internal error: a buffer was freed while a Sequence that uses it has not run\n");
-    count_message(this, true);
+    // While an exception unwinds, the Sequence that recorded the buffer is abandoned with it and never
+    // runs: keep the block until then, but this is no bug to report.
+    if (std::uncaught_exceptions() == 0) {
+      std::fprintf(stderr, "flow4d: internal error: a buffer was freed while a Sequence that uses it has not run\n");
+      count_message(this, true);
+    }
     freed_while_recorded_.push_back(b);
     return;
   }
