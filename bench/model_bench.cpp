@@ -1,4 +1,5 @@
-// Flow4D end to end on an Argoverse-scale 5-frame input (generated: 64 beams x 1700 steps per sweep),
+// Flow4D end to end on an Argoverse-scale 5-frame input (generated: 64 beams x 1700 steps per sweep), on
+// frames at the default point limit (128 beams, about 1.9 M points a sweep),
 // on Vulkan (per-stage GPU time from timestamps) and on the CPU executor, with the 4D network's GFLOP.
 // Paper figures (RTX 3090): warping 0.8 ms, voxelization 18.4, 4D network 46.4, head 0.6, total 66.2.
 #include <benchmark/benchmark.h>
@@ -41,6 +42,20 @@ const Sample& sample() {
     synth::SceneOptions o = synth::SceneOptions::av2();
     o.frames = 5;
     o.max_range = 75.0f;  // fill the +-51.2 m box to its corners
+    return make_sample(synth::make_scene(o));
+  }();
+  return s;
+}
+
+// Frames at the engine's default point limit: 5 sweeps of a 128-beam sensor, 128 x 15600 rays (about 1.9 M
+// points each), so per-point and per-site rows exceed a 128 MiB binding and every op runs in ranges.
+const Sample& large_sample() {
+  static const Sample s = [] {
+    synth::SceneOptions o = synth::SceneOptions::av2();
+    o.frames = 5;
+    o.beams = 128;
+    o.azimuth_steps = 15600;
+    o.max_range = 75.0f;
     return make_sample(synth::make_scene(o));
   }();
   return s;
@@ -109,10 +124,18 @@ void BM_Flow4DCpuAv2(benchmark::State& state) {
   if (const Sample* s = av2_sample()) run_cpu(state, *s);
   else state.SkipWithError("optional data absent: the AV2 sample under FLOW4D_SHARED_DIR/data/av2_sample (docs/metrics.md)");
 }
+void BM_Flow4DVulkanLargeFrames(benchmark::State& state) {
+  run_vulkan(state, large_sample());
+  state.counters["binding limit MiB"] = context().limits().max_storage_buffer_range / double(1 << 20);
+}
+void BM_Flow4DCpuLargeFrames(benchmark::State& state) { run_cpu(state, large_sample()); }
 BENCHMARK(BM_Flow4DVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_Flow4DCpu)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_Flow4DVulkanAv2)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_Flow4DCpuAv2)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_Flow4DVulkanLargeFrames)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_Flow4DCpuLargeFrames)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(1);
 
 }  // namespace
 }  // namespace flow4d::bench
+
