@@ -18,6 +18,7 @@ option(FLOW4D_BUILD_BENCH "Build the Google Benchmark binary" ${PROJECT_IS_TOP_L
 # data/av2_sample/); without it those tests skip and say so.
 set(FLOW4D_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "optional test data (data/av2_sample/)")
 option(FLOW4D_FUZZ "Build the libFuzzer harnesses (clang; see scripts/fuzz.sh)" OFF)
+option(FLOW4D_KEEP_VULKAN_LIBRARIES "Never unload the Vulkan driver and layers (sanitizer builds: scripts/sanitize.sh)" OFF)
 option(FLOW4D_BUILD_PYTHON "Build the Python module (needs pybind11-dev)" ${PROJECT_IS_TOP_LEVEL})
 
 # Warping and voxel assignment must match the GPU bit for bit (docs/model.md sections 1-2):

@@ -124,7 +124,9 @@ RowMatrix gather_rows(const RowMatrix& x, std::span<const int32_t> index) {
 RowMatrix concat_rows(const RowMatrix& a, const RowMatrix& b) {
   if (a.rows() != b.rows()) throw Error("concat_rows: inputs differ in row count");
   RowMatrix y(a.rows(), a.cols() + b.cols());
-  y << a, b;
+  if (y.size() == 0) return y;  // Eigen's comma initializer offsets a null pointer for empty blocks (UBSan)
+  y.leftCols(a.cols()) = a;
+  y.rightCols(b.cols()) = b;
   return y;
 }
 

@@ -12,6 +12,9 @@ target_include_directories(flow4d_internal INTERFACE ${PROJECT_SOURCE_DIR}/src $
 target_link_libraries(flow4d_internal INTERFACE Eigen3::Eigen Vulkan::Headers)
 target_include_directories(flow4d_internal INTERFACE ${VOLK_INCLUDE_DIR})
 target_compile_definitions(flow4d_internal INTERFACE VK_NO_PROTOTYPES)
+if(FLOW4D_KEEP_VULKAN_LIBRARIES)
+  target_compile_definitions(flow4d_internal INTERFACE FLOW4D_KEEP_VULKAN_LIBRARIES)
+endif()
 
 # flow4d::flow4d, the engine: the public API (api/), the model core (model/), the Vulkan runtime (vk/),
 # one host wrapper per shader family (ops/), site sets (sparse/), the CPU reference (host_ref/) and the

@@ -1,5 +1,9 @@
 #include "vk/instance.h"
 
+#ifdef FLOW4D_KEEP_VULKAN_LIBRARIES
+#include <dlfcn.h>
+#endif
+
 #include <algorithm>
 #include <cctype>
 #include <cstring>
@@ -62,10 +66,26 @@ bool has_instance_extension(const char* name) {
 
 }  // namespace
 
+#ifdef FLOW4D_KEEP_VULKAN_LIBRARIES
+// Sanitizer builds only: the loader unloads drivers and layers when an instance is destroyed, after which
+// LeakSanitizer reports their allocations at exit as "<unknown module>" and no suppression can name them.
+// Opening them once more with RTLD_NODELETE keeps them mapped, so third-party leaks are attributed to
+// their libraries (tests/sanitizers/lsan.supp). A library that is not installed is skipped.
+static void keep_vulkan_libraries() {
+  for (const char* lib : {"libvulkan.so.1", "libvulkan_lvp.so", "libVkLayer_khronos_validation.so"})
+    dlopen(lib, RTLD_NOW | RTLD_NODELETE);
+}
+#endif
+
 void load_vulkan() {
   static std::once_flag once;
   static VkResult result = VK_SUCCESS;
-  std::call_once(once, [] { result = volkInitialize(); });
+  std::call_once(once, [] {
+#ifdef FLOW4D_KEEP_VULKAN_LIBRARIES
+    keep_vulkan_libraries();
+#endif
+    result = volkInitialize();
+  });
   if (result != VK_SUCCESS) {
     throw Error(
         "no Vulkan loader found (libvulkan.so.1 could not be opened): install libvulkan1 (Debian: apt-get "
