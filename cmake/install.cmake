@@ -12,6 +12,10 @@ install(TARGETS flow4d flow4d_tools EXPORT flow4dTargets
 install(TARGETS flow4d_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/flow4d DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
 install(FILES ${PROJECT_BINARY_DIR}/include/flow4d/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/flow4d)
+# flow4d submit's Arrow tools; their node_modules come from `npm ci --prefix <datadir>/flow4d/arrow`.
+install(FILES ${PROJECT_SOURCE_DIR}/tools/arrow/package.json ${PROJECT_SOURCE_DIR}/tools/arrow/package-lock.json
+  ${PROJECT_SOURCE_DIR}/tools/arrow/write_feather.mjs ${PROJECT_SOURCE_DIR}/tools/arrow/read_feather.mjs
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/flow4d/arrow)
 install(EXPORT flow4dTargets NAMESPACE flow4d:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/flow4d)
 
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/flow4dConfig.cmake.in

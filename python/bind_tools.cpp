@@ -182,10 +182,30 @@ void bind_tools(py::module_& m) {
   m.def("read_sweep", [](const std::string& path) { return frame_dict(read_sweep_file(path)); }, py::arg("path"),
         "One .bin/.pcd/.ply sweep: points (N, 3) float32 and its ground field, if any.");
 
-  m.def("read_flow", [](const std::string& path, const std::string& timestamp) {
-    const FlowFrame f = read_flow_frame(path, timestamp);
+  m.def("read_flow", [](const std::string& path, const std::string& timestamp, const std::string& result) {
+    const FlowFrame f = read_flow_frame(path, timestamp, result);
     return py::make_tuple(float_array(f.flow, 3), bool_array(f.is_dynamic));
-  }, py::arg("path"), py::arg("timestamp"), "(flow, is_dynamic) of one frame of a flow file.");
+  }, py::arg("path"), py::arg("timestamp"), py::arg("result") = "",
+     "(flow, is_dynamic) of one frame of a flow file; with `result`, the flow of a log's in-log result of that name "
+     "(is_dynamic then empty).");
+
+  m.def("write_flow_file", [](const std::string& path, const py::list& frames, bool force) {
+    FlowFileSink sink(path, force);
+    for (const py::handle& item : frames) {
+      const py::tuple t = py::reinterpret_borrow<py::tuple>(item);
+      if (t.size() != 3) throw py::type_error("write_flow_file: frames are (timestamp, flow (N, 3), is_dynamic (N,)) tuples");
+      Prediction p;
+      p.timestamp = t[0].cast<std::string>();
+      const py::array_t<float> flow = points_array(t[1], "flow", true);
+      p.flow.assign(flow.data(), flow.data() + flow.size());
+      const py::array_t<uint8_t, py::array::c_style | py::array::forcecast> dyn(t[2]);
+      if (size_t(dyn.size()) * 3 != p.flow.size()) throw py::value_error("write_flow_file: is_dynamic needs one value per flow row");
+      p.is_dynamic.assign(dyn.data(), dyn.data() + dyn.size());
+      sink.write(p);
+    }
+    sink.commit();
+  }, py::arg("path"), py::arg("frames"), py::arg("force") = false,
+     "A flow file (as `flow4d infer` writes) from (timestamp, flow, is_dynamic) tuples; an existing file only with force.");
 
   m.def("evaluate", [](const std::string& prediction, const std::string& ground_truth) {
     MetricsReport r;

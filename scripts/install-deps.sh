@@ -13,8 +13,20 @@ packages=(
   libhdf5-dev nlohmann-json3-dev libcli11-dev libpng-dev
   python3-numpy python3-dev pybind11-dev python3-pytest parallel clang libclang-rt-14-dev
 )
+# Node.js and npm run `flow4d submit`'s feather writer (the Apache Arrow JavaScript library). A Node.js
+# from elsewhere (NodeSource) counts when its node and npm commands work: Debian's npm would conflict.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then packages+=(nodejs npm); fi
 optional=()
 if [ "${1:-}" = "--with-torch" ]; then optional=(python3-torch python3-omegaconf); fi
+
+# The Arrow library, pinned by tools/arrow/package-lock.json, from the npm registry (once).
+install_arrow() {
+  local dir
+  dir="$(cd "$(dirname "$0")/.." && pwd)/tools/arrow"
+  if [ -f "$dir/node_modules/apache-arrow/package.json" ]; then return 0; fi
+  echo "install-deps: npm ci --prefix $dir (apache-arrow, for flow4d submit)"
+  npm ci --prefix "$dir" --no-audit --no-fund --loglevel=error >/dev/null
+}
 
 missing_of() {
   local p
@@ -27,6 +39,7 @@ mapfile -t missing_optional < <(missing_of "${optional[@]}")
 
 if [ ${#missing[@]} -eq 0 ] && [ ${#missing_optional[@]} -eq 0 ]; then
   echo "install-deps: all packages present"
+  install_arrow
   exit 0
 fi
 
@@ -37,7 +50,7 @@ if [ "$(id -u)" -ne 0 ]; then
   else
     echo "install-deps: not root and no password-less sudo; install them with:" >&2
     echo "  sudo apt-get install --no-install-recommends ${missing[*]} ${missing_optional[*]}" >&2
-    [ ${#missing[@]} -eq 0 ] && exit 0  # only optional packages are missing
+    [ ${#missing[@]} -eq 0 ] && { install_arrow; exit 0; }  # only optional packages are missing
     exit 1
   fi
 fi
@@ -52,4 +65,5 @@ if [ ${#missing_optional[@]} -gt 0 ]; then
   $SUDO apt-get install -y -qq --no-install-recommends "${missing_optional[@]}" >/dev/null ||
     echo "install-deps: warning: could not install ${missing_optional[*]}; the checkpoint-converter test will skip" >&2
 fi
+install_arrow
 echo "install-deps: done"

@@ -72,6 +72,7 @@ add_library(flow4d_tools SHARED
   api/sweeps.cpp
   api/dataset.cpp
   io/h5log.cpp
+  io/log_results.cpp
   io/lzf.cpp
   io/point_cloud.cpp
   io/pcd.cpp
@@ -85,8 +86,13 @@ add_library(flow4d_tools SHARED
   eval/evaluate_log.cpp
   eval/render.cpp
   eval/bev_annotations.cpp
+  eval/submission.cpp
+  io/zip.cpp
 )
 add_library(flow4d::tools ALIAS flow4d_tools)
+include(GNUInstallDirs)
+target_compile_definitions(flow4d_tools PRIVATE FLOW4D_ARROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}/tools/arrow"
+  FLOW4D_ARROW_INSTALL_DIR="${CMAKE_INSTALL_FULL_DATADIR}/flow4d/arrow")
 target_link_libraries(flow4d_tools PUBLIC flow4d PRIVATE flow4d_internal nlohmann_json::nlohmann_json HDF5::HDF5 PNG::PNG)
 set_target_properties(flow4d_tools PROPERTIES EXPORT_NAME tools VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
@@ -101,6 +107,7 @@ add_executable(flow4d_cli
   cli/weights_command.cpp
   cli/demo_command.cpp
   cli/eval_command.cpp
+  cli/submit_command.cpp
 )
 set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(flow4d_cli PRIVATE flow4d_tools flow4d_internal CLI11::CLI11)

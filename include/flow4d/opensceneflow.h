@@ -51,11 +51,30 @@ class FlowFileSink final : public FlowSink {
   std::unique_ptr<Impl> impl_;
 };
 
+// OpenSceneFlow's in-log results: each prediction's flow (float32 [N,3], ego motion included) as dataset
+// `name` inside its frame's group of a copy of `log` written to `path` at commit(), or of `log` itself
+// with `in_place` (replaced atomically then, never half-written). `path` is replaced only with `force`;
+// a frame's existing result `name` too. `name` may not be one of the log's own datasets.
+class LogResultSink final : public FlowSink {
+ public:
+  LogResultSink(const std::string& log, const std::string& path, const std::string& name, bool in_place = false,
+                bool force = false);
+  ~LogResultSink() override;
+  void write(const Prediction& prediction) override;
+  void commit() override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 // One frame of a flow file, read back.
 struct FlowFrame {
   std::vector<float> flow;
   std::vector<uint8_t> is_dynamic;
 };
-FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp);
+// With `result`, `path` is a log holding in-log results and the flow is dataset `result` of the frame
+// (is_dynamic is then empty: OpenSceneFlow stores none).
+FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp, const std::string& result = {});
 
 }  // namespace flow4d

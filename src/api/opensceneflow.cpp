@@ -2,6 +2,7 @@
 #include "flow4d/opensceneflow.h"
 
 #include "io/h5log.h"
+#include "io/log_results.h"
 
 namespace flow4d {
 
@@ -36,8 +37,18 @@ FlowFileSink::~FlowFileSink() = default;
 void FlowFileSink::write(const Prediction& p) { impl_->writer.write(p.timestamp, p.flow, p.is_dynamic); }
 void FlowFileSink::commit() { impl_->writer.commit(); }
 
-FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp) {
-  io::FlowFrame f = io::read_flow(path, timestamp);
+struct LogResultSink::Impl {
+  io::LogResultWriter writer;
+};
+
+LogResultSink::LogResultSink(const std::string& log, const std::string& path, const std::string& name, bool in_place, bool force)
+    : impl_(new Impl{io::LogResultWriter(log, path, name, in_place, force)}) {}
+LogResultSink::~LogResultSink() = default;
+void LogResultSink::write(const Prediction& p) { impl_->writer.write(p.timestamp, p.flow); }
+void LogResultSink::commit() { impl_->writer.commit(); }
+
+FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp, const std::string& result) {
+  io::FlowFrame f = io::read_flow(path, timestamp, result);
   return {std::move(f.flow), std::move(f.is_dynamic)};
 }
 

@@ -27,6 +27,7 @@ Action add_eval_command(CLI::App& app, const GlobalOptions& global);
 Action add_render_command(CLI::App& app, const GlobalOptions& global);
 Action add_synth_command(CLI::App& app, const GlobalOptions& global);
 Action add_convert_command(CLI::App& app, const GlobalOptions& global);
+Action add_submit_command(CLI::App& app, const GlobalOptions& global);
 
 // Where frames come from: an .h5 log, or a directory of sweeps with a trajectory (flow4d/sweeps.h).
 struct InputOptions {
@@ -46,6 +47,8 @@ struct InferOptions : InputOptions {
   double check_tolerance = 1e-4;
   size_t max_points = 2000000;
   std::string dataset, out_dir, shard;  // --dataset DIR --out-dir OUT --shard i/n
+  std::string into_log;                 // --into-log NAME: the flow as dataset NAME in a copy of the log
+  bool in_place = false;                // --in-place: into the log itself
 };
 // The body of `flow4d infer`, shared with `flow4d demo`.
 int run_infer(const InferOptions& options, const GlobalOptions& global);

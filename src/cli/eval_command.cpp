@@ -15,15 +15,16 @@ namespace flow4d::cli {
 
 Action add_eval_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("eval", "Score predicted flow against a log's ground truth (AV2 metrics)");
-  static std::string pred, gt, json;
+  static std::string pred, gt, json, result;
   static bool force = false;
-  sub->add_option("--pred", pred, "flow file written by flow4d infer")->required();
+  sub->add_option("--pred", pred, "flow file written by flow4d infer, or a log holding in-log results (--result)")->required();
+  sub->add_option("--result", result, "--pred is a log: the flow is its dataset of this name in each frame (infer --into-log)");
   sub->add_option("--gt", gt, "the OpenSceneFlow log with ground truth")->required();
   sub->add_option("--json", json, "also write the metrics (and every bucket) as JSON");
   sub->add_flag("--force", force, "replace an existing --json file");
   return [] {
     if (!json.empty()) io::check_output_path(json, force, {pred, gt});
-    const eval::Report r = eval::evaluate(pred, gt);
+    const eval::Report r = eval::evaluate(pred, gt, result);
     std::printf("%s", r.table().c_str());
     if (!json.empty()) {
       io::write_file_atomically(json, r.json() + "\n");
@@ -34,9 +35,10 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
 
 Action add_render_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("render", "Bird's-eye-view PNG (and PLY) of a frame's flow");
-  static std::string pred, log, frame, png, ply;
+  static std::string pred, log, frame, png, ply, result;
   static bool force = false;
   static eval::BevOptions o;
+  sub->add_option("--result", result, "--pred is a log: the flow is its dataset of this name (infer --into-log)");
   sub->add_option("--log", log, "the input log (points, poses, ground truth if any)")->required();
   sub->add_option("--pred", pred, "flow file written by flow4d infer (default: ground truth only)");
   sub->add_option("--frame", frame, "timestamp or index of the frame (default: the first)");
@@ -63,7 +65,7 @@ Action add_render_command(CLI::App& app, const GlobalOptions&) {
     const io::FrameData f = reader.read(index, true), next = reader.read(index + 1);
     const std::vector<float> pf = eval::pose_flow(f, next);
     std::vector<float> flow = f.flow;
-    if (!pred.empty()) flow = io::read_flow(pred, f.timestamp).flow;
+    if (!pred.empty()) flow = io::read_flow(pred, f.timestamp, result).flow;
     if (flow.empty()) throw Error("frame " + f.timestamp + " has no ground truth; pass --pred");
     if (flow.size() != f.lidar.size()) throw Error("the prediction does not match the frame's points");
     std::vector<uint8_t> mask(f.points(), 1);
@@ -84,7 +86,8 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   static int frames = 5;
   static uint32_t seed = 1;
   static bool force = false;
-  static int beams = 0, azimuth_steps = 0;
+  static int beams = 0, azimuth_steps = 0, eval_every = 0;
+  static float eval_radius = 50.0f;
   sub->add_option("--out", out, "output .h5 (OpenSceneFlow layout)")->required();
   sub->add_option("--frames", frames, "frames at 10 Hz")->capture_default_str()->check(CLI::Range(1, 1000));
   sub->add_option("--seed", seed, "scene seed")->capture_default_str();
@@ -93,6 +96,11 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--beams", beams, "laser beams (default: the scale's)")->check(CLI::Range(1, 1024));
   sub->add_option("--azimuth-steps", azimuth_steps, "rays per beam and sweep (default: the scale's)")
       ->check(CLI::Range(1, 100000));
+  sub->add_option("--eval-every", eval_every,
+                  "mark every k-th frame (with a successor) as evaluated, as a test split does: an eval_mask of "
+                  "its points within --eval-radius")->check(CLI::Range(1, 1000));
+  sub->add_option("--eval-radius", eval_radius, "--eval-every: m from the sensor in x-y")->capture_default_str()
+      ->check(CLI::Range(0.0f, 1000.0f));
   sub->add_flag("--force", force, "replace an existing file");
   return [] {
     synth::SceneOptions o = scale == "av2" ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
@@ -100,7 +108,8 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
     if (azimuth_steps) o.azimuth_steps = azimuth_steps;
     o.frames = frames;
     o.seed = seed;
-    const auto f = synth::make_scene(o);
+    auto f = synth::make_scene(o);
+    if (eval_every) synth::add_eval_masks(f, eval_every, eval_radius);
     synth::write_log(out, f, force);
     size_t points = 0;
     for (const auto& x : f) points += x.points();

@@ -94,6 +94,14 @@ std::unique_ptr<FlowSink> open_sink(const InferOptions& o, std::string& out_path
   const fs::path in = fs::path(o.input).lexically_normal();
   const std::string name = (in.has_filename() ? in : in.parent_path()).filename().replace_extension().string() + "_flow4d";
   out_path = o.output;
+  if (!o.into_log.empty()) {
+    if (sweeps) throw Error("--into-log needs an .h5 log as --input, not a directory of sweeps");
+    if (o.in_place && !o.output.empty()) throw Error("--in-place writes into the input log; drop --output");
+    if (out_path.empty() && !o.in_place) out_path = name + ".h5";
+    if (o.in_place) out_path = o.input;
+    return std::make_unique<LogResultSink>(o.input, out_path, o.into_log, o.in_place, o.force);
+  }
+  if (o.in_place) throw Error("--in-place applies only to --into-log");
   if (!sweeps || fs::path(o.output).extension() == ".h5") {
     if (out_path.empty()) out_path = name + ".h5";
     return std::make_unique<FlowFileSink>(out_path, o.force, o.input);
@@ -194,6 +202,10 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--out-dir", o.out_dir, "--dataset: where <log>_flow4d.h5 files go");
   sub->add_option("--shard", o.shard, "--dataset: i/n, this process's share of the logs (sorted by name, every n-th from i)");
   sub->add_option("--output", o.output, "output .h5 (default: <input name>_flow4d.h5 here)");
+  sub->add_option("--into-log", o.into_log,
+                  "write the flow as dataset NAME inside each frame of a copy of the log (--output; OpenSceneFlow's "
+                  "in-log results), not as a flow file");
+  sub->add_flag("--in-place", o.in_place, "--into-log: add the results to the input log itself instead of a copy");
   sub->add_option("--frames", o.frames, "target frames a:b (indices into the log, b exclusive; default all with a successor)");
   sub->add_option("--num-frames", o.num_frames, "frames the model takes (must match the weights)");
   static std::string backend = "vulkan";

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   add(add_render_command);
   add(add_synth_command);
   add(add_convert_command);
+  add(add_submit_command);
 
   try {
     app.parse(argc, argv);

@@ -22,7 +22,7 @@ std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& ne
   return pose_flow(frame.lidar, frame.pose, next.pose);
 }
 
-Report evaluate(const std::string& pred_path, const std::string& gt_path) {
+Report evaluate(const std::string& pred_path, const std::string& gt_path, const std::string& result) {
   io::LogReader gt(gt_path);
   io::LogReader pred_file(pred_path);  // fails clearly when the prediction is missing or not HDF5
   Report report;
@@ -30,7 +30,8 @@ Report evaluate(const std::string& pred_path, const std::string& gt_path) {
   const std::set<std::string> predicted(pred_file.frames().begin(), pred_file.frames().end());
   for (size_t i = 0; i + 1 < gt.frames().size(); ++i) {
     if (!predicted.count(gt.frames()[i])) continue;  // not predicted: not scored
-    const io::FlowFrame pred = io::read_flow(pred_path, gt.frames()[i]);  // a broken frame is an error
+    if (!result.empty() && !io::has_dataset(pred_path, gt.frames()[i], result)) continue;  // a frame without a result
+    const io::FlowFrame pred = io::read_flow(pred_path, gt.frames()[i], result);  // a broken frame is an error
     const io::FrameData f = gt.read(i, true), next = gt.read(i + 1);
     if (f.flow.empty() || f.flow_is_valid.empty() || f.flow_category_indices.empty()) {
       ++missing_truth;

@@ -14,7 +14,8 @@ namespace flow4d::eval {
 std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose, const std::array<float, 16>& next_pose);
 std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next);
 
-// Every frame of `pred_path` that the log has ground truth for. Throws when none match.
-Report evaluate(const std::string& pred_path, const std::string& gt_path);
+// Every frame of `pred_path` that the log has ground truth for. Throws when none match. With `result`,
+// `pred_path` is a log holding in-log results: the flow is that dataset in each frame.
+Report evaluate(const std::string& pred_path, const std::string& gt_path, const std::string& result = {});
 
 }  // namespace flow4d::eval

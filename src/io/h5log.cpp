@@ -232,16 +232,31 @@ void FlowWriter::write(const std::string& timestamp, const std::vector<float>& f
     throw Error("cannot write is_dynamic of frame " + timestamp);
 }
 
-FlowFrame read_flow(const std::string& path, const std::string& timestamp) {
+FlowFrame read_flow(const std::string& path, const std::string& timestamp, const std::string& result) {
   Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (file.id < 0) throw Error("cannot open '" + path + "'");
   const std::string where = path + " frame " + timestamp;
   if (H5Lexists(file.id, timestamp.c_str(), H5P_DEFAULT) <= 0) throw Error(where + ": no such group");
   Handle g(H5Gopen2(file.id, timestamp.c_str(), H5P_DEFAULT), H5Gclose);
   FlowFrame f;
+  if (!result.empty()) {
+    if (H5Lexists(g.id, result.c_str(), H5P_DEFAULT) <= 0) throw Error(where + ": no result dataset '" + result + "'");
+    read_dataset(g.id, result.c_str(), H5T_NATIVE_FLOAT, f.flow, {0, 3}, true, where);
+    return f;
+  }
+  if (H5Lexists(g.id, "lidar", H5P_DEFAULT) > 0 && H5Lexists(g.id, "is_dynamic", H5P_DEFAULT) <= 0)
+    throw Error(where + ": this is a log, not a flow file; name its result dataset (--result NAME)");
   read_dataset(g.id, "flow", H5T_NATIVE_FLOAT, f.flow, {0, 3}, true, where);
   if (!read_mask(g.id, "is_dynamic", f.is_dynamic, f.flow.size() / 3, where)) throw Error(where + ": dataset 'is_dynamic' is missing");
   return f;
+}
+
+bool has_dataset(const std::string& path, const std::string& timestamp, const std::string& name) {
+  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (file.id < 0) throw Error("cannot open '" + path + "'");
+  if (H5Lexists(file.id, timestamp.c_str(), H5P_DEFAULT) <= 0) return false;
+  Handle g(H5Gopen2(file.id, timestamp.c_str(), H5P_DEFAULT), H5Gclose);
+  return H5Lexists(g.id, name.c_str(), H5P_DEFAULT) > 0;
 }
 
 }  // namespace flow4d::io

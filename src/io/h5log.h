@@ -70,6 +70,10 @@ struct FlowFrame {
   std::vector<float> flow;
   std::vector<uint8_t> is_dynamic;
 };
-FlowFrame read_flow(const std::string& path, const std::string& timestamp);
+// With `result` set, the flow is the dataset of that name in the frame's group (OpenSceneFlow's in-log
+// results, as `infer --into-log` writes them) and is_dynamic is left empty: those carry none.
+FlowFrame read_flow(const std::string& path, const std::string& timestamp, const std::string& result = {});
+// Whether frame `timestamp` of the file at `path` has a dataset `name`.
+bool has_dataset(const std::string& path, const std::string& timestamp, const std::string& name);
 
 }  // namespace flow4d::io

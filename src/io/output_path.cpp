@@ -26,31 +26,50 @@ void check_output_path(const std::string& path, bool force, std::initializer_lis
 }
 
 void write_file_atomically(const std::string& path, const std::string& bytes) {
-  const std::string partial = path + ".partial." + std::to_string(::getpid());
-  auto fail = [&](const char* what, int err) {
-    ::unlink(partial.c_str());
-    throw Error("writing '" + path + "' failed: " + what + ": " + std::strerror(err) +
-                (err == ENOSPC || err == EDQUOT ? " (the disk is full)" : "") + "; nothing was written there");
-  };
-  const int fd = ::open(partial.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) fail("cannot create a temporary file beside it", errno);
-  for (size_t done = 0; done < bytes.size();) {
-    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+  AtomicFile f(path);
+  f.write(bytes.data(), bytes.size());
+  f.commit();
+}
+
+AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), partial_(path_ + ".partial." + std::to_string(::getpid())) {
+  fd_ = ::open(partial_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) fail("cannot create a temporary file beside it", errno);
+}
+
+AtomicFile::~AtomicFile() {
+  if (fd_ >= 0) ::close(fd_);
+  if (!partial_.empty()) ::unlink(partial_.c_str());
+}
+
+void AtomicFile::fail(const char* what, int err) {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+  ::unlink(partial_.c_str());
+  partial_.clear();
+  throw Error("writing '" + path_ + "' failed: " + what + ": " + std::strerror(err) +
+              (err == ENOSPC || err == EDQUOT ? " (the disk is full)" : "") + "; nothing was written there");
+}
+
+void AtomicFile::write(const void* data, size_t bytes) {
+  if (fd_ < 0) throw Error("AtomicFile: write after commit");
+  const char* p = static_cast<const char*>(data);
+  for (size_t done = 0; done < bytes;) {
+    const ssize_t n = ::write(fd_, p + done, bytes - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int err = n < 0 ? errno : EIO;
-      ::close(fd);
-      fail("write", err);
-    }
+    if (n <= 0) fail("write", n < 0 ? errno : EIO);
     done += size_t(n);
   }
-  if (::fsync(fd) != 0) {
-    const int err = errno;
-    ::close(fd);
-    fail("fsync", err);
-  }
+  written_ += bytes;
+}
+
+void AtomicFile::commit() {
+  if (fd_ < 0) throw Error("AtomicFile: commit twice");
+  if (::fsync(fd_) != 0) fail("fsync", errno);
+  const int fd = fd_;
+  fd_ = -1;
   if (::close(fd) != 0) fail("close", errno);
-  if (::rename(partial.c_str(), path.c_str()) != 0) fail("rename", errno);
+  if (::rename(partial_.c_str(), path_.c_str()) != 0) fail("rename", errno);
+  partial_.clear();
 }
 
 }  // namespace flow4d::io

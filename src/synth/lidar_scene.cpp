@@ -194,6 +194,15 @@ void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, c
 }
 }  // namespace
 
+void add_eval_masks(std::vector<io::FrameData>& frames, int every, float radius) {
+  for (size_t i = size_t(every) - 1; i + 1 < frames.size(); i += size_t(every)) {
+    io::FrameData& f = frames[i];
+    f.eval_mask.assign(f.points(), 0);
+    for (size_t k = 0; k < f.points(); ++k)
+      f.eval_mask[k] = std::hypot(f.lidar[3 * k], f.lidar[3 * k + 1]) <= radius;
+  }
+}
+
 void write_log(const std::string& path, const std::vector<io::FrameData>& frames, bool force) {
   io::check_output_path(path, force);
   const hid_t file = io::create_memory_file(path);  // written whole, with checked I/O, at the end
@@ -220,6 +229,7 @@ void write_log(const std::string& path, const std::vector<io::FrameData>& frames
         write_dataset(g, "flow_category_indices", H5T_STD_U8LE, H5T_NATIVE_UINT8, f.flow_category_indices.data(), n, 0);
         write_dataset(g, "flow_instance_id", H5T_STD_I32LE, H5T_NATIVE_INT32, f.instance.data(), n, 0);
       }
+      if (!f.eval_mask.empty()) write_dataset(g, "eval_mask", boolean, boolean, f.eval_mask.data(), n, 0);
       if (i + 1 < frames.size()) {  // ego1_SE3_ego0, as OpenSceneFlow stores it
         const io::FrameData& next = frames[i + 1];
         double a[4][4], b[4][4];

@@ -28,6 +28,10 @@ struct SceneOptions {
 // Frames at 10 Hz; timestamps in ns from 315966265259836000 (an AV2-like epoch).
 std::vector<io::FrameData> make_scene(const SceneOptions& options);
 
+// Marks frames k - 1, 2k - 1, ... (each with a successor) as evaluated, the way a test split does: an
+// eval_mask holding the points within `radius` of the sensor in x-y.
+void add_eval_masks(std::vector<io::FrameData>& frames, int every, float radius);
+
 // Writes frames in the OpenSceneFlow .h5 layout; refuses to replace a file unless `force`.
 void write_log(const std::string& path, const std::vector<io::FrameData>& frames, bool force);
 

@@ -1,0 +1,56 @@
+// `flow4d submit`: predictions -> an Argoverse 2 Scene Flow Challenge submission zip (eval/submission.h).
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/commands.h"
+#include "eval/submission.h"
+#include "flow4d/error.h"
+
+namespace flow4d::cli {
+
+namespace {
+
+// A directory stands for the .h5 logs in it, sorted by name.
+std::vector<std::string> expand_logs(const std::vector<std::string>& args) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> logs;
+  for (const std::string& a : args) {
+    if (!fs::is_directory(a)) {
+      logs.push_back(a);
+      continue;
+    }
+    std::vector<std::string> in_dir;
+    for (const auto& e : fs::directory_iterator(a))
+      if (e.is_regular_file() && e.path().extension() == ".h5") in_dir.push_back(e.path().string());
+    if (in_dir.empty()) throw Error("no .h5 logs in '" + a + "'");
+    std::sort(in_dir.begin(), in_dir.end());
+    logs.insert(logs.end(), in_dir.begin(), in_dir.end());
+  }
+  return logs;
+}
+
+}  // namespace
+
+Action add_submit_command(CLI::App& app, const GlobalOptions&) {
+  auto* sub = app.add_subcommand("submit", "Argoverse 2 Scene Flow Challenge submission (feather files, zipped) from predictions");
+  static eval::SubmissionOptions o;
+  static std::vector<std::string> logs;
+  sub->add_option("--logs", logs, "the split's .h5 logs, or directories of them (evaluated sweeps carry eval_mask)")->required();
+  sub->add_option("--predictions", o.predictions,
+                  "a directory of <log id>_flow4d.h5 files (infer --dataset writes them), or one file for one log")->required();
+  sub->add_option("--result", o.result, "the predictions are logs with in-log results (infer --into-log NAME): this NAME");
+  sub->add_option("--version", o.version, "leaderboard version: 1 (2023, Three-way EPE) or 2 (2024, Bucketed Normalized EPE)")
+      ->check(CLI::IsMember({1, 2}))->capture_default_str();
+  sub->add_option("--out", o.out, "the submission .zip")->required();
+  sub->add_flag("--force", o.force, "replace an existing --out");
+  return [] {
+    o.logs = expand_logs(logs);
+    const eval::SubmissionSummary s = eval::write_submission(o);
+    std::printf("submit: leaderboard version %d: %zu log(s), %zu sweep(s), %llu row(s) -> %s (%.1f MiB)\n", o.version, s.logs,
+                s.sweeps, static_cast<unsigned long long>(s.rows), o.out.c_str(), double(s.bytes) / (1 << 20));
+    return 0;
+  };
+}
+
+}  // namespace flow4d::cli

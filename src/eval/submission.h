@@ -1,0 +1,41 @@
+#pragma once
+// Argoverse 2 Scene Flow Challenge submissions, in the layout OpenSceneFlow's write_output_file produces:
+// one folder per log id, one <timestamp_ns>.feather per evaluated sweep (the frames that carry an
+// eval_mask), zipped. The feather files are written by the Apache Arrow JavaScript library
+// (tools/arrow/write_feather.mjs, run with Node.js); flow4d rounds to float16 itself.
+//   version 1 (2023, Three-way EPE): flow_tx_m, flow_ty_m, flow_tz_m (float16, the full flow) and
+//     is_dynamic (bool), one row per point of the eval_mask, in point order, ground points included
+//     (with the flow the prediction gives them: the ego motion);
+//   version 2 (2024, Bucketed Normalized EPE): is_valid (bool, all true), flow_tx_m, flow_ty_m, flow_tz_m
+//     (float16, the flow minus the ego-motion flow), one row per point of the sweep.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace flow4d::eval {
+
+struct SubmissionOptions {
+  std::vector<std::string> logs;  // the split's .h5 logs (eval_mask on the evaluated sweeps)
+  // A prediction file (one log), or a directory holding <log id>_flow4d.h5 or <log id>.h5 per log.
+  std::string predictions;
+  std::string result;             // read in-log results: the flow is dataset `result` in each frame
+  int version = 2;
+  std::string out;                // the .zip
+  bool force = false;             // replace an existing `out`
+  std::string arrow_dir;          // where write_feather.mjs and its node_modules are (empty: the default)
+};
+
+struct SubmissionSummary {
+  size_t logs = 0, sweeps = 0;
+  uint64_t rows = 0, bytes = 0;
+};
+
+// Throws flow4d::Error, leaving no archive behind, on a missing or mismatched prediction, non-finite flow,
+// a log without eval_mask, an existing `out` without `force`, or a missing Node.js / Arrow library.
+SubmissionSummary write_submission(const SubmissionOptions& options);
+
+// The Arrow tools directory in use: FLOW4D_ARROW_DIR, else the source tree's tools/arrow, else the
+// installed share/flow4d/arrow.
+std::string default_arrow_dir();
+
+}  // namespace flow4d::eval
