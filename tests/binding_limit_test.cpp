@@ -9,11 +9,11 @@
 
 #include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
+#include "host_ref/flow4d_cpu.h"
 #include "host_ref/point_features.h"
 #include "host_ref/voxelize.h"
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
-#include "model/weights.h"
 #include "model/window_input.h"
 #include "ops/hash_table.h"
 #include "ops/rows.h"
@@ -22,10 +22,9 @@
 #include "ops/vfe.h"
 #include "ops/voxelize.h"
 #include "sparse/site_set.h"
-#include "synth/lidar_scene.h"
-#include "host_ref/flow4d_cpu.h"
 #include "tests/gpu_test.h"
 #include "tests/sparse_util.h"
+#include "tests/tiny_model.h"
 
 namespace flow4d {
 namespace {
@@ -194,15 +193,9 @@ TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
 
 // The whole network with every binding wider than 8-byte sort slots and 12-byte points in ranges.
 TEST_F(BindingLimitTest, WholeModelUnderASmallBindingLimitMatchesTheCpu) {
-  synth::SceneOptions o = synth::SceneOptions::tiny();
-  o.frames = 3;
-  const auto frames = synth::make_scene(o);
-  model::ModelConfig cfg;
-  cfg.voxels.frames = 2;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 6);
-  const std::vector<model::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
-                                               {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
-  const model::ModelInput in = model::prepare_input(window, cfg);
+  const test::TinyModel tiny = test::tiny_two_frame_model();
+  const model::Flow4DGraph& g = tiny.graph;
+  const model::ModelInput& in = tiny.input;
   uint64_t points = 0;
   for (const auto& f : in.points) points += f.size() / 3;
   // The smallest limit the whole-bound buffers (sort slots, point coordinates) allow.

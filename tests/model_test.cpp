@@ -20,6 +20,7 @@
 #include "synth/lidar_scene.h"
 #include "tests/bitwise.h"
 #include "tests/gpu_test.h"
+#include "tests/tiny_model.h"
 #include "vk/kernel.h"
 
 namespace flow4d {
@@ -485,15 +486,9 @@ TEST(SmallDeviceTest, WholeModelWith128InvocationWorkgroups) {
   FLOW4D_REQUIRE_VULKAN();
   vk::Context small({.validation = true, .max_workgroup_invocations = 128});
   ASSERT_EQ(small.limits().max_workgroup_invocations, 128u);
-  synth::SceneOptions o = synth::SceneOptions::tiny();
-  o.frames = 3;
-  const auto frames = synth::make_scene(o);
-  model::ModelConfig cfg;
-  cfg.voxels.frames = 2;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 6);
-  const std::vector<model::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
-                                             {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
-  const model::ModelInput in = model::prepare_input(window, cfg);
+  const test::TinyModel tiny = test::tiny_two_frame_model();
+  const model::Flow4DGraph& g = tiny.graph;
+  const model::ModelInput& in = tiny.input;
   model::VulkanNetwork gpu(small, g);
   const model::ModelOutput a = gpu.run(in, true), b = ref::run_flow4d_cpu(g, in, true);
   EXPECT_EQ(a.pc0_site, b.pc0_site);
