@@ -13,6 +13,8 @@ uint32_t exclusive_scan(std::span<const uint32_t> in, std::span<uint32_t> out) {
   return sum;
 }
 
-void sort_pairs(std::vector<std::pair<uint32_t, uint32_t>>& pairs) { std::sort(pairs.begin(), pairs.end()); }
+void sort_pairs(std::vector<std::pair<uint32_t, uint32_t>>& pairs) {
+  std::stable_sort(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+}
 
 }  // namespace flow4d::ref

@@ -10,7 +10,8 @@ namespace flow4d::ref {
 // out[i] = sum of in[0..i); returns the total. Wraps modulo 2^32 like the GPU.
 uint32_t exclusive_scan(std::span<const uint32_t> in, std::span<uint32_t> out);
 
-// Sorts (key, value) pairs ascending by key, then value: a total order, so the result is unique.
+// Sorts (key, value) pairs ascending by key, stably: equal keys keep their order (callers pass value =
+// position, which makes it the order by key, then value).
 void sort_pairs(std::vector<std::pair<uint32_t, uint32_t>>& pairs);
 
 // The hash finalizer the GPU hash table uses (MurmurHash3 fmix32).

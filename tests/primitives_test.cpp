@@ -1,6 +1,8 @@
 // Scan and sort, the GPU building blocks, against their CPU twins from empty to a few million items.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <random>
 
 #include "flow4d/error.h"
@@ -43,7 +45,7 @@ std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx, const std:
   for (size_t i = 0; i < in.size(); ++i) flat[2 * i] = in[i].first, flat[2 * i + 1] = in[i].second;
   auto buf = test::upload_vector(ctx, flat);
   vk::Sequence seq(ctx);
-  ops::sort_pairs(seq, *buf, cap, max_invocations);
+  ops::sort_pairs(seq, *buf, uint32_t(in.size()), max_invocations);
   seq.run();
   const auto back = buf->download_as<uint32_t>(size_t(cap) * 2);
   std::vector<std::pair<uint32_t, uint32_t>> out(in.size());
@@ -72,7 +74,7 @@ TEST_F(PrimitivesTest, SortPairsMatchesReference) {
   }
 }
 
-// Vulkan guarantees only 128 invocations per workgroup: the sort then works in 256-pair chunks.
+// Vulkan guarantees only 128 invocations per workgroup: the sort then works in smaller tiles.
 TEST_F(PrimitivesTest, SortWithSmallWorkgroups) {
   std::mt19937 rng(3);
   for (uint32_t n : {1u, 300u, 5000u}) {
@@ -85,11 +87,22 @@ TEST_F(PrimitivesTest, SortWithSmallWorkgroups) {
   }
 }
 
-TEST_F(PrimitivesTest, SortRefusesBadCapacity) {
+// Equal keys keep their input order, whatever their values: the sort is stable, not a sort by value.
+TEST_F(PrimitivesTest, SortIsStableByKey) {
+  std::mt19937 rng(4);
+  for (uint32_t n : {2u, 3000u, 50000u}) {
+    std::vector<std::pair<uint32_t, uint32_t>> v(n);
+    for (uint32_t i = 0; i < n; ++i) v[i] = {rng() % 5 == 0 ? 0xFFFFFFFFu : rng() % 50, rng()};
+    auto expect = v;
+    ref::sort_pairs(expect);
+    EXPECT_EQ(gpu_sort(ctx(), v), expect) << "n = " << n;
+  }
+}
+
+TEST_F(PrimitivesTest, SortRefusesASmallBuffer) {
   vk::Buffer b(ctx(), 8 * 3000);
   vk::Sequence seq(ctx());
-  EXPECT_THROW(ops::sort_pairs(seq, b, 3000), Error);
-  EXPECT_THROW(ops::sort_pairs(seq, b, 4096), Error) << "buffer smaller than its capacity";
+  EXPECT_THROW(ops::sort_pairs(seq, b, 3001), Error) << "buffer smaller than n pairs";
   EXPECT_EQ(ops::sort_capacity(0), 1024u);
   EXPECT_EQ(ops::sort_capacity(1025), 2048u);
 }

@@ -4,39 +4,47 @@
 #include <bit>
 
 #include "flow4d/error.h"
+#include "ops/scan.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
 
 namespace flow4d::ops {
 
 namespace {
-constexpr uint32_t kChunk = 1024;  // the largest chunk sort_local.comp sorts in shared memory (512 invocations)
-}
+constexpr uint32_t kItems = 16;         // ITEMS in common/radix.glsl
+constexpr uint32_t kRadix = 16;         // 4-bit digits
+constexpr uint32_t kKeyBits = 32;       // NO_KEY (0xFFFFFFFF) must sort after every real key
+constexpr uint32_t kInvocations = 64;   // per workgroup, fewer on a device that has fewer
+}  // namespace
 
 uint32_t sort_capacity(uint32_t n) {
   if (n > (1u << 31)) throw Error("sort: more than 2^31 items");
-  return std::max(kChunk, std::bit_ceil(std::max(n, 1u)));
+  return std::max(1024u, std::bit_ceil(std::max(n, 1u)));
 }
 
-void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t capacity, uint32_t max_invocations) {
-  if (capacity < kChunk || !std::has_single_bit(capacity)) throw Error("sort: capacity must be a power of two >= 1024");
-  if (pairs.size() < uint64_t(capacity) * 8) throw Error("sort: pair buffer smaller than its capacity");
+void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations) {
+  if (pairs.size() < uint64_t(n) * 8) throw Error("sort: pair buffer smaller than n pairs");
+  if (n <= 1) return;
   vk::Context& ctx = seq.context();
-  // Devices guarantee only 128 invocations per workgroup: use up to 512, as many as the device has.
-  uint32_t invocations = ctx.limits().max_workgroup_invocations;
-  if (max_invocations) invocations = std::min(invocations, max_invocations);
-  const uint32_t half = std::min<uint32_t>(kChunk / 2, std::bit_floor(std::max(invocations, 1u)));
-  const uint32_t chunk = 2 * half, chunks = capacity / chunk;  // capacity >= 1024 is a multiple of any chunk
-  struct LocalPush { uint32_t k, chunks; };
-  struct GlobalPush { uint32_t k, j, half_n; };
-  vk::Kernel& sort_chunks = ctx.kernel("sort_local", {0, half});
-  vk::Kernel& merge_chunks = ctx.kernel("sort_local", {1, half});
-  vk::Kernel& step = ctx.kernel("sort_global");
-  seq.dispatch_groups(sort_chunks, {pairs}, LocalPush{0, chunks}, chunks, "sort");
-  for (uint32_t k = 2 * chunk; k <= capacity && k != 0; k <<= 1) {
-    for (uint32_t j = k / 2; j >= chunk; j >>= 1)
-      seq.dispatch_items(step, {pairs}, GlobalPush{k, j, capacity / 2}, capacity / 2, "sort");
-    seq.dispatch_groups(merge_chunks, {pairs}, LocalPush{k, chunks}, chunks, "sort");
+  uint32_t wg = std::min(kInvocations, ctx.limits().max_workgroup_invocations);
+  if (max_invocations) wg = std::min(wg, max_invocations);
+  wg = std::max(kRadix, std::bit_floor(wg));  // the scatter's per-digit scan runs on RADIX invocations
+  const uint32_t tile = wg * kItems, tiles = (n + tile - 1) / tile;
+  vk::Buffer& other = seq.scratch(uint64_t(n) * 8);
+  vk::Buffer& counts = seq.scratch(uint64_t(kRadix) * tiles * 4);
+  vk::Buffer& offsets = seq.scratch(uint64_t(kRadix) * tiles * 4);
+  vk::Buffer& total = seq.scratch(4);
+  vk::Kernel& count = ctx.kernel("radix_count", {wg});
+  vk::Kernel& scatter = ctx.kernel("radix_scatter", {wg});
+  struct Push { uint32_t n, shift, tiles; };
+  vk::Buffer* from = &pairs;
+  vk::Buffer* to = &other;
+  for (uint32_t shift = 0; shift < kKeyBits; shift += 4) {  // 8 passes: an even count ends in `pairs`
+    const Push p{n, shift, tiles};
+    seq.dispatch_groups(count, {*from, counts}, p, tiles, "sort");
+    exclusive_scan(seq, counts, offsets, kRadix * tiles, total);
+    seq.dispatch_groups(scatter, {*from, offsets, *to}, p, tiles, "sort");
+    std::swap(from, to);
   }
 }
 

@@ -1,5 +1,7 @@
 #pragma once
-// Bitonic sort of (key, value) uint32 pairs on the device (shaders/sort_*.comp). CPU twin: ref::sort_pairs.
+// Radix sort of (key, value) uint32 pairs on the device (shaders/radix_*.comp): LSD over 4-bit digits,
+// each pass a per-tile count, an exclusive scan and a stable scatter (reduce-then-scan: no atomics, no
+// forward-progress assumption, any subgroup size). CPU twin: ref::sort_pairs.
 #include <cstdint>
 
 #include "vk/buffer.h"
@@ -7,12 +9,14 @@
 
 namespace flow4d::ops {
 
-// The padded length a pair buffer needs: a power of two, at least one 1024-pair chunk.
+// The length a pair buffer is given (a power of two, at least 1024): the slots past the pairs hold
+// 0xFFFFFFFF padding, which ops after the sort (unique_runs) read as "no key".
 uint32_t sort_capacity(uint32_t n);
 
-// Sorts `capacity` pairs (uvec2: key, value) ascending by key then value. Pad unused slots with
-// 0xFFFFFFFF pairs so they sort to the end. `max_invocations` caps the workgroup size below the device's
-// (0: no cap), which is how tests run the path small devices take.
-void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t capacity, uint32_t max_invocations = 0);
+// Sorts the first n pairs (uvec2: key, value) by key, stably: pairs with equal keys keep their order.
+// Every caller writes value = position, so this is the order by key, then value. Slots past n are not
+// touched. `max_invocations` caps the workgroup size below the device's (0: no cap), which is how tests
+// run the path small devices take. Records into `seq` (scratch: one more n-pair buffer and the counts).
+void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations = 0);
 
 }  // namespace flow4d::ops
