@@ -15,6 +15,7 @@
 #include "io/safetensors.h"
 #include "host_ref/flow4d_cpu.h"
 #include "model/layer_check.h"
+#include "model/profile.h"
 #include "model/vulkan_network.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
@@ -263,6 +264,29 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
 
   const model::ModelOutput cpu1 = ref::run_flow4d_cpu(g, a), cpu2 = ref::run_flow4d_cpu(g, a);
   EXPECT_TRUE(test::bitwise_equal(cpu1.residual, cpu2.residual));
+}
+
+// --profile's per-sample counts: every dispatch it times is counted, the same input records the same
+// commands again, and the host waits are the few syncs the dataflow has today (issue: one per sample).
+TEST_F(ModelGpuTest, ProfileCountsCommandsBarriersAndHostWaits) {
+  if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
+  const test::TinyModel tiny = test::tiny_two_frame_model();
+  model::VulkanNetwork gpu(ctx(), tiny.graph);
+  model::Profile one, two;
+  gpu.set_profile(&one);
+  gpu.run(tiny.input);
+  gpu.set_profile(&two);
+  gpu.run(tiny.input);
+  gpu.run(tiny.input);
+  EXPECT_EQ(one.work.dispatches, one.dispatches.size());
+  EXPECT_EQ(two.work.dispatches, 2 * one.work.dispatches);
+  EXPECT_EQ(two.work.barriers, 2 * one.work.barriers);
+  EXPECT_EQ(two.work.host_waits, 2 * one.work.host_waits);
+  EXPECT_GT(one.work.barriers, 0u);
+  EXPECT_LE(one.work.barriers, one.work.dispatches + one.work.transfers);
+  EXPECT_GE(one.work.host_waits, 1u);
+  EXPECT_LE(one.work.host_waits, 10u);
+  EXPECT_NE(one.table().find("host waits"), std::string::npos);
 }
 
 TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {

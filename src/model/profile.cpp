@@ -66,6 +66,10 @@ std::string Profile::table(size_t top_layers) const {
     }
     std::snprintf(line, sizeof line, "\n");
     out += line;
+    std::snprintf(line, sizeof line, "  per sample: %.0f dispatches, %.0f barriers, %.0f fills/copies, %.1f host waits\n",
+                  double(work.dispatches) * per, double(work.barriers) * per, double(work.transfers) * per,
+                  double(work.host_waits) * per);
+    out += line;
   }
 
   std::map<std::string, double> layers;

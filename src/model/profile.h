@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "model/network.h"  // the stage names
+#include "vk/context.h"
 #include "vk/sequence.h"
 
 namespace flow4d::model {
@@ -25,6 +26,7 @@ struct Profile {
   double wall_ms = 0;                          // end to end, host clock
   uint64_t peak_device_bytes = 0;
   uint64_t first_allocations = 0, later_allocations = 0;  // device allocations: the first sample, the rest
+  vk::Context::WorkCounts work;                // commands and host waits, summed over samples
   int samples = 0;
   std::string device;
 

@@ -70,6 +70,7 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   ctx_.trim_buffer_pool();  // the previous sample's buffers stay for this one; older unused ones go
   ctx_.reset_peak();
   allocations_before_ = ctx_.allocations();
+  work_before_ = ctx_.work();
   seq_ = std::make_unique<vk::Sequence>(ctx_);
   seq_->set_stage(stage_, layer_);
   std::vector<ref::FramePoints> frames;
@@ -172,6 +173,11 @@ void VulkanNetwork::record_profile() {
   p.wall_ms += ms_since(start_);
   p.peak_device_bytes = std::max(p.peak_device_bytes, ctx_.memory_peak());
   (p.samples == 0 ? p.first_allocations : p.later_allocations) += ctx_.allocations() - allocations_before_;
+  const vk::Context::WorkCounts& now = ctx_.work();
+  p.work.dispatches += now.dispatches - work_before_.dispatches;
+  p.work.barriers += now.barriers - work_before_.barriers;
+  p.work.transfers += now.transfers - work_before_.transfers;
+  p.work.host_waits += now.host_waits - work_before_.host_waits;
   p.samples += 1;
   p.device = ctx_.info().name;
 }

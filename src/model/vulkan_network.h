@@ -63,6 +63,7 @@ class VulkanNetwork final : public NetworkExecutor {
   std::string stage_, layer_;
   std::chrono::steady_clock::time_point start_;
   uint64_t allocations_before_ = 0;
+  vk::Context::WorkCounts work_before_;
   std::unique_ptr<vk::Sequence> seq_;
   ops::DeviceVoxelization vox_;
   std::unique_ptr<sparse::SiteSet> level0_;

@@ -224,6 +224,8 @@ void Context::end_one_time(VkCommandBuffer cb) {
   submit.pCommandBuffers = &cb;
   VkResult r = vkQueueSubmit(queue_, 1, &submit, fence_);
   if (r == VK_SUCCESS) r = vkWaitForFences(device_, 1, &fence_, VK_TRUE, UINT64_MAX);
+  ++work_.host_waits;
+  ++work_.transfers;
   vkResetFences(device_, 1, &fence_);
   vkFreeCommandBuffers(device_, command_pool_, 1, &cb);
   check(r, "vkQueueSubmit/vkWaitForFences (transfer)");

@@ -106,6 +106,12 @@ class Context {
   uint64_t memory_peak() const { return memory_peak_; }
   void reset_peak() { memory_peak_ = memory_in_use_; }
   uint64_t allocations() const { return allocations_; }  // device allocations made so far (the pool's reuses are not)
+  // Commands recorded and host waits made on this Context so far, for per-sample counts in profiles.
+  struct WorkCounts {
+    uint64_t dispatches = 0, barriers = 0, transfers = 0, host_waits = 0;  // transfers: fills and copies
+  };
+  const WorkCounts& work() const { return work_; }
+  WorkCounts& count_work() { return work_; }
   void note_allocation(int64_t bytes) {
     if (bytes > 0) ++allocations_;
     memory_in_use_ += uint64_t(bytes);
@@ -123,6 +129,7 @@ class Context {
   bool map_device_memory_ = false;
   std::atomic<uint64_t> validation_errors_{0}, validation_warnings_{0};
   uint64_t memory_in_use_ = 0, memory_peak_ = 0, allocations_ = 0;
+  WorkCounts work_;
 
   VkInstance instance_ = VK_NULL_HANDLE;
   VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;

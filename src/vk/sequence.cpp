@@ -63,6 +63,7 @@ void Sequence::track(const std::vector<VkBuffer>& buffers) {
                             VK_ACCESS_TRANSFER_WRITE_BIT;
     const VkPipelineStageFlags stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
     vkCmdPipelineBarrier(cb_, stages, stages, 0, 1, &barrier, 0, nullptr, 0, nullptr);
+    ++ctx_.count_work().barriers;
     touched_.clear();
   }
   touched_.insert(buffers.begin(), buffers.end());
@@ -195,6 +196,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
     vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool], q % kQueriesPerPool);
   }
   vkCmdDispatch(cb_, gx, gy, gz);
+  ++ctx_.count_work().dispatches;
   if (lim.timestamps) {
     const uint32_t q = next_query();
     vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool], q % kQueriesPerPool);
@@ -210,6 +212,7 @@ void Sequence::copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offse
   track({src.handle(), dst.handle()});
   VkBufferCopy region{src_offset, dst_offset, bytes};
   vkCmdCopyBuffer(cb_, src.handle(), dst.handle(), 1, &region);
+  ++ctx_.count_work().transfers;
 }
 
 void Sequence::fill(Buffer& dst, uint32_t value, uint64_t bytes, uint64_t offset) {
@@ -220,6 +223,7 @@ void Sequence::fill(Buffer& dst, uint32_t value, uint64_t bytes, uint64_t offset
   begin_if_needed();
   track({dst.handle()});
   vkCmdFillBuffer(cb_, dst.handle(), offset, bytes, value);
+  ++ctx_.count_work().transfers;
 }
 
 Buffer& Sequence::scratch(uint64_t bytes) {
@@ -245,6 +249,7 @@ void Sequence::run() {
   submit.pCommandBuffers = &cb_;
   FLOW4D_VK(vkQueueSubmit(ctx_.queue(), 1, &submit, fence_));
   VkResult r = vkWaitForFences(ctx_.device(), 1, &fence_, VK_TRUE, wait_timeout_ns());
+  ++ctx_.count_work().host_waits;
   if (r == VK_TIMEOUT)
     throw Error("GPU work did not finish within FLOW4D_GPU_TIMEOUT_S (default 600 s) on " + ctx_.info().name);
   check(r, "vkWaitForFences");
