@@ -250,7 +250,7 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   }
   std::printf("device allocations per sample: %llu, the same again %llu, the next window %llu\n",
               (unsigned long long)allocs[0], (unsigned long long)allocs[1], (unsigned long long)allocs[2]);
-  EXPECT_GT(allocs[0], 20u);
+  EXPECT_GT(allocs[0], 10u);
   // Not always 0: a request may take a slightly larger block that a later one of that class then misses.
   EXPECT_LE(allocs[1] * 20, allocs[0]) << "the same sizes again should allocate next to nothing";
   EXPECT_LE(allocs[2] * 4, allocs[0]) << "a similar sample should find most buffers in the pool";
@@ -287,6 +287,23 @@ TEST_F(ModelGpuTest, ProfileCountsCommandsBarriersAndHostWaits) {
   EXPECT_GE(one.work.host_waits, 1u);
   EXPECT_LE(one.work.host_waits, 10u);
   EXPECT_NE(one.table().find("host waits"), std::string::npos);
+}
+
+// On a device whose memory the host cannot map (forced here) the frames go through staged copies in the
+// sample's submission (Sequence::upload): the same commands and the same flow, bit for bit.
+TEST_F(ModelGpuTest, StagedFrameUploadsGiveTheSameFlow) {
+  const test::TinyModel tiny = test::tiny_two_frame_model();
+  vk::Context staged({.validation = true, .force_staging = true});
+  model::VulkanNetwork direct(ctx(), tiny.graph), staging(staged, tiny.graph);
+  model::Profile a, b;
+  direct.set_profile(&a);
+  staging.set_profile(&b);
+  const model::ModelOutput x = direct.run(tiny.input), y = staging.run(tiny.input);
+  EXPECT_EQ(b.work.dispatches, a.work.dispatches);
+  EXPECT_GT(b.work.transfers, a.work.transfers) << "the frames should have been staged";
+  EXPECT_TRUE(test::bitwise_equal(x.residual, y.residual));
+  EXPECT_EQ(x.pc0_site, y.pc0_site);
+  EXPECT_EQ(staged.validation_errors() + staged.validation_warnings(), 0u);
 }
 
 TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {

@@ -2,6 +2,8 @@
 // nothing, one element, a million, and more than lavapipe's 128 MiB binding limit.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <memory>
 #include <numeric>
 #include <vector>
@@ -155,6 +157,31 @@ TEST(BufferStagingTest, RoundTripsThroughStaging) {
   EXPECT_EQ(b.download_as<uint32_t>(2, 8), part);
   EXPECT_EQ(ctx.validation_errors(), 0u);
   EXPECT_EQ(ctx.validation_warnings(), 0u);
+}
+
+// Sequence::upload puts host data into the submission in recording order: on a device that cannot map
+// memory, several uploads into one buffer, around a copy that reads it, cost the run's one wait only.
+TEST(BufferStagingTest, SequenceUploadsTravelInTheSubmission) {
+  FLOW4D_REQUIRE_VULKAN();
+  for (bool staging : {true, false}) {
+    vk::Context ctx({.validation = true, .force_staging = staging});
+    vk::Buffer dst(ctx, 64), snapshot(ctx, 64);
+    const std::vector<uint32_t> first(16, 7u), second = {1, 2, 3, 4};
+    vk::Sequence seq(ctx);
+    const uint64_t waits = ctx.work().host_waits;
+    seq.upload(dst, first.data(), 64);
+    seq.copy(dst, snapshot, 64);                   // reads the first upload
+    seq.upload(dst, second.data(), 16, 16);        // after that copy, so staged even where memory is mapped
+    EXPECT_EQ(ctx.work().host_waits, waits) << "recording waits for nothing";
+    seq.run();
+    EXPECT_EQ(ctx.work().host_waits, waits + 1) << (staging ? "staged" : "mapped");
+    std::vector<uint32_t> want = first;
+    std::copy(second.begin(), second.end(), want.begin() + 4);
+    EXPECT_EQ(dst.download_as<uint32_t>(16), want);
+    EXPECT_EQ(snapshot.download_as<uint32_t>(16), first) << "the copy saw the later upload";
+    EXPECT_THROW(seq.upload(dst, first.data(), 64, 8), Error);
+    EXPECT_EQ(ctx.validation_errors() + ctx.validation_warnings(), 0u);
+  }
 }
 
 }  // namespace

@@ -45,7 +45,7 @@ DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints>
   v.count = std::make_unique<vk::Buffer>(ctx, 4);
   uint64_t at = 0;
   for (const auto& f : frames) {
-    v.points->upload(f.xyz.data(), f.xyz.size_bytes(), at);
+    seq.upload(*v.points, f.xyz.data(), f.xyz.size_bytes(), at);  // in the sample's submission: no wait per frame
     at += f.xyz.size_bytes();
   }
 

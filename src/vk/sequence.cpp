@@ -226,9 +226,22 @@ void Sequence::fill(Buffer& dst, uint32_t value, uint64_t bytes, uint64_t offset
   ++ctx_.count_work().transfers;
 }
 
-Buffer& Sequence::scratch(uint64_t bytes) {
-  scratch_.push_back(std::make_unique<Buffer>(ctx_, bytes));
+Buffer& Sequence::scratch(uint64_t bytes, bool host_visible) {
+  scratch_.push_back(std::make_unique<Buffer>(ctx_, bytes, host_visible));
   return *scratch_.back();
+}
+
+void Sequence::upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst_offset) {
+  if (dst_offset > dst.size() || bytes > dst.size() - dst_offset)
+    throw Error("upload of " + std::to_string(bytes) + " bytes runs past the end of a buffer");
+  if (bytes == 0) return;
+  if (dst.mapped() && !recorded_.count(dst.handle())) {
+    std::memcpy(static_cast<char*>(dst.data()) + dst_offset, src, bytes);
+    return;
+  }
+  Buffer& staging = scratch(bytes, true);
+  std::memcpy(staging.data(), src, bytes);
+  copy(staging, dst, bytes, 0, dst_offset);
 }
 
 void Sequence::run() {

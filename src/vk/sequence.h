@@ -61,6 +61,10 @@ class Sequence {
   }
 
   void copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset = 0, uint64_t dst_offset = 0);
+  // Host data into `dst` as part of this submission, in recording order, without a wait of its own: a
+  // mapped buffer no recorded command uses yet is written at once; otherwise the bytes go into a
+  // host-visible scratch buffer and a recorded copy moves them.
+  void upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst_offset = 0);
   void fill(Buffer& dst, uint32_t value, uint64_t bytes = VK_WHOLE_SIZE, uint64_t offset = 0);
 
   // Labels the dispatches recorded from now on, for per-stage and per-layer profiles.
@@ -71,7 +75,7 @@ class Sequence {
 
   // A temporary buffer that lives until the end of the next run(): ops use it for intermediates. It is
   // gone once run() returns, so anything the host reads afterwards must be a Buffer of its own.
-  Buffer& scratch(uint64_t bytes);
+  Buffer& scratch(uint64_t bytes, bool host_visible = false);
 
   // Submits what was recorded and waits; the Sequence can then record again. Timings of successive
   // run()s accumulate (each submission placed after the previous one) until clear_timings().
