@@ -65,13 +65,13 @@ std::string sweep_columns(const io::FrameData& frame, const io::FrameData& next,
   std::vector<float> flow;
   std::vector<uint8_t> dynamic;
   const std::vector<float> ego = pose_flow(frame, next);
-  std::vector<uint8_t> is_dynamic = pred.is_dynamic;
-  if (is_dynamic.empty())  // in-log results carry none: the model's rule, |flow - ego motion| >= 0.05 m
-    for (size_t i = 0; i < n; ++i)
-      is_dynamic.push_back(std::hypot(pred.flow[3 * i] - ego[3 * i], pred.flow[3 * i + 1] - ego[3 * i + 1],
-                                      pred.flow[3 * i + 2] - ego[3 * i + 2]) >= 0.05f);
-  if (is_dynamic.size() != n) throw Error(where + ": is_dynamic has the wrong length");
   if (version == 1) {
+    std::vector<uint8_t> is_dynamic = pred.is_dynamic;
+    if (is_dynamic.empty())  // in-log results carry none: the model's rule, |flow - ego motion| >= 0.05 m
+      for (size_t i = 0; i < n; ++i)
+        is_dynamic.push_back(std::hypot(pred.flow[3 * i] - ego[3 * i], pred.flow[3 * i + 1] - ego[3 * i + 1],
+                                        pred.flow[3 * i + 2] - ego[3 * i + 2]) >= 0.05f);
+    if (is_dynamic.size() != n) throw Error(where + ": is_dynamic has the wrong length");
     for (size_t i = 0; i < n; ++i)
       if (frame.eval_mask[i]) {
         flow.insert(flow.end(), pred.flow.begin() + 3 * i, pred.flow.begin() + 3 * i + 3);
@@ -149,8 +149,10 @@ SubmissionSummary write_submission(const SubmissionOptions& o) {
     fs::create_directories(staging.dir / id);
     size_t log_sweeps = 0;
     for (size_t i = 0; i < log.frames().size(); ++i) {
+      // Most sweeps of a test log are not evaluated: look for the mask before reading the frame.
+      if (!io::has_dataset(log_path, log.frames()[i], "eval_mask")) continue;
       const io::FrameData frame = log.read(i, true);
-      if (frame.eval_mask.empty()) continue;  // not an evaluated sweep
+      if (frame.eval_mask.empty()) continue;
       const std::string where = "log " + id + " sweep " + frame.timestamp;
       if (i + 1 >= log.frames().size()) throw Error(where + ": an evaluated sweep without a successor");
       if (!predicted.count(frame.timestamp)) throw Error(where + ": missing from the prediction '" + pred_path + "'");

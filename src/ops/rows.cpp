@@ -34,9 +34,8 @@ void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer
   struct Push { uint32_t n, channels, in_first, in_count, first_pass; };
   vk::Context& ctx = seq.context();
   vk::Kernel& k = ctx.kernel("rows_gather");
-  const uint64_t row_bytes = uint64_t(channels) * 4, x_rows = x.size() / row_bytes;
-  std::vector<vk::ElementRange> windows = vk::row_ranges(ctx, x_rows, {row_bytes});  // of x, usually one
-  if (windows.size() <= 1) windows = {{0, x_rows}};
+  const uint64_t row_bytes = uint64_t(channels) * 4;
+  const std::vector<vk::ElementRange> windows = vk::read_windows(ctx, x, row_bytes);  // of x, usually one
   for (size_t w = 0; w < windows.size(); ++w) {
     const vk::BufferRange xw = windows.size() == 1 ? vk::BufferRange(x) : vk::rows_of(x, windows[w], row_bytes);
     for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {4u, row_bytes}))

@@ -99,9 +99,9 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     const ConvTerm& t = terms[j];
     // A gathered input larger than one binding is read in windows of rows, one accumulating pass each; in
     // the usual case there is one window and the summation order is that of the CPU reference.
-    std::vector<vk::ElementRange> windows;
-    if (t.map) windows = vk::row_ranges(ctx, t.x->size() / (uint64_t(t.cin) * 4), {uint64_t(t.cin) * 4});
-    if (windows.size() <= 1) windows = {{0, uint32_t(std::min<uint64_t>(t.x->size() / (uint64_t(t.cin) * 4), UINT32_MAX))}};
+    // (An identity conv binds x with each output run instead, so it has one window.)
+    const std::vector<vk::ElementRange> windows =
+        t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * 4) : std::vector<vk::ElementRange>{{0, n_out}};
     // Weights beyond one binding (only on a device capped for tests: Flow4D's largest is 1.8 MiB) go in
     // runs of kernel offsets; continuing the sums offset by offset keeps every bit.
     const uint32_t K = t.map ? t.map->K : 1;

@@ -137,6 +137,12 @@ std::vector<ElementRange> row_ranges(const Context& ctx, uint64_t rows, std::ini
   return out;
 }
 
+std::vector<ElementRange> read_windows(const Context& ctx, const Buffer& buffer, uint64_t row_bytes) {
+  const uint64_t rows = buffer.size() / row_bytes;
+  if (buffer.size() <= ctx.limits().max_storage_buffer_range) return {{0, rows}};
+  return row_ranges(ctx, rows, {row_bytes});
+}
+
 uint64_t BufferRange::size() const {
   return bytes == VK_WHOLE_SIZE ? buffer->size() - offset : bytes;
 }

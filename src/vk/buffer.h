@@ -77,6 +77,10 @@ std::vector<ElementRange> element_ranges(const Context& ctx, uint64_t count, uin
 // run's rows fit maxStorageBufferRange in the widest binding and start at an aligned offset in all of
 // them. A shader that only indexes those bindings by row runs unchanged on each run (push n = run.count).
 std::vector<ElementRange> row_ranges(const Context& ctx, uint64_t rows, std::initializer_list<uint64_t> row_bytes);
+// Windows of rows of `buffer` (row_bytes each) for an op that reads rows at random (a gather): one window
+// covering every row when the whole buffer fits one binding (bind it whole then), otherwise aligned runs
+// that each fit, one pass per window.
+std::vector<ElementRange> read_windows(const Context& ctx, const Buffer& buffer, uint64_t row_bytes);
 // A binding's share of one run: bytes [first * row_bytes, (first + count) * row_bytes).
 inline BufferRange rows_of(Buffer& b, const ElementRange& run, uint64_t row_bytes) {
   return {b, run.first * row_bytes, run.count * row_bytes};
