@@ -22,6 +22,7 @@ add_executable(flow4d_tests
   slot_plan_test.cpp
   device_check_test.cpp
   eval_test.cpp
+  grad_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal HDF5::HDF5 GTest::gtest GTest::gtest_main)

@@ -1,0 +1,16 @@
+#pragma once
+// The scalar-generic row matrices of the training definitions. Every op is written once for any T and
+// built for float (training) and double (the finite-difference tests, which need the headroom: a central
+// difference in float would carry more rounding error than the gradient bugs it is meant to catch).
+#include <Eigen/Core>
+
+namespace flow4d::ref::train {
+
+// One row per site or point, channels along the row: the layout of ref::RowMatrix, any scalar.
+template <class T>
+using Rows = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+// One value per channel (a bias, BatchNorm's gamma, beta and statistics).
+template <class T>
+using RowVec = Eigen::Matrix<T, 1, Eigen::Dynamic>;
+
+}  // namespace flow4d::ref::train
