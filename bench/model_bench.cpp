@@ -13,6 +13,7 @@
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
 #include "model/weights.h"
+#include "ops/sparse_conv.h"
 #include "synth/lidar_scene.h"
 
 namespace flow4d::bench {
@@ -23,6 +24,7 @@ struct Sample {
   model::Flow4DGraph graph;
   model::ModelInput input;
   uint64_t flops = 0;
+  ref::NetworkWork work;  // issued by tiles of the Vulkan conv's rows per invocation
 };
 
 Sample make_sample(std::vector<io::FrameData> frames) {
@@ -32,7 +34,8 @@ Sample make_sample(std::vector<io::FrameData> frames) {
   std::vector<model::LogFrame> window;
   for (const auto& f : s.frames) window.push_back({f.lidar, f.ground_mask, f.pose});
   s.input = model::prepare_input(window, s.graph.config);
-  s.flops = ref::network_flops(s.graph, s.input);
+  s.work = ref::network_work(s.graph, s.input, ops::kConvRowsPerTile);
+  s.flops = s.work.real_flops;
   return s;
 }
 
@@ -81,6 +84,8 @@ void set_counters(benchmark::State& state, const Sample& s, uint32_t sites) {
   state.counters["points"] = double(points);
   state.counters["sites"] = sites;
   state.counters["network GFLOP"] = s.flops * 1e-9;
+  state.counters["issued/real natural"] = double(s.work.issued_natural) / double(s.work.real_flops);
+  state.counters["issued/real sorted"] = double(s.work.issued_sorted) / double(s.work.real_flops);
 }
 
 void run_vulkan(benchmark::State& state, const Sample& s) {

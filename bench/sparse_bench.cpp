@@ -8,8 +8,10 @@
 
 #include "bench/bench_context.h"
 #include "bench/scene.h"
+#include "host_ref/conv_tiles.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/sparse_conv.h"
+#include "ops/conv_order.h"
 #include "ops/hash_table.h"
 #include "ops/kernel_map.h"
 #include "ops/sparse_conv.h"
@@ -195,6 +197,8 @@ void BM_ConvVulkan(benchmark::State& state) {
   }
   const ops::ConvTerm term{&xb, cin, c.identity ? nullptr : &map, &wb};
   vk::Sequence seq(context());
+  const bool sorted = state.range(4) && !c.identity;
+  if (sorted) ops::order_rows(seq, map);  // built with the map, not part of the conv's time
   ops::sparse_conv(seq, {&term, 1}, c.n_out, cout, {}, y);  // warm-up: pipeline compilation
   seq.run();
   seq.clear_timings();
@@ -209,7 +213,14 @@ void BM_ConvVulkan(benchmark::State& state) {
   state.counters["sites/s"] = benchmark::Counter(double(c.n_out) * state.iterations(), benchmark::Counter::kIsRate);
   state.counters["GFLOP"] = double(flops) * 1e-9;
   state.SetLabel("L" + std::to_string(level + 1) + " " + std::to_string(c.n_out) + " sites, " +
-                 (c.identity ? "1x1x1x1" : kKernels[kind].str()));
+                 (c.identity ? "1x1x1x1" : kKernels[kind].str()) + (sorted ? ", rows in mask order" : ""));
+  if (!c.identity) {
+    uint64_t issued = 0;
+    for (const ref::OffsetGroup& g : ref::offset_groups(c.map.K))
+      issued += ref::issued_pairs(c.map, g, sorted ? ref::conv_row_order(c.map, g) : std::vector<uint32_t>{},
+                                  ops::kConvRowsPerTile);
+    state.counters["issued/real"] = double(issued) / double(ref::real_pairs(c.map));
+  }
 }
 
 void BM_ConvCpu(benchmark::State& state) {
@@ -230,13 +241,19 @@ void BM_ConvCpu(benchmark::State& state) {
 }
 
 // Flow4D's conv shapes at the level where each occurs, plus the 64 -> 64 stress case on level 1.
+constexpr int64_t kConvCases[][4] = {{0, 16, 16, 0},  {0, 16, 16, 1}, {0, 48, 16, 6}, {0, 32, 32, 3}, {1, 32, 32, 0},
+                                     {1, 96, 32, 6},  {2, 64, 64, 0}, {2, 64, 64, 1}, {2, 192, 64, 6}, {3, 64, 64, 0},
+                                     {3, 64, 64, 4},  {4, 64, 64, 0}, {0, 64, 32, 5}, {1, 128, 64, 0}, {0, 64, 64, 0}};
 void ConvArgs(benchmark::internal::Benchmark* b) {
-  b->Args({0, 16, 16, 0})->Args({0, 16, 16, 1})->Args({0, 48, 16, 6})->Args({0, 32, 32, 3})
-      ->Args({1, 32, 32, 0})->Args({1, 96, 32, 6})->Args({2, 64, 64, 0})->Args({2, 64, 64, 1})->Args({2, 192, 64, 6})
-      ->Args({3, 64, 64, 0})->Args({3, 64, 64, 4})->Args({4, 64, 64, 0})->Args({0, 64, 32, 5})->Args({1, 128, 64, 0})
-      ->Args({0, 64, 64, 0});
+  for (const auto& c : kConvCases) b->Args({c[0], c[1], c[2], c[3]});
 }
-BENCHMARK(BM_ConvVulkan)->Apply(ConvArgs)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
+// The Vulkan conv in both row orders (fifth argument: 0 natural, 1 offset-mask order, ops/conv_order.h).
+void ConvOrderArgs(benchmark::internal::Benchmark* b) {
+  for (const auto& c : kConvCases)
+    for (int64_t order : {0, 1})
+      if (order == 0 || c[3] != 6) b->Args({c[0], c[1], c[2], c[3], order});
+}
+BENCHMARK(BM_ConvVulkan)->Apply(ConvOrderArgs)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ConvCpu)->Apply(ConvArgs)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
 // Dense GEMM baselines on the same machine: rows x cin times cin x cout. Vulkan runs the conv shader with the

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "flow4d/error.h"
+#include "host_ref/conv_tiles.h"
 #include "host_ref/point_features.h"
 
 namespace flow4d::ref {
@@ -66,11 +67,6 @@ CpuNetwork::MapId CpuNetwork::inverse_map(int level, const KernelShape& stride) 
   return inverse_ids_[level] = MapId(maps_.size() - 1);
 }
 
-uint64_t CpuNetwork::map_pairs(MapId map) const {
-  const auto& t = maps_.at(map)->table;
-  return uint64_t(std::count_if(t.begin(), t.end(), [](int32_t i) { return i >= 0; }));
-}
-
 // Slots are matrices sized by each conv; memory is returned by release_slot instead.
 void CpuNetwork::allocate_slots(const model::SlotPlan&) { slots_.assign(graph_.slot_names.size(), RowMatrix()); }
 
@@ -120,19 +116,38 @@ model::ModelOutput run_flow4d_cpu(const model::Flow4DGraph& graph, const model::
   return model::run_network(graph, input, cpu, keep_layers);
 }
 
-uint64_t network_flops(const model::Flow4DGraph& g, const model::ModelInput& in) {
+NetworkWork network_work(const model::Flow4DGraph& g, const model::ModelInput& in, uint32_t tile) {
   CpuNetwork cpu(g);
   cpu.voxelize(in);
   model::add_levels(cpu);
   const auto maps = model::step_maps(g, cpu);
-  uint64_t flops = 0;
+  std::map<CpuNetwork::MapId, std::array<uint64_t, 3>> pairs;  // real, natural, sorted per map
+  NetworkWork work;
   for (size_t i = 0; i < g.steps.size(); ++i) {
     const model::ConvStep& s = g.steps[i];
-    const CpuNetwork::MapId map = maps[i];
-    const uint64_t pairs = map == CpuNetwork::kIdentityMap ? cpu.sites(s.level) : cpu.map_pairs(map);
-    for (int slot : s.inputs) flops += 2 * pairs * g.slot_channels[slot] * s.cout;
+    std::array<uint64_t, 3> p;
+    if (maps[i] == CpuNetwork::kIdentityMap) {
+      p.fill(cpu.sites(s.level));
+    } else {
+      auto [it, fresh] = pairs.try_emplace(maps[i]);
+      if (fresh) {
+        const KernelMap& m = cpu.map(maps[i]);
+        it->second = {real_pairs(m), 0, 0};
+        for (const OffsetGroup& group : offset_groups(m.K)) {  // a tile's offsets are the sum over groups
+          it->second[1] += issued_pairs(m, group, {}, tile);
+          it->second[2] += issued_pairs(m, group, walks_in_mask_order(m.K) ? conv_row_order(m, group) : std::vector<uint32_t>{}, tile);
+        }
+      }
+      p = it->second;
+    }
+    for (int slot : s.inputs) {
+      const uint64_t per_pair = 2ull * g.slot_channels[slot] * s.cout;
+      work.real_flops += p[0] * per_pair;
+      work.issued_natural += p[1] * per_pair;
+      work.issued_sorted += p[2] * per_pair;
+    }
   }
-  return flops;
+  return work;
 }
 
 }  // namespace flow4d::ref

@@ -36,8 +36,8 @@ class CpuNetwork final : public model::NetworkExecutor {
   void point_head(uint32_t first, uint32_t count, int slot) override;
   model::ModelOutput finish(bool keep_layers) override;
 
-  // Real (input, output) pairs of every map built so far, for counting the network's work.
-  uint64_t map_pairs(MapId map) const;
+  // A map built so far, for counting the network's work.
+  const KernelMap& map(MapId id) const { return *maps_.at(id); }
 
  private:
   void lap();
@@ -64,7 +64,15 @@ class CpuNetwork final : public model::NetworkExecutor {
 model::ModelOutput run_flow4d_cpu(const model::Flow4DGraph& graph, const model::ModelInput& input,
                                   bool keep_layers = false, const StageTimer& timer = {});
 
-// Floating-point operations of the 4D network on this input, over real (input, output) pairs.
-uint64_t network_flops(const model::Flow4DGraph& graph, const model::ModelInput& input);
+// Floating-point operations of the 4D network on this input: over real (input, output) pairs, and those a
+// conv issues that processes tiles of `tile` output rows (conv_tiles.h) in their natural order, and in
+// the offset-mask order where walks_in_mask_order says so (the Vulkan conv's walk).
+struct NetworkWork {
+  uint64_t real_flops = 0, issued_natural = 0, issued_sorted = 0;
+};
+NetworkWork network_work(const model::Flow4DGraph& graph, const model::ModelInput& input, uint32_t tile);
+inline uint64_t network_flops(const model::Flow4DGraph& graph, const model::ModelInput& input) {
+  return network_work(graph, input, 1).real_flops;
+}
 
 }  // namespace flow4d::ref

@@ -8,8 +8,12 @@
 // concatenation without building it. The epilogue (bias, ReLU / LeakyReLU) runs on the last term only.
 // X holds input rows in_first .. in_first + in_count - 1: when the input is larger than one binding may
 // be, the host runs one pass per window of rows (accumulating) and each pass skips map entries outside it.
-// W holds offsets k_first .. k_first + k_count - 1 (all K unless the weights exceed one binding); passes
-// over successive offsets continue each output's sum in the same order, so the split changes no bit.
+// W holds offsets from w_first on; a pass reads offsets k_first .. k_first + k_count - 1 (all K unless
+// the weights exceed one binding, or the offsets are walked in groups); passes over successive offsets
+// continue each output's sum in the same order, so the split changes no bit.
+// ORDERED visits output rows in the order of Order (ops/conv_order.h: rows sorted by the offsets they
+// read, so that the rows of an invocation skip the same offsets); it changes which rows share an
+// invocation, not any row's sum.
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(constant_id = 2) const uint CIN = 16;
 layout(constant_id = 3) const uint COUT = 16;       // a multiple of 8
@@ -18,6 +22,7 @@ layout(constant_id = 5) const uint IDENTITY = 0;    // 1: no map, output row o r
 layout(constant_id = 6) const uint ACCUMULATE = 0;  // 1: start from y
 layout(constant_id = 7) const uint EPILOGUE = 0;    // 0 raw sums, 1 +bias, 2 +bias ReLU, 3 +bias LeakyReLU
 layout(constant_id = 8) const float SLOPE = 0.01;
+layout(constant_id = 9) const uint ORDERED = 0;     // 1: invocation rows come from Order
 const uint ROWS = 16;
 const uint C4 = COUT / 4u;
 
@@ -26,7 +31,9 @@ layout(std430, binding = 1) readonly buffer Map { int table[]; };
 layout(std430, binding = 2) readonly buffer W { vec4 w[]; };  // [K][CIN][COUT / 4]
 layout(std430, binding = 3) readonly buffer Bias { vec4 bias[]; };
 layout(std430, binding = 4) buffer Y { vec4 y[]; };          // [n_out][COUT / 4]
-layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; uint k_first; uint k_count; } p;
+layout(std430, binding = 5) readonly buffer Order { uvec2 order[]; };  // (mask, output row), visiting order
+layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; uint k_first; uint k_count; uint w_first;
+                                     uint group_first; } p;
 
 vec4 finish(vec4 v, uint c4) {
   if (EPILOGUE >= 1u) v += bias[c4];
@@ -41,29 +48,44 @@ void main() {
   if (col8 * 8u >= COUT || row0 >= p.n_out) return;
   uint c4 = col8 * 2u;
 
+  const uint NONE = 0xFFFFFFFFu;
+  uint rows[ROWS];   // output row of each accumulator, NONE past the end
+  uint masks[ROWS];  // ORDERED: the offsets of the group (bit k - group_first) each row reads
+  uint tile_mask = 0u;
+  for (uint r = 0; r < ROWS; ++r) {
+    uint i = row0 + r;
+    uvec2 entry = ORDERED == 1u && i < p.n_out ? order[i] : uvec2(0u, i);
+    rows[r] = i >= p.n_out ? NONE : entry.y;
+    masks[r] = entry.x;
+    tile_mask |= entry.x;
+  }
+
   vec4 acc0[ROWS], acc1[ROWS];
   for (uint r = 0; r < ROWS; ++r) {
-    uint o = row0 + r;
-    bool live = ACCUMULATE == 1u && o < p.n_out;
+    uint o = rows[r];
+    bool live = ACCUMULATE == 1u && o != NONE;
     acc0[r] = live ? y[o * C4 + c4] : vec4(0.0);
     acc1[r] = live ? y[o * C4 + c4 + 1u] : vec4(0.0);
   }
 
   for (uint kk = 0; kk < p.k_count; ++kk) {
     uint k = p.k_first + kk;
+    uint bit = 1u << (k - p.group_first);
+    if (ORDERED == 1u && (tile_mask & bit) == 0u) continue;  // no table reads for an offset nobody reads
     uint base[ROWS];
     bool valid[ROWS];
     bool any = false;
     for (uint r = 0; r < ROWS; ++r) {
-      uint o = row0 + r;
-      int src = o >= p.n_out ? -1 : (IDENTITY == 1u ? int(o) : table[o * K + k]);
+      uint o = rows[r];
+      bool absent = o == NONE || (ORDERED == 1u && (masks[r] & bit) == 0u);
+      int src = absent ? -1 : (IDENTITY == 1u ? int(o) : table[o * K + k]);
       uint row = uint(src) - p.in_first;  // wraps for src < in_first
       valid[r] = src >= 0 && row < p.in_count;
       base[r] = valid[r] ? row * CIN : 0u;
       any = any || valid[r];
     }
     if (!any) continue;
-    uint wrow = kk * CIN * C4 + c4;
+    uint wrow = (k - p.w_first) * CIN * C4 + c4;  // W's first bound offset is w_first
     for (uint ci = 0; ci < CIN; ++ci) {
       vec4 w0 = w[wrow + ci * C4];
       vec4 w1 = w[wrow + ci * C4 + 1u];
@@ -76,8 +98,8 @@ void main() {
   }
 
   for (uint r = 0; r < ROWS; ++r) {
-    uint o = row0 + r;
-    if (o >= p.n_out) break;
+    uint o = rows[r];
+    if (o == NONE) break;
     y[o * C4 + c4] = finish(acc0[r], c4);
     y[o * C4 + c4 + 1u] = finish(acc1[r], c4 + 1u);
   }

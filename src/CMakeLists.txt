@@ -39,6 +39,7 @@ add_library(flow4d SHARED
   ops/voxelize.cpp
   ops/hash_table.cpp
   ops/kernel_map.cpp
+  ops/conv_order.cpp
   ops/sparse_conv.cpp
   ops/rows.cpp
   ops/vfe.cpp

@@ -12,6 +12,7 @@ add_executable(flow4d_tests
   binding_limit_test.cpp
   kernel_map_test.cpp
   sparse_conv_test.cpp
+  conv_order_test.cpp
   model_bruteforce_test.cpp
   model_test.cpp
   api_test.cpp

@@ -39,13 +39,13 @@ TEST_F(PrimitivesTest, ExclusiveScanMatchesReference) {
 }
 
 std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx, const std::vector<std::pair<uint32_t, uint32_t>>& in,
-                                                    uint32_t max_invocations = 0) {
+                                                    uint32_t max_invocations = 0, uint32_t key_bits = 32) {
   const uint32_t cap = ops::sort_capacity(uint32_t(in.size()));
   std::vector<uint32_t> flat(size_t(cap) * 2, 0xFFFFFFFFu);
   for (size_t i = 0; i < in.size(); ++i) flat[2 * i] = in[i].first, flat[2 * i + 1] = in[i].second;
   auto buf = test::upload_vector(ctx, flat);
   vk::Sequence seq(ctx);
-  ops::sort_pairs(seq, *buf, uint32_t(in.size()), max_invocations);
+  ops::sort_pairs(seq, *buf, uint32_t(in.size()), max_invocations, key_bits);
   seq.run();
   const auto back = buf->download_as<uint32_t>(size_t(cap) * 2);
   std::vector<std::pair<uint32_t, uint32_t>> out(in.size());
@@ -97,6 +97,24 @@ TEST_F(PrimitivesTest, SortIsStableByKey) {
     ref::sort_pairs(expect);
     EXPECT_EQ(gpu_sort(ctx(), v), expect) << "n = " << n;
   }
+}
+
+// Keys below 2^bits sort in ceil(bits / 4) passes; an odd count starts from a copy and still ends in place.
+TEST_F(PrimitivesTest, SortByTheLowKeyBitsOnly) {
+  std::mt19937 rng(5);
+  for (uint32_t bits : {1u, 3u, 8u, 13u, 16u}) {
+    for (uint32_t n : {2u, 1000u, 40000u}) {
+      std::vector<std::pair<uint32_t, uint32_t>> v(n);
+      for (uint32_t i = 0; i < n; ++i) v[i] = {rng() & ((1u << bits) - 1), i};
+      auto expect = v;
+      ref::sort_pairs(expect);
+      EXPECT_EQ(gpu_sort(ctx(), v, 0, bits), expect) << bits << " bits, n = " << n;
+    }
+  }
+  vk::Buffer b(ctx(), 8 * 16);
+  vk::Sequence seq(ctx());
+  EXPECT_THROW(ops::sort_pairs(seq, b, 16, 0, 0), Error);
+  EXPECT_THROW(ops::sort_pairs(seq, b, 16, 0, 33), Error);
 }
 
 TEST_F(PrimitivesTest, SortRefusesASmallBuffer) {

@@ -9,7 +9,9 @@
 #include "flow4d/error.h"
 #include "host_ref/flow4d_cpu.h"
 #include "host_ref/ground_segmentation.h"
+#include "ops/conv_order.h"
 #include "ops/ground_segmentation.h"
+#include "ops/sparse_conv.h"
 #include "model/layer_check.h"
 #include "model/profile.h"
 #include "model/vulkan_network.h"
@@ -95,6 +97,12 @@ struct Engine::Impl {
 
   const model::Flow4DGraph& graph() const { return model.data().graph; }
   model::ModelOutput run(const model::ModelInput& in);
+  // --profile's GFLOP: the maps rebuilt on the CPU, after the sample (outside its timings).
+  void count_work(const model::ModelInput& in, bool tiled) {
+    const ref::NetworkWork w = ref::network_work(graph(), in, ops::kConvRowsPerTile);
+    profile.real_flops += w.real_flops;
+    if (tiled) profile.issued_flops += ops::conv_row_orders_enabled() ? w.issued_sorted : w.issued_natural;
+  }
   // GroundMode::Auto: every frame's mask, on the engine's device, timed as the "ground" stage.
   std::vector<std::vector<uint8_t>> segment_ground(std::span<const FrameView> window);
   void check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0, Prediction& p);
@@ -109,7 +117,9 @@ model::ModelOutput Engine::Impl::run(const model::ModelInput& in) {
   }
   if (vulkan) {
     vulkan->set_profile(options.profile ? &profile : nullptr);
-    return model::run_network(graph(), in, *vulkan, options.check);
+    model::ModelOutput out = model::run_network(graph(), in, *vulkan, options.check);
+    if (options.profile) count_work(in, true);
+    return out;
   }
   const auto t0 = std::chrono::steady_clock::now();
   ref::StageTimer timer;
@@ -123,6 +133,7 @@ model::ModelOutput Engine::Impl::run(const model::ModelInput& in) {
     profile.wall_ms += ms_since(t0);
     profile.samples += 1;
     profile.device = "CPU reference (Eigen)";
+    count_work(in, false);
   }
   return out;
 }

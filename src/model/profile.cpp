@@ -71,6 +71,16 @@ std::string Profile::table(size_t top_layers) const {
                   double(work.host_waits) * per);
     out += line;
   }
+  if (real_flops) {
+    std::snprintf(line, sizeof line, "  4D network: %.2f GFLOP over real pairs", real_flops * 1e-9 * per);
+    out += line;
+    if (issued_flops) {
+      std::snprintf(line, sizeof line, ", %.2f issued (%.2fx; counted on the CPU from the same maps)",
+                    issued_flops * 1e-9 * per, double(issued_flops) / double(real_flops));
+      out += line;
+    }
+    out += "\n";
+  }
 
   std::map<std::string, double> layers;
   for (const auto& d : dispatches)

@@ -27,6 +27,9 @@ struct Profile {
   uint64_t peak_device_bytes = 0;
   uint64_t first_allocations = 0, later_allocations = 0;  // device allocations: the first sample, the rest
   vk::Context::WorkCounts work;                // commands and host waits, summed over samples
+  // The 4D network's floating-point work, summed over samples: over real (input, output) pairs, and as
+  // the Vulkan conv issues it (tiles of rows, host_ref/conv_tiles.h; 0 for the CPU executor).
+  uint64_t real_flops = 0, issued_flops = 0;
   int samples = 0;
   std::string device;
 

@@ -3,7 +3,9 @@
 // host_ref/kernel_map.h. Most callers want sparse::SiteSet, which builds each map once and caches it.
 #include <cstdint>
 #include <memory>
+#include <vector>
 
+#include "host_ref/conv_tiles.h"
 #include "host_ref/kernel_map.h"
 #include "ops/hash_table.h"
 #include "vk/buffer.h"
@@ -11,9 +13,17 @@
 
 namespace flow4d::ops {
 
+// A tiled conv's walk over one offset group (host_ref/conv_tiles.h): `pairs` holds n_out (mask, row)
+// uvec2s sorted by mask, so entry i names the i-th output row to visit.
+struct RowOrder {
+  ref::OffsetGroup group;
+  std::unique_ptr<vk::Buffer> pairs;
+};
+
 struct DeviceKernelMap {
   uint32_t n_out = 0, K = 0;
   std::unique_ptr<vk::Buffer> table;  // n_out * K ints, -1 where no neighbour
+  std::vector<RowOrder> orders;       // one per offset group (ops/conv_order.h); empty: natural order
 };
 
 // Records the submanifold map of `n` sites (keys in canonical order, indexed by `hash`).

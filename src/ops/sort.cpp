@@ -13,7 +13,6 @@ namespace flow4d::ops {
 namespace {
 constexpr uint32_t kItems = 16;         // ITEMS in common/radix.glsl
 constexpr uint32_t kRadix = 16;         // 4-bit digits
-constexpr uint32_t kKeyBits = 32;       // NO_KEY (0xFFFFFFFF) must sort after every real key
 constexpr uint32_t kInvocations = 64;   // per workgroup, fewer on a device that has fewer
 }  // namespace
 
@@ -22,8 +21,9 @@ uint32_t sort_capacity(uint32_t n) {
   return std::max(1024u, std::bit_ceil(std::max(n, 1u)));
 }
 
-void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations) {
+void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations, uint32_t key_bits) {
   if (pairs.size() < uint64_t(n) * 8) throw Error("sort: pair buffer smaller than n pairs");
+  if (key_bits == 0 || key_bits > 32) throw Error("sort: key_bits must be 1 .. 32");
   if (n <= 1) return;
   vk::Context& ctx = seq.context();
   uint32_t wg = std::min(kInvocations, ctx.limits().max_workgroup_invocations);
@@ -39,7 +39,12 @@ void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_i
   struct Push { uint32_t n, shift, tiles; };
   vk::Buffer* from = &pairs;
   vk::Buffer* to = &other;
-  for (uint32_t shift = 0; shift < kKeyBits; shift += 4) {  // 8 passes: an even count ends in `pairs`
+  const uint32_t passes = (key_bits + 3) / 4;
+  if (passes % 2) {  // start from the copy, so that the last pass writes `pairs`
+    seq.copy(pairs, other, uint64_t(n) * 8);
+    std::swap(from, to);
+  }
+  for (uint32_t shift = 0; shift < 4 * passes; shift += 4) {
     const Push p{n, shift, tiles};
     seq.dispatch_groups(count, {*from, counts}, p, tiles, "sort");
     exclusive_scan(seq, counts, offsets, kRadix * tiles, total);

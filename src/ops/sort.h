@@ -16,7 +16,8 @@ uint32_t sort_capacity(uint32_t n);
 // Sorts the first n pairs (uvec2: key, value) by key, stably: pairs with equal keys keep their order.
 // Every caller writes value = position, so this is the order by key, then value. Slots past n are not
 // touched. `max_invocations` caps the workgroup size below the device's (0: no cap), which is how tests
-// run the path small devices take. Records into `seq` (scratch: one more n-pair buffer and the counts).
-void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations = 0);
+// run the path small devices take. `key_bits` < 32 promises keys below 2^key_bits and sorts by those bits
+// only (one pass per 4). Records into `seq` (scratch: one more n-pair buffer and the counts).
+void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations = 0, uint32_t key_bits = 32);
 
 }  // namespace flow4d::ops

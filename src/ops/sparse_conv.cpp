@@ -4,13 +4,14 @@
 #include <vector>
 
 #include "flow4d/error.h"
+#include "ops/conv_order.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
 
 namespace flow4d::ops {
 
 namespace {
-constexpr uint32_t kRowsPerInvocation = 16;  // ROWS in sparse_conv.comp
+constexpr uint32_t kRowsPerInvocation = kConvRowsPerTile;
 constexpr uint32_t kInvocations = 32;        // per workgroup: 8 x 4 for 64 channels (docs/principles.md, measured lavapipe facts)
 
 uint32_t epilogue_code(const Epilogue& e, bool has_bias) {
@@ -31,6 +32,8 @@ struct ConvPass {
   bool whole_input;        // one window: bind x whole
   vk::ElementRange offsets;  // kernel offsets whose weights are bound in this pass
   bool whole_weights;
+  vk::Buffer* order;         // the rows' visiting order (ops/conv_order.h), or null: natural
+  uint32_t group_first;      // first offset of the order's group: bit 0 of its masks
   uint32_t wg_x, wg_y;
   bool accumulate;
   uint32_t epilogue;
@@ -43,7 +46,8 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   const ConvTerm& t = *pass.term;
   const uint32_t K = t.map ? t.map->K : 1;
   vk::Kernel& k = ctx.kernel("sparse_conv", {pass.wg_x, pass.wg_y, t.cin, cout, K, t.map ? 0u : 1u,
-                                             pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope)});
+                                             pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope),
+                                             pass.order ? 1u : 0u});
   const uint32_t rows_per_group = pass.wg_y * kRowsPerInvocation;
   // Output runs: within the binding limit for y, the map and (identity) x, and within the workgroup
   // count in y; a multiple of 256 rows keeps every later run aligned.
@@ -53,21 +57,53 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   for (const vk::ElementRange& r : t.map ? vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(K) * 4})
                                          : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(t.cin) * 4}))
     for (uint64_t f = 0; f < r.count; f += most_rows) runs.push_back({r.first + f, std::min(most_rows, r.count - f)});
-  struct Push { uint32_t n_out, in_first, in_count, k_first, k_count; };
+  struct Push { uint32_t n_out, in_first, in_count, k_first, k_count, w_first, group_first; };
   const uint64_t k_bytes = uint64_t(t.cin) * cout * 4;
   const vk::BufferRange w = pass.whole_weights ? vk::BufferRange(*t.w) : vk::rows_of(*t.w, pass.offsets, k_bytes);
   const uint32_t k_first = uint32_t(pass.offsets.first), k_count = uint32_t(pass.offsets.count);
+  if (pass.order) runs = {{0, n_out}};  // uses_row_orders: one binding, one dispatch
   for (const vk::ElementRange& run : runs) {
     const uint32_t count = uint32_t(run.count);
     const vk::BufferRange x = !t.map            ? vk::rows_of(*t.x, run, t.cin * 4)
                               : pass.whole_input ? vk::BufferRange(*t.x)
                                                  : vk::rows_of(*t.x, pass.input, t.cin * 4);
-    const Push push = t.map ? Push{count, uint32_t(pass.input.first), uint32_t(pass.input.count), k_first, k_count}
-                            : Push{count, 0, count, k_first, k_count};
+    const uint32_t w_first = pass.whole_weights ? 0 : k_first;
+    const Push push = t.map ? Push{count, uint32_t(pass.input.first), uint32_t(pass.input.count), k_first, k_count, w_first,
+                                   pass.group_first}
+                            : Push{count, 0, count, k_first, k_count, w_first, 0};
     const vk::BufferRange table = t.map ? vk::rows_of(*t.map->table, run, K * 4) : w;  // identity: unused binding
-    seq.dispatch(k, {x, table, w, bias ? vk::BufferRange(*bias) : w, vk::rows_of(y, run, cout * 4)}, push,
+    const vk::BufferRange order = pass.order ? vk::BufferRange(*pass.order) : w;  // natural: unused binding
+    seq.dispatch(k, {x, table, w, bias ? vk::BufferRange(*bias) : w, vk::rows_of(y, run, cout * 4), order}, push,
                  cout / 8 / pass.wg_x, (count + rows_per_group - 1) / rows_per_group, 1, "sparse conv");
   }
+}
+
+struct OffsetPass {
+  vk::ElementRange offsets;
+  bool whole_weights;
+  vk::Buffer* order;
+  uint32_t group_first;
+};
+
+// The runs of offsets a term is computed in, in ascending order: per offset group when the map's rows are
+// walked in group orders, and within that, runs whose weights fit one binding (only on a device capped for
+// tests: Flow4D's largest is 1.8 MiB). Continuing the sums offset by offset keeps every bit.
+std::vector<OffsetPass> offset_passes(vk::Context& ctx, const ConvTerm& t, uint32_t cout) {
+  const uint32_t K = t.map ? t.map->K : 1;
+  const std::vector<vk::ElementRange> weight_runs = vk::row_ranges(ctx, K, {uint64_t(t.cin) * cout * 4});
+  const bool whole_weights = weight_runs.size() == 1;
+  std::vector<OffsetPass> passes;
+  if (!t.map || !uses_row_orders(ctx, *t.map, cout)) {
+    for (const vk::ElementRange& r : weight_runs) passes.push_back({r, whole_weights, nullptr, 0});
+    return passes;
+  }
+  for (const RowOrder& order : t.map->orders)
+    for (const vk::ElementRange& r : weight_runs) {
+      const uint64_t first = std::max<uint64_t>(r.first, order.group.first);
+      const uint64_t end = std::min<uint64_t>(r.first + r.count, order.group.first + order.group.count);
+      if (first < end) passes.push_back({{first, end - first}, whole_weights, order.pairs.get(), order.group.first});
+    }
+  return passes;
 }
 
 void check_term(const ConvTerm& t, uint32_t n_out, uint32_t cout) {
@@ -102,16 +138,13 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     // (An identity conv binds x with each output run instead, so it has one window.)
     const std::vector<vk::ElementRange> windows =
         t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * 4) : std::vector<vk::ElementRange>{{0, n_out}};
-    // Weights beyond one binding (only on a device capped for tests: Flow4D's largest is 1.8 MiB) go in
-    // runs of kernel offsets; continuing the sums offset by offset keeps every bit.
-    const uint32_t K = t.map ? t.map->K : 1;
-    const std::vector<vk::ElementRange> offsets = vk::row_ranges(ctx, K, {uint64_t(t.cin) * cout * 4});
+    const std::vector<OffsetPass> offsets = offset_passes(ctx, t, cout);
     for (size_t w = 0; w < windows.size(); ++w) {
       for (size_t o = 0; o < offsets.size(); ++o) {
         const bool first = j == 0 && w == 0 && o == 0;
         const bool last = j + 1 == terms.size() && w + 1 == windows.size() && o + 1 == offsets.size();
-        const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o], offsets.size() == 1, wg_x, wg_y, !first,
-                            last ? epilogue_code(epilogue, bias != nullptr) : 0};
+        const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o].offsets, offsets[o].whole_weights,
+                            offsets[o].order, offsets[o].group_first, wg_x, wg_y, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
         record_pass(seq, pass, n_out, cout, bias, epilogue.slope, y);
       }
     }

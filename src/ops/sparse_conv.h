@@ -11,6 +11,10 @@
 
 namespace flow4d::ops {
 
+// Output rows one invocation computes (ROWS in sparse_conv.comp): the tile within which an offset is
+// skipped only when none of the rows reads through it.
+inline constexpr uint32_t kConvRowsPerTile = 16;
+
 struct ConvTerm {
   vk::Buffer* x = nullptr;               // n_in rows x cin floats
   uint32_t cin = 0;

@@ -1,6 +1,7 @@
 #include "sparse/site_set.h"
 
 #include "flow4d/error.h"
+#include "ops/conv_order.h"
 #include "ops/sort.h"
 #include "ops/unique_runs.h"
 #include "vk/context.h"
@@ -64,6 +65,7 @@ const ops::DeviceKernelMap& SiteSet::submanifold(vk::Sequence& seq, const ref::K
   if (it == submanifold_.end()) {
     const ops::HashTable& h = hash(seq);
     it = submanifold_.emplace(key(kernel), ops::submanifold_map(seq, *keys_, count_, grid_, h, kernel)).first;
+    ops::order_rows(seq, it->second);
     ++builds_;
   }
   return it->second;
@@ -74,6 +76,7 @@ const ops::DeviceDownsample& SiteSet::downsample(vk::Sequence& seq, const ref::K
   if (it == pooling_.end()) {
     Pooling p;
     p.down = ops::downsample(seq, *keys_, count_, grid_, stride);
+    ops::order_rows(seq, p.down.map);
     p.coarse = std::make_unique<SiteSet>(p.down.out_grid, p.down.n_out, p.down.out_keys);
     it = pooling_.emplace(key(stride), std::move(p)).first;
     ++builds_;
@@ -91,6 +94,7 @@ const ops::DeviceKernelMap& SiteSet::inverse(vk::Sequence& seq, const ref::Kerne
   Pooling& p = pooling_.at(key(stride));
   if (!p.inverse) {
     p.inverse = std::make_unique<ops::DeviceKernelMap>(ops::inverse_map(seq, p.down));
+    ops::order_rows(seq, *p.inverse);
     ++builds_;
   }
   return *p.inverse;

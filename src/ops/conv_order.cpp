@@ -1,0 +1,51 @@
+#include "ops/conv_order.h"
+
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "flow4d/error.h"
+#include "ops/sort.h"
+#include "ops/sparse_conv.h"
+#include "vk/context.h"
+#include "vk/kernel.h"
+
+namespace flow4d::ops {
+
+namespace {
+bool fits_one_binding(vk::Context& ctx, uint64_t bytes) { return bytes <= ctx.limits().max_storage_buffer_range; }
+}  // namespace
+
+// FLOW4D_CONV_ORDER=natural turns the orders off, for measuring what they buy (bench/, docs/architecture.md).
+bool conv_row_orders_enabled() {
+  static const bool wanted = [] {
+    const char* v = std::getenv("FLOW4D_CONV_ORDER");
+    if (!v || std::strcmp(v, "sorted") == 0) return true;
+    if (std::strcmp(v, "natural") == 0) return false;
+    throw Error(std::string("FLOW4D_CONV_ORDER='") + v + "': use sorted or natural");
+  }();
+  return wanted;
+}
+
+void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
+  vk::Context& ctx = seq.context();
+  map.orders.clear();
+  const bool fits = fits_one_binding(ctx, uint64_t(map.n_out) * map.K * 4) && fits_one_binding(ctx, uint64_t(map.n_out) * 8);
+  if (!conv_row_orders_enabled() || !ref::walks_in_mask_order(map.K) || map.n_out == 0 || !fits) return;
+  struct Push { uint32_t n, K, first, count; };
+  vk::Kernel& masks = ctx.kernel("kmap_masks");
+  for (const ref::OffsetGroup& g : ref::offset_groups(map.K)) {
+    RowOrder order{g, std::make_unique<vk::Buffer>(ctx, uint64_t(map.n_out) * 8)};
+    seq.dispatch_items(masks, {*map.table, *order.pairs}, Push{map.n_out, map.K, g.first, g.count}, map.n_out,
+                       "conv row order");
+    sort_pairs(seq, *order.pairs, map.n_out, 0, g.count);
+    map.orders.push_back(std::move(order));
+  }
+}
+
+bool uses_row_orders(vk::Context& ctx, const DeviceKernelMap& map, uint32_t cout) {
+  const uint64_t rows_per_dispatch = uint64_t(ctx.limits().max_workgroup_count[1]) * kConvRowsPerTile;
+  return !map.orders.empty() && fits_one_binding(ctx, uint64_t(map.n_out) * cout * 4) && map.n_out <= rows_per_dispatch;
+}
+
+}  // namespace flow4d::ops

@@ -1,0 +1,23 @@
+#pragma once
+// The order a tiled conv visits its output rows in (host_ref/conv_tiles.h): per offset group, the rows
+// sorted by which of the group's offsets they read (shaders/kmap_masks.comp, then the radix sort), so a
+// tile of rows skips the offsets none of its rows reads. CPU twin: ref::conv_row_order.
+#include "ops/kernel_map.h"
+#include "vk/sequence.h"
+
+namespace flow4d::ops {
+
+// Records the orders of `map` into map.orders. Leaves them empty (the conv keeps the natural order) for
+// kernels of fewer than 4 offsets, where the order was measured to cost more than it saves, and where the
+// map or its orders cannot be bound whole, which the ordered conv needs. FLOW4D_CONV_ORDER=natural leaves
+// every map in the natural order, for comparisons.
+void order_rows(vk::Sequence& seq, DeviceKernelMap& map);
+
+// False under FLOW4D_CONV_ORDER=natural (an unknown value is an error naming the two).
+bool conv_row_orders_enabled();
+
+// Whether a conv of `cout` output channels over `map` walks the map's orders: they exist, and the output
+// rows fit one binding and one dispatch.
+bool uses_row_orders(vk::Context& ctx, const DeviceKernelMap& map, uint32_t cout);
+
+}  // namespace flow4d::ops
