@@ -22,6 +22,17 @@ std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& ne
   return pose_flow(frame.lidar, frame.pose, next.pose);
 }
 
+void score_frame(const io::FrameData& f, const io::FrameData& next, std::span<const float> pred, Report& report) {
+  std::vector<uint8_t> mask(f.points(), 1);
+  for (size_t k = 0; k < f.points(); ++k) {
+    if (!f.ground_mask.empty() && f.ground_mask[k]) mask[k] = 0;
+    if (!f.eval_mask.empty() && !f.eval_mask[k]) mask[k] = 0;
+  }
+  const std::vector<float> pf = pose_flow(f, next);
+  const FrameInput in{f.lidar, pred, f.flow, pf, f.flow_is_valid, f.flow_category_indices, mask};
+  report.add(three_way_frame(in), bucketed_frame(in));
+}
+
 Report evaluate(const std::string& pred_path, const std::string& gt_path, const std::string& result) {
   io::LogReader gt(gt_path);
   io::LogReader pred_file(pred_path);  // fails clearly when the prediction is missing or not HDF5
@@ -40,15 +51,8 @@ Report evaluate(const std::string& pred_path, const std::string& gt_path, const 
     if (pred.flow.size() != f.lidar.size())
       throw Error("prediction for frame " + f.timestamp + " has " + std::to_string(pred.flow.size() / 3) + " rows, the log " +
                   std::to_string(f.points()));
-    std::vector<uint8_t> mask(f.points(), 1);
-    for (size_t k = 0; k < f.points(); ++k) {
-      if (!f.ground_mask.empty() && f.ground_mask[k]) mask[k] = 0;
-      if (!f.eval_mask.empty() && !f.eval_mask[k]) mask[k] = 0;
-    }
-    const std::vector<float> pf = pose_flow(f, next);
-    const FrameInput in{f.lidar, pred.flow, f.flow, pf, f.flow_is_valid, f.flow_category_indices, mask};
     try {
-      report.add(three_way_frame(in), bucketed_frame(in));
+      score_frame(f, next, pred.flow, report);
     } catch (const Error& e) {
       throw Error("'" + pred_path + "' frame " + f.timestamp + ": " + e.what());
     }

@@ -14,6 +14,10 @@ namespace flow4d::eval {
 std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose, const std::array<float, 16>& next_pose);
 std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next);
 
+// Adds one frame to `report`: `pred` (3 per point of f) against f's ground truth (f read with truth),
+// on the points that are not ground and, where the log has an eval_mask, inside it.
+void score_frame(const io::FrameData& f, const io::FrameData& next, std::span<const float> pred, Report& report);
+
 // Every frame of `pred_path` that the log has ground truth for. Throws when none match. With `result`,
 // `pred_path` is a log holding in-log results: the flow is that dataset in each frame.
 Report evaluate(const std::string& pred_path, const std::string& gt_path, const std::string& result = {});

@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# One summary of how this build runs on a machine's Vulkan device, in about 10 minutes or less: the
+# devices, `flow4d selftest`, the conv benchmarks in both row orders (with the CPU reference beside them),
+# and an end-to-end profile of a generated AV2-scale log in both orders, with a Chrome trace. It needs
+# only the repository and a build (scripts/build.sh); nothing is installed or downloaded, so it runs on a
+# machine that reaches no registry. Results go to OUT (default: a new temporary directory): the raw logs,
+# bench.json, trace.json and summary.txt, which is also printed.
+#
+#   scripts/gpu-bench.sh [BUILD_DIR] [OUT]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${1:-build}
+out=${2:-$(mktemp -d /tmp/flow4d-gpu-bench.XXXXXX)}
+cli=$build/flow4d
+bench=$build/bench/flow4d_bench
+for f in "$cli" "$bench"; do
+  [[ -x $f ]] || { echo "gpu-bench: $f is missing: build first (scripts/build.sh), or name the build directory" >&2; exit 2; }
+done
+python=$(command -v /usr/bin/python3 || command -v python3 || true)
+[[ -n $python ]] || { echo "gpu-bench: needs python3 (the standard library only) for the summary" >&2; exit 2; }
+mkdir -p "$out"
+
+step() {  # name, time limit in s, command...: runs it with its output in $out/name.log; never stops the script
+  local name=$1 limit=$2
+  shift 2
+  local t0=$SECONDS rc=0
+  timeout "$limit" "$@" >"$out/$name.log" 2>&1 || rc=$?
+  echo "$name rc=$rc $((SECONDS - t0))s" >>"$out/steps.txt"
+}
+
+: >"$out/steps.txt"
+step devices 60 "$cli" devices
+step selftest 180 "$cli" selftest
+step conv_bench 240 "$bench" --benchmark_filter='BM_Conv(Vulkan|Cpu)/' --benchmark_out="$out/bench.json" --benchmark_out_format=json
+step synth 60 "$cli" synth --out "$out/av2.h5" --frames 6 --scale av2 --force
+for order in sorted natural; do
+  trace=()
+  [[ $order == sorted ]] && trace=(--trace "$out/trace.json")
+  step "infer_$order" 120 env FLOW4D_CONV_ORDER=$order "$cli" infer --input "$out/av2.h5" --untrained --profile \
+    --output "$out/flow_$order.h5" --force "${trace[@]}"
+done
+if cmp -s "$out/flow_sorted.h5" "$out/flow_natural.h5"; then echo "orders_agree yes" >>"$out/steps.txt"; else echo "orders_agree NO" >>"$out/steps.txt"; fi
+
+"$python" - "$out" <<'EOF' | tee "$out/summary.txt"
+import json, os, re, sys
+out = sys.argv[1]
+def read(name):
+    p = os.path.join(out, name)
+    return open(p, errors="replace").read() if os.path.exists(p) else ""
+steps = dict(l.split(" ", 1) for l in read("steps.txt").splitlines() if l.strip())
+print("flow4d gpu-bench")
+dev = [l for l in read("devices.log").splitlines() if l.strip()]
+print("devices:", *(["  " + l for l in dev[:6]] or ["  (none listed)"]), sep="\n")
+print("steps:", *["  %-14s %s" % kv for kv in steps.items()], sep="\n")
+st = read("selftest.log").strip().splitlines()
+print("selftest:", st[-1] if st else "(no output)")
+try:
+    runs = json.load(open(os.path.join(out, "bench.json")))["benchmarks"]
+except Exception:
+    runs = []
+cases = {}
+for b in runs:
+    m = re.match(r"BM_Conv(Vulkan|Cpu)/(\d+)/(\d+)/(\d+)/(\d+)(?:/(\d))?", b["name"])
+    if not m: continue
+    kind, level, cin, cout, k, order = m.groups()
+    key = (int(level), int(cin), int(cout), int(k))
+    col = "cpu" if kind == "Cpu" else ("sorted" if order == "1" else "natural")
+    cases.setdefault(key, {"label": b.get("label", "")})[col] = b.get("GFLOP/s", 0) / 1e9 if b.get("GFLOP/s", 0) > 1e6 else b.get("GFLOP/s", 0)
+if cases:
+    print("conv GFLOP/s (real pairs; natural / mask-order rows on the device, CPU reference):")
+    print("  %-44s %9s %9s %9s" % ("case", "natural", "sorted", "cpu"))
+    for key in sorted(cases):
+        c = cases[key]
+        f = lambda v: "%9.1f" % v if isinstance(v, float) else "%9s" % "-"
+        print("  %-44s %s %s %s" % ("%d->%d %s" % (key[1], key[2], c["label"]), f(c.get("natural")), f(c.get("sorted")), f(c.get("cpu"))))
+for order in ("sorted", "natural"):
+    prof = read("infer_%s.log" % order)
+    keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|per sample|peak|4D network:)", l)]
+    print("end to end, generated AV2-scale log, rows in %s order:" % order, *(keep or ["  (no profile: see infer_%s.log)" % order]), sep="\n")
+print("flow files of both orders identical:", steps.get("orders_agree", "?"))
+print("logs, bench.json, trace.json in", out)
+EOF
