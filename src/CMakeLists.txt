@@ -89,6 +89,11 @@ add_library(flow4d_tools SHARED
   eval/bev_annotations.cpp
   eval/submission.cpp
   io/zip.cpp
+  train/sample.cpp
+  train/checkpoint.cpp
+  train/trainer.cpp
+  train/run_log.cpp
+  train/curves.cpp
 )
 add_library(flow4d::tools ALIAS flow4d_tools)
 include(GNUInstallDirs)
@@ -109,6 +114,7 @@ add_executable(flow4d_cli
   cli/demo_command.cpp
   cli/eval_command.cpp
   cli/submit_command.cpp
+  cli/train_command.cpp
 )
 set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(flow4d_cli PRIVATE flow4d_tools flow4d_internal CLI11::CLI11)

@@ -24,6 +24,10 @@ add_executable(flow4d_tests
   device_check_test.cpp
   eval_test.cpp
   grad_test.cpp
+  train_test.cpp
+  half_test.cpp
+  train_network_test.cpp
+  train_step_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal HDF5::HDF5 GTest::gtest GTest::gtest_main)

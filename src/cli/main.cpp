@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   add(add_synth_command);
   add(add_convert_command);
   add(add_submit_command);
+  add(add_train_command);
 
   try {
     app.parse(argc, argv);

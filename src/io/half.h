@@ -30,4 +30,27 @@ inline uint16_t half_bits(float value) {
   return uint16_t(sign | half);
 }
 
+// The float32 a binary16 stands for (exact: every half is a float).
+inline float half_to_float(uint16_t h) {
+  const uint32_t sign = uint32_t(h & 0x8000u) << 16, exponent = (h >> 10) & 0x1fu, mantissa = h & 0x3ffu;
+  uint32_t f;
+  if (exponent == 0x1f) {
+    f = sign | 0x7f800000u | (mantissa << 13);  // inf, NaN
+  } else if (exponent == 0) {
+    if (mantissa == 0) {
+      f = sign;
+    } else {  // a subnormal half is a normal float: shift the leading 1 into place
+      int e = 0;
+      uint32_t m = mantissa;
+      while (!(m & 0x400u)) m <<= 1, --e;
+      f = sign | (uint32_t(127 - 15 + 1 + e) << 23) | ((m & 0x3ffu) << 13);
+    }
+  } else {
+    f = sign | ((exponent + 127 - 15) << 23) | (mantissa << 13);
+  }
+  float value;
+  std::memcpy(&value, &f, 4);
+  return value;
+}
+
 }  // namespace flow4d::io

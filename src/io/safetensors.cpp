@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "flow4d/error.h"
+#include "io/half.h"
 #include "io/output_path.h"
 
 namespace flow4d::io {
@@ -65,15 +66,22 @@ SafetensorsFile read_safetensors(const std::string& path) {
     if (begin > end || end > data_size)
       throw bad("entry '" + it.key() + "' points past the end of the file (truncated?)");
     const std::string dtype = t["dtype"].get<std::string>();
-    if (dtype != "F32") {
+    if (dtype != "F32" && dtype != "F16") {
       out.skipped[it.key()] = dtype;
       continue;
     }
-    if (end - begin != count * 4)
-      throw bad("entry '" + it.key() + "' has " + std::to_string(end - begin) + " bytes for " + std::to_string(count) + " floats");
+    const uint64_t width = dtype == "F32" ? 4 : 2;
+    if (end - begin != count * width)
+      throw bad("entry '" + it.key() + "' has " + std::to_string(end - begin) + " bytes for " + std::to_string(count) + " " + dtype + " values");
     r.data.resize(count);
     f.seekg(std::streamoff(data_start + begin));
-    f.read(reinterpret_cast<char*>(r.data.data()), std::streamsize(count * 4));
+    if (width == 4) {
+      f.read(reinterpret_cast<char*>(r.data.data()), std::streamsize(count * 4));
+    } else {  // float16 storage is widened on load; every half is exactly a float
+      std::vector<uint16_t> halves(count);
+      f.read(reinterpret_cast<char*>(halves.data()), std::streamsize(count * 2));
+      for (uint64_t i = 0; i < count; ++i) r.data[i] = half_to_float(halves[i]);
+    }
     if (!f) throw bad("could not read entry '" + it.key() + "'");
     out.tensors.emplace(it.key(), std::move(r));
   }
@@ -81,21 +89,31 @@ SafetensorsFile read_safetensors(const std::string& path) {
 }
 
 void write_safetensors(const std::string& path, const model::TensorMap& tensors,
-                       const std::map<std::string, std::string>& metadata, bool overwrite) {
+                       const std::map<std::string, std::string>& metadata, bool overwrite, bool half) {
   if (!overwrite && std::filesystem::exists(path)) throw Error("'" + path + "' exists; not replacing it");
   json h;
   h["__metadata__"] = metadata;
   uint64_t offset = 0;
+  const uint64_t width = half ? 2 : 4;
   for (const auto& [name, t] : tensors) {
-    h[name] = {{"dtype", "F32"}, {"shape", t.shape}, {"data_offsets", {offset, offset + t.data.size() * 4}}};
-    offset += t.data.size() * 4;
+    h[name] = {{"dtype", half ? "F16" : "F32"}, {"shape", t.shape}, {"data_offsets", {offset, offset + t.data.size() * width}}};
+    offset += t.data.size() * width;
   }
   std::string header = h.dump();
   while ((header.size() + 8) % 8) header += ' ';  // keep the data 8-byte aligned, as the format suggests
   std::string bytes(8, '\0');
   for (int i = 0; i < 8; ++i) bytes[i] = char(uint8_t(uint64_t(header.size()) >> (8 * i)));
   bytes += header;
-  for (const auto& [name, t] : tensors) bytes.append(reinterpret_cast<const char*>(t.data.data()), t.data.size() * 4);
+  for (const auto& [name, t] : tensors) {
+    if (!half) {
+      bytes.append(reinterpret_cast<const char*>(t.data.data()), t.data.size() * 4);
+      continue;
+    }
+    for (float v : t.data) {
+      const uint16_t b = half_bits(v);
+      bytes.append(reinterpret_cast<const char*>(&b), 2);
+    }
+  }
   write_file_atomically(path, bytes);
 }
 

@@ -11,14 +11,15 @@
 namespace flow4d::io {
 
 struct SafetensorsFile {
-  model::TensorMap tensors;                       // float32 tensors
+  model::TensorMap tensors;                       // float32 tensors (float16 ones widened)
   std::map<std::string, std::string> metadata;  // "__metadata__"
   std::map<std::string, std::string> skipped;   // name -> dtype of tensors that are not float32
 };
 
 SafetensorsFile read_safetensors(const std::string& path);
-// Writes float32 tensors and metadata; refuses to replace an existing file unless `overwrite`.
+// Writes the tensors (as float32, or rounded to float16 when `half`) and metadata; refuses to replace an
+// existing file unless `overwrite`.
 void write_safetensors(const std::string& path, const model::TensorMap& tensors,
-                       const std::map<std::string, std::string>& metadata, bool overwrite = false);
+                       const std::map<std::string, std::string>& metadata, bool overwrite = false, bool half = false);
 
 }  // namespace flow4d::io

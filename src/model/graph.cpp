@@ -90,6 +90,7 @@ class Builder {
            uint32_t cout, const std::string& bn_prefix, const std::string& out_name) {
     ConvStep s;
     s.name = name;
+    s.bn = bn_prefix;
     s.map = map;
     s.kernel = map == ConvStep::Map::Identity ? KernelShape{} : kernel;
     s.level = level;

@@ -39,6 +39,7 @@ TensorMap random_flow4d_weights(uint32_t seed);
 struct ConvStep {
   enum class Map { Submanifold, Pool, Inverse, Identity };
   std::string name;                  // checkpoint module, e.g. "network_4D.STDB_1_1_1.spatial_conv_1"
+  std::string bn;                    // its BatchNorm module (e.g. "...bn_s_1"), empty when it has none
   Map map = Map::Identity;
   KernelShape kernel;                // submanifold kernel, or the pooling stride (Pool, Inverse)
   int level = 0;                     // output site level (0 = finest); Pool reads level-1, Inverse level+1

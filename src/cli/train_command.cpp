@@ -1,0 +1,85 @@
+// `flow4d train`: Flow4D trained on the CPU (src/train/trainer.h) on logs with ground-truth flow.
+#include <cstdio>
+#include <filesystem>
+
+#include "cli/commands.h"
+#include "flow4d/error.h"
+#include "train/trainer.h"
+
+namespace flow4d::cli {
+
+namespace {
+
+// A directory stands for its .h5 logs, in name order.
+std::vector<std::string> expand_logs(const std::vector<std::string>& args, const char* what) {
+  std::vector<std::string> logs;
+  for (const std::string& a : args) {
+    if (!std::filesystem::is_directory(a)) {
+      if (!std::filesystem::exists(a)) throw Error(std::string(what) + " '" + a + "' does not exist");
+      logs.push_back(a);
+      continue;
+    }
+    std::vector<std::string> found;
+    for (const auto& e : std::filesystem::directory_iterator(a))
+      if (e.is_regular_file() && e.path().extension() == ".h5") found.push_back(e.path().string());
+    if (found.empty()) throw Error(std::string(what) + " directory '" + a + "' holds no .h5 log");
+    std::sort(found.begin(), found.end());
+    logs.insert(logs.end(), found.begin(), found.end());
+  }
+  return logs;
+}
+
+void print_progress(const train::StepRecord& r, int64_t total) {
+  static double seconds = 0;
+  static int64_t done = 0;
+  seconds += r.seconds;
+  ++done;
+  const double rate = seconds > 0 ? done / seconds : 0;
+  const double left = rate > 0 ? double(total - r.step - 1) / rate : 0;
+  const int width = 30, filled = int(width * double(r.step + 1) / double(total));
+  std::fprintf(stderr, "\r[%-*s] step %lld/%lld  loss %.4f  %.2f steps/s  %.0f s left   ", width,
+               std::string(size_t(filled), '#').c_str(), (long long)(r.step + 1), (long long)total, r.loss, rate, left);
+  if (r.step + 1 == total) std::fprintf(stderr, "\n");
+}
+
+}  // namespace
+
+Action add_train_command(CLI::App& app, const GlobalOptions&) {
+  auto* sub = app.add_subcommand("train", "Train Flow4D on the CPU (DeFlow loss, Adam) on logs with ground-truth flow");
+  static train::TrainOptions o;
+  static std::vector<std::string> train_args, val_args;
+  static uint32_t frames = 2;
+  static bool no_augment = false;
+  sub->add_option("--train", train_args, "training logs (.h5 with flow), or directories of them")->required();
+  sub->add_option("--val", val_args, "validation logs or directories: AV2 metrics in the CSV");
+  sub->add_option("--frames", frames, "frames the model reads (2 .. 5)")->check(CLI::Range(2, 5))->capture_default_str();
+  sub->add_option("--steps", o.steps, "optimizer steps (one sample each)")->capture_default_str();
+  sub->add_option("--lr", o.lr, "Adam learning rate")->capture_default_str();
+  sub->add_flag("--cosine", o.cosine, "cosine learning-rate schedule down to --lr-min");
+  sub->add_option("--lr-min", o.lr_min, "--cosine: the final learning rate")->capture_default_str();
+  sub->add_option("--warmup", o.warmup, "--cosine: linear warm-up steps")->capture_default_str();
+  sub->add_option("--clip", o.clip, "clip the gradients' global norm to this (0: no clipping)")->capture_default_str();
+  sub->add_flag("--no-augment", no_augment, "no random rotation about z and mirroring");
+  sub->add_option("--seed", o.seed, "seed of the initial weights, the data order and the augmentation")->capture_default_str();
+  sub->add_option("--init", o.init, "start from these weights (safetensors) instead of seeded random ones");
+  sub->add_option("--val-every", o.val_every, "steps between validations (0: at the end)")->capture_default_str();
+  sub->add_option("--checkpoint-every", o.checkpoint_every, "steps between checkpoints")->capture_default_str();
+  sub->add_option("--out", o.out, "the trained weights (safetensors; infer --weights takes them)")->required();
+  sub->add_option("--checkpoint", o.checkpoint, "the run's checkpoint (default: OUT.ckpt); an existing one is resumed");
+  sub->add_option("--csv", o.csv, "per-step loss and validation metrics (default: OUT.csv)");
+  sub->add_flag("--force", o.force, "replace an existing --out file");
+  return [] {
+    o.config.voxels.frames = frames;
+    o.augment = !no_augment;
+    o.train_logs = expand_logs(train_args, "--train");
+    o.val_logs = expand_logs(val_args, "--val");
+    const train::TrainSummary s = train::run_training(o, print_progress);
+    const int64_t done = s.steps - s.first_step;
+    std::printf("train: %lld step(s) in %.1f s (%.2f steps/s; forward %.0f%%, backward %.0f%%, optimizer %.0f%%) -> %s\n",
+                (long long)done, s.seconds, done > 0 ? done / s.seconds : 0.0, 100 * s.forward_s / std::max(1e-9, s.seconds),
+                100 * s.backward_s / std::max(1e-9, s.seconds), 100 * s.optimizer_s / std::max(1e-9, s.seconds), o.out.c_str());
+    return 0;
+  };
+}
+
+}  // namespace flow4d::cli

@@ -1,0 +1,37 @@
+#pragma once
+// A training run's record: a CSV with one row per step and one per validation, and the learning curves
+// drawn from it (curves.h), both rewritten whole at each checkpoint so that they end where it does.
+#include <string>
+#include <vector>
+
+#include "eval/metrics.h"
+#include "train/trainer.h"
+
+namespace flow4d::train {
+
+struct ValidationRecord {
+  int64_t step = 0;
+  double three_way = 0, fd = 0, bs = 0, fs = 0, iou = 0, bucketed_dynamic = 0;
+};
+
+class RunLog {
+ public:
+  RunLog(std::string csv_path, std::string png_path) : csv_(std::move(csv_path)), png_(std::move(png_path)) {}
+  static constexpr const char* kHeader =
+      "kind,step,loss,lr,grad_norm,seconds,points,three_way_epe,epe_fd,epe_bs,epe_fs,dynamic_iou,bucketed_dynamic";
+  // Takes up an earlier run's rows before `step` (a resumed run continues its record).
+  void resume(int64_t step);
+  void add(const StepRecord& r) { steps_.push_back(r); }
+  void add(int64_t step, const eval::Report& v);
+  void write() const;
+
+  const std::vector<StepRecord>& steps() const { return steps_; }
+  const std::vector<ValidationRecord>& validations() const { return vals_; }
+
+ private:
+  std::string csv_, png_;
+  std::vector<StepRecord> steps_;
+  std::vector<ValidationRecord> vals_;
+};
+
+}  // namespace flow4d::train

@@ -1,0 +1,208 @@
+#include "train/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
+#include <random>
+#include <sstream>
+
+#include "eval/evaluate_log.h"
+#include "flow4d/error.h"
+#include "host_ref/flow4d_cpu.h"
+#include "host_ref/train/adam.h"
+#include "host_ref/train/deflow_loss.h"
+#include "host_ref/train/network.h"
+#include "io/output_path.h"
+#include "io/safetensors.h"
+#include "model/weights.h"
+#include "train/checkpoint.h"
+#include "train/run_log.h"
+#include "train/sample.h"
+
+namespace flow4d::train {
+
+namespace {
+
+namespace rt = ref::train;
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Every (log, target) pair, in a seeded shuffle that changes each epoch.
+struct SampleOrder {
+  std::vector<std::pair<size_t, size_t>> pairs;
+  uint32_t seed = 1;
+  std::pair<size_t, size_t> at(int64_t step) const {
+    const int64_t n = int64_t(pairs.size()), epoch = step / n;
+    std::vector<size_t> perm(pairs.size());
+    std::iota(perm.begin(), perm.end(), size_t(0));
+    std::mt19937_64 rng(uint64_t(seed) * 0x9E3779B97F4A7C15ull + uint64_t(epoch));
+    std::shuffle(perm.begin(), perm.end(), rng);
+    return pairs[perm[size_t(step % n)]];
+  }
+};
+
+rt::ParamSet<float> as_param_set(const rt::ParamMap<float>& m) {
+  rt::ParamSet<float> s;
+  for (const auto& [key, t] : m) {
+    rt::Rows<float> r(1, Eigen::Index(t.data.size()));
+    std::copy(t.data.begin(), t.data.end(), r.data());
+    s[key] = std::move(r);
+  }
+  return s;
+}
+void copy_into(const rt::ParamSet<float>& s, rt::ParamMap<float>& m) {
+  for (auto& [key, t] : m) {
+    const rt::Rows<float>& r = s.at(key);
+    std::copy(r.data(), r.data() + r.size(), t.data.begin());
+  }
+}
+
+std::map<std::string, std::string> run_description(const TrainOptions& o) {
+  std::string logs;
+  for (const std::string& l : o.train_logs) logs += (logs.empty() ? "" : ";") + std::filesystem::path(l).filename().string();
+  return {{"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", o.augment ? "1" : "0"},
+          {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()}};
+}
+
+class Trainer {
+ public:
+  Trainer(const TrainOptions& o, model::TensorMap weights)
+      : o_(o), net_(o.config, weights), adam_(rt::AdamOptions{.lr = o.lr}) {
+    for (const std::string& p : o.train_logs) train_.push_back(load_log(p));
+    for (const std::string& p : o.val_logs) val_.push_back(load_log(p));
+    order_.seed = o.seed;
+    for (size_t l = 0; l < train_.size(); ++l)
+      for (size_t t = 0; t < targets_of(train_[l]); ++t) order_.pairs.push_back({l, t});
+    if (order_.pairs.empty()) throw Error("train: the training logs hold no frame with a successor");
+    schedule_ = {o.cosine ? rt::LrSchedule::Kind::cosine : rt::LrSchedule::Kind::constant, o.lr, o.lr_min, o.steps, o.warmup};
+  }
+
+  void restore(const Checkpoint& c) {
+    net_ = rt::TrainableFlow4D<float>(o_.config, c.weights);
+    adam_.load_state(c.adam);
+  }
+  Checkpoint snapshot(int64_t step) const {
+    return {net_.export_weights(), adam_.state(), step, run_description(o_), o_.config};
+  }
+
+  StepRecord step(int64_t s, TrainSummary& sum) {
+    const auto t0 = Clock::now();
+    const auto [log, target] = order_.at(s);
+    std::mt19937_64 rng(uint64_t(o_.seed) * 0xD1B54A32D192ED03ull + uint64_t(s));
+    const TrainSample sample = make_sample(train_[log], target, o_.config, o_.augment ? Augmentation::draw(rng) : Augmentation::none());
+    rt::Flow4DCache<float> cache;
+    const rt::Rows<float> residual = net_.forward(sample.input, cache, rt::Mode::Train);
+    std::vector<uint8_t> valid = sample.valid;
+    for (size_t i = 0; i < valid.size(); ++i) valid[i] = valid[i] && cache.geometry.pc0_site[i] >= 0;  // out of range: no prediction
+    const rt::DeflowLoss<float> loss = rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid);
+    const auto t1 = Clock::now();
+    rt::ParamSet<float> grads = as_param_set(net_.backward(cache, loss.dpred));
+    const auto t2 = Clock::now();
+    const double norm = o_.clip > 0 ? rt::clip_grad_norm(grads, o_.clip) : std::nan("");
+    const double lr = schedule_.at(s);
+    if (std::isfinite(loss.loss) && (o_.clip <= 0 || std::isfinite(norm))) {  // a non-finite step is skipped, not applied
+      rt::ParamMap<float> params = net_.parameters();
+      rt::ParamSet<float> set = as_param_set(params);
+      adam_.step(set, grads, lr);
+      copy_into(set, params);
+      net_.set_parameters(params);
+      net_.update_running_stats(cache);
+    }
+    sum.forward_s += std::chrono::duration<double>(t1 - t0).count();
+    sum.backward_s += std::chrono::duration<double>(t2 - t1).count();
+    sum.optimizer_s += seconds_since(t2);
+    const int64_t points = loss.group_count[0] + loss.group_count[1] + loss.group_count[2];
+    return {s, loss.loss, lr, norm, seconds_since(t0), points};
+  }
+
+  // The AV2 metrics of the current weights on the validation logs, through the inference path itself
+  // (the exported weights folded into a graph, run by the CPU executor) and the project's own scoring.
+  eval::Report validate() const {
+    const model::Flow4DGraph graph = model::build_flow4d_graph(o_.config, net_.export_weights());
+    eval::Report report;
+    for (const LogFrames& log : val_)
+      for (size_t t = 0; t < targets_of(log); ++t) {
+        const TrainSample s = make_sample(log, t, o_.config, Augmentation::none());
+        const model::ModelOutput out = ref::run_flow4d_cpu(graph, s.input);
+        const model::SceneFlow flow = model::compose_flow(log.frames[t].lidar, s.input, out);
+        eval::score_frame(log.frames[t], log.frames[t + 1], flow.flow, report);
+      }
+    report.finish();
+    return report;
+  }
+
+  model::TensorMap weights() const { return net_.export_weights(); }
+  bool has_validation() const { return !val_.empty(); }
+
+ private:
+  const TrainOptions& o_;
+  rt::TrainableFlow4D<float> net_;
+  rt::Adam<float> adam_;
+  rt::LrSchedule schedule_;
+  std::vector<LogFrames> train_, val_;
+  SampleOrder order_;
+};
+
+model::TensorMap initial_weights(const TrainOptions& o) {
+  if (o.init.empty()) return model::random_flow4d_weights(o.seed);
+  const io::SafetensorsFile f = io::read_safetensors(o.init);
+  const model::ModelConfig c = model::config_from_metadata(f.metadata, o.init);
+  if (c.num_frames() != o.config.num_frames())
+    throw Error("train: --init '" + o.init + "' is a " + std::to_string(c.num_frames()) + "-frame model, --frames asks for " +
+                std::to_string(o.config.num_frames()));
+  return f.tensors;
+}
+
+void check_options(const TrainOptions& o) {
+  if (o.train_logs.empty()) throw Error("train: no training logs (--train)");
+  if (o.steps < 1) throw Error("train: --steps must be at least 1");
+  if (!(o.lr > 0) || !std::isfinite(o.lr)) throw Error("train: --lr must be a positive number");
+  if (o.cosine && o.warmup >= o.steps) throw Error("train: --warmup must be shorter than --steps");
+  if (o.out.empty()) throw Error("train: --out is required");
+  io::check_output_path(o.out, o.force, {o.init});
+}
+
+}  // namespace
+
+TrainSummary run_training(const TrainOptions& options, const Progress& progress) {
+  TrainOptions o = options;
+  if (o.checkpoint.empty()) o.checkpoint = o.out + ".ckpt";
+  if (o.csv.empty()) o.csv = o.out + ".csv";
+  check_options(o);
+  Trainer trainer(o, initial_weights(o));
+  TrainSummary sum;
+  RunLog csv(o.csv, o.out + ".png");
+  if (std::filesystem::exists(o.checkpoint)) {
+    const Checkpoint c = load_checkpoint(o.checkpoint);
+    if (c.run != run_description(o) || c.config.num_frames() != o.config.num_frames())
+      throw Error("train: checkpoint '" + o.checkpoint + "' belongs to a run with other data, seed or model; remove it to start over");
+    trainer.restore(c);
+    sum.first_step = c.step;
+    csv.resume(c.step);
+  }
+  const auto t0 = Clock::now();
+  for (int64_t s = sum.first_step; s < o.steps; ++s) {
+    const StepRecord r = trainer.step(s, sum);
+    sum.records.push_back(r);
+    csv.add(r);
+    if (progress) progress(r, o.steps);
+    const bool last = s + 1 == o.steps;
+    if (trainer.has_validation() && ((o.val_every > 0 && (s + 1) % o.val_every == 0) || last)) csv.add(s + 1, trainer.validate());
+    if (last || (o.checkpoint_every > 0 && (s + 1) % o.checkpoint_every == 0)) {
+      save_checkpoint(o.checkpoint, trainer.snapshot(s + 1));
+      csv.write();
+    }
+  }
+  sum.steps = o.steps;
+  sum.seconds = seconds_since(t0);
+  std::map<std::string, std::string> meta = model::metadata_for(o.config, "flow4d train");
+  for (const auto& [k, v] : run_description(o)) meta["train." + k] = v;
+  meta["train.steps"] = std::to_string(o.steps);
+  io::write_safetensors(o.out, trainer.weights(), meta, true);
+  return sum;
+}
+
+}  // namespace flow4d::train

@@ -1,0 +1,52 @@
+#pragma once
+// `flow4d train`: Flow4D trained on the CPU with the reference's gradients (host_ref/train/), the DeFlow
+// loss and Adam, on logs with ground-truth flow. Deterministic for a seed: step s reads the sample at
+// position s of a seeded shuffle of every (log, target frame) pair (a new shuffle each epoch) with an
+// augmentation drawn from a generator seeded by (seed, s), so a resumed run repeats the uninterrupted one.
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "model/graph.h"
+
+namespace flow4d::train {
+
+struct TrainOptions {
+  std::vector<std::string> train_logs, val_logs;  // .h5 logs with ground-truth flow
+  model::ModelConfig config;                      // frames and range of the model trained
+  std::string init;                               // weights to start from (safetensors); empty: seeded random
+  int64_t steps = 1000;
+  double lr = 1e-3, lr_min = 0;                   // Adam's rate; the cosine schedule's end
+  bool cosine = false;
+  int64_t warmup = 0;
+  double clip = 10.0;                             // global gradient norm (0: none)
+  bool augment = true;                            // random rotation about z and mirror
+  uint32_t seed = 1;
+  int64_t val_every = 0;                          // steps between validations (0: only at the end)
+  int64_t checkpoint_every = 50;                  // steps between checkpoints
+  std::string out;                                // the trained weights (safetensors)
+  std::string checkpoint;                         // default: out + ".ckpt"; resumed from when it exists
+  std::string csv;                                // default: out + ".csv"
+  bool force = false;                             // replace out (a checkpoint is always resumed, never replaced)
+};
+
+// One line of the run's record, as the CSV holds it.
+struct StepRecord {
+  int64_t step = 0;
+  double loss = 0, lr = 0, grad_norm = 0, seconds = 0;
+  int64_t points = 0;  // points the loss saw
+};
+
+struct TrainSummary {
+  int64_t first_step = 0, steps = 0;  // where this process started, and the total done
+  double seconds = 0;                 // this process
+  double forward_s = 0, backward_s = 0, optimizer_s = 0;
+  std::vector<StepRecord> records;    // this process's steps
+};
+
+using Progress = std::function<void(const StepRecord&, int64_t total_steps)>;
+
+TrainSummary run_training(const TrainOptions& options, const Progress& progress = {});
+
+}  // namespace flow4d::train

@@ -1,0 +1,124 @@
+// `flow4d train` end to end on tiny generated logs (the smoke test of the training issue): the loss falls,
+// a run stopped at a checkpoint and resumed ends bit for bit where an uninterrupted one does, the
+// augmentation turns the whole scene consistently, and bad requests are refused before any work.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "flow4d/error.h"
+#include "io/safetensors.h"
+#include "synth/lidar_scene.h"
+#include "tests/scratch_dir.h"
+#include "train/sample.h"
+#include "train/trainer.h"
+
+namespace flow4d {
+namespace {
+
+std::string tiny_log(const test::ScratchDir& dir, const std::string& name, uint32_t seed, int frames = 3) {
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.frames = frames;
+  o.seed = seed;
+  synth::write_log(dir / name, synth::make_scene(o), true);
+  return dir / name;
+}
+
+train::TrainOptions tiny_run(const test::ScratchDir& dir, const std::string& log, int64_t steps) {
+  train::TrainOptions o;
+  o.train_logs = {log};
+  o.config.voxels.frames = 2;
+  o.steps = steps;
+  o.out = dir / "w.safetensors";
+  o.checkpoint_every = 3;
+  o.force = true;
+  return o;
+}
+
+// One sample repeated: 30 Adam steps at lr 1e-3 take the DeFlow loss of an untrained model from about 1.7
+// to about 0.6 (measured); the test asks for less than 0.7 of the first step's loss.
+TEST(TrainTest, ATinyModelLowersItsLoss) {
+  test::ScratchDir dir("train_loss");
+  train::TrainOptions o = tiny_run(dir, tiny_log(dir, "a.h5", 3, 2), 30);
+  o.augment = false;
+  const train::TrainSummary s = train::run_training(o);
+  ASSERT_EQ(s.records.size(), 30u);
+  double last = 0;
+  for (size_t i = 25; i < 30; ++i) last += s.records[i].loss / 5;
+  EXPECT_LT(last, 0.7 * s.records[0].loss) << "first " << s.records[0].loss << ", last five " << last;
+  EXPECT_GT(s.records[0].points, 100);
+  EXPECT_TRUE(std::filesystem::exists(o.out));
+  EXPECT_TRUE(std::filesystem::exists(o.out + ".csv"));
+}
+
+TEST(TrainTest, AResumedRunMatchesAnUninterruptedOneBitwise) {
+  test::ScratchDir dir("train_resume");
+  const std::string log = tiny_log(dir, "a.h5", 4, 4);
+  train::TrainOptions whole = tiny_run(dir, log, 6);
+  whole.out = dir / "whole.safetensors";
+  train::run_training(whole);
+
+  train::TrainOptions part = tiny_run(dir, log, 3);  // stops at the step-3 checkpoint
+  part.out = dir / "part.safetensors";
+  train::run_training(part);
+  part.steps = 6;
+  const train::TrainSummary resumed = train::run_training(part);
+  EXPECT_EQ(resumed.first_step, 3);
+  const auto a = io::read_safetensors(whole.out).tensors, b = io::read_safetensors(part.out).tensors;
+  ASSERT_EQ(a.size(), b.size());
+  for (const auto& [key, t] : a) {
+    ASSERT_TRUE(b.count(key)) << key;
+    EXPECT_EQ(t.data, b.at(key).data) << key;  // float == float, element by element: bitwise for non-NaN
+  }
+}
+
+// Rotating and mirroring the scene turns the target with it: the residual of each point is A times the
+// residual without augmentation (up to float rounding), and every augmented pose stays rigid.
+TEST(TrainTest, AugmentationTurnsTheTargetWithTheScene) {
+  test::ScratchDir dir("train_augment");
+  const train::LogFrames log = train::load_log(tiny_log(dir, "a.h5", 5, 3));
+  model::ModelConfig cfg;
+  cfg.voxels.frames = 2;
+  const train::TrainSample plain = train::make_sample(log, 0, cfg, train::Augmentation::none());
+  for (const train::Augmentation a : {train::Augmentation{0.7, false}, train::Augmentation{-2.0, true}}) {
+    const train::TrainSample turned = train::make_sample(log, 0, cfg, a);  // prepare_input checks rigidity
+    ASSERT_EQ(turned.valid, plain.valid);
+    const double c = std::cos(a.yaw), s = std::sin(a.yaw), m = a.mirror ? -1 : 1;
+    double worst = 0;
+    for (Eigen::Index i = 0; i < plain.gt_residual.rows(); ++i) {
+      const double x = plain.gt_residual(i, 0), y = plain.gt_residual(i, 1);
+      worst = std::max({worst, std::abs(double(turned.gt_residual(i, 0)) - (c * x - s * y)),
+                        std::abs(double(turned.gt_residual(i, 1)) - m * (s * x + c * y)),
+                        std::abs(double(turned.gt_residual(i, 2)) - double(plain.gt_residual(i, 2)))});
+    }
+    EXPECT_LT(worst, 1e-4) << "yaw " << a.yaw << (a.mirror ? " mirrored" : "");
+  }
+}
+
+TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
+  test::ScratchDir dir("train_bad");
+  const std::string log = tiny_log(dir, "a.h5", 6, 3);
+  train::TrainOptions o = tiny_run(dir, log, 0);
+  EXPECT_THROW(train::run_training(o), Error) << "no steps";
+  o = tiny_run(dir, log, 2);
+  o.train_logs = {};
+  EXPECT_THROW(train::run_training(o), Error) << "no logs";
+  o = tiny_run(dir, log, 2);
+  o.force = false;
+  std::filesystem::copy_file(log, o.out);
+  EXPECT_THROW(train::run_training(o), Error) << "an existing --out without --force";
+  o = tiny_run(dir, log, 2);
+  o.train_logs = {dir / "missing.h5"};
+  EXPECT_THROW(train::run_training(o), Error) << "a missing log";
+  // A checkpoint of another run (another seed) is not resumed into this one.
+  o = tiny_run(dir, log, 1);
+  o.out = dir / "other.safetensors";
+  train::run_training(o);
+  o.seed = 2;
+  o.steps = 2;
+  EXPECT_THROW(train::run_training(o), Error) << "a checkpoint of another run";
+}
+
+}  // namespace
+}  // namespace flow4d
