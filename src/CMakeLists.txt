@@ -83,6 +83,7 @@ add_library(flow4d_tools SHARED
   io/png.cpp
   check/device_check.cpp
   synth/lidar_scene.cpp
+  synth/movers.cpp
   eval/metrics.cpp
   eval/evaluate_log.cpp
   eval/render.cpp

@@ -24,6 +24,7 @@ add_executable(flow4d_tests
   device_check_test.cpp
   eval_test.cpp
   grad_test.cpp
+  synth_variety_test.cpp
   train_test.cpp
   half_test.cpp
   train_network_test.cpp

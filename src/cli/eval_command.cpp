@@ -85,7 +85,7 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   static std::string out, scale = "tiny";
   static int frames = 5;
   static uint32_t seed = 1;
-  static bool force = false;
+  static bool force = false, variety = false;
   static int beams = 0, azimuth_steps = 0, eval_every = 0;
   static float eval_radius = 50.0f;
   sub->add_option("--out", out, "output .h5 (OpenSceneFlow layout)")->required();
@@ -101,6 +101,12 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
                   "its points within --eval-radius")->check(CLI::Range(1, 1000));
   sub->add_option("--eval-radius", eval_radius, "--eval-every: m from the sensor in x-y")->capture_default_str()
       ->check(CLI::Range(0.0f, 1000.0f));
+  sub->add_flag("--variety", variety,
+                "a varied scene for training, drawn from --seed: ego 0-20 m/s (standing still too) with a gentle "
+                "sway; cars 0-30 m/s (oncoming, crossing), box trucks, cyclists 3-8 m/s, pedestrians 0.5-2 m/s, "
+                "some braking, accelerating or turning; parked cars, poles, trees; 2 cm range noise and dropped "
+                "returns. --scale sets only the sensor. Convention: training seeds 1-999999, validation and test "
+                "seeds from 1000000 (docs/own-data.md)");
   sub->add_flag("--force", force, "replace an existing file");
   return [] {
     synth::SceneOptions o = scale == "av2" ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
@@ -108,6 +114,7 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
     if (azimuth_steps) o.azimuth_steps = azimuth_steps;
     o.frames = frames;
     o.seed = seed;
+    o.variety = variety;
     auto f = synth::make_scene(o);
     if (eval_every) synth::add_eval_masks(f, eval_every, eval_radius);
     synth::write_log(out, f, force);

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "flow4d/error.h"
+#include "synth/movers.h"
 
 namespace flow4d::synth {
 
@@ -108,6 +109,7 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
   if (opt.beams < 1 || opt.azimuth_steps < 1) throw Error("synthetic scene: beams and azimuth steps must be positive");
   if (!(opt.elevation_max > opt.elevation_min) || opt.elevation_min < -90 || opt.elevation_max > 90)
     throw Error("synthetic scene: the vertical field of view must be within -90..90 degrees, min < max");
+  if (opt.variety) return make_variety_scene(opt);
   std::mt19937 rng(opt.seed);
   std::uniform_real_distribution<float> u(0, 1);
   World w;

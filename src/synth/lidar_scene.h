@@ -3,7 +3,8 @@
 // along a road, ray cast against the ground, two building facades, tree crowns, poles, parked cars, and
 // moving cars, box trucks, cyclists and pedestrians (rigid boxes translating at constant velocity).
 // Each frame comes with its pose, ground mask, ground-truth flow (total, ego motion included) and AV2
-// category per point, in the OpenSceneFlow layout (io::FrameData).
+// category per point, in the OpenSceneFlow layout (io::FrameData). SceneOptions::variety draws a far more
+// varied scene for training (synth/movers.h).
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -21,6 +22,10 @@ struct SceneOptions {
   float ego_speed = 8.0f;         // m/s along x
   int moving_cars = 6;
   uint32_t seed = 1;
+  // A varied scene (synth/movers.h): ego speed and sway, traffic of every class (braking, accelerating,
+  // turning), parked cars, poles, trees, range noise and dropout, all drawn from the seed; ego_speed and
+  // moving_cars are then not used. Off: the scene above, the same bytes as before the switch existed.
+  bool variety = false;
   static SceneOptions tiny();     // a few thousand points per frame, for tests
   static SceneOptions av2();      // about 100 k points per frame within 51.2 m
 };
