@@ -6,6 +6,7 @@ add_executable(flow4d_bench
   scene.cpp
   sparse_bench.cpp
   model_bench.cpp
+  train_bench.cpp
 )
 target_include_directories(flow4d_bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_bench PRIVATE flow4d_tools flow4d_internal benchmark::benchmark)

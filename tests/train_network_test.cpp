@@ -4,7 +4,6 @@
 // training forward is finite and differs from eval mode.
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -297,42 +296,6 @@ TEST(TrainNetworkBackward, WholeNetworkMatchesFiniteDifferences) {
                 e.numeric, err);
     EXPECT_LE(err, kFdTolerance) << e.key << "[" << e.index << "]";
   }
-}
-
-// Float timings of one training step's forward and backward (run by hand: --gtest_also_run_disabled_tests).
-void time_training_step(const char* what, const model::ModelConfig& cfg, const model::ModelInput& input) {
-  tr::TrainableFlow4D<float> net(cfg, model::random_flow4d_weights(6));
-  using clock = std::chrono::steady_clock;
-  const auto ms = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
-  for (int rep = 0; rep < 3; ++rep) {
-    const auto t0 = clock::now();
-    tr::SampleGeometry geometry = tr::prepare_sample(net.graph(), input);
-    const uint32_t sites = geometry.level_sites[0];
-    const auto t1 = clock::now();
-    tr::Flow4DCache<float> cache;
-    const tr::Rows<float> r = net.forward(std::move(geometry), cache, tr::Mode::Train);
-    const auto t2 = clock::now();
-    const tr::Flow4DParams<float> g = net.gradients(cache, tr::Rows<float>::Ones(r.rows(), 3));
-    const auto t3 = clock::now();
-    const tr::ParamMap<float> keyed = tr::to_checkpoint(net.graph(), g);
-    const auto t4 = clock::now();
-    std::printf("[ %s ] %u level-0 sites: geometry %.0f ms, forward %.0f ms, backward %.0f ms, to checkpoint layout %.0f ms\n",
-                what, sites, ms(t0, t1), ms(t1, t2), ms(t2, t3), ms(t3, t4));
-  }
-}
-
-TEST(TrainNetworkTiming, DISABLED_FloatTinyAndAv2) {
-  const test::TinyModel tiny = test::tiny_two_frame_model();
-  time_training_step("tiny", tiny.graph.config, tiny.input);
-  synth::SceneOptions o = synth::SceneOptions::av2();
-  o.frames = 2;
-  o.max_range = 75.0f;  // bench/model_bench.cpp's sample, 2 frames
-  const auto frames = synth::make_scene(o);
-  model::ModelConfig cfg;
-  cfg.voxels.frames = 2;
-  const std::vector<model::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
-                                               {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
-  time_training_step("av2", cfg, model::prepare_input(window, cfg));
 }
 
 }  // namespace

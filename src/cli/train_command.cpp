@@ -1,4 +1,5 @@
 // `flow4d train`: Flow4D trained on the CPU (src/train/trainer.h) on logs with ground-truth flow.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -57,7 +58,7 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--lr", o.lr, "Adam learning rate")->capture_default_str();
   sub->add_flag("--cosine", o.cosine, "cosine learning-rate schedule down to --lr-min");
   sub->add_option("--lr-min", o.lr_min, "--cosine: the final learning rate")->capture_default_str();
-  sub->add_option("--warmup", o.warmup, "--cosine: linear warm-up steps")->capture_default_str();
+  sub->add_option("--warmup", o.warmup, "linear warm-up steps (either schedule)")->capture_default_str();
   sub->add_option("--clip", o.clip, "clip the gradients' global norm to this (0: no clipping)")->capture_default_str();
   sub->add_flag("--no-augment", no_augment, "no random rotation about z and mirroring");
   sub->add_option("--seed", o.seed, "seed of the initial weights, the data order and the augmentation")->capture_default_str();

@@ -104,6 +104,13 @@ SceneOptions SceneOptions::av2() {
   return o;
 }
 
+void drop_ground_truth(io::FrameData& f) {
+  f.flow.clear();
+  f.flow_is_valid.clear();
+  f.flow_category_indices.clear();
+  f.instance.clear();
+}
+
 std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
   if (opt.frames < 1 || opt.frames > 1000) throw Error("synthetic scene: frames must be 1 to 1000");
   if (opt.beams < 1 || opt.azimuth_steps < 1) throw Error("synthetic scene: beams and azimuth steps must be positive");
@@ -169,12 +176,7 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
         fr.flow_is_valid.push_back(f + 1 < opt.frames ? 1 : 0);
       }
     }
-    if (f + 1 == opt.frames) {  // the last frame has no successor: no ground truth
-      fr.flow.clear();
-      fr.flow_is_valid.clear();
-      fr.flow_category_indices.clear();
-      fr.instance.clear();
-    }
+    if (f + 1 == opt.frames) drop_ground_truth(fr);  // the last frame has no successor
     frames.push_back(std::move(fr));
   }
   return frames;

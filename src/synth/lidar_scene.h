@@ -37,6 +37,9 @@ std::vector<io::FrameData> make_scene(const SceneOptions& options);
 // eval_mask holding the points within `radius` of the sensor in x-y.
 void add_eval_masks(std::vector<io::FrameData>& frames, int every, float radius);
 
+// Clears a frame's ground-truth fields (flow, validity, categories, instances), as for a log's last frame.
+void drop_ground_truth(io::FrameData& f);
+
 // Writes frames in the OpenSceneFlow .h5 layout; refuses to replace a file unless `force`.
 void write_log(const std::string& path, const std::vector<io::FrameData>& frames, bool force);
 

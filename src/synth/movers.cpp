@@ -351,12 +351,7 @@ std::vector<io::FrameData> make_variety_scene(const SceneOptions& opt) {
     fr.pose = {c, -s, 0, float(e.x), s, c, 0, float(e.y), 0, 0, 1, 0, 0, 0, 0, 1};
     sweep(opt, w, snapshot(w, time, e, opt.max_range + 1.0), e, e1, r, fr);
     fr.flow_is_valid.assign(fr.points(), f + 1 < opt.frames ? 1 : 0);
-    if (f + 1 == opt.frames) {  // the last frame has no successor: no ground truth
-      fr.flow.clear();
-      fr.flow_is_valid.clear();
-      fr.flow_category_indices.clear();
-      fr.instance.clear();
-    }
+    if (f + 1 == opt.frames) drop_ground_truth(fr);  // the last frame has no successor
     frames.push_back(std::move(fr));
   }
   return frames;

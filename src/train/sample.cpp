@@ -14,7 +14,7 @@ LogFrames load_log(const std::string& path) {
   LogFrames log{path, {}};
   for (size_t i = 0; i < reader.frames().size(); ++i) {
     log.frames.push_back(reader.read(i, true));
-    if (log.frames.back().flow.empty() && i + 1 < reader.frames().size())  // the last frame has nowhere to flow
+    if (log.frames.back().flow.empty() && !log.frames.back().lidar.empty() && i + 1 < reader.frames().size())  // the last frame has nowhere to flow
       throw Error("training data '" + path + "' frame " + reader.frames()[i] + " has no ground-truth flow");
   }
   if (log.frames.size() < 2) throw Error("training data '" + path + "' has fewer than 2 frames");

@@ -4,10 +4,9 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
+#include <cstdio>
 #include <numeric>
 #include <random>
-#include <sstream>
 
 #include "eval/evaluate_log.h"
 #include "flow4d/error.h"
@@ -63,8 +62,16 @@ void copy_into(const rt::ParamSet<float>& s, rt::ParamMap<float>& m) {
 std::map<std::string, std::string> run_description(const TrainOptions& o) {
   std::string logs;
   for (const std::string& l : o.train_logs) logs += (logs.empty() ? "" : ";") + std::filesystem::path(l).filename().string();
-  return {{"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", o.augment ? "1" : "0"},
-          {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()}};
+  std::map<std::string, std::string> d = {
+      {"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", o.augment ? "1" : "0"},
+      {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()},
+      {"lr", std::to_string(o.lr)}, {"clip", std::to_string(o.clip)}, {"warmup", std::to_string(o.warmup)},
+      {"schedule", o.cosine ? "cosine" : "constant"}};
+  if (o.cosine) {  // the cosine's shape depends on where it ends; a constant rate lets a run be extended
+    d["steps"] = std::to_string(o.steps);
+    d["lr_min"] = std::to_string(o.lr_min);
+  }
+  return d;
 }
 
 class Trainer {
@@ -88,7 +95,18 @@ class Trainer {
     return {net_.export_weights(), adam_.state(), step, run_description(o_), o_.config};
   }
 
+  // A sample the network cannot take (a batch of one row for a BatchNorm) is recorded as a skipped step
+  // (loss NaN) rather than ending the run: the data order is fixed, so a resumed run would meet it again.
   StepRecord step(int64_t s, TrainSummary& sum) {
+    try {
+      return attempt(s, sum);
+    } catch (const Error& e) {
+      std::fprintf(stderr, "\ntrain: step %lld skipped: %s\n", (long long)s, e.what());
+      return {s, std::nan(""), schedule_.at(s), std::nan(""), 0, 0};
+    }
+  }
+
+  StepRecord attempt(int64_t s, TrainSummary& sum) {
     const auto t0 = Clock::now();
     const auto [log, target] = order_.at(s);
     std::mt19937_64 rng(uint64_t(o_.seed) * 0xD1B54A32D192ED03ull + uint64_t(s));
@@ -101,9 +119,11 @@ class Trainer {
     const auto t1 = Clock::now();
     rt::ParamSet<float> grads = as_param_set(net_.backward(cache, loss.dpred));
     const auto t2 = Clock::now();
-    const double norm = o_.clip > 0 ? rt::clip_grad_norm(grads, o_.clip) : std::nan("");
+    const double norm = rt::clip_grad_norm(grads, o_.clip > 0 ? o_.clip : INFINITY);  // an infinite bound never scales
     const double lr = schedule_.at(s);
-    if (std::isfinite(loss.loss) && (o_.clip <= 0 || std::isfinite(norm))) {  // a non-finite step is skipped, not applied
+    const int64_t points = loss.group_count[0] + loss.group_count[1] + loss.group_count[2];
+    // A non-finite step is skipped, not applied; so is one without points (Adam's momentum would still move).
+    if (std::isfinite(loss.loss) && std::isfinite(norm) && points > 0) {
       rt::ParamMap<float> params = net_.parameters();
       rt::ParamSet<float> set = as_param_set(params);
       adam_.step(set, grads, lr);
@@ -114,7 +134,6 @@ class Trainer {
     sum.forward_s += std::chrono::duration<double>(t1 - t0).count();
     sum.backward_s += std::chrono::duration<double>(t2 - t1).count();
     sum.optimizer_s += seconds_since(t2);
-    const int64_t points = loss.group_count[0] + loss.group_count[1] + loss.group_count[2];
     return {s, loss.loss, lr, norm, seconds_since(t0), points};
   }
 
@@ -125,11 +144,14 @@ class Trainer {
     eval::Report report;
     for (const LogFrames& log : val_)
       for (size_t t = 0; t < targets_of(log); ++t) {
+        const io::FrameData& f = log.frames[t];
+        if (f.flow_is_valid.empty() || f.flow_category_indices.empty()) continue;  // as eval: not scored
         const TrainSample s = make_sample(log, t, o_.config, Augmentation::none());
         const model::ModelOutput out = ref::run_flow4d_cpu(graph, s.input);
         const model::SceneFlow flow = model::compose_flow(log.frames[t].lidar, s.input, out);
         eval::score_frame(log.frames[t], log.frames[t + 1], flow.flow, report);
       }
+    if (report.frames == 0) throw Error("train: no frame of the --val logs has flow labels and categories to score");
     report.finish();
     return report;
   }
@@ -160,9 +182,14 @@ void check_options(const TrainOptions& o) {
   if (o.train_logs.empty()) throw Error("train: no training logs (--train)");
   if (o.steps < 1) throw Error("train: --steps must be at least 1");
   if (!(o.lr > 0) || !std::isfinite(o.lr)) throw Error("train: --lr must be a positive number");
-  if (o.cosine && o.warmup >= o.steps) throw Error("train: --warmup must be shorter than --steps");
+  if (o.warmup < 0 || (o.warmup > 0 && o.warmup >= o.steps)) throw Error("train: --warmup must be 0 .. --steps - 1");
+  if (!(o.lr_min >= 0) || o.lr_min > o.lr) throw Error("train: --lr-min must be 0 .. --lr");
+  if (!(o.clip >= 0)) throw Error("train: --clip must be 0 (none) or positive");
   if (o.out.empty()) throw Error("train: --out is required");
   io::check_output_path(o.out, o.force, {o.init});
+  for (const std::vector<std::string>* logs : {&o.train_logs, &o.val_logs})  // never written over, --force or not
+    for (const std::string& log : *logs)
+      for (const std::string& out : {o.out, o.csv, o.checkpoint, o.out + ".png"}) io::check_output_path(out, true, {log});
 }
 
 }  // namespace
@@ -179,6 +206,9 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
     const Checkpoint c = load_checkpoint(o.checkpoint);
     if (c.run != run_description(o) || c.config.num_frames() != o.config.num_frames())
       throw Error("train: checkpoint '" + o.checkpoint + "' belongs to a run with other data, seed or model; remove it to start over");
+    if (c.step > o.steps)
+      throw Error("train: checkpoint '" + o.checkpoint + "' is at step " + std::to_string(c.step) + ", past --steps " +
+                  std::to_string(o.steps));
     trainer.restore(c);
     sum.first_step = c.step;
     csv.resume(c.step);
@@ -192,8 +222,8 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
     const bool last = s + 1 == o.steps;
     if (trainer.has_validation() && ((o.val_every > 0 && (s + 1) % o.val_every == 0) || last)) csv.add(s + 1, trainer.validate());
     if (last || (o.checkpoint_every > 0 && (s + 1) % o.checkpoint_every == 0)) {
+      csv.write();  // first: a kill between the two leaves a record that reaches past the checkpoint, never short of it
       save_checkpoint(o.checkpoint, trainer.snapshot(s + 1));
-      csv.write();
     }
   }
   sum.steps = o.steps;
