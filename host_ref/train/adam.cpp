@@ -31,7 +31,8 @@ template <class T, class Other>
 void check_same_keys(const std::string& what, const ParamSet<T>& params, const std::map<std::string, Other>& other) {
   if (params.size() != other.size()) throw Error("adam: " + what + " names " + std::to_string(other.size()) +
                                                  " tensors, the parameters " + std::to_string(params.size()));
-  for (auto p = params.begin(), o = other.begin(); p != params.end(); ++p, ++o)
+  auto o = other.begin();
+  for (auto p = params.begin(); p != params.end(); ++p, ++o)
     if (p->first != o->first) throw Error("adam: " + what + " has '" + o->first + "' where the parameters have '" +
                                           p->first + "'");
 }
