@@ -15,20 +15,17 @@
 #include "host_ref/train/point_layers.h"
 #include "host_ref/voxelize.h"
 #include "model/graph.h"
+#include "tests/finite_difference.h"
 
 namespace flow4d {
 namespace {
 
 namespace tr = ref::train;
 using Index = Eigen::Index;
-using Rd = tr::Rows<double>;
+using test::kGradTolerance;
+using test::kStep;
+using test::Rd;
 using Vd = tr::RowVec<double>;
-
-// Central differences with h = 1e-6: truncation error ~h^2 f''' (1e-12 here) and rounding ~1e-16 |L| / h
-// (1e-9 for |L| ~ 10). A gradient passes when max |analytic - numeric| / max(1, max |numeric|) <= 1e-6,
-// three orders above that noise and far below any real mistake (a missing term is O(1)).
-constexpr double kStep = 1e-6;
-constexpr double kGradTolerance = 1e-6;
 // The training conv and the inference conv sum in different orders (and the latter contracts to FMA).
 constexpr double kConvTolerance = 1e-5;
 

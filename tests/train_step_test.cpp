@@ -12,18 +12,17 @@
 #include "flow4d/error.h"
 #include "host_ref/train/adam.h"
 #include "host_ref/train/deflow_loss.h"
+#include "tests/finite_difference.h"
 
 namespace flow4d {
 namespace {
 
 namespace tr = ref::train;
 using Index = Eigen::Index;
-using Rd = tr::Rows<double>;
-using Rf = tr::Rows<float>;
-
-// As tests/grad_test.cpp: h = 1e-6 puts truncation (~h^2) and rounding (~1e-16 |L| / h) far below 1e-6.
-constexpr double kStep = 1e-6;
-constexpr double kGradTolerance = 1e-6;
+using test::kGradTolerance;  // tests/finite_difference.h says why these values
+using test::kStep;
+using test::Rd;
+using test::Rf;
 
 Rd rows3(std::initializer_list<std::array<double, 3>> r) {
   Rd m(Index(r.size()), 3);
