@@ -9,6 +9,7 @@
 
 #include "host_ref/flow4d_cpu.h"
 #include "host_ref/kernel_map.h"
+#include "host_ref/conv_tiles.h"
 #include "host_ref/sparse_conv.h"
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
@@ -16,6 +17,7 @@
 #include "ops/ground_segmentation.h"
 #include "ops/hash_table.h"
 #include "ops/rows.h"
+#include "ops/conv_order.h"
 #include "ops/sparse_conv.h"
 #include "ops/voxelize.h"
 #include "sparse/site_set.h"
@@ -75,6 +77,20 @@ ref::RowMatrix random_rows(uint32_t rows, uint32_t cols, std::mt19937& rng) {
 
 CheckResult float_result(std::string op, std::string size, double err, double ms) {
   return {std::move(op), std::move(size), sci("max rel", err), err <= kFloatTolerance, ms};
+}
+
+// The order a conv walks a map's rows in (ops/conv_order.h), per offset group, against its definition.
+CheckResult check_row_orders(const std::string& op, const ops::DeviceKernelMap& gpu, const ref::KernelMap& cpu) {
+  std::vector<uint32_t> got, want;
+  for (const ops::RowOrder& order : gpu.orders) {
+    const std::vector<uint32_t> pairs = order.pairs->download_as<uint32_t>(size_t(cpu.n_out) * 2);
+    got.insert(got.end(), pairs.begin(), pairs.end());
+    for (uint32_t o : ref::conv_row_order(cpu, order.group)) want.insert(want.end(), {ref::offset_mask(cpu, o, order.group), o});
+  }
+  bool pass = false;
+  const std::string measure = gpu.orders.empty() ? "natural order (no orders built)" : compare_ints(got, want, pass);
+  return {op, count(cpu.n_out, "rows") + ", " + std::to_string(gpu.orders.size()) + " offset group(s)", measure,
+          pass || (gpu.orders.empty() && !ref::walks_in_mask_order(cpu.K)), 0};
 }
 
 // One conv through a map (nullptr: identity) on the device and on the CPU, with bias and LeakyReLU.
@@ -221,6 +237,8 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     const ops::DeviceKernelMap& inv = level0.inverse(seq, pool);
     seq.run();
     const ref::KernelMap cm = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+    results.push_back(check_row_orders("conv row order (3,3,3,1)", m, cm));
+    results.push_back(check_row_orders("conv row order inverse " + pool.str(), inv, c_inverse));
     results.push_back(check_conv(ctx, "sparse conv (3,3,3,1)", &cm, &m, n, n, 16, 16, rng));
     results.push_back(check_conv(ctx, "sparse conv (3,3,3,1)", &cm, &m, n, n, 32, 64, rng));
     results.push_back(check_conv(ctx, "pooling conv " + pool.str(), &cd.map, &d.map, n, uint32_t(cd.out.size()), 16, 32, rng));
