@@ -74,8 +74,8 @@ BatchNormGrad<T> batch_norm_backward(const BatchNorm<T>& bn, const BatchNormCach
     throw Error("train batch norm backward: dy does not have the forward's shape");
   check_params(bn, dy.cols());
   BatchNormGrad<T> g;
-  g.dbeta = dy.colwise().sum();
-  g.dgamma = (dy.array() * cache.xhat.array()).colwise().sum();
+  g.dbeta = column_sums(dy);
+  g.dgamma = column_sums((dy.array() * cache.xhat.array()).matrix());
   g.dx = Rows<T>::Zero(dy.rows(), dy.cols());
   if (cache.n == 0) return g;
   const T inv_n = T(1) / T(cache.n);

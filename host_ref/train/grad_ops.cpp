@@ -124,7 +124,7 @@ template <class T>
 LinearGrad<T> linear_backward(const Rows<T>& x, const Rows<T>& w, const Rows<T>& dy) {
   if (x.cols() != w.rows() || dy.rows() != x.rows() || dy.cols() != w.cols())
     throw Error("train linear backward: shapes of x, w and dy disagree");
-  return {dy * w.transpose(), x.transpose() * dy, dy.colwise().sum()};
+  return {dy * w.transpose(), x.transpose() * dy, column_sums(dy)};
 }
 
 template <class T>

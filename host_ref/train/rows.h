@@ -13,4 +13,12 @@ using Rows = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 template <class T>
 using RowVec = Eigen::Matrix<T, 1, Eigen::Dynamic>;
 
+// Per channel, the sum over rows. Eigen's own colwise().sum() forms a block at a null pointer when there
+// are no rows (undefined behaviour that UBSan reports), and an empty batch is a case the ops must take.
+template <class Derived>
+RowVec<typename Derived::Scalar> column_sums(const Eigen::MatrixBase<Derived>& m) {
+  if (m.rows() == 0) return RowVec<typename Derived::Scalar>::Zero(m.cols());
+  return m.colwise().sum();
+}
+
 }  // namespace flow4d::ref::train
