@@ -133,7 +133,7 @@ NetworkWork network_work(const model::Flow4DGraph& g, const model::ModelInput& i
       if (fresh) {
         const KernelMap& m = cpu.map(maps[i]);
         it->second = {real_pairs(m), 0, 0};
-        for (const OffsetGroup& group : offset_groups(m.K)) {  // a tile's offsets are the sum over groups
+        for (const OffsetGroup& group : tile ? offset_groups(m.K) : std::vector<OffsetGroup>{}) {  // summed over groups
           it->second[1] += issued_pairs(m, group, {}, tile);
           it->second[2] += issued_pairs(m, group, walks_in_mask_order(m.K) ? conv_row_order(m, group) : std::vector<uint32_t>{}, tile);
         }

@@ -66,13 +66,11 @@ model::ModelOutput run_flow4d_cpu(const model::Flow4DGraph& graph, const model::
 
 // Floating-point operations of the 4D network on this input: over real (input, output) pairs, and those a
 // conv issues that processes tiles of `tile` output rows (conv_tiles.h) in their natural order, and in
-// the offset-mask order where walks_in_mask_order says so (the Vulkan conv's walk).
+// the offset-mask order where walks_in_mask_order says so (the Vulkan conv's walk). tile 0 counts the real
+// pairs only.
 struct NetworkWork {
   uint64_t real_flops = 0, issued_natural = 0, issued_sorted = 0;
 };
 NetworkWork network_work(const model::Flow4DGraph& graph, const model::ModelInput& input, uint32_t tile);
-inline uint64_t network_flops(const model::Flow4DGraph& graph, const model::ModelInput& input) {
-  return network_work(graph, input, 1).real_flops;
-}
 
 }  // namespace flow4d::ref

@@ -99,7 +99,7 @@ struct Engine::Impl {
   model::ModelOutput run(const model::ModelInput& in);
   // --profile's GFLOP: the maps rebuilt on the CPU, after the sample (outside its timings).
   void count_work(const model::ModelInput& in, bool tiled) {
-    const ref::NetworkWork w = ref::network_work(graph(), in, ops::kConvRowsPerTile);
+    const ref::NetworkWork w = ref::network_work(graph(), in, tiled ? ops::kConvRowsPerTile : 0);
     profile.real_flops += w.real_flops;
     if (tiled) profile.issued_flops += ops::conv_row_orders_enabled() ? w.issued_sorted : w.issued_natural;
   }

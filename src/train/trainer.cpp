@@ -29,18 +29,27 @@ namespace rt = ref::train;
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-// Every (log, target) pair, in a seeded shuffle that changes each epoch.
-struct SampleOrder {
+// Every (log, target) pair, in a seeded shuffle that changes each epoch (shuffled once per epoch, not
+// once per step).
+class SampleOrder {
+ public:
   std::vector<std::pair<size_t, size_t>> pairs;
   uint32_t seed = 1;
-  std::pair<size_t, size_t> at(int64_t step) const {
+  std::pair<size_t, size_t> at(int64_t step) {
     const int64_t n = int64_t(pairs.size()), epoch = step / n;
-    std::vector<size_t> perm(pairs.size());
-    std::iota(perm.begin(), perm.end(), size_t(0));
-    std::mt19937_64 rng(uint64_t(seed) * 0x9E3779B97F4A7C15ull + uint64_t(epoch));
-    std::shuffle(perm.begin(), perm.end(), rng);
-    return pairs[perm[size_t(step % n)]];
+    if (epoch != epoch_) {
+      perm_.resize(pairs.size());
+      std::iota(perm_.begin(), perm_.end(), size_t(0));
+      std::mt19937_64 rng(uint64_t(seed) * 0x9E3779B97F4A7C15ull + uint64_t(epoch));
+      std::shuffle(perm_.begin(), perm_.end(), rng);
+      epoch_ = epoch;
+    }
+    return pairs[perm_[size_t(step % n)]];
   }
+
+ private:
+  int64_t epoch_ = -1;
+  std::vector<size_t> perm_;
 };
 
 rt::ParamSet<float> as_param_set(const rt::ParamMap<float>& m) {
