@@ -93,6 +93,7 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   const vk::ShaderInterface iface = vk::reflect(axpy->words, axpy->word_count, "axpy");
   EXPECT_EQ(iface.bindings, 2u);
   EXPECT_EQ(iface.local_size_spec_id[0], 0);
+  EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));  // x is readonly, y is written
   const uint32_t junk[] = {1, 2, 3, 4, 5, 6};
   EXPECT_THROW(vk::reflect(junk, 6, "junk"), Error);
   EXPECT_THROW(ctx().kernel("no_such_shader"), Error);
@@ -155,6 +156,42 @@ TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {
   EXPECT_EQ(bitwise_mismatches(by.download_as<float>(y.size()), expect), 0u);
 }
 
+// Barriers go only where a command would race with one since the last barrier: reads of a shared input
+// overlap; a read of what was written, or a write of what was read or written, waits. Synchronization
+// validation (on in every GPU test) would report a barrier left out wrongly.
+TEST_F(KernelTest, BarriersOnlyWhereCommandsRace) {
+  std::vector<float> x, y1;
+  fill_inputs(5000, x, y1);
+  std::vector<float> y2(y1.rbegin(), y1.rend());
+  vk::Buffer bx(ctx(), x.size() * 4), b1(ctx(), y1.size() * 4), b2(ctx(), y2.size() * 4);
+  bx.upload(x);
+  b1.upload(y1);
+  b2.upload(y2);
+  vk::Sequence seq(ctx());
+  auto& barriers = ctx().count_work().barriers;
+  const uint64_t start = barriers;
+  ops::axpy(seq, bx, b1, x.size(), 2.0f);  // both read x only: no barrier between them
+  ops::axpy(seq, bx, b2, x.size(), 3.0f);
+  EXPECT_EQ(barriers - start, 0u);
+  ops::axpy(seq, b1, b2, x.size(), 1.0f);  // reads b1, written above: read after write
+  EXPECT_EQ(barriers - start, 1u);
+  seq.fill(bx, 0);  // x's readers are behind the barrier already
+  EXPECT_EQ(barriers - start, 1u);
+  ops::axpy(seq, bx, b1, x.size(), 1.0f);  // reads the fill's x: read after write
+  EXPECT_EQ(barriers - start, 2u);
+  seq.fill(bx, 0x3f800000u);  // overwrites x, just read: write after read
+  EXPECT_EQ(barriers - start, 3u);
+  seq.run();
+  std::vector<float> e1 = y1, e2 = y2, zeros(x.size(), 0.0f);
+  ref::axpy(2.0f, x, e1);
+  ref::axpy(3.0f, x, e2);
+  ref::axpy(1.0f, e1, e2);
+  ref::axpy(1.0f, zeros, e1);
+  EXPECT_EQ(bitwise_mismatches(b1.download_as<float>(x.size()), e1), 0u);
+  EXPECT_EQ(bitwise_mismatches(b2.download_as<float>(x.size()), e2), 0u);
+  EXPECT_EQ(bitwise_mismatches(bx.download_as<float>(x.size()), std::vector<float>(x.size(), 1.0f)), 0u);
+}
+
 TEST_F(KernelTest, BadDispatchesAreRefused) {
   vk::Buffer a(ctx(), 1024), b(ctx(), 1024);
   vk::Kernel& k = ctx().kernel("axpy", {64, vk::spec_float(0)});
@@ -190,6 +227,40 @@ TEST(ValidationTest, ErrorsAreCounted) {
   const auto destroy = reinterpret_cast<PFN_vkDestroyBuffer>(get_proc(ctx.device(), "vkDestroyBuffer"));
   ASSERT_TRUE(create && destroy);
   if (create(ctx.device(), &info, nullptr, &buf) == VK_SUCCESS && buf) destroy(ctx.device(), buf, nullptr);
+  dlclose(loader);
+  EXPECT_GE(ctx.validation_errors(), 1u);
+}
+
+// Synchronization validation must be on, or leaving out barriers would go unchecked: two fills of one
+// buffer recorded by hand with no barrier between them are a write-after-write hazard it reports.
+TEST(ValidationTest, MissingBarriersAreCounted) {
+  FLOW4D_REQUIRE_VULKAN();
+  vk::Context ctx({.validation = true});
+  vk::Buffer target(ctx, 4096);
+  void* loader = dlopen("libvulkan.so.1", RTLD_NOW | RTLD_LOCAL);
+  ASSERT_NE(loader, nullptr);
+  const auto get_proc = reinterpret_cast<PFN_vkGetDeviceProcAddr>(dlsym(loader, "vkGetDeviceProcAddr"));
+  ASSERT_NE(get_proc, nullptr);
+  auto fn = [&](const char* name) { return get_proc(ctx.device(), name); };
+  const auto allocate = reinterpret_cast<PFN_vkAllocateCommandBuffers>(fn("vkAllocateCommandBuffers"));
+  const auto begin = reinterpret_cast<PFN_vkBeginCommandBuffer>(fn("vkBeginCommandBuffer"));
+  const auto fill = reinterpret_cast<PFN_vkCmdFillBuffer>(fn("vkCmdFillBuffer"));
+  const auto end = reinterpret_cast<PFN_vkEndCommandBuffer>(fn("vkEndCommandBuffer"));
+  const auto release = reinterpret_cast<PFN_vkFreeCommandBuffers>(fn("vkFreeCommandBuffers"));
+  ASSERT_TRUE(allocate && begin && fill && end && release);
+  VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+  alloc.commandPool = ctx.command_pool();
+  alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+  alloc.commandBufferCount = 1;
+  VkCommandBuffer cb = VK_NULL_HANDLE;
+  ASSERT_EQ(allocate(ctx.device(), &alloc, &cb), VK_SUCCESS);
+  VkCommandBufferBeginInfo info{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+  ASSERT_EQ(begin(cb, &info), VK_SUCCESS);
+  std::fprintf(stderr, "[expected] the next validation error (a write-after-write hazard) is provoked on purpose:\n");
+  fill(cb, target.handle(), 0, 4096, 1);
+  fill(cb, target.handle(), 0, 4096, 2);
+  end(cb);
+  release(ctx.device(), ctx.command_pool(), 1, &cb);
   dlclose(loader);
   EXPECT_GE(ctx.validation_errors(), 1u);
 }

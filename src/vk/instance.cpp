@@ -55,11 +55,11 @@ bool has_layer(const char* name) {
                      [&](const VkLayerProperties& l) { return std::strcmp(l.layerName, name) == 0; });
 }
 
-bool has_instance_extension(const char* name) {
+bool has_instance_extension(const char* name, const char* layer = nullptr) {
   uint32_t n = 0;
-  vkEnumerateInstanceExtensionProperties(nullptr, &n, nullptr);
+  vkEnumerateInstanceExtensionProperties(layer, &n, nullptr);
   std::vector<VkExtensionProperties> ext(n);
-  vkEnumerateInstanceExtensionProperties(nullptr, &n, ext.data());
+  vkEnumerateInstanceExtensionProperties(layer, &n, ext.data());
   return std::any_of(ext.begin(), ext.end(),
                      [&](const VkExtensionProperties& e) { return std::strcmp(e.extensionName, name) == 0; });
 }
@@ -107,6 +107,8 @@ Instance create_instance(const InstanceRequest& request) {
     flags |= VK_INSTANCE_CREATE_ENUMERATE_PORTABILITY_BIT_KHR;
   }
   VkDebugUtilsMessengerCreateInfoEXT messenger_info{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
+  VkValidationFeaturesEXT features{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
+  static const VkValidationFeatureEnableEXT kSyncValidation = VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT;
   if (request.validation) {
     if (!has_layer(kValidationLayer)) {
       throw Error(std::string("validation was asked for (FLOW4D_VALIDATION=1 or a test run) but ") +
@@ -124,6 +126,14 @@ Instance create_instance(const InstanceRequest& request) {
                                  VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
     messenger_info.pfnUserCallback = request.callback;
     messenger_info.pUserData = request.user_data;
+    // Synchronization validation too: Sequence leaves out barriers between commands that only share
+    // inputs, and this is what proves each one it leaves out was not needed.
+    if (has_instance_extension(VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME, kValidationLayer)) {
+      extensions.push_back(VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME);
+      features.enabledValidationFeatureCount = 1;
+      features.pEnabledValidationFeatures = &kSyncValidation;
+      features.pNext = &messenger_info;
+    }
   }
 
   VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
@@ -131,7 +141,8 @@ Instance create_instance(const InstanceRequest& request) {
   app.pEngineName = "flow4d-vk";
   app.apiVersion = VK_API_VERSION_1_2;
   VkInstanceCreateInfo info{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
-  info.pNext = request.validation ? &messenger_info : nullptr;  // also reports messages of create/destroy
+  // The messenger in the chain also reports messages of create/destroy.
+  info.pNext = !request.validation ? nullptr : features.pNext ? static_cast<const void*>(&features) : &messenger_info;
   info.flags = flags;
   info.pApplicationInfo = &app;
   info.enabledLayerCount = static_cast<uint32_t>(layers.size());

@@ -23,11 +23,46 @@ const shaders::EmbeddedShader& find_shader(const std::string& name) {
 
 // SPIR-V opcodes and decorations read by reflect().
 enum : uint32_t {
-  OpExecutionMode = 16, OpConstant = 43, OpConstantComposite = 44, OpSpecConstant = 50,
-  OpSpecConstantComposite = 51, OpDecorate = 71,
+  OpExecutionMode = 16, OpTypeStruct = 30, OpTypePointer = 32, OpConstant = 43, OpConstantComposite = 44,
+  OpSpecConstant = 50, OpSpecConstantComposite = 51, OpVariable = 59, OpDecorate = 71, OpMemberDecorate = 72,
   ModeLocalSize = 17,
-  DecSpecId = 1, DecBuiltIn = 11, DecBinding = 33, DecDescriptorSet = 34,
+  DecSpecId = 1, DecBuiltIn = 11, DecNonWritable = 24, DecBinding = 33, DecDescriptorSet = 34,
   BuiltInWorkgroupSize = 25,
+};
+
+// Which variables (by binding) the shader may write: a binding is read-only when its variable, or every
+// member of the block it points to, is decorated NonWritable (glslang's `readonly` does the latter).
+struct WritesReader {
+  std::map<uint32_t, uint32_t> binding_of, pointee_of, type_of;  // variable -> binding; pointer -> type; variable -> pointer
+  std::map<uint32_t, uint32_t> members_of;                       // struct -> member count
+  std::map<uint32_t, std::set<uint32_t>> nonwritable_members;    // struct -> members decorated NonWritable
+  std::set<uint32_t> nonwritable;                                // variables decorated NonWritable
+
+  void read(uint32_t op, const uint32_t* w, uint32_t n) {
+    if (op == OpDecorate && n >= 4 && w[2] == DecBinding) binding_of[w[1]] = w[3];
+    if (op == OpDecorate && n >= 3 && w[2] == DecNonWritable) nonwritable.insert(w[1]);
+    if (op == OpMemberDecorate && n >= 4 && w[3] == DecNonWritable) nonwritable_members[w[1]].insert(w[2]);
+    if (op == OpTypeStruct && n >= 2) members_of[w[1]] = n - 2;
+    if (op == OpTypePointer && n >= 4) pointee_of[w[1]] = w[3];
+    if (op == OpVariable && n >= 4) type_of[w[2]] = w[1];
+  }
+  bool writable(uint32_t variable) const {
+    if (nonwritable.count(variable)) return false;
+    const auto pointer = type_of.find(variable);
+    if (pointer == type_of.end()) return true;
+    const auto block = pointee_of.find(pointer->second);
+    if (block == pointee_of.end()) return true;
+    const auto members = members_of.find(block->second);
+    const auto marked = nonwritable_members.find(block->second);
+    return members == members_of.end() || members->second == 0 || marked == nonwritable_members.end() ||
+           marked->second.size() < members->second;
+  }
+  std::vector<bool> per_binding(uint32_t count) const {
+    std::vector<bool> out(count, false);
+    for (const auto& [variable, binding] : binding_of)
+      if (binding < count && writable(variable)) out[binding] = true;
+    return out;
+  }
 };
 
 }  // namespace
@@ -39,10 +74,12 @@ ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& 
   std::map<uint32_t, uint32_t> spec_id_of, value_of;  // result id -> SpecId / literal value
   std::map<uint32_t, std::vector<uint32_t>> composite_of;
   uint32_t workgroup_size_id = 0;
+  WritesReader writes;
   for (size_t i = 5; i < count;) {
     const uint32_t op = words[i] & 0xffff, n = words[i] >> 16;
     if (n == 0 || i + n > count) throw Error("shader " + name + ": malformed SPIR-V");
     const uint32_t* w = words + i;
+    writes.read(op, w, n);
     if (op == OpExecutionMode && n >= 6 && w[2] == ModeLocalSize) {
       for (int a = 0; a < 3; ++a) out.local_size[a] = w[3 + a];
     } else if (op == OpDecorate && n >= 3) {
@@ -61,6 +98,7 @@ ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& 
     out.bindings = *bindings.rbegin() + 1;
     if (bindings.size() != out.bindings) throw Error("shader " + name + ": bindings must be numbered 0..n-1");
   }
+  out.writes = writes.per_binding(out.bindings);
   if (workgroup_size_id && composite_of.count(workgroup_size_id)) {
     const auto& parts = composite_of[workgroup_size_id];
     for (size_t a = 0; a < 3 && a < parts.size(); ++a) {
@@ -83,6 +121,7 @@ Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32
     ids.push_back(kAutoLocalSizeId);
   }
   bindings_ = iface.bindings;
+  writes_ = iface.writes;
   for (int a = 0; a < 3; ++a) {
     local_size_[a] = iface.local_size[a];
     for (size_t i = 0; i < ids.size(); ++i)

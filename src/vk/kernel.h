@@ -27,6 +27,8 @@ class Kernel {
 
   const std::string& name() const { return name_; }
   uint32_t binding_count() const { return bindings_; }
+  // Whether the shader may write binding b (false for `readonly` ones): Sequence orders commands by it.
+  bool writes(uint32_t b) const { return b < writes_.size() && writes_[b]; }
   uint32_t local_size_x() const { return local_size_[0]; }
   VkPipeline pipeline() const { return pipeline_; }
   VkPipelineLayout layout() const { return layout_; }
@@ -36,6 +38,7 @@ class Kernel {
   Context& ctx_;
   std::string name_;
   uint32_t bindings_ = 0;
+  std::vector<bool> writes_;
   uint32_t local_size_[3] = {1, 1, 1};
   VkShaderModule module_ = VK_NULL_HANDLE;
   VkDescriptorSetLayout set_layout_ = VK_NULL_HANDLE;
@@ -48,6 +51,7 @@ struct ShaderInterface {
   uint32_t bindings = 0;               // storage buffers at set 0, bindings 0..n-1
   uint32_t local_size[3] = {1, 1, 1};  // literal local size, or the default of a local_size_*_id constant
   int local_size_spec_id[3] = {-1, -1, -1};
+  std::vector<bool> writes;            // per binding: false where the buffer is declared readonly
 };
 ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& name);
 

@@ -51,12 +51,12 @@ void Sequence::begin_if_needed() {
   recording_ = true;
 }
 
-void Sequence::track(const std::vector<VkBuffer>& buffers) {
+void Sequence::track(const std::vector<Access>& accesses) {
   bool hazard = false;
-  for (VkBuffer b : buffers) hazard |= touched_.count(b) > 0;
+  for (const Access& a : accesses) hazard |= written_.count(a.buffer) || (a.writes && read_.count(a.buffer));
   if (hazard) {
-    // Every command is treated as reading and writing all it binds: one barrier whenever two commands
-    // share a buffer, none between independent ones.
+    // Read-after-write and write-after-write need the writes made visible; write-after-read needs only the
+    // execution order, which the same barrier gives.
     VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
     barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
     barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
@@ -64,11 +64,13 @@ void Sequence::track(const std::vector<VkBuffer>& buffers) {
     const VkPipelineStageFlags stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
     vkCmdPipelineBarrier(cb_, stages, stages, 0, 1, &barrier, 0, nullptr, 0, nullptr);
     ++ctx_.count_work().barriers;
-    touched_.clear();
+    read_.clear();
+    written_.clear();
   }
-  touched_.insert(buffers.begin(), buffers.end());
-  for (VkBuffer b : buffers)
-    if (recorded_.insert(b).second) ctx_.note_recorded(b, +1);
+  for (const Access& a : accesses) {
+    (a.writes ? written_ : read_).insert(a.buffer);
+    if (recorded_.insert(a.buffer).second) ctx_.note_recorded(a.buffer, +1);
+  }
 }
 
 void Sequence::release_recorded() {
@@ -148,7 +150,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
   if (gx == 0 || gy == 0 || gz == 0) return;  // nothing to do; an empty dispatch would only add a timing row
 
   std::vector<VkDescriptorBufferInfo> infos;
-  std::vector<VkBuffer> handles;
+  std::vector<Access> accesses;
   uint32_t slot = 0;
   for (const BufferRange& b : bindings) {
     const uint64_t bytes = b.size();
@@ -164,7 +166,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
     // An empty range binds the buffer's first bytes (always allocated) so the descriptor stays valid.
     if (bytes == 0) infos.push_back({b.buffer->handle(), 0, 16});
     else infos.push_back({b.buffer->handle(), b.offset, bytes});
-    handles.push_back(b.buffer->handle());
+    accesses.push_back({b.buffer->handle(), kernel.writes(slot)});
     ++slot;
   }
 
@@ -181,7 +183,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
   }
   vkUpdateDescriptorSets(ctx_.device(), static_cast<uint32_t>(writes.size()), writes.data(), 0, nullptr);
 
-  track(handles);
+  track(accesses);
 
   vkCmdBindPipeline(cb_, VK_PIPELINE_BIND_POINT_COMPUTE, kernel.pipeline());
   vkCmdBindDescriptorSets(cb_, VK_PIPELINE_BIND_POINT_COMPUTE, kernel.layout(), 0, 1, &set, 0, nullptr);
@@ -209,7 +211,7 @@ void Sequence::copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offse
     throw Error("copy of " + std::to_string(bytes) + " bytes runs past the end of a buffer");
   if (bytes == 0) return;
   begin_if_needed();
-  track({src.handle(), dst.handle()});
+  track({{src.handle(), false}, {dst.handle(), true}});
   VkBufferCopy region{src_offset, dst_offset, bytes};
   vkCmdCopyBuffer(cb_, src.handle(), dst.handle(), 1, &region);
   ++ctx_.count_work().transfers;
@@ -221,7 +223,7 @@ void Sequence::fill(Buffer& dst, uint32_t value, uint64_t bytes, uint64_t offset
   if (offset > dst.size() || bytes > dst.size() - offset) throw Error("fill runs past the end of its buffer");
   if (bytes == 0) return;
   begin_if_needed();
-  track({dst.handle()});
+  track({{dst.handle(), true}});
   vkCmdFillBuffer(cb_, dst.handle(), offset, bytes, value);
   ++ctx_.count_work().transfers;
 }
@@ -296,7 +298,8 @@ void Sequence::run() {
   }
   sets_in_last_pool_ = 0;
   queries_used_ = 0;
-  touched_.clear();
+  read_.clear();
+  written_.clear();
   names_.clear();
   release_recorded();
   scratch_.clear();

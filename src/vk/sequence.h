@@ -1,7 +1,9 @@
 #pragma once
 // A recorded chain of GPU work submitted at once (Kompute's "Sequence"): dispatches, copies and fills,
-// with a barrier inserted wherever a command touches a buffer an earlier one since the last barrier did,
-// and timestamps around every dispatch so the chain comes back with its per-dispatch GPU times.
+// with a barrier inserted wherever a command would race with one recorded since the last barrier (it reads
+// a buffer they write, or writes one they read or write; a shader's `readonly` bindings count as reads), so
+// commands that only share inputs may overlap, and timestamps around every dispatch so the chain comes back
+// with its per-dispatch GPU times.
 #include <volk.h>
 
 #include <cstdint>
@@ -87,7 +89,11 @@ class Sequence {
 
  private:
   void begin_if_needed();
-  void track(const std::vector<VkBuffer>& buffers);
+  struct Access {
+    VkBuffer buffer;
+    bool writes;
+  };
+  void track(const std::vector<Access>& accesses);
   void grid_for(const Kernel& k, uint64_t items, uint32_t* gx, uint32_t* gy) const;
   void fold_groups(const Kernel& k, uint64_t groups, uint32_t* gx, uint32_t* gy) const;
   VkDescriptorSet allocate_set(const Kernel& k);
@@ -101,7 +107,7 @@ class Sequence {
   uint32_t sets_in_last_pool_ = 0;
   std::vector<VkQueryPool> query_pools_;
   uint32_t queries_used_ = 0;
-  std::unordered_set<VkBuffer> touched_;  // buffers used since the last barrier
+  std::unordered_set<VkBuffer> read_, written_;  // buffers commands since the last barrier read / write
   std::unordered_set<VkBuffer> recorded_;  // every buffer the commands not yet run use (Context is told)
   void release_recorded();
   struct Label {
