@@ -32,6 +32,7 @@ add_library(flow4d SHARED
   vk/buffer_pool.cpp
   vk/kernel.cpp
   vk/sequence.cpp
+  vk/pipeline_cache.cpp
   ops/axpy.cpp
   ops/scan.cpp
   ops/sort.cpp
@@ -47,6 +48,7 @@ add_library(flow4d SHARED
   sparse/site_set.cpp
   io/safetensors.cpp
   io/output_path.cpp
+  io/cache_dir.cpp
   model/graph.cpp
   model/graph_builder.cpp
   model/graph_blocks.cpp

@@ -6,6 +6,7 @@ add_executable(flow4d_tests
   device_select_test.cpp
   vk_buffer_test.cpp
   vk_kernel_test.cpp
+  pipeline_cache_test.cpp
   sparse_util.cpp
   primitives_test.cpp
   voxelize_test.cpp

@@ -13,6 +13,7 @@
 
 #include "flow4d/error.h"
 #include "flow4d/version.h"
+#include "io/cache_dir.h"
 #include "model/profile.h"
 #include "model/vulkan_network.h"
 #include "vk/shader_registry.h"
@@ -33,12 +34,6 @@ uint64_t conv_shader_hash() {
   for (const shaders::EmbeddedShader& s : shaders::all())
     if (std::string_view(s.name) == "sparse_conv")
       for (size_t i = 0; i < s.word_count; ++i) h = (h ^ s.words[i]) * kFnvPrime;
-  return h;
-}
-
-uint64_t text_hash(const std::string& text) {
-  uint64_t h = kFnvOffset;
-  for (unsigned char c : text) h = (h ^ c) * kFnvPrime;
   return h;
 }
 
@@ -114,14 +109,10 @@ void ConvTuning::save(const std::string& path, const std::string& device) const 
 
 std::string default_tuning_path(const vk::Context& ctx) {
   if (const char* p = std::getenv("FLOW4D_TUNING"); p && *p) return p;
-  std::filesystem::path dir;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) dir = x;
-  else if (const char* h = std::getenv("HOME"); h && *h) dir = std::filesystem::path(h) / ".cache";
-  else dir = std::filesystem::temp_directory_path();
-  const uint64_t h = text_hash(device_key(ctx));
+  const uint64_t h = io::fnv1a(device_key(ctx));
   char name[64];
   std::snprintf(name, sizeof name, "tuning-%016llx.json", static_cast<unsigned long long>(h));
-  return (dir / "flow4d" / name).string();
+  return (std::filesystem::path(io::cache_directory()) / name).string();
 }
 
 ConvTuning load_default_tuning(const vk::Context& ctx) {

@@ -10,6 +10,7 @@
 #include "vk/check.h"
 #include "vk/instance.h"
 #include "vk/kernel.h"
+#include "vk/pipeline_cache.h"
 
 namespace flow4d::vk {
 
@@ -124,7 +125,9 @@ Context::Context(const ContextOptions& options) {
     FLOW4D_VK(vkCreateCommandPool(device_, &pool_info, nullptr, &command_pool_));
     VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
     FLOW4D_VK(vkCreateFence(device_, &fence_info, nullptr, &fence_));
+    pipeline_cache_ = std::make_unique<PipelineCache>(device_, props, pipeline_cache_path(options.pipeline_cache, props));
   } catch (...) {
+    if (fence_) vkDestroyFence(device_, fence_, nullptr);
     if (command_pool_) vkDestroyCommandPool(device_, command_pool_, nullptr);
     if (device_) vkDestroyDevice(device_, nullptr);
     destroy_instance(instance);
@@ -135,6 +138,7 @@ Context::Context(const ContextOptions& options) {
 Context::~Context() {
   if (device_) vkDeviceWaitIdle(device_);
   kernels_.clear();
+  pipeline_cache_.reset();
   staging_.reset();
   pool_.reset();
   for (const DeviceBlock& b : freed_while_recorded_) destroy_block(device_, b);

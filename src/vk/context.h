@@ -19,6 +19,7 @@ namespace flow4d::vk {
 
 class Buffer;
 class Kernel;
+class PipelineCache;
 
 struct ContextOptions {
   std::string device;       // selector as in select_device(); empty -> FLOW4D_DEVICE, then the best device
@@ -32,6 +33,9 @@ struct ContextOptions {
   // never wrote shows up in tests instead of passing on a driver that happens to hand out zeroes. Also
   // FLOW4D_POISON_BUFFERS=1.
   bool poison_buffers = false;
+  // Pipeline cache file (vk/pipeline_cache.h): empty -> FLOW4D_PIPELINE_CACHE, then the default in
+  // ~/.cache/flow4d; "off" keeps it in memory.
+  std::string pipeline_cache;
 };
 
 // The limits and capabilities ops consult instead of assuming a particular device.
@@ -65,6 +69,7 @@ class Context {
   // A compute pipeline for an embedded shader, built once per (shader, specialization constants).
   // Specialization constant i gets spec[i] (raw 32-bit pattern; use spec_float() for floats).
   Kernel& kernel(const std::string& shader, const std::vector<uint32_t>& spec = {});
+  PipelineCache& pipeline_cache() { return *pipeline_cache_; }
 
   // Records `record` into a one-time command buffer, submits it and waits.
   template <class F>
@@ -142,6 +147,7 @@ class Context {
   VkFence fence_ = VK_NULL_HANDLE;
   VkPhysicalDeviceMemoryProperties memory_{};
 
+  std::unique_ptr<PipelineCache> pipeline_cache_;  // outlives the kernels; saved when the Context ends
   std::map<std::pair<std::string, std::vector<uint32_t>>, std::unique_ptr<Kernel>> kernels_;
   std::unique_ptr<Buffer> staging_;
   std::unique_ptr<BufferPool> pool_;  // made with the device; emptied after every Buffer the Context owns

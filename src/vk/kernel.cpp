@@ -7,6 +7,7 @@
 
 #include "vk/check.h"
 #include "vk/context.h"
+#include "vk/pipeline_cache.h"
 #include "vk/shader_registry.h"
 
 namespace flow4d::vk {
@@ -164,7 +165,8 @@ Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32
   info.stage.pName = "main";
   info.stage.pSpecializationInfo = spec.empty() ? nullptr : &spec_info;
   info.layout = layout_;
-  FLOW4D_VK(vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &info, nullptr, &pipeline_));
+  FLOW4D_VK(vkCreateComputePipelines(dev, ctx.pipeline_cache().handle(), 1, &info, nullptr, &pipeline_));
+  ctx.pipeline_cache().note_pipeline_built();
 }
 
 Kernel::~Kernel() {
