@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "flow4d/error.h"
+#include "io/half.h"
 
 namespace flow4d::ref {
 
@@ -43,6 +44,30 @@ void accumulate_pairs(const KernelMap& m, const RowMatrix& x, const ConvWeights&
 }
 
 }  // namespace
+
+RowMatrix round_to_half(const RowMatrix& m) {
+  RowMatrix r(m.rows(), m.cols());
+  for (Eigen::Index i = 0; i < m.size(); ++i) r.data()[i] = io::half_to_float(io::half_bits(m.data()[i]));
+  return r;
+}
+
+RowMatrix sparse_conv_half_storage(std::span<const ConvTerm> terms, const Epilogue& epi, bool y_half,
+                                   const std::vector<bool>& x_float32) {
+  std::vector<RowMatrix> xs;
+  std::vector<ConvWeights> ws;
+  xs.reserve(terms.size());
+  ws.reserve(terms.size());
+  std::vector<ConvTerm> rounded;
+  for (size_t j = 0; j < terms.size(); ++j) {
+    const bool keep = j < x_float32.size() && x_float32[j];
+    xs.push_back(keep ? *terms[j].x : round_to_half(*terms[j].x));
+    ws.push_back(*terms[j].w);
+    ws.back().w = round_to_half(terms[j].w->w);
+    rounded.push_back({&xs.back(), terms[j].map, &ws.back()});
+  }
+  const RowMatrix y = sparse_conv(rounded, epi);
+  return y_half ? round_to_half(y) : y;
+}
 
 RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
   if (terms.empty()) throw Error("sparse_conv needs at least one input");

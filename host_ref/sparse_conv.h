@@ -38,6 +38,15 @@ struct ConvTerm {
 // Every term must produce the same number of output rows.
 RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi = {});
 
+// The same conv as float16 storage computes it (--precision fp16): inputs and weights rounded to float16
+// (to nearest, ties to even), sums and the epilogue in float32, and the output rounded to float16 when
+// `y_half` (a float32 output is not). Inputs listed in `x_float32` (by term) stay float32, as the VFE's
+// output does. Bias and residual are added unrounded, as the device does.
+RowMatrix sparse_conv_half_storage(std::span<const ConvTerm> terms, const Epilogue& epi, bool y_half,
+                                   const std::vector<bool>& x_float32 = {});
+// Every value rounded to the nearest float16 (ties to even), kept as float.
+RowMatrix round_to_half(const RowMatrix& m);
+
 // y = act(x W + bias) row by row; W is Cin x Cout.
 RowMatrix linear_rows(const RowMatrix& x, const RowMatrix& w, const Epilogue& epi = {});
 // y[i] = x[index[i]], a zero row where index[i] < 0.

@@ -68,8 +68,10 @@ Window make_window(const py::object& points, const py::object& poses, const py::
 }
 
 EngineOptions engine_options(const std::string& backend, const std::string& device, bool check, double tolerance,
-                             bool profile, bool validation, size_t max_points, const std::string& ground, const py::object& ground_z) {
+                             bool profile, bool validation, size_t max_points, const std::string& ground, const py::object& ground_z,
+                             const std::string& precision = "fp32") {
   EngineOptions o{backend_from_string(backend), device, check, tolerance, profile, validation, max_points};
+  o.precision = precision_from_string(precision);
   if (ground != "given" && ground != "auto" && ground != "none") throw py::value_error("ground must be 'given', 'auto' or 'none'");
   o.ground = ground == "auto" ? GroundMode::Auto : ground == "none" ? GroundMode::None : GroundMode::Given;
   if (!ground_z.is_none()) o.ground_params.ground_z = ground_z.cast<float>();
@@ -96,15 +98,16 @@ void bind_engine(py::module_& m) {
   py::class_<Engine>(m, "Engine", "A model on one device. Use one Engine per thread.")
       .def(py::init([](const Model& model, const std::string& backend, const std::string& device, bool check,
                        double tolerance, bool profile, bool validation, size_t max_points, const std::string& ground,
-                       const py::object& ground_z) {
-             const EngineOptions o = engine_options(backend, device, check, tolerance, profile, validation, max_points, ground, ground_z);
+                       const py::object& ground_z, const std::string& precision) {
+             const EngineOptions o =
+                 engine_options(backend, device, check, tolerance, profile, validation, max_points, ground, ground_z, precision);
              py::gil_scoped_release release;
              return std::make_unique<Engine>(model, o);
            }),
            py::arg("model"), py::kw_only(), py::arg("backend") = "vulkan", py::arg("device") = "",
            py::arg("check") = false, py::arg("check_tolerance") = 1e-4, py::arg("profile") = false,
            py::arg("validation") = false, py::arg("max_points") = 2000000, py::arg("ground") = "given",
-           py::arg("ground_z") = py::none())
+           py::arg("ground_z") = py::none(), py::arg("precision") = "fp32")
       .def(
           "predict",
           [](Engine& e, const py::object& points, const py::object& poses, const py::object& ground, const py::object& timestamps) {

@@ -25,6 +25,14 @@ enum class Backend {
 const char* to_string(Backend backend);
 Backend backend_from_string(const std::string& name);
 
+// How the Vulkan backend stores the 4D network's weights and tensors. Sums are float32 either way; FP16
+// halves the bytes every conv reads (the device needs 16-bit storage: `flow4d devices` says), and moves
+// the flow by about a millimetre (docs/api.md gives the measured bound). The CPU backend is FP32 only.
+enum class Precision { FP32, FP16 };
+// "fp32", "fp16"; from_string throws flow4d::Error on anything else.
+const char* to_string(Precision precision);
+Precision precision_from_string(const std::string& name);
+
 // Which points are ground (ground points get the ego-motion flow and do not enter the network).
 enum class GroundMode {
   Given,  // the frames' own masks (FrameView::ground; a frame without one has no ground points)
@@ -44,6 +52,7 @@ struct EngineOptions {
   GroundParams ground_params;     // for GroundMode::Auto
   bool tuned = true;              // run each conv in the variant `flow4d tune` measured fastest on this device
                                   // (read from its tuning file, FLOW4D_TUNING or ~/.cache/flow4d); else defaults
+  Precision precision = Precision::FP32;
 };
 
 struct StageTime {

@@ -33,6 +33,14 @@ Backend backend_from_string(const std::string& name) {
   throw Error("unknown backend '" + name + "' (vulkan, cpu or pose)");
 }
 
+const char* to_string(Precision p) { return p == Precision::FP16 ? "fp16" : "fp32"; }
+
+Precision precision_from_string(const std::string& name) {
+  for (Precision p : {Precision::FP32, Precision::FP16})
+    if (name == to_string(p)) return p;
+  throw Error("unknown precision '" + name + "' (fp32 or fp16)");
+}
+
 namespace {
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
@@ -168,9 +176,12 @@ void Engine::Impl::check(const model::ModelInput& in, const model::ModelOutput& 
 
 Engine::Engine(const Model& model, const EngineOptions& options) : impl_(std::make_unique<Impl>(Impl{model, options, {}, {}, {}, {}})) {
   if (options.check_tolerance < 0 || std::isnan(options.check_tolerance)) throw Error("the check tolerance must be >= 0");
+  if (options.precision != Precision::FP32 && options.backend != Backend::Vulkan)
+    throw Error(std::string("precision ") + to_string(options.precision) + " is a Vulkan path; the " +
+                to_string(options.backend) + " backend runs fp32");
   if (options.backend == Backend::Vulkan) {
     impl_->ctx = std::make_unique<vk::Context>(vk::ContextOptions{.device = options.device, .validation = options.validation});
-    impl_->vulkan = std::make_unique<model::VulkanNetwork>(*impl_->ctx, impl_->graph());
+    impl_->vulkan = std::make_unique<model::VulkanNetwork>(*impl_->ctx, impl_->graph(), options.precision == Precision::FP16);
     const std::string path = model::default_tuning_path(*impl_->ctx);
     if (options.tuned) impl_->tuning = model::load_default_tuning(*impl_->ctx);
     impl_->vulkan->set_tuning(&impl_->tuning);

@@ -47,6 +47,7 @@ struct InferOptions : InputOptions {
   uint32_t seed = 1, num_frames = 0;
   std::string block;  // --untrained: the block type (empty: STDB-P)
   Backend backend = Backend::Vulkan;
+  Precision precision = Precision::FP32;
   double check_tolerance = 1e-4;
   size_t max_points = 2000000;
   std::string dataset, out_dir, shard;  // --dataset DIR --out-dir OUT --shard i/n

@@ -81,7 +81,7 @@ EngineOptions engine_options(const InferOptions& o, const GlobalOptions& global)
   const bool baseline = o.baseline == "pose";
   EngineOptions eo{.backend = baseline ? Backend::PoseFlow : o.backend, .device = global.device, .check = o.check && !baseline,
                    .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points,
-                   .ground = ground_mode(o)};
+                   .ground = ground_mode(o), .precision = o.precision};
   if (o.ground_z) eo.ground_params.ground_z = float(*o.ground_z);
   return eo;
 }
@@ -215,6 +215,13 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
       ->check(CLI::IsMember({"vulkan", "cpu"}))
       ->capture_default_str()
       ->each([](const std::string& b) { o.backend = backend_from_string(b); });
+  static std::string precision = "fp32";
+  sub->add_option("--precision", precision,
+                  "fp32, or fp16: the 4D network's weights and tensors stored as float16 (sums stay float32; Vulkan, "
+                  "devices with 16-bit storage)")
+      ->check(CLI::IsMember({"fp32", "fp16"}))
+      ->capture_default_str()
+      ->each([](const std::string& p) { o.precision = precision_from_string(p); });
   sub->add_flag("--check", o.check, "also run the CPU reference and print the largest difference per layer");
   sub->add_option("--check-tolerance", o.check_tolerance, "largest final flow difference --check accepts, m")->capture_default_str();
   sub->add_flag("--profile", o.profile, "print time per stage and per layer, and peak device memory");

@@ -37,7 +37,9 @@ ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkE
   // Every level's size is known now, so slots with disjoint lifetimes can share memory.
   std::vector<uint32_t> level_sites;
   for (int l = 0; l < Flow4DGraph::kLevels; ++l) level_sites.push_back(ex.sites(l));
-  ex.allocate_slots(plan_slots(graph, level_sites, !keep_layers));
+  std::vector<uint32_t> value_bytes;
+  for (size_t s = 0; s < graph.slot_names.size(); ++s) value_bytes.push_back(ex.slot_value_bytes(int(s)));
+  ex.allocate_slots(plan_slots(graph, level_sites, !keep_layers, value_bytes));
 
   ex.begin_stage(kStageVoxelize);
   ex.point_features(graph.input_slot);

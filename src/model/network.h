@@ -43,6 +43,8 @@ class NetworkExecutor {
   virtual MapId inverse_map(int level, const KernelShape& stride) = 0;
   // Every slot's storage for this sample (an executor may also ignore the plan and size slots itself).
   virtual void allocate_slots(const SlotPlan& plan) = 0;
+  // Bytes per value of a slot's tensor (4; 2 where the executor stores it as float16), for the plan.
+  virtual uint32_t slot_value_bytes(int /*slot*/) const { return 4; }
   // The VFE: per-point features, their mean per level-0 site into `slot`.
   virtual void point_features(int slot) = 0;
   // graph.steps[step] through `map`, reading its input slots and writing its output slot.

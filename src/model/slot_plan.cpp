@@ -8,10 +8,15 @@ namespace flow4d::model {
 
 uint64_t SlotPlan::total_bytes() const { return std::accumulate(buffer_bytes.begin(), buffer_bytes.end(), uint64_t(0)); }
 
-SlotPlan plan_slots(const model::Flow4DGraph& g, const std::vector<uint32_t>& level_sites, bool share) {
+SlotPlan plan_slots(const model::Flow4DGraph& g, const std::vector<uint32_t>& level_sites, bool share,
+                    const std::vector<uint32_t>& value_bytes) {
   const size_t n_slots = g.slot_names.size();
   if (level_sites.size() < size_t(model::Flow4DGraph::kLevels)) throw Error("plan_slots: site counts for every level needed");
-  auto bytes_of = [&](int slot) { return uint64_t(level_sites[g.slot_levels[slot]]) * g.slot_channels[slot] * 4; };
+  if (!value_bytes.empty() && value_bytes.size() != g.slot_names.size()) throw Error("plan_slots: value sizes for every slot needed");
+  auto bytes_of = [&](int slot) {
+    const uint64_t value = value_bytes.empty() ? 4 : value_bytes[slot];
+    return uint64_t(level_sites[g.slot_levels[slot]]) * g.slot_channels[slot] * value;
+  };
 
   SlotPlan plan;
   plan.buffer_of_slot.assign(n_slots, -1);

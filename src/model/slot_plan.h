@@ -19,7 +19,9 @@ struct SlotPlan {
 
 // `level_sites[l]`: sites at level l. With `share` false every slot gets its own buffer (the executor
 // keeps every layer for --check). A slot is never placed in a buffer that a slot live at the same step
-// uses: a step's inputs stay live while it writes its output.
-SlotPlan plan_slots(const model::Flow4DGraph& graph, const std::vector<uint32_t>& level_sites, bool share);
+// uses: a step's inputs stay live while it writes its output. `value_bytes[s]`: bytes per value of slot s
+// (empty: 4 everywhere).
+SlotPlan plan_slots(const model::Flow4DGraph& graph, const std::vector<uint32_t>& level_sites, bool share,
+                    const std::vector<uint32_t>& value_bytes = {});
 
 }  // namespace flow4d::model

@@ -24,12 +24,17 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
-VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph) : ctx_(ctx), graph_(graph) {
+VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
+    : ctx_(ctx), graph_(graph), half_(half_storage) {
+  if (half_ && !ctx.info().storage_buffer_16bit)
+    throw Error("--precision fp16 needs 16-bit storage (storageBuffer16BitAccess), which " + ctx.info().name +
+                " does not have; use --precision fp32");
+  auto conv_weights = [&](const RowMatrix& m) { return half_ ? ops::upload_rows_half(ctx, m) : upload(ctx, m); };
   for (const auto& s : graph.steps) {
     StepWeights w;
-    for (const auto& part : s.weights) w.w.push_back(upload(ctx, part.w));
+    for (const auto& part : s.weights) w.w.push_back(conv_weights(part.w));
     if (!s.bias.empty()) w.bias = upload(ctx, s.bias);
-    if (s.residual >= 0) w.identity = upload(ctx, RowMatrix(RowMatrix::Identity(s.cout, s.cout)));
+    if (s.residual >= 0) w.identity = conv_weights(RowMatrix(RowMatrix::Identity(s.cout, s.cout)));
     steps_.push_back(std::move(w));
   }
   vfe_w_ = upload(ctx, graph.vfe_w);
@@ -111,6 +116,11 @@ void VulkanNetwork::allocate_slots(const SlotPlan& plan) {
   }
   size_t unused = plan.buffer_bytes.size();  // free the buffers an earlier plan needed and this one does not
   while (workspace_.erase("slots " + std::to_string(unused)) > 0) ++unused;
+  if (half_) {  // sized now, before any conv records it: a buffer may not be replaced while recorded
+    uint64_t most = 4;
+    for (const ConvStep& st : graph_.steps) most = std::max<uint64_t>(most, uint64_t(levels_.at(st.level)->size()) * st.cout * 4);
+    partial_ = &workspace("conv partial sums", most);
+  }
 }
 
 // 9 features -> Linear + BN + ReLU -> mean per voxel, in one pass (no per-point rows for all frames).
@@ -123,10 +133,11 @@ void VulkanNetwork::conv(size_t step, MapId map) {
   const ops::DeviceKernelMap* m = map == kIdentityMap ? nullptr : maps_.at(map);
   std::vector<ops::ConvTerm> terms;
   for (size_t j = 0; j < s.inputs.size(); ++j)
-    terms.push_back({slots_[s.inputs[j]], graph_.slot_channels[s.inputs[j]], m, steps_[step].w[j].get()});
+    terms.push_back({slots_[s.inputs[j]], graph_.slot_channels[s.inputs[j]], m, steps_[step].w[j].get(), slot_half(s.inputs[j])});
   // The shortcut joins as one more term, through the identity map with W = I: exact (x * 1 and + 0 round
-  // nothing), added before the bias and activation like the CPU's epilogue, with no shader of its own.
-  if (s.residual >= 0) terms.push_back({slots_[s.residual], s.cout, nullptr, steps_[step].identity.get()});
+  // nothing, in float16 too), added before the bias and activation like the CPU's epilogue, with no shader of its own.
+  if (s.residual >= 0)
+    terms.push_back({slots_[s.residual], s.cout, nullptr, steps_[step].identity.get(), slot_half(s.residual)});
   const uint32_t n_out = levels_.at(s.level)->size();
   const ConvShape shape = conv_shape(graph_, s, n_out);
   const ops::ConvVariant v = forced_ ? *forced_ : tuning_ ? tuning_->variant(shape) : ops::ConvVariant{};
@@ -135,7 +146,8 @@ void VulkanNetwork::conv(size_t step, MapId map) {
   step_shapes_[step] = shape.key();
   step_variants_[step] = v;
   if (profile_) profile_->conv_variants[s.name] = v.name() + " (" + shape.key() + ")";
-  ops::sparse_conv(*seq_, terms, n_out, s.cout, {steps_[step].bias.get(), s.act, 0.01f}, *slots_[s.output], v);
+  const ops::ConvStorage storage{half_, slot_half(s.output), partial_};
+  ops::sparse_conv(*seq_, terms, n_out, s.cout, {steps_[step].bias.get(), s.act, 0.01f}, *slots_[s.output], v, storage);
 }
 
 void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot) {
@@ -165,7 +177,9 @@ ModelOutput VulkanNetwork::finish(bool keep_layers) {
   if (keep_layers) {
     out.layers["point features"] = ops::download_rows(*point_feats_, pc0_count_, 16);
     for (size_t i = 0; i < slots_.size(); ++i)
-      out.layers[graph_.slot_names[i]] = ops::download_rows(*slots_[i], levels_[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
+      out.layers[graph_.slot_names[i]] = slot_half(int(i))
+                                             ? ops::download_rows_half(*slots_[i], levels_[graph_.slot_levels[i]]->size(), graph_.slot_channels[i])
+                                             : ops::download_rows(*slots_[i], levels_[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
     out.layers["head hidden"] = ops::download_rows(*hidden_, pc0_count_, 32);
   }
   if (profile_) {

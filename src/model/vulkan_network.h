@@ -20,7 +20,9 @@ namespace flow4d::model {
 
 class VulkanNetwork final : public NetworkExecutor {
  public:
-  VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph);
+  // `half_storage`: conv weights and the 4D network's tensors in float16, sums in float32
+  // (ops::ConvStorage; the device needs 16-bit storage). The VFE's output and the head's input stay float32.
+  VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage = false);
   ~VulkanNetwork() override;
   // Where the next samples' GPU times, transfers and memory are added (nullptr: nowhere).
   void set_profile(Profile* profile) { profile_ = profile; }
@@ -42,6 +44,7 @@ class VulkanNetwork final : public NetworkExecutor {
   MapId pooling_map(int level, const KernelShape& stride) override;
   MapId inverse_map(int level, const KernelShape& stride) override;
   void allocate_slots(const SlotPlan& plan) override;
+  uint32_t slot_value_bytes(int slot) const override { return slot_half(slot) ? 2 : 4; }
   void point_features(int slot) override;
   void conv(size_t step, MapId map) override;
   void release_slot(int) override {}  // the slot plan already shares memory between disjoint lifetimes
@@ -57,6 +60,7 @@ class VulkanNetwork final : public NetworkExecutor {
   // A buffer kept across runs under `role`, grown when a sample needs more.
   vk::Buffer& workspace(const std::string& role, uint64_t bytes);
   MapId add_map(const ops::DeviceKernelMap& map);
+  bool slot_half(int slot) const { return half_ && slot != graph_.input_slot && slot != graph_.output_slot; }
   void record_profile();
   // Returns the sample's site sets, maps and voxelization to the buffer pool, where the next sample
   // finds them (the pool frees only what a whole sample did not reuse).
@@ -64,6 +68,8 @@ class VulkanNetwork final : public NetworkExecutor {
 
   vk::Context& ctx_;
   const Flow4DGraph& graph_;
+  bool half_ = false;
+  vk::Buffer* partial_ = nullptr;  // half storage: float32 running sums of multi-pass convs (sized per sample)
   Profile* profile_ = nullptr;
   const ConvTuning* tuning_ = nullptr;
   std::optional<ops::ConvVariant> forced_;

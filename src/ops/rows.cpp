@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "flow4d/error.h"
+#include "io/half.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
 
@@ -65,6 +66,22 @@ std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& 
 ref::RowMatrix download_rows(const vk::Buffer& b, size_t rows, size_t cols) {
   ref::RowMatrix m(rows, cols);
   b.download(m.data(), uint64_t(rows) * cols * 4);
+  return m;
+}
+
+std::unique_ptr<vk::Buffer> upload_rows_half(vk::Context& ctx, const ref::RowMatrix& m) {
+  std::vector<uint16_t> h(size_t(m.size()));
+  for (size_t i = 0; i < h.size(); ++i) h[i] = io::half_bits(m.data()[i]);
+  auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(h.size()) * 2);
+  b->upload(h.data(), uint64_t(h.size()) * 2);
+  return b;
+}
+
+ref::RowMatrix download_rows_half(const vk::Buffer& b, size_t rows, size_t cols) {
+  std::vector<uint16_t> h(rows * cols);
+  b.download(h.data(), uint64_t(h.size()) * 2);
+  ref::RowMatrix m(rows, cols);
+  for (size_t i = 0; i < h.size(); ++i) m.data()[i] = io::half_to_float(h[i]);
   return m;
 }
 

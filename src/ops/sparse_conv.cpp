@@ -59,15 +59,35 @@ struct ConvPass {
   uint32_t epilogue;
 };
 
+// Where one pass reads its running sums from and writes to, and in which storage (ConvStorage).
+struct PassTarget {
+  const ConvStorage* storage;
+  vk::Buffer* y;        // written
+  bool y_half;
+  vk::Buffer* partial;  // read when accumulating (half only; float32)
+};
+
+uint32_t bytes_of(bool half) { return half ? 2 : 4; }
+
+vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, float slope, const PassTarget& to) {
+  const ConvTerm& t = *pass.term;
+  std::vector<uint32_t> spec = {pass.wg_x, pass.wg_y, t.cin, cout, t.map ? t.map->K : 1u, t.map ? 0u : 1u,
+                                pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, pass.rows};
+  if (!to.storage->half) return ctx.kernel("sparse_conv", spec);
+  spec.push_back(t.x_half ? 1u : 0u);
+  spec.push_back(to.y_half ? 1u : 0u);
+  return ctx.kernel("sparse_conv_f16", spec);
+}
+
 void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32_t cout, vk::Buffer* bias, float slope,
-                 vk::Buffer& y) {
+                 const PassTarget& to) {
   vk::Context& ctx = seq.context();
   const auto& lim = ctx.limits();
   const ConvTerm& t = *pass.term;
   const uint32_t K = t.map ? t.map->K : 1;
-  vk::Kernel& k = ctx.kernel("sparse_conv", {pass.wg_x, pass.wg_y, t.cin, cout, K, t.map ? 0u : 1u,
-                                             pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope),
-                                             pass.order ? 1u : 0u, pass.rows});
+  const bool half = to.storage->half;
+  const uint32_t x_bytes = bytes_of(t.x_half), w_bytes = bytes_of(half), y_bytes = bytes_of(to.y_half);
+  vk::Kernel& k = pass_kernel(ctx, pass, cout, slope, to);
   const uint32_t rows_per_group = pass.wg_y * pass.rows;
   // Output runs: within the binding limit for y, the map and (identity) x, and within the workgroup
   // count in y; a multiple of 256 rows keeps every later run aligned.
@@ -75,26 +95,29 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   most_rows -= most_rows % 256;
   std::vector<vk::ElementRange> runs;
   for (const vk::ElementRange& r : t.map ? vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(K) * 4})
-                                         : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(t.cin) * 4}))
+                                         : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(t.cin) * x_bytes}))
     for (uint64_t f = 0; f < r.count; f += most_rows) runs.push_back({r.first + f, std::min(most_rows, r.count - f)});
   struct Push { uint32_t n_out, in_first, in_count, k_first, k_count, w_first, group_first; };
-  const uint64_t k_bytes = uint64_t(t.cin) * cout * 4;
+  const uint64_t k_bytes = uint64_t(t.cin) * cout * w_bytes;
   const vk::BufferRange w = pass.whole_weights ? vk::BufferRange(*t.w) : vk::rows_of(*t.w, pass.offsets, k_bytes);
   const uint32_t k_first = uint32_t(pass.offsets.first), k_count = uint32_t(pass.offsets.count);
   if (pass.order) runs = {{0, n_out}};  // uses_row_orders: one binding, one dispatch
   for (const vk::ElementRange& run : runs) {
     const uint32_t count = uint32_t(run.count);
-    const vk::BufferRange x = !t.map            ? vk::rows_of(*t.x, run, t.cin * 4)
+    const vk::BufferRange x = !t.map            ? vk::rows_of(*t.x, run, t.cin * x_bytes)
                               : pass.whole_input ? vk::BufferRange(*t.x)
-                                                 : vk::rows_of(*t.x, pass.input, t.cin * 4);
+                                                 : vk::rows_of(*t.x, pass.input, t.cin * x_bytes);
     const uint32_t w_first = pass.whole_weights ? 0 : k_first;
     const Push push = t.map ? Push{count, uint32_t(pass.input.first), uint32_t(pass.input.count), k_first, k_count, w_first,
                                    pass.group_first}
                             : Push{count, 0, count, k_first, k_count, w_first, 0};
     const vk::BufferRange table = t.map ? vk::rows_of(*t.map->table, run, K * 4) : w;  // identity: unused binding
     const vk::BufferRange order = pass.order ? vk::BufferRange(*pass.order) : w;  // natural: unused binding
-    seq.dispatch(k, {x, table, w, bias ? vk::BufferRange(*bias) : w, vk::rows_of(y, run, cout * 4), order}, push,
-                 cout / 8 / pass.wg_x, (count + rows_per_group - 1) / rows_per_group, 1, "sparse conv");
+    const vk::BufferRange b = bias ? vk::BufferRange(*bias) : w, y = vk::rows_of(*to.y, run, cout * y_bytes);
+    const uint32_t gx = cout / 8 / pass.wg_x, gy = (count + rows_per_group - 1) / rows_per_group;
+    const vk::BufferRange partial = pass.accumulate ? vk::rows_of(*to.partial, run, cout * 4) : w;  // else unused
+    if (half) seq.dispatch(k, {x, table, w, b, y, order, partial}, push, gx, gy, 1, "sparse conv");
+    else seq.dispatch(k, {x, table, w, b, y, order}, push, gx, gy, 1, "sparse conv");
   }
 }
 
@@ -108,9 +131,10 @@ struct OffsetPass {
 // The runs of offsets a term is computed in, in ascending order: per offset group when the map's rows are
 // walked in group orders, and within that, runs whose weights fit one binding (only on a device capped for
 // tests: Flow4D's largest is 1.8 MiB). Continuing the sums offset by offset keeps every bit.
-std::vector<OffsetPass> offset_passes(vk::Context& ctx, const ConvTerm& t, uint32_t cout, bool ordered, uint32_t rows_per_group) {
+std::vector<OffsetPass> offset_passes(vk::Context& ctx, const ConvTerm& t, uint32_t cout, bool ordered, uint32_t rows_per_group,
+                                      uint32_t w_bytes) {
   const uint32_t K = t.map ? t.map->K : 1;
-  const std::vector<vk::ElementRange> weight_runs = vk::row_ranges(ctx, K, {uint64_t(t.cin) * cout * 4});
+  const std::vector<vk::ElementRange> weight_runs = vk::row_ranges(ctx, K, {uint64_t(t.cin) * cout * w_bytes});
   const bool whole_weights = weight_runs.size() == 1;
   std::vector<OffsetPass> passes;
   if (!t.map || !ordered || !uses_row_orders(ctx, *t.map, cout, rows_per_group)) {
@@ -126,23 +150,42 @@ std::vector<OffsetPass> offset_passes(vk::Context& ctx, const ConvTerm& t, uint3
   return passes;
 }
 
-void check_term(const ConvTerm& t, uint32_t n_out, uint32_t cout) {
+// Half storage: a float32 y holds its own running sums; a float16 y is written by the last pass only, the
+// earlier ones sum into `partial`.
+PassTarget pass_target(const ConvStorage& st, vk::Buffer& y, bool first, bool last) {
+  if (!st.half || !st.y_half) return {&st, &y, false, &y};
+  if (first && last) return {&st, &y, true, nullptr};  // one pass: no running sums to read
+  if (!st.partial) throw Error("sparse_conv: a float16 output computed in several passes needs ConvStorage::partial");
+  return {&st, last ? &y : st.partial, last, st.partial};
+}
+
+void check_term(const ConvTerm& t, uint32_t n_out, uint32_t cout, bool half) {
   const uint32_t K = t.map ? t.map->K : 1;
   if (t.map && t.map->n_out != n_out) throw Error("sparse_conv: kernel map has " + std::to_string(t.map->n_out) +
                                                   " output rows, expected " + std::to_string(n_out));
-  if (t.w->size() < uint64_t(K) * t.cin * cout * 4) throw Error("sparse_conv: weight buffer smaller than K x Cin x Cout");
-  if (!t.map && t.x->size() < uint64_t(n_out) * t.cin * 4) throw Error("sparse_conv: identity conv input smaller than its output rows");
+  if (t.x_half && !half) throw Error("sparse_conv: a float16 input needs ConvStorage::half");
+  if (t.w->size() < uint64_t(K) * t.cin * cout * bytes_of(half)) throw Error("sparse_conv: weight buffer smaller than K x Cin x Cout");
+  if (!t.map && t.x->size() < uint64_t(n_out) * t.cin * bytes_of(t.x_half))
+    throw Error("sparse_conv: identity conv input smaller than its output rows");
+}
+
+void check_storage(vk::Context& ctx, const ConvStorage& st, uint32_t n_out, uint32_t cout, const vk::Buffer& y) {
+  if (st.half && !ctx.info().storage_buffer_16bit)
+    throw Error("sparse_conv: float16 storage needs storageBuffer16BitAccess, which " + ctx.info().name + " does not have");
+  if (st.y_half && !st.half) throw Error("sparse_conv: a float16 output needs ConvStorage::half");
+  if (y.size() < uint64_t(n_out) * cout * bytes_of(st.y_half)) throw Error("sparse_conv: output buffer too small");
+  if (st.partial && st.partial->size() < uint64_t(n_out) * cout * 4) throw Error("sparse_conv: partial-sum buffer too small");
 }
 }  // namespace
 
 void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
-                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant) {
+                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant, const ConvStorage& storage) {
   vk::Context& ctx = seq.context();
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
   if (cout == 0 || cout % 8) throw Error("sparse_conv: output channels must be a multiple of 8, got " + std::to_string(cout));
-  if (y.size() < uint64_t(n_out) * cout * 4) throw Error("sparse_conv: output buffer too small");
+  check_storage(ctx, storage, n_out, cout, y);
   if (epilogue.bias && epilogue.bias->size() < cout * 4u) throw Error("sparse_conv: bias shorter than the output channels");
-  for (const ConvTerm& t : terms) check_term(t, n_out, cout);
+  for (const ConvTerm& t : terms) check_term(t, n_out, cout, storage.half);
   if (n_out == 0) return;
 
   if (std::find(conv_variants().begin(), conv_variants().end(), variant) == conv_variants().end())
@@ -159,15 +202,15 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     // the usual case there is one window and the summation order is that of the CPU reference.
     // (An identity conv binds x with each output run instead, so it has one window.)
     const std::vector<vk::ElementRange> windows =
-        t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * 4) : std::vector<vk::ElementRange>{{0, n_out}};
-    const std::vector<OffsetPass> offsets = offset_passes(ctx, t, cout, variant.ordered, wg_y * variant.rows);
+        t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * bytes_of(t.x_half)) : std::vector<vk::ElementRange>{{0, n_out}};
+    const std::vector<OffsetPass> offsets = offset_passes(ctx, t, cout, variant.ordered, wg_y * variant.rows, bytes_of(storage.half));
     for (size_t w = 0; w < windows.size(); ++w) {
       for (size_t o = 0; o < offsets.size(); ++o) {
         const bool first = j == 0 && w == 0 && o == 0;
         const bool last = j + 1 == terms.size() && w + 1 == windows.size() && o + 1 == offsets.size();
         const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o].offsets, offsets[o].whole_weights,
                             offsets[o].order, offsets[o].group_first, wg_x, wg_y, variant.rows, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
-        record_pass(seq, pass, n_out, cout, bias, epilogue.slope, y);
+        record_pass(seq, pass, n_out, cout, bias, epilogue.slope, pass_target(storage, y, first, last));
       }
     }
   }

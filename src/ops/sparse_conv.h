@@ -21,7 +21,18 @@ struct ConvTerm {
   vk::Buffer* x = nullptr;               // n_in rows x cin floats
   uint32_t cin = 0;
   const DeviceKernelMap* map = nullptr;  // nullptr: identity (1x1x1x1), row o reads row o
-  vk::Buffer* w = nullptr;               // [K][cin][cout] floats
+  vk::Buffer* w = nullptr;               // [K][cin][cout] floats (float16 with ConvStorage::half)
+  bool x_half = false;                   // x holds float16 (ConvStorage::half only)
+};
+
+// Float16 storage with float32 arithmetic (shaders/sparse_conv_f16.comp; the device needs
+// storageBuffer16BitAccess): every term's weights are float16, each x and y float16 or float32. A conv
+// computed in several passes (offset groups, terms, input windows) keeps its partial sums in `partial`
+// (n_out x cout floats, reused conv after conv), so only the loads and the final store round.
+struct ConvStorage {
+  bool half = false;
+  bool y_half = false;
+  vk::Buffer* partial = nullptr;  // needed when y_half and the conv takes more than one pass
 };
 
 struct Epilogue {
@@ -49,7 +60,7 @@ ConvVariant conv_variant_from_name(const std::string& name);
 // y (n_out x cout) = act(bias + sum_j conv(x_j, W_j)), terms accumulated in order. cout must be a
 // multiple of 8. Output rows are processed in ranges that respect the device's binding limit.
 void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
-                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant = {});
+                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant = {}, const ConvStorage& storage = {});
 
 // Floating-point operations of a conv over real (input, output) pairs: 2 * pairs * cin * cout.
 uint64_t conv_flops(const ref::KernelMap& map, uint32_t cin, uint32_t cout);

@@ -1,0 +1,116 @@
+// The body of sparse_conv.comp and sparse_conv_f16.comp (HALF_STORAGE 1): see sparse_conv.comp.
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+layout(constant_id = 2) const uint CIN = 16;
+layout(constant_id = 3) const uint COUT = 16;       // a multiple of 8
+layout(constant_id = 4) const uint K = 1;
+layout(constant_id = 5) const uint IDENTITY = 0;    // 1: no map, output row o reads input row o
+layout(constant_id = 6) const uint ACCUMULATE = 0;  // 1: start from y
+layout(constant_id = 7) const uint EPILOGUE = 0;    // 0 raw sums, 1 +bias, 2 +bias ReLU, 3 +bias LeakyReLU
+layout(constant_id = 8) const float SLOPE = 0.01;
+layout(constant_id = 9) const uint ORDERED = 0;     // 1: invocation rows come from Order
+layout(constant_id = 10) const uint ROWS = 16;      // output rows per invocation (ops::ConvVariant)
+const uint C4 = COUT / 4u;
+
+layout(std430, binding = 1) readonly buffer Map { int table[]; };
+layout(std430, binding = 3) readonly buffer Bias { vec4 bias[]; };
+layout(std430, binding = 5) readonly buffer Order { uvec2 order[]; };  // (mask, output row), visiting order
+#if HALF_STORAGE
+// float16 storage, float32 arithmetic: W is float16; X and Y are float16 or float32 per binding (HALF_X,
+// HALF_Y), viewed through aliased declarations of one binding. Partial sums of a conv computed in several
+// passes stay float32: they come from Partial (binding 6), which the host binds to a float32 buffer.
+layout(constant_id = 11) const uint HALF_X = 1;
+layout(constant_id = 12) const uint HALF_Y = 1;
+layout(std430, binding = 0) readonly buffer X { float x[]; };
+layout(std430, binding = 0) readonly buffer X16 { float16_t x16[]; };
+layout(std430, binding = 2) readonly buffer W { f16vec4 w[]; };  // [K][CIN][COUT / 4]
+layout(std430, binding = 4) writeonly buffer Y { vec4 y[]; };    // [n_out][COUT / 4]
+layout(std430, binding = 4) writeonly buffer Y16 { f16vec4 y16[]; };
+layout(std430, binding = 6) readonly buffer Partial { vec4 partial[]; };
+float load_x(uint i) { return HALF_X == 1u ? float(x16[i]) : x[i]; }
+vec4 load_w(uint i) { return vec4(w[i]); }
+vec4 load_partial(uint i) { return partial[i]; }
+void store_y(uint i, vec4 v) {
+  if (HALF_Y == 1u) y16[i] = f16vec4(v);
+  else y[i] = v;
+}
+#else
+layout(std430, binding = 0) readonly buffer X { float x[]; };
+layout(std430, binding = 2) readonly buffer W { vec4 w[]; };  // [K][CIN][COUT / 4]
+layout(std430, binding = 4) buffer Y { vec4 y[]; };          // [n_out][COUT / 4]
+float load_x(uint i) { return x[i]; }
+vec4 load_w(uint i) { return w[i]; }
+vec4 load_partial(uint i) { return y[i]; }
+void store_y(uint i, vec4 v) { y[i] = v; }
+#endif
+layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; uint k_first; uint k_count; uint w_first;
+                                     uint group_first; } p;
+
+vec4 finish(vec4 v, uint c4) {
+  if (EPILOGUE >= 1u) v += bias[c4];
+  if (EPILOGUE == 2u) v = max(v, vec4(0.0));
+  if (EPILOGUE == 3u) v = mix(v, v * SLOPE, lessThan(v, vec4(0.0)));
+  return v;
+}
+
+void main() {
+  uint col8 = gl_GlobalInvocationID.x;
+  uint row0 = gl_GlobalInvocationID.y * ROWS;
+  if (col8 * 8u >= COUT || row0 >= p.n_out) return;
+  uint c4 = col8 * 2u;
+
+  const uint NONE = 0xFFFFFFFFu;
+  uint rows[ROWS];   // output row of each accumulator, NONE past the end
+  uint masks[ROWS];  // ORDERED: the offsets of the group (bit k - group_first) each row reads
+  uint tile_mask = 0u;
+  for (uint r = 0; r < ROWS; ++r) {
+    uint i = row0 + r;
+    uvec2 entry = ORDERED == 1u && i < p.n_out ? order[i] : uvec2(0u, i);
+    rows[r] = i >= p.n_out ? NONE : entry.y;
+    masks[r] = entry.x;
+    tile_mask |= entry.x;
+  }
+
+  vec4 acc0[ROWS], acc1[ROWS];
+  for (uint r = 0; r < ROWS; ++r) {
+    uint o = rows[r];
+    bool live = ACCUMULATE == 1u && o != NONE;
+    acc0[r] = live ? load_partial(o * C4 + c4) : vec4(0.0);
+    acc1[r] = live ? load_partial(o * C4 + c4 + 1u) : vec4(0.0);
+  }
+
+  for (uint kk = 0; kk < p.k_count; ++kk) {
+    uint k = p.k_first + kk;
+    uint bit = 1u << (k - p.group_first);
+    if (ORDERED == 1u && (tile_mask & bit) == 0u) continue;  // no table reads for an offset nobody reads
+    uint base[ROWS];
+    bool valid[ROWS];
+    bool any = false;
+    for (uint r = 0; r < ROWS; ++r) {
+      uint o = rows[r];
+      bool absent = o == NONE || (ORDERED == 1u && (masks[r] & bit) == 0u);
+      int src = absent ? -1 : (IDENTITY == 1u ? int(o) : table[o * K + k]);
+      uint row = uint(src) - p.in_first;  // wraps for src < in_first
+      valid[r] = src >= 0 && row < p.in_count;
+      base[r] = valid[r] ? row * CIN : 0u;
+      any = any || valid[r];
+    }
+    if (!any) continue;
+    uint wrow = (k - p.w_first) * CIN * C4 + c4;  // W's first bound offset is w_first
+    for (uint ci = 0; ci < CIN; ++ci) {
+      vec4 w0 = load_w(wrow + ci * C4);
+      vec4 w1 = load_w(wrow + ci * C4 + 1u);
+      for (uint r = 0; r < ROWS; ++r) {
+        float xv = valid[r] ? load_x(base[r] + ci) : 0.0;
+        acc0[r] += xv * w0;
+        acc1[r] += xv * w1;
+      }
+    }
+  }
+
+  for (uint r = 0; r < ROWS; ++r) {
+    uint o = rows[r];
+    if (o == NONE) break;
+    store_y(o * C4 + c4, finish(acc0[r], c4));
+    store_y(o * C4 + c4 + 1u, finish(acc1[r], c4 + 1u));
+  }
+}
