@@ -31,6 +31,7 @@ namespace {
 
 constexpr double kFloatTolerance = 1e-5;  // max |gpu - cpu| / max(1, max |cpu|)
 constexpr double kFlowTolerance = 1e-4;   // metres
+constexpr double kHalfFlowTolerance = 1e-3;  // metres, float16 storage (docs/api.md, Precision)
 
 double gpu_ms(const vk::Sequence& seq) {
   uint64_t ns = 0;
@@ -127,8 +128,8 @@ CheckResult check_conv(vk::Context& ctx, const std::string& op, const ref::Kerne
 
 // A whole network on the device (in the given tuning's variants) against the CPU executor, by final flow.
 CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const model::ModelInput& in, const std::vector<float>& pc0,
-                          const model::ConvTuning& tuning, const std::string& name) {
-  model::VulkanNetwork gpu(ctx, g);
+                          const model::ConvTuning& tuning, const std::string& name, bool half = false) {
+  model::VulkanNetwork gpu(ctx, g, half);
   model::Profile profile;
   gpu.set_profile(&profile);
   gpu.set_tuning(&tuning);
@@ -136,7 +137,7 @@ CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const m
   const double diff = model::max_abs_diff(model::compose_flow(pc0, in, a).flow, model::compose_flow(pc0, in, b).flow);
   double ms = 0;
   for (const auto& d : profile.dispatches) ms += d.ns() * 1e-6;
-  return {name, count(a.sites, "sites"), sci("max |flow diff| m", diff), diff <= kFlowTolerance, ms};
+  return {name, count(a.sites, "sites"), sci("max |flow diff| m", diff), diff <= (half ? kHalfFlowTolerance : kFlowTolerance), ms};
 }
 
 }  // namespace
@@ -287,6 +288,11 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   const model::ModelInput in2 = model::prepare_input(std::span(window).last(2), conv4d);
   results.push_back(check_network(ctx, model::untrained_graph(conv4d, o.seed), in2, pc0, tuning,
                                   "Flow4D, Conv4D blocks, 2 frames"));
+  if (ctx.info().storage_buffer_16bit)
+    results.push_back(check_network(ctx, model::untrained_graph(cfg, o.seed), in, pc0, tuning,
+                                    "Flow4D, 5 frames, float16 storage", true));
+  else
+    results.push_back({"Flow4D, 5 frames, float16 storage", "", "not run: the device has no 16-bit storage", true, 0});
   return results;
 }
 

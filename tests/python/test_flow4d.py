@@ -40,9 +40,10 @@ def predict(engine, frames):
                           ground=[f["ground"] for f in frames], timestamps=[f["timestamp"] for f in frames])
 
 
-def cli_flow(cli, scene, out, backend):
+def cli_flow(cli, scene, out, backend, precision="fp32"):
     subprocess.run([cli, "infer", "--untrained", "--num-frames", str(FRAMES), "--seed", "1", "--backend", backend,
-                    "--input", scene, "--output", out, "--frames", "0:2"], check=True, capture_output=True)
+                    "--precision", precision, "--input", scene, "--output", out, "--frames", "0:2"],
+                   check=True, capture_output=True)
     return out
 
 
@@ -67,6 +68,23 @@ def test_predict_equals_cli_bitwise(backend, cli, scene, tmp_path, request):
         assert got["flow"].dtype == np.float32 and got["flow"].shape == (len(log[target]["points"]), 3)
         assert np.array_equal(got["flow"], flow), f"target {target}: Python and CLI flow differ"
         assert np.array_equal(got["is_dynamic"], dynamic)
+
+
+def test_float16_storage_equals_cli_bitwise(cli, scene, tmp_path, vulkan_available):
+    out = cli_flow(cli, scene, str(tmp_path / "cli16.h5"), "vulkan", "fp16")
+    log = flow4d.OpenSceneFlowLog(scene)
+    model = flow4d.Model.untrained(frames=FRAMES, seed=1)
+    half = flow4d.Engine(model, precision="fp16")
+    full = flow4d.Engine(model, precision="fp32")
+    got = predict(half, window(log, 1))
+    flow, _ = flow4d.read_flow(out, log.timestamps[1])
+    assert np.array_equal(got["flow"], flow), "Python and CLI float16 flow differ"
+    reference = predict(full, window(log, 1))["flow"]
+    assert 0 < np.abs(got["flow"] - reference).max() < 1e-3, "float16 storage rounds, by under a millimetre here"
+    with pytest.raises(flow4d.Error, match="unknown precision 'fp64'"):
+        flow4d.Engine(model, precision="fp64")
+    with pytest.raises(flow4d.Error, match="is a Vulkan path"):
+        flow4d.Engine(model, backend="cpu", precision="fp16")
 
 
 def test_predict_log_equals_cli(cli, scene, tmp_path):
