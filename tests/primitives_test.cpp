@@ -117,6 +117,24 @@ TEST_F(PrimitivesTest, SortByTheLowKeyBitsOnly) {
   EXPECT_THROW(ops::sort_pairs(seq, b, 16, 0, 33), Error);
 }
 
+// A grid's keys sort in grid_key_bits(volume) bits with "no key" items among them, as voxelization and
+// pooling sort them: the same order as the full 32-bit sort, also where the volume is a power of two.
+TEST_F(PrimitivesTest, GridKeysSortInTheirOwnBits) {
+  EXPECT_EQ(ops::grid_key_bits(1), 1u);
+  EXPECT_EQ(ops::grid_key_bits(15), 4u);
+  EXPECT_EQ(ops::grid_key_bits(16), 5u) << "key 15 must stay below the 'no key' pattern's low bits";
+  EXPECT_EQ(ops::grid_key_bits(512ull * 512 * 32 * 5), 26u);
+  EXPECT_THROW(ops::grid_key_bits(0xFFFFFFFFull), Error);
+  std::mt19937 rng(6);
+  for (uint64_t volume : {16ull, 1000ull, 1ull << 20, 41943040ull}) {
+    std::vector<std::pair<uint32_t, uint32_t>> v(30000);
+    for (uint32_t i = 0; i < v.size(); ++i) v[i] = {rng() % 7 == 0 ? 0xFFFFFFFFu : uint32_t(rng() % volume), i};
+    auto expect = v;
+    ref::sort_pairs(expect);
+    EXPECT_EQ(gpu_sort(ctx(), v, 0, ops::grid_key_bits(volume)), expect) << "volume " << volume;
+  }
+}
+
 TEST_F(PrimitivesTest, SortRefusesASmallBuffer) {
   vk::Buffer b(ctx(), 8 * 3000);
   vk::Sequence seq(ctx());

@@ -55,7 +55,7 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
                {stride.k[0], stride.k[1], stride.k[2], stride.k[3]}, n};
   const std::string name = "kernel map down " + stride.str();
   seq.dispatch_items(ctx.kernel("kmap_down_keys"), {keys, pairs, *d.offset}, p, n, name);
-  sort_pairs(seq, pairs, n);
+  sort_pairs(seq, pairs, n, 0, grid_key_bits(d.out_grid.volume()));
   unique_runs(seq, pairs, capacity, n, {d.out_keys.get(), &starts, d.parent.get(), count});
   seq.run();  // the output site count sizes the map
   count.download(&d.n_out, 4);

@@ -21,6 +21,11 @@ uint32_t sort_capacity(uint32_t n) {
   return std::max(1024u, std::bit_ceil(std::max(n, 1u)));
 }
 
+uint32_t grid_key_bits(uint64_t volume) {
+  if (volume >= 0xFFFFFFFFull) throw Error("sort: a grid of " + std::to_string(volume) + " cells has more keys than 32 bits hold");
+  return std::max(1u, uint32_t(std::bit_width(volume)));
+}
+
 void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations, uint32_t key_bits) {
   if (pairs.size() < uint64_t(n) * 8) throw Error("sort: pair buffer smaller than n pairs");
   if (key_bits == 0 || key_bits > 32) throw Error("sort: key_bits must be 1 .. 32");

@@ -20,4 +20,9 @@ uint32_t sort_capacity(uint32_t n);
 // only (one pass per 4). Records into `seq` (scratch: one more n-pair buffer and the counts).
 void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_invocations = 0, uint32_t key_bits = 32);
 
+// The key_bits for keys of a grid of `volume` cells (< 2^32 - 1): enough that every key is below
+// 2^key_bits - 1, so 0xFFFFFFFF ("no key", e.g. a point out of range) still sorts after every key and the
+// result is the full sort's, in fewer passes.
+uint32_t grid_key_bits(uint64_t volume);
+
 }  // namespace flow4d::ops

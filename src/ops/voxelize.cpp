@@ -67,7 +67,7 @@ DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints>
     seq.dispatch_items(keys, {*v.warped, *v.pairs}, kp, count, "voxelize");
     base += count;
   }
-  sort_pairs(seq, *v.pairs, n);
+  sort_pairs(seq, *v.pairs, n, 0, grid_key_bits(v.grid.volume()));
   unique_runs(seq, *v.pairs, v.capacity, n, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
   segment_mean(seq, v, *v.warped, 3, *v.site_mean);
   seq.run();
