@@ -184,6 +184,24 @@ TEST_F(SparseGpuTest, SubmanifoldMapsMatchTheReference) {
   }
 }
 
+// Maps whose table fits one binding are built from half the queries, each answer written twice
+// (kmap_submanifold_mirror.comp); larger ones query every offset in ranges of rows. Both give the
+// reference's table: here a device capped so that the tables exceed its binding limit.
+TEST_F(SparseGpuTest, SubmanifoldMapsInRangesEqualTheMirroredOnes) {
+  const Grid g{128, 128, 16, 5};
+  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 20000, 7), g);
+  vk::Context capped({.validation = true, .max_storage_buffer_range = 512 * 1024});
+  sparse::SiteSet sites(g, uint32_t(cpu_sites.size()), test::upload_vector(capped, cpu_sites.keys));
+  for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{3, 3, 3, 3}}}) {
+    ASSERT_GT(cpu_sites.size() * k.volume() * 4, 512u * 1024) << "the table must exceed the capped binding";
+    vk::Sequence seq(capped);
+    const auto& gm = sites.submanifold(seq, k);
+    seq.run();
+    expect_map_eq(gm, ref::submanifold_map(cpu_sites, k), "ranged, kernel " + k.str());
+  }
+  EXPECT_EQ(capped.validation_errors(), 0u);
+}
+
 TEST_F(SparseGpuTest, DownsampleAndInverseMatchTheReference) {
   const Grid g{128, 128, 16, 5};
   const std::vector<std::vector<Coord>> site_lists = {{}, {{127, 127, 15, 4}}, test::random_coords(g, 20000, 8),

@@ -24,12 +24,22 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, n, uint32_t(kernel.volume()));
   struct Push { uint32_t grid[4]; int32_t kernel[4]; uint32_t n, K, mask; };
+  const Push whole{{grid.x, grid.y, grid.z, grid.t}, {kernel.k[0], kernel.k[1], kernel.k[2], kernel.k[3]}, n, m.K, hash.mask()};
+  const std::string name = "kernel map " + kernel.str();
+  if (m.K > 1 && uint64_t(n) * m.K * 4 <= ctx.limits().max_storage_buffer_range) {
+    // Half the queries, each answer written twice (kmap_submanifold_mirror.comp); the mirrored writes go
+    // anywhere in the table, so it is bound whole.
+    seq.fill(*m.table, 0xFFFFFFFFu);
+    seq.dispatch_items(ctx.kernel("kmap_submanifold_mirror"), {keys, *hash.keys, *hash.rows, *m.table}, whole,
+                       uint64_t(n) * ((m.K - 1) / 2 + 1), name);
+    return m;
+  }
   vk::Kernel& k = ctx.kernel("kmap_submanifold");
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {4u, m.K * 4u})) {  // the hash table is bound whole
-    const Push p{{grid.x, grid.y, grid.z, grid.t}, {kernel.k[0], kernel.k[1], kernel.k[2], kernel.k[3]},
-                 uint32_t(r.count), m.K, hash.mask()};
+    Push p = whole;
+    p.n = uint32_t(r.count);
     seq.dispatch_items(k, {vk::rows_of(keys, r, 4), *hash.keys, *hash.rows, vk::rows_of(*m.table, r, m.K * 4u)}, p,
-                       r.count * m.K, "kernel map " + kernel.str());
+                       r.count * m.K, name);
   }
   return m;
 }
