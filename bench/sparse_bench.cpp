@@ -10,6 +10,7 @@
 #include "bench/scene.h"
 #include "host_ref/conv_tiles.h"
 #include "host_ref/kernel_map.h"
+#include "host_ref/kernel_map_fast.h"
 #include "host_ref/sparse_conv.h"
 #include "ops/conv_order.h"
 #include "ops/hash_table.h"
@@ -142,7 +143,7 @@ void BM_KernelMapCpu(benchmark::State& state) {
   const ref::SiteSet& s = levels()[state.range(1)];
   const ref::Downsample d = ref::downsample(s, kKernels[kind]);
   for (auto _ : state) {
-    if (kind <= 2) benchmark::DoNotOptimize(ref::submanifold_map(s, kKernels[kind]));
+    if (kind <= 2) benchmark::DoNotOptimize(ref::submanifold_map_fast(s, kKernels[kind]));  // the CPU executor's builder
     else if (kind <= 4) benchmark::DoNotOptimize(ref::downsample(s, kKernels[kind]));
     else benchmark::DoNotOptimize(ref::inverse_map(d));
   }

@@ -8,6 +8,7 @@ add_library(flow4d_host_ref OBJECT
   sparse.cpp
   voxelize.cpp
   kernel_map.cpp
+  kernel_map_fast.cpp
   conv_tiles.cpp
   sparse_conv.cpp
   point_features.cpp

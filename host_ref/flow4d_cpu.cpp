@@ -5,6 +5,7 @@
 
 #include "flow4d/error.h"
 #include "host_ref/conv_tiles.h"
+#include "host_ref/kernel_map_fast.h"
 #include "host_ref/point_features.h"
 
 namespace flow4d::ref {
@@ -47,7 +48,7 @@ void CpuNetwork::add_level(int level, const KernelShape& stride) {
 CpuNetwork::MapId CpuNetwork::submanifold_map(int level, const KernelShape& kernel) {
   const auto key = std::make_pair(level, kernel.k);
   if (auto it = submanifold_ids_.find(key); it != submanifold_ids_.end()) return it->second;
-  owned_.push_back(ref::submanifold_map(levels_.at(level), kernel));
+  owned_.push_back(ref::submanifold_map_fast(levels_.at(level), kernel));
   maps_.push_back(&owned_.back());
   return submanifold_ids_[key] = MapId(maps_.size() - 1);
 }

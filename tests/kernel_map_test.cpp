@@ -8,6 +8,7 @@
 
 #include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
+#include "host_ref/kernel_map_fast.h"
 #include "ops/hash_table.h"
 #include "sparse/site_set.h"
 #include "tests/gpu_test.h"
@@ -51,6 +52,24 @@ TEST(KernelMapRefTest, SubmanifoldMatchesBruteForce) {
   const auto m = ref::submanifold_map(sites, {{3, 3, 3, 1}});
   for (uint32_t o = 0; o < sites.size(); ++o) EXPECT_EQ(m.at(o, 13), int32_t(o));
   EXPECT_THROW(ref::submanifold_map(sites, {{2, 3, 3, 1}}), Error);
+}
+
+// The CPU executor's builder (hash, half the queries, threads) gives the definition's table exactly.
+TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
+  const Grid g{128, 128, 16, 5};
+  std::vector<std::vector<Coord>> lists = {{}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6), test::surface_coords(g, 30000, 7)};
+  lists.push_back({{0, 0, 0, 0}, {127, 127, 15, 4}, {127, 0, 15, 0}, {126, 127, 15, 4}, {127, 127, 14, 3}});
+  for (size_t l = 0; l < lists.size(); ++l) {
+    const auto sites = ref::site_set_from_coords(lists[l], g);
+    for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
+                                KernelShape{{3, 3, 3, 3}}, KernelShape{{3, 1, 3, 1}}}) {
+      const auto fast = ref::submanifold_map_fast(sites, k), def = ref::submanifold_map(sites, k);
+      EXPECT_EQ(fast.n_out, def.n_out);
+      EXPECT_EQ(fast.K, def.K);
+      EXPECT_EQ(fast.table, def.table) << "list " << l << " kernel " << k.str();
+    }
+  }
+  EXPECT_THROW(ref::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
 }
 
 TEST(KernelMapRefTest, DownsampleAndInverseMatchBruteForce) {
