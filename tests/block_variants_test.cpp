@@ -12,7 +12,6 @@
 #include "host_ref/flow4d_cpu.h"
 #include "model/vulkan_network.h"
 #include "model/weights.h"
-#include "synth/lidar_scene.h"
 #include "tests/gpu_test.h"
 #include "tests/tiny_model.h"
 
@@ -92,16 +91,12 @@ TEST(BlockVariantsTest, AnUnknownTypeIsRefusedNamingTheKnownOnes) {
 // The paper's order of cost (GFLOPs of the 4D network: STDB-B < STDB-D < STDB-P < full 4D convs), counted
 // over the real pairs of a generated 5-frame window.
 TEST(BlockVariantsTest, CostOrdersAsInThePaper) {
-  synth::SceneOptions o = synth::SceneOptions::tiny();
-  o.frames = 6;
-  const auto frames = synth::make_scene(o);
-  std::vector<model::LogFrame> window;
-  for (size_t i : model::window_indices(4, 5, frames.size())) window.push_back({frames[i].lidar, frames[i].ground_mask, frames[i].pose});
+  const test::TinyWindow w = test::tiny_five_frame_window(4);
   std::map<std::string, double> gflop;
   for (const std::string& block : model::block_types()) {
     const model::ModelConfig cfg = config_of(block, 5);
     const model::Flow4DGraph g = model::untrained_graph(cfg, 2);
-    gflop[block] = double(ref::network_work(g, model::prepare_input(window, cfg)).real_flops) * 1e-9;
+    gflop[block] = double(ref::network_work(g, model::prepare_input(w.window, cfg)).real_flops) * 1e-9;
   }
   std::printf("[ GFLOP ] STDB-B %.3f, STDB-D %.3f, STDB-P %.3f, Conv4D %.3f\n", gflop["STDB-B"], gflop["STDB-D"], gflop["STDB-P"],
               gflop["Conv4D"]);

@@ -22,8 +22,8 @@
 #include "ops/sparse_conv.h"
 #include "sparse/site_set.h"
 #include "tests/gpu_test.h"
-#include "synth/lidar_scene.h"
 #include "tests/sparse_util.h"
+#include "tests/tiny_model.h"
 
 namespace flow4d {
 namespace {
@@ -169,14 +169,10 @@ TEST_F(SparseConvHalfTest, BadStorageIsRefused) {
 }
 
 TEST_F(SparseConvHalfTest, FiveFrameNetworkStaysNearTheFloat32Cpu) {
-  synth::SceneOptions o = synth::SceneOptions::tiny();
-  o.frames = 6;
-  const auto frames = synth::make_scene(o);
-  std::vector<model::LogFrame> window;
-  for (size_t i : model::window_indices(1, 5, frames.size())) window.push_back({frames[i].lidar, frames[i].ground_mask, frames[i].pose});
+  const test::TinyWindow w = test::tiny_five_frame_window(1);
   model::ModelConfig cfg;
   const model::Flow4DGraph g = model::untrained_graph(cfg, 9);
-  const model::ModelInput in = model::prepare_input(window, cfg);
+  const model::ModelInput in = model::prepare_input(w.window, cfg);
   model::VulkanNetwork gpu(ctx(), g, true);
   const model::ModelOutput half = gpu.run(in, true), cpu = ref::run_flow4d_cpu(g, in, true);
   double worst = 0;

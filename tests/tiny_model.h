@@ -26,4 +26,20 @@ inline TinyModel tiny_two_frame_model() {
   return t;
 }
 
+// A tiny generated 6-frame log and the 5-frame model's window for one target frame (history clamped at
+// the log's start); `frames` owns the points the window's spans view.
+struct TinyWindow {
+  std::vector<io::FrameData> frames;
+  std::vector<model::LogFrame> window;
+};
+
+inline TinyWindow tiny_five_frame_window(size_t target) {
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.frames = 6;
+  TinyWindow w{synth::make_scene(o), {}};
+  for (size_t i : model::window_indices(target, 5, w.frames.size()))
+    w.window.push_back({w.frames[i].lidar, w.frames[i].ground_mask, w.frames[i].pose});
+  return w;
+}
+
 }  // namespace flow4d::test
