@@ -86,16 +86,13 @@ TEST(PipelineCacheTest, OffWritesNothingAndTheDefaultPathIsFlow4dsOwn) {
   }
   EXPECT_EQ(std::filesystem::path(default_path).parent_path(), dir.path() / "flow4d");
   write_file(default_path, "damaged");
-  std::string written;
-  bool accepted = false;
-  build_one_pipeline("", &written, &accepted);
-  written = read_file(default_path);
+  build_one_pipeline("");
+  const std::string written = read_file(default_path);
   {
     vk::Context ctx({.validation = true});
-    accepted = ctx.pipeline_cache().accepts(written);
+    EXPECT_TRUE(ctx.pipeline_cache().accepts(written)) << "flow4d's own file was replaced by a cache";
     EXPECT_EQ(ctx.pipeline_cache().loaded_bytes(), written.size());
   }
-  EXPECT_TRUE(accepted) << "flow4d's own file was replaced by a cache";
   if (old_xdg) ::setenv("XDG_CACHE_HOME", saved_xdg.c_str(), 1);
   else ::unsetenv("XDG_CACHE_HOME");
   if (old_env) ::setenv("FLOW4D_PIPELINE_CACHE", saved_env.c_str(), 1);

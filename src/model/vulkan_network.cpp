@@ -27,8 +27,8 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
     : ctx_(ctx), graph_(graph), half_(half_storage) {
   if (half_ && !ctx.info().storage_buffer_16bit)
-    throw Error("--precision fp16 needs 16-bit storage (storageBuffer16BitAccess), which " + ctx.info().name +
-                " does not have; use --precision fp32");
+    throw Error("precision fp16 (float16 storage) needs storageBuffer16BitAccess, which " + ctx.info().name +
+                " does not have; use fp32");
   auto conv_weights = [&](const RowMatrix& m) { return half_ ? ops::upload_rows_half(ctx, m) : upload(ctx, m); };
   for (const auto& s : graph.steps) {
     StepWeights w;
