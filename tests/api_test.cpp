@@ -90,6 +90,8 @@ TEST(ApiTest, PoseFlowAndEmptyRange) {
   for (uint8_t d : p.is_dynamic) dynamic += d;
   EXPECT_EQ(dynamic, 0u);
   EXPECT_EQ(p.sites, 0u);
+  // Nothing was timed without EngineOptions::profile: a trace would be empty, so it is refused.
+  EXPECT_THROW(pose.write_trace(::testing::TempDir() + "flow4d_untimed_trace.json"), Error);
 
   std::vector<Frame> far = frames;
   for (auto& f : far)

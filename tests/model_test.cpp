@@ -394,6 +394,13 @@ TEST_F(InferCommandTest, WritesFlowForEveryFrameWithASuccessor) {
   EXPECT_NE(json.find("\"traceEvents\""), std::string::npos);
   EXPECT_NE(json.find("\"ph\": \"X\""), std::string::npos);
 
+  // --trace alone times the run too: a trace of no events would read as a run that did nothing.
+  const std::string alone = (dir_ / "alone.json").string();
+  ASSERT_EQ(flow4d("infer --untrained --num-frames 2 --frames 0:1 --input " + log_ + " --output " + (dir_ / "alone.h5").string() +
+                   " --trace " + alone).status, 0);
+  std::ifstream ta(alone);
+  EXPECT_NE(std::string((std::istreambuf_iterator<char>(ta)), {}).find("\"ph\": \"X\""), std::string::npos);
+
   // A 5-frame model over the whole log (windows share frames, read once) gives each frame exactly what a
   // run on that frame alone gives.
   const std::string all = (dir_ / "all.h5").string();

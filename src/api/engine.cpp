@@ -241,7 +241,11 @@ std::string Engine::device_name() const {
 }
 
 std::string Engine::profile_table() const { return impl_->profile.table(); }
-void Engine::write_trace(const std::string& path) const { impl_->profile.write_trace(path); }
+void Engine::write_trace(const std::string& path) const {
+  // Without profiling no dispatch was timed: an empty trace would look like a run that did nothing.
+  if (!impl_->options.profile) throw Error("write_trace: the engine was made without EngineOptions::profile, so nothing was timed");
+  impl_->profile.write_trace(path);
+}
 void Engine::add_io_time(const std::string& what, double ms) {
   if (impl_->options.profile) impl_->profile.add_host(model::kStageTransfer, what, ms);
 }

@@ -80,7 +80,7 @@ Model model_for(const InferOptions& o) {
 EngineOptions engine_options(const InferOptions& o, const GlobalOptions& global) {
   const bool baseline = o.baseline == "pose";
   EngineOptions eo{.backend = baseline ? Backend::PoseFlow : o.backend, .device = global.device, .check = o.check && !baseline,
-                   .check_tolerance = o.check_tolerance, .profile = o.profile, .max_points = o.max_points,
+                   .check_tolerance = o.check_tolerance, .profile = o.profile || !o.trace.empty(), .max_points = o.max_points,
                    .ground = ground_mode(o), .precision = o.precision};
   if (o.ground_z) eo.ground_params.ground_z = float(*o.ground_z);
   return eo;
