@@ -178,6 +178,10 @@ uint64_t case_flops(const ConvCase& c, uint32_t cin, uint32_t cout) {
   return c.identity ? 2ull * c.n_out * cin * cout : ops::conv_flops(c.map, cin, cout);
 }
 
+// The device's default variant (FLOW4D_CONV_VARIANT=NAME picks another, so one variant can be read
+// against another on the same shapes).
+ops::ConvVariant bench_variant() { return ops::default_conv_variant(context()); }
+
 void BM_ConvVulkan(benchmark::State& state) {
   const int level = int(state.range(0)), kind = int(state.range(3));
   const uint32_t cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
@@ -200,11 +204,12 @@ void BM_ConvVulkan(benchmark::State& state) {
   vk::Sequence seq(context());
   const bool sorted = state.range(4) && !c.identity;
   if (sorted) ops::order_rows(seq, map);  // built with the map, not part of the conv's time
-  ops::sparse_conv(seq, {&term, 1}, c.n_out, cout, {}, y);  // warm-up: pipeline compilation
+  const ops::ConvVariant variant = bench_variant();
+  ops::sparse_conv(seq, {&term, 1}, c.n_out, cout, {}, y, variant);  // warm-up: pipeline compilation
   seq.run();
   seq.clear_timings();
   for (auto _ : state) {
-    ops::sparse_conv(seq, {&term, 1}, c.n_out, cout, {}, y);
+    ops::sparse_conv(seq, {&term, 1}, c.n_out, cout, {}, y, variant);
     seq.run();
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
     seq.clear_timings();
@@ -270,11 +275,12 @@ void BM_DenseGemmVulkan(benchmark::State& state) {
   wb.upload(w.data(), w.size() * 4ull);
   const ops::ConvTerm term{&xb, cin, nullptr, &wb};
   vk::Sequence seq(context());
-  ops::sparse_conv(seq, {&term, 1}, n, cout, {}, y);
+  const ops::ConvVariant variant = bench_variant();
+  ops::sparse_conv(seq, {&term, 1}, n, cout, {}, y, variant);
   seq.run();
   seq.clear_timings();
   for (auto _ : state) {
-    ops::sparse_conv(seq, {&term, 1}, n, cout, {}, y);
+    ops::sparse_conv(seq, {&term, 1}, n, cout, {}, y, variant);
     seq.run();
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
     seq.clear_timings();

@@ -1,10 +1,12 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 // Sparse convolution, gather -> GEMM -> write, output-stationary (docs/principles.md principle 5): each invocation
-// owns ROWS output rows x 8 output channels in registers (ROWS and the workgroup's shape are the tuner's
-// to choose: ops::ConvVariant), gathers its rows' inputs through the dense
-// kernel map for each offset k in order, and multiplies by W[k]. Invocations along x share the same
-// input rows (cache reuse); no shared memory, no barriers, no atomics: the result is deterministic.
+// owns ROWS output rows x 4 COL4 output channels in registers (ROWS, COL4, the layout and the workgroup's
+// shape are the tuner's to choose: ops::ConvVariant), gathers its rows' inputs through the dense
+// kernel map for each offset k in order, and multiplies by W[k]. In the classic layout invocations along x
+// share the same input rows (cache reuse); in the row-lanes one a workgroup shares the same W addresses.
+// No shared memory, no barriers, no atomics: the result is deterministic.
 // ACCUMULATE continues sums already in y, which is how y = sum_j conv(x_j, W_j) is computed over a
 // concatenation without building it. The epilogue (bias, ReLU / LeakyReLU) runs on the last term only.
 // X holds input rows in_first .. in_first + in_count - 1: when the input is larger than one binding may

@@ -4,10 +4,12 @@
 // of the flow; the profile names the variant each conv ran; `flow4d tune` replaces no file of the user's.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <span>
 
 #include "flow4d/error.h"
 #include "host_ref/flow4d_cpu.h"
@@ -39,19 +41,28 @@ class ConvVariantTest : public test::GpuTest {
     seq.run();
     return test::download_rows(y, n_out, cout);
   }
-  // Every variant against the default (bitwise) and the default against the CPU.
+  // Each variant against the default (bitwise) and the default against the CPU.
   void expect_variants_agree(const std::vector<ops::ConvTerm>& terms, const std::vector<ref::ConvTerm>& cpu, uint32_t n_out,
-                             uint32_t cout, const std::string& what) {
+                             uint32_t cout, const std::string& what, std::span<const ops::ConvVariant> variants) {
     const std::vector<float> bias(cout, 0.25f);
     auto b = std::make_unique<vk::Buffer>(ctx(), cout * 4);
     b->upload(bias.data(), cout * 4);
     const RowMatrix standard = run(terms, n_out, cout, b.get(), {});
     const RowMatrix want = ref::sparse_conv(cpu, {bias.data(), ref::Activation::LeakyReLU, 0.1f});
     EXPECT_LE(test::relative_error(standard, want), kTolerance) << what;
-    for (const ops::ConvVariant& v : ops::conv_variants())
+    for (const ops::ConvVariant& v : variants)
       EXPECT_TRUE(test::bitwise_equal(run(terms, n_out, cout, b.get(), v), standard)) << what << ", " << v.name();
   }
 };
+
+// One of each layout, channel width and row order: every pipeline compiles for minutes' worth of a test on
+// lavapipe, so the other shapes check these and the first shape checks all variants.
+std::vector<ops::ConvVariant> representative_variants() {
+  std::vector<ops::ConvVariant> v;
+  for (const char* name : {"r16w32o", "r8w128n", "r32w64o", "r8c16w64o", "r8c32w64o", "r16c32w32o", "r32c16w128o"})
+    v.push_back(ops::conv_variant_from_name(name));
+  return v;
+}
 
 TEST_F(ConvVariantTest, EveryVariantGivesTheDefaultsBitsFromEmptyToLarge) {
   for (size_t n : {size_t(0), size_t(3000)}) {
@@ -71,17 +82,58 @@ TEST_F(ConvVariantTest, EveryVariantGivesTheDefaultsBitsFromEmptyToLarge) {
     auto bx16 = test::upload_rows(ctx(), x16), bx64 = test::upload_rows(ctx(), x64);
     auto bw27 = test::upload_rows(ctx(), w27.w), bw3 = test::upload_rows(ctx(), w3.w);
     auto bwa = test::upload_rows(ctx(), wa.w), bwb = test::upload_rows(ctx(), wb.w);
-    expect_variants_agree({{bx16.get(), 16, &spatial, bw27.get()}}, {{&x16, &cs, &w27}}, rows, 16, "(3,3,3,1) 16 -> 16" + at);
-    expect_variants_agree({{bx64.get(), 64, &temporal, bw3.get()}}, {{&x64, &ct, &w3}}, rows, 64, "(1,1,1,3) 64 -> 64" + at);
+    const std::vector<ops::ConvVariant> some = representative_variants();
+    expect_variants_agree({{bx16.get(), 16, &spatial, bw27.get()}}, {{&x16, &cs, &w27}}, rows, 16, "(3,3,3,1) 16 -> 16" + at,
+                          ops::conv_variants());
+    expect_variants_agree({{bx64.get(), 64, &temporal, bw3.get()}}, {{&x64, &ct, &w3}}, rows, 64, "(1,1,1,3) 64 -> 64" + at, some);
     expect_variants_agree({{bx16.get(), 16, nullptr, bwa.get()}, {bx64.get(), 64, nullptr, bwb.get()}},
-                          {{&x16, nullptr, &wa}, {&x64, nullptr, &wb}}, rows, 32, "1x1 of [16, 64] -> 32" + at);
+                          {{&x16, nullptr, &wa}, {&x64, nullptr, &wb}}, rows, 32, "1x1 of [16, 64] -> 32" + at, some);
+    // 6 input channels (not a multiple of 4: loaded one at a time) to 24 outputs (not a multiple of 16 or
+    // 32: the row-lanes variants fall back to 8 channels per invocation).
+    const RowMatrix x6 = test::random_rows(rows, 6, 7);
+    const auto w6 = test::random_weights(27, 6, 24, 8);
+    auto bx6 = test::upload_rows(ctx(), x6);
+    auto bw6 = test::upload_rows(ctx(), w6.w);
+    expect_variants_agree({{bx6.get(), 6, &spatial, bw6.get()}}, {{&x6, &cs, &w6}}, rows, 24, "(3,3,3,1) 6 -> 24" + at, some);
   }
 }
 
 TEST(ConvVariantNames, RoundTripAndRefuseUnknown) {
   for (const ops::ConvVariant& v : ops::conv_variants()) EXPECT_EQ(ops::conv_variant_from_name(v.name()), v);
   EXPECT_EQ(ops::conv_variants().front(), ops::ConvVariant{});
+  EXPECT_EQ(ops::conv_variant_from_name("r8c32w64o"), (ops::ConvVariant{8, 64, true, 32}));
   EXPECT_THROW(ops::conv_variant_from_name("r12w32o"), Error);
+  EXPECT_THROW(ops::conv_variant_from_name("r32c32w64o"), Error) << "1024 accumulators per invocation are not offered";
+}
+
+// Rows that skip an offset together: a row-lanes subgroup holds `subgroup` invocations of different rows;
+// a classic one holds subgroup / (8-channel blocks along x) of them.
+TEST(ConvVariantNames, SkipTilesFollowTheLayout) {
+  EXPECT_EQ(ops::conv_skip_rows(ops::conv_variant_from_name("r8c32w64o"), 64, 8), 64u);
+  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 8), 16u);   // 8 blocks along x fill the subgroup
+  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 16, 8), 64u);   // 2 blocks: 4 row groups per subgroup
+  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 32), 64u);
+  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 0), 16u);   // no subgroup size known: one invocation
+}
+
+class DefaultVariantTest : public test::GpuTest {};
+
+// The device's default is one of the variants (the tuner times it against the others), and it is what a
+// shape without a tuned choice runs.
+TEST_F(DefaultVariantTest, IsOfferedAndIsTheFallback) {
+  const ops::ConvVariant d = ops::default_conv_variant(ctx());
+  EXPECT_NE(std::find(ops::conv_variants().begin(), ops::conv_variants().end(), d), ops::conv_variants().end()) << d.name();
+  if (!std::getenv("FLOW4D_CONV_VARIANT")) {
+    if (ctx().info().type == "CPU") EXPECT_EQ(d.name(), "r8c32w64o");
+    else EXPECT_EQ(d, ops::ConvVariant{});
+  }
+  const model::ConvTuning untuned = model::load_default_tuning(ctx());
+  EXPECT_EQ(untuned.fallback(), d);
+  model::ConvTuning t(d);
+  t.choose({27, 64, 64, 17}, d);
+  t.choose({3, 64, 64, 17}, ops::conv_variant_from_name("r8w128o"));
+  EXPECT_EQ(t.non_default(), d == ops::conv_variant_from_name("r8w128o") ? 0u : 1u);
+  EXPECT_EQ(t.variant({1, 64, 64, 17}), d);
 }
 
 TEST(ConvTuningFile, RoundTripsAndRefusesAnotherDevice) {
@@ -97,6 +149,8 @@ TEST(ConvTuningFile, RoundTripsAndRefusesAnotherDevice) {
   EXPECT_EQ(back.variant(a).name(), "r8w128o");
   EXPECT_EQ(back.variant(b).name(), "r32w64n");
   EXPECT_EQ(back.variant({27, 64, 64, 16}), ops::ConvVariant{}) << "an unmeasured shape runs the default";
+  const ops::ConvVariant wide = ops::conv_variant_from_name("r16c16w32o");
+  EXPECT_EQ(model::ConvTuning::load(path, "device A", wide).variant({27, 64, 64, 16}), wide) << "... the device's default";
   try {
     model::ConvTuning::load(path, "device B");
     ADD_FAILURE() << "a file of another device was accepted";
@@ -135,7 +189,7 @@ TEST_F(ConvTuningTest, TheTunersChoiceRunsAndChangesNoBit) {
   const model::ModelInput in = small_input(cfg);
   // Two variants (every one was checked conv by conv above): a whole-network run per variant compiles its
   // pipelines for every conv shape, which on lavapipe is most of a test's time.
-  const std::vector<ops::ConvVariant> variants = {{}, ops::conv_variant_from_name("r8w128n")};
+  const std::vector<ops::ConvVariant> variants = {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r8w128n")};
   int reported = 0;
   const model::TuneResult r = model::tune_convs(ctx(), g, in, 1, [&](const ops::ConvVariant&, double ms) {
     EXPECT_GT(ms, 0.0);
@@ -159,19 +213,20 @@ TEST_F(ConvTuningTest, TheTunersChoiceRunsAndChangesNoBit) {
   EXPECT_TRUE(test::bitwise_equal(got.residual, want.residual));
   ASSERT_EQ(profile.conv_variants.size(), g.steps.size());
 
-  // The issued work --profile reports follows the walk each conv ran: the default variants' walks are the
-  // uniform (16 rows, mask order) ones; a forced 8-row natural run issues its own count.
-  const auto walks_of = [](const model::VulkanNetwork& n) {
+  // The issued work --profile reports follows the walk each conv ran (its variant's skip tile, its order):
+  // a forced 8-row natural run on a subgroup-less count issues the 8-row natural walks' count.
+  const uint32_t lanes = ctx().info().subgroup_size;
+  const auto walks_of = [&](const model::VulkanNetwork& n, uint32_t subgroup) {
     std::vector<ref::ConvWalk> w;
-    for (const ops::ConvVariant& v : n.step_variants()) w.push_back({v.rows, v.ordered});
+    for (size_t i = 0; i < g.steps.size(); ++i)
+      w.push_back({ops::conv_skip_rows(n.step_variants()[i], g.steps[i].cout, subgroup), n.step_variants()[i].ordered});
     return w;
   };
-  const ref::NetworkWork by_default = ref::network_work(g, in, walks_of(standard));
-  EXPECT_EQ(by_default.issued_flops, ref::network_work(g, in, ref::uniform_walks(g, {16, true})).issued_flops);
+  const ref::NetworkWork by_default = ref::network_work(g, in, walks_of(standard, lanes));
   model::VulkanNetwork narrow(ctx(), g);
   narrow.force_variant(ops::conv_variant_from_name("r8w128n"));  // timed above: no new pipelines
   EXPECT_TRUE(test::bitwise_equal(narrow.run(in).residual, want.residual));
-  const ref::NetworkWork by_narrow = ref::network_work(g, in, walks_of(narrow));
+  const ref::NetworkWork by_narrow = ref::network_work(g, in, walks_of(narrow, 1));
   EXPECT_EQ(by_narrow.real_flops, by_default.real_flops);
   EXPECT_EQ(by_narrow.issued_flops, ref::network_work(g, in, ref::uniform_walks(g, {8, false})).issued_flops);
   EXPECT_NE(by_narrow.issued_flops, by_default.issued_flops);

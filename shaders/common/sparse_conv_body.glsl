@@ -9,7 +9,15 @@ layout(constant_id = 7) const uint EPILOGUE = 0;    // 0 raw sums, 1 +bias, 2 +b
 layout(constant_id = 8) const float SLOPE = 0.01;
 layout(constant_id = 9) const uint ORDERED = 0;     // 1: invocation rows come from Order
 layout(constant_id = 10) const uint ROWS = 16;      // output rows per invocation (ops::ConvVariant)
+// vec4 columns per invocation (ops::ConvVariant::cols / 4), and which workgroup axis the rows take. With
+// ROW_LANES 0 invocations along x take neighbouring 8-column blocks and y the row groups; with 1, x takes
+// the row groups and the workgroup's y its column block, so every invocation of a workgroup reads the
+// same W address (a uniform load) and a full x extent is there to fill SIMD lanes (lavapipe vectorises
+// along x only: a workgroup 2 or 4 wide leaves lanes idle).
+layout(constant_id = 13) const uint COL4 = 2;
+layout(constant_id = 14) const uint ROW_LANES = 0;
 const uint C4 = COUT / 4u;
+const uint ACC = ROWS * COL4;
 
 layout(std430, binding = 1) readonly buffer Map { int table[]; };
 layout(std430, binding = 3) readonly buffer Bias { vec4 bias[]; };
@@ -22,11 +30,14 @@ layout(constant_id = 11) const uint HALF_X = 1;
 layout(constant_id = 12) const uint HALF_Y = 1;
 layout(std430, binding = 0) readonly buffer X { float x[]; };
 layout(std430, binding = 0) readonly buffer X16 { float16_t x16[]; };
+layout(std430, binding = 0) readonly buffer X4 { vec4 x4[]; };
+layout(std430, binding = 0) readonly buffer X16x4 { f16vec4 x16x4[]; };
 layout(std430, binding = 2) readonly buffer W { f16vec4 w[]; };  // [K][CIN][COUT / 4]
 layout(std430, binding = 4) writeonly buffer Y { vec4 y[]; };    // [n_out][COUT / 4]
 layout(std430, binding = 4) writeonly buffer Y16 { f16vec4 y16[]; };
 layout(std430, binding = 6) readonly buffer Partial { vec4 partial[]; };
 float load_x(uint i) { return HALF_X == 1u ? float(x16[i]) : x[i]; }
+vec4 load_x4(uint i) { return HALF_X == 1u ? vec4(x16x4[i]) : x4[i]; }
 vec4 load_w(uint i) { return vec4(w[i]); }
 vec4 load_partial(uint i) { return partial[i]; }
 void store_y(uint i, vec4 v) {
@@ -37,7 +48,9 @@ void store_y(uint i, vec4 v) {
 layout(std430, binding = 0) readonly buffer X { float x[]; };
 layout(std430, binding = 2) readonly buffer W { vec4 w[]; };  // [K][CIN][COUT / 4]
 layout(std430, binding = 4) buffer Y { vec4 y[]; };          // [n_out][COUT / 4]
+layout(std430, binding = 0) readonly buffer X4 { vec4 x4[]; };
 float load_x(uint i) { return x[i]; }
+vec4 load_x4(uint i) { return x4[i]; }
 vec4 load_w(uint i) { return w[i]; }
 vec4 load_partial(uint i) { return y[i]; }
 void store_y(uint i, vec4 v) { y[i] = v; }
@@ -53,10 +66,10 @@ vec4 finish(vec4 v, uint c4) {
 }
 
 void main() {
-  uint col8 = gl_GlobalInvocationID.x;
-  uint row0 = gl_GlobalInvocationID.y * ROWS;
-  if (col8 * 8u >= COUT || row0 >= p.n_out) return;
-  uint c4 = col8 * 2u;
+  uint col_block = ROW_LANES == 1u ? gl_WorkGroupID.y : gl_GlobalInvocationID.x;
+  uint row0 = (ROW_LANES == 1u ? gl_GlobalInvocationID.x : gl_GlobalInvocationID.y) * ROWS;
+  if (col_block * COL4 >= C4 || row0 >= p.n_out) return;
+  uint c4 = col_block * COL4;
 
   const uint NONE = 0xFFFFFFFFu;
   uint rows[ROWS];   // output row of each accumulator, NONE past the end
@@ -70,12 +83,11 @@ void main() {
     tile_mask |= entry.x;
   }
 
-  vec4 acc0[ROWS], acc1[ROWS];
+  vec4 acc[ACC];  // acc[r * COL4 + j]: row r, columns 4 (c4 + j) ..
   for (uint r = 0; r < ROWS; ++r) {
     uint o = rows[r];
     bool live = ACCUMULATE == 1u && o != NONE;
-    acc0[r] = live ? load_partial(o * C4 + c4) : vec4(0.0);
-    acc1[r] = live ? load_partial(o * C4 + c4 + 1u) : vec4(0.0);
+    for (uint j = 0; j < COL4; ++j) acc[r * COL4 + j] = live ? load_partial(o * C4 + c4 + j) : vec4(0.0);
   }
 
   for (uint kk = 0; kk < p.k_count; ++kk) {
@@ -96,13 +108,27 @@ void main() {
     }
     if (!any) continue;
     uint wrow = (k - p.w_first) * CIN * C4 + c4;  // W's first bound offset is w_first
-    for (uint ci = 0; ci < CIN; ++ci) {
-      vec4 w0 = load_w(wrow + ci * C4);
-      vec4 w1 = load_w(wrow + ci * C4 + 1u);
-      for (uint r = 0; r < ROWS; ++r) {
-        float xv = valid[r] ? load_x(base[r] + ci) : 0.0;
-        acc0[r] += xv * w0;
-        acc1[r] += xv * w1;
+    if (CIN % 4u == 0u) {
+      // Four input channels per load: one gather of a vec4 per row instead of four (the sums still take
+      // the channels in order).
+      [[dont_unroll]] for (uint ci = 0; ci < CIN; ci += 4u) {
+        vec4 xs[ROWS];
+        for (uint r = 0; r < ROWS; ++r) xs[r] = valid[r] ? load_x4((base[r] + ci) / 4u) : vec4(0.0);
+        [[dont_unroll]] for (uint q = 0; q < 4u; ++q) {
+          vec4 wv[COL4];
+          for (uint j = 0; j < COL4; ++j) wv[j] = load_w(wrow + (ci + q) * C4 + j);
+          for (uint r = 0; r < ROWS; ++r)
+            for (uint j = 0; j < COL4; ++j) acc[r * COL4 + j] += xs[r][q] * wv[j];
+        }
+      }
+    } else {
+      for (uint ci = 0; ci < CIN; ++ci) {
+        vec4 wv[COL4];
+        for (uint j = 0; j < COL4; ++j) wv[j] = load_w(wrow + ci * C4 + j);
+        for (uint r = 0; r < ROWS; ++r) {
+          float xv = valid[r] ? load_x(base[r] + ci) : 0.0;
+          for (uint j = 0; j < COL4; ++j) acc[r * COL4 + j] += xv * wv[j];
+        }
       }
     }
   }
@@ -110,7 +136,6 @@ void main() {
   for (uint r = 0; r < ROWS; ++r) {
     uint o = rows[r];
     if (o == NONE) break;
-    store_y(o * C4 + c4, finish(acc0[r], c4));
-    store_y(o * C4 + c4 + 1u, finish(acc1[r], c4 + 1u));
+    for (uint j = 0; j < COL4; ++j) store_y(o * C4 + c4 + j, finish(acc[r * COL4 + j], c4 + j));
   }
 }

@@ -111,8 +111,11 @@ struct Engine::Impl {
   void count_work(const model::ModelInput& in) {
     std::vector<ref::ConvWalk> walks;
     if (vulkan)
-      for (const ops::ConvVariant& v : vulkan->step_variants())
-        walks.push_back({v.rows, v.ordered && ops::conv_row_orders_enabled()});
+      for (size_t i = 0; i < vulkan->step_variants().size(); ++i) {
+        const ops::ConvVariant& v = vulkan->step_variants()[i];
+        walks.push_back({ops::conv_skip_rows(v, graph().steps[i].cout, ctx->info().subgroup_size),
+                         v.ordered && ops::conv_row_orders_enabled()});
+      }
     const ref::NetworkWork w = ref::network_work(graph(), in, walks);
     profile.real_flops += w.real_flops;
     profile.issued_flops += w.issued_flops;
@@ -183,12 +186,13 @@ Engine::Engine(const Model& model, const EngineOptions& options) : impl_(std::ma
     impl_->ctx = std::make_unique<vk::Context>(vk::ContextOptions{.device = options.device, .validation = options.validation});
     impl_->vulkan = std::make_unique<model::VulkanNetwork>(*impl_->ctx, impl_->graph(), options.precision == Precision::FP16);
     const std::string path = model::default_tuning_path(*impl_->ctx);
-    if (options.tuned) impl_->tuning = model::load_default_tuning(*impl_->ctx);
+    impl_->tuning = options.tuned ? model::load_default_tuning(*impl_->ctx) : model::ConvTuning(ops::default_conv_variant(*impl_->ctx));
     impl_->vulkan->set_tuning(&impl_->tuning);
+    const std::string fallback = impl_->tuning.fallback().name();
     impl_->profile.tuning = impl_->tuning.size() ? "tuned: " + std::to_string(impl_->tuning.non_default()) + " of " + std::to_string(impl_->tuning.size()) +
-                                                       " measured shape classes run a variant other than the default (" + path + ")"
-                            : options.tuned ? "defaults (no tuning at " + path + "; `flow4d tune` measures them)"
-                                            : "defaults (tuning not read)";
+                                                       " measured shape classes run a variant other than this device's default " + fallback + " (" + path + ")"
+                            : options.tuned ? "this device's default " + fallback + " (no tuning at " + path + "; `flow4d tune` measures them)"
+                                            : "this device's default " + fallback + " (tuning not read)";
   }
   impl_->profile.device = device_name();
 }

@@ -57,26 +57,27 @@ int run_tune(const TuneOptions& o, const GlobalOptions& global) {
   const std::string device = model::device_key(ctx);
   // Shapes measured before (on other inputs) are kept and those measured now replaced; a tuning file of
   // another device or build is started afresh; any other file is not ours to replace.
-  model::ConvTuning tuning;
+  const ops::ConvVariant fallback = ops::default_conv_variant(ctx);
+  model::ConvTuning tuning(fallback);
   if (std::filesystem::exists(path)) {
     if (!model::ConvTuning::is_tuning_file(path))
       throw Error("tune: '" + path + "' exists and is not a flow4d tuning file; not replacing it");
     try {
-      tuning = model::ConvTuning::load(path, device);
+      tuning = model::ConvTuning::load(path, device, fallback);
     } catch (const Error& e) {
       std::fprintf(stderr, "tune: starting afresh: %s\n", e.what());
     }
   }
   std::printf("tune: %zu conv variants x %d run(s) of %zu convs on %s\n", ops::conv_variants().size(), o.repeats,
               graph.steps.size(), ctx.info().name.c_str());
-  const model::TuneResult r = model::tune_convs(ctx, graph, input, o.repeats, [](const ops::ConvVariant& v, double ms) {
-    std::printf("  %-8s 4D network %10.2f ms%s\n", v.name().c_str(), ms, v == ops::ConvVariant{} ? "  (default)" : "");
+  const model::TuneResult r = model::tune_convs(ctx, graph, input, o.repeats, [&](const ops::ConvVariant& v, double ms) {
+    std::printf("  %-10s 4D network %10.2f ms%s\n", v.name().c_str(), ms, v == fallback ? "  (default)" : "");
     std::fflush(stdout);
   });
   std::printf("end to end (4D network, fastest of %d): default %.2f ms, fastest per shape %.2f ms, %s everywhere %.2f ms -> %s\n",
               o.repeats, r.default_ms, r.per_shape_ms, r.uniform.name().c_str(), r.uniform_ms, r.chosen.c_str());
   for (const auto& [shape, v] : r.per_shape.choices()) {
-    const ops::ConvVariant kept = r.tuning.choices().count(shape) ? r.tuning.choices().at(shape) : ops::ConvVariant{};
+    const ops::ConvVariant kept = r.tuning.choices().count(shape) ? r.tuning.choices().at(shape) : fallback;
     tuning.choose_key(shape, kept);
     std::printf("  %-24s fastest alone %-9s kept %s\n", shape.c_str(), v.name().c_str(), kept.name().c_str());
   }

@@ -54,11 +54,11 @@ ConvShape conv_shape(const Flow4DGraph& g, const ConvStep& s, uint32_t n_out) {
 
 ops::ConvVariant ConvTuning::variant(const ConvShape& shape) const {
   auto it = choice_.find(shape.key());
-  return it == choice_.end() ? ops::ConvVariant{} : it->second;
+  return it == choice_.end() ? fallback_ : it->second;
 }
 
 size_t ConvTuning::non_default() const {
-  return size_t(std::count_if(choice_.begin(), choice_.end(), [](const auto& c) { return !(c.second == ops::ConvVariant{}); }));
+  return size_t(std::count_if(choice_.begin(), choice_.end(), [this](const auto& c) { return !(c.second == fallback_); }));
 }
 
 std::string device_key(const vk::Context& ctx) {
@@ -69,10 +69,10 @@ std::string device_key(const vk::Context& ctx) {
          d.driver_version + " | flow4d " + FLOW4D_VERSION_STRING + " conv " + hash;
 }
 
-ConvTuning ConvTuning::load(const std::string& path, const std::string& device) {
+ConvTuning ConvTuning::load(const std::string& path, const std::string& device, const ops::ConvVariant& fallback) {
   std::ifstream in(path);
   if (!in) throw Error("tuning file '" + path + "' cannot be read");
-  ConvTuning t;
+  ConvTuning t(fallback);
   try {
     const json j = json::parse(in);
     if (j.value("format", "") != kFormat) throw Error("it is not a flow4d conv tuning file");
@@ -117,12 +117,13 @@ std::string default_tuning_path(const vk::Context& ctx) {
 
 ConvTuning load_default_tuning(const vk::Context& ctx) {
   const std::string path = default_tuning_path(ctx);
-  if (!std::filesystem::exists(path)) return {};
+  const ops::ConvVariant fallback = ops::default_conv_variant(ctx);
+  if (!std::filesystem::exists(path)) return ConvTuning(fallback);
   try {
-    return ConvTuning::load(path, device_key(ctx));
+    return ConvTuning::load(path, device_key(ctx), fallback);
   } catch (const Error& e) {
     std::fprintf(stderr, "flow4d: ignoring %s (run `flow4d tune` to measure again)\n", e.what());
-    return {};
+    return ConvTuning(fallback);
   }
 }
 
@@ -173,12 +174,12 @@ VariantTimes time_variants(vk::Context& ctx, const Flow4DGraph& graph, const Mod
   return best;
 }
 
-ConvTuning fastest_per_shape(const VariantTimes& best, const std::vector<std::string>& shapes) {
+ConvTuning fastest_per_shape(const VariantTimes& best, const std::vector<std::string>& shapes, const ops::ConvVariant& fallback) {
   std::map<std::string, std::map<std::string, double>> total;  // shape -> variant -> ms over its convs
   for (const auto& [name, ms] : best)
     for (size_t i = 0; i < ms.size(); ++i) total[shapes.at(i)][name] += ms[i];
-  ConvTuning t;
-  const std::string standard = ops::ConvVariant{}.name();
+  ConvTuning t(fallback);
+  const std::string standard = fallback.name();
   for (const auto& [shape, times] : total) {
     std::string fastest = standard;
     for (const auto& [name, ms] : times)
@@ -189,8 +190,8 @@ ConvTuning fastest_per_shape(const VariantTimes& best, const std::vector<std::st
   return t;
 }
 
-ConvTuning uniform_tuning(const ops::ConvVariant& v, const std::vector<std::string>& shapes) {
-  ConvTuning t;
+ConvTuning uniform_tuning(const ops::ConvVariant& v, const std::vector<std::string>& shapes, const ops::ConvVariant& fallback) {
+  ConvTuning t(fallback);
   for (const std::string& s : shapes) t.choose_key(s, v);
   return t;
 }
@@ -201,12 +202,14 @@ TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInp
                       std::span<const ops::ConvVariant> variants) {
   if (repeats < 1) throw Error("tune: repeats must be at least 1");
   if (variants.empty()) variants = ops::conv_variants();
-  if (std::find(variants.begin(), variants.end(), ops::ConvVariant{}) == variants.end())
-    throw Error("tune: the variants must include the default");
+  const ops::ConvVariant fallback = ops::default_conv_variant(ctx);
+  if (std::find(variants.begin(), variants.end(), fallback) == variants.end())
+    throw Error("tune: the variants must include this device's default, " + fallback.name());
   std::vector<std::string> shapes;
   const VariantTimes best = time_variants(ctx, graph, input, repeats, variants, shapes, report);
   TuneResult r;
-  r.per_shape = fastest_per_shape(best, shapes);
+  r.tuning = ConvTuning(fallback);
+  r.per_shape = fastest_per_shape(best, shapes, fallback);
   double uniform_best = std::numeric_limits<double>::infinity();
   for (const auto& [name, ms] : best) {
     double t = 0;
@@ -214,7 +217,7 @@ TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInp
     if (t < uniform_best) uniform_best = t, r.uniform = ops::conv_variant_from_name(name);
   }
   // End to end, alternating: default, per shape, uniform.
-  const ConvTuning none, uniform = uniform_tuning(r.uniform, shapes);
+  const ConvTuning none(fallback), uniform = uniform_tuning(r.uniform, shapes, fallback);
   const ConvTuning* candidates[] = {&none, &r.per_shape, &uniform};
   double* results[] = {&r.default_ms, &r.per_shape_ms, &r.uniform_ms};
   for (double* m : results) *m = std::numeric_limits<double>::infinity();

@@ -1,6 +1,6 @@
 #pragma once
 // Which conv variant (ops::ConvVariant: rows per invocation, workgroup size, row order) each conv shape
-// runs on this device, chosen by measuring them (docs/performance.md, "Tuning"): `flow4d tune` times every
+// runs on this device, chosen by measuring them (docs/principles.md, principle 7): `flow4d tune` times every
 // variant on a real sample, keeps the fastest per shape class, and writes the choice to a file per device
 // and driver that later runs read. A shape the file does not name runs the default variant.
 #include <cstdint>
@@ -26,18 +26,22 @@ ConvShape conv_shape(const Flow4DGraph& g, const ConvStep& s, uint32_t n_out);
 
 class ConvTuning {
  public:
-  // The variant chosen for `shape`, or the default.
+  // `fallback`: what a shape without a choice runs (ops::default_conv_variant of the device).
+  ConvTuning() = default;
+  explicit ConvTuning(const ops::ConvVariant& fallback) : fallback_(fallback) {}
+  // The variant chosen for `shape`, or the fallback.
   ops::ConvVariant variant(const ConvShape& shape) const;
+  const ops::ConvVariant& fallback() const { return fallback_; }
   void choose(const ConvShape& shape, const ops::ConvVariant& v) { choose_key(shape.key(), v); }
   void choose_key(const std::string& shape_key, const ops::ConvVariant& v) { choice_[shape_key] = v; }
   size_t size() const { return choice_.size(); }
-  // Shape classes whose variant is not the default.
+  // Shape classes whose variant is not the fallback.
   size_t non_default() const;
   const std::map<std::string, ops::ConvVariant>& choices() const { return choice_; }
 
   // A tuning file of this device (its key: device_key). Throws a clear error for a file that is not one,
   // or one written for another device, driver or engine version (its choices would not apply).
-  static ConvTuning load(const std::string& path, const std::string& device);
+  static ConvTuning load(const std::string& path, const std::string& device, const ops::ConvVariant& fallback = {});
   // Whether `path` holds a tuning file (of any device): what `flow4d tune` may replace.
   static bool is_tuning_file(const std::string& path);
   // Written under a temporary name, then renamed.
@@ -45,13 +49,15 @@ class ConvTuning {
 
  private:
   std::map<std::string, ops::ConvVariant> choice_;
+  ops::ConvVariant fallback_;
 };
 
 // What a tuning file is valid for: the device, its driver and this engine's version.
 std::string device_key(const vk::Context& ctx);
 // $FLOW4D_TUNING if set, else $XDG_CACHE_HOME (or ~/.cache)/flow4d/tuning-<device hash>.json.
 std::string default_tuning_path(const vk::Context& ctx);
-// The tuning of this device from default_tuning_path, or none when there is no file yet. A file that
+// The tuning of this device from default_tuning_path (falling back to ops::default_conv_variant), or
+// none when there is no file yet. A file that
 // cannot be used is reported on stderr and ignored (it holds derived data: running untuned is still
 // correct).
 ConvTuning load_default_tuning(const vk::Context& ctx);

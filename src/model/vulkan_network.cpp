@@ -140,7 +140,7 @@ void VulkanNetwork::conv(size_t step, MapId map) {
     terms.push_back({slots_[s.residual], s.cout, nullptr, steps_[step].identity.get(), slot_half(s.residual)});
   const uint32_t n_out = levels_.at(s.level)->size();
   const ConvShape shape = conv_shape(graph_, s, n_out);
-  const ops::ConvVariant v = forced_ ? *forced_ : tuning_ ? tuning_->variant(shape) : ops::ConvVariant{};
+  const ops::ConvVariant v = forced_ ? *forced_ : tuning_ ? tuning_->variant(shape) : ops::default_conv_variant(ctx_);
   step_shapes_.resize(graph_.steps.size());
   step_variants_.resize(graph_.steps.size());
   step_shapes_[step] = shape.key();

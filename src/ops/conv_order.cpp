@@ -1,5 +1,7 @@
 #include "ops/conv_order.h"
 
+#include <algorithm>
+
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -44,7 +46,9 @@ void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
 }
 
 bool uses_row_orders(vk::Context& ctx, const DeviceKernelMap& map, uint32_t cout, uint32_t rows_per_group) {
-  const uint64_t rows_per_dispatch = uint64_t(ctx.limits().max_workgroup_count[1]) * rows_per_group;
+  // Row groups go along y or x (ConvVariant::cols): the smaller limit holds for both.
+  const auto& count = ctx.limits().max_workgroup_count;
+  const uint64_t rows_per_dispatch = uint64_t(std::min(count[0], count[1])) * rows_per_group;
   return !map.orders.empty() && fits_one_binding(ctx, uint64_t(map.n_out) * cout * 4) && map.n_out <= rows_per_dispatch;
 }
 

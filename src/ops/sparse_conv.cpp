@@ -1,6 +1,7 @@
 #include "ops/sparse_conv.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <vector>
 
 #include "flow4d/error.h"
@@ -11,7 +12,8 @@
 namespace flow4d::ops {
 
 std::string ConvVariant::name() const {
-  return "r" + std::to_string(rows) + "w" + std::to_string(invocations) + (ordered ? "o" : "n");
+  const std::string c = cols == 0 ? "" : "c" + std::to_string(cols);
+  return "r" + std::to_string(rows) + c + "w" + std::to_string(invocations) + (ordered ? "o" : "n");
 }
 
 const std::vector<ConvVariant>& conv_variants() {
@@ -21,9 +23,30 @@ const std::vector<ConvVariant>& conv_variants() {
       for (uint32_t rows : {8u, 16u, 32u})
         for (uint32_t invocations : {32u, 64u, 128u})
           if (!(ConvVariant{rows, invocations, ordered} == v[0])) v.push_back({rows, invocations, ordered});
+    // Row lanes (ConvVariant::cols): rows x cols accumulators per invocation, at most 512.
+    for (uint32_t cols : {16u, 32u})
+      for (uint32_t rows : {8u, 16u, 32u})
+        for (uint32_t invocations : {32u, 64u, 128u})
+          if (rows * cols <= 512) v.push_back({rows, invocations, true, cols});
     return v;
   }();
   return all;
+}
+
+ConvVariant default_conv_variant(const vk::Context& ctx) {
+  if (const char* name = std::getenv("FLOW4D_CONV_VARIANT"); name && *name) return conv_variant_from_name(name);
+  if (ctx.info().type == "CPU") return {8, 64, true, 32};
+  return {};
+}
+
+namespace {
+uint32_t classic_blocks_along_x(uint32_t cout) { return std::min(cout / 8, 8u); }
+}  // namespace
+
+uint32_t conv_skip_rows(const ConvVariant& v, uint32_t cout, uint32_t subgroup) {
+  subgroup = std::max(subgroup, 1u);
+  if (v.cols > 0) return v.rows * subgroup;
+  return v.rows * std::max(1u, subgroup / std::max(classic_blocks_along_x(cout), 1u));
 }
 
 ConvVariant conv_variant_from_name(const std::string& name) {
@@ -54,7 +77,8 @@ struct ConvPass {
   bool whole_weights;
   vk::Buffer* order;         // the rows' visiting order (ops/conv_order.h), or null: natural
   uint32_t group_first;      // first offset of the order's group: bit 0 of its masks
-  uint32_t wg_x, wg_y, rows;  // workgroup shape, rows per invocation
+  uint32_t wg_x, wg_y, rows, cols;  // workgroup shape, rows and output channels per invocation
+  bool row_lanes;                   // x takes the row groups (ConvVariant::cols > 0)
   bool accumulate;
   uint32_t epilogue;
 };
@@ -72,11 +96,10 @@ uint32_t bytes_of(bool half) { return half ? 2 : 4; }
 vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, float slope, const PassTarget& to) {
   const ConvTerm& t = *pass.term;
   std::vector<uint32_t> spec = {pass.wg_x, pass.wg_y, t.cin, cout, t.map ? t.map->K : 1u, t.map ? 0u : 1u,
-                                pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, pass.rows};
-  if (!to.storage->half) return ctx.kernel("sparse_conv", spec);
-  spec.push_back(t.x_half ? 1u : 0u);
-  spec.push_back(to.y_half ? 1u : 0u);
-  return ctx.kernel("sparse_conv_f16", spec);
+                                pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, pass.rows,
+                                t.x_half ? 1u : 0u, to.y_half ? 1u : 0u, pass.cols / 4,  // 11, 12: float16 shader only
+                                pass.row_lanes ? 1u : 0u};
+  return ctx.kernel(to.storage->half ? "sparse_conv_f16" : "sparse_conv", spec);
 }
 
 void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32_t cout, vk::Buffer* bias, float slope,
@@ -88,10 +111,10 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   const bool half = to.storage->half;
   const uint32_t x_bytes = bytes_of(t.x_half), w_bytes = bytes_of(half), y_bytes = bytes_of(to.y_half);
   vk::Kernel& k = pass_kernel(ctx, pass, cout, slope, to);
-  const uint32_t rows_per_group = pass.wg_y * pass.rows;
+  const uint32_t rows_per_group = (pass.row_lanes ? pass.wg_x : pass.wg_y) * pass.rows;
   // Output runs: within the binding limit for y, the map and (identity) x, and within the workgroup
-  // count in y; a multiple of 256 rows keeps every later run aligned.
-  uint64_t most_rows = uint64_t(lim.max_workgroup_count[1]) * rows_per_group;
+  // count along the rows' axis; a multiple of 256 rows keeps every later run aligned.
+  uint64_t most_rows = uint64_t(lim.max_workgroup_count[pass.row_lanes ? 0 : 1]) * rows_per_group;
   most_rows -= most_rows % 256;
   std::vector<vk::ElementRange> runs;
   for (const vk::ElementRange& r : t.map ? vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(K) * 4})
@@ -114,7 +137,8 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
     const vk::BufferRange table = t.map ? vk::rows_of(*t.map->table, run, K * 4) : w;  // identity: unused binding
     const vk::BufferRange order = pass.order ? vk::BufferRange(*pass.order) : w;  // natural: unused binding
     const vk::BufferRange b = bias ? vk::BufferRange(*bias) : w, y = vk::rows_of(*to.y, run, cout * y_bytes);
-    const uint32_t gx = cout / 8 / pass.wg_x, gy = (count + rows_per_group - 1) / rows_per_group;
+    const uint32_t row_groups = (count + rows_per_group - 1) / rows_per_group;
+    const uint32_t gx = pass.row_lanes ? row_groups : cout / pass.cols / pass.wg_x, gy = pass.row_lanes ? cout / pass.cols : row_groups;
     const vk::BufferRange partial = pass.accumulate ? vk::rows_of(*to.partial, run, cout * 4) : w;  // else unused
     if (half) seq.dispatch(k, {x, table, w, b, y, order, partial}, push, gx, gy, 1, "sparse conv");
     else seq.dispatch(k, {x, table, w, b, y, order}, push, gx, gy, 1, "sparse conv");
@@ -190,7 +214,10 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
 
   if (std::find(conv_variants().begin(), conv_variants().end(), variant) == conv_variants().end())
     throw Error("sparse_conv: no such variant " + variant.name());
-  const uint32_t wg_x = std::min(cout / 8, 8u), wg_y = variant.invocations / wg_x;
+  const bool row_lanes = variant.cols > 0;
+  uint32_t cols = row_lanes ? variant.cols : 8;
+  while (cout % cols) cols /= 2;  // cout is a multiple of 8
+  const uint32_t wg_x = row_lanes ? variant.invocations : classic_blocks_along_x(cout), wg_y = variant.invocations / wg_x;
   vk::Buffer* bias = epilogue.bias;
   if (!bias && epilogue.act != ref::Activation::None) {  // activation without bias: add zeros
     bias = &seq.scratch(cout * 4);
@@ -203,13 +230,14 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     // (An identity conv binds x with each output run instead, so it has one window.)
     const std::vector<vk::ElementRange> windows =
         t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * bytes_of(t.x_half)) : std::vector<vk::ElementRange>{{0, n_out}};
-    const std::vector<OffsetPass> offsets = offset_passes(ctx, t, cout, variant.ordered, wg_y * variant.rows, bytes_of(storage.half));
+    const std::vector<OffsetPass> offsets =
+        offset_passes(ctx, t, cout, variant.ordered, (row_lanes ? wg_x : wg_y) * variant.rows, bytes_of(storage.half));
     for (size_t w = 0; w < windows.size(); ++w) {
       for (size_t o = 0; o < offsets.size(); ++o) {
         const bool first = j == 0 && w == 0 && o == 0;
         const bool last = j + 1 == terms.size() && w + 1 == windows.size() && o + 1 == offsets.size();
         const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o].offsets, offsets[o].whole_weights,
-                            offsets[o].order, offsets[o].group_first, wg_x, wg_y, variant.rows, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
+                            offsets[o].order, offsets[o].group_first, wg_x, wg_y, variant.rows, cols, row_lanes, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
         record_pass(seq, pass, n_out, cout, bias, epilogue.slope, pass_target(storage, y, first, last));
       }
     }

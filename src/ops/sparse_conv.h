@@ -9,6 +9,7 @@
 #include "host_ref/sparse_conv.h"
 #include "ops/kernel_map.h"
 #include "vk/buffer.h"
+#include "vk/context.h"
 #include "vk/sequence.h"
 
 namespace flow4d::ops {
@@ -46,14 +47,29 @@ struct Epilogue {
 // same order, so they differ in speed only: the result is bitwise the same (ConvVariantTest). The tuner
 // (model/conv_tuning.h) picks one per conv shape by measuring them.
 struct ConvVariant {
-  uint32_t rows = kConvRowsPerTile;  // 8, 16 or 32
+  uint32_t rows = kConvRowsPerTile;  // 1 to 32
   uint32_t invocations = 32;         // 32, 64 or 128 per workgroup (8 x 4 for 64 channels: measured on lavapipe)
   bool ordered = true;
-  std::string name() const;          // e.g. "r16w32o" (o: ordered, n: natural)
+  // 0: 8 output channels per invocation, the workgroup's x taking neighbouring channel blocks and y its
+  // row groups. 8, 16, 32 or 64: that many channels per invocation (fewer where cout is not a multiple:
+  // the largest power of two >= 8 dividing it), x taking the row groups and the workgroup's y its
+  // channel block, so a workgroup reads one W address at a time and fills the SIMD lanes whatever cout.
+  uint32_t cols = 0;
+  std::string name() const;          // e.g. "r16w32o", "r2c32w64o" (o: ordered, n: natural)
   bool operator==(const ConvVariant&) const = default;
 };
 // Every variant the tuner may choose, the default first.
 const std::vector<ConvVariant>& conv_variants();
+// The variant a conv runs on this device until `flow4d tune` measures another: by device class. On a CPU
+// device (lavapipe) r16c32w64o, which ran the benchmark's conv shapes in 0.45 of the classic layout's time
+// there (its SIMD lanes are along x, which the classic layout fills only at 64 or more channels); on a GPU
+// the classic ConvVariant{}, whose 128 accumulators per invocation fit a GPU's registers where 256 may not.
+// FLOW4D_CONV_VARIANT=NAME replaces it (to compare variants end to end; a tuning file still wins).
+ConvVariant default_conv_variant(const vk::Context& ctx);
+// Output rows that skip an offset together (the issued work --profile counts): an invocation's rows times
+// the invocations of other rows in its subgroup of `subgroup` lanes, consecutive along x on every device:
+// all of them for a row-lanes variant, subgroup / (channel blocks along x) for the classic layout.
+uint32_t conv_skip_rows(const ConvVariant& v, uint32_t cout, uint32_t subgroup);
 // The variant `name()` gave; throws on another string.
 ConvVariant conv_variant_from_name(const std::string& name);
 
