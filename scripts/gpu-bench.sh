@@ -2,7 +2,7 @@
 # One summary of how this build runs on a machine's Vulkan device, in about 10 minutes or less: the
 # devices, `flow4d selftest`, the conv benchmarks in both row orders (with the CPU reference beside them),
 # `flow4d tune` on a generated AV2-scale log, and end-to-end profiles of that log in both orders and in the
-# tuned variants (float32 and float16 storage), with a Chrome trace. It needs
+# tuned variants (float32 and float16 storage) and in the row-lanes layout, with a Chrome trace. It needs
 # only the repository and a build (scripts/build.sh); nothing is installed or downloaded, so it runs on a
 # machine that reaches no registry. Results go to OUT (default: a new temporary directory): the raw logs,
 # bench.json, trace.json and summary.txt, which is also printed.
@@ -37,13 +37,15 @@ step synth 60 "$cli" synth --out "$out/av2.h5" --frames 6 --scale av2 --force
 # The conv variants timed on the same log (`flow4d tune`), into a tuning file of this run only; the
 # untuned runs read none, whatever this machine's own cache holds.
 step tune 300 env FLOW4D_TUNING="$out/tuning.json" "$cli" tune --input "$out/av2.h5" --target 4 --repeats 1
-for order in sorted natural tuned fp16; do
-  trace=() precision=fp32
+for order in sorted natural tuned fp16 rowlanes; do
+  trace=() precision=fp32 variant=
+  [[ $order == rowlanes ]] && conv_order=sorted variant=r8c32w64o  # lavapipe's default layout, on this GPU
   [[ $order == sorted ]] && trace=(--trace "$out/trace.json")
-  tuning=$out/none.json conv_order=$order
+  tuning=$out/none.json
+  [[ $order != rowlanes ]] && conv_order=$order
   [[ $order == tuned ]] && tuning=$out/tuning.json conv_order=sorted
   [[ $order == fp16 ]] && tuning=$out/tuning.json conv_order=sorted precision=fp16
-  step "infer_$order" 120 env FLOW4D_CONV_ORDER=$conv_order FLOW4D_TUNING="$tuning" "$cli" infer --input "$out/av2.h5" \
+  step "infer_$order" 120 env FLOW4D_CONV_ORDER=$conv_order FLOW4D_TUNING="$tuning" FLOW4D_CONV_VARIANT=$variant "$cli" infer --input "$out/av2.h5" \
     --untrained --profile --precision $precision --output "$out/flow_$order.h5" --force "${trace[@]}"
 done
 if cmp -s "$out/flow_sorted.h5" "$out/flow_natural.h5"; then echo "orders_agree yes" >>"$out/steps.txt"; else echo "orders_agree NO" >>"$out/steps.txt"; fi
@@ -83,7 +85,8 @@ if cases:
 tune = [l for l in read("tune.log").splitlines() if l.startswith(("tune:", "end to end"))]
 print("conv variants (flow4d tune):", *(["  " + l for l in tune] or ["  (no result: see tune.log)"]), sep="\n")
 for order, what in (("sorted", "rows in mask order (default variants)"), ("natural", "rows in natural order"),
-                    ("tuned", "the variants tune chose"), ("fp16", "float16 storage, tuned variants")):
+                    ("tuned", "the variants tune chose"), ("fp16", "float16 storage, tuned variants"),
+                    ("rowlanes", "every conv in r8c32w64o (the row-lanes layout lavapipe runs by default)")):
     prof = read("infer_%s.log" % order)
     keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|per sample|peak|4D network:|conv variants)", l)]
     print("end to end, generated AV2-scale log, %s:" % what, *(keep or ["  (no profile: see infer_%s.log)" % order]), sep="\n")
