@@ -219,12 +219,12 @@ void BM_ConvVulkan(benchmark::State& state) {
   state.counters["sites/s"] = benchmark::Counter(double(c.n_out) * state.iterations(), benchmark::Counter::kIsRate);
   state.counters["GFLOP"] = double(flops) * 1e-9;
   state.SetLabel("L" + std::to_string(level + 1) + " " + std::to_string(c.n_out) + " sites, " +
-                 (c.identity ? "1x1x1x1" : kKernels[kind].str()) + (sorted ? ", rows in mask order" : ""));
+                 (c.identity ? "1x1x1x1" : kKernels[kind].str()) + (sorted ? ", rows in mask order" : "") + ", " + variant.name());
   if (!c.identity) {
     uint64_t issued = 0;
     for (const ref::OffsetGroup& g : ref::offset_groups(c.map.K))
       issued += ref::issued_pairs(c.map, g, sorted ? ref::conv_row_order(c.map, g) : std::vector<uint32_t>{},
-                                  ops::kConvRowsPerTile);
+                                  ops::conv_skip_rows(variant, cout, context().info().subgroup_size));
     state.counters["issued/real"] = double(issued) / double(ref::real_pairs(c.map));
   }
 }
@@ -286,7 +286,7 @@ void BM_DenseGemmVulkan(benchmark::State& state) {
     seq.clear_timings();
   }
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
-  state.SetLabel(std::to_string(n) + " rows");
+  state.SetLabel(std::to_string(n) + " rows, " + variant.name());
 }
 // The first rows repeat the sparse cases' shapes (level-1 16 -> 16, level-2 32 -> 32, 64 -> 64 on levels 1
 // and 3) so each conv can be read against dense GEMM of the same shape.
