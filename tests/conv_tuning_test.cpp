@@ -134,6 +134,21 @@ TEST_F(DefaultVariantTest, IsOfferedAndIsTheFallback) {
   t.choose({3, 64, 64, 17}, ops::conv_variant_from_name("r8w128o"));
   EXPECT_EQ(t.non_default(), d == ops::conv_variant_from_name("r8w128o") ? 0u : 1u);
   EXPECT_EQ(t.variant({1, 64, 64, 17}), d);
+
+  // FLOW4D_CONV_VARIANT replaces the default; a name that is no variant is refused with the variable's name.
+  const char* before = std::getenv("FLOW4D_CONV_VARIANT");
+  const std::string kept = before ? before : "";
+  ::setenv("FLOW4D_CONV_VARIANT", "r16c16w128o", 1);
+  EXPECT_EQ(ops::default_conv_variant(ctx()).name(), "r16c16w128o");
+  ::setenv("FLOW4D_CONV_VARIANT", "r12w32o", 1);
+  try {
+    ops::default_conv_variant(ctx());
+    ADD_FAILURE() << "an unknown variant was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("FLOW4D_CONV_VARIANT"), std::string::npos) << e.what();
+  }
+  if (before) ::setenv("FLOW4D_CONV_VARIANT", kept.c_str(), 1);
+  else ::unsetenv("FLOW4D_CONV_VARIANT");
 }
 
 TEST(ConvTuningFile, RoundTripsAndRefusesAnotherDevice) {

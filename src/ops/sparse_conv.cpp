@@ -34,7 +34,11 @@ const std::vector<ConvVariant>& conv_variants() {
 }
 
 ConvVariant default_conv_variant(const vk::Context& ctx) {
-  if (const char* name = std::getenv("FLOW4D_CONV_VARIANT"); name && *name) return conv_variant_from_name(name);
+  if (const char* name = std::getenv("FLOW4D_CONV_VARIANT"); name && *name) {
+    for (const ConvVariant& v : conv_variants())
+      if (v.name() == name) return v;
+    throw Error(std::string("FLOW4D_CONV_VARIANT='") + name + "' is not a conv variant (`flow4d tune` lists them; e.g. r16w32o, r8c32w64o)");
+  }
   if (ctx.info().type == "CPU") return {8, 64, true, 32};
   return {};
 }
