@@ -1,8 +1,8 @@
 #pragma once
-// Which conv variant (ops::ConvVariant: rows per invocation, workgroup size, row order) each conv shape
+// Which conv variant (ops::ConvVariant: layout, rows per invocation, workgroup size, row order) each conv shape
 // runs on this device, chosen by measuring them (docs/principles.md, principle 7): `flow4d tune` times every
 // variant on a real sample, keeps the fastest per shape class, and writes the choice to a file per device
-// and driver that later runs read. A shape the file does not name runs the default variant.
+// and driver that later runs read. A shape the file does not name runs the device's default variant.
 #include <cstdint>
 #include <functional>
 #include <map>

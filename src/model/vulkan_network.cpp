@@ -25,7 +25,7 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 }  // namespace
 
 VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
-    : ctx_(ctx), graph_(graph), half_(half_storage) {
+    : ctx_(ctx), graph_(graph), half_(half_storage), default_variant_(ops::default_conv_variant(ctx)) {
   if (half_ && !ctx.info().storage_buffer_16bit)
     throw Error("precision fp16 (float16 storage) needs storageBuffer16BitAccess, which " + ctx.info().name +
                 " does not have; use fp32");
@@ -140,7 +140,7 @@ void VulkanNetwork::conv(size_t step, MapId map) {
     terms.push_back({slots_[s.residual], s.cout, nullptr, steps_[step].identity.get(), slot_half(s.residual)});
   const uint32_t n_out = levels_.at(s.level)->size();
   const ConvShape shape = conv_shape(graph_, s, n_out);
-  const ops::ConvVariant v = forced_ ? *forced_ : tuning_ ? tuning_->variant(shape) : ops::default_conv_variant(ctx_);
+  const ops::ConvVariant v = forced_ ? *forced_ : tuning_ ? tuning_->variant(shape) : default_variant_;
   step_shapes_.resize(graph_.steps.size());
   step_variants_.resize(graph_.steps.size());
   step_shapes_[step] = shape.key();

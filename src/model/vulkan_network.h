@@ -72,6 +72,7 @@ class VulkanNetwork final : public NetworkExecutor {
   vk::Buffer* partial_ = nullptr;  // half storage: float32 running sums of multi-pass convs (sized per sample)
   Profile* profile_ = nullptr;
   const ConvTuning* tuning_ = nullptr;
+  ops::ConvVariant default_variant_;  // the device's, read once (FLOW4D_CONV_VARIANT is checked at construction)
   std::optional<ops::ConvVariant> forced_;
   std::vector<std::string> step_shapes_;
   std::vector<ops::ConvVariant> step_variants_;

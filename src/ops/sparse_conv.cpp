@@ -35,9 +35,11 @@ const std::vector<ConvVariant>& conv_variants() {
 
 ConvVariant default_conv_variant(const vk::Context& ctx) {
   if (const char* name = std::getenv("FLOW4D_CONV_VARIANT"); name && *name) {
-    for (const ConvVariant& v : conv_variants())
-      if (v.name() == name) return v;
-    throw Error(std::string("FLOW4D_CONV_VARIANT='") + name + "' is not a conv variant (`flow4d tune` lists them; e.g. r16w32o, r8c32w64o)");
+    try {
+      return conv_variant_from_name(name);
+    } catch (const Error&) {
+      throw Error(std::string("FLOW4D_CONV_VARIANT='") + name + "' is not a conv variant (`flow4d tune` lists them; e.g. r16w32o, r8c32w64o)");
+    }
   }
   if (ctx.info().type == "CPU") return {8, 64, true, 32};
   return {};
@@ -50,7 +52,7 @@ uint32_t classic_blocks_along_x(uint32_t cout) { return std::min(cout / 8, 8u); 
 uint32_t conv_skip_rows(const ConvVariant& v, uint32_t cout, uint32_t subgroup) {
   subgroup = std::max(subgroup, 1u);
   if (v.cols > 0) return v.rows * subgroup;
-  return v.rows * std::max(1u, subgroup / std::max(classic_blocks_along_x(cout), 1u));
+  return v.rows * std::max(1u, subgroup / classic_blocks_along_x(std::max(cout, 8u)));
 }
 
 ConvVariant conv_variant_from_name(const std::string& name) {
@@ -71,6 +73,9 @@ uint32_t epilogue_code(const Epilogue& e, bool has_bias) {
 }  // namespace
 
 namespace {
+// Output rows a workgroup covers: its extent along the rows' axis times each invocation's rows.
+uint32_t rows_per_workgroup(bool row_lanes, uint32_t wg_x, uint32_t wg_y, uint32_t rows) { return (row_lanes ? wg_x : wg_y) * rows; }
+
 // One pass of one term over a window of its input rows, recorded in output runs whose y and map bindings
 // (and, for an identity conv, x rows) fit the device limits; 256-row steps keep offsets aligned.
 struct ConvPass {
@@ -83,6 +88,7 @@ struct ConvPass {
   uint32_t group_first;      // first offset of the order's group: bit 0 of its masks
   uint32_t wg_x, wg_y, rows, cols;  // workgroup shape, rows and output channels per invocation
   bool row_lanes;                   // x takes the row groups (ConvVariant::cols > 0)
+  uint32_t rows_per_group() const { return rows_per_workgroup(row_lanes, wg_x, wg_y, rows); }
   bool accumulate;
   uint32_t epilogue;
 };
@@ -115,7 +121,7 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   const bool half = to.storage->half;
   const uint32_t x_bytes = bytes_of(t.x_half), w_bytes = bytes_of(half), y_bytes = bytes_of(to.y_half);
   vk::Kernel& k = pass_kernel(ctx, pass, cout, slope, to);
-  const uint32_t rows_per_group = (pass.row_lanes ? pass.wg_x : pass.wg_y) * pass.rows;
+  const uint32_t rows_per_group = pass.rows_per_group();
   // Output runs: within the binding limit for y, the map and (identity) x, and within the workgroup
   // count along the rows' axis; a multiple of 256 rows keeps every later run aligned.
   uint64_t most_rows = uint64_t(lim.max_workgroup_count[pass.row_lanes ? 0 : 1]) * rows_per_group;
@@ -235,7 +241,7 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     const std::vector<vk::ElementRange> windows =
         t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * bytes_of(t.x_half)) : std::vector<vk::ElementRange>{{0, n_out}};
     const std::vector<OffsetPass> offsets =
-        offset_passes(ctx, t, cout, variant.ordered, (row_lanes ? wg_x : wg_y) * variant.rows, bytes_of(storage.half));
+        offset_passes(ctx, t, cout, variant.ordered, rows_per_workgroup(row_lanes, wg_x, wg_y, variant.rows), bytes_of(storage.half));
     for (size_t w = 0; w < windows.size(); ++w) {
       for (size_t o = 0; o < offsets.size(); ++o) {
         const bool first = j == 0 && w == 0 && o == 0;

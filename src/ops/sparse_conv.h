@@ -47,23 +47,24 @@ struct Epilogue {
 // same order, so they differ in speed only: the result is bitwise the same (ConvVariantTest). The tuner
 // (model/conv_tuning.h) picks one per conv shape by measuring them.
 struct ConvVariant {
-  uint32_t rows = kConvRowsPerTile;  // 1 to 32
+  uint32_t rows = kConvRowsPerTile;  // 8, 16 or 32
   uint32_t invocations = 32;         // 32, 64 or 128 per workgroup (8 x 4 for 64 channels: measured on lavapipe)
   bool ordered = true;
   // 0: 8 output channels per invocation, the workgroup's x taking neighbouring channel blocks and y its
-  // row groups. 8, 16, 32 or 64: that many channels per invocation (fewer where cout is not a multiple:
+  // row groups. 16 or 32 ("row lanes"): that many channels per invocation (fewer where cout is not a multiple:
   // the largest power of two >= 8 dividing it), x taking the row groups and the workgroup's y its
   // channel block, so a workgroup reads one W address at a time and fills the SIMD lanes whatever cout.
   uint32_t cols = 0;
-  std::string name() const;          // e.g. "r16w32o", "r2c32w64o" (o: ordered, n: natural)
+  std::string name() const;          // e.g. "r16w32o", "r8c32w64o" (o: ordered, n: natural)
   bool operator==(const ConvVariant&) const = default;
 };
 // Every variant the tuner may choose, the default first.
 const std::vector<ConvVariant>& conv_variants();
 // The variant a conv runs on this device until `flow4d tune` measures another: by device class. On a CPU
-// device (lavapipe) r16c32w64o, which ran the benchmark's conv shapes in 0.45 of the classic layout's time
-// there (its SIMD lanes are along x, which the classic layout fills only at 64 or more channels); on a GPU
-// the classic ConvVariant{}, whose 128 accumulators per invocation fit a GPU's registers where 256 may not.
+// device (lavapipe) r8c32w64o, which ran the AV2 sample's 4D network in 0.66 of the classic layout's time
+// there (its SIMD lanes are along x, which the classic layout fills only at 64 or more channels; r16c32w64o
+// is faster still but takes about three times as long to compile); on a GPU the classic ConvVariant{},
+// whose 128 accumulators per invocation fit a GPU's registers where 256 may not.
 // FLOW4D_CONV_VARIANT=NAME replaces it (to compare variants end to end; a tuning file still wins).
 ConvVariant default_conv_variant(const vk::Context& ctx);
 // Output rows that skip an offset together (the issued work --profile counts): an invocation's rows times
