@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
 #include "flow4d/error.h"
 #include "flow4d/model.h"
@@ -13,6 +14,7 @@
 #include "io/safetensors.h"
 #include "synth/lidar_scene.h"
 #include "tests/scratch_dir.h"
+#include "train/run_log.h"
 #include "train/sample.h"
 #include "train/trainer.h"
 
@@ -50,8 +52,17 @@ TEST(TrainTest, ATinyModelLowersItsLoss) {
   for (size_t i = 25; i < 30; ++i) last += s.records[i].loss / 5;
   EXPECT_LT(last, 0.7 * s.records[0].loss) << "first " << s.records[0].loss << ", last five " << last;
   EXPECT_GT(s.records[0].points, 100);
+  for (const train::StepRecord& r : s.records) {  // the three speed groups' terms are the loss
+    EXPECT_NEAR(r.group_mean[0] + r.group_mean[1] + r.group_mean[2], r.loss, 1e-6 * r.loss) << "step " << r.step;
+    for (double m : r.group_mean) EXPECT_GE(m, 0.0);
+  }
   EXPECT_TRUE(std::filesystem::exists(o.out));
-  EXPECT_TRUE(std::filesystem::exists(o.out + ".csv"));
+  std::ifstream csv(o.out + ".csv");
+  std::string header, first;
+  std::getline(csv, header);
+  std::getline(csv, first);
+  EXPECT_EQ(header, train::RunLog::kHeader);
+  EXPECT_EQ(std::count(first.begin(), first.end(), ','), std::count(header.begin(), header.end(), ',')) << first;
 }
 
 TEST(TrainTest, AResumedRunMatchesAnUninterruptedOneBitwise) {

@@ -18,7 +18,8 @@ class RunLog {
  public:
   RunLog(std::string csv_path, std::string png_path) : csv_(std::move(csv_path)), png_(std::move(png_path)) {}
   static constexpr const char* kHeader =
-      "kind,step,loss,lr,grad_norm,seconds,points,three_way_epe,epe_fd,epe_bs,epe_fs,dynamic_iou,bucketed_dynamic";
+      "kind,step,loss,lr,grad_norm,seconds,points,three_way_epe,epe_fd,epe_bs,epe_fs,dynamic_iou,bucketed_dynamic,"
+      "loss_slow,loss_mid,loss_fast";
   // Takes up an earlier run's rows before `step` (a resumed run continues its record).
   void resume(int64_t step);
   void add(const StepRecord& r) { steps_.push_back(r); }

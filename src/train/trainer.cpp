@@ -120,6 +120,7 @@ class Trainer {
   struct SampleGrad {
     double loss = std::nan("");
     int64_t points = 0;
+    std::array<double, 3> group_mean{};
     rt::ParamSet<float> grads;
     bool usable() const { return std::isfinite(loss) && points > 0; }
   };
@@ -134,7 +135,8 @@ class Trainer {
     for (size_t i = 0; i < valid.size(); ++i) valid[i] = valid[i] && cache.geometry.pc0_site[i] >= 0;  // out of range: no prediction
     const rt::DeflowLoss<float> loss = rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid);
     const auto t1 = Clock::now();
-    SampleGrad g{loss.loss, loss.group_count[0] + loss.group_count[1] + loss.group_count[2], as_param_set(net_.backward(cache, loss.dpred))};
+    SampleGrad g{loss.loss, loss.group_count[0] + loss.group_count[1] + loss.group_count[2], loss.group_mean,
+                 as_param_set(net_.backward(cache, loss.dpred))};
     double squares = 0;
     for (const auto& [key, r] : g.grads) squares += double(r.squaredNorm());
     if (!std::isfinite(squares)) g.loss = std::nan("");
@@ -151,6 +153,7 @@ class Trainer {
     const auto t0 = Clock::now();
     rt::ParamSet<float> grads;
     double loss = 0;
+    std::array<double, 3> groups{};
     int64_t points = 0, used = 0;
     for (int64_t j = 0; j < o_.batch; ++j) {
       SampleGrad g;
@@ -163,6 +166,7 @@ class Trainer {
       if (!g.usable()) continue;
       ++used;
       loss += g.loss;
+      for (size_t k = 0; k < 3; ++k) groups[k] += g.group_mean[k];
       points += g.points;
       for (auto& [key, r] : g.grads) {
         auto [it, fresh] = grads.try_emplace(key, std::move(r));
@@ -180,7 +184,8 @@ class Trainer {
     copy_into(set, params);
     net_.set_parameters(params);
     sum.optimizer_s += seconds_since(t1);
-    return {s, loss / double(used), lr, norm, seconds_since(t0), points};
+    for (double& m : groups) m /= double(used);
+    return {s, loss / double(used), lr, norm, seconds_since(t0), points, groups};
   }
 
   // The AV2 metrics of the current weights on the validation logs, through the inference path itself

@@ -3,6 +3,7 @@
 // loss and Adam, on logs with ground-truth flow. Deterministic for a seed: step s reads the sample at
 // position s of a seeded shuffle of every (log, target frame) pair (a new shuffle each epoch) with an
 // augmentation drawn from a generator seeded by (seed, s), so a resumed run repeats the uninterrupted one.
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -39,6 +40,9 @@ struct StepRecord {
   int64_t step = 0;
   double loss = 0, lr = 0, grad_norm = 0, seconds = 0;
   int64_t points = 0;  // points the loss saw
+  // The loss's three terms (mean end-point error of the slow, mid and fast points; 0 where a group is
+  // empty), averaged over the step's samples: whether the movers are being learned shows here first.
+  std::array<double, 3> group_mean{};
 };
 
 struct TrainSummary {
