@@ -46,6 +46,19 @@ struct TensorRef {
     }
     return i;
   }
+  // Calls f(checkpoint index, internal index) for every element in checkpoint order: at() without its
+  // divisions, which made the copies between the layouts a sixth of a training step. Linear is Conv with K = 1.
+  template <class F>
+  void for_each_element(F&& f) const {
+    if (layout == Layout::Flat) {
+      for (size_t i = 0; i < size(); ++i) f(i, i);
+      return;
+    }
+    size_t i = 0;
+    for (size_t co = 0; co < cout; ++co)
+      for (size_t k = 0; k < K; ++k)
+        for (size_t ci = 0; ci < cin; ++ci) f(i++, (k * cin + ci) * cout + co);
+  }
 };
 
 template <class T>
@@ -151,7 +164,7 @@ TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const mode
   params_ = size_params<T>(graph_);
   for (const TensorRef<T>& r : tensor_refs(graph_, params_)) {
     const std::vector<float>& raw = weights.at(r.key).data;
-    for (size_t i = 0; i < r.size(); ++i) r.data[r.at(i)] = T(raw[i]);
+    r.for_each_element([&](size_t i, size_t j) { r.data[j] = T(raw[i]); });
   }
 }
 
@@ -160,7 +173,7 @@ model::TensorMap TrainableFlow4D<T>::export_weights() const {
   model::TensorMap out;
   for (const TensorRef<T>& r : tensor_refs(graph_, params_)) {
     model::RawTensor t{r.shape, std::vector<float>(r.size())};
-    for (size_t i = 0; i < t.data.size(); ++i) t.data[i] = float(r.data[r.at(i)]);
+    r.for_each_element([&](size_t i, size_t j) { t.data[i] = float(r.data[j]); });
     out.emplace(r.key, std::move(t));
   }
   return out;
@@ -172,7 +185,7 @@ ParamMap<T> to_checkpoint(const model::Flow4DGraph& graph, const Flow4DParams<T>
   for (const TensorRef<T>& r : tensor_refs(graph, p)) {
     if (!r.learnable) continue;
     ParamTensor<T> t{r.shape, std::vector<T>(r.size())};
-    for (size_t i = 0; i < t.data.size(); ++i) t.data[i] = r.data[r.at(i)];
+    r.for_each_element([&](size_t i, size_t j) { t.data[i] = r.data[j]; });
     out.emplace(r.key, std::move(t));
   }
   return out;
@@ -190,7 +203,7 @@ void TrainableFlow4D<T>::set_parameters(const ParamMap<T>& values) {
     const TensorRef<T>& r = find_ref(refs, key);
     if (!r.learnable) throw Error("trainable Flow4D: '" + key + "' is a running statistic, not a parameter");
     if (t.shape != r.shape || t.data.size() != r.size()) throw Error("trainable Flow4D: '" + key + "' has the wrong shape");
-    for (size_t i = 0; i < t.data.size(); ++i) r.data[r.at(i)] = t.data[i];
+    r.for_each_element([&](size_t i, size_t j) { r.data[j] = t.data[i]; });
   }
 }
 
