@@ -168,6 +168,42 @@ TEST(MetricsTest, Av2Sample) {
   EXPECT_NEAR(sb.mean_dynamic, 1.0, 1e-9) << "zero relative flow: normalized EPE is exactly 1";
 }
 
+// Several logs scored as one split: frame means over all their frames, so two logs weigh by their frames;
+// a zero-flow prediction scores differently from the truth, and unpaired lists are refused.
+TEST(MetricsTest, LogsScoredAsOneSplit) {
+  const fs::path dir = fs::temp_directory_path() / "flow4d_eval_split";
+  fs::create_directories(dir);
+  std::vector<std::string> logs, preds;
+  for (int k = 0; k < 2; ++k) {
+    synth::SceneOptions o = synth::SceneOptions::tiny();
+    o.frames = 2 + k;  // 1 and 2 frames with a successor
+    o.seed = uint32_t(7 + k);
+    const auto frames = synth::make_scene(o);
+    logs.push_back((dir / ("log" + std::to_string(k) + ".h5")).string());
+    synth::write_log(logs.back(), frames, true);
+    preds.push_back((dir / ("pred" + std::to_string(k) + ".h5")).string());
+    io::FlowWriter w(preds.back(), true, logs.back());
+    for (size_t i = 0; i + 1 < frames.size(); ++i)  // the truth, except zero flow in log 1: differs from log 0
+      w.write(frames[i].timestamp, k == 0 ? frames[i].flow : std::vector<float>(frames[i].flow.size(), 0.0f),
+              std::vector<uint8_t>(frames[i].points(), 0));
+    w.commit();
+  }
+  const eval::Report a = eval::evaluate(preds[0], logs[0]), b = eval::evaluate(preds[1], logs[1]);
+  const eval::Report both = eval::evaluate_logs(preds, logs);
+  ASSERT_EQ(a.frames, 1u);
+  ASSERT_EQ(b.frames, 2u);
+  EXPECT_EQ(both.frames, 3u);
+  EXPECT_EQ(a.frame_mean.bs, 0.0);
+  EXPECT_GT(b.frame_mean.bs, 0.1) << "zero flow misses the ego motion";
+  EXPECT_NEAR(both.frame_mean.bs, (a.frame_mean.bs + 2 * b.frame_mean.bs) / 3, 1e-12);
+  EXPECT_NEAR(both.frame_mean.fd, (a.frame_mean.fd + 2 * b.frame_mean.fd) / 3, 1e-12);
+  EXPECT_EQ(both.count_weighted.n_bs, a.count_weighted.n_bs + b.count_weighted.n_bs);
+  EXPECT_THROW(eval::evaluate_logs({preds[0]}, logs), Error);
+  EXPECT_THROW(eval::evaluate_logs({}, {}), Error);
+  EXPECT_THROW(eval::evaluate_logs({preds[1], preds[0]}, logs), Error) << "a prediction of another log's frames";
+  fs::remove_all(dir);
+}
+
 // The generator: static points move with the ego only, objects rigidly, same seed same bytes.
 TEST(SynthTest, Invariants) {
   synth::SceneOptions o = synth::SceneOptions::tiny();

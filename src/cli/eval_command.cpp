@@ -1,11 +1,13 @@
 // `flow4d eval`, `flow4d render`, `flow4d synth`: scoring, pictures and generated logs.
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 
 #include "cli/commands.h"
 #include "eval/evaluate_log.h"
 #include "eval/render.h"
+#include "flow4d/dataset.h"
 #include "flow4d/error.h"
 #include "io/h5log.h"
 #include "io/output_path.h"
@@ -13,18 +15,55 @@
 
 namespace flow4d::cli {
 
+namespace {
+
+// --gt DIR: every .h5 log of DIR (sorted), each with the prediction `flow4d infer --dataset DIR --out-dir
+// PRED` wrote for it. Otherwise the two lists, paired in order.
+void pair_logs(std::vector<std::string>& preds, std::vector<std::string>& gts) {
+  namespace fs = std::filesystem;
+  if (gts.size() != 1 || !fs::is_directory(gts[0])) {
+    if (preds.size() != gts.size())
+      throw Error("eval: " + std::to_string(preds.size()) + " --pred file(s) for " + std::to_string(gts.size()) +
+                  " --gt log(s): give one prediction per log, or --gt DIR --pred OUT_DIR");
+    return;
+  }
+  if (preds.size() != 1 || !fs::is_directory(preds[0]))
+    throw Error("eval: --gt is a directory, so --pred must be the --out-dir that infer --dataset wrote");
+  const DatasetOptions d{gts[0], preds[0]};
+  gts.clear();
+  preds.clear();
+  for (const std::string& name : shard_logs(d)) {  // names within the directory; it refuses one without logs
+    const std::string log = (fs::path(d.dir) / name).string();
+    gts.push_back(log);
+    preds.push_back(dataset_output(d, log));
+    if (!fs::exists(preds.back())) throw Error("eval: no prediction for " + log + " (expected " + preds.back() + ")");
+  }
+}
+
+}  // namespace
+
 Action add_eval_command(CLI::App& app, const GlobalOptions&) {
-  auto* sub = app.add_subcommand("eval", "Score predicted flow against a log's ground truth (AV2 metrics)");
-  static std::string pred, gt, json, result;
+  auto* sub = app.add_subcommand("eval", "Score predicted flow against logs' ground truth (AV2 metrics)");
+  static std::vector<std::string> preds, gts;
+  static std::string json, result;
   static bool force = false;
-  sub->add_option("--pred", pred, "flow file written by flow4d infer, or a log holding in-log results (--result)")->required();
+  sub->add_option("--pred", preds,
+                  "flow file(s) written by flow4d infer (or logs holding in-log results: --result), one per --gt log; "
+                  "with --gt DIR, the --out-dir of infer --dataset")->required();
   sub->add_option("--result", result, "--pred is a log: the flow is its dataset of this name in each frame (infer --into-log)");
-  sub->add_option("--gt", gt, "the OpenSceneFlow log with ground truth")->required();
+  sub->add_option("--gt", gts, "OpenSceneFlow log(s) with ground truth, or a directory of them; several are scored as "
+                               "one split (frame means over all their frames)")->required();
   sub->add_option("--json", json, "also write the metrics (and every bucket) as JSON");
   sub->add_flag("--force", force, "replace an existing --json file");
   return [] {
-    if (!json.empty()) io::check_output_path(json, force, {pred, gt});
-    const eval::Report r = eval::evaluate(pred, gt, result);
+    pair_logs(preds, gts);
+    if (!json.empty()) {
+      io::check_output_path(json, force);
+      for (const auto* list : {&preds, &gts})  // never written over, --force or not
+        for (const std::string& in : *list) io::check_output_path(json, true, {in});
+    }
+    const eval::Report r = eval::evaluate_logs(preds, gts, result);
+    if (gts.size() > 1) std::printf("%zu logs\n", gts.size());
     std::printf("%s", r.table().c_str());
     if (!json.empty()) {
       io::write_file_atomically(json, r.json() + "\n");

@@ -33,10 +33,13 @@ void score_frame(const io::FrameData& f, const io::FrameData& next, std::span<co
   report.add(three_way_frame(in), bucketed_frame(in));
 }
 
-Report evaluate(const std::string& pred_path, const std::string& gt_path, const std::string& result) {
+namespace {
+
+// Scores every predicted frame of one log into `report` (not finished); returns the frames it added.
+size_t score_log(const std::string& pred_path, const std::string& gt_path, const std::string& result, Report& report) {
   io::LogReader gt(gt_path);
   io::LogReader pred_file(pred_path);  // fails clearly when the prediction is missing or not HDF5
-  Report report;
+  const size_t before = report.frames;
   size_t missing_truth = 0;
   const std::set<std::string> predicted(pred_file.frames().begin(), pred_file.frames().end());
   for (size_t i = 0; i + 1 < gt.frames().size(); ++i) {
@@ -57,9 +60,25 @@ Report evaluate(const std::string& pred_path, const std::string& gt_path, const 
       throw Error("'" + pred_path + "' frame " + f.timestamp + ": " + e.what());
     }
   }
-  if (report.frames == 0)
+  if (report.frames == before)
     throw Error("no frame of '" + pred_path + "' has ground truth in '" + gt_path + "'" +
                 (missing_truth ? " (" + std::to_string(missing_truth) + " predicted frame(s) lack flow labels)" : ""));
+  return report.frames - before;
+}
+
+}  // namespace
+
+Report evaluate(const std::string& pred_path, const std::string& gt_path, const std::string& result) {
+  return evaluate_logs({pred_path}, {gt_path}, result);
+}
+
+Report evaluate_logs(const std::vector<std::string>& pred_paths, const std::vector<std::string>& gt_paths,
+                     const std::string& result) {
+  if (pred_paths.empty() || pred_paths.size() != gt_paths.size())
+    throw Error("evaluate: " + std::to_string(pred_paths.size()) + " prediction(s) for " + std::to_string(gt_paths.size()) +
+                " log(s); give one prediction per log");
+  Report report;
+  for (size_t i = 0; i < pred_paths.size(); ++i) score_log(pred_paths[i], gt_paths[i], result, report);
   report.finish();
   return report;
 }

@@ -22,4 +22,10 @@ void score_frame(const io::FrameData& f, const io::FrameData& next, std::span<co
 // `pred_path` is a log holding in-log results: the flow is that dataset in each frame.
 Report evaluate(const std::string& pred_path, const std::string& gt_path, const std::string& result = {});
 
+// The frames of every (prediction, log) pair scored into one report, as if they were one log: frame means
+// over all their frames (OpenSceneFlow's aggregation over a split), points and buckets pooled. Throws
+// naming the pair when a log has no scorable frame, or when the lists differ in length or are empty.
+Report evaluate_logs(const std::vector<std::string>& pred_paths, const std::vector<std::string>& gt_paths,
+                     const std::string& result = {});
+
 }  // namespace flow4d::eval
