@@ -84,6 +84,14 @@ TEST(TrainTest, AResumedRunMatchesAnUninterruptedOneBitwise) {
     ASSERT_TRUE(b.count(key)) << key;
     EXPECT_EQ(t.data, b.at(key).data) << key;  // float == float, element by element: bitwise for non-NaN
   }
+  // The last checkpoint exported is the run's output, metadata included; the export replaces nothing unasked.
+  const std::string exported = dir / "exported.safetensors";
+  train::export_checkpoint(whole.out + ".ckpt", exported, false, false);
+  const io::SafetensorsFile e = io::read_safetensors(exported), w = io::read_safetensors(whole.out);
+  EXPECT_EQ(e.metadata, w.metadata);
+  for (const auto& [key, t] : w.tensors) EXPECT_EQ(t.data, e.tensors.at(key).data) << key;
+  EXPECT_THROW(train::export_checkpoint(whole.out + ".ckpt", exported, false, false), Error);
+  EXPECT_THROW(train::export_checkpoint(whole.out + ".ckpt", whole.out + ".ckpt", false, true), Error) << "the checkpoint itself";
 }
 
 // Rotating and mirroring the scene turns the target with it: the residual of each point is A times the

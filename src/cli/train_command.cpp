@@ -51,7 +51,7 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   static std::vector<std::string> train_args, val_args;
   static uint32_t frames = 2;
   static bool no_augment = false;
-  sub->add_option("--train", train_args, "training logs (.h5 with flow), or directories of them")->required();
+  sub->add_option("--train", train_args, "training logs (.h5 with flow), or directories of them (required unless --export)");
   sub->add_option("--val", val_args, "validation logs or directories: AV2 metrics in the CSV");
   sub->add_option("--frames", frames, "frames the model reads (2 .. 5)")->check(CLI::Range(2, 5))->capture_default_str();
   sub->add_option("--steps", o.steps, "optimizer steps")->capture_default_str();
@@ -75,7 +75,17 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
                   "block type: STDB-P (the released model; default), STDB-B, STDB-D or Conv4D (the paper's ablation); "
                   "with --init, the weights' own");
   sub->add_flag("--half", o.half, "write --out as float16 (half the size; the loader widens it back to float32)");
+  static std::string export_from;
+  sub->add_option("--export", export_from,
+                  "write --out from this checkpoint's weights and stop (a run stopped early, or one still going); "
+                  "--train is then not needed");
   return [] {
+    if (!export_from.empty()) {
+      train::export_checkpoint(export_from, o.out, o.half, o.force);
+      std::printf("train: the weights of %s -> %s\n", export_from.c_str(), o.out.c_str());
+      return 0;
+    }
+    if (train_args.empty()) throw Error("train: --train is required (training logs or directories)");
     o.config.voxels.frames = frames;
     o.augment = !no_augment;
     o.train_logs = expand_logs(train_args, "--train");

@@ -251,6 +251,15 @@ void check_options(const TrainOptions& o) {
       for (const std::string& out : {o.out, o.csv, o.checkpoint, o.out + ".png"}) io::check_output_path(out, true, {log});
 }
 
+// What a trained file says of itself: the model, and train.* = the run's description and the steps done.
+std::map<std::string, std::string> trained_metadata(const model::ModelConfig& config,
+                                                    const std::map<std::string, std::string>& run, int64_t steps) {
+  std::map<std::string, std::string> meta = model::metadata_for(config, "flow4d train");
+  for (const auto& [k, v] : run) meta["train." + k] = v;
+  meta["train.steps"] = std::to_string(steps);
+  return meta;
+}
+
 }  // namespace
 
 TrainSummary run_training(const TrainOptions& options, const Progress& progress) {
@@ -288,11 +297,14 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
   }
   sum.steps = o.steps;
   sum.seconds = seconds_since(t0);
-  std::map<std::string, std::string> meta = model::metadata_for(o.config, "flow4d train");
-  for (const auto& [k, v] : run_description(o)) meta["train." + k] = v;
-  meta["train.steps"] = std::to_string(o.steps);
-  io::write_safetensors(o.out, trainer.weights(), meta, true, o.half);
+  io::write_safetensors(o.out, trainer.weights(), trained_metadata(o.config, run_description(o), o.steps), true, o.half);
   return sum;
+}
+
+void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half, bool force) {
+  io::check_output_path(out, force, {checkpoint});
+  const Checkpoint c = load_checkpoint(checkpoint);
+  io::write_safetensors(out, c.weights, trained_metadata(c.config, c.run, c.step), true, half);
 }
 
 }  // namespace flow4d::train

@@ -56,4 +56,8 @@ using Progress = std::function<void(const StepRecord&, int64_t total_steps)>;
 
 TrainSummary run_training(const TrainOptions& options, const Progress& progress = {});
 
+// The weights of a run's checkpoint as `out` (what the run would write at that step): for a run stopped
+// early, or a look at one still going. Refuses to replace `out` unless `force`, and never the checkpoint.
+void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half, bool force);
+
 }  // namespace flow4d::train
