@@ -215,6 +215,15 @@ void bind_tools(py::module_& m) {
     }
     return metrics_dict(r);
   }, py::arg("prediction"), py::arg("ground_truth"), "The AV2 metrics of a flow file against a log's ground truth.");
+  m.def("evaluate", [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths) {
+    MetricsReport r;
+    {
+      py::gil_scoped_release release;
+      r = evaluate_flow_files(predictions, ground_truths);
+    }
+    return metrics_dict(r);
+  }, py::arg("prediction"), py::arg("ground_truth"),
+  "A split: lists of flow files and their logs, paired in order, scored as one (frame means over all frames).");
 
   m.def("evaluate_frames", [](const py::list& frames) {
     std::vector<EvalArrays> arrays;

@@ -48,4 +48,9 @@ std::vector<float> pose_flow(std::span<const float> points, const std::array<flo
 // flow4d::Error when none match or a file cannot be read.
 MetricsReport evaluate_flow_file(const std::string& prediction, const std::string& ground_truth);
 
+// A split: predictions[i] scored against ground_truths[i], all frames in one report (frame means over every
+// frame of every log, points and buckets pooled). Throws when the lists are empty or differ in length, or
+// when any pair has no frame to score.
+MetricsReport evaluate_flow_files(const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths);
+
 }  // namespace flow4d

@@ -33,6 +33,10 @@ MetricsReport evaluate_flow_file(const std::string& prediction, const std::strin
   return public_report(eval::evaluate(prediction, ground_truth));
 }
 
+MetricsReport evaluate_flow_files(const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths) {
+  return public_report(eval::evaluate_logs(predictions, ground_truths));
+}
+
 MetricsReport evaluate_frames(std::span<const EvalFrame> frames) {
   if (frames.empty()) throw Error("evaluate_frames: no frame to evaluate");
   eval::Report r;

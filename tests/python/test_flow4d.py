@@ -186,6 +186,10 @@ def test_evaluate_frames_equals_evaluate_on_files(cli, scene, tmp_path):
     mine, theirs = flow4d.evaluate_frames(frames), flow4d.evaluate(out, scene)
     assert mine["frames"] == theirs["frames"] == 2
     assert mine["frame_mean"] == theirs["frame_mean"] and mine["count_weighted"] == theirs["count_weighted"]
+    twice = flow4d.evaluate([out, out], [scene, scene])  # a split of the same log twice: the same means
+    assert twice["frames"] == 4 and twice["frame_mean"]["three_way"] == pytest.approx(theirs["frame_mean"]["three_way"])
+    with pytest.raises(flow4d.Error, match="one prediction per log"):
+        flow4d.evaluate([out], [scene, scene])
     bad = dict(frames[0])
     bad["flow"] = bad["flow"].copy()
     bad["flow"][0, 0] = np.nan
