@@ -16,6 +16,9 @@ install(FILES ${PROJECT_BINARY_DIR}/include/flow4d/version.h DESTINATION ${CMAKE
 install(FILES ${PROJECT_SOURCE_DIR}/tools/arrow/package.json ${PROJECT_SOURCE_DIR}/tools/arrow/package-lock.json
   ${PROJECT_SOURCE_DIR}/tools/arrow/write_feather.mjs ${PROJECT_SOURCE_DIR}/tools/arrow/read_feather.mjs
   DESTINATION ${CMAKE_INSTALL_DATADIR}/flow4d/arrow)
+# The weights `flow4d demo` runs by default (docs/training.md).
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/tools/weights/ DESTINATION ${CMAKE_INSTALL_DATADIR}/flow4d/weights
+  FILES_MATCHING PATTERN "*.safetensors")
 install(EXPORT flow4dTargets NAMESPACE flow4d:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/flow4d)
 
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/flow4dConfig.cmake.in

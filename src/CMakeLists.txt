@@ -100,11 +100,14 @@ add_library(flow4d_tools SHARED
   train/trainer.cpp
   train/run_log.cpp
   train/curves.cpp
+  train/shipped_weights.cpp
 )
 add_library(flow4d::tools ALIAS flow4d_tools)
 include(GNUInstallDirs)
 target_compile_definitions(flow4d_tools PRIVATE FLOW4D_ARROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}/tools/arrow"
-  FLOW4D_ARROW_INSTALL_DIR="${CMAKE_INSTALL_FULL_DATADIR}/flow4d/arrow")
+  FLOW4D_ARROW_INSTALL_DIR="${CMAKE_INSTALL_FULL_DATADIR}/flow4d/arrow"
+  FLOW4D_WEIGHTS_SOURCE_DIR="${PROJECT_SOURCE_DIR}/tools/weights"
+  FLOW4D_WEIGHTS_INSTALL_DIR="${CMAKE_INSTALL_FULL_DATADIR}/flow4d/weights")
 target_link_libraries(flow4d_tools PUBLIC flow4d PRIVATE flow4d_internal nlohmann_json::nlohmann_json HDF5::HDF5 PNG::PNG)
 set_target_properties(flow4d_tools PROPERTIES EXPORT_NAME tools VERSION ${PROJECT_VERSION}
   SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})

@@ -33,6 +33,7 @@ add_executable(flow4d_tests
   block_variants_test.cpp
   conv_tuning_test.cpp
   train_step_test.cpp
+  shipped_weights_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal HDF5::HDF5 GTest::gtest GTest::gtest_main)

@@ -44,6 +44,15 @@ if [ "$a" != "$b" ]; then
   diff <(echo "$a") <(echo "$b") >&2 || true
   exit 1
 fi
+# The shipped weights are installed, and the installed demo runs them from its own prefix.
+cmp "$prefix/share/flow4d/weights/flow4d-2f-synth.safetensors" "$src/tools/weights/flow4d-2f-synth.safetensors"
+demo=$("$cli" demo --backend cpu --out-dir "$work/demo" 2>&1)
+if ! grep -q "shipped weights $prefix/share/flow4d/weights/" <<<"$demo"; then
+  echo "FAIL: the installed demo did not run the installed weights:" >&2
+  echo "$demo" >&2
+  exit 1
+fi
+echo "install_test: the installed demo runs the installed weights"
 if [ -d "$build/python" ] && ls "$build"/python/flow4d*.so >/dev/null 2>&1; then
   PYTHONPATH=$build/python /usr/bin/python3 - "$work/cli.h5" "$work/example.h5" "$work/scene.h5" <<'PY'
 import sys

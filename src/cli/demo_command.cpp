@@ -1,8 +1,10 @@
-// `flow4d demo`, the README's first command: a generated 5-frame scene, the model on it, the profile.
+// `flow4d demo`, the README's first command: a generated scene drawn like the shipped weights' training
+// data (a held-out seed), the model on it, the profile, and its metrics next to the pose-flow baseline.
 #include <cstdio>
 #include <filesystem>
 
 #include "cli/commands.h"
+#include "train/shipped_weights.h"
 #include "flow4d/error.h"
 #include "eval/evaluate_log.h"
 #include "eval/render.h"
@@ -15,11 +17,12 @@ namespace flow4d::cli {
 Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
   auto* sub = app.add_subcommand("demo", "Generate a LiDAR scene, run Flow4D on it and show where the time goes");
   static std::string out_dir = "flow4d_demo", weights, backend = "vulkan";
-  static uint32_t seed = 1;
-  static bool force = false, check = false;
+  static uint32_t seed = 1000100;  // validation and test seeds start at 1000000; training used 1-1000
+  static bool force = false, check = false, untrained = false;
   sub->add_option("--out-dir", out_dir, "where the scene, the flow and the trace are written")->capture_default_str();
-  sub->add_option("--weights", weights, "converted checkpoint; without it, untrained pseudo-random weights");
-  sub->add_option("--seed", seed, "scene seed")->capture_default_str();
+  sub->add_option("--weights", weights, "weights to run (default: the shipped ones, trained on generated scenes)");
+  sub->add_flag("--untrained", untrained, "run untrained pseudo-random weights instead of the shipped ones")->excludes("--weights");
+  sub->add_option("--seed", seed, "scene seed (a held-out seed by default)")->capture_default_str();
   sub->add_option("--backend", backend, "vulkan or cpu")->check(CLI::IsMember({"vulkan", "cpu"}))->capture_default_str();
   sub->add_flag("--check", check, "also run the CPU reference and compare");
   sub->add_flag("--force", force, "replace files of an earlier demo in --out-dir");
@@ -29,18 +32,16 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     const std::string scene = (fs::path(out_dir) / "scene.h5").string();
     const std::string png = (fs::path(out_dir) / "flow.png").string();
     io::check_output_path(png, force);  // before any work (the other outputs are checked where they are made)
-    synth::SceneOptions o;
-    o.frames = 6;  // five frames of history for the last target
-    o.seed = seed;
-    const auto frames = synth::make_scene(o);
+    const std::string model_weights = weights.empty() && !untrained ? train::shipped_weights_path() : weights;
+    const auto frames = synth::make_scene(train::shipped_scene(seed, 6));  // five frames of history for the last target
     synth::write_log(scene, frames, force);
     std::printf("demo: generated %zu frames (%zu points in the first) -> %s\n", frames.size(), frames[0].points(), scene.c_str());
     InferOptions io;
     io.input = scene;
     io.output = (fs::path(out_dir) / "flow.h5").string();
     io.trace = (fs::path(out_dir) / "trace.json").string();
-    io.weights = weights;
-    io.untrained = weights.empty();
+    io.weights = model_weights;
+    io.untrained = untrained;
     io.seed = 1;
     io.frames = "4:5";  // the first frame with a full five-frame window
     io.profile = true;
@@ -48,14 +49,16 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     io.force = force;
     io.backend = backend_from_string(backend);
     if (io.untrained)
-      std::printf("demo: no --weights given: running UNTRAINED pseudo-random weights, so the flow shows the engine "
-                  "working, not Flow4D's accuracy\n");
+      std::printf("demo: --untrained: running pseudo-random weights, so the flow shows the engine working, not "
+                  "Flow4D's accuracy\n");
+    else if (weights.empty())
+      std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(), train::shipped_weights().trained_on);
     const int rc = run_infer(io, global);
     if (rc != 0) return rc;
 
     // Score it against the generated ground truth, next to the ego-motion-only baseline.
     const eval::Report model = eval::evaluate(io.output, scene);
-    std::printf("\nmetrics of this run (%s weights):\n%s", io.untrained ? "untrained" : "given", model.table().c_str());
+    std::printf("\nmetrics of this run (%s weights):\n%s", io.untrained ? "untrained" : weights.empty() ? "shipped" : "given", model.table().c_str());
     const io::LogReader log(scene);
     const io::FrameData f = log.read(4, true), next = log.read(5);
     const std::vector<float> pf = eval::pose_flow(f, next);

@@ -1,0 +1,51 @@
+#include "train/shipped_weights.h"
+
+#include <cstdlib>
+#include <filesystem>
+#include <vector>
+
+#include "flow4d/error.h"
+
+namespace flow4d::train {
+
+const ShippedWeights& shipped_weights() {
+  static const ShippedWeights w{"flow4d-2f-synth.safetensors",
+                                "trained by flow4d train on 500 generated --variety logs (seeds 1-500, 32 beams x 720 "
+                                "steps), 2 frames, 7,000 steps (docs/training.md)",
+                                32, 720};
+  return w;
+}
+
+std::string shipped_weights_path() {
+  namespace fs = std::filesystem;
+  const std::string file = shipped_weights().file;
+  if (const char* d = std::getenv("FLOW4D_WEIGHTS_DIR"); d && *d) {  // an override is used or refused, never skipped
+    if (fs::is_regular_file(fs::path(d) / file)) return (fs::path(d) / file).string();
+    throw Error("FLOW4D_WEIGHTS_DIR is '" + std::string(d) + "', which holds no " + file);
+  }
+  std::vector<fs::path> places;
+  std::error_code ec;  // an installed flow4d finds the prefix it runs from, wherever that was installed
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) places.push_back(exe.parent_path().parent_path() / "share" / "flow4d" / "weights");
+  places.push_back(FLOW4D_WEIGHTS_SOURCE_DIR);
+  places.push_back(FLOW4D_WEIGHTS_INSTALL_DIR);
+  std::string looked;
+  for (const fs::path& p : places) {
+    if (fs::is_regular_file(p / file)) return (p / file).string();
+    looked += (looked.empty() ? "" : ", ") + p.string();
+  }
+  throw Error("the shipped weights " + file + " are not in " + looked +
+              " (set FLOW4D_WEIGHTS_DIR, or pass --weights FILE or --untrained)");
+}
+
+synth::SceneOptions shipped_scene(uint32_t seed, int frames) {
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.beams = shipped_weights().beams;
+  o.azimuth_steps = shipped_weights().azimuth_steps;
+  o.variety = true;
+  o.seed = seed;
+  o.frames = frames;
+  return o;
+}
+
+}  // namespace flow4d::train

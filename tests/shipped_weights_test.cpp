@@ -1,0 +1,79 @@
+// The weights the demo runs by default (tools/weights/): they load, they say what trained them, and on
+// held-out generated scenes drawn like their training data they beat the pose-flow baseline by the margins
+// measured when they were shipped (docs/training.md), through the CPU executor. Measured at shipping:
+// EPE_FD 0.334 m against the baseline's 1.423, EPE_BS 0.0052, IoU 0.935, bucketed dynamic 0.654.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+
+#include "eval/evaluate_log.h"
+#include "flow4d/error.h"
+#include "host_ref/flow4d_cpu.h"
+#include "io/safetensors.h"
+#include "model/weights.h"
+#include "tests/scratch_dir.h"
+#include "train/sample.h"
+#include "train/shipped_weights.h"
+
+namespace flow4d {
+namespace {
+
+struct Scores {
+  eval::Report model, pose;
+};
+
+Scores score_held_out(const io::SafetensorsFile& weights, const std::string& path, const test::ScratchDir& dir) {
+  const model::ModelConfig config = model::config_from_metadata(weights.metadata, path);
+  const model::Flow4DGraph graph = model::build_flow4d_graph(config, weights.tensors);
+  Scores s;
+  for (uint32_t seed : {1000200u, 1000201u, 1000202u}) {  // not the demo's, not a training seed
+    const std::string log_path = dir / ("scene" + std::to_string(seed) + ".h5");
+    synth::write_log(log_path, synth::make_scene(train::shipped_scene(seed, 6)), true);
+    const train::LogFrames log = train::load_log(log_path);
+    for (size_t t = 0; t + 1 < log.frames.size(); ++t) {
+      const train::TrainSample sample = train::make_sample(log, t, config, train::Augmentation::none());
+      const model::SceneFlow flow = model::compose_flow(log.frames[t].lidar, sample.input, ref::run_flow4d_cpu(graph, sample.input));
+      eval::score_frame(log.frames[t], log.frames[t + 1], flow.flow, s.model);
+      eval::score_frame(log.frames[t], log.frames[t + 1], eval::pose_flow(log.frames[t], log.frames[t + 1]), s.pose);
+    }
+  }
+  s.model.finish();
+  s.pose.finish();
+  return s;
+}
+
+TEST(ShippedWeightsTest, BeatThePoseBaselineOnHeldOutScenes) {
+  const std::string path = train::shipped_weights_path();  // a missing file fails here, naming where it looked
+  const io::SafetensorsFile weights = io::read_safetensors(path);
+  EXPECT_EQ(weights.metadata.count("train.train_logs"), 1u) << "the shipped weights say what they were trained on";
+  test::ScratchDir dir("shipped_weights");
+  const Scores s = score_held_out(weights, path, dir);
+  ASSERT_EQ(s.model.frames, 15u);
+  const eval::ThreeWay &m = s.model.frame_mean, &p = s.pose.frame_mean;
+  std::printf("shipped weights, 15 held-out frames: EPE_FD %.4f (pose %.4f), EPE_BS %.4f, EPE_FS %.4f, IoU %.3f, "
+              "bucketed dynamic %.3f\n", m.fd, p.fd, m.bs, m.fs, m.iou, s.model.bucketed_summary.mean_dynamic);
+  EXPECT_LT(m.fd, 0.4 * p.fd) << "dynamic foreground: model " << m.fd << " m, pose baseline " << p.fd << " m";
+  EXPECT_GT(m.iou, 0.8);
+  EXPECT_LT(m.bs, 0.02);
+  EXPECT_LT(m.three_way(), p.three_way());
+  EXPECT_LT(s.model.bucketed_summary.mean_dynamic, 0.8);
+}
+
+TEST(ShippedWeightsTest, AnOverrideDirectoryWithoutThemIsRefused) {
+  test::ScratchDir dir("shipped_weights_env");
+  const char* before = std::getenv("FLOW4D_WEIGHTS_DIR");
+  const std::string saved = before ? before : "";
+  setenv("FLOW4D_WEIGHTS_DIR", dir.path().c_str(), 1);
+  try {
+    train::shipped_weights_path();
+    ADD_FAILURE() << "an empty FLOW4D_WEIGHTS_DIR was not refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(dir.path().string()), std::string::npos) << e.what();
+  }
+  if (before) setenv("FLOW4D_WEIGHTS_DIR", saved.c_str(), 1);
+  else unsetenv("FLOW4D_WEIGHTS_DIR");
+}
+
+}  // namespace
+}  // namespace flow4d
