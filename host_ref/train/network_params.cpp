@@ -203,7 +203,8 @@ void TrainableFlow4D<T>::set_parameters(const ParamMap<T>& values) {
     const TensorRef<T>& r = find_ref(refs, key);
     if (!r.learnable) throw Error("trainable Flow4D: '" + key + "' is a running statistic, not a parameter");
     if (t.shape != r.shape || t.data.size() != r.size()) throw Error("trainable Flow4D: '" + key + "' has the wrong shape");
-    r.for_each_element([&](size_t i, size_t j) { r.data[j] = t.data[i]; });
+    const std::vector<T>& from = t.data;  // a lambda may not capture a structured binding before C++20's P1091 (clang 15)
+    r.for_each_element([&](size_t i, size_t j) { r.data[j] = from[i]; });
   }
 }
 
