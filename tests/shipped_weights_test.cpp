@@ -9,11 +9,11 @@
 
 #include "eval/evaluate_log.h"
 #include "flow4d/error.h"
-#include "host_ref/flow4d_cpu.h"
 #include "io/safetensors.h"
 #include "model/weights.h"
 #include "tests/scratch_dir.h"
 #include "train/sample.h"
+#include "train/trainer.h"
 #include "train/shipped_weights.h"
 
 namespace flow4d {
@@ -24,21 +24,17 @@ struct Scores {
 };
 
 Scores score_held_out(const io::SafetensorsFile& weights, const std::string& path, const test::ScratchDir& dir) {
-  const model::ModelConfig config = model::config_from_metadata(weights.metadata, path);
-  const model::Flow4DGraph graph = model::build_flow4d_graph(config, weights.tensors);
-  Scores s;
+  std::vector<train::LogFrames> logs;
   for (uint32_t seed : {1000200u, 1000201u, 1000202u}) {  // not the demo's, not a training seed
     const std::string log_path = dir / ("scene" + std::to_string(seed) + ".h5");
     synth::write_log(log_path, synth::make_scene(train::shipped_scene(seed, 6)), true);
-    const train::LogFrames log = train::load_log(log_path);
-    for (size_t t = 0; t + 1 < log.frames.size(); ++t) {
-      const train::TrainSample sample = train::make_sample(log, t, config, train::Augmentation::none());
-      const model::SceneFlow flow = model::compose_flow(log.frames[t].lidar, sample.input, ref::run_flow4d_cpu(graph, sample.input));
-      eval::score_frame(log.frames[t], log.frames[t + 1], flow.flow, s.model);
-      eval::score_frame(log.frames[t], log.frames[t + 1], eval::pose_flow(log.frames[t], log.frames[t + 1]), s.pose);
-    }
+    logs.push_back(train::load_log(log_path));
   }
-  s.model.finish();
+  Scores s;
+  s.model = train::score_weights(model::config_from_metadata(weights.metadata, path), weights.tensors, logs);
+  for (const train::LogFrames& log : logs)
+    for (size_t t = 0; t + 1 < log.frames.size(); ++t)
+      eval::score_frame(log.frames[t], log.frames[t + 1], eval::pose_flow(log.frames[t], log.frames[t + 1]), s.pose);
   s.pose.finish();
   return s;
 }

@@ -32,7 +32,13 @@ void pair_logs(std::vector<std::string>& preds, std::vector<std::string>& gts) {
   const DatasetOptions d{gts[0], preds[0]};
   gts.clear();
   preds.clear();
-  for (const std::string& name : shard_logs(d)) {  // names within the directory; it refuses one without logs
+  std::vector<std::string> names;
+  try {
+    names = shard_logs(d);  // names within the directory
+  } catch (const Error&) {  // its message speaks of --dataset
+    throw Error("eval: --gt '" + d.dir + "' holds no .h5 log");
+  }
+  for (const std::string& name : names) {
     const std::string log = (fs::path(d.dir) / name).string();
     gts.push_back(log);
     preds.push_back(dataset_output(d, log));

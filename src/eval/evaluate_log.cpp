@@ -35,8 +35,8 @@ void score_frame(const io::FrameData& f, const io::FrameData& next, std::span<co
 
 namespace {
 
-// Scores every predicted frame of one log into `report` (not finished); returns the frames it added.
-size_t score_log(const std::string& pred_path, const std::string& gt_path, const std::string& result, Report& report) {
+// Scores every predicted frame of one log into `report` (not finished).
+void score_log(const std::string& pred_path, const std::string& gt_path, const std::string& result, Report& report) {
   io::LogReader gt(gt_path);
   io::LogReader pred_file(pred_path);  // fails clearly when the prediction is missing or not HDF5
   const size_t before = report.frames;
@@ -63,7 +63,6 @@ size_t score_log(const std::string& pred_path, const std::string& gt_path, const
   if (report.frames == before)
     throw Error("no frame of '" + pred_path + "' has ground truth in '" + gt_path + "'" +
                 (missing_truth ? " (" + std::to_string(missing_truth) + " predicted frame(s) lack flow labels)" : ""));
-  return report.frames - before;
 }
 
 }  // namespace

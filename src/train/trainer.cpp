@@ -190,22 +190,7 @@ class Trainer {
 
   // The AV2 metrics of the current weights on the validation logs, through the inference path itself
   // (the exported weights folded into a graph, run by the CPU executor) and the project's own scoring.
-  eval::Report validate() const {
-    const model::Flow4DGraph graph = model::build_flow4d_graph(o_.config, net_.export_weights());
-    eval::Report report;
-    for (const LogFrames& log : val_)
-      for (size_t t = 0; t < targets_of(log); ++t) {
-        const io::FrameData& f = log.frames[t];
-        if (f.flow_is_valid.empty() || f.flow_category_indices.empty()) continue;  // as eval: not scored
-        const TrainSample s = make_sample(log, t, o_.config, Augmentation::none());
-        const model::ModelOutput out = ref::run_flow4d_cpu(graph, s.input);
-        const model::SceneFlow flow = model::compose_flow(log.frames[t].lidar, s.input, out);
-        eval::score_frame(log.frames[t], log.frames[t + 1], flow.flow, report);
-      }
-    if (report.frames == 0) throw Error("train: no frame of the --val logs has flow labels and categories to score");
-    report.finish();
-    return report;
-  }
+  eval::Report validate() const { return score_weights(o_.config, net_.export_weights(), val_); }
 
   model::TensorMap weights() const { return net_.export_weights(); }
   bool has_validation() const { return !val_.empty(); }
@@ -261,6 +246,23 @@ std::map<std::string, std::string> trained_metadata(const model::ModelConfig& co
 }
 
 }  // namespace
+
+eval::Report score_weights(const model::ModelConfig& config, const model::TensorMap& weights, const std::vector<LogFrames>& logs) {
+  const model::Flow4DGraph graph = model::build_flow4d_graph(config, weights);
+  eval::Report report;
+  for (const LogFrames& log : logs)
+    for (size_t t = 0; t < targets_of(log); ++t) {
+      const io::FrameData& f = log.frames[t];
+      if (f.flow_is_valid.empty() || f.flow_category_indices.empty()) continue;  // as eval: not scored
+      const TrainSample s = make_sample(log, t, config, Augmentation::none());
+      const model::ModelOutput out = ref::run_flow4d_cpu(graph, s.input);
+      const model::SceneFlow flow = model::compose_flow(log.frames[t].lidar, s.input, out);
+      eval::score_frame(log.frames[t], log.frames[t + 1], flow.flow, report);
+    }
+  if (report.frames == 0) throw Error("train: no frame of the validation logs has flow labels and categories to score");
+  report.finish();
+  return report;
+}
 
 TrainSummary run_training(const TrainOptions& options, const Progress& progress) {
   TrainOptions o = options;

@@ -9,7 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "eval/metrics.h"
 #include "model/graph.h"
+#include "train/sample.h"
 
 namespace flow4d::train {
 
@@ -53,6 +55,11 @@ struct TrainSummary {
 };
 
 using Progress = std::function<void(const StepRecord&, int64_t total_steps)>;
+
+// The AV2 metrics of `weights` on every scorable target frame of `logs`, through the inference path itself
+// (folded into a graph, run by the CPU executor, composed with the pose flow) and eval's own scoring: what
+// a run's validation reports. Throws when no frame has flow labels and categories.
+eval::Report score_weights(const model::ModelConfig& config, const model::TensorMap& weights, const std::vector<LogFrames>& logs);
 
 TrainSummary run_training(const TrainOptions& options, const Progress& progress = {});
 
