@@ -112,26 +112,35 @@ BENCHMARK(BM_HashBuildCpu)->Unit(benchmark::kMillisecond)->Iterations(5);
 // 4 pooling (2,2,1,1), 5 inverse (2,2,2,1). Level from the second argument.
 const ref::KernelShape kKernels[] = {{{3, 3, 3, 1}}, {{1, 1, 1, 3}}, {{3, 3, 3, 3}}, {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
 
+// One map build of `kind` on `s`, recorded and run; the sequence holds only the map's own dispatches.
+void build_map(vk::Sequence& seq, const ref::SiteSet& s, int kind) {
+  sparse::SiteSet sites(s.grid, uint32_t(s.size()), upload_keys(s));
+  if (kind <= 2) {
+    sites.hash(seq);
+    seq.run();
+    seq.clear_timings();  // the hash build is measured on its own
+    sites.submanifold(seq, kKernels[kind]);
+  } else if (kind <= 4) {
+    sites.downsample(seq, kKernels[kind]);
+  } else {
+    sites.downsample(seq, kKernels[kind]);
+    seq.run();
+    seq.clear_timings();
+    sites.inverse(seq, kKernels[kind]);
+  }
+  seq.run();
+}
+
 void BM_KernelMapVulkan(benchmark::State& state) {
   const int kind = int(state.range(0));
   const ref::SiteSet& s = levels()[state.range(1)];
+  {
+    vk::Sequence warm_up(context());  // llvmpipe compiles a pipeline at its first dispatch: not timed
+    build_map(warm_up, s, kind);
+  }
   for (auto _ : state) {
-    sparse::SiteSet sites(s.grid, uint32_t(s.size()), upload_keys(s));
     vk::Sequence seq(context());
-    if (kind <= 2) {
-      sites.hash(seq);
-      seq.run();
-      seq.clear_timings();  // the hash build is measured on its own
-      sites.submanifold(seq, kKernels[kind]);
-    } else if (kind <= 4) {
-      sites.downsample(seq, kKernels[kind]);
-    } else {
-      sites.downsample(seq, kKernels[kind]);
-      seq.run();
-      seq.clear_timings();
-      sites.inverse(seq, kKernels[kind]);
-    }
-    seq.run();
+    build_map(seq, s, kind);
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
   }
   state.SetLabel(kKernels[kind].str() + (kind <= 2 ? " submanifold" : kind <= 4 ? " pooling" : " inverse"));

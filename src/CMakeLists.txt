@@ -40,6 +40,7 @@ add_library(flow4d SHARED
   ops/voxelize.cpp
   ops/hash_table.cpp
   ops/kernel_map.cpp
+  ops/pooling_map.cpp
   ops/conv_order.cpp
   ops/sparse_conv.cpp
   ops/rows.cpp

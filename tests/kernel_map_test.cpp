@@ -246,6 +246,38 @@ TEST_F(SparseGpuTest, DownsampleAndInverseMatchTheReference) {
   }
 }
 
+// Both ways of finding a pooling's output sites give the definition's result, on a grid whose coarse
+// bitmap is small (the automatic choice there: bitmap) and on one whose bitmap is large (hashed), from no
+// site to 30,000.
+TEST_F(SparseGpuTest, BothPoolingPathsGiveTheReference) {
+  for (const Grid g : {Grid{128, 128, 16, 5}, Grid{2048, 2048, 64, 5}}) {
+    const std::vector<std::vector<Coord>> site_lists = {
+        {}, {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}}, test::random_coords(g, 20000, 11),
+        test::surface_coords(g, 30000, 12)};
+    for (size_t l = 0; l < site_lists.size(); ++l) {
+      const auto cpu_sites = ref::site_set_from_coords(site_lists[l], g);
+      const uint32_t n = uint32_t(cpu_sites.size());
+      vk::Buffer keys(ctx(), uint64_t(n) * 4);
+      keys.upload(cpu_sites.keys.data(), uint64_t(n) * 4);
+      for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}}) {
+        const auto cpu = ref::downsample(cpu_sites, s);
+        for (const ops::PoolingPath path : {ops::PoolingPath::bitmap, ops::PoolingPath::hashed}) {
+          const std::string what = "grid " + std::to_string(g.x) + " list " + std::to_string(l) + " stride " + s.str() +
+                                   (path == ops::PoolingPath::bitmap ? " bitmap" : " hashed");
+          vk::Sequence seq(ctx());
+          const ops::DeviceDownsample d = ops::downsample(seq, keys, n, g, s, path);
+          seq.run();
+          ASSERT_EQ(d.n_out, cpu.out.size()) << what;
+          EXPECT_EQ(d.out_keys->download_as<uint32_t>(d.n_out), cpu.out.keys) << what;
+          EXPECT_EQ(d.parent->download_as<int32_t>(n), cpu.parent) << what;
+          EXPECT_EQ(d.offset->download_as<int32_t>(n), cpu.offset) << what;
+          expect_map_eq(d.map, cpu.map, what + " pooling map");
+        }
+      }
+    }
+  }
+}
+
 TEST_F(SparseGpuTest, MapsAreBuiltOncePerSiteSet) {
   const Grid g{64, 64, 8, 5};
   const auto cpu_sites = ref::site_set_from_coords(test::random_coords(g, 3000, 10), g);

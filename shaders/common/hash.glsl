@@ -3,15 +3,7 @@
 #ifndef FLOW4D_HASH_GLSL
 #define FLOW4D_HASH_GLSL
 #include "keys.glsl"
-
-uint hash_key(uint k) {  // MurmurHash3 fmix32
-  k ^= k >> 16;
-  k *= 0x85ebca6bu;
-  k ^= k >> 13;
-  k *= 0xc2b2ae35u;
-  k ^= k >> 16;
-  return k;
-}
+#include "hash_key.glsl"
 
 // Row stored for `key`, or -1. The table is never full (capacity >= 2N), so an empty slot ends every miss.
 int hash_find(uint key, uint mask) {

@@ -26,6 +26,9 @@ struct DeviceKernelMap {
   std::vector<RowOrder> orders;       // one per offset group (ops/conv_order.h); empty: natural order
 };
 
+// An empty map of n_out rows and K offsets (the table is filled by the op that builds it).
+DeviceKernelMap make_map(vk::Context& ctx, uint32_t n_out, uint32_t K);
+
 // Records the submanifold map of `n` sites (keys in canonical order, indexed by `hash`).
 DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
                                 const HashTable& hash, const ref::KernelShape& kernel);
@@ -40,9 +43,15 @@ struct DeviceDownsample {
   DeviceKernelMap map;                   // out -> in, K = stride volume
 };
 
+// How a pooling finds its distinct output sites in canonical (ascending key) order
+// (src/ops/pooling_map.cpp): an occupancy bitmap of the coarse grid, ranked by a scan (no sort), or a hash
+// set of the parents whose keys alone are sorted. `automatic` takes the bitmap when the coarse grid's
+// bitmap is small beside the site count and fits one binding. Both give ref::downsample's result.
+enum class PoolingPath { automatic, bitmap, hashed };
+
 // Pooling with kernel = stride. Runs `seq` once to learn the output site count, then records the map.
 DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                            const ref::KernelShape& stride);
+                            const ref::KernelShape& stride, PoolingPath path = PoolingPath::automatic);
 
 // Records the inverse conv's map: rows = the pooling's input sites, in their order.
 DeviceKernelMap inverse_map(vk::Sequence& seq, const DeviceDownsample& down);

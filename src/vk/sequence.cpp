@@ -233,6 +233,11 @@ Buffer& Sequence::scratch(uint64_t bytes, bool host_visible) {
   return *scratch_.back();
 }
 
+Buffer& Sequence::adopt(std::unique_ptr<Buffer> buffer) {
+  scratch_.push_back(std::move(buffer));
+  return *scratch_.back();
+}
+
 void Sequence::upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst_offset) {
   if (dst_offset > dst.size() || bytes > dst.size() - dst_offset)
     throw Error("upload of " + std::to_string(bytes) + " bytes runs past the end of a buffer");

@@ -78,6 +78,8 @@ class Sequence {
   // A temporary buffer that lives until the end of the next run(): ops use it for intermediates. It is
   // gone once run() returns, so anything the host reads afterwards must be a Buffer of its own.
   Buffer& scratch(uint64_t bytes, bool host_visible = false);
+  // Takes a buffer the caller made before a run() into the same keeping: released after the next run().
+  Buffer& adopt(std::unique_ptr<Buffer> buffer);
 
   // Submits what was recorded and waits; the Sequence can then record again. Timings of successive
   // run()s accumulate (each submission placed after the previous one) until clear_timings().

@@ -1,0 +1,23 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Bitmap pooling, step 4, in place: each site's parent key becomes its output row, the parent's rank among
+// the set bits (its group's first row plus the set bits before it in the group); NO_KEY becomes -1.
+layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
+#include "index.glsl"
+#include "keys.glsl"
+#include "pool_bitmap.glsl"
+
+layout(std430, binding = 0) buffer Parents { uint parent[]; };
+layout(std430, binding = 1) readonly buffer Bitmap { uint bitmap[]; };
+layout(std430, binding = 2) readonly buffer FirstRows { uint first_row[]; };
+layout(push_constant) uniform Push { uint n; } p;
+
+void main() {
+  uint i = flat_index();
+  if (i >= p.n) return;
+  uint key = parent[i];
+  if (key == NO_KEY) return;  // already -1 as an int
+  uint word = key >> 5, row = first_row[word / GROUP_WORDS];
+  for (uint w = word - word % GROUP_WORDS; w < word; ++w) row += uint(bitCount(bitmap[w]));
+  parent[i] = row + uint(bitCount(bitmap[word] & ((1u << (key & 31u)) - 1u)));
+}
