@@ -1,7 +1,8 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Bitmap pooling, step 4, in place: each site's parent key becomes its output row, the parent's rank among
-// the set bits (its group's first row plus the set bits before it in the group); NO_KEY becomes -1.
+// the set bits (its group's first row plus the set bits before it in the group); NO_KEY becomes -1. The
+// site count is read on the device, as in kmap_down_mark.comp.
 layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 #include "keys.glsl"
@@ -10,11 +11,12 @@ layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAu
 layout(std430, binding = 0) buffer Parents { uint parent[]; };
 layout(std430, binding = 1) readonly buffer Bitmap { uint bitmap[]; };
 layout(std430, binding = 2) readonly buffer FirstRows { uint first_row[]; };
-layout(push_constant) uniform Push { uint n; } p;
+layout(std430, binding = 3) readonly buffer Counts { uint counts[]; };
+layout(push_constant) uniform Push { uint level; } p;
 
 void main() {
   uint i = flat_index();
-  if (i >= p.n) return;
+  if (i >= counts[p.level]) return;
   uint key = parent[i];
   if (key == NO_KEY) return;  // already -1 as an int
   uint word = key >> 5, row = first_row[word / GROUP_WORDS];

@@ -278,6 +278,54 @@ TEST_F(SparseGpuTest, BothPoolingPathsGiveTheReference) {
   }
 }
 
+// Four poolings chained in one submission give, level by level, what the definition gives; on a grid
+// whose first coarse bitmap would be too large the chain builds nothing and the levels are pooled one at
+// a time, with the same result.
+TEST_F(SparseGpuTest, PoolingChainEqualsTheReferenceLevelByLevel) {
+  const std::vector<KernelShape> strides = {{{2, 2, 2, 1}}, {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
+  for (const Grid g : {Grid{256, 256, 32, 5}, Grid{2048, 2048, 64, 5}}) {
+    const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 30000, 13), g);
+    const bool chained = g.x == 256;
+    {  // the count on the device, the host given only a bound (as after ops::record_voxelize)
+      vk::Sequence seq(ctx());
+      auto probe = upload_sites(cpu_sites);
+      const uint32_t n = probe->size();
+      vk::Buffer count(ctx(), 4);
+      count.upload(&n, 4);
+      const auto chain = ops::downsample_chain(seq, probe->keys(), n + 1000, g, strides, &count);
+      seq.run();
+      ASSERT_EQ(chain.size(), chained ? 4u : 0u);
+      if (chained) {
+        EXPECT_EQ(chain.front().n_in, n);
+        EXPECT_EQ(chain.front().n_out, ref::downsample(cpu_sites, strides[0]).out.size());
+      }
+    }
+    auto gpu_sites = upload_sites(cpu_sites);
+    vk::Sequence seq(ctx());
+    gpu_sites->pool_chain(seq, strides);
+    EXPECT_EQ(gpu_sites->builds(), chained ? 1 : 0) << "the chain builds the first pooling, or nothing";
+    const ref::SiteSet* cpu_level = &cpu_sites;
+    sparse::SiteSet* gpu_level = gpu_sites.get();
+    std::vector<ref::Downsample> cpu_downs;
+    cpu_downs.reserve(strides.size());  // cpu_level points into it
+    for (size_t l = 0; l < strides.size(); ++l) {
+      const std::string what = "grid " + std::to_string(g.x) + " level " + std::to_string(l);
+      cpu_downs.push_back(ref::downsample(*cpu_level, strides[l]));
+      const ref::Downsample& cpu = cpu_downs.back();
+      const ops::DeviceDownsample& d = gpu_level->downsample(seq, strides[l]);
+      seq.run();
+      ASSERT_EQ(d.n_in, cpu_level->size()) << what;
+      ASSERT_EQ(d.n_out, cpu.out.size()) << what;
+      EXPECT_EQ(d.out_keys->download_as<uint32_t>(d.n_out), cpu.out.keys) << what;
+      EXPECT_EQ(d.parent->download_as<int32_t>(d.n_in), cpu.parent) << what;
+      EXPECT_EQ(d.offset->download_as<int32_t>(d.n_in), cpu.offset) << what;
+      expect_map_eq(d.map, cpu.map, what + " pooling map");
+      gpu_level = &gpu_level->coarser(seq, strides[l]);
+      cpu_level = &cpu_downs.back().out;
+    }
+  }
+}
+
 TEST_F(SparseGpuTest, MapsAreBuiltOncePerSiteSet) {
   const Grid g{64, 64, 8, 5};
   const auto cpu_sites = ref::site_set_from_coords(test::random_coords(g, 3000, 10), g);

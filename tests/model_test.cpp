@@ -267,7 +267,8 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
 }
 
 // --profile's per-sample counts: every dispatch it times is counted, the same input records the same
-// commands again, and the host waits are the few syncs the dataflow has today (issue: one per sample).
+// commands again, and the host waits are the two syncs the dataflow has today: every level's site count
+// (voxelization and a chain of poolings in one submission), and the results.
 TEST_F(ModelGpuTest, ProfileCountsCommandsBarriersAndHostWaits) {
   if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
   const test::TinyModel tiny = test::tiny_two_frame_model();
@@ -284,8 +285,7 @@ TEST_F(ModelGpuTest, ProfileCountsCommandsBarriersAndHostWaits) {
   EXPECT_EQ(two.work.host_waits, 2 * one.work.host_waits);
   EXPECT_GT(one.work.barriers, 0u);
   EXPECT_LE(one.work.barriers, one.work.dispatches + one.work.transfers);
-  EXPECT_GE(one.work.host_waits, 1u);
-  EXPECT_LE(one.work.host_waits, 10u);
+  EXPECT_EQ(one.work.host_waits, 2u);
   EXPECT_NE(one.table().find("host waits"), std::string::npos);
 }
 

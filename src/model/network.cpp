@@ -5,7 +5,10 @@
 namespace flow4d::model {
 
 void add_levels(NetworkExecutor& ex) {
-  for (int l = 0; l + 1 < Flow4DGraph::kLevels; ++l) ex.add_level(l, Flow4DGraph::pool_stride(l));
+  std::vector<KernelShape> strides;
+  for (int l = 0; l + 1 < Flow4DGraph::kLevels; ++l) strides.push_back(Flow4DGraph::pool_stride(l));
+  ex.plan_levels(strides);
+  for (int l = 0; l + 1 < Flow4DGraph::kLevels; ++l) ex.add_level(l, strides[l]);
 }
 
 // Each map is built once by the executor, which may hand the same one to several steps.

@@ -36,6 +36,8 @@ class NetworkExecutor {
   virtual void voxelize(const ModelInput& in) = 0;
   // Level `level + 1`: level `level`'s sites pooled by `stride`.
   virtual void add_level(int level, const KernelShape& stride) = 0;
+  // Told every level's stride before the first add_level: an executor may build them all at once.
+  virtual void plan_levels(const std::vector<KernelShape>& /*strides*/) {}
   virtual uint32_t sites(int level) const = 0;
   // out -> in maps: submanifold at `level`; pooling from `level` to `level + 1`; the inverse of that pooling.
   virtual MapId submanifold_map(int level, const KernelShape& kernel) = 0;

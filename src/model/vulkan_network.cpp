@@ -81,12 +81,37 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   seq_->set_stage(stage_, layer_);
   std::vector<ref::FramePoints> frames;
   for (uint32_t t = 0; t < in.points.size(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
-  vox_ = ops::voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches "warp"
+  vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches "warp"
+}
+
+// Level 0 once its site count is known: from the pooling chain's host wait, or a wait of its own.
+void VulkanNetwork::start_levels(uint32_t n_sites) {
+  vox_.n_sites = n_sites;
   level0_ = std::make_unique<sparse::SiteSet>(vox_.grid, vox_.n_sites, vox_.site_keys);
   levels_ = {level0_.get()};
 }
 
+void VulkanNetwork::ensure_level0() {
+  if (level0_) return;
+  seq_->run();
+  uint32_t n_sites = 0;
+  vox_.count->download(&n_sites, 4);
+  start_levels(n_sites);
+}
+
+// The voxelization and every level's pooling in one submission: one host wait gives every level's site
+// count (the chain starts from the voxelization's count on the device), not one wait per level.
+void VulkanNetwork::plan_levels(const std::vector<KernelShape>& strides) {
+  if (level0_) return level0_->pool_chain(*seq_, strides);
+  std::vector<ops::DeviceDownsample> chain =
+      ops::downsample_chain(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, vox_.count.get());
+  if (chain.empty()) return ensure_level0();
+  start_levels(chain.front().n_in);
+  level0_->add_chain(*seq_, std::move(chain));
+}
+
 void VulkanNetwork::add_level(int level, const KernelShape& stride) {
+  ensure_level0();
   if (level + 1 != int(levels_.size())) throw Error("VulkanNetwork: levels must be added in order");
   levels_.push_back(&levels_[level]->coarser(*seq_, stride));
 }
@@ -125,6 +150,7 @@ void VulkanNetwork::allocate_slots(const SlotPlan& plan) {
 
 // 9 features -> Linear + BN + ReLU -> mean per voxel, in one pass (no per-point rows for all frames).
 void VulkanNetwork::point_features(int slot) {
+  ensure_level0();
   ops::voxel_features(*seq_, vox_, graph_.config.voxels, *vfe_w_, *vfe_b_, 16, *slots_[slot]);
 }
 

@@ -38,6 +38,7 @@ class VulkanNetwork final : public NetworkExecutor {
 
   void begin_stage(const char* stage, const std::string& layer) override;
   void voxelize(const ModelInput& in) override;
+  void plan_levels(const std::vector<KernelShape>& strides) override;
   void add_level(int level, const KernelShape& stride) override;
   uint32_t sites(int level) const override { return levels_.at(level)->size(); }
   MapId submanifold_map(int level, const KernelShape& kernel) override;
@@ -65,6 +66,8 @@ class VulkanNetwork final : public NetworkExecutor {
   // Returns the sample's site sets, maps and voxelization to the buffer pool, where the next sample
   // finds them (the pool frees only what a whole sample did not reuse).
   void release_sample();
+  void start_levels(uint32_t n_sites);
+  void ensure_level0();
 
   vk::Context& ctx_;
   const Flow4DGraph& graph_;

@@ -53,6 +53,17 @@ enum class PoolingPath { automatic, bitmap, hashed };
 DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
                             const ref::KernelShape& stride, PoolingPath path = PoolingPath::automatic);
 
+// Pools by strides[0], the result by strides[1], and so on, in one submission: one host wait for all
+// their site counts, where calling downsample() level by level waits once per level. Covers the leading
+// strides whose levels take the bitmap path (at their site counts' upper bounds); the returned vector is
+// shorter than `strides` (empty: nothing was run) where a level would not, and the caller pools the rest
+// one at a time. With `device_count` (4 bytes on the device, written by work `seq` holds, such as
+// ops::record_voxelize's count), `n` is only an upper bound and the chain's level 0 gets its count from
+// there: the front's n_in is then the first the host learns of it.
+std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                               const std::vector<ref::KernelShape>& strides,
+                                               vk::Buffer* device_count = nullptr);
+
 // Records the inverse conv's map: rows = the pooling's input sites, in their order.
 DeviceKernelMap inverse_map(vk::Sequence& seq, const DeviceDownsample& down);
 

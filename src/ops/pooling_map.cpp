@@ -38,34 +38,70 @@ uint64_t bitmap_words(const ref::Grid& out_grid) {
   return (out_grid.volume() + cells_per_group - 1) / cells_per_group * kBitmapGroupWords;
 }
 
-// Bitmap: when the scan over its words costs no more than a few passes over the sites, and it binds whole.
-bool use_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& out_grid) {
-  const uint64_t words = bitmap_words(out_grid);
-  return words <= 4ull * n + 4096 && words * 4 <= ctx.limits().max_storage_buffer_range;
+// The bitmap binds whole.
+bool bitmap_fits(const vk::Context& ctx, const ref::Grid& out_grid) {
+  return bitmap_words(out_grid) * 4 <= ctx.limits().max_storage_buffer_range;
 }
 
-// Marks the parents (kmap_down_mark.comp), counts and scans them per group of words (kmap_down_bits.comp),
-// runs, and ranks them (kmap_down_bitmap_keys.comp, kmap_down_rank.comp): d.parent then holds rows.
-void bitmap_parents(vk::Sequence& seq, vk::Buffer& keys, const ref::Grid& grid, DeviceDownsample& d) {
+// And it pays when a pass over its words costs less than hashing and sorting the parents (on lavapipe
+// about 10 ns a word against 60 a site) or is small anyway (2^20 words, 4 MiB): the hashed path needs a
+// host wait of its own, the bitmap's chains with the next level's.
+bool bitmap_pays(uint32_t n, const ref::Grid& out_grid) { return bitmap_words(out_grid) <= 8ull * n + (1u << 20); }
+
+// Records one bitmap pooling of the sites in `in_keys` (their count in counts[level], at most `bound`):
+// marks the parents (kmap_down_mark.comp), counts and scans them per group of words (kmap_down_bits.comp)
+// into counts[level + 1], lists the output keys (kmap_down_bitmap_keys.comp) and turns each site's parent
+// key into its row (kmap_down_rank.comp). No step needs a count on the host, so poolings chain.
+void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Grid& in_grid, uint32_t bound,
+                           vk::Buffer& counts, uint32_t level, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
   const uint32_t words = uint32_t(bitmap_words(d.out_grid)), groups = words / kBitmapGroupWords;
-  auto bitmap = std::make_unique<vk::Buffer>(ctx, uint64_t(words) * 4);
-  auto first_row = std::make_unique<vk::Buffer>(ctx, uint64_t(groups) * 4);
-  vk::Buffer& counts = seq.scratch(uint64_t(groups) * 4);
-  vk::Buffer total(ctx, 4);
-  seq.fill(*bitmap, 0);
+  vk::Buffer& bitmap = seq.scratch(uint64_t(words) * 4);
+  vk::Buffer& first_row = seq.scratch(uint64_t(groups) * 4);
+  vk::Buffer& group_counts = seq.scratch(uint64_t(groups) * 4);
+  d.parent = std::make_unique<vk::Buffer>(ctx, uint64_t(bound) * 4);
+  d.offset = std::make_unique<vk::Buffer>(ctx, uint64_t(bound) * 4);
+  const uint32_t out_bound = uint32_t(std::min<uint64_t>(bound, d.out_grid.volume()));
+  d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(out_bound) * 4);
+  seq.fill(bitmap, 0);
+  struct MarkPush { ParentPush parent; uint32_t level; };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel("kmap_down_mark"), {keys, *bitmap, *d.parent, *d.offset}, parent_push(grid, d), d.n_in, name);
-  seq.dispatch_items(ctx.kernel("kmap_down_bits"), {*bitmap, counts}, groups, groups, name);
-  exclusive_scan(seq, counts, *first_row, groups, total);
-  seq.run();  // the output site count sizes the map
-  total.download(&d.n_out, 4);
+  seq.dispatch_items(ctx.kernel("kmap_down_mark"), {in_keys, bitmap, *d.parent, *d.offset, counts},
+                     MarkPush{parent_push(in_grid, d), level}, bound, name);
+  seq.dispatch_items(ctx.kernel("kmap_down_bits"), {bitmap, group_counts}, groups, groups, name);
+  exclusive_scan(seq, group_counts, first_row, groups, vk::BufferRange(counts, 4ull * (level + 1), 4));
+  seq.dispatch_items(ctx.kernel("kmap_down_bitmap_keys"), {bitmap, first_row, *d.out_keys}, groups, groups, name);
+  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts}, level, bound, name);
+}
 
-  d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(d.n_out) * 4);
-  vk::Buffer& bits = seq.adopt(std::move(bitmap));
-  vk::Buffer& rows = seq.adopt(std::move(first_row));
-  seq.dispatch_items(ctx.kernel("kmap_down_bitmap_keys"), {bits, rows, *d.out_keys}, groups, groups, name);
-  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bits, rows}, d.n_in, d.n_in, name);
+// Bitmap poolings of `n` sites (at most n where the count is on the device) by strides[0], of the result
+// by strides[1], ...: one submission and one host wait for all their site counts.
+std::vector<DeviceDownsample> bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                           const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
+  vk::Context& ctx = seq.context();
+  vk::Buffer counts(ctx, 4ull * (strides.size() + 1));  // counts[l]: the sites of level l; read after run()
+  if (device_count) seq.copy(*device_count, counts, 4);
+  else seq.fill(counts, n, 4, 0);
+  std::vector<DeviceDownsample> chain(strides.size());
+  vk::Buffer* in_keys = &keys;
+  ref::Grid in_grid = grid;
+  uint32_t bound = n;
+  for (size_t l = 0; l < strides.size(); ++l) {
+    DeviceDownsample& d = chain[l];
+    d.stride = strides[l];
+    d.out_grid = ref::downsampled_grid(in_grid, d.stride);
+    record_bitmap_pooling(seq, *in_keys, in_grid, bound, counts, uint32_t(l), d);
+    in_keys = d.out_keys.get();
+    in_grid = d.out_grid;
+    bound = uint32_t(std::min<uint64_t>(bound, d.out_grid.volume()));
+  }
+  seq.run();  // the site counts size the maps
+  const std::vector<uint32_t> sites = counts.download_as<uint32_t>(strides.size() + 1);
+  for (size_t l = 0; l < chain.size(); ++l) {
+    chain[l].n_in = sites[l];
+    chain[l].n_out = sites[l + 1];
+  }
+  return chain;
 }
 
 // Slots of the parent-key set: at least 1.5 per input site, so even when every site has its own parent the
@@ -103,31 +139,60 @@ void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const ref::Grid& grid, 
   seq.dispatch_items(ctx.kernel("kmap_down_parent"), {*d.parent, slot_row}, d.n_in, d.n_in, name);
 }
 
-}  // namespace
-
-DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                            const ref::KernelShape& stride, PoolingPath path) {
+// The map out -> in of a pooling whose rows are known (kmap_down_table.comp).
+void record_table(vk::Sequence& seq, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
-  DeviceDownsample d;
-  d.stride = stride;
-  d.out_grid = ref::downsampled_grid(grid, stride);
-  d.n_in = n;
-  d.parent = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
-  d.offset = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
-  if (path == PoolingPath::automatic) path = use_bitmap(ctx, n, d.out_grid) ? PoolingPath::bitmap : PoolingPath::hashed;
-  if (path == PoolingPath::bitmap && bitmap_words(d.out_grid) * 4 > ctx.limits().max_storage_buffer_range)
-    throw Error("pooling: the coarse grid's bitmap exceeds the device's binding limit");
-  if (path == PoolingPath::bitmap) bitmap_parents(seq, keys, grid, d);
-  else hashed_parents(seq, keys, grid, d);
-
-  d.map = make_map(ctx, d.n_out, uint32_t(stride.volume()));
+  d.map = make_map(ctx, d.n_out, uint32_t(d.stride.volume()));
   seq.fill(*d.map.table, 0xFFFFFFFFu);
   struct TablePush { uint32_t n, K, out_first, out_count; };
   vk::Kernel& table = ctx.kernel("kmap_down_table");
   for (const vk::ElementRange& r : vk::row_ranges(ctx, d.n_out, {d.map.K * 4u}))  // a scatter: one pass per window
     seq.dispatch_items(table, {*d.parent, *d.offset, vk::rows_of(*d.map.table, r, d.map.K * 4u)},
-                       TablePush{n, d.map.K, uint32_t(r.first), uint32_t(r.count)}, n, op_name(d));
+                       TablePush{d.n_in, d.map.K, uint32_t(r.first), uint32_t(r.count)}, d.n_in, op_name(d));
+}
+
+}  // namespace
+
+DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                            const ref::KernelShape& stride, PoolingPath path) {
+  vk::Context& ctx = seq.context();
+  const ref::Grid out_grid = ref::downsampled_grid(grid, stride);
+  if (path == PoolingPath::automatic)
+    path = bitmap_fits(ctx, out_grid) && bitmap_pays(n, out_grid) ? PoolingPath::bitmap : PoolingPath::hashed;
+  if (path == PoolingPath::bitmap && !bitmap_fits(ctx, out_grid))
+    throw Error("pooling: the coarse grid's bitmap exceeds the device's binding limit");
+  DeviceDownsample d;
+  if (path == PoolingPath::bitmap) {
+    d = std::move(bitmap_chain(seq, keys, n, grid, {stride}, nullptr).front());
+  } else {
+    d.stride = stride;
+    d.out_grid = out_grid;
+    d.n_in = n;
+    d.parent = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
+    d.offset = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
+    hashed_parents(seq, keys, grid, d);
+  }
+  record_table(seq, d);
   return d;
+}
+
+std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                               const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
+  vk::Context& ctx = seq.context();
+  std::vector<ref::KernelShape> leading;  // the levels whose bitmaps fit, and pay at their site count's bound
+  ref::Grid g = grid;
+  uint64_t bound = n;
+  for (const ref::KernelShape& s : strides) {
+    const ref::Grid out = ref::downsampled_grid(g, s);
+    if (!bitmap_fits(ctx, out) || !bitmap_pays(uint32_t(bound), out)) break;
+    leading.push_back(s);
+    bound = std::min(bound, out.volume());
+    g = out;
+  }
+  if (leading.empty()) return {};
+  std::vector<DeviceDownsample> chain = bitmap_chain(seq, keys, n, grid, leading, device_count);
+  for (DeviceDownsample& d : chain) record_table(seq, d);
+  return chain;
 }
 
 }  // namespace flow4d::ops

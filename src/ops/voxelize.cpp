@@ -12,7 +12,7 @@
 
 namespace flow4d::ops {
 
-DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec) {
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec) {
   vk::Context& ctx = seq.context();
   DeviceVoxelization v;
   v.grid = spec.grid();
@@ -70,6 +70,11 @@ DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints>
   sort_pairs(seq, *v.pairs, n, 0, grid_key_bits(v.grid.volume()));
   unique_runs(seq, *v.pairs, v.capacity, n, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
   segment_mean(seq, v, *v.warped, 3, *v.site_mean);
+  return v;
+}
+
+DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec) {
+  DeviceVoxelization v = record_voxelize(seq, frames, spec);
   seq.run();
   v.count->download(&v.n_sites, 4);
   return v;

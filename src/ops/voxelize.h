@@ -29,6 +29,9 @@ struct DeviceVoxelization {
 
 // Uploads the frames, warps, voxelizes and runs the sequence (the site count is read back).
 DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec);
+// The same recorded but not run: the site count is on the device only (`count`; n_sites stays 0), so a
+// caller can record more work sized by the worst case (one site per point) before its next host wait.
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec);
 
 // Reads everything back into the CPU reference's layout (for checks and tests).
 ref::Voxelization to_host(const DeviceVoxelization& v);

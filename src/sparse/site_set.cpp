@@ -71,17 +71,30 @@ const ops::DeviceKernelMap& SiteSet::submanifold(vk::Sequence& seq, const ref::K
   return it->second;
 }
 
+SiteSet& SiteSet::add_pooling(vk::Sequence& seq, ops::DeviceDownsample down) {
+  Pooling p;
+  p.down = std::move(down);
+  ops::order_rows(seq, p.down.map);
+  p.coarse = std::make_unique<SiteSet>(p.down.out_grid, p.down.n_out, p.down.out_keys);
+  ++builds_;
+  const auto stride = key(p.down.stride);
+  return *pooling_.emplace(stride, std::move(p)).first->second.coarse;
+}
+
 const ops::DeviceDownsample& SiteSet::downsample(vk::Sequence& seq, const ref::KernelShape& stride) {
-  auto it = pooling_.find(key(stride));
-  if (it == pooling_.end()) {
-    Pooling p;
-    p.down = ops::downsample(seq, *keys_, count_, grid_, stride);
-    ops::order_rows(seq, p.down.map);
-    p.coarse = std::make_unique<SiteSet>(p.down.out_grid, p.down.n_out, p.down.out_keys);
-    it = pooling_.emplace(key(stride), std::move(p)).first;
-    ++builds_;
-  }
-  return it->second.down;
+  if (!pooling_.count(key(stride))) add_pooling(seq, ops::downsample(seq, *keys_, count_, grid_, stride));
+  return pooling_.at(key(stride)).down;
+}
+
+void SiteSet::pool_chain(vk::Sequence& seq, const std::vector<ref::KernelShape>& strides) {
+  if (strides.empty() || pooling_.count(key(strides.front()))) return;
+  add_chain(seq, ops::downsample_chain(seq, *keys_, count_, grid_, strides));
+}
+
+void SiteSet::add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain) {
+  if (!chain.empty() && chain.front().n_in != count_) throw Error("SiteSet: a pooling chain of another site set");
+  SiteSet* level = this;
+  for (ops::DeviceDownsample& d : chain) level = &level->add_pooling(seq, std::move(d));
 }
 
 SiteSet& SiteSet::coarser(vk::Sequence& seq, const ref::KernelShape& stride) {

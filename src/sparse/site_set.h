@@ -32,6 +32,13 @@ class SiteSet {
   const ops::DeviceKernelMap& submanifold(vk::Sequence& seq, const ref::KernelShape& kernel);
   const ops::DeviceDownsample& downsample(vk::Sequence& seq, const ref::KernelShape& stride);
   SiteSet& coarser(vk::Sequence& seq, const ref::KernelShape& stride);
+  // Pools this set by strides[0], that result by strides[1], ... ahead of time (ops::downsample_chain: one
+  // host wait for all of them, where coarser() level by level waits once each); later coarser() and
+  // downsample() calls find them built. Runs `seq`.
+  void pool_chain(vk::Sequence& seq, const std::vector<ref::KernelShape>& strides);
+  // Takes poolings built elsewhere (ops::downsample_chain of this set's keys) as this set's, its coarser
+  // set's, and so on.
+  void add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain);
   const ops::DeviceKernelMap& inverse(vk::Sequence& seq, const ref::KernelShape& stride);
 
   // How many maps were built (not served from the cache): for tests and the profile.
@@ -44,6 +51,7 @@ class SiteSet {
     std::unique_ptr<ops::DeviceKernelMap> inverse;
   };
   static std::array<int32_t, 4> key(const ref::KernelShape& s) { return s.k; }
+  SiteSet& add_pooling(vk::Sequence& seq, ops::DeviceDownsample down);
 
   ref::Grid grid_;
   uint32_t count_ = 0;
