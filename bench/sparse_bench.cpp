@@ -153,7 +153,7 @@ void BM_KernelMapCpu(benchmark::State& state) {
   const ref::Downsample d = ref::downsample(s, kKernels[kind]);
   for (auto _ : state) {
     if (kind <= 2) benchmark::DoNotOptimize(ref::submanifold_map_fast(s, kKernels[kind]));  // the CPU executor's builder
-    else if (kind <= 4) benchmark::DoNotOptimize(ref::downsample(s, kKernels[kind]));
+    else if (kind <= 4) benchmark::DoNotOptimize(ref::downsample_fast(s, kKernels[kind]));  // the executor's too
     else benchmark::DoNotOptimize(ref::inverse_map(d));
   }
   state.SetLabel(kKernels[kind].str() + (kind <= 2 ? " submanifold" : kind <= 4 ? " pooling" : " inverse"));

@@ -41,7 +41,7 @@ void CpuNetwork::voxelize(const model::ModelInput& in) {
 
 void CpuNetwork::add_level(int level, const KernelShape& stride) {
   if (level + 1 != int(levels_.size())) throw Error("CpuNetwork: levels must be added in order");
-  pools_.push_back(downsample(levels_[level], stride));
+  pools_.push_back(downsample_fast(levels_[level], stride));
   levels_.push_back(pools_.back().out);
 }
 

@@ -1,5 +1,6 @@
 #include "host_ref/kernel_map_fast.h"
 
+#include <algorithm>
 #include <bit>
 
 #include "host_ref/primitives.h"
@@ -62,6 +63,53 @@ KernelMap submanifold_map_fast(const SiteSet& sites, const KernelShape& kernel) 
     }
   }
   return m;
+}
+
+namespace {
+
+// A site's parent key (kNoKey beyond the output grid) and offset index, as ref::downsample computes them.
+uint32_t parent_of(const SiteSet& sites, size_t i, const Grid& out_grid, const KernelShape& stride, int32_t* offset) {
+  const auto& s = stride.k;
+  const Coord c = sites.coord(i);
+  const Coord o{c.x / s[0], c.y / s[1], c.z / s[2], c.t / s[3]};
+  *offset = (((c.x % s[0]) * s[1] + c.y % s[1]) * s[2] + c.z % s[2]) * s[3] + c.t % s[3];
+  return out_grid.contains(o) ? key_of(o, out_grid) : kNoKey;
+}
+
+}  // namespace
+
+Downsample downsample_fast(const SiteSet& sites, const KernelShape& stride) {
+  const Grid out_grid = downsampled_grid(sites.grid, stride);
+  const uint64_t words = (out_grid.volume() + 63) / 64;
+  if (words > 4 * uint64_t(sites.size()) + (1u << 19)) return downsample(sites, stride);  // the device's rule, in bytes
+  Downsample d;
+  d.stride = stride;
+  d.out.grid = out_grid;
+  const size_t n = sites.size();
+  std::vector<uint64_t> bits(words, 0);
+  std::vector<uint32_t> parent_key(n);
+  d.offset.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    parent_key[i] = parent_of(sites, i, out_grid, stride, &d.offset[i]);
+    if (parent_key[i] != kNoKey) bits[parent_key[i] / 64] |= uint64_t(1) << (parent_key[i] % 64);
+  }
+  std::vector<uint32_t> first_row(words);  // output rows before word w: the set bits below it
+  for (uint64_t w = 0; w < words; ++w) {
+    first_row[w] = uint32_t(d.out.keys.size());
+    for (uint64_t b = bits[w]; b; b &= b - 1) d.out.keys.push_back(uint32_t(w * 64 + uint64_t(std::countr_zero(b))));
+  }
+  d.map = {uint32_t(d.out.size()), uint32_t(stride.volume()), {}};
+  d.map.table.assign(size_t(d.map.n_out) * d.map.K, -1);
+  d.parent.assign(n, -1);
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t key = parent_key[i];
+    if (key == kNoKey) continue;
+    const uint64_t below = bits[key / 64] & ((uint64_t(1) << (key % 64)) - 1);
+    const int32_t row = int32_t(first_row[key / 64] + uint32_t(std::popcount(below)));
+    d.parent[i] = row;
+    d.map.table[size_t(row) * d.map.K + d.offset[i]] = int32_t(i);
+  }
+  return d;
 }
 
 }  // namespace flow4d::ref

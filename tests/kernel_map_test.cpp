@@ -72,6 +72,30 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
   EXPECT_THROW(ref::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
 }
 
+// The CPU executor's pooling equals the definition: from no site to 30,000, odd grid sizes (sites whose
+// parent lies beyond the output grid), strides of the network and a 3 x 1 x 3 x 2 one, and a grid large
+// enough that the fast path falls back to the definition.
+TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
+  for (const Grid g : {Grid{128, 128, 16, 5}, Grid{9, 8, 5, 3}, Grid{4096, 4096, 64, 3}}) {
+    const std::vector<std::vector<Coord>> lists = {
+        {}, {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}}, test::random_coords(g, std::min<size_t>(20000, g.volume() / 2), 14),
+        test::surface_coords(g, 30000, 15)};
+    for (size_t l = 0; l < lists.size(); ++l) {
+      const auto sites = ref::site_set_from_coords(lists[l], g);
+      for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}, KernelShape{{3, 1, 3, 2}}}) {
+        const std::string what = "grid " + std::to_string(g.x) + " list " + std::to_string(l) + " stride " + s.str();
+        const auto fast = ref::downsample_fast(sites, s), def = ref::downsample(sites, s);
+        EXPECT_EQ(fast.out.grid, def.out.grid) << what;
+        EXPECT_EQ(fast.out.keys, def.out.keys) << what;
+        EXPECT_EQ(fast.parent, def.parent) << what;
+        EXPECT_EQ(fast.offset, def.offset) << what;
+        EXPECT_EQ(fast.map.n_out, def.map.n_out) << what;
+        EXPECT_EQ(fast.map.table, def.map.table) << what;
+      }
+    }
+  }
+}
+
 TEST(KernelMapRefTest, DownsampleAndInverseMatchBruteForce) {
   const Grid g{9, 8, 5, 3};  // odd sizes: the last x and z planes lie beyond a (2,2,2,1) output grid
   const auto sites = ref::site_set_from_coords(test::random_coords(g, 200, 2), g);
