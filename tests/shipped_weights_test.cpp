@@ -1,7 +1,8 @@
 // The weights the demo runs by default (tools/weights/): they load, they say what trained them, and on
 // held-out generated scenes drawn like their training data they beat the pose-flow baseline by the margins
 // measured when they were shipped (docs/training.md), through the CPU executor. Measured at shipping:
-// EPE_FD 0.334 m against the baseline's 1.423, EPE_BS 0.0052, IoU 0.935, bucketed dynamic 0.654.
+// EPE_FD 0.226 m against the baseline's 1.423, EPE_BS 0.0030, EPE_FS 0.0120, IoU 0.945, bucketed dynamic
+// 0.565 (the weights before them: 0.334, 0.0052, -, 0.935, 0.654).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -49,11 +50,12 @@ TEST(ShippedWeightsTest, BeatThePoseBaselineOnHeldOutScenes) {
   const eval::ThreeWay &m = s.model.frame_mean, &p = s.pose.frame_mean;
   std::printf("shipped weights, 15 held-out frames: EPE_FD %.4f (pose %.4f), EPE_BS %.4f, EPE_FS %.4f, IoU %.3f, "
               "bucketed dynamic %.3f\n", m.fd, p.fd, m.bs, m.fs, m.iou, s.model.bucketed_summary.mean_dynamic);
-  EXPECT_LT(m.fd, 0.4 * p.fd) << "dynamic foreground: model " << m.fd << " m, pose baseline " << p.fd << " m";
-  EXPECT_GT(m.iou, 0.8);
-  EXPECT_LT(m.bs, 0.02);
+  EXPECT_LT(m.fd, 0.3 * p.fd) << "dynamic foreground: model " << m.fd << " m, pose baseline " << p.fd << " m";
+  EXPECT_GT(m.iou, 0.85);
+  EXPECT_LT(m.bs, 0.01);
+  EXPECT_LT(m.fs, 0.05);
   EXPECT_LT(m.three_way(), p.three_way());
-  EXPECT_LT(s.model.bucketed_summary.mean_dynamic, 0.8);
+  EXPECT_LT(s.model.bucketed_summary.mean_dynamic, 0.7);
 }
 
 TEST(ShippedWeightsTest, AnOverrideDirectoryWithoutThemIsRefused) {

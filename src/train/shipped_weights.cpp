@@ -10,8 +10,8 @@ namespace flow4d::train {
 
 const ShippedWeights& shipped_weights() {
   static const ShippedWeights w{"flow4d-2f-synth.safetensors",
-                                "trained by flow4d train on 500 generated --variety logs (seeds 1-500, 32 beams x 720 "
-                                "steps), 2 frames, 7,000 steps (docs/training.md)",
+                                "trained by flow4d train on 1,500 generated --variety logs (seeds 1-1500, 32 beams x 720 "
+                                "steps), 2 frames: 7,000 steps on seeds 1-500, then 6,000 on all (docs/training.md)",
                                 32, 720};
   return w;
 }
