@@ -94,6 +94,9 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   EXPECT_EQ(iface.bindings, 2u);
   EXPECT_EQ(iface.local_size_spec_id[0], 0);
   EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));  // x is readonly, y is written
+  EXPECT_EQ(iface.push_bytes, 8u);                             // uint n; float a
+  EXPECT_EQ(ctx().kernel("warp_points").push_bytes(), 56u);    // vec4 row[3]; uint base; uint n
+  EXPECT_EQ(ctx().kernel("kmap_down_mark").push_bytes(), 52u);  // uvec4 x 2, ivec4, uint level
   const uint32_t junk[] = {1, 2, 3, 4, 5, 6};
   EXPECT_THROW(vk::reflect(junk, 6, "junk"), Error);
   EXPECT_THROW(ctx().kernel("no_such_shader"), Error);
@@ -202,6 +205,9 @@ TEST_F(KernelTest, BadDispatchesAreRefused) {
   EXPECT_THROW(seq.dispatch(k, {a, {b, 1008, 32}}, Push{1, 1}, 1), Error) << "range past the end";
   EXPECT_THROW(seq.dispatch(k, {a, b}, Push{1, 1}, ctx().limits().max_workgroup_count[0] + 1ull), Error);
   EXPECT_THROW(ops::axpy(seq, a, b, 1000, 1.0f), Error) << "n larger than the buffers";
+  struct Longer { uint32_t n; float a; uint32_t extra; };
+  EXPECT_THROW(seq.dispatch(k, {a, b}, Longer{1, 1, 0}, 1), Error) << "a push struct the shader does not declare";
+  EXPECT_THROW(seq.dispatch(k, {a, b}, uint32_t(1), 1), Error) << "a push struct shorter than the shader's";
   seq.run();  // nothing was recorded; must be a no-op
   EXPECT_TRUE(seq.timings().empty());
 }

@@ -16,16 +16,16 @@ namespace flow4d::ops {
 
 namespace {
 
+// The fields shaders/common/pool_parent.glsl reads; each shader's push block starts with them.
 struct ParentPush {
   uint32_t grid[4], out_grid[4];
   int32_t stride[4];
-  uint32_t n;
 };
 
 ParentPush parent_push(const ref::Grid& grid, const DeviceDownsample& d) {
   const ref::Grid& o = d.out_grid;
   const ref::KernelShape& s = d.stride;
-  return {{grid.x, grid.y, grid.z, grid.t}, {o.x, o.y, o.z, o.t}, {s.k[0], s.k[1], s.k[2], s.k[3]}, d.n_in};
+  return {{grid.x, grid.y, grid.z, grid.t}, {o.x, o.y, o.z, o.t}, {s.k[0], s.k[1], s.k[2], s.k[3]}};
 }
 
 std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.stride.str(); }
@@ -121,10 +121,10 @@ void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const ref::Grid& grid, 
   vk::Buffer count(ctx, 4);
   seq.fill(table_keys, 0xFFFFFFFFu);
   seq.fill(count, 0);
-  struct InsertPush { ParentPush parent; uint32_t mask; };
+  struct InsertPush { ParentPush parent; uint32_t n, mask; };
   const std::string name = op_name(d);
   seq.dispatch_items(ctx.kernel("kmap_down_insert"), {keys, table_keys, *d.parent, *d.offset},
-                     InsertPush{parent_push(grid, d), capacity - 1}, d.n_in, name);
+                     InsertPush{parent_push(grid, d), d.n_in, capacity - 1}, d.n_in, name);
   constexpr uint32_t kCompactRun = 32;  // slots per invocation (RUN in the shader)
   seq.dispatch_items(ctx.kernel("kmap_down_compact"), {table_keys, *pairs, count}, capacity,
                      (capacity + kCompactRun - 1) / kCompactRun, name);

@@ -24,11 +24,56 @@ const shaders::EmbeddedShader& find_shader(const std::string& name) {
 
 // SPIR-V opcodes and decorations read by reflect().
 enum : uint32_t {
-  OpExecutionMode = 16, OpTypeStruct = 30, OpTypePointer = 32, OpConstant = 43, OpConstantComposite = 44,
-  OpSpecConstant = 50, OpSpecConstantComposite = 51, OpVariable = 59, OpDecorate = 71, OpMemberDecorate = 72,
+  OpExecutionMode = 16, OpTypeInt = 21, OpTypeFloat = 22, OpTypeVector = 23, OpTypeArray = 28, OpTypeStruct = 30,
+  OpTypePointer = 32, OpConstant = 43, OpConstantComposite = 44, OpSpecConstant = 50, OpSpecConstantComposite = 51,
+  OpVariable = 59, OpDecorate = 71, OpMemberDecorate = 72,
   ModeLocalSize = 17,
-  DecSpecId = 1, DecBuiltIn = 11, DecNonWritable = 24, DecBinding = 33, DecDescriptorSet = 34,
+  DecSpecId = 1, DecArrayStride = 6, DecBuiltIn = 11, DecNonWritable = 24, DecBinding = 33, DecDescriptorSet = 34,
+  DecOffset = 35,
   BuiltInWorkgroupSize = 25,
+  StorageClassPushConstant = 9,
+};
+
+// The bytes of the push-constant block: the end of its last member (its Offset plus its size), for the
+// scalar, vector and array members push blocks here use; 0 (unknown) for anything else.
+struct PushReader {
+  std::map<uint32_t, uint32_t> scalar_bytes, array_stride;                   // type -> bytes; array type -> stride
+  std::map<uint32_t, std::pair<uint32_t, uint32_t>> vector_of, array_of;     // -> (component type, count / length id)
+  std::map<uint32_t, std::vector<uint32_t>> members_of;                      // struct -> member types
+  std::map<std::pair<uint32_t, uint32_t>, uint32_t> offset_of;               // (struct, member) -> Offset
+  std::map<uint32_t, uint32_t> pushed_type;                                  // PushConstant pointer -> pointee
+  uint32_t block = 0;
+
+  void read(uint32_t op, const uint32_t* w, uint32_t n) {
+    if ((op == OpTypeInt || op == OpTypeFloat) && n >= 3) scalar_bytes[w[1]] = w[2] / 8;
+    if (op == OpTypeVector && n >= 4) vector_of[w[1]] = {w[2], w[3]};
+    if (op == OpTypeArray && n >= 4) array_of[w[1]] = {w[2], w[3]};
+    if (op == OpTypeStruct && n >= 2) members_of[w[1]] = std::vector<uint32_t>(w + 2, w + n);
+    if (op == OpDecorate && n >= 4 && w[2] == DecArrayStride) array_stride[w[1]] = w[3];
+    if (op == OpMemberDecorate && n >= 5 && w[3] == DecOffset) offset_of[{w[1], w[2]}] = w[4];
+    if (op == OpTypePointer && n >= 4 && w[2] == StorageClassPushConstant) pushed_type[w[1]] = w[3];
+    if (op == OpVariable && n >= 4 && w[3] == StorageClassPushConstant && pushed_type.count(w[1])) block = pushed_type[w[1]];
+  }
+  uint32_t bytes_of(uint32_t type, const std::map<uint32_t, uint32_t>& constants) const {
+    if (auto s = scalar_bytes.find(type); s != scalar_bytes.end()) return s->second;
+    if (auto v = vector_of.find(type); v != vector_of.end()) return bytes_of(v->second.first, constants) * v->second.second;
+    auto a = array_of.find(type);
+    auto stride = array_stride.find(type);
+    auto length = a == array_of.end() ? constants.end() : constants.find(a->second.second);
+    return stride == array_stride.end() || length == constants.end() ? 0 : stride->second * length->second;
+  }
+  uint32_t size(const std::map<uint32_t, uint32_t>& constants) const {
+    const auto members = members_of.find(block);
+    if (members == members_of.end()) return 0;
+    uint32_t end = 0;
+    for (uint32_t m = 0; m < members->second.size(); ++m) {
+      const auto offset = offset_of.find({block, m});
+      const uint32_t bytes = bytes_of(members->second[m], constants);
+      if (offset == offset_of.end() || bytes == 0) return 0;
+      end = std::max(end, offset->second + bytes);
+    }
+    return end;
+  }
 };
 
 // Which variables (by binding) the shader may write: a binding is read-only when its variable, or every
@@ -76,11 +121,13 @@ ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& 
   std::map<uint32_t, std::vector<uint32_t>> composite_of;
   uint32_t workgroup_size_id = 0;
   WritesReader writes;
+  PushReader push;
   for (size_t i = 5; i < count;) {
     const uint32_t op = words[i] & 0xffff, n = words[i] >> 16;
     if (n == 0 || i + n > count) throw Error("shader " + name + ": malformed SPIR-V");
     const uint32_t* w = words + i;
     writes.read(op, w, n);
+    push.read(op, w, n);
     if (op == OpExecutionMode && n >= 6 && w[2] == ModeLocalSize) {
       for (int a = 0; a < 3; ++a) out.local_size[a] = w[3 + a];
     } else if (op == OpDecorate && n >= 3) {
@@ -100,6 +147,7 @@ ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& 
     if (bindings.size() != out.bindings) throw Error("shader " + name + ": bindings must be numbered 0..n-1");
   }
   out.writes = writes.per_binding(out.bindings);
+  out.push_bytes = push.size(value_of);
   if (workgroup_size_id && composite_of.count(workgroup_size_id)) {
     const auto& parts = composite_of[workgroup_size_id];
     for (size_t a = 0; a < 3 && a < parts.size(); ++a) {
@@ -123,6 +171,7 @@ Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32
   }
   bindings_ = iface.bindings;
   writes_ = iface.writes;
+  push_bytes_ = iface.push_bytes;
   for (int a = 0; a < 3; ++a) {
     local_size_[a] = iface.local_size[a];
     for (size_t i = 0; i < ids.size(); ++i)

@@ -30,6 +30,8 @@ class Kernel {
   // Whether the shader may write binding b (false for `readonly` ones): Sequence orders commands by it.
   bool writes(uint32_t b) const { return b < writes_.size() && writes_[b]; }
   uint32_t local_size_x() const { return local_size_[0]; }
+  // The bytes of the shader's push-constant block (0: none, or a layout reflect() does not size).
+  uint32_t push_bytes() const { return push_bytes_; }
   VkPipeline pipeline() const { return pipeline_; }
   VkPipelineLayout layout() const { return layout_; }
   VkDescriptorSetLayout set_layout() const { return set_layout_; }
@@ -39,6 +41,7 @@ class Kernel {
   std::string name_;
   uint32_t bindings_ = 0;
   std::vector<bool> writes_;
+  uint32_t push_bytes_ = 0;
   uint32_t local_size_[3] = {1, 1, 1};
   VkShaderModule module_ = VK_NULL_HANDLE;
   VkDescriptorSetLayout set_layout_ = VK_NULL_HANDLE;
@@ -52,6 +55,7 @@ struct ShaderInterface {
   uint32_t local_size[3] = {1, 1, 1};  // literal local size, or the default of a local_size_*_id constant
   int local_size_spec_id[3] = {-1, -1, -1};
   std::vector<bool> writes;            // per binding: false where the buffer is declared readonly
+  uint32_t push_bytes = 0;             // the push-constant block's size, 0 when none or not sized
 };
 ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& name);
 

@@ -145,6 +145,10 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
     throw Error("kernel " + kernel.name() + " takes " + std::to_string(kernel.binding_count()) + " buffers, " +
                 std::to_string(bindings.size()) + " were bound");
   if (push_bytes > kMaxPushBytes) throw Error("kernel " + kernel.name() + ": push constants over 128 bytes");
+  // A host struct that differs from the shader's block in size has its fields in the wrong places too.
+  if (kernel.push_bytes() && push_bytes != kernel.push_bytes())
+    throw Error("kernel " + kernel.name() + ": the host pushes " + std::to_string(push_bytes) +
+                " bytes of constants, the shader declares " + std::to_string(kernel.push_bytes()));
   if (gx > lim.max_workgroup_count[0] || gy > lim.max_workgroup_count[1] || gz > lim.max_workgroup_count[2])
     throw Error("kernel " + kernel.name() + ": workgroup count exceeds maxComputeWorkGroupCount");
   if (gx == 0 || gy == 0 || gz == 0) return;  // nothing to do; an empty dispatch would only add a timing row
