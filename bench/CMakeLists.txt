@@ -5,6 +5,7 @@ add_executable(flow4d_bench
   runtime_bench.cpp
   scene.cpp
   sparse_bench.cpp
+  head_bench.cpp
   model_bench.cpp
   train_bench.cpp
 )

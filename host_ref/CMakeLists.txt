@@ -12,6 +12,7 @@ add_library(flow4d_host_ref OBJECT
   conv_tiles.cpp
   sparse_conv.cpp
   point_features.cpp
+  point_head.cpp
   ground_segmentation.cpp
   flow4d_cpu.cpp
   train/grad_ops.cpp train/batch_norm.cpp train/point_layers.cpp

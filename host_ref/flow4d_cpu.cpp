@@ -7,6 +7,7 @@
 #include "host_ref/conv_tiles.h"
 #include "host_ref/kernel_map_fast.h"
 #include "host_ref/point_features.h"
+#include "host_ref/point_head.h"
 
 namespace flow4d::ref {
 
@@ -91,14 +92,13 @@ void CpuNetwork::conv(size_t step, MapId map) {
   slots_[s.output] = sparse_conv(terms, {s.bias.empty() ? nullptr : s.bias.data(), s.act, 0.01f, residual});
 }
 
-void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot) {
+void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot, bool /*keep_layers*/) {
   const model::Flow4DGraph& g = graph_;
   out_.pc0_site.assign(voxels_.point_site.begin() + first, voxels_.point_site.begin() + first + count);
   point_feats_ = RowMatrix(point_feats_.middleRows(first, count));  // only pc0's rows are reported
-  const RowMatrix head_in = concat_rows(gather_rows(slots_[slot], out_.pc0_site), point_feats_);
-  hidden_ = linear_rows(head_in, g.head_w1, {g.head_b1.data(), Activation::ReLU});
-  const RowMatrix residual = linear_rows(hidden_, g.head_w2, {g.head_b2.data(), Activation::None});
-  out_.residual.assign(residual.data(), residual.data() + residual.size());
+  HeadOutput head = ref::point_head(point_feats_, out_.pc0_site, slots_[slot], {g.head_w1, g.head_b1, g.head_w2, g.head_b2});
+  hidden_ = std::move(head.hidden);
+  out_.residual.assign(head.residual.data(), head.residual.data() + head.residual.size());
 }
 
 model::ModelOutput CpuNetwork::finish(bool keep_layers) {

@@ -45,6 +45,7 @@ add_library(flow4d SHARED
   ops/sparse_conv.cpp
   ops/rows.cpp
   ops/vfe.cpp
+  ops/point_head.cpp
   ops/ground_segmentation.cpp
   sparse/site_set.cpp
   io/safetensors.cpp

@@ -9,6 +9,7 @@
 
 #include "host_ref/flow4d_cpu.h"
 #include "host_ref/kernel_map.h"
+#include "host_ref/point_features.h"
 #include "host_ref/conv_tiles.h"
 #include "host_ref/sparse_conv.h"
 #include "model/layer_check.h"
@@ -16,6 +17,7 @@
 #include "model/weights.h"
 #include "ops/ground_segmentation.h"
 #include "ops/hash_table.h"
+#include "ops/point_head.h"
 #include "ops/rows.h"
 #include "ops/conv_order.h"
 #include "ops/sparse_conv.h"
@@ -141,6 +143,40 @@ CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const m
 }
 
 }  // namespace
+
+// The fused point head on pc0 (frame F - 2) of the window, with random weights and voxel features.
+CheckResult check_point_head(vk::Context& ctx, std::span<const ref::FramePoints> points, const ref::VoxelSpec& spec,
+                             const ref::Voxelization& cv, std::mt19937& rng) {
+  const size_t pc0 = points.size() - 2;
+  uint32_t first = 0;
+  for (size_t t = 0; t < pc0; ++t) first += uint32_t(points[t].xyz.size() / 3);
+  const uint32_t n = uint32_t(points[pc0].xyz.size() / 3);
+  const ref::RowMatrix vfe_w = random_rows(9, 16, rng), w1 = random_rows(32, 32, rng), w2 = random_rows(32, 3, rng);
+  const std::vector<float> vfe_b(16, 0.1f), b1(32, 0.1f), b2(3, 0.0f);
+  const ref::RowMatrix voxel_features = random_rows(uint32_t(cv.sites.size()), 16, rng);
+  const ref::RowMatrix point_features =
+      ref::linear_rows(ref::vfe_features(cv, spec), vfe_w, {vfe_b.data(), ref::Activation::ReLU}).middleRows(first, n);
+  const std::span<const int32_t> site(cv.point_site.data() + first, n);
+  const ref::HeadOutput want = ref::point_head(point_features, site, voxel_features, {w1, b1, w2, b2});
+
+  vk::Sequence seq(ctx);
+  const ops::DeviceVoxelization dv = ops::voxelize(seq, points, spec);
+  if (!ops::fused_head_fits(ctx, dv.n_sites)) return {"point head (fused)", "", "not run: the sites exceed one binding", true, 0};
+  auto packed = ops::pack_head_weights(ctx, vfe_w, vfe_b, {w1, b1, w2, b2});
+  auto vf = ops::upload_rows(ctx, voxel_features);
+  vk::Buffer residual(ctx, std::max(n, 1u) * 12ull), sites(ctx, std::max(n, 1u) * 4ull);
+  seq.clear_timings();
+  ops::point_head(seq, dv, spec, *packed, *vf, first, n, {residual, sites});
+  seq.run();
+  bool pass = false;
+  std::string measure = "sites: " + compare_ints(sites.download_as<int32_t>(n), std::vector<int32_t>(site.begin(), site.end()), pass);
+  const double err = ref::relative_error(ops::download_rows(residual, n, 3), want.residual);
+  if (pass) {
+    pass = err <= kFloatTolerance;
+    measure = sci("residual max rel", err);
+  }
+  return {"point head (fused)", count(n, "pc0 points"), measure, pass, gpu_ms(seq)};
+}
 
 std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions& o) {
   std::vector<CheckResult> results;
@@ -274,6 +310,8 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     results.push_back(float_result("linear rows + ReLU", count(n_points, "rows") + ", 9 -> 16",
                                    ref::relative_error(ops::download_rows(y, uint32_t(n_points), 16), want), gpu_ms(seq)));
   }
+
+  results.push_back(check_point_head(ctx, points, cfg.voxels, cv, rng));
 
   // The whole network with deterministic pseudo-random weights of the official shapes, in the conv variants
   // this device was tuned for (`flow4d tune`), if it was; and the residual block type on a 2-frame window.

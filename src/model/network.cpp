@@ -59,7 +59,7 @@ ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkE
 
   // The head predicts for pc0 (time index F - 2) only.
   ex.begin_stage(kStageHead);
-  ex.point_head(in.pc0_offset(), in.pc0_model_points(), graph.output_slot);
+  ex.point_head(in.pc0_offset(), in.pc0_model_points(), graph.output_slot, keep_layers);
   ModelOutput out = ex.finish(keep_layers);
 
   // A point outside the range has no site and so no residual: its flow is the ego motion alone.

@@ -54,8 +54,9 @@ class NetworkExecutor {
   // No later step reads `slot` (only called when layers are not kept).
   virtual void release_slot(int slot) = 0;
   // The point head for the `count` points of pc0, which start at `first` among all voxelized points,
-  // reading the network's output `slot`.
-  virtual void point_head(uint32_t first, uint32_t count, int slot) = 0;
+  // reading the network's output `slot`; `keep_layers` as finish() will be told (an executor may skip
+  // storing the head's intermediate rows otherwise).
+  virtual void point_head(uint32_t first, uint32_t count, int slot, bool keep_layers) = 0;
   // Ends the sample: residual and pc0_site (as the executor computed them), the level-0 site count, and
   // with `keep_layers` every named tensor ("point features" of pc0's points, each slot, "head hidden").
   virtual ModelOutput finish(bool keep_layers) = 0;

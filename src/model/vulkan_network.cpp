@@ -1,6 +1,7 @@
 #include "model/vulkan_network.h"
 
 #include "flow4d/error.h"
+#include "ops/point_head.h"
 #include "ops/rows.h"
 #include "ops/vfe.h"
 #include "ops/sparse_conv.h"
@@ -43,6 +44,7 @@ VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool ha
   head_b1_ = upload(ctx, graph.head_b1);
   head_w2_ = upload(ctx, graph.head_w2);
   head_b2_ = upload(ctx, graph.head_b2);
+  head_packed_ = ops::pack_head_weights(ctx, graph.vfe_w, graph.vfe_b, {graph.head_w1, graph.head_b1, graph.head_w2, graph.head_b2});
 }
 
 VulkanNetwork::~VulkanNetwork() { release_sample(); }
@@ -176,21 +178,17 @@ void VulkanNetwork::conv(size_t step, MapId map) {
   ops::sparse_conv(*seq_, terms, n_out, s.cout, {steps_[step].bias.get(), s.act, 0.01f}, *slots_[s.output], v, storage);
 }
 
-void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot) {
+void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot, bool keep_layers) {
   pc0_count_ = n0;
   pc0_site_ = &workspace("head: pc0 sites", uint64_t(n0) * 4);
-  vk::Buffer& pc0_feats = workspace("head: point features", uint64_t(n0) * 16 * 4);
-  vk::Buffer& voxel_of_point = workspace("head: voxel features", uint64_t(n0) * 16 * 4);
-  vk::Buffer& head_in = workspace("head: input", uint64_t(n0) * 32 * 4);
-  hidden_ = &workspace("head: hidden", uint64_t(n0) * 32 * 4);
   residual_ = &workspace("head: residual", uint64_t(n0) * 3 * 4);
-  point_feats_ = &pc0_feats;
-  seq_->copy(*vox_.point_site, *pc0_site_, uint64_t(n0) * 4, uint64_t(first) * 4);
-  ops::point_features(*seq_, vox_, graph_.config.voxels, *vfe_w_, *vfe_b_, 16, first, n0, pc0_feats);
-  ops::gather_rows(*seq_, *slots_[slot], 16, *pc0_site_, n0, voxel_of_point);
-  ops::concat_rows(*seq_, voxel_of_point, 16, pc0_feats, 16, n0, head_in);
-  ops::linear_rows(*seq_, head_in, n0, 32, *head_w1_, 32, {head_b1_.get(), Activation::ReLU}, *hidden_);
-  ops::linear_rows(*seq_, *hidden_, n0, 32, *head_w2_, 3, {head_b2_.get(), Activation::None}, *residual_);
+  point_feats_ = keep_layers ? &workspace("head: point features", uint64_t(n0) * 16 * 4) : nullptr;
+  hidden_ = keep_layers ? &workspace("head: hidden", uint64_t(n0) * 32 * 4) : nullptr;
+  const ops::HeadOutputs out{*residual_, *pc0_site_, point_feats_, hidden_};
+  if (ops::fused_head_fits(ctx_, vox_.n_sites))  // one pass, no per-point rows unless they are kept
+    return ops::point_head(*seq_, vox_, graph_.config.voxels, *head_packed_, *slots_[slot], first, n0, out);
+  ops::point_head_rows(*seq_, vox_, graph_.config.voxels, {*vfe_w_, *vfe_b_, *head_w1_, *head_b1_, *head_w2_, *head_b2_},
+                       *slots_[slot], first, n0, out);
 }
 
 ModelOutput VulkanNetwork::finish(bool keep_layers) {

@@ -49,7 +49,7 @@ class VulkanNetwork final : public NetworkExecutor {
   void point_features(int slot) override;
   void conv(size_t step, MapId map) override;
   void release_slot(int) override {}  // the slot plan already shares memory between disjoint lifetimes
-  void point_head(uint32_t first, uint32_t count, int slot) override;
+  void point_head(uint32_t first, uint32_t count, int slot, bool keep_layers) override;
   ModelOutput finish(bool keep_layers) override;
 
  private:
@@ -82,6 +82,7 @@ class VulkanNetwork final : public NetworkExecutor {
   std::map<std::string, std::unique_ptr<vk::Buffer>> workspace_;
   std::vector<StepWeights> steps_;
   std::unique_ptr<vk::Buffer> vfe_w_, vfe_b_, head_w1_, head_b1_, head_w2_, head_b2_;
+  std::unique_ptr<vk::Buffer> head_packed_;  // the fused head's weights (ops::pack_head_weights)
 
   // The sample being recorded.
   std::string stage_, layer_;
