@@ -173,7 +173,7 @@ TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
 
 // --block trains another block type from scratch and --half writes float16 weights: both load as a model of
 // that type, the half file holds every value as float16 (about half the bytes), and a run started from them
-// keeps their block type (another one is refused).
+// keeps their block type (another one is refused) whatever its frame count.
 TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
   test::ScratchDir dir("train_block");
   const std::string log = tiny_log(dir, "a.h5", 7, 3);
@@ -207,6 +207,13 @@ TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
   next.block = "Conv4D";
   next.out = dir / "other.safetensors";
   EXPECT_THROW(train::run_training(next), Error) << "--init of another block type";
+  // No weight's shape involves the frame count, so 2-frame weights seed a 3-frame run.
+  next.block.clear();
+  next.config.voxels.frames = 3;
+  next.out = dir / "three.safetensors";
+  train::run_training(next);
+  EXPECT_EQ(Model::load(next.out).info().frames, 3u);
+  EXPECT_EQ(Model::load(next.out).info().block, "STDB-D");
 }
 
 }  // namespace

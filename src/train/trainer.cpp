@@ -212,9 +212,11 @@ model::TensorMap initial_weights(TrainOptions& o) {
   }
   const io::SafetensorsFile f = io::read_safetensors(o.init);
   const model::ModelConfig c = model::config_from_metadata(f.metadata, o.init);
+  // No weight's shape involves the time axis's length, so a model trained on fewer frames seeds a run on more:
+  // the convs' time taps already see a neighbouring frame, they now see history too.
   if (c.num_frames() != o.config.num_frames())
-    throw Error("train: --init '" + o.init + "' is a " + std::to_string(c.num_frames()) + "-frame model, --frames asks for " +
-                std::to_string(o.config.num_frames()));
+    std::fprintf(stderr, "flow4d train: --init '%s' is a %u-frame model; training it as a %u-frame model\n",
+                 o.init.c_str(), c.num_frames(), o.config.num_frames());
   if (!o.block.empty() && o.block != c.block)
     throw Error("train: --init '" + o.init + "' is a " + c.block + " model, --block asks for " + o.block);
   o.config.block = c.block;
