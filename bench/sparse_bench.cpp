@@ -12,6 +12,7 @@
 #include "host_ref/kernel_map.h"
 #include "host_ref/kernel_map_fast.h"
 #include "host_ref/sparse_conv.h"
+#include "host_ref/voxelize_fast.h"
 #include "ops/conv_order.h"
 #include "ops/hash_table.h"
 #include "ops/kernel_map.h"
@@ -74,14 +75,18 @@ void BM_VoxelizeVulkan(benchmark::State& state) {
 }
 BENCHMARK(BM_VoxelizeVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
+// Arg 0: the definition (ref::voxelize, a sort); 1: the CPU executor's (ref::voxelize_fast, a bitmap).
 void BM_VoxelizeCpu(benchmark::State& state) {
   const auto frames = frame_inputs();
   size_t points = 0;
   for (const auto& f : frames) points += f.xyz.size() / 3;
-  for (auto _ : state) benchmark::DoNotOptimize(ref::voxelize(frames, sweep_spec()));
+  const bool fast = state.range(0) == 1;
+  for (auto _ : state)
+    benchmark::DoNotOptimize(fast ? ref::voxelize_fast(frames, sweep_spec()) : ref::voxelize(frames, sweep_spec()));
   state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);
+  state.SetLabel(fast ? "executor's builder" : "definition");
 }
-BENCHMARK(BM_VoxelizeCpu)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_VoxelizeCpu)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_HashBuildVulkan(benchmark::State& state) {
   const ref::SiteSet& s = levels()[0];

@@ -7,12 +7,14 @@ add_library(flow4d_host_ref OBJECT
   primitives.cpp
   sparse.cpp
   voxelize.cpp
+  voxelize_fast.cpp
   kernel_map.cpp
   kernel_map_fast.cpp
   conv_tiles.cpp
   sparse_conv.cpp
   point_features.cpp
   point_head.cpp
+  vfe_fast.cpp
   ground_segmentation.cpp
   flow4d_cpu.cpp
   train/grad_ops.cpp train/batch_norm.cpp train/point_layers.cpp

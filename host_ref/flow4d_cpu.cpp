@@ -8,6 +8,8 @@
 #include "host_ref/kernel_map_fast.h"
 #include "host_ref/point_features.h"
 #include "host_ref/point_head.h"
+#include "host_ref/vfe_fast.h"
+#include "host_ref/voxelize_fast.h"
 
 namespace flow4d::ref {
 
@@ -29,7 +31,7 @@ void CpuNetwork::begin_stage(const char* stage, const std::string& layer) {
 void CpuNetwork::voxelize(const model::ModelInput& in) {
   std::vector<FramePoints> frames;
   for (uint32_t t = 0; t < in.points.size(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
-  voxels_ = ref::voxelize(frames, graph_.config.voxels);
+  voxels_ = ref::voxelize_fast(frames, graph_.config.voxels);
   levels_ = {voxels_.sites};
   pools_.clear();
   owned_.clear();
@@ -74,8 +76,7 @@ CpuNetwork::MapId CpuNetwork::inverse_map(int level, const KernelShape& stride) 
 void CpuNetwork::allocate_slots(const model::SlotPlan&) { slots_.assign(graph_.slot_names.size(), RowMatrix()); }
 
 void CpuNetwork::point_features(int slot) {
-  point_feats_ = linear_rows(vfe_features(voxels_, graph_.config.voxels), graph_.vfe_w, {graph_.vfe_b.data(), Activation::ReLU});
-  slots_[slot] = segment_mean(point_feats_, voxels_);
+  slots_[slot] = voxel_features_fast(voxels_, graph_.config.voxels, graph_.vfe_w, graph_.vfe_b.data());
 }
 
 void CpuNetwork::conv(size_t step, MapId map) {
@@ -95,7 +96,7 @@ void CpuNetwork::conv(size_t step, MapId map) {
 void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot, bool /*keep_layers*/) {
   const model::Flow4DGraph& g = graph_;
   out_.pc0_site.assign(voxels_.point_site.begin() + first, voxels_.point_site.begin() + first + count);
-  point_feats_ = RowMatrix(point_feats_.middleRows(first, count));  // only pc0's rows are reported
+  point_feats_ = point_features_fast(voxels_, graph_.config.voxels, graph_.vfe_w, graph_.vfe_b.data(), first, count);
   HeadOutput head = ref::point_head(point_feats_, out_.pc0_site, slots_[slot], {g.head_w1, g.head_b1, g.head_w2, g.head_b2});
   hidden_ = std::move(head.hidden);
   out_.residual.assign(head.residual.data(), head.residual.data() + head.residual.size());

@@ -54,28 +54,46 @@ int64_t voxel_cell(float p, float min, float voxel) {
   return int64_t(std::floor(q));
 }
 
-Voxelization voxelize(std::span<const FramePoints> frames, const VoxelSpec& spec) {
+std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec, std::vector<float>& warped) {
   const Grid grid = spec.grid();
-  Voxelization v;
-  v.sites.grid = grid;
-  std::vector<std::pair<uint32_t, uint32_t>> keyed;  // (key, point index) of valid points
+  std::vector<uint32_t> key;
   for (const FramePoints& f : frames) {
     if (f.xyz.size() % 3) throw Error("a frame's points are not a multiple of 3 floats");
     if (f.t >= grid.t) throw Error("frame time index " + std::to_string(f.t) + " is outside the grid's T");
     const auto w = warp_points(f.xyz, f.to_reference);
-    const uint32_t base = uint32_t(v.warped.size() / 3);
-    v.warped.insert(v.warped.end(), w.begin(), w.end());
-    for (uint32_t i = 0; i < w.size() / 3; ++i) {
+    warped.insert(warped.end(), w.begin(), w.end());
+    for (size_t i = 0; i < w.size() / 3; ++i) {
       const int64_t cx = voxel_cell(w[3 * i], spec.min[0], spec.voxel);
       const int64_t cy = voxel_cell(w[3 * i + 1], spec.min[1], spec.voxel);
       const int64_t cz = voxel_cell(w[3 * i + 2], spec.min[2], spec.voxel);
-      if (cx < 0 || cy < 0 || cz < 0 || cx >= grid.x || cy >= grid.y || cz >= grid.z) continue;
-      keyed.push_back({key_of({int32_t(cx), int32_t(cy), int32_t(cz), int32_t(f.t)}, grid), base + i});
+      const bool inside = cx >= 0 && cy >= 0 && cz >= 0 && cx < grid.x && cy < grid.y && cz < grid.z;
+      key.push_back(inside ? key_of({int32_t(cx), int32_t(cy), int32_t(cz), int32_t(f.t)}, grid) : kNoKey);
     }
   }
-  const size_t n = v.warped.size() / 3;
+  return key;
+}
+
+std::vector<float> site_means(const Voxelization& v) {
+  std::vector<float> mean(3 * v.sites.size());
+  for (size_t s = 0; s < v.sites.size(); ++s) {
+    float sum[3] = {0, 0, 0};
+    for (uint32_t j = v.site_start[s]; j < v.site_start[s + 1]; ++j)
+      for (int a = 0; a < 3; ++a) sum[a] += v.warped[3 * v.order[j] + a];
+    const float count = float(v.site_points(s));
+    for (int a = 0; a < 3; ++a) mean[3 * s + a] = sum[a] / count;
+  }
+  return mean;
+}
+
+Voxelization voxelize(std::span<const FramePoints> frames, const VoxelSpec& spec) {
+  Voxelization v;
+  v.sites.grid = spec.grid();
+  const std::vector<uint32_t> key = point_keys(frames, spec, v.warped);
+  std::vector<std::pair<uint32_t, uint32_t>> keyed;  // (key, point index) of valid points
+  for (size_t p = 0; p < key.size(); ++p)
+    if (key[p] != kNoKey) keyed.push_back({key[p], uint32_t(p)});
   std::sort(keyed.begin(), keyed.end());
-  v.point_site.assign(n, -1);
+  v.point_site.assign(key.size(), -1);
   for (size_t i = 0; i < keyed.size(); ++i) {
     if (i == 0 || keyed[i].first != keyed[i - 1].first) {
       v.sites.keys.push_back(keyed[i].first);
@@ -85,14 +103,7 @@ Voxelization voxelize(std::span<const FramePoints> frames, const VoxelSpec& spec
     v.point_site[keyed[i].second] = int32_t(v.sites.keys.size() - 1);
   }
   v.site_start.push_back(uint32_t(keyed.size()));
-  v.site_mean.resize(3 * v.sites.size());
-  for (size_t s = 0; s < v.sites.size(); ++s) {
-    float sum[3] = {0, 0, 0};
-    for (uint32_t j = v.site_start[s]; j < v.site_start[s + 1]; ++j)
-      for (int a = 0; a < 3; ++a) sum[a] += v.warped[3 * v.order[j] + a];
-    const float count = float(v.site_points(s));
-    for (int a = 0; a < 3; ++a) v.site_mean[3 * s + a] = sum[a] / count;
-  }
+  v.site_mean = site_means(v);
   return v;
 }
 

@@ -54,6 +54,12 @@ struct Voxelization {
 
 Voxelization voxelize(std::span<const FramePoints> frames, const VoxelSpec& spec);
 
+// Its parts. Every frame's points warped (appended to `warped`) and each point's cell key, kNoKey where
+// the point is dropped (NaN, out of range).
+std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec, std::vector<float>& warped);
+// The float32 mean of each site's warped points, summed in `order` and divided by the count.
+std::vector<float> site_means(const Voxelization& v);
+
 // Mean of each site's rows of `rows` (one row per point), summed in `order` and divided by the count.
 RowMatrix segment_mean(const RowMatrix& rows, const Voxelization& v);
 

@@ -11,6 +11,9 @@
 
 #include "flow4d/error.h"
 #include "host_ref/voxelize.h"
+#include "host_ref/voxelize_fast.h"
+#include "host_ref/vfe_fast.h"
+#include "host_ref/point_features.h"
 #include "ops/voxelize.h"
 #include "tests/bitwise.h"
 #include "tests/gpu_test.h"
@@ -143,6 +146,70 @@ TEST(VoxelRefTest, GridFromRangeAndBadSpecs) {
   spec.frames = 2;
   spec.max[0] = spec.min[0];
   EXPECT_THROW(spec.grid(), Error);
+}
+
+// The CPU executor's bitmap voxelization gives the definition's result bit for bit: empty, NaN and
+// out-of-range points, points at voxel faces, several points a voxel, five warped frames, and a grid whose
+// bitmap is too large beside the points (it takes the definition).
+TEST(VoxelRefTest, FastVoxelizationEqualsTheDefinition) {
+  auto expect_equal = [](std::span<const FramePoints> frames, const VoxelSpec& spec, const std::string& what) {
+    const ref::Voxelization want = ref::voxelize(frames, spec), got = ref::voxelize_fast(frames, spec);
+    EXPECT_TRUE(test::bitwise_equal(got.warped, want.warped)) << what;
+    EXPECT_EQ(got.sites.keys, want.sites.keys) << what;
+    EXPECT_EQ(got.point_site, want.point_site) << what;
+    EXPECT_EQ(got.order, want.order) << what;
+    EXPECT_EQ(got.site_start, want.site_start) << what;
+    EXPECT_TRUE(test::bitwise_equal(got.site_mean, want.site_mean)) << what;
+    return want.sites.size();
+  };
+  VoxelSpec spec;
+  spec.frames = 2;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float> none, odd = {nan, 0, 0, 100, 0, 0, 1.0f, 2.0f, 0.5f, 1.01f, 2.01f, 0.51f};
+  for (const auto* pts : {&none, &odd}) {
+    const FramePoints f[2] = {{*pts, Transform::identity(), 0}, {*pts, Transform::identity(), 1}};
+    expect_equal(f, spec, std::to_string(pts->size() / 3) + " points");
+  }
+  const auto faces = face_points(spec, 3);
+  const FramePoints at_faces{faces, Transform::identity(), 1};
+  expect_equal({&at_faces, 1}, spec, "points at voxel faces");
+  const auto dense = random_points(40000, 4, 1.5f);
+  const FramePoints crowded{dense, yaw_transform(0.3, 0.5f, 0.2f, 0.0f), 0};
+  EXPECT_LT(expect_equal({&crowded, 1}, spec, "several points a voxel"), 40000u / 3);
+  spec.frames = 5;
+  std::vector<std::vector<float>> pts;
+  std::vector<FramePoints> frames;
+  for (uint32_t t = 0; t < 5; ++t) pts.push_back(random_points(20000 + 1000 * t, 30 + t));
+  for (uint32_t t = 0; t < 5; ++t) frames.push_back({pts[t], yaw_transform(0.02 * t, 0.5f * t, 0.1f * t, 0.02f), t});
+  expect_equal(frames, spec, "five warped frames");
+  spec.voxel = 0.05f;  // 2048 x 2048 x 128 cells: 8 M bitmap words beside 110 k points
+  expect_equal(frames, spec, "a grid too large for the bitmap");
+}
+
+// The CPU executor's one-pass VFE against the definition (features -> Linear + ReLU -> mean): no points,
+// dropped points, several points a voxel, five frames; and pc0's point features for the head.
+TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
+  const ref::RowMatrix w = test::random_rows(9, 16, 21), b = test::random_rows(1, 16, 22);
+  VoxelSpec spec;
+  spec.frames = 3;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<std::vector<float>> cases = {{}, {nan, 0, 0, 100, 0, 0, 1.0f, 2.0f, 0.5f}, random_points(30000, 5, 1.5f)};
+  for (size_t c = 0; c < cases.size(); ++c) {
+    std::vector<FramePoints> frames;
+    for (uint32_t t = 0; t < 3; ++t) frames.push_back({cases[c], yaw_transform(0.05 * t, 0.3f * t, 0, 0), t});
+    const ref::Voxelization v = ref::voxelize(frames, spec);
+    const ref::RowMatrix points = ref::linear_rows(ref::vfe_features(v, spec), w, {b.data(), ref::Activation::ReLU});
+    const ref::RowMatrix voxels = ref::segment_mean(points, v);
+    SCOPED_TRACE("case " + std::to_string(c));
+    EXPECT_LE(test::relative_error(ref::voxel_features_fast(v, spec, w, b.data()), voxels), 1e-6);
+    const size_t n = cases[c].size() / 3;  // frame 1's points
+    EXPECT_LE(test::relative_error(ref::point_features_fast(v, spec, w, b.data(), n, n), points.middleRows(n, n)), 1e-6);
+    if (c == 2) EXPECT_LT(v.sites.size(), 3 * n / 3) << "the test wants several points a voxel";
+  }
+  const VoxelSpec wide;
+  const ref::Voxelization v = ref::voxelize({}, wide);
+  EXPECT_THROW(ref::point_features_fast(v, wide, w, b.data(), 0, 1), Error) << "points beyond the voxelization";
+  EXPECT_THROW(ref::voxel_features_fast(v, wide, test::random_rows(9, 8, 1), b.data()), Error) << "another layer shape";
 }
 
 class VoxelizeTest : public test::GpuTest {
