@@ -1,6 +1,6 @@
 // The point head at Argoverse scale (pc0 of 5 sweeps of ~100 k points): the fused one-pass shader against
 // the same head as separate row ops (the path for site counts one binding cannot hold), and the CPU
-// reference. GPU times from timestamps.
+// reference; and the fused VFE of the five sweeps. GPU times from timestamps.
 #include <benchmark/benchmark.h>
 
 #include "bench/bench_context.h"
@@ -9,6 +9,7 @@
 #include "host_ref/point_head.h"
 #include "ops/point_head.h"
 #include "ops/rows.h"
+#include "ops/vfe.h"
 
 namespace flow4d::bench {
 namespace {
@@ -73,6 +74,34 @@ void BM_PointHeadVulkan(benchmark::State& state) {
   state.SetLabel(std::string(fused ? "fused, " : "row ops, ") + std::to_string(s.n) + " points");
 }
 BENCHMARK(BM_PointHeadVulkan)->Arg(0)->Arg(1)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// The fused VFE (features, Linear + ReLU, mean per site) of all five sweeps.
+void BM_VoxelFeaturesVulkan(benchmark::State& state) {
+  const HeadScene& s = scene();
+  vk::Context& ctx = context();
+  vk::Sequence vox_seq(ctx);
+  const ops::DeviceVoxelization v = ops::voxelize(vox_seq, s.frames, s.spec);
+  auto vfe_w = ops::upload_rows(ctx, s.vfe_w);
+  vk::Buffer vfe_b(ctx, 64), out(ctx, uint64_t(v.n_sites) * 64);
+  vfe_b.upload(s.vfe_b);
+  auto record = [&](vk::Sequence& seq) {
+    seq.set_stage("vfe");
+    ops::voxel_features(seq, v, s.spec, *vfe_w, vfe_b, 16, out);
+  };
+  {
+    vk::Sequence warm(ctx);
+    record(warm);
+    warm.run();
+  }
+  for (auto _ : state) {
+    vk::Sequence seq(ctx);
+    record(seq);
+    seq.run();
+    state.SetIterationTime(gpu_ns(seq, "vfe") * 1e-9);
+  }
+  state.SetLabel(std::to_string(v.n_points) + " points, " + std::to_string(v.n_sites) + " sites");
+}
+BENCHMARK(BM_VoxelFeaturesVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_PointHeadCpu(benchmark::State& state) {
   const HeadScene& s = scene();

@@ -5,6 +5,9 @@
 // the points in the same order as vfe_features -> rows_linear -> segment_mean, without the per-point
 // 16-channel rows in between (64 bytes a point: more than one binding holds for millions of points).
 // One invocation per (site, channel) of sites first .. first + n - 1; row i of `out` is site first + i.
+// Neighbouring invocations share a site, so they run its loop over points the same number of times; one
+// invocation per site, computing each point's features once for all channels, measured slower on lavapipe
+// (289-296 against 206-246 ms, bench BM_VoxelFeaturesVulkan): its neighbours' sites have different counts.
 layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 layout(constant_id = 0) const uint COUT = 16;
 #include "index.glsl"
