@@ -95,7 +95,7 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   EXPECT_EQ(iface.local_size_spec_id[0], 0);
   EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));  // x is readonly, y is written
   EXPECT_EQ(iface.push_bytes, 8u);                             // uint n; float a
-  EXPECT_EQ(ctx().kernel("warp_points").push_bytes(), 56u);    // vec4 row[3]; uint base; uint n
+  EXPECT_EQ(ctx().kernel("warp_voxel_keys").push_bytes(), 92u);  // vec4 row[3], min_voxel; uvec4 grid; uint x 3
   EXPECT_EQ(ctx().kernel("kmap_down_mark").push_bytes(), 52u);  // uvec4 x 2, ivec4, uint level
   const uint32_t junk[] = {1, 2, 3, 4, 5, 6};
   EXPECT_THROW(vk::reflect(junk, 6, "junk"), Error);

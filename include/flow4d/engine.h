@@ -56,7 +56,7 @@ struct EngineOptions {
 };
 
 struct StageTime {
-  std::string stage;  // "ground", "warp", "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
+  std::string stage;  // "ground", "warp" (with the voxel keys, on a device), "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
   double ms = 0;
 };
 

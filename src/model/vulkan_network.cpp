@@ -83,7 +83,7 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   seq_->set_stage(stage_, layer_);
   std::vector<ref::FramePoints> frames;
   for (uint32_t t = 0; t < in.points.size(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
-  vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches "warp"
+  vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches kWarpDispatch
 }
 
 // Level 0 once its site count is known: from the pooling chain's host wait, or a wait of its own.
@@ -218,8 +218,8 @@ void VulkanNetwork::record_profile() {
   Profile& p = *profile_;
   const size_t first = p.dispatches.size();
   p.add(*seq_, std::chrono::duration<double, std::milli>(start_ - p.origin).count());
-  for (size_t i = first; i < p.dispatches.size(); ++i)  // ops::voxelize names its warp dispatches "warp"
-    if (p.dispatches[i].name == "warp") p.dispatches[i].stage = kStageWarp;
+  for (size_t i = first; i < p.dispatches.size(); ++i)
+    if (p.dispatches[i].name == ops::kWarpDispatch) p.dispatches[i].stage = kStageWarp;
   p.wall_ms += ms_since(start_);
   p.peak_device_bytes = std::max(p.peak_device_bytes, ctx_.memory_peak());
   (p.samples == 0 ? p.first_allocations : p.later_allocations) += ctx_.allocations() - allocations_before_;

@@ -50,21 +50,25 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   }
 
   seq.fill(*v.pairs, 0xFFFFFFFFu);  // padding sorts last
-  struct WarpPush { float row[3][4]; uint32_t base, n; };
-  struct KeysPush { float min_voxel[4]; uint32_t grid[4]; uint32_t base, n, t; };
-  vk::Kernel& warp = ctx.kernel("warp_points");
-  vk::Kernel& keys = ctx.kernel("voxel_keys");
+  struct WarpKeysPush {
+    float row[3][4];
+    float min_voxel[4];
+    uint32_t grid[4];
+    uint32_t base, n, t;
+  };
+  vk::Kernel& warp_keys = ctx.kernel("warp_voxel_keys");
   uint32_t base = 0;
   for (const auto& f : frames) {
     const uint32_t count = uint32_t(f.xyz.size() / 3);
-    WarpPush wp{};
-    std::memcpy(wp.row, f.to_reference.m.data(), sizeof wp.row);
-    wp.base = base;
-    wp.n = count;
-    seq.dispatch_items(warp, {*v.points, *v.warped}, wp, count, "warp");
-    const KeysPush kp{{spec.min[0], spec.min[1], spec.min[2], spec.voxel},
-                      {v.grid.x, v.grid.y, v.grid.z, v.grid.t}, base, count, f.t};
-    seq.dispatch_items(keys, {*v.warped, *v.pairs}, kp, count, "voxelize");
+    WarpKeysPush push{};
+    std::memcpy(push.row, f.to_reference.m.data(), sizeof push.row);
+    std::memcpy(push.min_voxel, spec.min.data(), sizeof(float) * 3);
+    push.min_voxel[3] = spec.voxel;
+    push.grid[0] = v.grid.x, push.grid[1] = v.grid.y, push.grid[2] = v.grid.z, push.grid[3] = v.grid.t;
+    push.base = base;
+    push.n = count;
+    push.t = f.t;
+    seq.dispatch_items(warp_keys, {*v.points, *v.warped, *v.pairs}, push, count, kWarpDispatch);
     base += count;
   }
   sort_pairs(seq, *v.pairs, n, 0, grid_key_bits(v.grid.volume()));

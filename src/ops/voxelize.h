@@ -1,5 +1,5 @@
 #pragma once
-// Warping and dynamic voxelization on the device (shaders/warp_points, voxel_keys, segment_mean), with
+// Warping and dynamic voxelization on the device (shaders/warp_voxel_keys, segment_mean), with
 // the sort and run extraction that put sites in canonical order. CPU twin: host_ref/voxelize.h.
 #include <cstdint>
 #include <memory>
@@ -10,6 +10,9 @@
 #include "vk/sequence.h"
 
 namespace flow4d::ops {
+
+// The name of the dispatches that warp a frame and key its points, which profiles count as the warp stage.
+inline constexpr const char* kWarpDispatch = "warp + voxel keys";
 
 // Device buffers of a voxelization; the layout of ref::Voxelization. Site buffers are sized for the
 // worst case (one site per point); n_sites says how many are filled.
