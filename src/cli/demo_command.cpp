@@ -17,7 +17,7 @@ namespace flow4d::cli {
 Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
   auto* sub = app.add_subcommand("demo", "Generate a LiDAR scene, run Flow4D on it and show where the time goes");
   static std::string out_dir = "flow4d_demo", weights, backend = "vulkan";
-  static uint32_t seed = 1000100;  // validation and test seeds start at 1000000; the shipped weights trained on 1-500
+  static uint32_t seed = 1000100;  // validation and test seeds start at 1000000; the shipped weights trained on 1-1500
   static bool force = false, check = false, untrained = false;
   sub->add_option("--out-dir", out_dir, "where the scene, the flow and the trace are written")->capture_default_str();
   sub->add_option("--weights", weights, "weights to run (default: the shipped ones, trained on generated scenes)");
