@@ -54,21 +54,29 @@ int64_t voxel_cell(float p, float min, float voxel) {
   return int64_t(std::floor(q));
 }
 
-std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec, std::vector<float>& warped) {
-  const Grid grid = spec.grid();
-  std::vector<uint32_t> key;
+uint32_t point_key(const float w[3], const VoxelSpec& spec, const Grid& grid, uint32_t t) {
+  const int64_t cx = voxel_cell(w[0], spec.min[0], spec.voxel);
+  const int64_t cy = voxel_cell(w[1], spec.min[1], spec.voxel);
+  const int64_t cz = voxel_cell(w[2], spec.min[2], spec.voxel);
+  const bool inside = cx >= 0 && cy >= 0 && cz >= 0 && cx < grid.x && cy < grid.y && cz < grid.z;
+  return inside ? key_of({int32_t(cx), int32_t(cy), int32_t(cz), int32_t(t)}, grid) : kNoKey;
+}
+
+void check_frames(std::span<const FramePoints> frames, const Grid& grid) {
   for (const FramePoints& f : frames) {
     if (f.xyz.size() % 3) throw Error("a frame's points are not a multiple of 3 floats");
     if (f.t >= grid.t) throw Error("frame time index " + std::to_string(f.t) + " is outside the grid's T");
+  }
+}
+
+std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec, std::vector<float>& warped) {
+  const Grid grid = spec.grid();
+  check_frames(frames, grid);
+  std::vector<uint32_t> key;
+  for (const FramePoints& f : frames) {
     const auto w = warp_points(f.xyz, f.to_reference);
     warped.insert(warped.end(), w.begin(), w.end());
-    for (size_t i = 0; i < w.size() / 3; ++i) {
-      const int64_t cx = voxel_cell(w[3 * i], spec.min[0], spec.voxel);
-      const int64_t cy = voxel_cell(w[3 * i + 1], spec.min[1], spec.voxel);
-      const int64_t cz = voxel_cell(w[3 * i + 2], spec.min[2], spec.voxel);
-      const bool inside = cx >= 0 && cy >= 0 && cz >= 0 && cx < grid.x && cy < grid.y && cz < grid.z;
-      key.push_back(inside ? key_of({int32_t(cx), int32_t(cy), int32_t(cz), int32_t(f.t)}, grid) : kNoKey);
-    }
+    for (size_t i = 0; i < w.size() / 3; ++i) key.push_back(point_key(&w[3 * i], spec, grid, f.t));
   }
   return key;
 }

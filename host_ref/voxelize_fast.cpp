@@ -1,5 +1,6 @@
 #include "host_ref/voxelize_fast.h"
 
+#include <algorithm>
 #include <bit>
 
 #include "flow4d/error.h"
@@ -14,9 +15,21 @@ Voxelization voxelize_fast(std::span<const FramePoints> frames, const VoxelSpec&
   if (words > 8 * uint64_t(total) + (1u << 20)) return voxelize(frames, spec);  // a sparse, huge grid
   Voxelization v;
   v.sites.grid = grid;
-  v.warped.reserve(3 * total);
-  const std::vector<uint32_t> key = point_keys(frames, spec, v.warped);
-  const size_t n = key.size();
+  check_frames(frames, grid);
+  v.warped.resize(3 * total);
+  std::vector<uint32_t> key(total);
+  size_t base = 0;
+  for (const FramePoints& f : frames) {  // every point on its own: split over threads, same result
+    const int64_t count = int64_t(f.xyz.size() / 3);
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < count; ++i) {
+      const auto w = warp_point(f.to_reference, f.xyz[3 * i], f.xyz[3 * i + 1], f.xyz[3 * i + 2]);
+      std::copy(w.begin(), w.end(), v.warped.begin() + 3 * (base + size_t(i)));
+      key[base + size_t(i)] = point_key(w.data(), spec, grid, f.t);
+    }
+    base += size_t(count);
+  }
+  const size_t n = total;
 
   std::vector<uint64_t> bits(words, 0);
   for (uint32_t k : key)
