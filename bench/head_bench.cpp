@@ -41,6 +41,23 @@ uint64_t gpu_ns(const vk::Sequence& seq, const char* stage) {
   return ns;
 }
 
+// GPU time of what `record` records under `stage`, per iteration, after one untimed run (llvmpipe compiles a
+// pipeline at its first dispatch).
+template <class Record>
+void time_recorded(benchmark::State& state, const Record& record, const char* stage) {
+  {
+    vk::Sequence warm(context());
+    record(warm);
+    warm.run();
+  }
+  for (auto _ : state) {
+    vk::Sequence seq(context());
+    record(seq);
+    seq.run();
+    state.SetIterationTime(gpu_ns(seq, stage) * 1e-9);
+  }
+}
+
 // Arg 0: the fused shader; 1: separate row ops.
 void BM_PointHeadVulkan(benchmark::State& state) {
   const HeadScene& s = scene();
@@ -60,17 +77,7 @@ void BM_PointHeadVulkan(benchmark::State& state) {
     if (fused) ops::point_head(seq, v, s.spec, *packed, *voxel_features, s.first, s.n, {residual, site});
     else ops::point_head_rows(seq, v, s.spec, {*vfe_w, vfe_b, *w1, b1, *w2, b2}, *voxel_features, s.first, s.n, {residual, site});
   };
-  {  // llvmpipe compiles a pipeline at its first dispatch: keep that out of the timing
-    vk::Sequence warm(ctx);
-    record(warm);
-    warm.run();
-  }
-  for (auto _ : state) {
-    vk::Sequence seq(ctx);
-    record(seq);
-    seq.run();
-    state.SetIterationTime(gpu_ns(seq, "head") * 1e-9);
-  }
+  time_recorded(state, record, "head");
   state.SetLabel(std::string(fused ? "fused, " : "row ops, ") + std::to_string(s.n) + " points");
 }
 BENCHMARK(BM_PointHeadVulkan)->Arg(0)->Arg(1)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
@@ -88,17 +95,7 @@ void BM_VoxelFeaturesVulkan(benchmark::State& state) {
     seq.set_stage("vfe");
     ops::voxel_features(seq, v, s.spec, *vfe_w, vfe_b, 16, out);
   };
-  {
-    vk::Sequence warm(ctx);
-    record(warm);
-    warm.run();
-  }
-  for (auto _ : state) {
-    vk::Sequence seq(ctx);
-    record(seq);
-    seq.run();
-    state.SetIterationTime(gpu_ns(seq, "vfe") * 1e-9);
-  }
+  time_recorded(state, record, "vfe");
   state.SetLabel(std::to_string(v.n_points) + " points, " + std::to_string(v.n_sites) + " sites");
 }
 BENCHMARK(BM_VoxelFeaturesVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);

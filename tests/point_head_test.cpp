@@ -52,19 +52,30 @@ struct HeadRun {
 enum class Path { fused, rows };
 
 // The head for frame `pc0` of `frames` on `ctx`, with `keep` also reading back its intermediate rows.
+// The window of `frames` (identity poses) and where frame `pc0`'s points sit in it.
+struct Window {
+  ref::VoxelSpec spec;
+  std::vector<ref::FramePoints> frames;
+  uint32_t first = 0, n = 0;
+};
+Window window_of(const std::vector<std::vector<float>>& frames, uint32_t pc0) {
+  Window win;
+  win.spec.frames = uint32_t(frames.size());
+  for (uint32_t t = 0; t < frames.size(); ++t) {
+    win.frames.push_back({frames[t], ref::Transform::identity(), t});
+    if (t < pc0) win.first += uint32_t(frames[t].size() / 3);
+  }
+  win.n = uint32_t(frames[pc0].size() / 3);
+  return win;
+}
+
 HeadRun run_head(vk::Context& ctx, const std::vector<std::vector<float>>& frames, uint32_t pc0, const RowMatrix& voxel_features,
                  const Weights& w, Path path, bool keep) {
-  ref::VoxelSpec spec;
-  spec.frames = uint32_t(frames.size());
-  std::vector<ref::FramePoints> fp;
-  uint32_t first = 0;
-  for (uint32_t t = 0; t < frames.size(); ++t) {
-    fp.push_back({frames[t], ref::Transform::identity(), t});
-    if (t < pc0) first += uint32_t(frames[t].size() / 3);
-  }
-  const uint32_t n = uint32_t(frames[pc0].size() / 3);
+  const Window win = window_of(frames, pc0);
+  const ref::VoxelSpec& spec = win.spec;
+  const uint32_t first = win.first, n = win.n;
   vk::Sequence seq(ctx);
-  const ops::DeviceVoxelization v = ops::voxelize(seq, fp, spec);
+  const ops::DeviceVoxelization v = ops::voxelize(seq, win.frames, spec);
   auto vf = test::upload_rows(ctx, voxel_features);
   auto packed = ops::pack_head_weights(ctx, w.vfe_w, w.vfe_b, w.head());
   auto vfe_w = test::upload_rows(ctx, w.vfe_w), w1 = test::upload_rows(ctx, w.w1), w2 = test::upload_rows(ctx, w.w2);
@@ -90,16 +101,10 @@ struct Reference {
 };
 
 Reference cpu_head(const std::vector<std::vector<float>>& frames, uint32_t pc0, const RowMatrix& voxel_features, const Weights& w) {
-  ref::VoxelSpec spec;
-  spec.frames = uint32_t(frames.size());
-  std::vector<ref::FramePoints> fp;
-  uint32_t first = 0;
-  for (uint32_t t = 0; t < frames.size(); ++t) {
-    fp.push_back({frames[t], ref::Transform::identity(), t});
-    if (t < pc0) first += uint32_t(frames[t].size() / 3);
-  }
-  const uint32_t n = uint32_t(frames[pc0].size() / 3);
-  const ref::Voxelization v = ref::voxelize(fp, spec);
+  const Window win = window_of(frames, pc0);
+  const ref::VoxelSpec& spec = win.spec;
+  const uint32_t first = win.first, n = win.n;
+  const ref::Voxelization v = ref::voxelize(win.frames, spec);
   Reference r;
   r.site.assign(v.point_site.begin() + first, v.point_site.begin() + first + n);
   r.point_features = ref::linear_rows(ref::vfe_features(v, spec), w.vfe_w, {w.vfe_b.data(), ref::Activation::ReLU}).middleRows(first, n);
@@ -108,11 +113,8 @@ Reference cpu_head(const std::vector<std::vector<float>>& frames, uint32_t pc0, 
 }
 
 size_t site_count(const std::vector<std::vector<float>>& frames) {
-  ref::VoxelSpec spec;
-  spec.frames = uint32_t(frames.size());
-  std::vector<ref::FramePoints> fp;
-  for (uint32_t t = 0; t < frames.size(); ++t) fp.push_back({frames[t], ref::Transform::identity(), t});
-  return ref::voxelize(fp, spec).sites.size();
+  const Window win = window_of(frames, 0);
+  return ref::voxelize(win.frames, win.spec).sites.size();
 }
 
 void expect_matches(const HeadRun& gpu, const Reference& cpu, bool keep, const std::string& what) {
