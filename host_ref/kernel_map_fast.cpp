@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 
+#include "host_ref/occupancy_bitmap.h"
 #include "host_ref/primitives.h"
 
 namespace flow4d::ref {
@@ -80,32 +81,27 @@ uint32_t parent_of(const SiteSet& sites, size_t i, const Grid& out_grid, const K
 
 Downsample downsample_fast(const SiteSet& sites, const KernelShape& stride) {
   const Grid out_grid = downsampled_grid(sites.grid, stride);
-  const uint64_t words = (out_grid.volume() + 63) / 64;
+  const uint64_t words = OccupancyBitmap::words_for(out_grid.volume());
   if (words > 4 * uint64_t(sites.size()) + (1u << 19)) return downsample(sites, stride);  // the device's rule, in bytes
   Downsample d;
   d.stride = stride;
   d.out.grid = out_grid;
   const size_t n = sites.size();
-  std::vector<uint64_t> bits(words, 0);
+  OccupancyBitmap parents(out_grid.volume());
   std::vector<uint32_t> parent_key(n);
   d.offset.resize(n);
   for (size_t i = 0; i < n; ++i) {
     parent_key[i] = parent_of(sites, i, out_grid, stride, &d.offset[i]);
-    if (parent_key[i] != kNoKey) bits[parent_key[i] / 64] |= uint64_t(1) << (parent_key[i] % 64);
+    if (parent_key[i] != kNoKey) parents.mark(parent_key[i]);
   }
-  std::vector<uint32_t> first_row(words);  // output rows before word w: the set bits below it
-  for (uint64_t w = 0; w < words; ++w) {
-    first_row[w] = uint32_t(d.out.keys.size());
-    for (uint64_t b = bits[w]; b; b &= b - 1) d.out.keys.push_back(uint32_t(w * 64 + uint64_t(std::countr_zero(b))));
-  }
+  d.out.keys = parents.ranked_keys();
   d.map = {uint32_t(d.out.size()), uint32_t(stride.volume()), {}};
   d.map.table.assign(size_t(d.map.n_out) * d.map.K, -1);
   d.parent.assign(n, -1);
   for (size_t i = 0; i < n; ++i) {
     const uint32_t key = parent_key[i];
     if (key == kNoKey) continue;
-    const uint64_t below = bits[key / 64] & ((uint64_t(1) << (key % 64)) - 1);
-    const int32_t row = int32_t(first_row[key / 64] + uint32_t(std::popcount(below)));
+    const int32_t row = parents.rank(key);
     d.parent[i] = row;
     d.map.table[size_t(row) * d.map.K + d.offset[i]] = int32_t(i);
   }

@@ -4,6 +4,7 @@
 #include <bit>
 
 #include "flow4d/error.h"
+#include "host_ref/occupancy_bitmap.h"
 
 namespace flow4d::ref {
 
@@ -11,7 +12,7 @@ Voxelization voxelize_fast(std::span<const FramePoints> frames, const VoxelSpec&
   const Grid grid = spec.grid();
   size_t total = 0;
   for (const FramePoints& f : frames) total += f.xyz.size() / 3;
-  const uint64_t words = (grid.volume() + 63) / 64;
+  const uint64_t words = OccupancyBitmap::words_for(grid.volume());
   if (words > 8 * uint64_t(total) + (1u << 20)) return voxelize(frames, spec);  // a sparse, huge grid
   Voxelization v;
   v.sites.grid = grid;
@@ -31,22 +32,17 @@ Voxelization voxelize_fast(std::span<const FramePoints> frames, const VoxelSpec&
   }
   const size_t n = total;
 
-  std::vector<uint64_t> bits(words, 0);
+  OccupancyBitmap cells(grid.volume());
   for (uint32_t k : key)
-    if (k != kNoKey) bits[k / 64] |= uint64_t(1) << (k % 64);
-  std::vector<uint32_t> first_site(words);  // sites before word w: the set bits below it
-  for (uint64_t w = 0; w < words; ++w) {
-    first_site[w] = uint32_t(v.sites.keys.size());
-    for (uint64_t b = bits[w]; b; b &= b - 1) v.sites.keys.push_back(uint32_t(w * 64 + uint64_t(std::countr_zero(b))));
-  }
+    if (k != kNoKey) cells.mark(k);
+  v.sites.keys = cells.ranked_keys();
   const size_t m = v.sites.size();
   v.point_site.assign(n, -1);
   v.site_start.assign(m + 1, 0);
   for (size_t p = 0; p < n; ++p) {
     const uint32_t k = key[p];
     if (k == kNoKey) continue;
-    const uint64_t below = bits[k / 64] & ((uint64_t(1) << (k % 64)) - 1);
-    const int32_t s = int32_t(first_site[k / 64] + uint32_t(std::popcount(below)));
+    const int32_t s = cells.rank(k);
     v.point_site[p] = s;
     ++v.site_start[size_t(s) + 1];
   }
