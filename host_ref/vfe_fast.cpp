@@ -24,22 +24,6 @@ Layer layer_of(const RowMatrix& w, const float* bias) {
   return l;
 }
 
-// The 9 features of point i in site s (zeros when s < 0), exactly as ref::vfe_features computes them.
-void features_of(const Voxelization& v, const VoxelSpec& spec, size_t i, int32_t s, float f[9]) {
-  std::fill(f, f + 9, 0.0f);
-  if (s < 0) return;
-  const Coord c = v.sites.coord(size_t(s));
-  const int32_t cell[3] = {c.x, c.y, c.z};
-  const float half = spec.voxel / 2;
-  for (int a = 0; a < 3; ++a) {
-    const float p = v.warped[3 * i + a];
-    const float centre = (float(cell[a]) * spec.voxel + half) + spec.min[a];
-    f[a] = p;
-    f[3 + a] = p - v.site_mean[3 * size_t(s) + a];
-    f[6 + a] = p - centre;
-  }
-}
-
 // ReLU(f . W + bias), the sum over the 9 inputs in order.
 void linear_relu(const Layer& l, const float f[9], float out[kOut]) {
   float acc[kOut] = {};
@@ -58,7 +42,7 @@ RowMatrix voxel_features_fast(const Voxelization& v, const VoxelSpec& spec, cons
   for (int64_t s = 0; s < m; ++s) {
     float sum[kOut] = {}, f[9], row[kOut];
     for (uint32_t j = v.site_start[size_t(s)]; j < v.site_start[size_t(s) + 1]; ++j) {
-      features_of(v, spec, v.order[j], int32_t(s), f);
+      vfe_point_features(v, spec, v.order[j], int32_t(s), f);
       linear_relu(l, f, row);
       for (int c = 0; c < kOut; ++c) sum[c] += row[c];
     }
@@ -76,7 +60,7 @@ RowMatrix point_features_fast(const Voxelization& v, const VoxelSpec& spec, cons
 #pragma omp parallel for schedule(static, 4096)
   for (int64_t r = 0; r < int64_t(count); ++r) {
     float f[9];
-    features_of(v, spec, first + size_t(r), v.point_site[first + size_t(r)], f);
+    vfe_point_features(v, spec, first + size_t(r), v.point_site[first + size_t(r)], f);
     linear_relu(l, f, out.row(r).data());
   }
   return out;

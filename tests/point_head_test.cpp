@@ -178,17 +178,18 @@ TEST_F(PointHeadTest, BadShapesAreRefused) {
   EXPECT_THROW(ref::point_head(pf, sites, vf, w.head()), Error);
   const auto frames = frames_of(100, 2, 4);
   const RowMatrix voxel_features = test::random_rows(site_count(frames), 16, 5);
-  std::vector<std::vector<float>> longer = frames;
-  longer[1].resize(longer[1].size() + 3, 0.5f);  // the reference asks for more points than the device has
-  ref::VoxelSpec spec;
-  spec.frames = 2;
-  std::vector<ref::FramePoints> fp{{frames[0], ref::Transform::identity(), 0}, {frames[1], ref::Transform::identity(), 1}};
+  const Window win = window_of(frames, 0);
+  const ref::VoxelSpec& spec = win.spec;
   vk::Sequence seq(ctx());
-  const ops::DeviceVoxelization v = ops::voxelize(seq, fp, spec);
+  const ops::DeviceVoxelization v = ops::voxelize(seq, win.frames, spec);
   auto vfb = test::upload_rows(ctx(), voxel_features);
   auto packed = ops::pack_head_weights(ctx(), w.vfe_w, w.vfe_b, w.head());
   vk::Buffer residual(ctx(), 1200), site(ctx(), 400);
   EXPECT_THROW(ops::point_head(seq, v, spec, *packed, *vfb, 150, 100, {residual, site}), Error) << "points past the window";
+  auto vfe_w = test::upload_rows(ctx(), w.vfe_w), w1 = test::upload_rows(ctx(), w.w1), w2 = test::upload_rows(ctx(), w.w2);
+  auto vfe_b = test::upload_vector(ctx(), w.vfe_b), b1 = test::upload_vector(ctx(), w.b1), b2 = test::upload_vector(ctx(), w.b2);
+  EXPECT_THROW(ops::point_head_rows(seq, v, spec, {*vfe_w, *vfe_b, *w1, *b1, *w2, *b2}, *vfb, 150, 100, {residual, site}), Error)
+      << "row ops: points past the window";
   vk::Buffer tiny(ctx(), 12);
   EXPECT_THROW(ops::point_head(seq, v, spec, *packed, *vfb, 0, 100, {tiny, site}), Error) << "residual too small";
 }

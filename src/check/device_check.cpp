@@ -142,8 +142,6 @@ CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const m
   return {name, count(a.sites, "sites"), sci("max |flow diff| m", diff), diff <= (half ? kHalfFlowTolerance : kFlowTolerance), ms};
 }
 
-}  // namespace
-
 // The fused point head on pc0 (frame F - 2) of the window, with random weights and voxel features.
 CheckResult check_point_head(vk::Context& ctx, std::span<const ref::FramePoints> points, const ref::VoxelSpec& spec,
                              const ref::Voxelization& cv, std::mt19937& rng) {
@@ -177,6 +175,8 @@ CheckResult check_point_head(vk::Context& ctx, std::span<const ref::FramePoints>
   }
   return {"point head (fused)", count(n, "pc0 points"), measure, pass, gpu_ms(seq)};
 }
+
+}  // namespace
 
 std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions& o) {
   std::vector<CheckResult> results;

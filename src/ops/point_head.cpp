@@ -72,6 +72,7 @@ void point_head_rows(vk::Sequence& seq, const DeviceVoxelization& v, const ref::
                      const HeadWeightBuffers& w, vk::Buffer& voxel_features, uint32_t first, uint32_t n,
                      const HeadOutputs& out) {
   if ((out.point_features != nullptr) != (out.hidden != nullptr)) throw Error("point_head: point features and hidden rows go together");
+  if (uint64_t(first) + n > v.n_points) throw Error("point_head: points beyond the voxelization");
   if (out.residual.size() < uint64_t(n) * 12 || out.site.size() < uint64_t(n) * 4) throw Error("point_head: an output is smaller than n rows");
   if (n == 0) return;
   vk::Buffer& features = out.point_features ? *out.point_features : seq.scratch(uint64_t(n) * 16 * 4);
