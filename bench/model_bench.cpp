@@ -94,6 +94,7 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
   exec.run(s.input);  // warm-up: pipeline compilation
   model::Profile profile;
   uint32_t sites = 0;
+  vk::Context::WorkCounts work;
   for (auto _ : state) {
     model::Profile one;
     exec.set_profile(&one);
@@ -104,10 +105,17 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
     profile.dispatches.insert(profile.dispatches.end(), one.dispatches.begin(), one.dispatches.end());
     profile.host.insert(profile.host.end(), one.host.begin(), one.host.end());
     profile.samples += 1;
+    work.host_waits += one.work.host_waits;
+    work.dispatches += one.work.dispatches;
+    work.barriers += one.work.barriers;
     profile.peak_device_bytes = std::max(profile.peak_device_bytes, one.peak_device_bytes);
   }
   for (const auto& [stage, ms] : model::stage_times(profile)) state.counters[stage + " ms"] = ms;
   state.counters["peak MiB"] = profile.peak_device_bytes / double(1 << 20);
+  const double per = profile.samples ? 1.0 / profile.samples : 0;  // after a warm-up: 1 wait unless FLOW4D_GUESS_SIZES=0
+  state.counters["host waits"] = double(work.host_waits) * per;
+  state.counters["dispatches"] = double(work.dispatches) * per;
+  state.counters["barriers"] = double(work.barriers) * per;
   set_counters(state, s, sites);
   double network_ms = 0;
   for (const auto& [stage, ms] : model::stage_times(profile))

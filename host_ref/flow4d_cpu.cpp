@@ -129,7 +129,7 @@ void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot, bool /*kee
   out_.residual.assign(head.residual.data(), head.residual.data() + head.residual.size());
 }
 
-model::ModelOutput CpuNetwork::finish(bool keep_layers) {
+std::optional<model::ModelOutput> CpuNetwork::finish(bool keep_layers) {
   lap();
   stage_.clear();
   if (keep_layers) {

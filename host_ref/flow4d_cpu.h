@@ -35,7 +35,7 @@ class CpuNetwork final : public model::NetworkExecutor {
   void conv(size_t step, MapId map) override;
   void release_slot(int slot) override { slots_[slot] = RowMatrix(); }
   void point_head(uint32_t first, uint32_t count, int slot, bool keep_layers) override;
-  model::ModelOutput finish(bool keep_layers) override;
+  std::optional<model::ModelOutput> finish(bool keep_layers) override;
 
   // A map built so far, for counting the network's work.
   const KernelMap& map(MapId id) const { return *maps_.at(id); }

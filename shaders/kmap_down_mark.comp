@@ -18,7 +18,10 @@ layout(push_constant) uniform Push { uvec4 grid; uvec4 out_grid; ivec4 stride; u
 
 void main() {
   uint i = flat_index();
-  if (i >= counts[p.level]) return;
+  if (i >= counts[p.level]) {  // the rows a guessed size holds past the count: no parent
+    parent_keys[i] = NO_KEY;
+    return;
+  }
   int offset;
   uint key = pool_parent(site_keys[i], offset);
   offsets[i] = offset;

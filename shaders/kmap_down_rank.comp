@@ -12,7 +12,9 @@ layout(std430, binding = 0) buffer Parents { uint parent[]; };
 layout(std430, binding = 1) readonly buffer Bitmap { uint bitmap[]; };
 layout(std430, binding = 2) readonly buffer FirstRows { uint first_row[]; };
 layout(std430, binding = 3) readonly buffer Counts { uint counts[]; };
-layout(push_constant) uniform Push { uint level; } p;
+// out_limit: the coarse level's rows (a guessed size); a parent past them (the guess was too small) is
+// dropped, so no map points outside the buffers it was sized for.
+layout(push_constant) uniform Push { uint level; uint out_limit; } p;
 
 void main() {
   uint i = flat_index();
@@ -21,5 +23,6 @@ void main() {
   if (key == NO_KEY) return;  // already -1 as an int
   uint word = key >> 5, row = first_row[word / GROUP_WORDS];
   for (uint w = word - word % GROUP_WORDS; w < word; ++w) row += uint(bitCount(bitmap[w]));
-  parent[i] = row + uint(bitCount(bitmap[word] & ((1u << (key & 31u)) - 1u)));
+  row += uint(bitCount(bitmap[word] & ((1u << (key & 31u)) - 1u)));
+  parent[i] = row < p.out_limit ? row : NO_KEY;
 }

@@ -22,6 +22,7 @@ void main() {
   r.z = k % p.kernel.z; k /= p.kernel.z;
   r.y = k % p.kernel.y;
   r.x = k / p.kernel.y;
-  ivec4 c = coord_of(site_keys[o], p.grid) + r - p.kernel / 2;
-  table[i] = in_grid(c, p.grid) ? hash_find(key_of(c, p.grid), p.mask) : -1;
+  uint key = site_keys[o];
+  ivec4 c = coord_of(key, p.grid) + r - p.kernel / 2;
+  table[i] = key != NO_KEY && in_grid(c, p.grid) ? hash_find(key_of(c, p.grid), p.mask) : -1;  // NO_KEY: a row past the sites
 }

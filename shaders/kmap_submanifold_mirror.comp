@@ -22,6 +22,7 @@ void main() {
   if (i >= p.n * (half_k + 1u)) return;
   uint o = i / (half_k + 1u);
   uint k0 = i % (half_k + 1u);
+  if (site_keys[o] == NO_KEY) return;  // a row past the sites (a guessed size): its entries stay -1
   if (k0 == half_k) {
     table[o * p.K + k0] = int(o);
     return;

@@ -23,7 +23,8 @@ layout(std430, binding = 6) writeonly buffer Residual { float residual[]; };    
 layout(std430, binding = 7) writeonly buffer Site { int site_of_point[]; };
 layout(std430, binding = 8) writeonly buffer PointFeatures { float point_features[]; };  // 16 per point
 layout(std430, binding = 9) writeonly buffer Hidden { float hidden[]; };                 // 32 per point
-layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; } p;
+// n_sites: the voxel feature rows; a site past them (a guessed size that was too small) reads none.
+layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; uint n_sites; } p;
 #include "vfe_point.glsl"
 
 const uint VFE_W = 0u, VFE_B = 144u, W1 = 160u, B1 = 1184u, W2 = 1216u, B2 = 1312u, WEIGHTS = 1315u;
@@ -34,6 +35,7 @@ void main() {
   if (i >= p.n) return;
   uint point = p.first + i;
   int s = point_site[point];
+  if (s >= int(p.n_sites)) s = -1;
   float f[9];
   [[unroll]] for (uint k = 0u; k < 9u; ++k) f[k] = 0.0;
   if (s >= 0) vfe_point_features(point, uint(s), f);

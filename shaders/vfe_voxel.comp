@@ -36,5 +36,5 @@ void main() {
     for (uint k = 0; k < 9u; ++k) acc += f[k] * w[k * COUT + c];
     sum += max(acc + bias[c], 0.0);
   }
-  voxel_features[i] = sum / float(end - begin);
+  voxel_features[i] = end > begin ? sum / float(end - begin) : 0.0;  // empty: a row past the sites
 }

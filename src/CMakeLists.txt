@@ -35,6 +35,7 @@ add_library(flow4d SHARED
   vk/pipeline_cache.cpp
   ops/axpy.cpp
   ops/scan.cpp
+  ops/tail_fill.cpp
   ops/sort.cpp
   ops/unique_runs.cpp
   ops/voxelize.cpp

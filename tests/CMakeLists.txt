@@ -9,6 +9,7 @@ add_executable(flow4d_tests
   pipeline_cache_test.cpp
   sparse_util.cpp
   primitives_test.cpp
+  guessed_sizes_test.cpp
   voxelize_test.cpp
   point_head_test.cpp
   binding_limit_test.cpp

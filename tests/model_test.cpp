@@ -239,54 +239,68 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
     return model::prepare_input(w, cfg);
   };
   const model::ModelInput a = window(0), b = window(1);
+  ctx().free_buffer_pool();  // what earlier tests left there must not count as reuse
   model::VulkanNetwork gpu(ctx(), g);
-  uint64_t allocs[3];
-  model::ModelOutput out[3];
-  const model::ModelInput* inputs[3] = {&a, &a, &b};
-  for (int i = 0; i < 3; ++i) {
+  // The first sample also runs its pooling once to learn the sizes (model/vulkan_network.h), so the second
+  // one's requests meet a pool shaped by a slightly different sample; from the third on they are alike.
+  uint64_t allocs[4];
+  model::ModelOutput out[4];
+  const model::ModelInput* inputs[4] = {&a, &a, &a, &b};
+  for (int i = 0; i < 4; ++i) {
     const uint64_t before = ctx().allocations();
     out[i] = gpu.run(*inputs[i]);
     allocs[i] = ctx().allocations() - before;
   }
-  std::printf("device allocations per sample: %llu, the same again %llu, the next window %llu\n",
-              (unsigned long long)allocs[0], (unsigned long long)allocs[1], (unsigned long long)allocs[2]);
+  std::printf("device allocations per sample: %llu, the same again %llu and %llu, the next window %llu\n",
+              (unsigned long long)allocs[0], (unsigned long long)allocs[1], (unsigned long long)allocs[2],
+              (unsigned long long)allocs[3]);
   EXPECT_GT(allocs[0], 10u);
   // Not always 0: a request may take a slightly larger block that a later one of that class then misses.
-  EXPECT_LE(allocs[1] * 20, allocs[0]) << "the same sizes again should allocate next to nothing";
-  EXPECT_LE(allocs[2] * 4, allocs[0]) << "a similar sample should find most buffers in the pool";
-  ASSERT_EQ(out[0].residual.size(), out[1].residual.size());
-  EXPECT_TRUE(test::bitwise_equal(out[0].residual, out[1].residual));
+  EXPECT_LE(allocs[1] * 10, allocs[0]) << "the same sizes again should allocate little";
+  EXPECT_LE(allocs[2] * 20, allocs[0]) << "and then next to nothing";
+  EXPECT_LE(allocs[3] * 4, allocs[0]) << "a similar sample should find most buffers in the pool";
+  for (int i = 1; i < 3; ++i) {
+    ASSERT_EQ(out[0].residual.size(), out[i].residual.size());
+    EXPECT_TRUE(test::bitwise_equal(out[0].residual, out[i].residual));
+  }
 
   ctx().free_buffer_pool();
   model::VulkanNetwork fresh(ctx(), g);
   const model::ModelOutput b_fresh = fresh.run(b);
-  EXPECT_EQ(b_fresh.residual, out[2].residual) << "a reused buffer's old contents changed a result";
+  EXPECT_EQ(b_fresh.residual, out[3].residual) << "a reused buffer's old contents changed a result";
 
   const model::ModelOutput cpu1 = ref::run_flow4d_cpu(g, a), cpu2 = ref::run_flow4d_cpu(g, a);
   EXPECT_TRUE(test::bitwise_equal(cpu1.residual, cpu2.residual));
 }
 
 // --profile's per-sample counts: every dispatch it times is counted, the same input records the same
-// commands again, and the host waits are the two syncs the dataflow has today: every level's site count
-// (voxelization and a chain of poolings in one submission), and the results.
+// commands again, and the host waits: one per sample (the results) once the sizes are guessed from the
+// sample before; the first sample also waits for its own site counts, and so does every sample when the
+// guesses are off (model/vulkan_network.h).
 TEST_F(ModelGpuTest, ProfileCountsCommandsBarriersAndHostWaits) {
   if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
   const test::TinyModel tiny = test::tiny_two_frame_model();
-  model::VulkanNetwork gpu(ctx(), tiny.graph);
-  model::Profile one, two;
-  gpu.set_profile(&one);
-  gpu.run(tiny.input);
-  gpu.set_profile(&two);
-  gpu.run(tiny.input);
-  gpu.run(tiny.input);
-  EXPECT_EQ(one.work.dispatches, one.dispatches.size());
-  EXPECT_EQ(two.work.dispatches, 2 * one.work.dispatches);
-  EXPECT_EQ(two.work.barriers, 2 * one.work.barriers);
-  EXPECT_EQ(two.work.host_waits, 2 * one.work.host_waits);
-  EXPECT_GT(one.work.barriers, 0u);
-  EXPECT_LE(one.work.barriers, one.work.dispatches + one.work.transfers);
-  EXPECT_EQ(one.work.host_waits, 2u);
-  EXPECT_NE(one.table().find("host waits"), std::string::npos);
+  model::VulkanNetwork gpu(ctx(), tiny.graph), exact(ctx(), tiny.graph);
+  exact.set_guess_sizes(false);
+  model::Profile first, second, third, exact_first, exact_second;
+  for (auto [net, profile] : {std::pair{&gpu, &first}, {&gpu, &second}, {&gpu, &third}, {&exact, &exact_first}, {&exact, &exact_second}}) {
+    net->set_profile(profile);
+    net->run(tiny.input);
+    EXPECT_EQ(profile->work.dispatches, profile->dispatches.size());
+    EXPECT_GT(profile->work.barriers, 0u);
+    EXPECT_LE(profile->work.barriers, profile->work.dispatches + profile->work.transfers);
+    EXPECT_EQ(profile->size_misses, 0);
+  }
+  EXPECT_EQ(first.work.host_waits, 2u) << "the first sample waits for its sizes";
+  EXPECT_EQ(second.work.host_waits, 1u);
+  EXPECT_EQ(third.work.host_waits, 1u);
+  EXPECT_EQ(third.work.dispatches, second.work.dispatches);
+  EXPECT_EQ(third.work.barriers, second.work.barriers);
+  EXPECT_GT(first.work.dispatches, second.work.dispatches) << "the first sample's voxelization and pooling run";
+  EXPECT_EQ(exact_first.work.host_waits, 2u);
+  EXPECT_EQ(exact_second.work.host_waits, 2u);
+  EXPECT_EQ(exact_second.work.dispatches, exact_first.work.dispatches);
+  EXPECT_NE(second.table().find("1.0 host waits"), std::string::npos) << second.table();
 }
 
 // On a device whose memory the host cannot map (forced here) the frames go through staged copies in the

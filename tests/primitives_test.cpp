@@ -1,4 +1,4 @@
-// Scan and sort, the GPU building blocks, against their CPU twins from empty to a few million items.
+// Scan, sort and tail fills, the GPU building blocks, against their CPU twins from empty to a few million items.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,6 +9,7 @@
 #include "host_ref/primitives.h"
 #include "ops/scan.h"
 #include "ops/sort.h"
+#include "ops/tail_fill.h"
 #include "tests/gpu_test.h"
 #include "tests/sparse_util.h"
 
@@ -52,6 +53,36 @@ std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx, const std:
   for (size_t i = 0; i < in.size(); ++i) out[i] = {back[2 * i], back[2 * i + 1]};
   for (size_t i = in.size(); i < cap; ++i) EXPECT_EQ(back[2 * i], 0xFFFFFFFFu) << "padding must stay at the end";
   return out;
+}
+
+// The rows of a buffer past a count only the device holds (ops::fill_tail, ops::repeat_tail) against
+// ref::fill_tail: counts below, at and above the size, from an empty buffer to 200,000 rows; exact.
+TEST_F(PrimitivesTest, TailFillMatchesReference) {
+  std::mt19937 rng(5);
+  for (uint32_t size : {0u, 1u, 257u, 200000u}) {
+    for (uint32_t count : {0u, size / 3, size, size + 5}) {
+      for (bool repeat : {false, true}) {
+        SCOPED_TRACE("size " + std::to_string(size) + ", count " + std::to_string(count) + (repeat ? ", repeat" : ", value"));
+        std::vector<uint32_t> v(size + 1);  // one entry past the size, which must not change
+        for (uint32_t& x : v) x = rng();
+        auto buf = std::make_unique<vk::Buffer>(ctx(), v.size() * 4);
+        buf->upload(v.data(), v.size() * 4);
+        const uint32_t counts[2] = {7, count};
+        vk::Buffer count_buf(ctx(), 8);
+        count_buf.upload(counts, 8);
+        vk::Sequence seq(ctx());
+        if (repeat) ops::repeat_tail(seq, count_buf, 1, *buf, size);
+        else ops::fill_tail(seq, count_buf, 1, *buf, size, 0xFFFFFFFFu);
+        seq.run();
+        ref::fill_tail(std::span(v).first(size), count, size, 0xFFFFFFFFu, repeat);
+        EXPECT_EQ(buf->download_as<uint32_t>(v.size()), v);
+      }
+    }
+  }
+  vk::Buffer small(ctx(), 16), counts(ctx(), 4);
+  vk::Sequence seq(ctx());
+  EXPECT_THROW(ops::fill_tail(seq, counts, 0, small, 5, 0), Error) << "a size past the buffer";
+  EXPECT_THROW(ops::fill_tail(seq, counts, 1, small, 4, 0), Error) << "a count index past the counts";
 }
 
 TEST_F(PrimitivesTest, SortPairsMatchesReference) {

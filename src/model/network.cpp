@@ -25,10 +25,10 @@ std::vector<NetworkExecutor::MapId> step_maps(const Flow4DGraph& graph, NetworkE
   return maps;
 }
 
-ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkExecutor& ex, bool keep_layers) {
-  if (in.points.size() != graph.config.num_frames())
-    throw Error("the model needs " + std::to_string(graph.config.num_frames()) + " frames, the input has " +
-                std::to_string(in.points.size()));
+namespace {
+
+// Everything up to finish().
+void record_sample(const Flow4DGraph& graph, const ModelInput& in, NetworkExecutor& ex, bool keep_layers) {
   ex.begin_stage(kStageVoxelize);
   ex.voxelize(in);
 
@@ -60,7 +60,22 @@ ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkE
   // The head predicts for pc0 (time index F - 2) only.
   ex.begin_stage(kStageHead);
   ex.point_head(in.pc0_offset(), in.pc0_model_points(), graph.output_slot, keep_layers);
-  ModelOutput out = ex.finish(keep_layers);
+}
+
+}  // namespace
+
+ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkExecutor& ex, bool keep_layers) {
+  if (in.points.size() != graph.config.num_frames())
+    throw Error("the model needs " + std::to_string(graph.config.num_frames()) + " frames, the input has " +
+                std::to_string(in.points.size()));
+  record_sample(graph, in, ex, keep_layers);
+  std::optional<ModelOutput> done = ex.finish(keep_layers);
+  if (!done) {  // recorded at guessed sizes that were too small: once more, at sizes the executor now knows
+    record_sample(graph, in, ex, keep_layers);
+    done = ex.finish(keep_layers);
+    if (!done) throw Error("the executor did not finish a sample recorded a second time");
+  }
+  ModelOutput out = std::move(*done);
 
   // A point outside the range has no site and so no residual: its flow is the ego motion alone.
   const size_t n0 = out.pc0_site.size();

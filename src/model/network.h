@@ -4,6 +4,7 @@
 // of points outside the range); an executor only knows how to do each thing on its device. A new executor
 // (fp16, cooperative matrices, another API) implements NetworkExecutor and leaves the walk alone.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,7 +60,9 @@ class NetworkExecutor {
   virtual void point_head(uint32_t first, uint32_t count, int slot, bool keep_layers) = 0;
   // Ends the sample: residual and pc0_site (as the executor computed them), the level-0 site count, and
   // with `keep_layers` every named tensor ("point features" of pc0's points, each slot, "head hidden").
-  virtual ModelOutput finish(bool keep_layers) = 0;
+  // Nothing when the executor recorded the sample at sizes it guessed and a level did not fit: the walk
+  // then records the sample once more, and the executor, which has now seen the real sizes, must finish it.
+  virtual std::optional<ModelOutput> finish(bool keep_layers) = 0;
 };
 
 // The walk's first parts on their own (after executor.voxelize()): every coarser level, then the map each

@@ -70,6 +70,10 @@ std::string Profile::table(size_t top_layers) const {
                   double(work.dispatches) * per, double(work.barriers) * per, double(work.transfers) * per,
                   double(work.host_waits) * per);
     out += line;
+    if (size_misses > 0) {
+      std::snprintf(line, sizeof line, "  %d sample(s) recorded twice: a level outgrew the size guessed from the sample before\n", size_misses);
+      out += line;
+    }
   }
   if (real_flops) {
     std::snprintf(line, sizeof line, "  4D network: %.2f GFLOP over real pairs", real_flops * 1e-9 * per);

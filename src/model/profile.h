@@ -32,6 +32,7 @@ struct Profile {
   // the Vulkan conv issues it (tiles of rows, host_ref/conv_tiles.h; 0 for the CPU executor).
   uint64_t real_flops = 0, issued_flops = 0;
   int samples = 0;
+  int size_misses = 0;  // samples recorded again because a level outgrew its guessed size (VulkanNetwork)
   std::string device;
   std::map<std::string, std::string> conv_variants;  // layer -> the conv variant it ran, and its shape class
   std::string tuning;                                // where the variants came from

@@ -1,5 +1,9 @@
 #include "model/vulkan_network.h"
 
+#include <bit>
+#include <cstdlib>
+#include <cstring>
+
 #include "flow4d/error.h"
 #include "ops/point_head.h"
 #include "ops/rows.h"
@@ -23,10 +27,24 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// A level's size for the next sample: 1/16 and 64 rows above this one's count, rounded up to a sixteenth
+// of a power of two, so counts that drift between sweeps keep one size (and the buffer pool its buffers)
+// and rarely outgrow it. The rows past the count cost little: empty rows issue no conv work.
+uint32_t guessed_size(uint32_t sites) {
+  const uint64_t want = uint64_t(sites) + sites / 16 + 64;
+  const uint64_t step = std::max<uint64_t>(64, std::bit_floor(want) / 16);
+  return uint32_t(std::min<uint64_t>((want + step - 1) / step * step, UINT32_MAX));
+}
+
 }  // namespace
 
 VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
     : ctx_(ctx), graph_(graph), half_(half_storage), default_variant_(ops::default_conv_variant(ctx)) {
+  // FLOW4D_GUESS_SIZES=0 waits for every sample's site counts, for measuring what the guesses buy.
+  if (const char* v = std::getenv("FLOW4D_GUESS_SIZES"); v && *v) {
+    if (std::strcmp(v, "0") != 0 && std::strcmp(v, "1") != 0) throw Error(std::string("FLOW4D_GUESS_SIZES='") + v + "': use 0 or 1");
+    guess_sizes_ = v[0] == '1';
+  }
   if (half_ && !ctx.info().storage_buffer_16bit)
     throw Error("precision fp16 (float16 storage) needs storageBuffer16BitAccess, which " + ctx.info().name +
                 " does not have; use fp32");
@@ -55,6 +73,8 @@ void VulkanNetwork::release_sample() {
   levels_.clear();
   level0_.reset();
   vox_ = {};
+  guessed_sizes_.clear();
+  level_counts_.reset();
 }
 
 vk::Buffer& VulkanNetwork::workspace(const std::string& role, uint64_t bytes) {
@@ -86,6 +106,7 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches kWarpDispatch
 }
 
+
 // Level 0 once its site count is known: from the pooling chain's host wait, or a wait of its own.
 void VulkanNetwork::start_levels(uint32_t n_sites) {
   vox_.n_sites = n_sites;
@@ -105,11 +126,38 @@ void VulkanNetwork::ensure_level0() {
 // count (the chain starts from the voxelization's count on the device), not one wait per level.
 void VulkanNetwork::plan_levels(const std::vector<KernelShape>& strides) {
   if (level0_) return level0_->pool_chain(*seq_, strides);
+  if (plan_guessed_levels(strides)) return;
+  if (guess_sizes_ && learn_sizes(strides)) return;
   std::vector<ops::DeviceDownsample> chain =
       ops::downsample_chain(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, vox_.count.get());
   if (chain.empty()) return ensure_level0();
   start_levels(chain.front().n_in);
   level0_->add_chain(*seq_, std::move(chain));
+}
+
+// The pooling chain at the guessed sizes: no wait, so everything up to the results is one submission.
+bool VulkanNetwork::plan_guessed_levels(const std::vector<KernelShape>& strides) {
+  if (!guess_sizes_ || next_sizes_.size() != strides.size() + 1) return false;
+  ops::SizedChain chain = ops::downsample_chain_sized(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count, next_sizes_);
+  if (chain.levels.empty()) return false;
+  ops::size_voxelization(*seq_, vox_, chain.sizes[0]);
+  guessed_sizes_ = chain.sizes;
+  level_counts_ = chain.counts;
+  start_levels(chain.sizes[0]);
+  level0_->add_chain(*seq_, std::move(chain.levels));
+  return true;
+}
+
+// The first sample: a run of its voxelization and pooling gives the sizes, and the pooling is recorded
+// again at them (the voxelization stands) as every later sample's is, so all samples share one
+// recording path and one set of buffer sizes.
+bool VulkanNetwork::learn_sizes(const std::vector<KernelShape>& strides) {
+  const std::vector<uint32_t> counts = ops::pooled_site_counts(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count);
+  if (counts.empty()) return false;  // a level takes the hashed path: nothing was recorded
+  next_sizes_.clear();
+  for (uint32_t n : counts) next_sizes_.push_back(guessed_size(n));
+  if (!plan_guessed_levels(strides)) throw Error("VulkanNetwork: a pooling chain that took the bitmap path at its counts refused their sizes");
+  return true;
 }
 
 void VulkanNetwork::add_level(int level, const KernelShape& stride) {
@@ -191,30 +239,49 @@ void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot, bool keep_
                        *slots_[slot], first, n0, out);
 }
 
-ModelOutput VulkanNetwork::finish(bool keep_layers) {
+bool VulkanNetwork::read_real_sites() {
+  real_sites_.clear();
+  if (level_counts_) real_sites_ = level_counts_->download_as<uint32_t>(guessed_sizes_.size());
+  else
+    for (const sparse::SiteSet* l : levels_) real_sites_.push_back(l->size());
+  next_sizes_.clear();
+  for (uint32_t n : real_sites_) next_sizes_.push_back(guessed_size(n));
+  for (size_t l = 0; l < guessed_sizes_.size(); ++l)
+    if (real_sites_[l] > guessed_sizes_[l]) return false;
+  return true;
+}
+
+std::optional<ModelOutput> VulkanNetwork::finish(bool keep_layers) {
   seq_->run();
   const auto t0 = std::chrono::steady_clock::now();
+  if (!read_real_sites()) {  // the next recording uses sizes from these counts, which fit
+    ++size_misses_;
+    if (profile_) record_profile(false);
+    release_sample();
+    return std::nullopt;
+  }
   ModelOutput out;
-  out.sites = vox_.n_sites;
+  out.sites = real_sites_.at(0);
   out.pc0_site = pc0_site_->download_as<int32_t>(pc0_count_);
   out.residual = residual_->download_as<float>(size_t(pc0_count_) * 3);
   if (keep_layers) {
     out.layers["point features"] = ops::download_rows(*point_feats_, pc0_count_, 16);
     for (size_t i = 0; i < slots_.size(); ++i)
       out.layers[graph_.slot_names[i]] = slot_half(int(i))
-                                             ? ops::download_rows_half(*slots_[i], levels_[graph_.slot_levels[i]]->size(), graph_.slot_channels[i])
-                                             : ops::download_rows(*slots_[i], levels_[graph_.slot_levels[i]]->size(), graph_.slot_channels[i]);
+                                             ? ops::download_rows_half(*slots_[i], real_sites_.at(graph_.slot_levels[i]), graph_.slot_channels[i])
+                                             : ops::download_rows(*slots_[i], real_sites_.at(graph_.slot_levels[i]), graph_.slot_channels[i]);
     out.layers["head hidden"] = ops::download_rows(*hidden_, pc0_count_, 32);
   }
   if (profile_) {
     profile_->add_host(kStageTransfer, "download results", ms_since(t0));
-    record_profile();
+    record_profile(true);
   }
   release_sample();
   return out;
 }
 
-void VulkanNetwork::record_profile() {
+// A sample recorded again counts its first recording's time and work too, which were spent.
+void VulkanNetwork::record_profile(bool finished) {
   Profile& p = *profile_;
   const size_t first = p.dispatches.size();
   p.add(*seq_, std::chrono::duration<double, std::milli>(start_ - p.origin).count());
@@ -228,7 +295,8 @@ void VulkanNetwork::record_profile() {
   p.work.barriers += now.barriers - work_before_.barriers;
   p.work.transfers += now.transfers - work_before_.transfers;
   p.work.host_waits += now.host_waits - work_before_.host_waits;
-  p.samples += 1;
+  p.samples += finished ? 1 : 0;
+  p.size_misses += finished ? 0 : 1;
   p.device = ctx_.info().name;
 }
 

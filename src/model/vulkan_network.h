@@ -30,6 +30,14 @@ class VulkanNetwork final : public NetworkExecutor {
   // (for measuring it: model/conv_tuning.h).
   void set_tuning(const ConvTuning* tuning) { tuning_ = tuning; }
   void force_variant(const ops::ConvVariant& v) { forced_ = v; }
+  // Each sample is recorded at every level's size guessed from the sample before (a little larger,
+  // rounded: src/model/vulkan_network.cpp), so it is one submission and one host wait; the first sample
+  // learns its sizes from a voxelization and pooling run of its own (two waits), and a sample a level
+  // outgrows is recorded again (finish() says so). Off: every sample waits for its site counts before
+  // the network is recorded (two waits), and buffers have the counts' exact sizes.
+  void set_guess_sizes(bool on) { guess_sizes_ = on; }
+  // Samples that had to be recorded again since construction.
+  int size_misses() const { return size_misses_; }
   // The shape class (ConvShape::key) and the variant of every conv step of the last sample.
   const std::vector<std::string>& step_shapes() const { return step_shapes_; }
   const std::vector<ops::ConvVariant>& step_variants() const { return step_variants_; }
@@ -50,7 +58,7 @@ class VulkanNetwork final : public NetworkExecutor {
   void conv(size_t step, MapId map) override;
   void release_slot(int) override {}  // the slot plan already shares memory between disjoint lifetimes
   void point_head(uint32_t first, uint32_t count, int slot, bool keep_layers) override;
-  ModelOutput finish(bool keep_layers) override;
+  std::optional<ModelOutput> finish(bool keep_layers) override;
 
  private:
   struct StepWeights {
@@ -62,7 +70,12 @@ class VulkanNetwork final : public NetworkExecutor {
   vk::Buffer& workspace(const std::string& role, uint64_t bytes);
   MapId add_map(const ops::DeviceKernelMap& map);
   bool slot_half(int slot) const { return half_ && slot != graph_.input_slot && slot != graph_.output_slot; }
-  void record_profile();
+  void record_profile(bool finished);
+  bool plan_guessed_levels(const std::vector<KernelShape>& strides);
+  bool learn_sizes(const std::vector<KernelShape>& strides);
+  // Each level's real site count once the sample has run, and the next sample's guesses from them; false
+  // when a level did not fit its guessed size.
+  bool read_real_sites();
   // Returns the sample's site sets, maps and voxelization to the buffer pool, where the next sample
   // finds them (the pool frees only what a whole sample did not reuse).
   void release_sample();
@@ -79,6 +92,9 @@ class VulkanNetwork final : public NetworkExecutor {
   std::optional<ops::ConvVariant> forced_;
   std::vector<std::string> step_shapes_;
   std::vector<ops::ConvVariant> step_variants_;
+  bool guess_sizes_ = true;
+  int size_misses_ = 0;
+  std::vector<uint32_t> next_sizes_;  // every level's guessed size for the next sample (empty: none yet)
   std::map<std::string, std::unique_ptr<vk::Buffer>> workspace_;
   std::vector<StepWeights> steps_;
   std::unique_ptr<vk::Buffer> vfe_w_, vfe_b_, head_w1_, head_b1_, head_w2_, head_b2_;
@@ -93,6 +109,9 @@ class VulkanNetwork final : public NetworkExecutor {
   ops::DeviceVoxelization vox_;
   std::unique_ptr<sparse::SiteSet> level0_;
   std::vector<sparse::SiteSet*> levels_;  // level0_ and the coarser sets it owns
+  std::vector<uint32_t> guessed_sizes_;   // each level's size when this sample was recorded at guesses
+  std::shared_ptr<vk::Buffer> level_counts_;  // and their real counts, on the device
+  std::vector<uint32_t> real_sites_;      // each level's site count, known after the run
   std::vector<const ops::DeviceKernelMap*> maps_;
   std::vector<vk::Buffer*> slots_;
   vk::Buffer* point_feats_ = nullptr;

@@ -64,6 +64,28 @@ std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& ke
                                                const std::vector<ref::KernelShape>& strides,
                                                vk::Buffer* device_count = nullptr);
 
+// Every level's site count of the chain downsample_chain_sized would record, without its maps: runs
+// `seq`. Empty (nothing recorded) when some level would not take the bitmap path.
+std::vector<uint32_t> pooled_site_counts(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                         const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count);
+
+// downsample_chain with every level's size guessed instead of read back, so nothing runs and the maps and
+// everything after them go into the same submission. sizes[0] is the input's (at most n: `device_count`
+// holds its real count), sizes[l + 1] level l's output; each is clamped to what its buffers hold, and the
+// chain's n_in / n_out are the clamped sizes. The rows past a level's real count are inert: keys NO_KEY,
+// parents -1, so maps built at the sizes give the real sites exactly the maps of their real counts. After
+// the sequence runs, `counts` holds the real counts: one above its size means a level did not fit, and
+// everything recorded from the chain is not valid (nothing reads or writes past a buffer either way).
+// Empty when some level would not take the bitmap path.
+struct SizedChain {
+  std::vector<DeviceDownsample> levels;
+  std::vector<uint32_t> sizes;          // the clamped sizes, one per level
+  std::shared_ptr<vk::Buffer> counts;   // sizes.size() uint32 on the device
+};
+SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                  const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count,
+                                  std::vector<uint32_t> sizes);
+
 // Records the inverse conv's map: rows = the pooling's input sites, in their order.
 DeviceKernelMap inverse_map(vk::Sequence& seq, const DeviceDownsample& down);
 

@@ -48,11 +48,12 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
       (keep && (out.point_features->size() < uint64_t(n) * 64 || out.hidden->size() < uint64_t(n) * 128)))
     throw Error("point_head: an output is smaller than n rows");
   if (!fused_head_fits(ctx, v.n_sites)) throw Error("point_head: the voxel features do not fit one binding");
+  if (voxel_features.size() < uint64_t(v.n_sites) * 64) throw Error("point_head: fewer voxel feature rows than sites");
   if (n == 0) return;
   struct Push {
     float min_voxel[4];
     uint32_t grid[4];
-    uint32_t first, n;
+    uint32_t first, n, n_sites;
   };
   vk::Kernel& k = ctx.kernel("point_head", {keep ? 1u : 0u});
   vk::Buffer& unused = seq.scratch(4);  // bound in place of the rows KEEP = 0 does not write
@@ -61,7 +62,7 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
     const vk::BufferRange features = keep ? vk::rows_of(*out.point_features, r, 64) : vk::BufferRange(unused);
     const vk::BufferRange hidden = keep ? vk::rows_of(*out.hidden, r, 128) : vk::BufferRange(unused);
     const Push push{{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, {v.grid.x, v.grid.y, v.grid.z, v.grid.t},
-                    uint32_t(first + r.first), uint32_t(r.count)};
+                    uint32_t(first + r.first), uint32_t(r.count), v.n_sites};
     seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, voxel_features, weights,
                            vk::rows_of(out.residual, r, 12), vk::rows_of(out.site, r, 4), features, hidden},
                        push, r.count, "point head");

@@ -9,6 +9,7 @@
 #include "ops/kernel_map.h"
 #include "ops/scan.h"
 #include "ops/sort.h"
+#include "ops/tail_fill.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
 
@@ -51,9 +52,10 @@ bool bitmap_pays(uint32_t n, const ref::Grid& out_grid) { return bitmap_words(ou
 // Records one bitmap pooling of the sites in `in_keys` (their count in counts[level], at most `bound`):
 // marks the parents (kmap_down_mark.comp), counts and scans them per group of words (kmap_down_bits.comp)
 // into counts[level + 1], lists the output keys (kmap_down_bitmap_keys.comp) and turns each site's parent
-// key into its row (kmap_down_rank.comp). No step needs a count on the host, so poolings chain.
+// key into its row (kmap_down_rank.comp). No step needs a count on the host, so poolings chain. A parent
+// row at or past `out_limit` (the output's guessed size) is dropped.
 void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Grid& in_grid, uint32_t bound,
-                           vk::Buffer& counts, uint32_t level, DeviceDownsample& d) {
+                           vk::Buffer& counts, uint32_t level, uint32_t out_limit, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
   const uint32_t words = uint32_t(bitmap_words(d.out_grid)), groups = words / kBitmapGroupWords;
   vk::Buffer& bitmap = seq.scratch(uint64_t(words) * 4);
@@ -71,37 +73,56 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Gr
   seq.dispatch_items(ctx.kernel("kmap_down_bits"), {bitmap, group_counts}, groups, groups, name);
   exclusive_scan(seq, group_counts, first_row, groups, vk::BufferRange(counts, 4ull * (level + 1), 4));
   seq.dispatch_items(ctx.kernel("kmap_down_bitmap_keys"), {bitmap, first_row, *d.out_keys}, groups, groups, name);
-  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts}, level, bound, name);
+  struct RankPush { uint32_t level, out_limit; };
+  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts}, RankPush{level, out_limit}, bound, name);
 }
 
 // Bitmap poolings of `n` sites (at most n where the count is on the device) by strides[0], of the result
-// by strides[1], ...: one submission and one host wait for all their site counts.
-std::vector<DeviceDownsample> bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                           const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
+// by strides[1], ..., recorded, not run: counts[l] (on the device) will hold level l's site count. With
+// `sizes` (sizes[l]: level l's guessed size, at most its bound) each parent past its level's size is
+// dropped and each level's keys past its count are NO_KEY, so the levels can be used at those sizes.
+struct RecordedChain {
+  std::vector<DeviceDownsample> levels;
+  std::vector<uint32_t> bounds;  // bounds[l]: what level l's buffers hold
+  std::shared_ptr<vk::Buffer> counts;
+};
+RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                  const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count,
+                                  const std::vector<uint32_t>* sizes) {
   vk::Context& ctx = seq.context();
-  vk::Buffer counts(ctx, 4ull * (strides.size() + 1));  // counts[l]: the sites of level l; read after run()
-  if (device_count) seq.copy(*device_count, counts, 4);
-  else seq.fill(counts, n, 4, 0);
-  std::vector<DeviceDownsample> chain(strides.size());
+  RecordedChain c;
+  c.counts = std::make_shared<vk::Buffer>(ctx, 4ull * (strides.size() + 1));
+  if (device_count) seq.copy(*device_count, *c.counts, 4);
+  else seq.fill(*c.counts, n, 4, 0);
+  c.levels.resize(strides.size());
   vk::Buffer* in_keys = &keys;
   ref::Grid in_grid = grid;
-  uint32_t bound = n;
+  c.bounds = {n};
   for (size_t l = 0; l < strides.size(); ++l) {
-    DeviceDownsample& d = chain[l];
+    DeviceDownsample& d = c.levels[l];
     d.stride = strides[l];
     d.out_grid = ref::downsampled_grid(in_grid, d.stride);
-    record_bitmap_pooling(seq, *in_keys, in_grid, bound, counts, uint32_t(l), d);
+    const uint32_t out_limit = sizes ? (*sizes)[l + 1] : UINT32_MAX;
+    record_bitmap_pooling(seq, *in_keys, in_grid, c.bounds[l], *c.counts, uint32_t(l), out_limit, d);
     in_keys = d.out_keys.get();
     in_grid = d.out_grid;
-    bound = uint32_t(std::min<uint64_t>(bound, d.out_grid.volume()));
+    c.bounds.push_back(uint32_t(std::min<uint64_t>(c.bounds[l], d.out_grid.volume())));
+    if (sizes) fill_tail(seq, *c.counts, uint32_t(l + 1), *d.out_keys, (*sizes)[l + 1], 0xFFFFFFFFu);
   }
+  return c;
+}
+
+// The same, run: one submission and one host wait for all their site counts.
+std::vector<DeviceDownsample> bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                           const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
+  RecordedChain c = record_bitmap_chain(seq, keys, n, grid, strides, device_count, nullptr);
   seq.run();  // the site counts size the maps
-  const std::vector<uint32_t> sites = counts.download_as<uint32_t>(strides.size() + 1);
-  for (size_t l = 0; l < chain.size(); ++l) {
-    chain[l].n_in = sites[l];
-    chain[l].n_out = sites[l + 1];
+  const std::vector<uint32_t> sites = c.counts->download_as<uint32_t>(strides.size() + 1);
+  for (size_t l = 0; l < c.levels.size(); ++l) {
+    c.levels[l].n_in = sites[l];
+    c.levels[l].n_out = sites[l + 1];
   }
-  return chain;
+  return std::move(c.levels);
 }
 
 // Slots of the parent-key set: at least 1.5 per input site, so even when every site has its own parent the
@@ -176,10 +197,11 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
   return d;
 }
 
-std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                               const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
-  vk::Context& ctx = seq.context();
-  std::vector<ref::KernelShape> leading;  // the levels whose bitmaps fit, and pay at their site count's bound
+namespace {
+// The leading strides whose levels take the bitmap path at their site counts' upper bounds.
+std::vector<ref::KernelShape> bitmap_strides(vk::Context& ctx, uint32_t n, const ref::Grid& grid,
+                                             const std::vector<ref::KernelShape>& strides) {
+  std::vector<ref::KernelShape> leading;
   ref::Grid g = grid;
   uint64_t bound = n;
   for (const ref::KernelShape& s : strides) {
@@ -189,10 +211,48 @@ std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& ke
     bound = std::min(bound, out.volume());
     g = out;
   }
+  return leading;
+}
+}  // namespace
+
+std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                               const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
+  const std::vector<ref::KernelShape> leading = bitmap_strides(seq.context(), n, grid, strides);
   if (leading.empty()) return {};
   std::vector<DeviceDownsample> chain = bitmap_chain(seq, keys, n, grid, leading, device_count);
   for (DeviceDownsample& d : chain) record_table(seq, d);
   return chain;
+}
+
+std::vector<uint32_t> pooled_site_counts(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                         const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count) {
+  if (bitmap_strides(seq.context(), n, grid, strides).size() != strides.size()) return {};
+  const RecordedChain c = record_bitmap_chain(seq, keys, n, grid, strides, &device_count, nullptr);
+  seq.run();
+  return c.counts->download_as<uint32_t>(strides.size() + 1);
+}
+
+SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
+                                  const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count,
+                                  std::vector<uint32_t> sizes) {
+  if (sizes.size() != strides.size() + 1) throw Error("downsample_chain_sized: one size per level");
+  if (bitmap_strides(seq.context(), n, grid, strides).size() != strides.size()) return {};
+  // Each size within what its buffers hold: level 0's keys hold n, a pooled level's min(bound above, its grid).
+  ref::Grid g = grid;
+  uint64_t bound = n;
+  sizes[0] = uint32_t(std::min<uint64_t>(sizes[0], bound));
+  for (size_t l = 0; l < strides.size(); ++l) {
+    g = ref::downsampled_grid(g, strides[l]);
+    bound = std::min(bound, g.volume());
+    sizes[l + 1] = uint32_t(std::min<uint64_t>(sizes[l + 1], bound));
+  }
+  RecordedChain c = record_bitmap_chain(seq, keys, n, grid, strides, &device_count, &sizes);
+  for (size_t l = 0; l < c.levels.size(); ++l) {
+    c.levels[l].n_in = sizes[l];
+    c.levels[l].n_out = sizes[l + 1];
+    record_table(seq, c.levels[l]);
+  }
+  return {std::move(c.levels), std::move(sizes), std::move(c.counts)};
 }
 
 }  // namespace flow4d::ops

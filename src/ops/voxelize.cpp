@@ -6,6 +6,7 @@
 
 #include "flow4d/error.h"
 #include "ops/sort.h"
+#include "ops/tail_fill.h"
 #include "ops/unique_runs.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
@@ -75,6 +76,13 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   unique_runs(seq, *v.pairs, v.capacity, n, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
   segment_mean(seq, v, *v.warped, 3, *v.site_mean);
   return v;
+}
+
+void size_voxelization(vk::Sequence& seq, DeviceVoxelization& v, uint32_t size) {
+  if (size > v.n_points) throw Error("size_voxelization: more sites than points");
+  fill_tail(seq, *v.count, 0, *v.site_keys, size, 0xFFFFFFFFu);
+  repeat_tail(seq, *v.count, 0, *v.site_start, size + 1);
+  v.n_sites = size;
 }
 
 DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec) {

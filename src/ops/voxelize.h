@@ -36,6 +36,12 @@ DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints>
 // caller can record more work sized by the worst case (one site per point) before its next host wait.
 DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec);
 
+// Makes a voxelization recorded with record_voxelize usable as `size` sites (at most n_points) before its
+// count is known: keys past the count become NO_KEY and site starts past it repeat (empty runs), and n_sites
+// becomes `size`. Work sized by it treats the rows past the count as empty sites; a count above `size` is
+// found in `count` after the sequence runs (the rows past `size` are then missing, nothing overflows).
+void size_voxelization(vk::Sequence& seq, DeviceVoxelization& v, uint32_t size);
+
 // Reads everything back into the CPU reference's layout (for checks and tests).
 ref::Voxelization to_host(const DeviceVoxelization& v);
 
