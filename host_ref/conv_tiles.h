@@ -3,8 +3,10 @@
 // skip an offset only when no row of the tile reads through it, so the pairs it issues are, per tile, its
 // rows times the offsets any of them reads. Visiting the rows sorted by their offset masks puts rows that
 // read the same offsets in the same tile. A kernel of many offsets (27 for 3x3x3x1) has too many distinct
-// masks for that, so its offsets are split into groups of at most 16, each walked in its own order, one
-// pass after the other. Neither changes an output's own sum (offsets in ascending order, skipped ones
+// masks for that, so its offsets are split into groups of at most 9 (a 3x3x3x1 kernel's three planes),
+// each walked in its own order, one pass after the other. On the AV2 sample with lavapipe's 64-row tiles,
+// groups of at most 16 issued 1.28x the real pairs, of 9 1.15x, of 7 1.09x; 9 was the fastest (7 pays
+// for its extra passes, and splits the 8-offset pooling maps). Neither changes an output's own sum (offsets in ascending order, skipped ones
 // contributing nothing), so the result does not depend on them.
 #include <cstdint>
 #include <span>
@@ -19,7 +21,7 @@ struct OffsetGroup {
   uint32_t first = 0, count = 0;
 };
 
-inline constexpr uint32_t kMaxGroupOffsets = 16;
+inline constexpr uint32_t kMaxGroupOffsets = 9;
 // Kernels of fewer offsets keep the natural order: measured on lavapipe, sorting the 3-offset temporal
 // convs' rows cost more than the 1.2-1.3x excess pairs it removes (docs/architecture.md).
 inline constexpr uint32_t kMinOrderedOffsets = 4;

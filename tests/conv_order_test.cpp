@@ -84,7 +84,7 @@ class ConvOrderTest : public test::GpuTest {
   }
 };
 
-TEST(ConvOrderRefTest, GroupsCoverTheKernelInRunsOfAtMostSixteen) {
+TEST(ConvOrderRefTest, GroupsCoverTheKernelInRunsOfAtMostNine) {
   for (uint32_t K : {1u, 3u, 8u, 16u, 17u, 27u, 81u}) {
     uint32_t next = 0;
     for (const ref::OffsetGroup& g : ref::offset_groups(K)) {
@@ -95,7 +95,8 @@ TEST(ConvOrderRefTest, GroupsCoverTheKernelInRunsOfAtMostSixteen) {
     }
     EXPECT_EQ(next, K);
   }
-  EXPECT_EQ(ref::offset_groups(27).size(), 2u);
+  EXPECT_EQ(ref::offset_groups(27).size(), 3u);
+  EXPECT_EQ(ref::offset_groups(8).size(), 1u) << "a 2x2x2x1 pooling is one group";
 }
 
 // What the orders are for: on LiDAR-like sites, tiles of 16 rows issue at most 1.2x the real pairs in
@@ -174,7 +175,7 @@ TEST_F(ConvOrderTest, WeightRunsInsideGroupsUnderASmallBindingLimit) {
   vk::Sequence seq(capped);
   const auto& gs = sites->submanifold(seq, {{3, 3, 3, 1}});
   seq.run();
-  ASSERT_EQ(gs.orders.size(), 2u);
+  ASSERT_EQ(gs.orders.size(), 3u);  // groups 0-8, 9-17, 18-26; the weight runs 0-15 and 16-26 cross the second
   ASSERT_TRUE(ops::uses_row_orders(capped, gs, 32));
   expect_order_changes_no_bit(capped, test::random_rows(cpu_sites.size(), 32, 12), gs,
                               ref::submanifold_map(cpu_sites, {{3, 3, 3, 1}}), test::random_weights(27, 32, 32, 13),

@@ -25,7 +25,7 @@ const std::vector<ConvVariant>& conv_variants() {
           if (!(ConvVariant{rows, invocations, ordered} == v[0])) v.push_back({rows, invocations, ordered});
     // Row lanes (ConvVariant::cols): rows x cols accumulators per invocation, at most 512.
     for (uint32_t cols : {16u, 32u})
-      for (uint32_t rows : {8u, 16u, 32u})
+      for (uint32_t rows : {4u, 8u, 16u, 32u})
         for (uint32_t invocations : {32u, 64u, 128u})
           if (rows * cols <= 512) v.push_back({rows, invocations, true, cols});
     return v;

@@ -47,7 +47,7 @@ struct Epilogue {
 // same order, so they differ in speed only: the result is bitwise the same (ConvVariantTest). The tuner
 // (model/conv_tuning.h) picks one per conv shape by measuring them.
 struct ConvVariant {
-  uint32_t rows = kConvRowsPerTile;  // 8, 16 or 32
+  uint32_t rows = kConvRowsPerTile;  // 8, 16 or 32 (4 too in the row-lanes layout)
   uint32_t invocations = 32;         // 32, 64 or 128 per workgroup (8 x 4 for 64 channels: measured on lavapipe)
   bool ordered = true;
   // 0: 8 output channels per invocation, the workgroup's x taking neighbouring channel blocks and y its
