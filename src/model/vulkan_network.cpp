@@ -106,7 +106,6 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches kWarpDispatch
 }
 
-
 // Level 0 once its site count is known: from the pooling chain's host wait, or a wait of its own.
 void VulkanNetwork::start_levels(uint32_t n_sites) {
   vox_.n_sites = n_sites;
@@ -122,8 +121,9 @@ void VulkanNetwork::ensure_level0() {
   start_levels(n_sites);
 }
 
-// The voxelization and every level's pooling in one submission: one host wait gives every level's site
-// count (the chain starts from the voxelization's count on the device), not one wait per level.
+// Every level at sizes guessed from the last sample (no wait), or learnt from a run of this sample's
+// pooling when there is no last one; with guesses off, the exact-size path: the voxelization and every
+// level's pooling in one submission, whose one host wait gives every level's site count.
 void VulkanNetwork::plan_levels(const std::vector<KernelShape>& strides) {
   if (level0_) return level0_->pool_chain(*seq_, strides);
   if (plan_guessed_levels(strides)) return;
