@@ -37,15 +37,18 @@ step synth 60 "$cli" synth --out "$out/av2.h5" --frames 6 --scale av2 --force
 # The conv variants timed on the same log (`flow4d tune`), into a tuning file of this run only; the
 # untuned runs read none, whatever this machine's own cache holds.
 step tune 300 env FLOW4D_TUNING="$out/tuning.json" "$cli" tune --input "$out/av2.h5" --target 4 --repeats 1
-for order in sorted natural tuned fp16 rowlanes; do
-  trace=() precision=fp32 variant=
+for order in sorted natural tuned fp16 rowlanes guessed exact; do
+  trace=() precision=fp32 variant= guess=
+  [[ $order == guessed ]] && conv_order=sorted guess=1  # every level at a size guessed from the sample before: one wait
+  [[ $order == exact ]] && conv_order=sorted guess=0    # a wait for the site counts, then the network at their sizes
   [[ $order == rowlanes ]] && conv_order=sorted variant=r8c32w64o  # lavapipe's default layout, on this GPU
   [[ $order == sorted ]] && trace=(--trace "$out/trace.json")
   tuning=$out/none.json
-  [[ $order != rowlanes ]] && conv_order=$order
+  [[ $order != rowlanes && $order != guessed && $order != exact ]] && conv_order=$order
   [[ $order == tuned ]] && tuning=$out/tuning.json conv_order=sorted
   [[ $order == fp16 ]] && tuning=$out/tuning.json conv_order=sorted precision=fp16
-  step "infer_$order" 120 env FLOW4D_CONV_ORDER=$conv_order FLOW4D_TUNING="$tuning" FLOW4D_CONV_VARIANT=$variant "$cli" infer --input "$out/av2.h5" \
+  step "infer_$order" 120 env FLOW4D_CONV_ORDER=$conv_order FLOW4D_TUNING="$tuning" FLOW4D_CONV_VARIANT=$variant \
+    FLOW4D_GUESS_SIZES=$guess "$cli" infer --input "$out/av2.h5" \
     --untrained --profile --precision $precision --output "$out/flow_$order.h5" --force "${trace[@]}"
 done
 if cmp -s "$out/flow_sorted.h5" "$out/flow_natural.h5"; then echo "orders_agree yes" >>"$out/steps.txt"; else echo "orders_agree NO" >>"$out/steps.txt"; fi
@@ -86,7 +89,9 @@ tune = [l for l in read("tune.log").splitlines() if l.startswith(("tune:", "end 
 print("conv variants (flow4d tune):", *(["  " + l for l in tune] or ["  (no result: see tune.log)"]), sep="\n")
 for order, what in (("sorted", "rows in mask order (default variants)"), ("natural", "rows in natural order"),
                     ("tuned", "the variants tune chose"), ("fp16", "float16 storage, tuned variants"),
-                    ("rowlanes", "every conv in r8c32w64o (the row-lanes layout lavapipe runs by default)")):
+                    ("rowlanes", "every conv in r8c32w64o (the row-lanes layout lavapipe runs by default)"),
+                    ("guessed", "sizes guessed from the sample before (one host wait)"),
+                    ("exact", "a wait for the site counts, exact sizes")):
     prof = read("infer_%s.log" % order)
     keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|per sample|peak|4D network:|conv variants)", l)]
     print("end to end, generated AV2-scale log, %s:" % what, *(keep or ["  (no profile: see infer_%s.log)" % order]), sep="\n")

@@ -68,6 +68,7 @@ TEST_F(GuessedSizesTest, EverySampleMatchesItsExactRecordingBitwise) {
     if (half_storage && !ctx().info().storage_buffer_16bit) continue;
     SCOPED_TRACE(half_storage ? "fp16" : "fp32");
     model::VulkanNetwork guessing(ctx(), tiny.graph, half_storage), exact(ctx(), tiny.graph, half_storage);
+    guessing.set_guess_sizes(true);
     exact.set_guess_sizes(false);
     for (const Step& s : steps) {
       SCOPED_TRACE(s.what);
@@ -86,6 +87,7 @@ TEST_F(GuessedSizesTest, OutgrownAndEmptySamples) {
   const model::ModelInput& a = tiny.input;
   const model::ModelInput none = thinned(a, 0), out_of_range = shifted(a, 1000.0f);
   model::VulkanNetwork guessing(ctx(), tiny.graph), exact(ctx(), tiny.graph);
+  guessing.set_guess_sizes(true);
   exact.set_guess_sizes(false);
   for (const model::ModelInput* in : {&a, &none, &out_of_range, &none}) {
     const model::ModelOutput g = guessing.run(*in), e = exact.run(*in);
