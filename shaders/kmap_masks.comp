@@ -8,11 +8,19 @@ layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAu
 
 layout(std430, binding = 0) readonly buffer Map { int table[]; };
 layout(std430, binding = 1) writeonly buffer Pairs { uvec2 pairs[]; };
-layout(push_constant) uniform Push { uint n; uint K; uint first; uint count; } p;
+// Rows at or past live_counts[live_index] are padding (a site set at a guessed size): their key is bit
+// `count`, above every mask, so the sort puts them last and a conv that stops at the live count never
+// visits them. live_index 0xFFFFFFFF: every row is live (the binding is not read).
+layout(std430, binding = 2) readonly buffer Live { uint live_counts[]; };
+layout(push_constant) uniform Push { uint n; uint K; uint first; uint count; uint live_index; } p;
 
 void main() {
   uint o = flat_index();
   if (o >= p.n) return;
+  if (p.live_index != 0xFFFFFFFFu && o >= live_counts[p.live_index]) {
+    pairs[o] = uvec2(1u << p.count, o);
+    return;
+  }
   uint mask = 0u;
   for (uint j = 0u; j < p.count; ++j)
     if (table[o * p.K + p.first + j] >= 0) mask |= 1u << j;

@@ -164,6 +164,57 @@ TEST_F(ConvOrderTest, MaskOrderChangesNoBit) {
                               test::random_weights(8, 64, 32, 8), "inverse");
 }
 
+// A site set held at a guessed size (model/vulkan_network.h) lives only to a count on the device: its maps'
+// orders put the rows past it last (in row order, keyed above every mask), and a conv with that count
+// computes the rows before it exactly as without one and never writes the rest. Live counts from none to
+// past the end, in the mask order (K 27) and the natural one (identity and K 3 terms).
+TEST_F(ConvOrderTest, RowsPastTheLiveCountComeLastAndAreNotComputed) {
+  const Grid g{128, 128, 16, 5};
+  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 3000, 21), g);
+  const uint32_t n = uint32_t(cpu_sites.size());
+  const KernelShape spatial{{3, 3, 3, 1}}, temporal{{1, 1, 1, 3}};
+  const ref::KernelMap cpu_map = ref::submanifold_map(cpu_sites, spatial);
+  const RowMatrix x = test::random_rows(n, 16, 22);
+  const ref::ConvWeights w = test::random_weights(27, 16, 16, 23), w3 = test::random_weights(3, 16, 16, 24),
+                         w1 = test::random_weights(1, 16, 16, 25);
+  const std::vector<float> bias(16, 0.5f);
+  for (uint32_t live : {0u, n / 3, n, n + 7}) {
+    SCOPED_TRACE("live " + std::to_string(live) + " of " + std::to_string(n));
+    auto sites = upload_sites(ctx(), cpu_sites);
+    const std::vector<uint32_t> counts = {12345, live};
+    sites->set_live({std::shared_ptr<vk::Buffer>(test::upload_vector(ctx(), counts)), 1});
+    vk::Sequence seq(ctx());
+    const auto& gs = sites->submanifold(seq, spatial);
+    const auto& gt = sites->submanifold(seq, temporal);
+    seq.run();
+    ASSERT_TRUE(gt.orders.empty()) << "3 offsets keep the natural order";
+    const uint32_t real = std::min(live, n);
+    for (const ops::RowOrder& order : gs.orders) {
+      std::vector<uint32_t> want;
+      for (uint32_t o : ref::conv_row_order(cpu_map, order.group))
+        if (o < real) want.insert(want.end(), {ref::offset_mask(cpu_map, o, order.group), o});
+      for (uint32_t o = real; o < n; ++o) want.insert(want.end(), {1u << order.group.count, o});
+      EXPECT_EQ(order.pairs->download_as<uint32_t>(size_t(n) * 2), want) << "group " << order.group.first;
+    }
+    auto xb = test::upload_rows(ctx(), x);
+    auto wb = test::upload_rows(ctx(), w.w), w3b = test::upload_rows(ctx(), w3.w), w1b = test::upload_rows(ctx(), w1.w);
+    vk::Buffer b(ctx(), 64);
+    b.upload(bias);
+    const std::vector<uint32_t> poison(size_t(n) * 16, 0x7FC0BEEFu);
+    const ops::ConvTerm terms[] = {{xb.get(), 16, &gs, wb.get()}, {xb.get(), 16, &gt, w3b.get()}, {xb.get(), 16, nullptr, w1b.get()}};
+    auto full = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64), part = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64);
+    part->upload(poison);
+    vk::Sequence conv(ctx());
+    const ops::Epilogue epi{&b, ref::Activation::ReLU, 0.01f};
+    ops::sparse_conv(conv, terms, n, 16, epi, *full);
+    ops::sparse_conv(conv, terms, n, 16, epi, *part, {}, {}, sites->live());
+    conv.run();
+    const auto a = full->download_as<uint32_t>(size_t(n) * 16), c = part->download_as<uint32_t>(size_t(n) * 16);
+    EXPECT_TRUE(std::equal(a.begin(), a.begin() + size_t(real) * 16, c.begin())) << "a live row changed";
+    EXPECT_TRUE(std::equal(c.begin() + size_t(real) * 16, c.end(), poison.begin())) << "a row past the live count was written";
+  }
+}
+
 // A 64 KiB binding limit splits the 27 x 32 x 32 weights into runs of offsets that cross the groups'
 // boundary: the passes then cover each group's share of each run, and still change no bit.
 TEST_F(ConvOrderTest, WeightRunsInsideGroupsUnderASmallBindingLimit) {

@@ -55,8 +55,23 @@ vec4 load_w(uint i) { return w[i]; }
 vec4 load_partial(uint i) { return y[i]; }
 void store_y(uint i, vec4 v) { y[i] = v; }
 #endif
+// Output rows (in visiting order) at or past live_counts[live_index] - row_base are padding, rows of a
+// site set held at a guessed size (ordered walks put them last: kmap_masks.comp), and are not visited.
+// live_index 0xFFFFFFFF: every row is live (Live is bound but not read).
+#if HALF_STORAGE
+layout(std430, binding = 7) readonly buffer Live { uint live_counts[]; };
+#else
+layout(std430, binding = 6) readonly buffer Live { uint live_counts[]; };
+#endif
 layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; uint k_first; uint k_count; uint w_first;
-                                     uint group_first; } p;
+                                     uint group_first; uint row_base; uint live_index; } p;
+
+// The rows of this dispatch that are live.
+uint live_rows() {
+  if (p.live_index == 0xFFFFFFFFu) return p.n_out;
+  uint live = live_counts[p.live_index];
+  return live > p.row_base ? min(p.n_out, live - p.row_base) : 0u;
+}
 
 vec4 finish(vec4 v, uint c4) {
   if (EPILOGUE >= 1u) v += bias[c4];
@@ -68,7 +83,8 @@ vec4 finish(vec4 v, uint c4) {
 void main() {
   uint col_block = ROW_LANES == 1u ? gl_WorkGroupID.y : gl_GlobalInvocationID.x;
   uint row0 = (ROW_LANES == 1u ? gl_GlobalInvocationID.x : gl_GlobalInvocationID.y) * ROWS;
-  if (col_block * COL4 >= C4 || row0 >= p.n_out) return;
+  uint n_rows = live_rows();
+  if (col_block * COL4 >= C4 || row0 >= n_rows) return;
   uint c4 = col_block * COL4;
 
   const uint NONE = 0xFFFFFFFFu;
@@ -77,8 +93,8 @@ void main() {
   uint tile_mask = 0u;
   for (uint r = 0; r < ROWS; ++r) {
     uint i = row0 + r;
-    uvec2 entry = ORDERED == 1u && i < p.n_out ? order[i] : uvec2(0u, i);
-    rows[r] = i >= p.n_out ? NONE : entry.y;
+    uvec2 entry = ORDERED == 1u && i < n_rows ? order[i] : uvec2(0u, i);
+    rows[r] = i >= n_rows ? NONE : entry.y;
     masks[r] = entry.x;
     tile_mask |= entry.x;
   }

@@ -146,7 +146,7 @@ bool VulkanNetwork::plan_guessed_levels(const std::vector<KernelShape>& strides)
   guessed_sizes_ = chain.sizes;
   level_counts_ = chain.counts;
   start_levels(chain.sizes[0]);
-  level0_->add_chain(*seq_, std::move(chain.levels));
+  level0_->add_chain(*seq_, std::move(chain.levels), chain.counts);
   return true;
 }
 
@@ -225,7 +225,8 @@ void VulkanNetwork::conv(size_t step, MapId map) {
   step_variants_[step] = v;
   if (profile_) profile_->conv_variants[s.name] = v.name() + " (" + shape.key() + ")";
   const ops::ConvStorage storage{half_, slot_half(s.output), partial_};
-  ops::sparse_conv(*seq_, terms, n_out, s.cout, {steps_[step].bias.get(), s.act, 0.01f}, *slots_[s.output], v, storage);
+  ops::sparse_conv(*seq_, terms, n_out, s.cout, {steps_[step].bias.get(), s.act, 0.01f}, *slots_[s.output], v, storage,
+                   levels_.at(s.level)->live());
 }
 
 void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot, bool keep_layers) {

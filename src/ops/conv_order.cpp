@@ -34,13 +34,15 @@ void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
   map.orders.clear();
   const bool fits = fits_one_binding(ctx, uint64_t(map.n_out) * map.K * 4) && fits_one_binding(ctx, uint64_t(map.n_out) * 8);
   if (!conv_row_orders_enabled() || !ref::walks_in_mask_order(map.K) || map.n_out == 0 || !fits) return;
-  struct Push { uint32_t n, K, first, count; };
+  struct Push { uint32_t n, K, first, count, live_index; };
   vk::Kernel& masks = ctx.kernel("kmap_masks");
+  const uint32_t live_index = map.live ? map.live.index : UINT32_MAX;
   for (const ref::OffsetGroup& g : ref::offset_groups(map.K)) {
     RowOrder order{g, std::make_unique<vk::Buffer>(ctx, uint64_t(map.n_out) * 8)};
-    seq.dispatch_items(masks, {*map.table, *order.pairs}, Push{map.n_out, map.K, g.first, g.count}, map.n_out,
-                       "conv row order");
-    sort_pairs(seq, *order.pairs, map.n_out, 0, g.count);
+    vk::Buffer& live = map.live ? *map.live.counts : *map.table;  // no live count: an unread binding
+    seq.dispatch_items(masks, {*map.table, *order.pairs, live}, Push{map.n_out, map.K, g.first, g.count, live_index},
+                       map.n_out, "conv row order");
+    sort_pairs(seq, *order.pairs, map.n_out, 0, g.count + 1);  // bit `count` marks a padded row: last
     map.orders.push_back(std::move(order));
   }
 }

@@ -13,8 +13,17 @@
 
 namespace flow4d::ops {
 
+// Which rows of a site set are real when it is held at a guessed size (model/vulkan_network.h): the
+// first counts[index], a count on the device; the rest are padding that no conv visits. No counts: all.
+struct LiveRows {
+  std::shared_ptr<vk::Buffer> counts;
+  uint32_t index = 0;
+  explicit operator bool() const { return counts != nullptr; }
+};
+
 // A tiled conv's walk over one offset group (host_ref/conv_tiles.h): `pairs` holds n_out (mask, row)
-// uvec2s sorted by mask, so entry i names the i-th output row to visit.
+// uvec2s sorted by mask, so entry i names the i-th output row to visit; rows past the map's live count
+// come last.
 struct RowOrder {
   ref::OffsetGroup group;
   std::unique_ptr<vk::Buffer> pairs;
@@ -24,6 +33,7 @@ struct DeviceKernelMap {
   uint32_t n_out = 0, K = 0;
   std::unique_ptr<vk::Buffer> table;  // n_out * K ints, -1 where no neighbour
   std::vector<RowOrder> orders;       // one per offset group (ops/conv_order.h); empty: natural order
+  LiveRows live;                      // of the output rows (set before order_rows)
 };
 
 // An empty map of n_out rows and K offsets (the table is filled by the op that builds it).

@@ -113,7 +113,7 @@ vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, f
 }
 
 void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32_t cout, vk::Buffer* bias, float slope,
-                 const PassTarget& to) {
+                 const PassTarget& to, const LiveRows& live) {
   vk::Context& ctx = seq.context();
   const auto& lim = ctx.limits();
   const ConvTerm& t = *pass.term;
@@ -130,7 +130,8 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   for (const vk::ElementRange& r : t.map ? vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(K) * 4})
                                          : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(t.cin) * x_bytes}))
     for (uint64_t f = 0; f < r.count; f += most_rows) runs.push_back({r.first + f, std::min(most_rows, r.count - f)});
-  struct Push { uint32_t n_out, in_first, in_count, k_first, k_count, w_first, group_first; };
+  struct Push { uint32_t n_out, in_first, in_count, k_first, k_count, w_first, group_first, row_base, live_index; };
+  const uint32_t live_index = live ? live.index : UINT32_MAX;
   const uint64_t k_bytes = uint64_t(t.cin) * cout * w_bytes;
   const vk::BufferRange w = pass.whole_weights ? vk::BufferRange(*t.w) : vk::rows_of(*t.w, pass.offsets, k_bytes);
   const uint32_t k_first = uint32_t(pass.offsets.first), k_count = uint32_t(pass.offsets.count);
@@ -141,17 +142,19 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
                               : pass.whole_input ? vk::BufferRange(*t.x)
                                                  : vk::rows_of(*t.x, pass.input, t.cin * x_bytes);
     const uint32_t w_first = pass.whole_weights ? 0 : k_first;
+    const uint32_t row_base = uint32_t(run.first);
     const Push push = t.map ? Push{count, uint32_t(pass.input.first), uint32_t(pass.input.count), k_first, k_count, w_first,
-                                   pass.group_first}
-                            : Push{count, 0, count, k_first, k_count, w_first, 0};
+                                   pass.group_first, row_base, live_index}
+                            : Push{count, 0, count, k_first, k_count, w_first, 0, row_base, live_index};
     const vk::BufferRange table = t.map ? vk::rows_of(*t.map->table, run, K * 4) : w;  // identity: unused binding
     const vk::BufferRange order = pass.order ? vk::BufferRange(*pass.order) : w;  // natural: unused binding
     const vk::BufferRange b = bias ? vk::BufferRange(*bias) : w, y = vk::rows_of(*to.y, run, cout * y_bytes);
     const uint32_t row_groups = (count + rows_per_group - 1) / rows_per_group;
     const uint32_t gx = pass.row_lanes ? row_groups : cout / pass.cols / pass.wg_x, gy = pass.row_lanes ? cout / pass.cols : row_groups;
     const vk::BufferRange partial = pass.accumulate ? vk::rows_of(*to.partial, run, cout * 4) : w;  // else unused
-    if (half) seq.dispatch(k, {x, table, w, b, y, order, partial}, push, gx, gy, 1, "sparse conv");
-    else seq.dispatch(k, {x, table, w, b, y, order}, push, gx, gy, 1, "sparse conv");
+    const vk::BufferRange counts = live ? vk::BufferRange(*live.counts) : w;  // no live count: unused
+    if (half) seq.dispatch(k, {x, table, w, b, y, order, partial, counts}, push, gx, gy, 1, "sparse conv");
+    else seq.dispatch(k, {x, table, w, b, y, order, counts}, push, gx, gy, 1, "sparse conv");
   }
 }
 
@@ -213,7 +216,8 @@ void check_storage(vk::Context& ctx, const ConvStorage& st, uint32_t n_out, uint
 }  // namespace
 
 void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
-                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant, const ConvStorage& storage) {
+                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant, const ConvStorage& storage,
+                 const LiveRows& live) {
   vk::Context& ctx = seq.context();
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
   if (cout == 0 || cout % 8) throw Error("sparse_conv: output channels must be a multiple of 8, got " + std::to_string(cout));
@@ -248,7 +252,7 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
         const bool last = j + 1 == terms.size() && w + 1 == windows.size() && o + 1 == offsets.size();
         const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o].offsets, offsets[o].whole_weights,
                             offsets[o].order, offsets[o].group_first, wg_x, wg_y, variant.rows, cols, row_lanes, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
-        record_pass(seq, pass, n_out, cout, bias, epilogue.slope, pass_target(storage, y, first, last));
+        record_pass(seq, pass, n_out, cout, bias, epilogue.slope, pass_target(storage, y, first, last), live);
       }
     }
   }

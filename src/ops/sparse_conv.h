@@ -75,9 +75,12 @@ uint32_t conv_skip_rows(const ConvVariant& v, uint32_t cout, uint32_t subgroup);
 ConvVariant conv_variant_from_name(const std::string& name);
 
 // y (n_out x cout) = act(bias + sum_j conv(x_j, W_j)), terms accumulated in order. cout must be a
-// multiple of 8. Output rows are processed in ranges that respect the device's binding limit.
+// multiple of 8. Output rows are processed in ranges that respect the device's binding limit. With
+// `live`, only the output rows before its count on the device are computed (the rest of a site set held
+// at a guessed size: the maps' row orders must put them last, as order_rows does for a map with `live`).
 void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
-                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant = {}, const ConvStorage& storage = {});
+                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant = {}, const ConvStorage& storage = {},
+                 const LiveRows& live = {});
 
 // Floating-point operations of a conv over real (input, output) pairs: 2 * pairs * cin * cout.
 uint64_t conv_flops(const ref::KernelMap& map, uint32_t cin, uint32_t cout);

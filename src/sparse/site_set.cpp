@@ -65,17 +65,20 @@ const ops::DeviceKernelMap& SiteSet::submanifold(vk::Sequence& seq, const ref::K
   if (it == submanifold_.end()) {
     const ops::HashTable& h = hash(seq);
     it = submanifold_.emplace(key(kernel), ops::submanifold_map(seq, *keys_, count_, grid_, h, kernel)).first;
+    it->second.live = live_;
     ops::order_rows(seq, it->second);
     ++builds_;
   }
   return it->second;
 }
 
-SiteSet& SiteSet::add_pooling(vk::Sequence& seq, ops::DeviceDownsample down) {
+SiteSet& SiteSet::add_pooling(vk::Sequence& seq, ops::DeviceDownsample down, ops::LiveRows coarse_live) {
   Pooling p;
   p.down = std::move(down);
+  p.down.map.live = coarse_live;
   ops::order_rows(seq, p.down.map);
   p.coarse = std::make_unique<SiteSet>(p.down.out_grid, p.down.n_out, p.down.out_keys);
+  p.coarse->set_live(std::move(coarse_live));
   ++builds_;
   const auto stride = key(p.down.stride);
   return *pooling_.emplace(stride, std::move(p)).first->second.coarse;
@@ -91,10 +94,14 @@ void SiteSet::pool_chain(vk::Sequence& seq, const std::vector<ref::KernelShape>&
   add_chain(seq, ops::downsample_chain(seq, *keys_, count_, grid_, strides));
 }
 
-void SiteSet::add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain) {
+void SiteSet::add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain, std::shared_ptr<vk::Buffer> live_counts) {
   if (!chain.empty() && chain.front().n_in != count_) throw Error("SiteSet: a pooling chain of another site set");
+  if (live_counts) live_ = {live_counts, 0};
   SiteSet* level = this;
-  for (ops::DeviceDownsample& d : chain) level = &level->add_pooling(seq, std::move(d));
+  for (size_t l = 0; l < chain.size(); ++l) {
+    const ops::LiveRows coarse = live_counts ? ops::LiveRows{live_counts, uint32_t(l + 1)} : ops::LiveRows{};
+    level = &level->add_pooling(seq, std::move(chain[l]), coarse);
+  }
 }
 
 SiteSet& SiteSet::coarser(vk::Sequence& seq, const ref::KernelShape& stride) {
@@ -107,6 +114,7 @@ const ops::DeviceKernelMap& SiteSet::inverse(vk::Sequence& seq, const ref::Kerne
   Pooling& p = pooling_.at(key(stride));
   if (!p.inverse) {
     p.inverse = std::make_unique<ops::DeviceKernelMap>(ops::inverse_map(seq, p.down));
+    p.inverse->live = live_;
     ops::order_rows(seq, *p.inverse);
     ++builds_;
   }

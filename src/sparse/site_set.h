@@ -24,6 +24,10 @@ class SiteSet {
 
   const ref::Grid& grid() const { return grid_; }
   uint32_t size() const { return count_; }
+  // Held at a guessed size: the rows that are real (ops::LiveRows); every map built from here on for
+  // output rows of this set carries it, so their row orders put the padding last.
+  const ops::LiveRows& live() const { return live_; }
+  void set_live(ops::LiveRows live) { live_ = std::move(live); }
   vk::Buffer& keys() const { return *keys_; }
   std::vector<uint32_t> download_keys() const;
 
@@ -37,8 +41,9 @@ class SiteSet {
   // downsample() calls find them built. Runs `seq`.
   void pool_chain(vk::Sequence& seq, const std::vector<ref::KernelShape>& strides);
   // Takes poolings built elsewhere (ops::downsample_chain of this set's keys) as this set's, its coarser
-  // set's, and so on.
-  void add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain);
+  // set's, and so on. With `live_counts` (ops::SizedChain::counts) the sets are at guessed sizes: this one
+  // lives to live_counts[0], its coarser set to [1], ...
+  void add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain, std::shared_ptr<vk::Buffer> live_counts = nullptr);
   const ops::DeviceKernelMap& inverse(vk::Sequence& seq, const ref::KernelShape& stride);
 
   // How many maps were built (not served from the cache): for tests and the profile.
@@ -51,11 +56,12 @@ class SiteSet {
     std::unique_ptr<ops::DeviceKernelMap> inverse;
   };
   static std::array<int32_t, 4> key(const ref::KernelShape& s) { return s.k; }
-  SiteSet& add_pooling(vk::Sequence& seq, ops::DeviceDownsample down);
+  SiteSet& add_pooling(vk::Sequence& seq, ops::DeviceDownsample down, ops::LiveRows coarse_live = {});
 
   ref::Grid grid_;
   uint32_t count_ = 0;
   std::shared_ptr<vk::Buffer> keys_;
+  ops::LiveRows live_;
   std::unique_ptr<ops::HashTable> hash_;
   std::map<std::array<int32_t, 4>, ops::DeviceKernelMap> submanifold_;
   std::map<std::array<int32_t, 4>, Pooling> pooling_;
