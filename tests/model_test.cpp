@@ -281,7 +281,6 @@ TEST_F(ModelGpuTest, ProfileCountsCommandsBarriersAndHostWaits) {
   if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
   const test::TinyModel tiny = test::tiny_two_frame_model();
   model::VulkanNetwork gpu(ctx(), tiny.graph), exact(ctx(), tiny.graph);
-  gpu.set_guess_sizes(true);  // the default on a GPU; lavapipe's is off
   exact.set_guess_sizes(false);
   model::Profile first, second, third, exact_first, exact_second;
   for (auto [net, profile] : {std::pair{&gpu, &first}, {&gpu, &second}, {&gpu, &third}, {&exact, &exact_first}, {&exact, &exact_second}}) {

@@ -40,9 +40,7 @@ uint32_t guessed_size(uint32_t sites) {
 
 VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
     : ctx_(ctx), graph_(graph), half_(half_storage), default_variant_(ops::default_conv_variant(ctx)) {
-  // Guessed sizes save a host wait but compute the rows past the counts; on lavapipe that measured 4%
-  // slower end to end (docs/architecture.md), so a CPU device waits. FLOW4D_GUESS_SIZES=0/1 overrides.
-  guess_sizes_ = ctx.info().type != "CPU";
+  // FLOW4D_GUESS_SIZES=0 waits for every sample's site counts, for measuring what the guesses buy.
   if (const char* v = std::getenv("FLOW4D_GUESS_SIZES"); v && *v) {
     if (std::strcmp(v, "0") != 0 && std::strcmp(v, "1") != 0) throw Error(std::string("FLOW4D_GUESS_SIZES='") + v + "': use 0 or 1");
     guess_sizes_ = v[0] == '1';

@@ -34,8 +34,7 @@ class VulkanNetwork final : public NetworkExecutor {
   // rounded: src/model/vulkan_network.cpp), so it is one submission and one host wait; the first sample
   // learns its sizes from a voxelization and pooling run of its own (two waits), and a sample a level
   // outgrows is recorded again (finish() says so). Off: every sample waits for its site counts before
-  // the network is recorded (two waits), and buffers have the counts' exact sizes. On by default except
-  // on a CPU device (lavapipe), where the rows past the counts cost more than the wait saves.
+  // the network is recorded (two waits), and buffers have the counts' exact sizes. On by default.
   void set_guess_sizes(bool on) { guess_sizes_ = on; }
   // Samples that had to be recorded again since construction.
   int size_misses() const { return size_misses_; }

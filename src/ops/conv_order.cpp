@@ -42,7 +42,9 @@ void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
     vk::Buffer& live = map.live ? *map.live.counts : *map.table;  // no live count: an unread binding
     seq.dispatch_items(masks, {*map.table, *order.pairs, live}, Push{map.n_out, map.K, g.first, g.count, live_index},
                        map.n_out, "conv row order");
-    sort_pairs(seq, *order.pairs, map.n_out, 0, g.count + 1);  // bit `count` marks a padded row: last
+    // Bit `count` marks a padded row, which sorts last; without padding the masks' bits are enough (one
+    // radix pass fewer for an 8-offset map).
+    sort_pairs(seq, *order.pairs, map.n_out, 0, g.count + (map.live ? 1 : 0));
     map.orders.push_back(std::move(order));
   }
 }
