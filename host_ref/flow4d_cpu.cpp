@@ -63,6 +63,7 @@ void CpuNetwork::voxelize(const model::ModelInput& in) {
   pools_.clear();
   owned_.clear();
   maps_.clear();
+  map_inputs_.clear();
   submanifold_ids_.clear();
   inverse_ids_.clear();
   out_ = {};
@@ -79,15 +80,13 @@ CpuNetwork::MapId CpuNetwork::submanifold_map(int level, const KernelShape& kern
   const auto key = std::make_pair(level, kernel.k);
   if (auto it = submanifold_ids_.find(key); it != submanifold_ids_.end()) return it->second;
   owned_.push_back(ref::submanifold_map_fast(levels_.at(level), kernel));
-  maps_.push_back(&owned_.back());
-  return submanifold_ids_[key] = MapId(maps_.size() - 1);
+  return submanifold_ids_[key] = add_map(owned_.back(), Eigen::Index(levels_[level].size()));
 }
 
 CpuNetwork::MapId CpuNetwork::pooling_map(int level, const KernelShape& stride) {
   const Downsample& d = pools_.at(level);
   if (d.stride.k != stride.k) throw Error("CpuNetwork: pooling stride differs from the level's");
-  maps_.push_back(&d.map);
-  return MapId(maps_.size() - 1);
+  return add_map(d.map, Eigen::Index(levels_.at(level).size()));
 }
 
 CpuNetwork::MapId CpuNetwork::inverse_map(int level, const KernelShape& stride) {
@@ -95,8 +94,16 @@ CpuNetwork::MapId CpuNetwork::inverse_map(int level, const KernelShape& stride) 
   const Downsample& d = pools_.at(level);
   if (d.stride.k != stride.k) throw Error("CpuNetwork: inverse stride differs from the level's pooling");
   owned_.push_back(ref::inverse_map(d));
-  maps_.push_back(&owned_.back());
-  return inverse_ids_[level] = MapId(maps_.size() - 1);
+  return inverse_ids_[level] = add_map(owned_.back(), Eigen::Index(levels_.at(level + 1).size()));
+}
+
+// Each map's entries checked once against the level it gathers from; a conv whose input has that many
+// rows skips the check (ref::ConvTerm::map_checked).
+CpuNetwork::MapId CpuNetwork::add_map(const KernelMap& map, Eigen::Index input_rows) {
+  check_map_rows(map, input_rows);
+  maps_.push_back(&map);
+  map_inputs_.push_back(input_rows);
+  return MapId(maps_.size() - 1);
 }
 
 // Slots are matrices sized by each conv; memory is returned by release_slot instead.
@@ -114,8 +121,11 @@ void CpuNetwork::conv(size_t step, MapId map) {
     return;
   }
   std::vector<ConvTerm> terms;
-  for (size_t j = 0; j < s.inputs.size(); ++j)
-    terms.push_back({&slots_[s.inputs[j]], map == kIdentityMap ? nullptr : maps_.at(map), &s.weights[j]});
+  for (size_t j = 0; j < s.inputs.size(); ++j) {
+    const RowMatrix& x = slots_[s.inputs[j]];
+    const bool identity = map == kIdentityMap;
+    terms.push_back({&x, identity ? nullptr : maps_.at(map), &s.weights[j], !identity && x.rows() == map_inputs_.at(map)});
+  }
   const RowMatrix* residual = s.residual >= 0 ? &slots_[s.residual] : nullptr;
   slots_[s.output] = sparse_conv(terms, {s.bias.empty() ? nullptr : s.bias.data(), s.act, 0.01f, residual});
 }

@@ -54,6 +54,8 @@ class CpuNetwork final : public model::NetworkExecutor {
   std::deque<Downsample> pools_;  // level l -> l + 1 (a deque: maps_ points into it)
   std::deque<KernelMap> owned_;   // submanifold and inverse maps
   std::vector<const KernelMap*> maps_;  // MapId -> map
+  std::vector<Eigen::Index> map_inputs_;  // MapId -> the input rows its entries were checked against
+  MapId add_map(const KernelMap& map, Eigen::Index input_rows);
   std::map<std::pair<int, std::array<int32_t, 4>>, MapId> submanifold_ids_;
   std::map<int, MapId> inverse_ids_;
   std::vector<RowMatrix> slots_;

@@ -69,6 +69,15 @@ RowMatrix sparse_conv_half_storage(std::span<const ConvTerm> terms, const Epilog
   return y_half ? round_to_half(y) : y;
 }
 
+void check_map_rows(const KernelMap& m, Eigen::Index rows_in) {
+  const int32_t* table = m.table.data();
+  const int64_t entries = int64_t(m.table.size());
+  int64_t bad = 0;
+#pragma omp parallel for reduction(+ : bad)
+  for (int64_t e = 0; e < entries; ++e) bad += table[e] >= rows_in;
+  if (bad) throw Error("sparse_conv: kernel map points past the input rows");
+}
+
 RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
   const uint32_t cout = terms[0].w->cout;
@@ -80,14 +89,7 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
                                                     " channels, weights expect " + std::to_string(w.cin));
     if (!t.map && (t.x->rows() != n_out || w.K != 1)) throw Error("sparse_conv: identity term with mismatched rows or K");
     if (t.map && (t.map->n_out != n_out || t.map->K != w.K)) throw Error("sparse_conv: kernel map does not match weights or outputs");
-    if (t.map) {
-      const int32_t* table = t.map->table.data();
-      const int64_t entries = int64_t(t.map->table.size()), rows_in = t.x->rows();
-      int64_t bad = 0;
-#pragma omp parallel for reduction(+ : bad)
-      for (int64_t e = 0; e < entries; ++e) bad += table[e] >= rows_in;
-      if (bad) throw Error("sparse_conv: kernel map points past the input rows");
-    }
+    if (t.map && !t.map_checked) check_map_rows(*t.map, t.x->rows());
   }
   RowMatrix y = RowMatrix::Zero(n_out, cout);
   // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
@@ -118,16 +120,19 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
         if (shape == std::make_pair(64u, 32u)) { accumulate_pairs<64, 32>(m, *t.x, w, first, rows, y); continue; }
         if (shape == std::make_pair(64u, 64u)) { accumulate_pairs<64, 64>(m, *t.x, w, first, rows, y); continue; }
       }
+      // Sized for a whole block once: resizing to each offset's row count would allocate every time.
+      gathered.resize(rows, w.cin);
+      product.resize(rows, w.cout);
       for (uint32_t k = 0; k < m.K; ++k) {
         // Gather the rows that have a neighbour through offset k, multiply once, scatter-add back.
         outs.clear();
         for (Eigen::Index o = first; o < first + rows; ++o)
           if (m.at(uint32_t(o), k) >= 0) outs.push_back(o);
         if (outs.empty()) continue;
-        gathered.resize(Eigen::Index(outs.size()), w.cin);
-        for (size_t r = 0; r < outs.size(); ++r) gathered.row(Eigen::Index(r)) = t.x->row(m.at(uint32_t(outs[r]), k));
-        product.noalias() = gathered * w.w.middleRows(Eigen::Index(k) * w.cin, w.cin);
-        for (size_t r = 0; r < outs.size(); ++r) y.row(outs[r]) += product.row(Eigen::Index(r));
+        const Eigen::Index n = Eigen::Index(outs.size());
+        for (Eigen::Index r = 0; r < n; ++r) gathered.row(r) = t.x->row(m.at(uint32_t(outs[size_t(r)]), k));
+        product.topRows(n).noalias() = gathered.topRows(n) * w.w.middleRows(Eigen::Index(k) * w.cin, w.cin);
+        for (Eigen::Index r = 0; r < n; ++r) y.row(outs[size_t(r)]) += product.row(r);
       }
     }
   }

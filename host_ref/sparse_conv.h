@@ -31,7 +31,13 @@ struct ConvTerm {
   const RowMatrix* x = nullptr;
   const KernelMap* map = nullptr;
   const ConvWeights* w = nullptr;
+  // The caller has checked (check_map_rows) that every entry of `map` names a row of x, so sparse_conv
+  // need not scan the table again: the CPU executor checks each map once, not once per conv that reads it.
+  bool map_checked = false;
 };
+
+// Throws unless every entry of `m` is below `rows_in` (the rows of the input it gathers from).
+void check_map_rows(const KernelMap& m, Eigen::Index rows_in);
 
 // y[o] = act(sum_j sum_k W_j[k]^T x_j[map_j(o, k)] + residual[o] + bias), missing neighbours contributing
 // nothing.
