@@ -79,16 +79,16 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Gr
 
 // Bitmap poolings of `n` sites (at most n where the count is on the device) by strides[0], of the result
 // by strides[1], ..., recorded, not run: counts[l] (on the device) will hold level l's site count. With
-// `sizes` (sizes[l]: level l's guessed size, at most its bound) each parent past its level's size is
-// dropped and each level's keys past its count are NO_KEY, so the levels can be used at those sizes.
+// `sizes` (sizes[l]: level l's guessed size; sizes[0] at most n) each pooled level's size is first clamped
+// to what its buffers hold, each parent past its level's size is dropped and each level's keys past its
+// count are NO_KEY, so the levels can be used at those sizes.
 struct RecordedChain {
   std::vector<DeviceDownsample> levels;
-  std::vector<uint32_t> bounds;  // bounds[l]: what level l's buffers hold
   std::shared_ptr<vk::Buffer> counts;
 };
 RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
                                   const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count,
-                                  const std::vector<uint32_t>* sizes) {
+                                  std::vector<uint32_t>* sizes) {
   vk::Context& ctx = seq.context();
   RecordedChain c;
   c.counts = std::make_shared<vk::Buffer>(ctx, 4ull * (strides.size() + 1));
@@ -97,16 +97,18 @@ RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t 
   c.levels.resize(strides.size());
   vk::Buffer* in_keys = &keys;
   ref::Grid in_grid = grid;
-  c.bounds = {n};
+  uint32_t bound = n;  // what the level's buffers hold
   for (size_t l = 0; l < strides.size(); ++l) {
     DeviceDownsample& d = c.levels[l];
     d.stride = strides[l];
     d.out_grid = ref::downsampled_grid(in_grid, d.stride);
+    const uint32_t out_bound = uint32_t(std::min<uint64_t>(bound, d.out_grid.volume()));  // record_bitmap_pooling's
+    if (sizes) (*sizes)[l + 1] = std::min((*sizes)[l + 1], out_bound);
     const uint32_t out_limit = sizes ? (*sizes)[l + 1] : UINT32_MAX;
-    record_bitmap_pooling(seq, *in_keys, in_grid, c.bounds[l], *c.counts, uint32_t(l), out_limit, d);
+    record_bitmap_pooling(seq, *in_keys, in_grid, bound, *c.counts, uint32_t(l), out_limit, d);
     in_keys = d.out_keys.get();
     in_grid = d.out_grid;
-    c.bounds.push_back(uint32_t(std::min<uint64_t>(c.bounds[l], d.out_grid.volume())));
+    bound = out_bound;
     if (sizes) fill_tail(seq, *c.counts, uint32_t(l + 1), *d.out_keys, (*sizes)[l + 1], 0xFFFFFFFFu);
   }
   return c;
@@ -237,15 +239,7 @@ SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t 
                                   std::vector<uint32_t> sizes) {
   if (sizes.size() != strides.size() + 1) throw Error("downsample_chain_sized: one size per level");
   if (bitmap_strides(seq.context(), n, grid, strides).size() != strides.size()) return {};
-  // Each size within what its buffers hold: level 0's keys hold n, a pooled level's min(bound above, its grid).
-  ref::Grid g = grid;
-  uint64_t bound = n;
-  sizes[0] = uint32_t(std::min<uint64_t>(sizes[0], bound));
-  for (size_t l = 0; l < strides.size(); ++l) {
-    g = ref::downsampled_grid(g, strides[l]);
-    bound = std::min(bound, g.volume());
-    sizes[l + 1] = uint32_t(std::min<uint64_t>(sizes[l + 1], bound));
-  }
+  sizes[0] = std::min(sizes[0], n);  // level 0's keys hold n; the chain clamps the pooled levels
   RecordedChain c = record_bitmap_chain(seq, keys, n, grid, strides, &device_count, &sizes);
   for (size_t l = 0; l < c.levels.size(); ++l) {
     c.levels[l].n_in = sizes[l];
