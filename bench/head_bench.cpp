@@ -82,7 +82,7 @@ void BM_PointHeadVulkan(benchmark::State& state) {
 }
 BENCHMARK(BM_PointHeadVulkan)->Arg(0)->Arg(1)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
-// The fused VFE (features, Linear + ReLU, mean per site) of all five sweeps.
+// The fused VFE (features, Linear + ReLU, mean per site) of all five sweeps; arg: channels per invocation.
 void BM_VoxelFeaturesVulkan(benchmark::State& state) {
   const HeadScene& s = scene();
   vk::Context& ctx = context();
@@ -93,12 +93,13 @@ void BM_VoxelFeaturesVulkan(benchmark::State& state) {
   vfe_b.upload(s.vfe_b);
   auto record = [&](vk::Sequence& seq) {
     seq.set_stage("vfe");
-    ops::voxel_features(seq, v, s.spec, *vfe_w, vfe_b, 16, out);
+    ops::voxel_features(seq, v, s.spec, *vfe_w, vfe_b, 16, out, uint32_t(state.range(0)));
   };
   time_recorded(state, record, "vfe");
-  state.SetLabel(std::to_string(v.n_points) + " points, " + std::to_string(v.n_sites) + " sites");
+  state.SetLabel(std::to_string(v.n_points) + " points, " + std::to_string(v.n_sites) + " sites, " +
+                 std::to_string(state.range(0)) + " channels an invocation");
 }
-BENCHMARK(BM_VoxelFeaturesVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_VoxelFeaturesVulkan)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->Arg(16)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_PointHeadCpu(benchmark::State& state) {
   const HeadScene& s = scene();

@@ -4,12 +4,14 @@
 // ReLU(features(point) W + bias), with the point features, the sum over the 9 inputs and the sum over
 // the points in the same order as vfe_features -> rows_linear -> segment_mean, without the per-point
 // 16-channel rows in between (64 bytes a point: more than one binding holds for millions of points).
-// One invocation per (site, channel) of sites first .. first + n - 1; row i of `out` is site first + i.
-// Neighbouring invocations share a site, so they run its loop over points the same number of times; one
-// invocation per site, computing each point's features once for all channels, measured slower on lavapipe
-// (289-296 against 206-246 ms, bench BM_VoxelFeaturesVulkan): its neighbours' sites have different counts.
+// One invocation per (site, group of CHANNELS consecutive channels) of sites first .. first + n - 1; row i
+// of `out` is site first + i. An invocation computes each point's features once for its CHANNELS channels.
+// The group size trades the features' repeated work (COUT / CHANNELS times per point) against divergence:
+// neighbouring invocations of different sites loop over different point counts. One site per invocation
+// (CHANNELS = COUT) was the slowest on lavapipe; ops::kVfeChannelsPerInvocation has the measurements.
 layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 layout(constant_id = 0) const uint COUT = 16;
+layout(constant_id = 1) const uint CHANNELS = 4;  // divides COUT
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer Warped { float warped[]; };
@@ -24,17 +26,23 @@ layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uin
 #include "vfe_point.glsl"
 
 void main() {
+  const uint groups = COUT / CHANNELS;
   uint i = flat_index();
-  if (i >= p.n * COUT) return;
-  uint site = p.first + i / COUT, c = i % COUT;
+  if (i >= p.n * groups) return;
+  uint site = p.first + i / groups, c0 = (i % groups) * CHANNELS;
   uint begin = site_start[site], end = site_start[site + 1u];
-  float sum = 0.0;
+  float sum[CHANNELS];
+  for (uint c = 0; c < CHANNELS; ++c) sum[c] = 0.0;
   for (uint j = begin; j < end; ++j) {
     float f[9];
     vfe_point_features(pairs[j].y, site, f);
-    float acc = 0.0;
-    for (uint k = 0; k < 9u; ++k) acc += f[k] * w[k * COUT + c];
-    sum += max(acc + bias[c], 0.0);
+    for (uint c = 0; c < CHANNELS; ++c) {
+      float acc = 0.0;
+      for (uint k = 0; k < 9u; ++k) acc += f[k] * w[k * COUT + c0 + c];
+      sum[c] += max(acc + bias[c0 + c], 0.0);
+    }
   }
-  voxel_features[i] = end > begin ? sum / float(end - begin) : 0.0;  // empty: a row past the sites
+  // An empty site is a row past the sites (guessed sizes): 0.
+  uint row = (i / groups) * COUT + c0;
+  for (uint c = 0; c < CHANNELS; ++c) voxel_features[row + c] = end > begin ? sum[c] / float(end - begin) : 0.0;
 }

@@ -150,14 +150,14 @@ TEST_F(BindingLimitTest, ConvsReadTheirInputInWindows) {
 
 ref::Voxelization voxelize_points(vk::Context& ctx, const std::vector<std::vector<float>>& frames,
                                   const ref::VoxelSpec& spec, RowMatrix* voxel, RowMatrix* point,
-                                  const RowMatrix& w, const RowMatrix& b) {
+                                  const RowMatrix& w, const RowMatrix& b, uint32_t channels = 0) {
   std::vector<ref::FramePoints> fp;
   for (uint32_t t = 0; t < frames.size(); ++t) fp.push_back({frames[t], ref::Transform::identity(), t});
   vk::Sequence seq(ctx);
   ops::DeviceVoxelization v = ops::voxelize(seq, fp, spec);
   auto wb = test::upload_rows(ctx, w), bb = test::upload_rows(ctx, b);
   vk::Buffer vb(ctx, std::max<uint64_t>(4, uint64_t(v.n_sites) * 64)), pb(ctx, std::max<uint64_t>(4, uint64_t(v.n_points) * 64));
-  ops::voxel_features(seq, v, spec, *wb, *bb, 16, vb);
+  ops::voxel_features(seq, v, spec, *wb, *bb, 16, vb, channels);
   ops::point_features(seq, v, spec, *wb, *bb, 16, 0, v.n_points, pb);
   seq.run();
   *voxel = test::download_rows(vb, v.n_sites, 16);
@@ -165,7 +165,8 @@ ref::Voxelization voxelize_points(vk::Context& ctx, const std::vector<std::vecto
   return ops::to_host(v);
 }
 
-// The fused VFE against its definition (features -> Linear + ReLU -> mean), from empty to 60 k points.
+// The fused VFE against its definition (features -> Linear + ReLU -> mean), from empty to 60 k points, and
+// the same bits for every number of channels an invocation computes.
 TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
   ref::VoxelSpec spec;
   spec.frames = 2;
@@ -186,7 +187,21 @@ TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
     EXPECT_LE(test::relative_error(point, ref::linear_rows(ref::vfe_features(host, spec), w, {b.data(), ref::Activation::ReLU})), 1e-5);
     EXPECT_TRUE(test::bitwise_equal(cvoxel, voxel)) << n << " points a frame";
     EXPECT_TRUE(test::bitwise_equal(cpoint, point)) << n << " points a frame";
-    if (n == 30000) EXPECT_GT(uint64_t(voxel.size()) * 4, 1u << 20) << "the test no longer needs ranges";
+    if (n == 30000) {
+      EXPECT_GT(uint64_t(voxel.size()) * 4, 1u << 20) << "the test no longer needs ranges";
+    }
+    for (uint32_t channels : {1u, 2u, 4u, 8u, 16u}) {
+      voxelize_points(ctx(), frames, spec, &cvoxel, &cpoint, w, b, channels);
+      EXPECT_TRUE(test::bitwise_equal(cvoxel, voxel)) << n << " points a frame, " << channels << " channels an invocation";
+    }
+  }
+  {
+    vk::Sequence seq(ctx());
+    vk::Buffer w3(ctx(), 9 * 16 * 4), b3(ctx(), 64), out(ctx(), 64);
+    const std::vector<float> one{0.5f, 0.5f, 0.5f};
+    const std::vector<ref::FramePoints> fp{{one, ref::Transform::identity(), 0}};
+    const ops::DeviceVoxelization v = ops::voxelize(seq, fp, spec);
+    EXPECT_THROW(ops::voxel_features(seq, v, spec, w3, b3, 16, out, 3), Error) << "3 does not divide 16";
   }
   EXPECT_EQ(capped_vfe.validation_errors() + capped_vfe.validation_warnings(), 0u);
 }

@@ -1,5 +1,7 @@
 #include "ops/vfe.h"
 
+#include <numeric>
+
 #include "flow4d/error.h"
 #include "ops/rows.h"
 #include "vk/context.h"
@@ -20,16 +22,19 @@ VfePush vfe_push(const DeviceVoxelization& v, const ref::VoxelSpec& spec, uint64
 }  // namespace
 
 void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
-                    vk::Buffer& bias, uint32_t cout, vk::Buffer& out) {
+                    vk::Buffer& bias, uint32_t cout, vk::Buffer& out, uint32_t channels) {
   if (out.size() < uint64_t(v.n_sites) * cout * 4) throw Error("voxel_features: output smaller than sites x channels");
   if (w.size() < 9ull * cout * 4 || bias.size() < cout * 4ull) throw Error("voxel_features: weights smaller than 9 x cout");
+  if (channels == 0) channels = std::gcd(cout, kVfeChannelsPerInvocation);
+  if (cout == 0 || cout % channels != 0) throw Error("voxel_features: channels per invocation must divide cout");
   vk::Context& ctx = seq.context();
-  vk::Kernel& k = ctx.kernel("vfe_voxel", {cout});
+  vk::Kernel& k = ctx.kernel("vfe_voxel", {cout, channels});
+  const uint32_t groups = cout / channels;
   // Everything indexed by point is read whole (12 bytes a point); only the site rows are bound in ranges.
   for (const vk::ElementRange& r : vk::row_ranges(ctx, v.n_sites, {cout * 4u}))
     seq.dispatch_items(k, {*v.warped, *v.pairs, *v.site_start, *v.site_keys, *v.site_mean, w, bias,
                            vk::rows_of(out, r, cout * 4u)},
-                       vfe_push(v, spec, r.first, r.count), r.count * cout, "vfe");
+                       vfe_push(v, spec, r.first, r.count), r.count * groups, "vfe");
 }
 
 void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,

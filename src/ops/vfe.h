@@ -8,9 +8,16 @@
 namespace flow4d::ops {
 
 // Site features (n_sites x cout): the mean over each site's points of ReLU(features(point) W + bias),
-// fused, so no per-point rows are stored. W is 9 x cout.
+// fused, so no per-point rows are stored. W is 9 x cout. Each invocation computes `channels` of a site's
+// channels (a divisor of cout; 0: kVfeChannelsPerInvocation or fewer), computing each point's features once
+// for them; the result does not depend on it.
 void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
-                    vk::Buffer& bias, uint32_t cout, vk::Buffer& out);
+                    vk::Buffer& bias, uint32_t cout, vk::Buffer& out, uint32_t channels = 0);
+
+// The default group: the AV2-scale bench (BM_VoxelFeaturesVulkan/C, five 104 k-point sweeps) on lavapipe,
+// 1 / 2 / 4 / 8 / 16 channels: 177 / 135 / 114 / 102 / 227 ms (two runs within 6%; one channel was the
+// shader before, a whole site per invocation the slowest, its neighbours looping over other point counts).
+inline constexpr uint32_t kVfeChannelsPerInvocation = 8;
 
 // Per-point features of points first .. first + n - 1 (n x cout rows), for the point head:
 // ReLU(features(point) W + bias), zeros through the linear layer for dropped points.
