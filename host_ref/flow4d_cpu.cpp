@@ -183,6 +183,8 @@ NetworkWork network_work(const model::Flow4DGraph& g, const model::ModelInput& i
   std::map<CpuNetwork::MapId, uint64_t> real;                                      // per map
   std::map<std::tuple<CpuNetwork::MapId, uint32_t, bool>, uint64_t> issued;         // per map and walk
   NetworkWork work;
+  work.step_real_flops.assign(g.steps.size(), 0);
+  if (!walks.empty()) work.step_issued_flops.assign(g.steps.size(), 0);
   for (size_t i = 0; i < g.steps.size(); ++i) {
     const model::ConvStep& s = g.steps[i];
     uint64_t r = cpu.sites(s.level), n = r;  // the identity map: one pair per row, in any walk
@@ -200,9 +202,11 @@ NetworkWork network_work(const model::Flow4DGraph& g, const model::ModelInput& i
     }
     for (int slot : s.inputs) {
       const uint64_t per_pair = 2ull * g.slot_channels[slot] * s.cout;
-      work.real_flops += r * per_pair;
-      if (!walks.empty()) work.issued_flops += n * per_pair;
+      work.step_real_flops[i] += r * per_pair;
+      if (!walks.empty()) work.step_issued_flops[i] += n * per_pair;
     }
+    work.real_flops += work.step_real_flops[i];
+    if (!walks.empty()) work.issued_flops += work.step_issued_flops[i];
   }
   return work;
 }

@@ -80,6 +80,7 @@ std::vector<ConvWalk> uniform_walks(const model::Flow4DGraph& graph, ConvWalk wa
 // issued when step i walks as walks[i] (no walks: issued is not counted).
 struct NetworkWork {
   uint64_t real_flops = 0, issued_flops = 0;
+  std::vector<uint64_t> step_real_flops, step_issued_flops;  // per graph step (issued: empty without walks)
 };
 NetworkWork network_work(const model::Flow4DGraph& graph, const model::ModelInput& input, std::span<const ConvWalk> walks = {});
 

@@ -161,7 +161,7 @@ void bind_engine(py::module_& m) {
           "`flow4d infer` writes it; progress(done, total, timestamp) is called after each frame.")
       .def_property_readonly("device", &Engine::device_name)
       .def_property_readonly("model_info", [](const Engine& e) { return info_dict(e.model_info()); })
-      .def("profile_table", &Engine::profile_table)
+      .def("profile_table", &Engine::profile_table, py::arg("top_layers") = 12)
       .def("write_trace", &Engine::write_trace, py::arg("path"));
 
   m.def("list_devices", [] {

@@ -246,6 +246,23 @@ TEST_F(ConvTuningTest, TheTunersChoiceRunsAndChangesNoBit) {
   EXPECT_EQ(by_narrow.issued_flops, ref::network_work(g, in, ref::uniform_walks(g, {8, false})).issued_flops);
   EXPECT_NE(by_narrow.issued_flops, by_default.issued_flops);
   EXPECT_GE(by_default.issued_flops, by_default.real_flops);
+  // Per layer (the profile's slowest-layers table): one entry per step, summing to the totals; each step
+  // issues at least its real work, and an identity-map (1x1) step exactly that.
+  ASSERT_EQ(by_default.step_real_flops.size(), g.steps.size());
+  ASSERT_EQ(by_default.step_issued_flops.size(), g.steps.size());
+  uint64_t real = 0, issued = 0;
+  for (size_t i = 0; i < g.steps.size(); ++i) {
+    real += by_default.step_real_flops[i];
+    issued += by_default.step_issued_flops[i];
+    EXPECT_GT(by_default.step_real_flops[i], 0u) << g.steps[i].name;
+    EXPECT_GE(by_default.step_issued_flops[i], by_default.step_real_flops[i]) << g.steps[i].name;
+    if (g.steps[i].map == model::ConvStep::Map::Identity) {
+      EXPECT_EQ(by_default.step_issued_flops[i], by_default.step_real_flops[i]) << g.steps[i].name;
+    }
+  }
+  EXPECT_EQ(real, by_default.real_flops);
+  EXPECT_EQ(issued, by_default.issued_flops);
+  EXPECT_TRUE(ref::network_work(g, in).step_issued_flops.empty()) << "no walks, no issued work";
   for (size_t i = 0; i < g.steps.size(); ++i) {
     const std::string& ran = profile.conv_variants.at(g.steps[i].name);
     EXPECT_EQ(ran, r.per_shape.choices().at(standard.step_shapes()[i]).name() + " (" + standard.step_shapes()[i] + ")");

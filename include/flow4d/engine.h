@@ -104,8 +104,9 @@ class Engine {
   std::string device_name() const;  // the Vulkan device, "CPU reference (Eigen)" or "pose flow"
 
   // Over every prediction so far (EngineOptions::profile): the per-stage table, the slowest layers and
-  // memory, as text; or as a Chrome trace file (chrome://tracing, ui.perfetto.dev).
-  std::string profile_table() const;
+  // memory, as text (the `top_layers` slowest; a conv's with its real GFLOP, their rate and the issued / real
+  // ratio); or as a Chrome trace file (chrome://tracing, ui.perfetto.dev).
+  std::string profile_table(size_t top_layers = 12) const;
   void write_trace(const std::string& path) const;
   // Time the caller spent reading or writing frames, listed under "upload/download" in the profile.
   void add_io_time(const std::string& what, double ms);

@@ -119,6 +119,11 @@ struct Engine::Impl {
     const ref::NetworkWork w = ref::network_work(graph(), in, walks);
     profile.real_flops += w.real_flops;
     profile.issued_flops += w.issued_flops;
+    for (size_t i = 0; i < graph().steps.size(); ++i) {
+      model::Profile::LayerFlops& l = profile.layer_flops[graph().steps[i].name];
+      l.real += w.step_real_flops[i];
+      if (!w.step_issued_flops.empty()) l.issued += w.step_issued_flops[i];
+    }
   }
   // GroundMode::Auto: every frame's mask, on the engine's device, timed as the "ground" stage.
   std::vector<std::vector<uint8_t>> segment_ground(std::span<const FrameView> window);
@@ -244,7 +249,7 @@ std::string Engine::device_name() const {
   return impl_->options.backend == Backend::Cpu ? "CPU reference (Eigen)" : "pose flow (no network)";
 }
 
-std::string Engine::profile_table() const { return impl_->profile.table(); }
+std::string Engine::profile_table(size_t top_layers) const { return impl_->profile.table(top_layers); }
 void Engine::write_trace(const std::string& path) const {
   // Without profiling no dispatch was timed: an empty trace would look like a run that did nothing.
   if (!impl_->options.profile) throw Error("write_trace: the engine was made without EngineOptions::profile, so nothing was timed");

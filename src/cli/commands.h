@@ -45,6 +45,7 @@ struct InferOptions : InputOptions {
   bool untrained = false, check = false, profile = false, force = false;
   std::string baseline;  // "pose": ego-motion flow only, no model
   uint32_t seed = 1, num_frames = 0;
+  size_t profile_layers = 12;
   std::string block;  // --untrained: the block type (empty: STDB-P)
   Backend backend = Backend::Vulkan;
   Precision precision = Precision::FP32;

@@ -178,7 +178,7 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   });
   std::fprintf(stderr, "flow4d: wrote %zu frame(s) to %s (%.1f s)\n", summary.frames, out_path.c_str(), summary.seconds);
   if (o.profile && baseline) std::fprintf(stderr, "flow4d: --profile: the pose baseline runs no model, so there is nothing to profile\n");
-  else if (o.profile) std::printf("%s", engine.profile_table().c_str());
+  else if (o.profile) std::printf("%s", engine.profile_table(o.profile_layers).c_str());
   if (!o.trace.empty()) {
     engine.write_trace(o.trace);
     std::fprintf(stderr, "flow4d: trace written to %s (open in chrome://tracing or ui.perfetto.dev)\n", o.trace.c_str());
@@ -225,6 +225,7 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_flag("--check", o.check, "also run the CPU reference and print the largest difference per layer");
   sub->add_option("--check-tolerance", o.check_tolerance, "largest final flow difference --check accepts, m")->capture_default_str();
   sub->add_flag("--profile", o.profile, "print time per stage and per layer, and peak device memory");
+  sub->add_option("--profile-layers", o.profile_layers, "--profile: how many of the slowest layers to list")->capture_default_str();
   sub->add_option("--trace", o.trace, "write a Chrome trace (chrome://tracing, Perfetto) of the GPU work (--force replaces it too)");
   sub->add_option("--max-points", o.max_points, "refuse frames with more points than this")->capture_default_str();
   sub->add_flag("--force", o.force, "replace an existing output file (and --trace file)");

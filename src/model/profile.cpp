@@ -86,6 +86,14 @@ std::string Profile::table(size_t top_layers) const {
     out += "\n";
   }
 
+  if (!tuning.empty()) out += "  conv variants: " + tuning + "\n";
+  return out + layers_table(top_layers);
+}
+
+// The slowest layers: time, and for a conv its real GFLOP and their rate (the issued ones above it, as the
+// device's tile walked them) and the variant that ran.
+std::string Profile::layers_table(size_t top_layers) const {
+  const double per = samples > 0 ? 1.0 / samples : 1.0;
   std::map<std::string, double> layers;
   for (const auto& d : dispatches)
     if (!d.layer.empty()) layers[d.layer] += d.ns() * 1e-6 * per;
@@ -94,14 +102,27 @@ std::string Profile::table(size_t top_layers) const {
   std::vector<std::pair<double, std::string>> sorted;
   for (const auto& [l, v] : layers) sorted.push_back({v, l});
   std::sort(sorted.rbegin(), sorted.rend());
-  if (!tuning.empty()) out += "  conv variants: " + tuning + "\n";
+  std::string out;
+  char line[320];
   if (!sorted.empty()) {
-    std::snprintf(line, sizeof line, "  slowest layers (of %zu):\n", sorted.size());
+    std::snprintf(line, sizeof line, "  slowest layers (of %zu):%s\n", sorted.size(),
+                  layer_flops.empty() ? "" : "  ms, real GFLOP, real GFLOP/s, issued / real");
     out += line;
   }
   for (size_t i = 0; i < sorted.size() && i < top_layers; ++i) {
-    auto v = conv_variants.find(sorted[i].second);
-    std::snprintf(line, sizeof line, "    %-48s %9.2f ms%s%s\n", sorted[i].second.c_str(), sorted[i].first,
+    const auto& [ms, name] = sorted[i];
+    std::string work;
+    if (auto f = layer_flops.find(name); f != layer_flops.end() && f->second.real > 0) {
+      const double gflop = f->second.real * 1e-9 * per;
+      std::snprintf(line, sizeof line, "  %6.2f %6.1f", gflop, ms > 0 ? gflop / (ms * 1e-3) : 0.0);
+      work = line;
+      if (f->second.issued) {
+        std::snprintf(line, sizeof line, " %5.2fx", double(f->second.issued) / double(f->second.real));
+        work += line;
+      }
+    }
+    auto v = conv_variants.find(name);
+    std::snprintf(line, sizeof line, "    %-48s %9.2f ms%s%s%s\n", name.c_str(), ms, work.c_str(),
                   v == conv_variants.end() ? "" : "  ", v == conv_variants.end() ? "" : v->second.c_str());
     out += line;
   }

@@ -31,6 +31,10 @@ struct Profile {
   // The 4D network's floating-point work, summed over samples: over real (input, output) pairs, and as
   // the Vulkan conv issues it (tiles of rows, host_ref/conv_tiles.h; 0 for the CPU executor).
   uint64_t real_flops = 0, issued_flops = 0;
+  struct LayerFlops {
+    uint64_t real = 0, issued = 0;
+  };
+  std::map<std::string, LayerFlops> layer_flops;  // the same per layer, summed over samples
   int samples = 0;
   int size_misses = 0;  // samples recorded again because a level outgrew its guessed size (VulkanNetwork)
   std::string device;
@@ -51,6 +55,7 @@ struct Profile {
   }
   // The per-stage table, the slowest layers, and memory, as text.
   std::string table(size_t top_layers = 12) const;
+  std::string layers_table(size_t top_layers) const;  // its slowest layers
   // Chrome trace-event JSON.
   void write_trace(const std::string& path) const;
 };
