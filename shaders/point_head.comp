@@ -5,12 +5,14 @@
 // its voxel's 16 network features, Linear(32, 32) + ReLU and Linear(32, 3), without the per-point rows in
 // between. Every sum runs over its inputs in order, as vfe_features -> rows_linear -> rows_gather ->
 // rows_concat -> rows_linear -> rows_linear do, so the two give the same floats. The weights are read at
-// addresses every invocation shares (on lavapipe that measured faster than staging them in shared memory:
-// 128-135 against 144-160 ms, bench BM_PointHeadVulkan/0). Fixed-count inner loops are unrolled so x[]
-// is indexed by constants and stays in registers.
+// addresses every invocation shares (on lavapipe, as a storage buffer, that measured faster than staging
+// them in shared memory: 128-135 against 144-160 ms, bench BM_PointHeadVulkan/0). Fixed-count inner loops
+// are unrolled so x[] is indexed by constants and stays in registers.
 // Row i of the outputs is point first + i, so the host can bind them in ranges.
 layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 layout(constant_id = 0) const uint KEEP = 0;  // 1: also write the point features and the hidden rows
+const uint VFE_W = 0u, VFE_B = 144u, W1 = 160u, B1 = 1184u, W2 = 1216u, B2 = 1312u, WEIGHTS = 1315u;
+const uint WEIGHT_VEC4S = (WEIGHTS + 3u) / 4u;
 #include "index.glsl"
 
 layout(std430, binding = 0) readonly buffer Warped { float warped[]; };
@@ -18,7 +20,11 @@ layout(std430, binding = 1) readonly buffer PointSite { int point_site[]; };
 layout(std430, binding = 2) readonly buffer Keys { uint site_keys[]; };
 layout(std430, binding = 3) readonly buffer Means { float site_mean[]; };
 layout(std430, binding = 4) readonly buffer VoxelFeatures { float voxel_features[]; };  // 16 per site
-layout(std430, binding = 5) readonly buffer Weights { float weights[]; };  // ops/point_head.cpp: pack_head_weights
+// ops/point_head.cpp: pack_head_weights. A uniform block, not a storage buffer: every invocation reads the
+// same weight at the same time, which lavapipe then loads once for all its lanes instead of once per lane
+// (BM_PointHeadVulkan/0, 104 k points: 137-146 ms as a storage buffer, 52-60 ms so), as a GPU's constant
+// cache serves it.
+layout(std140, binding = 5) uniform Weights { vec4 weights[WEIGHT_VEC4S]; };
 layout(std430, binding = 6) writeonly buffer Residual { float residual[]; };            // 3 per point
 layout(std430, binding = 7) writeonly buffer Site { int site_of_point[]; };
 layout(std430, binding = 8) writeonly buffer PointFeatures { float point_features[]; };  // 16 per point
@@ -27,8 +33,7 @@ layout(std430, binding = 9) writeonly buffer Hidden { float hidden[]; };        
 layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; uint n_sites; } p;
 #include "vfe_point.glsl"
 
-const uint VFE_W = 0u, VFE_B = 144u, W1 = 160u, B1 = 1184u, W2 = 1216u, B2 = 1312u, WEIGHTS = 1315u;
-float w(uint j) { return weights[j]; }
+float w(uint j) { return weights[j / 4u][j % 4u]; }
 
 void main() {
   uint i = flat_index();

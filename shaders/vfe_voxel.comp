@@ -19,11 +19,14 @@ layout(std430, binding = 1) readonly buffer Pairs { uvec2 pairs[]; };  // (key, 
 layout(std430, binding = 2) readonly buffer Starts { uint site_start[]; };
 layout(std430, binding = 3) readonly buffer Keys { uint site_keys[]; };
 layout(std430, binding = 4) readonly buffer Means { float site_mean[]; };
-layout(std430, binding = 5) readonly buffer W { float w[]; };  // [9][COUT]
-layout(std430, binding = 6) readonly buffer Bias { float bias[]; };
+// The weights as uniform blocks, which lavapipe loads once for all its lanes (as in point_head.comp).
+layout(std140, binding = 5) uniform W { vec4 w4[(9u * COUT) / 4u]; };  // [9][COUT]; COUT a multiple of 4
+layout(std140, binding = 6) uniform Bias { vec4 bias4[COUT / 4u]; };
 layout(std430, binding = 7) writeonly buffer Out { float voxel_features[]; };
 layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; } p;
 #include "vfe_point.glsl"
+
+float weight(uint j) { return w4[j / 4u][j % 4u]; }
 
 void main() {
   const uint groups = COUT / CHANNELS;
@@ -38,8 +41,8 @@ void main() {
     vfe_point_features(pairs[j].y, site, f);
     for (uint c = 0; c < CHANNELS; ++c) {
       float acc = 0.0;
-      for (uint k = 0; k < 9u; ++k) acc += f[k] * w[k * COUT + c0 + c];
-      sum[c] += max(acc + bias[c0 + c], 0.0);
+      for (uint k = 0; k < 9u; ++k) acc += f[k] * weight(k * COUT + c0 + c);
+      sum[c] += max(acc + bias4[(c0 + c) / 4u][(c0 + c) % 4u], 0.0);
     }
   }
   // An empty site is a row past the sites (guessed sizes): 0.

@@ -97,6 +97,17 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   EXPECT_EQ(iface.push_bytes, 8u);                             // uint n; float a
   EXPECT_EQ(ctx().kernel("warp_voxel_keys").push_bytes(), 92u);  // vec4 row[3], min_voxel; uvec4 grid; uint x 3
   EXPECT_EQ(ctx().kernel("kmap_down_mark").push_bytes(), 52u);  // uvec4 x 2, ivec4, uint level
+  // Uniform blocks are told from storage buffers, and are never written.
+  vk::Kernel& head = ctx().kernel("point_head", {0});
+  for (uint32_t b = 0; b < head.binding_count(); ++b) {
+    EXPECT_EQ(head.uniform(b), b == 5) << "binding " << b;
+    EXPECT_EQ(head.descriptor_type(b), b == 5 ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER);
+  }
+  EXPECT_FALSE(head.writes(5));
+  EXPECT_TRUE(head.writes(6));
+  vk::Kernel& vfe = ctx().kernel("vfe_voxel", {16, 8});
+  EXPECT_TRUE(vfe.uniform(5) && vfe.uniform(6) && !vfe.uniform(4) && !vfe.uniform(7));
+  EXPECT_EQ(ctx().kernel("axpy", {64, vk::spec_float(0)}).uniform(0), false);
   const uint32_t junk[] = {1, 2, 3, 4, 5, 6};
   EXPECT_THROW(vk::reflect(junk, 6, "junk"), Error);
   EXPECT_THROW(ctx().kernel("no_such_shader"), Error);
@@ -123,6 +134,32 @@ TEST_F(KernelTest, RangedBindingsAboveTheBindingLimit) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("maxStorageBufferRange"), std::string::npos) << e.what();
   }
+}
+
+// A uniform block is held to the uniform limits, not the storage ones: a range past
+// maxUniformBufferRange, or an offset off minUniformBufferOffsetAlignment, is refused before recording.
+TEST_F(KernelTest, UniformBindingsKeepTheUniformLimits) {
+  const vk::DeviceLimits& lim = ctx().limits();
+  ASSERT_GE(lim.max_uniform_buffer_range, 16384u);
+  ASSERT_GE(lim.uniform_offset_alignment, 4u);
+  vk::Kernel& k = ctx().kernel("vfe_voxel", {16, 8});
+  vk::Buffer small(ctx(), 4096), big(ctx(), lim.max_uniform_buffer_range + 4096);
+  struct Push {
+    float min_voxel[4];
+    uint32_t grid[4];
+    uint32_t first, n;
+  } push{};
+  const auto bind = [&](vk::BufferRange weights, const char* want) {
+    vk::Sequence seq(ctx());
+    try {
+      seq.dispatch_items(k, {small, small, small, small, small, weights, small, small}, push, 1);
+      ADD_FAILURE() << "accepted: " << want;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
+    }
+  };
+  bind(vk::BufferRange(big), "maxUniformBufferRange");
+  if (lim.uniform_offset_alignment > 4) bind(vk::BufferRange(small, 4, 576), "minUniformBufferOffsetAlignment");
 }
 
 TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {

@@ -12,6 +12,7 @@ namespace flow4d::ops {
 
 namespace {
 constexpr uint32_t kWeightCount = 1315;  // WEIGHTS in shaders/point_head.comp
+constexpr uint32_t kPackedFloats = (kWeightCount + 3) / 4 * 4;  // whole vec4s (WEIGHT_VEC4S)
 }  // namespace
 
 std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const ref::RowMatrix& vfe_w, std::span<const float> vfe_b,
@@ -20,7 +21,7 @@ std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const ref::RowMa
       head.b1.size() != 32 || head.w2.rows() != 32 || head.w2.cols() != 3 || head.b2.size() != 3)
     throw Error("point head: the fused head takes a 9 -> 16 VFE and 32 -> 32 -> 3 head");
   std::vector<float> packed;
-  packed.reserve(kWeightCount);
+  packed.reserve(kPackedFloats);
   auto add = [&](const float* data, size_t count) { packed.insert(packed.end(), data, data + count); };
   add(vfe_w.data(), 144);  // row-major [in][out], as the shader indexes them
   add(vfe_b.data(), 16);
@@ -28,6 +29,7 @@ std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const ref::RowMa
   add(head.b1.data(), 32);
   add(head.w2.data(), 96);
   add(head.b2.data(), 3);
+  packed.resize(kPackedFloats, 0.0f);  // the shader reads a uniform block of vec4s
   auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(packed.size()) * 4);
   b->upload(packed);
   return b;
@@ -43,7 +45,7 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
   const bool keep = out.point_features != nullptr;
   if (keep != (out.hidden != nullptr)) throw Error("point_head: point features and hidden rows go together");
   if (uint64_t(first) + n > v.n_points) throw Error("point_head: points beyond the voxelization");
-  if (weights.size() < kWeightCount * 4ull) throw Error("point_head: weights not packed by pack_head_weights");
+  if (weights.size() < kPackedFloats * 4ull) throw Error("point_head: weights not packed by pack_head_weights");
   if (out.residual.size() < uint64_t(n) * 12 || out.site.size() < uint64_t(n) * 4 ||
       (keep && (out.point_features->size() < uint64_t(n) * 64 || out.hidden->size() < uint64_t(n) * 128)))
     throw Error("point_head: an output is smaller than n rows");

@@ -27,6 +27,7 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
   if (w.size() < 9ull * cout * 4 || bias.size() < cout * 4ull) throw Error("voxel_features: weights smaller than 9 x cout");
   if (channels == 0) channels = std::gcd(cout, kVfeChannelsPerInvocation);
   if (cout == 0 || cout % channels != 0) throw Error("voxel_features: channels per invocation must divide cout");
+  if (cout % 4 != 0) throw Error("voxel_features: cout must be a multiple of 4 (the weights are read as vec4s)");
   vk::Context& ctx = seq.context();
   vk::Kernel& k = ctx.kernel("vfe_voxel", {cout, channels});
   const uint32_t groups = cout / channels;

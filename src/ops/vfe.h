@@ -15,8 +15,9 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
                     vk::Buffer& bias, uint32_t cout, vk::Buffer& out, uint32_t channels = 0);
 
 // The default group: the AV2-scale bench (BM_VoxelFeaturesVulkan/C, five 104 k-point sweeps) on lavapipe,
-// 1 / 2 / 4 / 8 / 16 channels: 177 / 135 / 114 / 102 / 227 ms (two runs within 6%; one channel was the
-// shader before, a whole site per invocation the slowest, its neighbours looping over other point counts).
+// 1 / 2 / 4 / 8 / 16 channels: 146 / 95 / 76 / 60 / 56 ms with the weights in uniform blocks (8 and 16 again:
+// 56 / 54); with them in storage buffers 177 / 135 / 114 / 102 / 227 ms (one channel was the shader before).
+// 8 keeps two invocations a site, for devices whose neighbouring invocations diverge at a site's end.
 inline constexpr uint32_t kVfeChannelsPerInvocation = 8;
 
 // Per-point features of points first .. first + n - 1 (n x cout rows), for the point head:

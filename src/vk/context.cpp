@@ -79,6 +79,8 @@ Context::Context(const ContextOptions& options) {
     if (const uint64_t cap = storage_range_cap(options); cap)
       limits_.max_storage_buffer_range = std::min(limits_.max_storage_buffer_range, cap);
     limits_.storage_offset_alignment = std::max<uint64_t>(info_.min_storage_buffer_offset_alignment, 4);
+    limits_.max_uniform_buffer_range = props.limits.maxUniformBufferRange;
+    limits_.uniform_offset_alignment = std::max<uint64_t>(props.limits.minUniformBufferOffsetAlignment, 4);
     limits_.max_workgroup_invocations = info_.max_workgroup_invocations;
     if (options.max_workgroup_invocations)
       limits_.max_workgroup_invocations = std::min(limits_.max_workgroup_invocations, options.max_workgroup_invocations);
@@ -217,7 +219,7 @@ void Context::end_one_time(VkCommandBuffer cb) {
   // Make the transfer visible to later submissions and to the host.
   VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   barrier.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-  barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
+  barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_UNIFORM_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
                           VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_READ_BIT;
   vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT,
                        VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,

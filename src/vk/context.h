@@ -44,6 +44,8 @@ struct DeviceLimits {
   uint64_t max_shared_memory = 0;
   uint64_t max_storage_buffer_range = 0;
   uint64_t storage_offset_alignment = 0;
+  uint64_t max_uniform_buffer_range = 0;  // a uniform block's binding (at least 16 KiB)
+  uint64_t uniform_offset_alignment = 0;
   uint32_t max_workgroup_invocations = 0;
   uint32_t max_workgroup_count[3] = {0, 0, 0};
   bool timestamps = false;

@@ -31,7 +31,7 @@ enum : uint32_t {
   DecSpecId = 1, DecArrayStride = 6, DecBuiltIn = 11, DecNonWritable = 24, DecBinding = 33, DecDescriptorSet = 34,
   DecOffset = 35,
   BuiltInWorkgroupSize = 25,
-  StorageClassPushConstant = 9,
+  StorageClassUniform = 2, StorageClassPushConstant = 9,
 };
 
 // The bytes of the push-constant block: the end of its last member (its Offset plus its size), for the
@@ -83,6 +83,7 @@ struct WritesReader {
   std::map<uint32_t, uint32_t> members_of;                       // struct -> member count
   std::map<uint32_t, std::set<uint32_t>> nonwritable_members;    // struct -> members decorated NonWritable
   std::set<uint32_t> nonwritable;                                // variables decorated NonWritable
+  std::set<uint32_t> uniform;                                    // variables in the Uniform storage class
 
   void read(uint32_t op, const uint32_t* w, uint32_t n) {
     if (op == OpDecorate && n >= 4 && w[2] == DecBinding) binding_of[w[1]] = w[3];
@@ -91,6 +92,8 @@ struct WritesReader {
     if (op == OpTypeStruct && n >= 2) members_of[w[1]] = n - 2;
     if (op == OpTypePointer && n >= 4) pointee_of[w[1]] = w[3];
     if (op == OpVariable && n >= 4) type_of[w[2]] = w[1];
+    // SPIR-V 1.3+ (our vulkan1.2 target) puts storage buffers in StorageBuffer and uniform blocks in Uniform.
+    if (op == OpVariable && n >= 4 && w[3] == StorageClassUniform) uniform.insert(w[2]);
   }
   bool writable(uint32_t variable) const {
     if (nonwritable.count(variable)) return false;
@@ -106,7 +109,13 @@ struct WritesReader {
   std::vector<bool> per_binding(uint32_t count) const {
     std::vector<bool> out(count, false);
     for (const auto& [variable, binding] : binding_of)
-      if (binding < count && writable(variable)) out[binding] = true;
+      if (binding < count && writable(variable) && !uniform.count(variable)) out[binding] = true;
+    return out;
+  }
+  std::vector<bool> uniform_bindings(uint32_t count) const {
+    std::vector<bool> out(count, false);
+    for (const auto& [variable, binding] : binding_of)
+      if (binding < count && uniform.count(variable)) out[binding] = true;
     return out;
   }
 };
@@ -147,6 +156,7 @@ ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& 
     if (bindings.size() != out.bindings) throw Error("shader " + name + ": bindings must be numbered 0..n-1");
   }
   out.writes = writes.per_binding(out.bindings);
+  out.uniform = writes.uniform_bindings(out.bindings);
   out.push_bytes = push.size(value_of);
   if (workgroup_size_id && composite_of.count(workgroup_size_id)) {
     const auto& parts = composite_of[workgroup_size_id];
@@ -171,6 +181,7 @@ Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32
   }
   bindings_ = iface.bindings;
   writes_ = iface.writes;
+  uniform_ = iface.uniform;
   push_bytes_ = iface.push_bytes;
   for (int a = 0; a < 3; ++a) {
     local_size_[a] = iface.local_size[a];
@@ -190,7 +201,7 @@ Kernel::Kernel(Context& ctx, const std::string& shader, const std::vector<uint32
 
   std::vector<VkDescriptorSetLayoutBinding> layout_bindings(bindings_);
   for (uint32_t b = 0; b < bindings_; ++b)
-    layout_bindings[b] = {b, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr};
+    layout_bindings[b] = {b, descriptor_type(b), 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr};
   VkDescriptorSetLayoutCreateInfo set_info{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
   set_info.bindingCount = bindings_;
   set_info.pBindings = layout_bindings.data();

@@ -10,7 +10,7 @@
 namespace flow4d::vk {
 
 namespace {
-constexpr uint32_t kSetsPerPool = 128, kDescriptorsPerPool = kSetsPerPool * 8;
+constexpr uint32_t kSetsPerPool = 128, kDescriptorsPerPool = kSetsPerPool * 8, kUniformDescriptorsPerPool = kSetsPerPool * 2;
 constexpr uint32_t kQueriesPerPool = 512;
 
 // How long run() waits before calling the device hung. FLOW4D_GPU_TIMEOUT_S overrides (seconds).
@@ -59,7 +59,7 @@ void Sequence::track(const std::vector<Access>& accesses) {
     // execution order, which the same barrier gives.
     VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
     barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-    barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
+    barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_UNIFORM_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
                             VK_ACCESS_TRANSFER_WRITE_BIT;
     const VkPipelineStageFlags stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
     vkCmdPipelineBarrier(cb_, stages, stages, 0, 1, &barrier, 0, nullptr, 0, nullptr);
@@ -94,11 +94,12 @@ VkDescriptorSet Sequence::allocate_set(const Kernel& k) {
       }
       if (r != VK_ERROR_OUT_OF_POOL_MEMORY && r != VK_ERROR_FRAGMENTED_POOL) check(r, "vkAllocateDescriptorSets");
     }
-    VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kDescriptorsPerPool};
+    const VkDescriptorPoolSize sizes[] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kDescriptorsPerPool},
+                                          {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, kUniformDescriptorsPerPool}};
     VkDescriptorPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
     pool_info.maxSets = kSetsPerPool;
-    pool_info.poolSizeCount = 1;
-    pool_info.pPoolSizes = &size;
+    pool_info.poolSizeCount = 2;
+    pool_info.pPoolSizes = sizes;
     VkDescriptorPool pool;
     FLOW4D_VK(vkCreateDescriptorPool(ctx_.device(), &pool_info, nullptr, &pool));
     pools_.push_back(pool);
@@ -158,13 +159,16 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
   uint32_t slot = 0;
   for (const BufferRange& b : bindings) {
     const uint64_t bytes = b.size();
-    if (b.offset % lim.storage_offset_alignment)
+    const bool uniform = kernel.uniform(slot);
+    const uint64_t alignment = uniform ? lim.uniform_offset_alignment : lim.storage_offset_alignment;
+    const uint64_t range = uniform ? lim.max_uniform_buffer_range : lim.max_storage_buffer_range;
+    const char* kind = uniform ? "Uniform" : "Storage";
+    if (b.offset % alignment)
       throw Error("kernel " + kernel.name() + " binding " + std::to_string(slot) + ": offset " + std::to_string(b.offset) +
-                  " is not a multiple of minStorageBufferOffsetAlignment (" + std::to_string(lim.storage_offset_alignment) + ")");
-    if (bytes > lim.max_storage_buffer_range)
+                  " is not a multiple of min" + kind + "BufferOffsetAlignment (" + std::to_string(alignment) + ")");
+    if (bytes > range)
       throw Error("kernel " + kernel.name() + " binding " + std::to_string(slot) + ": " + std::to_string(bytes) +
-                  " bytes exceed the device's maxStorageBufferRange (" + std::to_string(lim.max_storage_buffer_range) +
-                  "); bind it in ranges");
+                  " bytes exceed the device's max" + kind + "BufferRange (" + std::to_string(range) + "); bind it in ranges");
     if (b.offset > b.buffer->size() || bytes > b.buffer->size() - b.offset)
       throw Error("kernel " + kernel.name() + " binding " + std::to_string(slot) + ": range past the end of its buffer");
     // An empty range binds the buffer's first bytes (always allocated) so the descriptor stays valid.
@@ -182,7 +186,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
     writes[i].dstSet = set;
     writes[i].dstBinding = i;
     writes[i].descriptorCount = 1;
-    writes[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    writes[i].descriptorType = kernel.descriptor_type(i);
     writes[i].pBufferInfo = &infos[i];
   }
   vkUpdateDescriptorSets(ctx_.device(), static_cast<uint32_t>(writes.size()), writes.data(), 0, nullptr);
