@@ -1,5 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 // Radix sort, pass step 1 of 2 (reduce): the digit histogram of each tile, written digit-major
 // (counts[digit * tiles + tile]) so that one exclusive scan of it gives every (digit, tile) its first
 // output slot. No atomics and no inter-workgroup communication: any device, any subgroup size.
@@ -18,12 +19,11 @@ void main() {
   uint tile = flat_group();
   if (tile >= p.tiles) return;  // uniform per workgroup
   uint lid = gl_LocalInvocationID.x;
-  uint mine[RADIX];
-  for (uint d = 0; d < RADIX; ++d) mine[d] = 0u;
+  uvec4 mine = uvec4(0u);
   uint first = (tile * WG + lid) * ITEMS;
   for (uint k = 0; k < ITEMS; ++k)
-    if (first + k < p.n) mine[digit_of(pairs[first + k].x, p.shift)] += 1u;
-  for (uint d = 0; d < RADIX; ++d) partial[d][lid] = mine[d];
+    if (first + k < p.n) mine += count_one(digit_of(pairs[first + k].x, p.shift));
+  [[unroll]] for (uint d = 0; d < RADIX; ++d) partial[d][lid] = count_of(mine, d);
   barrier();
   if (lid < RADIX) {
     uint sum = 0u;

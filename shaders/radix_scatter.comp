@@ -1,5 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 // Radix sort, pass step 2 of 2 (scatter): each pair goes to its digit's slot for this tile (the scanned
 // counts), plus the pairs of that digit before it in the tile: invocations in order, each walking its
 // ITEMS pairs in order. So the pass is stable, and LSD passes over all digits sort by key with equal keys
@@ -21,11 +22,10 @@ void main() {
   if (tile >= p.tiles) return;  // uniform per workgroup
   uint lid = gl_LocalInvocationID.x;
   uint first = (tile * WG + lid) * ITEMS;
-  uint mine[RADIX];
-  for (uint d = 0; d < RADIX; ++d) mine[d] = 0u;
+  uvec4 mine = uvec4(0u);
   for (uint k = 0; k < ITEMS; ++k)
-    if (first + k < p.n) mine[digit_of(pairs[first + k].x, p.shift)] += 1u;
-  for (uint d = 0; d < RADIX; ++d) before[d][lid] = mine[d];
+    if (first + k < p.n) mine += count_one(digit_of(pairs[first + k].x, p.shift));
+  [[unroll]] for (uint d = 0; d < RADIX; ++d) before[d][lid] = count_of(mine, d);
   barrier();
   if (lid < RADIX) {  // per digit, the counts of the invocations before each one, from the tile's first slot
     uint run = offsets[lid * p.tiles + tile];
@@ -36,12 +36,12 @@ void main() {
     }
   }
   barrier();
-  for (uint d = 0; d < RADIX; ++d) mine[d] = before[d][lid];
+  uvec4 seen = uvec4(0u);  // this invocation's pairs of each digit so far, packed as `mine`
   for (uint k = 0; k < ITEMS; ++k) {
     if (first + k >= p.n) break;
     uvec2 pair = pairs[first + k];
     uint d = digit_of(pair.x, p.shift);
-    sorted[mine[d]] = pair;
-    mine[d] += 1u;
+    sorted[before[d][lid] + count_of(seen, d)] = pair;
+    seen += count_one(d);
   }
 }
