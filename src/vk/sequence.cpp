@@ -139,6 +139,28 @@ void Sequence::fold_groups(const Kernel& k, uint64_t groups, uint32_t* gx, uint3
   *gy = static_cast<uint32_t>(y);
 }
 
+namespace {
+// The descriptor of binding `slot`, after checking it against the limits of its kind (storage or uniform).
+VkDescriptorBufferInfo checked_binding(const Kernel& kernel, uint32_t slot, const BufferRange& b, const DeviceLimits& lim) {
+  const uint64_t bytes = b.size();
+  const bool uniform = kernel.uniform(slot);
+  const uint64_t alignment = uniform ? lim.uniform_offset_alignment : lim.storage_offset_alignment;
+  const uint64_t range = uniform ? lim.max_uniform_buffer_range : lim.max_storage_buffer_range;
+  const char* kind = uniform ? "Uniform" : "Storage";
+  const std::string where = "kernel " + kernel.name() + " binding " + std::to_string(slot) + ": ";
+  if (b.offset % alignment)
+    throw Error(where + "offset " + std::to_string(b.offset) + " is not a multiple of min" + kind +
+                "BufferOffsetAlignment (" + std::to_string(alignment) + ")");
+  if (bytes > range)
+    throw Error(where + std::to_string(bytes) + " bytes exceed the device's max" + kind + "BufferRange (" +
+                std::to_string(range) + "); bind it in ranges");
+  if (b.offset > b.buffer->size() || bytes > b.buffer->size() - b.offset) throw Error(where + "range past the end of its buffer");
+  // An empty range binds the buffer's first bytes (always allocated) so the descriptor stays valid.
+  if (bytes == 0) return {b.buffer->handle(), 0, 16};
+  return {b.buffer->handle(), b.offset, bytes};
+}
+}  // namespace
+
 void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
                         uint32_t push_bytes, uint32_t gx, uint32_t gy, uint32_t gz, std::string name) {
   const auto& lim = ctx_.limits();
@@ -158,22 +180,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
   std::vector<Access> accesses;
   uint32_t slot = 0;
   for (const BufferRange& b : bindings) {
-    const uint64_t bytes = b.size();
-    const bool uniform = kernel.uniform(slot);
-    const uint64_t alignment = uniform ? lim.uniform_offset_alignment : lim.storage_offset_alignment;
-    const uint64_t range = uniform ? lim.max_uniform_buffer_range : lim.max_storage_buffer_range;
-    const char* kind = uniform ? "Uniform" : "Storage";
-    if (b.offset % alignment)
-      throw Error("kernel " + kernel.name() + " binding " + std::to_string(slot) + ": offset " + std::to_string(b.offset) +
-                  " is not a multiple of min" + kind + "BufferOffsetAlignment (" + std::to_string(alignment) + ")");
-    if (bytes > range)
-      throw Error("kernel " + kernel.name() + " binding " + std::to_string(slot) + ": " + std::to_string(bytes) +
-                  " bytes exceed the device's max" + kind + "BufferRange (" + std::to_string(range) + "); bind it in ranges");
-    if (b.offset > b.buffer->size() || bytes > b.buffer->size() - b.offset)
-      throw Error("kernel " + kernel.name() + " binding " + std::to_string(slot) + ": range past the end of its buffer");
-    // An empty range binds the buffer's first bytes (always allocated) so the descriptor stays valid.
-    if (bytes == 0) infos.push_back({b.buffer->handle(), 0, 16});
-    else infos.push_back({b.buffer->handle(), b.offset, bytes});
+    infos.push_back(checked_binding(kernel, slot, b, lim));
     accesses.push_back({b.buffer->handle(), kernel.writes(slot)});
     ++slot;
   }
