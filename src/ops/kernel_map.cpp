@@ -26,7 +26,10 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
     // Half the queries, each answer written twice (kmap_submanifold_mirror.comp); the mirrored writes go
     // anywhere in the table, so it is bound whole.
     seq.fill(*m.table, 0xFFFFFFFFu);
-    seq.dispatch_items(ctx.kernel("kmap_submanifold_mirror"), {keys, *hash.keys, *hash.rows, *m.table}, whole,
+    vk::Kernel& mirror = ctx.kernel("kmap_submanifold_mirror", {uint32_t(kernel.k[0]), uint32_t(kernel.k[1]),
+                                                               uint32_t(kernel.k[2]), uint32_t(kernel.k[3]),
+                                                               grid.x, grid.y, grid.z, grid.t});
+    seq.dispatch_items(mirror, {keys, *hash.keys, *hash.rows, *m.table}, whole,
                        uint64_t(n) * ((m.K - 1) / 2 + 1), name);
     return m;
   }
