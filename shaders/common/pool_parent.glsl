@@ -1,15 +1,33 @@
 // Pooling with kernel = stride: a site's parent key floor(c / s) (NO_KEY beyond the output grid) and its
-// offset index r = c mod s (row-major, t fastest), as ref::downsample defines them. The including shader
-// declares the push constants `p.grid`, `p.out_grid` and `p.stride`.
+// offset index r = c mod s (row-major, t fastest), as ref::downsample defines them. The input grid, output
+// grid and stride are specialization constants 0-11 (ops/pooling_map.cpp: parent_spec), so decoding a key
+// and dividing by the stride divide by constants, which compile to multiplies (lavapipe loops over lanes
+// for a division by a pushed value). The including shader's push block still starts with the same fields.
 #ifndef FLOW4D_POOL_PARENT_GLSL
 #define FLOW4D_POOL_PARENT_GLSL
 #include "keys.glsl"
 
+layout(constant_id = 0) const uint POOL_GX = 1;
+layout(constant_id = 1) const uint POOL_GY = 1;
+layout(constant_id = 2) const uint POOL_GZ = 1;
+layout(constant_id = 3) const uint POOL_GW = 1;
+layout(constant_id = 4) const uint POOL_OX = 1;
+layout(constant_id = 5) const uint POOL_OY = 1;
+layout(constant_id = 6) const uint POOL_OZ = 1;
+layout(constant_id = 7) const uint POOL_OW = 1;
+layout(constant_id = 8) const uint POOL_SX = 1;
+layout(constant_id = 9) const uint POOL_SY = 1;
+layout(constant_id = 10) const uint POOL_SZ = 1;
+layout(constant_id = 11) const uint POOL_SW = 1;
+
 uint pool_parent(uint site_key, out int offset) {
-  ivec4 c = coord_of(site_key, p.grid);
-  ivec4 o = c / p.stride;
-  ivec4 r = c - o * p.stride;
-  offset = ((r.x * p.stride.y + r.y) * p.stride.z + r.z) * p.stride.w + r.w;
-  return in_grid(o, p.out_grid) ? key_of(o, p.out_grid) : NO_KEY;
+  const uvec4 grid = uvec4(POOL_GX, POOL_GY, POOL_GZ, POOL_GW);
+  const uvec4 out_grid = uvec4(POOL_OX, POOL_OY, POOL_OZ, POOL_OW);
+  const uvec4 stride = uvec4(POOL_SX, POOL_SY, POOL_SZ, POOL_SW);
+  uvec4 c = uvec4(coord_of(site_key, grid));  // decoded from a key: never negative
+  uvec4 o = c / stride;
+  uvec4 r = c - o * stride;
+  offset = int(((r.x * stride.y + r.y) * stride.z + r.z) * stride.w + r.w);
+  return in_grid(ivec4(o), out_grid) ? key_of(ivec4(o), out_grid) : NO_KEY;
 }
 #endif

@@ -17,7 +17,8 @@ namespace flow4d::ops {
 
 namespace {
 
-// The fields shaders/common/pool_parent.glsl reads; each shader's push block starts with them.
+// The fields pool_parent.glsl once read from push constants; each shader's push block still starts with
+// them (its specialization constants hold them now: parent_spec).
 struct ParentPush {
   uint32_t grid[4], out_grid[4];
   int32_t stride[4];
@@ -27,6 +28,13 @@ ParentPush parent_push(const ref::Grid& grid, const DeviceDownsample& d) {
   const ref::Grid& o = d.out_grid;
   const ref::KernelShape& s = d.stride;
   return {{grid.x, grid.y, grid.z, grid.t}, {o.x, o.y, o.z, o.t}, {s.k[0], s.k[1], s.k[2], s.k[3]}};
+}
+
+// The same values as the specialization constants pool_parent.glsl divides by.
+std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample& d) {
+  const ref::Grid& o = d.out_grid;
+  const ref::KernelShape& s = d.stride;
+  return {grid.x, grid.y, grid.z, grid.t, o.x, o.y, o.z, o.t, uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3])};
 }
 
 std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.stride.str(); }
@@ -68,7 +76,7 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Gr
   seq.fill(bitmap, 0);
   struct MarkPush { ParentPush parent; uint32_t level; };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel("kmap_down_mark"), {in_keys, bitmap, *d.parent, *d.offset, counts},
+  seq.dispatch_items(ctx.kernel("kmap_down_mark", parent_spec(in_grid, d)), {in_keys, bitmap, *d.parent, *d.offset, counts},
                      MarkPush{parent_push(in_grid, d), level}, bound, name);
   seq.dispatch_items(ctx.kernel("kmap_down_bits"), {bitmap, group_counts}, groups, groups, name);
   exclusive_scan(seq, group_counts, first_row, groups, vk::BufferRange(counts, 4ull * (level + 1), 4));
@@ -146,7 +154,7 @@ void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const ref::Grid& grid, 
   seq.fill(count, 0);
   struct InsertPush { ParentPush parent; uint32_t n, mask; };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel("kmap_down_insert"), {keys, table_keys, *d.parent, *d.offset},
+  seq.dispatch_items(ctx.kernel("kmap_down_insert", parent_spec(grid, d)), {keys, table_keys, *d.parent, *d.offset},
                      InsertPush{parent_push(grid, d), d.n_in, capacity - 1}, d.n_in, name);
   constexpr uint32_t kCompactRun = 32;  // slots per invocation (RUN in the shader)
   seq.dispatch_items(ctx.kernel("kmap_down_compact"), {table_keys, *pairs, count}, capacity,
