@@ -57,7 +57,7 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
     uint32_t grid[4];
     uint32_t first, n, n_sites;
   };
-  vk::Kernel& k = ctx.kernel("point_head", {keep ? 1u : 0u});
+  vk::Kernel& k = ctx.kernel("point_head", with_grid({keep ? 1u : 0u}, v));
   vk::Buffer& unused = seq.scratch(4);  // bound in place of the rows KEEP = 0 does not write
   const std::vector<vk::ElementRange> ranges = keep ? vk::row_ranges(ctx, n, {12, 4, 64, 128}) : vk::row_ranges(ctx, n, {12, 4});
   for (const vk::ElementRange& r : ranges) {
