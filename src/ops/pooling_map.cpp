@@ -30,11 +30,11 @@ ParentPush parent_push(const ref::Grid& grid, const DeviceDownsample& d) {
   return {{grid.x, grid.y, grid.z, grid.t}, {o.x, o.y, o.z, o.t}, {s.k[0], s.k[1], s.k[2], s.k[3]}};
 }
 
-// The same values as the specialization constants pool_parent.glsl divides by.
+// The specialization constants pool_parent.glsl divides by (it derives the output grid from them, as
+// ref::downsampled_grid does).
 std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample& d) {
-  const ref::Grid& o = d.out_grid;
   const ref::KernelShape& s = d.stride;
-  return {grid.x, grid.y, grid.z, grid.t, o.x, o.y, o.z, o.t, uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3])};
+  return {grid.x, grid.y, grid.z, grid.t, uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3])};
 }
 
 std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.stride.str(); }
