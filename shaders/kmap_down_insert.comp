@@ -11,7 +11,7 @@ layout(std430, binding = 0) readonly buffer Keys { uint site_keys[]; };
 layout(std430, binding = 1) buffer TableKeys { uint table_keys[]; };
 layout(std430, binding = 2) writeonly buffer Parents { int slots[]; };  // kmap_down_parent.comp makes them rows
 layout(std430, binding = 3) writeonly buffer Offsets { int offsets[]; };
-layout(push_constant) uniform Push { uvec4 grid; uvec4 out_grid; ivec4 stride; uint n; uint mask; } p;
+layout(push_constant) uniform Push { uint n; uint mask; } p;
 #include "hash_key.glsl"
 #include "pool_parent.glsl"
 

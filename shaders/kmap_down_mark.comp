@@ -13,7 +13,7 @@ layout(std430, binding = 1) buffer Bitmap { uint bitmap[]; };
 layout(std430, binding = 2) writeonly buffer Parents { uint parent_keys[]; };
 layout(std430, binding = 3) writeonly buffer Offsets { int offsets[]; };
 layout(std430, binding = 4) readonly buffer Counts { uint counts[]; };
-layout(push_constant) uniform Push { uvec4 grid; uvec4 out_grid; ivec4 stride; uint level; } p;
+layout(push_constant) uniform Push { uint level; } p;
 #include "pool_parent.glsl"
 
 void main() {

@@ -30,7 +30,7 @@ layout(std430, binding = 7) writeonly buffer Site { int site_of_point[]; };
 layout(std430, binding = 8) writeonly buffer PointFeatures { float point_features[]; };  // 16 per point
 layout(std430, binding = 9) writeonly buffer Hidden { float hidden[]; };                 // 32 per point
 // n_sites: the voxel feature rows; a site past them (a guessed size that was too small) reads none.
-layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; uint n_sites; } p;
+layout(push_constant) uniform Push { vec4 min_voxel; uint first; uint n; uint n_sites; } p;
 #include "vfe_point.glsl"
 
 float w(uint j) { return weights[j / 4u][j % 4u]; }

@@ -11,7 +11,7 @@ layout(std430, binding = 1) readonly buffer PointSite { int point_site[]; };
 layout(std430, binding = 2) readonly buffer Keys { uint site_keys[]; };
 layout(std430, binding = 3) readonly buffer Means { float site_mean[]; };
 layout(std430, binding = 4) writeonly buffer Features { float features[]; };
-layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; } p;
+layout(push_constant) uniform Push { vec4 min_voxel; uint first; uint n; } p;
 #include "vfe_point.glsl"
 
 void main() {

@@ -23,7 +23,7 @@ layout(std430, binding = 4) readonly buffer Means { float site_mean[]; };
 layout(std140, binding = 5) uniform W { vec4 w4[(9u * COUT) / 4u]; };  // [9][COUT]; COUT a multiple of 4
 layout(std140, binding = 6) uniform Bias { vec4 bias4[COUT / 4u]; };
 layout(std430, binding = 7) writeonly buffer Out { float voxel_features[]; };
-layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint first; uint n; } p;
+layout(push_constant) uniform Push { vec4 min_voxel; uint first; uint n; } p;
 #include "vfe_point.glsl"
 
 float weight(uint j) { return w4[j / 4u][j % 4u]; }

@@ -96,7 +96,8 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));  // x is readonly, y is written
   EXPECT_EQ(iface.push_bytes, 8u);                             // uint n; float a
   EXPECT_EQ(ctx().kernel("warp_voxel_keys").push_bytes(), 92u);  // vec4 row[3], min_voxel; uvec4 grid; uint x 3
-  EXPECT_EQ(ctx().kernel("kmap_down_mark").push_bytes(), 52u);  // uvec4 x 2, ivec4, uint level
+  EXPECT_EQ(ctx().kernel("vfe_voxel", {16, 8}).push_bytes(), 24u);  // vec4 min_voxel; uint first, n
+  EXPECT_EQ(ctx().kernel("kmap_down_mark").push_bytes(), 4u);        // uint level
   // Uniform blocks are told from storage buffers, and are never written.
   vk::Kernel& head = ctx().kernel("point_head", {0});
   for (uint32_t b = 0; b < head.binding_count(); ++b) {
@@ -146,7 +147,6 @@ TEST_F(KernelTest, UniformBindingsKeepTheUniformLimits) {
   vk::Buffer small(ctx(), 4096), big(ctx(), lim.max_uniform_buffer_range + 4096);
   struct Push {
     float min_voxel[4];
-    uint32_t grid[4];
     uint32_t first, n;
   } push{};
   const auto bind = [&](vk::BufferRange weights, const char* want) {

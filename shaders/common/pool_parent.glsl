@@ -2,7 +2,7 @@
 // offset index r = c mod s (row-major, t fastest), as ref::downsample defines them. The input grid and the
 // stride are specialization constants 0-7 (ops/pooling_map.cpp: parent_spec), so decoding a key
 // and dividing by the stride divide by constants, which compile to multiplies (lavapipe loops over lanes
-// for a division by a pushed value). The including shader's push block still starts with the same fields.
+// for a division by a pushed value).
 #ifndef FLOW4D_POOL_PARENT_GLSL
 #define FLOW4D_POOL_PARENT_GLSL
 #include "keys.glsl"

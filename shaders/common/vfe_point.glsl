@@ -1,7 +1,7 @@
 // The 9 VFE features of one point (docs/model.md §2), shared by vfe_features.comp (per point) and
 // vfe_voxel.comp (fused with the linear layer and the mean), so both compute the same floats.
 // Needs buffers warped[] (3 per point), site_keys[], site_mean[] (3 per site) and push fields
-// p.min_voxel (min xyz, voxel) and p.grid declared before it is included.
+// p.min_voxel (min xyz, voxel) declared before it is included; the grid comes as specialization constants.
 #ifndef FLOW4D_VFE_POINT_GLSL
 #define FLOW4D_VFE_POINT_GLSL
 #include "keys.glsl"

@@ -19,21 +19,21 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
   ref::check_submanifold_kernel(kernel);
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, n, uint32_t(kernel.volume()));
-  struct Push { uint32_t grid[4]; int32_t kernel[4]; uint32_t n, K, mask; };
-  const Push whole{{grid.x, grid.y, grid.z, grid.t}, {kernel.k[0], kernel.k[1], kernel.k[2], kernel.k[3]}, n, m.K, hash.mask()};
+  struct Push { uint32_t n, mask; };
+  const Push whole{n, hash.mask()};
+  // The kernel and the grid are the shaders' specialization constants (common/submanifold_offset.glsl).
+  const std::vector<uint32_t> spec = {uint32_t(kernel.k[0]), uint32_t(kernel.k[1]), uint32_t(kernel.k[2]),
+                                      uint32_t(kernel.k[3]), grid.x, grid.y, grid.z, grid.t};
   const std::string name = "kernel map " + kernel.str();
   if (m.K > 1 && uint64_t(n) * m.K * 4 <= ctx.limits().max_storage_buffer_range) {
     // Half the queries, each answer written twice (kmap_submanifold_mirror.comp); the mirrored writes go
     // anywhere in the table, so it is bound whole.
     seq.fill(*m.table, 0xFFFFFFFFu);
-    vk::Kernel& mirror = ctx.kernel("kmap_submanifold_mirror", {uint32_t(kernel.k[0]), uint32_t(kernel.k[1]),
-                                                               uint32_t(kernel.k[2]), uint32_t(kernel.k[3]),
-                                                               grid.x, grid.y, grid.z, grid.t});
-    seq.dispatch_items(mirror, {keys, *hash.keys, *hash.rows, *m.table}, whole,
+    seq.dispatch_items(ctx.kernel("kmap_submanifold_mirror", spec), {keys, *hash.keys, *hash.rows, *m.table}, whole,
                        uint64_t(n) * ((m.K - 1) / 2 + 1), name);
     return m;
   }
-  vk::Kernel& k = ctx.kernel("kmap_submanifold");
+  vk::Kernel& k = ctx.kernel("kmap_submanifold", spec);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {4u, m.K * 4u})) {  // the hash table is bound whole
     Push p = whole;
     p.n = uint32_t(r.count);

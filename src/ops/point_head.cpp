@@ -54,7 +54,6 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
   if (n == 0) return;
   struct Push {
     float min_voxel[4];
-    uint32_t grid[4];
     uint32_t first, n, n_sites;
   };
   vk::Kernel& k = ctx.kernel("point_head", with_grid({keep ? 1u : 0u}, v));
@@ -63,8 +62,8 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
   for (const vk::ElementRange& r : ranges) {
     const vk::BufferRange features = keep ? vk::rows_of(*out.point_features, r, 64) : vk::BufferRange(unused);
     const vk::BufferRange hidden = keep ? vk::rows_of(*out.hidden, r, 128) : vk::BufferRange(unused);
-    const Push push{{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, {v.grid.x, v.grid.y, v.grid.z, v.grid.t},
-                    uint32_t(first + r.first), uint32_t(r.count), v.n_sites};
+    const Push push{{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, uint32_t(first + r.first), uint32_t(r.count),
+                    v.n_sites};
     seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, voxel_features, weights,
                            vk::rows_of(out.residual, r, 12), vk::rows_of(out.site, r, 4), features, hidden},
                        push, r.count, "point head");

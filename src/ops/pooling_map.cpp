@@ -17,19 +17,6 @@ namespace flow4d::ops {
 
 namespace {
 
-// The fields pool_parent.glsl once read from push constants; each shader's push block still starts with
-// them (its specialization constants hold them now: parent_spec).
-struct ParentPush {
-  uint32_t grid[4], out_grid[4];
-  int32_t stride[4];
-};
-
-ParentPush parent_push(const ref::Grid& grid, const DeviceDownsample& d) {
-  const ref::Grid& o = d.out_grid;
-  const ref::KernelShape& s = d.stride;
-  return {{grid.x, grid.y, grid.z, grid.t}, {o.x, o.y, o.z, o.t}, {s.k[0], s.k[1], s.k[2], s.k[3]}};
-}
-
 // The specialization constants pool_parent.glsl divides by (it derives the output grid from them, as
 // ref::downsampled_grid does).
 std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample& d) {
@@ -74,10 +61,10 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Gr
   const uint32_t out_bound = uint32_t(std::min<uint64_t>(bound, d.out_grid.volume()));
   d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(out_bound) * 4);
   seq.fill(bitmap, 0);
-  struct MarkPush { ParentPush parent; uint32_t level; };
+  struct MarkPush { uint32_t level; };
   const std::string name = op_name(d);
   seq.dispatch_items(ctx.kernel("kmap_down_mark", parent_spec(in_grid, d)), {in_keys, bitmap, *d.parent, *d.offset, counts},
-                     MarkPush{parent_push(in_grid, d), level}, bound, name);
+                     MarkPush{level}, bound, name);
   seq.dispatch_items(ctx.kernel("kmap_down_bits"), {bitmap, group_counts}, groups, groups, name);
   exclusive_scan(seq, group_counts, first_row, groups, vk::BufferRange(counts, 4ull * (level + 1), 4));
   seq.dispatch_items(ctx.kernel("kmap_down_bitmap_keys"), {bitmap, first_row, *d.out_keys}, groups, groups, name);
@@ -152,10 +139,10 @@ void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const ref::Grid& grid, 
   vk::Buffer count(ctx, 4);
   seq.fill(table_keys, 0xFFFFFFFFu);
   seq.fill(count, 0);
-  struct InsertPush { ParentPush parent; uint32_t n, mask; };
+  struct InsertPush { uint32_t n, mask; };
   const std::string name = op_name(d);
   seq.dispatch_items(ctx.kernel("kmap_down_insert", parent_spec(grid, d)), {keys, table_keys, *d.parent, *d.offset},
-                     InsertPush{parent_push(grid, d), d.n_in, capacity - 1}, d.n_in, name);
+                     InsertPush{d.n_in, capacity - 1}, d.n_in, name);
   constexpr uint32_t kCompactRun = 32;  // slots per invocation (RUN in the shader)
   seq.dispatch_items(ctx.kernel("kmap_down_compact"), {table_keys, *pairs, count}, capacity,
                      (capacity + kCompactRun - 1) / kCompactRun, name);

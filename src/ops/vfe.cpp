@@ -12,12 +12,10 @@ namespace flow4d::ops {
 namespace {
 struct VfePush {
   float min_voxel[4];
-  uint32_t grid[4];
   uint32_t first, n;
 };
-VfePush vfe_push(const DeviceVoxelization& v, const ref::VoxelSpec& spec, uint64_t first, uint64_t n) {
-  return {{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, {v.grid.x, v.grid.y, v.grid.z, v.grid.t},
-          uint32_t(first), uint32_t(n)};
+VfePush vfe_push(const ref::VoxelSpec& spec, uint64_t first, uint64_t n) {
+  return {{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, uint32_t(first), uint32_t(n)};
 }
 }  // namespace
 
@@ -42,7 +40,7 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
   for (const vk::ElementRange& r : vk::row_ranges(ctx, v.n_sites, {cout * 4u}))
     seq.dispatch_items(k, {*v.warped, *v.pairs, *v.site_start, *v.site_keys, *v.site_mean, w, bias,
                            vk::rows_of(out, r, cout * 4u)},
-                       vfe_push(v, spec, r.first, r.count), r.count * groups, "vfe");
+                       vfe_push(spec, r.first, r.count), r.count * groups, "vfe");
 }
 
 void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
@@ -55,7 +53,7 @@ void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
   vk::Kernel& k = ctx.kernel("vfe_features", with_grid({}, v));
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {9 * 4}))
     seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, vk::rows_of(features, r, 9 * 4)},
-                       vfe_push(v, spec, first + r.first, r.count), r.count, "vfe");
+                       vfe_push(spec, first + r.first, r.count), r.count, "vfe");
   linear_rows(seq, features, n, 9, w, cout, {&bias, ref::Activation::ReLU}, out);
 }
 
