@@ -1,23 +1,20 @@
 // Pooling with kernel = stride: a site's parent key floor(c / s) (NO_KEY beyond the output grid) and its
-// offset index r = c mod s (row-major, t fastest), as ref::downsample defines them. The input grid and the
-// stride are specialization constants 0-7 (ops/pooling_map.cpp: parent_spec), so decoding a key
+// offset index r = c mod s (row-major, t fastest), as ref::downsample defines them. The stride is
+// specialization constants 0-3 and the input grid 4-7 (ops/pooling_map.cpp: parent_spec), so decoding a key
 // and dividing by the stride divide by constants, which compile to multiplies (lavapipe loops over lanes
 // for a division by a pushed value).
 #ifndef FLOW4D_POOL_PARENT_GLSL
 #define FLOW4D_POOL_PARENT_GLSL
+#include "grid_constants.glsl"
 #include "keys.glsl"
 
-layout(constant_id = 0) const uint POOL_GX = 1;
-layout(constant_id = 1) const uint POOL_GY = 1;
-layout(constant_id = 2) const uint POOL_GZ = 1;
-layout(constant_id = 3) const uint POOL_GW = 1;
-layout(constant_id = 4) const uint POOL_SX = 1;
-layout(constant_id = 5) const uint POOL_SY = 1;
-layout(constant_id = 6) const uint POOL_SZ = 1;
-layout(constant_id = 7) const uint POOL_SW = 1;
+layout(constant_id = 0) const uint POOL_SX = 1;
+layout(constant_id = 1) const uint POOL_SY = 1;
+layout(constant_id = 2) const uint POOL_SZ = 1;
+layout(constant_id = 3) const uint POOL_SW = 1;
 
 uint pool_parent(uint site_key, out int offset) {
-  const uvec4 grid = uvec4(POOL_GX, POOL_GY, POOL_GZ, POOL_GW);
+  const uvec4 grid = GRID;
   const uvec4 stride = uvec4(POOL_SX, POOL_SY, POOL_SZ, POOL_SW);
   const uvec4 out_grid = grid / stride;  // ref::downsampled_grid
   uvec4 c = uvec4(coord_of(site_key, grid));  // decoded from a key: never negative

@@ -4,17 +4,11 @@
 // p.min_voxel (min xyz, voxel) declared before it is included; the grid comes as specialization constants.
 #ifndef FLOW4D_VFE_POINT_GLSL
 #define FLOW4D_VFE_POINT_GLSL
+#include "grid_constants.glsl"  // ops/vfe.cpp: with_grid
 #include "keys.glsl"
 
-// The grid as specialization constants 4-7 (ops/vfe.cpp: with_grid): a key decodes by dividing by
-// constants, which compile to multiplies (lavapipe has no vector integer division).
-layout(constant_id = 4) const uint VFE_GX = 1;
-layout(constant_id = 5) const uint VFE_GY = 1;
-layout(constant_id = 6) const uint VFE_GZ = 1;
-layout(constant_id = 7) const uint VFE_GW = 1;
-
 void vfe_point_features(uint point, uint site, out float f[9]) {
-  ivec4 c = coord_of(site_keys[site], uvec4(VFE_GX, VFE_GY, VFE_GZ, VFE_GW));
+  ivec4 c = coord_of(site_keys[site], GRID);
   float half_voxel = p.min_voxel.w * 0.5;
   for (int a = 0; a < 3; ++a) {
     float x = warped[3u * point + uint(a)];

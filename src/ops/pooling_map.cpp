@@ -21,7 +21,7 @@ namespace {
 // ref::downsampled_grid does).
 std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample& d) {
   const ref::KernelShape& s = d.stride;
-  return {grid.x, grid.y, grid.z, grid.t, uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3])};
+  return {uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3]), grid.x, grid.y, grid.z, grid.t};
 }
 
 std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.stride.str(); }
