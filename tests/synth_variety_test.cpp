@@ -190,6 +190,36 @@ TEST(SynthVarietyTest, SpeedsSpanWalkingToHighway) {
   EXPECT_GT(oncoming, 10u);
 }
 
+// More pedestrians, the rest of the traffic as the seed draws it: the bodies drawn before the walkers are
+// the same, and the walkers are the scale times as many (rounded as the count is).
+TEST(SynthVarietyTest, PedestrianScaleAddsWalkers) {
+  size_t walkers_1 = 0, walkers_3 = 0, points_1 = 0, points_3 = 0;
+  for (uint32_t seed = 1; seed <= 5; ++seed) {
+    synth::SceneOptions o = varied(seed, 2);
+    const synth::VarietyWorld a = synth::variety_world(o);
+    o.pedestrian_scale = 1.0;
+    EXPECT_EQ(synth::make_scene(o)[0].lidar, synth::make_scene(varied(seed, 2))[0].lidar) << "scale 1 is the old scene";
+    o.pedestrian_scale = 3.0;
+    const synth::VarietyWorld b = synth::variety_world(o);
+    size_t first_a = 0, first_b = 0, wa = 0, wb = 0;
+    while (first_a < a.bodies.size() && a.bodies[first_a].category != 17) ++first_a;
+    while (first_b < b.bodies.size() && b.bodies[first_b].category != 17) ++first_b;
+    ASSERT_EQ(first_a, first_b) << "seed " << seed << ": the traffic before the walkers changed";
+    for (size_t i = 0; i < first_a; ++i) {
+      EXPECT_EQ(a.bodies[i].ref.x, b.bodies[i].ref.x);
+      EXPECT_EQ(a.bodies[i].speed0, b.bodies[i].speed0);
+    }
+    for (const auto& m : a.bodies) wa += m.category == 17;
+    for (const auto& m : b.bodies) wb += m.category == 17;
+    EXPECT_EQ(wb, size_t(int(double(wa) * 3.0 + 0.5))) << "seed " << seed;
+    walkers_1 += wa, walkers_3 += wb;
+    for (uint8_t c : synth::make_scene(varied(seed, 2))[0].flow_category_indices) points_1 += c == 17;
+    for (uint8_t c : synth::make_scene(o)[0].flow_category_indices) points_3 += c == 17;
+  }
+  std::printf("walkers %zu -> %zu, their points %zu -> %zu\n", walkers_1, walkers_3, points_1, points_3);
+  EXPECT_GT(points_3, 2 * points_1) << "three times the walkers, well over twice their points";
+}
+
 std::string read_bytes(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), {}};

@@ -133,6 +133,7 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   static bool force = false, variety = false;
   static int beams = 0, azimuth_steps = 0, eval_every = 0;
   static float eval_radius = 50.0f;
+  static double pedestrians = 1.0;
   sub->add_option("--out", out, "output .h5 (OpenSceneFlow layout)")->required();
   sub->add_option("--frames", frames, "frames at 10 Hz")->capture_default_str()->check(CLI::Range(1, 1000));
   sub->add_option("--seed", seed, "scene seed")->capture_default_str();
@@ -152,14 +153,19 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
                 "some braking, accelerating or turning; parked cars, poles, trees; 2 cm range noise and dropped "
                 "returns. --scale sets only the sensor. Convention: training seeds 1-999999, validation and test "
                 "seeds from 1000000 (docs/own-data.md)");
+  sub->add_option("--pedestrians", pedestrians,
+                  "--variety: this many times the pedestrians (training data with more slow movers; 1 draws the "
+                  "scene the seed always drew)")->capture_default_str()->check(CLI::Range(0.0, 20.0));
   sub->add_flag("--force", force, "replace an existing file");
   return [] {
+    if (pedestrians != 1.0 && !variety) throw Error("synth: --pedestrians needs --variety");
     synth::SceneOptions o = scale == "av2" ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
     if (beams) o.beams = beams;  // a denser sensor, e.g. 128 beams x 8000 steps for about 1 M points per sweep
     if (azimuth_steps) o.azimuth_steps = azimuth_steps;
     o.frames = frames;
     o.seed = seed;
     o.variety = variety;
+    o.pedestrian_scale = pedestrians;
     auto f = synth::make_scene(o);
     if (eval_every) synth::add_eval_masks(f, eval_every, eval_radius);
     synth::write_log(out, f, force);

@@ -26,6 +26,9 @@ struct SceneOptions {
   // turning), parked cars, poles, trees, range noise and dropout, all drawn from the seed; ego_speed and
   // moving_cars are then not used. Off: the scene above, the same bytes as before the switch existed.
   bool variety = false;
+  // With variety: the number of pedestrians times this (training data richer in slow movers, which the
+  // loss weighs by their few points and small errors). 1 draws exactly the scene it drew before.
+  double pedestrian_scale = 1.0;
   static SceneOptions tiny();     // a few thousand points per frame, for tests
   static SceneOptions av2();      // about 100 k points per frame within 51.2 m
 };

@@ -102,7 +102,7 @@ void add_traffic(Rng& r, VarietyWorld& w, double T, double reach, double busy) {
 }
 
 // Cyclists in the bike lanes, pedestrians on the pavements and crossing the road.
-void add_vulnerable(Rng& r, VarietyWorld& w, double T, double reach, double busy) {
+void add_vulnerable(Rng& r, VarietyWorld& w, double T, double reach, double busy, double pedestrian_scale) {
   const int cyclists = int(r.count(0, 4) * busy + 0.5);
   for (int i = 0; i < cyclists; ++i) {
     Mover m = body(r, kCyclist);
@@ -112,7 +112,7 @@ void add_vulnerable(Rng& r, VarietyWorld& w, double T, double reach, double busy
     place(r, w, m, T, ahead, y, side > 0 ? M_PI : 0.0);
     w.bodies.push_back(m);
   }
-  const int walkers = int(r.count(2, 12) * busy + 0.5);
+  const int walkers = int(r.count(2, 12) * busy * pedestrian_scale + 0.5);
   for (int i = 0; i < walkers; ++i) {
     Mover m = body(r, kWalker);
     draw_speed(r, m, 0.5, 2.0, 0.5, T);
@@ -205,7 +205,7 @@ VarietyWorld variety_world(const SceneOptions& opt) {
   // Movers meet the ego at times spread over the log: as many again for every 3 s beyond the first 3 s.
   const double reach = 0.9 * opt.max_range, margin = opt.max_range + 10.0, busy = std::max(1.0, T / 3);
   add_traffic(r, w, T, reach, busy);
-  add_vulnerable(r, w, T, reach, busy);
+  add_vulnerable(r, w, T, reach, busy, opt.pedestrian_scale);
   add_static(r, w, -margin, w.ego.speed * T + margin);
   return w;
 }
