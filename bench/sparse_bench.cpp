@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include <memory>
+#include <string>
 #include <unordered_map>
 
 #include "bench/bench_context.h"
@@ -61,6 +62,14 @@ std::shared_ptr<vk::Buffer> upload_keys(const ref::SiteSet& s) {
 
 ref::RowMatrix random_rows(Eigen::Index n, Eigen::Index c) { return ref::RowMatrix::Random(n, c); }
 
+// Milliseconds per iteration in each op, as counters named by the op's dispatches: where the stage's time goes.
+void add_op_times(benchmark::State& state, const vk::Sequence& seq) {
+  for (const auto& t : seq.timings()) {
+    auto& c = state.counters[t.name.empty() ? std::string("other") : t.name];
+    c = benchmark::Counter(c.value + t.ns() * 1e-6 / double(state.max_iterations));
+  }
+}
+
 void BM_VoxelizeVulkan(benchmark::State& state) {
   const auto frames = frame_inputs();
   size_t points = 0;
@@ -69,6 +78,7 @@ void BM_VoxelizeVulkan(benchmark::State& state) {
     vk::Sequence seq(context());
     const auto v = ops::voxelize(seq, frames, sweep_spec());
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
+    add_op_times(state, seq);
     state.counters["sites"] = v.n_sites;
   }
   state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);

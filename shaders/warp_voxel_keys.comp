@@ -5,7 +5,10 @@
 // multiply-add) so the CPU matches bit for bit; then cell = floor(fl32(fl32(x' - min) / voxel)), exactly,
 // and the key paired with the point's index for sorting, NO_KEY for points that are NaN or outside the
 // range. One pass instead of a warp and a key pass saves reading every warped point back.
-layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
+layout(local_size_x_id = 15) in;
+// Tests only (ops::voxelize's quotient_error_ulps): the quotient this many ulps off, as a device's
+// division may be; 0 everywhere else, where it folds away.
+layout(constant_id = 0) const uint QUOTIENT_ERROR_ULPS = 0;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 #include "index.glsl"
 #include "keys.glsl"
 #include "exact_cell.glsl"
@@ -15,23 +18,41 @@ layout(std430, binding = 1) writeonly buffer Warped { float warped[]; };
 layout(std430, binding = 2) writeonly buffer Pairs { uvec2 pairs[]; };
 layout(push_constant) uniform Push { vec4 row[3]; vec4 min_voxel; uvec4 grid; uint base; uint n; uint t; } p;
 
+// ((r.x * x + r.y * y) + r.z * z) + r.w, each operation rounded on its own.
+float warp_axis(vec4 r, float x, float y, float z) {
+  precise float a = r.x * x;
+  precise float b = r.y * y;
+  precise float s = a + b;
+  precise float cz = r.z * z;
+  precise float s2 = s + cz;
+  precise float w = s2 + r.w;
+  return w;
+}
+
+int cell_of(float d, uint point) {
+  float q = d / p.min_voxel.w;
+  if (QUOTIENT_ERROR_ULPS != 0u && q > 0.0 && !isinf(q)) {
+    uint bits = floatBitsToUint(q);
+    q = uintBitsToFloat((point & 1u) == 0u ? bits + QUOTIENT_ERROR_ULPS : bits - QUOTIENT_ERROR_ULPS);
+  }
+  return exact_cell(d, p.min_voxel.w, q);
+}
+
 void main() {
   uint i = flat_index();
   if (i >= p.n) return;
   uint point = p.base + i;
   uint at = 3u * point;
   float x = points[at], y = points[at + 1u], z = points[at + 2u];
-  ivec4 c = ivec4(0, 0, 0, int(p.t));
-  for (int r = 0; r < 3; ++r) {
-    precise float a = p.row[r].x * x;
-    precise float b = p.row[r].y * y;
-    precise float s = a + b;
-    precise float cz = p.row[r].z * z;
-    precise float s2 = s + cz;
-    precise float w = s2 + p.row[r].w;
-    warped[at + uint(r)] = w;
-    precise float d = w - p.min_voxel[r];
-    c[r] = exact_cell(d, p.min_voxel.w);
-  }
+  // Written out per axis, not as a loop over r: lavapipe keeps a vector indexed by a loop counter in
+  // memory, a per-lane load and store for every access.
+  const float wx = warp_axis(p.row[0], x, y, z), wy = warp_axis(p.row[1], x, y, z), wz = warp_axis(p.row[2], x, y, z);
+  warped[at] = wx;
+  warped[at + 1u] = wy;
+  warped[at + 2u] = wz;
+  precise float dx = wx - p.min_voxel.x;
+  precise float dy = wy - p.min_voxel.y;
+  precise float dz = wz - p.min_voxel.z;
+  const ivec4 c = ivec4(cell_of(dx, point), cell_of(dy, point), cell_of(dz, point), int(p.t));
   pairs[point] = uvec2(in_grid(c, p.grid) ? key_of(c, p.grid) : NO_KEY, point);
 }

@@ -214,9 +214,9 @@ TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
 
 class VoxelizeTest : public test::GpuTest {
  protected:
-  ref::Voxelization run_gpu(std::span<const FramePoints> frames, const VoxelSpec& spec) {
+  ref::Voxelization run_gpu(std::span<const FramePoints> frames, const VoxelSpec& spec, uint32_t quotient_error_ulps = 0) {
     vk::Sequence seq(ctx());
-    const auto d = ops::voxelize(seq, frames, spec);
+    const auto d = ops::voxelize(seq, frames, spec, quotient_error_ulps);
     auto h = ops::to_host(d);
     EXPECT_EQ(d.n_sites, h.sites.size());
     return h;
@@ -247,6 +247,58 @@ TEST_F(VoxelizeTest, PointsAtVoxelFacesLandInTheSameVoxel) {
   size_t dropped = std::count(cpu.point_site.begin(), cpu.point_site.end(), -1);
   EXPECT_GT(dropped, 0u) << "points past both range ends must be dropped";
   EXPECT_LT(dropped, pts.size() / 3 / 4);
+}
+
+// The shader's cell (shaders/common/exact_cell.glsl: a float quotient corrected by exact integer
+// comparisons) against the CPU's IEEE division at every voxel face, for voxel sizes whose quotients round
+// differently (powers of two divide exactly, 1/3 and 0.15 never do), ranges that do not start at a
+// multiple of the voxel, and the cells 2^k where the gap below the face halves. lavapipe divides exactly,
+// so each range runs again with the quotient made 1, 2 and 3 ulps wrong (up and down), as other devices'
+// division may be: the comparisons must still find the CPU's cell.
+TEST_F(VoxelizeTest, FacesOfManyVoxelSizesLandInTheSameVoxel) {
+  struct Range {
+    float voxel, min, max;
+  };
+  for (const Range r : {Range{0.1f, -25.6f, 25.6f}, Range{0.15f, -30.0f, 30.0f}, Range{0.25f, -64.0f, 64.0f},
+                        Range{1.0f / 3.0f, -40.0f, 40.0f}, Range{0.3f, -7.7f, 69.1f}, Range{0.05f, -3.3f, 3.1f},
+                        Range{2.5f, -1000.0f, 1000.0f}}) {
+    VoxelSpec spec;
+    spec.voxel = r.voxel;
+    spec.min = {r.min, r.min, -3.2f};
+    spec.max = {r.max, r.max, 3.2f};
+    const auto pts = face_points(spec, 11);
+    const FramePoints frame{pts, Transform::identity(), 0};
+    const auto cpu = ref::voxelize({&frame, 1}, spec);
+    for (uint32_t ulps = 0; ulps <= 3; ++ulps) {
+      SCOPED_TRACE("voxel " + std::to_string(r.voxel) + " from " + std::to_string(r.min) + ", quotient " +
+                   std::to_string(ulps) + " ulp off");
+      expect_same(run_gpu({&frame, 1}, spec, ulps), cpu);
+    }
+  }
+  VoxelSpec spec;
+  const FramePoints none{{}, Transform::identity(), 0};
+  EXPECT_THROW(run_gpu({&none, 1}, spec, 4), Error) << "more than any device's division error";
+}
+
+// Offsets the shader settles before dividing, and quotients past 2^21 cells (beyond every grid).
+TEST_F(VoxelizeTest, TinyAndHugeOffsets) {
+  VoxelSpec spec;
+  spec.min = {0.0f, 0.0f, 0.0f};
+  spec.max = {51.2f, 51.2f, 6.4f};
+  const float tiny = std::numeric_limits<float>::denorm_min(), sub = 1e-39f, big = 4.0e5f;
+  const std::vector<float> pts = {
+      tiny, sub, 0.0f,  -0.0f, -tiny, 1.0f,  1e-30f, 0.1f, -0.0f,  // subnormal and zero offsets: cell 0; -tiny is out
+      big, 1.0f, 1.0f,  1.0f, 1e30f, 1.0f,  1.0f, 1.0f, INFINITY,  // far past the range
+      std::nextafter(51.2f, 0.0f), 51.2f * 0.999999f, std::nextafter(6.4f, 0.0f),  // the last cell
+  };
+  const FramePoints frame{pts, Transform::identity(), 0};
+  const auto cpu = ref::voxelize({&frame, 1}, spec);
+  expect_same(run_gpu({&frame, 1}, spec), cpu);
+  EXPECT_EQ(cpu.point_site[0], 0) << "subnormal and zero offsets are in cell 0";
+  EXPECT_EQ(cpu.point_site[1], -1) << "a negative subnormal is below the range";
+  EXPECT_EQ(cpu.point_site[2], 0);
+  EXPECT_EQ(std::count(cpu.point_site.begin() + 3, cpu.point_site.begin() + 6, -1), 3);
+  EXPECT_GE(cpu.point_site[6], 0);
 }
 
 TEST_F(VoxelizeTest, FiveWarpedFramesMatchTheReference) {

@@ -13,7 +13,8 @@
 
 namespace flow4d::ops {
 
-DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec) {
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+                                   uint32_t quotient_error_ulps) {
   vk::Context& ctx = seq.context();
   DeviceVoxelization v;
   v.grid = spec.grid();
@@ -57,7 +58,8 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
     uint32_t grid[4];
     uint32_t base, n, t;
   };
-  vk::Kernel& warp_keys = ctx.kernel("warp_voxel_keys");
+  if (quotient_error_ulps > 3) throw Error("voxelize: a quotient error of more than 3 ulps is not a device's");
+  vk::Kernel& warp_keys = ctx.kernel("warp_voxel_keys", {quotient_error_ulps});
   uint32_t base = 0;
   for (const auto& f : frames) {
     const uint32_t count = uint32_t(f.xyz.size() / 3);
@@ -85,8 +87,9 @@ void size_voxelization(vk::Sequence& seq, DeviceVoxelization& v, uint32_t size) 
   v.n_sites = size;
 }
 
-DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec) {
-  DeviceVoxelization v = record_voxelize(seq, frames, spec);
+DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+                            uint32_t quotient_error_ulps) {
+  DeviceVoxelization v = record_voxelize(seq, frames, spec, quotient_error_ulps);
   seq.run();
   v.count->download(&v.n_sites, 4);
   return v;

@@ -30,11 +30,16 @@ struct DeviceVoxelization {
   std::unique_ptr<vk::Buffer> count;          // the number of sites, on the device
 };
 
+// `quotient_error_ulps` is for tests: the shader's float quotient (d / voxel) made this many ulps wrong,
+// up for even points and down for odd ones, as a device's division may be (Vulkan allows 2.5 ulp); the
+// cells must come out the same.
 // Uploads the frames, warps, voxelizes and runs the sequence (the site count is read back).
-DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec);
+DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+                            uint32_t quotient_error_ulps = 0);
 // The same recorded but not run: the site count is on the device only (`count`; n_sites stays 0), so a
 // caller can record more work sized by the worst case (one site per point) before its next host wait.
-DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec);
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+                                   uint32_t quotient_error_ulps = 0);
 
 // Makes a voxelization recorded with record_voxelize usable as `size` sites (at most n_points) before its
 // count is known: keys past the count become NO_KEY and site starts past it repeat (empty runs), and n_sites
