@@ -12,7 +12,8 @@ layout(local_size_x_id = 0) in;
 
 layout(std430, binding = 0) readonly buffer Pairs { uvec2 pairs[]; };
 layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };  // exclusive scan of the counts
-layout(std430, binding = 2) writeonly buffer Sorted { uvec2 sorted[]; };
+layout(std430, binding = 2) readonly buffer Mine { uvec4 invocation_counts[]; };  // radix_count's
+layout(std430, binding = 3) writeonly buffer Sorted { uvec2 sorted[]; };
 layout(push_constant) uniform Push { uint n; uint shift; uint tiles; } p;
 
 shared uint before[RADIX][WG];
@@ -22,9 +23,7 @@ void main() {
   if (tile >= p.tiles) return;  // uniform per workgroup
   uint lid = gl_LocalInvocationID.x;
   uint first = (tile * WG + lid) * ITEMS;
-  uvec4 mine = uvec4(0u);
-  for (uint k = 0; k < ITEMS; ++k)
-    if (first + k < p.n) mine += count_one(digit_of(pairs[first + k].x, p.shift));
+  uvec4 mine = invocation_counts[tile * WG + lid];
   [[unroll]] for (uint d = 0; d < RADIX; ++d) before[d][lid] = count_of(mine, d);
   barrier();
   if (lid < RADIX) {  // per digit, the counts of the invocations before each one, from the tile's first slot

@@ -39,6 +39,7 @@ void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_i
   vk::Buffer& counts = seq.scratch(uint64_t(kRadix) * tiles * 4);
   vk::Buffer& offsets = seq.scratch(uint64_t(kRadix) * tiles * 4);
   vk::Buffer& total = seq.scratch(4);
+  vk::Buffer& invocation_counts = seq.scratch(uint64_t(tiles) * wg * 16);
   vk::Kernel& count = ctx.kernel("radix_count", {wg});
   vk::Kernel& scatter = ctx.kernel("radix_scatter", {wg});
   struct Push { uint32_t n, shift, tiles; };
@@ -51,9 +52,9 @@ void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_i
   }
   for (uint32_t shift = 0; shift < 4 * passes; shift += 4) {
     const Push p{n, shift, tiles};
-    seq.dispatch_groups(count, {*from, counts}, p, tiles, "sort");
+    seq.dispatch_groups(count, {*from, counts, invocation_counts}, p, tiles, "sort count");
     exclusive_scan(seq, counts, offsets, kRadix * tiles, total);
-    seq.dispatch_groups(scatter, {*from, offsets, *to}, p, tiles, "sort");
+    seq.dispatch_groups(scatter, {*from, offsets, invocation_counts, *to}, p, tiles, "sort");
     std::swap(from, to);
   }
 }
