@@ -112,10 +112,10 @@ void segment_mean(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffer& ro
                   vk::Buffer& means) {
   if (rows.size() < uint64_t(v.n_points) * channels * 4) throw Error("segment_mean: fewer rows than points");
   if (means.size() < uint64_t(v.n_sites ? v.n_sites : 0) * channels * 4) throw Error("segment_mean: output too small");
-  struct Push { uint32_t channels; };
+  if (channels == 0 || channels > 64) throw Error("segment_mean: 1 to 64 channels");
   // Sized by the point count: the site count may not be known on the host yet (it is read on the device).
-  seq.dispatch_items(seq.context().kernel("segment_mean"), {*v.pairs, *v.site_start, rows, means, *v.count},
-                     Push{channels}, uint64_t(v.n_points) * channels, "segment mean");
+  seq.dispatch_items(seq.context().kernel("segment_mean", {channels}), {*v.pairs, *v.site_start, rows, means, *v.count},
+                     v.n_points, "segment mean");
 }
 
 }  // namespace flow4d::ops

@@ -51,6 +51,12 @@ class Sequence {
     grid_for(kernel, items, &gx, &gy);
     if (gx) dispatch(kernel, bindings, &push, sizeof(P), gx, gy, 1, std::move(name));
   }
+  // The same for a kernel without push constants.
+  void dispatch_items(Kernel& kernel, std::initializer_list<BufferRange> bindings, uint64_t items, std::string name = {}) {
+    uint32_t gx, gy;
+    grid_for(kernel, items, &gx, &gy);
+    if (gx) dispatch(kernel, bindings, nullptr, 0, gx, gy, 1, std::move(name));
+  }
 
   // `groups` workgroups, folded into y past maxComputeWorkGroupCount[0]; shaders use flat_group() from
   // common/flat_group.glsl and return when it is >= the group count they are given.
