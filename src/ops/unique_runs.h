@@ -15,7 +15,7 @@ struct UniqueRuns {
   vk::BufferRange count;           // 4 bytes: the number of runs
 };
 
-// `pairs` holds `capacity` sorted pairs whose values are item indices < n_items.
-void unique_runs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t capacity, uint32_t n_items, const UniqueRuns& out);
+// `pairs` starts with n_items sorted pairs (key, item index < n_items); slots after them are not read.
+void unique_runs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n_items, const UniqueRuns& out);
 
 }  // namespace flow4d::ops

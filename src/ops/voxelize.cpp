@@ -75,7 +75,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
     base += count;
   }
   sort_pairs(seq, *v.pairs, n, 0, grid_key_bits(v.grid.volume()));
-  unique_runs(seq, *v.pairs, v.capacity, n, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
+  unique_runs(seq, *v.pairs, n, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
   segment_mean(seq, v, *v.warped, 3, *v.site_mean);
   return v;
 }

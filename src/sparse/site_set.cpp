@@ -35,7 +35,7 @@ std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const
   seq.dispatch_items(ctx.kernel("coords_to_keys"), {coord_buf, pairs, status}, Push{{grid.x, grid.y, grid.z, grid.t}, n},
                      n, "site keys");
   ops::sort_pairs(seq, pairs, n, 0, ops::grid_key_bits(grid.volume()));
-  ops::unique_runs(seq, pairs, capacity, n, {keys.get(), &starts, &rows, count});
+  ops::unique_runs(seq, pairs, n, {keys.get(), &starts, &rows, count});
   seq.run();
   uint32_t bad[2], sites = 0;
   status.download(bad, 8);
