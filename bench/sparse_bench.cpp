@@ -157,6 +157,7 @@ void BM_KernelMapVulkan(benchmark::State& state) {
     vk::Sequence seq(context());
     build_map(seq, s, kind);
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
+    add_op_times(state, seq);
   }
   state.SetLabel(kKernels[kind].str() + (kind <= 2 ? " submanifold" : kind <= 4 ? " pooling" : " inverse"));
   state.counters["sites/s"] = benchmark::Counter(double(s.size()) * state.iterations(), benchmark::Counter::kIsRate);
