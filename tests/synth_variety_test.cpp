@@ -213,8 +213,9 @@ TEST(SynthVarietyTest, PedestrianScaleAddsWalkers) {
     for (const auto& m : b.bodies) wb += m.category == 17;
     EXPECT_EQ(wb, size_t(int(double(wa) * 3.0 + 0.5))) << "seed " << seed;
     walkers_1 += wa, walkers_3 += wb;
-    for (uint8_t c : synth::make_scene(varied(seed, 2))[0].flow_category_indices) points_1 += c == 17;
-    for (uint8_t c : synth::make_scene(o)[0].flow_category_indices) points_3 += c == 17;
+    const auto one = synth::make_scene(varied(seed, 2)), three = synth::make_scene(o);
+    for (uint8_t c : one[0].flow_category_indices) points_1 += c == 17;
+    for (uint8_t c : three[0].flow_category_indices) points_3 += c == 17;
   }
   std::printf("walkers %zu -> %zu, their points %zu -> %zu\n", walkers_1, walkers_3, points_1, points_3);
   EXPECT_GT(points_3, 2 * points_1) << "three times the walkers, well over twice their points";
