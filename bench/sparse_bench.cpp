@@ -319,6 +319,39 @@ BENCHMARK(BM_DenseGemmVulkan)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64
     ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
     ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
+// A 1x1 conv over the concatenation of `terms` inputs (the STDB fusion convs: 3 or 4) against the same
+// FLOPs in one input: what computing y = sum_j x_j W_j term by term (each pass re-reading y) costs.
+void BM_FusionConvVulkan(benchmark::State& state) {
+  const uint32_t n = uint32_t(state.range(0)), terms = uint32_t(state.range(1)), cin = uint32_t(state.range(2)),
+                 cout = uint32_t(state.range(3));
+  std::vector<std::unique_ptr<vk::Buffer>> xs, ws;
+  std::vector<ops::ConvTerm> list;
+  for (uint32_t t = 0; t < terms; ++t) {
+    const ref::RowMatrix x = random_rows(n, cin / terms), w = random_rows(cin / terms, cout);
+    xs.push_back(std::make_unique<vk::Buffer>(context(), x.size() * 4ull));
+    ws.push_back(std::make_unique<vk::Buffer>(context(), w.size() * 4ull));
+    xs.back()->upload(x.data(), x.size() * 4ull);
+    ws.back()->upload(w.data(), w.size() * 4ull);
+    list.push_back({xs.back().get(), cin / terms, nullptr, ws.back().get()});
+  }
+  vk::Buffer y(context(), uint64_t(n) * cout * 4);
+  vk::Sequence seq(context());
+  const ops::ConvVariant variant = bench_variant();
+  ops::sparse_conv(seq, list, n, cout, {}, y, variant);
+  seq.run();
+  seq.clear_timings();
+  for (auto _ : state) {
+    ops::sparse_conv(seq, list, n, cout, {}, y, variant);
+    seq.run();
+    state.SetIterationTime(gpu_ns(seq) * 1e-9);
+    seq.clear_timings();
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.SetLabel(std::to_string(terms) + " x " + std::to_string(cin / terms) + " -> " + std::to_string(cout));
+}
+BENCHMARK(BM_FusionConvVulkan)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 64})->Args({103773, 1, 48, 16})
+    ->Args({103773, 3, 48, 16})->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+
 void BM_DenseGemmEigen(benchmark::State& state) {
   const Eigen::Index n = gemm_rows(state.range(0)), cin = state.range(1), cout = state.range(2);
   const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
