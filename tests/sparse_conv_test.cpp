@@ -3,12 +3,16 @@
 // floor/mod, inverse mapping); the CPU reference must equal it, and the GPU the CPU, at every Flow4D shape.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdlib>
+
 #include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/sparse_conv.h"
 #include "ops/rows.h"
 #include "ops/sparse_conv.h"
 #include "sparse/site_set.h"
+#include "tests/bitwise.h"
 #include "tests/gpu_test.h"
 #include "tests/sparse_util.h"
 
@@ -236,6 +240,66 @@ TEST_F(SparseConvTest, FusionConvOverThreeInputsWithEveryEpilogue) {
       EXPECT_GE(gpu.minCoeff(), 0.0f);
     }
   }
+}
+
+// A 1x1 conv over 2 to 4 inputs runs as one dispatch (shaders/sparse_conv_terms.comp); term by term
+// (FLOW4D_CONV_TERMS=passes) it is the same sums in the same order, so the outputs must agree bit for bit,
+// in the row-lanes and the classic layouts, from no rows to many, with rows past a live count untouched.
+TEST_F(SparseConvTest, FusedTermsAreThePassesBitForBit) {
+  struct Case {
+    uint32_t n;
+    std::vector<uint32_t> cins;
+    uint32_t cout;
+  };
+  const std::vector<Case> cases = {{0, {16, 16}, 16},        {1, {32, 32, 16}, 32},     {777, {16, 16, 16}, 16},
+                                   {5000, {64, 64, 64}, 64}, {3000, {32, 32, 64, 64}, 32}, {40000, {64, 128}, 128}};
+  const RowMatrix bias_row = test::random_rows(1, 128, 3);
+  vk::Buffer bias(ctx(), 128 * 4);
+  bias.upload(bias_row.data(), 128 * 4);
+  uint32_t seed = 40;
+  for (const ops::ConvVariant variant : {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r16w32o")}) {
+    for (const Case& c : cases) {
+      std::vector<std::unique_ptr<vk::Buffer>> buffers;
+      std::vector<ops::ConvTerm> terms;
+      for (uint32_t cin : c.cins) {
+        buffers.push_back(test::upload_rows(ctx(), test::random_rows(std::max(c.n, 1u), cin, seed++)));
+        vk::Buffer* x = buffers.back().get();
+        buffers.push_back(test::upload_rows(ctx(), test::random_rows(cin, c.cout, seed++)));
+        terms.push_back({x, cin, nullptr, buffers.back().get()});
+      }
+      ops::LiveRows live;  // the last case: only the first 30000 rows are live
+      if (c.n == 40000) {
+        live.counts = std::make_shared<vk::Buffer>(ctx(), 4);
+        const uint32_t count = 30000;
+        live.counts->upload(&count, 4);
+      }
+      auto run = [&](const char* mode) {
+        ::setenv("FLOW4D_CONV_TERMS", mode, 1);
+        vk::Buffer y(ctx(), uint64_t(std::max(c.n, 1u)) * c.cout * 4);
+        vk::Sequence seq(ctx());
+        seq.fill(y, 0x7FC00000u);  // NaN: rows the conv must not write stay NaN
+        ops::sparse_conv(seq, terms, c.n, c.cout, {&bias, ref::Activation::LeakyReLU, 0.1f}, y, variant, {}, live);
+        seq.run();
+        ::unsetenv("FLOW4D_CONV_TERMS");
+        return y.download_as<float>(size_t(c.n) * c.cout);
+      };
+      const std::vector<float> passes = run("passes"), fused = run("fused");
+      SCOPED_TRACE(variant.name() + ", " + std::to_string(c.cins.size()) + " terms, " + std::to_string(c.n) + " rows");
+      ASSERT_EQ(passes.size(), fused.size());
+      EXPECT_TRUE(test::bitwise_equal(passes, fused));
+      if (live) {
+        EXPECT_TRUE(std::isnan(fused.back())) << "a row past the live count was written";
+        EXPECT_FALSE(std::isnan(fused.front()));
+      }
+    }
+  }
+  ::setenv("FLOW4D_CONV_TERMS", "sometimes", 1);
+  vk::Buffer y(ctx(), 64 * 16 * 4);
+  vk::Sequence seq(ctx());
+  auto x = test::upload_rows(ctx(), test::random_rows(64, 16, 1)), w = test::upload_rows(ctx(), test::random_rows(16, 16, 2));
+  const ops::ConvTerm two[2] = {{x.get(), 16, nullptr, w.get()}, {x.get(), 16, nullptr, w.get()}};
+  EXPECT_THROW(ops::sparse_conv(seq, two, 64, 16, {}, y), Error);
+  ::unsetenv("FLOW4D_CONV_TERMS");
 }
 
 TEST_F(SparseConvTest, PoolingAndInverseConvThroughTheSameMachinery) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <vector>
 
 #include "flow4d/error.h"
@@ -196,6 +197,57 @@ PassTarget pass_target(const ConvStorage& st, vk::Buffer& y, bool first, bool la
   return {&st, last ? &y : st.partial, last, st.partial};
 }
 
+// FLOW4D_CONV_TERMS=passes computes a conv over several 1x1 inputs term by term, as before the one-dispatch
+// shader: for measuring what it buys, and for the test that holds the two to the same bits. Read per call.
+bool fused_terms_enabled() {
+  const char* v = std::getenv("FLOW4D_CONV_TERMS");
+  if (!v || !*v || std::strcmp(v, "fused") == 0) return true;
+  if (std::strcmp(v, "passes") == 0) return false;
+  throw Error(std::string("FLOW4D_CONV_TERMS='") + v + "': use fused or passes");
+}
+
+// 2 to 4 identity terms in float32 with channel counts in whole vec4s take sparse_conv_terms.comp.
+bool fusable(vk::Context& ctx, std::span<const ConvTerm> terms, uint32_t cout, const ConvStorage& st) {
+  if (terms.size() < 2 || terms.size() > 4 || st.half || !fused_terms_enabled()) return false;
+  for (const ConvTerm& t : terms)
+    if (t.map || t.x_half || t.cin % 4 || uint64_t(t.cin) * cout * 4 > ctx.limits().max_storage_buffer_range) return false;
+  return true;
+}
+
+struct ConvLayout {
+  uint32_t wg_x, wg_y, rows, cols;
+  bool row_lanes;
+};
+
+// The fused terms (sparse_conv_terms.comp) in output runs whose y and x bindings fit the device limits.
+void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout, vk::Buffer* bias,
+                        const Epilogue& epilogue, vk::Buffer& y, const ConvLayout& l, const LiveRows& live) {
+  vk::Context& ctx = seq.context();
+  uint32_t cin[4] = {0, 0, 0, 0}, widest = 0;
+  for (size_t t = 0; t < terms.size(); ++t) widest = std::max(widest, cin[t] = terms[t].cin);
+  const uint32_t code = epilogue_code(epilogue, bias != nullptr);
+  vk::Kernel& k = ctx.kernel("sparse_conv_terms", {l.wg_x, l.wg_y, uint32_t(terms.size()), cout, cin[0], cin[1], cin[2], cin[3],
+                                                   code, vk::spec_float(epilogue.slope), l.rows, 0u, 0u, l.cols / 4,
+                                                   l.row_lanes ? 1u : 0u});
+  const uint32_t rows_per_group = rows_per_workgroup(l.row_lanes, l.wg_x, l.wg_y, l.rows);
+  uint64_t most_rows = uint64_t(ctx.limits().max_workgroup_count[l.row_lanes ? 0 : 1]) * rows_per_group;
+  most_rows -= most_rows % 256;
+  struct Push { uint32_t n_out, row_base, live_index; };
+  const vk::BufferRange unused(*terms[0].w);
+  for (const vk::ElementRange& r : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(widest) * 4}))
+    for (uint64_t f = 0; f < r.count; f += most_rows) {
+      const vk::ElementRange run{r.first + f, std::min(most_rows, r.count - f)};
+      const uint32_t count = uint32_t(run.count);
+      auto x = [&](size_t t) { return t < terms.size() ? vk::rows_of(*terms[t].x, run, cin[t] * 4) : unused; };
+      auto w = [&](size_t t) { return t < terms.size() ? vk::BufferRange(*terms[t].w) : unused; };
+      const uint32_t row_groups = (count + rows_per_group - 1) / rows_per_group;
+      const uint32_t gx = l.row_lanes ? row_groups : cout / l.cols / l.wg_x, gy = l.row_lanes ? cout / l.cols : row_groups;
+      seq.dispatch(k, {x(0), x(1), x(2), x(3), w(0), w(1), w(2), w(3), bias ? vk::BufferRange(*bias) : unused,
+                       vk::rows_of(y, run, cout * 4), live ? vk::BufferRange(*live.counts) : unused},
+                   Push{count, uint32_t(run.first), live ? live.index : UINT32_MAX}, gx, gy, 1, "sparse conv");
+    }
+}
+
 void check_term(const ConvTerm& t, uint32_t n_out, uint32_t cout, bool half) {
   const uint32_t K = t.map ? t.map->K : 1;
   if (t.map && t.map->n_out != n_out) throw Error("sparse_conv: kernel map has " + std::to_string(t.map->n_out) +
@@ -236,6 +288,10 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
   if (!bias && epilogue.act != ref::Activation::None) {  // activation without bias: add zeros
     bias = &seq.scratch(cout * 4);
     seq.fill(*bias, 0);
+  }
+  if (fusable(ctx, terms, cout, storage)) {
+    record_fused_terms(seq, terms, n_out, cout, bias, epilogue, y, {wg_x, wg_y, variant.rows, cols, row_lanes}, live);
+    return;
   }
   for (size_t j = 0; j < terms.size(); ++j) {
     const ConvTerm& t = terms[j];
