@@ -160,6 +160,10 @@ VariantTimes time_variants(vk::Context& ctx, const Flow4DGraph& graph, const Mod
                            std::span<const ops::ConvVariant> variants, std::vector<std::string>& shapes,
                            const TuneReport& report) {
   VariantTimes best;
+  // One untimed run of each variant first: a device that compiles a pipeline at its first dispatch, as
+  // lavapipe does, would otherwise put the compiler's time into the first round (on lavapipe with a cold
+  // shader cache, 130-175 s for some variants against 3.5 s of running).
+  for (const ops::ConvVariant& v : variants) step_times(ctx, graph, input, &v, nullptr, shapes);
   for (int r = 0; r < repeats; ++r)
     for (const ops::ConvVariant& v : variants) {
       const std::map<std::string, double> ms = step_times(ctx, graph, input, &v, nullptr, shapes);
