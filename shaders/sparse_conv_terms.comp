@@ -35,18 +35,7 @@ layout(std430, binding = 9) writeonly buffer Y { vec4 y[]; };  // [n_out][COUT /
 layout(std430, binding = 10) readonly buffer Live { uint live_counts[]; };
 layout(push_constant) uniform Push { uint n_out; uint row_base; uint live_index; } p;
 
-uint live_rows() {
-  if (p.live_index == 0xFFFFFFFFu) return p.n_out;
-  uint live = live_counts[p.live_index];
-  return live > p.row_base ? min(p.n_out, live - p.row_base) : 0u;
-}
-
-vec4 finish(vec4 v, uint c4) {
-  if (EPILOGUE >= 1u) v += bias[c4];
-  if (EPILOGUE == 2u) v = max(v, vec4(0.0));
-  if (EPILOGUE == 3u) v = mix(v, v * SLOPE, lessThan(v, vec4(0.0)));
-  return v;
-}
+#include "conv_epilogue.glsl"
 
 // One term's products added to the sums, channels in order, as sparse_conv.comp's CIN % 4 == 0 loop.
 // A macro, not a function: GLSL cannot pass a buffer. Every loop over the accumulators is unrolled

@@ -66,19 +66,7 @@ layout(std430, binding = 6) readonly buffer Live { uint live_counts[]; };
 layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; uint k_first; uint k_count; uint w_first;
                                      uint group_first; uint row_base; uint live_index; } p;
 
-// The rows of this dispatch that are live.
-uint live_rows() {
-  if (p.live_index == 0xFFFFFFFFu) return p.n_out;
-  uint live = live_counts[p.live_index];
-  return live > p.row_base ? min(p.n_out, live - p.row_base) : 0u;
-}
-
-vec4 finish(vec4 v, uint c4) {
-  if (EPILOGUE >= 1u) v += bias[c4];
-  if (EPILOGUE == 2u) v = max(v, vec4(0.0));
-  if (EPILOGUE == 3u) v = mix(v, v * SLOPE, lessThan(v, vec4(0.0)));
-  return v;
-}
+#include "conv_epilogue.glsl"
 
 void main() {
   uint col_block = ROW_LANES == 1u ? gl_WorkGroupID.y : gl_GlobalInvocationID.x;

@@ -1,6 +1,7 @@
 #include "ops/kernel_map.h"
 
 #include "flow4d/error.h"
+#include "ops/grid_spec.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
 
@@ -22,8 +23,8 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
   struct Push { uint32_t n, mask; };
   const Push whole{n, hash.mask()};
   // The kernel and the grid are the shaders' specialization constants (common/submanifold_offset.glsl).
-  const std::vector<uint32_t> spec = {uint32_t(kernel.k[0]), uint32_t(kernel.k[1]), uint32_t(kernel.k[2]),
-                                      uint32_t(kernel.k[3]), grid.x, grid.y, grid.z, grid.t};
+  const std::vector<uint32_t> spec =
+      with_grid({uint32_t(kernel.k[0]), uint32_t(kernel.k[1]), uint32_t(kernel.k[2]), uint32_t(kernel.k[3])}, grid);
   const std::string name = "kernel map " + kernel.str();
   if (m.K > 1 && uint64_t(n) * m.K * 4 <= ctx.limits().max_storage_buffer_range) {
     // Half the queries, each answer written twice (kmap_submanifold_mirror.comp); the mirrored writes go

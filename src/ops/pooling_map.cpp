@@ -6,6 +6,7 @@
 #include <bit>
 
 #include "flow4d/error.h"
+#include "ops/grid_spec.h"
 #include "ops/kernel_map.h"
 #include "ops/scan.h"
 #include "ops/sort.h"
@@ -21,7 +22,7 @@ namespace {
 // ref::downsampled_grid does).
 std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample& d) {
   const ref::KernelShape& s = d.stride;
-  return {uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3]), grid.x, grid.y, grid.z, grid.t};
+  return with_grid({uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3])}, grid);
 }
 
 std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.stride.str(); }

@@ -74,8 +74,34 @@ uint32_t epilogue_code(const Epilogue& e, bool has_bias) {
 }  // namespace
 
 namespace {
-// Output rows a workgroup covers: its extent along the rows' axis times each invocation's rows.
-uint32_t rows_per_workgroup(bool row_lanes, uint32_t wg_x, uint32_t wg_y, uint32_t rows) { return (row_lanes ? wg_x : wg_y) * rows; }
+// How a variant lays a conv over the workgroups (both conv shaders read the same constants).
+struct ConvLayout {
+  uint32_t wg_x, wg_y, rows, cols;  // workgroup shape, rows and output channels per invocation
+  bool row_lanes;                   // x takes the row groups (ConvVariant::cols > 0)
+
+  // Output rows a workgroup covers: its extent along the rows' axis times each invocation's rows.
+  uint32_t rows_per_group() const { return (row_lanes ? wg_x : wg_y) * rows; }
+  // The most rows one dispatch takes within the workgroup count along the rows' axis, a multiple of 256
+  // so that every later run stays aligned.
+  uint64_t most_rows(const vk::Context& ctx) const {
+    const uint64_t most = uint64_t(ctx.limits().max_workgroup_count[row_lanes ? 0 : 1]) * rows_per_group();
+    return most - most % 256;
+  }
+  // The workgroup counts for `count` output rows of `cout` channels.
+  void groups(uint32_t count, uint32_t cout, uint32_t& gx, uint32_t& gy) const {
+    const uint32_t row_groups = (count + rows_per_group() - 1) / rows_per_group();
+    gx = row_lanes ? row_groups : cout / cols / wg_x;
+    gy = row_lanes ? cout / cols : row_groups;
+  }
+};
+
+ConvLayout layout_of(const ConvVariant& variant, uint32_t cout) {
+  const bool row_lanes = variant.cols > 0;
+  uint32_t cols = row_lanes ? variant.cols : 8;
+  while (cout % cols) cols /= 2;  // cout is a multiple of 8
+  const uint32_t wg_x = row_lanes ? variant.invocations : classic_blocks_along_x(cout);
+  return {wg_x, variant.invocations / wg_x, variant.rows, cols, row_lanes};
+}
 
 // One pass of one term over a window of its input rows, recorded in output runs whose y and map bindings
 // (and, for an identity conv, x rows) fit the device limits; 256-row steps keep offsets aligned.
@@ -87,9 +113,7 @@ struct ConvPass {
   bool whole_weights;
   vk::Buffer* order;         // the rows' visiting order (ops/conv_order.h), or null: natural
   uint32_t group_first;      // first offset of the order's group: bit 0 of its masks
-  uint32_t wg_x, wg_y, rows, cols;  // workgroup shape, rows and output channels per invocation
-  bool row_lanes;                   // x takes the row groups (ConvVariant::cols > 0)
-  uint32_t rows_per_group() const { return rows_per_workgroup(row_lanes, wg_x, wg_y, rows); }
+  ConvLayout layout;
   bool accumulate;
   uint32_t epilogue;
 };
@@ -106,27 +130,25 @@ uint32_t bytes_of(bool half) { return half ? 2 : 4; }
 
 vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, float slope, const PassTarget& to) {
   const ConvTerm& t = *pass.term;
-  std::vector<uint32_t> spec = {pass.wg_x, pass.wg_y, t.cin, cout, t.map ? t.map->K : 1u, t.map ? 0u : 1u,
-                                pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, pass.rows,
-                                t.x_half ? 1u : 0u, to.y_half ? 1u : 0u, pass.cols / 4,  // 11, 12: float16 shader only
-                                pass.row_lanes ? 1u : 0u};
+  const ConvLayout& l = pass.layout;
+  std::vector<uint32_t> spec = {l.wg_x, l.wg_y, t.cin, cout, t.map ? t.map->K : 1u, t.map ? 0u : 1u,
+                                pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, l.rows,
+                                t.x_half ? 1u : 0u, to.y_half ? 1u : 0u, l.cols / 4,  // 11, 12: float16 shader only
+                                l.row_lanes ? 1u : 0u};
   return ctx.kernel(to.storage->half ? "sparse_conv_f16" : "sparse_conv", spec);
 }
 
 void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32_t cout, vk::Buffer* bias, float slope,
                  const PassTarget& to, const LiveRows& live) {
   vk::Context& ctx = seq.context();
-  const auto& lim = ctx.limits();
   const ConvTerm& t = *pass.term;
   const uint32_t K = t.map ? t.map->K : 1;
   const bool half = to.storage->half;
   const uint32_t x_bytes = bytes_of(t.x_half), w_bytes = bytes_of(half), y_bytes = bytes_of(to.y_half);
   vk::Kernel& k = pass_kernel(ctx, pass, cout, slope, to);
-  const uint32_t rows_per_group = pass.rows_per_group();
   // Output runs: within the binding limit for y, the map and (identity) x, and within the workgroup
-  // count along the rows' axis; a multiple of 256 rows keeps every later run aligned.
-  uint64_t most_rows = uint64_t(lim.max_workgroup_count[pass.row_lanes ? 0 : 1]) * rows_per_group;
-  most_rows -= most_rows % 256;
+  // count along the rows' axis.
+  const uint64_t most_rows = pass.layout.most_rows(ctx);
   std::vector<vk::ElementRange> runs;
   for (const vk::ElementRange& r : t.map ? vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(K) * 4})
                                          : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(t.cin) * x_bytes}))
@@ -150,8 +172,8 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
     const vk::BufferRange table = t.map ? vk::rows_of(*t.map->table, run, K * 4) : w;  // identity: unused binding
     const vk::BufferRange order = pass.order ? vk::BufferRange(*pass.order) : w;  // natural: unused binding
     const vk::BufferRange b = bias ? vk::BufferRange(*bias) : w, y = vk::rows_of(*to.y, run, cout * y_bytes);
-    const uint32_t row_groups = (count + rows_per_group - 1) / rows_per_group;
-    const uint32_t gx = pass.row_lanes ? row_groups : cout / pass.cols / pass.wg_x, gy = pass.row_lanes ? cout / pass.cols : row_groups;
+    uint32_t gx, gy;
+    pass.layout.groups(count, cout, gx, gy);
     const vk::BufferRange partial = pass.accumulate ? vk::rows_of(*to.partial, run, cout * 4) : w;  // else unused
     const vk::BufferRange counts = live ? vk::BufferRange(*live.counts) : w;  // no live count: unused
     if (half) seq.dispatch(k, {x, table, w, b, y, order, partial, counts}, push, gx, gy, 1, "sparse conv");
@@ -214,11 +236,6 @@ bool fusable(vk::Context& ctx, std::span<const ConvTerm> terms, uint32_t cout, c
   return true;
 }
 
-struct ConvLayout {
-  uint32_t wg_x, wg_y, rows, cols;
-  bool row_lanes;
-};
-
 // The fused terms (sparse_conv_terms.comp) in output runs whose y and x bindings fit the device limits.
 void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout, vk::Buffer* bias,
                         const Epilogue& epilogue, vk::Buffer& y, const ConvLayout& l, const LiveRows& live) {
@@ -229,9 +246,7 @@ void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint
   vk::Kernel& k = ctx.kernel("sparse_conv_terms", {l.wg_x, l.wg_y, uint32_t(terms.size()), cout, cin[0], cin[1], cin[2], cin[3],
                                                    code, vk::spec_float(epilogue.slope), l.rows, 0u, 0u, l.cols / 4,
                                                    l.row_lanes ? 1u : 0u});
-  const uint32_t rows_per_group = rows_per_workgroup(l.row_lanes, l.wg_x, l.wg_y, l.rows);
-  uint64_t most_rows = uint64_t(ctx.limits().max_workgroup_count[l.row_lanes ? 0 : 1]) * rows_per_group;
-  most_rows -= most_rows % 256;
+  const uint64_t most_rows = l.most_rows(ctx);
   struct Push { uint32_t n_out, row_base, live_index; };
   const vk::BufferRange unused(*terms[0].w);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(widest) * 4}))
@@ -240,8 +255,8 @@ void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint
       const uint32_t count = uint32_t(run.count);
       auto x = [&](size_t t) { return t < terms.size() ? vk::rows_of(*terms[t].x, run, cin[t] * 4) : unused; };
       auto w = [&](size_t t) { return t < terms.size() ? vk::BufferRange(*terms[t].w) : unused; };
-      const uint32_t row_groups = (count + rows_per_group - 1) / rows_per_group;
-      const uint32_t gx = l.row_lanes ? row_groups : cout / l.cols / l.wg_x, gy = l.row_lanes ? cout / l.cols : row_groups;
+      uint32_t gx, gy;
+      l.groups(count, cout, gx, gy);
       seq.dispatch(k, {x(0), x(1), x(2), x(3), w(0), w(1), w(2), w(3), bias ? vk::BufferRange(*bias) : unused,
                        vk::rows_of(y, run, cout * 4), live ? vk::BufferRange(*live.counts) : unused},
                    Push{count, uint32_t(run.first), live ? live.index : UINT32_MAX}, gx, gy, 1, "sparse conv");
@@ -280,17 +295,14 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
 
   if (std::find(conv_variants().begin(), conv_variants().end(), variant) == conv_variants().end())
     throw Error("sparse_conv: no such variant " + variant.name());
-  const bool row_lanes = variant.cols > 0;
-  uint32_t cols = row_lanes ? variant.cols : 8;
-  while (cout % cols) cols /= 2;  // cout is a multiple of 8
-  const uint32_t wg_x = row_lanes ? variant.invocations : classic_blocks_along_x(cout), wg_y = variant.invocations / wg_x;
+  const ConvLayout layout = layout_of(variant, cout);
   vk::Buffer* bias = epilogue.bias;
   if (!bias && epilogue.act != ref::Activation::None) {  // activation without bias: add zeros
     bias = &seq.scratch(cout * 4);
     seq.fill(*bias, 0);
   }
   if (fusable(ctx, terms, cout, storage)) {
-    record_fused_terms(seq, terms, n_out, cout, bias, epilogue, y, {wg_x, wg_y, variant.rows, cols, row_lanes}, live);
+    record_fused_terms(seq, terms, n_out, cout, bias, epilogue, y, layout, live);
     return;
   }
   for (size_t j = 0; j < terms.size(); ++j) {
@@ -301,13 +313,13 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     const std::vector<vk::ElementRange> windows =
         t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * bytes_of(t.x_half)) : std::vector<vk::ElementRange>{{0, n_out}};
     const std::vector<OffsetPass> offsets =
-        offset_passes(ctx, t, cout, variant.ordered, rows_per_workgroup(row_lanes, wg_x, wg_y, variant.rows), bytes_of(storage.half));
+        offset_passes(ctx, t, cout, variant.ordered, layout.rows_per_group(), bytes_of(storage.half));
     for (size_t w = 0; w < windows.size(); ++w) {
       for (size_t o = 0; o < offsets.size(); ++o) {
         const bool first = j == 0 && w == 0 && o == 0;
         const bool last = j + 1 == terms.size() && w + 1 == windows.size() && o + 1 == offsets.size();
         const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o].offsets, offsets[o].whole_weights,
-                            offsets[o].order, offsets[o].group_first, wg_x, wg_y, variant.rows, cols, row_lanes, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
+                            offsets[o].order, offsets[o].group_first, layout, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
         record_pass(seq, pass, n_out, cout, bias, epilogue.slope, pass_target(storage, y, first, last), live);
       }
     }

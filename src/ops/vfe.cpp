@@ -3,6 +3,7 @@
 #include <numeric>
 
 #include "flow4d/error.h"
+#include "ops/grid_spec.h"
 #include "ops/rows.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
@@ -19,13 +20,6 @@ VfePush vfe_push(const ref::VoxelSpec& spec, uint64_t first, uint64_t n) {
 }
 }  // namespace
 
-std::vector<uint32_t> with_grid(std::vector<uint32_t> spec, const DeviceVoxelization& v) {
-  if (spec.size() > 4) throw Error("with_grid: ids 4-7 hold the grid");
-  spec.resize(4, 0);
-  spec.insert(spec.end(), {v.grid.x, v.grid.y, v.grid.z, v.grid.t});
-  return spec;
-}
-
 void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
                     vk::Buffer& bias, uint32_t cout, vk::Buffer& out, uint32_t channels) {
   if (out.size() < uint64_t(v.n_sites) * cout * 4) throw Error("voxel_features: output smaller than sites x channels");
@@ -34,7 +28,7 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
   if (cout == 0 || cout % channels != 0) throw Error("voxel_features: channels per invocation must divide cout");
   if (cout % 4 != 0) throw Error("voxel_features: cout must be a multiple of 4 (the weights are read as vec4s)");
   vk::Context& ctx = seq.context();
-  vk::Kernel& k = ctx.kernel("vfe_voxel", with_grid({cout, channels}, v));
+  vk::Kernel& k = ctx.kernel("vfe_voxel", with_grid({cout, channels}, v.grid));
   const uint32_t groups = cout / channels;
   // Everything indexed by point is read whole (12 bytes a point); only the site rows are bound in ranges.
   for (const vk::ElementRange& r : vk::row_ranges(ctx, v.n_sites, {cout * 4u}))
@@ -50,7 +44,7 @@ void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
   if (n == 0) return;
   vk::Context& ctx = seq.context();
   vk::Buffer& features = seq.scratch(uint64_t(n) * 9 * 4);
-  vk::Kernel& k = ctx.kernel("vfe_features", with_grid({}, v));
+  vk::Kernel& k = ctx.kernel("vfe_features", with_grid({}, v.grid));
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {9 * 4}))
     seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, vk::rows_of(features, r, 9 * 4)},
                        vfe_push(spec, first + r.first, r.count), r.count, "vfe");

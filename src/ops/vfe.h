@@ -2,7 +2,6 @@
 // The voxel feature encoder on the device (shaders/vfe_features, vfe_voxel; docs/model.md §2). CPU twins:
 // ref::vfe_features and ref::voxel_features (host_ref/point_features.h).
 #include <cstdint>
-#include <vector>
 
 #include "ops/voxelize.h"
 
@@ -20,10 +19,6 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
 // 56 / 54); with them in storage buffers 177 / 135 / 114 / 102 / 227 ms (one channel was the shader before).
 // 8 keeps two invocations a site, for devices whose neighbouring invocations diverge at a site's end.
 inline constexpr uint32_t kVfeChannelsPerInvocation = 8;
-
-// `spec` (a shader's own specialization constants, ids 0-3) with the voxelization's grid as ids 4-7, as
-// shaders/common/vfe_point.glsl reads it (every shader that includes it takes its grid so).
-std::vector<uint32_t> with_grid(std::vector<uint32_t> spec, const DeviceVoxelization& v);
 
 // Per-point features of points first .. first + n - 1 (n x cout rows), for the point head:
 // ReLU(features(point) W + bias), zeros through the linear layer for dropped points.
