@@ -42,7 +42,8 @@ Eigen::RowVector3d random_vector(std::mt19937& rng, double lo, double hi) {
 
 // Four points per group, each well inside its speed band (|gt| / 0.1 at most 0.3, within 0.45..0.95, at
 // least 1.2) and at least 0.05 m from its prediction, so no difference step crosses a boundary or e = 0.
-// Point 12 is masked out: its gradient must be zero, as the numeric one is.
+// Point 12 is masked out: its gradient must be zero, as the numeric one is. Both weightings: under
+// `relative` the fast points' weights (1 m/s / speed, 0.17 to 0.83 here) enter value and gradient alike.
 TEST(TrainLoss, GradientMatchesFiniteDifferences) {
   std::mt19937 rng(7);
   const double bands[3][2] = {{0.0, 0.03}, {0.045, 0.095}, {0.12, 0.6}};
@@ -55,21 +56,43 @@ TEST(TrainLoss, GradientMatchesFiniteDifferences) {
   std::vector<uint8_t> valid(13, 1);
   valid[12] = 0;
 
-  const tr::DeflowLoss<double> analytic = tr::deflow_loss(pred, gt, valid);
-  EXPECT_EQ(analytic.group_count, (std::array<int64_t, 3>{4, 4, 4}));
-  Rd numeric(13, 3);
-  for (Index i = 0; i < pred.size(); ++i) {
-    const double keep = pred.data()[i];
-    pred.data()[i] = keep + kStep;
-    const double up = tr::deflow_loss(pred, gt, valid).loss;
-    pred.data()[i] = keep - kStep;
-    const double down = tr::deflow_loss(pred, gt, valid).loss;
-    pred.data()[i] = keep;
-    numeric.data()[i] = (up - down) / (2 * kStep);
+  for (const tr::DeflowWeighting w : {tr::DeflowWeighting::metres, tr::DeflowWeighting::relative}) {
+    SCOPED_TRACE(int(w));
+    const tr::DeflowLoss<double> analytic = tr::deflow_loss(pred, gt, valid, w);
+    EXPECT_EQ(analytic.group_count, (std::array<int64_t, 3>{4, 4, 4}));
+    Rd numeric(13, 3);
+    for (Index i = 0; i < pred.size(); ++i) {
+      const double keep = pred.data()[i];
+      pred.data()[i] = keep + kStep;
+      const double up = tr::deflow_loss(pred, gt, valid, w).loss;
+      pred.data()[i] = keep - kStep;
+      const double down = tr::deflow_loss(pred, gt, valid, w).loss;
+      pred.data()[i] = keep;
+      numeric.data()[i] = (up - down) / (2 * kStep);
+    }
+    const double error = (analytic.dpred - numeric).cwiseAbs().maxCoeff() / std::max(1.0, numeric.cwiseAbs().maxCoeff());
+    EXPECT_LE(error, kGradTolerance);
+    EXPECT_EQ(analytic.dpred.row(12).norm(), 0.0);
   }
-  const double error = (analytic.dpred - numeric).cwiseAbs().maxCoeff() / std::max(1.0, numeric.cwiseAbs().maxCoeff());
-  EXPECT_LE(error, kGradTolerance);
-  EXPECT_EQ(analytic.dpred.row(12).norm(), 0.0);
+}
+
+// `relative` leaves points up to 1 m/s alone and divides a faster point's error by its speed in m/s: the
+// 2 m/s point's error 2 counts 1 and the 4 m/s point's 2 counts 0.5, so the fast mean is 0.75 and each
+// fast gradient row is its unit direction times weight / 2.
+TEST(TrainLoss, RelativeWeightingDividesFastErrorsBySpeed) {
+  const Rd gt = rows3({{0, 0, 0}, {0.1, 0, 0}, {0.2, 0, 0}, {0, 0.4, 0}});  // 0, 1 (mid), 2 and 4 m/s
+  const Rd pred = rows3({{3, 4, 0}, {0.1, 0, 1}, {0.2, 2, 0}, {0, 0.4, -2}});
+  const auto r = tr::deflow_loss(pred, gt, {}, tr::DeflowWeighting::relative);
+  EXPECT_EQ(r.group_count, (std::array<int64_t, 3>{1, 1, 2}));
+  EXPECT_DOUBLE_EQ(r.group_mean[0], 5.0);
+  EXPECT_DOUBLE_EQ(r.group_mean[1], 1.0);
+  EXPECT_DOUBLE_EQ(r.group_mean[2], 0.75);
+  EXPECT_DOUBLE_EQ(r.loss, 6.75);
+  const Rd expected = rows3({{0.6, 0.8, 0}, {0, 0, 1}, {0, 0.25, 0}, {0, 0, -0.125}});
+  EXPECT_LE((r.dpred - expected).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_DOUBLE_EQ(tr::deflow_loss(pred, gt, {}).group_mean[2], 2.0);  // metres: the plain mean
+  EXPECT_EQ(tr::deflow_weight(tr::DeflowWeighting::relative, 0.1, 0.0, 0.0), 1.0);
+  EXPECT_EQ(tr::deflow_weight(tr::DeflowWeighting::metres, 3.0, 0.0, 0.0), 1.0);
 }
 
 // One point per group, errors 5, 1 and 2 along axis directions: L = 5 + 1 + 2, and each gradient row is

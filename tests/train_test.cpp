@@ -169,6 +169,28 @@ TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
   o.seed = 2;
   o.steps = 2;
   EXPECT_THROW(train::run_training(o), Error) << "a checkpoint of another run";
+  o.seed = 1;
+  o.loss = ref::train::DeflowWeighting::relative;
+  EXPECT_THROW(train::run_training(o), Error) << "a checkpoint trained with the other loss";
+}
+
+// --loss deflow-relative reaches the step: on the same first sample from the same weights, the fast term
+// shrinks (its errors are divided by speeds above 1 m/s), the slow and mid terms are the same bits, and the
+// weights say which loss made them.
+TEST(TrainTest, RelativeLossWeighsOnlyTheFastTerm) {
+  test::ScratchDir dir("train_relative");
+  const std::string log = tiny_log(dir, "a.h5", 3, 2);
+  train::TrainOptions metres = tiny_run(dir, log, 1), relative = tiny_run(dir, log, 1);
+  metres.out = dir / "metres.safetensors";
+  relative.out = dir / "relative.safetensors";
+  relative.loss = ref::train::DeflowWeighting::relative;
+  const train::StepRecord a = train::run_training(metres).records.at(0), b = train::run_training(relative).records.at(0);
+  EXPECT_EQ(a.group_mean[0], b.group_mean[0]);
+  EXPECT_EQ(a.group_mean[1], b.group_mean[1]);
+  ASSERT_GT(a.group_mean[2], 0.0) << "the tiny scene has points faster than 1 m/s";
+  EXPECT_LT(b.group_mean[2], a.group_mean[2]);
+  EXPECT_EQ(io::read_safetensors(relative.out).metadata.at("train.loss"), "deflow-relative");
+  EXPECT_EQ(io::read_safetensors(metres.out).metadata.count("train.loss"), 0u);
 }
 
 // --block trains another block type from scratch and --half writes float16 weights: both load as a model of

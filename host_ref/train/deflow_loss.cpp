@@ -38,7 +38,14 @@ DeflowGroup deflow_group(T gx, T gy, T gz) {
 }
 
 template <class T>
-DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<const uint8_t> valid) {
+double deflow_weight(DeflowWeighting w, T gx, T gy, T gz) {
+  if (w == DeflowWeighting::metres) return 1.0;
+  const double speed = std::sqrt(double(gx) * gx + double(gy) * gy + double(gz) * gz) / kDeflowSweepSeconds;
+  return speed > kDeflowFastAbove ? kDeflowFastAbove / speed : 1.0;
+}
+
+template <class T>
+DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<const uint8_t> valid, DeflowWeighting weighting) {
   check_inputs(pred, gt, valid);
   const Index n = pred.rows();
   DeflowLoss<T> out;
@@ -47,7 +54,7 @@ DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<cons
   // First pass: which points count, their group and error, so the second pass knows each group's size.
   constexpr int kIgnored = -1;
   std::vector<int> group(size_t(n), kIgnored);
-  std::vector<double> error(size_t(n), 0.0);
+  std::vector<double> error(size_t(n), 0.0), weight(size_t(n), 1.0);
   std::array<double, 3> sum{};
   for (Index i = 0; i < n; ++i) {
     if (!valid.empty() && !valid[size_t(i)]) continue;
@@ -56,7 +63,8 @@ DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<cons
     const double e = double((pred.row(i) - gt.row(i)).norm());
     group[size_t(i)] = g;
     error[size_t(i)] = e;
-    sum[size_t(g)] += e;
+    weight[size_t(i)] = deflow_weight(weighting, gt(i, 0), gt(i, 1), gt(i, 2));
+    sum[size_t(g)] += weight[size_t(i)] * e;
     ++out.group_count[size_t(g)];
   }
 
@@ -66,11 +74,11 @@ DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<cons
     out.loss += out.group_mean[g];
   }
 
-  // d e_i / d pred_i = (pred_i - gt_i) / e_i, scaled by the 1 / n_g of the mean it entered.
+  // d e_i / d pred_i = (pred_i - gt_i) / e_i, scaled by w_i and the 1 / n_g of the mean it entered.
   for (Index i = 0; i < n; ++i) {
     const int g = group[size_t(i)];
     if (g == kIgnored || error[size_t(i)] == 0.0) continue;  // e = 0: gradient defined as 0
-    const double scale = 1.0 / (error[size_t(i)] * double(out.group_count[size_t(g)]));
+    const double scale = weight[size_t(i)] / (error[size_t(i)] * double(out.group_count[size_t(g)]));
     out.dpred.row(i) = (pred.row(i) - gt.row(i)) * T(scale);
   }
   return out;
@@ -79,7 +87,8 @@ DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<cons
 // float for training, double for the finite-difference tests.
 #define FLOW4D_TRAIN_DEFLOW_LOSS(T)              \
   template DeflowGroup deflow_group(T, T, T);    \
-  template DeflowLoss<T> deflow_loss(const Rows<T>&, const Rows<T>&, std::span<const uint8_t>);
+  template double deflow_weight(DeflowWeighting, T, T, T); \
+  template DeflowLoss<T> deflow_loss(const Rows<T>&, const Rows<T>&, std::span<const uint8_t>, DeflowWeighting);
 FLOW4D_TRAIN_DEFLOW_LOSS(float)
 FLOW4D_TRAIN_DEFLOW_LOSS(double)
 #undef FLOW4D_TRAIN_DEFLOW_LOSS

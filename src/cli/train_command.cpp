@@ -63,6 +63,12 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--warmup", o.warmup, "linear warm-up steps (either schedule)")->capture_default_str();
   sub->add_option("--clip", o.clip, "clip the gradients' global norm to this (0: no clipping)")->capture_default_str();
   sub->add_flag("--no-augment", no_augment, "no random rotation about z and mirroring");
+  static std::string loss = "deflow";
+  sub->add_option("--loss", loss,
+                  "deflow: the DeFlow loss as published (errors in metres); deflow-relative: a point faster than 1 m/s "
+                  "counts its error times 1 m/s / its speed, as the bucketed metric normalizes by speed")
+      ->check(CLI::IsMember({"deflow", "deflow-relative"}))
+      ->capture_default_str();
   sub->add_option("--seed", o.seed, "seed of the initial weights, the data order and the augmentation")->capture_default_str();
   sub->add_option("--init", o.init, "start from these weights (safetensors) instead of seeded random ones");
   sub->add_option("--val-every", o.val_every, "steps between validations (0: at the end)")->capture_default_str();
@@ -88,6 +94,7 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
     if (train_args.empty()) throw Error("train: --train is required (training logs or directories)");
     o.config.voxels.frames = frames;
     o.augment = !no_augment;
+    o.loss = loss == "deflow-relative" ? ref::train::DeflowWeighting::relative : ref::train::DeflowWeighting::metres;
     o.train_logs = expand_logs(train_args, "--train");
     o.val_logs = expand_logs(val_args, "--val");
     const train::TrainSummary s = train::run_training(o, print_progress);

@@ -76,6 +76,8 @@ std::map<std::string, std::string> run_description(const TrainOptions& o) {
       {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()},
       {"lr", std::to_string(o.lr)}, {"clip", std::to_string(o.clip)}, {"warmup", std::to_string(o.warmup)},
       {"schedule", o.cosine ? "cosine" : "constant"}, {"block", o.config.block}, {"batch", std::to_string(o.batch)}};
+  // Only a run that changed it records the loss, so checkpoints written before the choice existed resume.
+  if (o.loss == rt::DeflowWeighting::relative) d["loss"] = "deflow-relative";
   if (o.cosine) {  // the cosine's shape depends on where it ends; a constant rate lets a run be extended
     d["steps"] = std::to_string(o.steps);
     d["lr_min"] = std::to_string(o.lr_min);
@@ -133,7 +135,7 @@ class Trainer {
     const rt::Rows<float> residual = net_.forward(sample.input, cache, rt::Mode::Train);
     std::vector<uint8_t> valid = sample.valid;
     for (size_t i = 0; i < valid.size(); ++i) valid[i] = valid[i] && cache.geometry.pc0_site[i] >= 0;  // out of range: no prediction
-    const rt::DeflowLoss<float> loss = rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid);
+    const rt::DeflowLoss<float> loss = rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid, o_.loss);
     const auto t1 = Clock::now();
     SampleGrad g{loss.loss, loss.group_count[0] + loss.group_count[1] + loss.group_count[2], loss.group_mean,
                  as_param_set(net_.backward(cache, loss.dpred))};
