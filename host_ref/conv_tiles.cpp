@@ -48,6 +48,21 @@ uint64_t issued_pairs(const KernelMap& m, OffsetGroup g, std::span<const uint32_
   return issued;
 }
 
+uint32_t spread_group(uint32_t g, uint32_t n) {
+  const uint32_t rows = (n + kSpreadColumns - 1) / kSpreadColumns;
+  const uint32_t full_columns = n - (rows - 1) * kSpreadColumns;  // columns holding a last-row entry
+  uint32_t column, row;
+  if (g < full_columns * rows) {
+    column = g / rows;
+    row = g % rows;
+  } else {  // the columns one entry shorter
+    const uint32_t h = g - full_columns * rows;
+    column = full_columns + h / (rows - 1);
+    row = h % (rows - 1);
+  }
+  return row * kSpreadColumns + column;
+}
+
 uint64_t real_pairs(const KernelMap& m) {
   return uint64_t(std::count_if(m.table.begin(), m.table.end(), [](int32_t i) { return i >= 0; }));
 }

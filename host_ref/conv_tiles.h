@@ -43,4 +43,12 @@ uint64_t issued_pairs(const KernelMap& m, OffsetGroup g, std::span<const uint32_
 // Pairs that are real: map entries that name an input row.
 uint64_t real_pairs(const KernelMap& m);
 
+// The row group that workgroup g of n takes when a conv spreads its workgroups over its rows
+// (shaders/common/spread_groups.glsl): the row groups written row by row into a table of
+// kSpreadColumns columns (the last row partial) and read column by column. A contiguous share of the
+// workgroups, which is what each of lavapipe's threads takes, then holds every part of a mask order
+// rather than one end of it.
+inline constexpr uint32_t kSpreadColumns = 16;
+uint32_t spread_group(uint32_t g, uint32_t n);
+
 }  // namespace flow4d::ref

@@ -4,12 +4,19 @@
 // conv tolerance), also when a small binding limit splits the weights inside an offset group.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+
+#include "flow4d/error.h"
+
 #include "host_ref/conv_tiles.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/sparse_conv.h"
 #include "ops/conv_order.h"
 #include "ops/sparse_conv.h"
 #include "sparse/site_set.h"
+#include "tests/bitwise.h"
 #include "tests/gpu_test.h"
 #include "tests/sparse_util.h"
 
@@ -117,6 +124,85 @@ TEST(ConvOrderRefTest, MaskOrderIssuesNearlyOnlyRealPairs) {
     EXPECT_GT(natural, sorted) << "K " << m.K;
     EXPECT_GE(double(sorted), real) << "a tile cannot issue fewer pairs than it has";
   }
+}
+
+// The spread is a permutation of the row groups for every count, and any contiguous share of the
+// workgroups (a lavapipe thread's, for 2 to 8 threads) takes row groups from the whole range: their mean
+// is within a tenth of the range's middle, where the linear walk's first share is a quarter of the way.
+TEST(ConvOrderRefTest, SpreadGroupsPermuteAndSpreadEveryShare) {
+  for (uint32_t n = 1; n <= 700; ++n) {
+    std::vector<uint8_t> seen(n, 0);
+    for (uint32_t g = 0; g < n; ++g) {
+      const uint32_t s = ref::spread_group(g, n);
+      ASSERT_LT(s, n) << g << " of " << n;
+      ASSERT_FALSE(seen[s]) << "row group " << s << " twice, n " << n;
+      seen[s] = 1;
+    }
+  }
+  for (uint32_t n : {160u, 203u, 1000u, 4099u}) {
+    for (uint32_t threads : {2u, 3u, 4u, 8u}) {
+      for (uint32_t t = 0; t < threads; ++t) {
+        const uint32_t first = n / threads * t, last = t + 1 == threads ? n : n / threads * (t + 1);
+        double mean = 0;
+        for (uint32_t g = first; g < last; ++g) mean += ref::spread_group(g, n);
+        mean /= double(last - first);
+        EXPECT_NEAR(mean, (n - 1) / 2.0, 0.1 * n) << n << " groups, thread " << t << " of " << threads;
+      }
+    }
+  }
+  EXPECT_EQ(ref::spread_group(0, 1), 0u);
+  EXPECT_EQ(ref::spread_group(1, 40), 16u) << "the second workgroup takes the next table row's first group";
+}
+
+// Spread and linear workgroups compute the same rows with the same sums: the same bits, every row written
+// (the output starts as NaN), for 1 to 39 row groups along the rows' axis in both layouts (row lanes: one
+// and two channel blocks; classic), and with a live count that ends inside a row group (exactly that many
+// rows computed).
+TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
+  const Grid g{256, 256, 16, 5};
+  const std::vector<uint32_t> cin_cout = {16, 16, 32, 64};
+  for (size_t n : {size_t(200), size_t(8192), size_t(19500)}) {
+    const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, n, 31), g);
+    const uint32_t rows = uint32_t(cpu_sites.size());
+    auto sites = upload_sites(ctx(), cpu_sites);
+    const std::vector<uint32_t> counts = {rows - rows / 3};
+    vk::Sequence seq(ctx());
+    const auto& map = sites->submanifold(seq, {{3, 3, 3, 1}});
+    seq.run();
+    ASSERT_FALSE(map.orders.empty());
+    ops::LiveRows live{std::shared_ptr<vk::Buffer>(test::upload_vector(ctx(), counts)), 0};
+    for (size_t c = 0; c < cin_cout.size(); c += 2) {
+      const uint32_t cin = cin_cout[c], cout = cin_cout[c + 1];
+      auto x = test::upload_rows(ctx(), test::random_rows(rows, cin, 32));
+      auto w = test::upload_rows(ctx(), test::random_weights(27, cin, cout, 33).w);
+      const ops::ConvTerm term{x.get(), cin, &map, w.get()};
+      for (const ops::ConvVariant variant : {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r16w32o")}) {
+        for (const bool with_live : {false, true}) {
+          auto run = [&](const char* groups) {
+            ::setenv("FLOW4D_CONV_GROUPS", groups, 1);
+            vk::Buffer y(ctx(), uint64_t(rows) * cout * 4);
+            vk::Sequence conv(ctx());
+            conv.fill(y, 0x7FC00000u);
+            ops::sparse_conv(conv, {&term, 1}, rows, cout, {}, y, variant, {}, with_live ? live : ops::LiveRows{});
+            conv.run();
+            ::unsetenv("FLOW4D_CONV_GROUPS");
+            return y.download_as<float>(size_t(rows) * cout);
+          };
+          SCOPED_TRACE(variant.name() + ", " + std::to_string(rows) + " rows, " + std::to_string(cin) + " -> " +
+                       std::to_string(cout) + (with_live ? ", live count" : ""));
+          const std::vector<float> linear = run("linear"), spread = run("spread");
+          EXPECT_TRUE(test::bitwise_equal(std::span<const float>(linear), std::span<const float>(spread)));
+          // With a live count the first counts[0] rows of the visiting order are computed (this map's orders
+          // were built without one, so those are not rows 0 ..): every other row stays NaN.
+          const size_t skipped = size_t(with_live ? rows - counts[0] : 0) * cout;
+          EXPECT_EQ(size_t(std::count_if(spread.begin(), spread.end(), [](float v) { return std::isnan(v); })), skipped);
+        }
+      }
+    }
+  }
+  ::setenv("FLOW4D_CONV_GROUPS", "sideways", 1);
+  EXPECT_THROW(ops::spreads_row_groups(ctx()), Error);
+  ::unsetenv("FLOW4D_CONV_GROUPS");
 }
 
 TEST_F(ConvOrderTest, GpuOrdersEqualTheirDefinitionFromEmptyToLarge) {

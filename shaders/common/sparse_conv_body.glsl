@@ -16,6 +16,8 @@ layout(constant_id = 10) const uint ROWS = 16;      // output rows per invocatio
 // along x only: a workgroup 2 or 4 wide leaves lanes idle).
 layout(constant_id = 13) const uint COL4 = 2;
 layout(constant_id = 14) const uint ROW_LANES = 0;
+// 1: workgroups take their row groups spread over the range (spread_groups.glsl); 0: in order.
+layout(constant_id = 15) const uint SPREAD_GROUPS = 0;
 const uint C4 = COUT / 4u;
 const uint ACC = ROWS * COL4;
 
@@ -67,10 +69,21 @@ layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; u
                                      uint group_first; uint row_base; uint live_index; } p;
 
 #include "conv_epilogue.glsl"
+#include "spread_groups.glsl"
+
+// The first output row (in visiting order) of this invocation.
+uint first_row() {
+  uint along = ROW_LANES == 1u ? gl_WorkGroupID.x : gl_WorkGroupID.y;
+  uint groups = ROW_LANES == 1u ? gl_NumWorkGroups.x : gl_NumWorkGroups.y;
+  uint size = ROW_LANES == 1u ? gl_WorkGroupSize.x : gl_WorkGroupSize.y;
+  uint local = ROW_LANES == 1u ? gl_LocalInvocationID.x : gl_LocalInvocationID.y;
+  uint group = SPREAD_GROUPS == 1u ? spread_group(along, groups) : along;
+  return (group * size + local) * ROWS;
+}
 
 void main() {
   uint col_block = ROW_LANES == 1u ? gl_WorkGroupID.y : gl_GlobalInvocationID.x;
-  uint row0 = (ROW_LANES == 1u ? gl_GlobalInvocationID.x : gl_GlobalInvocationID.y) * ROWS;
+  uint row0 = first_row();
   uint n_rows = live_rows();
   if (col_block * COL4 >= C4 || row0 >= n_rows) return;
   uint c4 = col_block * COL4;

@@ -29,6 +29,14 @@ bool conv_row_orders_enabled() {
   return wanted;
 }
 
+bool spreads_row_groups(const vk::Context& ctx) {
+  const char* v = std::getenv("FLOW4D_CONV_GROUPS");
+  if (!v || !*v) return ctx.info().type == "CPU";
+  if (std::strcmp(v, "spread") == 0) return true;
+  if (std::strcmp(v, "linear") == 0) return false;
+  throw Error(std::string("FLOW4D_CONV_GROUPS='") + v + "': use spread or linear");
+}
+
 void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
   vk::Context& ctx = seq.context();
   map.orders.clear();

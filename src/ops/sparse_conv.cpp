@@ -134,7 +134,7 @@ vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, f
   std::vector<uint32_t> spec = {l.wg_x, l.wg_y, t.cin, cout, t.map ? t.map->K : 1u, t.map ? 0u : 1u,
                                 pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, l.rows,
                                 t.x_half ? 1u : 0u, to.y_half ? 1u : 0u, l.cols / 4,  // 11, 12: float16 shader only
-                                l.row_lanes ? 1u : 0u};
+                                l.row_lanes ? 1u : 0u, pass.order && spreads_row_groups(ctx) ? 1u : 0u};
   return ctx.kernel(to.storage->half ? "sparse_conv_f16" : "sparse_conv", spec);
 }
 
