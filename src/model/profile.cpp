@@ -56,6 +56,11 @@ std::string Profile::table(size_t top_layers) const {
   out += line;
   std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, all stages and waits)\n", "wall", wall_ms * per);
   out += line;
+  if (record_ms > 0) {
+    std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock: commands recorded before the submission)\n", "recording",
+                  record_ms * per);
+    out += line;
+  }
   if (!dispatches.empty()) {
     std::snprintf(line, sizeof line, "  peak device memory %.1f MiB; device allocations %llu for the first sample",
                   peak_device_bytes / double(1 << 20), (unsigned long long)first_allocations);

@@ -253,6 +253,7 @@ bool VulkanNetwork::read_real_sites() {
 }
 
 std::optional<ModelOutput> VulkanNetwork::finish(bool keep_layers) {
+  if (profile_) profile_->record_ms += ms_since(start_);  // the uploads' copies into staging included
   seq_->run();
   const auto t0 = std::chrono::steady_clock::now();
   if (!read_real_sites()) {  // the next recording uses sizes from these counts, which fit
