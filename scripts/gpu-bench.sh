@@ -2,7 +2,8 @@
 # One summary of how this build runs on a machine's Vulkan device, in about 10 minutes or less: the
 # devices, `flow4d selftest`, the conv benchmarks in both row orders (with the CPU reference beside them),
 # `flow4d tune` on a generated AV2-scale log, and end-to-end profiles of that log in both orders and in the
-# tuned variants (float32 and float16 storage) and in the row-lanes layout, with a Chrome trace. It needs
+# tuned variants (float32 and float16 storage), in the row-lanes layout and with spread workgroups, with a
+# Chrome trace. It needs
 # only the repository and a build (scripts/build.sh); nothing is installed or downloaded, so it runs on a
 # machine that reaches no registry. Results go to OUT (default: a new temporary directory): the raw logs,
 # bench.json, trace.json and summary.txt, which is also printed.
@@ -37,21 +38,23 @@ step synth 60 "$cli" synth --out "$out/av2.h5" --frames 6 --scale av2 --force
 # The conv variants timed on the same log (`flow4d tune`), into a tuning file of this run only; the
 # untuned runs read none, whatever this machine's own cache holds.
 step tune 300 env FLOW4D_TUNING="$out/tuning.json" "$cli" tune --input "$out/av2.h5" --target 4 --repeats 1
-for order in sorted natural tuned fp16 rowlanes guessed exact; do
-  trace=() precision=fp32 variant= guess=
+for order in sorted natural tuned fp16 rowlanes guessed exact spread; do
+  trace=() precision=fp32 variant= guess= groups=
+  [[ $order == spread ]] && conv_order=sorted groups=spread  # workgroups spread over the rows, as on lavapipe
   [[ $order == guessed ]] && conv_order=sorted guess=1  # every level at a size guessed from the sample before: one wait
   [[ $order == exact ]] && conv_order=sorted guess=0    # a wait for the site counts, then the network at their sizes
   [[ $order == rowlanes ]] && conv_order=sorted variant=r8c32w64o  # lavapipe's default layout, on this GPU
   [[ $order == sorted ]] && trace=(--trace "$out/trace.json")
   tuning=$out/none.json
-  [[ $order != rowlanes && $order != guessed && $order != exact ]] && conv_order=$order
+  [[ $order != rowlanes && $order != guessed && $order != exact && $order != spread ]] && conv_order=$order
   [[ $order == tuned ]] && tuning=$out/tuning.json conv_order=sorted
   [[ $order == fp16 ]] && tuning=$out/tuning.json conv_order=sorted precision=fp16
   step "infer_$order" 120 env FLOW4D_CONV_ORDER=$conv_order FLOW4D_TUNING="$tuning" FLOW4D_CONV_VARIANT=$variant \
-    FLOW4D_GUESS_SIZES=$guess "$cli" infer --input "$out/av2.h5" \
+    FLOW4D_GUESS_SIZES=$guess FLOW4D_CONV_GROUPS=$groups "$cli" infer --input "$out/av2.h5" \
     --untrained --profile --precision $precision --output "$out/flow_$order.h5" --force "${trace[@]}"
 done
 if cmp -s "$out/flow_sorted.h5" "$out/flow_natural.h5"; then echo "orders_agree yes" >>"$out/steps.txt"; else echo "orders_agree NO" >>"$out/steps.txt"; fi
+if cmp -s "$out/flow_sorted.h5" "$out/flow_spread.h5"; then echo "spread_agrees yes" >>"$out/steps.txt"; else echo "spread_agrees NO" >>"$out/steps.txt"; fi
 
 "$python" - "$out" <<'EOF' | tee "$out/summary.txt"
 import json, os, re, sys
@@ -91,10 +94,12 @@ for order, what in (("sorted", "rows in mask order (default variants)"), ("natur
                     ("tuned", "the variants tune chose"), ("fp16", "float16 storage, tuned variants"),
                     ("rowlanes", "every conv in r8c32w64o (the row-lanes layout lavapipe runs by default)"),
                     ("guessed", "sizes guessed from the sample before (one host wait)"),
-                    ("exact", "a wait for the site counts, exact sizes")):
+                    ("exact", "a wait for the site counts, exact sizes"),
+                    ("spread", "every conv's workgroups spread over its rows (lavapipe's rule, for comparison)")):
     prof = read("infer_%s.log" % order)
-    keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|per sample|peak|4D network:|conv variants)", l)]
+    keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|recording|per sample|peak|4D network:|conv variants)", l)]
     print("end to end, generated AV2-scale log, %s:" % what, *(keep or ["  (no profile: see infer_%s.log)" % order]), sep="\n")
 print("flow files of both orders identical:", steps.get("orders_agree", "?"))
+print("flow files of linear and spread workgroups identical:", steps.get("spread_agrees", "?"))
 print("logs, bench.json, trace.json in", out)
 EOF
