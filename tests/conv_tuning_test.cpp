@@ -281,5 +281,29 @@ TEST_F(ConvTuningTest, TuneReplacesNoFileOfTheUsers) {
   EXPECT_EQ(kept, "{\"my\": \"data\"}\n");
 }
 
+// --variants times the default and the named variants only (a short search on a slow device), and an
+// unknown name is refused, naming the variants there are, before a tuning file is written.
+TEST_F(ConvTuningTest, TuneTimesOnlyTheNamedVariants) {
+  test::ScratchDir dir("tune_variants");
+  const std::string out = dir / "tuning.json", log = dir / "tune.log";
+  const std::string cli = std::string(FLOW4D_CLI_PATH) + " tune --scale tiny --frames 2 --repeats 1 --out " + out;
+  EXPECT_NE(std::system((cli + " --variants r16w32o,r99 > " + log + " 2>&1").c_str()), 0);
+  EXPECT_FALSE(std::filesystem::exists(out));
+  std::ifstream refused(log);
+  const std::string message((std::istreambuf_iterator<char>(refused)), std::istreambuf_iterator<char>());
+  EXPECT_NE(message.find("'r99' is not a conv variant"), std::string::npos) << message;
+  EXPECT_NE(message.find("r8c32w64o"), std::string::npos) << "the known names are listed: " << message;
+
+  const ops::ConvVariant fallback = ops::default_conv_variant(ctx());
+  const std::string other = fallback.name() == "r16w32o" ? "r8w32o" : "r16w32o";
+  ASSERT_EQ(std::system((cli + " --variants " + other + "," + other + " > " + log + " 2>&1").c_str()), 0);
+  std::ifstream ran(log);
+  const std::string text((std::istreambuf_iterator<char>(ran)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("tune: 2 conv variants"), std::string::npos) << text;
+  EXPECT_NE(text.find("  " + fallback.name() + " "), std::string::npos) << "the default is timed though not named";
+  EXPECT_NE(text.find("  " + other + " "), std::string::npos) << text;
+  EXPECT_TRUE(model::ConvTuning::is_tuning_file(out));
+}
+
 }  // namespace
 }  // namespace flow4d

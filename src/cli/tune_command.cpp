@@ -1,5 +1,6 @@
 // `flow4d tune`: measures every conv variant on this device (model/conv_tuning.h) and writes the fastest per
 // conv shape to the device's tuning file, which every later run on the device reads.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -19,7 +20,27 @@ struct TuneOptions {
   std::string input, scale = "av2", out, weights, block = "STDB-P";
   uint32_t frames = 5, target = 0;
   int repeats = 2;
+  std::vector<std::string> variants;  // names; empty: every variant
 };
+
+// The variants named by --variants, the device's default first (added if not named: every choice is
+// measured against it), each once; every variant when none is named.
+std::vector<ops::ConvVariant> variants_to_time(const std::vector<std::string>& names, const ops::ConvVariant& fallback) {
+  if (names.empty()) return ops::conv_variants();
+  std::vector<ops::ConvVariant> out = {fallback};
+  for (const std::string& name : names) {
+    ops::ConvVariant v;
+    try {
+      v = ops::conv_variant_from_name(name);
+    } catch (const Error&) {
+      std::string known;
+      for (const ops::ConvVariant& k : ops::conv_variants()) known += (known.empty() ? "" : " ") + k.name();
+      throw Error("tune: --variants: '" + name + "' is not a conv variant; they are: " + known);
+    }
+    if (std::find(out.begin(), out.end(), v) == out.end()) out.push_back(v);
+  }
+  return out;
+}
 
 // The window the variants are timed on: frames of the given log ending at target + 1, or of a generated
 // scene (AV2-scale by default: the shapes a real sensor gives).
@@ -43,6 +64,7 @@ std::vector<io::FrameData> tuning_frames(const TuneOptions& o, uint32_t num_fram
 
 int run_tune(const TuneOptions& o, const GlobalOptions& global) {
   if (o.repeats < 1) throw Error("tune: --repeats must be at least 1");
+  variants_to_time(o.variants, ops::ConvVariant{});  // an unknown name is refused before any work
   model::ModelConfig cfg;
   cfg.voxels.frames = o.frames;
   cfg.block = o.block;
@@ -68,12 +90,14 @@ int run_tune(const TuneOptions& o, const GlobalOptions& global) {
       std::fprintf(stderr, "tune: starting afresh: %s\n", e.what());
     }
   }
-  std::printf("tune: %zu conv variants x %d run(s) of %zu convs on %s\n", ops::conv_variants().size(), o.repeats,
-              graph.steps.size(), ctx.info().name.c_str());
-  const model::TuneResult r = model::tune_convs(ctx, graph, input, o.repeats, [&](const ops::ConvVariant& v, double ms) {
+  const std::vector<ops::ConvVariant> variants = variants_to_time(o.variants, fallback);
+  std::printf("tune: %zu conv variants x %d run(s) of %zu convs on %s\n", variants.size(), o.repeats, graph.steps.size(),
+              ctx.info().name.c_str());
+  const auto report = [&](const ops::ConvVariant& v, double ms) {
     std::printf("  %-10s 4D network %10.2f ms%s\n", v.name().c_str(), ms, v == fallback ? "  (default)" : "");
     std::fflush(stdout);
-  });
+  };
+  const model::TuneResult r = model::tune_convs(ctx, graph, input, o.repeats, report, variants);
   std::printf("end to end (4D network, fastest of %d): default %.2f ms, fastest per shape %.2f ms, %s everywhere %.2f ms -> %s\n",
               o.repeats, r.default_ms, r.per_shape_ms, r.uniform.name().c_str(), r.uniform_ms, r.chosen.c_str());
   for (const auto& [shape, v] : r.per_shape.choices()) {
@@ -103,6 +127,10 @@ Action add_tune_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--block", o.block, "block type of the model timed")->capture_default_str();
   sub->add_option("--repeats", o.repeats, "runs per variant (each conv keeps its fastest)")->capture_default_str();
   sub->add_option("--out", o.out, "tuning file (default: FLOW4D_TUNING, else ~/.cache/flow4d/tuning-<device>.json)");
+  sub->add_option("--variants", o.variants,
+                  "time only these variants (comma-separated names, e.g. r8c32w64o,r32c16w64o; the device's default is "
+                  "always timed): a shorter search where compiling every variant takes long (lavapipe: about 35 min for all)")
+      ->delimiter(',');
   return [&global] { return run_tune(o, global); };
 }
 
