@@ -40,7 +40,7 @@ step synth 60 "$cli" synth --out "$out/av2.h5" --frames 6 --scale av2 --force
 step tune 300 env FLOW4D_TUNING="$out/tuning.json" "$cli" tune --input "$out/av2.h5" --target 4 --repeats 1
 for order in sorted natural tuned fp16 rowlanes guessed exact spread; do
   trace=() precision=fp32 variant= guess= groups=
-  [[ $order == spread ]] && conv_order=sorted groups=spread  # workgroups spread over the rows, as on lavapipe
+  [[ $order == spread ]] && conv_order=sorted groups=spread  # mask-order convs spread their workgroups, as on lavapipe
   [[ $order == guessed ]] && conv_order=sorted guess=1  # every level at a size guessed from the sample before: one wait
   [[ $order == exact ]] && conv_order=sorted guess=0    # a wait for the site counts, then the network at their sizes
   [[ $order == rowlanes ]] && conv_order=sorted variant=r8c32w64o  # lavapipe's default layout, on this GPU
@@ -95,7 +95,7 @@ for order, what in (("sorted", "rows in mask order (default variants)"), ("natur
                     ("rowlanes", "every conv in r8c32w64o (the row-lanes layout lavapipe runs by default)"),
                     ("guessed", "sizes guessed from the sample before (one host wait)"),
                     ("exact", "a wait for the site counts, exact sizes"),
-                    ("spread", "every conv's workgroups spread over its rows (lavapipe's rule, for comparison)")):
+                    ("spread", "workgroups of the mask-order convs spread over their rows (lavapipe's rule, for comparison)")):
     prof = read("infer_%s.log" % order)
     keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|recording|per sample|peak|4D network:|conv variants)", l)]
     print("end to end, generated AV2-scale log, %s:" % what, *(keep or ["  (no profile: see infer_%s.log)" % order]), sep="\n")

@@ -19,7 +19,6 @@ layout(constant_id = 9) const float SLOPE = 0.01;
 layout(constant_id = 10) const uint ROWS = 16;
 layout(constant_id = 13) const uint COL4 = 2;
 layout(constant_id = 14) const uint ROW_LANES = 0;
-layout(constant_id = 15) const uint SPREAD_GROUPS = 0;  // 1: row groups spread over the range (spread_groups.glsl)
 const uint C4 = COUT / 4u;
 const uint ACC = ROWS * COL4;
 
@@ -37,7 +36,6 @@ layout(std430, binding = 10) readonly buffer Live { uint live_counts[]; };
 layout(push_constant) uniform Push { uint n_out; uint row_base; uint live_index; } p;
 
 #include "conv_epilogue.glsl"
-#include "spread_groups.glsl"
 
 // One term's products added to the sums, channels in order, as sparse_conv.comp's CIN % 4 == 0 loop.
 // A macro, not a function: GLSL cannot pass a buffer. Every loop over the accumulators is unrolled
@@ -57,7 +55,7 @@ layout(push_constant) uniform Push { uint n_out; uint row_base; uint live_index;
 
 void main() {
   uint col_block = ROW_LANES == 1u ? gl_WorkGroupID.y : gl_GlobalInvocationID.x;
-  uint row0 = first_row();
+  uint row0 = (ROW_LANES == 1u ? gl_GlobalInvocationID.x : gl_GlobalInvocationID.y) * ROWS;
   uint n_rows = live_rows();
   if (col_block * COL4 >= C4 || row0 >= n_rows) return;
   uint c4 = col_block * COL4;

@@ -156,8 +156,8 @@ TEST(ConvOrderRefTest, SpreadGroupsPermuteAndSpreadEveryShare) {
 
 // Spread and linear workgroups compute the same rows with the same sums: the same bits, every row written
 // (the output starts as NaN), for 1 to 39 row groups along the rows' axis in both layouts (row lanes: one
-// and two channel blocks; classic), for a conv in mask order (K 27), one in the natural order (K 3) and
-// fused 1x1x1x1 terms, and with a live count that ends inside a row group (exactly that many rows computed).
+// and two channel blocks; classic), and with a live count that ends inside a row group (exactly that many
+// rows computed).
 TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
   const Grid g{256, 256, 16, 5};
   const std::vector<uint32_t> cin_cout = {16, 16, 32, 64};
@@ -167,49 +167,41 @@ TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
     auto sites = upload_sites(ctx(), cpu_sites);
     const std::vector<uint32_t> counts = {rows - rows / 3};
     vk::Sequence seq(ctx());
-    const auto& spatial = sites->submanifold(seq, {{3, 3, 3, 1}});
-    const auto& temporal = sites->submanifold(seq, {{1, 1, 1, 3}});
+    const auto& map = sites->submanifold(seq, {{3, 3, 3, 1}});
     seq.run();
-    ASSERT_FALSE(spatial.orders.empty());
-    ASSERT_TRUE(temporal.orders.empty());
+    ASSERT_FALSE(map.orders.empty());
     ops::LiveRows live{std::shared_ptr<vk::Buffer>(test::upload_vector(ctx(), counts)), 0};
     for (size_t c = 0; c < cin_cout.size(); c += 2) {
       const uint32_t cin = cin_cout[c], cout = cin_cout[c + 1];
       auto x = test::upload_rows(ctx(), test::random_rows(rows, cin, 32));
-      auto w27 = test::upload_rows(ctx(), test::random_weights(27, cin, cout, 33).w);
-      auto w3 = test::upload_rows(ctx(), test::random_weights(3, cin, cout, 34).w);
-      auto w1 = test::upload_rows(ctx(), test::random_weights(1, cin, cout, 35).w);
-      const std::vector<std::vector<ops::ConvTerm>> convs = {
-          {{x.get(), cin, &spatial, w27.get()}}, {{x.get(), cin, &temporal, w3.get()}},
-          {{x.get(), cin, nullptr, w1.get()}, {x.get(), cin, nullptr, w27.get()}}};
-      const char* names[] = {"K 27 in mask order", "K 3 in the natural order", "two fused 1x1x1x1 terms"};
-      for (size_t k = 0; k < convs.size(); ++k)
-        for (const ops::ConvVariant variant : {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r16w32o")}) {
-          for (const bool with_live : {false, true}) {
-            auto run = [&](const char* groups) {
-              ::setenv("FLOW4D_CONV_GROUPS", groups, 1);
-              vk::Buffer y(ctx(), uint64_t(rows) * cout * 4);
-              vk::Sequence conv(ctx());
-              conv.fill(y, 0x7FC00000u);
-              ops::sparse_conv(conv, convs[k], rows, cout, {}, y, variant, {}, with_live ? live : ops::LiveRows{});
-              conv.run();
-              ::unsetenv("FLOW4D_CONV_GROUPS");
-              return y.download_as<float>(size_t(rows) * cout);
-            };
-            SCOPED_TRACE(std::string(names[k]) + ", " + variant.name() + ", " + std::to_string(rows) + " rows, " +
-                         std::to_string(cin) + " -> " + std::to_string(cout) + (with_live ? ", live count" : ""));
-            const std::vector<float> linear = run("linear"), spread = run("spread");
-            EXPECT_TRUE(test::bitwise_equal(std::span<const float>(linear), std::span<const float>(spread)));
-            // With a live count the first counts[0] rows of the visiting order are computed (the mask order
-            // here was built without one, so those are not rows 0 ..): every other row stays NaN.
-            const size_t skipped = size_t(with_live ? rows - counts[0] : 0) * cout;
-            EXPECT_EQ(size_t(std::count_if(spread.begin(), spread.end(), [](float v) { return std::isnan(v); })), skipped);
-          }
+      auto w = test::upload_rows(ctx(), test::random_weights(27, cin, cout, 33).w);
+      const ops::ConvTerm term{x.get(), cin, &map, w.get()};
+      for (const ops::ConvVariant variant : {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r16w32o")}) {
+        for (const bool with_live : {false, true}) {
+          auto run = [&](const char* groups) {
+            ::setenv("FLOW4D_CONV_GROUPS", groups, 1);
+            vk::Buffer y(ctx(), uint64_t(rows) * cout * 4);
+            vk::Sequence conv(ctx());
+            conv.fill(y, 0x7FC00000u);
+            ops::sparse_conv(conv, {&term, 1}, rows, cout, {}, y, variant, {}, with_live ? live : ops::LiveRows{});
+            conv.run();
+            ::unsetenv("FLOW4D_CONV_GROUPS");
+            return y.download_as<float>(size_t(rows) * cout);
+          };
+          SCOPED_TRACE(variant.name() + ", " + std::to_string(rows) + " rows, " + std::to_string(cin) + " -> " +
+                       std::to_string(cout) + (with_live ? ", live count" : ""));
+          const std::vector<float> linear = run("linear"), spread = run("spread");
+          EXPECT_TRUE(test::bitwise_equal(std::span<const float>(linear), std::span<const float>(spread)));
+          // With a live count the first counts[0] rows of the visiting order are computed (this map's orders
+          // were built without one, so those are not rows 0 ..): every other row stays NaN.
+          const size_t skipped = size_t(with_live ? rows - counts[0] : 0) * cout;
+          EXPECT_EQ(size_t(std::count_if(spread.begin(), spread.end(), [](float v) { return std::isnan(v); })), skipped);
         }
+      }
     }
   }
   ::setenv("FLOW4D_CONV_GROUPS", "sideways", 1);
-  EXPECT_THROW(ops::spreads_row_groups(ctx(), true, false), Error);
+  EXPECT_THROW(ops::spreads_row_groups(ctx()), Error);
   ::unsetenv("FLOW4D_CONV_GROUPS");
 }
 

@@ -79,6 +79,23 @@ TEST_F(GuessedSizesTest, EverySampleMatchesItsExactRecordingBitwise) {
   }
 }
 
+// A later sample, and another scene, take the first sample's pipelines: a spec constant that followed a
+// sample's sizes would make a device that compiles at the first dispatch (lavapipe: 0.1-2.5 s a pipeline)
+// compile in the middle of a run. A Context of its own, so no other test's pipelines hide a new one.
+TEST_F(GuessedSizesTest, LaterSamplesBuildNoPipelineTheFirstDidNot) {
+  const test::TinyModel tiny = test::tiny_two_frame_model();
+  vk::Context own(vk::ContextOptions{.validation = true, .poison_buffers = true});
+  model::VulkanNetwork net(own, tiny.graph);
+  net.set_guess_sizes(true);
+  net.run(tiny.input);
+  const size_t after_first = own.kernels_built();
+  EXPECT_GT(after_first, 20u);
+  net.run(tiny.input);
+  net.run(shifted(tiny.input, 1.3f));
+  EXPECT_EQ(own.kernels_built(), after_first);
+  EXPECT_EQ(own.validation_errors(), 0u);
+}
+
 // A sample a level outgrows is recorded again: two host waits, said in the profile, and the next sample
 // at its sizes is one wait again. Inputs with no sites at all guess sizes for nothing.
 TEST_F(GuessedSizesTest, OutgrownAndEmptySamples) {

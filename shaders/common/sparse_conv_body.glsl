@@ -71,6 +71,15 @@ layout(push_constant) uniform Push { uint n_out; uint in_first; uint in_count; u
 #include "conv_epilogue.glsl"
 #include "spread_groups.glsl"
 
+// The first output row (in visiting order) of this invocation.
+uint first_row() {
+  uint along = ROW_LANES == 1u ? gl_WorkGroupID.x : gl_WorkGroupID.y;
+  uint groups = ROW_LANES == 1u ? gl_NumWorkGroups.x : gl_NumWorkGroups.y;
+  uint size = ROW_LANES == 1u ? gl_WorkGroupSize.x : gl_WorkGroupSize.y;
+  uint local = ROW_LANES == 1u ? gl_LocalInvocationID.x : gl_LocalInvocationID.y;
+  uint group = SPREAD_GROUPS == 1u ? spread_group(along, groups) : along;
+  return (group * size + local) * ROWS;
+}
 
 void main() {
   uint col_block = ROW_LANES == 1u ? gl_WorkGroupID.y : gl_GlobalInvocationID.x;

@@ -2,9 +2,9 @@
 // the rows' axis read a table of SPREAD_COLUMNS columns, filled with the row groups row by row, column by
 // column, so any contiguous run of workgroup indices holds row groups from the whole range. Why: lavapipe
 // hands each of its threads one contiguous share of a dispatch's workgroups (a thread takes
-// groups / threads of them at once), and what a row group costs changes along the range: in mask order
-// (ops/conv_order.h) it grows, and in a site set held at a guessed size the last groups are padding that
-// costs nothing, so with one channel block one thread waited on the other. A bijection on 0 .. n - 1 for every n, so every row group is computed once. CPU twin:
+// groups / threads of them at once), and in mask order (ops/conv_order.h) what a row group costs changes
+// along the range, so with one channel block the first thread got the cheap rows and waited on the
+// second. A bijection on 0 .. n - 1 for every n, so every row group is computed once. CPU twin:
 // ref::spread_group (host_ref/conv_tiles.h).
 #ifndef FLOW4D_SPREAD_GROUPS_GLSL
 #define FLOW4D_SPREAD_GROUPS_GLSL
@@ -22,16 +22,5 @@ uint spread_group(uint g, uint n) {
     r = h % short_rows;
   }
   return r * SPREAD_COLUMNS + c;
-}
-
-// The first output row (in visiting order) of this invocation, for a conv shader that declares ROWS,
-// ROW_LANES and SPREAD_GROUPS (sparse_conv_body.glsl, sparse_conv_terms.comp).
-uint first_row() {
-  uint along = ROW_LANES == 1u ? gl_WorkGroupID.x : gl_WorkGroupID.y;
-  uint groups = ROW_LANES == 1u ? gl_NumWorkGroups.x : gl_NumWorkGroups.y;
-  uint size = ROW_LANES == 1u ? gl_WorkGroupSize.x : gl_WorkGroupSize.y;
-  uint local = ROW_LANES == 1u ? gl_LocalInvocationID.x : gl_LocalInvocationID.y;
-  uint group = SPREAD_GROUPS == 1u ? spread_group(along, groups) : along;
-  return (group * size + local) * ROWS;
 }
 #endif

@@ -29,9 +29,9 @@ bool conv_row_orders_enabled() {
   return wanted;
 }
 
-bool spreads_row_groups(const vk::Context& ctx, bool ordered, bool live) {
+bool spreads_row_groups(const vk::Context& ctx) {
   const char* v = std::getenv("FLOW4D_CONV_GROUPS");
-  if (!v || !*v) return ctx.info().type == "CPU" && (ordered || live);
+  if (!v || !*v) return ctx.info().type == "CPU";
   if (std::strcmp(v, "spread") == 0) return true;
   if (std::strcmp(v, "linear") == 0) return false;
   throw Error(std::string("FLOW4D_CONV_GROUPS='") + v + "': use spread or linear");

@@ -16,15 +16,13 @@ void order_rows(vk::Sequence& seq, DeviceKernelMap& map);
 // False under FLOW4D_CONV_ORDER=natural (an unknown value is an error naming the two).
 bool conv_row_orders_enabled();
 
-// Whether a conv spreads its workgroups over its row groups (shaders/common/spread_groups.glsl,
-// ref::spread_group): on a CPU device, where lavapipe gives each thread one contiguous share of a
-// dispatch's workgroups, for a conv whose row groups differ in cost along the range: one walked in mask
-// order (`ordered`) or over a site set held at a guessed size (`live`: its last groups are padding).
-// Not on a GPU, whose scheduler hands out workgroups as earlier ones finish, and not for a natural walk
-// over live rows only, whose neighbouring row groups share input rows in a thread's cache.
-// FLOW4D_CONV_GROUPS=spread (every conv) or linear (none) replaces the choice (read per call, for
-// comparisons and the test that holds them to the same bits).
-bool spreads_row_groups(const vk::Context& ctx, bool ordered, bool live);
+// Whether a conv walking a map's row orders spreads its workgroups over the rows
+// (shaders/common/spread_groups.glsl, ref::spread_group). On a CPU device: lavapipe gives each thread
+// one contiguous share of a dispatch's workgroups, and in mask order one share's rows cost more than
+// another's. Not on a GPU, whose scheduler hands out workgroups as earlier ones finish. FLOW4D_CONV_GROUPS=
+// spread|linear replaces the choice (read per call, for comparisons and the test that holds the two to the
+// same bits).
+bool spreads_row_groups(const vk::Context& ctx);
 
 // Whether a conv of `cout` output channels over `map` walks the map's orders: they exist, and the output
 // rows fit one binding and one dispatch (of workgroups of `rows_per_group` rows).

@@ -128,13 +128,13 @@ struct PassTarget {
 
 uint32_t bytes_of(bool half) { return half ? 2 : 4; }
 
-vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, float slope, const PassTarget& to, bool live) {
+vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, float slope, const PassTarget& to) {
   const ConvTerm& t = *pass.term;
   const ConvLayout& l = pass.layout;
   std::vector<uint32_t> spec = {l.wg_x, l.wg_y, t.cin, cout, t.map ? t.map->K : 1u, t.map ? 0u : 1u,
                                 pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, l.rows,
                                 t.x_half ? 1u : 0u, to.y_half ? 1u : 0u, l.cols / 4,  // 11, 12: float16 shader only
-                                l.row_lanes ? 1u : 0u, spreads_row_groups(ctx, pass.order != nullptr, live) ? 1u : 0u};
+                                l.row_lanes ? 1u : 0u, pass.order && spreads_row_groups(ctx) ? 1u : 0u};
   return ctx.kernel(to.storage->half ? "sparse_conv_f16" : "sparse_conv", spec);
 }
 
@@ -145,7 +145,7 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   const uint32_t K = t.map ? t.map->K : 1;
   const bool half = to.storage->half;
   const uint32_t x_bytes = bytes_of(t.x_half), w_bytes = bytes_of(half), y_bytes = bytes_of(to.y_half);
-  vk::Kernel& k = pass_kernel(ctx, pass, cout, slope, to, bool(live));
+  vk::Kernel& k = pass_kernel(ctx, pass, cout, slope, to);
   // Output runs: within the binding limit for y, the map and (identity) x, and within the workgroup
   // count along the rows' axis.
   const uint64_t most_rows = pass.layout.most_rows(ctx);
@@ -245,7 +245,7 @@ void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint
   const uint32_t code = epilogue_code(epilogue, bias != nullptr);
   vk::Kernel& k = ctx.kernel("sparse_conv_terms", {l.wg_x, l.wg_y, uint32_t(terms.size()), cout, cin[0], cin[1], cin[2], cin[3],
                                                    code, vk::spec_float(epilogue.slope), l.rows, 0u, 0u, l.cols / 4,
-                                                   l.row_lanes ? 1u : 0u, spreads_row_groups(ctx, false, bool(live)) ? 1u : 0u});
+                                                   l.row_lanes ? 1u : 0u});
   const uint64_t most_rows = l.most_rows(ctx);
   struct Push { uint32_t n_out, row_base, live_index; };
   const vk::BufferRange unused(*terms[0].w);
