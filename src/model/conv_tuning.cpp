@@ -147,6 +147,18 @@ std::map<std::string, double> step_times(vk::Context& ctx, const Flow4DGraph& gr
   return ms;
 }
 
+// step_times after an untimed run of the same configuration. A device that compiles a pipeline at its
+// first dispatch would otherwise be timed compiling, and warming every variant once up front is not
+// enough: llvmpipe drops its least recently used compiled shaders once a context holds too many
+// instructions (LP_MAX_SHADER_INSTRUCTIONS), so after five variants had been warmed in turn the first
+// timed round on the AV2 sample took 55-237 s for four of them, whose warm runs take 2.9-4 s.
+std::map<std::string, double> warm_step_times(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input,
+                                              const ops::ConvVariant* forced, const ConvTuning* tuning,
+                                              std::vector<std::string>& shapes) {
+  step_times(ctx, graph, input, forced, tuning, shapes);
+  return step_times(ctx, graph, input, forced, tuning, shapes);
+}
+
 double total_ms(const std::map<std::string, double>& ms) {
   double t = 0;
   for (const auto& [layer, v] : ms) t += v;
@@ -160,13 +172,9 @@ VariantTimes time_variants(vk::Context& ctx, const Flow4DGraph& graph, const Mod
                            std::span<const ops::ConvVariant> variants, std::vector<std::string>& shapes,
                            const TuneReport& report) {
   VariantTimes best;
-  // One untimed run of each variant first: a device that compiles a pipeline at its first dispatch, as
-  // lavapipe does, would otherwise put the compiler's time into the first round (on lavapipe with a cold
-  // shader cache, 130-175 s for some variants against 3.5 s of running).
-  for (const ops::ConvVariant& v : variants) step_times(ctx, graph, input, &v, nullptr, shapes);
   for (int r = 0; r < repeats; ++r)
     for (const ops::ConvVariant& v : variants) {
-      const std::map<std::string, double> ms = step_times(ctx, graph, input, &v, nullptr, shapes);
+      const std::map<std::string, double> ms = warm_step_times(ctx, graph, input, &v, nullptr, shapes);
       std::vector<double>& b = best[v.name()];
       b.resize(graph.steps.size(), std::numeric_limits<double>::infinity());
       for (size_t i = 0; i < graph.steps.size(); ++i) {
@@ -226,7 +234,8 @@ TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInp
   double* results[] = {&r.default_ms, &r.per_shape_ms, &r.uniform_ms};
   for (double* m : results) *m = std::numeric_limits<double>::infinity();
   for (int k = 0; k < repeats; ++k)
-    for (int c = 0; c < 3; ++c) *results[c] = std::min(*results[c], total_ms(step_times(ctx, graph, input, nullptr, candidates[c], shapes)));
+    for (int c = 0; c < 3; ++c)
+      *results[c] = std::min(*results[c], total_ms(warm_step_times(ctx, graph, input, nullptr, candidates[c], shapes)));
   r.chosen = "default";
   if (r.per_shape_ms < r.default_ms && r.per_shape_ms <= r.uniform_ms) r.chosen = "per shape", r.tuning = r.per_shape;
   else if (r.uniform_ms < r.default_ms) r.chosen = "uniform", r.tuning = uniform;

@@ -75,7 +75,9 @@ struct TuneResult {
 // shape class the variant whose convs took least (the default unless another is 5% faster), and the one
 // variant fastest for the whole network. Both are then run end to end against the default, alternating,
 // and the fastest of the three is chosen: a choice made conv by conv is only kept where the whole network
-// confirms it. `report` hears each variant's 4D-network time in the first round.
+// confirms it. Every timed run follows an untimed one of the same configuration (a device that compiles
+// at the first dispatch, and may drop compiled shaders, is not timed compiling). `report` hears each
+// variant's 4D-network time in the first round.
 using TuneReport = std::function<void(const ops::ConvVariant&, double network_ms)>;
 // `variants` (the default among them) limits the search; empty: every variant.
 TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input, int repeats = 2,
