@@ -3,7 +3,9 @@
 #include <dlfcn.h>
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstring>
+#include <thread>
 #include <vector>
 
 #include "flow4d/error.h"
@@ -194,6 +196,32 @@ TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {
   std::vector<float> expect = y;
   for (int i = 0; i < 6; ++i) ref::axpy(1.0f, x, expect);
   EXPECT_EQ(bitwise_mismatches(by.download_as<float>(y.size()), expect), 0u);
+}
+
+// Sequence::recording_ms (what --profile calls "recording") counts the host time from a submission's first
+// command to its submit, host work between commands included, and not the wait for the device.
+TEST_F(KernelTest, RecordingTimeCountsRecordingNotTheWait) {
+  if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
+  std::vector<float> x, y;
+  fill_inputs(1 << 20, x, y);
+  vk::Buffer bx(ctx(), x.size() * 4), by(ctx(), y.size() * 4);
+  bx.upload(x);
+  by.upload(y);
+  vk::Sequence seq(ctx());
+  seq.run();  // nothing recorded
+  EXPECT_EQ(seq.recording_ms(), 0.0);
+  ops::axpy(seq, bx, by, x.size(), 1.0f);
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  ops::axpy(seq, bx, by, x.size(), 1.0f);
+  seq.run();
+  const double first = seq.recording_ms();
+  EXPECT_GE(first, 30.0);
+  seq.clear_timings();
+  for (int i = 0; i < 20; ++i) ops::axpy(seq, bx, by, x.size(), 1.0f);
+  seq.run();
+  double gpu_ms = 0;
+  for (const auto& t : seq.timings()) gpu_ms += t.ns() * 1e-6;
+  EXPECT_LT(seq.recording_ms() - first, gpu_ms) << "the wait for " << gpu_ms << " ms of GPU work was counted";
 }
 
 // Barriers go only where a command would race with one since the last barrier: reads of a shared input

@@ -23,11 +23,9 @@ struct TuneOptions {
   std::vector<std::string> variants;  // names; empty: every variant
 };
 
-// The variants named by --variants, the device's default first (added if not named: every choice is
-// measured against it), each once; every variant when none is named.
-std::vector<ops::ConvVariant> variants_to_time(const std::vector<std::string>& names, const ops::ConvVariant& fallback) {
-  if (names.empty()) return ops::conv_variants();
-  std::vector<ops::ConvVariant> out = {fallback};
+// The variants --variants names, each once (an unknown name is an error listing the known ones).
+std::vector<ops::ConvVariant> named_variants(const std::vector<std::string>& names) {
+  std::vector<ops::ConvVariant> out;
   for (const std::string& name : names) {
     ops::ConvVariant v;
     try {
@@ -39,6 +37,16 @@ std::vector<ops::ConvVariant> variants_to_time(const std::vector<std::string>& n
     }
     if (std::find(out.begin(), out.end(), v) == out.end()) out.push_back(v);
   }
+  return out;
+}
+
+// What is timed: every variant when none is named, else the device's default (every choice is measured
+// against it) and the named ones.
+std::vector<ops::ConvVariant> variants_to_time(const std::vector<ops::ConvVariant>& named, const ops::ConvVariant& fallback) {
+  if (named.empty()) return ops::conv_variants();
+  std::vector<ops::ConvVariant> out = {fallback};
+  for (const ops::ConvVariant& v : named)
+    if (!(v == fallback)) out.push_back(v);
   return out;
 }
 
@@ -64,7 +72,7 @@ std::vector<io::FrameData> tuning_frames(const TuneOptions& o, uint32_t num_fram
 
 int run_tune(const TuneOptions& o, const GlobalOptions& global) {
   if (o.repeats < 1) throw Error("tune: --repeats must be at least 1");
-  variants_to_time(o.variants, ops::ConvVariant{});  // an unknown name is refused before any work
+  const std::vector<ops::ConvVariant> named = named_variants(o.variants);  // refused before any work
   model::ModelConfig cfg;
   cfg.voxels.frames = o.frames;
   cfg.block = o.block;
@@ -90,7 +98,7 @@ int run_tune(const TuneOptions& o, const GlobalOptions& global) {
       std::fprintf(stderr, "tune: starting afresh: %s\n", e.what());
     }
   }
-  const std::vector<ops::ConvVariant> variants = variants_to_time(o.variants, fallback);
+  const std::vector<ops::ConvVariant> variants = variants_to_time(named, fallback);
   std::printf("tune: %zu conv variants x %d run(s) of %zu convs on %s\n", variants.size(), o.repeats, graph.steps.size(),
               ctx.info().name.c_str());
   const auto report = [&](const ops::ConvVariant& v, double ms) {

@@ -57,7 +57,7 @@ std::string Profile::table(size_t top_layers) const {
   std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, all stages and waits)\n", "wall", wall_ms * per);
   out += line;
   if (record_ms > 0) {
-    std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock: commands recorded before the submission)\n", "recording",
+    std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, first command to submit; pipelines built then included)\n", "recording",
                   record_ms * per);
     out += line;
   }

@@ -25,7 +25,7 @@ struct Profile {
   std::vector<vk::DispatchTiming> dispatches;  // GPU, accumulated over samples
   std::vector<HostSpan> host;                  // transfers and other host-side work
   double wall_ms = 0;                          // end to end, host clock
-  double record_ms = 0;                        // host time spent recording commands before the submission
+  double record_ms = 0;                        // host time recording commands (vk::Sequence::recording_ms)
   uint64_t peak_device_bytes = 0;
   uint64_t first_allocations = 0, later_allocations = 0;  // device allocations: the first sample, the rest
   vk::Context::WorkCounts work;                // commands and host waits, summed over samples

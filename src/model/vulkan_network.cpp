@@ -253,7 +253,6 @@ bool VulkanNetwork::read_real_sites() {
 }
 
 std::optional<ModelOutput> VulkanNetwork::finish(bool keep_layers) {
-  if (profile_) profile_->record_ms += ms_since(start_);  // the uploads' copies into staging included
   seq_->run();
   const auto t0 = std::chrono::steady_clock::now();
   if (!read_real_sites()) {  // the next recording uses sizes from these counts, which fit
@@ -290,6 +289,7 @@ void VulkanNetwork::record_profile(bool finished) {
   for (size_t i = first; i < p.dispatches.size(); ++i)
     if (p.dispatches[i].name == ops::kWarpDispatch) p.dispatches[i].stage = kStageWarp;
   p.wall_ms += ms_since(start_);
+  p.record_ms += seq_->recording_ms();  // every submission of the sample, not the waits between them
   p.peak_device_bytes = std::max(p.peak_device_bytes, ctx_.memory_peak());
   (p.samples == 0 ? p.first_allocations : p.later_allocations) += ctx_.allocations() - allocations_before_;
   const vk::Context::WorkCounts& now = ctx_.work();

@@ -49,6 +49,7 @@ void Sequence::begin_if_needed() {
   FLOW4D_VK(vkBeginCommandBuffer(cb_, &begin));
   for (auto q : query_pools_) vkCmdResetQueryPool(cb_, q, 0, kQueriesPerPool);
   recording_ = true;
+  recording_since_ = std::chrono::steady_clock::now();
 }
 
 void Sequence::track(const std::vector<Access>& accesses) {
@@ -279,6 +280,7 @@ void Sequence::run() {
                        0, 1, &barrier, 0, nullptr, 0, nullptr);
   recording_ = false;
   FLOW4D_VK(vkEndCommandBuffer(cb_));
+  recording_ms_ += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - recording_since_).count();
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &cb_;

@@ -6,6 +6,7 @@
 // with its per-dispatch GPU times.
 #include <volk.h>
 
+#include <chrono>
 #include <cstdint>
 #include <initializer_list>
 #include <memory>
@@ -94,6 +95,9 @@ class Sequence {
   void clear_timings() { timings_.clear(); }
   Context& context() const { return ctx_; }
   size_t recorded() const { return names_.size(); }
+  // Host time from each submission's first command to its submit, summed over run()s: the recording a
+  // command buffer replayed instead would save (with the host work between commands, such as uploads).
+  double recording_ms() const { return recording_ms_; }
 
  private:
   void begin_if_needed();
@@ -111,6 +115,8 @@ class Sequence {
   VkCommandBuffer cb_ = VK_NULL_HANDLE;
   VkFence fence_ = VK_NULL_HANDLE;
   bool recording_ = false;
+  std::chrono::steady_clock::time_point recording_since_;
+  double recording_ms_ = 0;
   std::vector<VkDescriptorPool> pools_;
   uint32_t sets_in_last_pool_ = 0;
   std::vector<VkQueryPool> query_pools_;
