@@ -34,6 +34,17 @@ size_t bitwise_mismatches(const std::vector<float>& a, const std::vector<float>&
   return m + (a.size() != b.size());
 }
 
+// fill_inputs' x and y of n values, uploaded.
+struct AxpyBuffers {
+  std::vector<float> x, y;
+  vk::Buffer bx, by;
+  AxpyBuffers(vk::Context& ctx, size_t n) : bx(ctx, n * 4), by(ctx, n * 4) {
+    fill_inputs(n, x, y);
+    bx.upload(x);
+    by.upload(y);
+  }
+};
+
 // Runs ops::axpy on the device and returns y.
 std::vector<float> gpu_axpy(vk::Context& ctx, const std::vector<float>& x, const std::vector<float>& y, float a,
                             float bias) {
@@ -166,11 +177,10 @@ TEST_F(KernelTest, UniformBindingsKeepTheUniformLimits) {
 
 TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {
   if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
-  std::vector<float> x, y;
-  fill_inputs(1 << 18, x, y);
-  vk::Buffer bx(ctx(), x.size() * 4), by(ctx(), y.size() * 4);
-  bx.upload(x);
-  by.upload(y);
+  AxpyBuffers b(ctx(), 1 << 18);
+  const std::vector<float>& x = b.x;
+  const std::vector<float>& y = b.y;
+  vk::Buffer &bx = b.bx, &by = b.by;
   vk::Sequence seq(ctx());
   for (int i = 0; i < 5; ++i) ops::axpy(seq, bx, by, x.size(), 1.0f);  // a dependent chain
   seq.run();
@@ -202,11 +212,9 @@ TEST_F(KernelTest, TimestampsAreMonotonicAndNonZero) {
 // command to its submit, host work between commands included, and not the wait for the device.
 TEST_F(KernelTest, RecordingTimeCountsRecordingNotTheWait) {
   if (!ctx().limits().timestamps) GTEST_SKIP() << "device has no timestamp queries";
-  std::vector<float> x, y;
-  fill_inputs(1 << 20, x, y);
-  vk::Buffer bx(ctx(), x.size() * 4), by(ctx(), y.size() * 4);
-  bx.upload(x);
-  by.upload(y);
+  AxpyBuffers b(ctx(), 1 << 20);
+  const std::vector<float>& x = b.x;
+  vk::Buffer &bx = b.bx, &by = b.by;
   vk::Sequence seq(ctx());
   seq.run();  // nothing recorded
   EXPECT_EQ(seq.recording_ms(), 0.0);
