@@ -2,6 +2,7 @@ find_package(benchmark REQUIRED)
 
 add_executable(flow4d_bench
   bench_main.cpp
+  primitives_bench.cpp
   runtime_bench.cpp
   scene.cpp
   sparse_bench.cpp

@@ -74,6 +74,10 @@ void BM_VoxelizeVulkan(benchmark::State& state) {
   const auto frames = frame_inputs();
   size_t points = 0;
   for (const auto& f : frames) points += f.xyz.size() / 3;
+  {
+    vk::Sequence warm_up(context());  // llvmpipe compiles a pipeline at its first dispatch: not timed
+    ops::voxelize(warm_up, frames, sweep_spec());
+  }
   for (auto _ : state) {
     vk::Sequence seq(context());
     const auto v = ops::voxelize(seq, frames, sweep_spec());

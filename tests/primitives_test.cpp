@@ -20,7 +20,8 @@ class PrimitivesTest : public test::GpuTest {};
 
 TEST_F(PrimitivesTest, ExclusiveScanMatchesReference) {
   std::mt19937 rng(1);
-  for (uint32_t n : {0u, 1u, 2u, 1023u, 1024u, 1025u, 4096u + 17u, 1u << 20, 3000001u}) {
+  // From 4,097 values two levels of blocks (4,096 values a block on this device), from 2^24 + 1 three.
+  for (uint32_t n : {0u, 1u, 2u, 1023u, 1024u, 1025u, 4096u, 4096u + 17u, 1u << 20, 3000001u, (1u << 24) + 4097u}) {
     std::vector<uint32_t> in(n);
     for (auto& v : in) v = rng() % 7;
     if (n > 5) in[n / 2] = 0xFFFFFFF0u;  // the total wraps modulo 2^32 on both sides
