@@ -1,6 +1,7 @@
 // Hash table, site sets and kernel maps: the CPU reference against brute force on tiny grids (the
 // semantics of docs/model.md §4), and the GPU against the CPU, identical, from 0 sites to tens of
 // thousands, uniform and LiDAR-like.
+#include <algorithm>
 #include <gtest/gtest.h>
 
 #include <random>
@@ -347,6 +348,41 @@ TEST_F(SparseGpuTest, PoolingChainEqualsTheReferenceLevelByLevel) {
       gpu_level = &gpu_level->coarser(seq, strides[l]);
       cpu_level = &cpu_downs.back().out;
     }
+  }
+}
+
+// The chain at guessed sizes (the network's path), whose rank pass writes each pooling map: with room to
+// spare every level's map is the reference's, its padding rows empty; with a first guess too small, the
+// rows it holds are still the reference's (the sites of the rows it drops have no entry). Exact.
+TEST_F(SparseGpuTest, SizedChainMapsAreTheReferenceAtTheirSizes) {
+  const Grid g{256, 256, 32, 5};
+  const std::vector<KernelShape> strides = {{{2, 2, 2, 1}}, {{2, 2, 1, 1}}};
+  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 30000, 17), g);
+  const ref::Downsample first = ref::downsample(cpu_sites, strides[0]);
+  const ref::Downsample second = ref::downsample(first.out, strides[1]);
+  const uint32_t n = uint32_t(cpu_sites.size()), n1 = uint32_t(first.out.size()), n2 = uint32_t(second.out.size());
+  for (const bool roomy : {true, false}) {
+    auto probe = upload_sites(cpu_sites);
+    vk::Buffer count(ctx(), 4);
+    count.upload(&n, 4);
+    vk::Sequence seq(ctx());
+    const std::vector<uint32_t> sizes = {n + 7, roomy ? n1 + 100 : n1 / 2, n2 + 3};
+    const ops::SizedChain chain = ops::downsample_chain_sized(seq, probe->keys(), n + 7, g, strides, count, sizes);
+    seq.run();
+    ASSERT_EQ(chain.levels.size(), 2u);
+    const std::string what = roomy ? "roomy" : "first level too small";
+    const ops::DeviceKernelMap& m1 = chain.levels[0].map;
+    ASSERT_EQ(m1.n_out, sizes[1]) << what;
+    const auto t1 = m1.table->download_as<int32_t>(size_t(m1.n_out) * m1.K);
+    const size_t live1 = std::min<size_t>(n1, m1.n_out) * m1.K;
+    EXPECT_EQ(std::vector<int32_t>(t1.begin(), t1.begin() + live1),
+              std::vector<int32_t>(first.map.table.begin(), first.map.table.begin() + live1)) << what;
+    EXPECT_TRUE(std::all_of(t1.begin() + live1, t1.end(), [](int32_t v) { return v == -1; })) << what << ": padding rows";
+    if (!roomy) continue;  // past a level that dropped rows the chain is not valid
+    const ops::DeviceKernelMap& m2 = chain.levels[1].map;
+    const auto t2 = m2.table->download_as<int32_t>(size_t(m2.n_out) * m2.K);
+    EXPECT_EQ(std::vector<int32_t>(t2.begin(), t2.begin() + second.map.table.size()), second.map.table);
+    EXPECT_TRUE(std::all_of(t2.begin() + second.map.table.size(), t2.end(), [](int32_t v) { return v == -1; }));
   }
 }
 

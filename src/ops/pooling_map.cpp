@@ -49,7 +49,8 @@ bool bitmap_pays(uint32_t n, const ref::Grid& out_grid) { return bitmap_words(ou
 // marks the parents (kmap_down_mark.comp), counts and scans them per group of words (kmap_down_bits.comp)
 // into counts[level + 1], lists the output keys (kmap_down_bitmap_keys.comp) and turns each site's parent
 // key into its row (kmap_down_rank.comp). No step needs a count on the host, so poolings chain. A parent
-// row at or past `out_limit` (the output's guessed size) is dropped.
+// row at or past `out_limit` (the output's guessed size) is dropped. With `out_limit` rows known up front
+// (a guessed size) and a table that binds whole, the rank pass writes the map as well (d.map).
 void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Grid& in_grid, uint32_t bound,
                            vk::Buffer& counts, uint32_t level, uint32_t out_limit, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
@@ -70,7 +71,17 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Gr
   exclusive_scan(seq, group_counts, first_row, groups, vk::BufferRange(counts, 4ull * (level + 1), 4));
   seq.dispatch_items(ctx.kernel("kmap_down_bitmap_keys"), {bitmap, first_row, *d.out_keys}, groups, groups, name);
   struct RankPush { uint32_t level, out_limit; };
-  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts}, RankPush{level, out_limit}, bound, name);
+  const uint32_t K = uint32_t(d.stride.volume());
+  if (out_limit != UINT32_MAX && uint64_t(out_limit) * K * 4 <= ctx.limits().max_storage_buffer_range) {
+    d.map = make_map(ctx, out_limit, K);
+    seq.fill(*d.map.table, 0xFFFFFFFFu);
+    seq.dispatch_items(ctx.kernel("kmap_down_rank", {K}), {*d.parent, bitmap, first_row, counts, *d.offset, *d.map.table},
+                       RankPush{level, out_limit}, bound, name);
+    return;
+  }
+  // The table comes later (record_table); parent and offset stand in for the unused bindings.
+  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts, *d.offset, *d.offset},
+                     RankPush{level, out_limit}, bound, name);
 }
 
 // Bitmap poolings of `n` sites (at most n where the count is on the device) by strides[0], of the result
@@ -240,7 +251,7 @@ SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t 
   for (size_t l = 0; l < c.levels.size(); ++l) {
     c.levels[l].n_in = sizes[l];
     c.levels[l].n_out = sizes[l + 1];
-    record_table(seq, c.levels[l]);
+    if (!c.levels[l].map.table) record_table(seq, c.levels[l]);  // else the rank pass wrote it
   }
   return {std::move(c.levels), std::move(sizes), std::move(c.counts)};
 }
