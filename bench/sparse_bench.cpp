@@ -12,6 +12,7 @@
 #include "host_ref/conv_tiles.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/kernel_map_fast.h"
+#include "host_ref/row_gemm.h"
 #include "host_ref/sparse_conv.h"
 #include "host_ref/voxelize_fast.h"
 #include "ops/conv_order.h"
@@ -368,6 +369,37 @@ void BM_DenseGemmEigen(benchmark::State& state) {
   state.SetLabel(std::to_string(n) + " rows");
 }
 BENCHMARK(BM_DenseGemmEigen)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64, 64})->Args({2, 64, 64})
+    ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
+    ->UseRealTime()->Unit(benchmark::kMillisecond);
+
+// The CPU executor's own product on the same dense shapes (host_ref/row_gemm.h, AVX2 with FMA where the
+// processor has it), split into blocks of 1,024 rows over the cores as sparse_conv splits a conv: the
+// other "best dense GEMM" the executor's end-to-end throughput is compared with.
+void BM_DenseGemmRows(benchmark::State& state) {
+  if (!ref::avx2_fma_available()) {
+    state.SkipWithError("this processor has no AVX2 with FMA");
+    return;
+  }
+  const Eigen::Index n = gemm_rows(state.range(0)), cin = state.range(1), cout = state.range(2);
+  const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
+  ref::RowMatrix y(n, cout);
+  std::vector<const float*> a(static_cast<size_t>(n));
+  std::vector<float*> c(static_cast<size_t>(n));
+  for (Eigen::Index r = 0; r < n; ++r) a[size_t(r)] = x.row(r).data(), c[size_t(r)] = y.row(r).data();
+  constexpr Eigen::Index kBlock = 1024;
+  for (auto _ : state) {
+    y.setZero();
+#pragma omp parallel for schedule(dynamic)
+    for (Eigen::Index b = 0; b < (n + kBlock - 1) / kBlock; ++b) {
+      const Eigen::Index first = b * kBlock, rows = std::min(kBlock, n - first);
+      ref::row_gemm_avx2(a.data() + first, c.data() + first, size_t(rows), w.data(), int(cin), int(cout));
+    }
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.SetLabel(std::to_string(n) + " rows");
+}
+BENCHMARK(BM_DenseGemmRows)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64, 64})->Args({2, 64, 64})
     ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
     ->UseRealTime()->Unit(benchmark::kMillisecond);
 

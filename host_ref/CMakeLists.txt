@@ -12,6 +12,8 @@ add_library(flow4d_host_ref OBJECT
   kernel_map_fast.cpp
   conv_tiles.cpp
   sparse_conv.cpp
+  row_gemm.cpp
+  row_gemm_avx2.cpp
   point_features.cpp
   point_head.cpp
   vfe_fast.cpp

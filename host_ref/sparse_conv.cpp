@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "flow4d/error.h"
+#include "host_ref/row_gemm.h"
 #include "io/half.h"
 
 namespace flow4d::ref {
@@ -78,7 +79,9 @@ void check_map_rows(const KernelMap& m, Eigen::Index rows_in) {
   if (bad) throw Error("sparse_conv: kernel map points past the input rows");
 }
 
-RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
+namespace {
+
+void check_terms(std::span<const ConvTerm> terms) {
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
   const uint32_t cout = terms[0].w->cout;
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
@@ -91,6 +94,80 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
     if (t.map && (t.map->n_out != n_out || t.map->K != w.K)) throw Error("sparse_conv: kernel map does not match weights or outputs");
     if (t.map && !t.map_checked) check_map_rows(*t.map, t.x->rows());
   }
+}
+
+// Per-block scratch, sized once per block rather than per offset (resizing would allocate every time).
+struct BlockScratch {
+  RowMatrix gathered, product;
+  std::vector<Eigen::Index> outs;
+  std::vector<const float*> a_rows;
+  std::vector<float*> c_rows;
+};
+
+// One term's contribution to output rows first .. first + rows - 1 through Eigen's products.
+void add_term_eigen(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, RowMatrix& y, BlockScratch& s) {
+  const ConvWeights& w = *t.w;
+  if (!t.map) {  // identity map: a plain GEMM
+    y.middleRows(first, rows).noalias() += t.x->middleRows(first, rows) * w.w;
+    return;
+  }
+  const KernelMap& m = *t.map;
+  // Where per-offset GEMMs would be small (16 input channels, or pooling / inverse maps in which a
+  // row has only a few of its K neighbours), each (row, offset) pair is one fixed-size vector-matrix
+  // product instead, which the compiler keeps in registers.
+  if (w.cin == 16 || m.K <= 8) {
+    const auto shape = std::make_pair(w.cin, w.cout);
+    if (shape == std::make_pair(16u, 16u)) return accumulate_pairs<16, 16>(m, *t.x, w, first, rows, y);
+    if (shape == std::make_pair(16u, 32u)) return accumulate_pairs<16, 32>(m, *t.x, w, first, rows, y);
+    if (shape == std::make_pair(32u, 32u)) return accumulate_pairs<32, 32>(m, *t.x, w, first, rows, y);
+    if (shape == std::make_pair(64u, 32u)) return accumulate_pairs<64, 32>(m, *t.x, w, first, rows, y);
+    if (shape == std::make_pair(64u, 64u)) return accumulate_pairs<64, 64>(m, *t.x, w, first, rows, y);
+  }
+  s.gathered.resize(rows, w.cin);
+  s.product.resize(rows, w.cout);
+  for (uint32_t k = 0; k < m.K; ++k) {
+    // Gather the rows that have a neighbour through offset k, multiply once, scatter-add back.
+    s.outs.clear();
+    for (Eigen::Index o = first; o < first + rows; ++o)
+      if (m.at(uint32_t(o), k) >= 0) s.outs.push_back(o);
+    if (s.outs.empty()) continue;
+    const Eigen::Index n = Eigen::Index(s.outs.size());
+    for (Eigen::Index r = 0; r < n; ++r) s.gathered.row(r) = t.x->row(m.at(uint32_t(s.outs[size_t(r)]), k));
+    s.product.topRows(n).noalias() = s.gathered.topRows(n) * w.w.middleRows(Eigen::Index(k) * w.cin, w.cin);
+    for (Eigen::Index r = 0; r < n; ++r) y.row(s.outs[size_t(r)]) += s.product.row(r);
+  }
+}
+
+// The same through row_gemm_avx2: per offset, pointers to the rows it gathers and to the rows they add
+// into, so nothing is copied.
+void add_term_avx2(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, RowMatrix& y, BlockScratch& s) {
+  const ConvWeights& w = *t.w;
+  const int cin = int(w.cin), cout = int(w.cout);
+  const uint32_t K = t.map ? t.map->K : 1;
+  for (uint32_t k = 0; k < K; ++k) {
+    s.a_rows.clear();
+    s.c_rows.clear();
+    for (Eigen::Index o = first; o < first + rows; ++o) {
+      const int32_t i = t.map ? t.map->at(uint32_t(o), k) : int32_t(o);
+      if (i < 0) continue;
+      s.a_rows.push_back(t.x->row(i).data());
+      s.c_rows.push_back(y.row(o).data());
+    }
+    if (!s.a_rows.empty())
+      row_gemm_avx2(s.a_rows.data(), s.c_rows.data(), s.a_rows.size(), w.w.data() + size_t(k) * cin * cout, cin, cout);
+  }
+}
+
+}  // namespace
+
+RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) { return sparse_conv(terms, epi, cpu_kernels()); }
+
+RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuKernels kernels) {
+  check_terms(terms);
+  if (kernels == CpuKernels::avx2 && !avx2_fma_available()) throw Error("sparse_conv: this processor has no AVX2 with FMA");
+  const uint32_t cout = terms[0].w->cout;
+  const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
+  const bool avx2 = kernels == CpuKernels::avx2 && cout % 8 == 0;
   RowMatrix y = RowMatrix::Zero(n_out, cout);
   // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
   // blocks are independent, so they run in parallel and the result does not depend on the thread count.
@@ -99,41 +176,10 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
 #pragma omp parallel for schedule(dynamic)
   for (Eigen::Index b = 0; b < blocks; ++b) {
     const Eigen::Index first = b * kBlock, rows = std::min(kBlock, n_out - first);
-    auto y_block = y.middleRows(first, rows);
-    RowMatrix gathered, product;
-    std::vector<Eigen::Index> outs;
+    BlockScratch scratch;
     for (const ConvTerm& t : terms) {
-      const ConvWeights& w = *t.w;
-      if (!t.map) {  // identity map: a plain GEMM
-        y_block.noalias() += t.x->middleRows(first, rows) * w.w;
-        continue;
-      }
-      const KernelMap& m = *t.map;
-      // Where per-offset GEMMs would be small (16 input channels, or pooling / inverse maps in which a
-      // row has only a few of its K neighbours), each (row, offset) pair is one fixed-size vector-matrix
-      // product instead, which the compiler keeps in registers.
-      if (w.cin == 16 || m.K <= 8) {
-        const auto shape = std::make_pair(w.cin, w.cout);
-        if (shape == std::make_pair(16u, 16u)) { accumulate_pairs<16, 16>(m, *t.x, w, first, rows, y); continue; }
-        if (shape == std::make_pair(16u, 32u)) { accumulate_pairs<16, 32>(m, *t.x, w, first, rows, y); continue; }
-        if (shape == std::make_pair(32u, 32u)) { accumulate_pairs<32, 32>(m, *t.x, w, first, rows, y); continue; }
-        if (shape == std::make_pair(64u, 32u)) { accumulate_pairs<64, 32>(m, *t.x, w, first, rows, y); continue; }
-        if (shape == std::make_pair(64u, 64u)) { accumulate_pairs<64, 64>(m, *t.x, w, first, rows, y); continue; }
-      }
-      // Sized for a whole block once: resizing to each offset's row count would allocate every time.
-      gathered.resize(rows, w.cin);
-      product.resize(rows, w.cout);
-      for (uint32_t k = 0; k < m.K; ++k) {
-        // Gather the rows that have a neighbour through offset k, multiply once, scatter-add back.
-        outs.clear();
-        for (Eigen::Index o = first; o < first + rows; ++o)
-          if (m.at(uint32_t(o), k) >= 0) outs.push_back(o);
-        if (outs.empty()) continue;
-        const Eigen::Index n = Eigen::Index(outs.size());
-        for (Eigen::Index r = 0; r < n; ++r) gathered.row(r) = t.x->row(m.at(uint32_t(outs[size_t(r)]), k));
-        product.topRows(n).noalias() = gathered.topRows(n) * w.w.middleRows(Eigen::Index(k) * w.cin, w.cin);
-        for (Eigen::Index r = 0; r < n; ++r) y.row(outs[size_t(r)]) += product.row(r);
-      }
+      if (avx2) add_term_avx2(t, first, rows, y, scratch);
+      else add_term_eigen(t, first, rows, y, scratch);
     }
   }
   apply_epilogue(y, epi);

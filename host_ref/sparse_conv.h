@@ -5,6 +5,7 @@
 #include <span>
 #include <vector>
 
+#include "host_ref/row_gemm.h"
 #include "host_ref/sparse.h"
 
 namespace flow4d::ref {
@@ -42,7 +43,9 @@ void check_map_rows(const KernelMap& m, Eigen::Index rows_in);
 // y[o] = act(sum_j sum_k W_j[k]^T x_j[map_j(o, k)] + residual[o] + bias), missing neighbours contributing
 // nothing.
 // Every term must produce the same number of output rows.
+// With the processor's kernels (host_ref/row_gemm.h: cpu_kernels()), or with the ones named.
 RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi = {});
+RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuKernels kernels);
 
 // The same conv as float16 storage computes it (--precision fp16): inputs and weights rounded to float16
 // (to nearest, ties to even), sums and the epilogue in float32, and the output rounded to float16 when

@@ -16,6 +16,7 @@ add_executable(flow4d_tests
   kernel_map_test.cpp
   sparse_conv_test.cpp
   sparse_conv_half_test.cpp
+  row_gemm_test.cpp
   conv_order_test.cpp
   model_bruteforce_test.cpp
   model_test.cpp

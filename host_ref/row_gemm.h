@@ -1,0 +1,26 @@
+#pragma once
+// The CPU executor's convs in two builds: Eigen's products (the default build targets baseline x86-64,
+// SSE2, so these run anywhere) and, where the processor has AVX2 with FMA, row_gemm_avx2, chosen at run
+// time: a binary compiled for AVX2 throughout would stop with an illegal instruction on a machine without
+// it. Both give the same conv up to rounding (the FMA rounds once, and the sums run in another order);
+// tests/row_gemm_test.cpp holds the AVX2 path to the Eigen one.
+#include <cstddef>
+
+namespace flow4d::ref {
+
+enum class CpuKernels { eigen, avx2 };
+
+// The processor's best, unless FLOW4D_CPU_KERNELS=eigen asks for Eigen's (for comparisons);
+// FLOW4D_CPU_KERNELS=avx2 on a machine without AVX2 and FMA is refused with an error.
+CpuKernels cpu_kernels();
+bool avx2_fma_available();
+const char* cpu_kernels_name(CpuKernels k);
+
+// For r < n: c_rows[r][0 .. cout) += sum_i a_rows[r][i] * w[i * cout .. (i + 1) * cout), i < cin, with w
+// cin x cout row-major: the rows a conv gathers through one offset and the output rows they add to, with
+// no copy either way. A row's sums run in channel order i = 0 .. cin - 1, one FMA each, so its result does
+// not depend on n or on the other rows. No two c_rows may be the same row. Needs avx2_fma_available()
+// and cout % 8 == 0.
+void row_gemm_avx2(const float* const* a_rows, float* const* c_rows, size_t n, const float* w, int cin, int cout);
+
+}  // namespace flow4d::ref

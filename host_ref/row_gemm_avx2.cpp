@@ -1,0 +1,69 @@
+// row_gemm_avx2 (host_ref/row_gemm.h). Only this file's functions carry the target attribute and they use nothing
+// but intrinsics and plain loops, so no inline or template function shared with the rest of the library
+// is ever compiled for AVX2 (the linker could otherwise keep that copy for callers on any machine).
+#include "host_ref/row_gemm.h"
+
+#include "flow4d/error.h"
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+
+namespace flow4d::ref {
+
+namespace {
+
+// A tile of MR rows x 8 * NV columns held in registers while every input channel adds into it: per
+// channel NV loads of W and MR broadcasts for MR * NV FMAs (6 x 2 uses 12 of the 16 ymm registers).
+template <int MR, int NV>
+__attribute__((target("avx2,fma"), always_inline)) inline void tile(const float* const* a, float* const* c,
+                                                                    const float* w, int cin, int cout, int col) {
+  __m256 acc[MR][NV];
+  for (int r = 0; r < MR; ++r)
+    for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_loadu_ps(c[r] + col + 8 * v);
+  for (int i = 0; i < cin; ++i) {
+    const float* wi = w + size_t(i) * size_t(cout) + size_t(col);
+    __m256 b[NV];
+    for (int v = 0; v < NV; ++v) b[v] = _mm256_loadu_ps(wi + 8 * v);
+    for (int r = 0; r < MR; ++r) {
+      const __m256 ar = _mm256_broadcast_ss(a[r] + i);
+      for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_fmadd_ps(ar, b[v], acc[r][v]);
+    }
+  }
+  for (int r = 0; r < MR; ++r)
+    for (int v = 0; v < NV; ++v) _mm256_storeu_ps(c[r] + col + 8 * v, acc[r][v]);
+}
+
+template <int MR>
+__attribute__((target("avx2,fma"))) void row_block(const float* const* a, float* const* c, const float* w, int cin,
+                                                   int cout) {
+  int col = 0;
+  for (; col + 16 <= cout; col += 16) tile<MR, 2>(a, c, w, cin, cout, col);
+  if (col < cout) tile<MR, 1>(a, c, w, cin, cout, col);  // cout % 16 == 8
+}
+
+}  // namespace
+
+__attribute__((target("avx2,fma"))) void row_gemm_avx2(const float* const* a_rows, float* const* c_rows, size_t n,
+                                                       const float* w, int cin, int cout) {
+  constexpr size_t kRows = 6;
+  size_t r = 0;
+  for (; r + kRows <= n; r += kRows) row_block<6>(a_rows + r, c_rows + r, w, cin, cout);
+  switch (n - r) {
+    case 5: row_block<5>(a_rows + r, c_rows + r, w, cin, cout); break;
+    case 4: row_block<4>(a_rows + r, c_rows + r, w, cin, cout); break;
+    case 3: row_block<3>(a_rows + r, c_rows + r, w, cin, cout); break;
+    case 2: row_block<2>(a_rows + r, c_rows + r, w, cin, cout); break;
+    case 1: row_block<1>(a_rows + r, c_rows + r, w, cin, cout); break;
+    default: break;
+  }
+}
+
+}  // namespace flow4d::ref
+
+#else  // no AVX2 on this architecture: avx2_fma_available() is false and nothing calls this
+namespace flow4d::ref {
+void row_gemm_avx2(const float* const*, float* const*, size_t, const float*, int, int) {
+  throw Error("row_gemm_avx2: not an x86-64 build");
+}
+}  // namespace flow4d::ref
+#endif

@@ -1,0 +1,148 @@
+// The CPU executor's AVX2 kernel (host_ref/row_gemm.h) against a double-precision sum and its convs
+// against the Eigen path, on shapes from no rows to thousands, every map kind and every channel count the
+// model uses. Skipped, saying so, on a processor without AVX2 and FMA (the Eigen path is then the only one).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+#include <vector>
+
+#include "host_ref/kernel_map.h"
+#include "host_ref/row_gemm.h"
+#include "host_ref/sparse_conv.h"
+#include "tests/sparse_util.h"
+
+namespace flow4d {
+namespace {
+
+#define SKIP_WITHOUT_AVX2() \
+  if (!ref::avx2_fma_available()) GTEST_SKIP() << "this processor has no AVX2 with FMA: only the Eigen path runs here"
+
+std::vector<float> random_floats(size_t n, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<float> v(n);
+  for (float& x : v) x = u(rng);
+  return v;
+}
+
+// Every output within a rounding bound of the exact sum: (cin + 1) float roundings of at most the sum of
+// the terms' magnitudes, twice over.
+TEST(RowGemmTest, Avx2SumsAreExactUpToRounding) {
+  SKIP_WITHOUT_AVX2();
+  std::mt19937 rng(3);
+  for (int cin : {1, 3, 16, 32, 64, 128, 384})
+    for (int cout : {8, 16, 24, 32, 64, 128})
+      for (size_t n : {size_t(0), size_t(1), size_t(5), size_t(6), size_t(7), size_t(13), size_t(200)}) {
+        const size_t rows_in = n + 9;
+        const std::vector<float> a = random_floats(rows_in * cin, rng), w = random_floats(size_t(cin) * cout, rng);
+        std::vector<float> c = random_floats((n + 4) * cout, rng);
+        const std::vector<float> c0 = c;
+        // Gathered rows and the rows they add to, both in shuffled orders: pointers, not strides.
+        std::vector<size_t> pick(rows_in), into(n + 4);
+        std::iota(pick.begin(), pick.end(), 0);
+        std::iota(into.begin(), into.end(), 0);
+        std::shuffle(pick.begin(), pick.end(), rng);
+        std::shuffle(into.begin(), into.end(), rng);
+        std::vector<const float*> a_rows(n);
+        std::vector<float*> c_rows(n);
+        for (size_t r = 0; r < n; ++r) {
+          a_rows[r] = a.data() + pick[r] * cin;
+          c_rows[r] = c.data() + into[r] * cout;
+        }
+        ref::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
+        for (size_t r = 0; r < n; ++r)
+          for (int j = 0; j < cout; ++j) {
+            const size_t at = size_t(c_rows[r] - c.data()) + size_t(j);
+            double exact = c0[at], magnitude = std::abs(c0[at]);
+            for (int i = 0; i < cin; ++i) {
+              exact += double(a_rows[r][i]) * w[size_t(i) * cout + j];
+              magnitude += std::abs(double(a_rows[r][i]) * w[size_t(i) * cout + j]);
+            }
+            const double bound = 2.0 * (cin + 1) * std::ldexp(1.0, -24) * magnitude;
+            ASSERT_LE(std::abs(c[at] - exact), bound) << "cin " << cin << " cout " << cout << " n " << n << " row " << r;
+          }
+        // Rows nobody names keep their values.
+        std::vector<bool> named(n + 4, false);
+        for (size_t r = 0; r < n; ++r) named[size_t(c_rows[r] - c.data()) / cout] = true;
+        for (size_t row = 0; row < n + 4; ++row)
+          if (!named[row])
+            for (int j = 0; j < cout; ++j) ASSERT_EQ(c[row * cout + j], c0[row * cout + j]) << "untouched row " << row;
+      }
+}
+
+// A row's result is the same bits whichever rows share its call (the kernel's tiles of 6 rows and its
+// remainders agree), so a conv's output does not depend on how its rows split into blocks.
+TEST(RowGemmTest, Avx2RowsDoNotDependOnTheirNeighbours) {
+  SKIP_WITHOUT_AVX2();
+  std::mt19937 rng(5);
+  const int cin = 40, cout = 24;
+  const size_t n = 17;
+  const std::vector<float> a = random_floats(n * cin, rng), w = random_floats(size_t(cin) * cout, rng);
+  std::vector<float> together(n * cout, 0.5f), alone(n * cout, 0.5f);
+  std::vector<const float*> a_rows(n);
+  std::vector<float*> c_rows(n);
+  for (size_t r = 0; r < n; ++r) a_rows[r] = a.data() + r * cin, c_rows[r] = together.data() + r * cout;
+  ref::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
+  for (size_t r = 0; r < n; ++r) {
+    float* c = alone.data() + r * cout;
+    ref::row_gemm_avx2(&a_rows[r], &c, 1, w.data(), cin, cout);
+  }
+  EXPECT_EQ(together, alone);
+}
+
+// Convs through each map kind, at the model's channel counts (and one the AVX2 kernel leaves to Eigen,
+// 12 outputs), with several terms and every epilogue part: the AVX2 path within 1e-5 of the Eigen path,
+// relative to the output's scale.
+TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
+  SKIP_WITHOUT_AVX2();
+  const ref::Grid g{64, 64, 16, 5};
+  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 6000, 21), g);
+  const ref::KernelMap spatial = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+  const ref::KernelMap temporal = ref::submanifold_map(sites, {{1, 1, 1, 3}});
+  const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
+  const ref::KernelMap inverse = ref::inverse_map(down);
+  const ref::SiteSet empty_sites = ref::site_set_from_coords({}, g);
+  const ref::KernelMap empty = ref::submanifold_map(empty_sites, {{3, 3, 3, 1}});
+  const uint32_t n = uint32_t(sites.size()), n_down = uint32_t(down.out.size());
+  struct Case {
+    const ref::KernelMap* map;
+    uint32_t rows_in, cin, cout;
+  };
+  const Case cases[] = {{&spatial, n, 16, 16},  {&spatial, n, 16, 32},   {&spatial, n, 32, 32}, {&spatial, n, 64, 64},
+                        {&temporal, n, 128, 64}, {&down.map, n, 16, 32},  {&down.map, n, 64, 64}, {&inverse, n_down, 32, 16},
+                        {nullptr, n, 96, 32},     {&spatial, n, 32, 12},   {&empty, 0, 32, 32}};
+  for (const Case& c : cases) {
+    const uint32_t K = c.map ? c.map->K : 1;
+    const ref::RowMatrix x = test::random_rows(c.rows_in, c.cin, 7), x2 = test::random_rows(c.map ? c.map->n_out : n, 16, 8);
+    const ref::ConvWeights w = test::random_weights(K, c.cin, c.cout, 9), w2 = test::random_weights(1, 16, c.cout, 10);
+    const std::vector<float> bias(c.cout, 0.25f);
+    const ref::RowMatrix residual = test::random_rows(c.map ? c.map->n_out : n, c.cout, 11);
+    const std::vector<ref::ConvTerm> terms = {{&x, c.map, &w}, {&x2, nullptr, &w2}};
+    ref::Epilogue epi;
+    epi.bias = bias.data();
+    epi.act = ref::Activation::LeakyReLU;
+    epi.residual = &residual;
+    const ref::RowMatrix eigen = ref::sparse_conv(terms, epi, ref::CpuKernels::eigen);
+    const ref::RowMatrix avx2 = ref::sparse_conv(terms, epi, ref::CpuKernels::avx2);
+    EXPECT_LE(test::relative_error(avx2, eigen), 1e-5) << "K " << K << " cin " << c.cin << " cout " << c.cout;
+    EXPECT_EQ(avx2.rows(), eigen.rows());
+  }
+}
+
+// Outputs do not depend on the thread count: blocks of rows are independent on this path too.
+TEST(RowGemmTest, Avx2ConvIsDeterministic) {
+  SKIP_WITHOUT_AVX2();
+  const ref::Grid g{64, 64, 16, 5};
+  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 8000, 23), g);
+  const ref::KernelMap m = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+  const ref::RowMatrix x = test::random_rows(sites.size(), 64, 1);
+  const ref::ConvWeights w = test::random_weights(m.K, 64, 32, 2);
+  const std::vector<ref::ConvTerm> terms = {{&x, &m, &w}};
+  const ref::RowMatrix first = ref::sparse_conv(terms, {}, ref::CpuKernels::avx2);
+  EXPECT_TRUE(test::bitwise_equal(first, ref::sparse_conv(terms, {}, ref::CpuKernels::avx2)));
+}
+
+}  // namespace
+}  // namespace flow4d
