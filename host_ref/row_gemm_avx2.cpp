@@ -58,12 +58,33 @@ __attribute__((target("avx2,fma"))) void row_gemm_avx2(const float* const* a_row
   }
 }
 
+__attribute__((target("avx2,fma"))) void epilogue_rows_avx2(float* const* rows, size_t n, int cols, const float* const* residual,
+                                                            const float* bias, int act, float slope) {
+  const __m256 zero = _mm256_setzero_ps(), s = _mm256_set1_ps(slope);
+  for (size_t r = 0; r < n; ++r) {
+    float* y = rows[r];
+    const float* res = residual ? residual[r] : nullptr;
+    for (int j = 0; j < cols; j += 8) {
+      __m256 v = _mm256_loadu_ps(y + j);
+      if (res) v = _mm256_add_ps(v, _mm256_loadu_ps(res + j));
+      if (bias) v = _mm256_add_ps(v, _mm256_loadu_ps(bias + j));
+      // max(0, v) returns v when v is NaN, as v < 0 ? 0 : v does: a NaN is not hidden.
+      if (act == 1) v = _mm256_max_ps(zero, v);
+      if (act == 2) v = _mm256_blendv_ps(_mm256_mul_ps(v, s), v, _mm256_cmp_ps(v, zero, _CMP_GE_OQ));
+      _mm256_storeu_ps(y + j, v);
+    }
+  }
+}
+
 }  // namespace flow4d::ref
 
 #else  // no AVX2 on this architecture: avx2_fma_available() is false and nothing calls this
 namespace flow4d::ref {
 void row_gemm_avx2(const float* const*, float* const*, size_t, const float*, int, int) {
   throw Error("row_gemm_avx2: not an x86-64 build");
+}
+void epilogue_rows_avx2(float* const*, size_t, int, const float* const*, const float*, int, float) {
+  throw Error("epilogue_rows_avx2: not an x86-64 build");
 }
 }  // namespace flow4d::ref
 #endif

@@ -158,6 +158,19 @@ void add_term_avx2(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, Row
   }
 }
 
+// apply_epilogue on one block of rows, through epilogue_rows_avx2 (the same bits).
+void epilogue_block_avx2(RowMatrix& y, Eigen::Index first, Eigen::Index rows, const Epilogue& epi, BlockScratch& s) {
+  if (!epi.residual && !epi.bias && epi.act == Activation::None) return;
+  s.c_rows.clear();
+  s.a_rows.clear();
+  for (Eigen::Index o = first; o < first + rows; ++o) {
+    s.c_rows.push_back(y.row(o).data());
+    if (epi.residual) s.a_rows.push_back(epi.residual->row(o).data());
+  }
+  epilogue_rows_avx2(s.c_rows.data(), s.c_rows.size(), int(y.cols()), epi.residual ? s.a_rows.data() : nullptr, epi.bias,
+                     int(epi.act), epi.slope);
+}
+
 }  // namespace
 
 RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) { return sparse_conv(terms, epi, cpu_kernels()); }
@@ -169,6 +182,8 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuK
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
   const bool avx2 = kernels == CpuKernels::avx2 && cout % 8 == 0;
   RowMatrix y = RowMatrix::Zero(n_out, cout);
+  if (epi.residual && (epi.residual->rows() != n_out || epi.residual->cols() != Eigen::Index(cout)))
+    throw Error("epilogue: the residual does not have the output's shape");
   // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
   // blocks are independent, so they run in parallel and the result does not depend on the thread count.
   constexpr Eigen::Index kBlock = 1024;
@@ -181,8 +196,9 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuK
       if (avx2) add_term_avx2(t, first, rows, y, scratch);
       else add_term_eigen(t, first, rows, y, scratch);
     }
+    if (avx2) epilogue_block_avx2(y, first, rows, epi, scratch);  // while the block is in cache
   }
-  apply_epilogue(y, epi);
+  if (!avx2) apply_epilogue(y, epi);
   return y;
 }
 

@@ -92,6 +92,36 @@ TEST(RowGemmTest, Avx2RowsDoNotDependOnTheirNeighbours) {
   EXPECT_EQ(together, alone);
 }
 
+// The AVX2 epilogue is apply_epilogue's operations in its order: the same bits, for every combination of
+// residual, bias and activation, on values that include -0, NaN and negative numbers.
+TEST(RowGemmTest, Avx2EpilogueIsApplyEpilogueBitForBit) {
+  SKIP_WITHOUT_AVX2();
+  const Eigen::Index n = 37, cols = 24;
+  ref::RowMatrix y0 = test::random_rows(n, cols, 31, 4.0f);
+  y0(0, 0) = -0.0f;
+  y0(1, 3) = std::nanf("");
+  y0(2, 5) = -1e30f;
+  const ref::RowMatrix residual = test::random_rows(n, cols, 32);
+  std::mt19937 rng(33);
+  const std::vector<float> bias = random_floats(size_t(cols), rng);
+  for (int use = 0; use < 4; ++use)
+    for (const ref::Activation act : {ref::Activation::None, ref::Activation::ReLU, ref::Activation::LeakyReLU}) {
+      ref::Epilogue epi;
+      epi.residual = use & 1 ? &residual : nullptr;
+      epi.bias = use & 2 ? bias.data() : nullptr;
+      epi.act = act;
+      epi.slope = 0.1f;
+      ref::RowMatrix want = y0, got = y0;
+      ref::apply_epilogue(want, epi);
+      std::vector<float*> rows;
+      std::vector<const float*> res;
+      for (Eigen::Index o = 0; o < n; ++o) rows.push_back(got.row(o).data()), res.push_back(residual.row(o).data());
+      ref::epilogue_rows_avx2(rows.data(), rows.size(), int(cols), epi.residual ? res.data() : nullptr, epi.bias,
+                              int(act), epi.slope);
+      EXPECT_TRUE(test::bitwise_equal(got, want)) << "residual " << (use & 1) << " bias " << (use & 2) << " act " << int(act);
+    }
+}
+
 // Convs through each map kind, at the model's channel counts (and one the AVX2 kernel leaves to Eigen,
 // 12 outputs), with several terms and every epilogue part: the AVX2 path within 1e-5 of the Eigen path,
 // relative to the output's scale.
