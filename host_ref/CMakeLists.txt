@@ -20,7 +20,7 @@ add_library(flow4d_host_ref OBJECT
   ground_segmentation.cpp
   flow4d_cpu.cpp
   train/grad_ops.cpp train/batch_norm.cpp train/point_layers.cpp
-  train/network.cpp train/network_params.cpp train/network_conv.cpp
+  train/network.cpp train/network_params.cpp train/network_conv.cpp train/network_conv_avx2.cpp
   train/deflow_loss.cpp train/adam.cpp
 )
 target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)

@@ -19,9 +19,14 @@ const char* cpu_kernels_name(CpuKernels k);
 // For r < n: c_rows[r][0 .. cout) += sum_i a_rows[r][i] * w[i * cout .. (i + 1) * cout), i < cin, with w
 // cin x cout row-major: the rows a conv gathers through one offset and the output rows they add to, with
 // no copy either way. A row's sums run in channel order i = 0 .. cin - 1, one FMA each, so its result does
-// not depend on n or on the other rows. No two c_rows may be the same row. Needs avx2_fma_available()
-// and cout % 8 == 0.
+// not depend on n or on the other rows. A row named twice gets both sums, in list order. Needs
+// avx2_fma_available() and cout % 8 == 0.
 void row_gemm_avx2(const float* const* a_rows, float* const* c_rows, size_t n, const float* w, int cin, int cout);
+
+// dw += sum_r a_rows[r]^T b_rows[r] for r < n: dw[i * cout + j] += a_rows[r][i] * b_rows[r][j], i < cin,
+// j < cout, dw cin x cout row-major; the weight gradient of the rows one offset pairs. Each entry sums its
+// rows in order r = 0 .. n - 1, one FMA each. Needs avx2_fma_available() and cout % 8 == 0.
+void outer_sum_avx2(const float* const* a_rows, const float* const* b_rows, size_t n, float* dw, int cin, int cout);
 
 // For r < n, in place: rows[r] = act((rows[r] + residual[r]) + bias) over cols values (residual and bias
 // optional, nullptr), act 0 none, 1 ReLU, 2 LeakyReLU with `slope`: the same operations in the same order

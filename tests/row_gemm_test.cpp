@@ -12,6 +12,7 @@
 #include "host_ref/kernel_map.h"
 #include "host_ref/row_gemm.h"
 #include "host_ref/sparse_conv.h"
+#include "host_ref/train/network_conv.h"
 #include "tests/sparse_util.h"
 
 namespace flow4d {
@@ -90,6 +91,27 @@ TEST(RowGemmTest, Avx2RowsDoNotDependOnTheirNeighbours) {
     ref::row_gemm_avx2(&a_rows[r], &c, 1, w.data(), cin, cout);
   }
   EXPECT_EQ(together, alone);
+}
+
+// Rows named more than once (inside one tile of 6 and across tiles) get every sum, in list order: the
+// same bits as adding the pairs one call at a time.
+TEST(RowGemmTest, Avx2RowNamedTwiceGetsBothSums) {
+  SKIP_WITHOUT_AVX2();
+  std::mt19937 rng(7);
+  const int cin = 24, cout = 16;
+  const std::vector<size_t> into = {0, 1, 0, 2, 3, 1, 4, 5, 6, 7, 8, 4, 2};
+  const size_t n = into.size();
+  const std::vector<float> a = random_floats(n * cin, rng), w = random_floats(size_t(cin) * cout, rng);
+  std::vector<float> together = random_floats(9 * cout, rng), one_by_one = together;
+  std::vector<const float*> a_rows(n);
+  std::vector<float*> c_rows(n);
+  for (size_t r = 0; r < n; ++r) a_rows[r] = a.data() + r * cin, c_rows[r] = together.data() + into[r] * cout;
+  ref::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
+  for (size_t r = 0; r < n; ++r) {
+    float* c = one_by_one.data() + into[r] * cout;
+    ref::row_gemm_avx2(&a_rows[r], &c, 1, w.data(), cin, cout);
+  }
+  EXPECT_EQ(together, one_by_one);
 }
 
 // The AVX2 epilogue is apply_epilogue's operations in its order: the same bits, for every combination of
@@ -172,6 +194,80 @@ TEST(RowGemmTest, Avx2ConvIsDeterministic) {
   const std::vector<ref::ConvTerm> terms = {{&x, &m, &w}};
   const ref::RowMatrix first = ref::sparse_conv(terms, {}, ref::CpuKernels::avx2);
   EXPECT_TRUE(test::bitwise_equal(first, ref::sparse_conv(terms, {}, ref::CpuKernels::avx2)));
+}
+
+// The weight-gradient kernel against a double-precision sum, at remainders of its 6-channel tiles and
+// its 128-row chunks.
+TEST(RowGemmTest, Avx2OuterSumsAreExactUpToRounding) {
+  SKIP_WITHOUT_AVX2();
+  std::mt19937 rng(11);
+  for (int cin : {1, 5, 6, 16, 40})
+    for (int cout : {8, 16, 24})
+      for (size_t n : {size_t(0), size_t(1), size_t(127), size_t(128), size_t(300)}) {
+        const std::vector<float> a = random_floats(n * cin, rng), b = random_floats(n * cout, rng);
+        std::vector<float> dw = random_floats(size_t(cin) * cout, rng);
+        const std::vector<float> dw0 = dw;
+        std::vector<const float*> a_rows(n), b_rows(n);
+        for (size_t r = 0; r < n; ++r) a_rows[r] = a.data() + (n - 1 - r) * cin, b_rows[r] = b.data() + r * cout;
+        ref::outer_sum_avx2(a_rows.data(), b_rows.data(), n, dw.data(), cin, cout);
+        for (int i = 0; i < cin; ++i)
+          for (int j = 0; j < cout; ++j) {
+            double exact = dw0[size_t(i) * cout + j], magnitude = std::abs(exact);
+            for (size_t r = 0; r < n; ++r) {
+              exact += double(a_rows[r][i]) * b_rows[r][j];
+              magnitude += std::abs(double(a_rows[r][i]) * b_rows[r][j]);
+            }
+            ASSERT_LE(std::abs(dw[size_t(i) * cout + j] - exact), 2.0 * (n + 1) * std::ldexp(1.0, -24) * magnitude)
+                << "cin " << cin << " cout " << cout << " n " << n;
+          }
+      }
+}
+
+// The training convs (network_conv) in float through the AVX2 kernels against the same convs in double
+// (the Eigen path): forward, input gradients and weight gradients within 1e-5 of the output's scale, for
+// every map kind, several inputs, and widths the kernels leave to Eigen (12).
+TEST(RowGemmTest, Avx2TrainingConvsMatchDoublePrecision) {
+  SKIP_WITHOUT_AVX2();
+  using ref::train::Rows;
+  const ref::Grid g{48, 48, 16, 5};
+  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 4000, 41), g);
+  const ref::KernelMap spatial = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+  const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
+  const ref::KernelMap inverse = ref::inverse_map(down);
+  const Eigen::Index n = Eigen::Index(sites.size()), n_down = Eigen::Index(down.out.size());
+  struct Case {
+    const ref::KernelMap* map;
+    Eigen::Index rows_in;
+    std::vector<Eigen::Index> widths;
+    Eigen::Index cout;
+  };
+  const Case cases[] = {{&spatial, n, {16, 32}, 16}, {&down.map, n, {32}, 64}, {&inverse, n_down, {64}, 32},
+                        {nullptr, n, {16, 16, 32}, 16}, {&spatial, n, {16, 12}, 16}, {&spatial, n, {16}, 12}};
+  for (const Case& c : cases) {
+    std::vector<Rows<double>> xd;
+    Eigen::Index cin = 0;
+    for (size_t j = 0; j < c.widths.size(); ++j) {
+      xd.push_back(test::random_rows(c.rows_in, c.widths[j], 50 + uint32_t(j)).cast<double>());
+      cin += c.widths[j];
+    }
+    const Eigen::Index K = c.map ? Eigen::Index(c.map->K) : 1, n_out = c.map ? Eigen::Index(c.map->n_out) : c.rows_in;
+    const Rows<double> wd = test::random_rows(K * cin, c.cout, 60).cast<double>();
+    const Rows<double> dyd = test::random_rows(n_out, c.cout, 61).cast<double>();
+    std::vector<Rows<float>> xf;
+    for (const Rows<double>& x : xd) xf.push_back(x.cast<float>());
+    std::vector<const Rows<double>*> pd;
+    std::vector<const Rows<float>*> pf;
+    for (size_t j = 0; j < xd.size(); ++j) pd.push_back(&xd[j]), pf.push_back(&xf[j]);
+    const Rows<float> wf = wd.cast<float>(), dyf = dyd.cast<float>();
+    const std::string what = "K " + std::to_string(K) + " cout " + std::to_string(c.cout);
+    const Rows<double> yd = ref::train::conv_multi_forward(pd, c.map, wd);
+    EXPECT_LE(test::relative_error(ref::train::conv_multi_forward(pf, c.map, wf), yd.cast<float>()), 1e-5) << what;
+    const auto gd = ref::train::conv_multi_backward(pd, c.map, wd, dyd);
+    const auto gf = ref::train::conv_multi_backward(pf, c.map, wf, dyf);
+    EXPECT_LE(test::relative_error(gf.dw, gd.dw.cast<float>()), 1e-5) << what << " dw";
+    for (size_t j = 0; j < xd.size(); ++j)
+      EXPECT_LE(test::relative_error(gf.dx[j], gd.dx[j].cast<float>()), 1e-5) << what << " dx " << j;
+  }
 }
 
 }  // namespace

@@ -3,9 +3,12 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <numeric>
 #include <string>
+#include <type_traits>
 
 #include "flow4d/error.h"
+#include "host_ref/train/network_conv_avx2.h"
 
 namespace flow4d::ref::train {
 
@@ -77,13 +80,33 @@ double conv_work(Index rows, Index K, Index cin, Index cout) { return double(row
 
 Index row_blocks(Index rows) { return (rows + kRowBlock - 1) / kRowBlock; }
 
+// Whether this conv runs through the AVX2 kernels (network_conv_avx2.h): float convs only.
+template <class T>
+bool takes_avx2(const std::vector<const Rows<T>*>& xs, Index cout) {
+  if constexpr (std::is_same_v<T, float>) return conv_takes_avx2(xs, cout);
+  else return false;
+}
+
+std::vector<Index> row_range(Index first, Index count) {
+  std::vector<Index> r(static_cast<size_t>(count));
+  std::iota(r.begin(), r.end(), first);
+  return r;
+}
+
 template <class T>
 Rows<T> identity_forward(const std::vector<const Rows<T>*>& xs, const Rows<T>& w) {
   const Index n = xs[0]->rows();
   Rows<T> y = Rows<T>::Zero(n, w.cols());
+  const bool avx2 = takes_avx2(xs, w.cols());
 #pragma omp parallel for schedule(static) if (conv_work(n, 1, w.rows(), w.cols()) > kParallelWork)
   for (Index b = 0; b < row_blocks(n); ++b) {
     const Index r0 = b * kRowBlock, m = std::min(kRowBlock, n - r0);
+    if constexpr (std::is_same_v<T, float>)
+      if (avx2) {
+        const std::vector<Index> rows = row_range(r0, m);
+        add_gathered_products(xs, rows, w, 0, rows, y);
+        continue;
+      }
     Index at = 0;
     for (const Rows<T>* x : xs) {
       y.middleRows(r0, m).noalias() += x->middleRows(r0, m) * w.middleRows(at, x->cols());
@@ -104,6 +127,7 @@ Rows<T> conv_multi_forward(const std::vector<const Rows<T>*>& xs, const KernelMa
   if (!map) return identity_forward(xs, w);
   Rows<T> y = Rows<T>::Zero(Index(map->n_out), w.cols());
   std::vector<Rows<T>> parts(static_cast<size_t>(omp_get_max_threads()));
+  const bool avx2 = takes_avx2(xs, w.cols());
 #pragma omp parallel if (conv_work(Index(map->n_out), Index(map->K), cin, w.cols()) > kParallelWork)
   {
     Rows<T>& part = parts[size_t(omp_get_thread_num())];
@@ -112,6 +136,11 @@ Rows<T> conv_multi_forward(const std::vector<const Rows<T>*>& xs, const KernelMa
     for (int k = 0; k < int(map->K); ++k) {
       const Pairs p = pairs_of_offset(*map, uint32_t(k));
       if (p.out.empty()) continue;
+      if constexpr (std::is_same_v<T, float>)
+        if (avx2) {
+          add_gathered_products(xs, p.in, w, Index(k) * cin, p.out, part);
+          continue;
+        }
       const Rows<T> product = gather_concat(xs, p.in, cin) * w.middleRows(Index(k) * cin, cin);
       for (size_t q = 0; q < p.out.size(); ++q) part.row(p.out[q]) += product.row(Index(q));
     }
@@ -144,10 +173,18 @@ ConvMultiGrad<T> identity_backward(const std::vector<const Rows<T>*>& xs, const 
   const Index n = dy.rows(), blocks = row_blocks(n);
   ConvMultiGrad<T> g{zeros_like(xs), Rows<T>::Zero(w.rows(), w.cols())};
   std::vector<Rows<T>> dw_parts(static_cast<size_t>(blocks));  // per block, summed in block order
+  const bool avx2 = takes_avx2(xs, w.cols());
 #pragma omp parallel for schedule(static) if (conv_work(n, 1, w.rows(), w.cols()) > kParallelWork)
   for (Index b = 0; b < blocks; ++b) {
     const Index r0 = b * kRowBlock, m = std::min(kRowBlock, n - r0);
     Rows<T>& dw = dw_parts[size_t(b)];
+    if constexpr (std::is_same_v<T, float>)
+      if (avx2) {
+        dw.setZero(w.rows(), w.cols());
+        const std::vector<Index> rows = row_range(r0, m);
+        add_gathered_gradients(xs, rows, w, 0, dy, rows, g.dx, dw);
+        continue;
+      }
     dw.resize(w.rows(), w.cols());
     Index at = 0;
     for (size_t j = 0; j < xs.size(); ++j) {
@@ -172,6 +209,7 @@ ConvMultiGrad<T> conv_multi_backward(const std::vector<const Rows<T>*>& xs, cons
   if (!map) return identity_backward(xs, w, dy);
   ConvMultiGrad<T> g{zeros_like(xs), Rows<T>::Zero(w.rows(), w.cols())};
   std::vector<std::vector<Rows<T>>> parts(static_cast<size_t>(omp_get_max_threads()));
+  const bool avx2 = takes_avx2(xs, w.cols());
 #pragma omp parallel if (conv_work(Index(map->n_out), Index(map->K), cin, w.cols()) > kParallelWork)
   {
     std::vector<Rows<T>>& part = parts[size_t(omp_get_thread_num())];
@@ -180,6 +218,11 @@ ConvMultiGrad<T> conv_multi_backward(const std::vector<const Rows<T>*>& xs, cons
     for (int k = 0; k < int(map->K); ++k) {
       const Pairs p = pairs_of_offset(*map, uint32_t(k));
       if (p.out.empty()) continue;  // dW[k] stays zero
+      if constexpr (std::is_same_v<T, float>)
+        if (avx2) {  // offsets own disjoint rows of dW
+          add_gathered_gradients(xs, p.in, w, Index(k) * cin, dy, p.out, part, g.dw);
+          continue;
+        }
       const Rows<T> xg = gather_concat(xs, p.in, cin);
       Rows<T> dyg(Index(p.out.size()), dy.cols());
       for (size_t q = 0; q < p.out.size(); ++q) dyg.row(Index(q)) = dy.row(p.out[q]);
