@@ -9,6 +9,7 @@
 #include "flow4d/error.h"
 #include "host_ref/flow4d_cpu.h"
 #include "host_ref/ground_segmentation.h"
+#include "host_ref/row_gemm.h"
 #include "ops/conv_order.h"
 #include "ops/ground_segmentation.h"
 #include "ops/sparse_conv.h"
@@ -42,6 +43,8 @@ Precision precision_from_string(const std::string& name) {
 }
 
 namespace {
+// Which kernels the CPU executor's convs run (host_ref/row_gemm.h): they differ in speed and rounding.
+std::string cpu_executor_name() { return std::string("CPU executor (") + ref::cpu_kernels_name(ref::cpu_kernels()) + " kernels)"; }
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -154,7 +157,7 @@ model::ModelOutput Engine::Impl::run(const model::ModelInput& in) {
   if (options.profile) {
     profile.wall_ms += ms_since(t0);
     profile.samples += 1;
-    profile.device = "CPU reference (Eigen)";
+    profile.device = cpu_executor_name();
     count_work(in);
   }
   return out;
@@ -246,7 +249,7 @@ const EngineOptions& Engine::options() const { return impl_->options; }
 
 std::string Engine::device_name() const {
   if (impl_->ctx) return impl_->ctx->info().name;
-  return impl_->options.backend == Backend::Cpu ? "CPU reference (Eigen)" : "pose flow (no network)";
+  return impl_->options.backend == Backend::Cpu ? cpu_executor_name() : "pose flow (no network)";
 }
 
 std::string Engine::profile_table(size_t top_layers) const { return impl_->profile.table(top_layers); }
