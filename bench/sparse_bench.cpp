@@ -357,6 +357,28 @@ void BM_FusionConvVulkan(benchmark::State& state) {
 BENCHMARK(BM_FusionConvVulkan)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 64})->Args({103773, 1, 48, 16})
     ->Args({103773, 3, 48, 16})->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
+// The same fusion convs on the CPU executor (its processor's kernels).
+void BM_FusionConvCpu(benchmark::State& state) {
+  const uint32_t n = uint32_t(state.range(0)), terms = uint32_t(state.range(1)), cin = uint32_t(state.range(2)),
+                 cout = uint32_t(state.range(3));
+  std::vector<ref::RowMatrix> xs;
+  std::vector<ref::ConvWeights> ws;
+  for (uint32_t t = 0; t < terms; ++t) {
+    xs.push_back(random_rows(n, cin / terms));
+    ws.emplace_back(1, cin / terms, cout);
+    ws.back().w = random_rows(cin / terms, cout);
+  }
+  std::vector<ref::ConvTerm> list;
+  for (uint32_t t = 0; t < terms; ++t) list.push_back({&xs[t], nullptr, &ws[t]});
+  for (auto _ : state) benchmark::DoNotOptimize(ref::sparse_conv(list));
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.SetLabel(std::to_string(terms) + " x " + std::to_string(cin / terms) + " -> " + std::to_string(cout) + ", " +
+                 ref::cpu_kernels_name(ref::cpu_kernels()));
+}
+BENCHMARK(BM_FusionConvCpu)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 64})->Args({103773, 1, 48, 16})
+    ->Args({103773, 3, 48, 16})->Args({103773, 3, 48, 32})->Args({43290, 3, 96, 64})->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
 void BM_DenseGemmEigen(benchmark::State& state) {
   const Eigen::Index n = gemm_rows(state.range(0)), cin = state.range(1), cout = state.range(2);
   const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
