@@ -5,10 +5,12 @@
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include "bench/bench_context.h"
 #include "host_ref/flow4d_cpu.h"
+#include "host_ref/row_gemm.h"
 #include "io/h5log.h"
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
@@ -124,10 +126,24 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
     if (stage == model::kStageNetwork) network_ms = ms;
   state.counters["network GFLOP/s"] = network_ms > 0 ? s.flops * 1e-9 / (network_ms * 1e-3) : 0;
 }
+// Host-clock time per stage (the executor's StageTimer), averaged over the iterations, and the network's
+// and the whole sample's rate over the real GFLOP; labelled with the conv kernels that ran.
 void run_cpu(benchmark::State& state, const Sample& s) {
   uint32_t sites = 0;
-  for (auto _ : state) sites = ref::run_flow4d_cpu(s.graph, s.input).sites;
+  std::map<std::string, double> stage_ms;
+  const ref::StageTimer timer = [&](const std::string& stage, const std::string&, double ms) { stage_ms[stage] += ms; };
+  for (auto _ : state) sites = ref::run_flow4d_cpu(s.graph, s.input, false, timer).sites;
   set_counters(state, s, sites);
+  const double per = 1.0 / double(std::max<benchmark::IterationCount>(state.iterations(), 1));
+  double total_ms = 0;
+  for (const auto& [stage, ms] : stage_ms) {
+    state.counters[stage + " ms"] = ms * per;
+    total_ms += ms * per;
+  }
+  const double network_ms = stage_ms[model::kStageNetwork] * per;
+  state.counters["network GFLOP/s"] = network_ms > 0 ? s.flops * 1e-9 / (network_ms * 1e-3) : 0;
+  state.counters["end-to-end GFLOP/s"] = total_ms > 0 ? s.flops * 1e-9 / (total_ms * 1e-3) : 0;
+  state.SetLabel(std::string(ref::cpu_kernels_name(ref::cpu_kernels())) + " kernels");
 }
 
 void BM_Flow4DVulkan(benchmark::State& state) { run_vulkan(state, sample()); }
