@@ -51,6 +51,14 @@ gtest_discover_tests(flow4d_tests
   PROPERTIES ENVIRONMENT "FLOW4D_VALIDATION=1"
   DISCOVERY_TIMEOUT 60)
 
+# The CPU executor on Eigen's conv kernels, as on a processor without AVX2 (host_ref/row_gemm.h): the other
+# tests take the AVX2 kernels wherever the machine has them, so these keep the portable path covered end to
+# end (the GPU against it, brute force against it, and a training run that lowers its loss and resumes bitwise).
+add_test(NAME cpu_executor_eigen_kernels
+  COMMAND flow4d_tests "--gtest_filter=ModelGpuTest.FiveFrameGeneratedLogMatchesTheCpu:ModelGpuTest.Av2SampleTwoFrameModelMatchesTheCpu:ModelBruteForceTest.*:ApiTest.VulkanMatchesCpuAndReportsCheckAndStages:TrainTest.ATinyModelLowersItsLoss:TrainTest.AResumedRunMatchesAnUninterruptedOneBitwise:RowGemmTest.*")
+set_tests_properties(cpu_executor_eigen_kernels PROPERTIES TIMEOUT 600
+  ENVIRONMENT "FLOW4D_VALIDATION=1;FLOW4D_CPU_KERNELS=eigen")
+
 # The checkpoint converter against real torch.save output (skipped, exit 77, without python3-torch).
 add_test(NAME checkpoint_converter
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/checkpoint_test.py $<TARGET_FILE:flow4d_cli>
