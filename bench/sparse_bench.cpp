@@ -297,6 +297,14 @@ BENCHMARK(BM_ConvCpu)->Apply(ConvArgs)->UseRealTime()->Unit(benchmark::kMillisec
 // Rows: a level's site count for arg 0 in 0..4, else -arg rows.
 uint32_t gemm_rows(int64_t arg) { return arg >= 0 ? uint32_t(levels()[arg].size()) : uint32_t(-arg); }
 
+// The shapes every dense GEMM baseline runs (rows as gemm_rows reads them, cin, cout): three levels'
+// sizes, then fixed row counts.
+void DenseGemmArgs(benchmark::internal::Benchmark* b) {
+  for (const auto& a : std::vector<std::vector<int64_t>>{{0, 16, 16}, {1, 32, 32}, {0, 64, 64}, {2, 64, 64},
+                                                        {-65536, 64, 64}, {-32768, 576, 64}, {-16384, 1728, 64}})
+    b->Args(a);
+}
+
 void BM_DenseGemmVulkan(benchmark::State& state) {
   const uint32_t n = gemm_rows(state.range(0)), cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
   const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
@@ -320,9 +328,7 @@ void BM_DenseGemmVulkan(benchmark::State& state) {
 }
 // The first rows repeat the sparse cases' shapes (level-1 16 -> 16, level-2 32 -> 32, 64 -> 64 on levels 1
 // and 3) so each conv can be read against dense GEMM of the same shape.
-BENCHMARK(BM_DenseGemmVulkan)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64, 64})->Args({2, 64, 64})
-    ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
-    ->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DenseGemmVulkan)->Apply(DenseGemmArgs)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
 // A 1x1 conv over the concatenation of `terms` inputs (the STDB fusion convs: 3 or 4) against the same
 // FLOPs in one input: what computing y = sum_j x_j W_j term by term (each pass re-reading y) costs.
@@ -390,9 +396,7 @@ void BM_DenseGemmEigen(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(n) + " rows");
 }
-BENCHMARK(BM_DenseGemmEigen)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64, 64})->Args({2, 64, 64})
-    ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
-    ->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DenseGemmEigen)->Apply(DenseGemmArgs)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // The CPU executor's own product on the same dense shapes (host_ref/row_gemm.h, AVX2 with FMA where the
 // processor has it), split into blocks of 1,024 rows over the cores as sparse_conv splits a conv: the
@@ -421,9 +425,7 @@ void BM_DenseGemmRows(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(n) + " rows");
 }
-BENCHMARK(BM_DenseGemmRows)->Args({0, 16, 16})->Args({1, 32, 32})->Args({0, 64, 64})->Args({2, 64, 64})
-    ->Args({-65536, 64, 64})->Args({-32768, 576, 64})->Args({-16384, 1728, 64})
-    ->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DenseGemmRows)->Apply(DenseGemmArgs)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace flow4d::bench
