@@ -68,15 +68,17 @@ void RunLog::write() const {
 
   Curve raw{"LOSS", {}, 90, 130, 200};
   for (const StepRecord& r : steps_) raw.points.push_back({double(r.step + 1), r.loss});
-  std::vector<Panel> panels = {{"TRAINING LOSS (DEFLOW)", {raw, running_mean(steps_, 50)}}};
+  std::vector<Panel> panels = {{"TRAINING LOSS (" + loss_name_ + ")", {raw, running_mean(steps_, 50)}}};
   if (!vals_.empty()) {
-    Curve epe{"3-WAY EPE M", {}, 255, 190, 60}, fd{"EPE FD M", {}, 240, 80, 80}, iou{"DYN IOU", {}, 90, 200, 120};
+    Curve epe{"3-WAY EPE M", {}, 255, 190, 60}, fd{"EPE FD M", {}, 240, 80, 80}, iou{"DYN IOU", {}, 90, 200, 120},
+        bucketed{"BUCKETED DYN", {}, 200, 120, 255};
     for (const ValidationRecord& v : vals_) {
       epe.points.push_back({double(v.step), v.three_way});
       fd.points.push_back({double(v.step), v.fd});
       iou.points.push_back({double(v.step), v.iou});
+      bucketed.points.push_back({double(v.step), v.bucketed_dynamic});
     }
-    panels.push_back({"VALIDATION", {epe, fd, iou}});
+    panels.push_back({"VALIDATION", {epe, fd, iou, bucketed}});
   }
   const io::Image img = plot_curves(panels);
   io::write_png(png_ + ".partial", img);

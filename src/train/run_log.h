@@ -16,7 +16,9 @@ struct ValidationRecord {
 
 class RunLog {
  public:
-  RunLog(std::string csv_path, std::string png_path) : csv_(std::move(csv_path)), png_(std::move(png_path)) {}
+  // `loss_name` titles the loss panel ("DEFLOW", "DEFLOW-RELATIVE").
+  RunLog(std::string csv_path, std::string png_path, std::string loss_name = "DEFLOW")
+      : csv_(std::move(csv_path)), png_(std::move(png_path)), loss_name_(std::move(loss_name)) {}
   static constexpr const char* kHeader =
       "kind,step,loss,lr,grad_norm,seconds,points,three_way_epe,epe_fd,epe_bs,epe_fs,dynamic_iou,bucketed_dynamic,"
       "loss_slow,loss_mid,loss_fast";
@@ -30,7 +32,7 @@ class RunLog {
   const std::vector<ValidationRecord>& validations() const { return vals_; }
 
  private:
-  std::string csv_, png_;
+  std::string csv_, png_, loss_name_;
   std::vector<StepRecord> steps_;
   std::vector<ValidationRecord> vals_;
 };

@@ -276,7 +276,7 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
   const model::TensorMap initial = initial_weights(o);  // settles the block type first
   Trainer trainer(o, initial);
   TrainSummary sum;
-  RunLog csv(o.csv, o.out + ".png");
+  RunLog csv(o.csv, o.out + ".png", o.loss == ref::train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
     if (c.run != run_description(o) || c.config.num_frames() != o.config.num_frames())
