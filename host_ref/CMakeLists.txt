@@ -19,6 +19,7 @@ add_library(flow4d_host_ref OBJECT
   vfe_fast.cpp
   ground_segmentation.cpp
   flow4d_cpu.cpp
+  heap_reuse.cpp
   train/grad_ops.cpp train/batch_norm.cpp train/point_layers.cpp
   train/network.cpp train/network_params.cpp train/network_conv.cpp train/network_conv_avx2.cpp
   train/deflow_loss.cpp train/adam.cpp

@@ -1,7 +1,5 @@
 #include "host_ref/flow4d_cpu.h"
 
-#include <malloc.h>
-
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
@@ -12,31 +10,11 @@
 #include "host_ref/kernel_map_fast.h"
 #include "host_ref/point_features.h"
 #include "host_ref/point_head.h"
+#include "host_ref/heap_reuse.h"
 #include "host_ref/vfe_fast.h"
 #include "host_ref/voxelize_fast.h"
 
 namespace flow4d::ref {
-
-namespace {
-
-// Every conv allocates its output, and Eigen its GEMM blocks, in pieces above glibc's initial 128 KiB mmap
-// threshold; each then comes as fresh pages from the kernel and is returned on free, and the page faults
-// cost the 4D network about 15% on the AV2 sample (1,600-1,880 ms against 1,371 with the thresholds
-// raised). glibc raises them by itself after the first large free, which this executor's builders no
-// longer happen to do, so it raises them once per process, unless GLIBC_TUNABLES sets malloc's own.
-void keep_freed_memory_for_reuse() {
-  static const bool once = [] {
-    const char* tunables = std::getenv("GLIBC_TUNABLES");
-    if (!tunables || !std::strstr(tunables, "glibc.malloc.")) {
-      mallopt(M_MMAP_THRESHOLD, 32 << 20);
-      mallopt(M_TRIM_THRESHOLD, 256 << 20);
-    }
-    return true;
-  }();
-  (void)once;
-}
-
-}  // namespace
 
 CpuNetwork::CpuNetwork(const model::Flow4DGraph& graph, StageTimer timer)
     : graph_(graph), timer_(std::move(timer)), stage_start_(std::chrono::steady_clock::now()) {

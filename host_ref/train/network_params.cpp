@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "flow4d/error.h"
+#include "host_ref/heap_reuse.h"
 #include "host_ref/train/network.h"
 
 namespace flow4d::ref::train {
@@ -151,6 +152,7 @@ const TensorRef<T>& find_ref(const std::vector<TensorRef<T>>& refs, const std::s
 template <class T>
 TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const model::TensorMap& weights)
     : graph_(model::build_flow4d_graph(config, weights)) {  // checks every key and shape
+  keep_freed_memory_for_reuse();
   for (model::ConvStep& s : graph_.steps) {
     s.weights.clear();
     s.bias.clear();
