@@ -19,6 +19,12 @@ vk::Context& context() {
   return *ctx;
 }
 
+uint64_t gpu_ns(const vk::Sequence& seq) {
+  uint64_t ns = 0;
+  for (const auto& t : seq.timings()) ns += t.ns();
+  return ns;
+}
+
 }  // namespace flow4d::bench
 
 int main(int argc, char** argv) {

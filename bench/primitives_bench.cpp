@@ -16,12 +16,6 @@
 namespace flow4d::bench {
 namespace {
 
-uint64_t gpu_ns(const vk::Sequence& seq) {
-  uint64_t ns = 0;
-  for (const auto& t : seq.timings()) ns += t.ns();
-  return ns;
-}
-
 void BM_ScanVulkan(benchmark::State& state) {
   const uint32_t n = uint32_t(state.range(0));
   vk::Buffer in(context(), uint64_t(n) * 4), out(context(), uint64_t(n) * 4), total(context(), 4);

@@ -39,9 +39,7 @@ void BM_AxpyVulkan(benchmark::State& state) {
   for (auto _ : state) {
     ops::axpy(seq, x, y, n, 0.5f);
     seq.run();
-    uint64_t ns = 0;
-    for (const auto& t : seq.timings()) ns += t.ns();
-    state.SetIterationTime(ns * 1e-9);
+    state.SetIterationTime(gpu_ns(seq) * 1e-9);
   }
   state.SetBytesProcessed(int64_t(state.iterations()) * n * 12);
 }

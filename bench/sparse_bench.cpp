@@ -49,12 +49,6 @@ ref::VoxelSpec sweep_spec() {
   return spec;
 }
 
-uint64_t gpu_ns(const vk::Sequence& seq) {
-  uint64_t ns = 0;
-  for (const auto& t : seq.timings()) ns += t.ns();
-  return ns;
-}
-
 std::shared_ptr<vk::Buffer> upload_keys(const ref::SiteSet& s) {
   auto b = std::make_shared<vk::Buffer>(context(), s.size() * 4);
   b->upload(s.keys);

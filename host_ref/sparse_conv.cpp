@@ -9,12 +9,18 @@
 
 namespace flow4d::ref {
 
+namespace {
+void check_residual(const Epilogue& epi, Eigen::Index rows, Eigen::Index cols) {
+  if (epi.residual && (epi.residual->rows() != rows || epi.residual->cols() != cols))
+    throw Error("epilogue: the residual does not have the output's shape");
+}
+// epilogue_rows_avx2 takes the activation as these codes.
+static_assert(uint32_t(Activation::None) == 0 && uint32_t(Activation::ReLU) == 1 && uint32_t(Activation::LeakyReLU) == 2);
+}  // namespace
+
 void apply_epilogue(RowMatrix& y, const Epilogue& epi) {
-  if (epi.residual) {
-    if (epi.residual->rows() != y.rows() || epi.residual->cols() != y.cols())
-      throw Error("epilogue: the residual does not have the output's shape");
-    y += *epi.residual;
-  }
+  check_residual(epi, y.rows(), y.cols());
+  if (epi.residual) y += *epi.residual;
   if (epi.bias) y.rowwise() += Eigen::Map<const Eigen::RowVectorXf>(epi.bias, y.cols());
   if (epi.act == Activation::ReLU) y = y.cwiseMax(0.0f);
   if (epi.act == Activation::LeakyReLU) y = y.unaryExpr([s = epi.slope](float v) { return v >= 0 ? v : v * s; });
@@ -182,8 +188,7 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuK
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
   const bool avx2 = kernels == CpuKernels::avx2 && cout % 8 == 0;
   RowMatrix y = RowMatrix::Zero(n_out, cout);
-  if (epi.residual && (epi.residual->rows() != n_out || epi.residual->cols() != Eigen::Index(cout)))
-    throw Error("epilogue: the residual does not have the output's shape");
+  check_residual(epi, n_out, Eigen::Index(cout));  // before the work, not after it
   // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
   // blocks are independent, so they run in parallel and the result does not depend on the thread count.
   constexpr Eigen::Index kBlock = 1024;

@@ -2,6 +2,7 @@
 // against the Eigen path, on shapes from no rows to thousands, every map kind and every channel count the
 // model uses. Skipped, saying so, on a processor without AVX2 and FMA (the Eigen path is then the only one).
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -183,7 +184,8 @@ TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
   }
 }
 
-// Outputs do not depend on the thread count: blocks of rows are independent on this path too.
+// Outputs do not depend on the thread count (one and two threads, bitwise): blocks of rows are
+// independent on this path too.
 TEST(RowGemmTest, Avx2ConvIsDeterministic) {
   SKIP_WITHOUT_AVX2();
   const ref::Grid g{64, 64, 16, 5};
@@ -192,8 +194,14 @@ TEST(RowGemmTest, Avx2ConvIsDeterministic) {
   const ref::RowMatrix x = test::random_rows(sites.size(), 64, 1);
   const ref::ConvWeights w = test::random_weights(m.K, 64, 32, 2);
   const std::vector<ref::ConvTerm> terms = {{&x, &m, &w}};
-  const ref::RowMatrix first = ref::sparse_conv(terms, {}, ref::CpuKernels::avx2);
-  EXPECT_TRUE(test::bitwise_equal(first, ref::sparse_conv(terms, {}, ref::CpuKernels::avx2)));
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const ref::RowMatrix one = ref::sparse_conv(terms, {}, ref::CpuKernels::avx2);
+  omp_set_num_threads(2);
+  const ref::RowMatrix two = ref::sparse_conv(terms, {}, ref::CpuKernels::avx2);
+  omp_set_num_threads(threads);
+  EXPECT_TRUE(test::bitwise_equal(one, two));
+  EXPECT_TRUE(test::bitwise_equal(two, ref::sparse_conv(terms, {}, ref::CpuKernels::avx2)));
 }
 
 // The weight-gradient kernel against a double-precision sum, at remainders of its 6-channel tiles and

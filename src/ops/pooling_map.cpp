@@ -79,8 +79,9 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Gr
                        RankPush{level, out_limit}, bound, name);
     return;
   }
-  // The table comes later (record_table); parent and offset stand in for the unused bindings.
-  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts, *d.offset, *d.offset},
+  // The table comes later (record_table). The parents, which this pass writes anyway, stand in for the
+  // unused bindings, so no other buffer is marked written.
+  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts, *d.parent, *d.parent},
                      RankPush{level, out_limit}, bound, name);
 }
 

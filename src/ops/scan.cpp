@@ -34,7 +34,9 @@ void exclusive_scan(vk::Sequence& seq, vk::BufferRange in, vk::BufferRange out, 
   struct ReducePush { uint32_t n, blocks; };
   seq.dispatch_groups(ctx.kernel("scan_reduce"), {in, sums}, ReducePush{n, blocks}, blocks, "scan");
   exclusive_scan(seq, sums, offsets, blocks, total);
-  seq.dispatch_groups(scan_blocks, {in, out, offsets, *total.buffer}, BlocksPush{n, blocks, 0, total_at}, blocks, "scan");
+  // The total came from the recursion: `sums` stands in for the total binding, which this pass does not
+  // write (binding the caller's buffer would order later work on it after this pass for nothing).
+  seq.dispatch_groups(scan_blocks, {in, out, offsets, sums}, BlocksPush{n, blocks, 0, 0}, blocks, "scan");
 }
 
 }  // namespace flow4d::ops
