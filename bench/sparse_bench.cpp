@@ -65,24 +65,27 @@ void add_op_times(benchmark::State& state, const vk::Sequence& seq) {
   }
 }
 
+// Arg 0: the bitmap path (what these frames take by default); 1: the sort path.
 void BM_VoxelizeVulkan(benchmark::State& state) {
   const auto frames = frame_inputs();
   size_t points = 0;
   for (const auto& f : frames) points += f.xyz.size() / 3;
+  const ops::VoxelizePath path = state.range(0) == 0 ? ops::VoxelizePath::bitmap : ops::VoxelizePath::sort;
   {
     vk::Sequence warm_up(context());  // llvmpipe compiles a pipeline at its first dispatch: not timed
-    ops::voxelize(warm_up, frames, sweep_spec());
+    ops::voxelize(warm_up, frames, sweep_spec(), 0, path);
   }
   for (auto _ : state) {
     vk::Sequence seq(context());
-    const auto v = ops::voxelize(seq, frames, sweep_spec());
+    const auto v = ops::voxelize(seq, frames, sweep_spec(), 0, path);
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
     add_op_times(state, seq);
     state.counters["sites"] = v.n_sites;
   }
   state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);
+  state.SetLabel(state.range(0) == 0 ? "bitmap" : "sort");
 }
-BENCHMARK(BM_VoxelizeVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_VoxelizeVulkan)->Arg(0)->Arg(1)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
 // Arg 0: the definition (ref::voxelize, a sort); 1: the CPU executor's (ref::voxelize_fast, a bitmap).
 void BM_VoxelizeCpu(benchmark::State& state) {

@@ -20,15 +20,14 @@ layout(std430, binding = 5) writeonly buffer Map { int table[]; };
 // out_limit: the coarse level's rows (a guessed size, and the table's rows); a parent past them (the guess
 // was too small) is dropped, so no map points outside the buffers it was sized for.
 layout(push_constant) uniform Push { uint level; uint out_limit; } p;
+#include "bitmap_rank.glsl"
 
 void main() {
   uint i = flat_index();
   if (i >= counts[p.level]) return;
   uint key = parent[i];
   if (key == NO_KEY) return;  // already -1 as an int
-  uint word = key >> 5, row = first_row[word / GROUP_WORDS];
-  for (uint w = word - word % GROUP_WORDS; w < word; ++w) row += uint(bitCount(bitmap[w]));
-  row += uint(bitCount(bitmap[word] & ((1u << (key & 31u)) - 1u)));
+  uint row = bitmap_rank(key);
   if (row >= p.out_limit) {
     parent[i] = NO_KEY;
     return;

@@ -4,11 +4,14 @@
 // x' = ((r00*x + r01*y) + r02*z) + t0, every operation separately rounded (`precise` forbids fused
 // multiply-add) so the CPU matches bit for bit; then cell = floor(fl32(fl32(x' - min) / voxel)), exactly,
 // and the key paired with the point's index for sorting, NO_KEY for points that are NaN or outside the
-// range. One pass instead of a warp and a key pass saves reading every warped point back.
+// range. One pass instead of a warp and a key pass saves reading every warped point back. With
+// MARK_BITMAP (ops::voxelize's bitmap path) the point also sets its cell's bit in an occupancy bitmap of
+// the grid; OR is order-free, so the bitmap does not depend on the order points run in.
 layout(local_size_x_id = 15) in;
 // Tests only (ops::voxelize's quotient_error_ulps): the quotient this many ulps off, as a device's
 // division may be; 0 everywhere else, where it folds away.
 layout(constant_id = 0) const uint QUOTIENT_ERROR_ULPS = 0;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
+layout(constant_id = 1) const bool MARK_BITMAP = false;  // false: binding 3 is not used
 #include "index.glsl"
 #include "keys.glsl"
 #include "exact_cell.glsl"
@@ -16,6 +19,7 @@ layout(constant_id = 0) const uint QUOTIENT_ERROR_ULPS = 0;  // the host fits it
 layout(std430, binding = 0) readonly buffer Points { float points[]; };
 layout(std430, binding = 1) writeonly buffer Warped { float warped[]; };
 layout(std430, binding = 2) writeonly buffer Pairs { uvec2 pairs[]; };
+layout(std430, binding = 3) buffer Bitmap { uint bitmap[]; };
 layout(push_constant) uniform Push { vec4 row[3]; vec4 min_voxel; uvec4 grid; uint base; uint n; uint t; } p;
 
 // ((r.x * x + r.y * y) + r.z * z) + r.w, each operation rounded on its own.
@@ -54,5 +58,9 @@ void main() {
   precise float dy = wy - p.min_voxel.y;
   precise float dz = wz - p.min_voxel.z;
   const ivec4 c = ivec4(cell_of(dx, point), cell_of(dy, point), cell_of(dz, point), int(p.t));
-  pairs[point] = uvec2(in_grid(c, p.grid) ? key_of(c, p.grid) : NO_KEY, point);
+  const uint key = in_grid(c, p.grid) ? key_of(c, p.grid) : NO_KEY;
+  pairs[point] = uvec2(key, point);
+  if (!MARK_BITMAP || key == NO_KEY) return;
+  const uint bit = 1u << (key & 31u);
+  if ((bitmap[key >> 5] & bit) == 0u) atomicOr(bitmap[key >> 5], bit);  // most points of a voxel find it set
 }

@@ -41,6 +41,7 @@ add_library(flow4d SHARED
   ops/voxelize.cpp
   ops/hash_table.cpp
   ops/kernel_map.cpp
+  ops/occupancy_bitmap.cpp
   ops/pooling_map.cpp
   ops/conv_order.cpp
   ops/sparse_conv.cpp

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <set>
+#include <algorithm>
 #include <limits>
 #include <random>
 
@@ -14,6 +15,7 @@
 #include "host_ref/voxelize_fast.h"
 #include "host_ref/vfe_fast.h"
 #include "host_ref/point_features.h"
+#include "ops/occupancy_bitmap.h"
 #include "ops/voxelize.h"
 #include "tests/bitwise.h"
 #include "tests/gpu_test.h"
@@ -214,9 +216,26 @@ TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
 
 class VoxelizeTest : public test::GpuTest {
  protected:
+  // Every path (the sort, the bitmap, and the bitmap with its runs placed in reverse, so that each is
+  // sorted), which must agree bit for bit; the sort path's result.
   ref::Voxelization run_gpu(std::span<const FramePoints> frames, const VoxelSpec& spec, uint32_t quotient_error_ulps = 0) {
+    ref::Voxelization sorted = run_path(frames, spec, quotient_error_ulps, ops::VoxelizePath::sort);
+    for (auto path : {ops::VoxelizePath::bitmap, ops::VoxelizePath::bitmap_reversed})
+      expect_identical(run_path(frames, spec, quotient_error_ulps, path), sorted);
+    return sorted;
+  }
+  void expect_identical(const ref::Voxelization& bitmap, const ref::Voxelization& sorted) {
+    EXPECT_TRUE(test::bitwise_equal(bitmap.warped, sorted.warped)) << "the paths warp differently";
+    EXPECT_EQ(bitmap.sites.keys, sorted.sites.keys) << "the paths disagree";
+    EXPECT_EQ(bitmap.point_site, sorted.point_site) << "the paths disagree";
+    EXPECT_EQ(bitmap.site_start, sorted.site_start) << "the paths disagree";
+    EXPECT_EQ(bitmap.order, sorted.order) << "the paths disagree";
+    EXPECT_TRUE(test::bitwise_equal(bitmap.site_mean, sorted.site_mean)) << "the paths' means differ";
+  }
+  ref::Voxelization run_path(std::span<const FramePoints> frames, const VoxelSpec& spec, uint32_t quotient_error_ulps,
+                             ops::VoxelizePath path) {
     vk::Sequence seq(ctx());
-    const auto d = ops::voxelize(seq, frames, spec, quotient_error_ulps);
+    const auto d = ops::voxelize(seq, frames, spec, quotient_error_ulps, path);
     auto h = ops::to_host(d);
     EXPECT_EQ(d.n_sites, h.sites.size());
     return h;
@@ -377,6 +396,55 @@ TEST_F(VoxelizeTest, DeterministicRunToRun) {
   EXPECT_TRUE(test::bitwise_equal(first.site_mean, second.site_mean));
   const auto c1 = ref::voxelize(f, spec), c2 = ref::voxelize(f, spec);
   EXPECT_TRUE(test::bitwise_equal(c1.site_mean, c2.site_mean));
+}
+
+// Voxels holding from one point to thousands, in a scrambled point order: the bitmap path places each
+// site's points by counting in whatever order the device runs them and then sorts each run that is out of
+// order (insertion sort up to 32 points, heapsort past them; bitmap_reversed makes every run need it), so
+// its order must still be the reference's.
+TEST_F(VoxelizeTest, CrowdedVoxelsKeepPointOrder) {
+  VoxelSpec spec;
+  spec.frames = 2;
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> jitter(0.01f, 0.19f);
+  std::vector<float> pts;
+  for (int crowd : {1, 2, 31, 32, 33, 100, 4000}) {  // one voxel per crowd size, its points spread over the frame
+    const float x = 1.0f + 0.4f * float(crowd % 97), y = -2.0f - 0.2f * float(crowd % 13);
+    for (int i = 0; i < crowd; ++i) pts.insert(pts.end(), {x + jitter(rng), y + jitter(rng), 0.2f + jitter(rng)});
+  }
+  std::vector<size_t> order(pts.size() / 3);
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::shuffle(order.begin(), order.end(), rng);
+  std::vector<float> scrambled;
+  for (size_t i : order) scrambled.insert(scrambled.end(), pts.begin() + 3 * i, pts.begin() + 3 * i + 3);
+  const auto background = random_points(5000, 8);
+  const FramePoints f[2] = {{scrambled, Transform::identity(), 0}, {background, yaw_transform(0.1, 1, 0, 0), 1}};
+  const auto cpu = ref::voxelize(f, spec);
+  expect_same(run_gpu(f, spec), cpu);
+  uint32_t largest = 0;
+  for (size_t s = 0; s < cpu.sites.size(); ++s) largest = std::max(largest, cpu.site_points(s));
+  EXPECT_EQ(largest, 4000u) << "the test wants a voxel past the insertion sort's runs";
+}
+
+// The automatic choice: the bitmap for a dense window of the default grid, the sort where the grid's
+// bitmap would be many times the points, and a refusal where a forced bitmap cannot be bound.
+TEST_F(VoxelizeTest, PathChoice) {
+  VoxelSpec spec;
+  spec.frames = 5;
+  EXPECT_TRUE(ops::voxelize_takes_bitmap(ctx(), 500000, spec.grid()));
+  EXPECT_FALSE(ops::voxelize_takes_bitmap(ctx(), 1000, spec.grid()));
+  VoxelSpec huge = spec;  // 4000 x 4000 x 32 x 5 cells: a 320 MB bitmap
+  huge.min = {-400.0f, -400.0f, -3.2f};
+  huge.max = {400.0f, 400.0f, 3.2f};
+  const bool fits = ops::bitmap_words(huge.grid()) * 4 <= ctx().limits().max_storage_buffer_range;
+  EXPECT_EQ(ops::voxelize_takes_bitmap(ctx(), 1u << 30, huge.grid()), fits) << "a bitmap past the binding limit";
+  const std::vector<float> one = {1, 2, 0.5f};
+  const FramePoints f{one, Transform::identity(), 0};
+  vk::Sequence seq(ctx());
+  if (!fits) {
+    EXPECT_THROW(ops::voxelize(seq, {&f, 1}, huge, 0, ops::VoxelizePath::bitmap), Error);
+  }
+  EXPECT_EQ(ops::voxelize(seq, {&f, 1}, huge, 0, ops::VoxelizePath::automatic).n_sites, 1u);
 }
 
 TEST_F(VoxelizeTest, BadInputIsRefused) {

@@ -8,6 +8,7 @@
 #include "flow4d/error.h"
 #include "ops/grid_spec.h"
 #include "ops/kernel_map.h"
+#include "ops/occupancy_bitmap.h"
 #include "ops/scan.h"
 #include "ops/sort.h"
 #include "ops/tail_fill.h"
@@ -27,20 +28,7 @@ std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample&
 
 std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.stride.str(); }
 
-constexpr uint32_t kBitmapGroupWords = 4;  // GROUP_WORDS in shaders/common/pool_bitmap.glsl
-
-// The bitmap's words, padded to whole groups.
-uint64_t bitmap_words(const ref::Grid& out_grid) {
-  const uint64_t cells_per_group = 32ull * kBitmapGroupWords;
-  return (out_grid.volume() + cells_per_group - 1) / cells_per_group * kBitmapGroupWords;
-}
-
-// The bitmap binds whole.
-bool bitmap_fits(const vk::Context& ctx, const ref::Grid& out_grid) {
-  return bitmap_words(out_grid) * 4 <= ctx.limits().max_storage_buffer_range;
-}
-
-// And it pays when a pass over its words costs less than hashing and sorting the parents (on lavapipe
+// The bitmap path pays when a pass over its words costs less than hashing and sorting the parents (on lavapipe
 // about 10 ns a word against 60 a site) or is small anyway (2^20 words, 4 MiB): the hashed path needs a
 // host wait of its own, the bitmap's chains with the next level's.
 bool bitmap_pays(uint32_t n, const ref::Grid& out_grid) { return bitmap_words(out_grid) <= 8ull * n + (1u << 20); }
@@ -54,34 +42,28 @@ bool bitmap_pays(uint32_t n, const ref::Grid& out_grid) { return bitmap_words(ou
 void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Grid& in_grid, uint32_t bound,
                            vk::Buffer& counts, uint32_t level, uint32_t out_limit, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
-  const uint32_t words = uint32_t(bitmap_words(d.out_grid)), groups = words / kBitmapGroupWords;
-  vk::Buffer& bitmap = seq.scratch(uint64_t(words) * 4);
-  vk::Buffer& first_row = seq.scratch(uint64_t(groups) * 4);
-  vk::Buffer& group_counts = seq.scratch(uint64_t(groups) * 4);
+  const DeviceBitmap bitmap = record_bitmap(seq, d.out_grid);
   d.parent = std::make_unique<vk::Buffer>(ctx, uint64_t(bound) * 4);
   d.offset = std::make_unique<vk::Buffer>(ctx, uint64_t(bound) * 4);
   const uint32_t out_bound = uint32_t(std::min<uint64_t>(bound, d.out_grid.volume()));
   d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(out_bound) * 4);
-  seq.fill(bitmap, 0);
   struct MarkPush { uint32_t level; };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel("kmap_down_mark", parent_spec(in_grid, d)), {in_keys, bitmap, *d.parent, *d.offset, counts},
+  seq.dispatch_items(ctx.kernel("kmap_down_mark", parent_spec(in_grid, d)), {in_keys, *bitmap.bits, *d.parent, *d.offset, counts},
                      MarkPush{level}, bound, name);
-  seq.dispatch_items(ctx.kernel("kmap_down_bits"), {bitmap, group_counts}, groups, groups, name);
-  exclusive_scan(seq, group_counts, first_row, groups, vk::BufferRange(counts, 4ull * (level + 1), 4));
-  seq.dispatch_items(ctx.kernel("kmap_down_bitmap_keys"), {bitmap, first_row, *d.out_keys}, groups, groups, name);
+  record_bitmap_rows(seq, bitmap, vk::BufferRange(counts, 4ull * (level + 1), 4), *d.out_keys, name);
   struct RankPush { uint32_t level, out_limit; };
   const uint32_t K = uint32_t(d.stride.volume());
   if (out_limit != UINT32_MAX && uint64_t(out_limit) * K * 4 <= ctx.limits().max_storage_buffer_range) {
     d.map = make_map(ctx, out_limit, K);
     seq.fill(*d.map.table, 0xFFFFFFFFu);
-    seq.dispatch_items(ctx.kernel("kmap_down_rank", {K}), {*d.parent, bitmap, first_row, counts, *d.offset, *d.map.table},
+    seq.dispatch_items(ctx.kernel("kmap_down_rank", {K}), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.offset, *d.map.table},
                        RankPush{level, out_limit}, bound, name);
     return;
   }
   // The table comes later (record_table). The parents, which this pass writes anyway, stand in for the
   // unused bindings, so no other buffer is marked written.
-  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, bitmap, first_row, counts, *d.parent, *d.parent},
+  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.parent, *d.parent},
                      RankPush{level, out_limit}, bound, name);
 }
 

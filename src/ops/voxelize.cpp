@@ -5,6 +5,8 @@
 #include <cstring>
 
 #include "flow4d/error.h"
+#include "ops/occupancy_bitmap.h"
+#include "ops/scan.h"
 #include "ops/sort.h"
 #include "ops/tail_fill.h"
 #include "ops/unique_runs.h"
@@ -13,8 +15,61 @@
 
 namespace flow4d::ops {
 
+bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& grid) {
+  return bitmap_fits(ctx, grid) && bitmap_words(grid) <= 8ull * n + (1u << 20);  // ref::voxelize_fast's rule
+}
+
+namespace {
+
+bool use_bitmap(const vk::Context& ctx, VoxelizePath path, uint32_t n, const ref::Grid& grid) {
+  if (path == VoxelizePath::sort) return false;
+  if (path == VoxelizePath::automatic) return voxelize_takes_bitmap(ctx, n, grid);
+  if (!bitmap_fits(ctx, grid))
+    throw Error("voxelize: the grid's occupancy bitmap (" + std::to_string(bitmap_words(grid) * 4) +
+                " bytes) exceeds the device's binding limit");
+  return true;
+}
+
+// The sort path's site order: the pairs sorted by key (stably, so each site's points stay in point order)
+// and their runs.
+void record_sorted_sites(vk::Sequence& seq, DeviceVoxelization& v) {
+  sort_pairs(seq, *v.pairs, v.n_points, 0, grid_key_bits(v.grid.volume()));
+  unique_runs(seq, *v.pairs, v.n_points, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
+}
+
+// The bitmap path's: the occupied cells' rows and keys, each point's site and each site's size, the sizes
+// scanned into run starts and the pairs placed into their runs (each run is put in point order by the
+// means' pass, record_site_means).
+void record_bitmap_sites(vk::Sequence& seq, DeviceVoxelization& v, vk::Buffer& keyed, const DeviceBitmap& bitmap,
+                         bool reversed) {
+  vk::Context& ctx = seq.context();
+  const uint32_t n = v.n_points;
+  const std::string name = "voxelize (bitmap)";
+  record_bitmap_rows(seq, bitmap, vk::BufferRange(*v.count, 0, 4), *v.site_keys, name);
+  vk::Buffer& sizes = seq.scratch(uint64_t(std::max(n, 1u)) * 4);
+  seq.fill(sizes, 0);
+  struct Push { uint32_t n; };
+  seq.dispatch_items(ctx.kernel("voxel_point_sites"), {keyed, *bitmap.bits, *bitmap.first_row, *v.point_site, sizes},
+                     Push{n}, n, name);
+  exclusive_scan(seq, sizes, *v.site_start, n, vk::BufferRange(*v.site_start, uint64_t(n) * 4, 4));
+  seq.dispatch_items(ctx.kernel("voxel_scatter", {reversed ? 1u : 0u}), {keyed, *v.point_site, *v.site_start, sizes, *v.pairs}, Push{n}, n, name);
+}
+
+// segment_mean, first putting each site's run in point order where `order_runs` (the bitmap path's runs).
+void record_site_means(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffer& rows, uint32_t channels,
+                       vk::Buffer& means, bool order_runs) {
+  if (rows.size() < uint64_t(v.n_points) * channels * 4) throw Error("segment_mean: fewer rows than points");
+  if (means.size() < uint64_t(v.n_sites ? v.n_sites : 0) * channels * 4) throw Error("segment_mean: output too small");
+  if (channels == 0 || channels > 64) throw Error("segment_mean: 1 to 64 channels");
+  // Sized by the point count: the site count may not be known on the host yet (it is read on the device).
+  seq.dispatch_items(seq.context().kernel("segment_mean", {channels, order_runs ? 1u : 0u}),
+                     {*v.pairs, *v.site_start, rows, means, *v.count}, v.n_points, "segment mean");
+}
+
+}  // namespace
+
 DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
-                                   uint32_t quotient_error_ulps) {
+                                   uint32_t quotient_error_ulps, VoxelizePath path) {
   vk::Context& ctx = seq.context();
   DeviceVoxelization v;
   v.grid = spec.grid();
@@ -26,7 +81,8 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   }
   if (total >= (1u << 31)) throw Error("voxelize: more than 2^31 points");
   const uint32_t n = v.n_points = uint32_t(total);
-  v.capacity = sort_capacity(n);
+  const bool bitmap = use_bitmap(ctx, path, n, v.grid);
+  v.capacity = bitmap ? n : sort_capacity(n);
   // The sort and the per-point coordinates are bound whole (8 bytes a pair slot, 12 a point); everything
   // wider is bound in ranges. Say so up front rather than fail on some binding half-way.
   const uint64_t limit = ctx.limits().max_storage_buffer_range;
@@ -39,7 +95,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
 
   v.points = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
   v.warped = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
-  v.pairs = std::make_unique<vk::Buffer>(ctx, uint64_t(v.capacity) * 8);
+  v.pairs = std::make_unique<vk::Buffer>(ctx, uint64_t(std::max(v.capacity, 1u)) * 8);
   v.site_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(n) * 4);
   v.site_start = std::make_unique<vk::Buffer>(ctx, uint64_t(n + 1) * 4);
   v.point_site = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
@@ -51,7 +107,11 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
     at += f.xyz.size_bytes();
   }
 
-  seq.fill(*v.pairs, 0xFFFFFFFFu);  // padding sorts last
+  // The warp's (key, point) pairs: sorted in place, or read by the bitmap path's passes into v.pairs.
+  vk::Buffer& keyed = bitmap ? seq.scratch(uint64_t(std::max(n, 1u)) * 8) : *v.pairs;
+  DeviceBitmap cells;
+  if (bitmap) cells = record_bitmap(seq, v.grid);
+  else seq.fill(*v.pairs, 0xFFFFFFFFu);  // padding sorts last
   struct WarpKeysPush {
     float row[3][4];
     float min_voxel[4];
@@ -59,7 +119,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
     uint32_t base, n, t;
   };
   if (quotient_error_ulps > 3) throw Error("voxelize: a quotient error of more than 3 ulps is not a device's");
-  vk::Kernel& warp_keys = ctx.kernel("warp_voxel_keys", {quotient_error_ulps});
+  vk::Kernel& warp_keys = ctx.kernel("warp_voxel_keys", {quotient_error_ulps, bitmap ? 1u : 0u});
   uint32_t base = 0;
   for (const auto& f : frames) {
     const uint32_t count = uint32_t(f.xyz.size() / 3);
@@ -71,12 +131,12 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
     push.base = base;
     push.n = count;
     push.t = f.t;
-    seq.dispatch_items(warp_keys, {*v.points, *v.warped, *v.pairs}, push, count, kWarpDispatch);
+    seq.dispatch_items(warp_keys, {*v.points, *v.warped, keyed, bitmap ? *cells.bits : keyed}, push, count, kWarpDispatch);
     base += count;
   }
-  sort_pairs(seq, *v.pairs, n, 0, grid_key_bits(v.grid.volume()));
-  unique_runs(seq, *v.pairs, n, {v.site_keys.get(), v.site_start.get(), v.point_site.get(), *v.count});
-  segment_mean(seq, v, *v.warped, 3, *v.site_mean);
+  if (bitmap) record_bitmap_sites(seq, v, keyed, cells, path == VoxelizePath::bitmap_reversed);
+  else record_sorted_sites(seq, v);
+  record_site_means(seq, v, *v.warped, 3, *v.site_mean, bitmap);
   return v;
 }
 
@@ -88,8 +148,8 @@ void size_voxelization(vk::Sequence& seq, DeviceVoxelization& v, uint32_t size) 
 }
 
 DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
-                            uint32_t quotient_error_ulps) {
-  DeviceVoxelization v = record_voxelize(seq, frames, spec, quotient_error_ulps);
+                            uint32_t quotient_error_ulps, VoxelizePath path) {
+  DeviceVoxelization v = record_voxelize(seq, frames, spec, quotient_error_ulps, path);
   seq.run();
   v.count->download(&v.n_sites, 4);
   return v;
@@ -110,12 +170,7 @@ ref::Voxelization to_host(const DeviceVoxelization& v) {
 
 void segment_mean(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffer& rows, uint32_t channels,
                   vk::Buffer& means) {
-  if (rows.size() < uint64_t(v.n_points) * channels * 4) throw Error("segment_mean: fewer rows than points");
-  if (means.size() < uint64_t(v.n_sites ? v.n_sites : 0) * channels * 4) throw Error("segment_mean: output too small");
-  if (channels == 0 || channels > 64) throw Error("segment_mean: 1 to 64 channels");
-  // Sized by the point count: the site count may not be known on the host yet (it is read on the device).
-  seq.dispatch_items(seq.context().kernel("segment_mean", {channels}), {*v.pairs, *v.site_start, rows, means, *v.count},
-                     v.n_points, "segment mean");
+  record_site_means(seq, v, rows, channels, means, false);
 }
 
 }  // namespace flow4d::ops

@@ -1,6 +1,7 @@
 #pragma once
-// Warping and dynamic voxelization on the device (shaders/warp_voxel_keys, segment_mean), with
-// the sort and run extraction that put sites in canonical order. CPU twin: host_ref/voxelize.h.
+// Warping and dynamic voxelization on the device (shaders/warp_voxel_keys, segment_mean), with the sort
+// and run extraction, or the occupancy bitmap (shaders/voxel_*), that put sites in canonical order. CPU
+// twins: host_ref/voxelize.h (the definition, a sort) and host_ref/voxelize_fast.h (a bitmap).
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -19,10 +20,10 @@ inline constexpr const char* kWarpDispatch = "warp + voxel keys";
 struct DeviceVoxelization {
   ref::Grid grid;
   uint32_t n_points = 0, n_sites = 0;
-  uint32_t capacity = 0;                      // sorted pair slots (power of two)
+  uint32_t capacity = 0;                      // pair slots (the sort's: a power of two)
   std::unique_ptr<vk::Buffer> points;         // 3 floats per point, frames concatenated (as given)
   std::unique_ptr<vk::Buffer> warped;         // 3 floats per point
-  std::unique_ptr<vk::Buffer> pairs;          // uvec2 (key, point), sorted: .y in site order is `order`
+  std::unique_ptr<vk::Buffer> pairs;          // uvec2 (key, point) in site order: .y is `order`
   std::shared_ptr<vk::Buffer> site_keys;      // n_sites keys, ascending
   std::unique_ptr<vk::Buffer> site_start;     // n_sites + 1
   std::unique_ptr<vk::Buffer> point_site;     // int per point, -1 when dropped
@@ -30,16 +31,27 @@ struct DeviceVoxelization {
   std::unique_ptr<vk::Buffer> count;          // the number of sites, on the device
 };
 
+// How sites get their canonical order. sort: a radix sort of the (key, point) pairs and a pass over its
+// runs. bitmap: the occupied cells marked in an occupancy bitmap of the grid and ranked (as the CPU
+// executor's ref::voxelize_fast does), each point placed in its site's run by counting, the runs put in
+// point order; it skips the sort's passes, and pays where the bitmap's words are not many more than the
+// points. automatic: bitmap where that holds (voxelize_fast's rule) and the bitmap binds whole, else sort.
+// Every path gives the same buffers, bit for bit. bitmap_reversed is for tests: the bitmap path with each
+// site's points placed in the reverse of the order they ran in, so every run has to be sorted.
+enum class VoxelizePath { automatic, sort, bitmap, bitmap_reversed };
+
 // `quotient_error_ulps` is for tests: the shader's float quotient (d / voxel) made this many ulps wrong,
 // up for even points and down for odd ones, as a device's division may be (Vulkan allows 2.5 ulp); the
 // cells must come out the same.
 // Uploads the frames, warps, voxelizes and runs the sequence (the site count is read back).
 DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
-                            uint32_t quotient_error_ulps = 0);
+                            uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic);
 // The same recorded but not run: the site count is on the device only (`count`; n_sites stays 0), so a
 // caller can record more work sized by the worst case (one site per point) before its next host wait.
 DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
-                                   uint32_t quotient_error_ulps = 0);
+                                   uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic);
+// The path `automatic` takes for `n` points in `grid` on this device.
+bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& grid);
 
 // Makes a voxelization recorded with record_voxelize usable as `size` sites (at most n_points) before its
 // count is known: keys past the count become NO_KEY and site starts past it repeat (empty runs), and n_sites
