@@ -10,6 +10,7 @@
 #include "bench/bench_context.h"
 #include "bench/scene.h"
 #include "host_ref/conv_tiles.h"
+#include "host_ref/heap_reuse.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/kernel_map_fast.h"
 #include "host_ref/row_gemm.h"
@@ -93,6 +94,7 @@ void BM_VoxelizeCpu(benchmark::State& state) {
   size_t points = 0;
   for (const auto& f : frames) points += f.xyz.size() / 3;
   const bool fast = state.range(0) == 1;
+  ref::keep_freed_memory_for_reuse();  // as the CPU executor does: fresh pages would be timed, not the builder
   for (auto _ : state)
     benchmark::DoNotOptimize(fast ? ref::voxelize_fast(frames, sweep_spec()) : ref::voxelize(frames, sweep_spec()));
   state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);
@@ -169,6 +171,7 @@ void BM_KernelMapCpu(benchmark::State& state) {
   const int kind = int(state.range(0));
   const ref::SiteSet& s = levels()[state.range(1)];
   const ref::Downsample d = ref::downsample(s, kKernels[kind]);
+  ref::keep_freed_memory_for_reuse();  // as the CPU executor does
   for (auto _ : state) {
     if (kind <= 2) benchmark::DoNotOptimize(ref::submanifold_map_fast(s, kKernels[kind]));  // the CPU executor's builder
     else if (kind <= 4) benchmark::DoNotOptimize(ref::downsample_fast(s, kKernels[kind]));  // the executor's too

@@ -1,7 +1,7 @@
 #pragma once
 // A set of cells of a grid as one bit each, for the CPU executor's builders (kernel_map_fast, voxelize_fast):
 // cells are marked in any order, then listed in key order, and a marked cell's rank among them is found
-// in constant time. The device does the same in shaders/kmap_down_*.comp.
+// in constant time. The device does the same in shaders/kmap_down_*.comp and shaders/voxel_*.comp.
 #include <bit>
 #include <cstdint>
 #include <vector>

@@ -3,6 +3,7 @@
 // thousands, uniform and LiDAR-like.
 #include <algorithm>
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <random>
 #include <unordered_map>
@@ -73,9 +74,9 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
   EXPECT_THROW(ref::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
 }
 
-// The CPU executor's pooling equals the definition: from no site to 30,000, odd grid sizes (sites whose
-// parent lies beyond the output grid), strides of the network and a 3 x 1 x 3 x 2 one, and a grid large
-// enough that the fast path falls back to the definition.
+// The CPU executor's pooling equals the definition on one thread and on three: from no site to 30,000,
+// odd grid sizes (sites whose parent lies beyond the output grid), strides of the network and a 3 x 1 x 3
+// x 2 one, and a grid large enough that the fast path falls back to the definition.
 TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
   for (const Grid g : {Grid{128, 128, 16, 5}, Grid{9, 8, 5, 3}, Grid{4096, 4096, 64, 3}}) {
     const std::vector<std::vector<Coord>> lists = {
@@ -85,13 +86,20 @@ TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
       const auto sites = ref::site_set_from_coords(lists[l], g);
       for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}, KernelShape{{3, 1, 3, 2}}}) {
         const std::string what = "grid " + std::to_string(g.x) + " list " + std::to_string(l) + " stride " + s.str();
-        const auto fast = ref::downsample_fast(sites, s), def = ref::downsample(sites, s);
-        EXPECT_EQ(fast.out.grid, def.out.grid) << what;
-        EXPECT_EQ(fast.out.keys, def.out.keys) << what;
-        EXPECT_EQ(fast.parent, def.parent) << what;
-        EXPECT_EQ(fast.offset, def.offset) << what;
-        EXPECT_EQ(fast.map.n_out, def.map.n_out) << what;
-        EXPECT_EQ(fast.map.table, def.map.table) << what;
+        const auto def = ref::downsample(sites, s);
+        const int threads = omp_get_max_threads();
+        for (int t : {1, 3}) {
+          omp_set_num_threads(t);
+          const auto fast = ref::downsample_fast(sites, s);
+          omp_set_num_threads(threads);
+          const std::string where = what + ", " + std::to_string(t) + " thread(s)";
+          EXPECT_EQ(fast.out.grid, def.out.grid) << where;
+          EXPECT_EQ(fast.out.keys, def.out.keys) << where;
+          EXPECT_EQ(fast.parent, def.parent) << where;
+          EXPECT_EQ(fast.offset, def.offset) << where;
+          EXPECT_EQ(fast.map.n_out, def.map.n_out) << where;
+          EXPECT_EQ(fast.map.table, def.map.table) << where;
+        }
       }
     }
   }

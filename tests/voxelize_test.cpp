@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <omp.h>
 #include <cstring>
 #include <set>
 #include <algorithm>
@@ -150,18 +151,26 @@ TEST(VoxelRefTest, GridFromRangeAndBadSpecs) {
   EXPECT_THROW(spec.grid(), Error);
 }
 
-// The CPU executor's bitmap voxelization gives the definition's result bit for bit: empty, NaN and
+// The CPU executor's bitmap voxelization gives the definition's result bit for bit, on one thread and on
+// three (its points split into that many chunks, with sites whose points span chunks): empty, NaN and
 // out-of-range points, points at voxel faces, several points a voxel, five warped frames, and a grid whose
 // bitmap is too large beside the points (it takes the definition).
 TEST(VoxelRefTest, FastVoxelizationEqualsTheDefinition) {
   auto expect_equal = [](std::span<const FramePoints> frames, const VoxelSpec& spec, const std::string& what) {
-    const ref::Voxelization want = ref::voxelize(frames, spec), got = ref::voxelize_fast(frames, spec);
-    EXPECT_TRUE(test::bitwise_equal(got.warped, want.warped)) << what;
-    EXPECT_EQ(got.sites.keys, want.sites.keys) << what;
-    EXPECT_EQ(got.point_site, want.point_site) << what;
-    EXPECT_EQ(got.order, want.order) << what;
-    EXPECT_EQ(got.site_start, want.site_start) << what;
-    EXPECT_TRUE(test::bitwise_equal(got.site_mean, want.site_mean)) << what;
+    const ref::Voxelization want = ref::voxelize(frames, spec);
+    const int threads = omp_get_max_threads();
+    for (int t : {1, 3}) {
+      omp_set_num_threads(t);
+      const ref::Voxelization got = ref::voxelize_fast(frames, spec);
+      omp_set_num_threads(threads);
+      const std::string where = what + ", " + std::to_string(t) + " thread(s)";
+      EXPECT_TRUE(test::bitwise_equal(got.warped, want.warped)) << where;
+      EXPECT_EQ(got.sites.keys, want.sites.keys) << where;
+      EXPECT_EQ(got.point_site, want.point_site) << where;
+      EXPECT_EQ(got.order, want.order) << where;
+      EXPECT_EQ(got.site_start, want.site_start) << where;
+      EXPECT_TRUE(test::bitwise_equal(got.site_mean, want.site_mean)) << where;
+    }
     return want.sites.size();
   };
   VoxelSpec spec;
