@@ -4,63 +4,54 @@
 #include <bit>
 
 #include "host_ref/occupancy_bitmap.h"
-#include "host_ref/primitives.h"
 
 namespace flow4d::ref {
 
 namespace {
 
-// Keys -> rows, open addressing over a power-of-two table of at least twice the keys.
-class RowHash {
- public:
-  explicit RowHash(const std::vector<uint32_t>& keys)
-      : mask_(std::bit_ceil(std::max<size_t>(16, 2 * keys.size())) - 1), keys_(mask_ + 1, kNoKey), rows_(mask_ + 1, -1) {
-    for (size_t i = 0; i < keys.size(); ++i) {
-      uint32_t slot = hash_key(keys[i]) & mask_;
-      while (keys_[slot] != kNoKey) slot = (slot + 1) & mask_;
-      keys_[slot] = keys[i];
-      rows_[slot] = int32_t(i);
-    }
-  }
-  int32_t find(uint32_t key) const {
-    for (uint32_t slot = hash_key(key) & mask_;; slot = (slot + 1) & mask_) {
-      if (keys_[slot] == key) return rows_[slot];
-      if (keys_[slot] == kNoKey) return -1;
-    }
-  }
-
- private:
-  uint32_t mask_;
-  std::vector<uint32_t> keys_;
-  std::vector<int32_t> rows_;
-};
+// A neighbour's key minus the site's, where both lie in the grid: keys are linear in the coordinates.
+int64_t key_delta(const Coord& r, const Grid& g) {
+  return ((int64_t(r.x) * g.y + r.y) * int64_t(g.z) + r.z) * int64_t(g.t) + r.t;
+}
 
 }  // namespace
 
 KernelMap submanifold_map_fast(const SiteSet& sites, const KernelShape& kernel) {
   check_submanifold_kernel(kernel);
-  const RowHash rows(sites.keys);
+  const Grid& g = sites.grid;
   KernelMap m{uint32_t(sites.size()), uint32_t(kernel.volume()), {}};
-  m.table.assign(size_t(m.n_out) * m.K, -1);
-  const uint32_t centre = (m.K - 1) / 2;
-  std::vector<Coord> step(centre);
-  for (uint32_t k = 0; k < centre; ++k) {
+  m.table.resize(size_t(m.n_out) * m.K);
+  std::vector<Coord> step(m.K);
+  std::vector<int64_t> delta(m.K);
+  for (uint32_t k = 0; k < m.K; ++k) {
     const Coord r = offset_of(int32_t(k), kernel);
     step[k] = {r.x - kernel.k[0] / 2, r.y - kernel.k[1] / 2, r.z - kernel.k[2] / 2, r.t - kernel.k[3] / 2};
+    delta[k] = key_delta(step[k], g);
   }
-  const int64_t n = int64_t(m.n_out);
+  const int64_t n = int64_t(m.n_out), K = m.K;
+  const uint32_t* keys = sites.keys.data();
   int32_t* table = m.table.data();
+  constexpr int64_t kBlock = 2048;
 #pragma omp parallel for schedule(static)
-  for (int64_t o = 0; o < n; ++o) {
-    const Coord c = sites.coord(size_t(o));
-    table[o * m.K + centre] = int32_t(o);
-    for (uint32_t k = 0; k < centre; ++k) {
-      const Coord nb{c.x + step[k].x, c.y + step[k].y, c.z + step[k].z, c.t + step[k].t};
-      if (!sites.grid.contains(nb)) continue;
-      const int32_t j = rows.find(key_of(nb, sites.grid));
-      if (j < 0) continue;
-      table[o * m.K + k] = j;
-      table[int64_t(j) * m.K + (m.K - 1 - k)] = int32_t(o);
+  for (int64_t b = 0; b < (n + kBlock - 1) / kBlock; ++b) {
+    const int64_t first = b * kBlock, last = std::min(n, first + kBlock);
+    // Per offset, the first site whose key is not below the block's first target; as the sites' keys
+    // ascend so do the targets, so each cursor only moves forward.
+    std::vector<int64_t> at(m.K);
+    for (int64_t k = 0; k < K; ++k)
+      at[size_t(k)] = std::lower_bound(keys, keys + n, std::max<int64_t>(0, keys[first] + delta[size_t(k)])) - keys;
+    for (int64_t o = first; o < last; ++o) {
+      const Coord c = sites.coord(size_t(o));
+      for (int64_t k = 0; k < K; ++k) {
+        int32_t& entry = table[o * K + k];
+        entry = -1;
+        const Coord& r = step[size_t(k)];
+        if (!g.contains({c.x + r.x, c.y + r.y, c.z + r.z, c.t + r.t})) continue;
+        const int64_t target = int64_t(keys[o]) + delta[size_t(k)];
+        int64_t& p = at[size_t(k)];
+        while (p < n && keys[p] < target) ++p;
+        if (p < n && keys[p] == target) entry = int32_t(p);
+      }
     }
   }
   return m;

@@ -5,10 +5,12 @@
 
 namespace flow4d::ref {
 
-// ref::submanifold_map's table from an open-addressing hash of the site keys (host_ref/primitives.h's
-// hash_key, linear probing) instead of std::unordered_map, half the queries (a centred kernel's offset
-// K - 1 - k is offset k negated, so one lookup fills both entries) and the sites split over OpenMP threads
-// (each mirrored entry has one writer).
+// ref::submanifold_map's table without a hash: a key is linear in the coordinates, so a neighbour through
+// offset k has key + delta(k) wherever both lie in the grid, and as the sites' keys ascend so do their
+// neighbours' keys; one cursor per offset walks the sorted keys forward to each target. Every entry is
+// found where it is written, row by row, in blocks of sites split over OpenMP threads. (A hash with one
+// lookup for each mirrored pair of offsets was 1.7 times slower: its probes and the mirrored writes land
+// all over memory.)
 KernelMap submanifold_map_fast(const SiteSet& sites, const KernelShape& kernel);
 
 // The CPU executor's pooling: ref::downsample's result (the definition) without sorting the sites, as the

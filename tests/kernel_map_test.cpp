@@ -56,7 +56,10 @@ TEST(KernelMapRefTest, SubmanifoldMatchesBruteForce) {
   EXPECT_THROW(ref::submanifold_map(sites, {{2, 3, 3, 1}}), Error);
 }
 
-// The CPU executor's builder (hash, half the queries, threads) gives the definition's table exactly.
+// The CPU executor's builder (a forward walk per offset over the sorted keys, blocks of sites over
+// threads) gives the definition's table exactly, on one thread and on three: no site, one, random and
+// surface sites, and sites at the grid's corners, where a neighbour's key computed past a face would alias
+// a site on the far side.
 TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
   const Grid g{128, 128, 16, 5};
   std::vector<std::vector<Coord>> lists = {{}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6), test::surface_coords(g, 30000, 7)};
@@ -65,10 +68,16 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
     const auto sites = ref::site_set_from_coords(lists[l], g);
     for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
                                 KernelShape{{3, 3, 3, 3}}, KernelShape{{3, 1, 3, 1}}}) {
-      const auto fast = ref::submanifold_map_fast(sites, k), def = ref::submanifold_map(sites, k);
-      EXPECT_EQ(fast.n_out, def.n_out);
-      EXPECT_EQ(fast.K, def.K);
-      EXPECT_EQ(fast.table, def.table) << "list " << l << " kernel " << k.str();
+      const auto def = ref::submanifold_map(sites, k);
+      const int threads = omp_get_max_threads();
+      for (int t : {1, 3}) {
+        omp_set_num_threads(t);
+        const auto fast = ref::submanifold_map_fast(sites, k);
+        omp_set_num_threads(threads);
+        EXPECT_EQ(fast.n_out, def.n_out);
+        EXPECT_EQ(fast.K, def.K);
+        EXPECT_EQ(fast.table, def.table) << "list " << l << " kernel " << k.str() << ", " << t << " thread(s)";
+      }
     }
   }
   EXPECT_THROW(ref::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
