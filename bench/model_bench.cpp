@@ -126,12 +126,14 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
     if (stage == model::kStageNetwork) network_ms = ms;
   state.counters["network GFLOP/s"] = network_ms > 0 ? s.flops * 1e-9 / (network_ms * 1e-3) : 0;
 }
-// Host-clock time per stage (the executor's StageTimer), averaged over the iterations, and the network's
-// and the whole sample's rate over the real GFLOP; labelled with the conv kernels that ran.
+// Host-clock time per stage (the executor's StageTimer), averaged over the iterations after an untimed
+// first sample, and the network's and the whole sample's rate over the real GFLOP; labelled with the conv
+// kernels that ran.
 void run_cpu(benchmark::State& state, const Sample& s) {
   uint32_t sites = 0;
   std::map<std::string, double> stage_ms;
   const ref::StageTimer timer = [&](const std::string& stage, const std::string&, double ms) { stage_ms[stage] += ms; };
+  ref::run_flow4d_cpu(s.graph, s.input, false);  // warm-up: a first sample's fresh pages are not the executor's speed
   for (auto _ : state) sites = ref::run_flow4d_cpu(s.graph, s.input, false, timer).sites;
   set_counters(state, s, sites);
   const double per = 1.0 / double(std::max<benchmark::IterationCount>(state.iterations(), 1));

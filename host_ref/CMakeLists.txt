@@ -12,6 +12,7 @@ add_library(flow4d_host_ref OBJECT
   kernel_map_fast.cpp
   conv_tiles.cpp
   sparse_conv.cpp
+  map_pairs.cpp
   row_gemm.cpp
   row_gemm_avx2.cpp
   point_features.cpp

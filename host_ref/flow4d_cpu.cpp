@@ -42,6 +42,7 @@ void CpuNetwork::voxelize(const model::ModelInput& in) {
   owned_.clear();
   maps_.clear();
   map_inputs_.clear();
+  map_pairs_.clear();
   submanifold_ids_.clear();
   inverse_ids_.clear();
   out_ = {};
@@ -76,11 +77,13 @@ CpuNetwork::MapId CpuNetwork::inverse_map(int level, const KernelShape& stride) 
 }
 
 // Each map's entries checked once against the level it gathers from; a conv whose input has that many
-// rows skips the check (ref::ConvTerm::map_checked).
+// rows skips the check (ref::ConvTerm::map_checked). The AVX2 convs' pair lists are built here too, once
+// for all the convs that read the map.
 CpuNetwork::MapId CpuNetwork::add_map(const KernelMap& map, Eigen::Index input_rows) {
   check_map_rows(map, input_rows);
   maps_.push_back(&map);
   map_inputs_.push_back(input_rows);
+  map_pairs_.push_back(cpu_kernels() == CpuKernels::avx2 ? map_pairs(map) : MapPairs{});
   return MapId(maps_.size() - 1);
 }
 
@@ -102,7 +105,8 @@ void CpuNetwork::conv(size_t step, MapId map) {
   for (size_t j = 0; j < s.inputs.size(); ++j) {
     const RowMatrix& x = slots_[s.inputs[j]];
     const bool identity = map == kIdentityMap;
-    terms.push_back({&x, identity ? nullptr : maps_.at(map), &s.weights[j], !identity && x.rows() == map_inputs_.at(map)});
+    const MapPairs* pairs = identity || map_pairs_.at(map).blocks.empty() ? nullptr : &map_pairs_.at(map);
+    terms.push_back({&x, identity ? nullptr : maps_.at(map), &s.weights[j], !identity && x.rows() == map_inputs_.at(map), pairs});
   }
   const RowMatrix* residual = s.residual >= 0 ? &slots_[s.residual] : nullptr;
   slots_[s.output] = sparse_conv(terms, {s.bias.empty() ? nullptr : s.bias.data(), s.act, 0.01f, residual});

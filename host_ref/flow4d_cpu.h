@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "host_ref/kernel_map.h"
+#include "host_ref/map_pairs.h"
 #include "model/network.h"
 
 namespace flow4d::ref {
@@ -55,6 +56,7 @@ class CpuNetwork final : public model::NetworkExecutor {
   std::deque<KernelMap> owned_;   // submanifold and inverse maps
   std::vector<const KernelMap*> maps_;  // MapId -> map
   std::vector<Eigen::Index> map_inputs_;  // MapId -> the input rows its entries were checked against
+  std::vector<MapPairs> map_pairs_;       // MapId -> its pairs for the AVX2 convs (empty with Eigen's kernels)
   MapId add_map(const KernelMap& map, Eigen::Index input_rows);
   std::map<std::pair<int, std::array<int32_t, 4>>, MapId> submanifold_ids_;
   std::map<int, MapId> inverse_ids_;

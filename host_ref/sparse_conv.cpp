@@ -99,6 +99,8 @@ void check_terms(std::span<const ConvTerm> terms) {
     if (!t.map && (t.x->rows() != n_out || w.K != 1)) throw Error("sparse_conv: identity term with mismatched rows or K");
     if (t.map && (t.map->n_out != n_out || t.map->K != w.K)) throw Error("sparse_conv: kernel map does not match weights or outputs");
     if (t.map && !t.map_checked) check_map_rows(*t.map, t.x->rows());
+    if (t.pairs && (!t.map || t.pairs->n_out != t.map->n_out || t.pairs->K != t.map->K))
+      throw Error("sparse_conv: the pair lists are not the kernel map's");
   }
 }
 
@@ -144,12 +146,30 @@ void add_term_eigen(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, Ro
   }
 }
 
+// add_term_avx2 for a block whose pairs are listed already (map_pairs): the same rows, offsets and order.
+void add_pairs_avx2(const ConvTerm& t, const MapPairs::Block& block, RowMatrix& y, BlockScratch& s) {
+  const ConvWeights& w = *t.w;
+  const int cin = int(w.cin), cout = int(w.cout);
+  for (uint32_t k = 0; k + 1 < block.begin.size(); ++k) {
+    const uint32_t begin = block.begin[k], n = block.begin[k + 1] - begin;
+    if (n == 0) continue;
+    s.a_rows.resize(n);
+    s.c_rows.resize(n);
+    for (uint32_t j = 0; j < n; ++j) {
+      s.a_rows[j] = t.x->row(block.in[begin + j]).data();
+      s.c_rows[j] = y.row(block.out[begin + j]).data();
+    }
+    row_gemm_avx2(s.a_rows.data(), s.c_rows.data(), n, w.w.data() + size_t(k) * cin * cout, cin, cout);
+  }
+}
+
 // The same through row_gemm_avx2: per offset, pointers to the rows it gathers and to the rows they add
 // into, so nothing is copied.
 void add_term_avx2(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, RowMatrix& y, BlockScratch& s) {
   const ConvWeights& w = *t.w;
   const int cin = int(w.cin), cout = int(w.cout);
   const uint32_t K = t.map ? t.map->K : 1;
+  if (t.pairs) return add_pairs_avx2(t, t.pairs->blocks[size_t(first / kConvBlockRows)], y, s);
   for (uint32_t k = 0; k < K; ++k) {
     s.a_rows.clear();
     s.c_rows.clear();
@@ -191,7 +211,7 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuK
   check_residual(epi, n_out, Eigen::Index(cout));  // before the work, not after it
   // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
   // blocks are independent, so they run in parallel and the result does not depend on the thread count.
-  constexpr Eigen::Index kBlock = 1024;
+  constexpr Eigen::Index kBlock = kConvBlockRows;
   const Eigen::Index blocks = (n_out + kBlock - 1) / kBlock;
 #pragma omp parallel for schedule(dynamic)
   for (Eigen::Index b = 0; b < blocks; ++b) {

@@ -5,6 +5,7 @@
 #include <span>
 #include <vector>
 
+#include "host_ref/map_pairs.h"
 #include "host_ref/row_gemm.h"
 #include "host_ref/sparse.h"
 
@@ -35,6 +36,8 @@ struct ConvTerm {
   // The caller has checked (check_map_rows) that every entry of `map` names a row of x, so sparse_conv
   // need not scan the table again: the CPU executor checks each map once, not once per conv that reads it.
   bool map_checked = false;
+  // map_pairs(*map), or null: the AVX2 path then finds each block's pairs in the table itself.
+  const MapPairs* pairs = nullptr;
 };
 
 // Throws unless every entry of `m` is below `rows_in` (the rows of the input it gathers from).

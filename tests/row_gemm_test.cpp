@@ -10,6 +10,7 @@
 #include <random>
 #include <vector>
 
+#include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/row_gemm.h"
 #include "host_ref/sparse_conv.h"
@@ -186,6 +187,37 @@ TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
 
 // Outputs do not depend on the thread count (one and two threads, bitwise): blocks of rows are
 // independent on this path too.
+// The AVX2 conv given each map's pair lists (ref::map_pairs, as the CPU executor passes them) is the conv
+// that finds the pairs in the table, bit for bit: every map kind, several blocks of output rows, one map
+// with no rows; pair lists of another map are refused.
+TEST(RowGemmTest, Avx2ConvFromPairListsIsTheTableWalk) {
+  SKIP_WITHOUT_AVX2();
+  const ref::Grid g{64, 64, 16, 5};
+  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 6000, 31), g);
+  const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
+  const ref::SiteSet empty_sites = ref::site_set_from_coords({}, g);
+  const ref::KernelMap maps[] = {ref::submanifold_map(sites, {{3, 3, 3, 1}}), ref::submanifold_map(sites, {{1, 1, 1, 3}}),
+                                 down.map, ref::inverse_map(down), ref::submanifold_map(empty_sites, {{3, 3, 3, 1}})};
+  ASSERT_GT(maps[0].n_out, 2 * ref::kConvBlockRows) << "the test wants several blocks";
+  for (const ref::KernelMap& m : maps) {
+    const ref::MapPairs pairs = ref::map_pairs(m);
+    const uint32_t rows_in = &m == &maps[3] ? uint32_t(down.out.size()) : uint32_t(sites.size());
+    const ref::RowMatrix x = test::random_rows(m.n_out ? rows_in : 0, 32, 3);
+    const ref::ConvWeights w = test::random_weights(m.K, 32, 32, 4);
+    const std::vector<float> bias(32, -0.5f);
+    const ref::Epilogue epi{bias.data(), ref::Activation::ReLU, 0.01f};
+    const std::vector<ref::ConvTerm> table = {{&x, &m, &w}}, listed = {{&x, &m, &w, false, &pairs}};
+    EXPECT_TRUE(test::bitwise_equal(ref::sparse_conv(listed, epi, ref::CpuKernels::avx2),
+                                    ref::sparse_conv(table, epi, ref::CpuKernels::avx2)))
+        << "K " << m.K << ", " << m.n_out << " rows";
+  }
+  const ref::MapPairs other = ref::map_pairs(maps[1]);
+  const ref::RowMatrix x = test::random_rows(sites.size(), 32, 3);
+  const ref::ConvWeights w = test::random_weights(maps[0].K, 32, 32, 4);
+  const std::vector<ref::ConvTerm> wrong = {{&x, &maps[0], &w, false, &other}};
+  EXPECT_THROW(ref::sparse_conv(wrong, {}, ref::CpuKernels::avx2), Error);
+}
+
 TEST(RowGemmTest, Avx2ConvIsDeterministic) {
   SKIP_WITHOUT_AVX2();
   const ref::Grid g{64, 64, 16, 5};
