@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "flow4d/error.h"
 
@@ -45,13 +46,22 @@ Rows<T> batch_norm_train(const Rows<T>& x, const BatchNorm<T>& bn, BatchNormCach
   if (n == 0) return cache.xhat;
   // Statistics in double and two-pass (mean first, then squared deviations): a one-pass E[x^2] - E[x]^2
   // cancels badly when |mean| >> std, and the float path should not depend on the summation order.
+  // Each channel's sums run over the rows in order, as a loop per channel would add them, but row by row,
+  // all channels at once: a loop per channel reads every cache line of the row-major input once per
+  // channel (6% of a 5-frame training step).
+  const size_t channels = size_t(c);
+  std::vector<double> sum(channels, 0.0), sq(channels, 0.0), mean(channels);
+  for (Index i = 0; i < n; ++i)
+    for (Index ch = 0; ch < c; ++ch) sum[size_t(ch)] += double(x(i, ch));
+  for (Index ch = 0; ch < c; ++ch) mean[size_t(ch)] = sum[size_t(ch)] / double(n);
+  for (Index i = 0; i < n; ++i)
+    for (Index ch = 0; ch < c; ++ch) {
+      const double d = double(x(i, ch)) - mean[size_t(ch)];
+      sq[size_t(ch)] += d * d;
+    }
   for (Index ch = 0; ch < c; ++ch) {
-    double sum = 0, sq = 0;
-    for (Index i = 0; i < n; ++i) sum += double(x(i, ch));
-    const double mean = sum / double(n);
-    for (Index i = 0; i < n; ++i) sq += (double(x(i, ch)) - mean) * (double(x(i, ch)) - mean);
-    const double var = sq / double(n);
-    cache.mean(ch) = T(mean);
+    const double var = sq[size_t(ch)] / double(n);
+    cache.mean(ch) = T(mean[size_t(ch)]);
     cache.var(ch) = T(var);
     cache.inv_std(ch) = T(1.0 / std::sqrt(var + bn.eps));
   }
