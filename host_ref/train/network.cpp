@@ -5,8 +5,10 @@
 #include <utility>
 
 #include "flow4d/error.h"
+#include "host_ref/kernel_map_fast.h"
 #include "host_ref/point_features.h"
 #include "host_ref/train/network_conv.h"
+#include "host_ref/voxelize_fast.h"
 
 namespace flow4d::ref::train {
 
@@ -29,7 +31,7 @@ void build_step_maps(const model::Flow4DGraph& g, const std::vector<SiteSet>& le
     if (st.map == model::ConvStep::Map::Submanifold) {
       const auto key = std::make_pair(st.level, st.kernel.k);
       auto it = submanifold.find(key);
-      id = it != submanifold.end() ? it->second : submanifold[key] = add(submanifold_map(levels.at(size_t(st.level)), st.kernel));
+      id = it != submanifold.end() ? it->second : submanifold[key] = add(submanifold_map_fast(levels.at(size_t(st.level)), st.kernel));
     } else if (st.map == model::ConvStep::Map::Pool) {
       auto it = pooling.find(st.level);
       id = it != pooling.end() ? it->second : pooling[st.level] = add(pools.at(size_t(st.level - 1)).map);
@@ -61,12 +63,12 @@ SampleGeometry prepare_sample(const model::Flow4DGraph& g, const model::ModelInp
   SampleGeometry s;
   std::vector<FramePoints> frames;
   for (uint32_t t = 0; t < in.points.size(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
-  s.voxels = voxelize(frames, g.config.voxels);
+  s.voxels = voxelize_fast(frames, g.config.voxels);
   s.features = vfe_features(s.voxels, g.config.voxels);
   std::vector<SiteSet> levels = {s.voxels.sites};
   std::vector<Downsample> pools;
   for (int l = 0; l + 1 < model::Flow4DGraph::kLevels; ++l) {
-    pools.push_back(downsample(levels.back(), model::Flow4DGraph::pool_stride(l)));
+    pools.push_back(downsample_fast(levels.back(), model::Flow4DGraph::pool_stride(l)));
     levels.push_back(pools.back().out);
   }
   for (const SiteSet& l : levels) s.level_sites.push_back(uint32_t(l.size()));
