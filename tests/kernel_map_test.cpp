@@ -3,7 +3,6 @@
 // thousands, uniform and LiDAR-like.
 #include <algorithm>
 #include <gtest/gtest.h>
-#include <omp.h>
 
 #include <random>
 #include <unordered_map>
@@ -15,6 +14,7 @@
 #include "sparse/site_set.h"
 #include "tests/gpu_test.h"
 #include "tests/sparse_util.h"
+#include "tests/thread_counts.h"
 
 namespace flow4d {
 namespace {
@@ -69,15 +69,12 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
     for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
                                 KernelShape{{3, 3, 3, 3}}, KernelShape{{3, 1, 3, 1}}}) {
       const auto def = ref::submanifold_map(sites, k);
-      const int threads = omp_get_max_threads();
-      for (int t : {1, 3}) {
-        omp_set_num_threads(t);
+      test::for_thread_counts({1, 3}, [&](int t) {
         const auto fast = ref::submanifold_map_fast(sites, k);
-        omp_set_num_threads(threads);
         EXPECT_EQ(fast.n_out, def.n_out);
         EXPECT_EQ(fast.K, def.K);
         EXPECT_EQ(fast.table, def.table) << "list " << l << " kernel " << k.str() << ", " << t << " thread(s)";
-      }
+      });
     }
   }
   EXPECT_THROW(ref::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
@@ -96,11 +93,8 @@ TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
       for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}, KernelShape{{3, 1, 3, 2}}}) {
         const std::string what = "grid " + std::to_string(g.x) + " list " + std::to_string(l) + " stride " + s.str();
         const auto def = ref::downsample(sites, s);
-        const int threads = omp_get_max_threads();
-        for (int t : {1, 3}) {
-          omp_set_num_threads(t);
+        test::for_thread_counts({1, 3}, [&](int t) {
           const auto fast = ref::downsample_fast(sites, s);
-          omp_set_num_threads(threads);
           const std::string where = what + ", " + std::to_string(t) + " thread(s)";
           EXPECT_EQ(fast.out.grid, def.out.grid) << where;
           EXPECT_EQ(fast.out.keys, def.out.keys) << where;
@@ -108,7 +102,7 @@ TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
           EXPECT_EQ(fast.offset, def.offset) << where;
           EXPECT_EQ(fast.map.n_out, def.map.n_out) << where;
           EXPECT_EQ(fast.map.table, def.map.table) << where;
-        }
+        });
       }
     }
   }

@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <omp.h>
 #include <cstring>
 #include <set>
 #include <algorithm>
@@ -21,6 +20,7 @@
 #include "tests/bitwise.h"
 #include "tests/gpu_test.h"
 #include "tests/sparse_util.h"
+#include "tests/thread_counts.h"
 
 namespace flow4d {
 namespace {
@@ -158,11 +158,8 @@ TEST(VoxelRefTest, GridFromRangeAndBadSpecs) {
 TEST(VoxelRefTest, FastVoxelizationEqualsTheDefinition) {
   auto expect_equal = [](std::span<const FramePoints> frames, const VoxelSpec& spec, const std::string& what) {
     const ref::Voxelization want = ref::voxelize(frames, spec);
-    const int threads = omp_get_max_threads();
-    for (int t : {1, 3}) {
-      omp_set_num_threads(t);
+    test::for_thread_counts({1, 3}, [&](int t) {
       const ref::Voxelization got = ref::voxelize_fast(frames, spec);
-      omp_set_num_threads(threads);
       const std::string where = what + ", " + std::to_string(t) + " thread(s)";
       EXPECT_TRUE(test::bitwise_equal(got.warped, want.warped)) << where;
       EXPECT_EQ(got.sites.keys, want.sites.keys) << where;
@@ -170,7 +167,7 @@ TEST(VoxelRefTest, FastVoxelizationEqualsTheDefinition) {
       EXPECT_EQ(got.order, want.order) << where;
       EXPECT_EQ(got.site_start, want.site_start) << where;
       EXPECT_TRUE(test::bitwise_equal(got.site_mean, want.site_mean)) << where;
-    }
+    });
     return want.sites.size();
   };
   VoxelSpec spec;
