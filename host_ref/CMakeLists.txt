@@ -17,6 +17,7 @@ add_library(flow4d_host_ref OBJECT
   row_gemm_avx2.cpp
   point_features.cpp
   point_head.cpp
+  point_head_fast.cpp
   vfe_fast.cpp
   ground_segmentation.cpp
   flow4d_cpu.cpp

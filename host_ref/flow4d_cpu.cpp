@@ -9,7 +9,7 @@
 #include "host_ref/conv_tiles.h"
 #include "host_ref/kernel_map_fast.h"
 #include "host_ref/point_features.h"
-#include "host_ref/point_head.h"
+#include "host_ref/point_head_fast.h"
 #include "host_ref/heap_reuse.h"
 #include "host_ref/vfe_fast.h"
 #include "host_ref/voxelize_fast.h"
@@ -116,7 +116,7 @@ void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot, bool /*kee
   const model::Flow4DGraph& g = graph_;
   out_.pc0_site.assign(voxels_.point_site.begin() + first, voxels_.point_site.begin() + first + count);
   point_feats_ = point_features_fast(voxels_, graph_.config.voxels, graph_.vfe_w, graph_.vfe_b.data(), first, count);
-  HeadOutput head = ref::point_head(point_feats_, out_.pc0_site, slots_[slot], {g.head_w1, g.head_b1, g.head_w2, g.head_b2});
+  HeadOutput head = point_head_fast(point_feats_, out_.pc0_site, slots_[slot], {g.head_w1, g.head_b1, g.head_w2, g.head_b2});
   hidden_ = std::move(head.hidden);
   out_.residual.assign(head.residual.data(), head.residual.data() + head.residual.size());
 }

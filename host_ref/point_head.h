@@ -26,5 +26,8 @@ struct HeadOutput {
 // network's output, one row per level-0 site.
 HeadOutput point_head(const RowMatrix& point_features, std::span<const int32_t> site, const RowMatrix& voxel_features,
                       const HeadWeights& w);
+// Throws unless the features, sites and weights fit together (the checks point_head makes).
+void check_head(const RowMatrix& point_features, std::span<const int32_t> site, const RowMatrix& voxel_features,
+                const HeadWeights& w);
 
 }  // namespace flow4d::ref

@@ -11,6 +11,7 @@
 #include "flow4d/error.h"
 #include "host_ref/point_features.h"
 #include "host_ref/point_head.h"
+#include "host_ref/point_head_fast.h"
 #include "ops/point_head.h"
 #include "ops/voxelize.h"
 #include "tests/gpu_test.h"
@@ -126,6 +127,28 @@ void expect_matches(const HeadRun& gpu, const Reference& cpu, bool keep, const s
 }
 
 class PointHeadTest : public test::GpuTest {};
+
+// The CPU executor's head (a two-term conv, AVX2 where the processor has it) against the definition, from
+// no points to 20 k, with dropped points; and the same refusals.
+TEST(PointHeadRefTest, TheExecutorsHeadIsTheDefinitionWithinRounding) {
+  const Weights w;
+  std::mt19937 rng(12);
+  for (size_t n : {size_t(0), size_t(1), size_t(777), size_t(20000)}) {
+    const uint32_t sites = 300;
+    std::vector<int32_t> site(n);
+    for (size_t i = 0; i < n; ++i) site[i] = i % 13 == 3 ? -1 : int32_t(rng() % sites);
+    const RowMatrix points = test::random_rows(n, 16, 21), voxels = test::random_rows(sites, 16, 22);
+    const ref::HeadOutput want = ref::point_head(points, site, voxels, w.head()), got = ref::point_head_fast(points, site, voxels, w.head());
+    EXPECT_LE(test::relative_error(got.hidden, want.hidden), kTolerance) << n << " points";
+    EXPECT_LE(test::relative_error(got.residual, want.residual), kTolerance) << n << " points";
+  }
+  const RowMatrix points = test::random_rows(4, 16, 1), voxels = test::random_rows(3, 16, 2);
+  const std::vector<int32_t> past = {0, 1, 2, 3}, short_list = {0, 1};
+  for (auto head : {&ref::point_head, &ref::point_head_fast}) {
+    EXPECT_THROW(head(points, past, voxels, w.head()), Error) << "a site past the voxel features";
+    EXPECT_THROW(head(points, short_list, voxels, w.head()), Error) << "fewer sites than points";
+  }
+}
 
 TEST_F(PointHeadTest, FusedAndRowOpHeadsMatchTheReference) {
   const Weights w;
