@@ -2,6 +2,10 @@
 
 #include <algorithm>
 
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
 #include "flow4d/error.h"
 
 namespace flow4d::ref {
@@ -26,10 +30,25 @@ Layer layer_of(const RowMatrix& w, const float* bias) {
 
 // ReLU(f . W + bias), the sum over the 9 inputs in order.
 void linear_relu(const Layer& l, const float f[9], float out[kOut]) {
+#ifdef __SSE2__
+  // The same operations, four channels at a time: GCC 12 kept the 16 sums of the loops below partly in
+  // memory around scalar compares, and this was the VFE's largest cost. A product then a sum, as below
+  // (no FMA), and max(0, y), which is std::max(y, 0) for every y (-0 and NaN pass through), so the bits
+  // are the loops'.
+  __m128 acc[kOut / 4];
+  for (int q = 0; q < kOut / 4; ++q) acc[q] = _mm_setzero_ps();
+  for (int k = 0; k < 9; ++k) {
+    const __m128 x = _mm_set1_ps(f[k]);
+    for (int q = 0; q < kOut / 4; ++q) acc[q] = _mm_add_ps(acc[q], _mm_mul_ps(x, _mm_loadu_ps(&l.w[k][4 * q])));
+  }
+  for (int q = 0; q < kOut / 4; ++q)
+    _mm_storeu_ps(out + 4 * q, _mm_max_ps(_mm_setzero_ps(), _mm_add_ps(acc[q], _mm_loadu_ps(&l.bias[4 * q]))));
+#else
   float acc[kOut] = {};
   for (int k = 0; k < 9; ++k)
     for (int c = 0; c < kOut; ++c) acc[c] += f[k] * l.w[k][c];
   for (int c = 0; c < kOut; ++c) out[c] = std::max(acc[c] + l.bias[c], 0.0f);
+#endif
 }
 
 }  // namespace
