@@ -17,11 +17,16 @@ namespace flow4d::cli {
 Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
   auto* sub = app.add_subcommand("demo", "Generate a LiDAR scene, run Flow4D on it and show where the time goes");
   static std::string out_dir = "flow4d_demo", weights, backend = "vulkan";
-  static uint32_t seed = 1000100;  // validation and test seeds start at 1000000; the shipped weights trained on 1-1500
+  static uint32_t seed = 1000100;  // validation and test seeds start at 1000000; the shipped weights trained on 1-2100
+  static uint32_t model_frames = 2;
   static bool force = false, check = false, untrained = false;
   sub->add_option("--out-dir", out_dir, "where the scene, the flow and the trace are written")->capture_default_str();
   sub->add_option("--weights", weights, "weights to run (default: the shipped ones, trained on generated scenes)");
   sub->add_flag("--untrained", untrained, "run untrained pseudo-random weights instead of the shipped ones")->excludes("--weights");
+  sub->add_option("--frames", model_frames, "which shipped weights: the 2-frame model, or the 5-frame one (the paper's)")
+      ->check(CLI::IsMember({2u, 5u}))
+      ->excludes("--weights")
+      ->capture_default_str();
   sub->add_option("--seed", seed, "scene seed (a held-out seed by default)")->capture_default_str();
   sub->add_option("--backend", backend, "vulkan or cpu")->check(CLI::IsMember({"vulkan", "cpu"}))->capture_default_str();
   sub->add_flag("--check", check, "also run the CPU reference and compare");
@@ -32,7 +37,7 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     const std::string scene = (fs::path(out_dir) / "scene.h5").string();
     const std::string png = (fs::path(out_dir) / "flow.png").string();
     io::check_output_path(png, force);  // before any work (the other outputs are checked where they are made)
-    const std::string model_weights = weights.empty() && !untrained ? train::shipped_weights_path() : weights;
+    const std::string model_weights = weights.empty() && !untrained ? train::shipped_weights_path(model_frames) : weights;
     const auto frames = synth::make_scene(train::shipped_scene(seed, 6));  // five frames of history for the last target
     synth::write_log(scene, frames, force);
     std::printf("demo: generated %zu frames (%zu points in the first) -> %s\n", frames.size(), frames[0].points(), scene.c_str());
@@ -52,7 +57,7 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
       std::printf("demo: --untrained: running pseudo-random weights, so the flow shows the engine working, not "
                   "Flow4D's accuracy\n");
     else if (weights.empty())
-      std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(), train::shipped_weights().trained_on);
+      std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(), train::shipped_weights(model_frames).trained_on);
     const int rc = run_infer(io, global);
     if (rc != 0) return rc;
 

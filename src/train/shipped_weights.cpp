@@ -8,17 +8,25 @@
 
 namespace flow4d::train {
 
-const ShippedWeights& shipped_weights() {
-  static const ShippedWeights w{"flow4d-2f-synth.safetensors",
-                                "trained by flow4d train on 1,500 generated --variety logs (seeds 1-1500, 32 beams x 720 "
-                                "steps), 2 frames: 7,000 steps on seeds 1-500, then 6,000 on all (docs/training.md)",
-                                32, 720};
-  return w;
+const ShippedWeights& shipped_weights(uint32_t frames) {
+  static const ShippedWeights two{"flow4d-2f-synth.safetensors",
+                                  "trained by flow4d train on 1,500 generated --variety logs (seeds 1-1500, 32 beams x 720 "
+                                  "steps), 2 frames: 7,000 steps on seeds 1-500, then 6,000 on all (docs/training.md)",
+                                  32, 720};
+  static const ShippedWeights five{"flow4d-5f-synth.safetensors",
+                                   "trained by flow4d train from the 2-frame weights on 2,100 generated --variety logs "
+                                   "(seeds 1-2100, 32 beams x 720 steps), 5 frames: 6,000 steps of the DeFlow loss, then "
+                                   "3,000 with errors relative to speed (docs/training.md)",
+                                   32, 720};
+  if (frames == 2) return two;
+  if (frames == 5) return five;
+  throw Error("there are shipped weights for 2 and 5 frames, not " + std::to_string(frames) +
+              " (pass --weights FILE or --untrained)");
 }
 
-std::string shipped_weights_path() {
+std::string shipped_weights_path(uint32_t frames) {
   namespace fs = std::filesystem;
-  const std::string file = shipped_weights().file;
+  const std::string file = shipped_weights(frames).file;
   if (const char* d = std::getenv("FLOW4D_WEIGHTS_DIR"); d && *d) {  // an override is used or refused, never skipped
     if (fs::is_regular_file(fs::path(d) / file)) return (fs::path(d) / file).string();
     throw Error("FLOW4D_WEIGHTS_DIR is '" + std::string(d) + "', which holds no " + file);

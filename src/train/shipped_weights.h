@@ -1,6 +1,7 @@
 #pragma once
 // The weights that ship with flow4d-vk (tools/weights/, installed to share/flow4d/weights/): trained by
 // `flow4d train` on generated scenes (docs/training.md), what `flow4d demo` runs unless told otherwise.
+#include <cstdint>
 #include <string>
 
 #include "synth/lidar_scene.h"
@@ -12,11 +13,13 @@ struct ShippedWeights {
   const char* trained_on;   // one line for the demo to print
   int beams, azimuth_steps; // the sensor of the training scenes, so the demo scene is drawn like them
 };
-const ShippedWeights& shipped_weights();
+// The shipped weights of a model of `frames` frames: 2 (what the demo runs by default) or 5 (the paper's
+// frame count, trained from the 2-frame weights); any other count is an error naming these.
+const ShippedWeights& shipped_weights(uint32_t frames = 2);
 
-// The shipped file: in $FLOW4D_WEIGHTS_DIR when that is set (an error if it is not there), else in share/flow4d/weights of the prefix the running executable
+// The shipped file for `frames`: in $FLOW4D_WEIGHTS_DIR when that is set (an error if it is not there), else in share/flow4d/weights of the prefix the running executable
 // is installed in, else the source tree's tools/weights, else the configured install prefix's. Throws naming the places looked in and the way out (--weights, --untrained).
-std::string shipped_weights_path();
+std::string shipped_weights_path(uint32_t frames = 2);
 
 // A held-out generated scene of the training distribution (--variety, the training sensor).
 synth::SceneOptions shipped_scene(uint32_t seed, int frames);
