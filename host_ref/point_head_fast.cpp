@@ -10,7 +10,8 @@ HeadOutput point_head_fast(const RowMatrix& point_features, std::span<const int3
   ConvWeights voxel_part(1, cv, hidden), point_part(1, cp, hidden);
   voxel_part.w = w.w1.topRows(cv);
   point_part.w = w.w1.bottomRows(cp);
-  const std::vector<ConvTerm> terms = {{&voxel_features, &to_site, &voxel_part}, {&point_features, nullptr, &point_part}};
+  // check_head has held every site below the voxel features' rows: the conv need not scan them again.
+  const std::vector<ConvTerm> terms = {{&voxel_features, &to_site, &voxel_part, true}, {&point_features, nullptr, &point_part}};
   HeadOutput out;
   out.hidden = sparse_conv(terms, {w.b1.data(), Activation::ReLU});
   out.residual = linear_rows(out.hidden, w.w2, {w.b2.data(), Activation::None});

@@ -4,10 +4,10 @@
 // [site_start[site], site_start[site + 1]); the slot comes from counting the site's size down, so which
 // point gets which slot depends on the order points run in. Slots are handed out from the run's start, so
 // where points run roughly in index order (as devices mostly run them) the run comes out nearly sorted,
-// which is what voxel_site_order.comp's insertion sort is fastest on.
+// which segment_mean.comp (ORDER_RUNS) then only reads, sorting just the runs that are not.
 layout(local_size_x_id = 15) in;  // the host fits it to the device (Kernel: kAutoLocalSizeId)
 // Tests only (ops::VoxelizePath::bitmap_reversed): slots handed out from the run's end, so the runs come
-// out in reverse and the means' pass must sort every run of two or more.
+// out in reverse and segment_mean.comp must sort every run of two or more.
 layout(constant_id = 0) const bool FROM_END = false;
 #include "index.glsl"
 

@@ -140,32 +140,13 @@ Rows<T> relu_backward(const Rows<T>& x, const Rows<T>& dy) {
 
 template <class T>
 Rows<T> leaky_relu_forward(const Rows<T>& x, double slope) {
-  // Plain loops over the storage with both sides of the select computed, which the compiler turns into
-  // vector selects: Eigen's unaryExpr with a lambda stayed scalar, a branch on each value's sign that
-  // mispredicted half the time (7-9% of a training step, as much again for the backward).
-  Rows<T> y(x.rows(), x.cols());
-  const T s = T(slope);
-  const T* in = x.data();
-  T* out = y.data();
-  for (Index i = 0; i < x.size(); ++i) {
-    const T v = in[i], scaled = v * s;  // both sides computed, so the select needs no branch (-ftrapping-math)
-    out[i] = v > T(0) ? v : scaled;
-  }
-  return y;
+  return x.unaryExpr([s = T(slope)](T v) { return v > T(0) ? v : v * s; });
 }
 
 template <class T>
 Rows<T> leaky_relu_backward(const Rows<T>& x, const Rows<T>& dy, double slope) {
   if (x.rows() != dy.rows() || x.cols() != dy.cols()) throw Error("train leaky relu backward: x and dy differ in shape");
-  Rows<T> dx(x.rows(), x.cols());
-  const T s = T(slope);
-  const T *in = x.data(), *d = dy.data();
-  T* out = dx.data();
-  for (Index i = 0; i < x.size(); ++i) {
-    const T g = d[i], scaled = g * s;
-    out[i] = in[i] > T(0) ? g : scaled;
-  }
-  return dx;
+  return x.binaryExpr(dy, [s = T(slope)](T v, T d) { return v > T(0) ? d : d * s; });
 }
 
 template <class T>

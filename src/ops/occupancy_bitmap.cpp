@@ -13,6 +13,8 @@ bool bitmap_fits(const vk::Context& ctx, const ref::Grid& grid) {
   return bitmap_words(grid) * 4 <= ctx.limits().max_storage_buffer_range;
 }
 
+bool bitmap_pays(uint32_t n, const ref::Grid& grid) { return bitmap_words(grid) <= 8ull * n + (1u << 20); }
+
 DeviceBitmap record_bitmap(vk::Sequence& seq, const ref::Grid& grid) {
   DeviceBitmap b;
   b.words = uint32_t(bitmap_words(grid));

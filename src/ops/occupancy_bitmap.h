@@ -19,6 +19,10 @@ inline constexpr uint32_t kBitmapGroupWords = 4;  // GROUP_WORDS in shaders/comm
 uint64_t bitmap_words(const ref::Grid& grid);
 // Whether the bitmap binds whole on this device.
 bool bitmap_fits(const vk::Context& ctx, const ref::Grid& grid);
+// Whether a pass over the bitmap's words costs less than sorting or hashing `n` keys of the grid (on
+// lavapipe about 10 ns a word against 60 a key), or is small anyway (2^20 words, 4 MiB): at most 8 words a
+// key. The CPU executor's builders use a rule of the same form over their 64-bit words.
+bool bitmap_pays(uint32_t n, const ref::Grid& grid);
 
 struct DeviceBitmap {
   vk::Buffer* bits = nullptr;       // the words, zeroed when recorded

@@ -28,11 +28,6 @@ std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample&
 
 std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.stride.str(); }
 
-// The bitmap path pays when a pass over its words costs less than hashing and sorting the parents (on lavapipe
-// about 10 ns a word against 60 a site) or is small anyway (2^20 words, 4 MiB): the hashed path needs a
-// host wait of its own, the bitmap's chains with the next level's.
-bool bitmap_pays(uint32_t n, const ref::Grid& out_grid) { return bitmap_words(out_grid) <= 8ull * n + (1u << 20); }
-
 // Records one bitmap pooling of the sites in `in_keys` (their count in counts[level], at most `bound`):
 // marks the parents (kmap_down_mark.comp), counts and scans them per group of words (kmap_down_bits.comp)
 // into counts[level + 1], lists the output keys (kmap_down_bitmap_keys.comp) and turns each site's parent
@@ -171,6 +166,7 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
   vk::Context& ctx = seq.context();
   const ref::Grid out_grid = ref::downsampled_grid(grid, stride);
   if (path == PoolingPath::automatic)
+    // Besides its own cost, the hashed path needs a host wait of its own; the bitmap's chains with the next level's.
     path = bitmap_fits(ctx, out_grid) && bitmap_pays(n, out_grid) ? PoolingPath::bitmap : PoolingPath::hashed;
   if (path == PoolingPath::bitmap && !bitmap_fits(ctx, out_grid))
     throw Error("pooling: the coarse grid's bitmap exceeds the device's binding limit");

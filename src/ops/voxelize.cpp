@@ -16,7 +16,7 @@
 namespace flow4d::ops {
 
 bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& grid) {
-  return bitmap_fits(ctx, grid) && bitmap_words(grid) <= 8ull * n + (1u << 20);  // ref::voxelize_fast's rule
+  return bitmap_fits(ctx, grid) && bitmap_pays(n, grid);
 }
 
 namespace {
