@@ -133,6 +133,39 @@ TEST(MetricsTest, BucketedNormalizedByHand) {
   EXPECT_NEAR(s.mean_dynamic, 0.4, 1e-6);
 }
 
+TEST(MetricsTest, DirectionsByHand) {
+  Frame f;
+  f.add(1, 0, {0.5f, 0, 0}, {1.0f, 0, 0}, 19);     // CAR: half the length, same way (ratio 0.5, cosine 1)
+  f.add(2, 0, {0, 0.4f, 0}, {0.2f, 0, 0}, 19);     // CAR: across (ratio 2, cosine 0)
+  f.add(3, 0, {-0.3f, 0, 0}, {0.3f, 0, 0}, 19);    // CAR: backwards (ratio 1, cosine -1)
+  f.add(4, 0, {0.9f, 0, 0}, {0.04f, 0, 0}, 19);    // CAR moving under 0.05 m: not counted
+  f.add(5, 0, {0, 0.005f, 0}, {0.1f, 0, 0}, 17);   // PEDESTRIAN: 5 mm across is not "across" (under 1 cm)
+  f.add(6, 0, {0, 0, 0}, {0.1f, 0, 0}, 17);        // PEDESTRIAN: nothing predicted (ratio 0, cosine 0)
+  f.add(7, 0, {0.2f, 0, 0}, {0.2f, 0, 0}, 0);      // BACKGROUND: never counted
+  f.add(8, 0, {0, 1, 0}, {1, 0, 0}, 19, false);    // invalid ground truth: not counted
+  f.add(9, 0, {0, 1, 0}, {1, 0, 0}, 19, true, false);  // outside the mask: not counted
+  eval::Directions d = eval::directions_frame(f.input());
+  const eval::DirectionCell& car = d.cells[eval::kCar];
+  EXPECT_EQ(car.count, 3u);
+  EXPECT_NEAR(car.length_ratio_sum, 0.5 + 2 + 1, 1e-6);
+  EXPECT_NEAR(car.cosine_sum, 1 + 0 - 1, 1e-6);
+  EXPECT_EQ(car.across, 1u);
+  const eval::DirectionCell& walker = d.cells[eval::kPedestrian];
+  EXPECT_EQ(walker.count, 2u);
+  EXPECT_NEAR(walker.length_ratio_sum, 0.05, 1e-6);
+  EXPECT_NEAR(walker.cosine_sum, 0, 1e-6);
+  EXPECT_EQ(walker.across, 0u);
+  EXPECT_EQ(d.cells[eval::kBackground].count, 0u);
+  d.add(d);
+  EXPECT_EQ(d.cells[eval::kCar].count, 6u);
+  eval::Report r;
+  r.add(eval::three_way_frame(f.input()), eval::bucketed_frame(f.input()), eval::directions_frame(f.input()));
+  r.finish();
+  const std::string table = r.directions_table();
+  EXPECT_NE(table.find("CAR"), std::string::npos) << table;
+  EXPECT_NE(r.json().find("\"length_ratio\""), std::string::npos);
+}
+
 TEST(MetricsTest, MismatchedInputIsRefused) {
   Frame f;
   f.add(1, 0, {0, 0, 0}, {0, 0, 0}, 0);

@@ -52,7 +52,7 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("eval", "Score predicted flow against logs' ground truth (AV2 metrics)");
   static std::vector<std::string> preds, gts;
   static std::string json, result;
-  static bool force = false;
+  static bool force = false, directions = false;
   sub->add_option("--pred", preds,
                   "flow file(s) written by flow4d infer (or logs holding in-log results: --result), one per --gt log; "
                   "with --gt DIR, the --out-dir of infer --dataset")->required();
@@ -61,6 +61,8 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
                                "one split (frame means over all their frames)")->required();
   sub->add_option("--json", json, "also write the metrics (and every bucket) as JSON");
   sub->add_flag("--force", force, "replace an existing --json file");
+  sub->add_flag("--directions", directions,
+                "also print, per class, the predicted motion's length and direction against the true motion's");
   return [] {
     pair_logs(preds, gts);
     if (!json.empty()) {
@@ -71,6 +73,7 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
     const eval::Report r = eval::evaluate_logs(preds, gts, result);
     if (gts.size() > 1) std::printf("%zu logs\n", gts.size());
     std::printf("%s", r.table().c_str());
+    if (directions) std::printf("%s", r.directions_table().c_str());
     if (!json.empty()) {
       io::write_file_atomically(json, r.json() + "\n");
     }

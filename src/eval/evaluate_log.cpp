@@ -30,7 +30,7 @@ void score_frame(const io::FrameData& f, const io::FrameData& next, std::span<co
   }
   const std::vector<float> pf = pose_flow(f, next);
   const FrameInput in{f.lidar, pred, f.flow, pf, f.flow_is_valid, f.flow_category_indices, mask};
-  report.add(three_way_frame(in), bucketed_frame(in));
+  report.add(three_way_frame(in), bucketed_frame(in), directions_frame(in));
 }
 
 namespace {

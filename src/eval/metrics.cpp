@@ -146,9 +146,46 @@ BucketedSummary summarize(const Bucketed& bk) {
   return s;
 }
 
-void Report::add(const ThreeWay& t, const Bucketed& b) {
+void Directions::add(const Directions& other) {
+  for (int c = 0; c < kMetaClasses; ++c) {
+    DirectionCell& a = cells[c];
+    const DirectionCell& b = other.cells[c];
+    a.count += b.count, a.across += b.across;
+    a.length_ratio_sum += b.length_ratio_sum, a.cosine_sum += b.cosine_sum;
+  }
+}
+
+Directions directions_frame(const FrameInput& f) {
+  check(f);
+  Directions out;
+  for (size_t i = 0; i < f.points.size() / 3; ++i) {
+    if (!evaluated(f, i)) continue;
+    const int c = meta_class_of(f.category[i]);
+    if (c <= kBackground) continue;
+    double pred_rel[3], gt_rel[3], dot = 0, pred_len = 0, gt_len = 0;
+    for (int a = 0; a < 3; ++a) {
+      pred_rel[a] = double(f.pred[3 * i + a]) - f.pose_flow[3 * i + a];
+      gt_rel[a] = double(f.gt[3 * i + a]) - f.pose_flow[3 * i + a];
+      dot += pred_rel[a] * gt_rel[a];
+      pred_len += pred_rel[a] * pred_rel[a];
+      gt_len += gt_rel[a] * gt_rel[a];
+    }
+    pred_len = std::sqrt(pred_len), gt_len = std::sqrt(gt_len);
+    if (gt_len < kDynamic) continue;
+    const double cosine = pred_len > 0 ? dot / (pred_len * gt_len) : 0.0;
+    DirectionCell& cell = out.cells[c];
+    cell.count++;
+    cell.length_ratio_sum += pred_len / gt_len;
+    cell.cosine_sum += cosine;
+    cell.across += pred_len >= 0.01 && std::abs(cosine) < kAcrossCosine;
+  }
+  return out;
+}
+
+void Report::add(const ThreeWay& t, const Bucketed& b, const Directions& d) {
   per_frame_.push_back(t);
   bucketed.add(b);
+  directions.add(d);
   ++frames;
 }
 
@@ -194,6 +231,19 @@ std::string Report::table() const {
   return out;
 }
 
+std::string Report::directions_table() const {
+  std::string out = "Predicted against true motion (points moving >= 0.05 m)   points   length   cosine   across\n";
+  char line[256];
+  for (int c = kBackground + 1; c < kMetaClasses; ++c) {
+    const DirectionCell& d = directions.cells[c];
+    const double n = double(d.count);
+    std::snprintf(line, sizeof line, "  %-52s %9zu  %7.3f  %7.3f  %7.3f\n", meta_class_name(c), d.count,
+                  d.count ? d.length_ratio_sum / n : NAN, d.count ? d.cosine_sum / n : NAN, d.count ? d.across / n : NAN);
+    out += line;
+  }
+  return out;
+}
+
 std::string Report::json() const {
   using nlohmann::json;
   auto num = [](double v) { return std::isnan(v) ? json(nullptr) : json(v); };
@@ -209,6 +259,12 @@ std::string Report::json() const {
       buckets.push_back(cell.count ? json{{"count", cell.count}, {"mean_epe", cell.epe_sum / cell.count}, {"mean_speed", cell.speed_sum / cell.count}} : json(nullptr));
     }
     classes[meta_class_name(c)] = {{"static", num(bucketed_summary.static_epe[c])}, {"dynamic", num(bucketed_summary.dynamic_epe[c])}, {"buckets", buckets}};
+    const DirectionCell& d = directions.cells[c];
+    if (c != kBackground)
+      classes[meta_class_name(c)]["direction"] = {{"points", d.count},
+                                                 {"length_ratio", num(d.count ? d.length_ratio_sum / double(d.count) : NAN)},
+                                                 {"cosine", num(d.count ? d.cosine_sum / double(d.count) : NAN)},
+                                                 {"across", num(d.count ? double(d.across) / double(d.count) : NAN)}};
   }
   return json{{"frames", frames},
               {"three_way", {{"frame_mean", tw(frame_mean)}, {"count_weighted", tw(count_weighted)}}},

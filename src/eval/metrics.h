@@ -52,6 +52,22 @@ struct BucketedSummary {
 };
 BucketedSummary summarize(const Bucketed& b);
 
+// Whether a model moves the points that truly move the right way, per meta-class, on the points the
+// metrics look at whose true motion relative to the ego (gt - pose flow) is at least kDynamic: the
+// predicted relative motion's length as a fraction of the true one's, the cosine between the two (0 where
+// nothing is predicted), and how many are predicted across the true direction (at least 1 cm predicted, at
+// 67.5-112.5 degrees). The EPE says a class is wrong; this says whether in speed or in direction.
+inline constexpr double kAcrossCosine = 0.38268343236508984;  // cos(67.5 degrees)
+struct DirectionCell {
+  size_t count = 0, across = 0;
+  double length_ratio_sum = 0, cosine_sum = 0;
+};
+struct Directions {
+  std::array<DirectionCell, kMetaClasses> cells{};  // kBackground stays empty
+  void add(const Directions& other);
+};
+Directions directions_frame(const FrameInput& f);
+
 // Over a dataset.
 struct Report {
   size_t frames = 0;
@@ -59,9 +75,11 @@ struct Report {
   ThreeWay count_weighted;  // pooled over all points
   Bucketed bucketed;
   BucketedSummary bucketed_summary;
-  void add(const ThreeWay& t, const Bucketed& b);
+  Directions directions;
+  void add(const ThreeWay& t, const Bucketed& b, const Directions& d = {});
   void finish();
   std::string table() const;
+  std::string directions_table() const;
   std::string json() const;
 
  private:
