@@ -147,6 +147,23 @@ TEST(TrainTest, AugmentationTurnsTheTargetWithTheScene) {
   }
 }
 
+// The mirror alone (--augment mirror) flips which side of the road traffic drives on without turning the
+// roads: the same coins as the full augmentation, every yaw 0.
+TEST(TrainTest, MirrorOnlyAugmentationKeepsTheCoinsAndDropsTheYaw) {
+  std::mt19937_64 full(7), mirror_only(7);
+  int mirrored = 0, turned = 0;
+  for (int i = 0; i < 200; ++i) {
+    const train::Augmentation a = train::Augmentation::draw(full), m = train::Augmentation::draw(mirror_only, false);
+    EXPECT_EQ(m.yaw, 0.0);
+    EXPECT_EQ(m.mirror, a.mirror) << i;
+    mirrored += m.mirror;
+    turned += std::abs(a.yaw) > 0.1;
+  }
+  EXPECT_GT(mirrored, 60);
+  EXPECT_LT(mirrored, 140);
+  EXPECT_GT(turned, 150);
+}
+
 TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
   test::ScratchDir dir("train_bad");
   const std::string log = tiny_log(dir, "a.h5", 6, 3);

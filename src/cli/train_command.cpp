@@ -62,7 +62,13 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--lr-min", o.lr_min, "--cosine: the final learning rate")->capture_default_str();
   sub->add_option("--warmup", o.warmup, "linear warm-up steps (either schedule)")->capture_default_str();
   sub->add_option("--clip", o.clip, "clip the gradients' global norm to this (0: no clipping)")->capture_default_str();
-  sub->add_flag("--no-augment", no_augment, "no random rotation about z and mirroring");
+  static std::string augment = "full";
+  sub->add_option("--augment", augment,
+                  "full: a random rotation about z and a mirror (y -> -y) half the time, as Flow4D's authors train; "
+                  "mirror: the mirror alone, so roads keep their direction but traffic drives on either side; none")
+      ->check(CLI::IsMember({"full", "mirror", "none"}))
+      ->capture_default_str();
+  sub->add_flag("--no-augment", no_augment, "the same as --augment none");
   static std::string loss = "deflow";
   sub->add_option("--loss", loss,
                   "deflow: the DeFlow loss as published (errors in metres); deflow-relative: a point faster than 1 m/s "
@@ -93,7 +99,8 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
     }
     if (train_args.empty()) throw Error("train: --train is required (training logs or directories)");
     o.config.voxels.frames = frames;
-    o.augment = !no_augment;
+    o.augment = !no_augment && augment != "none";
+    o.augment_rotation = augment == "full";
     o.loss = loss == "deflow-relative" ? ref::train::DeflowWeighting::relative : ref::train::DeflowWeighting::metres;
     o.train_logs = expand_logs(train_args, "--train");
     o.val_logs = expand_logs(val_args, "--val");

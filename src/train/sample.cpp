@@ -21,10 +21,11 @@ LogFrames load_log(const std::string& path) {
   return log;
 }
 
-Augmentation Augmentation::draw(std::mt19937_64& rng) {
+Augmentation Augmentation::draw(std::mt19937_64& rng, bool rotate) {
   std::uniform_real_distribution<double> yaw(-std::numbers::pi, std::numbers::pi);
   Augmentation a;
-  a.yaw = yaw(rng);
+  a.yaw = yaw(rng);  // drawn either way, so the mirror's coin is the same draw with and without rotations
+  if (!rotate) a.yaw = 0;
   a.mirror = (rng() & 1) != 0;
   return a;
 }

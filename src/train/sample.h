@@ -27,8 +27,8 @@ struct Augmentation {
   double yaw = 0;
   bool mirror = false;
   static Augmentation none() { return {}; }
-  // Uniform yaw in [-pi, pi) and a fair coin for the mirror.
-  static Augmentation draw(std::mt19937_64& rng);
+  // Uniform yaw in [-pi, pi) (0 without `rotate`) and a fair coin for the mirror.
+  static Augmentation draw(std::mt19937_64& rng, bool rotate = true);
 };
 
 // The frames of a window seen through the augmentation: every frame's points (in its own ego frame) and

@@ -72,7 +72,7 @@ std::map<std::string, std::string> run_description(const TrainOptions& o) {
   std::string logs;
   for (const std::string& l : o.train_logs) logs += (logs.empty() ? "" : ";") + std::filesystem::path(l).filename().string();
   std::map<std::string, std::string> d = {
-      {"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", o.augment ? "1" : "0"},
+      {"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", !o.augment ? "0" : o.augment_rotation ? "1" : "mirror"},
       {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()},
       {"lr", std::to_string(o.lr)}, {"clip", std::to_string(o.clip)}, {"warmup", std::to_string(o.warmup)},
       {"schedule", o.cosine ? "cosine" : "constant"}, {"block", o.config.block}, {"batch", std::to_string(o.batch)}};
@@ -130,7 +130,8 @@ class Trainer {
     const auto t0 = Clock::now();
     const auto [log, target] = order_.at(q);
     std::mt19937_64 rng(uint64_t(o_.seed) * 0xD1B54A32D192ED03ull + uint64_t(q));
-    const TrainSample sample = make_sample(train_[log], target, o_.config, o_.augment ? Augmentation::draw(rng) : Augmentation::none());
+    const Augmentation a = o_.augment ? Augmentation::draw(rng, o_.augment_rotation) : Augmentation::none();
+    const TrainSample sample = make_sample(train_[log], target, o_.config, a);
     rt::Flow4DCache<float> cache;
     const rt::Rows<float> residual = net_.forward(sample.input, cache, rt::Mode::Train);
     std::vector<uint8_t> valid = sample.valid;
