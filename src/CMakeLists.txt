@@ -129,6 +129,7 @@ add_executable(flow4d_cli
   cli/submit_command.cpp
   cli/train_command.cpp
   cli/tune_command.cpp
+  cli/transform_command.cpp
 )
 set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(flow4d_cli PRIVATE flow4d_tools flow4d_internal CLI11::CLI11)

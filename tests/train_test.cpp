@@ -15,6 +15,8 @@
 #include "synth/lidar_scene.h"
 #include "tests/scratch_dir.h"
 #include "train/run_log.h"
+#include "eval/evaluate_log.h"
+#include "io/h5log.h"
 #include "train/sample.h"
 #include "train/trainer.h"
 
@@ -144,6 +146,46 @@ TEST(TrainTest, AugmentationTurnsTheTargetWithTheScene) {
                         std::abs(double(turned.gt_residual(i, 2)) - double(plain.gt_residual(i, 2)))});
     }
     EXPECT_LT(worst, 1e-4) << "yaw " << a.yaw << (a.mirror ? " mirrored" : "");
+  }
+}
+
+// A transformed log (`flow4d transform`) is a log like any other: written and read back, its static
+// points' ground truth is still the pose flow of its own poses, and mirroring twice gives the log back.
+TEST(TrainTest, ATransformedLogKeepsItsGroundTruthConsistent) {
+  test::ScratchDir dir("train_transform");
+  const io::LogReader log(tiny_log(dir, "a.h5", 5, 3));
+  std::vector<io::FrameData> once, twice;
+  const train::Augmentation mirror{0.4, true};
+  for (size_t i = 0; i < log.frames().size(); ++i) once.push_back(train::augment_frame(log.read(i, true), mirror));
+  synth::write_log(dir / "m.h5", once, true);
+  const io::LogReader back(dir / "m.h5");
+  ASSERT_EQ(back.frames(), log.frames());
+  size_t static_points = 0;
+  for (size_t i = 0; i + 1 < back.frames().size(); ++i) {
+    const io::FrameData f = back.read(i, true), next = back.read(i + 1), original = log.read(i, true);
+    ASSERT_EQ(f.points(), original.points());
+    EXPECT_EQ(f.ground_mask, original.ground_mask);
+    EXPECT_EQ(f.flow_category_indices, original.flow_category_indices);
+    const std::vector<float> pose_flow = eval::pose_flow(f, next);
+    double worst = 0;
+    for (size_t k = 0; k < f.points(); ++k) {
+      if (f.flow_category_indices[k] != 0 || !f.flow_is_valid[k]) continue;
+      ++static_points;
+      for (int a = 0; a < 3; ++a) worst = std::max(worst, std::abs(double(f.flow[3 * k + a]) - pose_flow[3 * k + a]));
+    }
+    EXPECT_LT(worst, 1e-4) << "frame " << i;
+  }
+  EXPECT_GT(static_points, 100u);
+  // The map of {0.4, mirror} is F R(0.4); its inverse is R(-0.4) F, i.e. the mirror first, then a turn by -0.4:
+  // {-0.4} applied to the mirrored-back frames. Mirroring is its own inverse, so {0, mirror} then {-0.4}.
+  for (size_t i = 0; i < once.size(); ++i)
+    twice.push_back(train::augment_frame(train::augment_frame(once[i], {0, true}), {-0.4, false}));
+  for (size_t i = 0; i < once.size(); ++i) {
+    const io::FrameData original = log.read(i, true);
+    double worst = 0;
+    for (size_t v = 0; v < original.lidar.size(); ++v) worst = std::max(worst, std::abs(double(twice[i].lidar[v]) - original.lidar[v]));
+    for (int v = 0; v < 16; ++v) worst = std::max(worst, std::abs(double(twice[i].pose[v]) - original.pose[v]));
+    EXPECT_LT(worst, 1e-4) << "frame " << i;
   }
 }
 

@@ -30,6 +30,7 @@ Action add_convert_command(CLI::App& app, const GlobalOptions& global);
 Action add_submit_command(CLI::App& app, const GlobalOptions& global);
 Action add_train_command(CLI::App& app, const GlobalOptions& global);
 Action add_tune_command(CLI::App& app, const GlobalOptions& global);
+Action add_transform_command(CLI::App& app, const GlobalOptions& global);
 
 // Where frames come from: an .h5 log, or a directory of sweeps with a trajectory (flow4d/sweeps.h).
 struct InputOptions {

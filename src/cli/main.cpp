@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
   add(add_submit_command);
   add(add_train_command);
   add(add_tune_command);
+  add(add_transform_command);
 
   try {
     app.parse(argc, argv);
