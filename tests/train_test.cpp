@@ -189,6 +189,26 @@ TEST(TrainTest, ATransformedLogKeepsItsGroundTruthConsistent) {
   }
 }
 
+// What a log read back lacks (the real sample has no instance ids) is left out when it is written again,
+// and a field of the wrong length is refused before anything is written.
+TEST(TrainTest, WriteLogWritesTheFieldsAFrameHas) {
+  test::ScratchDir dir("train_write_fields");
+  const io::LogReader log(tiny_log(dir, "a.h5", 6, 2));
+  std::vector<io::FrameData> frames = {log.read(0, true), log.read(1, true)};
+  frames[0].instance.clear();
+  frames[1].ground_mask.clear();
+  synth::write_log(dir / "b.h5", frames, true);
+  const io::LogReader back(dir / "b.h5");
+  const io::FrameData f0 = back.read(0, true), f1 = back.read(1, true);
+  EXPECT_TRUE(f0.instance.empty());
+  EXPECT_EQ(f0.flow, frames[0].flow);
+  EXPECT_EQ(f0.ground_mask, frames[0].ground_mask);
+  EXPECT_TRUE(f1.ground_mask.empty());
+  frames[0].flow_is_valid.pop_back();
+  EXPECT_THROW(synth::write_log(dir / "c.h5", frames, true), Error);
+  EXPECT_FALSE(std::filesystem::exists(dir / "c.h5"));
+}
+
 // The mirror alone (--augment mirror) flips which side of the road traffic drives on without turning the
 // roads: the same coins as the full augmentation, every yaw 0.
 TEST(TrainTest, MirrorOnlyAugmentationKeepsTheCoinsAndDropsTheYaw) {

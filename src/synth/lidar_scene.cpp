@@ -196,6 +196,19 @@ void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, c
   H5Sclose(space);
   if (ds < 0 || r < 0) throw Error(std::string("cannot write dataset ") + name);
 }
+
+// A per-point field, where the frame has it (a log read back may lack some: the real sample has no
+// instance ids); a field of another length than the points is refused, never read past its end.
+template <class T>
+void write_field(hid_t g, const io::FrameData& f, const char* name, hid_t file_type, hid_t mem_type, const std::vector<T>& v,
+                 hsize_t cols) {
+  if (v.empty()) return;
+  const hsize_t n = f.points();
+  if (v.size() != n * std::max<hsize_t>(cols, 1))
+    throw Error("frame " + f.timestamp + ": " + name + " has " + std::to_string(v.size()) + " values for " +
+                std::to_string(n) + " points");
+  write_dataset(g, name, file_type, mem_type, v.data(), n, cols);
+}
 }  // namespace
 
 void add_eval_masks(std::vector<io::FrameData>& frames, int every, float radius) {
@@ -225,15 +238,13 @@ void write_log(const std::string& path, const std::vector<io::FrameData>& frames
       if (g < 0) throw Error("cannot create group " + f.timestamp);
       const hsize_t n = f.points();
       write_dataset(g, "lidar", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, f.lidar.data(), n, 3);
-      write_dataset(g, "ground_mask", boolean, boolean, f.ground_mask.data(), n, 0);
+      write_field(g, f, "ground_mask", boolean, boolean, f.ground_mask, 0);
       write_dataset(g, "pose", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, f.pose.data(), 4, 4);
-      if (!f.flow.empty()) {
-        write_dataset(g, "flow", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, f.flow.data(), n, 3);
-        write_dataset(g, "flow_is_valid", boolean, boolean, f.flow_is_valid.data(), n, 0);
-        write_dataset(g, "flow_category_indices", H5T_STD_U8LE, H5T_NATIVE_UINT8, f.flow_category_indices.data(), n, 0);
-        write_dataset(g, "flow_instance_id", H5T_STD_I32LE, H5T_NATIVE_INT32, f.instance.data(), n, 0);
-      }
-      if (!f.eval_mask.empty()) write_dataset(g, "eval_mask", boolean, boolean, f.eval_mask.data(), n, 0);
+      write_field(g, f, "flow", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, f.flow, 3);
+      write_field(g, f, "flow_is_valid", boolean, boolean, f.flow_is_valid, 0);
+      write_field(g, f, "flow_category_indices", H5T_STD_U8LE, H5T_NATIVE_UINT8, f.flow_category_indices, 0);
+      write_field(g, f, "flow_instance_id", H5T_STD_I32LE, H5T_NATIVE_INT32, f.instance, 0);
+      write_field(g, f, "eval_mask", boolean, boolean, f.eval_mask, 0);
       if (i + 1 < frames.size()) {  // ego1_SE3_ego0, as OpenSceneFlow stores it
         const io::FrameData& next = frames[i + 1];
         double a[4][4], b[4][4];

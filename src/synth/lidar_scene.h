@@ -43,7 +43,8 @@ void add_eval_masks(std::vector<io::FrameData>& frames, int every, float radius)
 // Clears a frame's ground-truth fields (flow, validity, categories, instances), as for a log's last frame.
 void drop_ground_truth(io::FrameData& f);
 
-// Writes frames in the OpenSceneFlow .h5 layout; refuses to replace a file unless `force`.
+// Writes frames in the OpenSceneFlow .h5 layout; refuses to replace a file unless `force`. A per-point field
+// a frame lacks (empty) is not written; one whose length does not match the points is refused.
 void write_log(const std::string& path, const std::vector<io::FrameData>& frames, bool force);
 
 }  // namespace flow4d::synth
