@@ -221,6 +221,57 @@ TEST(SynthVarietyTest, PedestrianScaleAddsWalkers) {
   EXPECT_GT(points_3, 2 * points_1) << "three times the walkers, well over twice their points";
 }
 
+// Lane traffic (cars and trucks heading along the road, not parked, within the lanes): whether those at
+// y > 0 drive towards -x (right-hand traffic) or towards +x.
+struct Lanes {
+  int keeps_right = 0, keeps_left = 0;
+};
+Lanes lane_traffic(const synth::VarietyWorld& w) {
+  Lanes l;
+  for (const synth::Mover& m : w.bodies) {
+    if ((m.category != 19 && m.category != 6) || m.speed0 + std::abs(m.accel) == 0 || std::abs(m.ref.y) > 5) continue;
+    if (std::abs(std::sin(m.ref.heading)) > 0.5) continue;  // crossing at a side street
+    const bool towards_minus_x = std::cos(m.ref.heading) < 0;
+    (towards_minus_x == (m.ref.y > 0) ? l.keeps_right : l.keeps_left)++;
+  }
+  return l;
+}
+
+TEST(SynthVarietyTest, EitherSideHidesWhichSideTrafficKeepsTo) {
+  int left = 0, right = 0, ego_left_of_centre[2] = {0, 0};
+  for (uint32_t seed = 1; seed <= 40; ++seed) {
+    synth::SceneOptions o = varied(seed, 4);
+    const synth::VarietyWorld plain = synth::variety_world(o);
+    EXPECT_FALSE(plain.keeps_left);
+    EXPECT_EQ(plain.ego.offset, 0.3);
+    EXPECT_EQ(lane_traffic(plain).keeps_left, 0) << "seed " << seed << ": without the option, traffic keeps right";
+    o.either_side = true;
+    const synth::VarietyWorld w = synth::variety_world(o);
+    const Lanes l = lane_traffic(w);
+    EXPECT_EQ(w.keeps_left ? l.keeps_right : l.keeps_left, 0) << "seed " << seed;
+    EXPECT_EQ(w.ahead_lane_y, -w.oncoming_lane_y) << "both lanes as far from the centre line";
+    EXPECT_LE(std::abs(w.ego.offset), 0.6);
+    ASSERT_EQ(w.bodies.size(), plain.bodies.size()) << "the same draws otherwise";
+    EXPECT_EQ(w.wall_y, plain.wall_y);
+    (w.keeps_left ? left : right)++;
+    ego_left_of_centre[w.keeps_left] += w.ego.offset > 0;
+    if (seed <= 2) {  // and the ground truth is as exact as ever
+      const auto frames = synth::make_scene(o);
+      Checked n;
+      for (size_t f = 0; f + 1 < frames.size(); ++f)
+        ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n)) << "seed " << seed;
+      EXPECT_GT(n.moving, 0u);
+    }
+  }
+  EXPECT_GE(left, 10);
+  EXPECT_GE(right, 10);
+  for (int side : {0, 1}) {
+    const int n = side ? left : right;
+    EXPECT_GT(ego_left_of_centre[side], 0) << "the ego's offset does not give the side away";
+    EXPECT_LT(ego_left_of_centre[side], n);
+  }
+}
+
 std::string read_bytes(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), {}};

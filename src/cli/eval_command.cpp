@@ -159,9 +159,14 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--pedestrians", pedestrians,
                   "--variety: this many times the pedestrians (training data with more slow movers; 1 draws the "
                   "scene the seed always drew)")->capture_default_str()->check(CLI::Range(0.0, 20.0));
+  static bool either_side = false;
+  sub->add_flag("--either-side", either_side,
+                "--variety: traffic keeps to the right or to the left (drawn from the seed) and the road's layout "
+                "does not say which, so the side of the road gives no direction of motion away");
   sub->add_flag("--force", force, "replace an existing file");
   return [] {
     if (pedestrians != 1.0 && !variety) throw Error("synth: --pedestrians needs --variety");
+    if (either_side && !variety) throw Error("synth: --either-side needs --variety");
     synth::SceneOptions o = scale == "av2" ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
     if (beams) o.beams = beams;  // a denser sensor, e.g. 128 beams x 8000 steps for about 1 M points per sweep
     if (azimuth_steps) o.azimuth_steps = azimuth_steps;
@@ -169,6 +174,7 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
     o.seed = seed;
     o.variety = variety;
     o.pedestrian_scale = pedestrians;
+    o.either_side = either_side;
     auto f = synth::make_scene(o);
     if (eval_every) synth::add_eval_masks(f, eval_every, eval_radius);
     synth::write_log(out, f, force);

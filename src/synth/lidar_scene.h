@@ -29,6 +29,11 @@ struct SceneOptions {
   // With variety: the number of pedestrians times this (training data richer in slow movers, which the
   // loss weighs by their few points and small errors). 1 draws exactly the scene it drew before.
   double pedestrian_scale = 1.0;
+  // With variety: traffic keeps to the right or to the left, a coin per scene, and the road's layout does
+  // not say which (the ego's lateral offset drawn on either side, both lanes as far from the centre
+  // line). Off, traffic always keeps to the right with the ego 0.3 m left of the centre, a cue a network
+  // can take the direction of motion from (docs/training.md, the twelfth run); off draws the old scene.
+  bool either_side = false;
   static SceneOptions tiny();     // a few thousand points per frame, for tests
   static SceneOptions av2();      // about 100 k points per frame within 51.2 m
 };

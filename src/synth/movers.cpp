@@ -86,7 +86,7 @@ void add_traffic(Rng& r, VarietyWorld& w, double T, double reach, double busy) {
     Mover m = body(r, truck ? kTruck : kCar);
     draw_speed(r, m, 0, truck ? 25 : 30, 5, T);
     draw_turn(r, m, 0.25, 0.5, T);
-    const double ahead = r.in(-reach, reach), y = (oncoming ? 3.5 : -3.2) + r.in(-0.3, 0.3);
+    const double ahead = r.in(-reach, reach), y = (oncoming ? w.oncoming_lane_y : w.ahead_lane_y) + r.in(-0.3, 0.3);
     place(r, w, m, T, ahead, y, oncoming ? M_PI : 0.0);
     w.bodies.push_back(m);
   }
@@ -109,7 +109,7 @@ void add_vulnerable(Rng& r, VarietyWorld& w, double T, double reach, double busy
     draw_speed(r, m, 3, 8, 1.5, T);
     draw_turn(r, m, 0.2, 0.3, T);
     const double side = r.sign(), ahead = r.in(-reach, reach), y = side * 6.3 + r.in(-0.2, 0.2);
-    place(r, w, m, T, ahead, y, side > 0 ? M_PI : 0.0);
+    place(r, w, m, T, ahead, y, (side > 0) != w.keeps_left ? M_PI : 0.0);
     w.bodies.push_back(m);
   }
   const int walkers = int(r.count(2, 12) * busy * pedestrian_scale + 0.5);
@@ -184,7 +184,7 @@ Pose2 mover_pose(const Mover& m, double t) {
 }
 
 Pose2 EgoPath::at(double t) const {
-  const double w = 2 * M_PI / period, x = speed * t, y = 0.3 + sway * std::sin(w * t + phase);
+  const double w = 2 * M_PI / period, x = speed * t, y = offset + sway * std::sin(w * t + phase);
   const double vy = sway * w * std::cos(w * t + phase);
   return {double(float(x)), double(float(y)), speed > 0 ? std::atan2(vy, speed) : 0.0};
 }
@@ -202,6 +202,13 @@ VarietyWorld variety_world(const SceneOptions& opt) {
   }
   w.wall_y = r.in(13, 22);
   w.dropout = r.in(0.005, 0.03);
+  if (opt.either_side) {  // a stream of its own, so every other draw is the scene's without the option
+    Rng side(opt.seed, 3);
+    w.keeps_left = side.chance(0.5);
+    w.ego.offset = side.in(-0.6, 0.6);
+    w.ahead_lane_y = w.keeps_left ? 3.35 : -3.35;
+    w.oncoming_lane_y = -w.ahead_lane_y;
+  }
   // Movers meet the ego at times spread over the log: as many again for every 3 s beyond the first 3 s.
   const double reach = 0.9 * opt.max_range, margin = opt.max_range + 10.0, busy = std::max(1.0, T / 3);
   add_traffic(r, w, T, reach, busy);

@@ -37,9 +37,10 @@ struct Crown {  // a tree's crown: a static sphere
   double x, y, z, r;
 };
 
-// The ego vehicle: x = speed t, y = 0.3 + sway sin(2 pi t / period + phase), heading along its velocity.
+// The ego vehicle: x = speed t, y = offset + sway sin(2 pi t / period + phase), heading along its velocity.
 struct EgoPath {
   double speed = 0, sway = 0, period = 1, phase = 0;
+  double offset = 0.3;  // y of the path's centre
   Pose2 at(double t) const;  // the translation rounded to float, as the log's pose stores it
 };
 
@@ -51,6 +52,8 @@ struct VarietyWorld {
   std::vector<std::array<double, 2>> streets;  // side streets: x from [0] to [1], walled beyond the facades
   double range_sigma = 0.02;  // m, Gaussian noise on every return's range
   double dropout = 0.01;      // fraction of returns lost
+  bool keeps_left = false;    // traffic keeps to the left: the lane towards +x is at +y, cyclists ride on the left
+  double ahead_lane_y = -3.2, oncoming_lane_y = 3.5;  // the lanes' centres (before each mover's jitter)
 };
 
 // The world of a varied scene, as make_scene draws it for `options` (its seed, frames and max_range).
