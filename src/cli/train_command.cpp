@@ -68,7 +68,7 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
                   "mirror: the mirror alone, so roads keep their direction but traffic drives on either side; none")
       ->check(CLI::IsMember({"full", "mirror", "none"}))
       ->capture_default_str();
-  sub->add_flag("--no-augment", no_augment, "the same as --augment none");
+  sub->add_flag("--no-augment", no_augment, "the same as --augment none")->excludes("--augment");
   static std::string loss = "deflow";
   sub->add_option("--loss", loss,
                   "deflow: the DeFlow loss as published (errors in metres); deflow-relative: a point faster than 1 m/s "

@@ -28,6 +28,8 @@ Action add_transform_command(CLI::App& app, const GlobalOptions&) {
   sub->add_flag("--mirror", mirror, "then mirror them (y -> -y): traffic drives on the other side of the road");
   sub->add_flag("--force", force, "replace an existing --out file");
   return [] {
+    // CLI11's range check lets NaN through (every comparison with it is false).
+    if (!std::isfinite(yaw_degrees)) throw Error("transform: --yaw must be a finite number of degrees");
     if (yaw_degrees == 0 && !mirror) throw Error("transform: nothing to do; give --yaw DEGREES and/or --mirror");
     io::check_output_path(out, force, {input});
     const train::Augmentation a{yaw_degrees * std::numbers::pi / 180.0, mirror};
