@@ -108,6 +108,7 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
     profile.host.insert(profile.host.end(), one.host.begin(), one.host.end());
     profile.samples += 1;
     profile.record_ms += one.record_ms;
+    profile.replays += one.replays;
     work.host_waits += one.work.host_waits;
     work.dispatches += one.work.dispatches;
     work.barriers += one.work.barriers;
@@ -116,6 +117,7 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
   for (const auto& [stage, ms] : model::stage_times(profile)) state.counters[stage + " ms"] = ms;
   state.counters["peak MiB"] = profile.peak_device_bytes / double(1 << 20);
   state.counters["recording ms"] = profile.samples ? profile.record_ms / profile.samples : 0;
+  state.counters["replayed"] = profile.replays;  // samples that ran the kept command buffer (FLOW4D_REUSE_COMMANDS)
   const double per = profile.samples ? 1.0 / profile.samples : 0;  // after a warm-up: 1 wait unless FLOW4D_GUESS_SIZES=0
   state.counters["host waits"] = double(work.host_waits) * per;
   state.counters["dispatches"] = double(work.dispatches) * per;

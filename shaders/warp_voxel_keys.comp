@@ -20,7 +20,8 @@ layout(std430, binding = 0) readonly buffer Points { float points[]; };
 layout(std430, binding = 1) writeonly buffer Warped { float warped[]; };
 layout(std430, binding = 2) writeonly buffer Pairs { uvec2 pairs[]; };
 layout(std430, binding = 3) buffer Bitmap { uint bitmap[]; };
-layout(push_constant) uniform Push { vec4 row[3]; vec4 min_voxel; uvec4 grid; uint base; uint n; uint t; } p;
+layout(std430, binding = 4) readonly buffer Poses { vec4 pose_rows[]; };  // 3 rows (r0 r1 r2 t) per frame
+layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint base; uint n; uint t; uint pose; } p;
 
 // ((r.x * x + r.y * y) + r.z * z) + r.w, each operation rounded on its own.
 float warp_axis(vec4 r, float x, float y, float z) {
@@ -50,7 +51,8 @@ void main() {
   float x = points[at], y = points[at + 1u], z = points[at + 2u];
   // Written out per axis, not as a loop over r: lavapipe keeps a vector indexed by a loop counter in
   // memory, a per-lane load and store for every access.
-  const float wx = warp_axis(p.row[0], x, y, z), wy = warp_axis(p.row[1], x, y, z), wz = warp_axis(p.row[2], x, y, z);
+  const vec4 r0 = pose_rows[3u * p.pose], r1 = pose_rows[3u * p.pose + 1u], r2 = pose_rows[3u * p.pose + 2u];
+  const float wx = warp_axis(r0, x, y, z), wy = warp_axis(r1, x, y, z), wz = warp_axis(r2, x, y, z);
   warped[at] = wx;
   warped[at + 1u] = wy;
   warped[at + 2u] = wz;

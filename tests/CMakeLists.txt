@@ -10,6 +10,7 @@ add_executable(flow4d_tests
   sparse_util.cpp
   primitives_test.cpp
   guessed_sizes_test.cpp
+  command_reuse_test.cpp
   voxelize_test.cpp
   point_head_test.cpp
   binding_limit_test.cpp

@@ -18,10 +18,13 @@ class DeviceCheckTest : public test::GpuTest {};
 TEST_F(DeviceCheckTest, EveryOpFamilyPassesOnThisDevice) {
   const auto results = check::run_device_checks(ctx(), {.seed = 3});
   std::set<std::string> families;
+  bool replay_checked = false;
   for (const auto& r : results) {
     EXPECT_TRUE(r.pass) << r.op << " on " << r.size << ": " << r.measure;
     families.insert(r.op.substr(0, r.op.find(' ')));
+    replay_checked |= r.op.find("replayed") != std::string::npos;
   }
+  EXPECT_TRUE(replay_checked) << "no check of a replayed command buffer";
   for (const char* f : {"warp", "hash", "kernel", "pooling", "inverse", "sparse", "conv", "linear", "Flow4D,"})
     EXPECT_TRUE(families.count(f)) << "no check of " << f;
 }

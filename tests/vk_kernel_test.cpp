@@ -108,7 +108,7 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   EXPECT_EQ(iface.local_size_spec_id[0], 0);
   EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));  // x is readonly, y is written
   EXPECT_EQ(iface.push_bytes, 8u);                             // uint n; float a
-  EXPECT_EQ(ctx().kernel("warp_voxel_keys").push_bytes(), 92u);  // vec4 row[3], min_voxel; uvec4 grid; uint x 3
+  EXPECT_EQ(ctx().kernel("warp_voxel_keys").push_bytes(), 48u);  // vec4 min_voxel; uvec4 grid; uint x 4
   EXPECT_EQ(ctx().kernel("vfe_voxel", {16, 8}).push_bytes(), 24u);  // vec4 min_voxel; uint first, n
   EXPECT_EQ(ctx().kernel("kmap_down_mark").push_bytes(), 4u);        // uint level
   // Uniform blocks are told from storage buffers, and are never written.
@@ -230,6 +230,41 @@ TEST_F(KernelTest, RecordingTimeCountsRecordingNotTheWait) {
   double gpu_ms = 0;
   for (const auto& t : seq.timings()) gpu_ms += t.ns() * 1e-6;
   EXPECT_LT(seq.recording_ms() - first, gpu_ms) << "the wait for " << gpu_ms << " ms of GPU work was counted";
+}
+
+// A Sequence run with keep submits the same commands again on replay(), reading what the host wrote at
+// its input() places in between (staged or, for a mapped buffer, in place), and refuses to be extended.
+TEST_F(KernelTest, AKeptSequenceReplaysOnNewInputs) {
+  const size_t n = 3000;
+  std::vector<float> x, y, x2(n);
+  fill_inputs(n, x, y);
+  for (size_t i = 0; i < n; ++i) x2[i] = float(i % 17) - 8.5f;
+  for (bool mapped : {false, true}) {
+    SCOPED_TRACE(mapped ? "input buffer mapped" : "input staged");
+    vk::Buffer bx(ctx(), n * 4, mapped), by(ctx(), n * 4);
+    vk::Sequence seq(ctx());
+    float* in = static_cast<float*>(seq.input(bx, n * 4));
+    ASSERT_NE(in, nullptr);
+    EXPECT_EQ(seq.input(bx, 0), nullptr);
+    seq.fill(by, 0);
+    ops::axpy(seq, bx, by, n, 2.0f, 1.0f);
+    std::memcpy(in, x.data(), n * 4);
+    seq.run(true);
+    EXPECT_TRUE(seq.kept());
+    std::vector<float> want(n, 0.0f);
+    ref::axpy(2.0f, x, want, 1.0f);
+    EXPECT_EQ(bitwise_mismatches(by.download_as<float>(n), want), 0u);
+    std::memcpy(in, x2.data(), n * 4);
+    seq.replay();
+    std::fill(want.begin(), want.end(), 0.0f);
+    ref::axpy(2.0f, x2, want, 1.0f);
+    EXPECT_EQ(bitwise_mismatches(by.download_as<float>(n), want), 0u) << "the replay did not read the new input";
+    EXPECT_EQ(seq.submissions(), 2);
+    EXPECT_THROW(ops::axpy(seq, bx, by, n, 1.0f), Error);
+    EXPECT_THROW(seq.run(), Error);
+  }
+  vk::Sequence unkept(ctx());
+  EXPECT_THROW(unkept.replay(), Error);
 }
 
 // Barriers go only where a command would race with one since the last barrier: reads of a shared input

@@ -142,6 +142,29 @@ CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const m
   return {name, count(a.sites, "sites"), sci("max |flow diff| m", diff), diff <= (half ? kHalfFlowTolerance : kFlowTolerance), ms};
 }
 
+// A kept command buffer run again on the next window (one point fewer per frame, the ego 0.1 m on)
+// against that window recorded afresh by an executor that never reuses: a replay must give its bits.
+CheckResult check_replay(vk::Context& ctx, const model::Flow4DGraph& g, const model::ModelInput& in) {
+  const std::string name = "Flow4D, 5 frames, replayed";
+  model::ModelInput next = in;
+  for (auto& frame : next.points) frame.resize(frame.size() >= 3 ? frame.size() - 3 : 0);
+  for (auto& T : next.to_reference) T.m[0][3] += 0.1f;
+  next.pc0_kept.resize(next.pc0_model_points());
+  model::VulkanNetwork reusing(ctx, g), recording(ctx, g);
+  recording.set_reuse_commands(false);
+  model::run_network(g, in, reusing);  // learns the sizes
+  model::run_network(g, in, reusing);  // recorded at them, kept
+  model::Profile profile;
+  reusing.set_profile(&profile);
+  const model::ModelOutput a = model::run_network(g, next, reusing), b = model::run_network(g, next, recording);
+  double ms = 0;
+  for (const auto& d : profile.dispatches) ms += d.ns() * 1e-6;
+  if (reusing.replays() != 1) return {name, count(a.sites, "sites"), "recorded, not replayed", false, ms};
+  const bool same = a.pc0_site == b.pc0_site && a.residual.size() == b.residual.size() &&
+                    std::memcmp(a.residual.data(), b.residual.data(), a.residual.size() * 4) == 0;
+  return {name, count(a.sites, "sites"), same ? "identical to a fresh recording" : "differs from a fresh recording", same, ms};
+}
+
 // The fused point head on pc0 (frame F - 2) of the window, with random weights and voxel features.
 CheckResult check_point_head(vk::Context& ctx, std::span<const ref::FramePoints> points, const ref::VoxelSpec& spec,
                              const ref::Voxelization& cv, std::mt19937& rng) {
@@ -320,6 +343,7 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   const auto& pc0 = frames[frames.size() - 2].lidar;
   results.push_back(check_network(ctx, model::untrained_graph(cfg, o.seed), in, pc0, tuning,
                                   "Flow4D, 5 frames, " + variants));
+  results.push_back(check_replay(ctx, model::untrained_graph(cfg, o.seed), in));
   model::ModelConfig conv4d;
   conv4d.block = "Conv4D";
   conv4d.voxels.frames = 2;

@@ -68,8 +68,11 @@ ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkE
   if (in.points.size() != graph.config.num_frames())
     throw Error("the model needs " + std::to_string(graph.config.num_frames()) + " frames, the input has " +
                 std::to_string(in.points.size()));
-  record_sample(graph, in, ex, keep_layers);
-  std::optional<ModelOutput> done = ex.finish(keep_layers);
+  std::optional<ModelOutput> done = ex.replay(in, keep_layers);
+  if (!done) {
+    record_sample(graph, in, ex, keep_layers);
+    done = ex.finish(keep_layers);
+  }
   if (!done) {  // recorded at guessed sizes that were too small: once more, at sizes the executor now knows
     record_sample(graph, in, ex, keep_layers);
     done = ex.finish(keep_layers);

@@ -63,6 +63,9 @@ class NetworkExecutor {
   // Nothing when the executor recorded the sample at sizes it guessed and a level did not fit: the walk
   // then records the sample once more, and the executor, which has now seen the real sizes, must finish it.
   virtual std::optional<ModelOutput> finish(bool keep_layers) = 0;
+  // Before any of the above: the whole sample by an executor that kept an earlier sample's recorded work
+  // and can run it again on this input (what finish() would return), or nothing, and the walk records it.
+  virtual std::optional<ModelOutput> replay(const ModelInput& /*in*/, bool /*keep_layers*/) { return std::nullopt; }
 };
 
 // The walk's first parts on their own (after executor.voxelize()): every coarser level, then the map each

@@ -75,6 +75,10 @@ std::string Profile::table(size_t top_layers) const {
                   double(work.dispatches) * per, double(work.barriers) * per, double(work.transfers) * per,
                   double(work.host_waits) * per);
     out += line;
+    if (replays > 0) {
+      std::snprintf(line, sizeof line, "  %d of %d sample(s) ran a kept command buffer (nothing recorded for them)\n", replays, samples);
+      out += line;
+    }
     if (size_misses > 0) {
       std::snprintf(line, sizeof line, "  %d sample(s) recorded twice: a level outgrew the size guessed from the sample before\n", size_misses);
       out += line;

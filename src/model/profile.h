@@ -38,6 +38,7 @@ struct Profile {
   std::map<std::string, LayerFlops> layer_flops;  // the same per layer, summed over samples
   int samples = 0;
   int size_misses = 0;  // samples recorded again because a level outgrew its guessed size (VulkanNetwork)
+  int replays = 0;      // samples that ran a kept command buffer instead of being recorded (VulkanNetwork)
   std::string device;
   std::map<std::string, std::string> conv_variants;  // layer -> the conv variant it ran, and its shape class
   std::string tuning;                                // where the variants came from

@@ -36,6 +36,25 @@ uint32_t guessed_size(uint32_t sites) {
   return uint32_t(std::min<uint64_t>((want + step - 1) / step * step, UINT32_MAX));
 }
 
+// The frames' points padded for a recording that later windows can reuse: every frame to one count, 1/32
+// above the largest frame's, rounded up to a sixteenth of a power of two. One count for all frames, so a
+// sweep with many points does not make the recording unfit at each place it takes as the window moves on.
+uint32_t most_points(const ModelInput& in) {
+  size_t most = 0;
+  for (const auto& frame : in.points) most = std::max(most, frame.size() / 3);
+  return uint32_t(std::min<size_t>(most, UINT32_MAX));
+}
+uint32_t padded_points(uint32_t n) {
+  if (n == 0) return 0;
+  const uint64_t want = uint64_t(n) + n / 32;
+  const uint64_t step = std::max<uint64_t>(64, std::bit_floor(want) / 16);
+  return uint32_t(std::min<uint64_t>((want + step - 1) / step * step, UINT32_MAX));
+}
+
+// `have` fits a need of `need` (padded or guessed): no smaller, and at most a quarter larger, past which
+// recording again at the smaller size costs less than the work on padding.
+bool fits(uint32_t have, uint32_t need, uint32_t least) { return least <= have && have <= uint64_t(need) + need / 4; }
+
 }  // namespace
 
 VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
@@ -44,6 +63,10 @@ VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool ha
   if (const char* v = std::getenv("FLOW4D_GUESS_SIZES"); v && *v) {
     if (std::strcmp(v, "0") != 0 && std::strcmp(v, "1") != 0) throw Error(std::string("FLOW4D_GUESS_SIZES='") + v + "': use 0 or 1");
     guess_sizes_ = v[0] == '1';
+  }
+  if (const char* v = std::getenv("FLOW4D_REUSE_COMMANDS"); v && *v) {
+    if (std::strcmp(v, "0") != 0 && std::strcmp(v, "1") != 0) throw Error(std::string("FLOW4D_REUSE_COMMANDS='") + v + "': use 0 or 1");
+    reuse_commands_ = v[0] == '1';
   }
   if (half_ && !ctx.info().storage_buffer_16bit)
     throw Error("precision fp16 (float16 storage) needs storageBuffer16BitAccess, which " + ctx.info().name +
@@ -75,6 +98,7 @@ void VulkanNetwork::release_sample() {
   vox_ = {};
   guessed_sizes_.clear();
   level_counts_.reset();
+  kept_.reset();
 }
 
 vk::Buffer& VulkanNetwork::workspace(const std::string& role, uint64_t bytes) {
@@ -92,18 +116,36 @@ void VulkanNetwork::begin_stage(const char* stage, const std::string& layer) {
   if (seq_) seq_->set_stage(stage_, layer_);
 }
 
-void VulkanNetwork::voxelize(const ModelInput& in) {
+void VulkanNetwork::start_sample() {
   start_ = std::chrono::steady_clock::now();
-  release_sample();  // only left over when the previous sample failed half-way
-  ctx_.trim_buffer_pool();  // the previous sample's buffers stay for this one; older unused ones go
   ctx_.reset_peak();
   allocations_before_ = ctx_.allocations();
   work_before_ = ctx_.work();
-  seq_ = std::make_unique<vk::Sequence>(ctx_);
-  seq_->set_stage(stage_, layer_);
+}
+
+namespace {
+std::vector<ref::FramePoints> frames_of(const ModelInput& in) {
   std::vector<ref::FramePoints> frames;
   for (uint32_t t = 0; t < in.points.size(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
-  vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels);  // labels its warp dispatches kWarpDispatch
+  return frames;
+}
+}  // namespace
+
+void VulkanNetwork::voxelize(const ModelInput& in) {
+  release_sample();  // a kept recording this sample did not fit, or one left over from a failed sample
+  ctx_.trim_buffer_pool();  // the previous sample's buffers stay for this one; older unused ones go
+  start_sample();
+  seq_ = std::make_unique<vk::Sequence>(ctx_);
+  seq_->set_stage(stage_, layer_);
+  recording_ms_before_ = 0;
+  const std::vector<ref::FramePoints> frames = frames_of(in);
+  // Padded only where the padding keeps the window within what the device can voxelize.
+  const uint32_t pad_to = padded_points(most_points(in));
+  const bool pad = reuse_commands_ && uint64_t(pad_to) * frames.size() <= ops::voxelize_point_limit(ctx_);
+  padded_.clear();
+  for (const auto& f : frames) padded_.push_back(pad ? pad_to : uint32_t(f.xyz.size() / 3));
+  // Labels its warp dispatches kWarpDispatch.
+  vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels, 0, ops::VoxelizePath::automatic, padded_);
 }
 
 // Level 0 once its site count is known: from the pooling chain's host wait, or a wait of its own.
@@ -227,8 +269,13 @@ void VulkanNetwork::conv(size_t step, MapId map) {
                    levels_.at(s.level)->live());
 }
 
-void VulkanNetwork::point_head(uint32_t first, uint32_t n0, int slot, bool keep_layers) {
-  pc0_count_ = n0;
+// Over pc0's padded points, at their place among the padded frames; only the real ones are read back.
+void VulkanNetwork::point_head(uint32_t /*first, unpadded*/, uint32_t count, int slot, bool keep_layers) {
+  if (padded_.size() < 2 || count > padded_[padded_.size() - 2]) throw Error("VulkanNetwork: point_head before voxelize");
+  uint32_t first = 0;
+  for (size_t t = 0; t + 2 < padded_.size(); ++t) first += padded_[t];
+  const uint32_t n0 = padded_[padded_.size() - 2];
+  pc0_count_ = count;
   pc0_site_ = &workspace("head: pc0 sites", uint64_t(n0) * 4);
   residual_ = &workspace("head: residual", uint64_t(n0) * 3 * 4);
   point_feats_ = keep_layers ? &workspace("head: point features", uint64_t(n0) * 16 * 4) : nullptr;
@@ -252,8 +299,44 @@ bool VulkanNetwork::read_real_sites() {
   return true;
 }
 
+// A sample recorded at guessed sizes in one submission is kept for the samples after it to replay.
 std::optional<ModelOutput> VulkanNetwork::finish(bool keep_layers) {
-  seq_->run();
+  const bool keep = reuse_commands_ && level_counts_ && seq_->submissions() == 0;
+  seq_->run(keep);
+  if (keep) kept_ = KeptRecording{padded_, guessed_sizes_, keep_layers};
+  return collect(keep_layers);
+}
+
+bool VulkanNetwork::fits_kept(const ModelInput& in, bool keep_layers) const {
+  if (!kept_ || kept_->keep_layers != keep_layers || in.points.size() != kept_->padded.size()) return false;
+  const uint32_t most = most_points(in);
+  for (size_t t = 0; t < in.points.size(); ++t) {
+    const uint32_t n = uint32_t(in.points[t].size() / 3);
+    if (!fits(kept_->padded[t], padded_points(most), n)) return false;
+  }
+  // The last sample's site counts stand for this one's, which are known only once it has run (a level
+  // this sample outgrows is found then, and the sample recorded at sizes that fit).
+  if (next_sizes_.size() != kept_->sizes.size() || real_sites_.size() != kept_->sizes.size()) return false;
+  for (size_t l = 0; l < next_sizes_.size(); ++l)
+    if (!fits(kept_->sizes[l], next_sizes_[l], real_sites_[l])) return false;
+  return true;
+}
+
+// The kept recording on this sample's points and poses: no commands recorded, one host wait.
+std::optional<ModelOutput> VulkanNetwork::replay(const ModelInput& in, bool keep_layers) {
+  if (!fits_kept(in, keep_layers)) return std::nullopt;  // voxelize() drops the kept recording
+  start_sample();
+  recording_ms_before_ = seq_->recording_ms();
+  seq_->clear_timings();
+  ops::rewrite_inputs(vox_, frames_of(in));
+  pc0_count_ = in.pc0_model_points();
+  seq_->replay();
+  ++replays_;
+  if (profile_) ++profile_->replays;
+  return collect(keep_layers);
+}
+
+std::optional<ModelOutput> VulkanNetwork::collect(bool keep_layers) {
   const auto t0 = std::chrono::steady_clock::now();
   if (!read_real_sites()) {  // the next recording uses sizes from these counts, which fit
     ++size_misses_;
@@ -277,7 +360,7 @@ std::optional<ModelOutput> VulkanNetwork::finish(bool keep_layers) {
     profile_->add_host(kStageTransfer, "download results", ms_since(t0));
     record_profile(true);
   }
-  release_sample();
+  if (!kept_) release_sample();
   return out;
 }
 
@@ -289,7 +372,7 @@ void VulkanNetwork::record_profile(bool finished) {
   for (size_t i = first; i < p.dispatches.size(); ++i)
     if (p.dispatches[i].name == ops::kWarpDispatch) p.dispatches[i].stage = kStageWarp;
   p.wall_ms += ms_since(start_);
-  p.record_ms += seq_->recording_ms();  // every submission of the sample, not the waits between them
+  p.record_ms += seq_->recording_ms() - recording_ms_before_;  // every submission of the sample, not the waits between them
   p.peak_device_bytes = std::max(p.peak_device_bytes, ctx_.memory_peak());
   (p.samples == 0 ? p.first_allocations : p.later_allocations) += ctx_.allocations() - allocations_before_;
   const vk::Context::WorkCounts& now = ctx_.work();

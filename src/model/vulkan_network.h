@@ -28,14 +28,31 @@ class VulkanNetwork final : public NetworkExecutor {
   void set_profile(Profile* profile) { profile_ = profile; }
   // The conv variant of each shape class (nullptr: the default everywhere), or one variant for every conv
   // (for measuring it: model/conv_tuning.h).
-  void set_tuning(const ConvTuning* tuning) { tuning_ = tuning; }
-  void force_variant(const ops::ConvVariant& v) { forced_ = v; }
+  void set_tuning(const ConvTuning* tuning) {
+    tuning_ = tuning;
+    release_sample();  // a kept recording has the old variants in it
+  }
+  void force_variant(const ops::ConvVariant& v) {
+    forced_ = v;
+    release_sample();
+  }
   // Each sample is recorded at every level's size guessed from the sample before (a little larger,
   // rounded: src/model/vulkan_network.cpp), so it is one submission and one host wait; the first sample
   // learns its sizes from a voxelization and pooling run of its own (two waits), and a sample a level
   // outgrows is recorded again (finish() says so). Off: every sample waits for its site counts before
   // the network is recorded (two waits), and buffers have the counts' exact sizes. On by default.
   void set_guess_sizes(bool on) { guess_sizes_ = on; }
+  // A sample recorded in one submission keeps its command buffer, with every buffer it binds, and the
+  // next sample that fits it (each frame at most as many points as the recording was padded to, every
+  // level's guessed size the same or a little larger: src/model/vulkan_network.cpp) runs it again with new
+  // points and poses instead of being recorded. Frames are padded for it with points that join no site.
+  // On by default; FLOW4D_REUSE_COMMANDS=0 turns it off.
+  void set_reuse_commands(bool on) {
+    reuse_commands_ = on;
+    release_sample();
+  }
+  // Samples that ran a kept command buffer since construction.
+  int replays() const { return replays_; }
   // Samples that had to be recorded again since construction.
   int size_misses() const { return size_misses_; }
   // The shape class (ConvShape::key) and the variant of every conv step of the last sample.
@@ -59,6 +76,7 @@ class VulkanNetwork final : public NetworkExecutor {
   void release_slot(int) override {}  // the slot plan already shares memory between disjoint lifetimes
   void point_head(uint32_t first, uint32_t count, int slot, bool keep_layers) override;
   std::optional<ModelOutput> finish(bool keep_layers) override;
+  std::optional<ModelOutput> replay(const ModelInput& in, bool keep_layers) override;
 
  private:
   struct StepWeights {
@@ -71,13 +89,17 @@ class VulkanNetwork final : public NetworkExecutor {
   MapId add_map(const ops::DeviceKernelMap& map);
   bool slot_half(int slot) const { return half_ && slot != graph_.input_slot && slot != graph_.output_slot; }
   void record_profile(bool finished);
+  void start_sample();
+  // After the sample's submission: its outputs, or nothing when a level outgrew its guessed size.
+  std::optional<ModelOutput> collect(bool keep_layers);
+  bool fits_kept(const ModelInput& in, bool keep_layers) const;
   bool plan_guessed_levels(const std::vector<KernelShape>& strides);
   bool learn_sizes(const std::vector<KernelShape>& strides);
   // Each level's real site count once the sample has run, and the next sample's guesses from them; false
   // when a level did not fit its guessed size.
   bool read_real_sites();
   // Returns the sample's site sets, maps and voxelization to the buffer pool, where the next sample
-  // finds them (the pool frees only what a whole sample did not reuse).
+  // finds them (the pool frees only what a whole sample did not reuse); a kept recording goes with them.
   void release_sample();
   void start_levels(uint32_t n_sites);
   void ensure_level0();
@@ -93,6 +115,15 @@ class VulkanNetwork final : public NetworkExecutor {
   std::vector<std::string> step_shapes_;
   std::vector<ops::ConvVariant> step_variants_;
   bool guess_sizes_ = true;
+  bool reuse_commands_ = true;
+  int replays_ = 0;
+  // What the kept recording (seq_ run with keep, and everything it binds) fits.
+  struct KeptRecording {
+    std::vector<uint32_t> padded;  // each frame's points, padding included
+    std::vector<uint32_t> sizes;   // each level's size
+    bool keep_layers = false;
+  };
+  std::optional<KeptRecording> kept_;
   int size_misses_ = 0;
   std::vector<uint32_t> next_sizes_;  // every level's guessed size for the next sample (empty: none yet)
   std::map<std::string, std::unique_ptr<vk::Buffer>> workspace_;
@@ -104,6 +135,8 @@ class VulkanNetwork final : public NetworkExecutor {
   std::string stage_, layer_;
   std::chrono::steady_clock::time_point start_;
   uint64_t allocations_before_ = 0;
+  double recording_ms_before_ = 0;  // the Sequence's recording time before this sample (a replay's is its recording's)
+  std::vector<uint32_t> padded_;    // each frame's points as recorded, padding included
   vk::Context::WorkCounts work_before_;
   std::unique_ptr<vk::Sequence> seq_;
   ops::DeviceVoxelization vox_;
@@ -116,7 +149,7 @@ class VulkanNetwork final : public NetworkExecutor {
   std::vector<vk::Buffer*> slots_;
   vk::Buffer* point_feats_ = nullptr;
   vk::Buffer *pc0_site_ = nullptr, *hidden_ = nullptr, *residual_ = nullptr;
-  uint32_t pc0_count_ = 0;
+  uint32_t pc0_count_ = 0;  // pc0's real points (the head runs over its padded ones)
 };
 
 }  // namespace flow4d::model

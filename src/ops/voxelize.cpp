@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cstring>
+#include <limits>
 
 #include "flow4d/error.h"
 #include "ops/occupancy_bitmap.h"
@@ -15,11 +16,28 @@
 
 namespace flow4d::ops {
 
+uint64_t voxelize_point_limit(const vk::Context& ctx) {
+  const uint64_t limit = ctx.limits().max_storage_buffer_range;
+  return std::min<uint64_t>(std::bit_floor(limit / 8), limit / 12);
+}
+
 bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& grid) {
   return bitmap_fits(ctx, grid) && bitmap_pays(n, grid);
 }
 
 namespace {
+
+// Each frame's points, then quiet NaNs up to its capacity (a NaN point has no cell: it joins no site and
+// changes nothing), and the frames' poses, three rows each.
+void write_inputs(const VoxelizeInputs& in, std::span<const ref::FramePoints> frames) {
+  for (size_t i = 0; i < frames.size(); ++i) {
+    float* dst = in.frames[i];
+    const size_t n = frames[i].xyz.size();
+    if (n) std::memcpy(dst, frames[i].xyz.data(), n * 4);
+    if (dst) std::fill(dst + n, dst + size_t(in.capacity[i]) * 3, std::numeric_limits<float>::quiet_NaN());
+  }
+  for (size_t i = 0; i < frames.size(); ++i) std::memcpy(in.poses + 12 * i, frames[i].to_reference.m.data(), 48);
+}
 
 bool use_bitmap(const vk::Context& ctx, VoxelizePath path, uint32_t n, const ref::Grid& grid) {
   if (path == VoxelizePath::sort) return false;
@@ -69,15 +87,21 @@ void record_site_means(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffe
 }  // namespace
 
 DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
-                                   uint32_t quotient_error_ulps, VoxelizePath path) {
+                                   uint32_t quotient_error_ulps, VoxelizePath path, std::span<const uint32_t> padded) {
   vk::Context& ctx = seq.context();
   DeviceVoxelization v;
   v.grid = spec.grid();
+  if (!padded.empty() && padded.size() != frames.size()) throw Error("voxelize: one padded count per frame");
   uint64_t total = 0;
-  for (const auto& f : frames) {
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const auto& f = frames[i];
     if (f.xyz.size() % 3) throw Error("a frame's points are not a multiple of 3 floats");
     if (f.t >= v.grid.t) throw Error("frame time index " + std::to_string(f.t) + " is outside the grid's T");
-    total += f.xyz.size() / 3;
+    const uint64_t count = f.xyz.size() / 3;
+    if (!padded.empty() && padded[i] < count) throw Error("voxelize: a frame padded to fewer points than it has");
+    v.inputs.capacity.push_back(padded.empty() ? uint32_t(std::min<uint64_t>(count, UINT32_MAX)) : padded[i]);
+    v.inputs.t.push_back(f.t);
+    total += v.inputs.capacity.back();
   }
   if (total >= (1u << 31)) throw Error("voxelize: more than 2^31 points");
   const uint32_t n = v.n_points = uint32_t(total);
@@ -87,7 +111,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   // wider is bound in ranges. Say so up front rather than fail on some binding half-way.
   const uint64_t limit = ctx.limits().max_storage_buffer_range;
   if (uint64_t(v.capacity) * 8 > limit || uint64_t(n) * 12 > limit) {
-    const uint64_t most = std::min<uint64_t>(std::bit_floor(limit / 8), limit / 12);
+    const uint64_t most = voxelize_point_limit(ctx);
     throw Error("a window of " + std::to_string(n) + " points is more than this device can voxelize (" +
                 std::to_string(most) + " at most with " + std::to_string(limit) +
                 " bytes per binding): lower --max-points or the frame count, or use --backend cpu");
@@ -101,11 +125,15 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   v.point_site = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 4);
   v.site_mean = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
   v.count = std::make_unique<vk::Buffer>(ctx, 4);
+  v.poses = std::make_unique<vk::Buffer>(ctx, std::max<uint64_t>(frames.size(), 1) * 48);
+  // In the sample's submission (no wait per frame), at places a replay of it writes anew.
   uint64_t at = 0;
-  for (const auto& f : frames) {
-    seq.upload(*v.points, f.xyz.data(), f.xyz.size_bytes(), at);  // in the sample's submission: no wait per frame
-    at += f.xyz.size_bytes();
+  for (uint32_t capacity : v.inputs.capacity) {
+    v.inputs.frames.push_back(static_cast<float*>(seq.input(*v.points, uint64_t(capacity) * 12, at)));
+    at += uint64_t(capacity) * 12;
   }
+  v.inputs.poses = static_cast<float*>(seq.input(*v.poses, frames.size() * 48));
+  write_inputs(v.inputs, frames);
 
   // The warp's (key, point) pairs: sorted in place, or read by the bitmap path's passes into v.pairs.
   vk::Buffer& keyed = bitmap ? seq.scratch(uint64_t(std::max(n, 1u)) * 8) : *v.pairs;
@@ -113,31 +141,43 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   if (bitmap) cells = record_bitmap(seq, v.grid);
   else seq.fill(*v.pairs, 0xFFFFFFFFu);  // padding sorts last
   struct WarpKeysPush {
-    float row[3][4];
     float min_voxel[4];
     uint32_t grid[4];
-    uint32_t base, n, t;
+    uint32_t base, n, t, pose;
   };
   if (quotient_error_ulps > 3) throw Error("voxelize: a quotient error of more than 3 ulps is not a device's");
   vk::Kernel& warp_keys = ctx.kernel("warp_voxel_keys", {quotient_error_ulps, bitmap ? 1u : 0u});
   uint32_t base = 0;
-  for (const auto& f : frames) {
-    const uint32_t count = uint32_t(f.xyz.size() / 3);
+  for (uint32_t i = 0; i < frames.size(); ++i) {
+    const uint32_t count = v.inputs.capacity[i];
     WarpKeysPush push{};
-    std::memcpy(push.row, f.to_reference.m.data(), sizeof push.row);
     std::memcpy(push.min_voxel, spec.min.data(), sizeof(float) * 3);
     push.min_voxel[3] = spec.voxel;
     push.grid[0] = v.grid.x, push.grid[1] = v.grid.y, push.grid[2] = v.grid.z, push.grid[3] = v.grid.t;
     push.base = base;
     push.n = count;
-    push.t = f.t;
-    seq.dispatch_items(warp_keys, {*v.points, *v.warped, keyed, bitmap ? *cells.bits : keyed}, push, count, kWarpDispatch);
+    push.t = v.inputs.t[i];
+    push.pose = i;
+    seq.dispatch_items(warp_keys, {*v.points, *v.warped, keyed, bitmap ? *cells.bits : keyed, *v.poses}, push, count, kWarpDispatch);
     base += count;
   }
   if (bitmap) record_bitmap_sites(seq, v, keyed, cells, path == VoxelizePath::bitmap_reversed);
   else record_sorted_sites(seq, v);
   record_site_means(seq, v, *v.warped, 3, *v.site_mean, bitmap);
   return v;
+}
+
+void rewrite_inputs(const DeviceVoxelization& v, std::span<const ref::FramePoints> frames) {
+  const VoxelizeInputs& in = v.inputs;
+  if (frames.size() != in.capacity.size())
+    throw Error("voxelize: a replay with " + std::to_string(frames.size()) + " frames of a recording of " +
+                std::to_string(in.capacity.size()));
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (frames[i].xyz.size() % 3) throw Error("a frame's points are not a multiple of 3 floats");
+    if (frames[i].xyz.size() / 3 > in.capacity[i]) throw Error("voxelize: a frame has more points than its recording holds");
+    if (frames[i].t != in.t[i]) throw Error("voxelize: a replay's frame time indices differ from its recording's");
+  }
+  write_inputs(in, frames);
 }
 
 void size_voxelization(vk::Sequence& seq, DeviceVoxelization& v, uint32_t size) {

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <vector>
 
 #include "host_ref/voxelize.h"
 #include "vk/buffer.h"
@@ -14,6 +15,15 @@ namespace flow4d::ops {
 
 // The name of the dispatches that warp a frame and key its points, which profiles count as the warp stage.
 inline constexpr const char* kWarpDispatch = "warp + voxel keys";
+
+// Where a recorded voxelization's inputs are written (ops::rewrite_inputs): host-visible places that the
+// recording copies from, or the input buffers themselves where they are mapped.
+struct VoxelizeInputs {
+  std::vector<float*> frames;      // 3 floats per point, `capacity` points each (nullptr for 0)
+  std::vector<uint32_t> capacity;  // each frame's points, padding included
+  std::vector<uint32_t> t;         // each frame's time index (pushed, so fixed by the recording)
+  float* poses = nullptr;          // 12 floats per frame: its to_reference rows
+};
 
 // Device buffers of a voxelization; the layout of ref::Voxelization. Site buffers are sized for the
 // worst case (one site per point); n_sites says how many are filled.
@@ -29,6 +39,8 @@ struct DeviceVoxelization {
   std::unique_ptr<vk::Buffer> point_site;     // int per point, -1 when dropped
   std::unique_ptr<vk::Buffer> site_mean;      // 3 floats per site
   std::unique_ptr<vk::Buffer> count;          // the number of sites, on the device
+  std::unique_ptr<vk::Buffer> poses;          // each frame's to_reference, 3 rows of 4 floats
+  VoxelizeInputs inputs;
 };
 
 // How sites get their canonical order. sort: a radix sort of the (key, point) pairs and a pass over its
@@ -48,8 +60,18 @@ DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints>
                             uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic);
 // The same recorded but not run: the site count is on the device only (`count`; n_sites stays 0), so a
 // caller can record more work sized by the worst case (one site per point) before its next host wait.
+// `padded`: each frame's points padded to this many (at least its own) with points that join no site, so
+// that the recording fits any sample whose frames have at most as many points (rewrite_inputs).
 DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
-                                   uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic);
+                                   uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic,
+                                   std::span<const uint32_t> padded = {});
+// Writes another sample's frames into a voxelization recorded with record_voxelize and kept (Sequence::run
+// with keep): each frame at most as many points as the recording's padded count and the same time index.
+// The Sequence's replay() then voxelizes them. Throws where the frames do not fit.
+void rewrite_inputs(const DeviceVoxelization& v, std::span<const ref::FramePoints> frames);
+// The most points (all frames together, padding included) a window may have on this device: the sort's
+// pairs and the points' coordinates are bound whole.
+uint64_t voxelize_point_limit(const vk::Context& ctx);
 // The path `automatic` takes for `n` points in `grid` on this device.
 bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& grid);
 

@@ -44,8 +44,9 @@ Sequence::~Sequence() {
 
 void Sequence::begin_if_needed() {
   if (recording_) return;
+  if (kept_) throw Error("a kept Sequence is replayed, not recorded into");
+  // Not one-time-submit: a run(keep) may be replayed.
   VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
-  begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
   FLOW4D_VK(vkBeginCommandBuffer(cb_, &begin));
   for (auto q : query_pools_) vkCmdResetQueryPool(cb_, q, 0, kQueriesPerPool);
   recording_ = true;
@@ -65,6 +66,7 @@ void Sequence::track(const std::vector<Access>& accesses) {
     const VkPipelineStageFlags stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
     vkCmdPipelineBarrier(cb_, stages, stages, 0, 1, &barrier, 0, nullptr, 0, nullptr);
     ++ctx_.count_work().barriers;
+    ++barriers_;
     read_.clear();
     written_.clear();
   }
@@ -215,6 +217,7 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
   }
   vkCmdDispatch(cb_, gx, gy, gz);
   ++ctx_.count_work().dispatches;
+  ++dispatches_;
   if (lim.timestamps) {
     const uint32_t q = next_query();
     vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool], q % kQueriesPerPool);
@@ -231,6 +234,7 @@ void Sequence::copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offse
   VkBufferCopy region{src_offset, dst_offset, bytes};
   vkCmdCopyBuffer(cb_, src.handle(), dst.handle(), 1, &region);
   ++ctx_.count_work().transfers;
+  ++transfers_;
 }
 
 void Sequence::fill(Buffer& dst, uint32_t value, uint64_t bytes, uint64_t offset) {
@@ -242,6 +246,7 @@ void Sequence::fill(Buffer& dst, uint32_t value, uint64_t bytes, uint64_t offset
   track({{dst.handle(), true}});
   vkCmdFillBuffer(cb_, dst.handle(), offset, bytes, value);
   ++ctx_.count_work().transfers;
+  ++transfers_;
 }
 
 Buffer& Sequence::scratch(uint64_t bytes, bool host_visible) {
@@ -267,7 +272,23 @@ void Sequence::upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst
   copy(staging, dst, bytes, 0, dst_offset);
 }
 
-void Sequence::run() {
+void* Sequence::input(Buffer& dst, uint64_t bytes, uint64_t dst_offset) {
+  if (dst_offset > dst.size() || bytes > dst.size() - dst_offset)
+    throw Error("an input of " + std::to_string(bytes) + " bytes runs past the end of its buffer");
+  if (bytes == 0) return nullptr;
+  if (dst.mapped() && !recorded_.count(dst.handle())) {
+    // Written by the host before each submission and first used after this point: no copy needed. Noted
+    // as read, so a later command that writes it is ordered after the commands recorded so far.
+    track({{dst.handle(), false}});
+    return static_cast<char*>(dst.data()) + dst_offset;
+  }
+  Buffer& staging = scratch(bytes, true);
+  copy(staging, dst, bytes, 0, dst_offset);
+  return staging.data();
+}
+
+void Sequence::run(bool keep) {
+  if (kept_) throw Error("a kept Sequence is replayed, not run");
   if (!recording_) {
     scratch_.clear();
     return;
@@ -281,37 +302,59 @@ void Sequence::run() {
   recording_ = false;
   FLOW4D_VK(vkEndCommandBuffer(cb_));
   recording_ms_ += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - recording_since_).count();
+  submit_and_wait();
+  read_timings();
+  if (keep) kept_ = true;
+  else reset_recording();
+}
+
+void Sequence::replay() {
+  if (!kept_) throw Error("replay() needs a Sequence run with keep");
+  Context::WorkCounts& work = ctx_.count_work();
+  work.dispatches += dispatches_;
+  work.barriers += barriers_;
+  work.transfers += transfers_;
+  submit_and_wait();
+  read_timings();
+}
+
+void Sequence::submit_and_wait() {
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &cb_;
   FLOW4D_VK(vkQueueSubmit(ctx_.queue(), 1, &submit, fence_));
   VkResult r = vkWaitForFences(ctx_.device(), 1, &fence_, VK_TRUE, wait_timeout_ns());
   ++ctx_.count_work().host_waits;
+  ++submissions_;
   if (r == VK_TIMEOUT)
     throw Error("GPU work did not finish within FLOW4D_GPU_TIMEOUT_S (default 600 s) on " + ctx_.info().name);
   check(r, "vkWaitForFences");
   FLOW4D_VK(vkResetFences(ctx_.device(), 1, &fence_));
+}
 
-  if (ctx_.limits().timestamps && queries_used_) {
-    std::vector<uint64_t> ticks(queries_used_);
-    for (uint32_t p = 0; p * kQueriesPerPool < queries_used_; ++p) {
-      const uint32_t n = std::min(kQueriesPerPool, queries_used_ - p * kQueriesPerPool);
-      FLOW4D_VK(vkGetQueryPoolResults(ctx_.device(), query_pools_[p], 0, n, n * sizeof(uint64_t),
-                                      ticks.data() + p * kQueriesPerPool, sizeof(uint64_t),
-                                      VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
-    }
-    const uint32_t bits = ctx_.limits().timestamp_valid_bits;
-    const uint64_t mask = bits >= 64 ? ~0ull : ((1ull << bits) - 1);
-    const double period = ctx_.limits().timestamp_period_ns;
-    const uint64_t t0 = ticks[0] & mask;
-    const uint64_t base = timings_.empty() ? 0 : timings_.back().end_ns;
-    auto ns = [&](uint64_t t) { return base + uint64_t(double((t & mask) - t0) * period); };
-    for (size_t i = 0; i < names_.size(); ++i)
-      timings_.push_back({names_[i].name, names_[i].stage, names_[i].layer, ns(ticks[2 * i]), ns(ticks[2 * i + 1])});
-  } else {
+void Sequence::read_timings() {
+  if (!ctx_.limits().timestamps || !queries_used_) {
     for (auto& n : names_) timings_.push_back({n.name, n.stage, n.layer, 0, 0});
+    return;
   }
+  std::vector<uint64_t> ticks(queries_used_);
+  for (uint32_t p = 0; p * kQueriesPerPool < queries_used_; ++p) {
+    const uint32_t n = std::min(kQueriesPerPool, queries_used_ - p * kQueriesPerPool);
+    FLOW4D_VK(vkGetQueryPoolResults(ctx_.device(), query_pools_[p], 0, n, n * sizeof(uint64_t),
+                                    ticks.data() + p * kQueriesPerPool, sizeof(uint64_t),
+                                    VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
+  }
+  const uint32_t bits = ctx_.limits().timestamp_valid_bits;
+  const uint64_t mask = bits >= 64 ? ~0ull : ((1ull << bits) - 1);
+  const double period = ctx_.limits().timestamp_period_ns;
+  const uint64_t t0 = ticks[0] & mask;
+  const uint64_t base = timings_.empty() ? 0 : timings_.back().end_ns;
+  auto ns = [&](uint64_t t) { return base + uint64_t(double((t & mask) - t0) * period); };
+  for (size_t i = 0; i < names_.size(); ++i)
+    timings_.push_back({names_[i].name, names_[i].stage, names_[i].layer, ns(ticks[2 * i]), ns(ticks[2 * i + 1])});
+}
 
+void Sequence::reset_recording() {
   FLOW4D_VK(vkResetCommandBuffer(cb_, 0));
   for (auto p : pools_) vkResetDescriptorPool(ctx_.device(), p, 0);
   if (!pools_.empty()) {  // keep one pool, drop the rest
@@ -320,6 +363,7 @@ void Sequence::run() {
   }
   sets_in_last_pool_ = 0;
   queries_used_ = 0;
+  dispatches_ = barriers_ = transfers_ = 0;
   read_.clear();
   written_.clear();
   names_.clear();

@@ -74,6 +74,10 @@ class Sequence {
   // mapped buffer no recorded command uses yet is written at once; otherwise the bytes go into a
   // host-visible scratch buffer and a recorded copy moves them.
   void upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst_offset = 0);
+  // Where the caller writes `bytes` that reach `dst` at this point of the recording, like upload() without
+  // the copy from the caller's memory. The place stays valid as long as the recording: before a replay()
+  // the caller writes the next sample's bytes there, so a kept command buffer runs on new data.
+  void* input(Buffer& dst, uint64_t bytes, uint64_t dst_offset = 0);
   void fill(Buffer& dst, uint32_t value, uint64_t bytes = VK_WHOLE_SIZE, uint64_t offset = 0);
 
   // Labels the dispatches recorded from now on, for per-stage and per-layer profiles.
@@ -90,7 +94,16 @@ class Sequence {
 
   // Submits what was recorded and waits; the Sequence can then record again. Timings of successive
   // run()s accumulate (each submission placed after the previous one) until clear_timings().
-  void run();
+  void run() { run(false); }
+  // `keep`: the command buffer, its descriptor sets, scratch buffers and input places stay after the run
+  // instead of being reset, so replay() can submit the same commands again. A kept Sequence records no more.
+  void run(bool keep);
+  // Submits the kept command buffer again and waits (one host wait); its dispatches' timings are added
+  // as run()'s are, and its work counted again in the Context's counters.
+  void replay();
+  bool kept() const { return kept_; }
+  // Host waits this Sequence has made (run()s and replay()s).
+  int submissions() const { return submissions_; }
   const std::vector<DispatchTiming>& timings() const { return timings_; }
   void clear_timings() { timings_.clear(); }
   Context& context() const { return ctx_; }
@@ -101,6 +114,9 @@ class Sequence {
 
  private:
   void begin_if_needed();
+  void submit_and_wait();
+  void read_timings();
+  void reset_recording();
   struct Access {
     VkBuffer buffer;
     bool writes;
@@ -115,6 +131,9 @@ class Sequence {
   VkCommandBuffer cb_ = VK_NULL_HANDLE;
   VkFence fence_ = VK_NULL_HANDLE;
   bool recording_ = false;
+  bool kept_ = false;
+  int submissions_ = 0;
+  uint64_t dispatches_ = 0, barriers_ = 0, transfers_ = 0;  // recorded since the last reset, for replays' counts
   std::chrono::steady_clock::time_point recording_since_;
   double recording_ms_ = 0;
   std::vector<VkDescriptorPool> pools_;
