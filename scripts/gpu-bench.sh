@@ -38,23 +38,25 @@ step synth 60 "$cli" synth --out "$out/av2.h5" --frames 6 --scale av2 --force
 # The conv variants timed on the same log (`flow4d tune`), into a tuning file of this run only; the
 # untuned runs read none, whatever this machine's own cache holds.
 step tune 300 env FLOW4D_TUNING="$out/tuning.json" "$cli" tune --input "$out/av2.h5" --target 4 --repeats 1
-for order in sorted natural tuned fp16 rowlanes guessed exact spread; do
-  trace=() precision=fp32 variant= guess= groups=
+for order in sorted natural tuned fp16 rowlanes guessed exact spread recorded; do
+  trace=() precision=fp32 variant= guess= groups= reuse=
   [[ $order == spread ]] && conv_order=sorted groups=spread  # mask-order convs spread their workgroups, as on lavapipe
   [[ $order == guessed ]] && conv_order=sorted guess=1  # every level at a size guessed from the sample before: one wait
   [[ $order == exact ]] && conv_order=sorted guess=0    # a wait for the site counts, then the network at their sizes
+  [[ $order == recorded ]] && conv_order=sorted reuse=0  # every sample recorded, no kept command buffer replayed
   [[ $order == rowlanes ]] && conv_order=sorted variant=r8c32w64o  # lavapipe's default layout, on this GPU
   [[ $order == sorted ]] && trace=(--trace "$out/trace.json")
   tuning=$out/none.json
-  [[ $order != rowlanes && $order != guessed && $order != exact && $order != spread ]] && conv_order=$order
+  [[ $order != rowlanes && $order != guessed && $order != exact && $order != spread && $order != recorded ]] && conv_order=$order
   [[ $order == tuned ]] && tuning=$out/tuning.json conv_order=sorted
   [[ $order == fp16 ]] && tuning=$out/tuning.json conv_order=sorted precision=fp16
   step "infer_$order" 120 env FLOW4D_CONV_ORDER=$conv_order FLOW4D_TUNING="$tuning" FLOW4D_CONV_VARIANT=$variant \
-    FLOW4D_GUESS_SIZES=$guess FLOW4D_CONV_GROUPS=$groups "$cli" infer --input "$out/av2.h5" \
+    FLOW4D_GUESS_SIZES=$guess FLOW4D_CONV_GROUPS=$groups FLOW4D_REUSE_COMMANDS=$reuse "$cli" infer --input "$out/av2.h5" \
     --untrained --profile --precision $precision --output "$out/flow_$order.h5" --force "${trace[@]}"
 done
 if cmp -s "$out/flow_sorted.h5" "$out/flow_natural.h5"; then echo "orders_agree yes" >>"$out/steps.txt"; else echo "orders_agree NO" >>"$out/steps.txt"; fi
 if cmp -s "$out/flow_sorted.h5" "$out/flow_spread.h5"; then echo "spread_agrees yes" >>"$out/steps.txt"; else echo "spread_agrees NO" >>"$out/steps.txt"; fi
+if cmp -s "$out/flow_sorted.h5" "$out/flow_recorded.h5"; then echo "replays_agree yes" >>"$out/steps.txt"; else echo "replays_agree NO" >>"$out/steps.txt"; fi
 
 "$python" - "$out" <<'EOF' | tee "$out/summary.txt"
 import json, os, re, sys
@@ -95,11 +97,13 @@ for order, what in (("sorted", "rows in mask order (default variants)"), ("natur
                     ("rowlanes", "every conv in r8c32w64o (the row-lanes layout lavapipe runs by default)"),
                     ("guessed", "sizes guessed from the sample before (one host wait)"),
                     ("exact", "a wait for the site counts, exact sizes"),
-                    ("spread", "workgroups of the mask-order convs spread over their rows (lavapipe's rule, for comparison)")):
+                    ("spread", "workgroups of the mask-order convs spread over their rows (lavapipe's rule, for comparison)"),
+                    ("recorded", "every sample recorded (FLOW4D_REUSE_COMMANDS=0; the default replays a kept command buffer)")):
     prof = read("infer_%s.log" % order)
-    keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|recording|per sample|peak|4D network:|conv variants)", l)]
+    keep = [l for l in prof.splitlines() if re.search(r"profile:|^\s+(warp|voxelize|kernel maps|4D network|head|upload|total|wall|recording|per sample|peak|4D network:|conv variants|\d+ of \d+ sample)", l)]
     print("end to end, generated AV2-scale log, %s:" % what, *(keep or ["  (no profile: see infer_%s.log)" % order]), sep="\n")
 print("flow files of both orders identical:", steps.get("orders_agree", "?"))
 print("flow files of linear and spread workgroups identical:", steps.get("spread_agrees", "?"))
+print("flow files replayed and recorded identical:", steps.get("replays_agree", "?"))
 print("logs, bench.json, trace.json in", out)
 EOF
