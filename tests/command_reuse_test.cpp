@@ -11,6 +11,7 @@
 #include "model/vulkan_network.h"
 #include "tests/bitwise.h"
 #include "tests/gpu_test.h"
+#include "tests/same_output.h"
 #include "tests/tiny_model.h"
 
 namespace flow4d {
@@ -51,22 +52,7 @@ model::ModelInput scattered(const model::ModelInput& in) {
   return out;
 }
 
-class CommandReuseTest : public test::GpuTest {
- protected:
-  static void expect_same(const model::ModelOutput& a, const model::ModelOutput& b) {
-    EXPECT_EQ(a.sites, b.sites);
-    EXPECT_EQ(a.pc0_site, b.pc0_site);
-    ASSERT_EQ(a.residual.size(), b.residual.size());
-    EXPECT_TRUE(test::bitwise_equal(a.residual, b.residual)) << "a replayed sample's flow differs from its recording's";
-    ASSERT_EQ(a.layers.size(), b.layers.size());
-    for (const auto& [name, rows] : b.layers) {
-      ASSERT_TRUE(a.layers.count(name)) << name;
-      const ref::RowMatrix& r = a.layers.at(name);
-      ASSERT_EQ(r.rows(), rows.rows()) << name;
-      EXPECT_TRUE(test::bitwise_equal(std::span(r.data(), size_t(r.size())), std::span(rows.data(), size_t(rows.size())))) << name;
-    }
-  }
-};
+class CommandReuseTest : public test::GpuTest {};
 
 TEST_F(CommandReuseTest, ReplayedSamplesMatchRecordedOnesBitwise) {
   const test::TinyModel tiny = test::tiny_two_frame_model();
@@ -80,7 +66,7 @@ TEST_F(CommandReuseTest, ReplayedSamplesMatchRecordedOnesBitwise) {
     for (size_t i = 0; i < stream.size(); ++i) {
       SCOPED_TRACE("sample " + std::to_string(i));
       const model::ModelOutput r = reusing.run(stream[i]), e = recording.run(stream[i]);
-      expect_same(r, e);
+      test::expect_same_output(r, e);
       if (i > 0) EXPECT_FALSE(test::bitwise_equal(r.residual, reusing.run(stream[i - 1]).residual)) << "the samples should differ";
     }
     // The first sample learns its sizes (two waits), the second is recorded at them and kept; the rest,
@@ -88,8 +74,8 @@ TEST_F(CommandReuseTest, ReplayedSamplesMatchRecordedOnesBitwise) {
     EXPECT_EQ(reusing.replays(), int(2 * stream.size() - 3));
     EXPECT_EQ(recording.replays(), 0);
     // With every layer kept, the sample is recorded once (the keeping is part of the recording) and then replayed.
-    expect_same(reusing.run(stream[3], true), recording.run(stream[3], true));
-    expect_same(reusing.run(stream[4], true), recording.run(stream[4], true));
+    test::expect_same_output(reusing.run(stream[3], true), recording.run(stream[3], true));
+    test::expect_same_output(reusing.run(stream[4], true), recording.run(stream[4], true));
     EXPECT_EQ(reusing.replays(), int(2 * stream.size() - 2));
   }
 }
@@ -102,19 +88,19 @@ TEST_F(CommandReuseTest, SamplesThatDoNotFitAreRecorded) {
   const model::ModelInput more = doubled(a), fewer = next_sweep(a, a.points[0].size() / 6, 0.0f), none = next_sweep(a, SIZE_MAX, 0.0f);
   model::VulkanNetwork reusing(ctx(), tiny.graph), recording(ctx(), tiny.graph);
   recording.set_reuse_commands(false);
-  for (const model::ModelInput* in : {&a, &a, &a}) expect_same(reusing.run(*in), recording.run(*in));
+  for (const model::ModelInput* in : {&a, &a, &a}) test::expect_same_output(reusing.run(*in), recording.run(*in));
   ASSERT_EQ(reusing.replays(), 1);
   for (const model::ModelInput* in : {&more, &fewer, &none, &a}) {
     const int before = reusing.replays();
-    expect_same(reusing.run(*in), recording.run(*in));
+    test::expect_same_output(reusing.run(*in), recording.run(*in));
     EXPECT_EQ(reusing.replays(), before) << "a sample that does not fit was replayed";
   }
   EXPECT_EQ(reusing.run(none).sites, 0u);
   // A replay whose levels outgrow the kept sizes is found out once it has run, and recorded again.
-  for (int i = 0; i < 2; ++i) expect_same(reusing.run(a), recording.run(a));
+  for (int i = 0; i < 2; ++i) test::expect_same_output(reusing.run(a), recording.run(a));
   const int replays = reusing.replays(), misses = reusing.size_misses();
   const model::ModelInput spread = scattered(a);
-  expect_same(reusing.run(spread), recording.run(spread));
+  test::expect_same_output(reusing.run(spread), recording.run(spread));
   EXPECT_EQ(reusing.replays(), replays + 1);
   EXPECT_EQ(reusing.size_misses(), misses + 1) << "the scattered points should outgrow the last sample's sites";
 }

@@ -11,6 +11,7 @@
 #include "model/vulkan_network.h"
 #include "tests/bitwise.h"
 #include "tests/gpu_test.h"
+#include "tests/same_output.h"
 #include "tests/tiny_model.h"
 
 namespace flow4d {
@@ -36,22 +37,7 @@ model::ModelInput shifted(const model::ModelInput& in, float dx) {
   return out;
 }
 
-class GuessedSizesTest : public test::GpuTest {
- protected:
-  void expect_same(const model::ModelOutput& guessed, const model::ModelOutput& exact) {
-    EXPECT_EQ(guessed.sites, exact.sites);
-    EXPECT_EQ(guessed.pc0_site, exact.pc0_site);
-    ASSERT_EQ(guessed.residual.size(), exact.residual.size());
-    EXPECT_TRUE(test::bitwise_equal(guessed.residual, exact.residual)) << "a guessed size changed the flow";
-    ASSERT_EQ(guessed.layers.size(), exact.layers.size());
-    for (const auto& [name, rows] : exact.layers) {
-      ASSERT_TRUE(guessed.layers.count(name)) << name;
-      const ref::RowMatrix& g = guessed.layers.at(name);
-      ASSERT_EQ(g.rows(), rows.rows()) << name << ": the layer should hold the real sites only";
-      EXPECT_TRUE(test::bitwise_equal(std::span(g.data(), size_t(g.size())), std::span(rows.data(), size_t(rows.size())))) << name;
-    }
-  }
-};
+class GuessedSizesTest : public test::GpuTest {};
 
 TEST_F(GuessedSizesTest, EverySampleMatchesItsExactRecordingBitwise) {
   const test::TinyModel tiny = test::tiny_two_frame_model();
@@ -72,7 +58,7 @@ TEST_F(GuessedSizesTest, EverySampleMatchesItsExactRecordingBitwise) {
     exact.set_guess_sizes(false);
     for (const Step& s : steps) {
       SCOPED_TRACE(s.what);
-      expect_same(guessing.run(*s.in, s.keep_layers), exact.run(*s.in, s.keep_layers));
+      test::expect_same_output(guessing.run(*s.in, s.keep_layers), exact.run(*s.in, s.keep_layers));
     }
     EXPECT_GE(guessing.size_misses(), 1) << "an eighth of the points, then all of them, must outgrow the guesses";
     EXPECT_EQ(exact.size_misses(), 0);
@@ -116,13 +102,13 @@ TEST_F(GuessedSizesTest, OutgrownAndEmptySamples) {
   EXPECT_EQ(guessing.size_misses(), 0) << "fewer sites than guessed is never a miss";
   model::Profile grown, again;
   guessing.set_profile(&grown);
-  expect_same(guessing.run(a), exact.run(a));
+  test::expect_same_output(guessing.run(a), exact.run(a));
   EXPECT_EQ(grown.size_misses, 1);
   EXPECT_EQ(grown.samples, 1);
   EXPECT_EQ(grown.work.host_waits, 2u) << "the outgrown recording, then the one that fits";
   EXPECT_NE(grown.table().find("recorded twice"), std::string::npos) << grown.table();
   guessing.set_profile(&again);
-  expect_same(guessing.run(a), exact.run(a));
+  test::expect_same_output(guessing.run(a), exact.run(a));
   EXPECT_EQ(again.size_misses, 0);
   EXPECT_EQ(again.work.host_waits, 1u);
 }
