@@ -6,7 +6,10 @@
 // and the key paired with the point's index for sorting, NO_KEY for points that are NaN or outside the
 // range. One pass instead of a warp and a key pass saves reading every warped point back. With
 // MARK_BITMAP (ops::voxelize's bitmap path) the point also sets its cell's bit in an occupancy bitmap of
-// the grid; OR is order-free, so the bitmap does not depend on the order points run in.
+// the grid; OR is order-free, so the bitmap does not depend on the order points run in. The frame's pose
+// and its real point count are read from buffers, not pushed, so a recorded command buffer can be replayed
+// for another sample: the dispatch covers the frame's padded count, and points past the real count get
+// NO_KEY without being read.
 layout(local_size_x_id = 15) in;
 // Tests only (ops::voxelize's quotient_error_ulps): the quotient this many ulps off, as a device's
 // division may be; 0 everywhere else, where it folds away.
@@ -21,6 +24,7 @@ layout(std430, binding = 1) writeonly buffer Warped { float warped[]; };
 layout(std430, binding = 2) writeonly buffer Pairs { uvec2 pairs[]; };
 layout(std430, binding = 3) buffer Bitmap { uint bitmap[]; };
 layout(std430, binding = 4) readonly buffer Poses { vec4 pose_rows[]; };  // 3 rows (r0 r1 r2 t) per frame
+layout(std430, binding = 5) readonly buffer Counts { uint real_count[]; };  // per frame
 layout(push_constant) uniform Push { vec4 min_voxel; uvec4 grid; uint base; uint n; uint t; uint pose; } p;
 
 // ((r.x * x + r.y * y) + r.z * z) + r.w, each operation rounded on its own.
@@ -48,6 +52,13 @@ void main() {
   if (i >= p.n) return;
   uint point = p.base + i;
   uint at = 3u * point;
+  if (i >= real_count[p.pose]) {  // padding: fixed values, so every buffer holds the same bytes run to run
+    warped[at] = 0.0;
+    warped[at + 1u] = 0.0;
+    warped[at + 2u] = 0.0;
+    pairs[point] = uvec2(NO_KEY, point);
+    return;
+  }
   float x = points[at], y = points[at + 1u], z = points[at + 2u];
   // Written out per axis, not as a loop over r: lavapipe keeps a vector indexed by a loop counter in
   // memory, a per-lane load and store for every access.

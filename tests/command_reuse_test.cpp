@@ -101,7 +101,7 @@ TEST_F(CommandReuseTest, SamplesThatDoNotFitAreRecorded) {
   const int replays = reusing.replays(), misses = reusing.size_misses();
   const model::ModelInput spread = scattered(a);
   test::expect_same_output(reusing.run(spread), recording.run(spread));
-  EXPECT_EQ(reusing.replays(), replays + 1);
+  EXPECT_EQ(reusing.replays(), replays) << "a replay that had to be recorded again counted as one";
   EXPECT_EQ(reusing.size_misses(), misses + 1) << "the scattered points should outgrow the last sample's sites";
 }
 

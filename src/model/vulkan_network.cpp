@@ -141,7 +141,8 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   const std::vector<ref::FramePoints> frames = frames_of(in);
   // Padded only where the padding keeps the window within what the device can voxelize.
   const uint32_t pad_to = padded_points(most_points(in));
-  const bool pad = reuse_commands_ && uint64_t(pad_to) * frames.size() <= ops::voxelize_point_limit(ctx_);
+  // Only a recording at guessed sizes can be kept, so only then is padding worth its work.
+  const bool pad = reuse_commands_ && guess_sizes_ && uint64_t(pad_to) * frames.size() <= ops::voxelize_point_limit(ctx_);
   padded_.clear();
   for (const auto& f : frames) padded_.push_back(pad ? pad_to : uint32_t(f.xyz.size() / 3));
   // Labels its warp dispatches kWarpDispatch.
@@ -303,7 +304,7 @@ bool VulkanNetwork::read_real_sites() {
 std::optional<ModelOutput> VulkanNetwork::finish(bool keep_layers) {
   const bool keep = reuse_commands_ && level_counts_ && seq_->submissions() == 0;
   seq_->run(keep);
-  if (keep) kept_ = KeptRecording{padded_, guessed_sizes_, keep_layers};
+  if (seq_->kept()) kept_ = KeptRecording{padded_, guessed_sizes_, keep_layers};
   return collect(keep_layers);
 }
 
@@ -328,12 +329,20 @@ std::optional<ModelOutput> VulkanNetwork::replay(const ModelInput& in, bool keep
   start_sample();
   recording_ms_before_ = seq_->recording_ms();
   seq_->clear_timings();
-  ops::rewrite_inputs(vox_, frames_of(in));
-  pc0_count_ = in.pc0_model_points();
-  seq_->replay();
-  ++replays_;
-  if (profile_) ++profile_->replays;
-  return collect(keep_layers);
+  try {
+    ops::rewrite_inputs(vox_, frames_of(in));
+    pc0_count_ = in.pc0_model_points();
+    seq_->replay();
+  } catch (...) {  // a device error or timeout: the kept commands may still be pending, never reuse them
+    release_sample();
+    throw;
+  }
+  std::optional<ModelOutput> out = collect(keep_layers);
+  if (out) {  // a replay that outgrew a level was recorded after all
+    ++replays_;
+    if (profile_) ++profile_->replays;
+  }
+  return out;
 }
 
 std::optional<ModelOutput> VulkanNetwork::collect(bool keep_layers) {

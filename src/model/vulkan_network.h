@@ -41,7 +41,10 @@ class VulkanNetwork final : public NetworkExecutor {
   // learns its sizes from a voxelization and pooling run of its own (two waits), and a sample a level
   // outgrows is recorded again (finish() says so). Off: every sample waits for its site counts before
   // the network is recorded (two waits), and buffers have the counts' exact sizes. On by default.
-  void set_guess_sizes(bool on) { guess_sizes_ = on; }
+  void set_guess_sizes(bool on) {
+    guess_sizes_ = on;
+    release_sample();  // a kept recording is at guessed sizes
+  }
   // A sample recorded in one submission keeps its command buffer, with every buffer it binds, and the
   // next sample that fits it (each frame at most as many points as the recording was padded to, every
   // level's guessed size the same or a little larger: src/model/vulkan_network.cpp) runs it again with new
@@ -51,7 +54,7 @@ class VulkanNetwork final : public NetworkExecutor {
     reuse_commands_ = on;
     release_sample();
   }
-  // Samples that ran a kept command buffer since construction.
+  // Samples that ran a kept command buffer since construction (and needed no recording after it).
   int replays() const { return replays_; }
   // Samples that had to be recorded again since construction.
   int size_misses() const { return size_misses_; }

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <bit>
 #include <cstring>
-#include <limits>
 
 #include "flow4d/error.h"
 #include "ops/occupancy_bitmap.h"
@@ -27,16 +26,15 @@ bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& 
 
 namespace {
 
-// Each frame's points, then quiet NaNs up to its capacity (a NaN point has no cell: it joins no site and
-// changes nothing), and the frames' poses, three rows each.
+// Each frame's points (the warp reads none past its count, so the padding's bytes do not matter), its
+// pose (three rows) and its point count.
 void write_inputs(const VoxelizeInputs& in, std::span<const ref::FramePoints> frames) {
   for (size_t i = 0; i < frames.size(); ++i) {
-    float* dst = in.frames[i];
     const size_t n = frames[i].xyz.size();
-    if (n) std::memcpy(dst, frames[i].xyz.data(), n * 4);
-    if (dst) std::fill(dst + n, dst + size_t(in.capacity[i]) * 3, std::numeric_limits<float>::quiet_NaN());
+    if (n) std::memcpy(in.frames[i], frames[i].xyz.data(), n * 4);
+    std::memcpy(in.poses + 12 * i, frames[i].to_reference.m.data(), 48);
+    in.counts[i] = uint32_t(n / 3);
   }
-  for (size_t i = 0; i < frames.size(); ++i) std::memcpy(in.poses + 12 * i, frames[i].to_reference.m.data(), 48);
 }
 
 bool use_bitmap(const vk::Context& ctx, VoxelizePath path, uint32_t n, const ref::Grid& grid) {
@@ -126,6 +124,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   v.site_mean = std::make_unique<vk::Buffer>(ctx, uint64_t(n) * 12);
   v.count = std::make_unique<vk::Buffer>(ctx, 4);
   v.poses = std::make_unique<vk::Buffer>(ctx, std::max<uint64_t>(frames.size(), 1) * 48);
+  v.frame_counts = std::make_unique<vk::Buffer>(ctx, std::max<uint64_t>(frames.size(), 1) * 4);
   // In the sample's submission (no wait per frame), at places a replay of it writes anew.
   uint64_t at = 0;
   for (uint32_t capacity : v.inputs.capacity) {
@@ -133,6 +132,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
     at += uint64_t(capacity) * 12;
   }
   v.inputs.poses = static_cast<float*>(seq.input(*v.poses, frames.size() * 48));
+  v.inputs.counts = static_cast<uint32_t*>(seq.input(*v.frame_counts, frames.size() * 4));
   write_inputs(v.inputs, frames);
 
   // The warp's (key, point) pairs: sorted in place, or read by the bitmap path's passes into v.pairs.
@@ -158,7 +158,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
     push.n = count;
     push.t = v.inputs.t[i];
     push.pose = i;
-    seq.dispatch_items(warp_keys, {*v.points, *v.warped, keyed, bitmap ? *cells.bits : keyed, *v.poses}, push, count, kWarpDispatch);
+    seq.dispatch_items(warp_keys, {*v.points, *v.warped, keyed, bitmap ? *cells.bits : keyed, *v.poses, *v.frame_counts}, push, count, kWarpDispatch);
     base += count;
   }
   if (bitmap) record_bitmap_sites(seq, v, keyed, cells, path == VoxelizePath::bitmap_reversed);

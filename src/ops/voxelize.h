@@ -23,6 +23,7 @@ struct VoxelizeInputs {
   std::vector<uint32_t> capacity;  // each frame's points, padding included
   std::vector<uint32_t> t;         // each frame's time index (pushed, so fixed by the recording)
   float* poses = nullptr;          // 12 floats per frame: its to_reference rows
+  uint32_t* counts = nullptr;      // per frame: its real points (the rest of `capacity` is padding)
 };
 
 // Device buffers of a voxelization; the layout of ref::Voxelization. Site buffers are sized for the
@@ -40,6 +41,7 @@ struct DeviceVoxelization {
   std::unique_ptr<vk::Buffer> site_mean;      // 3 floats per site
   std::unique_ptr<vk::Buffer> count;          // the number of sites, on the device
   std::unique_ptr<vk::Buffer> poses;          // each frame's to_reference, 3 rows of 4 floats
+  std::unique_ptr<vk::Buffer> frame_counts;   // each frame's real points (uint)
   VoxelizeInputs inputs;
 };
 

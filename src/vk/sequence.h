@@ -142,6 +142,7 @@ class Sequence {
   uint32_t queries_used_ = 0;
   std::unordered_set<VkBuffer> read_, written_;  // buffers commands since the last barrier read / write
   std::unordered_set<VkBuffer> recorded_;  // every buffer the commands not yet run use (Context is told)
+  std::unordered_set<VkBuffer> host_inputs_;  // mapped buffers the host writes (input()) and no command has
   void release_recorded();
   struct Label {
     std::string name, stage, layer;
