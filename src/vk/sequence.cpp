@@ -261,16 +261,7 @@ Buffer& Sequence::adopt(std::unique_ptr<Buffer> buffer) {
 }
 
 void Sequence::upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst_offset) {
-  if (dst_offset > dst.size() || bytes > dst.size() - dst_offset)
-    throw Error("upload of " + std::to_string(bytes) + " bytes runs past the end of a buffer");
-  if (bytes == 0) return;
-  if (dst.mapped() && !recorded_.count(dst.handle())) {
-    std::memcpy(static_cast<char*>(dst.data()) + dst_offset, src, bytes);
-    return;
-  }
-  Buffer& staging = scratch(bytes, true);
-  std::memcpy(staging.data(), src, bytes);
-  copy(staging, dst, bytes, 0, dst_offset);
+  if (void* place = input(dst, bytes, dst_offset)) std::memcpy(place, src, bytes);
 }
 
 void* Sequence::input(Buffer& dst, uint64_t bytes, uint64_t dst_offset) {

@@ -70,9 +70,9 @@ class Sequence {
   }
 
   void copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset = 0, uint64_t dst_offset = 0);
-  // Host data into `dst` as part of this submission, in recording order, without a wait of its own: a
-  // mapped buffer no recorded command uses yet is written at once; otherwise the bytes go into a
-  // host-visible scratch buffer and a recorded copy moves them.
+  // Host data into `dst` as part of this submission, in recording order, without a wait of its own: the
+  // bytes copied to input()'s place (a mapped buffer no recorded command writes is written at once;
+  // otherwise a host-visible scratch buffer that a recorded copy moves them from).
   void upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst_offset = 0);
   // Where the caller writes `bytes` that reach `dst` at this point of the recording, like upload() without
   // the copy from the caller's memory. The place stays valid as long as the recording: before a replay()
