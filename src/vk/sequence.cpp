@@ -71,7 +71,6 @@ void Sequence::track(const std::vector<Access>& accesses) {
     written_.clear();
   }
   for (const Access& a : accesses) {
-    if (a.writes) host_inputs_.erase(a.buffer);  // later inputs to it must come after this write: staged
     (a.writes ? written_ : read_).insert(a.buffer);
     if (recorded_.insert(a.buffer).second) ctx_.note_recorded(a.buffer, +1);
   }
@@ -268,12 +267,9 @@ void* Sequence::input(Buffer& dst, uint64_t bytes, uint64_t dst_offset) {
   if (dst_offset > dst.size() || bytes > dst.size() - dst_offset)
     throw Error("an input of " + std::to_string(bytes) + " bytes runs past the end of its buffer");
   if (bytes == 0) return nullptr;
-  const VkBuffer h = dst.handle();
-  if (dst.mapped() && (!recorded_.count(h) || host_inputs_.count(h))) {
-    // Written by the host before each submission, and no command before this point writes it: no copy
-    // needed. Noted as read, so a later command that writes it is ordered after those recorded so far.
-    track({{h, false}});
-    host_inputs_.insert(h);
+  if (dst.mapped() && !recorded_.count(dst.handle())) {
+    // Written by the host before each submission, and no command recorded so far uses it: no copy needed.
+    // Not tracked, so the next input to it may go in place too, until a command uses it.
     return static_cast<char*>(dst.data()) + dst_offset;
   }
   Buffer& staging = scratch(bytes, true);
@@ -360,7 +356,6 @@ void Sequence::reset_recording() {
   dispatches_ = barriers_ = transfers_ = 0;
   read_.clear();
   written_.clear();
-  host_inputs_.clear();
   names_.clear();
   release_recorded();
   scratch_.clear();

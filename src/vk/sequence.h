@@ -71,7 +71,7 @@ class Sequence {
 
   void copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset = 0, uint64_t dst_offset = 0);
   // Host data into `dst` as part of this submission, in recording order, without a wait of its own: the
-  // bytes copied to input()'s place (a mapped buffer no recorded command writes is written at once;
+  // bytes copied to input()'s place (a mapped buffer no recorded command uses is written at once;
   // otherwise a host-visible scratch buffer that a recorded copy moves them from).
   void upload(Buffer& dst, const void* src, uint64_t bytes, uint64_t dst_offset = 0);
   // Where the caller writes `bytes` that reach `dst` at this point of the recording, like upload() without
@@ -142,7 +142,6 @@ class Sequence {
   uint32_t queries_used_ = 0;
   std::unordered_set<VkBuffer> read_, written_;  // buffers commands since the last barrier read / write
   std::unordered_set<VkBuffer> recorded_;  // every buffer the commands not yet run use (Context is told)
-  std::unordered_set<VkBuffer> host_inputs_;  // mapped buffers the host writes (input()) and no command has
   void release_recorded();
   struct Label {
     std::string name, stage, layer;
