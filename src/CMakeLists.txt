@@ -100,6 +100,7 @@ add_library(flow4d_tools SHARED
   eval/submission.cpp
   io/zip.cpp
   train/sample.cpp
+  train/time_reversal.cpp
   train/checkpoint.cpp
   train/trainer.cpp
   train/run_log.cpp

@@ -69,6 +69,10 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
       ->check(CLI::IsMember({"full", "mirror", "none"}))
       ->capture_default_str();
   sub->add_flag("--no-augment", no_augment, "the same as --augment none")->excludes("--augment");
+  sub->add_flag("--reverse-time", o.reverse_time,
+                "read half the samples backwards in time (pc0 = t + 1, pc1 = t, history t + 2 ...), with exact "
+                "backward labels from each body's rigid motion, so only the order of the sweeps tells the direction "
+                "of motion; the logs need instance ids (flow_instance_id), as flow4d synth writes them");
   static std::string loss = "deflow";
   sub->add_option("--loss", loss,
                   "deflow: the DeFlow loss as published (errors in metres); deflow-relative: a point faster than 1 m/s "

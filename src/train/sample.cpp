@@ -6,6 +6,7 @@
 
 #include "flow4d/error.h"
 #include "host_ref/voxelize.h"
+#include "train/time_reversal.h"
 
 namespace flow4d::train {
 
@@ -67,9 +68,12 @@ io::FrameData augment_frame(const io::FrameData& f, const Augmentation& a) {
 
 TrainSample make_sample(const LogFrames& log, size_t target, const model::ModelConfig& config, const Augmentation& a) {
   if (target + 1 >= log.frames.size()) throw Error("training sample: frame " + std::to_string(target) + " has no successor");
+  const size_t total = log.frames.size();
+  const std::vector<size_t> indices = a.reverse ? reversed_window_indices(target + 1, config.num_frames(), total)
+                                                : model::window_indices(target, config.num_frames(), total);
   std::vector<io::FrameData> frames;
-  for (size_t i : model::window_indices(target, config.num_frames(), log.frames.size()))
-    frames.push_back(augment_frame(log.frames[i], a));
+  for (size_t w = 0; w < indices.size(); ++w)
+    frames.push_back(augment_frame(a.reverse && w + 2 == indices.size() ? backward_truth(log, target + 1) : log.frames[indices[w]], a));
   std::vector<model::LogFrame> window;
   for (const io::FrameData& f : frames) window.push_back({f.lidar, f.ground_mask, f.pose});
   TrainSample s;

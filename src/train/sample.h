@@ -22,10 +22,12 @@ struct LogFrames {
 // Reads every frame; a log without flow labels is refused (it cannot train or validate).
 LogFrames load_log(const std::string& path);
 
-// A rotation about z by `yaw` (radians), then, when `mirror`, y -> -y.
+// A rotation about z by `yaw` (radians), then, when `mirror`, y -> -y; with `reverse`, the window is
+// read backwards in time (train/time_reversal.h).
 struct Augmentation {
   double yaw = 0;
   bool mirror = false;
+  bool reverse = false;
   static Augmentation none() { return {}; }
   // Uniform yaw in [-pi, pi) (0 without `rotate`) and a fair coin for the mirror.
   static Augmentation draw(std::mt19937_64& rng, bool rotate = true);
@@ -42,7 +44,8 @@ struct TrainSample {
   std::vector<uint8_t> valid;  // per pc0 model point: flow_is_valid and a finite target
 };
 
-// The sample whose pc0 is frame `target` of the log (target + 1 < frames), augmented.
+// The sample whose pc0 is frame `target` of the log (target + 1 < frames), augmented; reversed, the same
+// pair of frames the other way: pc0 is frame target + 1 and pc1 frame target.
 TrainSample make_sample(const LogFrames& log, size_t target, const model::ModelConfig& config, const Augmentation& a);
 
 // Frames of a log that can be a target: every frame with a successor.

@@ -20,6 +20,7 @@
 #include "train/checkpoint.h"
 #include "train/run_log.h"
 #include "train/sample.h"
+#include "train/time_reversal.h"
 
 namespace flow4d::train {
 
@@ -78,6 +79,7 @@ std::map<std::string, std::string> run_description(const TrainOptions& o) {
       {"schedule", o.cosine ? "cosine" : "constant"}, {"block", o.config.block}, {"batch", std::to_string(o.batch)}};
   // Only a run that changed it records the loss, so checkpoints written before the choice existed resume.
   if (o.loss == rt::DeflowWeighting::relative) d["loss"] = "deflow-relative";
+  if (o.reverse_time) d["reverse_time"] = "1";
   if (o.cosine) {  // the cosine's shape depends on where it ends; a constant rate lets a run be extended
     d["steps"] = std::to_string(o.steps);
     d["lr_min"] = std::to_string(o.lr_min);
@@ -85,11 +87,24 @@ std::map<std::string, std::string> run_description(const TrainOptions& o) {
   return d;
 }
 
+// Checked before any work: a log with no pair that can be read backwards (no instance ids) would train
+// forward only, without a word.
+void refuse_logs_without_instances(const std::vector<LogFrames>& logs) {
+  for (const LogFrames& log : logs) {
+    bool any = false;
+    for (size_t t = 0; t + 1 < log.frames.size() && !any; ++t) any = can_reverse(log, t);
+    if (!any)
+      throw Error("train: --reverse-time needs per-point instance ids (flow_instance_id) in consecutive frames; '" +
+                  log.name + "' has none");
+  }
+}
+
 class Trainer {
  public:
   Trainer(const TrainOptions& o, model::TensorMap weights)
       : o_(o), net_(o.config, weights), adam_(rt::AdamOptions{.lr = o.lr}) {
     for (const std::string& p : o.train_logs) train_.push_back(load_log(p));
+    if (o.reverse_time) refuse_logs_without_instances(train_);
     for (const std::string& p : o.val_logs) val_.push_back(load_log(p));
     order_.seed = o.seed;
     for (size_t l = 0; l < train_.size(); ++l)
@@ -130,7 +145,9 @@ class Trainer {
     const auto t0 = Clock::now();
     const auto [log, target] = order_.at(q);
     std::mt19937_64 rng(uint64_t(o_.seed) * 0xD1B54A32D192ED03ull + uint64_t(q));
-    const Augmentation a = o_.augment ? Augmentation::draw(rng, o_.augment_rotation) : Augmentation::none();
+    Augmentation a = o_.augment ? Augmentation::draw(rng, o_.augment_rotation) : Augmentation::none();
+    // Drawn last, so runs without it keep their draws; a log's last pair has no ids and stays forward.
+    a.reverse = o_.reverse_time && (rng() & 1) != 0 && can_reverse(train_[log], target);
     const TrainSample sample = make_sample(train_[log], target, o_.config, a);
     rt::Flow4DCache<float> cache;
     const rt::Rows<float> residual = net_.forward(sample.input, cache, rt::Mode::Train);

@@ -29,6 +29,7 @@ struct TrainOptions {
   double clip = 10.0;                             // global gradient norm (0: none)
   bool augment = true;                            // random rotation about z and mirror
   bool augment_rotation = true;                   // with augment: false keeps the mirror alone (yaw 0)
+  bool reverse_time = false;                      // half the samples read backwards in time (needs instance ids)
   ref::train::DeflowWeighting loss = ref::train::DeflowWeighting::metres;  // deflow, or deflow-relative
   uint32_t seed = 1;
   int64_t val_every = 0;                          // steps between validations (0: only at the end)
