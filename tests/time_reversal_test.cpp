@@ -10,6 +10,7 @@
 
 #include "flow4d/error.h"
 #include "io/safetensors.h"
+#include "io/h5log.h"
 #include "synth/lidar_scene.h"
 #include "tests/scratch_dir.h"
 #include "train/sample.h"
@@ -184,6 +185,41 @@ TEST_P(GeneratedLogs, MeetWhatTheLabelsAssume) {
 }
 INSTANTIATE_TEST_SUITE_P(TimeReversal, GeneratedLogs, ::testing::Values(false, true),
                          [](const auto& info) { return info.param ? "Variety" : "Plain"; });
+
+// `flow4d transform --reverse`: the frames in reverse order under ascending timestamps, each labelled with
+// its motion towards the next, the original first frame unlabelled; written and read back unchanged.
+TEST(TimeReversal, AReversedLogRunsBackwardsWithExactLabels) {
+  test::ScratchDir dir("time_reversal_log");
+  synth::SceneOptions so = synth::SceneOptions::tiny();
+  so.frames = 4;
+  so.variety = true;
+  synth::write_log(dir / "a.h5", synth::make_scene(so), true);
+  const train::LogFrames log = train::load_log(dir / "a.h5");
+  synth::write_log(dir / "r.h5", train::reversed_log(log), false);
+  const io::LogReader reader(dir / "r.h5");  // not load_log: training refuses a frame without labels before the last
+  train::LogFrames back;
+  for (size_t i = 0; i < reader.frames().size(); ++i) back.frames.push_back(reader.read(i, true));
+  ASSERT_EQ(back.frames.size(), 4u);
+  for (size_t r = 0; r < 4; ++r) {
+    const io::FrameData &f = back.frames[r], &orig = log.frames[3 - r];
+    EXPECT_EQ(f.timestamp, log.frames[r].timestamp);
+    EXPECT_EQ(f.lidar, orig.lidar) << "frame " << r;
+    EXPECT_EQ(f.pose, orig.pose);
+    EXPECT_EQ(f.ground_mask, orig.ground_mask);
+    if (r == 0 || r == 3) {  // the original last frame has no instance ids; the first has no successor now
+      EXPECT_TRUE(f.flow.empty()) << "frame " << r;
+      continue;
+    }
+    const io::FrameData expected = train::backward_truth(log, 3 - r);
+    EXPECT_EQ(f.flow, expected.flow) << "frame " << r;
+    EXPECT_EQ(f.flow_is_valid, expected.flow_is_valid);
+    EXPECT_EQ(f.flow_category_indices, orig.flow_category_indices);
+  }
+  // A log with no instance ids cannot be reversed.
+  std::vector<io::FrameData> plain = log.frames;
+  for (io::FrameData& f : plain) f.instance.clear();
+  EXPECT_THROW(train::reversed_log({"plain", plain}), Error);
+}
 
 TEST(TimeReversal, RunsRefuseLogsWithoutInstanceIds) {
   test::ScratchDir dir("time_reversal");

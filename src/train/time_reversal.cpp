@@ -120,4 +120,28 @@ io::FrameData backward_truth(const LogFrames& log, size_t k) {
   return now;
 }
 
+std::vector<io::FrameData> reversed_log(const LogFrames& log) {
+  const size_t n = log.frames.size();
+  std::vector<io::FrameData> out;
+  size_t labelled = 0;
+  for (size_t r = 0; r < n; ++r) {
+    const size_t k = n - 1 - r;
+    io::FrameData f = k >= 1 && can_reverse(log, k - 1) ? backward_truth(log, k) : log.frames[k];
+    if (!(k >= 1 && can_reverse(log, k - 1))) {
+      f.flow.clear();
+      f.flow_is_valid.clear();
+      f.flow_category_indices.clear();
+      f.instance.clear();
+    } else {
+      ++labelled;
+    }
+    f.timestamp = log.frames[r].timestamp;
+    out.push_back(std::move(f));
+  }
+  if (labelled == 0 && n > 1)
+    throw Error("time reversal needs per-point instance ids (flow_instance_id) in consecutive frames; '" + log.name +
+                "' has none");
+  return out;
+}
+
 }  // namespace flow4d::train

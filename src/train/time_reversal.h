@@ -32,4 +32,10 @@ io::FrameData backward_truth(const LogFrames& log, size_t k);
 // generated log's last frame carries none (it has no ground truth), so its last pair is read forward.
 bool can_reverse(const LogFrames& log, size_t target);
 
+// The whole log backwards (`flow4d transform --reverse`): frame r holds frame n - 1 - r's points, pose and
+// masks under frame r's timestamp (so the timestamps still ascend), and its flow is backward_truth's, towards
+// frame r + 1; a frame whose pair cannot be reversed (the original first, and a frame after one without
+// instance ids) carries no ground truth, so eval skips it. Throws as backward_truth does when no pair can.
+std::vector<io::FrameData> reversed_log(const LogFrames& log);
+
 }  // namespace flow4d::train
