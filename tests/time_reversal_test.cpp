@@ -76,6 +76,7 @@ train::LogFrames hand_built_log() {
       for (int i = 0; i < 6; ++i) add_point(fr, {5.0 + i, 12.0 + 0.3 * (i % 3), 1.0 + 0.2 * (i % 2)}, f, 9, has_next);
     for (int i = 0; i < 5; ++i)  // collinear in frame 2 (a rotation about that line is free), a plane otherwise
       add_point(fr, {-5.0 + 0.4 * i, 15.0, 1.0 + (f == 2 ? 0.0 : 0.2 * (i % 2))}, f, 11, has_next);
+    if (!has_next) fr.flow.clear(), fr.flow_is_valid.clear();  // a last frame has no flow (its ids stay)
     log.frames.push_back(std::move(fr));
   }
   return log;
@@ -102,6 +103,23 @@ TEST(TimeReversal, BackwardLabelsAreEachBodysMotionToThePreviousFrame) {
     EXPECT_LT(worst, 1e-4) << "frame " << k;
     EXPECT_GT(checked, 60u);
   }
+}
+
+// No label where the log does not vouch for one: a point whose forward flow it marks invalid, a point that
+// is not finite, and bodies whose ids were swapped between two frames (each would move by the other's
+// motion: moved back, they land metres from where they were).
+TEST(TimeReversal, NoLabelWithoutGroundForIt) {
+  train::LogFrames log = hand_built_log();
+  io::FrameData& now = log.frames[2];
+  now.flow_is_valid[0] = 0;
+  now.lidar[3] = std::nanf("");
+  for (int32_t& id : now.instance) id = id == 7 ? 9 : id == 9 ? 7 : id;
+  const io::FrameData back = train::backward_truth(log, 2);
+  EXPECT_EQ(back.flow_is_valid[0], 0) << "the log marks its forward flow invalid";
+  EXPECT_EQ(back.flow_is_valid[1], 0) << "not a finite point";
+  EXPECT_EQ(back.flow_is_valid[2], 1);
+  for (size_t i = 0; i < now.points(); ++i)
+    if (now.instance[i] == 9 || now.instance[i] == 7) EXPECT_EQ(back.flow_is_valid[i], 0) << "point " << i << " swapped id";
 }
 
 TEST(TimeReversal, TheWindowRunsBackwardsAndClampsAtTheLogsEnd) {
@@ -136,18 +154,22 @@ TEST(TimeReversal, AReversedSampleIsThePairTheOtherWay) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(reversed.input.pc0_to_pc1.m[r][c], fwd.inverse()(r, c), 1e-6);
   double static_worst = 0, body_worst = 0, body_least = 1e9;
+  size_t static_checked = 0, body_checked = 0;
   for (size_t j = 0; j < reversed.input.pc0_kept.size(); ++j) {
     const uint32_t i = reversed.input.pc0_kept[j];
     const int32_t id = log.frames[2].instance[i];
     if (!reversed.valid[j]) continue;
     const Eigen::Vector3d res = reversed.gt_residual.row(Eigen::Index(j)).cast<double>().transpose();
-    if (id == 0) static_worst = std::max(static_worst, res.norm());
+    if (id == 0) static_worst = std::max(static_worst, res.norm()), ++static_checked;
     if (id != 7) continue;
+    ++body_checked;
     const Eigen::Vector3d p(log.frames[2].lidar[3 * i], log.frames[2].lidar[3 * i + 1], log.frames[2].lidar[3 * i + 2]);
     const Eigen::Vector3d expected = Scene::moved(p, 2, 1, true) - Scene::moved(p, 2, 1, false);
     body_worst = std::max(body_worst, (res - expected).norm());
     body_least = std::min(body_least, res.norm());
   }
+  EXPECT_EQ(static_checked, 40u);
+  EXPECT_EQ(body_checked, 24u);
   EXPECT_LT(static_worst, 1e-4);
   EXPECT_LT(body_worst, 1e-4);
   EXPECT_GT(body_least, 0.5) << "the body moves about 1.5 m a frame against the ego's 1.1";
@@ -193,7 +215,9 @@ TEST(TimeReversal, AReversedLogRunsBackwardsWithExactLabels) {
   synth::SceneOptions so = synth::SceneOptions::tiny();
   so.frames = 4;
   so.variety = true;
-  synth::write_log(dir / "a.h5", synth::make_scene(so), true);
+  std::vector<io::FrameData> scene = synth::make_scene(so);
+  synth::add_eval_masks(scene, 1, 35.f);
+  synth::write_log(dir / "a.h5", scene, true);
   const train::LogFrames log = train::load_log(dir / "a.h5");
   synth::write_log(dir / "r.h5", train::reversed_log(log), false);
   const io::LogReader reader(dir / "r.h5");  // not load_log: training refuses a frame without labels before the last
@@ -208,8 +232,10 @@ TEST(TimeReversal, AReversedLogRunsBackwardsWithExactLabels) {
     EXPECT_EQ(f.ground_mask, orig.ground_mask);
     if (r == 0 || r == 3) {  // the original last frame has no instance ids; the first has no successor now
       EXPECT_TRUE(f.flow.empty()) << "frame " << r;
+      EXPECT_TRUE(f.eval_mask.empty()) << "frame " << r << ": an unlabelled frame asked to be scored";
       continue;
     }
+    EXPECT_EQ(f.eval_mask, orig.eval_mask);
     const io::FrameData expected = train::backward_truth(log, 3 - r);
     EXPECT_EQ(f.flow, expected.flow) << "frame " << r;
     EXPECT_EQ(f.flow_is_valid, expected.flow_is_valid);

@@ -94,8 +94,8 @@ void refuse_logs_without_instances(const std::vector<LogFrames>& logs) {
     bool any = false;
     for (size_t t = 0; t + 1 < log.frames.size() && !any; ++t) any = can_reverse(log, t);
     if (!any)
-      throw Error("train: --reverse-time needs per-point instance ids (flow_instance_id) in consecutive frames; '" +
-                  log.name + "' has none");
+      throw Error("train: --reverse-time needs two consecutive frames that both carry per-point instance ids "
+                  "(flow_instance_id), the first with ground-truth flow; '" + log.name + "' has no such pair");
   }
 }
 
