@@ -191,12 +191,15 @@ TEST_P(GeneratedLogs, MeetWhatTheLabelsAssume) {
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) p0(r, c) = f0.pose[r * 4 + c], p1(r, c) = log.frames[1].pose[r * 4 + c];
   double worst = 0;
+  size_t still = 0;
   for (size_t i = 0; i < f0.points(); ++i) {
     if (f0.instance[i] != 0) continue;
+    ++still;
     const Eigen::Vector3d p(f0.lidar[3 * i], f0.lidar[3 * i + 1], f0.lidar[3 * i + 2]);
     const Eigen::Vector3d q = apply(p1.inverse() * p0, p);
     for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(double(f0.flow[3 * i + c]) - (q[c] - p[c])));
   }
+  ASSERT_GT(still, 1000u) << "no static points to hold to the ego motion";
   EXPECT_LT(worst, 1e-4) << "a point of no instance moved by more than the ego motion";
   const io::FrameData back = train::backward_truth(log, 1);
   size_t on_bodies = 0, labelled = 0;

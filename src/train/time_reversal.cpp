@@ -159,8 +159,9 @@ std::vector<io::FrameData> reversed_log(const LogFrames& log) {
   size_t labelled = 0;
   for (size_t r = 0; r < n; ++r) {
     const size_t k = n - 1 - r;
-    io::FrameData f = k >= 1 && can_reverse(log, k - 1) ? backward_truth(log, k) : log.frames[k];
-    if (!(k >= 1 && can_reverse(log, k - 1))) {  // unlabelled: nothing may ask for it to be scored either
+    const bool labelled_pair = k >= 1 && can_reverse(log, k - 1);
+    io::FrameData f = labelled_pair ? backward_truth(log, k) : log.frames[k];
+    if (!labelled_pair) {  // unlabelled: nothing may ask for it to be scored either
       f.flow.clear();
       f.flow_is_valid.clear();
       f.flow_category_indices.clear();
