@@ -272,6 +272,45 @@ TEST(SynthVarietyTest, EitherSideHidesWhichSideTrafficKeepsTo) {
   }
 }
 
+// A reversed log's ego drives backwards; --reversing-ego gives forward logs such egos too, facing +x all the
+// while, with ground truth as exact as ever; a forward-driving ego's world is the one drawn without it.
+TEST(SynthVarietyTest, ReversingEgoDrivesBackwardsHalfTheMovingEgos) {
+  int backwards = 0, forwards = 0, checked = 0;
+  for (uint32_t seed = 1; seed <= 40; ++seed) {
+    synth::SceneOptions o = varied(seed, 4);
+    const synth::VarietyWorld plain = synth::variety_world(o);
+    EXPECT_EQ(plain.ego.direction, 1.0);
+    o.reversing_ego = true;
+    const synth::VarietyWorld w = synth::variety_world(o);
+    EXPECT_EQ(w.ego.speed, plain.ego.speed) << "seed " << seed;
+    if (w.ego.direction > 0) {
+      ASSERT_EQ(w.bodies.size(), plain.bodies.size()) << "seed " << seed << ": the same draws otherwise";
+      forwards += w.ego.speed > 0;
+      continue;
+    }
+    ASSERT_EQ(w.ego.direction, -1.0);
+    ASSERT_GT(w.ego.speed, 0) << "seed " << seed << ": an ego standing still has no gear";
+    ++backwards;
+    const auto frames = synth::make_scene(o);
+    for (size_t f = 0; f + 1 < frames.size(); ++f) {
+      EXPECT_LT(frames[f + 1].pose[3], frames[f].pose[3]) << "seed " << seed << ": x falls frame by frame";
+      EXPECT_GT(frames[f].pose[0], 0.99f) << "facing +x";
+    }
+    double behind = 0;  // parked cars, poles and trees line the road the ego reverses into
+    for (const synth::Mover& m : w.bodies)
+      if (m.speed0 == 0 && m.accel == 0) behind = std::min(behind, m.ref.x);
+    EXPECT_LT(behind, -w.ego.speed * 0.3 - 30) << "seed " << seed;
+    if (checked++ < 2) {
+      Checked n;
+      for (size_t f = 0; f + 1 < frames.size(); ++f)
+        ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n)) << "seed " << seed;
+      EXPECT_GT(n.moving, 0u);
+    }
+  }
+  EXPECT_GE(backwards, 8);
+  EXPECT_GE(forwards, 8);
+}
+
 std::string read_bytes(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return {std::istreambuf_iterator<char>(in), {}};

@@ -163,10 +163,15 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   sub->add_flag("--either-side", either_side,
                 "--variety: traffic keeps to the right or to the left (drawn from the seed) and the road's layout "
                 "does not say which, so the side of the road gives no direction of motion away");
+  static bool reversing_ego = false;
+  sub->add_flag("--reversing-ego", reversing_ego,
+                "--variety: half the moving egos drive backwards (reverse gear), as in a log read backwards in "
+                "time, so the ego's own motion does not tell which way time runs");
   sub->add_flag("--force", force, "replace an existing file");
   return [] {
     if (pedestrians != 1.0 && !variety) throw Error("synth: --pedestrians needs --variety");
     if (either_side && !variety) throw Error("synth: --either-side needs --variety");
+    if (reversing_ego && !variety) throw Error("synth: --reversing-ego needs --variety");
     synth::SceneOptions o = scale == "av2" ? synth::SceneOptions::av2() : synth::SceneOptions::tiny();
     if (beams) o.beams = beams;  // a denser sensor, e.g. 128 beams x 8000 steps for about 1 M points per sweep
     if (azimuth_steps) o.azimuth_steps = azimuth_steps;
@@ -175,6 +180,7 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
     o.variety = variety;
     o.pedestrian_scale = pedestrians;
     o.either_side = either_side;
+    o.reversing_ego = reversing_ego;
     auto f = synth::make_scene(o);
     if (eval_every) synth::add_eval_masks(f, eval_every, eval_radius);
     synth::write_log(out, f, force);

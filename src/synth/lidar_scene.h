@@ -34,6 +34,11 @@ struct SceneOptions {
   // line). Off, traffic always keeps to the right with the ego 0.3 m left of the centre, a cue a network
   // can take the direction of motion from (docs/training.md, the twelfth run); off draws the old scene.
   bool either_side = false;
+  // With variety: half the moving egos drive backwards along the road (reverse gear, still facing +x), as
+  // the ego of a log read backwards in time does. Otherwise every moving ego drives forward, and its own
+  // motion can tell a forward window from a reversed one (docs/training.md, "Reading the order of the
+  // sweeps"); off draws the old scene.
+  bool reversing_ego = false;
   static SceneOptions tiny();     // a few thousand points per frame, for tests
   static SceneOptions av2();      // about 100 k points per frame within 51.2 m
 };

@@ -184,9 +184,10 @@ Pose2 mover_pose(const Mover& m, double t) {
 }
 
 Pose2 EgoPath::at(double t) const {
-  const double w = 2 * M_PI / period, x = speed * t, y = offset + sway * std::sin(w * t + phase);
+  const double w = 2 * M_PI / period, x = direction * speed * t, y = offset + sway * std::sin(w * t + phase);
   const double vy = sway * w * std::cos(w * t + phase);
-  return {double(float(x)), double(float(y)), speed > 0 ? std::atan2(vy, speed) : 0.0};
+  // Facing +x either way: a car reversing with velocity (-speed, vy) faces atan2(-vy, speed).
+  return {double(float(x)), double(float(y)), speed > 0 ? std::atan2(direction * vy, speed) : 0.0};
 }
 
 VarietyWorld variety_world(const SceneOptions& opt) {
@@ -209,11 +210,16 @@ VarietyWorld variety_world(const SceneOptions& opt) {
     w.ahead_lane_y = w.keeps_left ? 3.35 : -3.35;
     w.oncoming_lane_y = -w.ahead_lane_y;
   }
+  if (opt.reversing_ego && w.ego.speed > 0) {  // its own stream as well
+    Rng gear(opt.seed, 4);
+    if (gear.chance(0.5)) w.ego.direction = -1;
+  }
   // Movers meet the ego at times spread over the log: as many again for every 3 s beyond the first 3 s.
   const double reach = 0.9 * opt.max_range, margin = opt.max_range + 10.0, busy = std::max(1.0, T / 3);
   add_traffic(r, w, T, reach, busy);
   add_vulnerable(r, w, T, reach, busy, opt.pedestrian_scale);
-  add_static(r, w, -margin, w.ego.speed * T + margin);
+  const double ego_end = w.ego.direction * w.ego.speed * T;
+  add_static(r, w, std::min(0.0, ego_end) - margin, std::max(0.0, ego_end) + margin);
   return w;
 }
 

@@ -37,9 +37,11 @@ struct Crown {  // a tree's crown: a static sphere
   double x, y, z, r;
 };
 
-// The ego vehicle: x = speed t, y = offset + sway sin(2 pi t / period + phase), heading along its velocity.
+// The ego vehicle: x = direction speed t, y = offset + sway sin(2 pi t / period + phase), facing +x along its
+// path: heading along its velocity when it drives forward (direction 1), against it in reverse gear (-1).
 struct EgoPath {
   double speed = 0, sway = 0, period = 1, phase = 0;
+  double direction = 1;
   double offset = 0.3;  // y of the path's centre
   Pose2 at(double t) const;  // the translation rounded to float, as the log's pose stores it
 };
