@@ -104,6 +104,14 @@ void check_frame(const synth::VarietyWorld& w, const io::FrameData& f, const io:
   }
 }
 
+// Every frame with a successor through check_frame; the log must show a moving body.
+void check_log(const synth::VarietyWorld& w, const std::vector<io::FrameData>& frames, uint32_t seed) {
+  Checked n;
+  for (size_t f = 0; f + 1 < frames.size(); ++f)
+    ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n)) << "seed " << seed << " frame " << f;
+  EXPECT_GT(n.moving, 0u) << "seed " << seed;
+}
+
 TEST(SynthVarietyTest, GroundTruthFlowIsExact) {
   Checked n;
   for (uint32_t seed : {3u, 11u, 42u, 77u}) {
@@ -256,11 +264,7 @@ TEST(SynthVarietyTest, EitherSideHidesWhichSideTrafficKeepsTo) {
     (w.keeps_left ? left : right)++;
     ego_left_of_centre[w.keeps_left] += w.ego.offset > 0;
     if (seed <= 2) {  // and the ground truth is as exact as ever
-      const auto frames = synth::make_scene(o);
-      Checked n;
-      for (size_t f = 0; f + 1 < frames.size(); ++f)
-        ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n)) << "seed " << seed;
-      EXPECT_GT(n.moving, 0u);
+      ASSERT_NO_FATAL_FAILURE(check_log(w, synth::make_scene(o), seed));
     }
   }
   EXPECT_GE(left, 10);
@@ -301,10 +305,7 @@ TEST(SynthVarietyTest, ReversingEgoDrivesBackwardsHalfTheMovingEgos) {
       if (m.speed0 == 0 && m.accel == 0) behind = std::min(behind, m.ref.x);
     EXPECT_LT(behind, -w.ego.speed * 0.3 - 30) << "seed " << seed;
     if (checked++ < 2) {
-      Checked n;
-      for (size_t f = 0; f + 1 < frames.size(); ++f)
-        ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n)) << "seed " << seed;
-      EXPECT_GT(n.moving, 0u);
+      ASSERT_NO_FATAL_FAILURE(check_log(w, frames, seed));
     }
   }
   EXPECT_GE(backwards, 8);
