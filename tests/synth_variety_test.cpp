@@ -279,7 +279,7 @@ TEST(SynthVarietyTest, EitherSideHidesWhichSideTrafficKeepsTo) {
 // A reversed log's ego drives backwards; --reversing-ego gives forward logs such egos too, facing +x all the
 // while, with ground truth as exact as ever; a forward-driving ego's world is the one drawn without it.
 TEST(SynthVarietyTest, ReversingEgoDrivesBackwardsHalfTheMovingEgos) {
-  int backwards = 0, forwards = 0, checked = 0;
+  int backwards = 0, forwards = 0, checked = 0, beyond_margin = 0;
   for (uint32_t seed = 1; seed <= 40; ++seed) {
     synth::SceneOptions o = varied(seed, 4);
     const synth::VarietyWorld plain = synth::variety_world(o);
@@ -289,7 +289,11 @@ TEST(SynthVarietyTest, ReversingEgoDrivesBackwardsHalfTheMovingEgos) {
     EXPECT_EQ(w.ego.speed, plain.ego.speed) << "seed " << seed;
     if (w.ego.direction > 0) {
       ASSERT_EQ(w.bodies.size(), plain.bodies.size()) << "seed " << seed << ": the same draws otherwise";
-      forwards += w.ego.speed > 0;
+      if (w.ego.speed > 0 && forwards++ < 2) {
+        synth::SceneOptions off = o;
+        off.reversing_ego = false;
+        EXPECT_EQ(synth::make_scene(o)[1].lidar, synth::make_scene(off)[1].lidar) << "seed " << seed << ": the same scene";
+      }
       continue;
     }
     ASSERT_EQ(w.ego.direction, -1.0);
@@ -300,16 +304,29 @@ TEST(SynthVarietyTest, ReversingEgoDrivesBackwardsHalfTheMovingEgos) {
       EXPECT_LT(frames[f + 1].pose[3], frames[f].pose[3]) << "seed " << seed << ": x falls frame by frame";
       EXPECT_GT(frames[f].pose[0], 0.99f) << "facing +x";
     }
-    double behind = 0;  // parked cars, poles and trees line the road the ego reverses into
-    for (const synth::Mover& m : w.bodies)
+    // Parked cars, poles and trees line the road the ego reverses into, over a long log too (10 s: up to
+    // 200 m, beyond the static margin of the road ahead of x = 0).
+    synth::SceneOptions long_log = o;
+    long_log.frames = 100;
+    const synth::VarietyWorld far = synth::variety_world(long_log);
+    const double ego_end = -far.ego.speed * 9.9;
+    double behind = 0;
+    for (const synth::Mover& m : far.bodies)
       if (m.speed0 == 0 && m.accel == 0) behind = std::min(behind, m.ref.x);
-    EXPECT_LT(behind, -w.ego.speed * 0.3 - 30) << "seed " << seed;
+    EXPECT_LT(behind, ego_end) << "seed " << seed << ": no static body behind where the ego ends";
+    beyond_margin += ego_end < -(o.max_range + 10.0);
     if (checked++ < 2) {
       ASSERT_NO_FATAL_FAILURE(check_log(w, frames, seed));
     }
   }
   EXPECT_GE(backwards, 8);
   EXPECT_GE(forwards, 8);
+  EXPECT_GE(beyond_margin, 3) << "too few egos reverse beyond the margin for the static check to mean anything";
+  // The switch only changes a varied scene; without --variety the command refuses it and writes nothing.
+  const fs::path out = fs::temp_directory_path() / ("flow4d_reversing_ego_" + std::to_string(::getpid()) + ".h5");
+  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " synth --reversing-ego --out " + out.string() + " 2> /dev/null";
+  EXPECT_NE(std::system(cmd.c_str()), 0) << cmd;
+  EXPECT_FALSE(fs::exists(out));
 }
 
 std::string read_bytes(const fs::path& p) {
