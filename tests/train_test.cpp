@@ -12,6 +12,7 @@
 #include "flow4d/model.h"
 #include "io/half.h"
 #include "io/safetensors.h"
+#include "model/weights.h"
 #include "synth/lidar_scene.h"
 #include "tests/scratch_dir.h"
 #include "train/run_log.h"
@@ -315,6 +316,30 @@ TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
   train::run_training(next);
   EXPECT_EQ(Model::load(next.out).info().frames, 3u);
   EXPECT_EQ(Model::load(next.out).info().block, "STDB-D");
+}
+
+// A run started from weights keeps their grid (voxel size and range), which no weight's shape records:
+// weights trained at 0.4 m and continued with the default options come out at 0.4 m, with the range they
+// were trained on.
+TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
+  test::ScratchDir dir("train_grid");
+  const std::string log = tiny_log(dir, "a.h5", 7, 3);
+  train::TrainOptions o = tiny_run(dir, log, 2);
+  o.config.voxels.voxel = 0.4f;
+  o.config.voxels.min = {-40.0f, -40.0f, -4.0f};
+  o.config.voxels.max = {40.0f, 40.0f, 4.0f};
+  o.out = dir / "coarse.safetensors";
+  train::run_training(o);
+
+  train::TrainOptions next = tiny_run(dir, log, 2);
+  next.init = o.out;
+  next.out = dir / "next.safetensors";
+  train::run_training(next);
+  const model::ModelConfig c = model::config_from_metadata(io::read_safetensors(next.out).metadata, next.out);
+  EXPECT_EQ(c.voxels.voxel, 0.4f);
+  EXPECT_EQ(c.voxels.min, o.config.voxels.min);
+  EXPECT_EQ(c.voxels.max, o.config.voxels.max);
+  EXPECT_EQ(c.num_frames(), 2u);
 }
 
 }  // namespace

@@ -224,7 +224,8 @@ class Trainer {
   SampleOrder order_;
 };
 
-// The weights a run starts from; sets o.config.block from --block, or from --init's metadata.
+// The weights a run starts from; sets o.config.block from --block, or the block and the grid from --init's
+// metadata.
 model::TensorMap initial_weights(TrainOptions& o) {
   if (o.init.empty()) {
     o.config.block = o.block.empty() ? "STDB-P" : o.block;
@@ -240,6 +241,12 @@ model::TensorMap initial_weights(TrainOptions& o) {
   if (!o.block.empty() && o.block != c.block)
     throw Error("train: --init '" + o.init + "' is a " + c.block + " model, --block asks for " + o.block);
   o.config.block = c.block;
+  // Nor does any shape involve the grid, so weights of another voxel size or range would load into the
+  // default grid without complaint and be trained to read geometry at a scale they were not made for:
+  // the run keeps the grid the weights were trained on.
+  o.config.voxels.min = c.voxels.min;
+  o.config.voxels.max = c.voxels.max;
+  o.config.voxels.voxel = c.voxels.voxel;
   return f.tensors;
 }
 
