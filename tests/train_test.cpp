@@ -342,5 +342,41 @@ TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
   EXPECT_EQ(c.num_frames(), 2u);
 }
 
+// --voxel-size sets the voxel edge over the range, for a fresh run and over --init's grid. A checkpoint of
+// another voxel size is not resumed, and a size that gives no usable grid is refused before any work.
+TEST(TrainTest, VoxelSizeSetsTheGrid) {
+  test::ScratchDir dir("train_voxel");
+  const std::string log = tiny_log(dir, "a.h5", 7, 3);
+  const auto grid_of = [](const std::string& path) {
+    return model::config_from_metadata(io::read_safetensors(path).metadata, path).voxels;
+  };
+  train::TrainOptions o = tiny_run(dir, log, 2);
+  o.voxel_size = 0.4;
+  o.out = dir / "coarse.safetensors";
+  train::run_training(o);
+  EXPECT_EQ(grid_of(o.out).voxel, 0.4f);
+  EXPECT_EQ(grid_of(o.out).min, model::ModelConfig().voxels.min);
+  EXPECT_EQ(grid_of(o.out).max, model::ModelConfig().voxels.max);
+
+  train::TrainOptions next = tiny_run(dir, log, 2);
+  next.init = o.out;
+  next.voxel_size = 0.3;
+  next.out = dir / "finer.safetensors";
+  train::run_training(next);
+  EXPECT_EQ(grid_of(next.out).voxel, 0.3f);
+  next.voxel_size = 0.25;  // the same run otherwise: its checkpoint exists
+  EXPECT_THROW(train::run_training(next), Error) << "a checkpoint of 0.3 m voxels resumed at 0.25 m";
+  EXPECT_EQ(grid_of(next.out).voxel, 0.3f);
+
+  for (const double bad : {-0.1, 1e-4, std::nan("")}) {
+    train::TrainOptions b = tiny_run(dir, log, 2);
+    b.voxel_size = bad;
+    b.out = dir / "bad.safetensors";
+    EXPECT_THROW(train::run_training(b), Error) << bad;
+    EXPECT_FALSE(std::filesystem::exists(b.out)) << bad;
+    EXPECT_FALSE(std::filesystem::exists(b.out + ".csv")) << bad;
+  }
+}
+
 }  // namespace
 }  // namespace flow4d

@@ -90,6 +90,9 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--block", o.block,
                   "block type: STDB-P (the released model; default), STDB-B, STDB-D or Conv4D (the paper's ablation); "
                   "with --init, the weights' own");
+  sub->add_option("--voxel-size", o.voxel_size,
+                  "voxel edge in metres over the same range (default: --init's, or the released model's 0.2); "
+                  "weights trained on another one are trained on this one");
   sub->add_flag("--half", o.half, "write --out as float16 (half the size; the loader widens it back to float32)");
   static std::string export_from;
   sub->add_option("--export", export_from,

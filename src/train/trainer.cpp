@@ -224,11 +224,29 @@ class Trainer {
   SampleOrder order_;
 };
 
+// --voxel-size: another voxel edge over the same range. No weight's shape changes with it, so weights
+// trained on one grid can seed a run on another; they then see every body at another scale, which is said.
+void apply_voxel_size(TrainOptions& o) {
+  if (o.voxel_size == 0) return;
+  if (!o.init.empty() && float(o.voxel_size) != o.config.voxels.voxel)
+    std::fprintf(stderr, "flow4d train: --init '%s' was trained on %g m voxels; training it on %g m voxels\n",
+                 o.init.c_str(), double(o.config.voxels.voxel), o.voxel_size);
+  o.config.voxels.voxel = float(o.voxel_size);
+  try {
+    o.config.voxels.grid();
+  } catch (const Error& e) {
+    char size[32];
+    std::snprintf(size, sizeof size, "%g", o.voxel_size);
+    throw Error(std::string("train: --voxel-size ") + size + ": " + e.what());
+  }
+}
+
 // The weights a run starts from; sets o.config.block from --block, or the block and the grid from --init's
-// metadata.
+// metadata, then the voxel size from --voxel-size.
 model::TensorMap initial_weights(TrainOptions& o) {
   if (o.init.empty()) {
     o.config.block = o.block.empty() ? "STDB-P" : o.block;
+    apply_voxel_size(o);
     return model::random_flow4d_weights(o.seed, o.config.block);
   }
   const io::SafetensorsFile f = io::read_safetensors(o.init);
@@ -247,6 +265,7 @@ model::TensorMap initial_weights(TrainOptions& o) {
   o.config.voxels.min = c.voxels.min;
   o.config.voxels.max = c.voxels.max;
   o.config.voxels.voxel = c.voxels.voxel;
+  apply_voxel_size(o);
   return f.tensors;
 }
 
@@ -258,6 +277,7 @@ void check_options(const TrainOptions& o) {
   if (o.warmup < 0 || (o.warmup > 0 && o.warmup >= o.steps)) throw Error("train: --warmup must be 0 .. --steps - 1");
   if (!(o.lr_min >= 0) || o.lr_min > o.lr) throw Error("train: --lr-min must be 0 .. --lr");
   if (!(o.clip >= 0)) throw Error("train: --clip must be 0 (none) or positive");
+  if (!(o.voxel_size >= 0) || !std::isfinite(o.voxel_size)) throw Error("train: --voxel-size must be a positive number of metres");
   if (o.out.empty()) throw Error("train: --out is required");
   io::check_output_path(o.out, o.force, {o.init});
   for (const std::vector<std::string>* logs : {&o.train_logs, &o.val_logs})  // never written over, --force or not
@@ -304,7 +324,8 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
   RunLog csv(o.csv, o.out + ".png", o.loss == ref::train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
-    if (c.run != run_description(o) || c.config.num_frames() != o.config.num_frames())
+    if (c.run != run_description(o) || c.config.num_frames() != o.config.num_frames() ||
+        c.config.voxels.voxel != o.config.voxels.voxel)
       throw Error("train: checkpoint '" + o.checkpoint + "' belongs to a run with other data, seed or model; remove it to start over");
     if (c.step > o.steps)
       throw Error("train: checkpoint '" + o.checkpoint + "' is at step " + std::to_string(c.step) + ", past --steps " +

@@ -21,6 +21,7 @@ struct TrainOptions {
   model::ModelConfig config;                      // frames and range of the model trained
   std::string block;                              // block type; empty: --init's, or STDB-P for random weights
   std::string init;                               // weights to start from (safetensors); empty: seeded random
+  double voxel_size = 0;                          // voxel edge (m) over the same range; 0: --init's, or 0.2 m
   int64_t steps = 1000;                           // optimizer steps
   int64_t batch = 1;                              // samples per step (their gradients averaged)
   double lr = 1e-3, lr_min = 0;                   // Adam's rate; the cosine schedule's end
