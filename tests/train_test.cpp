@@ -320,7 +320,7 @@ TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
 
 // A run started from weights keeps their grid (voxel size and range), which no weight's shape records:
 // weights trained at 0.4 m and continued with the default options come out at 0.4 m, with the range they
-// were trained on.
+// were trained on. A checkpoint is resumed only on its own grid.
 TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
   test::ScratchDir dir("train_grid");
   const std::string log = tiny_log(dir, "a.h5", 7, 3);
@@ -340,6 +340,12 @@ TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
   EXPECT_EQ(c.voxels.min, o.config.voxels.min);
   EXPECT_EQ(c.voxels.max, o.config.voxels.max);
   EXPECT_EQ(c.num_frames(), 2u);
+
+  // The first run asked again over another range: its checkpoint, of the old range, is not resumed.
+  train::TrainOptions other_range = o;
+  other_range.config.voxels.min = {-30.0f, -30.0f, -4.0f};
+  other_range.config.voxels.max = {30.0f, 30.0f, 4.0f};
+  EXPECT_THROW(train::run_training(other_range), Error);
 }
 
 // --voxel-size sets the voxel edge over the range, for a fresh run and over --init's grid. A checkpoint of

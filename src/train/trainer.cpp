@@ -324,8 +324,9 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
   RunLog csv(o.csv, o.out + ".png", o.loss == ref::train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
+    const auto& grid = o.config.voxels;
     if (c.run != run_description(o) || c.config.num_frames() != o.config.num_frames() ||
-        c.config.voxels.voxel != o.config.voxels.voxel)
+        c.config.voxels.voxel != grid.voxel || c.config.voxels.min != grid.min || c.config.voxels.max != grid.max)
       throw Error("train: checkpoint '" + o.checkpoint + "' belongs to a run with other data, seed or model; remove it to start over");
     if (c.step > o.steps)
       throw Error("train: checkpoint '" + o.checkpoint + "' is at step " + std::to_string(c.step) + ", past --steps " +
