@@ -29,6 +29,7 @@ struct VoxelSpec {
   uint32_t frames = 1;
   // X, Y, Z = round((max - min) / voxel), T = frames. Throws on a degenerate spec.
   Grid grid() const;
+  bool operator==(const VoxelSpec&) const = default;
 };
 
 // floor(fl32(fl32(p - min) / voxel)): the cell index along one axis, computed as the authors' CUDA

@@ -7,12 +7,12 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <unistd.h>
 
 #include "eval/evaluate_log.h"
 #include "io/h5log.h"
 #include "synth/lidar_scene.h"
 #include "synth/movers.h"
+#include "tests/scratch_dir.h"
 
 namespace flow4d {
 namespace {
@@ -323,8 +323,9 @@ TEST(SynthVarietyTest, ReversingEgoDrivesBackwardsHalfTheMovingEgos) {
   EXPECT_GE(forwards, 8);
   EXPECT_GE(beyond_margin, 3) << "too few egos reverse beyond the margin for the static check to mean anything";
   // The switch only changes a varied scene; without --variety the command refuses it and writes nothing.
-  const fs::path out = fs::temp_directory_path() / ("flow4d_reversing_ego_" + std::to_string(::getpid()) + ".h5");
-  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " synth --reversing-ego --out " + out.string() + " 2> /dev/null";
+  const test::ScratchDir dir("reversing_ego");
+  const std::string out = dir / "r.h5";
+  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " synth --reversing-ego --out " + out + " 2> /dev/null";
   EXPECT_NE(std::system(cmd.c_str()), 0) << cmd;
   EXPECT_FALSE(fs::exists(out));
 }
@@ -335,8 +336,8 @@ std::string read_bytes(const fs::path& p) {
 }
 
 TEST(SynthVarietyTest, SameSeedSameBytes) {
-  const fs::path dir = fs::temp_directory_path() / ("flow4d_synth_variety_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const test::ScratchDir scratch("synth_variety");  // removed on every exit, a failed ASSERT's too
+  const fs::path dir = scratch.path();
   const synth::SceneOptions o = varied(9, 3);
   synth::write_log((dir / "a.h5").string(), synth::make_scene(o), true);
   synth::write_log((dir / "b.h5").string(), synth::make_scene(o), true);
@@ -351,7 +352,6 @@ TEST(SynthVarietyTest, SameSeedSameBytes) {
   other = o;
   other.variety = false;
   EXPECT_NE(synth::make_scene(other)[0].lidar, synth::make_scene(o)[0].lidar);
-  fs::remove_all(dir);
 }
 
 uint64_t fnv(uint64_t h, const void* p, size_t n) {

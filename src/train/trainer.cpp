@@ -262,9 +262,9 @@ model::TensorMap initial_weights(TrainOptions& o) {
   // Nor does any shape involve the grid, so weights of another voxel size or range would load into the
   // default grid without complaint and be trained to read geometry at a scale they were not made for:
   // the run keeps the grid the weights were trained on.
-  o.config.voxels.min = c.voxels.min;
-  o.config.voxels.max = c.voxels.max;
-  o.config.voxels.voxel = c.voxels.voxel;
+  const uint32_t frames = o.config.voxels.frames;
+  o.config.voxels = c.voxels;
+  o.config.voxels.frames = frames;
   apply_voxel_size(o);
   return f.tensors;
 }
@@ -324,9 +324,7 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
   RunLog csv(o.csv, o.out + ".png", o.loss == ref::train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
-    const auto& grid = o.config.voxels;
-    if (c.run != run_description(o) || c.config.num_frames() != o.config.num_frames() ||
-        c.config.voxels.voxel != grid.voxel || c.config.voxels.min != grid.min || c.config.voxels.max != grid.max)
+    if (c.run != run_description(o) || c.config.voxels != o.config.voxels)  // the grid and frame count
       throw Error("train: checkpoint '" + o.checkpoint + "' belongs to a run with other data, seed or model; remove it to start over");
     if (c.step > o.steps)
       throw Error("train: checkpoint '" + o.checkpoint + "' is at step " + std::to_string(c.step) + ", past --steps " +
