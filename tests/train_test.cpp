@@ -14,6 +14,7 @@
 #include "io/safetensors.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
+#include "tests/error_of.h"
 #include "tests/scratch_dir.h"
 #include "train/run_log.h"
 #include "eval/evaluate_log.h"
@@ -346,6 +347,20 @@ TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
   other_range.config.voxels.min = {-30.0f, -30.0f, -4.0f};
   other_range.config.voxels.max = {30.0f, 30.0f, 4.0f};
   EXPECT_THROW(train::run_training(other_range), Error);
+}
+
+// The frame count is part of the grid a checkpoint must match: no weight's shape depends on it, so a 2-frame
+// checkpoint would otherwise resume into a 3-frame run without a word.
+TEST(TrainTest, ACheckpointOfAnotherFrameCountIsNotResumed) {
+  test::ScratchDir dir("train_frames");
+  const std::string log = tiny_log(dir, "a.h5", 8, 4);
+  train::TrainOptions o = tiny_run(dir, log, 2);
+  o.out = dir / "two.safetensors";
+  train::run_training(o);
+  train::TrainOptions three = o;
+  three.config.voxels.frames = 3;
+  EXPECT_NE(test::error_of([&] { train::run_training(three); }).find("belongs to a run with other"), std::string::npos);
+  EXPECT_EQ(Model::load(o.out).info().frames, 2u) << "the refused run replaced the first run's weights";
 }
 
 // --voxel-size sets the voxel edge over the range, for a fresh run and over --init's grid. A checkpoint of
