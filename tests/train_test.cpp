@@ -44,6 +44,11 @@ train::TrainOptions tiny_run(const test::ScratchDir& dir, const std::string& log
   return o;
 }
 
+// run_training refuses `o` because its checkpoint belongs to another run, not for some other reason.
+bool refused_as_another_run(const train::TrainOptions& o) {
+  return test::error_of([&] { train::run_training(o); }).find("belongs to a run with other") != std::string::npos;
+}
+
 // One sample repeated: 30 Adam steps at lr 1e-3 take the DeFlow loss of an untrained model from about 1.7
 // to about 0.6 (measured); the test asks for less than 0.7 of the first step's loss.
 TEST(TrainTest, ATinyModelLowersItsLoss) {
@@ -346,7 +351,7 @@ TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
   train::TrainOptions other_range = o;
   other_range.config.voxels.min = {-30.0f, -30.0f, -4.0f};
   other_range.config.voxels.max = {30.0f, 30.0f, 4.0f};
-  EXPECT_THROW(train::run_training(other_range), Error);
+  EXPECT_TRUE(refused_as_another_run(other_range));
 }
 
 // The frame count is part of the grid a checkpoint must match: no weight's shape depends on it, so a 2-frame
@@ -359,7 +364,7 @@ TEST(TrainTest, ACheckpointOfAnotherFrameCountIsNotResumed) {
   train::run_training(o);
   train::TrainOptions three = o;
   three.config.voxels.frames = 3;
-  EXPECT_NE(test::error_of([&] { train::run_training(three); }).find("belongs to a run with other"), std::string::npos);
+  EXPECT_TRUE(refused_as_another_run(three));
   EXPECT_EQ(Model::load(o.out).info().frames, 2u) << "the refused run replaced the first run's weights";
 }
 
@@ -386,7 +391,7 @@ TEST(TrainTest, VoxelSizeSetsTheGrid) {
   train::run_training(next);
   EXPECT_EQ(grid_of(next.out).voxel, 0.3f);
   next.voxel_size = 0.25;  // the same run otherwise: its checkpoint exists
-  EXPECT_THROW(train::run_training(next), Error) << "a checkpoint of 0.3 m voxels resumed at 0.25 m";
+  EXPECT_TRUE(refused_as_another_run(next)) << "a checkpoint of 0.3 m voxels resumed at 0.25 m";
   EXPECT_EQ(grid_of(next.out).voxel, 0.3f);
 
   for (const double bad : {-0.1, 1e-4, std::nan("")}) {
