@@ -119,7 +119,9 @@ TEST(TimeReversal, NoLabelWithoutGroundForIt) {
   EXPECT_EQ(back.flow_is_valid[1], 0) << "not a finite point";
   EXPECT_EQ(back.flow_is_valid[2], 1);
   for (size_t i = 0; i < now.points(); ++i)
-    if (now.instance[i] == 9 || now.instance[i] == 7) EXPECT_EQ(back.flow_is_valid[i], 0) << "point " << i << " swapped id";
+    if (now.instance[i] == 9 || now.instance[i] == 7) {  // braced: EXPECT_EQ is an if-else of its own
+      EXPECT_EQ(back.flow_is_valid[i], 0) << "point " << i << " swapped id";
+    }
 }
 
 TEST(TimeReversal, TheWindowRunsBackwardsAndClampsAtTheLogsEnd) {

@@ -71,7 +71,10 @@ void copy_into(const rt::ParamSet<float>& s, rt::ParamMap<float>& m) {
 
 std::map<std::string, std::string> run_description(const TrainOptions& o) {
   std::string logs;
-  for (const std::string& l : o.train_logs) logs += (logs.empty() ? "" : ";") + std::filesystem::path(l).filename().string();
+  for (const std::string& l : o.train_logs) {
+    if (!logs.empty()) logs += ';';
+    logs += std::filesystem::path(l).filename().string();
+  }
   std::map<std::string, std::string> d = {
       {"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", !o.augment ? "0" : o.augment_rotation ? "1" : "mirror"},
       {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()},
