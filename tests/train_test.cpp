@@ -7,6 +7,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include "flow4d/error.h"
 #include "flow4d/model.h"
@@ -258,6 +260,41 @@ TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
   o.seed = 1;
   o.loss = ref::train::DeflowWeighting::relative;
   EXPECT_THROW(train::run_training(o), Error) << "a checkpoint trained with the other loss";
+  o = tiny_run(dir, log, 2);
+  o.log_every = -1;
+  EXPECT_NE(test::error_of([&] { train::run_training(o); }).find("--log-every"), std::string::npos);
+}
+
+// The steps (0-based) of the CSV's training rows, in file order.
+std::vector<int64_t> recorded_steps(const std::string& csv_path) {
+  std::ifstream csv(csv_path);
+  std::vector<int64_t> steps;
+  for (std::string line; std::getline(csv, line);)
+    if (line.rfind("train,", 0) == 0) steps.push_back(std::stoll(line.substr(6)));
+  return steps;
+}
+
+// The record can be watched between checkpoints, and a run killed after a rewrite that went past its
+// checkpoint resumes into a record that holds each step once.
+TEST(TrainTest, TheRecordIsRewrittenBetweenCheckpoints) {
+  test::ScratchDir dir("train_record");
+  const std::string log = tiny_log(dir, "a.h5", 9, 4);
+  train::TrainOptions o = tiny_run(dir, log, 6);  // checkpoints after steps 3 and 6
+  o.log_every = 1;
+  struct Killed {};
+  std::vector<int64_t> seen_at_step_4;
+  EXPECT_THROW(train::run_training(o,
+                                   [&](const train::StepRecord& r, int64_t) {
+                                     if (r.step < 4) return;
+                                     seen_at_step_4 = recorded_steps(o.out + ".csv");
+                                     throw Killed{};
+                                   }),
+               Killed);
+  EXPECT_EQ(seen_at_step_4, (std::vector<int64_t>{0, 1, 2, 3})) << "rewritten after step 3 (0-based), past the checkpoint";
+  EXPECT_TRUE(std::filesystem::exists(o.out + ".png"));
+  const train::TrainSummary resumed = train::run_training(o);
+  EXPECT_EQ(resumed.first_step, 3);
+  EXPECT_EQ(recorded_steps(o.out + ".csv"), (std::vector<int64_t>{0, 1, 2, 3, 4, 5}));
 }
 
 // --loss deflow-relative reaches the step: on the same first sample from the same weights, the fast term

@@ -83,6 +83,8 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--init", o.init, "start from these weights (safetensors) instead of seeded random ones");
   sub->add_option("--val-every", o.val_every, "steps between validations (0: at the end)")->capture_default_str();
   sub->add_option("--checkpoint-every", o.checkpoint_every, "steps between checkpoints")->capture_default_str();
+  sub->add_option("--log-every", o.log_every, "steps between rewrites of the CSV and the PNG of the learning curves (0: at checkpoints)")
+      ->capture_default_str();
   sub->add_option("--out", o.out, "the trained weights (safetensors; infer --weights takes them)")->required();
   sub->add_option("--checkpoint", o.checkpoint, "the run's checkpoint (default: OUT.ckpt); an existing one is resumed");
   sub->add_option("--csv", o.csv, "per-step loss and validation metrics (default: OUT.csv)");

@@ -1,6 +1,7 @@
 #pragma once
 // A training run's record: a CSV with one row per step and one per validation, and the learning curves
-// drawn from it (curves.h), both rewritten whole at each checkpoint so that they end where it does.
+// drawn from it (curves.h), both rewritten whole every --log-every steps and at each checkpoint; a resumed
+// run takes up only the rows before its checkpoint's step, so the record never holds a step twice.
 #include <string>
 #include <vector>
 

@@ -280,6 +280,8 @@ void check_options(const TrainOptions& o) {
   if (o.warmup < 0 || (o.warmup > 0 && o.warmup >= o.steps)) throw Error("train: --warmup must be 0 .. --steps - 1");
   if (!(o.lr_min >= 0) || o.lr_min > o.lr) throw Error("train: --lr-min must be 0 .. --lr");
   if (!(o.clip >= 0)) throw Error("train: --clip must be 0 (none) or positive");
+  if (o.val_every < 0 || o.checkpoint_every < 0 || o.log_every < 0)
+    throw Error("train: --val-every, --checkpoint-every and --log-every must be 0 or more steps");
   if (!(o.voxel_size >= 0) || !std::isfinite(o.voxel_size)) throw Error("train: --voxel-size must be a positive number of metres");
   if (o.out.empty()) throw Error("train: --out is required");
   io::check_output_path(o.out, o.force, {o.init});
@@ -344,10 +346,10 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
     if (progress) progress(r, o.steps);
     const bool last = s + 1 == o.steps;
     if (trainer.has_validation() && ((o.val_every > 0 && (s + 1) % o.val_every == 0) || last)) csv.add(s + 1, trainer.validate());
-    if (last || (o.checkpoint_every > 0 && (s + 1) % o.checkpoint_every == 0)) {
-      csv.write();  // first: a kill between the two leaves a record that reaches past the checkpoint, never short of it
-      save_checkpoint(o.checkpoint, trainer.snapshot(s + 1));
-    }
+    const bool checkpoint = last || (o.checkpoint_every > 0 && (s + 1) % o.checkpoint_every == 0);
+    // The record first: a kill between the two leaves one that reaches past the checkpoint, never short of it.
+    if (checkpoint || (o.log_every > 0 && (s + 1) % o.log_every == 0)) csv.write();
+    if (checkpoint) save_checkpoint(o.checkpoint, trainer.snapshot(s + 1));
   }
   sum.steps = o.steps;
   sum.seconds = seconds_since(t0);

@@ -35,6 +35,9 @@ struct TrainOptions {
   uint32_t seed = 1;
   int64_t val_every = 0;                          // steps between validations (0: only at the end)
   int64_t checkpoint_every = 50;                  // steps between checkpoints
+  // Steps between rewrites of the CSV and the PNG (0: with the checkpoints only), so that a run can be
+  // watched between checkpoints; rows past the checkpoint are dropped when the run is resumed.
+  int64_t log_every = 50;
   std::string out;                                // the trained weights (safetensors)
   std::string checkpoint;                         // default: out + ".ckpt"; resumed from when it exists
   std::string csv;                                // default: out + ".csv"
