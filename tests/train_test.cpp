@@ -5,8 +5,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -272,6 +275,29 @@ std::vector<int64_t> recorded_steps(const std::string& csv_path) {
   for (std::string line; std::getline(csv, line);)
     if (line.rfind("train,", 0) == 0) steps.push_back(std::stoll(line.substr(6)));
   return steps;
+}
+
+// Without a terminal (a batch job's log file) `flow4d train` writes a line every --log-every steps and at the
+// end, each the mean of its steps, and never redraws a bar in place.
+TEST(TrainTest, WithoutATerminalTheCommandWritesALineEveryLogEverySteps) {
+  test::ScratchDir dir("train_cli_lines");
+  const std::string log = tiny_log(dir, "a.h5", 10, 3), err = dir / "stderr.txt", out = dir / "w.safetensors";
+  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " train --train " + log + " --frames 2 --steps 5 --log-every 2 --out " +
+                          out + " > /dev/null 2> " + err;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  std::ifstream in(err);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text.find('\r'), std::string::npos) << text;
+  std::vector<std::string> lines;
+  std::stringstream s(text);
+  for (std::string line; std::getline(s, line);)
+    if (line.rfind("step ", 0) == 0) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 3u) << text;
+  EXPECT_EQ(lines[0].rfind("step 2/5  loss ", 0), 0u) << lines[0];
+  EXPECT_EQ(lines[2].rfind("step 5/5  loss ", 0), 0u) << lines[2];
+  EXPECT_NE(lines[0].find("mean over steps 1-2)"), std::string::npos) << lines[0];
+  EXPECT_NE(lines[1].find("mean over steps 3-4)"), std::string::npos) << lines[1];
+  EXPECT_NE(lines[2].find("mean over steps 5-5)"), std::string::npos) << lines[2];
 }
 
 // The record can be watched between checkpoints, and a run killed after a rewrite that went past its

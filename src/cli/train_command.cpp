@@ -1,5 +1,8 @@
 // `flow4d train`: Flow4D trained on the CPU (src/train/trainer.h) on logs with ground-truth flow.
+#include <unistd.h>
+
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <filesystem>
 
@@ -30,18 +33,51 @@ std::vector<std::string> expand_logs(const std::vector<std::string>& args, const
   return logs;
 }
 
-void print_progress(const train::StepRecord& r, int64_t total) {
-  static double seconds = 0;
-  static int64_t done = 0;
-  seconds += r.seconds;
-  ++done;
-  const double rate = seconds > 0 ? done / seconds : 0;
-  const double left = rate > 0 ? double(total - r.step - 1) / rate : 0;
-  const int width = 30, filled = int(width * double(r.step + 1) / double(total));
-  std::fprintf(stderr, "\r[%-*s] step %lld/%lld  loss %.4f  %.2f steps/s  %.0f s left   ", width,
-               std::string(size_t(filled), '#').c_str(), (long long)(r.step + 1), (long long)total, r.loss, rate, left);
-  if (r.step + 1 == total) std::fprintf(stderr, "\n");
-}
+// Where a person watches (a terminal) the bar is redrawn in place every step. Elsewhere (the log file of a
+// batch job) a line is written every `every` steps and at the end, with the loss and its three speed groups
+// averaged over those steps: one sample's loss is too noisy to read, and a redrawn bar is one endless line.
+class TrainProgress {
+ public:
+  explicit TrainProgress(int64_t every) : terminal_(isatty(2)), every_(every) {}
+  void operator()(const train::StepRecord& r, int64_t total) {
+    seconds_ += r.seconds;
+    ++done_, ++averaged_;
+    loss_sum_ += r.loss;
+    for (size_t k = 0; k < 3; ++k) group_sum_[k] += r.group_mean[k];
+    const bool last = r.step + 1 == total;
+    if (terminal_) return draw_bar(r, total, last);
+    if (last || (every_ > 0 && (r.step + 1) % every_ == 0)) write_line(r, total);
+  }
+
+ private:
+  double rate() const { return seconds_ > 0 ? double(done_) / seconds_ : 0; }
+  double seconds_left(const train::StepRecord& r, int64_t total) const {
+    return rate() > 0 ? double(total - r.step - 1) / rate() : 0;
+  }
+  void draw_bar(const train::StepRecord& r, int64_t total, bool last) const {
+    const int width = 30, filled = int(width * double(r.step + 1) / double(total));
+    std::fprintf(stderr, "\r[%-*s] step %lld/%lld  loss %.4f  %.2f steps/s  %.0f s left   ", width,
+                 std::string(size_t(filled), '#').c_str(), (long long)(r.step + 1), (long long)total, r.loss, rate(),
+                 seconds_left(r, total));
+    if (last) std::fprintf(stderr, "\n");
+  }
+  void write_line(const train::StepRecord& r, int64_t total) {
+    const double n = double(averaged_);
+    std::fprintf(stderr, "step %lld/%lld  loss %.4f (slow %.4f, mid %.4f, fast %.4f; mean over steps %lld-%lld)  %.2f steps/s  %.0f s left\n",
+                 (long long)(r.step + 1), (long long)total, loss_sum_ / n, group_sum_[0] / n, group_sum_[1] / n,
+                 group_sum_[2] / n, (long long)(r.step + 2 - averaged_), (long long)(r.step + 1), rate(), seconds_left(r, total));
+    std::fflush(stderr);
+    averaged_ = 0;
+    loss_sum_ = 0;
+    group_sum_ = {};
+  }
+
+  bool terminal_;
+  int64_t every_;
+  double seconds_ = 0, loss_sum_ = 0;
+  std::array<double, 3> group_sum_{};
+  int64_t done_ = 0, averaged_ = 0;
+};
 
 }  // namespace
 
@@ -83,7 +119,8 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--init", o.init, "start from these weights (safetensors) instead of seeded random ones");
   sub->add_option("--val-every", o.val_every, "steps between validations (0: at the end)")->capture_default_str();
   sub->add_option("--checkpoint-every", o.checkpoint_every, "steps between checkpoints")->capture_default_str();
-  sub->add_option("--log-every", o.log_every, "steps between rewrites of the CSV and the PNG of the learning curves (0: at checkpoints)")
+  sub->add_option("--log-every", o.log_every, "steps between rewrites of the CSV and the PNG of the learning curves, and between progress lines where "
+                  "stderr is not a terminal (0: at checkpoints, and one line at the end)")
       ->capture_default_str();
   sub->add_option("--out", o.out, "the trained weights (safetensors; infer --weights takes them)")->required();
   sub->add_option("--checkpoint", o.checkpoint, "the run's checkpoint (default: OUT.ckpt); an existing one is resumed");
@@ -113,7 +150,7 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
     o.loss = loss == "deflow-relative" ? ref::train::DeflowWeighting::relative : ref::train::DeflowWeighting::metres;
     o.train_logs = expand_logs(train_args, "--train");
     o.val_logs = expand_logs(val_args, "--val");
-    const train::TrainSummary s = train::run_training(o, print_progress);
+    const train::TrainSummary s = train::run_training(o, TrainProgress(o.log_every));
     const int64_t done = s.steps - s.first_step;
     std::printf("train: %lld step(s) in %.1f s (%.2f steps/s; forward %.0f%%, backward %.0f%%, optimizer %.0f%%) -> %s\n",
                 (long long)done, s.seconds, done > 0 ? done / s.seconds : 0.0, 100 * s.forward_s / std::max(1e-9, s.seconds),
