@@ -16,6 +16,7 @@ pybind11_add_module(flow4d_python
   arrays.cpp
   bind_engine.cpp
   bind_tools.cpp
+  bind_train.cpp
 )
 set_target_properties(flow4d_python PROPERTIES OUTPUT_NAME flow4d LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python
   INSTALL_RPATH "$ORIGIN/../..")

@@ -8,6 +8,7 @@ namespace flow4d::python {
 namespace py = pybind11;
 void bind_engine(py::module_& m);
 void bind_tools(py::module_& m);
+void bind_train(py::module_& m);
 }  // namespace flow4d::python
 
 PYBIND11_MODULE(flow4d, m) {
@@ -18,4 +19,5 @@ PYBIND11_MODULE(flow4d, m) {
   py::register_exception<flow4d::Error>(m, "Error", PyExc_RuntimeError);
   flow4d::python::bind_engine(m);
   flow4d::python::bind_tools(m);
+  flow4d::python::bind_train(m);
 }

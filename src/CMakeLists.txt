@@ -79,6 +79,7 @@ set_target_properties(flow4d PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${P
 add_library(flow4d_tools SHARED
   api/opensceneflow.cpp
   api/metrics.cpp
+  api/train.cpp
   api/sweeps.cpp
   api/dataset.cpp
   io/h5log.cpp

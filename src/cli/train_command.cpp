@@ -1,37 +1,17 @@
-// `flow4d train`: Flow4D trained on the CPU (src/train/trainer.h) on logs with ground-truth flow.
+// `flow4d train`: Flow4D trained on the CPU on logs with ground-truth flow, through flow4d::train_model.
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <cstdio>
-#include <filesystem>
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
-#include "train/trainer.h"
+#include "flow4d/train.h"
 
 namespace flow4d::cli {
 
 namespace {
-
-// A directory stands for its .h5 logs, in name order.
-std::vector<std::string> expand_logs(const std::vector<std::string>& args, const char* what) {
-  std::vector<std::string> logs;
-  for (const std::string& a : args) {
-    if (!std::filesystem::is_directory(a)) {
-      if (!std::filesystem::exists(a)) throw Error(std::string(what) + " '" + a + "' does not exist");
-      logs.push_back(a);
-      continue;
-    }
-    std::vector<std::string> found;
-    for (const auto& e : std::filesystem::directory_iterator(a))
-      if (e.is_regular_file() && e.path().extension() == ".h5") found.push_back(e.path().string());
-    if (found.empty()) throw Error(std::string(what) + " directory '" + a + "' holds no .h5 log");
-    std::sort(found.begin(), found.end());
-    logs.insert(logs.end(), found.begin(), found.end());
-  }
-  return logs;
-}
 
 // Where a person watches (a terminal) the bar is redrawn in place every step. Elsewhere (the log file of a
 // batch job) a line is written every `every` steps and at the end, with the loss and its three speed groups
@@ -39,7 +19,7 @@ std::vector<std::string> expand_logs(const std::vector<std::string>& args, const
 class TrainProgress {
  public:
   explicit TrainProgress(int64_t every) : terminal_(isatty(2)), every_(every) {}
-  void operator()(const train::StepRecord& r, int64_t total) {
+  void operator()(const TrainStep& r, int64_t total) {
     seconds_ += r.seconds;
     ++done_, ++averaged_;
     loss_sum_ += r.loss;
@@ -51,17 +31,17 @@ class TrainProgress {
 
  private:
   double rate() const { return seconds_ > 0 ? double(done_) / seconds_ : 0; }
-  double seconds_left(const train::StepRecord& r, int64_t total) const {
+  double seconds_left(const TrainStep& r, int64_t total) const {
     return rate() > 0 ? double(total - r.step - 1) / rate() : 0;
   }
-  void draw_bar(const train::StepRecord& r, int64_t total, bool last) const {
+  void draw_bar(const TrainStep& r, int64_t total, bool last) const {
     const int width = 30, filled = int(width * double(r.step + 1) / double(total));
     std::fprintf(stderr, "\r[%-*s] step %lld/%lld  loss %.4f  %.2f steps/s  %.0f s left   ", width,
                  std::string(size_t(filled), '#').c_str(), (long long)(r.step + 1), (long long)total, r.loss, rate(),
                  seconds_left(r, total));
     if (last) std::fprintf(stderr, "\n");
   }
-  void write_line(const train::StepRecord& r, int64_t total) {
+  void write_line(const TrainStep& r, int64_t total) {
     const double n = double(averaged_);
     std::fprintf(stderr, "step %lld/%lld  loss %.4f (slow %.4f, mid %.4f, fast %.4f; mean over steps %lld-%lld)  %.2f steps/s  %.0f s left\n",
                  (long long)(r.step + 1), (long long)total, loss_sum_ / n, group_sum_[0] / n, group_sum_[1] / n,
@@ -83,13 +63,11 @@ class TrainProgress {
 
 Action add_train_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("train", "Train Flow4D on the CPU (DeFlow loss, Adam) on logs with ground-truth flow");
-  static train::TrainOptions o;
-  static std::vector<std::string> train_args, val_args;
-  static uint32_t frames = 2;
+  static TrainOptions o;
   static bool no_augment = false;
-  sub->add_option("--train", train_args, "training logs (.h5 with flow), or directories of them (required unless --export)");
-  sub->add_option("--val", val_args, "validation logs or directories: AV2 metrics in the CSV");
-  sub->add_option("--frames", frames, "frames the model reads (2 .. 5)")->check(CLI::Range(2, 5))->capture_default_str();
+  sub->add_option("--train", o.train_logs, "training logs (.h5 with flow), or directories of them (required unless --export)");
+  sub->add_option("--val", o.val_logs, "validation logs or directories: AV2 metrics in the CSV");
+  sub->add_option("--frames", o.frames, "frames the model reads (2 .. 5)")->check(CLI::Range(2, 5))->capture_default_str();
   sub->add_option("--steps", o.steps, "optimizer steps")->capture_default_str();
   sub->add_option("--batch", o.batch, "samples per step: their gradients are averaged (each sample's BatchNorms use its own statistics)")
       ->capture_default_str();
@@ -98,8 +76,7 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--lr-min", o.lr_min, "--cosine: the final learning rate")->capture_default_str();
   sub->add_option("--warmup", o.warmup, "linear warm-up steps (either schedule)")->capture_default_str();
   sub->add_option("--clip", o.clip, "clip the gradients' global norm to this (0: no clipping)")->capture_default_str();
-  static std::string augment = "full";
-  sub->add_option("--augment", augment,
+  sub->add_option("--augment", o.augment,
                   "full: a random rotation about z and a mirror (y -> -y) half the time, as Flow4D's authors train; "
                   "mirror: the mirror alone, so roads keep their direction but traffic drives on either side; none")
       ->check(CLI::IsMember({"full", "mirror", "none"}))
@@ -109,8 +86,7 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
                 "read half the samples backwards in time (pc0 = t + 1, pc1 = t, history t + 2 ...), with exact "
                 "backward labels from each body's rigid motion, so only the order of the sweeps tells the direction "
                 "of motion; the logs need instance ids (flow_instance_id), as flow4d synth writes them");
-  static std::string loss = "deflow";
-  sub->add_option("--loss", loss,
+  sub->add_option("--loss", o.loss,
                   "deflow: the DeFlow loss as published (errors in metres); deflow-relative: a point faster than 1 m/s "
                   "counts its error times 1 m/s / its speed, as the bucketed metric normalizes by speed")
       ->check(CLI::IsMember({"deflow", "deflow-relative"}))
@@ -139,22 +115,17 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
                   "--train is then not needed");
   return [] {
     if (!export_from.empty()) {
-      train::export_checkpoint(export_from, o.out, o.half, o.force);
+      export_checkpoint(export_from, o.out, o.half, o.force);
       std::printf("train: the weights of %s -> %s\n", export_from.c_str(), o.out.c_str());
       return 0;
     }
-    if (train_args.empty()) throw Error("train: --train is required (training logs or directories)");
-    o.config.voxels.frames = frames;
-    o.augment = !no_augment && augment != "none";
-    o.augment_rotation = augment == "full";
-    o.loss = loss == "deflow-relative" ? ref::train::DeflowWeighting::relative : ref::train::DeflowWeighting::metres;
-    o.train_logs = expand_logs(train_args, "--train");
-    o.val_logs = expand_logs(val_args, "--val");
-    const train::TrainSummary s = train::run_training(o, TrainProgress(o.log_every));
+    if (o.train_logs.empty()) throw Error("train: --train is required (training logs or directories)");
+    if (no_augment) o.augment = "none";
+    const TrainResult s = train_model(o, TrainProgress(o.log_every));
     const int64_t done = s.steps - s.first_step;
     std::printf("train: %lld step(s) in %.1f s (%.2f steps/s; forward %.0f%%, backward %.0f%%, optimizer %.0f%%) -> %s\n",
-                (long long)done, s.seconds, done > 0 ? done / s.seconds : 0.0, 100 * s.forward_s / std::max(1e-9, s.seconds),
-                100 * s.backward_s / std::max(1e-9, s.seconds), 100 * s.optimizer_s / std::max(1e-9, s.seconds), o.out.c_str());
+                (long long)done, s.seconds, done > 0 ? done / s.seconds : 0.0, 100 * s.forward_seconds / std::max(1e-9, s.seconds),
+                100 * s.backward_seconds / std::max(1e-9, s.seconds), 100 * s.optimizer_seconds / std::max(1e-9, s.seconds), o.out.c_str());
     return 0;
   };
 }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "eval/metrics.h"
+#include "flow4d/train.h"
 #include "host_ref/train/deflow_loss.h"
 #include "model/graph.h"
 #include "train/sample.h"
@@ -45,15 +46,8 @@ struct TrainOptions {
   bool half = false;                              // write out as float16 (the checkpoint stays float32)
 };
 
-// One line of the run's record, as the CSV holds it.
-struct StepRecord {
-  int64_t step = 0;
-  double loss = 0, lr = 0, grad_norm = 0, seconds = 0;
-  int64_t points = 0;  // points the loss saw
-  // The loss's three terms (mean end-point error of the slow, mid and fast points; 0 where a group is
-  // empty), averaged over the step's samples: whether the movers are being learned shows here first.
-  std::array<double, 3> group_mean{};
-};
+// One line of the run's record, as the CSV holds it (the public TrainStep).
+using StepRecord = flow4d::TrainStep;
 
 struct TrainSummary {
   int64_t first_step = 0, steps = 0;  // where this process started, and the total done

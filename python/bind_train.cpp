@@ -1,0 +1,101 @@
+// flow4d.train and flow4d.export_checkpoint: training from Python, over flow4d::train_model.
+#include <pybind11/stl.h>
+
+#include <functional>
+#include <map>
+
+#include "flow4d/error.h"
+#include "flow4d/train.h"
+
+namespace flow4d::python {
+
+namespace py = pybind11;
+
+namespace {
+
+using Setter = std::function<void(TrainOptions&, const py::handle&)>;
+
+template <class T>
+Setter set(T TrainOptions::*field) {
+  return [field](TrainOptions& o, const py::handle& v) { o.*field = v.cast<T>(); };
+}
+
+// A str or a list of str: logs, or directories standing for their .h5 logs.
+std::vector<std::string> paths(const py::handle& v) {
+  if (py::isinstance<py::str>(v)) return {v.cast<std::string>()};
+  return v.cast<std::vector<std::string>>();
+}
+
+// Every option by the name of its TrainOptions field (the CLI option's, dashes as underscores).
+const std::map<std::string, Setter>& setters() {
+  static const std::map<std::string, Setter> s = {
+      {"val", [](TrainOptions& o, const py::handle& v) { o.val_logs = paths(v); }},
+      {"frames", set(&TrainOptions::frames)}, {"steps", set(&TrainOptions::steps)},
+      {"batch", set(&TrainOptions::batch)}, {"lr", set(&TrainOptions::lr)}, {"lr_min", set(&TrainOptions::lr_min)},
+      {"cosine", set(&TrainOptions::cosine)}, {"warmup", set(&TrainOptions::warmup)},
+      {"clip", set(&TrainOptions::clip)}, {"augment", set(&TrainOptions::augment)},
+      {"reverse_time", set(&TrainOptions::reverse_time)}, {"loss", set(&TrainOptions::loss)},
+      {"seed", set(&TrainOptions::seed)}, {"init", set(&TrainOptions::init)}, {"block", set(&TrainOptions::block)},
+      {"voxel_size", set(&TrainOptions::voxel_size)}, {"val_every", set(&TrainOptions::val_every)},
+      {"checkpoint_every", set(&TrainOptions::checkpoint_every)}, {"log_every", set(&TrainOptions::log_every)},
+      {"checkpoint", set(&TrainOptions::checkpoint)}, {"csv", set(&TrainOptions::csv)},
+      {"force", set(&TrainOptions::force)}, {"half", set(&TrainOptions::half)}};
+  return s;
+}
+
+TrainOptions options_from(const py::handle& train, const std::string& out, const py::kwargs& kw) {
+  TrainOptions o;
+  o.train_logs = paths(train);
+  o.out = out;
+  for (const auto& [key, value] : kw) {
+    const std::string name = py::str(key);
+    const auto it = setters().find(name);
+    if (it == setters().end()) throw Error("train: no option '" + name + "' (the names are TrainOptions' fields)");
+    try {
+      it->second(o, value);
+    } catch (const py::cast_error&) {
+      throw Error("train: option '" + name + "' cannot take " + std::string(py::str(py::type::of(value))));
+    }
+  }
+  return o;
+}
+
+py::dict step_dict(const TrainStep& s) {
+  return py::dict(py::arg("step") = s.step, py::arg("loss") = s.loss, py::arg("lr") = s.lr,
+                  py::arg("grad_norm") = s.grad_norm, py::arg("seconds") = s.seconds, py::arg("points") = s.points,
+                  py::arg("loss_slow") = s.group_mean[0], py::arg("loss_mid") = s.group_mean[1],
+                  py::arg("loss_fast") = s.group_mean[2]);
+}
+
+py::dict train(const py::handle& train_logs, const std::string& out, const py::object& progress, const py::kwargs& kw) {
+  const TrainOptions o = options_from(train_logs, out, kw);
+  // Runs with the GIL released; each step takes it back to call `progress` and to see Ctrl-C, so an
+  // interrupted run stops at a step boundary and its last checkpoint resumes it.
+  const TrainProgressFn each_step = [&progress](const TrainStep& s, int64_t total) {
+    py::gil_scoped_acquire gil;
+    if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+    if (!progress.is_none()) progress(step_dict(s), total);
+  };
+  TrainResult r;
+  {
+    py::gil_scoped_release release;
+    r = train_model(o, each_step);
+  }
+  return py::dict(py::arg("first_step") = r.first_step, py::arg("steps") = r.steps, py::arg("seconds") = r.seconds,
+                  py::arg("forward_seconds") = r.forward_seconds, py::arg("backward_seconds") = r.backward_seconds,
+                  py::arg("optimizer_seconds") = r.optimizer_seconds);
+}
+
+}  // namespace
+
+void bind_train(py::module_& m) {
+  m.def("train", &train, py::arg("train"), py::arg("out"), py::kw_only(), py::arg("progress") = py::none(),
+        "Train Flow4D on the CPU (DeFlow loss, Adam) on logs with ground-truth flow and write the weights to `out`.\n"
+        "train: a log, a directory of logs or a list of them. Options by keyword, as `flow4d train`'s with dashes as\n"
+        "underscores (val, frames, steps, lr, cosine, augment, seed, init, ...). progress(step: dict, total: int) is\n"
+        "called after every step. An existing checkpoint (out + '.ckpt') of the same run is resumed.");
+  m.def("export_checkpoint", &export_checkpoint, py::arg("checkpoint"), py::arg("out"), py::arg("half") = false,
+        py::arg("force") = false, "A run's checkpoint written as weights (what the run writes at that step).");
+}
+
+}  // namespace flow4d::python
