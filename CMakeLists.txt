@@ -24,6 +24,14 @@ option(FLOW4D_BUILD_PYTHON "Build the Python module (needs pybind11-dev)" ${PROJ
 # Warping and voxel assignment must match the GPU bit for bit (docs/model.md sections 1-2):
 # no contraction of a*b+c into FMA anywhere in our own code.
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
+# GCC 12's libstdc++ inlines "literal" + std::string into a memcpy it cannot prove disjoint and warns of
+# an overlap of exabytes at a negative offset (GCC bug 105329 and its kin), at every such concatenation.
+# GCC 13 no longer does; rewriting each concatenation for one compiler version's false positive is not
+# worth it.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12 AND
+   CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  add_compile_options(-Wno-restrict)
+endif()
 if(FLOW4D_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -67,7 +67,9 @@ TEST_F(CommandReuseTest, ReplayedSamplesMatchRecordedOnesBitwise) {
       SCOPED_TRACE("sample " + std::to_string(i));
       const model::ModelOutput r = reusing.run(stream[i]), e = recording.run(stream[i]);
       test::expect_same_output(r, e);
-      if (i > 0) EXPECT_FALSE(test::bitwise_equal(r.residual, reusing.run(stream[i - 1]).residual)) << "the samples should differ";
+      if (i > 0) {
+        EXPECT_FALSE(test::bitwise_equal(r.residual, reusing.run(stream[i - 1]).residual)) << "the samples should differ";
+      }
     }
     // The first sample learns its sizes (two waits), the second is recorded at them and kept; the rest,
     // and the earlier ones asked again, replay it.

@@ -40,7 +40,9 @@ TEST(LzfTest, RoundTripsAndRefusesCorruptStreams) {
     for (size_t i = 0; i < n; ++i) data[i] = i < n / 2 || i < 100 ? uint8_t(rng()) : data[i - 100 + (i % 7 == 0)];  // random, then repeats
     const std::vector<uint8_t> packed = io::lzf_compress(data);
     EXPECT_EQ(io::lzf_decompress(packed, n), data) << n << " bytes";
-    if (n == 70000) EXPECT_LT(packed.size(), n) << "repetitive data should use back references";
+    if (n == 70000) {
+      EXPECT_LT(packed.size(), n) << "repetitive data should use back references";
+    }
   }
   const std::vector<uint8_t> back_before_start = {0xe0 | 0x01, 0x00, 0x05};
   EXPECT_NE(error_of([&] { io::lzf_decompress(back_before_start, 10); }).find("before the start"), std::string::npos);

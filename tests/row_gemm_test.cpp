@@ -70,8 +70,9 @@ TEST(RowGemmTest, Avx2SumsAreExactUpToRounding) {
         std::vector<bool> named(n + 4, false);
         for (size_t r = 0; r < n; ++r) named[size_t(c_rows[r] - c.data()) / cout] = true;
         for (size_t row = 0; row < n + 4; ++row)
-          if (!named[row])
+          if (!named[row]) {
             for (int j = 0; j < cout; ++j) ASSERT_EQ(c[row * cout + j], c0[row * cout + j]) << "untouched row " << row;
+          }
       }
 }
 

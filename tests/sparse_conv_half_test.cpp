@@ -116,7 +116,9 @@ TEST_F(SparseConvHalfTest, MatchesItsTwinFromEmptyToLarge) {
       const auto [got, twin] = both(c);
       const std::string what = std::to_string(n) + " sites, " + (y_half ? "float16" : "float32") + " output";
       EXPECT_LE(test::relative_error(got, twin), y_half ? kFloat16Output : kFloat32Output) << what;
-      if (y_half) EXPECT_LE(share_differing(got, twin), 0.01) << what;
+      if (y_half) {
+        EXPECT_LE(share_differing(got, twin), 0.01) << what;
+      }
       if (n > 1000) {  // the rounding is real: the float32 conv of unrounded data differs by more than float32 noise
         const ref::ConvTerm exact{&c.xs[0], &map, &c.ws[0]};
         const std::vector<float> bias(16, 0.125f);
@@ -151,7 +153,9 @@ TEST_F(SparseConvHalfTest, SeveralTermsKeepFloat32PartialSums) {
     c.n_out = n;
     const auto [got, twin] = both(c);
     EXPECT_LE(test::relative_error(got, twin), y_half ? kFloat16Output : kFloat32Output) << (y_half ? "float16" : "float32");
-    if (y_half) EXPECT_LE(share_differing(got, twin), 0.01);
+    if (y_half) {
+      EXPECT_LE(share_differing(got, twin), 0.01);
+    }
   }
 }
 

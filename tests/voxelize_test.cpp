@@ -212,7 +212,9 @@ TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
     EXPECT_LE(test::relative_error(ref::voxel_features_fast(v, spec, w, b.data()), voxels), 1e-6);
     const size_t n = cases[c].size() / 3;  // frame 1's points
     EXPECT_LE(test::relative_error(ref::point_features_fast(v, spec, w, b.data(), n, n), points.middleRows(n, n)), 1e-6);
-    if (c == 2) EXPECT_LT(v.sites.size(), 3 * n / 3) << "the test wants several points a voxel";
+    if (c == 2) {
+      EXPECT_LT(v.sites.size(), 3 * n / 3) << "the test wants several points a voxel";
+    }
   }
   const VoxelSpec wide;
   const ref::Voxelization v = ref::voxelize({}, wide);
