@@ -20,16 +20,27 @@ Setter set(T TrainOptions::*field) {
   return [field](TrainOptions& o, const py::handle& v) { o.*field = v.cast<T>(); };
 }
 
-// A str or a list of str: logs, or directories standing for their .h5 logs.
-std::vector<std::string> paths(const py::handle& v) {
-  if (py::isinstance<py::str>(v)) return {v.cast<std::string>()};
-  return v.cast<std::vector<std::string>>();
+// A str or an os.PathLike (pathlib.Path).
+std::string path_of(const py::handle& v, const char* what) {
+  if (py::isinstance<py::str>(v)) return v.cast<std::string>();
+  if (py::hasattr(v, "__fspath__")) return path_of(v.attr("__fspath__")(), what);
+  throw Error(std::string("train: ") + what + " must be a path (str or os.PathLike), not " + std::string(py::str(py::type::of(v))));
 }
 
-// Every option by the name of its TrainOptions field (the CLI option's, dashes as underscores).
+// One path or a list of them: logs, or directories standing for their .h5 logs.
+std::vector<std::string> paths(const py::handle& v, const char* what) {
+  if (py::isinstance<py::str>(v) || py::hasattr(v, "__fspath__")) return {path_of(v, what)};
+  if (!py::isinstance<py::sequence>(v))
+    throw Error(std::string("train: ") + what + " must be a path or a list of paths, not " + std::string(py::str(py::type::of(v))));
+  std::vector<std::string> out;
+  for (const py::handle& item : v.cast<py::sequence>()) out.push_back(path_of(item, what));
+  return out;
+}
+
+// Every option by the name of the CLI option, dashes as underscores (its TrainOptions field, val for val_logs).
 const std::map<std::string, Setter>& setters() {
   static const std::map<std::string, Setter> s = {
-      {"val", [](TrainOptions& o, const py::handle& v) { o.val_logs = paths(v); }},
+      {"val", [](TrainOptions& o, const py::handle& v) { o.val_logs = paths(v, "val"); }},
       {"frames", set(&TrainOptions::frames)}, {"steps", set(&TrainOptions::steps)},
       {"batch", set(&TrainOptions::batch)}, {"lr", set(&TrainOptions::lr)}, {"lr_min", set(&TrainOptions::lr_min)},
       {"cosine", set(&TrainOptions::cosine)}, {"warmup", set(&TrainOptions::warmup)},
@@ -43,14 +54,15 @@ const std::map<std::string, Setter>& setters() {
   return s;
 }
 
-TrainOptions options_from(const py::handle& train, const std::string& out, const py::kwargs& kw) {
+TrainOptions options_from(const py::handle& train, const py::handle& out, const py::kwargs& kw) {
   TrainOptions o;
-  o.train_logs = paths(train);
-  o.out = out;
+  o.train_logs = paths(train, "train");
+  o.out = path_of(out, "out");
   for (const auto& [key, value] : kw) {
     const std::string name = py::str(key);
     const auto it = setters().find(name);
-    if (it == setters().end()) throw Error("train: no option '" + name + "' (the names are TrainOptions' fields)");
+    if (it == setters().end())
+      throw Error("train: no option '" + name + "' (the names are flow4d train's options, dashes as underscores: val, frames, steps, ...)");
     try {
       it->second(o, value);
     } catch (const py::cast_error&) {
@@ -67,7 +79,7 @@ py::dict step_dict(const TrainStep& s) {
                   py::arg("loss_fast") = s.group_mean[2]);
 }
 
-py::dict train(const py::handle& train_logs, const std::string& out, const py::object& progress, const py::kwargs& kw) {
+py::dict train(const py::handle& train_logs, const py::handle& out, const py::object& progress, const py::kwargs& kw) {
   const TrainOptions o = options_from(train_logs, out, kw);
   // Runs with the GIL released; each step takes it back to call `progress` and to see Ctrl-C, so an
   // interrupted run stops at a step boundary and its last checkpoint resumes it.

@@ -294,6 +294,7 @@ TEST(TrainTest, WithoutATerminalTheCommandWritesALineEveryLogEverySteps) {
     if (line.rfind("step ", 0) == 0) lines.push_back(line);
   ASSERT_EQ(lines.size(), 3u) << text;
   EXPECT_EQ(lines[0].rfind("step 2/5  loss ", 0), 0u) << lines[0];
+  EXPECT_EQ(lines[1].rfind("step 4/5  loss ", 0), 0u) << lines[1];
   EXPECT_EQ(lines[2].rfind("step 5/5  loss ", 0), 0u) << lines[2];
   EXPECT_NE(lines[0].find("mean over steps 1-2)"), std::string::npos) << lines[0];
   EXPECT_NE(lines[1].find("mean over steps 3-4)"), std::string::npos) << lines[1];

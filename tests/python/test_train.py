@@ -36,8 +36,25 @@ def test_a_progress_callback_that_raises_stops_the_run(scene, tmp_path):
         if step["step"] == 1:
             raise KeyError("stop here")
 
+    out = tmp_path / "w.safetensors"
     with pytest.raises(KeyError, match="stop here"):
-        flow4d.train(scene, str(tmp_path / "w.safetensors"), frames=2, steps=5, progress=stop)
+        flow4d.train(scene, out, frames=2, steps=5, progress=stop)
+    assert not out.exists(), "stopped at step 1 of 5: no weights written"
+
+
+def test_options_reach_the_run(scene, tmp_path):
+    full = tmp_path / "full.safetensors"
+    flow4d.train(scene, full, frames=2, steps=1, augment="none", block="STDB-B")
+    half = tmp_path / "half.safetensors"
+    flow4d.train(scene, half, frames=2, steps=3, augment="none", block="STDB-B", voxel_size=0.25, half=True,
+                 cosine=True, lr_min=1e-5, loss="deflow-relative", reverse_time=False, log_every=1)
+    info = flow4d.Model(str(half)).info
+    assert info["block"] == "STDB-B"
+    assert info["voxel_size"] == pytest.approx(0.25)
+    assert half.stat().st_size < 0.6 * full.stat().st_size, "float16 weights: half the bytes of the same block in float32"
+    with open(str(half) + ".csv") as f:
+        lrs = [float(row["lr"]) for row in csv.DictReader(f) if row["kind"] == "train"]
+    assert lrs[0] > lrs[1] > lrs[2], "a cosine schedule"
 
 
 def test_bad_options_are_refused_by_name(scene, tmp_path):
@@ -52,3 +69,7 @@ def test_bad_options_are_refused_by_name(scene, tmp_path):
         flow4d.train(str(tmp_path / "missing.h5"), out)
     with pytest.raises(flow4d.Error, match="frames must be 2 .. 5"):
         flow4d.train(scene, out, frames=7)
+    with pytest.raises(flow4d.Error, match="train must be a path or a list of paths"):
+        flow4d.train(3, out)
+    with pytest.raises(flow4d.Error, match="out must be a path"):
+        flow4d.train(scene, 3)
