@@ -27,8 +27,9 @@ std::string path_of(const py::handle& v, const char* what) {
   throw Error(std::string("train: ") + what + " must be a path (str or os.PathLike), not " + std::string(py::str(py::type::of(v))));
 }
 
-// One path or a list of them: logs, or directories standing for their .h5 logs.
+// One path or a list of them: logs, or directories standing for their .h5 logs; None for none.
 std::vector<std::string> paths(const py::handle& v, const char* what) {
+  if (v.is_none()) return {};
   if (py::isinstance<py::str>(v) || py::hasattr(v, "__fspath__")) return {path_of(v, what)};
   if (!py::isinstance<py::sequence>(v))
     throw Error(std::string("train: ") + what + " must be a path or a list of paths, not " + std::string(py::str(py::type::of(v))));

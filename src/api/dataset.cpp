@@ -8,6 +8,7 @@
 #include "flow4d/error.h"
 #include "flow4d/log.h"
 #include "flow4d/opensceneflow.h"
+#include "io/h5log.h"
 
 namespace flow4d {
 
@@ -32,9 +33,7 @@ std::vector<std::string> shard_logs(const DatasetOptions& o, size_t* total) {
   if (!fs::is_directory(o.dir, ec)) throw Error("--dataset '" + o.dir + "' is not a directory");
   if (o.shards == 0 || o.shard >= o.shards) throw Error("shard " + std::to_string(o.shard) + " of " + std::to_string(o.shards) + " does not exist");
   std::vector<std::string> logs;
-  for (const auto& e : fs::directory_iterator(o.dir))
-    if (e.is_regular_file() && e.path().extension() == ".h5") logs.push_back(e.path().filename().string());
-  std::sort(logs.begin(), logs.end());
+  for (const std::string& path : io::logs_in_directory(o.dir)) logs.push_back(fs::path(path).filename().string());
   if (logs.empty()) throw Error("--dataset '" + o.dir + "' holds no .h5 log");
   if (total) *total = logs.size();
   std::vector<std::string> mine;

@@ -1,34 +1,13 @@
 // flow4d::train_model: the public options in the trainer's vocabulary (src/train/trainer.h).
 #include "flow4d/train.h"
 
-#include <algorithm>
-#include <filesystem>
-
 #include "flow4d/error.h"
+#include "io/h5log.h"
 #include "train/trainer.h"
 
 namespace flow4d {
 
 namespace {
-
-// A directory stands for its .h5 logs, in name order.
-std::vector<std::string> expand_logs(const std::vector<std::string>& args, const std::string& what) {
-  std::vector<std::string> logs;
-  for (const std::string& a : args) {
-    if (!std::filesystem::is_directory(a)) {
-      if (!std::filesystem::exists(a)) throw Error("train: " + what + " log '" + a + "' does not exist");
-      logs.push_back(a);
-      continue;
-    }
-    std::vector<std::string> found;
-    for (const auto& e : std::filesystem::directory_iterator(a))
-      if (e.is_regular_file() && e.path().extension() == ".h5") found.push_back(e.path().string());
-    if (found.empty()) throw Error("train: " + what + " directory '" + a + "' holds no .h5 log");
-    std::sort(found.begin(), found.end());
-    logs.insert(logs.end(), found.begin(), found.end());
-  }
-  return logs;
-}
 
 train::TrainOptions trainer_options(const TrainOptions& p) {
   if (p.frames < 2 || p.frames > 5) throw Error("train: frames must be 2 .. 5, not " + std::to_string(p.frames));
@@ -37,8 +16,8 @@ train::TrainOptions trainer_options(const TrainOptions& p) {
   if (p.loss != "deflow" && p.loss != "deflow-relative")
     throw Error("train: loss must be deflow or deflow-relative, not '" + p.loss + "'");
   train::TrainOptions o;
-  o.train_logs = expand_logs(p.train_logs, "training");
-  o.val_logs = expand_logs(p.val_logs, "validation");
+  o.train_logs = io::expand_log_paths(p.train_logs, "train: training log");
+  o.val_logs = io::expand_log_paths(p.val_logs, "train: validation log");
   o.config.voxels.frames = p.frames;
   o.block = p.block;
   o.init = p.init;

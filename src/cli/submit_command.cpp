@@ -1,36 +1,12 @@
 // `flow4d submit`: predictions -> an Argoverse 2 Scene Flow Challenge submission zip (eval/submission.h).
-#include <algorithm>
 #include <cstdio>
-#include <filesystem>
 
 #include "cli/commands.h"
 #include "eval/submission.h"
 #include "flow4d/error.h"
+#include "io/h5log.h"
 
 namespace flow4d::cli {
-
-namespace {
-
-// A directory stands for the .h5 logs in it, sorted by name.
-std::vector<std::string> expand_logs(const std::vector<std::string>& args) {
-  namespace fs = std::filesystem;
-  std::vector<std::string> logs;
-  for (const std::string& a : args) {
-    if (!fs::is_directory(a)) {
-      logs.push_back(a);
-      continue;
-    }
-    std::vector<std::string> in_dir;
-    for (const auto& e : fs::directory_iterator(a))
-      if (e.is_regular_file() && e.path().extension() == ".h5") in_dir.push_back(e.path().string());
-    if (in_dir.empty()) throw Error("no .h5 logs in '" + a + "'");
-    std::sort(in_dir.begin(), in_dir.end());
-    logs.insert(logs.end(), in_dir.begin(), in_dir.end());
-  }
-  return logs;
-}
-
-}  // namespace
 
 Action add_submit_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("submit", "Argoverse 2 Scene Flow Challenge submission (feather files, zipped) from predictions");
@@ -45,7 +21,7 @@ Action add_submit_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--out", o.out, "the submission .zip")->required();
   sub->add_flag("--force", o.force, "replace an existing --out");
   return [] {
-    o.logs = expand_logs(logs);
+    o.logs = io::expand_log_paths(logs, "submit: log");
     const eval::SubmissionSummary s = eval::write_submission(o);
     std::printf("submit: leaderboard version %d: %zu log(s), %zu sweep(s), %llu row(s) -> %s (%.1f MiB)\n", o.version, s.logs,
                 s.sweeps, static_cast<unsigned long long>(s.rows), o.out.c_str(), double(s.bytes) / (1 << 20));

@@ -12,6 +12,29 @@
 
 namespace flow4d::io {
 
+std::vector<std::string> logs_in_directory(const std::string& dir) {
+  std::vector<std::string> logs;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.is_regular_file() && e.path().extension() == ".h5") logs.push_back(e.path().string());
+  std::sort(logs.begin(), logs.end());
+  return logs;
+}
+
+std::vector<std::string> expand_log_paths(const std::vector<std::string>& args, const std::string& what) {
+  std::vector<std::string> logs;
+  for (const std::string& a : args) {
+    if (!std::filesystem::is_directory(a)) {
+      if (!std::filesystem::exists(a)) throw Error(what + " '" + a + "' does not exist");
+      logs.push_back(a);
+      continue;
+    }
+    const std::vector<std::string> found = logs_in_directory(a);
+    if (found.empty()) throw Error(what + " directory '" + a + "' holds no .h5 log");
+    logs.insert(logs.end(), found.begin(), found.end());
+  }
+  return logs;
+}
+
 namespace {
 
 // HDF5 prints its own error stack by default; the engine reports errors itself.

@@ -9,6 +9,12 @@
 
 namespace flow4d::io {
 
+// The .h5 files directly in `dir`, full paths in name order; empty when it holds none.
+std::vector<std::string> logs_in_directory(const std::string& dir);
+// Log arguments as a user gives them: a directory stands for its logs_in_directory, a file for itself.
+// Throws, naming `what` ("train: training log"), for a path that does not exist or a directory with no log.
+std::vector<std::string> expand_log_paths(const std::vector<std::string>& args, const std::string& what);
+
 struct FrameData {
   std::string timestamp;
   std::vector<float> lidar;                 // 3 per point

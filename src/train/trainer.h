@@ -56,7 +56,7 @@ struct TrainSummary {
   std::vector<StepRecord> records;    // this process's steps
 };
 
-using Progress = std::function<void(const StepRecord&, int64_t total_steps)>;
+using Progress = TrainProgressFn;  // called after every step with the run's total
 
 // The AV2 metrics of `weights` on every scorable target frame of `logs`, through the inference path itself
 // (folded into a graph, run by the CPU executor, composed with the pose flow) and eval's own scoring: what

@@ -10,7 +10,7 @@ import flow4d
 def test_train_reports_each_step_and_resumes(scene, tmp_path):
     out = str(tmp_path / "w.safetensors")
     seen = []
-    r = flow4d.train(scene, out, frames=2, steps=4, augment="none", seed=3,
+    r = flow4d.train(scene, out, val=None, frames=2, steps=4, augment="none", seed=3,
                      progress=lambda step, total: seen.append((step, total)))
     assert [s["step"] for s, _ in seen] == [0, 1, 2, 3]
     assert all(total == 4 for _, total in seen)
