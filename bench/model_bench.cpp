@@ -9,8 +9,9 @@
 #include <memory>
 
 #include "bench/bench_context.h"
-#include "host_ref/flow4d_cpu.h"
-#include "host_ref/row_gemm.h"
+#include "cpu/network.h"
+#include "cpu/network_work.h"
+#include "cpu/row_gemm.h"
 #include "io/h5log.h"
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
@@ -26,7 +27,7 @@ struct Sample {
   model::Flow4DGraph graph;
   model::ModelInput input;
   uint64_t flops = 0;
-  ref::NetworkWork natural, sorted;  // issued by the default conv's tiles, rows in natural and in mask order
+  cpu::NetworkWork natural, sorted;  // issued by the default conv's tiles, rows in natural and in mask order
 };
 
 Sample make_sample(std::vector<io::FrameData> frames) {
@@ -36,8 +37,8 @@ Sample make_sample(std::vector<io::FrameData> frames) {
   std::vector<model::LogFrame> window;
   for (const auto& f : s.frames) window.push_back({f.lidar, f.ground_mask, f.pose});
   s.input = model::prepare_input(window, s.graph.config);
-  s.natural = ref::network_work(s.graph, s.input, ref::uniform_walks(s.graph, {ops::kConvRowsPerTile, false}));
-  s.sorted = ref::network_work(s.graph, s.input, ref::uniform_walks(s.graph, {ops::kConvRowsPerTile, true}));
+  s.natural = cpu::network_work(s.graph, s.input, cpu::uniform_walks(s.graph, {ops::kConvRowsPerTile, false}));
+  s.sorted = cpu::network_work(s.graph, s.input, cpu::uniform_walks(s.graph, {ops::kConvRowsPerTile, true}));
   s.flops = s.natural.real_flops;
   return s;
 }
@@ -134,9 +135,9 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
 void run_cpu(benchmark::State& state, const Sample& s) {
   uint32_t sites = 0;
   std::map<std::string, double> stage_ms;
-  const ref::StageTimer timer = [&](const std::string& stage, const std::string&, double ms) { stage_ms[stage] += ms; };
-  ref::run_flow4d_cpu(s.graph, s.input, false);  // warm-up: a first sample's fresh pages are not the executor's speed
-  for (auto _ : state) sites = ref::run_flow4d_cpu(s.graph, s.input, false, timer).sites;
+  const cpu::StageTimer timer = [&](const std::string& stage, const std::string&, double ms) { stage_ms[stage] += ms; };
+  cpu::run_flow4d_cpu(s.graph, s.input, false);  // warm-up: a first sample's fresh pages are not the executor's speed
+  for (auto _ : state) sites = cpu::run_flow4d_cpu(s.graph, s.input, false, timer).sites;
   set_counters(state, s, sites);
   const double per = 1.0 / double(std::max<benchmark::IterationCount>(state.iterations(), 1));
   double total_ms = 0;
@@ -147,7 +148,7 @@ void run_cpu(benchmark::State& state, const Sample& s) {
   const double network_ms = stage_ms[model::kStageNetwork] * per;
   state.counters["network GFLOP/s"] = network_ms > 0 ? s.flops * 1e-9 / (network_ms * 1e-3) : 0;
   state.counters["end-to-end GFLOP/s"] = total_ms > 0 ? s.flops * 1e-9 / (total_ms * 1e-3) : 0;
-  state.SetLabel(std::string(ref::cpu_kernels_name(ref::cpu_kernels())) + " kernels");
+  state.SetLabel(std::string(cpu::cpu_kernels_name(cpu::cpu_kernels())) + " kernels");
 }
 
 void BM_Flow4DVulkan(benchmark::State& state) { run_vulkan(state, sample()); }

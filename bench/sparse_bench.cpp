@@ -10,12 +10,12 @@
 #include "bench/bench_context.h"
 #include "bench/scene.h"
 #include "host_ref/conv_tiles.h"
-#include "host_ref/heap_reuse.h"
+#include "cpu/heap_reuse.h"
 #include "host_ref/kernel_map.h"
-#include "host_ref/kernel_map_fast.h"
-#include "host_ref/row_gemm.h"
+#include "cpu/kernel_map.h"
+#include "cpu/row_gemm.h"
 #include "host_ref/sparse_conv.h"
-#include "host_ref/voxelize_fast.h"
+#include "cpu/voxelize.h"
 #include "ops/conv_order.h"
 #include "ops/hash_table.h"
 #include "ops/kernel_map.h"
@@ -88,15 +88,15 @@ void BM_VoxelizeVulkan(benchmark::State& state) {
 }
 BENCHMARK(BM_VoxelizeVulkan)->Arg(0)->Arg(1)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
 
-// Arg 0: the definition (ref::voxelize, a sort); 1: the CPU executor's (ref::voxelize_fast, a bitmap).
+// Arg 0: the definition (ref::voxelize, a sort); 1: the CPU executor's (cpu::voxelize_fast, a bitmap).
 void BM_VoxelizeCpu(benchmark::State& state) {
   const auto frames = frame_inputs();
   size_t points = 0;
   for (const auto& f : frames) points += f.xyz.size() / 3;
   const bool fast = state.range(0) == 1;
-  ref::keep_freed_memory_for_reuse();  // as the CPU executor does: fresh pages would be timed, not the builder
+  cpu::keep_freed_memory_for_reuse();  // as the CPU executor does: fresh pages would be timed, not the builder
   for (auto _ : state)
-    benchmark::DoNotOptimize(fast ? ref::voxelize_fast(frames, sweep_spec()) : ref::voxelize(frames, sweep_spec()));
+    benchmark::DoNotOptimize(fast ? cpu::voxelize_fast(frames, sweep_spec()) : ref::voxelize(frames, sweep_spec()));
   state.counters["points/s"] = benchmark::Counter(double(points) * state.iterations(), benchmark::Counter::kIsRate);
   state.SetLabel(fast ? "executor's builder" : "definition");
 }
@@ -171,10 +171,10 @@ void BM_KernelMapCpu(benchmark::State& state) {
   const int kind = int(state.range(0));
   const ref::SiteSet& s = levels()[state.range(1)];
   const ref::Downsample d = ref::downsample(s, kKernels[kind]);
-  ref::keep_freed_memory_for_reuse();  // as the CPU executor does
+  cpu::keep_freed_memory_for_reuse();  // as the CPU executor does
   for (auto _ : state) {
-    if (kind <= 2) benchmark::DoNotOptimize(ref::submanifold_map_fast(s, kKernels[kind]));  // the CPU executor's builder
-    else if (kind <= 4) benchmark::DoNotOptimize(ref::downsample_fast(s, kKernels[kind]));  // the executor's too
+    if (kind <= 2) benchmark::DoNotOptimize(cpu::submanifold_map_fast(s, kKernels[kind]));  // the CPU executor's builder
+    else if (kind <= 4) benchmark::DoNotOptimize(cpu::downsample_fast(s, kKernels[kind]));  // the executor's too
     else benchmark::DoNotOptimize(ref::inverse_map(d));
   }
   state.SetLabel(kKernels[kind].str() + (kind <= 2 ? " submanifold" : kind <= 4 ? " pooling" : " inverse"));
@@ -379,7 +379,7 @@ void BM_FusionConvCpu(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(ref::sparse_conv(list));
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(terms) + " x " + std::to_string(cin / terms) + " -> " + std::to_string(cout) + ", " +
-                 ref::cpu_kernels_name(ref::cpu_kernels()));
+                 cpu::cpu_kernels_name(cpu::cpu_kernels()));
 }
 BENCHMARK(BM_FusionConvCpu)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 64})->Args({103773, 1, 48, 16})
     ->Args({103773, 3, 48, 16})->Args({103773, 3, 48, 32})->Args({43290, 3, 96, 64})->UseRealTime()
@@ -398,11 +398,11 @@ void BM_DenseGemmEigen(benchmark::State& state) {
 }
 BENCHMARK(BM_DenseGemmEigen)->Apply(DenseGemmArgs)->UseRealTime()->Unit(benchmark::kMillisecond);
 
-// The CPU executor's own product on the same dense shapes (host_ref/row_gemm.h, AVX2 with FMA where the
+// The CPU executor's own product on the same dense shapes (cpu/row_gemm.h, AVX2 with FMA where the
 // processor has it), split into blocks of 1,024 rows over the cores as sparse_conv splits a conv: the
 // other "best dense GEMM" the executor's end-to-end throughput is compared with.
 void BM_DenseGemmRows(benchmark::State& state) {
-  if (!ref::avx2_fma_available()) {
+  if (!cpu::avx2_fma_available()) {
     state.SkipWithError("this processor has no AVX2 with FMA");
     return;
   }
@@ -418,7 +418,7 @@ void BM_DenseGemmRows(benchmark::State& state) {
 #pragma omp parallel for schedule(dynamic)
     for (Eigen::Index b = 0; b < (n + kBlock - 1) / kBlock; ++b) {
       const Eigen::Index first = b * kBlock, rows = std::min(kBlock, n - first);
-      ref::row_gemm_avx2(a.data() + first, c.data() + first, size_t(rows), w.data(), int(cin), int(cout));
+      cpu::row_gemm_avx2(a.data() + first, c.data() + first, size_t(rows), w.data(), int(cin), int(cout));
     }
     benchmark::DoNotOptimize(y.data());
   }

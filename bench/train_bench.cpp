@@ -1,4 +1,4 @@
-// One training step of Flow4D on the CPU (host_ref/train/): geometry (voxels and maps), the forward in
+// One training step of Flow4D on the CPU (train/): geometry (voxels and maps), the forward in
 // training mode, the backward to every parameter, and the conversion to checkpoint keys, on a tiny
 // generated window and on an AV2-scale one (2 frames, as bench/model_bench.cpp's sample), with the
 // inference forward of the CPU executor beside it for the "backward within 3x of forward".
@@ -6,15 +6,15 @@
 
 #include <chrono>
 
-#include "host_ref/flow4d_cpu.h"
-#include "host_ref/train/network.h"
+#include "cpu/network.h"
+#include "train/network.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
 
 namespace flow4d::bench {
 namespace {
 
-namespace tr = ref::train;
+namespace tr = train;
 
 model::ModelInput two_frame_input(const synth::SceneOptions& o) {
   const auto frames = synth::make_scene(o);
@@ -44,7 +44,7 @@ void run_step(benchmark::State& state, const model::ModelInput& input) {
     const auto t3 = clock::now();
     benchmark::DoNotOptimize(tr::to_checkpoint(net.graph(), grads));
     const auto t4 = clock::now();
-    benchmark::DoNotOptimize(ref::run_flow4d_cpu(inference, input));
+    benchmark::DoNotOptimize(cpu::run_flow4d_cpu(inference, input));
     const auto t5 = clock::now();
     geometry += s(t0, t1), forward += s(t1, t2), backward += s(t2, t3), keys += s(t3, t4), infer += s(t4, t5);
     state.SetIterationTime(s(t0, t4));

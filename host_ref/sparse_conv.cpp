@@ -4,7 +4,6 @@
 #include <cmath>
 
 #include "flow4d/error.h"
-#include "host_ref/row_gemm.h"
 #include "io/half.h"
 
 namespace flow4d::ref {
@@ -14,8 +13,6 @@ void check_residual(const Epilogue& epi, Eigen::Index rows, Eigen::Index cols) {
   if (epi.residual && (epi.residual->rows() != rows || epi.residual->cols() != cols))
     throw Error("epilogue: the residual does not have the output's shape");
 }
-// epilogue_rows_avx2 takes the activation as these codes.
-static_assert(uint32_t(Activation::None) == 0 && uint32_t(Activation::ReLU) == 1 && uint32_t(Activation::LeakyReLU) == 2);
 }  // namespace
 
 void apply_epilogue(RowMatrix& y, const Epilogue& epi) {
@@ -85,9 +82,7 @@ void check_map_rows(const KernelMap& m, Eigen::Index rows_in) {
   if (bad) throw Error("sparse_conv: kernel map points past the input rows");
 }
 
-namespace {
-
-void check_terms(std::span<const ConvTerm> terms) {
+void check_conv_terms(std::span<const ConvTerm> terms, const Epilogue& epi) {
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
   const uint32_t cout = terms[0].w->cout;
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
@@ -99,21 +94,20 @@ void check_terms(std::span<const ConvTerm> terms) {
     if (!t.map && (t.x->rows() != n_out || w.K != 1)) throw Error("sparse_conv: identity term with mismatched rows or K");
     if (t.map && (t.map->n_out != n_out || t.map->K != w.K)) throw Error("sparse_conv: kernel map does not match weights or outputs");
     if (t.map && !t.map_checked) check_map_rows(*t.map, t.x->rows());
-    if (t.pairs && (!t.map || t.pairs->n_out != t.map->n_out || t.pairs->K != t.map->K))
-      throw Error("sparse_conv: the pair lists are not the kernel map's");
   }
+  check_residual(epi, n_out, Eigen::Index(cout));
 }
+
+namespace {
 
 // Per-block scratch, sized once per block rather than per offset (resizing would allocate every time).
 struct BlockScratch {
   RowMatrix gathered, product;
   std::vector<Eigen::Index> outs;
-  std::vector<const float*> a_rows;
-  std::vector<float*> c_rows;
 };
 
-// One term's contribution to output rows first .. first + rows - 1 through Eigen's products.
-void add_term_eigen(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, RowMatrix& y, BlockScratch& s) {
+// One term's contribution to output rows first .. first + rows - 1.
+void add_term(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, RowMatrix& y, BlockScratch& s) {
   const ConvWeights& w = *t.w;
   if (!t.map) {  // identity map: a plain GEMM
     y.middleRows(first, rows).noalias() += t.x->middleRows(first, rows) * w.w;
@@ -146,69 +140,13 @@ void add_term_eigen(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, Ro
   }
 }
 
-// add_term_avx2 for a block whose pairs are listed already (map_pairs): the same rows, offsets and order.
-void add_pairs_avx2(const ConvTerm& t, const MapPairs::Block& block, RowMatrix& y, BlockScratch& s) {
-  const ConvWeights& w = *t.w;
-  const int cin = int(w.cin), cout = int(w.cout);
-  for (uint32_t k = 0; k + 1 < block.begin.size(); ++k) {
-    const uint32_t begin = block.begin[k], n = block.begin[k + 1] - begin;
-    if (n == 0) continue;
-    s.a_rows.resize(n);
-    s.c_rows.resize(n);
-    for (uint32_t j = 0; j < n; ++j) {
-      s.a_rows[j] = t.x->row(block.in[begin + j]).data();
-      s.c_rows[j] = y.row(block.out[begin + j]).data();
-    }
-    row_gemm_avx2(s.a_rows.data(), s.c_rows.data(), n, w.w.data() + size_t(k) * cin * cout, cin, cout);
-  }
-}
-
-// The same through row_gemm_avx2: per offset, pointers to the rows it gathers and to the rows they add
-// into, so nothing is copied.
-void add_term_avx2(const ConvTerm& t, Eigen::Index first, Eigen::Index rows, RowMatrix& y, BlockScratch& s) {
-  const ConvWeights& w = *t.w;
-  const int cin = int(w.cin), cout = int(w.cout);
-  const uint32_t K = t.map ? t.map->K : 1;
-  if (t.pairs) return add_pairs_avx2(t, t.pairs->blocks[size_t(first / kConvBlockRows)], y, s);
-  for (uint32_t k = 0; k < K; ++k) {
-    s.a_rows.clear();
-    s.c_rows.clear();
-    for (Eigen::Index o = first; o < first + rows; ++o) {
-      const int32_t i = t.map ? t.map->at(uint32_t(o), k) : int32_t(o);
-      if (i < 0) continue;
-      s.a_rows.push_back(t.x->row(i).data());
-      s.c_rows.push_back(y.row(o).data());
-    }
-    if (!s.a_rows.empty())
-      row_gemm_avx2(s.a_rows.data(), s.c_rows.data(), s.a_rows.size(), w.w.data() + size_t(k) * cin * cout, cin, cout);
-  }
-}
-
-// apply_epilogue on one block of rows, through epilogue_rows_avx2 (the same bits).
-void epilogue_block_avx2(RowMatrix& y, Eigen::Index first, Eigen::Index rows, const Epilogue& epi, BlockScratch& s) {
-  if (!epi.residual && !epi.bias && epi.act == Activation::None) return;
-  s.c_rows.clear();
-  s.a_rows.clear();
-  for (Eigen::Index o = first; o < first + rows; ++o) {
-    s.c_rows.push_back(y.row(o).data());
-    if (epi.residual) s.a_rows.push_back(epi.residual->row(o).data());
-  }
-  epilogue_rows_avx2(s.c_rows.data(), s.c_rows.size(), int(y.cols()), epi.residual ? s.a_rows.data() : nullptr, epi.bias,
-                     int(epi.act), epi.slope);
-}
-
 }  // namespace
 
-RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) { return sparse_conv(terms, epi, cpu_kernels()); }
-
-RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuKernels kernels) {
-  check_terms(terms);
-  if (kernels == CpuKernels::avx2 && !avx2_fma_available()) throw Error("sparse_conv: this processor has no AVX2 with FMA");
+RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
+  check_conv_terms(terms, epi);  // before the work, not after it
   const uint32_t cout = terms[0].w->cout;
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
-  const bool avx2 = kernels == CpuKernels::avx2 && cout % 8 == 0;
   RowMatrix y = RowMatrix::Zero(n_out, cout);
-  check_residual(epi, n_out, Eigen::Index(cout));  // before the work, not after it
   // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
   // blocks are independent, so they run in parallel and the result does not depend on the thread count.
   constexpr Eigen::Index kBlock = kConvBlockRows;
@@ -217,13 +155,9 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuK
   for (Eigen::Index b = 0; b < blocks; ++b) {
     const Eigen::Index first = b * kBlock, rows = std::min(kBlock, n_out - first);
     BlockScratch scratch;
-    for (const ConvTerm& t : terms) {
-      if (avx2) add_term_avx2(t, first, rows, y, scratch);
-      else add_term_eigen(t, first, rows, y, scratch);
-    }
-    if (avx2) epilogue_block_avx2(y, first, rows, epi, scratch);  // while the block is in cache
+    for (const ConvTerm& t : terms) add_term(t, first, rows, y, scratch);
   }
-  if (!avx2) apply_epilogue(y, epi);
+  apply_epilogue(y, epi);
   return y;
 }
 

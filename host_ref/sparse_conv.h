@@ -5,8 +5,6 @@
 #include <span>
 #include <vector>
 
-#include "host_ref/map_pairs.h"
-#include "host_ref/row_gemm.h"
 #include "host_ref/sparse.h"
 
 namespace flow4d::ref {
@@ -36,19 +34,22 @@ struct ConvTerm {
   // The caller has checked (check_map_rows) that every entry of `map` names a row of x, so sparse_conv
   // need not scan the table again: the CPU executor checks each map once, not once per conv that reads it.
   bool map_checked = false;
-  // map_pairs(*map), or null: the AVX2 path then finds each block's pairs in the table itself.
-  const MapPairs* pairs = nullptr;
 };
+
+// Output rows per block of the conv: a block of outputs stays in cache while every offset adds into it.
+inline constexpr int64_t kConvBlockRows = 1024;
 
 // Throws unless every entry of `m` is below `rows_in` (the rows of the input it gathers from).
 void check_map_rows(const KernelMap& m, Eigen::Index rows_in);
+// Throws unless the terms agree with each other (channels, output rows, maps and weights), every map
+// names rows of its input (unless map_checked), and the residual has the output's shape.
+void check_conv_terms(std::span<const ConvTerm> terms, const Epilogue& epi);
 
 // y[o] = act(sum_j sum_k W_j[k]^T x_j[map_j(o, k)] + residual[o] + bias), missing neighbours contributing
 // nothing.
-// Every term must produce the same number of output rows.
-// With the processor's kernels (host_ref/row_gemm.h: cpu_kernels()), or with the ones named.
+// Every term must produce the same number of output rows. Each row's sums run in a fixed order whatever
+// the processor or the thread count (offsets in order, Eigen's products over the channels).
 RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi = {});
-RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuKernels kernels);
 
 // The same conv as float16 storage computes it (--precision fp16): inputs and weights rounded to float16
 // (to nearest, ties to even), sums and the epilogue in float32, and the output rounded to float16 when

@@ -65,6 +65,17 @@ add_library(flow4d SHARED
   model/slot_plan.cpp
   model/vulkan_network.cpp
   model/layer_check.cpp
+  cpu/network.cpp
+  cpu/network_work.cpp
+  cpu/conv.cpp
+  cpu/row_gemm.cpp
+  cpu/row_gemm_avx2.cpp
+  cpu/map_pairs.cpp
+  cpu/voxelize.cpp
+  cpu/kernel_map.cpp
+  cpu/vfe.cpp
+  cpu/point_head.cpp
+  cpu/heap_reuse.cpp
 )
 add_library(flow4d::flow4d ALIAS flow4d)
 target_include_directories(flow4d PUBLIC
@@ -107,6 +118,15 @@ add_library(flow4d_tools SHARED
   train/run_log.cpp
   train/curves.cpp
   train/shipped_weights.cpp
+  train/grad_ops.cpp
+  train/batch_norm.cpp
+  train/point_layers.cpp
+  train/network.cpp
+  train/network_params.cpp
+  train/network_conv.cpp
+  train/network_conv_avx2.cpp
+  train/deflow_loss.cpp
+  train/adam.cpp
 )
 add_library(flow4d::tools ALIAS flow4d_tools)
 include(GNUInstallDirs)

@@ -9,7 +9,7 @@
 
 #include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
 #include "host_ref/point_features.h"
 #include "host_ref/voxelize.h"
 #include "model/layer_check.h"
@@ -218,7 +218,7 @@ TEST_F(BindingLimitTest, WholeModelUnderASmallBindingLimitMatchesTheCpu) {
   range = (range + 255) / 256 * 256;
   vk::Context small({.validation = true, .max_storage_buffer_range = range});
   model::VulkanNetwork capped_net(small, g), full_net(ctx(), g);
-  const model::ModelOutput a = capped_net.run(in, true), full = full_net.run(in, true), cpu = ref::run_flow4d_cpu(g, in, true);
+  const model::ModelOutput a = capped_net.run(in, true), full = full_net.run(in, true), cpu = cpu::run_flow4d_cpu(g, in, true);
   EXPECT_GT(a.layers.at("point features").size() * 4, int64_t(range)) << "the test no longer needs ranges";
   EXPECT_EQ(a.pc0_site, cpu.pc0_site);
   for (const auto& l : model::compare_layers(g, a, cpu)) EXPECT_LE(l.max_rel, 1e-4) << l.name;

@@ -9,7 +9,8 @@
 
 #include "flow4d/error.h"
 #include "flow4d/model.h"
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
+#include "cpu/network_work.h"
 #include "model/vulkan_network.h"
 #include "model/weights.h"
 #include "tests/gpu_test.h"
@@ -96,7 +97,7 @@ TEST(BlockVariantsTest, CostOrdersAsInThePaper) {
   for (const std::string& block : model::block_types()) {
     const model::ModelConfig cfg = config_of(block, 5);
     const model::Flow4DGraph g = model::untrained_graph(cfg, 2);
-    gflop[block] = double(ref::network_work(g, model::prepare_input(w.window, cfg)).real_flops) * 1e-9;
+    gflop[block] = double(cpu::network_work(g, model::prepare_input(w.window, cfg)).real_flops) * 1e-9;
   }
   std::printf("[ GFLOP ] STDB-B %.3f, STDB-D %.3f, STDB-P %.3f, Conv4D %.3f\n", gflop["STDB-B"], gflop["STDB-D"], gflop["STDB-P"],
               gflop["Conv4D"]);
@@ -117,7 +118,7 @@ TEST_F(BlockVariantsGpuTest, EachTypeMatchesTheCpuExecutor) {
     const model::Flow4DGraph g = model::untrained_graph(config_of(block, 2), 3);
     model::VulkanNetwork gpu(ctx(), g);
     const model::ModelOutput got = gpu.run(tiny.input);
-    const model::ModelOutput want = ref::run_flow4d_cpu(g, tiny.input);
+    const model::ModelOutput want = cpu::run_flow4d_cpu(g, tiny.input);
     ASSERT_EQ(got.residual.size(), want.residual.size());
     const Eigen::Index n = Eigen::Index(want.residual.size() / 3);
     const ref::RowMatrix a = Eigen::Map<const ref::RowMatrix>(got.residual.data(), n, 3);

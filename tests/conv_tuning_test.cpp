@@ -12,7 +12,8 @@
 #include <span>
 
 #include "flow4d/error.h"
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
+#include "cpu/network_work.h"
 #include "host_ref/kernel_map.h"
 #include "model/conv_tuning.h"
 #include "model/vulkan_network.h"
@@ -232,18 +233,18 @@ TEST_F(ConvTuningTest, TheTunersChoiceRunsAndChangesNoBit) {
   // a forced 8-row natural run on a subgroup-less count issues the 8-row natural walks' count.
   const uint32_t lanes = ctx().info().subgroup_size;
   const auto walks_of = [&](const model::VulkanNetwork& n, uint32_t subgroup) {
-    std::vector<ref::ConvWalk> w;
+    std::vector<cpu::ConvWalk> w;
     for (size_t i = 0; i < g.steps.size(); ++i)
       w.push_back({ops::conv_skip_rows(n.step_variants()[i], g.steps[i].cout, subgroup), n.step_variants()[i].ordered});
     return w;
   };
-  const ref::NetworkWork by_default = ref::network_work(g, in, walks_of(standard, lanes));
+  const cpu::NetworkWork by_default = cpu::network_work(g, in, walks_of(standard, lanes));
   model::VulkanNetwork narrow(ctx(), g);
   narrow.force_variant(ops::conv_variant_from_name("r8w128n"));  // timed above: no new pipelines
   EXPECT_TRUE(test::bitwise_equal(narrow.run(in).residual, want.residual));
-  const ref::NetworkWork by_narrow = ref::network_work(g, in, walks_of(narrow, 1));
+  const cpu::NetworkWork by_narrow = cpu::network_work(g, in, walks_of(narrow, 1));
   EXPECT_EQ(by_narrow.real_flops, by_default.real_flops);
-  EXPECT_EQ(by_narrow.issued_flops, ref::network_work(g, in, ref::uniform_walks(g, {8, false})).issued_flops);
+  EXPECT_EQ(by_narrow.issued_flops, cpu::network_work(g, in, cpu::uniform_walks(g, {8, false})).issued_flops);
   EXPECT_NE(by_narrow.issued_flops, by_default.issued_flops);
   EXPECT_GE(by_default.issued_flops, by_default.real_flops);
   // Per layer (the profile's slowest-layers table): one entry per step, summing to the totals; each step
@@ -262,7 +263,7 @@ TEST_F(ConvTuningTest, TheTunersChoiceRunsAndChangesNoBit) {
   }
   EXPECT_EQ(real, by_default.real_flops);
   EXPECT_EQ(issued, by_default.issued_flops);
-  EXPECT_TRUE(ref::network_work(g, in).step_issued_flops.empty()) << "no walks, no issued work";
+  EXPECT_TRUE(cpu::network_work(g, in).step_issued_flops.empty()) << "no walks, no issued work";
   for (size_t i = 0; i < g.steps.size(); ++i) {
     const std::string& ran = profile.conv_variants.at(g.steps[i].name);
     EXPECT_EQ(ran, r.per_shape.choices().at(standard.step_shapes()[i]).name() + " (" + standard.step_shapes()[i] + ")");

@@ -1,7 +1,7 @@
 #pragma once
 // What the gradient tests of training share: double-precision rows and the central-difference step and
 // tolerance they are held to.
-#include "host_ref/train/rows.h"
+#include "train/rows.h"
 
 namespace flow4d::test {
 
@@ -11,7 +11,7 @@ namespace flow4d::test {
 inline constexpr double kStep = 1e-6;
 inline constexpr double kGradTolerance = 1e-6;
 
-using Rd = ref::train::Rows<double>;
-using Rf = ref::train::Rows<float>;
+using Rd = train::Rows<double>;
+using Rf = train::Rows<float>;
 
 }  // namespace flow4d::test

@@ -1,4 +1,4 @@
-// The training definitions (host_ref/train/) against central finite differences in double precision:
+// The training definitions (train/) against central finite differences in double precision:
 // for each op, L = sum(R .* y) with R random, so dL/dy = R, and every analytic gradient must equal the
 // numeric one. Also: the training conv forward equals the inference conv, scatter_mean equals
 // segment_mean, and the BatchNorm fold equals what the graph builder folds.
@@ -10,9 +10,9 @@
 #include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/sparse_conv.h"
-#include "host_ref/train/batch_norm.h"
-#include "host_ref/train/grad_ops.h"
-#include "host_ref/train/point_layers.h"
+#include "train/batch_norm.h"
+#include "train/grad_ops.h"
+#include "train/point_layers.h"
 #include "host_ref/voxelize.h"
 #include "model/graph.h"
 #include "tests/finite_difference.h"
@@ -20,7 +20,7 @@
 namespace flow4d {
 namespace {
 
-namespace tr = ref::train;
+namespace tr = train;
 using Index = Eigen::Index;
 using test::kGradTolerance;
 using test::kStep;

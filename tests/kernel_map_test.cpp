@@ -9,7 +9,7 @@
 
 #include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
-#include "host_ref/kernel_map_fast.h"
+#include "cpu/kernel_map.h"
 #include "ops/hash_table.h"
 #include "sparse/site_set.h"
 #include "tests/gpu_test.h"
@@ -70,14 +70,14 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
                                 KernelShape{{3, 3, 3, 3}}, KernelShape{{3, 1, 3, 1}}}) {
       const auto def = ref::submanifold_map(sites, k);
       test::for_thread_counts({1, 3}, [&](int t) {
-        const auto fast = ref::submanifold_map_fast(sites, k);
+        const auto fast = cpu::submanifold_map_fast(sites, k);
         EXPECT_EQ(fast.n_out, def.n_out);
         EXPECT_EQ(fast.K, def.K);
         EXPECT_EQ(fast.table, def.table) << "list " << l << " kernel " << k.str() << ", " << t << " thread(s)";
       });
     }
   }
-  EXPECT_THROW(ref::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
+  EXPECT_THROW(cpu::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
 }
 
 // The CPU executor's pooling equals the definition on one thread and on three: from no site to 30,000,
@@ -94,7 +94,7 @@ TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
         const std::string what = "grid " + std::to_string(g.x) + " list " + std::to_string(l) + " stride " + s.str();
         const auto def = ref::downsample(sites, s);
         test::for_thread_counts({1, 3}, [&](int t) {
-          const auto fast = ref::downsample_fast(sites, s);
+          const auto fast = cpu::downsample_fast(sites, s);
           const std::string where = what + ", " + std::to_string(t) + " thread(s)";
           EXPECT_EQ(fast.out.grid, def.out.grid) << where;
           EXPECT_EQ(fast.out.keys, def.out.keys) << where;

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
 
 namespace flow4d {
 namespace {
@@ -177,7 +177,7 @@ TEST(ModelBruteForceTest, TinyConfigurationMatchesTheCpuExecutor) {
   const std::array<float, 16> I = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   for (auto& f : pts) frames.push_back({f, {}, I});
   const model::ModelInput in = model::prepare_input(frames, cfg);
-  const model::ModelOutput out = ref::run_flow4d_cpu(graph, in);
+  const model::ModelOutput out = cpu::run_flow4d_cpu(graph, in);
 
   // Dense evaluation. Voxel cell: floor(fl32(fl32(p - min) / voxel)) (the definition).
   const Grid4 g0{16, 16, 8, 3};

@@ -13,7 +13,7 @@
 #include "io/h5log.h"
 #include "io/png.h"
 #include "io/safetensors.h"
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
 #include "model/layer_check.h"
 #include "model/profile.h"
 #include "model/vulkan_network.h"
@@ -166,10 +166,10 @@ class ModelGpuTest : public test::GpuTest {
     for (const auto& f : window) frames.push_back({f.lidar, f.ground_mask, f.pose});
     const model::ModelInput in = model::prepare_input(frames, g.config);
     model::VulkanNetwork gpu(ctx(), g);
-    const model::ModelOutput a = gpu.run(in, true), b = ref::run_flow4d_cpu(g, in, true);
+    const model::ModelOutput a = gpu.run(in, true), b = cpu::run_flow4d_cpu(g, in, true);
     for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
     // Without the layers kept, both executors reuse slot memory; the flow must not change by a bit.
-    const model::ModelOutput lean_gpu = gpu.run(in), lean_cpu = ref::run_flow4d_cpu(g, in);
+    const model::ModelOutput lean_gpu = gpu.run(in), lean_cpu = cpu::run_flow4d_cpu(g, in);
     EXPECT_EQ(lean_gpu.residual, a.residual) << "the Vulkan memory plan changed the result";
     EXPECT_EQ(lean_cpu.residual, b.residual) << "freeing dead slots on the CPU changed the result";
     EXPECT_EQ(a.pc0_site, b.pc0_site);
@@ -269,7 +269,7 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   const model::ModelOutput b_fresh = fresh.run(b);
   EXPECT_EQ(b_fresh.residual, out[3].residual) << "a reused buffer's old contents changed a result";
 
-  const model::ModelOutput cpu1 = ref::run_flow4d_cpu(g, a), cpu2 = ref::run_flow4d_cpu(g, a);
+  const model::ModelOutput cpu1 = cpu::run_flow4d_cpu(g, a), cpu2 = cpu::run_flow4d_cpu(g, a);
   EXPECT_TRUE(test::bitwise_equal(cpu1.residual, cpu2.residual));
 }
 
@@ -341,7 +341,7 @@ TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
     SCOPED_TRACE(c.what);
     const std::vector<model::LogFrame> frames = {{*c.pc0, {}, I}, {*c.pc1, {}, moved}};
     const model::ModelInput in = model::prepare_input(frames, cfg);
-    const model::ModelOutput a = gpu.run(in), b = ref::run_flow4d_cpu(g, in);
+    const model::ModelOutput a = gpu.run(in), b = cpu::run_flow4d_cpu(g, in);
     const model::SceneFlow fa = model::compose_flow(*c.pc0, in, a), fb = model::compose_flow(*c.pc0, in, b);
     ASSERT_EQ(fa.flow.size(), c.pc0->size());
     EXPECT_LE(model::max_abs_diff(fa.flow, fb.flow), 1e-4);
@@ -552,7 +552,7 @@ TEST(SmallDeviceTest, WholeModelWith128InvocationWorkgroups) {
   const model::Flow4DGraph& g = tiny.graph;
   const model::ModelInput& in = tiny.input;
   model::VulkanNetwork gpu(small, g);
-  const model::ModelOutput a = gpu.run(in, true), b = ref::run_flow4d_cpu(g, in, true);
+  const model::ModelOutput a = gpu.run(in, true), b = cpu::run_flow4d_cpu(g, in, true);
   EXPECT_EQ(a.pc0_site, b.pc0_site);
   for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
   EXPECT_EQ(small.kernel("scan_blocks").local_size_x(), 128u);

@@ -11,7 +11,7 @@
 #include "flow4d/error.h"
 #include "host_ref/point_features.h"
 #include "host_ref/point_head.h"
-#include "host_ref/point_head_fast.h"
+#include "cpu/point_head.h"
 #include "ops/point_head.h"
 #include "ops/voxelize.h"
 #include "tests/gpu_test.h"
@@ -138,15 +138,20 @@ TEST(PointHeadRefTest, TheExecutorsHeadIsTheDefinitionWithinRounding) {
     std::vector<int32_t> site(n);
     for (size_t i = 0; i < n; ++i) site[i] = i % 13 == 3 ? -1 : int32_t(rng() % sites);
     const RowMatrix points = test::random_rows(n, 16, 21), voxels = test::random_rows(sites, 16, 22);
-    const ref::HeadOutput want = ref::point_head(points, site, voxels, w.head()), got = ref::point_head_fast(points, site, voxels, w.head());
-    EXPECT_LE(test::relative_error(got.hidden, want.hidden), kTolerance) << n << " points";
-    EXPECT_LE(test::relative_error(got.residual, want.residual), kTolerance) << n << " points";
+    const ref::HeadOutput want = ref::point_head(points, site, voxels, w.head());
+    for (cpu::CpuKernels kernels : test::cpu_kernels_here()) {
+      const ref::HeadOutput got = cpu::point_head_fast(points, site, voxels, w.head(), kernels);
+      EXPECT_LE(test::relative_error(got.hidden, want.hidden), kTolerance) << n << " points, " << cpu::cpu_kernels_name(kernels);
+      EXPECT_LE(test::relative_error(got.residual, want.residual), kTolerance) << n << " points, " << cpu::cpu_kernels_name(kernels);
+    }
   }
   const RowMatrix points = test::random_rows(4, 16, 1), voxels = test::random_rows(3, 16, 2);
   const std::vector<int32_t> past = {0, 1, 2, 3}, short_list = {0, 1};
-  for (auto head : {&ref::point_head, &ref::point_head_fast}) {
-    EXPECT_THROW(head(points, past, voxels, w.head()), Error) << "a site past the voxel features";
-    EXPECT_THROW(head(points, short_list, voxels, w.head()), Error) << "fewer sites than points";
+  EXPECT_THROW(ref::point_head(points, past, voxels, w.head()), Error) << "a site past the voxel features";
+  EXPECT_THROW(ref::point_head(points, short_list, voxels, w.head()), Error) << "fewer sites than points";
+  for (cpu::CpuKernels kernels : test::cpu_kernels_here()) {
+    EXPECT_THROW(cpu::point_head_fast(points, past, voxels, w.head(), kernels), Error) << "a site past the voxel features";
+    EXPECT_THROW(cpu::point_head_fast(points, short_list, voxels, w.head(), kernels), Error) << "fewer sites than points";
   }
 }
 

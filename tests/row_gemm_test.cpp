@@ -1,4 +1,4 @@
-// The CPU executor's AVX2 kernel (host_ref/row_gemm.h) against a double-precision sum and its convs
+// The CPU executor's AVX2 kernel (cpu/row_gemm.h) against a double-precision sum and its convs
 // against the Eigen path, on shapes from no rows to thousands, every map kind and every channel count the
 // model uses. Skipped, saying so, on a processor without AVX2 and FMA (the Eigen path is then the only one).
 #include <gtest/gtest.h>
@@ -12,16 +12,17 @@
 
 #include "flow4d/error.h"
 #include "host_ref/kernel_map.h"
-#include "host_ref/row_gemm.h"
+#include "cpu/conv.h"
+#include "cpu/row_gemm.h"
 #include "host_ref/sparse_conv.h"
-#include "host_ref/train/network_conv.h"
+#include "train/network_conv.h"
 #include "tests/sparse_util.h"
 
 namespace flow4d {
 namespace {
 
 #define SKIP_WITHOUT_AVX2() \
-  if (!ref::avx2_fma_available()) GTEST_SKIP() << "this processor has no AVX2 with FMA: only the Eigen path runs here"
+  if (!cpu::avx2_fma_available()) GTEST_SKIP() << "this processor has no AVX2 with FMA: only the Eigen path runs here"
 
 std::vector<float> random_floats(size_t n, std::mt19937& rng) {
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
@@ -54,7 +55,7 @@ TEST(RowGemmTest, Avx2SumsAreExactUpToRounding) {
           a_rows[r] = a.data() + pick[r] * cin;
           c_rows[r] = c.data() + into[r] * cout;
         }
-        ref::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
+        cpu::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
         for (size_t r = 0; r < n; ++r)
           for (int j = 0; j < cout; ++j) {
             const size_t at = size_t(c_rows[r] - c.data()) + size_t(j);
@@ -88,10 +89,10 @@ TEST(RowGemmTest, Avx2RowsDoNotDependOnTheirNeighbours) {
   std::vector<const float*> a_rows(n);
   std::vector<float*> c_rows(n);
   for (size_t r = 0; r < n; ++r) a_rows[r] = a.data() + r * cin, c_rows[r] = together.data() + r * cout;
-  ref::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
+  cpu::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
   for (size_t r = 0; r < n; ++r) {
     float* c = alone.data() + r * cout;
-    ref::row_gemm_avx2(&a_rows[r], &c, 1, w.data(), cin, cout);
+    cpu::row_gemm_avx2(&a_rows[r], &c, 1, w.data(), cin, cout);
   }
   EXPECT_EQ(together, alone);
 }
@@ -109,10 +110,10 @@ TEST(RowGemmTest, Avx2RowNamedTwiceGetsBothSums) {
   std::vector<const float*> a_rows(n);
   std::vector<float*> c_rows(n);
   for (size_t r = 0; r < n; ++r) a_rows[r] = a.data() + r * cin, c_rows[r] = together.data() + into[r] * cout;
-  ref::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
+  cpu::row_gemm_avx2(a_rows.data(), c_rows.data(), n, w.data(), cin, cout);
   for (size_t r = 0; r < n; ++r) {
     float* c = one_by_one.data() + into[r] * cout;
-    ref::row_gemm_avx2(&a_rows[r], &c, 1, w.data(), cin, cout);
+    cpu::row_gemm_avx2(&a_rows[r], &c, 1, w.data(), cin, cout);
   }
   EXPECT_EQ(together, one_by_one);
 }
@@ -141,7 +142,7 @@ TEST(RowGemmTest, Avx2EpilogueIsApplyEpilogueBitForBit) {
       std::vector<float*> rows;
       std::vector<const float*> res;
       for (Eigen::Index o = 0; o < n; ++o) rows.push_back(got.row(o).data()), res.push_back(residual.row(o).data());
-      ref::epilogue_rows_avx2(rows.data(), rows.size(), int(cols), epi.residual ? res.data() : nullptr, epi.bias,
+      cpu::epilogue_rows_avx2(rows.data(), rows.size(), int(cols), epi.residual ? res.data() : nullptr, epi.bias,
                               int(act), epi.slope);
       EXPECT_TRUE(test::bitwise_equal(got, want)) << "residual " << (use & 1) << " bias " << (use & 2) << " act " << int(act);
     }
@@ -179,8 +180,8 @@ TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
     epi.bias = bias.data();
     epi.act = ref::Activation::LeakyReLU;
     epi.residual = &residual;
-    const ref::RowMatrix eigen = ref::sparse_conv(terms, epi, ref::CpuKernels::eigen);
-    const ref::RowMatrix avx2 = ref::sparse_conv(terms, epi, ref::CpuKernels::avx2);
+    const ref::RowMatrix eigen = ref::sparse_conv(terms, epi);
+    const ref::RowMatrix avx2 = cpu::sparse_conv(terms, epi, cpu::CpuKernels::avx2);
     EXPECT_LE(test::relative_error(avx2, eigen), 1e-5) << "K " << K << " cin " << c.cin << " cout " << c.cout;
     EXPECT_EQ(avx2.rows(), eigen.rows());
   }
@@ -188,7 +189,7 @@ TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
 
 // Outputs do not depend on the thread count (one and two threads, bitwise): blocks of rows are
 // independent on this path too.
-// The AVX2 conv given each map's pair lists (ref::map_pairs, as the CPU executor passes them) is the conv
+// The AVX2 conv given each map's pair lists (cpu::map_pairs, as the CPU executor passes them) is the conv
 // that finds the pairs in the table, bit for bit: every map kind, several blocks of output rows, one map
 // with no rows; pair lists of another map are refused.
 TEST(RowGemmTest, Avx2ConvFromPairListsIsTheTableWalk) {
@@ -201,22 +202,25 @@ TEST(RowGemmTest, Avx2ConvFromPairListsIsTheTableWalk) {
                                  down.map, ref::inverse_map(down), ref::submanifold_map(empty_sites, {{3, 3, 3, 1}})};
   ASSERT_GT(maps[0].n_out, 2 * ref::kConvBlockRows) << "the test wants several blocks";
   for (const ref::KernelMap& m : maps) {
-    const ref::MapPairs pairs = ref::map_pairs(m);
+    const cpu::MapPairs pairs = cpu::map_pairs(m);
     const uint32_t rows_in = &m == &maps[3] ? uint32_t(down.out.size()) : uint32_t(sites.size());
     const ref::RowMatrix x = test::random_rows(m.n_out ? rows_in : 0, 32, 3);
     const ref::ConvWeights w = test::random_weights(m.K, 32, 32, 4);
     const std::vector<float> bias(32, -0.5f);
     const ref::Epilogue epi{bias.data(), ref::Activation::ReLU, 0.01f};
-    const std::vector<ref::ConvTerm> table = {{&x, &m, &w}}, listed = {{&x, &m, &w, false, &pairs}};
-    EXPECT_TRUE(test::bitwise_equal(ref::sparse_conv(listed, epi, ref::CpuKernels::avx2),
-                                    ref::sparse_conv(table, epi, ref::CpuKernels::avx2)))
+    const std::vector<ref::ConvTerm> table = {{&x, &m, &w}};
+    const std::vector<const cpu::MapPairs*> listed = {&pairs};
+    EXPECT_TRUE(test::bitwise_equal(cpu::sparse_conv(table, epi, cpu::CpuKernels::avx2, listed),
+                                    cpu::sparse_conv(table, epi, cpu::CpuKernels::avx2)))
         << "K " << m.K << ", " << m.n_out << " rows";
   }
-  const ref::MapPairs other = ref::map_pairs(maps[1]);
+  const cpu::MapPairs other = cpu::map_pairs(maps[1]);
   const ref::RowMatrix x = test::random_rows(sites.size(), 32, 3);
   const ref::ConvWeights w = test::random_weights(maps[0].K, 32, 32, 4);
-  const std::vector<ref::ConvTerm> wrong = {{&x, &maps[0], &w, false, &other}};
-  EXPECT_THROW(ref::sparse_conv(wrong, {}, ref::CpuKernels::avx2), Error);
+  const std::vector<ref::ConvTerm> terms = {{&x, &maps[0], &w}};
+  const std::vector<const cpu::MapPairs*> wrong = {&other}, too_many = {nullptr, nullptr};
+  EXPECT_THROW(cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2, wrong), Error) << "another map's pair lists";
+  EXPECT_THROW(cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2, too_many), Error) << "more pair lists than terms";
 }
 
 TEST(RowGemmTest, Avx2ConvIsDeterministic) {
@@ -229,12 +233,12 @@ TEST(RowGemmTest, Avx2ConvIsDeterministic) {
   const std::vector<ref::ConvTerm> terms = {{&x, &m, &w}};
   const int threads = omp_get_max_threads();
   omp_set_num_threads(1);
-  const ref::RowMatrix one = ref::sparse_conv(terms, {}, ref::CpuKernels::avx2);
+  const ref::RowMatrix one = cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2);
   omp_set_num_threads(2);
-  const ref::RowMatrix two = ref::sparse_conv(terms, {}, ref::CpuKernels::avx2);
+  const ref::RowMatrix two = cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2);
   omp_set_num_threads(threads);
   EXPECT_TRUE(test::bitwise_equal(one, two));
-  EXPECT_TRUE(test::bitwise_equal(two, ref::sparse_conv(terms, {}, ref::CpuKernels::avx2)));
+  EXPECT_TRUE(test::bitwise_equal(two, cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2)));
 }
 
 // The weight-gradient kernel against a double-precision sum, at remainders of its 6-channel tiles and
@@ -250,7 +254,7 @@ TEST(RowGemmTest, Avx2OuterSumsAreExactUpToRounding) {
         const std::vector<float> dw0 = dw;
         std::vector<const float*> a_rows(n), b_rows(n);
         for (size_t r = 0; r < n; ++r) a_rows[r] = a.data() + (n - 1 - r) * cin, b_rows[r] = b.data() + r * cout;
-        ref::outer_sum_avx2(a_rows.data(), b_rows.data(), n, dw.data(), cin, cout);
+        cpu::outer_sum_avx2(a_rows.data(), b_rows.data(), n, dw.data(), cin, cout);
         for (int i = 0; i < cin; ++i)
           for (int j = 0; j < cout; ++j) {
             double exact = dw0[size_t(i) * cout + j], magnitude = std::abs(exact);
@@ -269,7 +273,7 @@ TEST(RowGemmTest, Avx2OuterSumsAreExactUpToRounding) {
 // every map kind, several inputs, and widths the kernels leave to Eigen (12).
 TEST(RowGemmTest, Avx2TrainingConvsMatchDoublePrecision) {
   SKIP_WITHOUT_AVX2();
-  using ref::train::Rows;
+  using train::Rows;
   const ref::Grid g{48, 48, 16, 5};
   const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 4000, 41), g);
   const ref::KernelMap spatial = ref::submanifold_map(sites, {{3, 3, 3, 1}});
@@ -301,10 +305,10 @@ TEST(RowGemmTest, Avx2TrainingConvsMatchDoublePrecision) {
     for (size_t j = 0; j < xd.size(); ++j) pd.push_back(&xd[j]), pf.push_back(&xf[j]);
     const Rows<float> wf = wd.cast<float>(), dyf = dyd.cast<float>();
     const std::string what = "K " + std::to_string(K) + " cout " + std::to_string(c.cout);
-    const Rows<double> yd = ref::train::conv_multi_forward(pd, c.map, wd);
-    EXPECT_LE(test::relative_error(ref::train::conv_multi_forward(pf, c.map, wf), yd.cast<float>()), 1e-5) << what;
-    const auto gd = ref::train::conv_multi_backward(pd, c.map, wd, dyd);
-    const auto gf = ref::train::conv_multi_backward(pf, c.map, wf, dyf);
+    const Rows<double> yd = train::conv_multi_forward(pd, c.map, wd);
+    EXPECT_LE(test::relative_error(train::conv_multi_forward(pf, c.map, wf), yd.cast<float>()), 1e-5) << what;
+    const auto gd = train::conv_multi_backward(pd, c.map, wd, dyd);
+    const auto gf = train::conv_multi_backward(pf, c.map, wf, dyf);
     EXPECT_LE(test::relative_error(gf.dw, gd.dw.cast<float>()), 1e-5) << what << " dw";
     for (size_t j = 0; j < xd.size(); ++j)
       EXPECT_LE(test::relative_error(gf.dx[j], gd.dx[j].cast<float>()), 1e-5) << what << " dx " << j;

@@ -18,7 +18,7 @@
 #include "model/weights.h"
 #include "model/window_input.h"
 #include "model/vulkan_network.h"
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
 #include "ops/sparse_conv.h"
 #include "sparse/site_set.h"
 #include "tests/gpu_test.h"
@@ -178,7 +178,7 @@ TEST_F(SparseConvHalfTest, FiveFrameNetworkStaysNearTheFloat32Cpu) {
   const model::Flow4DGraph g = model::untrained_graph(cfg, 9);
   const model::ModelInput in = model::prepare_input(w.window, cfg);
   model::VulkanNetwork gpu(ctx(), g, true);
-  const model::ModelOutput half = gpu.run(in, true), cpu = ref::run_flow4d_cpu(g, in, true);
+  const model::ModelOutput half = gpu.run(in, true), cpu = cpu::run_flow4d_cpu(g, in, true);
   double worst = 0;
   for (const auto& l : model::compare_layers(g, half, cpu)) {
     EXPECT_LE(l.max_rel, 1e-2) << l.name;

@@ -71,4 +71,9 @@ bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b) {
          (a.size() == 0 || std::memcmp(a.data(), b.data(), size_t(a.size()) * sizeof(float)) == 0);
 }
 
+std::vector<cpu::CpuKernels> cpu_kernels_here() {
+  if (cpu::avx2_fma_available()) return {cpu::CpuKernels::eigen, cpu::CpuKernels::avx2};
+  return {cpu::CpuKernels::eigen};
+}
+
 }  // namespace flow4d::test

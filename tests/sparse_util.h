@@ -6,6 +6,7 @@
 #include <random>
 #include <vector>
 
+#include "cpu/row_gemm.h"
 #include "host_ref/sparse.h"
 #include "host_ref/sparse_conv.h"
 #include "ops/rows.h"
@@ -33,5 +34,8 @@ std::unique_ptr<vk::Buffer> upload_vector(vk::Context& ctx, const std::vector<T>
 
 using ref::relative_error;  // max |a - b| / max(1, max |b|); NaN is infinitely wrong
 bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b);
+
+// The CPU executor's kernels this processor runs: Eigen's, and AVX2's where it has AVX2 with FMA.
+std::vector<cpu::CpuKernels> cpu_kernels_here();
 
 }  // namespace flow4d::test

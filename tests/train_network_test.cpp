@@ -1,4 +1,4 @@
-// The trainable Flow4D (host_ref/train/network.h) against the inference definitions and against central
+// The trainable Flow4D (train/network.h) against the inference definitions and against central
 // finite differences: eval mode equals the CPU executor on the folded graph of its own export, the load /
 // export round trip is bitwise, the whole network's backward matches finite differences in double, and a
 // training forward is finite and differs from eval mode.
@@ -10,11 +10,11 @@
 #include <random>
 
 #include "flow4d/error.h"
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
 #include "host_ref/sparse_conv.h"
-#include "host_ref/train/grad_ops.h"
-#include "host_ref/train/network.h"
-#include "host_ref/train/network_conv.h"
+#include "train/grad_ops.h"
+#include "train/network.h"
+#include "train/network_conv.h"
 #include "host_ref/kernel_map.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
@@ -23,7 +23,7 @@
 namespace flow4d {
 namespace {
 
-namespace tr = ref::train;
+namespace tr = train;
 using Index = Eigen::Index;
 using Rd = tr::Rows<double>;
 
@@ -130,7 +130,7 @@ TEST(TrainNetworkForward, EvalModeEqualsCpuExecutor) {
   tr::TrainableFlow4D<float> net(cfg, model::random_flow4d_weights(6));  // tiny_model's weights
   tr::Flow4DCache<float> cache;
   const tr::Rows<float> r = net.forward(tiny.input, cache, tr::Mode::Eval);
-  const model::ModelOutput want = ref::run_flow4d_cpu(model::build_flow4d_graph(cfg, net.export_weights()), tiny.input);
+  const model::ModelOutput want = cpu::run_flow4d_cpu(model::build_flow4d_graph(cfg, net.export_weights()), tiny.input);
   ASSERT_EQ(r.rows(), Index(tiny.input.pc0_model_points()));
   EXPECT_LE(ref::relative_error(r, as_rows(want.residual, 3)), kEvalTolerance);
   EXPECT_GT(r.cwiseAbs().maxCoeff(), 1e-3f) << "a residual of zeros would pass trivially";

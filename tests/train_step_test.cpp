@@ -1,4 +1,4 @@
-// The loss and optimizer halves of a training step (host_ref/train/deflow_loss.h, adam.h): the DeFlow
+// The loss and optimizer halves of a training step (train/deflow_loss.h, adam.h): the DeFlow
 // loss against central finite differences in double and against hand-computed cases; Adam against its
 // formula, a quadratic it must minimise and an interrupted run it must reproduce bit for bit; gradient
 // clipping and the learning-rate schedule against their closed forms.
@@ -10,14 +10,14 @@
 #include <vector>
 
 #include "flow4d/error.h"
-#include "host_ref/train/adam.h"
-#include "host_ref/train/deflow_loss.h"
+#include "train/adam.h"
+#include "train/deflow_loss.h"
 #include "tests/finite_difference.h"
 
 namespace flow4d {
 namespace {
 
-namespace tr = ref::train;
+namespace tr = train;
 using Index = Eigen::Index;
 using test::kGradTolerance;  // tests/finite_difference.h says why these values
 using test::kStep;

@@ -261,7 +261,7 @@ TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
   o.steps = 2;
   EXPECT_THROW(train::run_training(o), Error) << "a checkpoint of another run";
   o.seed = 1;
-  o.loss = ref::train::DeflowWeighting::relative;
+  o.loss = train::DeflowWeighting::relative;
   EXPECT_THROW(train::run_training(o), Error) << "a checkpoint trained with the other loss";
   o = tiny_run(dir, log, 2);
   o.log_every = -1;
@@ -333,7 +333,7 @@ TEST(TrainTest, RelativeLossWeighsOnlyTheFastTerm) {
   train::TrainOptions metres = tiny_run(dir, log, 1), relative = tiny_run(dir, log, 1);
   metres.out = dir / "metres.safetensors";
   relative.out = dir / "relative.safetensors";
-  relative.loss = ref::train::DeflowWeighting::relative;
+  relative.loss = train::DeflowWeighting::relative;
   const train::StepRecord a = train::run_training(metres).records.at(0), b = train::run_training(relative).records.at(0);
   EXPECT_EQ(a.group_mean[0], b.group_mean[0]);
   EXPECT_EQ(a.group_mean[1], b.group_mean[1]);

@@ -12,8 +12,8 @@
 
 #include "flow4d/error.h"
 #include "host_ref/voxelize.h"
-#include "host_ref/voxelize_fast.h"
-#include "host_ref/vfe_fast.h"
+#include "cpu/voxelize.h"
+#include "cpu/vfe.h"
 #include "host_ref/point_features.h"
 #include "ops/occupancy_bitmap.h"
 #include "ops/voxelize.h"
@@ -159,7 +159,7 @@ TEST(VoxelRefTest, FastVoxelizationEqualsTheDefinition) {
   auto expect_equal = [](std::span<const FramePoints> frames, const VoxelSpec& spec, const std::string& what) {
     const ref::Voxelization want = ref::voxelize(frames, spec);
     test::for_thread_counts({1, 3}, [&](int t) {
-      const ref::Voxelization got = ref::voxelize_fast(frames, spec);
+      const ref::Voxelization got = cpu::voxelize_fast(frames, spec);
       const std::string where = what + ", " + std::to_string(t) + " thread(s)";
       EXPECT_TRUE(test::bitwise_equal(got.warped, want.warped)) << where;
       EXPECT_EQ(got.sites.keys, want.sites.keys) << where;
@@ -209,17 +209,17 @@ TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
     const ref::RowMatrix points = ref::linear_rows(ref::vfe_features(v, spec), w, {b.data(), ref::Activation::ReLU});
     const ref::RowMatrix voxels = ref::segment_mean(points, v);
     SCOPED_TRACE("case " + std::to_string(c));
-    EXPECT_LE(test::relative_error(ref::voxel_features_fast(v, spec, w, b.data()), voxels), 1e-6);
+    EXPECT_LE(test::relative_error(cpu::voxel_features_fast(v, spec, w, b.data()), voxels), 1e-6);
     const size_t n = cases[c].size() / 3;  // frame 1's points
-    EXPECT_LE(test::relative_error(ref::point_features_fast(v, spec, w, b.data(), n, n), points.middleRows(n, n)), 1e-6);
+    EXPECT_LE(test::relative_error(cpu::point_features_fast(v, spec, w, b.data(), n, n), points.middleRows(n, n)), 1e-6);
     if (c == 2) {
       EXPECT_LT(v.sites.size(), 3 * n / 3) << "the test wants several points a voxel";
     }
   }
   const VoxelSpec wide;
   const ref::Voxelization v = ref::voxelize({}, wide);
-  EXPECT_THROW(ref::point_features_fast(v, wide, w, b.data(), 0, 1), Error) << "points beyond the voxelization";
-  EXPECT_THROW(ref::voxel_features_fast(v, wide, test::random_rows(9, 8, 1), b.data()), Error) << "another layer shape";
+  EXPECT_THROW(cpu::point_features_fast(v, wide, w, b.data(), 0, 1), Error) << "points beyond the voxelization";
+  EXPECT_THROW(cpu::voxel_features_fast(v, wide, test::random_rows(9, 8, 1), b.data()), Error) << "another layer shape";
 }
 
 class VoxelizeTest : public test::GpuTest {

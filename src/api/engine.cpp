@@ -7,9 +7,10 @@
 
 #include "api/model_data.h"
 #include "flow4d/error.h"
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
+#include "cpu/network_work.h"
 #include "host_ref/ground_segmentation.h"
-#include "host_ref/row_gemm.h"
+#include "cpu/row_gemm.h"
 #include "ops/conv_order.h"
 #include "ops/ground_segmentation.h"
 #include "ops/sparse_conv.h"
@@ -43,8 +44,8 @@ Precision precision_from_string(const std::string& name) {
 }
 
 namespace {
-// Which kernels the CPU executor's convs run (host_ref/row_gemm.h): they differ in speed and rounding.
-std::string cpu_executor_name() { return std::string("CPU executor (") + ref::cpu_kernels_name(ref::cpu_kernels()) + " kernels)"; }
+// Which kernels the CPU executor's convs run (cpu/row_gemm.h): they differ in speed and rounding.
+std::string cpu_executor_name() { return std::string("CPU executor (") + cpu::cpu_kernels_name(cpu::cpu_kernels()) + " kernels)"; }
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -112,14 +113,14 @@ struct Engine::Impl {
   // --profile's GFLOP: the maps rebuilt on the CPU, after the sample (outside its timings); issued as each
   // Vulkan conv walked its rows (its variant's tile, its order), none for the CPU executor.
   void count_work(const model::ModelInput& in) {
-    std::vector<ref::ConvWalk> walks;
+    std::vector<cpu::ConvWalk> walks;
     if (vulkan)
       for (size_t i = 0; i < vulkan->step_variants().size(); ++i) {
         const ops::ConvVariant& v = vulkan->step_variants()[i];
         walks.push_back({ops::conv_skip_rows(v, graph().steps[i].cout, ctx->info().subgroup_size),
                          v.ordered && ops::conv_row_orders_enabled()});
       }
-    const ref::NetworkWork w = ref::network_work(graph(), in, walks);
+    const cpu::NetworkWork w = cpu::network_work(graph(), in, walks);
     profile.real_flops += w.real_flops;
     profile.issued_flops += w.issued_flops;
     for (size_t i = 0; i < graph().steps.size(); ++i) {
@@ -147,13 +148,13 @@ model::ModelOutput Engine::Impl::run(const model::ModelInput& in) {
     return out;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  ref::StageTimer timer;
+  cpu::StageTimer timer;
   if (options.profile)
     timer = [this](const std::string& stage, const std::string& layer, double ms) {
       profile.add_host(stage, layer.empty() ? stage : layer, ms);
       profile.host.back().layer = layer;
     };
-  model::ModelOutput out = ref::run_flow4d_cpu(graph(), in, false, timer);
+  model::ModelOutput out = cpu::run_flow4d_cpu(graph(), in, false, timer);
   if (options.profile) {
     profile.wall_ms += ms_since(t0);
     profile.samples += 1;
@@ -176,7 +177,7 @@ std::vector<std::vector<uint8_t>> Engine::Impl::segment_ground(std::span<const F
 
 void Engine::Impl::check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0,
                          Prediction& p) {
-  const model::ModelOutput ref_out = ref::run_flow4d_cpu(graph(), in, true);
+  const model::ModelOutput ref_out = cpu::run_flow4d_cpu(graph(), in, true);
   const model::SceneFlow ref_flow = model::compose_flow(pc0, in, ref_out);
   CheckReport report;
   report.flow_max_abs = model::max_abs_diff(p.flow, ref_flow.flow);

@@ -32,7 +32,7 @@ train::TrainOptions trainer_options(const TrainOptions& p) {
   o.augment = p.augment != "none";
   o.augment_rotation = p.augment == "full";
   o.reverse_time = p.reverse_time;
-  o.loss = p.loss == "deflow-relative" ? ref::train::DeflowWeighting::relative : ref::train::DeflowWeighting::metres;
+  o.loss = p.loss == "deflow-relative" ? train::DeflowWeighting::relative : train::DeflowWeighting::metres;
   o.seed = p.seed;
   o.val_every = p.val_every;
   o.checkpoint_every = p.checkpoint_every;

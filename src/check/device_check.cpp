@@ -7,7 +7,7 @@
 #include <random>
 #include <set>
 
-#include "host_ref/flow4d_cpu.h"
+#include "cpu/network.h"
 #include "host_ref/kernel_map.h"
 #include "host_ref/point_features.h"
 #include "host_ref/conv_tiles.h"
@@ -135,7 +135,7 @@ CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const m
   model::Profile profile;
   gpu.set_profile(&profile);
   gpu.set_tuning(&tuning);
-  const model::ModelOutput a = model::run_network(g, in, gpu), b = ref::run_flow4d_cpu(g, in);
+  const model::ModelOutput a = model::run_network(g, in, gpu), b = cpu::run_flow4d_cpu(g, in);
   const double diff = model::max_abs_diff(model::compose_flow(pc0, in, a).flow, model::compose_flow(pc0, in, b).flow);
   double ms = 0;
   for (const auto& d : profile.dispatches) ms += d.ns() * 1e-6;

@@ -1,7 +1,7 @@
 #pragma once
 // Warping and dynamic voxelization on the device (shaders/warp_voxel_keys, segment_mean), with the sort
 // and run extraction, or the occupancy bitmap (shaders/voxel_*), that put sites in canonical order. CPU
-// twins: host_ref/voxelize.h (the definition, a sort) and host_ref/voxelize_fast.h (a bitmap).
+// twins: host_ref/voxelize.h (the definition, a sort) and cpu/voxelize.h (a bitmap).
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -47,7 +47,7 @@ struct DeviceVoxelization {
 
 // How sites get their canonical order. sort: a radix sort of the (key, point) pairs and a pass over its
 // runs. bitmap: the occupied cells marked in an occupancy bitmap of the grid and ranked (as the CPU
-// executor's ref::voxelize_fast does), each point placed in its site's run by counting, the runs put in
+// executor's cpu::voxelize_fast does), each point placed in its site's run by counting, the runs put in
 // point order; it skips the sort's passes, and pays where the bitmap's words are not many more than the
 // points. automatic: bitmap where that holds (voxelize_fast's rule) and the bitmap binds whole, else sort.
 // Every path gives the same buffers, bit for bit. bitmap_reversed is for tests: the bitmap path with each

@@ -10,14 +10,14 @@ namespace {
 constexpr const char* kWeight = "weights/", *kFirst = "adam_m/", *kSecond = "adam_v/";
 constexpr const char* kFormat = "flow4d-train-checkpoint-1";
 
-model::RawTensor as_tensor(const ref::train::Rows<float>& r) {
+model::RawTensor as_tensor(const train::Rows<float>& r) {
   model::RawTensor t;
   t.shape = {int64_t(r.size())};
   t.data.assign(r.data(), r.data() + r.size());
   return t;
 }
-ref::train::Rows<float> as_row(const model::RawTensor& t) {
-  ref::train::Rows<float> r(1, Eigen::Index(t.data.size()));
+train::Rows<float> as_row(const model::RawTensor& t) {
+  train::Rows<float> r(1, Eigen::Index(t.data.size()));
   std::copy(t.data.begin(), t.data.end(), r.data());
   return r;
 }

@@ -7,7 +7,7 @@
 #include <map>
 #include <string>
 
-#include "host_ref/train/adam.h"
+#include "train/adam.h"
 #include "model/graph.h"
 #include "model/tensor.h"
 
@@ -15,7 +15,7 @@ namespace flow4d::train {
 
 struct Checkpoint {
   model::TensorMap weights;                        // the official checkpoint tensors
-  ref::train::AdamState<float> adam;               // moments keyed like the weights, each 1 x size
+  train::AdamState<float> adam;               // moments keyed like the weights, each 1 x size
   int64_t step = 0;                                // steps done; the next step is this one
   std::map<std::string, std::string> run;          // what the run was started with (must match to resume)
   model::ModelConfig config;

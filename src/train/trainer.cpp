@@ -10,10 +10,10 @@
 
 #include "eval/evaluate_log.h"
 #include "flow4d/error.h"
-#include "host_ref/flow4d_cpu.h"
-#include "host_ref/train/adam.h"
-#include "host_ref/train/deflow_loss.h"
-#include "host_ref/train/network.h"
+#include "cpu/network.h"
+#include "train/adam.h"
+#include "train/deflow_loss.h"
+#include "train/network.h"
 #include "io/output_path.h"
 #include "io/safetensors.h"
 #include "model/weights.h"
@@ -26,7 +26,7 @@ namespace flow4d::train {
 
 namespace {
 
-namespace rt = ref::train;
+namespace rt = train;
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
@@ -309,7 +309,7 @@ eval::Report score_weights(const model::ModelConfig& config, const model::Tensor
       const io::FrameData& f = log.frames[t];
       if (f.flow_is_valid.empty() || f.flow_category_indices.empty()) continue;  // as eval: not scored
       const TrainSample s = make_sample(log, t, config, Augmentation::none());
-      const model::ModelOutput out = ref::run_flow4d_cpu(graph, s.input);
+      const model::ModelOutput out = cpu::run_flow4d_cpu(graph, s.input);
       const model::SceneFlow flow = model::compose_flow(log.frames[t].lidar, s.input, out);
       eval::score_frame(log.frames[t], log.frames[t + 1], flow.flow, report);
     }
@@ -326,7 +326,7 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
   const model::TensorMap initial = initial_weights(o);  // settles the block type first
   Trainer trainer(o, initial);
   TrainSummary sum;
-  RunLog csv(o.csv, o.out + ".png", o.loss == ref::train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
+  RunLog csv(o.csv, o.out + ".png", o.loss == train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
     if (c.run != run_description(o) || c.config.voxels != o.config.voxels)  // the grid and frame count

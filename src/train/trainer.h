@@ -1,5 +1,5 @@
 #pragma once
-// `flow4d train`: Flow4D trained on the CPU with the reference's gradients (host_ref/train/), the DeFlow
+// `flow4d train`: Flow4D trained on the CPU with the reference's gradients (train/), the DeFlow
 // loss and Adam, on logs with ground-truth flow. Deterministic for a seed: step s reads the sample at
 // position s of a seeded shuffle of every (log, target frame) pair (a new shuffle each epoch) with an
 // augmentation drawn from a generator seeded by (seed, s), so a resumed run repeats the uninterrupted one.
@@ -11,7 +11,7 @@
 
 #include "eval/metrics.h"
 #include "flow4d/train.h"
-#include "host_ref/train/deflow_loss.h"
+#include "train/deflow_loss.h"
 #include "model/graph.h"
 #include "train/sample.h"
 
@@ -32,7 +32,7 @@ struct TrainOptions {
   bool augment = true;                            // random rotation about z and mirror
   bool augment_rotation = true;                   // with augment: false keeps the mirror alone (yaw 0)
   bool reverse_time = false;                      // half the samples read backwards in time (needs instance ids)
-  ref::train::DeflowWeighting loss = ref::train::DeflowWeighting::metres;  // deflow, or deflow-relative
+  train::DeflowWeighting loss = train::DeflowWeighting::metres;  // deflow, or deflow-relative
   uint32_t seed = 1;
   int64_t val_every = 0;                          // steps between validations (0: only at the end)
   int64_t checkpoint_every = 50;                  // steps between checkpoints

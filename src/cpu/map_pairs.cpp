@@ -1,0 +1,46 @@
+#include "cpu/map_pairs.h"
+
+#include <algorithm>
+
+namespace flow4d::cpu {
+
+MapPairs map_pairs(const KernelMap& m) {
+  MapPairs p;
+  p.n_out = m.n_out;
+  p.K = m.K;
+  const int64_t n = m.n_out, blocks = (n + kConvBlockRows - 1) / kConvBlockRows;
+  p.blocks.resize(size_t(blocks));
+#pragma omp parallel
+  {
+    // Per offset, room for every row of a block: each entry is written whether or not it is a pair and
+    // the offset's count moves on only for a pair, so the walk over the table has no branch on it.
+    std::vector<int32_t> out(size_t(m.K) * (kConvBlockRows + 1)), in(out.size());
+    std::vector<uint32_t> count(m.K);
+#pragma omp for schedule(dynamic)
+    for (int64_t b = 0; b < blocks; ++b) {
+      const int64_t first = b * kConvBlockRows, last = std::min(n, first + kConvBlockRows);
+      std::fill(count.begin(), count.end(), 0u);
+      for (int64_t o = first; o < last; ++o)
+        for (uint32_t k = 0; k < m.K; ++k) {
+          const int32_t i = m.at(uint32_t(o), k);
+          const size_t at = size_t(k) * (kConvBlockRows + 1) + count[k];
+          out[at] = int32_t(o);
+          in[at] = i;
+          count[k] += i >= 0;
+        }
+      MapPairs::Block& block = p.blocks[size_t(b)];
+      block.begin.assign(m.K + 1, 0);
+      for (uint32_t k = 0; k < m.K; ++k) block.begin[k + 1] = block.begin[k] + count[k];
+      block.out.resize(block.begin[m.K]);
+      block.in.resize(block.begin[m.K]);
+      for (uint32_t k = 0; k < m.K; ++k) {
+        const size_t from = size_t(k) * (kConvBlockRows + 1);
+        std::copy_n(out.begin() + from, count[k], block.out.begin() + block.begin[k]);
+        std::copy_n(in.begin() + from, count[k], block.in.begin() + block.begin[k]);
+      }
+    }
+  }
+  return p;
+}
+
+}  // namespace flow4d::cpu

@@ -1,0 +1,129 @@
+#pragma once
+// Flow4D in training mode on the CPU (docs/model.md §2-5): the VFE, the 4D network and the point head with
+// UNFOLDED parameters (each conv's raw weight, each BatchNorm's gamma, beta and running statistics), a
+// forward with batch statistics (or the running ones, eval mode), its backward to every learnable tensor of
+// the official checkpoint, PyTorch's running-statistics update, and export back to the checkpoint layout.
+//
+// The network is not described a second time: the step order, the slots, which kernel map each step reads
+// and its inputs all come from model::build_flow4d_graph (the ONE graph description), and each step's raw
+// weight from the checkpoint tensor `step.name + ".weight"`, its BatchNorm from `step.bn`. Kernel maps and
+// the VFE's point features are data (SampleGeometry), built with the CPU reference and never differentiated.
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "host_ref/kernel_map.h"
+#include "train/batch_norm.h"
+#include "train/point_layers.h"
+#include "model/graph.h"
+#include "model/window_input.h"
+
+namespace flow4d::train {
+
+// A checkpoint tensor in any scalar: the official shape, row-major (model::RawTensor's layout).
+template <class T>
+struct ParamTensor {
+  std::vector<int64_t> shape;
+  std::vector<T> data;
+};
+template <class T>
+using ParamMap = std::map<std::string, ParamTensor<T>>;
+
+// One graph step's parameters. w is (K * Cin) x Cout (ref::ConvWeights' layout), Cin running over the step's
+// inputs in concatenation order; bn is used only where has_bn (the pooling and inverse convs have none).
+template <class T>
+struct ConvLayer {
+  Rows<T> w;
+  bool has_bn = false;
+  BatchNorm<T> bn;
+};
+
+// Every parameter of the model, in the engine's layout. A gradient has the same type: w, gamma and beta
+// hold dL/d(them), running statistics are left zero.
+template <class T>
+struct Flow4DParams {
+  VfeParams<T> vfe;
+  std::vector<ConvLayer<T>> convs;  // one per graph step, in step order
+  HeadParams<T> head;
+};
+
+// What a window is before any weight touches it: voxels, VFE point features, levels and the kernel map of
+// every step. Built once per sample; a forward may be repeated on it (finite differences, several epochs).
+struct SampleGeometry {
+  Voxelization voxels;
+  RowMatrix features;                  // the 9 VFE features of every point, all frames (zeros if dropped)
+  std::vector<uint32_t> level_sites;   // sites per level
+  std::vector<KernelMap> maps;         // distinct maps
+  std::vector<int> step_map;           // per graph step: its index in maps, -1 for the identity (1x1x1x1)
+  uint32_t pc0_first = 0, pc0_count = 0;  // pc0's points among all voxelized points
+  std::vector<int32_t> pc0_site;       // per pc0 model point: its level-0 site or -1 (dropped)
+  std::vector<int32_t> head_rows;      // the pc0 model points with a site, ascending: the head's batch
+  std::vector<int32_t> head_points;    // the same points as indices among all points
+  std::vector<int32_t> head_sites;     // their sites
+};
+SampleGeometry prepare_sample(const model::Flow4DGraph& graph, const model::ModelInput& input);
+
+enum class Mode { Train, Eval };
+
+// What a forward leaves for backward() and update_running_stats().
+template <class T>
+struct Flow4DCache {
+  Mode mode = Mode::Train;
+  SampleGeometry geometry;
+  VfeCache<T> vfe;                   // training mode only
+  Rows<T> point_feats;               // VFE output per point (all frames)
+  std::vector<Rows<T>> slots;        // every graph slot, post-activation
+  std::vector<BatchNormCache<T>> bn; // per step (training mode, steps with a BatchNorm)
+  HeadCache<T> head;                 // training mode only
+};
+
+template <class T>
+class TrainableFlow4D {
+ public:
+  // `weights` must hold exactly the official tensors (model::flow4d_tensor_shapes()); the graph builder
+  // checks them. BatchNorm eps: 1e-3 for the VFE, 1e-5 for the 4D network and the head.
+  TrainableFlow4D(const model::ModelConfig& config, const model::TensorMap& weights);
+
+  // The graph's structure (steps, slots, levels). Its folded weights are dropped: they would go stale.
+  const model::Flow4DGraph& graph() const { return graph_; }
+  const Flow4DParams<T>& params() const { return params_; }
+  Flow4DParams<T>& params() { return params_; }
+
+  // The residual flow of pc0's model points (ModelInput::pc0_kept order), N0 x 3, zero rows for points
+  // without a site, as ModelOutput::residual. Train: BatchNorm with the batch's statistics (the sites of a
+  // level, or the points; the head's batch is pc0's points that have a site); Eval: running statistics.
+  Rows<T> forward(const model::ModelInput& input, Flow4DCache<T>& cache, Mode mode = Mode::Train) const;
+  Rows<T> forward(SampleGeometry geometry, Flow4DCache<T>& cache, Mode mode = Mode::Train) const;
+
+  // dL/d(every parameter) from a training-mode cache and dL/d residual (N0 x 3; rows of dropped points are
+  // ignored). Slots read by several steps sum their gradients.
+  Flow4DParams<T> gradients(const Flow4DCache<T>& cache, const Rows<T>& d_residual) const;
+  // The same keyed by checkpoint key, in the checkpoint's layout and shape; running statistics get none.
+  ParamMap<T> backward(const Flow4DCache<T>& cache, const Rows<T>& d_residual) const;
+
+  // PyTorch's running-statistics update (momentum 0.1) of every BatchNorm, from a training forward.
+  void update_running_stats(const Flow4DCache<T>& cache);
+
+  // Every tensor (running statistics included) in the official layout and shapes; build_flow4d_graph loads
+  // it, and export_weights() of a model loaded from W is W bit for bit.
+  model::TensorMap export_weights() const;
+  // The learnable tensors only, in the checkpoint layout and T; set_parameters writes the tensors it is
+  // given back (keys must be learnable checkpoint keys, shapes must match).
+  ParamMap<T> parameters() const;
+  void set_parameters(const ParamMap<T>& values);
+  // One value of a checkpoint tensor, by key and flat index in the checkpoint layout (running statistics
+  // included): the live parameter, for perturbing it.
+  T& parameter(const std::string& key, size_t index);
+
+ private:
+  model::Flow4DGraph graph_;
+  Flow4DParams<T> params_;
+};
+
+// The learnable tensors of `p` (a model's parameters or a gradient of them) keyed by checkpoint key, in the
+// checkpoint layout; `graph` gives the step names.
+template <class T>
+ParamMap<T> to_checkpoint(const model::Flow4DGraph& graph, const Flow4DParams<T>& p);
+
+}  // namespace flow4d::train
