@@ -16,14 +16,14 @@ namespace {
 
 struct HeadScene {
   std::vector<io::FrameData> sweeps = lidar_frames(5, 64, 1700, 7);
-  std::vector<ref::FramePoints> frames;
-  ref::VoxelSpec spec;
+  std::vector<core::FramePoints> frames;
+  core::VoxelSpec spec;
   uint32_t first = 0, n = 0;  // pc0: the fourth of five frames
-  ref::RowMatrix vfe_w = ref::RowMatrix::Random(9, 16), w1 = ref::RowMatrix::Random(32, 32), w2 = ref::RowMatrix::Random(32, 3);
+  core::RowMatrix vfe_w = core::RowMatrix::Random(9, 16), w1 = core::RowMatrix::Random(32, 32), w2 = core::RowMatrix::Random(32, 3);
   std::vector<float> vfe_b = std::vector<float>(16, 0.1f), b1 = std::vector<float>(32, 0.1f), b2 = std::vector<float>(3, 0.0f);
   HeadScene() {
     spec.frames = 5;
-    for (uint32_t t = 0; t < 5; ++t) frames.push_back({sweeps[t].lidar, ref::Transform::identity(), t});
+    for (uint32_t t = 0; t < 5; ++t) frames.push_back({sweeps[t].lidar, core::Transform::identity(), t});
     for (uint32_t t = 0; t < 3; ++t) first += uint32_t(sweeps[t].lidar.size() / 3);
     n = uint32_t(sweeps[3].lidar.size() / 3);
   }
@@ -64,7 +64,7 @@ void BM_PointHeadVulkan(benchmark::State& state) {
   vk::Context& ctx = context();
   vk::Sequence vox_seq(ctx);
   const ops::DeviceVoxelization v = ops::voxelize(vox_seq, s.frames, s.spec);
-  auto voxel_features = ops::upload_rows(ctx, ref::RowMatrix::Random(v.n_sites, 16));
+  auto voxel_features = ops::upload_rows(ctx, core::RowMatrix::Random(v.n_sites, 16));
   auto packed = ops::pack_head_weights(ctx, s.vfe_w, s.vfe_b, s.head());
   auto vfe_w = ops::upload_rows(ctx, s.vfe_w), w1 = ops::upload_rows(ctx, s.w1), w2 = ops::upload_rows(ctx, s.w2);
   vk::Buffer vfe_b(ctx, 64), b1(ctx, 128), b2(ctx, 12), residual(ctx, uint64_t(s.n) * 12), site(ctx, uint64_t(s.n) * 4);
@@ -104,10 +104,10 @@ BENCHMARK(BM_VoxelFeaturesVulkan)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->Arg(16)->UseM
 void BM_PointHeadCpu(benchmark::State& state) {
   const HeadScene& s = scene();
   const ref::Voxelization v = ref::voxelize(s.frames, s.spec);
-  const ref::RowMatrix voxel_features = ref::RowMatrix::Random(Eigen::Index(v.sites.size()), 16);
+  const core::RowMatrix voxel_features = core::RowMatrix::Random(Eigen::Index(v.sites.size()), 16);
   const std::span<const int32_t> site(v.point_site.data() + s.first, s.n);
   // The CPU executor computes every point's VFE features once, for the voxel means; its head starts from them.
-  const ref::RowMatrix features = ref::linear_rows(ref::vfe_features(v, s.spec), s.vfe_w, {s.vfe_b.data(), ref::Activation::ReLU})
+  const core::RowMatrix features = ref::linear_rows(ref::vfe_features(v, s.spec), s.vfe_w, {s.vfe_b.data(), core::Activation::ReLU})
                                       .middleRows(s.first, s.n);
   for (auto _ : state) benchmark::DoNotOptimize(ref::point_head(features, site, voxel_features, s.head()).residual.data());
   state.SetLabel(std::to_string(s.n) + " points");

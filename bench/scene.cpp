@@ -36,14 +36,14 @@ std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimut
   return out;
 }
 
-std::vector<ref::SiteSet> scene_levels(const std::vector<io::FrameData>& frames) {
-  ref::VoxelSpec spec;
+std::vector<core::SiteSet> scene_levels(const std::vector<io::FrameData>& frames) {
+  core::VoxelSpec spec;
   spec.frames = uint32_t(frames.size());
-  std::vector<ref::FramePoints> input;
-  for (size_t t = 0; t < frames.size(); ++t) input.push_back({frames[t].lidar, ref::Transform::identity(), uint32_t(t)});
-  std::vector<ref::SiteSet> levels = {ref::voxelize(input, spec).sites};
+  std::vector<core::FramePoints> input;
+  for (size_t t = 0; t < frames.size(); ++t) input.push_back({frames[t].lidar, core::Transform::identity(), uint32_t(t)});
+  std::vector<core::SiteSet> levels = {ref::voxelize(input, spec).sites};
   for (int l = 0; l < 4; ++l)
-    levels.push_back(ref::downsample(levels.back(), l < 3 ? ref::KernelShape{{2, 2, 2, 1}} : ref::KernelShape{{2, 2, 1, 1}}).out);
+    levels.push_back(ref::downsample(levels.back(), l < 3 ? core::KernelShape{{2, 2, 2, 1}} : core::KernelShape{{2, 2, 1, 1}}).out);
   return levels;
 }
 

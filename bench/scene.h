@@ -3,7 +3,7 @@
 #include <initializer_list>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 #include "io/h5log.h"
 
 namespace flow4d::bench {
@@ -17,6 +17,6 @@ std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimut
 
 // The level-1 site set of the frames stacked along t (0.2 m voxels, OpenSceneFlow's range), and the
 // levels below it as Flow4D pools them: (2,2,2,1) three times, then (2,2,1,1).
-std::vector<ref::SiteSet> scene_levels(const std::vector<io::FrameData>& frames);
+std::vector<core::SiteSet> scene_levels(const std::vector<io::FrameData>& frames);
 
 }  // namespace flow4d::bench

@@ -33,30 +33,30 @@ const std::vector<io::FrameData>& sweeps() {
   static const auto s = lidar_frames(5, 64, 1700, 7);
   return s;
 }
-const std::vector<ref::SiteSet>& levels() {
-  static const std::vector<ref::SiteSet> l = scene_levels(merged_lidar_frames(5, 512, 2500, {7, 8}));
+const std::vector<core::SiteSet>& levels() {
+  static const std::vector<core::SiteSet> l = scene_levels(merged_lidar_frames(5, 512, 2500, {7, 8}));
   return l;
 }
 
-std::vector<ref::FramePoints> frame_inputs() {
-  std::vector<ref::FramePoints> f;
-  for (size_t t = 0; t < sweeps().size(); ++t) f.push_back({sweeps()[t].lidar, ref::Transform::identity(), uint32_t(t)});
+std::vector<core::FramePoints> frame_inputs() {
+  std::vector<core::FramePoints> f;
+  for (size_t t = 0; t < sweeps().size(); ++t) f.push_back({sweeps()[t].lidar, core::Transform::identity(), uint32_t(t)});
   return f;
 }
 
-ref::VoxelSpec sweep_spec() {
-  ref::VoxelSpec spec;
+core::VoxelSpec sweep_spec() {
+  core::VoxelSpec spec;
   spec.frames = uint32_t(sweeps().size());
   return spec;
 }
 
-std::shared_ptr<vk::Buffer> upload_keys(const ref::SiteSet& s) {
+std::shared_ptr<vk::Buffer> upload_keys(const core::SiteSet& s) {
   auto b = std::make_shared<vk::Buffer>(context(), s.size() * 4);
   b->upload(s.keys);
   return b;
 }
 
-ref::RowMatrix random_rows(Eigen::Index n, Eigen::Index c) { return ref::RowMatrix::Random(n, c); }
+core::RowMatrix random_rows(Eigen::Index n, Eigen::Index c) { return core::RowMatrix::Random(n, c); }
 
 // Milliseconds per iteration in each op, as counters named by the op's dispatches: where the stage's time goes.
 void add_op_times(benchmark::State& state, const vk::Sequence& seq) {
@@ -103,7 +103,7 @@ void BM_VoxelizeCpu(benchmark::State& state) {
 BENCHMARK(BM_VoxelizeCpu)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_HashBuildVulkan(benchmark::State& state) {
-  const ref::SiteSet& s = levels()[0];
+  const core::SiteSet& s = levels()[0];
   auto keys = upload_keys(s);
   for (auto _ : state) {
     vk::Sequence seq(context());
@@ -116,7 +116,7 @@ void BM_HashBuildVulkan(benchmark::State& state) {
 BENCHMARK(BM_HashBuildVulkan)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(5);
 
 void BM_HashBuildCpu(benchmark::State& state) {
-  const ref::SiteSet& s = levels()[0];
+  const core::SiteSet& s = levels()[0];
   for (auto _ : state) {
     std::unordered_map<uint32_t, int32_t> m;
     m.reserve(s.size() * 2);
@@ -129,10 +129,10 @@ BENCHMARK(BM_HashBuildCpu)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 // Map kinds: 0 submanifold (3,3,3,1), 1 submanifold (1,1,1,3), 2 submanifold (3,3,3,3), 3 pooling (2,2,2,1),
 // 4 pooling (2,2,1,1), 5 inverse (2,2,2,1). Level from the second argument.
-const ref::KernelShape kKernels[] = {{{3, 3, 3, 1}}, {{1, 1, 1, 3}}, {{3, 3, 3, 3}}, {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
+const core::KernelShape kKernels[] = {{{3, 3, 3, 1}}, {{1, 1, 1, 3}}, {{3, 3, 3, 3}}, {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
 
 // One map build of `kind` on `s`, recorded and run; the sequence holds only the map's own dispatches.
-void build_map(vk::Sequence& seq, const ref::SiteSet& s, int kind) {
+void build_map(vk::Sequence& seq, const core::SiteSet& s, int kind) {
   sparse::SiteSet sites(s.grid, uint32_t(s.size()), upload_keys(s));
   if (kind <= 2) {
     sites.hash(seq);
@@ -152,7 +152,7 @@ void build_map(vk::Sequence& seq, const ref::SiteSet& s, int kind) {
 
 void BM_KernelMapVulkan(benchmark::State& state) {
   const int kind = int(state.range(0));
-  const ref::SiteSet& s = levels()[state.range(1)];
+  const core::SiteSet& s = levels()[state.range(1)];
   {
     vk::Sequence warm_up(context());  // llvmpipe compiles a pipeline at its first dispatch: not timed
     build_map(warm_up, s, kind);
@@ -169,7 +169,7 @@ void BM_KernelMapVulkan(benchmark::State& state) {
 
 void BM_KernelMapCpu(benchmark::State& state) {
   const int kind = int(state.range(0));
-  const ref::SiteSet& s = levels()[state.range(1)];
+  const core::SiteSet& s = levels()[state.range(1)];
   const ref::Downsample d = ref::downsample(s, kKernels[kind]);
   cpu::keep_freed_memory_for_reuse();  // as the CPU executor does
   for (auto _ : state) {
@@ -190,8 +190,8 @@ BENCHMARK(BM_KernelMapCpu)->Apply(MapArgs)->Unit(benchmark::kMillisecond)->Itera
 
 // Conv configurations: (level, cin, cout, kernel kind as above; 6 = identity 1x1x1x1).
 struct ConvCase {
-  const ref::SiteSet* sites;
-  ref::KernelMap map;  // empty for identity
+  const core::SiteSet* sites;
+  core::KernelMap map;  // empty for identity
   bool identity;
   uint32_t n_out;
 };
@@ -219,7 +219,7 @@ void BM_ConvVulkan(benchmark::State& state) {
   const uint32_t K = c.identity ? 1 : c.map.K;
   const uint32_t n_in = kind == 5 ? uint32_t(levels()[level].size()) : uint32_t(c.sites->size());  // inverse reads the coarse level
   const uint32_t rows_in = kind == 5 ? uint32_t(ref::downsample(levels()[level], kKernels[5]).out.size()) : n_in;
-  const ref::RowMatrix x = random_rows(rows_in, cin), w = random_rows(K * cin, cout);
+  const core::RowMatrix x = random_rows(rows_in, cin), w = random_rows(K * cin, cout);
   vk::Buffer xb(context(), x.size() * 4ull), wb(context(), w.size() * 4ull), y(context(), uint64_t(c.n_out) * cout * 4);
   xb.upload(x.data(), x.size() * 4ull);
   wb.upload(w.data(), w.size() * 4ull);
@@ -264,8 +264,8 @@ void BM_ConvCpu(benchmark::State& state) {
   const uint32_t cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
   const ConvCase c = conv_case(level, kind);
   const uint32_t rows_in = kind == 5 ? uint32_t(ref::downsample(levels()[level], kKernels[5]).out.size()) : uint32_t(c.sites->size());
-  const ref::RowMatrix x = random_rows(rows_in, cin);
-  ref::ConvWeights w(c.identity ? 1 : c.map.K, cin, cout);
+  const core::RowMatrix x = random_rows(rows_in, cin);
+  core::ConvWeights w(c.identity ? 1 : c.map.K, cin, cout);
   w.w = random_rows(w.K * cin, cout);
   const ref::ConvTerm term{&x, c.identity ? nullptr : &c.map, &w};
   for (auto _ : state) benchmark::DoNotOptimize(ref::sparse_conv({&term, 1}));
@@ -307,7 +307,7 @@ void DenseGemmArgs(benchmark::internal::Benchmark* b) {
 
 void BM_DenseGemmVulkan(benchmark::State& state) {
   const uint32_t n = gemm_rows(state.range(0)), cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
-  const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
+  const core::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
   vk::Buffer xb(context(), x.size() * 4ull), wb(context(), w.size() * 4ull), y(context(), uint64_t(n) * cout * 4);
   xb.upload(x.data(), x.size() * 4ull);
   wb.upload(w.data(), w.size() * 4ull);
@@ -338,7 +338,7 @@ void BM_FusionConvVulkan(benchmark::State& state) {
   std::vector<std::unique_ptr<vk::Buffer>> xs, ws;
   std::vector<ops::ConvTerm> list;
   for (uint32_t t = 0; t < terms; ++t) {
-    const ref::RowMatrix x = random_rows(n, cin / terms), w = random_rows(cin / terms, cout);
+    const core::RowMatrix x = random_rows(n, cin / terms), w = random_rows(cin / terms, cout);
     xs.push_back(std::make_unique<vk::Buffer>(context(), x.size() * 4ull));
     ws.push_back(std::make_unique<vk::Buffer>(context(), w.size() * 4ull));
     xs.back()->upload(x.data(), x.size() * 4ull);
@@ -367,8 +367,8 @@ BENCHMARK(BM_FusionConvVulkan)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 
 void BM_FusionConvCpu(benchmark::State& state) {
   const uint32_t n = uint32_t(state.range(0)), terms = uint32_t(state.range(1)), cin = uint32_t(state.range(2)),
                  cout = uint32_t(state.range(3));
-  std::vector<ref::RowMatrix> xs;
-  std::vector<ref::ConvWeights> ws;
+  std::vector<core::RowMatrix> xs;
+  std::vector<core::ConvWeights> ws;
   for (uint32_t t = 0; t < terms; ++t) {
     xs.push_back(random_rows(n, cin / terms));
     ws.emplace_back(1, cin / terms, cout);
@@ -387,8 +387,8 @@ BENCHMARK(BM_FusionConvCpu)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 64}
 
 void BM_DenseGemmEigen(benchmark::State& state) {
   const Eigen::Index n = gemm_rows(state.range(0)), cin = state.range(1), cout = state.range(2);
-  const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
-  ref::RowMatrix y(n, cout);
+  const core::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
+  core::RowMatrix y(n, cout);
   for (auto _ : state) {
     y.noalias() = x * w;
     benchmark::DoNotOptimize(y.data());
@@ -407,8 +407,8 @@ void BM_DenseGemmRows(benchmark::State& state) {
     return;
   }
   const Eigen::Index n = gemm_rows(state.range(0)), cin = state.range(1), cout = state.range(2);
-  const ref::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
-  ref::RowMatrix y(n, cout);
+  const core::RowMatrix x = random_rows(n, cin), w = random_rows(cin, cout);
+  core::RowMatrix y(n, cout);
   std::vector<const float*> a(static_cast<size_t>(n));
   std::vector<float*> c(static_cast<size_t>(n));
   for (Eigen::Index r = 0; r < n; ++r) a[size_t(r)] = x.row(r).data(), c[size_t(r)] = y.row(r).data();

@@ -6,7 +6,6 @@
 add_library(flow4d_host_ref OBJECT
   axpy.cpp
   primitives.cpp
-  sparse.cpp
   voxelize.cpp
   kernel_map.cpp
   conv_tiles.cpp

@@ -12,9 +12,11 @@
 #include <span>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 
 namespace flow4d::ref {
+
+using namespace core;
 
 // Offsets first .. first + count - 1 of a kernel.
 struct OffsetGroup {

@@ -3,9 +3,11 @@
 #include <cstdint>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 
 namespace flow4d::ref {
+
+using namespace core;
 
 // Submanifold: output sites = input sites; output o reads input o + r - k/2 through offset r. Every kernel
 // dimension must be odd (3,3,3,1), (1,1,1,3), (1,1,1,1), up to (3,3,3,3).

@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "flow4d/error.h"
-#include "io/half.h"
+#include "core/half.h"
 
 namespace flow4d::ref {
 
@@ -51,7 +51,7 @@ void accumulate_pairs(const KernelMap& m, const RowMatrix& x, const ConvWeights&
 
 RowMatrix round_to_half(const RowMatrix& m) {
   RowMatrix r(m.rows(), m.cols());
-  for (Eigen::Index i = 0; i < m.size(); ++i) r.data()[i] = io::half_to_float(io::half_bits(m.data()[i]));
+  for (Eigen::Index i = 0; i < m.size(); ++i) r.data()[i] = core::half_to_float(core::half_bits(m.data()[i]));
   return r;
 }
 

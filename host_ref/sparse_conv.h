@@ -5,25 +5,18 @@
 #include <span>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/conv_types.h"
+#include "core/sparse.h"
 
 namespace flow4d::ref {
 
-enum class Activation : uint32_t { None = 0, ReLU = 1, LeakyReLU = 2 };
+using namespace core;
 
 struct Epilogue {
   const float* bias = nullptr;  // Cout values, or none
   Activation act = Activation::None;
   float slope = 0.01f;          // LeakyReLU negative slope
   const RowMatrix* residual = nullptr;  // rows added before the bias (a residual shortcut), or none
-};
-
-// (K * Cin) x Cout: rows k*Cin .. k*Cin+Cin-1 are W[k].
-struct ConvWeights {
-  uint32_t K = 1, cin = 0, cout = 0;
-  RowMatrix w;
-  ConvWeights() = default;
-  ConvWeights(uint32_t k, uint32_t ci, uint32_t co) : K(k), cin(ci), cout(co), w(RowMatrix::Zero(k * ci, co)) {}
 };
 
 // One term of y = sum_j conv(x_j, W_j): map == nullptr is the identity (1x1x1x1) map.

@@ -6,41 +6,20 @@
 #include <span>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
+#include "core/voxel_spec.h"
 
 namespace flow4d::ref {
 
-// A rigid transform as the top 3 rows of a 4x4 matrix, float32 (already rounded from the float64
-// pose product, §1).
-struct Transform {
-  std::array<std::array<float, 4>, 3> m = {{{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}}};
-  static Transform identity() { return {}; }
-};
+using namespace core;
 
 // x' = ((r00*x + r01*y) + r02*z) + t0 (and y', z'), each operation rounded to float32, none fused.
 std::array<float, 3> warp_point(const Transform& T, float x, float y, float z);
 std::vector<float> warp_points(std::span<const float> xyz, const Transform& T);
 
-// The voxel grid of one model: point cloud range, cubic voxel size, frames along t.
-struct VoxelSpec {
-  std::array<float, 3> min = {-51.2f, -51.2f, -3.2f};
-  std::array<float, 3> max = {51.2f, 51.2f, 3.2f};
-  float voxel = 0.2f;
-  uint32_t frames = 1;
-  // X, Y, Z = round((max - min) / voxel), T = frames. Throws on a degenerate spec.
-  Grid grid() const;
-  bool operator==(const VoxelSpec&) const = default;
-};
-
 // floor(fl32(fl32(p - min) / voxel)): the cell index along one axis, computed as the authors' CUDA
 // kernel does with a correctly rounded float32 quotient. Returns -1 for NaN or below-range points.
 int64_t voxel_cell(float p, float min, float voxel);
-
-struct FramePoints {
-  std::span<const float> xyz;  // 3 floats per point
-  Transform to_reference;      // warp into the reference (pc1) ego frame
-  uint32_t t = 0;              // time index of this frame
-};
 
 // Points of all frames, concatenated in frame order, grouped into sites.
 struct Voxelization {

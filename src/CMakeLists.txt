@@ -21,6 +21,9 @@ endif()
 # embedded shaders. Links nothing a user must install beyond the C++ runtime: the Vulkan loader is
 # opened at run time.
 add_library(flow4d SHARED
+  core/sparse.cpp
+  core/voxel_spec.cpp
+  core/rigid.cpp
   api/model.cpp
   api/engine.cpp
   api/predict_log.cpp
@@ -58,7 +61,6 @@ add_library(flow4d SHARED
   model/graph_blocks.cpp
   model/conv_tuning.cpp
   model/window_input.cpp
-  model/rigid.cpp
   model/network.cpp
   model/weights.cpp
   model/profile.cpp

@@ -29,7 +29,7 @@
 namespace flow4d {
 namespace {
 
-using ref::RowMatrix;
+using core::RowMatrix;
 
 constexpr uint64_t kSmallRange = 64 << 10;  // bytes per binding on the capped device
 constexpr double kConvTolerance = 1e-5;      // as in sparse_conv_test.cpp
@@ -48,7 +48,7 @@ class BindingLimitTest : public test::GpuTest {
   }
 };
 
-RowMatrix linear_on(vk::Context& ctx, const RowMatrix& x, const RowMatrix& w, const RowMatrix& b, ref::Activation act) {
+RowMatrix linear_on(vk::Context& ctx, const RowMatrix& x, const RowMatrix& w, const RowMatrix& b, core::Activation act) {
   auto xb = test::upload_rows(ctx, x), wb = test::upload_rows(ctx, w), bb = test::upload_rows(ctx, b);
   vk::Buffer y(ctx, std::max<uint64_t>(4, uint64_t(x.rows()) * w.cols() * 4));
   vk::Sequence seq(ctx);
@@ -86,9 +86,9 @@ TEST_F(BindingLimitTest, RunsCoverEveryRowAlignedAndWithinTheLimit) {
 TEST_F(BindingLimitTest, RowOpsInRangesEqualOneBinding) {
   for (uint32_t n : {0u, 1u, 3000u, 20000u}) {  // 20000 x 32 floats: 40 runs of 64 KiB
     const RowMatrix x = test::random_rows(n, 32, n + 1), w = test::random_rows(32, 32, 2), b = test::random_rows(1, 32, 3);
-    const RowMatrix one = linear_on(ctx(), x, w, b, ref::Activation::ReLU);
-    EXPECT_TRUE(test::bitwise_equal(linear_on(capped(), x, w, b, ref::Activation::ReLU), one)) << n << " rows";
-    EXPECT_LE(test::relative_error(one, ref::linear_rows(x, w, {b.data(), ref::Activation::ReLU})), kConvTolerance);
+    const RowMatrix one = linear_on(ctx(), x, w, b, core::Activation::ReLU);
+    EXPECT_TRUE(test::bitwise_equal(linear_on(capped(), x, w, b, core::Activation::ReLU), one)) << n << " rows";
+    EXPECT_LE(test::relative_error(one, ref::linear_rows(x, w, {b.data(), core::Activation::ReLU})), kConvTolerance);
 
     const RowMatrix feats = test::random_rows(n, 16, 7), extra = test::random_rows(n, 16, 8);
     std::vector<int32_t> index(n);
@@ -108,33 +108,33 @@ TEST_F(BindingLimitTest, RowOpsInRangesEqualOneBinding) {
 
 // Submanifold, pooling and inverse convs whose inputs, maps and outputs all exceed one binding.
 TEST_F(BindingLimitTest, ConvsReadTheirInputInWindows) {
-  const ref::Grid grid{96, 96, 16, 5};
-  const auto sites = ref::site_set_from_coords(test::surface_coords(grid, 6000, 5), grid);
+  const core::Grid grid{96, 96, 16, 5};
+  const auto sites = core::site_set_from_coords(test::surface_coords(grid, 6000, 5), grid);
   const uint32_t n = uint32_t(sites.size());
   ASSERT_GT(uint64_t(n) * 32 * 4, 8 * kSmallRange);  // the 32-channel input takes several windows
   auto keys = std::shared_ptr<vk::Buffer>(test::upload_vector(capped(), sites.keys));
   sparse::SiteSet gsites(grid, n, keys);
-  const ref::KernelShape spatial{{3, 3, 3, 1}}, stride{{2, 2, 2, 1}};
+  const core::KernelShape spatial{{3, 3, 3, 1}}, stride{{2, 2, 2, 1}};
   vk::Sequence seq(capped());
   const auto& gmap = gsites.submanifold(seq, spatial);
   const auto& gdown = gsites.downsample(seq, stride);
   const auto& ginv = gsites.inverse(seq, stride);
   seq.run();
-  const ref::KernelMap map = ref::submanifold_map(sites, spatial);
+  const core::KernelMap map = ref::submanifold_map(sites, spatial);
   const ref::Downsample down = ref::downsample(sites, stride);
-  const ref::KernelMap inv = ref::inverse_map(down);
+  const core::KernelMap inv = ref::inverse_map(down);
   ASSERT_EQ(gdown.n_out, down.out.size());
 
   const std::vector<float> bias(64, 0.05f);
-  struct Case { const ref::KernelMap* map; const ops::DeviceKernelMap* gmap; uint32_t n_in, cin, cout; const char* what; };
+  struct Case { const core::KernelMap* map; const ops::DeviceKernelMap* gmap; uint32_t n_in, cin, cout; const char* what; };
   const Case cases[] = {{&map, &gmap, n, 32, 32, "submanifold"},
                         {&down.map, &gdown.map, n, 32, 64, "pooling"},
                         {&inv, &ginv, gdown.n_out, 64, 32, "inverse"}};
   uint32_t seed = 40;
   for (const Case& c : cases) {
     const RowMatrix x = test::random_rows(c.n_in, c.cin, seed++);
-    const ref::ConvWeights w = test::random_weights(c.map->K, c.cin, c.cout, seed++);
-    const ref::Epilogue epi{bias.data(), ref::Activation::LeakyReLU, 0.01f};
+    const core::ConvWeights w = test::random_weights(c.map->K, c.cin, c.cout, seed++);
+    const ref::Epilogue epi{bias.data(), core::Activation::LeakyReLU, 0.01f};
     const ref::ConvTerm term{&x, c.map, &w};
     const RowMatrix cpu = ref::sparse_conv({&term, 1}, epi);
     auto xb = test::upload_rows(capped(), x), wb = test::upload_rows(capped(), w.w);
@@ -149,10 +149,10 @@ TEST_F(BindingLimitTest, ConvsReadTheirInputInWindows) {
 }
 
 ref::Voxelization voxelize_points(vk::Context& ctx, const std::vector<std::vector<float>>& frames,
-                                  const ref::VoxelSpec& spec, RowMatrix* voxel, RowMatrix* point,
+                                  const core::VoxelSpec& spec, RowMatrix* voxel, RowMatrix* point,
                                   const RowMatrix& w, const RowMatrix& b, uint32_t channels = 0) {
-  std::vector<ref::FramePoints> fp;
-  for (uint32_t t = 0; t < frames.size(); ++t) fp.push_back({frames[t], ref::Transform::identity(), t});
+  std::vector<core::FramePoints> fp;
+  for (uint32_t t = 0; t < frames.size(); ++t) fp.push_back({frames[t], core::Transform::identity(), t});
   vk::Sequence seq(ctx);
   ops::DeviceVoxelization v = ops::voxelize(seq, fp, spec);
   auto wb = test::upload_rows(ctx, w), bb = test::upload_rows(ctx, b);
@@ -168,7 +168,7 @@ ref::Voxelization voxelize_points(vk::Context& ctx, const std::vector<std::vecto
 // The fused VFE against its definition (features -> Linear + ReLU -> mean), from empty to 60 k points, and
 // the same bits for every number of channels an invocation computes.
 TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
-  ref::VoxelSpec spec;
+  core::VoxelSpec spec;
   spec.frames = 2;
   const RowMatrix w = test::random_rows(9, 16, 11), b = test::random_rows(1, 16, 12);
   // Sort slots and coordinates of 60 k points are bound whole (at most 1 MiB); voxel and point rows are wider.
@@ -184,7 +184,7 @@ TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
     voxelize_points(capped_vfe, frames, spec, &cvoxel, &cpoint, w, b);
     const RowMatrix want = ref::voxel_features(host, spec, w, b.data());
     EXPECT_LE(test::relative_error(voxel, want), 1e-5) << n << " points a frame";
-    EXPECT_LE(test::relative_error(point, ref::linear_rows(ref::vfe_features(host, spec), w, {b.data(), ref::Activation::ReLU})), 1e-5);
+    EXPECT_LE(test::relative_error(point, ref::linear_rows(ref::vfe_features(host, spec), w, {b.data(), core::Activation::ReLU})), 1e-5);
     EXPECT_TRUE(test::bitwise_equal(cvoxel, voxel)) << n << " points a frame";
     EXPECT_TRUE(test::bitwise_equal(cpoint, point)) << n << " points a frame";
     if (n == 30000) {
@@ -199,7 +199,7 @@ TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
     vk::Sequence seq(ctx());
     vk::Buffer w3(ctx(), 9 * 16 * 4), b3(ctx(), 64), out(ctx(), 64);
     const std::vector<float> one{0.5f, 0.5f, 0.5f};
-    const std::vector<ref::FramePoints> fp{{one, ref::Transform::identity(), 0}};
+    const std::vector<core::FramePoints> fp{{one, core::Transform::identity(), 0}};
     const ops::DeviceVoxelization v = ops::voxelize(seq, fp, spec);
     EXPECT_THROW(ops::voxel_features(seq, v, spec, w3, b3, 16, out, 3), Error) << "3 does not divide 16";
   }
@@ -229,8 +229,8 @@ TEST_F(BindingLimitTest, WholeModelUnderASmallBindingLimitMatchesTheCpu) {
 
 TEST_F(BindingLimitTest, AWindowTooLargeToVoxelizeIsRefusedUpFront) {
   const std::vector<float> pts(3 * (kSmallRange / 8 + 1), 1.0f);  // more sort slots than one binding holds
-  const ref::FramePoints f[1] = {{pts, ref::Transform::identity(), 0}};
-  ref::VoxelSpec spec;
+  const core::FramePoints f[1] = {{pts, core::Transform::identity(), 0}};
+  core::VoxelSpec spec;
   spec.frames = 1;
   vk::Sequence seq(capped());
   try {

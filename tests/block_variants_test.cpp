@@ -121,8 +121,8 @@ TEST_F(BlockVariantsGpuTest, EachTypeMatchesTheCpuExecutor) {
     const model::ModelOutput want = cpu::run_flow4d_cpu(g, tiny.input);
     ASSERT_EQ(got.residual.size(), want.residual.size());
     const Eigen::Index n = Eigen::Index(want.residual.size() / 3);
-    const ref::RowMatrix a = Eigen::Map<const ref::RowMatrix>(got.residual.data(), n, 3);
-    const ref::RowMatrix w = Eigen::Map<const ref::RowMatrix>(want.residual.data(), n, 3);
+    const core::RowMatrix a = Eigen::Map<const core::RowMatrix>(got.residual.data(), n, 3);
+    const core::RowMatrix w = Eigen::Map<const core::RowMatrix>(want.residual.data(), n, 3);
     EXPECT_LE(ref::relative_error(a, w), 1e-4);
     EXPECT_GT(w.cwiseAbs().maxCoeff(), 1e-3f) << "a residual of zeros would pass trivially";
   }

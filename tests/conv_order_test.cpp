@@ -23,18 +23,18 @@
 namespace flow4d {
 namespace {
 
-using ref::Grid;
-using ref::KernelShape;
-using ref::RowMatrix;
+using core::Grid;
+using core::KernelShape;
+using core::RowMatrix;
 
 constexpr double kTolerance = 1e-5;  // as the other conv tests: max abs error relative to the output scale
 
-std::unique_ptr<sparse::SiteSet> upload_sites(vk::Context& ctx, const ref::SiteSet& s) {
+std::unique_ptr<sparse::SiteSet> upload_sites(vk::Context& ctx, const core::SiteSet& s) {
   return std::make_unique<sparse::SiteSet>(s.grid, uint32_t(s.size()), test::upload_vector(ctx, s.keys));
 }
 
 // The same map without orders: the natural walk.
-ops::DeviceKernelMap natural_copy(vk::Context& ctx, const ref::KernelMap& m) {
+ops::DeviceKernelMap natural_copy(vk::Context& ctx, const core::KernelMap& m) {
   ops::DeviceKernelMap d;
   d.n_out = m.n_out;
   d.K = m.K;
@@ -43,7 +43,7 @@ ops::DeviceKernelMap natural_copy(vk::Context& ctx, const ref::KernelMap& m) {
   return d;
 }
 
-void expect_orders_equal(const ops::DeviceKernelMap& gpu, const ref::KernelMap& cpu, const std::string& what) {
+void expect_orders_equal(const ops::DeviceKernelMap& gpu, const core::KernelMap& cpu, const std::string& what) {
   const auto groups = ref::offset_groups(cpu.K);
   ASSERT_EQ(gpu.orders.size(), cpu.n_out ? groups.size() : 0u) << what;
   for (size_t g = 0; g < gpu.orders.size(); ++g) {
@@ -61,7 +61,7 @@ void expect_orders_equal(const ops::DeviceKernelMap& gpu, const ref::KernelMap& 
 class ConvOrderTest : public test::GpuTest {
  protected:
   // conv over one term on the GPU through `map` (any walk), and on the CPU.
-  RowMatrix gpu_conv(vk::Context& c, const RowMatrix& x, const ops::DeviceKernelMap& map, const ref::ConvWeights& w,
+  RowMatrix gpu_conv(vk::Context& c, const RowMatrix& x, const ops::DeviceKernelMap& map, const core::ConvWeights& w,
                      const ref::Epilogue& epi) {
     auto xb = test::upload_rows(c, x);
     auto wb = test::upload_rows(c, w.w);
@@ -80,9 +80,9 @@ class ConvOrderTest : public test::GpuTest {
 
   // The GPU conv in mask order and in the natural order give the same bits and the CPU's result.
   void expect_order_changes_no_bit(vk::Context& c, const RowMatrix& x, const ops::DeviceKernelMap& ordered,
-                                   const ref::KernelMap& cpu_map, const ref::ConvWeights& w, const std::string& what) {
+                                   const core::KernelMap& cpu_map, const core::ConvWeights& w, const std::string& what) {
     const std::vector<float> bias(w.cout, 0.25f);
-    const ref::Epilogue epi{bias.data(), ref::Activation::LeakyReLU, 0.1f};
+    const ref::Epilogue epi{bias.data(), core::Activation::LeakyReLU, 0.1f};
     const ops::DeviceKernelMap natural = natural_copy(c, cpu_map);
     const RowMatrix a = gpu_conv(c, x, ordered, w, epi), b = gpu_conv(c, x, natural, w, epi);
     EXPECT_TRUE(test::bitwise_equal(a, b)) << what;
@@ -110,10 +110,10 @@ TEST(ConvOrderRefTest, GroupsCoverTheKernelInRunsOfAtMostNine) {
 // mask order (1.01-1.12 measured on the AV2 sample's maps), against up to 3.5x in the natural order.
 TEST(ConvOrderRefTest, MaskOrderIssuesNearlyOnlyRealPairs) {
   const Grid g{128, 128, 16, 5};
-  const auto sites = ref::site_set_from_coords(test::surface_coords(g, 20000, 5), g);
+  const auto sites = core::site_set_from_coords(test::surface_coords(g, 20000, 5), g);
   const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
-  const ref::KernelMap maps[] = {ref::submanifold_map(sites, {{3, 3, 3, 1}}), down.map, ref::inverse_map(down)};
-  for (const ref::KernelMap& m : maps) {
+  const core::KernelMap maps[] = {ref::submanifold_map(sites, {{3, 3, 3, 1}}), down.map, ref::inverse_map(down)};
+  for (const core::KernelMap& m : maps) {
     uint64_t natural = 0, sorted = 0;
     for (const ref::OffsetGroup& group : ref::offset_groups(m.K)) {
       natural += ref::issued_pairs(m, group, {}, ops::kConvRowsPerTile);
@@ -162,7 +162,7 @@ TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
   const Grid g{256, 256, 16, 5};
   const std::vector<uint32_t> cin_cout = {16, 16, 32, 64};
   for (size_t n : {size_t(200), size_t(8192), size_t(19500)}) {
-    const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, n, 31), g);
+    const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, n, 31), g);
     const uint32_t rows = uint32_t(cpu_sites.size());
     auto sites = upload_sites(ctx(), cpu_sites);
     const std::vector<uint32_t> counts = {rows - rows / 3};
@@ -208,7 +208,7 @@ TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
 TEST_F(ConvOrderTest, GpuOrdersEqualTheirDefinitionFromEmptyToLarge) {
   for (size_t n : {size_t(0), size_t(1), size_t(2000), size_t(60000)}) {
     const Grid g{256, 256, 16, 5};
-    const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, n, 7), g);
+    const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, n, 7), g);
     auto sites = upload_sites(ctx(), cpu_sites);
     vk::Sequence seq(ctx());
     const KernelShape spatial{{3, 3, 3, 1}}, full{{3, 3, 3, 3}}, temporal{{1, 1, 1, 3}}, stride{{2, 2, 2, 1}};
@@ -230,7 +230,7 @@ TEST_F(ConvOrderTest, GpuOrdersEqualTheirDefinitionFromEmptyToLarge) {
 
 TEST_F(ConvOrderTest, MaskOrderChangesNoBit) {
   const Grid g{128, 128, 16, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 12000, 9), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 12000, 9), g);
   auto sites = upload_sites(ctx(), cpu_sites);
   vk::Sequence seq(ctx());
   const KernelShape spatial{{3, 3, 3, 1}}, stride{{2, 2, 2, 1}};
@@ -256,12 +256,12 @@ TEST_F(ConvOrderTest, MaskOrderChangesNoBit) {
 // past the end, in the mask order (K 27) and the natural one (identity and K 3 terms).
 TEST_F(ConvOrderTest, RowsPastTheLiveCountComeLastAndAreNotComputed) {
   const Grid g{128, 128, 16, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 3000, 21), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 3000, 21), g);
   const uint32_t n = uint32_t(cpu_sites.size());
   const KernelShape spatial{{3, 3, 3, 1}}, temporal{{1, 1, 1, 3}};
-  const ref::KernelMap cpu_map = ref::submanifold_map(cpu_sites, spatial);
+  const core::KernelMap cpu_map = ref::submanifold_map(cpu_sites, spatial);
   const RowMatrix x = test::random_rows(n, 16, 22);
-  const ref::ConvWeights w = test::random_weights(27, 16, 16, 23), w3 = test::random_weights(3, 16, 16, 24),
+  const core::ConvWeights w = test::random_weights(27, 16, 16, 23), w3 = test::random_weights(3, 16, 16, 24),
                          w1 = test::random_weights(1, 16, 16, 25);
   const std::vector<float> bias(16, 0.5f);
   for (uint32_t live : {0u, n / 3, n, n + 7}) {
@@ -291,7 +291,7 @@ TEST_F(ConvOrderTest, RowsPastTheLiveCountComeLastAndAreNotComputed) {
     auto full = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64), part = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64);
     part->upload(poison);
     vk::Sequence conv(ctx());
-    const ops::Epilogue epi{&b, ref::Activation::ReLU, 0.01f};
+    const ops::Epilogue epi{&b, core::Activation::ReLU, 0.01f};
     ops::sparse_conv(conv, terms, n, 16, epi, *full);
     ops::sparse_conv(conv, terms, n, 16, epi, *part, {}, {}, sites->live());
     conv.run();
@@ -306,7 +306,7 @@ TEST_F(ConvOrderTest, RowsPastTheLiveCountComeLastAndAreNotComputed) {
 TEST_F(ConvOrderTest, WeightRunsInsideGroupsUnderASmallBindingLimit) {
   static vk::Context capped({.validation = true, .max_storage_buffer_range = 64 << 10});
   const Grid g{32, 32, 8, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 400, 11), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 400, 11), g);
   ASSERT_LE(cpu_sites.size() * 32 * 4, size_t(64) << 10) << "the output must fit one binding to be ordered";
   auto sites = upload_sites(capped, cpu_sites);
   vk::Sequence seq(capped);

@@ -29,7 +29,7 @@
 namespace flow4d {
 namespace {
 
-using ref::RowMatrix;
+using core::RowMatrix;
 constexpr double kTolerance = 1e-5;  // as the other conv tests
 
 class ConvVariantTest : public test::GpuTest {
@@ -38,7 +38,7 @@ class ConvVariantTest : public test::GpuTest {
                 const ops::ConvVariant& v) {
     vk::Buffer y(ctx(), std::max<uint64_t>(4, uint64_t(n_out) * cout * 4));
     vk::Sequence seq(ctx());
-    ops::sparse_conv(seq, terms, n_out, cout, {bias, ref::Activation::LeakyReLU, 0.1f}, y, v);
+    ops::sparse_conv(seq, terms, n_out, cout, {bias, core::Activation::LeakyReLU, 0.1f}, y, v);
     seq.run();
     return test::download_rows(y, n_out, cout);
   }
@@ -49,7 +49,7 @@ class ConvVariantTest : public test::GpuTest {
     auto b = std::make_unique<vk::Buffer>(ctx(), cout * 4);
     b->upload(bias.data(), cout * 4);
     const RowMatrix standard = run(terms, n_out, cout, b.get(), {});
-    const RowMatrix want = ref::sparse_conv(cpu, {bias.data(), ref::Activation::LeakyReLU, 0.1f});
+    const RowMatrix want = ref::sparse_conv(cpu, {bias.data(), core::Activation::LeakyReLU, 0.1f});
     EXPECT_LE(test::relative_error(standard, want), kTolerance) << what;
     for (const ops::ConvVariant& v : variants)
       EXPECT_TRUE(test::bitwise_equal(run(terms, n_out, cout, b.get(), v), standard)) << what << ", " << v.name();
@@ -67,14 +67,14 @@ std::vector<ops::ConvVariant> representative_variants() {
 
 TEST_F(ConvVariantTest, EveryVariantGivesTheDefaultsBitsFromEmptyToLarge) {
   for (size_t n : {size_t(0), size_t(3000)}) {
-    const ref::Grid g{128, 128, 16, 5};
-    const ref::SiteSet cpu_sites = ref::site_set_from_coords(test::surface_coords(g, n, 5), g);
+    const core::Grid g{128, 128, 16, 5};
+    const core::SiteSet cpu_sites = core::site_set_from_coords(test::surface_coords(g, n, 5), g);
     sparse::SiteSet sites(g, uint32_t(cpu_sites.size()), test::upload_vector(ctx(), cpu_sites.keys));
     vk::Sequence seq(ctx());
     const ops::DeviceKernelMap& spatial = sites.submanifold(seq, {{3, 3, 3, 1}});  // with row orders
     const ops::DeviceKernelMap& temporal = sites.submanifold(seq, {{1, 1, 1, 3}});  // natural only
     seq.run();
-    const ref::KernelMap cs = ref::submanifold_map(cpu_sites, {{3, 3, 3, 1}}), ct = ref::submanifold_map(cpu_sites, {{1, 1, 1, 3}});
+    const core::KernelMap cs = ref::submanifold_map(cpu_sites, {{3, 3, 3, 1}}), ct = ref::submanifold_map(cpu_sites, {{1, 1, 1, 3}});
     const uint32_t rows = uint32_t(cpu_sites.size());
     const std::string at = " at " + std::to_string(rows) + " sites";
     const RowMatrix x16 = test::random_rows(rows, 16, 1), x64 = test::random_rows(rows, 64, 2);

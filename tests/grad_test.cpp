@@ -72,19 +72,19 @@ void expect_gradient(const M& analytic, M& param, F&& loss, const char* what) {
 }
 
 // About n distinct random sites of `grid` (duplicates collapse).
-ref::SiteSet random_sites(const ref::Grid& g, size_t n, uint32_t seed) {
+core::SiteSet random_sites(const core::Grid& g, size_t n, uint32_t seed) {
   std::mt19937 rng(seed);
-  std::vector<ref::Coord> c;
+  std::vector<core::Coord> c;
   for (size_t i = 0; i < n; ++i)
     c.push_back({int32_t(rng() % g.x), int32_t(rng() % g.y), int32_t(rng() % g.z), int32_t(rng() % g.t)});
-  return ref::site_set_from_coords(c, g);
+  return core::site_set_from_coords(c, g);
 }
 
-const ref::Grid kGrid{4, 4, 4, 3};
-const ref::KernelShape kSpatial{{3, 3, 3, 1}}, kTemporal{{1, 1, 1, 3}}, kPool{{2, 2, 2, 1}};
+const core::Grid kGrid{4, 4, 4, 3};
+const core::KernelShape kSpatial{{3, 3, 3, 1}}, kTemporal{{1, 1, 1, 3}}, kPool{{2, 2, 2, 1}};
 
 // One conv term's gradients against finite differences.
-void check_conv(const Rd& x0, const ref::KernelMap* map, const Rd& w0, uint32_t seed) {
+void check_conv(const Rd& x0, const core::KernelMap* map, const Rd& w0, uint32_t seed) {
   Rd x = x0, w = w0;
   const Index n_out = map ? Index(map->n_out) : x.rows();
   const Rd R = rnd(n_out, w.cols(), seed);
@@ -95,27 +95,27 @@ void check_conv(const Rd& x0, const ref::KernelMap* map, const Rd& w0, uint32_t 
 }
 
 TEST(GradConv, SubmanifoldSpatialAndTemporal) {
-  const ref::SiteSet s = random_sites(kGrid, 30, 1);
-  for (const ref::KernelShape& k : {kSpatial, kTemporal}) {
+  const core::SiteSet s = random_sites(kGrid, 30, 1);
+  for (const core::KernelShape& k : {kSpatial, kTemporal}) {
     SCOPED_TRACE(k.str());
-    const ref::KernelMap m = ref::submanifold_map(s, k);
+    const core::KernelMap m = ref::submanifold_map(s, k);
     check_conv(rnd(Index(s.size()), 3, 2), &m, rnd(m.K * 3, 4, 3, 0.3), 4);
   }
 }
 
 TEST(GradConv, PoolingAndInverse) {
-  const ref::SiteSet s = random_sites(kGrid, 30, 5);
+  const core::SiteSet s = random_sites(kGrid, 30, 5);
   const ref::Downsample d = ref::downsample(s, kPool);
-  const ref::KernelMap inv = ref::inverse_map(d);
+  const core::KernelMap inv = ref::inverse_map(d);
   check_conv(rnd(Index(s.size()), 3, 6), &d.map, rnd(8 * 3, 4, 7, 0.5), 8);
   check_conv(rnd(Index(d.out.size()), 3, 9), &inv, rnd(8 * 3, 2, 10, 0.5), 11);
 }
 
 TEST(GradConv, IdentityAndMultiTerm) {
-  const ref::SiteSet s = random_sites(kGrid, 25, 12);
-  const ref::KernelMap sub = ref::submanifold_map(s, kSpatial);
+  const core::SiteSet s = random_sites(kGrid, 25, 12);
+  const core::KernelMap sub = ref::submanifold_map(s, kSpatial);
   const ref::Downsample d = ref::downsample(s, kPool);
-  const ref::KernelMap inv = ref::inverse_map(d);
+  const core::KernelMap inv = ref::inverse_map(d);
   const Index n = Index(s.size());
   check_conv(rnd(n, 3, 13), nullptr, rnd(3, 5, 14), 15);
   // y = x1 W1 + conv_sub(x2, W2) + conv_inv(x3, W3): one output, three inputs of different levels.
@@ -137,20 +137,20 @@ TEST(GradConv, IdentityAndMultiTerm) {
 // The training forward and ref::sparse_conv are two definitions of one conv; they must not drift. The
 // shapes reach both of sparse_conv's paths (fixed-size pairs for 16 channels or K <= 8, per-offset GEMMs).
 TEST(GradConv, TrainingForwardEqualsInferenceConv) {
-  const ref::Grid g{8, 8, 6, 3};
-  const ref::SiteSet s = random_sites(g, 200, 23);
-  const ref::KernelMap sub = ref::submanifold_map(s, kSpatial), tmp = ref::submanifold_map(s, kTemporal);
+  const core::Grid g{8, 8, 6, 3};
+  const core::SiteSet s = random_sites(g, 200, 23);
+  const core::KernelMap sub = ref::submanifold_map(s, kSpatial), tmp = ref::submanifold_map(s, kTemporal);
   const ref::Downsample d = ref::downsample(s, kPool);
-  const ref::KernelMap inv = ref::inverse_map(d);
+  const core::KernelMap inv = ref::inverse_map(d);
   const Index n = Index(s.size()), n_c = Index(d.out.size());
-  struct Case { const ref::KernelMap* map; Index rows_in, cin, cout; };
+  struct Case { const core::KernelMap* map; Index rows_in, cin, cout; };
   const std::vector<std::vector<Case>> cases = {
       {{&sub, n, 16, 16}}, {{&sub, n, 8, 12}}, {{&tmp, n, 32, 32}}, {{&d.map, n, 16, 32}},
       {{&inv, n_c, 64, 32}}, {{nullptr, n, 24, 16}, {&sub, n, 16, 16}, {&inv, n_c, 64, 16}}};
   uint32_t seed = 24;
   for (const auto& c : cases) {
     std::vector<tr::Rows<float>> xs, ws;
-    std::vector<ref::ConvWeights> cws;
+    std::vector<core::ConvWeights> cws;
     for (const Case& t : c) {
       const uint32_t K = t.map ? t.map->K : 1;
       xs.push_back(random_like<tr::Rows<float>>(t.rows_in, t.cin, seed++));
@@ -235,13 +235,13 @@ TEST(GradScatterMean, FiniteDifferences) {
 }
 
 TEST(GradScatterMean, FloatEqualsSegmentMeanBitwise) {
-  ref::VoxelSpec spec;
+  core::VoxelSpec spec;
   spec.min = {0, 0, 0};
   spec.max = {2, 2, 2};
   spec.voxel = 0.5f;
   const tr::Rows<float> points = random_like<tr::Rows<float>>(200, 3, 44, 1.2).array() + 1.0f;  // some out of range
   const std::vector<float> xyz(points.data(), points.data() + points.size());
-  const std::vector<ref::FramePoints> frames = {{xyz, ref::Transform::identity(), 0}};
+  const std::vector<core::FramePoints> frames = {{xyz, core::Transform::identity(), 0}};
   const ref::Voxelization v = ref::voxelize(frames, spec);
   const tr::Rows<float> rows = random_like<tr::Rows<float>>(200, 16, 45);
   const tr::Rows<float> a = tr::scatter_mean(rows, v.point_site, Index(v.sites.size())), b = ref::segment_mean(rows, v);
@@ -313,7 +313,7 @@ TEST(GradBatchNorm, EvalModeAndFold) {
   }
 }
 
-tr::BatchNorm<float> checkpoint_bn(const model::TensorMap& w, const std::string& prefix, double eps) {
+tr::BatchNorm<float> checkpoint_bn(const core::TensorMap& w, const std::string& prefix, double eps) {
   tr::BatchNorm<float> bn;
   const auto vec = [&](const char* leaf) {
     const std::vector<float>& d = w.at(prefix + "." + leaf).data;
@@ -329,7 +329,7 @@ tr::BatchNorm<float> checkpoint_bn(const model::TensorMap& w, const std::string&
 
 // The fold the trained weights will go through and the one the engine loads them with are one definition.
 TEST(GradBatchNorm, FoldEqualsGraphBuilderBitwise) {
-  const model::TensorMap w = model::random_flow4d_weights(7);
+  const core::TensorMap w = model::random_flow4d_weights(7);
   const model::Flow4DGraph g = model::build_flow4d_graph(model::ModelConfig{}, w);
   const tr::BnAffine<float> vfe = tr::batch_norm_fold(checkpoint_bn(w, "embedder_4D.feature_net.pfn_layers.0.1", 1e-3));
   const std::vector<float>& pfn = w.at("embedder_4D.feature_net.pfn_layers.0.0.weight").data;
@@ -400,8 +400,8 @@ TEST(GradHead, AllWeightsAndInputs) {
 
 // conv (spatial) -> BN(train) -> activation -> conv (temporal), the pattern of every STDB step.
 TEST(GradChain, ConvBatchNormActivationConv) {
-  const ref::SiteSet s = random_sites(kGrid, 30, 110);
-  const ref::KernelMap sub = ref::submanifold_map(s, kSpatial), tmp = ref::submanifold_map(s, kTemporal);
+  const core::SiteSet s = random_sites(kGrid, 30, 110);
+  const core::KernelMap sub = ref::submanifold_map(s, kSpatial), tmp = ref::submanifold_map(s, kTemporal);
   const Index n = Index(s.size());
   Rd x = rnd(n, 4, 111), w1 = rnd(27 * 4, 6, 112, 0.3), w2 = rnd(3 * 6, 3, 113, 0.5);
   tr::BatchNorm<double> bn = random_bn(6, 1e-5, 114);
@@ -429,13 +429,13 @@ TEST(GradChain, ConvBatchNormActivationConv) {
 
 // Zero rows everywhere (no sites, no points): every op returns correctly shaped empty or zero results.
 TEST(GradEmpty, ZeroRowsDoNotCrash) {
-  const ref::SiteSet s = ref::site_set_from_coords({}, kGrid);
-  const ref::KernelMap sub = ref::submanifold_map(s, kSpatial);
+  const core::SiteSet s = core::site_set_from_coords({}, kGrid);
+  const core::KernelMap sub = ref::submanifold_map(s, kSpatial);
   const ref::Downsample d = ref::downsample(s, kPool);
-  const ref::KernelMap inv = ref::inverse_map(d);
+  const core::KernelMap inv = ref::inverse_map(d);
   const Rd x(0, 3), w = rnd(27 * 3, 4, 120), w8 = rnd(8 * 3, 4, 121), w1 = rnd(3, 4, 122);
   for (const auto& [map, weight] : {std::pair{&sub, &w}, std::pair{&d.map, &w8}, std::pair{&inv, &w8},
-                                    std::pair<const ref::KernelMap*, const Rd*>{nullptr, &w1}}) {
+                                    std::pair<const core::KernelMap*, const Rd*>{nullptr, &w1}}) {
     const Rd y = tr::conv_forward(x, map, *weight);
     EXPECT_EQ(y.rows(), 0);
     EXPECT_EQ(y.cols(), 4);

@@ -19,9 +19,9 @@ namespace {
 
 using test::error_of;
 
-std::string weights_with(const test::ScratchDir& dir, const std::string& name, const std::function<void(model::TensorMap&)>& edit,
+std::string weights_with(const test::ScratchDir& dir, const std::string& name, const std::function<void(core::TensorMap&)>& edit,
                          const std::function<void(std::map<std::string, std::string>&)>& meta = {}) {
-  model::TensorMap w = model::random_flow4d_weights(1);
+  core::TensorMap w = model::random_flow4d_weights(1);
   edit(w);
   model::ModelConfig cfg;
   auto m = model::metadata_for(cfg, "test");
@@ -33,7 +33,7 @@ std::string weights_with(const test::ScratchDir& dir, const std::string& name, c
 
 TEST(HardeningTest, ImpossibleWeightValuesAreRefused) {
   test::ScratchDir dir("weights_values");
-  const std::pair<std::function<void(model::TensorMap&)>, std::string> cases[] = {
+  const std::pair<std::function<void(core::TensorMap&)>, std::string> cases[] = {
       {[](auto& w) { w["embedder_4D.feature_net.pfn_layers.0.0.weight"].data[3] = NAN; }, "is not finite"},
       {[](auto& w) { w["embedder_4D.feature_net.pfn_layers.0.0.weight"].data[0] = INFINITY; }, "is not finite"},
       {[](auto& w) { w.begin()->second.data[0] = 3e38f; }, "implausibly large"},

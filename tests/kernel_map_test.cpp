@@ -19,12 +19,12 @@
 namespace flow4d {
 namespace {
 
-using ref::Coord;
-using ref::Grid;
-using ref::KernelShape;
+using core::Coord;
+using core::Grid;
+using core::KernelShape;
 
 // Brute force: the input row whose coordinate equals `c`, by scanning every site.
-int32_t find_site(const ref::SiteSet& s, const Coord& c) {
+int32_t find_site(const core::SiteSet& s, const Coord& c) {
   for (size_t i = 0; i < s.size(); ++i)
     if (s.coord(i) == c) return int32_t(i);
   return -1;
@@ -32,7 +32,7 @@ int32_t find_site(const ref::SiteSet& s, const Coord& c) {
 
 TEST(KernelMapRefTest, SubmanifoldMatchesBruteForce) {
   const Grid g{6, 5, 4, 3};
-  const auto sites = ref::site_set_from_coords(test::random_coords(g, 150, 1), g);
+  const auto sites = core::site_set_from_coords(test::random_coords(g, 150, 1), g);
   for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
                               KernelShape{{3, 3, 3, 3}}, KernelShape{{3, 1, 3, 1}}}) {
     const auto m = ref::submanifold_map(sites, k);
@@ -65,7 +65,7 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
   std::vector<std::vector<Coord>> lists = {{}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6), test::surface_coords(g, 30000, 7)};
   lists.push_back({{0, 0, 0, 0}, {127, 127, 15, 4}, {127, 0, 15, 0}, {126, 127, 15, 4}, {127, 127, 14, 3}});
   for (size_t l = 0; l < lists.size(); ++l) {
-    const auto sites = ref::site_set_from_coords(lists[l], g);
+    const auto sites = core::site_set_from_coords(lists[l], g);
     for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
                                 KernelShape{{3, 3, 3, 3}}, KernelShape{{3, 1, 3, 1}}}) {
       const auto def = ref::submanifold_map(sites, k);
@@ -77,7 +77,7 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
       });
     }
   }
-  EXPECT_THROW(cpu::submanifold_map_fast(ref::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
+  EXPECT_THROW(cpu::submanifold_map_fast(core::SiteSet{g, {}}, {{2, 3, 3, 1}}), Error);
 }
 
 // The CPU executor's pooling equals the definition on one thread and on three: from no site to 30,000,
@@ -89,7 +89,7 @@ TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
         {}, {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}}, test::random_coords(g, std::min<size_t>(20000, g.volume() / 2), 14),
         test::surface_coords(g, 30000, 15)};
     for (size_t l = 0; l < lists.size(); ++l) {
-      const auto sites = ref::site_set_from_coords(lists[l], g);
+      const auto sites = core::site_set_from_coords(lists[l], g);
       for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}, KernelShape{{3, 1, 3, 2}}}) {
         const std::string what = "grid " + std::to_string(g.x) + " list " + std::to_string(l) + " stride " + s.str();
         const auto def = ref::downsample(sites, s);
@@ -110,14 +110,14 @@ TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
 
 TEST(KernelMapRefTest, DownsampleAndInverseMatchBruteForce) {
   const Grid g{9, 8, 5, 3};  // odd sizes: the last x and z planes lie beyond a (2,2,2,1) output grid
-  const auto sites = ref::site_set_from_coords(test::random_coords(g, 200, 2), g);
+  const auto sites = core::site_set_from_coords(test::random_coords(g, 200, 2), g);
   for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}}) {
     const auto d = ref::downsample(sites, s);
     EXPECT_EQ(d.out.grid, (Grid{(9 - 2) / 2 + 1, 4, s.k[2] == 2 ? 2u : 5u, 3}));
     // Output sites: every cell of the output grid that some input falls into, in key order.
     std::vector<uint32_t> expect_keys;
     for (uint32_t key = 0; key < d.out.grid.volume(); ++key) {
-      const Coord o = ref::coord_of(key, d.out.grid);
+      const Coord o = core::coord_of(key, d.out.grid);
       bool any = false;
       for (size_t i = 0; i < sites.size(); ++i) {
         const Coord c = sites.coord(i);
@@ -131,7 +131,7 @@ TEST(KernelMapRefTest, DownsampleAndInverseMatchBruteForce) {
       const Coord oc = d.out.coord(o);
       for (uint32_t k = 0; k < d.map.K; ++k) {
         // k = ((rx * sy + ry) * sz + rz) * st + rt reads input o * s + r.
-        const Coord r = ref::offset_of(int32_t(k), s);
+        const Coord r = core::offset_of(int32_t(k), s);
         const Coord in{oc.x * s.k[0] + r.x, oc.y * s.k[1] + r.y, oc.z * s.k[2] + r.z, oc.t * s.k[3] + r.t};
         EXPECT_EQ(d.map.at(o, k), find_site(sites, in)) << s.str();
       }
@@ -155,7 +155,7 @@ TEST(KernelMapRefTest, DownsampleAndInverseMatchBruteForce) {
 
 class SparseGpuTest : public test::GpuTest {
  protected:
-  std::unique_ptr<sparse::SiteSet> upload_sites(const ref::SiteSet& s) {
+  std::unique_ptr<sparse::SiteSet> upload_sites(const core::SiteSet& s) {
     auto keys = std::shared_ptr<vk::Buffer>(test::upload_vector(ctx(), s.keys));
     return std::make_unique<sparse::SiteSet>(s.grid, uint32_t(s.size()), keys);
   }
@@ -198,7 +198,7 @@ TEST_F(SparseGpuTest, SiteSetFromCoordsIsCanonical) {
   coords.push_back({0, 0, 0, 0});
   vk::Sequence seq(ctx());
   const auto gpu = sparse::SiteSet::from_coords(seq, coords, g);
-  const auto cpu = ref::site_set_from_coords(coords, g);
+  const auto cpu = core::site_set_from_coords(coords, g);
   EXPECT_EQ(gpu->download_keys(), cpu.keys);
   EXPECT_EQ(sparse::SiteSet::from_coords(seq, std::vector<Coord>{}, g)->size(), 0u);
 
@@ -212,10 +212,10 @@ TEST_F(SparseGpuTest, SiteSetFromCoordsIsCanonical) {
     EXPECT_NE(msg.find("2 site coordinate(s) outside the grid"), std::string::npos) << msg;
     EXPECT_NE(msg.find("(64, 0, 0, 0)"), std::string::npos) << msg;
   }
-  EXPECT_THROW(ref::site_set_from_coords(coords, g), Error);
+  EXPECT_THROW(core::site_set_from_coords(coords, g), Error);
 }
 
-void expect_map_eq(const ops::DeviceKernelMap& gpu, const ref::KernelMap& cpu, const std::string& what) {
+void expect_map_eq(const ops::DeviceKernelMap& gpu, const core::KernelMap& cpu, const std::string& what) {
   ASSERT_EQ(gpu.n_out, cpu.n_out) << what;
   ASSERT_EQ(gpu.K, cpu.K) << what;
   EXPECT_EQ(gpu.table->download_as<int32_t>(cpu.table.size()), cpu.table) << what;
@@ -227,7 +227,7 @@ TEST_F(SparseGpuTest, SubmanifoldMapsMatchTheReference) {
                                                 test::surface_coords(g, 20000, 7)};
   site_lists.push_back({{0, 0, 0, 0}, {127, 127, 15, 4}, {127, 0, 15, 0}, {126, 127, 15, 4}, {127, 127, 14, 3}});
   for (size_t l = 0; l < site_lists.size(); ++l) {
-    const auto cpu_sites = ref::site_set_from_coords(site_lists[l], g);
+    const auto cpu_sites = core::site_set_from_coords(site_lists[l], g);
     auto gpu_sites = upload_sites(cpu_sites);
     vk::Sequence seq(ctx());
     for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
@@ -244,7 +244,7 @@ TEST_F(SparseGpuTest, SubmanifoldMapsMatchTheReference) {
 // reference's table: here a device capped so that the tables exceed its binding limit.
 TEST_F(SparseGpuTest, SubmanifoldMapsInRangesEqualTheMirroredOnes) {
   const Grid g{128, 128, 16, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 20000, 7), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 20000, 7), g);
   vk::Context capped({.validation = true, .max_storage_buffer_range = 512 * 1024});
   sparse::SiteSet sites(g, uint32_t(cpu_sites.size()), test::upload_vector(capped, cpu_sites.keys));
   for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{3, 3, 3, 3}}}) {
@@ -262,7 +262,7 @@ TEST_F(SparseGpuTest, DownsampleAndInverseMatchTheReference) {
   const std::vector<std::vector<Coord>> site_lists = {{}, {{127, 127, 15, 4}}, test::random_coords(g, 20000, 8),
                                                       test::surface_coords(g, 30000, 9)};
   for (size_t l = 0; l < site_lists.size(); ++l) {
-    const auto cpu_sites = ref::site_set_from_coords(site_lists[l], g);
+    const auto cpu_sites = core::site_set_from_coords(site_lists[l], g);
     auto gpu_sites = upload_sites(cpu_sites);
     for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}}) {
       const std::string what = "list " + std::to_string(l) + " stride " + s.str();
@@ -291,7 +291,7 @@ TEST_F(SparseGpuTest, BothPoolingPathsGiveTheReference) {
         {}, {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}}, test::random_coords(g, 20000, 11),
         test::surface_coords(g, 30000, 12)};
     for (size_t l = 0; l < site_lists.size(); ++l) {
-      const auto cpu_sites = ref::site_set_from_coords(site_lists[l], g);
+      const auto cpu_sites = core::site_set_from_coords(site_lists[l], g);
       const uint32_t n = uint32_t(cpu_sites.size());
       vk::Buffer keys(ctx(), uint64_t(n) * 4);
       keys.upload(cpu_sites.keys.data(), uint64_t(n) * 4);
@@ -320,7 +320,7 @@ TEST_F(SparseGpuTest, BothPoolingPathsGiveTheReference) {
 TEST_F(SparseGpuTest, PoolingChainEqualsTheReferenceLevelByLevel) {
   const std::vector<KernelShape> strides = {{{2, 2, 2, 1}}, {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
   for (const Grid g : {Grid{256, 256, 32, 5}, Grid{2048, 2048, 64, 5}}) {
-    const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 30000, 13), g);
+    const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 30000, 13), g);
     const bool chained = g.x == 256;
     {  // the count on the device, the host given only a bound (as after ops::record_voxelize)
       vk::Sequence seq(ctx());
@@ -340,7 +340,7 @@ TEST_F(SparseGpuTest, PoolingChainEqualsTheReferenceLevelByLevel) {
     vk::Sequence seq(ctx());
     gpu_sites->pool_chain(seq, strides);
     EXPECT_EQ(gpu_sites->builds(), chained ? 1 : 0) << "the chain builds the first pooling, or nothing";
-    const ref::SiteSet* cpu_level = &cpu_sites;
+    const core::SiteSet* cpu_level = &cpu_sites;
     sparse::SiteSet* gpu_level = gpu_sites.get();
     std::vector<ref::Downsample> cpu_downs;
     cpu_downs.reserve(strides.size());  // cpu_level points into it
@@ -368,7 +368,7 @@ TEST_F(SparseGpuTest, PoolingChainEqualsTheReferenceLevelByLevel) {
 TEST_F(SparseGpuTest, SizedChainMapsAreTheReferenceAtTheirSizes) {
   const Grid g{256, 256, 32, 5};
   const std::vector<KernelShape> strides = {{{2, 2, 2, 1}}, {{2, 2, 1, 1}}};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 30000, 17), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 30000, 17), g);
   const ref::Downsample first = ref::downsample(cpu_sites, strides[0]);
   const ref::Downsample second = ref::downsample(first.out, strides[1]);
   const uint32_t n = uint32_t(cpu_sites.size()), n1 = uint32_t(first.out.size()), n2 = uint32_t(second.out.size());
@@ -399,7 +399,7 @@ TEST_F(SparseGpuTest, SizedChainMapsAreTheReferenceAtTheirSizes) {
 
 TEST_F(SparseGpuTest, MapsAreBuiltOncePerSiteSet) {
   const Grid g{64, 64, 8, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::random_coords(g, 3000, 10), g);
+  const auto cpu_sites = core::site_set_from_coords(test::random_coords(g, 3000, 10), g);
   auto s = upload_sites(cpu_sites);
   vk::Sequence seq(ctx());
   const auto* a = &s->submanifold(seq, {{3, 3, 3, 1}});

@@ -11,7 +11,7 @@
 namespace flow4d {
 namespace {
 
-using model::RawTensor;
+using core::RawTensor;
 
 struct Grid4 {
   int x, y, z, t;
@@ -31,10 +31,10 @@ struct Dense {
   const double* at(int cell) const { return &v[size_t(cell) * c]; }
 };
 
-const RawTensor& W(const model::TensorMap& w, const std::string& k) { return w.at(k); }
+const RawTensor& W(const core::TensorMap& w, const std::string& k) { return w.at(k); }
 
 // Eval-mode BatchNorm then an activation, at active cells.
-void bn_act(Dense& d, const model::TensorMap& w, const std::string& p, double eps, int act /*0 none 1 relu 2 leaky*/) {
+void bn_act(Dense& d, const core::TensorMap& w, const std::string& p, double eps, int act /*0 none 1 relu 2 leaky*/) {
   const auto &ga = W(w, p + ".weight").data, &be = W(w, p + ".bias").data, &mu = W(w, p + ".running_mean").data,
              &var = W(w, p + ".running_var").data;
   for (int cell = 0; cell < d.g.cells(); ++cell) {
@@ -141,7 +141,7 @@ Dense inverse(const Dense& x, const RawTensor& w, std::array<int, 4> s, const De
   return out;
 }
 
-Dense stdb(const model::TensorMap& w, const std::string& name, const Dense& x) {
+Dense stdb(const core::TensorMap& w, const std::string& name, const Dense& x) {
   const std::string p = "network_4D." + name + ".";
   Dense s1 = subm(x, W(w, p + "spatial_conv_1.weight"), {3, 3, 3, 1});
   bn_act(s1, w, p + "bn_s_1", 1e-5, 2);
@@ -164,7 +164,7 @@ TEST(ModelBruteForceTest, TinyConfigurationMatchesTheCpuExecutor) {
   cfg.voxels.max = {3.2f, 3.2f, 1.6f};  // 16 x 16 x 8: one cell left after all four poolings
   cfg.voxels.voxel = 0.2f;
   cfg.voxels.frames = 3;
-  const model::TensorMap w = model::random_flow4d_weights(11);
+  const core::TensorMap w = model::random_flow4d_weights(11);
   const model::Flow4DGraph graph = model::build_flow4d_graph(cfg, w);
 
   // Three frames of points in (and a little outside) the box; identity poses.

@@ -55,7 +55,7 @@ TEST(ModelLayoutTest, OfficialShapesAreTheReleasedCheckpoint) {
 // BN folded into the weights; the 1x1x1x1 weight read as [in][out]; concat inputs split in order.
 TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
   model::ModelConfig cfg;
-  model::TensorMap w = model::random_flow4d_weights(3);
+  core::TensorMap w = model::random_flow4d_weights(3);
   const std::string p = "network_4D.STDB_1_1_1.";
   // Identity BatchNorm for fusion_conv_1, so the folded weight is the stored one.
   for (const char* leaf : {"weight", "bias", "running_mean", "running_var"})
@@ -82,10 +82,10 @@ TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
     EXPECT_NEAR(s1.weights[0].w(13 * 16 + 5, co), raw[(co * 27 + 13) * 16 + 5] * scale, 1e-6);
     EXPECT_NEAR(s1.bias[co], w[bn + "bias"].data[co] - w[bn + "running_mean"].data[co] * scale, 1e-6);
   }
-  EXPECT_EQ(s1.act, ref::Activation::LeakyReLU);
+  EXPECT_EQ(s1.act, core::Activation::LeakyReLU);
 }
 
-std::string build_error(const model::TensorMap& w, const model::ModelConfig& cfg = {}) {
+std::string build_error(const core::TensorMap& w, const model::ModelConfig& cfg = {}) {
   try {
     model::build_flow4d_graph(cfg, w);
   } catch (const Error& e) {
@@ -95,7 +95,7 @@ std::string build_error(const model::TensorMap& w, const model::ModelConfig& cfg
 }
 
 TEST(ModelLayoutTest, BadWeightsAreNamed) {
-  model::TensorMap w = model::random_flow4d_weights(4);
+  core::TensorMap w = model::random_flow4d_weights(4);
   auto missing = w;
   missing.erase("network_4D.STDB_3_2_1.temporal_conv_2.weight");
   EXPECT_NE(build_error(missing).find("missing tensor 'network_4D.STDB_3_2_1.temporal_conv_2.weight'"), std::string::npos);
@@ -115,12 +115,12 @@ TEST(ModelLayoutTest, SafetensorsRoundTripAndCorruptFiles) {
   const std::string path = (dir / "w.safetensors").string();
   model::ModelConfig cfg;
   cfg.voxels.frames = 3;
-  const model::TensorMap w = model::random_flow4d_weights(5);
+  const core::TensorMap w = model::random_flow4d_weights(5);
   io::write_safetensors(path, w, model::metadata_for(cfg, "test"), true);
   EXPECT_THROW(io::write_safetensors(path, w, {}, false), Error) << "existing files are kept";
   const model::Flow4DGraph g = model::load_graph(path);
   EXPECT_EQ(g.config.num_frames(), 3u);
-  EXPECT_EQ(g.config.voxels.grid(), (ref::Grid{512, 512, 32, 3}));
+  EXPECT_EQ(g.config.voxels.grid(), (core::Grid{512, 512, 32, 3}));
 
   const auto size = fs::file_size(path);
   auto expect_error = [&](const std::string& file, const std::string& needle) {

@@ -20,7 +20,7 @@
 namespace flow4d {
 namespace {
 
-using ref::RowMatrix;
+using core::RowMatrix;
 
 constexpr double kTolerance = 1e-5;  // relative to max(1, max |cpu|), as the other row ops
 
@@ -55,15 +55,15 @@ enum class Path { fused, rows };
 // The head for frame `pc0` of `frames` on `ctx`, with `keep` also reading back its intermediate rows.
 // The window of `frames` (identity poses) and where frame `pc0`'s points sit in it.
 struct Window {
-  ref::VoxelSpec spec;
-  std::vector<ref::FramePoints> frames;
+  core::VoxelSpec spec;
+  std::vector<core::FramePoints> frames;
   uint32_t first = 0, n = 0;
 };
 Window window_of(const std::vector<std::vector<float>>& frames, uint32_t pc0) {
   Window win;
   win.spec.frames = uint32_t(frames.size());
   for (uint32_t t = 0; t < frames.size(); ++t) {
-    win.frames.push_back({frames[t], ref::Transform::identity(), t});
+    win.frames.push_back({frames[t], core::Transform::identity(), t});
     if (t < pc0) win.first += uint32_t(frames[t].size() / 3);
   }
   win.n = uint32_t(frames[pc0].size() / 3);
@@ -73,7 +73,7 @@ Window window_of(const std::vector<std::vector<float>>& frames, uint32_t pc0) {
 HeadRun run_head(vk::Context& ctx, const std::vector<std::vector<float>>& frames, uint32_t pc0, const RowMatrix& voxel_features,
                  const Weights& w, Path path, bool keep) {
   const Window win = window_of(frames, pc0);
-  const ref::VoxelSpec& spec = win.spec;
+  const core::VoxelSpec& spec = win.spec;
   const uint32_t first = win.first, n = win.n;
   vk::Sequence seq(ctx);
   const ops::DeviceVoxelization v = ops::voxelize(seq, win.frames, spec);
@@ -103,12 +103,12 @@ struct Reference {
 
 Reference cpu_head(const std::vector<std::vector<float>>& frames, uint32_t pc0, const RowMatrix& voxel_features, const Weights& w) {
   const Window win = window_of(frames, pc0);
-  const ref::VoxelSpec& spec = win.spec;
+  const core::VoxelSpec& spec = win.spec;
   const uint32_t first = win.first, n = win.n;
   const ref::Voxelization v = ref::voxelize(win.frames, spec);
   Reference r;
   r.site.assign(v.point_site.begin() + first, v.point_site.begin() + first + n);
-  r.point_features = ref::linear_rows(ref::vfe_features(v, spec), w.vfe_w, {w.vfe_b.data(), ref::Activation::ReLU}).middleRows(first, n);
+  r.point_features = ref::linear_rows(ref::vfe_features(v, spec), w.vfe_w, {w.vfe_b.data(), core::Activation::ReLU}).middleRows(first, n);
   r.head = ref::point_head(r.point_features, r.site, voxel_features, w.head());
   return r;
 }
@@ -207,7 +207,7 @@ TEST_F(PointHeadTest, BadShapesAreRefused) {
   const auto frames = frames_of(100, 2, 4);
   const RowMatrix voxel_features = test::random_rows(site_count(frames), 16, 5);
   const Window win = window_of(frames, 0);
-  const ref::VoxelSpec& spec = win.spec;
+  const core::VoxelSpec& spec = win.spec;
   vk::Sequence seq(ctx());
   const ops::DeviceVoxelization v = ops::voxelize(seq, win.frames, spec);
   auto vfb = test::upload_rows(ctx(), voxel_features);

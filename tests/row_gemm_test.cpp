@@ -123,21 +123,21 @@ TEST(RowGemmTest, Avx2RowNamedTwiceGetsBothSums) {
 TEST(RowGemmTest, Avx2EpilogueIsApplyEpilogueBitForBit) {
   SKIP_WITHOUT_AVX2();
   const Eigen::Index n = 37, cols = 24;
-  ref::RowMatrix y0 = test::random_rows(n, cols, 31, 4.0f);
+  core::RowMatrix y0 = test::random_rows(n, cols, 31, 4.0f);
   y0(0, 0) = -0.0f;
   y0(1, 3) = std::nanf("");
   y0(2, 5) = -1e30f;
-  const ref::RowMatrix residual = test::random_rows(n, cols, 32);
+  const core::RowMatrix residual = test::random_rows(n, cols, 32);
   std::mt19937 rng(33);
   const std::vector<float> bias = random_floats(size_t(cols), rng);
   for (int use = 0; use < 4; ++use)
-    for (const ref::Activation act : {ref::Activation::None, ref::Activation::ReLU, ref::Activation::LeakyReLU}) {
+    for (const core::Activation act : {core::Activation::None, core::Activation::ReLU, core::Activation::LeakyReLU}) {
       ref::Epilogue epi;
       epi.residual = use & 1 ? &residual : nullptr;
       epi.bias = use & 2 ? bias.data() : nullptr;
       epi.act = act;
       epi.slope = 0.1f;
-      ref::RowMatrix want = y0, got = y0;
+      core::RowMatrix want = y0, got = y0;
       ref::apply_epilogue(want, epi);
       std::vector<float*> rows;
       std::vector<const float*> res;
@@ -153,17 +153,17 @@ TEST(RowGemmTest, Avx2EpilogueIsApplyEpilogueBitForBit) {
 // relative to the output's scale.
 TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
   SKIP_WITHOUT_AVX2();
-  const ref::Grid g{64, 64, 16, 5};
-  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 6000, 21), g);
-  const ref::KernelMap spatial = ref::submanifold_map(sites, {{3, 3, 3, 1}});
-  const ref::KernelMap temporal = ref::submanifold_map(sites, {{1, 1, 1, 3}});
+  const core::Grid g{64, 64, 16, 5};
+  const core::SiteSet sites = core::site_set_from_coords(test::surface_coords(g, 6000, 21), g);
+  const core::KernelMap spatial = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+  const core::KernelMap temporal = ref::submanifold_map(sites, {{1, 1, 1, 3}});
   const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
-  const ref::KernelMap inverse = ref::inverse_map(down);
-  const ref::SiteSet empty_sites = ref::site_set_from_coords({}, g);
-  const ref::KernelMap empty = ref::submanifold_map(empty_sites, {{3, 3, 3, 1}});
+  const core::KernelMap inverse = ref::inverse_map(down);
+  const core::SiteSet empty_sites = core::site_set_from_coords({}, g);
+  const core::KernelMap empty = ref::submanifold_map(empty_sites, {{3, 3, 3, 1}});
   const uint32_t n = uint32_t(sites.size()), n_down = uint32_t(down.out.size());
   struct Case {
-    const ref::KernelMap* map;
+    const core::KernelMap* map;
     uint32_t rows_in, cin, cout;
   };
   const Case cases[] = {{&spatial, n, 16, 16},  {&spatial, n, 16, 32},   {&spatial, n, 32, 32}, {&spatial, n, 64, 64},
@@ -171,17 +171,17 @@ TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
                         {nullptr, n, 96, 32},     {&spatial, n, 32, 12},   {&empty, 0, 32, 32}};
   for (const Case& c : cases) {
     const uint32_t K = c.map ? c.map->K : 1;
-    const ref::RowMatrix x = test::random_rows(c.rows_in, c.cin, 7), x2 = test::random_rows(c.map ? c.map->n_out : n, 16, 8);
-    const ref::ConvWeights w = test::random_weights(K, c.cin, c.cout, 9), w2 = test::random_weights(1, 16, c.cout, 10);
+    const core::RowMatrix x = test::random_rows(c.rows_in, c.cin, 7), x2 = test::random_rows(c.map ? c.map->n_out : n, 16, 8);
+    const core::ConvWeights w = test::random_weights(K, c.cin, c.cout, 9), w2 = test::random_weights(1, 16, c.cout, 10);
     const std::vector<float> bias(c.cout, 0.25f);
-    const ref::RowMatrix residual = test::random_rows(c.map ? c.map->n_out : n, c.cout, 11);
+    const core::RowMatrix residual = test::random_rows(c.map ? c.map->n_out : n, c.cout, 11);
     const std::vector<ref::ConvTerm> terms = {{&x, c.map, &w}, {&x2, nullptr, &w2}};
     ref::Epilogue epi;
     epi.bias = bias.data();
-    epi.act = ref::Activation::LeakyReLU;
+    epi.act = core::Activation::LeakyReLU;
     epi.residual = &residual;
-    const ref::RowMatrix eigen = ref::sparse_conv(terms, epi);
-    const ref::RowMatrix avx2 = cpu::sparse_conv(terms, epi, cpu::CpuKernels::avx2);
+    const core::RowMatrix eigen = ref::sparse_conv(terms, epi);
+    const core::RowMatrix avx2 = cpu::sparse_conv(terms, epi, cpu::CpuKernels::avx2);
     EXPECT_LE(test::relative_error(avx2, eigen), 1e-5) << "K " << K << " cin " << c.cin << " cout " << c.cout;
     EXPECT_EQ(avx2.rows(), eigen.rows());
   }
@@ -194,20 +194,20 @@ TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
 // with no rows; pair lists of another map are refused.
 TEST(RowGemmTest, Avx2ConvFromPairListsIsTheTableWalk) {
   SKIP_WITHOUT_AVX2();
-  const ref::Grid g{64, 64, 16, 5};
-  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 6000, 31), g);
+  const core::Grid g{64, 64, 16, 5};
+  const core::SiteSet sites = core::site_set_from_coords(test::surface_coords(g, 6000, 31), g);
   const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
-  const ref::SiteSet empty_sites = ref::site_set_from_coords({}, g);
-  const ref::KernelMap maps[] = {ref::submanifold_map(sites, {{3, 3, 3, 1}}), ref::submanifold_map(sites, {{1, 1, 1, 3}}),
+  const core::SiteSet empty_sites = core::site_set_from_coords({}, g);
+  const core::KernelMap maps[] = {ref::submanifold_map(sites, {{3, 3, 3, 1}}), ref::submanifold_map(sites, {{1, 1, 1, 3}}),
                                  down.map, ref::inverse_map(down), ref::submanifold_map(empty_sites, {{3, 3, 3, 1}})};
   ASSERT_GT(maps[0].n_out, 2 * ref::kConvBlockRows) << "the test wants several blocks";
-  for (const ref::KernelMap& m : maps) {
+  for (const core::KernelMap& m : maps) {
     const cpu::MapPairs pairs = cpu::map_pairs(m);
     const uint32_t rows_in = &m == &maps[3] ? uint32_t(down.out.size()) : uint32_t(sites.size());
-    const ref::RowMatrix x = test::random_rows(m.n_out ? rows_in : 0, 32, 3);
-    const ref::ConvWeights w = test::random_weights(m.K, 32, 32, 4);
+    const core::RowMatrix x = test::random_rows(m.n_out ? rows_in : 0, 32, 3);
+    const core::ConvWeights w = test::random_weights(m.K, 32, 32, 4);
     const std::vector<float> bias(32, -0.5f);
-    const ref::Epilogue epi{bias.data(), ref::Activation::ReLU, 0.01f};
+    const ref::Epilogue epi{bias.data(), core::Activation::ReLU, 0.01f};
     const std::vector<ref::ConvTerm> table = {{&x, &m, &w}};
     const std::vector<const cpu::MapPairs*> listed = {&pairs};
     EXPECT_TRUE(test::bitwise_equal(cpu::sparse_conv(table, epi, cpu::CpuKernels::avx2, listed),
@@ -215,8 +215,8 @@ TEST(RowGemmTest, Avx2ConvFromPairListsIsTheTableWalk) {
         << "K " << m.K << ", " << m.n_out << " rows";
   }
   const cpu::MapPairs other = cpu::map_pairs(maps[1]);
-  const ref::RowMatrix x = test::random_rows(sites.size(), 32, 3);
-  const ref::ConvWeights w = test::random_weights(maps[0].K, 32, 32, 4);
+  const core::RowMatrix x = test::random_rows(sites.size(), 32, 3);
+  const core::ConvWeights w = test::random_weights(maps[0].K, 32, 32, 4);
   const std::vector<ref::ConvTerm> terms = {{&x, &maps[0], &w}};
   const std::vector<const cpu::MapPairs*> wrong = {&other}, too_many = {nullptr, nullptr};
   EXPECT_THROW(cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2, wrong), Error) << "another map's pair lists";
@@ -225,17 +225,17 @@ TEST(RowGemmTest, Avx2ConvFromPairListsIsTheTableWalk) {
 
 TEST(RowGemmTest, Avx2ConvIsDeterministic) {
   SKIP_WITHOUT_AVX2();
-  const ref::Grid g{64, 64, 16, 5};
-  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 8000, 23), g);
-  const ref::KernelMap m = ref::submanifold_map(sites, {{3, 3, 3, 1}});
-  const ref::RowMatrix x = test::random_rows(sites.size(), 64, 1);
-  const ref::ConvWeights w = test::random_weights(m.K, 64, 32, 2);
+  const core::Grid g{64, 64, 16, 5};
+  const core::SiteSet sites = core::site_set_from_coords(test::surface_coords(g, 8000, 23), g);
+  const core::KernelMap m = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+  const core::RowMatrix x = test::random_rows(sites.size(), 64, 1);
+  const core::ConvWeights w = test::random_weights(m.K, 64, 32, 2);
   const std::vector<ref::ConvTerm> terms = {{&x, &m, &w}};
   const int threads = omp_get_max_threads();
   omp_set_num_threads(1);
-  const ref::RowMatrix one = cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2);
+  const core::RowMatrix one = cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2);
   omp_set_num_threads(2);
-  const ref::RowMatrix two = cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2);
+  const core::RowMatrix two = cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2);
   omp_set_num_threads(threads);
   EXPECT_TRUE(test::bitwise_equal(one, two));
   EXPECT_TRUE(test::bitwise_equal(two, cpu::sparse_conv(terms, {}, cpu::CpuKernels::avx2)));
@@ -274,14 +274,14 @@ TEST(RowGemmTest, Avx2OuterSumsAreExactUpToRounding) {
 TEST(RowGemmTest, Avx2TrainingConvsMatchDoublePrecision) {
   SKIP_WITHOUT_AVX2();
   using train::Rows;
-  const ref::Grid g{48, 48, 16, 5};
-  const ref::SiteSet sites = ref::site_set_from_coords(test::surface_coords(g, 4000, 41), g);
-  const ref::KernelMap spatial = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+  const core::Grid g{48, 48, 16, 5};
+  const core::SiteSet sites = core::site_set_from_coords(test::surface_coords(g, 4000, 41), g);
+  const core::KernelMap spatial = ref::submanifold_map(sites, {{3, 3, 3, 1}});
   const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
-  const ref::KernelMap inverse = ref::inverse_map(down);
+  const core::KernelMap inverse = ref::inverse_map(down);
   const Eigen::Index n = Eigen::Index(sites.size()), n_down = Eigen::Index(down.out.size());
   struct Case {
-    const ref::KernelMap* map;
+    const core::KernelMap* map;
     Eigen::Index rows_in;
     std::vector<Eigen::Index> widths;
     Eigen::Index cout;

@@ -28,9 +28,9 @@
 namespace flow4d {
 namespace {
 
-using ref::Grid;
-using ref::KernelShape;
-using ref::RowMatrix;
+using core::Grid;
+using core::KernelShape;
+using core::RowMatrix;
 
 constexpr double kFloat32Output = 1e-5, kFloat16Output = 1e-3;
 
@@ -47,8 +47,8 @@ double share_differing(const RowMatrix& got, const RowMatrix& twin) {
 struct HalfCase {
   std::vector<RowMatrix> xs;
   std::vector<bool> x_half;  // per term: stored as float16
-  std::vector<ref::ConvWeights> ws;
-  std::vector<const ref::KernelMap*> maps;  // nullptr: identity
+  std::vector<core::ConvWeights> ws;
+  std::vector<const core::KernelMap*> maps;  // nullptr: identity
   std::vector<const ops::DeviceKernelMap*> gmaps;
   bool y_half = true;
   uint32_t n_out = 0;
@@ -65,7 +65,7 @@ class SparseConvHalfTest : public test::GpuTest {
   std::pair<RowMatrix, RowMatrix> both(const HalfCase& c) {
     const uint32_t cout = c.ws[0].cout;
     const std::vector<float> bias(cout, 0.125f);
-    const ref::Epilogue epi{bias.data(), ref::Activation::LeakyReLU, 0.1f};
+    const ref::Epilogue epi{bias.data(), core::Activation::LeakyReLU, 0.1f};
     std::vector<ref::ConvTerm> terms;
     std::vector<bool> keep32;
     for (size_t j = 0; j < c.xs.size(); ++j) {
@@ -96,13 +96,13 @@ class SparseConvHalfTest : public test::GpuTest {
 TEST_F(SparseConvHalfTest, MatchesItsTwinFromEmptyToLarge) {
   for (size_t approx : {size_t(0), size_t(40), size_t(3000)}) {
     const Grid g{64, 64, 12, 3};
-    const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, approx, 7), g);
+    const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, approx, 7), g);
     sparse::SiteSet sites(g, uint32_t(cpu_sites.size()), test::upload_vector(ctx(), cpu_sites.keys));
     vk::Sequence seq(ctx());
     const KernelShape spatial{{3, 3, 3, 1}};
     const auto& gmap = sites.submanifold(seq, spatial);
     seq.run();
-    const ref::KernelMap map = ref::submanifold_map(cpu_sites, spatial);
+    const core::KernelMap map = ref::submanifold_map(cpu_sites, spatial);
     const uint32_t n = uint32_t(cpu_sites.size());
     for (bool y_half : {true, false}) {
       HalfCase c;
@@ -122,7 +122,7 @@ TEST_F(SparseConvHalfTest, MatchesItsTwinFromEmptyToLarge) {
       if (n > 1000) {  // the rounding is real: the float32 conv of unrounded data differs by more than float32 noise
         const ref::ConvTerm exact{&c.xs[0], &map, &c.ws[0]};
         const std::vector<float> bias(16, 0.125f);
-        const RowMatrix f32 = ref::sparse_conv({&exact, 1}, {bias.data(), ref::Activation::LeakyReLU, 0.1f});
+        const RowMatrix f32 = ref::sparse_conv({&exact, 1}, {bias.data(), core::Activation::LeakyReLU, 0.1f});
         EXPECT_GT(test::relative_error(got, f32), 1e-4) << what;
         EXPECT_LT(test::relative_error(got, f32), 1e-2) << what;
       }
@@ -134,13 +134,13 @@ TEST_F(SparseConvHalfTest, MatchesItsTwinFromEmptyToLarge) {
 // whose running sums stay in the float32 partial buffer until the last one rounds.
 TEST_F(SparseConvHalfTest, SeveralTermsKeepFloat32PartialSums) {
   const Grid g{48, 48, 10, 3};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 2500, 5), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 2500, 5), g);
   sparse::SiteSet sites(g, uint32_t(cpu_sites.size()), test::upload_vector(ctx(), cpu_sites.keys));
   vk::Sequence seq(ctx());
   const KernelShape temporal{{1, 1, 1, 3}};
   const auto& gmap = sites.submanifold(seq, temporal);
   seq.run();
-  const ref::KernelMap map = ref::submanifold_map(cpu_sites, temporal);
+  const core::KernelMap map = ref::submanifold_map(cpu_sites, temporal);
   const uint32_t n = uint32_t(cpu_sites.size());
   for (bool y_half : {true, false}) {
     HalfCase c;

@@ -19,10 +19,10 @@
 namespace flow4d {
 namespace {
 
-using ref::Coord;
-using ref::Grid;
-using ref::KernelShape;
-using ref::RowMatrix;
+using core::Coord;
+using core::Grid;
+using core::KernelShape;
+using core::RowMatrix;
 
 constexpr double kTolerance = 1e-5;  // max abs error relative to the output scale
 
@@ -36,11 +36,11 @@ struct StoredWeights {
     return w[(size_t(co) * shape.volume() + k) * cin + ci];
   }
   // The engine's layout: offset k's (cin x cout) block, k row-major over the kernel dims.
-  ref::ConvWeights engine() const {
-    ref::ConvWeights out(uint32_t(shape.volume()), cin, cout);
+  core::ConvWeights engine() const {
+    core::ConvWeights out(uint32_t(shape.volume()), cin, cout);
     for (int k = 0; k < shape.volume(); ++k)
       for (uint32_t ci = 0; ci < cin; ++ci)
-        for (uint32_t co = 0; co < cout; ++co) out.w(k * cin + ci, co) = at(co, ref::offset_of(k, shape), ci);
+        for (uint32_t co = 0; co < cout; ++co) out.w(k * cin + ci, co) = at(co, core::offset_of(k, shape), ci);
     return out;
   }
 };
@@ -57,22 +57,22 @@ struct Dense {
   Grid g;
   uint32_t c;
   std::vector<double> v;
-  Dense(const ref::SiteSet& s, const RowMatrix& x) : g(s.grid), c(uint32_t(x.cols())), v(g.volume() * c, 0.0) {
+  Dense(const core::SiteSet& s, const RowMatrix& x) : g(s.grid), c(uint32_t(x.cols())), v(g.volume() * c, 0.0) {
     for (size_t i = 0; i < s.size(); ++i)
       for (uint32_t ch = 0; ch < c; ++ch) v[size_t(s.keys[i]) * c + ch] = x(i, ch);
   }
-  double at(const Coord& p, uint32_t ch) const { return g.contains(p) ? v[size_t(ref::key_of(p, g)) * c + ch] : 0.0; }
+  double at(const Coord& p, uint32_t ch) const { return g.contains(p) ? v[size_t(core::key_of(p, g)) * c + ch] : 0.0; }
 };
 
 // y(o) = sum_r W[:, r, :] . x(o * stride - pad + r), at the given output sites.
-RowMatrix dense_conv(const Dense& x, const ref::SiteSet& out, const StoredWeights& w, const Coord& stride, const Coord& pad) {
+RowMatrix dense_conv(const Dense& x, const core::SiteSet& out, const StoredWeights& w, const Coord& stride, const Coord& pad) {
   RowMatrix y = RowMatrix::Zero(out.size(), w.cout);
   for (size_t o = 0; o < out.size(); ++o) {
     const Coord oc = out.coord(o);
     for (uint32_t co = 0; co < w.cout; ++co) {
       double acc = 0;
       for (int k = 0; k < w.shape.volume(); ++k) {
-        const Coord r = ref::offset_of(k, w.shape);
+        const Coord r = core::offset_of(k, w.shape);
         const Coord in{oc.x * stride.x - pad.x + r.x, oc.y * stride.y - pad.y + r.y, oc.z * stride.z - pad.z + r.z,
                        oc.t * stride.t - pad.t + r.t};
         for (uint32_t ci = 0; ci < w.cin; ++ci) acc += double(w.at(co, r, ci)) * x.at(in, ci);
@@ -86,7 +86,7 @@ RowMatrix dense_conv(const Dense& x, const ref::SiteSet& out, const StoredWeight
 // The measure every GPU-vs-CPU float check uses: scaled by the output, and a NaN (what a never-written,
 // poisoned output holds) or a shape mismatch can never pass.
 TEST(SparseConvRefTest, RelativeErrorScalesAndRejectsNaN) {
-  ref::RowMatrix want(2, 2), got(2, 2);
+  core::RowMatrix want(2, 2), got(2, 2);
   want << 10, -20, 0.5f, 0;
   got << 10, -19, 0.5f, 0;
   EXPECT_DOUBLE_EQ(ref::relative_error(got, want), 1.0 / 20.0);
@@ -94,13 +94,13 @@ TEST(SparseConvRefTest, RelativeErrorScalesAndRejectsNaN) {
   got(1, 1) = NAN;
   EXPECT_EQ(ref::relative_error(got, want), INFINITY);
   EXPECT_EQ(ref::relative_error(want, got), INFINITY);
-  EXPECT_EQ(ref::relative_error(ref::RowMatrix(2, 3), want), INFINITY);
-  EXPECT_EQ(ref::relative_error(ref::RowMatrix(0, 16), ref::RowMatrix(0, 16)), 0.0);
+  EXPECT_EQ(ref::relative_error(core::RowMatrix(2, 3), want), INFINITY);
+  EXPECT_EQ(ref::relative_error(core::RowMatrix(0, 16), core::RowMatrix(0, 16)), 0.0);
 }
 
 TEST(SparseConvRefTest, SubmanifoldConvIsCrossCorrelation) {
   const Grid g{7, 6, 5, 3};
-  const auto sites = ref::site_set_from_coords(test::random_coords(g, 120, 1), g);
+  const auto sites = core::site_set_from_coords(test::random_coords(g, 120, 1), g);
   const RowMatrix x = test::random_rows(sites.size(), 5, 2);
   for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{3, 3, 3, 3}}}) {
     const StoredWeights w = stored_weights(k, 5, 4, 3);
@@ -114,7 +114,7 @@ TEST(SparseConvRefTest, SubmanifoldConvIsCrossCorrelation) {
 
 TEST(SparseConvRefTest, PoolingAndInverseConv) {
   const Grid g{8, 8, 4, 3};
-  const auto sites = ref::site_set_from_coords(test::random_coords(g, 100, 4), g);
+  const auto sites = core::site_set_from_coords(test::random_coords(g, 100, 4), g);
   const RowMatrix x = test::random_rows(sites.size(), 6, 5);
   for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}}) {
     const auto d = ref::downsample(sites, s);
@@ -146,11 +146,11 @@ TEST(SparseConvRefTest, PoolingAndInverseConv) {
 
 TEST(SparseConvRefTest, ConvOverAConcatenationIsASumOfConvs) {
   const Grid g{16, 16, 4, 3};
-  const auto sites = ref::site_set_from_coords(test::random_coords(g, 300, 8), g);
+  const auto sites = core::site_set_from_coords(test::random_coords(g, 300, 8), g);
   const auto map = ref::submanifold_map(sites, {{3, 3, 3, 1}});
   const RowMatrix a = test::random_rows(sites.size(), 8, 9), b = test::random_rows(sites.size(), 4, 10);
   const auto wa = test::random_weights(27, 8, 16, 11), wb = test::random_weights(27, 4, 16, 12);
-  ref::ConvWeights wab(27, 12, 16);  // the concatenation's weights: W[k] rows [a-rows; b-rows]
+  core::ConvWeights wab(27, 12, 16);  // the concatenation's weights: W[k] rows [a-rows; b-rows]
   for (uint32_t k = 0; k < 27; ++k) {
     wab.w.middleRows(k * 12, 8) = wa.w.middleRows(k * 8, 8);
     wab.w.middleRows(k * 12 + 8, 4) = wb.w.middleRows(k * 4, 4);
@@ -163,15 +163,15 @@ TEST(SparseConvRefTest, ConvOverAConcatenationIsASumOfConvs) {
 
 class SparseConvTest : public test::GpuTest {
  protected:
-  std::unique_ptr<sparse::SiteSet> upload_sites(const ref::SiteSet& s) {
+  std::unique_ptr<sparse::SiteSet> upload_sites(const core::SiteSet& s) {
     auto keys = std::shared_ptr<vk::Buffer>(test::upload_vector(ctx(), s.keys));
     return std::make_unique<sparse::SiteSet>(s.grid, uint32_t(s.size()), keys);
   }
 
   // Runs a (multi-term) conv on the GPU and on the CPU with the same maps, returns both.
-  std::pair<RowMatrix, RowMatrix> both(const std::vector<RowMatrix>& xs, const std::vector<const ref::KernelMap*>& maps,
+  std::pair<RowMatrix, RowMatrix> both(const std::vector<RowMatrix>& xs, const std::vector<const core::KernelMap*>& maps,
                                        const std::vector<const ops::DeviceKernelMap*>& gmaps,
-                                       const std::vector<ref::ConvWeights>& ws, uint32_t n_out, const ref::Epilogue& epi) {
+                                       const std::vector<core::ConvWeights>& ws, uint32_t n_out, const ref::Epilogue& epi) {
     std::vector<ref::ConvTerm> terms;
     for (size_t j = 0; j < xs.size(); ++j) terms.push_back({&xs[j], maps[j], &ws[j]});
     const RowMatrix cpu = ref::sparse_conv(terms, epi);
@@ -199,7 +199,7 @@ class SparseConvTest : public test::GpuTest {
 // Every (Cin, Cout) a Flow4D block uses per term, and the concatenation widths 48, 96, 192 as single terms.
 TEST_F(SparseConvTest, SubmanifoldConvAtFlow4DShapes) {
   const Grid g{96, 96, 16, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 6000, 13), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 6000, 13), g);
   auto sites = upload_sites(cpu_sites);
   vk::Sequence seq(ctx());
   const KernelShape spatial{{3, 3, 3, 1}}, temporal{{1, 1, 1, 3}};
@@ -216,8 +216,8 @@ TEST_F(SparseConvTest, SubmanifoldConvAtFlow4DShapes) {
     for (int which = 0; which < 2; ++which) {
       const bool sp = which == 0;
       const std::vector<RowMatrix> xs = {test::random_rows(n, cin, seed++)};
-      const std::vector<ref::ConvWeights> ws = {test::random_weights(sp ? 27 : 3, cin, cout, seed++)};
-      const ref::Epilogue epi{bias.data(), ref::Activation::LeakyReLU, 0.01f};
+      const std::vector<core::ConvWeights> ws = {test::random_weights(sp ? 27 : 3, cin, cout, seed++)};
+      const ref::Epilogue epi{bias.data(), core::Activation::LeakyReLU, 0.01f};
       auto [gpu, cpu] = both(xs, {sp ? &ms : &mt}, {sp ? &gs : &gt}, ws, n, epi);
       EXPECT_LE(test::relative_error(gpu, cpu), kTolerance) << cin << " -> " << cout << (sp ? " spatial" : " temporal");
     }
@@ -227,16 +227,16 @@ TEST_F(SparseConvTest, SubmanifoldConvAtFlow4DShapes) {
 TEST_F(SparseConvTest, FusionConvOverThreeInputsWithEveryEpilogue) {
   const uint32_t n = 2000, m = 32, in = 16;
   const std::vector<RowMatrix> xs = {test::random_rows(n, m, 1), test::random_rows(n, m, 2), test::random_rows(n, in, 3)};
-  const std::vector<ref::ConvWeights> ws = {test::random_weights(1, m, m, 4), test::random_weights(1, m, m, 5),
+  const std::vector<core::ConvWeights> ws = {test::random_weights(1, m, m, 4), test::random_weights(1, m, m, 5),
                                             test::random_weights(1, in, m, 6)};
   const RowMatrix bias_row = test::random_rows(1, m, 7);
   const std::vector<float> bias(bias_row.data(), bias_row.data() + m);
-  for (const ref::Epilogue epi : {ref::Epilogue{}, ref::Epilogue{bias.data()}, ref::Epilogue{bias.data(), ref::Activation::ReLU},
-                                  ref::Epilogue{bias.data(), ref::Activation::LeakyReLU, 0.2f},
-                                  ref::Epilogue{nullptr, ref::Activation::ReLU}}) {
+  for (const ref::Epilogue epi : {ref::Epilogue{}, ref::Epilogue{bias.data()}, ref::Epilogue{bias.data(), core::Activation::ReLU},
+                                  ref::Epilogue{bias.data(), core::Activation::LeakyReLU, 0.2f},
+                                  ref::Epilogue{nullptr, core::Activation::ReLU}}) {
     auto [gpu, cpu] = both(xs, {nullptr, nullptr, nullptr}, {nullptr, nullptr, nullptr}, ws, n, epi);
     EXPECT_LE(test::relative_error(gpu, cpu), kTolerance) << "activation " << int(epi.act);
-    if (epi.act == ref::Activation::ReLU) {
+    if (epi.act == core::Activation::ReLU) {
       EXPECT_GE(gpu.minCoeff(), 0.0f);
     }
   }
@@ -278,7 +278,7 @@ TEST_F(SparseConvTest, FusedTermsAreThePassesBitForBit) {
         vk::Buffer y(ctx(), uint64_t(std::max(c.n, 1u)) * c.cout * 4);
         vk::Sequence seq(ctx());
         seq.fill(y, 0x7FC00000u);  // NaN: rows the conv must not write stay NaN
-        ops::sparse_conv(seq, terms, c.n, c.cout, {&bias, ref::Activation::LeakyReLU, 0.1f}, y, variant, {}, live);
+        ops::sparse_conv(seq, terms, c.n, c.cout, {&bias, core::Activation::LeakyReLU, 0.1f}, y, variant, {}, live);
         seq.run();
         ::unsetenv("FLOW4D_CONV_TERMS");
         return y.download_as<float>(size_t(c.n) * c.cout);
@@ -304,7 +304,7 @@ TEST_F(SparseConvTest, FusedTermsAreThePassesBitForBit) {
 
 TEST_F(SparseConvTest, PoolingAndInverseConvThroughTheSameMachinery) {
   const Grid g{128, 128, 16, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 8000, 20), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 8000, 20), g);
   auto sites = upload_sites(cpu_sites);
   for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}}) {
     vk::Sequence seq(ctx());
@@ -326,7 +326,7 @@ TEST_F(SparseConvTest, PoolingAndInverseConvThroughTheSameMachinery) {
 TEST_F(SparseConvTest, EmptyAndSingleSite) {
   for (size_t count : {size_t(0), size_t(1)}) {
     const Grid g{8, 8, 8, 2};
-    const auto cpu_sites = ref::site_set_from_coords(test::random_coords(g, count, 30), g);
+    const auto cpu_sites = core::site_set_from_coords(test::random_coords(g, count, 30), g);
     auto sites = upload_sites(cpu_sites);
     vk::Sequence seq(ctx());
     const auto& gm = sites->submanifold(seq, {{3, 3, 3, 1}});
@@ -343,7 +343,7 @@ TEST_F(SparseConvTest, EmptyAndSingleSite) {
 // lavapipe's 128 MiB binding limit; a temporal map keeps the test quick.
 TEST_F(SparseConvTest, FourHundredThousandSites) {
   const Grid g{512, 512, 32, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::random_coords(g, 400000, 60), g);
+  const auto cpu_sites = core::site_set_from_coords(test::random_coords(g, 400000, 60), g);
   auto sites = upload_sites(cpu_sites);
   vk::Sequence seq(ctx());
   const auto& gm = sites->submanifold(seq, {{1, 1, 1, 3}});
@@ -356,14 +356,14 @@ TEST_F(SparseConvTest, FourHundredThousandSites) {
 
 TEST_F(SparseConvTest, DeterministicRunToRun) {
   const Grid g{64, 64, 8, 5};
-  const auto cpu_sites = ref::site_set_from_coords(test::surface_coords(g, 5000, 40), g);
+  const auto cpu_sites = core::site_set_from_coords(test::surface_coords(g, 5000, 40), g);
   auto sites = upload_sites(cpu_sites);
   vk::Sequence seq(ctx());
   const auto& gm = sites->submanifold(seq, {{3, 3, 3, 1}});
   seq.run();
   const auto m = ref::submanifold_map(cpu_sites, {{3, 3, 3, 1}});
   const std::vector<RowMatrix> x = {test::random_rows(cpu_sites.size(), 64, 41)};
-  const std::vector<ref::ConvWeights> w = {test::random_weights(27, 64, 64, 42)};
+  const std::vector<core::ConvWeights> w = {test::random_weights(27, 64, 64, 42)};
   auto first = both(x, {&m}, {&gm}, w, uint32_t(cpu_sites.size()), {});
   auto second = both(x, {&m}, {&gm}, w, uint32_t(cpu_sites.size()), {});
   EXPECT_TRUE(test::bitwise_equal(first.first, second.first)) << "GPU";
@@ -384,8 +384,8 @@ TEST_F(SparseConvTest, BadShapesAreRefused) {
 class RowsTest : public test::GpuTest {};
 
 TEST_F(RowsTest, LinearGatherConcatMatchTheReference) {
-  const std::tuple<uint32_t, uint32_t, ref::Activation> shapes[] = {
-      {9, 16, ref::Activation::ReLU}, {32, 32, ref::Activation::ReLU}, {32, 3, ref::Activation::None}};
+  const std::tuple<uint32_t, uint32_t, core::Activation> shapes[] = {
+      {9, 16, core::Activation::ReLU}, {32, 32, core::Activation::ReLU}, {32, 3, core::Activation::None}};
   for (uint32_t n : {0u, 1u, 5000u}) {
     for (auto [cin, cout, act] : shapes) {
       const RowMatrix x = test::random_rows(n, cin, n + cin), w = test::random_rows(cin, cout, cout);

@@ -6,18 +6,18 @@
 
 namespace flow4d::test {
 
-std::vector<ref::Coord> random_coords(const ref::Grid& g, size_t n, uint32_t seed) {
+std::vector<core::Coord> random_coords(const core::Grid& g, size_t n, uint32_t seed) {
   std::mt19937 rng(seed);
   std::set<uint32_t> keys;
   n = std::min<size_t>(n, g.volume());
   while (keys.size() < n) keys.insert(uint32_t(rng() % g.volume()));
-  std::vector<ref::Coord> out;
-  for (uint32_t k : keys) out.push_back(ref::coord_of(k, g));
+  std::vector<core::Coord> out;
+  for (uint32_t k : keys) out.push_back(core::coord_of(k, g));
   std::shuffle(out.begin(), out.end(), rng);
   return out;
 }
 
-std::vector<ref::Coord> surface_coords(const ref::Grid& g, size_t approx_n, uint32_t seed) {
+std::vector<core::Coord> surface_coords(const core::Grid& g, size_t approx_n, uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   std::set<uint32_t> keys;
@@ -28,7 +28,7 @@ std::vector<ref::Coord> surface_coords(const ref::Grid& g, size_t approx_n, uint
     size_t made = 0;
     for (int attempt = 0; made < per_t && attempt < int(per_t) * 8; ++attempt) {
       const float r = u(frame_rng);
-      ref::Coord c;
+      core::Coord c;
       if (r < 0.6f) {  // ground: z = 1, dense near the sensor
         const float rad = u(frame_rng) * u(frame_rng) * float(g.x) / 2;
         const float ang = u(frame_rng) * 6.2831853f;
@@ -41,32 +41,32 @@ std::vector<ref::Coord> surface_coords(const ref::Grid& g, size_t approx_n, uint
              int(u(frame_rng) * std::min(8u, g.z)), int(t)};
       }
       if (!g.contains(c)) continue;
-      keys.insert(ref::key_of(c, g));
+      keys.insert(core::key_of(c, g));
       ++made;
     }
   }
   (void)rng;
-  std::vector<ref::Coord> out;
-  for (uint32_t k : keys) out.push_back(ref::coord_of(k, g));
+  std::vector<core::Coord> out;
+  for (uint32_t k : keys) out.push_back(core::coord_of(k, g));
   return out;
 }
 
-ref::RowMatrix random_rows(size_t n, size_t c, uint32_t seed, float scale) {
+core::RowMatrix random_rows(size_t n, size_t c, uint32_t seed, float scale) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(-scale, scale);
-  ref::RowMatrix m(n, c);
+  core::RowMatrix m(n, c);
   for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
   return m;
 }
 
-ref::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_t seed) {
-  ref::ConvWeights w(K, cin, cout);
+core::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_t seed) {
+  core::ConvWeights w(K, cin, cout);
   // Scaled like a trained layer so outputs stay O(1) whatever the fan-in.
   w.w = random_rows(size_t(K) * cin, cout, seed, 1.7f / std::sqrt(float(K * cin)));
   return w;
 }
 
-bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b) {
+bool bitwise_equal(const core::RowMatrix& a, const core::RowMatrix& b) {
   return a.rows() == b.rows() && a.cols() == b.cols() &&
          (a.size() == 0 || std::memcmp(a.data(), b.data(), size_t(a.size()) * sizeof(float)) == 0);
 }

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "cpu/row_gemm.h"
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 #include "host_ref/sparse_conv.h"
 #include "ops/rows.h"
 #include "vk/buffer.h"
@@ -16,12 +16,12 @@
 namespace flow4d::test {
 
 // Uniformly random distinct coordinates of `grid`.
-std::vector<ref::Coord> random_coords(const ref::Grid& grid, size_t n, uint32_t seed);
+std::vector<core::Coord> random_coords(const core::Grid& grid, size_t n, uint32_t seed);
 // LiDAR-like: sites on a ground plane, a few vertical walls and boxes, repeated over t with small shifts.
-std::vector<ref::Coord> surface_coords(const ref::Grid& grid, size_t approx_n, uint32_t seed);
+std::vector<core::Coord> surface_coords(const core::Grid& grid, size_t approx_n, uint32_t seed);
 
-ref::RowMatrix random_rows(size_t n, size_t c, uint32_t seed, float scale = 1.0f);
-ref::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_t seed);
+core::RowMatrix random_rows(size_t n, size_t c, uint32_t seed, float scale = 1.0f);
+core::ConvWeights random_weights(uint32_t K, uint32_t cin, uint32_t cout, uint32_t seed);
 
 using ops::download_rows;
 using ops::upload_rows;
@@ -33,7 +33,7 @@ std::unique_ptr<vk::Buffer> upload_vector(vk::Context& ctx, const std::vector<T>
 }
 
 using ref::relative_error;  // max |a - b| / max(1, max |b|); NaN is infinitely wrong
-bool bitwise_equal(const ref::RowMatrix& a, const ref::RowMatrix& b);
+bool bitwise_equal(const core::RowMatrix& a, const core::RowMatrix& b);
 
 // The CPU executor's kernels this processor runs: Eigen's, and AVX2's where it has AVX2 with FMA.
 std::vector<cpu::CpuKernels> cpu_kernels_here();

@@ -39,11 +39,11 @@ tr::Rows<T> random_rows(Index rows, Index cols, uint32_t seed) {
   return m;
 }
 
-ref::RowMatrix as_rows(const std::vector<float>& v, Index cols) {
-  return Eigen::Map<const ref::RowMatrix>(v.data(), Index(v.size()) / cols, cols);
+core::RowMatrix as_rows(const std::vector<float>& v, Index cols) {
+  return Eigen::Map<const core::RowMatrix>(v.data(), Index(v.size()) / cols, cols);
 }
 
-bool bitwise_equal(const model::TensorMap& a, const model::TensorMap& b) {
+bool bitwise_equal(const core::TensorMap& a, const core::TensorMap& b) {
   if (a.size() != b.size()) return false;
   for (const auto& [key, t] : a) {
     auto it = b.find(key);
@@ -54,7 +54,7 @@ bool bitwise_equal(const model::TensorMap& a, const model::TensorMap& b) {
 }
 
 TEST(TrainNetworkParams, ExportOfLoadIsBitwiseTheWeights) {
-  const model::TensorMap w = model::random_flow4d_weights(3);
+  const core::TensorMap w = model::random_flow4d_weights(3);
   model::ModelConfig cfg;
   cfg.voxels.frames = 2;
   EXPECT_TRUE(bitwise_equal(tr::TrainableFlow4D<float>(cfg, w).export_weights(), w));
@@ -62,7 +62,7 @@ TEST(TrainNetworkParams, ExportOfLoadIsBitwiseTheWeights) {
 }
 
 TEST(TrainNetworkParams, LayoutsFollowTheGraphBuilder) {
-  const model::TensorMap w = model::random_flow4d_weights(4);
+  const core::TensorMap w = model::random_flow4d_weights(4);
   const model::ModelConfig cfg;
   tr::TrainableFlow4D<float> net(cfg, w);
   const model::Flow4DGraph& g = net.graph();
@@ -93,19 +93,19 @@ TEST(TrainNetworkParams, LayoutsFollowTheGraphBuilder) {
 
 // The conv over a concatenation, without forming it, equals grad_ops' definition on the concatenation: a
 // small case (one thread) and one above the work threshold where offsets or row blocks go to threads.
-void expect_conv_of_concatenation(const ref::Grid& grid, int coords, const ref::KernelShape& kernel, Index ca, Index cb,
+void expect_conv_of_concatenation(const core::Grid& grid, int coords, const core::KernelShape& kernel, Index ca, Index cb,
                                   Index cout, uint32_t seed) {
   std::mt19937 rng(seed);
-  std::vector<ref::Coord> c;
+  std::vector<core::Coord> c;
   for (int i = 0; i < coords; ++i)
     c.push_back({int32_t(rng() % grid.x), int32_t(rng() % grid.y), int32_t(rng() % grid.z), int32_t(rng() % grid.t)});
-  const ref::SiteSet s = ref::site_set_from_coords(c, grid);
-  const ref::KernelMap sub = ref::submanifold_map(s, kernel);
+  const core::SiteSet s = core::site_set_from_coords(c, grid);
+  const core::KernelMap sub = ref::submanifold_map(s, kernel);
   const Index n = Index(s.size());
   const Rd a = random_rows<double>(n, ca, seed + 1), b = random_rows<double>(n, cb, seed + 2);
   const Rd w = random_rows<double>(sub.K * (ca + cb), cout, seed + 3), dy = random_rows<double>(n, cout, seed + 4);
   const Rd cat = tr::concat_cols<double>({&a, &b});
-  for (const ref::KernelMap* map : {&sub, static_cast<const ref::KernelMap*>(nullptr)}) {
+  for (const core::KernelMap* map : {&sub, static_cast<const core::KernelMap*>(nullptr)}) {
     SCOPED_TRACE(map ? "mapped" : "identity");
     const Rd wm = map ? w : Rd(w.topRows(ca + cb));
     const Rd y = tr::conv_multi_forward<double>({&a, &b}, map, wm);
@@ -205,7 +205,7 @@ std::vector<bool> kink_signature(const tr::TrainableFlow4D<double>& net, const t
   };
   add(c.vfe.a);
   for (size_t i = 0; i < net.graph().steps.size(); ++i)
-    if (net.graph().steps[i].act == ref::Activation::LeakyReLU)
+    if (net.graph().steps[i].act == core::Activation::LeakyReLU)
       add(c.slots[size_t(net.graph().steps[i].output)]);  // LeakyReLU keeps the sign
   add(c.head.a);
   return s;
@@ -328,7 +328,7 @@ TEST(TrainNetworkParams, EveryBlockTypeExportsItsWeightsBitwise) {
     model::ModelConfig cfg;
     cfg.voxels.frames = 2;
     cfg.block = block;
-    const model::TensorMap w = model::random_flow4d_weights(5, block);
+    const core::TensorMap w = model::random_flow4d_weights(5, block);
     EXPECT_TRUE(bitwise_equal(tr::TrainableFlow4D<float>(cfg, w).export_weights(), w));
   }
 }

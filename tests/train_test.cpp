@@ -15,7 +15,7 @@
 
 #include "flow4d/error.h"
 #include "flow4d/model.h"
-#include "io/half.h"
+#include "core/half.h"
 #include "io/safetensors.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
@@ -369,7 +369,7 @@ TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
   ASSERT_EQ(full.tensors.size(), half.tensors.size());
   for (const auto& [key, t] : full.tensors)
     for (size_t i = 0; i < t.data.size(); i += 97)
-      ASSERT_EQ(half.tensors.at(key).data[i], io::half_to_float(io::half_bits(t.data[i]))) << key << "[" << i << "]";
+      ASSERT_EQ(half.tensors.at(key).data[i], core::half_to_float(core::half_bits(t.data[i]))) << key << "[" << i << "]";
 
   train::TrainOptions next = tiny_run(dir, log, 1);
   next.init = dir / "half.safetensors";

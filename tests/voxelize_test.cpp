@@ -25,9 +25,9 @@
 namespace flow4d {
 namespace {
 
-using ref::FramePoints;
-using ref::Transform;
-using ref::VoxelSpec;
+using core::FramePoints;
+using core::Transform;
+using core::VoxelSpec;
 
 // A rotation about z by `yaw` and a translation, rounded to float32.
 Transform yaw_transform(double yaw, float tx, float ty, float tz) {
@@ -72,7 +72,7 @@ float first_in_cell(int64_t k, float min, float voxel) {
 
 // Points within a few ulps of every voxel face along each axis (and of the range ends).
 std::vector<float> face_points(const VoxelSpec& spec, uint32_t seed) {
-  const ref::Grid g = spec.grid();
+  const core::Grid g = spec.grid();
   const uint32_t dims[3] = {g.x, g.y, g.z};
   std::mt19937 rng(seed);
   std::vector<float> pts;
@@ -135,10 +135,10 @@ TEST(VoxelRefTest, WarpIsTheFixedOrderOfRoundedOperations) {
 TEST(VoxelRefTest, GridFromRangeAndBadSpecs) {
   VoxelSpec spec;
   spec.frames = 5;
-  EXPECT_EQ(spec.grid(), (ref::Grid{512, 512, 32, 5}));
+  EXPECT_EQ(spec.grid(), (core::Grid{512, 512, 32, 5}));
   spec.min = {-51.2f, -51.2f, -2.2f};
   spec.max = {51.2f, 51.2f, 4.2f};
-  EXPECT_EQ(spec.grid(), (ref::Grid{512, 512, 32, 5}));
+  EXPECT_EQ(spec.grid(), (core::Grid{512, 512, 32, 5}));
   spec.voxel = 0;
   EXPECT_THROW(spec.grid(), Error);
   spec.voxel = NAN;
@@ -197,7 +197,7 @@ TEST(VoxelRefTest, FastVoxelizationEqualsTheDefinition) {
 // The CPU executor's one-pass VFE against the definition (features -> Linear + ReLU -> mean): no points,
 // dropped points, several points a voxel, five frames; and pc0's point features for the head.
 TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
-  const ref::RowMatrix w = test::random_rows(9, 16, 21), b = test::random_rows(1, 16, 22);
+  const core::RowMatrix w = test::random_rows(9, 16, 21), b = test::random_rows(1, 16, 22);
   VoxelSpec spec;
   spec.frames = 3;
   const float nan = std::numeric_limits<float>::quiet_NaN();
@@ -206,8 +206,8 @@ TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
     std::vector<FramePoints> frames;
     for (uint32_t t = 0; t < 3; ++t) frames.push_back({cases[c], yaw_transform(0.05 * t, 0.3f * t, 0, 0), t});
     const ref::Voxelization v = ref::voxelize(frames, spec);
-    const ref::RowMatrix points = ref::linear_rows(ref::vfe_features(v, spec), w, {b.data(), ref::Activation::ReLU});
-    const ref::RowMatrix voxels = ref::segment_mean(points, v);
+    const core::RowMatrix points = ref::linear_rows(ref::vfe_features(v, spec), w, {b.data(), core::Activation::ReLU});
+    const core::RowMatrix voxels = ref::segment_mean(points, v);
     SCOPED_TRACE("case " + std::to_string(c));
     EXPECT_LE(test::relative_error(cpu::voxel_features_fast(v, spec, w, b.data()), voxels), 1e-6);
     const size_t n = cases[c].size() / 3;  // frame 1's points
@@ -339,7 +339,7 @@ TEST_F(VoxelizeTest, FiveWarpedFramesMatchTheReference) {
   expect_same(run_gpu(frames, spec), cpu);
   // Sites of every frame are present, interleaved in key order (t fastest).
   std::set<int> ts;
-  for (uint32_t k : cpu.sites.keys) ts.insert(ref::coord_of(k, cpu.sites.grid).t);
+  for (uint32_t k : cpu.sites.keys) ts.insert(core::coord_of(k, cpu.sites.grid).t);
   EXPECT_EQ(ts.size(), 5u);
 }
 
@@ -371,7 +371,7 @@ TEST_F(VoxelizeTest, EdgeCases) {
   const auto b = ref::voxelize({&border, 1}, spec);
   EXPECT_EQ(b.point_site[0], 0) << "the range minimum is inside";
   EXPECT_EQ(b.point_site[1], -1) << "x = max is outside (cell 512)";
-  EXPECT_EQ(b.sites.coord(1), (ref::Coord{511, 511, 31, 0})) << "just below max is the last cell";
+  EXPECT_EQ(b.sites.coord(1), (core::Coord{511, 511, 31, 0})) << "just below max is the last cell";
 }
 
 TEST_F(VoxelizeTest, SegmentMeanOfPointFeatures) {
@@ -379,8 +379,8 @@ TEST_F(VoxelizeTest, SegmentMeanOfPointFeatures) {
   auto pts = random_points(20000, 5, 1.0f);  // dense: several points per voxel
   const FramePoints frame{pts, Transform::identity(), 0};
   const auto cpu = ref::voxelize({&frame, 1}, spec);
-  const ref::RowMatrix feats = test::random_rows(20000, 16, 9);
-  const ref::RowMatrix expect = ref::segment_mean(feats, cpu);
+  const core::RowMatrix feats = test::random_rows(20000, 16, 9);
+  const core::RowMatrix expect = ref::segment_mean(feats, cpu);
 
   vk::Sequence seq(ctx());
   const auto d = ops::voxelize(seq, {&frame, 1}, spec);

@@ -21,7 +21,7 @@ uint64_t learnable_parameters(const std::string& block) {
 std::shared_ptr<Model::Data> describe(model::Flow4DGraph graph, std::string source, bool untrained) {
   auto d = std::make_shared<Model::Data>();
   const auto& v = graph.config.voxels;
-  const ref::Grid g = v.grid();
+  const core::Grid g = v.grid();
   ModelInfo& i = d->info;
   i.frames = graph.config.num_frames();
   i.range_min = v.min;

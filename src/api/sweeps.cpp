@@ -11,7 +11,7 @@
 #include "io/npy.h"
 #include "io/point_cloud.h"
 #include "io/poses.h"
-#include "model/rigid.h"
+#include "core/rigid.h"
 
 namespace flow4d {
 
@@ -107,7 +107,7 @@ SweepDirectory::SweepDirectory(const std::string& dir, const SweepOptions& o) : 
   if (o.poses.empty()) throw Error("sweeps in '" + dir + "' need a trajectory (--poses FILE)");
   const auto trajectory = o.pose_format == PoseFormat::Kitti ? io::read_kitti_poses(o.poses, o.calib) : io::read_tum_trajectory(o.poses);
   for (int i = 0; i < 16; ++i) m.extrinsic[i] = double(o.extrinsic[i]);
-  model::check_rigid(m.extrinsic, "the extrinsic (sensor -> vehicle)");
+  core::check_rigid(m.extrinsic, "the extrinsic (sensor -> vehicle)");
   m.moved = o.extrinsic != kIdentityPose;
   m.match(trajectory);
   if (m.moved)  // world = pose_sensor * p = (pose_sensor * E^-1) * (E p)

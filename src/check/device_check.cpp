@@ -71,9 +71,9 @@ std::string compare_ints(const std::vector<T>& gpu, const std::vector<T>& cpu, b
   return "first difference at " + std::to_string(i) + ": " + std::to_string(gpu[i]) + " vs " + std::to_string(cpu[i]);
 }
 
-ref::RowMatrix random_rows(uint32_t rows, uint32_t cols, std::mt19937& rng) {
+core::RowMatrix random_rows(uint32_t rows, uint32_t cols, std::mt19937& rng) {
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-  ref::RowMatrix m(rows, cols);
+  core::RowMatrix m(rows, cols);
   for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
   return m;
 }
@@ -83,7 +83,7 @@ CheckResult float_result(std::string op, std::string size, double err, double ms
 }
 
 // The order a conv walks a map's rows in (ops/conv_order.h), per offset group, against its definition.
-CheckResult check_row_orders(const std::string& op, const ops::DeviceKernelMap& gpu, const ref::KernelMap& cpu) {
+CheckResult check_row_orders(const std::string& op, const ops::DeviceKernelMap& gpu, const core::KernelMap& cpu) {
   std::vector<uint32_t> got, want;
   for (const ops::RowOrder& order : gpu.orders) {
     const std::vector<uint32_t> pairs = order.pairs->download_as<uint32_t>(size_t(cpu.n_out) * 2);
@@ -97,16 +97,16 @@ CheckResult check_row_orders(const std::string& op, const ops::DeviceKernelMap& 
 }
 
 // One conv through a map (nullptr: identity) on the device and on the CPU, with bias and LeakyReLU.
-CheckResult check_conv(vk::Context& ctx, const std::string& op, const ref::KernelMap* cpu_map, const ops::DeviceKernelMap* gpu_map,
+CheckResult check_conv(vk::Context& ctx, const std::string& op, const core::KernelMap* cpu_map, const ops::DeviceKernelMap* gpu_map,
                        uint32_t n_in, uint32_t n_out, uint32_t cin, uint32_t cout, std::mt19937& rng) {
   const uint32_t K = cpu_map ? cpu_map->K : 1;
-  const ref::RowMatrix x = random_rows(n_in, cin, rng);
-  ref::ConvWeights w(K, cin, cout);
+  const core::RowMatrix x = random_rows(n_in, cin, rng);
+  core::ConvWeights w(K, cin, cout);
   w.w = random_rows(K * cin, cout, rng) * (1.0f / std::sqrt(float(K * cin)));
   std::vector<float> bias(cout);
   for (auto& b : bias) b = std::uniform_real_distribution<float>(-0.5f, 0.5f)(rng);
   const ref::ConvTerm cpu_term{&x, cpu_map, &w};
-  const ref::RowMatrix want = ref::sparse_conv({&cpu_term, 1}, {bias.data(), ref::Activation::LeakyReLU, 0.01f});
+  const core::RowMatrix want = ref::sparse_conv({&cpu_term, 1}, {bias.data(), core::Activation::LeakyReLU, 0.01f});
 
   auto xb = ops::upload_rows(ctx, x), wb = ops::upload_rows(ctx, w.w);
   vk::Buffer bb(ctx, cout * 4ull), y(ctx, uint64_t(n_out) * cout * 4);
@@ -115,10 +115,10 @@ CheckResult check_conv(vk::Context& ctx, const std::string& op, const ref::Kerne
   const ops::ConvTerm term{xb.get(), cin, gpu_map, wb.get()};
   // Twice: the second run is timed (the first may include pipeline compilation) and must repeat the
   // first bit for bit (docs/principles.md principle 2).
-  ref::RowMatrix got[2];
-  for (ref::RowMatrix& g : got) {
+  core::RowMatrix got[2];
+  for (core::RowMatrix& g : got) {
     seq.clear_timings();
-    ops::sparse_conv(seq, {&term, 1}, n_out, cout, {&bb, ref::Activation::LeakyReLU, 0.01f}, y);
+    ops::sparse_conv(seq, {&term, 1}, n_out, cout, {&bb, core::Activation::LeakyReLU, 0.01f}, y);
     seq.run();
     g = ops::download_rows(y, n_out, cout);
   }
@@ -166,17 +166,17 @@ CheckResult check_replay(vk::Context& ctx, const model::Flow4DGraph& g, const mo
 }
 
 // The fused point head on pc0 (frame F - 2) of the window, with random weights and voxel features.
-CheckResult check_point_head(vk::Context& ctx, std::span<const ref::FramePoints> points, const ref::VoxelSpec& spec,
+CheckResult check_point_head(vk::Context& ctx, std::span<const core::FramePoints> points, const core::VoxelSpec& spec,
                              const ref::Voxelization& cv, std::mt19937& rng) {
   const size_t pc0 = points.size() - 2;
   uint32_t first = 0;
   for (size_t t = 0; t < pc0; ++t) first += uint32_t(points[t].xyz.size() / 3);
   const uint32_t n = uint32_t(points[pc0].xyz.size() / 3);
-  const ref::RowMatrix vfe_w = random_rows(9, 16, rng), w1 = random_rows(32, 32, rng), w2 = random_rows(32, 3, rng);
+  const core::RowMatrix vfe_w = random_rows(9, 16, rng), w1 = random_rows(32, 32, rng), w2 = random_rows(32, 3, rng);
   const std::vector<float> vfe_b(16, 0.1f), b1(32, 0.1f), b2(3, 0.0f);
-  const ref::RowMatrix voxel_features = random_rows(uint32_t(cv.sites.size()), 16, rng);
-  const ref::RowMatrix point_features =
-      ref::linear_rows(ref::vfe_features(cv, spec), vfe_w, {vfe_b.data(), ref::Activation::ReLU}).middleRows(first, n);
+  const core::RowMatrix voxel_features = random_rows(uint32_t(cv.sites.size()), 16, rng);
+  const core::RowMatrix point_features =
+      ref::linear_rows(ref::vfe_features(cv, spec), vfe_w, {vfe_b.data(), core::Activation::ReLU}).middleRows(first, n);
   const std::span<const int32_t> site(cv.point_site.data() + first, n);
   const ref::HeadOutput want = ref::point_head(point_features, site, voxel_features, {w1, b1, w2, b2});
 
@@ -211,7 +211,7 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   std::vector<model::LogFrame> window;
   for (const auto& f : frames) window.push_back({f.lidar, f.ground_mask, f.pose});
   const model::ModelInput in = model::prepare_input(window, cfg);
-  std::vector<ref::FramePoints> points;
+  std::vector<core::FramePoints> points;
   size_t n_points = 0;
   for (uint32_t t = 0; t < cfg.num_frames(); ++t) {
     points.push_back({in.points[t], in.to_reference[t], t});
@@ -245,7 +245,7 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   }
 
   // The site set on the device, from the CPU's keys, so each later check depends on its op alone.
-  const ref::SiteSet& sites = cv.sites;
+  const core::SiteSet& sites = cv.sites;
   const uint32_t n = uint32_t(sites.size());
   auto keys = std::make_shared<vk::Buffer>(ctx, uint64_t(n) * 4);
   keys->upload(sites.keys);
@@ -270,8 +270,8 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   }
 
   // Kernel maps: identical tables.
-  const ref::KernelShape pool{{2, 2, 2, 1}};
-  for (const ref::KernelShape k : {ref::KernelShape{{3, 3, 3, 1}}, ref::KernelShape{{1, 1, 1, 3}}, ref::KernelShape{{3, 3, 3, 3}}}) {
+  const core::KernelShape pool{{2, 2, 2, 1}};
+  for (const core::KernelShape k : {core::KernelShape{{3, 3, 3, 1}}, core::KernelShape{{1, 1, 1, 3}}, core::KernelShape{{3, 3, 3, 3}}}) {
     vk::Sequence seq(ctx);
     const ops::DeviceKernelMap& m = level0.submanifold(seq, k);
     seq.run();
@@ -291,7 +291,7 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     results.push_back({"pooling map " + pool.str(), count(n, "sites") + " -> " + count(cd.out.size(), "sites"), measure, pass,
                        gpu_ms(seq)});
   }
-  const ref::KernelMap c_inverse = ref::inverse_map(cd);
+  const core::KernelMap c_inverse = ref::inverse_map(cd);
   {
     vk::Sequence seq(ctx);
     const ops::DeviceKernelMap& m = level0.inverse(seq, pool);
@@ -310,7 +310,7 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     const ops::DeviceDownsample& d = level0.downsample(seq, pool);
     const ops::DeviceKernelMap& inv = level0.inverse(seq, pool);
     seq.run();
-    const ref::KernelMap cm = ref::submanifold_map(sites, {{3, 3, 3, 1}});
+    const core::KernelMap cm = ref::submanifold_map(sites, {{3, 3, 3, 1}});
     results.push_back(check_row_orders("conv row order (3,3,3,1)", m, cm));
     results.push_back(check_row_orders("conv row order inverse " + pool.str(), inv, c_inverse));
     results.push_back(check_conv(ctx, "sparse conv (3,3,3,1)", &cm, &m, n, n, 16, 16, rng));
@@ -321,14 +321,14 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   }
 
   {  // Row op of the VFE and the head: Linear + bias + ReLU on every point.
-    const ref::RowMatrix x = random_rows(uint32_t(n_points), 9, rng), w = random_rows(9, 16, rng);
+    const core::RowMatrix x = random_rows(uint32_t(n_points), 9, rng), w = random_rows(9, 16, rng);
     std::vector<float> bias(16, 0.1f);
-    const ref::RowMatrix want = ref::linear_rows(x, w, {bias.data(), ref::Activation::ReLU});
+    const core::RowMatrix want = ref::linear_rows(x, w, {bias.data(), core::Activation::ReLU});
     auto xb = ops::upload_rows(ctx, x), wb = ops::upload_rows(ctx, w);
     vk::Buffer bb(ctx, 64), y(ctx, n_points * 64);
     bb.upload(bias);
     vk::Sequence seq(ctx);
-    ops::linear_rows(seq, *xb, uint32_t(n_points), 9, *wb, 16, {&bb, ref::Activation::ReLU}, y);
+    ops::linear_rows(seq, *xb, uint32_t(n_points), 9, *wb, 16, {&bb, core::Activation::ReLU}, y);
     seq.run();
     results.push_back(float_result("linear rows + ReLU", count(n_points, "rows") + ", 9 -> 16",
                                    ref::relative_error(ops::download_rows(y, uint32_t(n_points), 16), want), gpu_ms(seq)));

@@ -13,6 +13,7 @@
 #include "cpu/map_pairs.h"
 #include "cpu/row_gemm.h"
 #include "host_ref/kernel_map.h"
+#include "host_ref/voxelize.h"
 #include "model/network.h"
 
 namespace flow4d::cpu {

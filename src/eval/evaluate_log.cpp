@@ -3,13 +3,14 @@
 #include <set>
 
 #include "flow4d/error.h"
+#include "host_ref/voxelize.h"
 #include "model/window_input.h"
 
 namespace flow4d::eval {
 
 std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose, const std::array<float, 16>& next_pose) {
   if (xyz.size() % 3) throw Error("pose flow: points must be N x 3 floats");
-  const ref::Transform T = model::relative_transform(pose, next_pose);
+  const core::Transform T = model::relative_transform(pose, next_pose);
   std::vector<float> out(xyz.size());
   for (size_t i = 0; i < xyz.size() / 3; ++i) {
     const auto p = ref::warp_point(T, xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);

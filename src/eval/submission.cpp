@@ -16,7 +16,7 @@
 #include "eval/evaluate_log.h"
 #include "flow4d/error.h"
 #include "io/h5log.h"
-#include "io/half.h"
+#include "core/half.h"
 #include "io/output_path.h"
 #include "io/zip.h"
 
@@ -84,7 +84,7 @@ std::string sweep_columns(const io::FrameData& frame, const io::FrameData& next,
   std::string bytes(flow.size() * 2, '\0');
   size_t bad = 0;
   for (size_t k = 0; k < flow.size(); ++k) {
-    const uint16_t h = io::half_bits(flow[k]);
+    const uint16_t h = core::half_bits(flow[k]);
     bad += (h & 0x7c00u) == 0x7c00u;  // NaN, infinite, or beyond float16's 65504
     bytes[2 * k] = char(h & 0xff);
     bytes[2 * k + 1] = char(h >> 8);

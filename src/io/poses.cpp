@@ -5,7 +5,7 @@
 
 #include "flow4d/error.h"
 #include "io/point_cloud.h"
-#include "model/rigid.h"
+#include "core/rigid.h"
 
 namespace flow4d::io {
 
@@ -72,7 +72,7 @@ Pose read_kitti_calibration(const std::string& path) {
     for (double& x : v)
       if (!(s >> x)) throw Error("'" + path + "': " + key + " needs 12 numbers");
     const Pose tr = from_3x4(v);
-    model::check_rigid(tr, "'" + path + "' " + key);
+    core::check_rigid(tr, "'" + path + "' " + key);
     return tr;
   }
   throw Error("'" + path + "' has no 'Tr:' (or 'Tr_velo_to_cam:') line");
@@ -86,7 +86,7 @@ std::vector<TimedPose> read_kitti_poses(const std::string& path, const std::stri
     const std::string where = "'" + path + "' pose " + std::to_string(out.size());
     if (v.size() != 12) throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a KITTI pose has 12 (a 3x4 matrix)");
     const Pose cam = from_3x4(v.data());
-    model::check_rigid(cam, where);
+    core::check_rigid(cam, where);
     out.push_back({double(out.size()), multiply(tr_inv, multiply(cam, tr))});
   }
   return out;
@@ -98,13 +98,13 @@ std::vector<TimedPose> read_tum_trajectory(const std::string& path) {
     const std::string where = "'" + path + "' pose " + std::to_string(out.size());
     if (v.size() != 8) throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a TUM pose has 8 (t tx ty tz qx qy qz qw)");
     const double x = v[4], y = v[5], z = v[6], w = v[7], n = std::sqrt(x * x + y * y + z * z + w * w);
-    if (!(std::abs(n - 1) <= model::kRigidTolerance)) throw Error(where + ": quaternion has norm " + std::to_string(n) + ", not 1");
+    if (!(std::abs(n - 1) <= core::kRigidTolerance)) throw Error(where + ": quaternion has norm " + std::to_string(n) + ", not 1");
     const double a = x / n, b = y / n, c = z / n, d = w / n;
     const Pose p = {1 - 2 * (b * b + c * c), 2 * (a * b - c * d),     2 * (a * c + b * d),     v[1],
                     2 * (a * b + c * d),     1 - 2 * (a * a + c * c), 2 * (b * c - a * d),     v[2],
                     2 * (a * c - b * d),     2 * (b * c + a * d),     1 - 2 * (a * a + b * b), v[3],
                     0,                       0,                       0,                       1};
-    model::check_rigid(p, where);
+    core::check_rigid(p, where);
     if (!out.empty() && !(v[0] > out.back().time)) throw Error(where + ": timestamps must increase");
     out.push_back({v[0], p});
   }

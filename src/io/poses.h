@@ -22,7 +22,7 @@ std::vector<TimedPose> read_kitti_poses(const std::string& path, const std::stri
 std::vector<TimedPose> read_tum_trajectory(const std::string& path);
 Pose read_kitti_calibration(const std::string& path);
 
-// Every pose read is checked with model::check_rigid (model/rigid.h).
+// Every pose read is checked with core::check_rigid (core/rigid.h).
 
 Pose multiply(const Pose& a, const Pose& b);
 Pose rigid_inverse(const Pose& p);

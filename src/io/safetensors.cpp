@@ -6,7 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "flow4d/error.h"
-#include "io/half.h"
+#include "core/half.h"
 #include "io/output_path.h"
 
 namespace flow4d::io {
@@ -51,7 +51,7 @@ SafetensorsFile read_safetensors(const std::string& path) {
     if (!t.is_object() || !t.contains("dtype") || !t.contains("shape") || !t.contains("data_offsets") ||
         !t["dtype"].is_string() || !t["shape"].is_array() || !t["data_offsets"].is_array() || t["data_offsets"].size() != 2)
       throw bad("entry '" + it.key() + "' lacks dtype, shape or data_offsets");
-    model::RawTensor r;
+    core::RawTensor r;
     uint64_t count = 1;
     for (const json& d : t["shape"]) {
       if (!d.is_number_unsigned()) throw bad("entry '" + it.key() + "' has a non-integer dimension");
@@ -80,7 +80,7 @@ SafetensorsFile read_safetensors(const std::string& path) {
     } else {  // float16 storage is widened on load; every half is exactly a float
       std::vector<uint16_t> halves(count);
       f.read(reinterpret_cast<char*>(halves.data()), std::streamsize(count * 2));
-      for (uint64_t i = 0; i < count; ++i) r.data[i] = half_to_float(halves[i]);
+      for (uint64_t i = 0; i < count; ++i) r.data[i] = core::half_to_float(halves[i]);
     }
     if (!f) throw bad("could not read entry '" + it.key() + "'");
     out.tensors.emplace(it.key(), std::move(r));
@@ -88,7 +88,7 @@ SafetensorsFile read_safetensors(const std::string& path) {
   return out;
 }
 
-void write_safetensors(const std::string& path, const model::TensorMap& tensors,
+void write_safetensors(const std::string& path, const core::TensorMap& tensors,
                        const std::map<std::string, std::string>& metadata, bool overwrite, bool half) {
   if (!overwrite && std::filesystem::exists(path)) throw Error("'" + path + "' exists; not replacing it");
   json h;
@@ -110,7 +110,7 @@ void write_safetensors(const std::string& path, const model::TensorMap& tensors,
       continue;
     }
     for (float v : t.data) {
-      const uint16_t b = half_bits(v);
+      const uint16_t b = core::half_bits(v);
       bytes.append(reinterpret_cast<const char*>(&b), 2);
     }
   }

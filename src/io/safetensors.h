@@ -6,12 +6,12 @@
 #include <map>
 #include <string>
 
-#include "model/tensor.h"
+#include "core/tensor.h"
 
 namespace flow4d::io {
 
 struct SafetensorsFile {
-  model::TensorMap tensors;                       // float32 tensors (float16 ones widened)
+  core::TensorMap tensors;                       // float32 tensors (float16 ones widened)
   std::map<std::string, std::string> metadata;  // "__metadata__"
   std::map<std::string, std::string> skipped;   // name -> dtype of tensors that are not float32
 };
@@ -19,7 +19,7 @@ struct SafetensorsFile {
 SafetensorsFile read_safetensors(const std::string& path);
 // Writes the tensors (as float32, or rounded to float16 when `half`) and metadata; refuses to replace an
 // existing file unless `overwrite`.
-void write_safetensors(const std::string& path, const model::TensorMap& tensors,
+void write_safetensors(const std::string& path, const core::TensorMap& tensors,
                        const std::map<std::string, std::string>& metadata, bool overwrite = false, bool half = false);
 
 }  // namespace flow4d::io

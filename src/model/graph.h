@@ -7,19 +7,22 @@
 #include <string>
 #include <vector>
 
-#include "host_ref/sparse_conv.h"
-#include "host_ref/voxelize.h"
-#include "model/tensor.h"
+#include "core/conv_types.h"
+#include "core/sparse.h"
+#include "core/tensor.h"
+#include "core/voxel_spec.h"
 
 namespace flow4d::model {
 
 // The op vocabulary the graph is written in: the CPU definitions' own types.
-using ref::Activation;
-using ref::ConvWeights;
-using ref::Grid;
-using ref::KernelShape;
-using ref::RowMatrix;
-using ref::VoxelSpec;
+using core::Activation;
+using core::ConvWeights;
+using core::Grid;
+using core::KernelShape;
+using core::RowMatrix;
+using core::RawTensor;
+using core::TensorMap;
+using core::VoxelSpec;
 
 struct ModelConfig {
   ModelConfig() { voxels.frames = 5; }  // the released model: 5 frames, OpenSceneFlow's range

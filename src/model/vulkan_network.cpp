@@ -124,8 +124,8 @@ void VulkanNetwork::start_sample() {
 }
 
 namespace {
-std::vector<ref::FramePoints> frames_of(const ModelInput& in) {
-  std::vector<ref::FramePoints> frames;
+std::vector<core::FramePoints> frames_of(const ModelInput& in) {
+  std::vector<core::FramePoints> frames;
   for (uint32_t t = 0; t < in.points.size(); ++t) frames.push_back({in.points[t], in.to_reference[t], t});
   return frames;
 }
@@ -138,7 +138,7 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   seq_ = std::make_unique<vk::Sequence>(ctx_);
   seq_->set_stage(stage_, layer_);
   recording_ms_before_ = 0;
-  const std::vector<ref::FramePoints> frames = frames_of(in);
+  const std::vector<core::FramePoints> frames = frames_of(in);
   // Padded only where the padding keeps the window within what the device can voxelize.
   const uint32_t pad_to = padded_points(most_points(in));
   // Only a recording at guessed sizes can be kept, so only then is padding worth its work.

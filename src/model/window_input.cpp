@@ -5,7 +5,8 @@
 #include <cmath>
 
 #include "flow4d/error.h"
-#include "model/rigid.h"
+#include "core/rigid.h"
+#include "host_ref/voxelize.h"
 
 namespace flow4d::model {
 
@@ -45,7 +46,7 @@ ModelInput prepare_input(std::span<const LogFrame> window, const ModelConfig& co
     if (!fr.ground.empty() && fr.ground.size() != n)
       throw Error("frame " + std::to_string(f) + ": ground mask has " + std::to_string(fr.ground.size()) +
                   " entries for " + std::to_string(n) + " points");
-    check_rigid(fr.pose, "frame " + std::to_string(f));
+    core::check_rigid(fr.pose, "frame " + std::to_string(f));
     std::vector<float> kept;
     kept.reserve(fr.xyz.size());
     const bool is_pc0 = f + 2 == window.size();

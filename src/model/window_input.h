@@ -12,7 +12,7 @@
 
 namespace flow4d::model {
 
-using ref::Transform;
+using core::Transform;
 
 // One frame as the model sees it, borrowed from the caller.
 struct LogFrame {

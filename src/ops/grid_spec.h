@@ -6,11 +6,11 @@
 #include <vector>
 
 #include "flow4d/error.h"
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 
 namespace flow4d::ops {
 
-inline std::vector<uint32_t> with_grid(std::vector<uint32_t> spec, const ref::Grid& grid) {
+inline std::vector<uint32_t> with_grid(std::vector<uint32_t> spec, const core::Grid& grid) {
   if (spec.size() > 4) throw Error("with_grid: ids 4-7 hold the grid");
   spec.resize(4, 0);
   spec.insert(spec.end(), {grid.x, grid.y, grid.z, grid.t});

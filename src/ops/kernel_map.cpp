@@ -15,8 +15,8 @@ DeviceKernelMap make_map(vk::Context& ctx, uint32_t n_out, uint32_t K) {
   return m;
 }
 
-DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                const HashTable& hash, const ref::KernelShape& kernel) {
+DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                const HashTable& hash, const core::KernelShape& kernel) {
   ref::check_submanifold_kernel(kernel);
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, n, uint32_t(kernel.volume()));

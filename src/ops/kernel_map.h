@@ -40,12 +40,12 @@ struct DeviceKernelMap {
 DeviceKernelMap make_map(vk::Context& ctx, uint32_t n_out, uint32_t K);
 
 // Records the submanifold map of `n` sites (keys in canonical order, indexed by `hash`).
-DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                const HashTable& hash, const ref::KernelShape& kernel);
+DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                const HashTable& hash, const core::KernelShape& kernel);
 
 struct DeviceDownsample {
-  ref::KernelShape stride;
-  ref::Grid out_grid;
+  core::KernelShape stride;
+  core::Grid out_grid;
   uint32_t n_in = 0, n_out = 0;
   std::shared_ptr<vk::Buffer> out_keys;  // n_out keys, canonical order
   std::unique_ptr<vk::Buffer> parent;    // n_in ints: output site of each input, -1 beyond the grid
@@ -60,8 +60,8 @@ struct DeviceDownsample {
 enum class PoolingPath { automatic, bitmap, hashed };
 
 // Pooling with kernel = stride. Runs `seq` once to learn the output site count, then records the map.
-DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                            const ref::KernelShape& stride, PoolingPath path = PoolingPath::automatic);
+DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                            const core::KernelShape& stride, PoolingPath path = PoolingPath::automatic);
 
 // Pools by strides[0], the result by strides[1], and so on, in one submission: one host wait for all
 // their site counts, where calling downsample() level by level waits once per level. Covers the leading
@@ -70,14 +70,14 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
 // one at a time. With `device_count` (4 bytes on the device, written by work `seq` holds, such as
 // ops::record_voxelize's count), `n` is only an upper bound and the chain's level 0 gets its count from
 // there: the front's n_in is then the first the host learns of it.
-std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                               const std::vector<ref::KernelShape>& strides,
+std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                               const std::vector<core::KernelShape>& strides,
                                                vk::Buffer* device_count = nullptr);
 
 // Every level's site count of the chain downsample_chain_sized would record, without its maps: runs
 // `seq`. Empty (nothing recorded) when some level would not take the bitmap path.
-std::vector<uint32_t> pooled_site_counts(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                         const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count);
+std::vector<uint32_t> pooled_site_counts(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                         const std::vector<core::KernelShape>& strides, vk::Buffer& device_count);
 
 // downsample_chain with every level's size guessed instead of read back, so nothing runs and the maps and
 // everything after them go into the same submission. sizes[0] is the input's (at most n: `device_count`
@@ -92,8 +92,8 @@ struct SizedChain {
   std::vector<uint32_t> sizes;          // the clamped sizes, one per level
   std::shared_ptr<vk::Buffer> counts;   // sizes.size() uint32 on the device
 };
-SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                  const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count,
+SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                  const std::vector<core::KernelShape>& strides, vk::Buffer& device_count,
                                   std::vector<uint32_t> sizes);
 
 // Records the inverse conv's map: rows = the pooling's input sites, in their order.

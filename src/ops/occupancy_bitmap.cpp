@@ -4,18 +4,18 @@
 
 namespace flow4d::ops {
 
-uint64_t bitmap_words(const ref::Grid& grid) {
+uint64_t bitmap_words(const core::Grid& grid) {
   const uint64_t cells_per_group = 32ull * kBitmapGroupWords;
   return (grid.volume() + cells_per_group - 1) / cells_per_group * kBitmapGroupWords;
 }
 
-bool bitmap_fits(const vk::Context& ctx, const ref::Grid& grid) {
+bool bitmap_fits(const vk::Context& ctx, const core::Grid& grid) {
   return bitmap_words(grid) * 4 <= ctx.limits().max_storage_buffer_range;
 }
 
-bool bitmap_pays(uint32_t n, const ref::Grid& grid) { return bitmap_words(grid) <= 8ull * n + (1u << 20); }
+bool bitmap_pays(uint32_t n, const core::Grid& grid) { return bitmap_words(grid) <= 8ull * n + (1u << 20); }
 
-DeviceBitmap record_bitmap(vk::Sequence& seq, const ref::Grid& grid) {
+DeviceBitmap record_bitmap(vk::Sequence& seq, const core::Grid& grid) {
   DeviceBitmap b;
   b.words = uint32_t(bitmap_words(grid));
   b.groups = b.words / kBitmapGroupWords;

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <string>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 #include "vk/buffer.h"
 #include "vk/context.h"
 #include "vk/sequence.h"
@@ -16,13 +16,13 @@ namespace flow4d::ops {
 inline constexpr uint32_t kBitmapGroupWords = 4;  // GROUP_WORDS in shaders/common/pool_bitmap.glsl
 
 // The bitmap's words for `grid`, padded to whole groups.
-uint64_t bitmap_words(const ref::Grid& grid);
+uint64_t bitmap_words(const core::Grid& grid);
 // Whether the bitmap binds whole on this device.
-bool bitmap_fits(const vk::Context& ctx, const ref::Grid& grid);
+bool bitmap_fits(const vk::Context& ctx, const core::Grid& grid);
 // Whether a pass over the bitmap's words costs less than sorting or hashing `n` keys of the grid (on
 // lavapipe about 10 ns a word against 60 a key), or is small anyway (2^20 words, 4 MiB): at most 8 words a
 // key. The CPU executor's builders use a rule of the same form over their 64-bit words.
-bool bitmap_pays(uint32_t n, const ref::Grid& grid);
+bool bitmap_pays(uint32_t n, const core::Grid& grid);
 
 struct DeviceBitmap {
   vk::Buffer* bits = nullptr;       // the words, zeroed when recorded
@@ -31,7 +31,7 @@ struct DeviceBitmap {
 };
 
 // A zeroed bitmap of `grid` in the sequence's scratch buffers (the caller checks bitmap_fits).
-DeviceBitmap record_bitmap(vk::Sequence& seq, const ref::Grid& grid);
+DeviceBitmap record_bitmap(vk::Sequence& seq, const core::Grid& grid);
 
 // Once the bits are set: every group's first row (kmap_down_bits.comp and a scan), the number of set bits
 // into `total` (4 bytes) and the set cells' keys, ascending, into `keys` (kmap_down_bitmap_keys.comp).

@@ -16,7 +16,7 @@ constexpr uint32_t kWeightCount = 1315;  // WEIGHTS in shaders/point_head.comp
 constexpr uint32_t kPackedFloats = (kWeightCount + 3) / 4 * 4;  // whole vec4s (WEIGHT_VEC4S)
 }  // namespace
 
-std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const ref::RowMatrix& vfe_w, std::span<const float> vfe_b,
+std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const core::RowMatrix& vfe_w, std::span<const float> vfe_b,
                                               const ref::HeadWeights& head) {
   if (vfe_w.rows() != 9 || vfe_w.cols() != 16 || vfe_b.size() != 16 || head.w1.rows() != 32 || head.w1.cols() != 32 ||
       head.b1.size() != 32 || head.w2.rows() != 32 || head.w2.cols() != 3 || head.b2.size() != 3)
@@ -40,7 +40,7 @@ bool fused_head_fits(const vk::Context& ctx, uint32_t n_sites) {
   return uint64_t(n_sites) * 16 * 4 <= ctx.limits().max_storage_buffer_range;
 }
 
-void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& weights,
+void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& weights,
                 vk::Buffer& voxel_features, uint32_t first, uint32_t n, const HeadOutputs& out) {
   vk::Context& ctx = seq.context();
   const bool keep = out.point_features != nullptr;
@@ -71,7 +71,7 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
   }
 }
 
-void point_head_rows(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec,
+void point_head_rows(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec,
                      const HeadWeightBuffers& w, vk::Buffer& voxel_features, uint32_t first, uint32_t n,
                      const HeadOutputs& out) {
   if ((out.point_features != nullptr) != (out.hidden != nullptr)) throw Error("point_head: point features and hidden rows go together");
@@ -86,8 +86,8 @@ void point_head_rows(vk::Sequence& seq, const DeviceVoxelization& v, const ref::
   point_features(seq, v, spec, w.vfe_w, w.vfe_b, 16, first, n, features);
   gather_rows(seq, voxel_features, 16, out.site, n, voxel_of_point);
   concat_rows(seq, voxel_of_point, 16, features, 16, n, head_in);
-  linear_rows(seq, head_in, n, 32, w.w1, 32, {&w.b1, ref::Activation::ReLU}, hidden);
-  linear_rows(seq, hidden, n, 32, w.w2, 3, {&w.b2, ref::Activation::None}, out.residual);
+  linear_rows(seq, head_in, n, 32, w.w1, 32, {&w.b1, core::Activation::ReLU}, hidden);
+  linear_rows(seq, hidden, n, 32, w.w2, 3, {&w.b2, core::Activation::None}, out.residual);
 }
 
 }  // namespace flow4d::ops

@@ -11,7 +11,7 @@ namespace flow4d::ops {
 
 // The VFE's linear layer (9 -> 16) and the head's two (32 -> 32, 32 -> 3) with their biases, packed in the
 // order the shader reads them.
-std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const ref::RowMatrix& vfe_w, std::span<const float> vfe_b,
+std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const core::RowMatrix& vfe_w, std::span<const float> vfe_b,
                                               const ref::HeadWeights& head);
 
 struct HeadOutputs {
@@ -26,7 +26,7 @@ struct HeadOutputs {
 bool fused_head_fits(const vk::Context& ctx, uint32_t n_sites);
 
 // The head for points first .. first + n - 1 of the voxelization, in one dispatch.
-void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& weights,
+void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& weights,
                 vk::Buffer& voxel_features, uint32_t first, uint32_t n, const HeadOutputs& out);
 
 // The same as separate row ops (vfe_features, linear, gather, concat, linear, linear), which read
@@ -34,7 +34,7 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const ref::Voxel
 struct HeadWeightBuffers {
   vk::Buffer &vfe_w, &vfe_b, &w1, &b1, &w2, &b2;  // as ref::HeadWeights and the VFE's 9 x 16
 };
-void point_head_rows(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec,
+void point_head_rows(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec,
                      const HeadWeightBuffers& w, vk::Buffer& voxel_features, uint32_t first, uint32_t n,
                      const HeadOutputs& out);
 

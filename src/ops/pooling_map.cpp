@@ -21,8 +21,8 @@ namespace {
 
 // The specialization constants pool_parent.glsl divides by (it derives the output grid from them, as
 // ref::downsampled_grid does).
-std::vector<uint32_t> parent_spec(const ref::Grid& grid, const DeviceDownsample& d) {
-  const ref::KernelShape& s = d.stride;
+std::vector<uint32_t> parent_spec(const core::Grid& grid, const DeviceDownsample& d) {
+  const core::KernelShape& s = d.stride;
   return with_grid({uint32_t(s.k[0]), uint32_t(s.k[1]), uint32_t(s.k[2]), uint32_t(s.k[3])}, grid);
 }
 
@@ -34,7 +34,7 @@ std::string op_name(const DeviceDownsample& d) { return "kernel map down " + d.s
 // key into its row (kmap_down_rank.comp). No step needs a count on the host, so poolings chain. A parent
 // row at or past `out_limit` (the output's guessed size) is dropped. With `out_limit` rows known up front
 // (a guessed size) and a table that binds whole, the rank pass writes the map as well (d.map).
-void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const ref::Grid& in_grid, uint32_t bound,
+void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const core::Grid& in_grid, uint32_t bound,
                            vk::Buffer& counts, uint32_t level, uint32_t out_limit, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
   const DeviceBitmap bitmap = record_bitmap(seq, d.out_grid);
@@ -71,8 +71,8 @@ struct RecordedChain {
   std::vector<DeviceDownsample> levels;
   std::shared_ptr<vk::Buffer> counts;
 };
-RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                  const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count,
+RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                  const std::vector<core::KernelShape>& strides, vk::Buffer* device_count,
                                   std::vector<uint32_t>* sizes) {
   vk::Context& ctx = seq.context();
   RecordedChain c;
@@ -81,7 +81,7 @@ RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t 
   else seq.fill(*c.counts, n, 4, 0);
   c.levels.resize(strides.size());
   vk::Buffer* in_keys = &keys;
-  ref::Grid in_grid = grid;
+  core::Grid in_grid = grid;
   uint32_t bound = n;  // what the level's buffers hold
   for (size_t l = 0; l < strides.size(); ++l) {
     DeviceDownsample& d = c.levels[l];
@@ -100,8 +100,8 @@ RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t 
 }
 
 // The same, run: one submission and one host wait for all their site counts.
-std::vector<DeviceDownsample> bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                           const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
+std::vector<DeviceDownsample> bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                           const std::vector<core::KernelShape>& strides, vk::Buffer* device_count) {
   RecordedChain c = record_bitmap_chain(seq, keys, n, grid, strides, device_count, nullptr);
   seq.run();  // the site counts size the maps
   const std::vector<uint32_t> sites = c.counts->download_as<uint32_t>(strides.size() + 1);
@@ -121,7 +121,7 @@ uint32_t parent_capacity(uint32_t n) {
 
 // Inserts the parents into a hash set (kmap_down_insert.comp), lists its keys as (key, slot) pairs
 // (kmap_down_compact.comp), runs, sorts the pairs by key and turns every site's slot into its parent's row.
-void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const ref::Grid& grid, DeviceDownsample& d) {
+void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const core::Grid& grid, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
   const uint32_t capacity = parent_capacity(d.n_in);
   vk::Buffer& table_keys = seq.scratch(uint64_t(capacity) * 4);
@@ -161,10 +161,10 @@ void record_table(vk::Sequence& seq, DeviceDownsample& d) {
 
 }  // namespace
 
-DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                            const ref::KernelShape& stride, PoolingPath path) {
+DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                            const core::KernelShape& stride, PoolingPath path) {
   vk::Context& ctx = seq.context();
-  const ref::Grid out_grid = ref::downsampled_grid(grid, stride);
+  const core::Grid out_grid = ref::downsampled_grid(grid, stride);
   if (path == PoolingPath::automatic)
     // Besides its own cost, the hashed path needs a host wait of its own; the bitmap's chains with the next level's.
     path = bitmap_fits(ctx, out_grid) && bitmap_pays(n, out_grid) ? PoolingPath::bitmap : PoolingPath::hashed;
@@ -187,13 +187,13 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
 
 namespace {
 // The leading strides whose levels take the bitmap path at their site counts' upper bounds.
-std::vector<ref::KernelShape> bitmap_strides(vk::Context& ctx, uint32_t n, const ref::Grid& grid,
-                                             const std::vector<ref::KernelShape>& strides) {
-  std::vector<ref::KernelShape> leading;
-  ref::Grid g = grid;
+std::vector<core::KernelShape> bitmap_strides(vk::Context& ctx, uint32_t n, const core::Grid& grid,
+                                             const std::vector<core::KernelShape>& strides) {
+  std::vector<core::KernelShape> leading;
+  core::Grid g = grid;
   uint64_t bound = n;
-  for (const ref::KernelShape& s : strides) {
-    const ref::Grid out = ref::downsampled_grid(g, s);
+  for (const core::KernelShape& s : strides) {
+    const core::Grid out = ref::downsampled_grid(g, s);
     if (!bitmap_fits(ctx, out) || !bitmap_pays(uint32_t(bound), out)) break;
     leading.push_back(s);
     bound = std::min(bound, out.volume());
@@ -203,25 +203,25 @@ std::vector<ref::KernelShape> bitmap_strides(vk::Context& ctx, uint32_t n, const
 }
 }  // namespace
 
-std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                               const std::vector<ref::KernelShape>& strides, vk::Buffer* device_count) {
-  const std::vector<ref::KernelShape> leading = bitmap_strides(seq.context(), n, grid, strides);
+std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                               const std::vector<core::KernelShape>& strides, vk::Buffer* device_count) {
+  const std::vector<core::KernelShape> leading = bitmap_strides(seq.context(), n, grid, strides);
   if (leading.empty()) return {};
   std::vector<DeviceDownsample> chain = bitmap_chain(seq, keys, n, grid, leading, device_count);
   for (DeviceDownsample& d : chain) record_table(seq, d);
   return chain;
 }
 
-std::vector<uint32_t> pooled_site_counts(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                         const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count) {
+std::vector<uint32_t> pooled_site_counts(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                         const std::vector<core::KernelShape>& strides, vk::Buffer& device_count) {
   if (bitmap_strides(seq.context(), n, grid, strides).size() != strides.size()) return {};
   const RecordedChain c = record_bitmap_chain(seq, keys, n, grid, strides, &device_count, nullptr);
   seq.run();
   return c.counts->download_as<uint32_t>(strides.size() + 1);
 }
 
-SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const ref::Grid& grid,
-                                  const std::vector<ref::KernelShape>& strides, vk::Buffer& device_count,
+SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
+                                  const std::vector<core::KernelShape>& strides, vk::Buffer& device_count,
                                   std::vector<uint32_t> sizes) {
   if (sizes.size() != strides.size() + 1) throw Error("downsample_chain_sized: one size per level");
   if (bitmap_strides(seq.context(), n, grid, strides).size() != strides.size()) return {};

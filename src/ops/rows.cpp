@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "flow4d/error.h"
-#include "io/half.h"
+#include "core/half.h"
 #include "vk/context.h"
 #include "vk/kernel.h"
 
@@ -14,8 +14,8 @@ void linear_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t n, uint32_t cin, vk:
                  const Epilogue& epilogue, vk::Buffer& y) {
   if (x.size() < uint64_t(n) * cin * 4 || y.size() < uint64_t(n) * cout * 4 || w.size() < uint64_t(cin) * cout * 4)
     throw Error("linear_rows: a buffer is smaller than its shape");
-  const uint32_t code = epilogue.act == ref::Activation::ReLU        ? 2
-                        : epilogue.act == ref::Activation::LeakyReLU ? 3
+  const uint32_t code = epilogue.act == core::Activation::ReLU        ? 2
+                        : epilogue.act == core::Activation::LeakyReLU ? 3
                         : epilogue.bias                              ? 1
                                                                      : 0;
   vk::Buffer* bias = epilogue.bias;
@@ -57,31 +57,31 @@ void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, u
                        Push{uint32_t(r.count), ca, cb}, r.count * (ca + cb), "concat");
 }
 
-std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& m) {
+std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const core::RowMatrix& m) {
   auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(m.size()) * 4);
   b->upload(m.data(), uint64_t(m.size()) * 4);
   return b;
 }
 
-ref::RowMatrix download_rows(const vk::Buffer& b, size_t rows, size_t cols) {
-  ref::RowMatrix m(rows, cols);
+core::RowMatrix download_rows(const vk::Buffer& b, size_t rows, size_t cols) {
+  core::RowMatrix m(rows, cols);
   b.download(m.data(), uint64_t(rows) * cols * 4);
   return m;
 }
 
-std::unique_ptr<vk::Buffer> upload_rows_half(vk::Context& ctx, const ref::RowMatrix& m) {
+std::unique_ptr<vk::Buffer> upload_rows_half(vk::Context& ctx, const core::RowMatrix& m) {
   std::vector<uint16_t> h(size_t(m.size()));
-  for (size_t i = 0; i < h.size(); ++i) h[i] = io::half_bits(m.data()[i]);
+  for (size_t i = 0; i < h.size(); ++i) h[i] = core::half_bits(m.data()[i]);
   auto b = std::make_unique<vk::Buffer>(ctx, uint64_t(h.size()) * 2);
   b->upload(h.data(), uint64_t(h.size()) * 2);
   return b;
 }
 
-ref::RowMatrix download_rows_half(const vk::Buffer& b, size_t rows, size_t cols) {
+core::RowMatrix download_rows_half(const vk::Buffer& b, size_t rows, size_t cols) {
   std::vector<uint16_t> h(rows * cols);
   b.download(h.data(), uint64_t(h.size()) * 2);
-  ref::RowMatrix m(rows, cols);
-  for (size_t i = 0; i < h.size(); ++i) m.data()[i] = io::half_to_float(h[i]);
+  core::RowMatrix m(rows, cols);
+  for (size_t i = 0; i < h.size(); ++i) m.data()[i] = core::half_to_float(h[i]);
   return m;
 }
 

@@ -19,10 +19,10 @@ void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer
 void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, uint32_t cb, uint32_t n, vk::Buffer& y);
 
 // Row matrices to and from the device (synchronous: outside a Sequence's recording).
-std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const ref::RowMatrix& m);
-ref::RowMatrix download_rows(const vk::Buffer& b, size_t rows, size_t cols);
-// The same in float16 storage (io/half.h's rounding; read back exactly).
-std::unique_ptr<vk::Buffer> upload_rows_half(vk::Context& ctx, const ref::RowMatrix& m);
-ref::RowMatrix download_rows_half(const vk::Buffer& b, size_t rows, size_t cols);
+std::unique_ptr<vk::Buffer> upload_rows(vk::Context& ctx, const core::RowMatrix& m);
+core::RowMatrix download_rows(const vk::Buffer& b, size_t rows, size_t cols);
+// The same in float16 storage (core/half.h's rounding; read back exactly).
+std::unique_ptr<vk::Buffer> upload_rows_half(vk::Context& ctx, const core::RowMatrix& m);
+core::RowMatrix download_rows_half(const vk::Buffer& b, size_t rows, size_t cols);
 
 }  // namespace flow4d::ops

@@ -66,8 +66,8 @@ namespace {
 
 uint32_t epilogue_code(const Epilogue& e, bool has_bias) {
   switch (e.act) {
-    case ref::Activation::ReLU: return 2;
-    case ref::Activation::LeakyReLU: return 3;
+    case core::Activation::ReLU: return 2;
+    case core::Activation::LeakyReLU: return 3;
     default: return has_bias ? 1 : 0;
   }
 }
@@ -297,7 +297,7 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     throw Error("sparse_conv: no such variant " + variant.name());
   const ConvLayout layout = layout_of(variant, cout);
   vk::Buffer* bias = epilogue.bias;
-  if (!bias && epilogue.act != ref::Activation::None) {  // activation without bias: add zeros
+  if (!bias && epilogue.act != core::Activation::None) {  // activation without bias: add zeros
     bias = &seq.scratch(cout * 4);
     seq.fill(*bias, 0);
   }
@@ -326,7 +326,7 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
   }
 }
 
-uint64_t conv_flops(const ref::KernelMap& map, uint32_t cin, uint32_t cout) {
+uint64_t conv_flops(const core::KernelMap& map, uint32_t cin, uint32_t cout) {
   const uint64_t pairs = std::count_if(map.table.begin(), map.table.end(), [](int32_t i) { return i >= 0; });
   return 2 * pairs * cin * cout;
 }

@@ -38,7 +38,7 @@ struct ConvStorage {
 
 struct Epilogue {
   vk::Buffer* bias = nullptr;  // cout floats, or none
-  ref::Activation act = ref::Activation::None;
+  core::Activation act = core::Activation::None;
   float slope = 0.01f;
 };
 
@@ -83,6 +83,6 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
                  const LiveRows& live = {});
 
 // Floating-point operations of a conv over real (input, output) pairs: 2 * pairs * cin * cout.
-uint64_t conv_flops(const ref::KernelMap& map, uint32_t cin, uint32_t cout);
+uint64_t conv_flops(const core::KernelMap& map, uint32_t cin, uint32_t cout);
 
 }  // namespace flow4d::ops

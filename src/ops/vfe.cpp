@@ -15,12 +15,12 @@ struct VfePush {
   float min_voxel[4];
   uint32_t first, n;
 };
-VfePush vfe_push(const ref::VoxelSpec& spec, uint64_t first, uint64_t n) {
+VfePush vfe_push(const core::VoxelSpec& spec, uint64_t first, uint64_t n) {
   return {{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, uint32_t(first), uint32_t(n)};
 }
 }  // namespace
 
-void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& w,
                     vk::Buffer& bias, uint32_t cout, vk::Buffer& out, uint32_t channels) {
   if (out.size() < uint64_t(v.n_sites) * cout * 4) throw Error("voxel_features: output smaller than sites x channels");
   if (w.size() < 9ull * cout * 4 || bias.size() < cout * 4ull) throw Error("voxel_features: weights smaller than 9 x cout");
@@ -37,7 +37,7 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
                        vfe_push(spec, r.first, r.count), r.count * groups, "vfe");
 }
 
-void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& w,
                     vk::Buffer& bias, uint32_t cout, uint32_t first, uint32_t n, vk::Buffer& out) {
   if (uint64_t(first) + n > v.n_points) throw Error("point_features: points beyond the voxelization");
   if (out.size() < uint64_t(n) * cout * 4) throw Error("point_features: output smaller than n x cout");
@@ -48,7 +48,7 @@ void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::V
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {9 * 4}))
     seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, vk::rows_of(features, r, 9 * 4)},
                        vfe_push(spec, first + r.first, r.count), r.count, "vfe");
-  linear_rows(seq, features, n, 9, w, cout, {&bias, ref::Activation::ReLU}, out);
+  linear_rows(seq, features, n, 9, w, cout, {&bias, core::Activation::ReLU}, out);
 }
 
 }  // namespace flow4d::ops

@@ -11,7 +11,7 @@ namespace flow4d::ops {
 // fused, so no per-point rows are stored. W is 9 x cout. Each invocation computes `channels` of a site's
 // channels (a divisor of cout; 0: kVfeChannelsPerInvocation or fewer), computing each point's features once
 // for them; the result does not depend on it.
-void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& w,
                     vk::Buffer& bias, uint32_t cout, vk::Buffer& out, uint32_t channels = 0);
 
 // The default group: the AV2-scale bench (BM_VoxelFeaturesVulkan/C, five 104 k-point sweeps) on lavapipe,
@@ -22,7 +22,7 @@ inline constexpr uint32_t kVfeChannelsPerInvocation = 8;
 
 // Per-point features of points first .. first + n - 1 (n x cout rows), for the point head:
 // ReLU(features(point) W + bias), zeros through the linear layer for dropped points.
-void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const ref::VoxelSpec& spec, vk::Buffer& w,
+void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& w,
                     vk::Buffer& bias, uint32_t cout, uint32_t first, uint32_t n, vk::Buffer& out);
 
 }  // namespace flow4d::ops

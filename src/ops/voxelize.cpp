@@ -20,7 +20,7 @@ uint64_t voxelize_point_limit(const vk::Context& ctx) {
   return std::min<uint64_t>(std::bit_floor(limit / 8), limit / 12);
 }
 
-bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& grid) {
+bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const core::Grid& grid) {
   return bitmap_fits(ctx, grid) && bitmap_pays(n, grid);
 }
 
@@ -28,7 +28,7 @@ namespace {
 
 // Each frame's points (the warp reads none past its count, so the padding's bytes do not matter), its
 // pose (three rows) and its point count.
-void write_inputs(const VoxelizeInputs& in, std::span<const ref::FramePoints> frames) {
+void write_inputs(const VoxelizeInputs& in, std::span<const core::FramePoints> frames) {
   for (size_t i = 0; i < frames.size(); ++i) {
     const size_t n = frames[i].xyz.size();
     if (n) std::memcpy(in.frames[i], frames[i].xyz.data(), n * 4);
@@ -37,7 +37,7 @@ void write_inputs(const VoxelizeInputs& in, std::span<const ref::FramePoints> fr
   }
 }
 
-bool use_bitmap(const vk::Context& ctx, VoxelizePath path, uint32_t n, const ref::Grid& grid) {
+bool use_bitmap(const vk::Context& ctx, VoxelizePath path, uint32_t n, const core::Grid& grid) {
   if (path == VoxelizePath::sort) return false;
   if (path == VoxelizePath::automatic) return voxelize_takes_bitmap(ctx, n, grid);
   if (!bitmap_fits(ctx, grid))
@@ -84,7 +84,7 @@ void record_site_means(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffe
 
 }  // namespace
 
-DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames, const core::VoxelSpec& spec,
                                    uint32_t quotient_error_ulps, VoxelizePath path, std::span<const uint32_t> padded) {
   vk::Context& ctx = seq.context();
   DeviceVoxelization v;
@@ -167,7 +167,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::Frame
   return v;
 }
 
-void rewrite_inputs(const DeviceVoxelization& v, std::span<const ref::FramePoints> frames) {
+void rewrite_inputs(const DeviceVoxelization& v, std::span<const core::FramePoints> frames) {
   const VoxelizeInputs& in = v.inputs;
   if (frames.size() != in.capacity.size())
     throw Error("voxelize: a replay with " + std::to_string(frames.size()) + " frames of a recording of " +
@@ -187,7 +187,7 @@ void size_voxelization(vk::Sequence& seq, DeviceVoxelization& v, uint32_t size) 
   v.n_sites = size;
 }
 
-DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames, const core::VoxelSpec& spec,
                             uint32_t quotient_error_ulps, VoxelizePath path) {
   DeviceVoxelization v = record_voxelize(seq, frames, spec, quotient_error_ulps, path);
   seq.run();

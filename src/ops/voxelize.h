@@ -29,7 +29,7 @@ struct VoxelizeInputs {
 // Device buffers of a voxelization; the layout of ref::Voxelization. Site buffers are sized for the
 // worst case (one site per point); n_sites says how many are filled.
 struct DeviceVoxelization {
-  ref::Grid grid;
+  core::Grid grid;
   uint32_t n_points = 0, n_sites = 0;
   uint32_t capacity = 0;                      // pair slots (the sort's: a power of two)
   std::unique_ptr<vk::Buffer> points;         // 3 floats per point, frames concatenated (as given)
@@ -58,24 +58,24 @@ enum class VoxelizePath { automatic, sort, bitmap, bitmap_reversed };
 // up for even points and down for odd ones, as a device's division may be (Vulkan allows 2.5 ulp); the
 // cells must come out the same.
 // Uploads the frames, warps, voxelizes and runs the sequence (the site count is read back).
-DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames, const core::VoxelSpec& spec,
                             uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic);
 // The same recorded but not run: the site count is on the device only (`count`; n_sites stays 0), so a
 // caller can record more work sized by the worst case (one site per point) before its next host wait.
 // `padded`: each frame's points padded to this many (at least its own) with points that join no site, so
 // that the recording fits any sample whose frames have at most as many points (rewrite_inputs).
-DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const ref::FramePoints> frames, const ref::VoxelSpec& spec,
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames, const core::VoxelSpec& spec,
                                    uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic,
                                    std::span<const uint32_t> padded = {});
 // Writes another sample's frames into a voxelization recorded with record_voxelize and kept (Sequence::run
 // with keep): each frame at most as many points as the recording's padded count and the same time index.
 // The Sequence's replay() then voxelizes them. Throws where the frames do not fit.
-void rewrite_inputs(const DeviceVoxelization& v, std::span<const ref::FramePoints> frames);
+void rewrite_inputs(const DeviceVoxelization& v, std::span<const core::FramePoints> frames);
 // The most points (all frames together, padding included) a window may have on this device: the sort's
 // pairs and the points' coordinates are bound whole.
 uint64_t voxelize_point_limit(const vk::Context& ctx);
 // The path `automatic` takes for `n` points in `grid` on this device.
-bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const ref::Grid& grid);
+bool voxelize_takes_bitmap(const vk::Context& ctx, uint32_t n, const core::Grid& grid);
 
 // Makes a voxelization recorded with record_voxelize usable as `size` sites (at most n_points) before its
 // count is known: keys past the count become NO_KEY and site starts past it repeat (empty runs), and n_sites

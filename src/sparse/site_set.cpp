@@ -9,14 +9,14 @@
 
 namespace flow4d::sparse {
 
-SiteSet::SiteSet(ref::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> keys)
+SiteSet::SiteSet(core::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> keys)
     : grid_(grid), count_(count), keys_(std::move(keys)) {
-  ref::check_grid(grid_);
+  core::check_grid(grid_);
   if (keys_->size() < uint64_t(count_) * 4) throw Error("SiteSet: key buffer smaller than the site count");
 }
 
-std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const ref::Coord> coords, const ref::Grid& grid) {
-  ref::check_grid(grid);
+std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const core::Coord> coords, const core::Grid& grid) {
+  core::check_grid(grid);
   vk::Context& ctx = seq.context();
   if (coords.size() >= (1u << 31)) throw Error("SiteSet: more than 2^31 coordinates");
   const uint32_t n = uint32_t(coords.size());
@@ -40,7 +40,7 @@ std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const
   uint32_t bad[2], sites = 0;
   status.download(bad, 8);
   if (bad[0] > 0) {
-    const ref::Coord& c = coords[bad[1]];
+    const core::Coord& c = coords[bad[1]];
     throw Error(std::to_string(bad[0]) + " site coordinate(s) outside the grid " + std::to_string(grid.x) + " x " +
                 std::to_string(grid.y) + " x " + std::to_string(grid.z) + " x " + std::to_string(grid.t) +
                 ", the first at index " + std::to_string(bad[1]) + ": (" + std::to_string(c.x) + ", " +
@@ -60,7 +60,7 @@ const ops::HashTable& SiteSet::hash(vk::Sequence& seq) {
   return *hash_;
 }
 
-const ops::DeviceKernelMap& SiteSet::submanifold(vk::Sequence& seq, const ref::KernelShape& kernel) {
+const ops::DeviceKernelMap& SiteSet::submanifold(vk::Sequence& seq, const core::KernelShape& kernel) {
   auto it = submanifold_.find(key(kernel));
   if (it == submanifold_.end()) {
     const ops::HashTable& h = hash(seq);
@@ -84,12 +84,12 @@ SiteSet& SiteSet::add_pooling(vk::Sequence& seq, ops::DeviceDownsample down, ops
   return *pooling_.emplace(stride, std::move(p)).first->second.coarse;
 }
 
-const ops::DeviceDownsample& SiteSet::downsample(vk::Sequence& seq, const ref::KernelShape& stride) {
+const ops::DeviceDownsample& SiteSet::downsample(vk::Sequence& seq, const core::KernelShape& stride) {
   if (!pooling_.count(key(stride))) add_pooling(seq, ops::downsample(seq, *keys_, count_, grid_, stride));
   return pooling_.at(key(stride)).down;
 }
 
-void SiteSet::pool_chain(vk::Sequence& seq, const std::vector<ref::KernelShape>& strides) {
+void SiteSet::pool_chain(vk::Sequence& seq, const std::vector<core::KernelShape>& strides) {
   if (strides.empty() || pooling_.count(key(strides.front()))) return;
   add_chain(seq, ops::downsample_chain(seq, *keys_, count_, grid_, strides));
 }
@@ -104,12 +104,12 @@ void SiteSet::add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> ch
   }
 }
 
-SiteSet& SiteSet::coarser(vk::Sequence& seq, const ref::KernelShape& stride) {
+SiteSet& SiteSet::coarser(vk::Sequence& seq, const core::KernelShape& stride) {
   downsample(seq, stride);
   return *pooling_.at(key(stride)).coarse;
 }
 
-const ops::DeviceKernelMap& SiteSet::inverse(vk::Sequence& seq, const ref::KernelShape& stride) {
+const ops::DeviceKernelMap& SiteSet::inverse(vk::Sequence& seq, const core::KernelShape& stride) {
   downsample(seq, stride);
   Pooling& p = pooling_.at(key(stride));
   if (!p.inverse) {

@@ -7,7 +7,7 @@
 #include <span>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 #include "ops/hash_table.h"
 #include "ops/kernel_map.h"
 #include "vk/sequence.h"
@@ -17,12 +17,12 @@ namespace flow4d::sparse {
 class SiteSet {
  public:
   // `keys` holds `count` canonical keys (sorted, unique) of `grid`.
-  SiteSet(ref::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> keys);
+  SiteSet(core::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> keys);
   // Sorts and de-duplicates coordinates on the device; a coordinate outside the grid is an error that
   // names it. Runs `seq`.
-  static std::unique_ptr<SiteSet> from_coords(vk::Sequence& seq, std::span<const ref::Coord> coords, const ref::Grid& grid);
+  static std::unique_ptr<SiteSet> from_coords(vk::Sequence& seq, std::span<const core::Coord> coords, const core::Grid& grid);
 
-  const ref::Grid& grid() const { return grid_; }
+  const core::Grid& grid() const { return grid_; }
   uint32_t size() const { return count_; }
   // Held at a guessed size: the rows that are real (ops::LiveRows); every map built from here on for
   // output rows of this set carries it, so their row orders put the padding last.
@@ -33,18 +33,18 @@ class SiteSet {
 
   // Each records its build into `seq` the first time it is asked for; coarser() runs `seq`.
   const ops::HashTable& hash(vk::Sequence& seq);
-  const ops::DeviceKernelMap& submanifold(vk::Sequence& seq, const ref::KernelShape& kernel);
-  const ops::DeviceDownsample& downsample(vk::Sequence& seq, const ref::KernelShape& stride);
-  SiteSet& coarser(vk::Sequence& seq, const ref::KernelShape& stride);
+  const ops::DeviceKernelMap& submanifold(vk::Sequence& seq, const core::KernelShape& kernel);
+  const ops::DeviceDownsample& downsample(vk::Sequence& seq, const core::KernelShape& stride);
+  SiteSet& coarser(vk::Sequence& seq, const core::KernelShape& stride);
   // Pools this set by strides[0], that result by strides[1], ... ahead of time (ops::downsample_chain: one
   // host wait for all of them, where coarser() level by level waits once each); later coarser() and
   // downsample() calls find them built. Runs `seq`.
-  void pool_chain(vk::Sequence& seq, const std::vector<ref::KernelShape>& strides);
+  void pool_chain(vk::Sequence& seq, const std::vector<core::KernelShape>& strides);
   // Takes poolings built elsewhere (ops::downsample_chain of this set's keys) as this set's, its coarser
   // set's, and so on. With `live_counts` (ops::SizedChain::counts) the sets are at guessed sizes: this one
   // lives to live_counts[0], its coarser set to [1], ...
   void add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain, std::shared_ptr<vk::Buffer> live_counts = nullptr);
-  const ops::DeviceKernelMap& inverse(vk::Sequence& seq, const ref::KernelShape& stride);
+  const ops::DeviceKernelMap& inverse(vk::Sequence& seq, const core::KernelShape& stride);
 
   // How many maps were built (not served from the cache): for tests and the profile.
   int builds() const { return builds_; }
@@ -55,10 +55,10 @@ class SiteSet {
     std::unique_ptr<SiteSet> coarse;
     std::unique_ptr<ops::DeviceKernelMap> inverse;
   };
-  static std::array<int32_t, 4> key(const ref::KernelShape& s) { return s.k; }
+  static std::array<int32_t, 4> key(const core::KernelShape& s) { return s.k; }
   SiteSet& add_pooling(vk::Sequence& seq, ops::DeviceDownsample down, ops::LiveRows coarse_live = {});
 
-  ref::Grid grid_;
+  core::Grid grid_;
   uint32_t count_ = 0;
   std::shared_ptr<vk::Buffer> keys_;
   ops::LiveRows live_;

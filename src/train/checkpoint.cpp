@@ -10,13 +10,13 @@ namespace {
 constexpr const char* kWeight = "weights/", *kFirst = "adam_m/", *kSecond = "adam_v/";
 constexpr const char* kFormat = "flow4d-train-checkpoint-1";
 
-model::RawTensor as_tensor(const train::Rows<float>& r) {
-  model::RawTensor t;
+core::RawTensor as_tensor(const train::Rows<float>& r) {
+  core::RawTensor t;
   t.shape = {int64_t(r.size())};
   t.data.assign(r.data(), r.data() + r.size());
   return t;
 }
-train::Rows<float> as_row(const model::RawTensor& t) {
+train::Rows<float> as_row(const core::RawTensor& t) {
   train::Rows<float> r(1, Eigen::Index(t.data.size()));
   std::copy(t.data.begin(), t.data.end(), r.data());
   return r;
@@ -25,7 +25,7 @@ bool starts(const std::string& s, const char* prefix) { return s.rfind(prefix, 0
 }  // namespace
 
 void save_checkpoint(const std::string& path, const Checkpoint& c) {
-  model::TensorMap tensors;
+  core::TensorMap tensors;
   for (const auto& [key, t] : c.weights) tensors[kWeight + key] = t;
   for (const auto& [key, m] : c.adam.moments) {
     tensors[kFirst + key] = as_tensor(m.m);

@@ -9,12 +9,12 @@
 
 #include "train/adam.h"
 #include "model/graph.h"
-#include "model/tensor.h"
+#include "core/tensor.h"
 
 namespace flow4d::train {
 
 struct Checkpoint {
-  model::TensorMap weights;                        // the official checkpoint tensors
+  core::TensorMap weights;                        // the official checkpoint tensors
   train::AdamState<float> adam;               // moments keyed like the weights, each 1 x size
   int64_t step = 0;                                // steps done; the next step is this one
   std::map<std::string, std::string> run;          // what the run was started with (must match to resume)

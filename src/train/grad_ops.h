@@ -11,13 +11,13 @@
 #include <span>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 #include "train/rows.h"
 
 namespace flow4d::train {
 
 // ---- Sparse convolution ------------------------------------------------------------------------------
-// w is (K * Cin) x Cout, rows k*Cin .. k*Cin+Cin-1 being W[k] (ref::ConvWeights' layout). map == nullptr is
+// w is (K * Cin) x Cout, rows k*Cin .. k*Cin+Cin-1 being W[k] (core::ConvWeights' layout). map == nullptr is
 // the identity 1x1x1x1 map (K = 1, output row o reads input row o); otherwise K = map->K and the output has
 // map->n_out rows. Submanifold, pooling and inverse maps all take this one form.
 template <class T>

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "host_ref/kernel_map.h"
+#include "host_ref/voxelize.h"
 #include "train/batch_norm.h"
 #include "train/point_layers.h"
 #include "model/graph.h"
@@ -21,7 +22,7 @@
 
 namespace flow4d::train {
 
-// A checkpoint tensor in any scalar: the official shape, row-major (model::RawTensor's layout).
+// A checkpoint tensor in any scalar: the official shape, row-major (core::RawTensor's layout).
 template <class T>
 struct ParamTensor {
   std::vector<int64_t> shape;
@@ -30,7 +31,7 @@ struct ParamTensor {
 template <class T>
 using ParamMap = std::map<std::string, ParamTensor<T>>;
 
-// One graph step's parameters. w is (K * Cin) x Cout (ref::ConvWeights' layout), Cin running over the step's
+// One graph step's parameters. w is (K * Cin) x Cout (core::ConvWeights' layout), Cin running over the step's
 // inputs in concatenation order; bn is used only where has_bn (the pooling and inverse convs have none).
 template <class T>
 struct ConvLayer {
@@ -83,7 +84,7 @@ class TrainableFlow4D {
  public:
   // `weights` must hold exactly the official tensors (model::flow4d_tensor_shapes()); the graph builder
   // checks them. BatchNorm eps: 1e-3 for the VFE, 1e-5 for the 4D network and the head.
-  TrainableFlow4D(const model::ModelConfig& config, const model::TensorMap& weights);
+  TrainableFlow4D(const model::ModelConfig& config, const core::TensorMap& weights);
 
   // The graph's structure (steps, slots, levels). Its folded weights are dropped: they would go stale.
   const model::Flow4DGraph& graph() const { return graph_; }
@@ -107,7 +108,7 @@ class TrainableFlow4D {
 
   // Every tensor (running statistics included) in the official layout and shapes; build_flow4d_graph loads
   // it, and export_weights() of a model loaded from W is W bit for bit.
-  model::TensorMap export_weights() const;
+  core::TensorMap export_weights() const;
   // The learnable tensors only, in the checkpoint layout and T; set_parameters writes the tensors it is
   // given back (keys must be learnable checkpoint keys, shapes must match).
   ParamMap<T> parameters() const;

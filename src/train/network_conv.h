@@ -6,7 +6,7 @@
 // so a result is bitwise repeatable for a given thread count.
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 #include "train/rows.h"
 
 namespace flow4d::train {

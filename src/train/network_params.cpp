@@ -150,7 +150,7 @@ const TensorRef<T>& find_ref(const std::vector<TensorRef<T>>& refs, const std::s
 }  // namespace
 
 template <class T>
-TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const model::TensorMap& weights)
+TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const core::TensorMap& weights)
     : graph_(model::build_flow4d_graph(config, weights)) {  // checks every key and shape
   cpu::keep_freed_memory_for_reuse();
   for (model::ConvStep& s : graph_.steps) {
@@ -171,10 +171,10 @@ TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const mode
 }
 
 template <class T>
-model::TensorMap TrainableFlow4D<T>::export_weights() const {
-  model::TensorMap out;
+core::TensorMap TrainableFlow4D<T>::export_weights() const {
+  core::TensorMap out;
   for (const TensorRef<T>& r : tensor_refs(graph_, params_)) {
-    model::RawTensor t{r.shape, std::vector<float>(r.size())};
+    core::RawTensor t{r.shape, std::vector<float>(r.size())};
     r.for_each_element([&](size_t i, size_t j) { t.data[i] = float(r.data[j]); });
     out.emplace(r.key, std::move(t));
   }
@@ -225,8 +225,8 @@ ParamMap<T> TrainableFlow4D<T>::backward(const Flow4DCache<T>& cache, const Rows
 
 #define FLOW4D_TRAIN_NETWORK_PARAMS(T)                                                          \
   template ParamMap<T> to_checkpoint(const model::Flow4DGraph&, const Flow4DParams<T>&);        \
-  template TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig&, const model::TensorMap&); \
-  template model::TensorMap TrainableFlow4D<T>::export_weights() const;                         \
+  template TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig&, const core::TensorMap&); \
+  template core::TensorMap TrainableFlow4D<T>::export_weights() const;                         \
   template ParamMap<T> TrainableFlow4D<T>::parameters() const;                                  \
   template void TrainableFlow4D<T>::set_parameters(const ParamMap<T>&);                         \
   template T& TrainableFlow4D<T>::parameter(const std::string&, size_t);                        \

@@ -4,14 +4,14 @@
 // difference in float would carry more rounding error than the gradient bugs it is meant to catch).
 #include <Eigen/Core>
 
-#include "host_ref/sparse.h"
+#include "host_ref/kernel_map.h"
 
 namespace flow4d::train {
 
-// The training ops are written in the definitions' vocabulary (sites, kernel shapes and maps).
+// The training ops are the gradients of the definitions, in their vocabulary (sites, kernel shapes, maps).
 using namespace ref;
 
-// One row per site or point, channels along the row: the layout of ref::RowMatrix, any scalar.
+// One row per site or point, channels along the row: the layout of core::RowMatrix, any scalar.
 template <class T>
 using Rows = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 // One value per channel (a bias, BatchNorm's gamma, beta and statistics).

@@ -80,7 +80,7 @@ TrainSample make_sample(const LogFrames& log, size_t target, const model::ModelC
   s.input = model::prepare_input(window, config);
   const io::FrameData& pc0 = frames[frames.size() - 2];
   const size_t n = s.input.pc0_kept.size();
-  s.gt_residual = ref::RowMatrix::Zero(Eigen::Index(n), 3);
+  s.gt_residual = core::RowMatrix::Zero(Eigen::Index(n), 3);
   s.valid.assign(n, 0);
   for (size_t j = 0; j < n; ++j) {
     const uint32_t i = s.input.pc0_kept[j];

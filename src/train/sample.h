@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 #include "io/h5log.h"
 #include "model/graph.h"
 #include "model/window_input.h"
@@ -40,7 +40,7 @@ io::FrameData augment_frame(const io::FrameData& f, const Augmentation& a);
 
 struct TrainSample {
   model::ModelInput input;
-  ref::RowMatrix gt_residual;  // per pc0 model point (input.pc0_kept order): ground-truth flow - pose flow
+  core::RowMatrix gt_residual;  // per pc0 model point (input.pc0_kept order): ground-truth flow - pose flow
   std::vector<uint8_t> valid;  // per pc0 model point: flow_is_valid and a finite target
 };
 

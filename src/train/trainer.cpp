@@ -104,7 +104,7 @@ void refuse_logs_without_instances(const std::vector<LogFrames>& logs) {
 
 class Trainer {
  public:
-  Trainer(const TrainOptions& o, model::TensorMap weights)
+  Trainer(const TrainOptions& o, core::TensorMap weights)
       : o_(o), net_(o.config, weights), adam_(rt::AdamOptions{.lr = o.lr}) {
     for (const std::string& p : o.train_logs) train_.push_back(load_log(p));
     if (o.reverse_time) refuse_logs_without_instances(train_);
@@ -215,7 +215,7 @@ class Trainer {
   // (the exported weights folded into a graph, run by the CPU executor) and the project's own scoring.
   eval::Report validate() const { return score_weights(o_.config, net_.export_weights(), val_); }
 
-  model::TensorMap weights() const { return net_.export_weights(); }
+  core::TensorMap weights() const { return net_.export_weights(); }
   bool has_validation() const { return !val_.empty(); }
 
  private:
@@ -246,7 +246,7 @@ void apply_voxel_size(TrainOptions& o) {
 
 // The weights a run starts from; sets o.config.block from --block, or the block and the grid from --init's
 // metadata, then the voxel size from --voxel-size.
-model::TensorMap initial_weights(TrainOptions& o) {
+core::TensorMap initial_weights(TrainOptions& o) {
   if (o.init.empty()) {
     o.config.block = o.block.empty() ? "STDB-P" : o.block;
     apply_voxel_size(o);
@@ -301,7 +301,7 @@ std::map<std::string, std::string> trained_metadata(const model::ModelConfig& co
 
 }  // namespace
 
-eval::Report score_weights(const model::ModelConfig& config, const model::TensorMap& weights, const std::vector<LogFrames>& logs) {
+eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights, const std::vector<LogFrames>& logs) {
   const model::Flow4DGraph graph = model::build_flow4d_graph(config, weights);
   eval::Report report;
   for (const LogFrames& log : logs)
@@ -323,7 +323,7 @@ TrainSummary run_training(const TrainOptions& options, const Progress& progress)
   if (o.checkpoint.empty()) o.checkpoint = o.out + ".ckpt";
   if (o.csv.empty()) o.csv = o.out + ".csv";
   check_options(o);
-  const model::TensorMap initial = initial_weights(o);  // settles the block type first
+  const core::TensorMap initial = initial_weights(o);  // settles the block type first
   Trainer trainer(o, initial);
   TrainSummary sum;
   RunLog csv(o.csv, o.out + ".png", o.loss == train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");

@@ -61,7 +61,7 @@ using Progress = TrainProgressFn;  // called after every step with the run's tot
 // The AV2 metrics of `weights` on every scorable target frame of `logs`, through the inference path itself
 // (folded into a graph, run by the CPU executor, composed with the pose flow) and eval's own scoring: what
 // a run's validation reports. Throws when no frame has flow labels and categories.
-eval::Report score_weights(const model::ModelConfig& config, const model::TensorMap& weights, const std::vector<LogFrames>& logs);
+eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights, const std::vector<LogFrames>& logs);
 
 TrainSummary run_training(const TrainOptions& options, const Progress& progress = {});
 

@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
   io::write_tum_trajectory(fresh(dir / "trajectory/tum.txt"), poses);
   std::ofstream(dir / "trajectory/kitti.txt") << "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0.5 0 1 0 0 0 0 1 1.25\n";
   std::ofstream(dir / "trajectory/calib.txt") << "P0: 1 0 0 0 0 1 0 0 0 0 1 0\nTr: 0 -1 0 0 0 0 -1 0 1 0 0 0\n";
-  model::TensorMap small;
+  core::TensorMap small;
   small["embedder_4D.feature_net.pfn_layers.0.0.weight"] = {{2, 3}, {1, 2, 3, 4, 5, 6}};
   io::write_safetensors(fresh(dir / "safetensors/small.safetensors"), small, model::metadata_for(model::ModelConfig{}, "seed"), true);
   std::vector<io::FrameData> frames(2);

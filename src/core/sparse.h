@@ -1,5 +1,5 @@
 #pragma once
-// The sparse 4D tensor vocabulary shared by the CPU reference and the GPU engine (docs/model.md §4,
+// The sparse 4D tensor vocabulary of every layer above: the CPU definitions, the executors and the model (docs/model.md §4,
 // docs/principles.md principle 3): grids, linear keys, site sets, kernel shapes and kernel maps.
 #include <Eigen/Core>
 
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace flow4d::ref {
+namespace flow4d::core {
 
 // Feature rows: one row per site or point, channels along the row.
 using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -91,4 +91,4 @@ struct KernelMap {
   int32_t at(uint32_t o, uint32_t k) const { return table[size_t(o) * K + k]; }
 };
 
-}  // namespace flow4d::ref
+}  // namespace flow4d::core

@@ -1,11 +1,11 @@
-#include "model/rigid.h"
+#include "core/rigid.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include "flow4d/error.h"
 
-namespace flow4d::model {
+namespace flow4d::core {
 
 void check_rigid(const std::array<double, 16>& p, const std::string& where, double tolerance) {
   for (double v : p)
@@ -31,4 +31,4 @@ void check_rigid(const std::array<float, 16>& pose, const std::string& where, do
   check_rigid(p, where, tolerance);
 }
 
-}  // namespace flow4d::model
+}  // namespace flow4d::core

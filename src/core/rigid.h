@@ -4,7 +4,7 @@
 #include <array>
 #include <string>
 
-namespace flow4d::model {
+namespace flow4d::core {
 
 inline constexpr double kRigidTolerance = 1e-3;
 
@@ -13,4 +13,4 @@ inline constexpr double kRigidTolerance = 1e-3;
 void check_rigid(const std::array<double, 16>& pose, const std::string& where, double tolerance = kRigidTolerance);
 void check_rigid(const std::array<float, 16>& pose, const std::string& where, double tolerance = kRigidTolerance);
 
-}  // namespace flow4d::model
+}  // namespace flow4d::core

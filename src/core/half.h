@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <cstring>
 
-namespace flow4d::io {
+namespace flow4d::core {
 
 inline uint16_t half_bits(float value) {
   uint32_t f;
@@ -53,4 +53,4 @@ inline float half_to_float(uint16_t h) {
   return value;
 }
 
-}  // namespace flow4d::io
+}  // namespace flow4d::core

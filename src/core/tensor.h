@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-namespace flow4d::model {
+namespace flow4d::core {
 
 struct RawTensor {
   std::vector<int64_t> shape;
@@ -14,4 +14,4 @@ struct RawTensor {
 };
 using TensorMap = std::map<std::string, RawTensor>;
 
-}  // namespace flow4d::model
+}  // namespace flow4d::core

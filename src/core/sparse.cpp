@@ -1,10 +1,10 @@
-#include "host_ref/sparse.h"
+#include "core/sparse.h"
 
 #include <algorithm>
 
 #include "flow4d/error.h"
 
-namespace flow4d::ref {
+namespace flow4d::core {
 
 void check_grid(const Grid& g) {
   if (g.x == 0 || g.y == 0 || g.z == 0 || g.t == 0) throw Error("grid has an empty dimension");
@@ -34,4 +34,4 @@ SiteSet site_set_from_coords(const std::vector<Coord>& coords, const Grid& grid)
   return s;
 }
 
-}  // namespace flow4d::ref
+}  // namespace flow4d::core
