@@ -12,7 +12,7 @@
 #include "cpu/network.h"
 #include "cpu/network_work.h"
 #include "cpu/row_gemm.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
 #include "model/weights.h"

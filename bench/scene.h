@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "core/sparse.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 
 namespace flow4d::bench {
 

@@ -87,3 +87,8 @@ set_tests_properties(dataset_shards_and_resume PROPERTIES TIMEOUT 600)
 # A full disk: every writing command fails cleanly (skips without root or tmpfs, exit 77).
 add_test(NAME full_disk_fault_injection COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/full_disk_test.sh $<TARGET_FILE:flow4d_cli>)
 set_tests_properties(full_disk_fault_injection PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The layer rule (scripts/check_layers.py) on the sources, and refusals of planted upward includes and of a
+# docs/architecture.md that disagrees with the sources.
+add_test(NAME layer_rule COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layer_rule_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(layer_rule PROPERTIES TIMEOUT 120)

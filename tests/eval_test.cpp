@@ -11,8 +11,8 @@
 #include "eval/metrics.h"
 #include "eval/render.h"
 #include "flow4d/error.h"
-#include "io/h5log.h"
-#include "io/png.h"
+#include "formats/h5log.h"
+#include "formats/png.h"
 #include "synth/lidar_scene.h"
 
 namespace flow4d {

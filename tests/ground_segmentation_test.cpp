@@ -8,7 +8,7 @@
 
 #include "flow4d/engine.h"
 #include "host_ref/ground_segmentation.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "ops/ground_segmentation.h"
 #include "synth/lidar_scene.h"
 #include "tests/gpu_test.h"

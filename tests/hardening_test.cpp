@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "flow4d/model.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "io/output_path.h"
 #include "io/safetensors.h"
 #include "model/weights.h"

@@ -10,8 +10,8 @@
 #include <fstream>
 
 #include "flow4d/error.h"
-#include "io/h5log.h"
-#include "io/png.h"
+#include "formats/h5log.h"
+#include "formats/png.h"
 #include "io/safetensors.h"
 #include "cpu/network.h"
 #include "model/layer_check.h"

@@ -8,9 +8,9 @@
 #include <random>
 
 #include "flow4d/error.h"
-#include "io/lzf.h"
-#include "io/point_cloud.h"
-#include "io/poses.h"
+#include "formats/lzf.h"
+#include "formats/point_cloud.h"
+#include "formats/poses.h"
 #include "tests/error_of.h"
 #include "tests/scratch_dir.h"
 

@@ -9,7 +9,7 @@
 #include <map>
 
 #include "eval/evaluate_log.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "synth/lidar_scene.h"
 #include "synth/movers.h"
 #include "tests/scratch_dir.h"

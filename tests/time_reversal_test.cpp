@@ -10,7 +10,7 @@
 
 #include "flow4d/error.h"
 #include "io/safetensors.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "synth/lidar_scene.h"
 #include "tests/scratch_dir.h"
 #include "train/sample.h"

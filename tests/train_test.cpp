@@ -23,7 +23,7 @@
 #include "tests/scratch_dir.h"
 #include "train/run_log.h"
 #include "eval/evaluate_log.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "train/sample.h"
 #include "train/trainer.h"
 

@@ -9,7 +9,7 @@
 #include "eval/evaluate_log.h"
 #include "eval/render.h"
 #include "io/output_path.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "synth/lidar_scene.h"
 
 namespace flow4d::cli {

@@ -9,7 +9,7 @@
 #include "eval/render.h"
 #include "flow4d/dataset.h"
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "io/output_path.h"
 #include "synth/lidar_scene.h"
 

@@ -4,7 +4,7 @@
 #include "cli/commands.h"
 #include "eval/submission.h"
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 
 namespace flow4d::cli {
 

@@ -6,7 +6,7 @@
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "io/output_path.h"
 #include "synth/lidar_scene.h"
 #include "train/sample.h"

@@ -6,7 +6,7 @@
 
 #include "cli/commands.h"
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "model/conv_tuning.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"

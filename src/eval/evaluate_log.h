@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "eval/metrics.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 
 namespace flow4d::eval {
 

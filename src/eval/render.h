@@ -7,7 +7,7 @@
 #include <span>
 #include <string>
 
-#include "io/png.h"
+#include "formats/png.h"
 
 namespace flow4d::eval {
 

@@ -15,10 +15,10 @@
 
 #include "eval/evaluate_log.h"
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "core/half.h"
 #include "io/output_path.h"
-#include "io/zip.h"
+#include "formats/zip.h"
 
 namespace flow4d::eval {
 

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "io/h5log.h"
+#include "formats/h5log.h"
 
 namespace flow4d::synth {
 

@@ -9,7 +9,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "synth/lidar_scene.h"
 
 namespace flow4d::synth {

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "io/png.h"
+#include "formats/png.h"
 
 namespace flow4d::train {
 

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "core/sparse.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "model/graph.h"
 #include "model/window_input.h"
 

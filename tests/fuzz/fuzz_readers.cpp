@@ -2,9 +2,9 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "io/h5log.h"
-#include "io/point_cloud.h"
-#include "io/poses.h"
+#include "formats/h5log.h"
+#include "formats/point_cloud.h"
+#include "formats/poses.h"
 #include "io/safetensors.h"
 #include "model/weights.h"
 #include "tests/fuzz/fuzz_input.h"

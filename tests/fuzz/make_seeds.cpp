@@ -5,9 +5,9 @@
 #include <filesystem>
 #include <fstream>
 
-#include "io/h5log.h"
-#include "io/point_cloud.h"
-#include "io/poses.h"
+#include "formats/h5log.h"
+#include "formats/point_cloud.h"
+#include "formats/poses.h"
 #include "io/safetensors.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"

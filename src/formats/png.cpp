@@ -1,4 +1,4 @@
-#include "io/png.h"
+#include "formats/png.h"
 
 #include <png.h>
 

@@ -2,7 +2,7 @@
 #include "flow4d/train.h"
 
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "train/trainer.h"
 
 namespace flow4d {

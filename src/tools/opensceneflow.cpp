@@ -1,8 +1,8 @@
 // The OpenSceneFlow .h5 reader and flow-file writer as a FrameSource and a FlowSink.
 #include "flow4d/opensceneflow.h"
 
-#include "io/h5log.h"
-#include "io/log_results.h"
+#include "formats/h5log.h"
+#include "formats/log_results.h"
 
 namespace flow4d {
 

@@ -5,8 +5,8 @@
 #include <sstream>
 
 #include "flow4d/error.h"
-#include "io/lzf.h"
-#include "io/point_cloud.h"
+#include "formats/lzf.h"
+#include "formats/point_cloud.h"
 
 namespace flow4d::io {
 

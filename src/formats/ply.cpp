@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "flow4d/error.h"
-#include "io/point_cloud.h"
+#include "formats/point_cloud.h"
 
 namespace flow4d::io {
 

@@ -1,4 +1,4 @@
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "io/output_path.h"
 
 #include <hdf5.h>

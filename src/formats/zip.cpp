@@ -1,4 +1,4 @@
-#include "io/zip.h"
+#include "formats/zip.h"
 
 #include <array>
 #include <fstream>

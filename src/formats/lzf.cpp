@@ -1,4 +1,4 @@
-#include "io/lzf.h"
+#include "formats/lzf.h"
 
 #include <array>
 #include <string>

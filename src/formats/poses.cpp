@@ -1,10 +1,10 @@
-#include "io/poses.h"
+#include "formats/poses.h"
 
 #include <cmath>
 #include <sstream>
 
 #include "flow4d/error.h"
-#include "io/point_cloud.h"
+#include "formats/point_cloud.h"
 #include "core/rigid.h"
 
 namespace flow4d::io {

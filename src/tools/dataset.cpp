@@ -8,7 +8,7 @@
 #include "flow4d/error.h"
 #include "flow4d/log.h"
 #include "flow4d/opensceneflow.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 
 namespace flow4d {
 

@@ -1,4 +1,4 @@
-#include "io/npy.h"
+#include "formats/npy.h"
 
 namespace flow4d::io {
 

@@ -1,4 +1,4 @@
-#include "io/point_cloud.h"
+#include "formats/point_cloud.h"
 
 #include <algorithm>
 #include <cstring>

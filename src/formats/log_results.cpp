@@ -1,4 +1,4 @@
-#include "io/log_results.h"
+#include "formats/log_results.h"
 
 #include <hdf5.h>
 
@@ -7,7 +7,7 @@
 #include <iterator>
 
 #include "flow4d/error.h"
-#include "io/h5log.h"
+#include "formats/h5log.h"
 #include "io/output_path.h"
 
 namespace flow4d::io {

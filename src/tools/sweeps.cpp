@@ -8,9 +8,9 @@
 #include <unistd.h>
 
 #include "flow4d/error.h"
-#include "io/npy.h"
-#include "io/point_cloud.h"
-#include "io/poses.h"
+#include "formats/npy.h"
+#include "formats/point_cloud.h"
+#include "formats/poses.h"
 #include "core/rigid.h"
 
 namespace flow4d {
