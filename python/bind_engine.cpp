@@ -171,6 +171,7 @@ void bind_engine(py::module_& m) {
                           py::arg("usable") = d.usable, py::arg("api_version") = d.api_version));
     return out;
   });
+  m.def("backends", &backend_names, "The backends this build offers, by name (Engine's backend=).");
 }
 
 }  // namespace flow4d::python

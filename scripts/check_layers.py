@@ -27,6 +27,7 @@ LAYERS = [
     ("sparse", "src/sparse"),
     ("model", "src/model"),
     ("cpu", "src/cpu"),
+    ("backend", "src/backend"),
     ("api", "src/api"),
     ("formats", "src/formats"),
     ("eval", "src/eval"),

@@ -19,7 +19,7 @@ endif()
 # flow4d::flow4d, the engine. Each folder below is in exactly one library (docs/architecture.md, "Folders
 # and libraries"). The engine links nothing a user must install beyond the C++ runtime: the Vulkan loader
 # is opened at run time.
-set(FLOW4D_ENGINE_FOLDERS core io vk ops sparse model cpu api)
+set(FLOW4D_ENGINE_FOLDERS core io vk ops sparse model cpu backend api)
 foreach(folder IN LISTS FLOW4D_ENGINE_FOLDERS)
   file(GLOB folder_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cpp)
   list(APPEND FLOW4D_ENGINE_SOURCES ${folder_sources})

@@ -169,6 +169,24 @@ TEST(ApiTest, BadInputIsRefusedWithAMessage) {
   EXPECT_FALSE(sink.committed);
 }
 
+// The library names its backends (the CLI's --backend and Python's backend= take them from here): each
+// name is a Backend, and the ones that need no device start and say what they run on.
+TEST(ApiTest, TheLibraryListsItsBackends) {
+  const std::vector<std::string> names = backend_names();
+  EXPECT_EQ(names, (std::vector<std::string>{"vulkan", "cpu", "pose"}));
+  for (const std::string& name : names) EXPECT_EQ(to_string(backend_from_string(name)), name);
+  EXPECT_NE(Engine(Model::untrained(2), {.backend = Backend::Cpu}).device_name().find("CPU executor"), std::string::npos);
+  EXPECT_EQ(Engine(Model::untrained(2), {.backend = Backend::PoseFlow}).device_name(), "pose flow (no network)");
+  for (Backend b : {Backend::Cpu, Backend::PoseFlow}) {
+    try {
+      Engine(Model::untrained(2), {.backend = b, .precision = Precision::FP16});
+      FAIL() << to_string(b) << " accepted fp16";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("is a Vulkan path"), std::string::npos) << e.what();
+    }
+  }
+}
+
 // Vulkan against the CPU reference through the API, with the built-in check and the profile.
 TEST(ApiTest, VulkanMatchesCpuAndReportsCheckAndStages) {
   FLOW4D_REQUIRE_VULKAN();

@@ -24,6 +24,8 @@ enum class Backend {
 // "vulkan", "cpu", "pose"; from_string throws flow4d::Error on anything else.
 const char* to_string(Backend backend);
 Backend backend_from_string(const std::string& name);
+// The backends this build offers, by name, in the order they are offered (for a command's --backend).
+std::vector<std::string> backend_names();
 
 // How the Vulkan backend stores the 4D network's weights and tensors. Sums are float32 either way; FP16
 // halves the bytes every conv reads (the device needs 16-bit storage: `flow4d devices` says), and moves

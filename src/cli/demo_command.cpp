@@ -28,7 +28,9 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
       ->excludes("--weights")
       ->capture_default_str();
   sub->add_option("--seed", seed, "scene seed (a held-out seed by default)")->capture_default_str();
-  sub->add_option("--backend", backend, "vulkan or cpu")->check(CLI::IsMember({"vulkan", "cpu"}))->capture_default_str();
+  sub->add_option("--backend", backend, "one of the library's backends (vulkan, cpu, pose)")
+      ->check(CLI::IsMember(backend_names()))
+      ->capture_default_str();
   sub->add_flag("--check", check, "also run the CPU reference and compare");
   sub->add_flag("--force", force, "replace files of an earlier demo in --out-dir");
   return [&global] {

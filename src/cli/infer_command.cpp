@@ -211,8 +211,8 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--frames", o.frames, "target frames a:b (indices into the log, b exclusive; default all with a successor)");
   sub->add_option("--num-frames", o.num_frames, "frames the model takes (must match the weights)");
   static std::string backend = "vulkan";
-  sub->add_option("--backend", backend, "vulkan or cpu (the CPU reference executor)")
-      ->check(CLI::IsMember({"vulkan", "cpu"}))
+  sub->add_option("--backend", backend, "one of the library's backends: vulkan, cpu (the CPU executor) or pose (no network)")
+      ->check(CLI::IsMember(backend_names()))
       ->capture_default_str()
       ->each([](const std::string& b) { o.backend = backend_from_string(b); });
   static std::string precision = "fp32";

@@ -54,6 +54,13 @@ def test_module_basics():
     assert info["parameters"] > 4_000_000 and info["untrained"]
 
 
+def test_backends_are_the_librarys():
+    assert flow4d.backends() == ["vulkan", "cpu", "pose"]
+    assert "CPU executor" in flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu").device
+    with pytest.raises(flow4d.Error, match="vulkan, cpu or pose"):
+        flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cuda")
+
+
 @pytest.mark.parametrize("backend", ["cpu", "vulkan"])
 def test_predict_equals_cli_bitwise(backend, cli, scene, tmp_path, request):
     if backend == "vulkan":
