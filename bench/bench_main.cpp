@@ -5,14 +5,20 @@
 #include <cstdio>
 #include <memory>
 
+#include "api/runtime_environment.h"
 #include "bench/bench_context.h"
 #include "flow4d/error.h"
 
 namespace flow4d::bench {
 
+namespace {
+// Read before any benchmark runs: the CPU executor's kernels are the environment's (FLOW4D_CPU_KERNELS).
+[[maybe_unused]] const bool runtime_read = (api::runtime_options_from_environment(), true);
+}  // namespace
+
 vk::Context& context() {
   static std::unique_ptr<vk::Context> ctx = [] {
-    auto c = std::make_unique<vk::Context>(vk::ContextOptions{.validation = false});
+    auto c = std::make_unique<vk::Context>(vk::ContextOptions{.validation = false, .runtime = api::runtime_options_from_environment()});
     std::fprintf(stderr, "flow4d_bench: device %s [%s]\n", c->info().name.c_str(), c->info().type.c_str());
     return c;
   }();

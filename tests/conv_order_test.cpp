@@ -179,13 +179,12 @@ TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
       for (const ops::ConvVariant variant : {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r16w32o")}) {
         for (const bool with_live : {false, true}) {
           auto run = [&](const char* groups) {
-            ::setenv("FLOW4D_CONV_GROUPS", groups, 1);
+            test::RuntimeSwitch chosen(ctx(), [&](core::RuntimeOptions& o) { o.conv_groups = groups; });
             vk::Buffer y(ctx(), uint64_t(rows) * cout * 4);
             vk::Sequence conv(ctx());
             conv.fill(y, 0x7FC00000u);
             ops::sparse_conv(conv, {&term, 1}, rows, cout, {}, y, variant, {}, with_live ? live : ops::LiveRows{});
             conv.run();
-            ::unsetenv("FLOW4D_CONV_GROUPS");
             return y.download_as<float>(size_t(rows) * cout);
           };
           SCOPED_TRACE(variant.name() + ", " + std::to_string(rows) + " rows, " + std::to_string(cin) + " -> " +
@@ -200,9 +199,8 @@ TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
       }
     }
   }
-  ::setenv("FLOW4D_CONV_GROUPS", "sideways", 1);
+  test::RuntimeSwitch sideways(ctx(), [](core::RuntimeOptions& o) { o.conv_groups = "sideways"; });
   EXPECT_THROW(ops::spreads_row_groups(ctx()), Error);
-  ::unsetenv("FLOW4D_CONV_GROUPS");
 }
 
 TEST_F(ConvOrderTest, GpuOrdersEqualTheirDefinitionFromEmptyToLarge) {

@@ -124,7 +124,7 @@ class DefaultVariantTest : public test::GpuTest {};
 TEST_F(DefaultVariantTest, IsOfferedAndIsTheFallback) {
   const ops::ConvVariant d = ops::default_conv_variant(ctx());
   EXPECT_NE(std::find(ops::conv_variants().begin(), ops::conv_variants().end(), d), ops::conv_variants().end()) << d.name();
-  if (!std::getenv("FLOW4D_CONV_VARIANT")) {
+  if (ctx().runtime().conv_variant.empty()) {
     if (ctx().info().type == "CPU") EXPECT_EQ(d.name(), "r8c32w64o");
     else EXPECT_EQ(d, ops::ConvVariant{});
   }
@@ -137,19 +137,17 @@ TEST_F(DefaultVariantTest, IsOfferedAndIsTheFallback) {
   EXPECT_EQ(t.variant({1, 64, 64, 17}), d);
 
   // FLOW4D_CONV_VARIANT replaces the default; a name that is no variant is refused with the variable's name.
-  const char* before = std::getenv("FLOW4D_CONV_VARIANT");
-  const std::string kept = before ? before : "";
-  ::setenv("FLOW4D_CONV_VARIANT", "r16c16w128o", 1);
-  EXPECT_EQ(ops::default_conv_variant(ctx()).name(), "r16c16w128o");
-  ::setenv("FLOW4D_CONV_VARIANT", "r12w32o", 1);
+  {
+    test::RuntimeSwitch named(ctx(), [](core::RuntimeOptions& o) { o.conv_variant = "r16c16w128o"; });
+    EXPECT_EQ(ops::default_conv_variant(ctx()).name(), "r16c16w128o");
+  }
+  test::RuntimeSwitch unknown(ctx(), [](core::RuntimeOptions& o) { o.conv_variant = "r12w32o"; });
   try {
     ops::default_conv_variant(ctx());
     ADD_FAILURE() << "an unknown variant was accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("FLOW4D_CONV_VARIANT"), std::string::npos) << e.what();
   }
-  if (before) ::setenv("FLOW4D_CONV_VARIANT", kept.c_str(), 1);
-  else ::unsetenv("FLOW4D_CONV_VARIANT");
 }
 
 TEST(ConvTuningFile, RoundTripsAndRefusesAnotherDevice) {

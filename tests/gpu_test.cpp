@@ -3,9 +3,20 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "api/runtime_environment.h"
 #include "flow4d/error.h"
 
 namespace flow4d::test {
+
+const core::RuntimeOptions& runtime() {
+  static const core::RuntimeOptions options = api::runtime_options_from_environment();
+  return options;
+}
+
+namespace {
+// Read before any test runs, so that the CPU executor's kernels are the environment's in every test.
+[[maybe_unused]] const bool runtime_read = (runtime(), true);
+}  // namespace
 
 vk::Context* shared_context(std::string* why) {
   static std::unique_ptr<vk::Context> ctx;
@@ -14,7 +25,7 @@ vk::Context* shared_context(std::string* why) {
   if (!tried) {
     tried = true;
     try {
-      ctx = std::make_unique<vk::Context>(vk::ContextOptions{.validation = true, .poison_buffers = true});
+      ctx = std::make_unique<vk::Context>(vk::ContextOptions{.validation = true, .poison_buffers = true, .runtime = runtime()});
     } catch (const Error& e) {
       failure = e.what();
     }

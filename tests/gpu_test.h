@@ -13,6 +13,28 @@ namespace flow4d::test {
 // The suite's Context (validation on), or nullptr with `why` set when no device could be opened.
 vk::Context* shared_context(std::string* why = nullptr);
 
+// The environment's runtime options, read once for the test binary as the API edge reads them (which also
+// applies FLOW4D_CPU_KERNELS to the CPU executor, as the ctest cpu_executor_eigen_kernels asks).
+const core::RuntimeOptions& runtime();
+
+// For the scope: `ctx`'s runtime options with `change` applied (a test of one switch), then restored.
+class RuntimeSwitch {
+ public:
+  template <class Change>
+  RuntimeSwitch(vk::Context& ctx, Change change) : ctx_(ctx), before_(ctx.runtime()) {
+    core::RuntimeOptions o = before_;
+    change(o);
+    ctx.set_runtime(o);
+  }
+  ~RuntimeSwitch() { ctx_.set_runtime(before_); }
+  RuntimeSwitch(const RuntimeSwitch&) = delete;
+  RuntimeSwitch& operator=(const RuntimeSwitch&) = delete;
+
+ private:
+  vk::Context& ctx_;
+  core::RuntimeOptions before_;
+};
+
 // True when a missing device must fail the suite instead of skipping (FLOW4D_REQUIRE_DEVICE=1, set by CI).
 bool device_required();
 

@@ -70,7 +70,7 @@ TEST_F(GuessedSizesTest, EverySampleMatchesItsExactRecordingBitwise) {
 // compile in the middle of a run. A Context of its own, so no other test's pipelines hide a new one.
 TEST_F(GuessedSizesTest, LaterSamplesBuildNoPipelineTheFirstDidNot) {
   const test::TinyModel tiny = test::tiny_two_frame_model();
-  vk::Context own(vk::ContextOptions{.validation = true, .poison_buffers = true});
+  vk::Context own(vk::ContextOptions{.validation = true, .poison_buffers = true, .runtime = test::runtime()});
   model::VulkanNetwork net(own, tiny.graph);
   net.set_guess_sizes(true);
   net.run(tiny.input);

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "api/runtime_environment.h"
 #include "tests/gpu_test.h"
 #include "tests/scratch_dir.h"
 #include "vk/context.h"
@@ -28,8 +29,8 @@ void write_file(const std::string& path, const std::string& text) { std::ofstrea
 
 // A Context that builds one pipeline (the axpy kernel) and ends, saving its cache.
 void build_one_pipeline(const std::string& cache, std::string* header_check_of = nullptr, bool* accepted = nullptr,
-                        size_t* loaded = nullptr) {
-  vk::Context ctx({.validation = true, .pipeline_cache = cache});
+                        size_t* loaded = nullptr, const core::RuntimeOptions& runtime = test::runtime()) {
+  vk::Context ctx({.validation = true, .pipeline_cache = cache, .runtime = runtime});
   if (loaded) *loaded = ctx.pipeline_cache().loaded_bytes();
   ctx.kernel("axpy", {64, vk::spec_float(0)});
   if (header_check_of && accepted) *accepted = ctx.pipeline_cache().accepts(*header_check_of);
@@ -71,31 +72,36 @@ TEST(PipelineCacheTest, AFileOfTheUsersIsNeitherReadNorReplaced) {
 TEST(PipelineCacheTest, OffWritesNothingAndTheDefaultPathIsFlow4dsOwn) {
   FLOW4D_REQUIRE_VULKAN();
   test::ScratchDir dir("pipeline_cache_default");
+  // The API edge reads the cache directory from XDG_CACHE_HOME (else HOME) and FLOW4D_PIPELINE_CACHE.
   const char* old_xdg = std::getenv("XDG_CACHE_HOME");
   const std::string saved_xdg = old_xdg ? old_xdg : "";
   ::setenv("XDG_CACHE_HOME", dir.path().c_str(), 1);
   const char* old_env = std::getenv("FLOW4D_PIPELINE_CACHE");
   const std::string saved_env = old_env ? old_env : "";
   ::unsetenv("FLOW4D_PIPELINE_CACHE");
-  build_one_pipeline("off");
+  const core::RuntimeOptions runtime = api::runtime_options_from_environment();
+  if (old_xdg) ::setenv("XDG_CACHE_HOME", saved_xdg.c_str(), 1);
+  else ::unsetenv("XDG_CACHE_HOME");
+  if (old_env) ::setenv("FLOW4D_PIPELINE_CACHE", saved_env.c_str(), 1);
+  EXPECT_EQ(runtime.cache_dir, (dir.path() / "flow4d").string());
+  EXPECT_EQ(runtime.pipeline_cache, "");
+
+  build_one_pipeline("off", nullptr, nullptr, nullptr, runtime);
   EXPECT_FALSE(std::filesystem::exists(dir / "flow4d")) << "'off' keeps the cache in memory";
   std::string default_path;
   {
-    vk::Context ctx({.validation = true});
+    vk::Context ctx({.validation = true, .runtime = runtime});
     default_path = ctx.pipeline_cache().path();
   }
   EXPECT_EQ(std::filesystem::path(default_path).parent_path(), dir.path() / "flow4d");
   write_file(default_path, "damaged");
-  build_one_pipeline("");
+  build_one_pipeline("", nullptr, nullptr, nullptr, runtime);
   const std::string written = read_file(default_path);
   {
-    vk::Context ctx({.validation = true});
+    vk::Context ctx({.validation = true, .runtime = runtime});
     EXPECT_TRUE(ctx.pipeline_cache().accepts(written)) << "flow4d's own file was replaced by a cache";
     EXPECT_EQ(ctx.pipeline_cache().loaded_bytes(), written.size());
   }
-  if (old_xdg) ::setenv("XDG_CACHE_HOME", saved_xdg.c_str(), 1);
-  else ::unsetenv("XDG_CACHE_HOME");
-  if (old_env) ::setenv("FLOW4D_PIPELINE_CACHE", saved_env.c_str(), 1);
 }
 
 }  // namespace

@@ -81,17 +81,12 @@ TEST(ShippedWeightsTest, OnlyTwoAndFiveFramesAreShipped) {
 
 TEST(ShippedWeightsTest, AnOverrideDirectoryWithoutThemIsRefused) {
   test::ScratchDir dir("shipped_weights_env");
-  const char* before = std::getenv("FLOW4D_WEIGHTS_DIR");
-  const std::string saved = before ? before : "";
-  setenv("FLOW4D_WEIGHTS_DIR", dir.path().c_str(), 1);
   try {
-    train::shipped_weights_path();
+    train::shipped_weights_path(2, dir.path().string());
     ADD_FAILURE() << "an empty FLOW4D_WEIGHTS_DIR was not refused";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find(dir.path().string()), std::string::npos) << e.what();
   }
-  if (before) setenv("FLOW4D_WEIGHTS_DIR", saved.c_str(), 1);
-  else unsetenv("FLOW4D_WEIGHTS_DIR");
 }
 
 }  // namespace

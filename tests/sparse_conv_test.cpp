@@ -274,13 +274,12 @@ TEST_F(SparseConvTest, FusedTermsAreThePassesBitForBit) {
         live.counts->upload(&count, 4);
       }
       auto run = [&](const char* mode) {
-        ::setenv("FLOW4D_CONV_TERMS", mode, 1);
+        test::RuntimeSwitch chosen(ctx(), [&](core::RuntimeOptions& o) { o.conv_terms = mode; });
         vk::Buffer y(ctx(), uint64_t(std::max(c.n, 1u)) * c.cout * 4);
         vk::Sequence seq(ctx());
         seq.fill(y, 0x7FC00000u);  // NaN: rows the conv must not write stay NaN
         ops::sparse_conv(seq, terms, c.n, c.cout, {&bias, core::Activation::LeakyReLU, 0.1f}, y, variant, {}, live);
         seq.run();
-        ::unsetenv("FLOW4D_CONV_TERMS");
         return y.download_as<float>(size_t(c.n) * c.cout);
       };
       const std::vector<float> passes = run("passes"), fused = run("fused");
@@ -293,13 +292,12 @@ TEST_F(SparseConvTest, FusedTermsAreThePassesBitForBit) {
       }
     }
   }
-  ::setenv("FLOW4D_CONV_TERMS", "sometimes", 1);
+  test::RuntimeSwitch sometimes(ctx(), [](core::RuntimeOptions& o) { o.conv_terms = "sometimes"; });
   vk::Buffer y(ctx(), 64 * 16 * 4);
   vk::Sequence seq(ctx());
   auto x = test::upload_rows(ctx(), test::random_rows(64, 16, 1)), w = test::upload_rows(ctx(), test::random_rows(16, 16, 2));
   const ops::ConvTerm two[2] = {{x.get(), 16, nullptr, w.get()}, {x.get(), 16, nullptr, w.get()}};
   EXPECT_THROW(ops::sparse_conv(seq, two, 64, 16, {}, y), Error);
-  ::unsetenv("FLOW4D_CONV_TERMS");
 }
 
 TEST_F(SparseConvTest, PoolingAndInverseConvThroughTheSameMachinery) {

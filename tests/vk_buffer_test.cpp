@@ -120,7 +120,7 @@ TEST_F(BufferTest, FreedBuffersAreReusedAndTrimmed) {
 // and the memory is kept, so the commands still run on valid memory.
 TEST(BufferPoolGuardTest, FreeingARecordedBufferIsAnError) {
   FLOW4D_REQUIRE_VULKAN();
-  vk::Context ctx({.validation = true});
+  vk::Context ctx({.validation = true, .runtime = test::runtime()});
   vk::Sequence seq(ctx);
   auto early = std::make_unique<vk::Buffer>(ctx, 64);
   vk::Buffer kept(ctx, 64);
@@ -142,7 +142,7 @@ TEST(BufferPoolGuardTest, FreeingARecordedBufferIsAnError) {
 // Discrete GPUs take the staging path; lavapipe maps memory. Force staging so both paths run here.
 TEST(BufferStagingTest, RoundTripsThroughStaging) {
   FLOW4D_REQUIRE_VULKAN();
-  vk::Context ctx({.validation = true, .force_staging = true, .poison_buffers = true});
+  vk::Context ctx({.validation = true, .force_staging = true, .poison_buffers = true, .runtime = test::runtime()});
   ASSERT_FALSE(ctx.maps_device_memory());
   {
     vk::Buffer probe(ctx, 4);
@@ -164,7 +164,7 @@ TEST(BufferStagingTest, RoundTripsThroughStaging) {
 TEST(BufferStagingTest, SequenceUploadsTravelInTheSubmission) {
   FLOW4D_REQUIRE_VULKAN();
   for (bool staging : {true, false}) {
-    vk::Context ctx({.validation = true, .force_staging = staging});
+    vk::Context ctx({.validation = true, .force_staging = staging, .runtime = test::runtime()});
     vk::Buffer dst(ctx, 64), snapshot(ctx, 64);
     const std::vector<uint32_t> first(16, 7u), second = {1, 2, 3, 4};
     vk::Sequence seq(ctx);

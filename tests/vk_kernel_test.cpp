@@ -324,7 +324,7 @@ TEST_F(KernelTest, BadDispatchesAreRefused) {
 // nothing. A deliberately invalid call on a private Context.
 TEST(ValidationTest, ErrorsAreCounted) {
   FLOW4D_REQUIRE_VULKAN();
-  vk::Context ctx({.validation = true});
+  vk::Context ctx({.validation = true, .runtime = test::runtime()});
   ASSERT_TRUE(ctx.validation_enabled());
   EXPECT_EQ(ctx.validation_errors(), 0u);
   VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
@@ -349,7 +349,7 @@ TEST(ValidationTest, ErrorsAreCounted) {
 // buffer recorded by hand with no barrier between them are a write-after-write hazard it reports.
 TEST(ValidationTest, MissingBarriersAreCounted) {
   FLOW4D_REQUIRE_VULKAN();
-  vk::Context ctx({.validation = true});
+  vk::Context ctx({.validation = true, .runtime = test::runtime()});
   vk::Buffer target(ctx, 4096);
   void* loader = dlopen("libvulkan.so.1", RTLD_NOW | RTLD_LOCAL);
   ASSERT_NE(loader, nullptr);

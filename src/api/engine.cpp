@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "api/model_data.h"
+#include "api/runtime_environment.h"
 #include "backend/backend.h"
 #include "flow4d/error.h"
 #include "model/layer_check.h"
@@ -119,7 +120,8 @@ void Engine::Impl::check(const model::ModelInput& in, const model::ModelOutput& 
 Engine::Engine(const Model& model, const EngineOptions& options) : impl_(std::make_unique<Impl>(Impl{model, options, {}, {}})) {
   if (options.check_tolerance < 0 || std::isnan(options.check_tolerance)) throw Error("the check tolerance must be >= 0");
   const backend::BackendOptions bo{.device = options.device, .validation = options.validation,
-                                   .fp16 = options.precision == Precision::FP16, .tuned = options.tuned};
+                                   .fp16 = options.precision == Precision::FP16, .tuned = options.tuned,
+                                   .runtime = api::runtime_options_from_environment()};
   impl_->backend = backend::make_backend(to_string(options.backend), impl_->graph(), bo);
   impl_->profile.tuning = impl_->backend->tuning();
   impl_->profile.device = impl_->backend->device_name();

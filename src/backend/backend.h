@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/runtime_options.h"
 #include "flow4d/ground.h"
 #include "model/graph.h"
 #include "model/profile.h"
@@ -21,6 +22,7 @@ struct BackendOptions {
   bool validation = false;  // the Khronos validation layer (Vulkan)
   bool fp16 = false;        // float16 storage of the 4D network (Vulkan)
   bool tuned = true;        // read this device's conv tuning (Vulkan)
+  core::RuntimeOptions runtime;  // the environment's switches, read at the API edge
 };
 
 class Backend {

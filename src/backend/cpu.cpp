@@ -62,8 +62,8 @@ std::vector<uint8_t> segment_ground_on_cpu(std::span<const float> xyz, const Gro
   return mask;
 }
 
-std::unique_ptr<Backend> make_cpu_backend(const model::Flow4DGraph& graph, const BackendOptions&) {
-  return std::make_unique<CpuBackend>(graph, cpu::cpu_kernels());
+std::unique_ptr<Backend> make_cpu_backend(const model::Flow4DGraph& graph, const BackendOptions& options) {
+  return std::make_unique<CpuBackend>(graph, cpu::kernels_from_name(options.runtime.cpu_kernels));
 }
 
 model::ModelOutput reference_run(const model::Flow4DGraph& graph, const model::ModelInput& in) {

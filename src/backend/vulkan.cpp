@@ -17,7 +17,7 @@ class VulkanBackend final : public Backend {
  public:
   VulkanBackend(const model::Flow4DGraph& graph, const BackendOptions& o)
       : graph_(graph),
-        ctx_(std::make_unique<vk::Context>(vk::ContextOptions{.device = o.device, .validation = o.validation})),
+        ctx_(std::make_unique<vk::Context>(vk::ContextOptions{.device = o.device, .validation = o.validation, .runtime = o.runtime})),
         network_(std::make_unique<model::VulkanNetwork>(*ctx_, graph, o.fp16)),
         tuning_(o.tuned ? model::load_default_tuning(*ctx_) : model::ConvTuning(ops::default_conv_variant(*ctx_))) {
     network_->set_tuning(&tuning_);
@@ -57,7 +57,7 @@ class VulkanBackend final : public Backend {
     for (size_t i = 0; i < network_->step_variants().size(); ++i) {
       const ops::ConvVariant& v = network_->step_variants()[i];
       w.push_back({ops::conv_skip_rows(v, graph_.steps[i].cout, ctx_->info().subgroup_size),
-                   v.ordered && ops::conv_row_orders_enabled()});
+                   v.ordered && ops::conv_row_orders_enabled(*ctx_)});
     }
     return w;
   }

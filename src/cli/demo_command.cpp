@@ -11,6 +11,7 @@
 #include "io/output_path.h"
 #include "formats/h5log.h"
 #include "synth/lidar_scene.h"
+#include "api/runtime_environment.h"
 
 namespace flow4d::cli {
 
@@ -39,7 +40,7 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     const std::string scene = (fs::path(out_dir) / "scene.h5").string();
     const std::string png = (fs::path(out_dir) / "flow.png").string();
     io::check_output_path(png, force);  // before any work (the other outputs are checked where they are made)
-    const std::string model_weights = weights.empty() && !untrained ? train::shipped_weights_path(model_frames) : weights;
+    const std::string model_weights = weights.empty() && !untrained ? train::shipped_weights_path(model_frames, api::runtime_options_from_environment().weights_dir) : weights;
     const auto frames = synth::make_scene(train::shipped_scene(seed, 6));  // five frames of history for the last target
     synth::write_log(scene, frames, force);
     std::printf("demo: generated %zu frames (%zu points in the first) -> %s\n", frames.size(), frames[0].points(), scene.c_str());

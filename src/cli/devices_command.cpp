@@ -6,6 +6,7 @@
 #include "cli/commands.h"
 #include "flow4d/device.h"
 #include "flow4d/error.h"
+#include "api/runtime_environment.h"
 
 namespace flow4d::cli {
 
@@ -50,8 +51,7 @@ Action add_devices_command(CLI::App& app, const GlobalOptions& global) {
   (void)sub;
   return [&global] {
     const auto devices = list_devices();
-    std::string selector = global.device;
-    if (selector.empty() && std::getenv("FLOW4D_DEVICE")) selector = std::getenv("FLOW4D_DEVICE");
+    const std::string selector = global.device.empty() ? api::runtime_options_from_environment().device : global.device;
     const DeviceInfo* chosen = nullptr;
     std::string why_none;
     try {

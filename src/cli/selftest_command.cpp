@@ -4,6 +4,7 @@
 #include "check/device_check.h"
 #include "cli/commands.h"
 #include "vk/context.h"
+#include "api/runtime_environment.h"
 
 namespace flow4d::cli {
 
@@ -15,7 +16,7 @@ Action add_selftest_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_flag("--av2-scale", o.av2_scale, "about 100 k points per frame instead of a few thousand");
   sub->add_flag("--validation", validation, "with the Vulkan validation layer (as FLOW4D_VALIDATION=1)");
   return [&global] {
-    vk::Context ctx({.device = global.device, .validation = validation});
+    vk::Context ctx({.device = global.device, .validation = validation, .runtime = api::runtime_options_from_environment()});
     std::printf("selftest on %s [%s], a generated %s 5-frame window; integers must be identical, floats within 1e-5 "
                 "relative, flow within 1e-4 m\n",
                 ctx.info().name.c_str(), ctx.info().type.c_str(), o.av2_scale ? "AV2-scale" : "small");

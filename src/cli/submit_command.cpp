@@ -5,6 +5,7 @@
 #include "eval/submission.h"
 #include "flow4d/error.h"
 #include "formats/h5log.h"
+#include "api/runtime_environment.h"
 
 namespace flow4d::cli {
 
@@ -22,6 +23,9 @@ Action add_submit_command(CLI::App& app, const GlobalOptions&) {
   sub->add_flag("--force", o.force, "replace an existing --out");
   return [] {
     o.logs = io::expand_log_paths(logs, "submit: log");
+    const core::RuntimeOptions runtime = api::runtime_options_from_environment();
+    o.node = runtime.node;
+    o.arrow_dir = runtime.arrow_dir;
     const eval::SubmissionSummary s = eval::write_submission(o);
     std::printf("submit: leaderboard version %d: %zu log(s), %zu sweep(s), %llu row(s) -> %s (%.1f MiB)\n", o.version, s.logs,
                 s.sweeps, static_cast<unsigned long long>(s.rows), o.out.c_str(), double(s.bytes) / (1 << 20));

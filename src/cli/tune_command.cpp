@@ -11,6 +11,7 @@
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
 #include "vk/context.h"
+#include "api/runtime_environment.h"
 
 namespace flow4d::cli {
 
@@ -82,7 +83,7 @@ int run_tune(const TuneOptions& o, const GlobalOptions& global) {
   for (const io::FrameData& f : window) frames.push_back({f.lidar, f.ground_mask, f.pose});
   const model::ModelInput input = model::prepare_input(frames, graph.config);
 
-  vk::Context ctx(vk::ContextOptions{.device = global.device});
+  vk::Context ctx(vk::ContextOptions{.device = global.device, .runtime = api::runtime_options_from_environment()});
   const std::string path = o.out.empty() ? model::default_tuning_path(ctx) : o.out;
   const std::string device = model::device_key(ctx);
   // Shapes measured before (on other inputs) are kept and those measured now replaced; a tuning file of

@@ -2,15 +2,13 @@
 
 #include <malloc.h>
 
-#include <cstdlib>
-#include <cstring>
+#include "cpu/row_gemm.h"
 
 namespace flow4d::cpu {
 
 void keep_freed_memory_for_reuse() {
   static const bool once = [] {
-    const char* tunables = std::getenv("GLIBC_TUNABLES");
-    if (!tunables || !std::strstr(tunables, "glibc.malloc.")) {
+    if (malloc_tuning_allowed()) {
       mallopt(M_MMAP_THRESHOLD, 32 << 20);
       mallopt(M_TRIM_THRESHOLD, 256 << 20);
     }

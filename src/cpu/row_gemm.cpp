@@ -1,7 +1,6 @@
 #include "cpu/row_gemm.h"
 
-#include <cstdlib>
-#include <cstring>
+#include <atomic>
 #include <string>
 
 #include "flow4d/error.h"
@@ -17,18 +16,39 @@ bool avx2_fma_available() {
 #endif
 }
 
+namespace {
+struct Configured {
+  std::atomic<bool> set{false};
+  std::atomic<CpuKernels> kernels{CpuKernels::eigen};
+  std::atomic<bool> tune_malloc{true};
+};
+Configured& configured() {
+  static Configured c;
+  return c;
+}
+}  // namespace
+
+void configure(const CpuSettings& settings) {
+  configured().kernels = settings.kernels;
+  configured().tune_malloc = settings.tune_malloc;
+  configured().set = true;
+}
+
 CpuKernels cpu_kernels() {
-  static const CpuKernels chosen = [] {
-    const char* v = std::getenv("FLOW4D_CPU_KERNELS");
-    if (!v || !*v) return avx2_fma_available() ? CpuKernels::avx2 : CpuKernels::eigen;
-    if (std::strcmp(v, "eigen") == 0) return CpuKernels::eigen;
-    if (std::strcmp(v, "avx2") == 0) {
-      if (!avx2_fma_available()) throw Error("FLOW4D_CPU_KERNELS=avx2: this processor has no AVX2 with FMA");
-      return CpuKernels::avx2;
-    }
-    throw Error(std::string("FLOW4D_CPU_KERNELS='") + v + "': use eigen or avx2");
-  }();
-  return chosen;
+  if (configured().set) return configured().kernels;
+  return avx2_fma_available() ? CpuKernels::avx2 : CpuKernels::eigen;
+}
+
+bool malloc_tuning_allowed() { return !configured().set || configured().tune_malloc; }
+
+CpuKernels kernels_from_name(const std::string& name) {
+  if (name.empty()) return avx2_fma_available() ? CpuKernels::avx2 : CpuKernels::eigen;
+  if (name == "eigen") return CpuKernels::eigen;
+  if (name == "avx2") {
+    if (!avx2_fma_available()) throw Error("FLOW4D_CPU_KERNELS=avx2: this processor has no AVX2 with FMA");
+    return CpuKernels::avx2;
+  }
+  throw Error("FLOW4D_CPU_KERNELS='" + name + "': use eigen or avx2");
 }
 
 const char* cpu_kernels_name(CpuKernels k) { return k == CpuKernels::avx2 ? "avx2+fma" : "eigen"; }

@@ -5,14 +5,25 @@
 // it. Both give the same conv up to rounding (the FMA rounds once, and the sums run in another order);
 // tests/row_gemm_test.cpp holds the AVX2 path to the Eigen one.
 #include <cstddef>
+#include <string>
 
 namespace flow4d::cpu {
 
 enum class CpuKernels { eigen, avx2 };
 
-// The processor's best, unless FLOW4D_CPU_KERNELS=eigen asks for Eigen's (for comparisons);
-// FLOW4D_CPU_KERNELS=avx2 on a machine without AVX2 and FMA is refused with an error.
+// The CPU executor's process-wide choices, made once at the API edge from the runtime options
+// (FLOW4D_CPU_KERNELS, GLIBC_TUNABLES): like a thread count, they belong to the process, not to one
+// network, and training's convs read them as the executor's do.
+struct CpuSettings {
+  CpuKernels kernels = CpuKernels::eigen;
+  bool tune_malloc = true;  // heap_reuse.h: raise glibc's thresholds (not where the user set them)
+};
+void configure(const CpuSettings& settings);
+// The configured kernels; before any configure(), the processor's best.
 CpuKernels cpu_kernels();
+// "" -> the processor's best; "eigen"; "avx2", refused with an error on a processor without AVX2 and FMA.
+CpuKernels kernels_from_name(const std::string& name);
+bool malloc_tuning_allowed();
 bool avx2_fma_available();
 const char* cpu_kernels_name(CpuKernels k);
 

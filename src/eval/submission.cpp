@@ -97,8 +97,8 @@ std::string sweep_columns(const io::FrameData& frame, const io::FrameData& next,
   return bytes;
 }
 
-void run_node(const std::string& script, const std::string& manifest) {
-  const char* node = std::getenv("FLOW4D_NODE") ? std::getenv("FLOW4D_NODE") : "node";
+void run_node(const std::string& node_program, const std::string& script, const std::string& manifest) {
+  const char* node = node_program.empty() ? "node" : node_program.c_str();
   const pid_t pid = ::fork();
   if (pid < 0) throw Error("cannot start Node.js: fork failed");
   if (pid == 0) {
@@ -124,7 +124,6 @@ void check_arrow(const std::string& dir) {
 }  // namespace
 
 std::string default_arrow_dir() {
-  if (const char* d = std::getenv("FLOW4D_ARROW_DIR"); d && *d) return d;
   if (fs::exists(fs::path(FLOW4D_ARROW_SOURCE_DIR) / "write_feather.mjs")) return FLOW4D_ARROW_SOURCE_DIR;
   return FLOW4D_ARROW_INSTALL_DIR;
 }
@@ -172,7 +171,7 @@ SubmissionSummary write_submission(const SubmissionOptions& o) {
   }
   const fs::path manifest_path = staging.dir / "manifest.json";
   io::write_file_atomically(manifest_path.string(), manifest.dump());
-  run_node((fs::path(arrow) / "write_feather.mjs").string(), manifest_path.string());
+  run_node(o.node, (fs::path(arrow) / "write_feather.mjs").string(), manifest_path.string());
   summary.bytes = io::write_zip(o.out, entries);
   return summary;
 }

@@ -22,7 +22,8 @@ struct SubmissionOptions {
   int version = 2;
   std::string out;                // the .zip
   bool force = false;             // replace an existing `out`
-  std::string arrow_dir;          // where write_feather.mjs and its node_modules are (empty: the default)
+  std::string arrow_dir;          // where write_feather.mjs and its node_modules are (empty: default_arrow_dir())
+  std::string node;               // the Node.js program (empty: node, found on PATH)
 };
 
 struct SubmissionSummary {
@@ -34,8 +35,8 @@ struct SubmissionSummary {
 // a log without eval_mask, an existing `out` without `force`, or a missing Node.js / Arrow library.
 SubmissionSummary write_submission(const SubmissionOptions& options);
 
-// The Arrow tools directory in use: FLOW4D_ARROW_DIR, else the source tree's tools/arrow, else the
-// installed share/flow4d/arrow.
+// The Arrow tools directory: the source tree's tools/arrow, else the installed share/flow4d/arrow
+// (FLOW4D_ARROW_DIR, read by the callers at the API edge, goes in SubmissionOptions::arrow_dir).
 std::string default_arrow_dir();
 
 }  // namespace flow4d::eval

@@ -1,16 +1,12 @@
 #include "io/cache_dir.h"
 
-#include <cstdlib>
 #include <filesystem>
 
 namespace flow4d::io {
 
-std::string cache_directory() {
-  std::filesystem::path dir;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) dir = x;
-  else if (const char* h = std::getenv("HOME"); h && *h) dir = std::filesystem::path(h) / ".cache";
-  else dir = std::filesystem::temp_directory_path();
-  return (dir / "flow4d").string();
+std::string cache_directory(const core::RuntimeOptions& runtime) {
+  if (!runtime.cache_dir.empty()) return runtime.cache_dir;
+  return (std::filesystem::temp_directory_path() / "flow4d").string();
 }
 
 uint64_t fnv1a(std::string_view bytes) {

@@ -5,10 +5,13 @@
 #include <string>
 #include <string_view>
 
+#include "core/runtime_options.h"
+
 namespace flow4d::io {
 
-// $XDG_CACHE_HOME/flow4d, else $HOME/.cache/flow4d, else flow4d in the system's temporary directory.
-std::string cache_directory();
+// The runtime's cache directory ($XDG_CACHE_HOME/flow4d, else $HOME/.cache/flow4d, as read at the API
+// edge), else flow4d in the system's temporary directory.
+std::string cache_directory(const core::RuntimeOptions& runtime);
 
 uint64_t fnv1a(std::string_view bytes);
 

@@ -108,11 +108,11 @@ void ConvTuning::save(const std::string& path, const std::string& device) const 
 }
 
 std::string default_tuning_path(const vk::Context& ctx) {
-  if (const char* p = std::getenv("FLOW4D_TUNING"); p && *p) return p;
+  if (!ctx.runtime().tuning.empty()) return ctx.runtime().tuning;
   const uint64_t h = io::fnv1a(device_key(ctx));
   char name[64];
   std::snprintf(name, sizeof name, "tuning-%016llx.json", static_cast<unsigned long long>(h));
-  return (std::filesystem::path(io::cache_directory()) / name).string();
+  return (std::filesystem::path(io::cache_directory(ctx.runtime())) / name).string();
 }
 
 ConvTuning load_default_tuning(const vk::Context& ctx) {

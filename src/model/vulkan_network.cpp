@@ -55,19 +55,20 @@ uint32_t padded_points(uint32_t n) {
 // recording again at the smaller size costs less than the work on padding.
 bool fits(uint32_t have, uint32_t need, uint32_t least) { return least <= have && have <= uint64_t(need) + need / 4; }
 
+// A 0/1 switch of the runtime options: unset keeps `otherwise`.
+bool switch_value(const std::string& v, const char* name, bool otherwise) {
+  if (v.empty()) return otherwise;
+  if (v != "0" && v != "1") throw Error(std::string(name) + "='" + v + "': use 0 or 1");
+  return v == "1";
+}
+
 }  // namespace
 
 VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
     : ctx_(ctx), graph_(graph), half_(half_storage), default_variant_(ops::default_conv_variant(ctx)) {
   // FLOW4D_GUESS_SIZES=0 waits for every sample's site counts, for measuring what the guesses buy.
-  if (const char* v = std::getenv("FLOW4D_GUESS_SIZES"); v && *v) {
-    if (std::strcmp(v, "0") != 0 && std::strcmp(v, "1") != 0) throw Error(std::string("FLOW4D_GUESS_SIZES='") + v + "': use 0 or 1");
-    guess_sizes_ = v[0] == '1';
-  }
-  if (const char* v = std::getenv("FLOW4D_REUSE_COMMANDS"); v && *v) {
-    if (std::strcmp(v, "0") != 0 && std::strcmp(v, "1") != 0) throw Error(std::string("FLOW4D_REUSE_COMMANDS='") + v + "': use 0 or 1");
-    reuse_commands_ = v[0] == '1';
-  }
+  guess_sizes_ = switch_value(ctx.runtime().guess_sizes, "FLOW4D_GUESS_SIZES", guess_sizes_);
+  reuse_commands_ = switch_value(ctx.runtime().reuse_commands, "FLOW4D_REUSE_COMMANDS", reuse_commands_);
   if (half_ && !ctx.info().storage_buffer_16bit)
     throw Error("precision fp16 (float16 storage) needs storageBuffer16BitAccess, which " + ctx.info().name +
                 " does not have; use fp32");

@@ -19,29 +19,26 @@ bool fits_one_binding(vk::Context& ctx, uint64_t bytes) { return bytes <= ctx.li
 }  // namespace
 
 // FLOW4D_CONV_ORDER=natural turns the orders off, for measuring what they buy (bench/, docs/architecture.md).
-bool conv_row_orders_enabled() {
-  static const bool wanted = [] {
-    const char* v = std::getenv("FLOW4D_CONV_ORDER");
-    if (!v || std::strcmp(v, "sorted") == 0) return true;
-    if (std::strcmp(v, "natural") == 0) return false;
-    throw Error(std::string("FLOW4D_CONV_ORDER='") + v + "': use sorted or natural");
-  }();
-  return wanted;
+bool conv_row_orders_enabled(const vk::Context& ctx) {
+  const std::string& v = ctx.runtime().conv_order;
+  if (v.empty() || v == "sorted") return true;
+  if (v == "natural") return false;
+  throw Error("FLOW4D_CONV_ORDER='" + v + "': use sorted or natural");
 }
 
 bool spreads_row_groups(const vk::Context& ctx) {
-  const char* v = std::getenv("FLOW4D_CONV_GROUPS");
-  if (!v || !*v) return ctx.info().type == "CPU";
-  if (std::strcmp(v, "spread") == 0) return true;
-  if (std::strcmp(v, "linear") == 0) return false;
-  throw Error(std::string("FLOW4D_CONV_GROUPS='") + v + "': use spread or linear");
+  const std::string& v = ctx.runtime().conv_groups;
+  if (v.empty()) return ctx.info().type == "CPU";
+  if (v == "spread") return true;
+  if (v == "linear") return false;
+  throw Error("FLOW4D_CONV_GROUPS='" + v + "': use spread or linear");
 }
 
 void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
   vk::Context& ctx = seq.context();
   map.orders.clear();
   const bool fits = fits_one_binding(ctx, uint64_t(map.n_out) * map.K * 4) && fits_one_binding(ctx, uint64_t(map.n_out) * 8);
-  if (!conv_row_orders_enabled() || !ref::walks_in_mask_order(map.K) || map.n_out == 0 || !fits) return;
+  if (!conv_row_orders_enabled(ctx) || !ref::walks_in_mask_order(map.K) || map.n_out == 0 || !fits) return;
   struct Push { uint32_t n, K, first, count, live_index; };
   vk::Kernel& masks = ctx.kernel("kmap_masks");
   const uint32_t live_index = map.live ? map.live.index : UINT32_MAX;

@@ -14,7 +14,7 @@ namespace flow4d::ops {
 void order_rows(vk::Sequence& seq, DeviceKernelMap& map);
 
 // False under FLOW4D_CONV_ORDER=natural (an unknown value is an error naming the two).
-bool conv_row_orders_enabled();
+bool conv_row_orders_enabled(const vk::Context& ctx);
 
 // Whether a conv walking a map's row orders spreads its workgroups over the rows
 // (shaders/common/spread_groups.glsl, ref::spread_group). On a CPU device: lavapipe gives each thread

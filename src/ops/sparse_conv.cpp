@@ -35,11 +35,11 @@ const std::vector<ConvVariant>& conv_variants() {
 }
 
 ConvVariant default_conv_variant(const vk::Context& ctx) {
-  if (const char* name = std::getenv("FLOW4D_CONV_VARIANT"); name && *name) {
+  if (const std::string& name = ctx.runtime().conv_variant; !name.empty()) {
     try {
       return conv_variant_from_name(name);
     } catch (const Error&) {
-      throw Error(std::string("FLOW4D_CONV_VARIANT='") + name + "' is not a conv variant (`flow4d tune` lists them; e.g. r16w32o, r8c32w64o)");
+      throw Error("FLOW4D_CONV_VARIANT='" + name + "' is not a conv variant (`flow4d tune` lists them; e.g. r16w32o, r8c32w64o)");
     }
   }
   if (ctx.info().type == "CPU") return {8, 64, true, 32};
@@ -221,16 +221,16 @@ PassTarget pass_target(const ConvStorage& st, vk::Buffer& y, bool first, bool la
 
 // FLOW4D_CONV_TERMS=passes computes a conv over several 1x1 inputs term by term, as before the one-dispatch
 // shader: for measuring what it buys, and for the test that holds the two to the same bits. Read per call.
-bool fused_terms_enabled() {
-  const char* v = std::getenv("FLOW4D_CONV_TERMS");
-  if (!v || !*v || std::strcmp(v, "fused") == 0) return true;
-  if (std::strcmp(v, "passes") == 0) return false;
-  throw Error(std::string("FLOW4D_CONV_TERMS='") + v + "': use fused or passes");
+bool fused_terms_enabled(const vk::Context& ctx) {
+  const std::string& v = ctx.runtime().conv_terms;
+  if (v.empty() || v == "fused") return true;
+  if (v == "passes") return false;
+  throw Error("FLOW4D_CONV_TERMS='" + v + "': use fused or passes");
 }
 
 // 2 to 4 identity terms in float32 with channel counts in whole vec4s take sparse_conv_terms.comp.
 bool fusable(vk::Context& ctx, std::span<const ConvTerm> terms, uint32_t cout, const ConvStorage& st) {
-  if (terms.size() < 2 || terms.size() > 4 || st.half || !fused_terms_enabled()) return false;
+  if (terms.size() < 2 || terms.size() > 4 || st.half || !fused_terms_enabled(ctx)) return false;
   for (const ConvTerm& t : terms)
     if (t.map || t.x_half || t.cin % 4 || uint64_t(t.cin) * cout * 4 > ctx.limits().max_storage_buffer_range) return false;
   return true;

@@ -1,6 +1,7 @@
 // flow4d::train_model: the public options in the trainer's vocabulary (src/train/trainer.h).
 #include "flow4d/train.h"
 
+#include "api/runtime_environment.h"
 #include "flow4d/error.h"
 #include "formats/h5log.h"
 #include "train/trainer.h"
@@ -48,6 +49,7 @@ train::TrainOptions trainer_options(const TrainOptions& p) {
 }  // namespace
 
 TrainResult train_model(const TrainOptions& options, const TrainProgressFn& progress) {
+  api::runtime_options_from_environment();  // the CPU executor's kernels (FLOW4D_CPU_KERNELS), which training's convs share
   const train::TrainSummary s = train::run_training(trainer_options(options), progress);
   return {s.first_step, s.steps, s.seconds, s.forward_s, s.backward_s, s.optimizer_s};
 }

@@ -24,12 +24,12 @@ const ShippedWeights& shipped_weights(uint32_t frames) {
               " (pass --weights FILE or --untrained)");
 }
 
-std::string shipped_weights_path(uint32_t frames) {
+std::string shipped_weights_path(uint32_t frames, const std::string& weights_dir) {
   namespace fs = std::filesystem;
   const std::string file = shipped_weights(frames).file;
-  if (const char* d = std::getenv("FLOW4D_WEIGHTS_DIR"); d && *d) {  // an override is used or refused, never skipped
+  if (const std::string& d = weights_dir; !d.empty()) {  // an override is used or refused, never skipped
     if (fs::is_regular_file(fs::path(d) / file)) return (fs::path(d) / file).string();
-    throw Error("FLOW4D_WEIGHTS_DIR is '" + std::string(d) + "', which holds no " + file);
+    throw Error("FLOW4D_WEIGHTS_DIR is '" + d + "', which holds no " + file);
   }
   std::vector<fs::path> places;
   std::error_code ec;  // an installed flow4d finds the prefix it runs from, wherever that was installed

@@ -28,19 +28,14 @@ VKAPI_ATTR VkBool32 VKAPI_CALL on_message(VkDebugUtilsMessageSeverityFlagBitsEXT
   return VK_FALSE;
 }
 
-bool env_flag(const char* name) {
-  const char* v = std::getenv(name);
-  return v && *v && std::strcmp(v, "0") != 0;
-}
-
 // ContextOptions::max_storage_buffer_range, else FLOW4D_MAX_STORAGE_RANGE; 0 for none.
 uint64_t storage_range_cap(const ContextOptions& options) {
   if (options.max_storage_buffer_range) return options.max_storage_buffer_range;
-  const char* v = std::getenv("FLOW4D_MAX_STORAGE_RANGE");
-  if (!v || !*v) return 0;
+  const std::string& v = options.runtime.max_storage_range;
+  if (v.empty()) return 0;
   char* end = nullptr;
-  const unsigned long long bytes = std::strtoull(v, &end, 10);
-  if (*end || bytes < 256) throw Error(std::string("FLOW4D_MAX_STORAGE_RANGE='") + v + "': give a byte count >= 256");
+  const unsigned long long bytes = std::strtoull(v.c_str(), &end, 10);
+  if (*end || bytes < 256) throw Error("FLOW4D_MAX_STORAGE_RANGE='" + v + "': give a byte count >= 256");
   return bytes;
 }
 
@@ -51,8 +46,9 @@ void Context::count_message(Context* self, bool error) {
 }
 
 Context::Context(const ContextOptions& options) {
-  validation_ = options.validation || env_flag("FLOW4D_VALIDATION");
-  poison_ = options.poison_buffers || env_flag("FLOW4D_POISON_BUFFERS");
+  runtime_ = options.runtime;
+  validation_ = options.validation || runtime_.validation;
+  poison_ = options.poison_buffers || runtime_.poison_buffers;
   Instance instance = create_instance({validation_, &on_message, this});
   instance_ = instance.handle;
   messenger_ = instance.messenger;
@@ -61,8 +57,7 @@ Context::Context(const ContextOptions& options) {
     auto physical = physical_devices(instance_);
     std::vector<DeviceInfo> infos;
     for (uint32_t i = 0; i < physical.size(); ++i) infos.push_back(describe_device(physical[i], i));
-    std::string selector = options.device;
-    if (selector.empty() && std::getenv("FLOW4D_DEVICE")) selector = std::getenv("FLOW4D_DEVICE");
+    const std::string selector = options.device.empty() ? runtime_.device : options.device;
     info_ = select_device(infos, selector);
     physical_ = physical[info_.index];
     queue_family_ = compute_queue_family(physical_);
@@ -127,7 +122,8 @@ Context::Context(const ContextOptions& options) {
     FLOW4D_VK(vkCreateCommandPool(device_, &pool_info, nullptr, &command_pool_));
     VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
     FLOW4D_VK(vkCreateFence(device_, &fence_info, nullptr, &fence_));
-    pipeline_cache_ = std::make_unique<PipelineCache>(device_, props, pipeline_cache_path(options.pipeline_cache, props));
+    pipeline_cache_ = std::make_unique<PipelineCache>(device_, props, pipeline_cache_path(options.pipeline_cache.empty() ? runtime_.pipeline_cache : options.pipeline_cache, props,
+                                                                                     runtime_));
   } catch (...) {
     if (fence_) vkDestroyFence(device_, fence_, nullptr);
     if (command_pool_) vkDestroyCommandPool(device_, command_pool_, nullptr);

@@ -12,6 +12,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "core/runtime_options.h"
 #include "flow4d/device.h"
 #include "vk/buffer_pool.h"
 
@@ -36,6 +37,9 @@ struct ContextOptions {
   // Pipeline cache file (vk/pipeline_cache.h): empty -> FLOW4D_PIPELINE_CACHE, then the default in
   // ~/.cache/flow4d; "off" keeps it in memory.
   std::string pipeline_cache;
+  // The environment's switches, read at the API edge (core/runtime_options.h): the fallbacks of the fields
+  // above, and the ops' and executors' knobs, which they read from the Context.
+  core::RuntimeOptions runtime;
 };
 
 // The limits and capabilities ops consult instead of assuming a particular device.
@@ -64,6 +68,10 @@ class Context {
   const DeviceLimits& limits() const { return limits_; }
   bool validation_enabled() const { return validation_; }
   bool poisons_buffers() const { return poison_; }
+  // The runtime switches the ops and executors read where they use them. Changing them between
+  // recordings is for tests and measurements (FLOW4D_CONV_TERMS=passes against fused, say).
+  const core::RuntimeOptions& runtime() const { return runtime_; }
+  void set_runtime(const core::RuntimeOptions& runtime) { runtime_ = runtime; }
   // Validation-layer messages of severity warning or error since the Context was made.
   uint64_t validation_errors() const { return validation_errors_.load(); }
   uint64_t validation_warnings() const { return validation_warnings_.load(); }
@@ -135,6 +143,7 @@ class Context {
   DeviceLimits limits_;
   bool validation_ = false;
   bool poison_ = false;
+  core::RuntimeOptions runtime_;
   bool map_device_memory_ = false;
   std::atomic<uint64_t> validation_errors_{0}, validation_warnings_{0};
   uint64_t memory_in_use_ = 0, memory_peak_ = 0, allocations_ = 0;

@@ -35,17 +35,16 @@ std::string read_all(const std::string& path) {
 
 }  // namespace
 
-PipelineCachePath pipeline_cache_path(const std::string& chosen, const VkPhysicalDeviceProperties& props) {
-  std::string path = chosen;
-  if (path.empty())
-    if (const char* v = std::getenv("FLOW4D_PIPELINE_CACHE"); v && *v) path = v;
+PipelineCachePath pipeline_cache_path(const std::string& chosen, const VkPhysicalDeviceProperties& props,
+                                      const core::RuntimeOptions& runtime) {
+  const std::string& path = chosen;
   if (path == "off") return {{}, true};
   if (!path.empty()) return {path, true};
   std::string id = std::to_string(props.vendorID) + ":" + std::to_string(props.deviceID) + ":";
   id.append(reinterpret_cast<const char*>(props.pipelineCacheUUID), VK_UUID_SIZE);
   char name[64];
   std::snprintf(name, sizeof name, "pipelines-%016llx.bin", static_cast<unsigned long long>(io::fnv1a(id)));
-  return {(std::filesystem::path(io::cache_directory()) / name).string(), false};
+  return {(std::filesystem::path(io::cache_directory(runtime)) / name).string(), false};
 }
 
 bool PipelineCache::accepts(const std::string& bytes) const { return bytes.compare(0, header_.size(), header_) == 0; }

@@ -10,16 +10,19 @@
 
 #include <string>
 
+#include "core/runtime_options.h"
+
 namespace flow4d::vk {
 
 // Where the cache of this device goes: ContextOptions::pipeline_cache, else FLOW4D_PIPELINE_CACHE, else
-// pipelines-<hash of vendor, device and pipelineCacheUUID>.bin in io::cache_directory(). "off" (either
+// pipelines-<hash of vendor, device and pipelineCacheUUID>.bin in io::cache_directory(runtime). "off" (either
 // way) keeps the cache in memory only (path empty); the empty string means "not chosen".
 struct PipelineCachePath {
   std::string path;
   bool chosen = false;  // by the caller or the environment, not the default
 };
-PipelineCachePath pipeline_cache_path(const std::string& chosen, const VkPhysicalDeviceProperties& props);
+PipelineCachePath pipeline_cache_path(const std::string& chosen, const VkPhysicalDeviceProperties& props,
+                                      const core::RuntimeOptions& runtime);
 
 class PipelineCache {
  public:

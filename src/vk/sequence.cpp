@@ -14,9 +14,8 @@ constexpr uint32_t kSetsPerPool = 128, kDescriptorsPerPool = kSetsPerPool * 8, k
 constexpr uint32_t kQueriesPerPool = 512;
 
 // How long run() waits before calling the device hung. FLOW4D_GPU_TIMEOUT_S overrides (seconds).
-uint64_t wait_timeout_ns() {
-  const char* v = std::getenv("FLOW4D_GPU_TIMEOUT_S");
-  const double s = v ? std::atof(v) : 0;
+uint64_t wait_timeout_ns(const core::RuntimeOptions& runtime) {
+  const double s = runtime.gpu_timeout_s.empty() ? 0 : std::atof(runtime.gpu_timeout_s.c_str());
   return uint64_t((s > 0 ? s : 600.0) * 1e9);
 }
 }  // namespace
@@ -313,7 +312,7 @@ void Sequence::submit_and_wait() {
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &cb_;
   FLOW4D_VK(vkQueueSubmit(ctx_.queue(), 1, &submit, fence_));
-  VkResult r = vkWaitForFences(ctx_.device(), 1, &fence_, VK_TRUE, wait_timeout_ns());
+  VkResult r = vkWaitForFences(ctx_.device(), 1, &fence_, VK_TRUE, wait_timeout_ns(ctx_.runtime()));
   ++ctx_.count_work().host_waits;
   ++submissions_;
   if (r == VK_TIMEOUT)
