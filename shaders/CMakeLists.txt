@@ -10,6 +10,7 @@ file(MAKE_DIRECTORY ${gen})
 set(unit_sources)
 set(registry_decls "")
 set(registry_rows "")
+set(kernel_ids "")
 foreach(src IN LISTS FLOW4D_SHADER_SOURCES)
   get_filename_component(name ${src} NAME_WE)
   string(MAKE_C_IDENTIFIER ${name} ident)
@@ -37,6 +38,7 @@ extern const size_t spv_${ident}_words = sizeof(flow4d_spv_${ident}) / sizeof(ui
   list(APPEND unit_sources ${unit})
   string(APPEND registry_decls "extern const uint32_t* const spv_${ident};\nextern const size_t spv_${ident}_words;\n")
   string(APPEND registry_rows "    {\"${name}\", spv_${ident}, spv_${ident}_words},\n")
+  string(APPEND kernel_ids "inline constexpr ShaderId ${ident}{\"${name}\"};\n")
 endforeach()
 
 set(registry ${gen}/registry.cpp)
@@ -49,6 +51,16 @@ static const EmbeddedShader table[] = {
 ${registry_rows}};
 std::span<const EmbeddedShader> all() { return {table, sizeof(table) / sizeof(table[0])}; }
 }
+")
+
+# One identifier per shader (vk::Context::kernel takes them, not strings), so a misspelt kernel name is a
+# compile error. file(CONFIGURE) rewrites the header only when the list of shaders changes.
+file(CONFIGURE OUTPUT ${PROJECT_BINARY_DIR}/generated/shaders/kernel_ids.h CONTENT
+"// generated from shaders/*.comp: the identifier of every embedded shader
+#pragma once
+#include \"vk/shader_registry.h\"
+namespace flow4d::shaders {
+${kernel_ids}}
 ")
 
 add_library(flow4d_shaders OBJECT ${unit_sources} ${registry})

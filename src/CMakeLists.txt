@@ -8,7 +8,9 @@ configure_file(${PROJECT_SOURCE_DIR}/include/flow4d/version.h.in ${PROJECT_BINAR
 # What code inside this repository may include beyond the public headers: src/ and host_ref/, Eigen,
 # volk. Consumers of the installed package never see it.
 add_library(flow4d_internal INTERFACE)
-target_include_directories(flow4d_internal INTERFACE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR})
+# ${PROJECT_BINARY_DIR}/generated holds shaders/kernel_ids.h (shaders/CMakeLists.txt).
+target_include_directories(flow4d_internal INTERFACE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}
+  ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(flow4d_internal INTERFACE Eigen3::Eigen Vulkan::Headers)
 target_include_directories(flow4d_internal INTERFACE ${VOLK_INCLUDE_DIR})
 target_compile_definitions(flow4d_internal INTERFACE VK_NO_PROTOTYPES)

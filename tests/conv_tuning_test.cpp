@@ -187,8 +187,7 @@ model::ModelInput small_input(const model::ModelConfig& cfg) {
   synth::SceneOptions o = synth::SceneOptions::tiny();
   o.frames = 2;
   const auto frames = synth::make_scene(o);
-  const std::vector<model::LogFrame> window = {{frames[0].lidar, frames[0].ground_mask, frames[0].pose},
-                                               {frames[1].lidar, frames[1].ground_mask, frames[1].pose}};
+  const std::vector<model::LogFrame> window = io::model_frames(std::span(frames).first(2));
   return model::prepare_input(window, cfg);
 }
 

@@ -555,7 +555,7 @@ TEST(SmallDeviceTest, WholeModelWith128InvocationWorkgroups) {
   const model::ModelOutput a = gpu.run(in, true), b = cpu::run_flow4d_cpu(g, in, true);
   EXPECT_EQ(a.pc0_site, b.pc0_site);
   for (const auto& l : model::compare_layers(g, a, b)) EXPECT_LE(l.max_rel, 1e-4) << l.name;
-  EXPECT_EQ(small.kernel("scan_blocks").local_size_x(), 128u);
+  EXPECT_EQ(small.kernel(shaders::scan_blocks).local_size_x(), 128u);
   EXPECT_EQ(small.validation_errors(), 0u);
   EXPECT_EQ(small.validation_warnings(), 0u);
 }

@@ -32,7 +32,7 @@ void build_one_pipeline(const std::string& cache, std::string* header_check_of =
                         size_t* loaded = nullptr, const core::RuntimeOptions& runtime = test::runtime()) {
   vk::Context ctx({.validation = true, .pipeline_cache = cache, .runtime = runtime});
   if (loaded) *loaded = ctx.pipeline_cache().loaded_bytes();
-  ctx.kernel("axpy", {64, vk::spec_float(0)});
+  ctx.kernel(shaders::axpy, {64, vk::spec_float(0)});
   if (header_check_of && accepted) *accepted = ctx.pipeline_cache().accepts(*header_check_of);
   EXPECT_EQ(ctx.validation_errors(), 0u);
 }

@@ -261,7 +261,7 @@ TEST(TimeReversal, RunsRefuseLogsWithoutInstanceIds) {
   synth::write_log(dir / "plain.h5", frames, true);
   train::LogFrames log = train::load_log(dir / "plain.h5");
   EXPECT_THROW(train::backward_truth(log, 1), Error);
-  train::TrainOptions o;
+  train::TrainRun o;
   o.train_logs = {dir / "plain.h5"};
   o.config.voxels.frames = 2;
   o.steps = 2;
@@ -284,13 +284,13 @@ TEST(TimeReversal, ARunWithReversalTrainsAndResumesBitwise) {
   so.frames = 4;
   so.seed = 8;
   synth::write_log(dir / "a.h5", synth::make_scene(so), true);
-  train::TrainOptions o;
+  train::TrainRun o;
   o.train_logs = {dir / "a.h5"};
   o.config.voxels.frames = 2;
   o.steps = 6;
   o.checkpoint_every = 3;
   o.force = true;
-  o.augment = false;
+  o.mirror = false;
   o.out = dir / "plain.safetensors";
   const train::TrainSummary plain = train::run_training(o);
   o.reverse_time = true;

@@ -38,8 +38,8 @@ std::string tiny_log(const test::ScratchDir& dir, const std::string& name, uint3
   return dir / name;
 }
 
-train::TrainOptions tiny_run(const test::ScratchDir& dir, const std::string& log, int64_t steps) {
-  train::TrainOptions o;
+train::TrainRun tiny_run(const test::ScratchDir& dir, const std::string& log, int64_t steps) {
+  train::TrainRun o;
   o.train_logs = {log};
   o.config.voxels.frames = 2;
   o.steps = steps;
@@ -50,7 +50,7 @@ train::TrainOptions tiny_run(const test::ScratchDir& dir, const std::string& log
 }
 
 // run_training refuses `o` because its checkpoint belongs to another run, not for some other reason.
-bool refused_as_another_run(const train::TrainOptions& o) {
+bool refused_as_another_run(const train::TrainRun& o) {
   return test::error_of([&] { train::run_training(o); }).find("belongs to a run with other") != std::string::npos;
 }
 
@@ -58,8 +58,8 @@ bool refused_as_another_run(const train::TrainOptions& o) {
 // to about 0.6 (measured); the test asks for less than 0.7 of the first step's loss.
 TEST(TrainTest, ATinyModelLowersItsLoss) {
   test::ScratchDir dir("train_loss");
-  train::TrainOptions o = tiny_run(dir, tiny_log(dir, "a.h5", 3, 2), 30);
-  o.augment = false;
+  train::TrainRun o = tiny_run(dir, tiny_log(dir, "a.h5", 3, 2), 30);
+  o.mirror = false;
   const train::TrainSummary s = train::run_training(o);
   ASSERT_EQ(s.records.size(), 30u);
   double last = 0;
@@ -82,11 +82,11 @@ TEST(TrainTest, ATinyModelLowersItsLoss) {
 TEST(TrainTest, AResumedRunMatchesAnUninterruptedOneBitwise) {
   test::ScratchDir dir("train_resume");
   const std::string log = tiny_log(dir, "a.h5", 4, 4);
-  train::TrainOptions whole = tiny_run(dir, log, 6);
+  train::TrainRun whole = tiny_run(dir, log, 6);
   whole.out = dir / "whole.safetensors";
   train::run_training(whole);
 
-  train::TrainOptions part = tiny_run(dir, log, 3);  // stops at the step-3 checkpoint
+  train::TrainRun part = tiny_run(dir, log, 3);  // stops at the step-3 checkpoint
   part.out = dir / "part.safetensors";
   train::run_training(part);
   part.steps = 6;
@@ -115,18 +115,18 @@ TEST(TrainTest, AResumedRunMatchesAnUninterruptedOneBitwise) {
 TEST(TrainTest, BatchesOfTwoReadTheirSamplesAndResumeBitwise) {
   test::ScratchDir dir("train_batch");
   const std::string log = tiny_log(dir, "a.h5", 8, 4);
-  train::TrainOptions whole = tiny_run(dir, log, 4);
+  train::TrainRun whole = tiny_run(dir, log, 4);
   whole.batch = 2;
   whole.out = dir / "whole.safetensors";
   const train::TrainSummary s = train::run_training(whole);
   ASSERT_EQ(s.records.size(), 4u);
   for (const auto& r : s.records) EXPECT_TRUE(std::isfinite(r.loss)) << r.step;
   // Step 0 of batch 2 reads samples 0 and 1 of the order: steps 0 and 1 of batch 1.
-  train::TrainOptions single = tiny_run(dir, log, 2);
+  train::TrainRun single = tiny_run(dir, log, 2);
   single.out = dir / "single.safetensors";
   const train::TrainSummary one = train::run_training(single);
   EXPECT_EQ(s.records[0].points, one.records[0].points + one.records[1].points);
-  train::TrainOptions part = tiny_run(dir, log, 3);
+  train::TrainRun part = tiny_run(dir, log, 3);
   part.batch = 2;
   part.out = dir / "part.safetensors";
   train::run_training(part);
@@ -241,7 +241,7 @@ TEST(TrainTest, MirrorOnlyAugmentationKeepsTheCoinsAndDropsTheYaw) {
 TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
   test::ScratchDir dir("train_bad");
   const std::string log = tiny_log(dir, "a.h5", 6, 3);
-  train::TrainOptions o = tiny_run(dir, log, 0);
+  train::TrainRun o = tiny_run(dir, log, 0);
   EXPECT_THROW(train::run_training(o), Error) << "no steps";
   o = tiny_run(dir, log, 2);
   o.train_logs = {};
@@ -261,7 +261,7 @@ TEST(TrainTest, BadRequestsAreRefusedBeforeAnyWork) {
   o.steps = 2;
   EXPECT_THROW(train::run_training(o), Error) << "a checkpoint of another run";
   o.seed = 1;
-  o.loss = train::DeflowWeighting::relative;
+  o.weighting = train::DeflowWeighting::relative;
   EXPECT_THROW(train::run_training(o), Error) << "a checkpoint trained with the other loss";
   o = tiny_run(dir, log, 2);
   o.log_every = -1;
@@ -306,7 +306,7 @@ TEST(TrainTest, WithoutATerminalTheCommandWritesALineEveryLogEverySteps) {
 TEST(TrainTest, TheRecordIsRewrittenBetweenCheckpoints) {
   test::ScratchDir dir("train_record");
   const std::string log = tiny_log(dir, "a.h5", 9, 4);
-  train::TrainOptions o = tiny_run(dir, log, 6);  // checkpoints after steps 3 and 6
+  train::TrainRun o = tiny_run(dir, log, 6);  // checkpoints after steps 3 and 6
   o.log_every = 1;
   struct Killed {};
   std::vector<int64_t> seen_at_step_4;
@@ -330,10 +330,10 @@ TEST(TrainTest, TheRecordIsRewrittenBetweenCheckpoints) {
 TEST(TrainTest, RelativeLossWeighsOnlyTheFastTerm) {
   test::ScratchDir dir("train_relative");
   const std::string log = tiny_log(dir, "a.h5", 3, 2);
-  train::TrainOptions metres = tiny_run(dir, log, 1), relative = tiny_run(dir, log, 1);
+  train::TrainRun metres = tiny_run(dir, log, 1), relative = tiny_run(dir, log, 1);
   metres.out = dir / "metres.safetensors";
   relative.out = dir / "relative.safetensors";
-  relative.loss = train::DeflowWeighting::relative;
+  relative.weighting = train::DeflowWeighting::relative;
   const train::StepRecord a = train::run_training(metres).records.at(0), b = train::run_training(relative).records.at(0);
   EXPECT_EQ(a.group_mean[0], b.group_mean[0]);
   EXPECT_EQ(a.group_mean[1], b.group_mean[1]);
@@ -349,7 +349,7 @@ TEST(TrainTest, RelativeLossWeighsOnlyTheFastTerm) {
 TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
   test::ScratchDir dir("train_block");
   const std::string log = tiny_log(dir, "a.h5", 7, 3);
-  train::TrainOptions o = tiny_run(dir, log, 2);
+  train::TrainRun o = tiny_run(dir, log, 2);
   o.block = "STDB-D";
   o.out = dir / "full.safetensors";
   train::run_training(o);
@@ -371,7 +371,7 @@ TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
     for (size_t i = 0; i < t.data.size(); i += 97)
       ASSERT_EQ(half.tensors.at(key).data[i], core::half_to_float(core::half_bits(t.data[i]))) << key << "[" << i << "]";
 
-  train::TrainOptions next = tiny_run(dir, log, 1);
+  train::TrainRun next = tiny_run(dir, log, 1);
   next.init = dir / "half.safetensors";
   next.out = dir / "next.safetensors";
   train::run_training(next);
@@ -394,14 +394,14 @@ TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
 TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
   test::ScratchDir dir("train_grid");
   const std::string log = tiny_log(dir, "a.h5", 7, 3);
-  train::TrainOptions o = tiny_run(dir, log, 2);
+  train::TrainRun o = tiny_run(dir, log, 2);
   o.config.voxels.voxel = 0.4f;
   o.config.voxels.min = {-40.0f, -40.0f, -4.0f};
   o.config.voxels.max = {40.0f, 40.0f, 4.0f};
   o.out = dir / "coarse.safetensors";
   train::run_training(o);
 
-  train::TrainOptions next = tiny_run(dir, log, 2);
+  train::TrainRun next = tiny_run(dir, log, 2);
   next.init = o.out;
   next.out = dir / "next.safetensors";
   train::run_training(next);
@@ -412,7 +412,7 @@ TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
   EXPECT_EQ(c.num_frames(), 2u);
 
   // The first run asked again over another range: its checkpoint, of the old range, is not resumed.
-  train::TrainOptions other_range = o;
+  train::TrainRun other_range = o;
   other_range.config.voxels.min = {-30.0f, -30.0f, -4.0f};
   other_range.config.voxels.max = {30.0f, 30.0f, 4.0f};
   EXPECT_TRUE(refused_as_another_run(other_range));
@@ -423,10 +423,10 @@ TEST(TrainTest, ARunFromWeightsKeepsTheirGrid) {
 TEST(TrainTest, ACheckpointOfAnotherFrameCountIsNotResumed) {
   test::ScratchDir dir("train_frames");
   const std::string log = tiny_log(dir, "a.h5", 8, 4);
-  train::TrainOptions o = tiny_run(dir, log, 2);
+  train::TrainRun o = tiny_run(dir, log, 2);
   o.out = dir / "two.safetensors";
   train::run_training(o);
-  train::TrainOptions three = o;
+  train::TrainRun three = o;
   three.config.voxels.frames = 3;
   EXPECT_TRUE(refused_as_another_run(three));
   EXPECT_EQ(Model::load(o.out).info().frames, 2u) << "the refused run replaced the first run's weights";
@@ -440,7 +440,7 @@ TEST(TrainTest, VoxelSizeSetsTheGrid) {
   const auto grid_of = [](const std::string& path) {
     return model::config_from_metadata(io::read_safetensors(path).metadata, path).voxels;
   };
-  train::TrainOptions o = tiny_run(dir, log, 2);
+  train::TrainRun o = tiny_run(dir, log, 2);
   o.voxel_size = 0.4;
   o.out = dir / "coarse.safetensors";
   train::run_training(o);
@@ -448,7 +448,7 @@ TEST(TrainTest, VoxelSizeSetsTheGrid) {
   EXPECT_EQ(grid_of(o.out).min, model::ModelConfig().voxels.min);
   EXPECT_EQ(grid_of(o.out).max, model::ModelConfig().voxels.max);
 
-  train::TrainOptions next = tiny_run(dir, log, 2);
+  train::TrainRun next = tiny_run(dir, log, 2);
   next.init = o.out;
   next.voxel_size = 0.3;
   next.out = dir / "finer.safetensors";
@@ -459,7 +459,7 @@ TEST(TrainTest, VoxelSizeSetsTheGrid) {
   EXPECT_EQ(grid_of(next.out).voxel, 0.3f);
 
   for (const double bad : {-0.1, 1e-4, std::nan("")}) {
-    train::TrainOptions b = tiny_run(dir, log, 2);
+    train::TrainRun b = tiny_run(dir, log, 2);
     b.voxel_size = bad;
     b.out = dir / "bad.safetensors";
     EXPECT_THROW(train::run_training(b), Error) << bad;

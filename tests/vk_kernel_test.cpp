@@ -82,10 +82,10 @@ TEST_F(KernelTest, SpecializationConstantsTakeEffect) {
   }
   // Workgroup size is specialization constant 0: a different value is a different pipeline and still
   // covers every element.
-  vk::Kernel& k64 = ctx().kernel("axpy", {64, vk::spec_float(0)});
-  vk::Kernel& k32 = ctx().kernel("axpy", {32, vk::spec_float(0)});
+  vk::Kernel& k64 = ctx().kernel(shaders::axpy, {64, vk::spec_float(0)});
+  vk::Kernel& k32 = ctx().kernel(shaders::axpy, {32, vk::spec_float(0)});
   EXPECT_NE(&k64, &k32);
-  EXPECT_EQ(&k64, &ctx().kernel("axpy", {64, vk::spec_float(0)})) << "kernels are cached";
+  EXPECT_EQ(&k64, &ctx().kernel(shaders::axpy, {64, vk::spec_float(0)})) << "kernels are cached";
   EXPECT_EQ(k64.local_size_x(), 64u);
   EXPECT_EQ(k32.local_size_x(), 32u);
   vk::Buffer bx(ctx(), x.size() * 4), by(ctx(), y.size() * 4);
@@ -108,23 +108,24 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   EXPECT_EQ(iface.local_size_spec_id[0], 0);
   EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));  // x is readonly, y is written
   EXPECT_EQ(iface.push_bytes, 8u);                             // uint n; float a
-  EXPECT_EQ(ctx().kernel("warp_voxel_keys").push_bytes(), 48u);  // vec4 min_voxel; uvec4 grid; uint x 4
-  EXPECT_EQ(ctx().kernel("vfe_voxel", {16, 8}).push_bytes(), 24u);  // vec4 min_voxel; uint first, n
-  EXPECT_EQ(ctx().kernel("kmap_down_mark").push_bytes(), 4u);        // uint level
+  EXPECT_EQ(ctx().kernel(shaders::warp_voxel_keys).push_bytes(), 48u);  // vec4 min_voxel; uvec4 grid; uint x 4
+  EXPECT_EQ(ctx().kernel(shaders::vfe_voxel, {16, 8}).push_bytes(), 24u);  // vec4 min_voxel; uint first, n
+  EXPECT_EQ(ctx().kernel(shaders::kmap_down_mark).push_bytes(), 4u);        // uint level
   // Uniform blocks are told from storage buffers, and are never written.
-  vk::Kernel& head = ctx().kernel("point_head", {0});
+  vk::Kernel& head = ctx().kernel(shaders::point_head, {0});
   for (uint32_t b = 0; b < head.binding_count(); ++b) {
     EXPECT_EQ(head.uniform(b), b == 5) << "binding " << b;
     EXPECT_EQ(head.descriptor_type(b), b == 5 ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER);
   }
   EXPECT_FALSE(head.writes(5));
   EXPECT_TRUE(head.writes(6));
-  vk::Kernel& vfe = ctx().kernel("vfe_voxel", {16, 8});
+  vk::Kernel& vfe = ctx().kernel(shaders::vfe_voxel, {16, 8});
   EXPECT_TRUE(vfe.uniform(5) && vfe.uniform(6) && !vfe.uniform(4) && !vfe.uniform(7));
-  EXPECT_EQ(ctx().kernel("axpy", {64, vk::spec_float(0)}).uniform(0), false);
+  EXPECT_EQ(ctx().kernel(shaders::axpy, {64, vk::spec_float(0)}).uniform(0), false);
   const uint32_t junk[] = {1, 2, 3, 4, 5, 6};
   EXPECT_THROW(vk::reflect(junk, 6, "junk"), Error);
-  EXPECT_THROW(ctx().kernel("no_such_shader"), Error);
+  // A misspelt shaders::name does not compile; a ShaderId made by hand from an unknown name is refused.
+  EXPECT_THROW(ctx().kernel(shaders::ShaderId{"no_such_shader"}), Error);
 }
 
 // Above maxStorageBufferRange the op binds the buffer in ranges; every element must still be right, and
@@ -143,7 +144,7 @@ TEST_F(KernelTest, RangedBindingsAboveTheBindingLimit) {
   vk::Sequence seq(ctx());
   struct Push { uint32_t n; float a; };
   try {
-    seq.dispatch_items(ctx().kernel("axpy", {64, vk::spec_float(0)}), {big, other}, Push{1, 1.0f}, 1);
+    seq.dispatch_items(ctx().kernel(shaders::axpy, {64, vk::spec_float(0)}), {big, other}, Push{1, 1.0f}, 1);
     ADD_FAILURE() << "binding more than maxStorageBufferRange was accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("maxStorageBufferRange"), std::string::npos) << e.what();
@@ -156,7 +157,7 @@ TEST_F(KernelTest, UniformBindingsKeepTheUniformLimits) {
   const vk::DeviceLimits& lim = ctx().limits();
   ASSERT_GE(lim.max_uniform_buffer_range, 16384u);
   ASSERT_GE(lim.uniform_offset_alignment, 4u);
-  vk::Kernel& k = ctx().kernel("vfe_voxel", {16, 8});
+  vk::Kernel& k = ctx().kernel(shaders::vfe_voxel, {16, 8});
   vk::Buffer small(ctx(), 4096), big(ctx(), lim.max_uniform_buffer_range + 4096);
   struct Push {
     float min_voxel[4];
@@ -305,7 +306,7 @@ TEST_F(KernelTest, BarriersOnlyWhereCommandsRace) {
 
 TEST_F(KernelTest, BadDispatchesAreRefused) {
   vk::Buffer a(ctx(), 1024), b(ctx(), 1024);
-  vk::Kernel& k = ctx().kernel("axpy", {64, vk::spec_float(0)});
+  vk::Kernel& k = ctx().kernel(shaders::axpy, {64, vk::spec_float(0)});
   vk::Sequence seq(ctx());
   struct Push { uint32_t n; float a; };
   EXPECT_THROW(seq.dispatch(k, {a}, Push{1, 1}, 1), Error) << "too few bindings";

@@ -208,8 +208,7 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   so.seed = o.seed;
   const std::vector<io::FrameData> frames = synth::make_scene(so);
   model::ModelConfig cfg;  // the released model: 5 frames, OpenSceneFlow's range
-  std::vector<model::LogFrame> window;
-  for (const auto& f : frames) window.push_back({f.lidar, f.ground_mask, f.pose});
+  const std::vector<model::LogFrame> window = io::model_frames(frames);
   const model::ModelInput in = model::prepare_input(window, cfg);
   std::vector<core::FramePoints> points;
   size_t n_points = 0;

@@ -78,10 +78,8 @@ int run_tune(const TuneOptions& o, const GlobalOptions& global) {
   cfg.voxels.frames = o.frames;
   cfg.block = o.block;
   const model::Flow4DGraph graph = o.weights.empty() ? model::untrained_graph(cfg, 1) : model::load_graph(o.weights);
-  std::vector<model::LogFrame> frames;
   const std::vector<io::FrameData> window = tuning_frames(o, graph.config.num_frames());
-  for (const io::FrameData& f : window) frames.push_back({f.lidar, f.ground_mask, f.pose});
-  const model::ModelInput input = model::prepare_input(frames, graph.config);
+  const model::ModelInput input = model::prepare_input(io::model_frames(window), graph.config);
 
   vk::Context ctx(vk::ContextOptions{.device = global.device, .runtime = api::runtime_options_from_environment()});
   const std::string path = o.out.empty() ? model::default_tuning_path(ctx) : o.out;

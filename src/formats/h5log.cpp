@@ -282,4 +282,11 @@ bool has_dataset(const std::string& path, const std::string& timestamp, const st
   return H5Lexists(g.id, name.c_str(), H5P_DEFAULT) > 0;
 }
 
+std::vector<model::LogFrame> model_frames(std::span<const FrameData> frames) {
+  std::vector<model::LogFrame> out;
+  out.reserve(frames.size());
+  for (const FrameData& f : frames) out.push_back({f.lidar, f.ground_mask, f.pose});
+  return out;
+}
+
 }  // namespace flow4d::io

@@ -5,7 +5,10 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <span>
 #include <vector>
+
+#include "model/window_input.h"
 
 namespace flow4d::io {
 
@@ -28,6 +31,10 @@ struct FrameData {
   std::vector<int32_t> instance;            // flow_instance_id: 0 background, else one id per object
   size_t points() const { return lidar.size() / 3; }
 };
+
+// The frames as the model's window takes them (points, ground mask, pose), viewing `frames`' memory: the one
+// conversion from a read frame to the model's.
+std::vector<model::LogFrame> model_frames(std::span<const FrameData> frames);
 
 class LogReader {
  public:

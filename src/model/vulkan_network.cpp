@@ -1,6 +1,5 @@
 #include "model/vulkan_network.h"
 
-#include <bit>
 #include <cstdlib>
 #include <cstring>
 
@@ -27,33 +26,6 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// A level's size for the next sample: 1/16 and 64 rows above this one's count, rounded up to a sixteenth
-// of a power of two, so counts that drift between sweeps keep one size (and the buffer pool its buffers)
-// and rarely outgrow it. The rows past the count cost little: empty rows issue no conv work.
-uint32_t guessed_size(uint32_t sites) {
-  const uint64_t want = uint64_t(sites) + sites / 16 + 64;
-  const uint64_t step = std::max<uint64_t>(64, std::bit_floor(want) / 16);
-  return uint32_t(std::min<uint64_t>((want + step - 1) / step * step, UINT32_MAX));
-}
-
-// The frames' points padded for a recording that later windows can reuse: every frame to one count, 1/32
-// above the largest frame's, rounded up to a sixteenth of a power of two. One count for all frames, so a
-// sweep with many points does not make the recording unfit at each place it takes as the window moves on.
-uint32_t most_points(const ModelInput& in) {
-  size_t most = 0;
-  for (const auto& frame : in.points) most = std::max(most, frame.size() / 3);
-  return uint32_t(std::min<size_t>(most, UINT32_MAX));
-}
-uint32_t padded_points(uint32_t n) {
-  if (n == 0) return 0;
-  const uint64_t want = uint64_t(n) + n / 32;
-  const uint64_t step = std::max<uint64_t>(64, std::bit_floor(want) / 16);
-  return uint32_t(std::min<uint64_t>((want + step - 1) / step * step, UINT32_MAX));
-}
-
-// `have` fits a need of `need` (padded or guessed): no smaller, and at most a quarter larger, past which
-// recording again at the smaller size costs less than the work on padding.
-bool fits(uint32_t have, uint32_t need, uint32_t least) { return least <= have && have <= uint64_t(need) + need / 4; }
 
 // A 0/1 switch of the runtime options: unset keeps `otherwise`.
 bool switch_value(const std::string& v, const char* name, bool otherwise) {
@@ -67,8 +39,8 @@ bool switch_value(const std::string& v, const char* name, bool otherwise) {
 VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
     : ctx_(ctx), graph_(graph), half_(half_storage), default_variant_(ops::default_conv_variant(ctx)) {
   // FLOW4D_GUESS_SIZES=0 waits for every sample's site counts, for measuring what the guesses buy.
-  guess_sizes_ = switch_value(ctx.runtime().guess_sizes, "FLOW4D_GUESS_SIZES", guess_sizes_);
-  reuse_commands_ = switch_value(ctx.runtime().reuse_commands, "FLOW4D_REUSE_COMMANDS", reuse_commands_);
+  sizes_.guess = switch_value(ctx.runtime().guess_sizes, "FLOW4D_GUESS_SIZES", sizes_.guess);
+  sizes_.reuse = switch_value(ctx.runtime().reuse_commands, "FLOW4D_REUSE_COMMANDS", sizes_.reuse);
   if (half_ && !ctx.info().storage_buffer_16bit)
     throw Error("precision fp16 (float16 storage) needs storageBuffer16BitAccess, which " + ctx.info().name +
                 " does not have; use fp32");
@@ -99,7 +71,7 @@ void VulkanNetwork::release_sample() {
   vox_ = {};
   guessed_sizes_.clear();
   level_counts_.reset();
-  kept_.reset();
+  sizes_.drop_kept();
 }
 
 vk::Buffer& VulkanNetwork::workspace(const std::string& role, uint64_t bytes) {
@@ -141,13 +113,9 @@ void VulkanNetwork::voxelize(const ModelInput& in) {
   recording_ms_before_ = 0;
   const std::vector<core::FramePoints> frames = frames_of(in);
   // Padded only where the padding keeps the window within what the device can voxelize.
-  const uint32_t pad_to = padded_points(most_points(in));
-  // Only a recording at guessed sizes can be kept, so only then is padding worth its work.
-  const bool pad = reuse_commands_ && guess_sizes_ && uint64_t(pad_to) * frames.size() <= ops::voxelize_point_limit(ctx_);
-  padded_.clear();
-  for (const auto& f : frames) padded_.push_back(pad ? pad_to : uint32_t(f.xyz.size() / 3));
+  const std::vector<uint32_t>& padded = sizes_.pad_frames(in, ops::voxelize_point_limit(ctx_));
   // Labels its warp dispatches kWarpDispatch.
-  vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels, 0, ops::VoxelizePath::automatic, padded_);
+  vox_ = ops::record_voxelize(*seq_, frames, graph_.config.voxels, 0, ops::VoxelizePath::automatic, padded);
 }
 
 // Level 0 once its site count is known: from the pooling chain's host wait, or a wait of its own.
@@ -171,7 +139,7 @@ void VulkanNetwork::ensure_level0() {
 void VulkanNetwork::plan_levels(const std::vector<KernelShape>& strides) {
   if (level0_) return level0_->pool_chain(*seq_, strides);
   if (plan_guessed_levels(strides)) return;
-  if (guess_sizes_ && learn_sizes(strides)) return;
+  if (sizes_.guess && learn_sizes(strides)) return;
   std::vector<ops::DeviceDownsample> chain =
       ops::downsample_chain(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, vox_.count.get());
   if (chain.empty()) return ensure_level0();
@@ -181,8 +149,9 @@ void VulkanNetwork::plan_levels(const std::vector<KernelShape>& strides) {
 
 // The pooling chain at the guessed sizes: no wait, so everything up to the results is one submission.
 bool VulkanNetwork::plan_guessed_levels(const std::vector<KernelShape>& strides) {
-  if (!guess_sizes_ || next_sizes_.size() != strides.size() + 1) return false;
-  ops::SizedChain chain = ops::downsample_chain_sized(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count, next_sizes_);
+  const std::vector<uint32_t>* guesses = sizes_.guesses(strides.size() + 1);
+  if (!guesses) return false;
+  ops::SizedChain chain = ops::downsample_chain_sized(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count, *guesses);
   if (chain.levels.empty()) return false;
   ops::size_voxelization(*seq_, vox_, chain.sizes[0]);
   guessed_sizes_ = chain.sizes;
@@ -198,8 +167,7 @@ bool VulkanNetwork::plan_guessed_levels(const std::vector<KernelShape>& strides)
 bool VulkanNetwork::learn_sizes(const std::vector<KernelShape>& strides) {
   const std::vector<uint32_t> counts = ops::pooled_site_counts(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count);
   if (counts.empty()) return false;  // a level takes the hashed path: nothing was recorded
-  next_sizes_.clear();
-  for (uint32_t n : counts) next_sizes_.push_back(guessed_size(n));
+  sizes_.learn(counts);
   if (!plan_guessed_levels(strides)) throw Error("VulkanNetwork: a pooling chain that took the bitmap path at its counts refused their sizes");
   return true;
 }
@@ -273,10 +241,11 @@ void VulkanNetwork::conv(size_t step, MapId map) {
 
 // Over pc0's padded points, at their place among the padded frames; only the real ones are read back.
 void VulkanNetwork::point_head(uint32_t /*first, unpadded*/, uint32_t count, int slot, bool keep_layers) {
-  if (padded_.size() < 2 || count > padded_[padded_.size() - 2]) throw Error("VulkanNetwork: point_head before voxelize");
+  const std::vector<uint32_t>& padded = sizes_.padded();
+  if (padded.size() < 2 || count > padded[padded.size() - 2]) throw Error("VulkanNetwork: point_head before voxelize");
   uint32_t first = 0;
-  for (size_t t = 0; t + 2 < padded_.size(); ++t) first += padded_[t];
-  const uint32_t n0 = padded_[padded_.size() - 2];
+  for (size_t t = 0; t + 2 < padded.size(); ++t) first += padded[t];
+  const uint32_t n0 = padded[padded.size() - 2];
   pc0_count_ = count;
   pc0_site_ = &workspace("head: pc0 sites", uint64_t(n0) * 4);
   residual_ = &workspace("head: residual", uint64_t(n0) * 3 * 4);
@@ -290,43 +259,24 @@ void VulkanNetwork::point_head(uint32_t /*first, unpadded*/, uint32_t count, int
 }
 
 bool VulkanNetwork::read_real_sites() {
-  real_sites_.clear();
-  if (level_counts_) real_sites_ = level_counts_->download_as<uint32_t>(guessed_sizes_.size());
+  std::vector<uint32_t> real;
+  if (level_counts_) real = level_counts_->download_as<uint32_t>(guessed_sizes_.size());
   else
-    for (const sparse::SiteSet* l : levels_) real_sites_.push_back(l->size());
-  next_sizes_.clear();
-  for (uint32_t n : real_sites_) next_sizes_.push_back(guessed_size(n));
-  for (size_t l = 0; l < guessed_sizes_.size(); ++l)
-    if (real_sites_[l] > guessed_sizes_[l]) return false;
-  return true;
+    for (const sparse::SiteSet* l : levels_) real.push_back(l->size());
+  return sizes_.observe(real, guessed_sizes_);
 }
 
 // A sample recorded at guessed sizes in one submission is kept for the samples after it to replay.
 std::optional<ModelOutput> VulkanNetwork::finish(bool keep_layers) {
-  const bool keep = reuse_commands_ && level_counts_ && seq_->submissions() == 0;
+  const bool keep = sizes_.reuse && level_counts_ && seq_->submissions() == 0;
   seq_->run(keep);
-  if (seq_->kept()) kept_ = KeptRecording{padded_, guessed_sizes_, keep_layers};
+  if (seq_->kept()) sizes_.keep(guessed_sizes_, keep_layers);
   return collect(keep_layers);
-}
-
-bool VulkanNetwork::fits_kept(const ModelInput& in, bool keep_layers) const {
-  if (!kept_ || kept_->keep_layers != keep_layers || in.points.size() != kept_->padded.size()) return false;
-  const uint32_t most = most_points(in);
-  for (size_t t = 0; t < in.points.size(); ++t) {
-    const uint32_t n = uint32_t(in.points[t].size() / 3);
-    if (!fits(kept_->padded[t], padded_points(most), n)) return false;
-  }
-  // The last sample's site counts stand for this one's, which are known only once it has run (a level
-  // this sample outgrows is found then, and the sample recorded at sizes that fit).
-  if (next_sizes_.size() != kept_->sizes.size() || real_sites_.size() != kept_->sizes.size()) return false;
-  for (size_t l = 0; l < next_sizes_.size(); ++l)
-    if (!fits(kept_->sizes[l], next_sizes_[l], real_sites_[l])) return false;
-  return true;
 }
 
 // The kept recording on this sample's points and poses: no commands recorded, one host wait.
 std::optional<ModelOutput> VulkanNetwork::replay(const ModelInput& in, bool keep_layers) {
-  if (!fits_kept(in, keep_layers)) return std::nullopt;  // voxelize() drops the kept recording
+  if (!sizes_.fits_kept(in, keep_layers)) return std::nullopt;  // voxelize() drops the kept recording
   start_sample();
   recording_ms_before_ = seq_->recording_ms();
   seq_->clear_timings();
@@ -355,22 +305,23 @@ std::optional<ModelOutput> VulkanNetwork::collect(bool keep_layers) {
     return std::nullopt;
   }
   ModelOutput out;
-  out.sites = real_sites_.at(0);
+  const std::vector<uint32_t>& real_sites = sizes_.real();
+  out.sites = real_sites.at(0);
   out.pc0_site = pc0_site_->download_as<int32_t>(pc0_count_);
   out.residual = residual_->download_as<float>(size_t(pc0_count_) * 3);
   if (keep_layers) {
     out.layers["point features"] = ops::download_rows(*point_feats_, pc0_count_, 16);
     for (size_t i = 0; i < slots_.size(); ++i)
       out.layers[graph_.slot_names[i]] = slot_half(int(i))
-                                             ? ops::download_rows_half(*slots_[i], real_sites_.at(graph_.slot_levels[i]), graph_.slot_channels[i])
-                                             : ops::download_rows(*slots_[i], real_sites_.at(graph_.slot_levels[i]), graph_.slot_channels[i]);
+                                             ? ops::download_rows_half(*slots_[i], real_sites.at(graph_.slot_levels[i]), graph_.slot_channels[i])
+                                             : ops::download_rows(*slots_[i], real_sites.at(graph_.slot_levels[i]), graph_.slot_channels[i]);
     out.layers["head hidden"] = ops::download_rows(*hidden_, pc0_count_, 32);
   }
   if (profile_) {
     profile_->add_host(kStageTransfer, "download results", ms_since(t0));
     record_profile(true);
   }
-  if (!kept_) release_sample();
+  if (!sizes_.has_kept()) release_sample();
   return out;
 }
 

@@ -12,6 +12,7 @@
 #include "model/conv_tuning.h"
 #include "model/network.h"
 #include "model/profile.h"
+#include "model/sample_sizes.h"
 #include "ops/voxelize.h"
 #include "sparse/site_set.h"
 #include "vk/context.h"
@@ -42,7 +43,7 @@ class VulkanNetwork final : public NetworkExecutor {
   // outgrows is recorded again (finish() says so). Off: every sample waits for its site counts before
   // the network is recorded (two waits), and buffers have the counts' exact sizes. On by default.
   void set_guess_sizes(bool on) {
-    guess_sizes_ = on;
+    sizes_.guess = on;
     release_sample();  // a kept recording is at guessed sizes
   }
   // A sample recorded in one submission keeps its command buffer, with every buffer it binds, and the
@@ -51,7 +52,7 @@ class VulkanNetwork final : public NetworkExecutor {
   // points and poses instead of being recorded. Frames are padded for it with points that join no site.
   // On by default; FLOW4D_REUSE_COMMANDS=0 turns it off.
   void set_reuse_commands(bool on) {
-    reuse_commands_ = on;
+    sizes_.reuse = on;
     release_sample();
   }
   // Samples that ran a kept command buffer since construction (and needed no recording after it).
@@ -95,11 +96,10 @@ class VulkanNetwork final : public NetworkExecutor {
   void start_sample();
   // After the sample's submission: its outputs, or nothing when a level outgrew its guessed size.
   std::optional<ModelOutput> collect(bool keep_layers);
-  bool fits_kept(const ModelInput& in, bool keep_layers) const;
   bool plan_guessed_levels(const std::vector<KernelShape>& strides);
   bool learn_sizes(const std::vector<KernelShape>& strides);
-  // Each level's real site count once the sample has run, and the next sample's guesses from them; false
-  // when a level did not fit its guessed size.
+  // Each level's real site count once the sample has run (into sizes_, which guesses the next sample's
+  // from them); false when a level did not fit its guessed size.
   bool read_real_sites();
   // Returns the sample's site sets, maps and voxelization to the buffer pool, where the next sample
   // finds them (the pool frees only what a whole sample did not reuse); a kept recording goes with them.
@@ -117,18 +117,9 @@ class VulkanNetwork final : public NetworkExecutor {
   std::optional<ops::ConvVariant> forced_;
   std::vector<std::string> step_shapes_;
   std::vector<ops::ConvVariant> step_variants_;
-  bool guess_sizes_ = true;
-  bool reuse_commands_ = true;
+  SampleSizes sizes_;  // the sizes each sample is recorded at, and the kept recording's fit (seq_ run with keep)
   int replays_ = 0;
-  // What the kept recording (seq_ run with keep, and everything it binds) fits.
-  struct KeptRecording {
-    std::vector<uint32_t> padded;  // each frame's points, padding included
-    std::vector<uint32_t> sizes;   // each level's size
-    bool keep_layers = false;
-  };
-  std::optional<KeptRecording> kept_;
   int size_misses_ = 0;
-  std::vector<uint32_t> next_sizes_;  // every level's guessed size for the next sample (empty: none yet)
   std::map<std::string, std::unique_ptr<vk::Buffer>> workspace_;
   std::vector<StepWeights> steps_;
   std::unique_ptr<vk::Buffer> vfe_w_, vfe_b_, head_w1_, head_b1_, head_w2_, head_b2_;
@@ -139,7 +130,6 @@ class VulkanNetwork final : public NetworkExecutor {
   std::chrono::steady_clock::time_point start_;
   uint64_t allocations_before_ = 0;
   double recording_ms_before_ = 0;  // the Sequence's recording time before this sample (a replay's is its recording's)
-  std::vector<uint32_t> padded_;    // each frame's points as recorded, padding included
   vk::Context::WorkCounts work_before_;
   std::unique_ptr<vk::Sequence> seq_;
   ops::DeviceVoxelization vox_;
@@ -147,7 +137,6 @@ class VulkanNetwork final : public NetworkExecutor {
   std::vector<sparse::SiteSet*> levels_;  // level0_ and the coarser sets it owns
   std::vector<uint32_t> guessed_sizes_;   // each level's size when this sample was recorded at guesses
   std::shared_ptr<vk::Buffer> level_counts_;  // and their real counts, on the device
-  std::vector<uint32_t> real_sites_;      // each level's site count, known after the run
   std::vector<const ops::DeviceKernelMap*> maps_;
   std::vector<vk::Buffer*> slots_;
   vk::Buffer* point_feats_ = nullptr;

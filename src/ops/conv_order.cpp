@@ -40,7 +40,7 @@ void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
   const bool fits = fits_one_binding(ctx, uint64_t(map.n_out) * map.K * 4) && fits_one_binding(ctx, uint64_t(map.n_out) * 8);
   if (!conv_row_orders_enabled(ctx) || !ref::walks_in_mask_order(map.K) || map.n_out == 0 || !fits) return;
   struct Push { uint32_t n, K, first, count, live_index; };
-  vk::Kernel& masks = ctx.kernel("kmap_masks");
+  vk::Kernel& masks = ctx.kernel(shaders::kmap_masks);
   const uint32_t live_index = map.live ? map.live.index : UINT32_MAX;
   for (const ref::OffsetGroup& g : ref::offset_groups(map.K)) {
     RowOrder order{g, std::make_unique<vk::Buffer>(ctx, uint64_t(map.n_out) * 8)};

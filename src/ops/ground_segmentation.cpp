@@ -27,14 +27,14 @@ double refine(vk::Context& ctx, vk::Buffer& points, vk::Buffer& labels, uint32_t
   vk::Sequence first(ctx);
   first.set_stage("ground");
   first.fill(lowest, ref::kEmptyBin);
-  first.dispatch_items(ctx.kernel("ground_cells"), {points, labels, lowest}, push, n, "ground cells");
+  first.dispatch_items(ctx.kernel(shaders::ground_cells), {points, labels, lowest}, push, n, "ground cells");
   first.run();
   const auto t0 = std::chrono::steady_clock::now();
   bands.upload(ref::cell_bands(lowest.download_as<uint32_t>(cells), p));
   fit_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   vk::Sequence second(ctx);
   second.set_stage("ground");
-  second.dispatch_items(ctx.kernel("ground_refine"), {points, labels, bands}, push, n, "ground refine");
+  second.dispatch_items(ctx.kernel(shaders::ground_refine), {points, labels, bands}, push, n, "ground refine");
   second.run();
   return gpu_ms(first) + gpu_ms(second);
 }
@@ -56,7 +56,7 @@ std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz
   vk::Sequence bin(ctx);
   bin.set_stage("ground");
   bin.fill(lowest, ref::kEmptyBin);
-  bin.dispatch_items(ctx.kernel("ground_bins"), {points, bounds, bin_of_point, lowest},
+  bin.dispatch_items(ctx.kernel(shaders::ground_bins), {points, bounds, bin_of_point, lowest},
                      BinPush{uint32_t(n), p.segments, p.bins(), p.bin_size}, uint32_t(n), "ground bins");
   bin.run();
 
@@ -69,7 +69,7 @@ std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz
   vk::Sequence label(ctx);
   label.set_stage("ground");
   struct LabelPush { uint32_t n; };
-  label.dispatch_items(ctx.kernel("ground_label"), {points, bin_of_point, limit, ground}, LabelPush{uint32_t(n)}, uint32_t(n), "ground labels");
+  label.dispatch_items(ctx.kernel(shaders::ground_label), {points, bin_of_point, limit, ground}, LabelPush{uint32_t(n)}, uint32_t(n), "ground labels");
   label.run();
   double refine_ms = 0;
   if (p.cells() > 0) refine_ms = refine(ctx, points, ground, uint32_t(n), p, fit_ms);

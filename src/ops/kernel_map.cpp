@@ -30,11 +30,11 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
     // Half the queries, each answer written twice (kmap_submanifold_mirror.comp); the mirrored writes go
     // anywhere in the table, so it is bound whole.
     seq.fill(*m.table, 0xFFFFFFFFu);
-    seq.dispatch_items(ctx.kernel("kmap_submanifold_mirror", spec), {keys, *hash.keys, *hash.rows, *m.table}, whole,
+    seq.dispatch_items(ctx.kernel(shaders::kmap_submanifold_mirror, spec), {keys, *hash.keys, *hash.rows, *m.table}, whole,
                        uint64_t(n) * ((m.K - 1) / 2 + 1), name);
     return m;
   }
-  vk::Kernel& k = ctx.kernel("kmap_submanifold", spec);
+  vk::Kernel& k = ctx.kernel(shaders::kmap_submanifold, spec);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {4u, m.K * 4u})) {  // the hash table is bound whole
     Push p = whole;
     p.n = uint32_t(r.count);
@@ -48,7 +48,7 @@ DeviceKernelMap inverse_map(vk::Sequence& seq, const DeviceDownsample& down) {
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, down.n_in, down.map.K);
   struct Push { uint32_t n, K; };
-  vk::Kernel& k = ctx.kernel("kmap_inverse");
+  vk::Kernel& k = ctx.kernel(shaders::kmap_inverse);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, down.n_in, {4u, m.K * 4u}))
     seq.dispatch_items(k, {vk::rows_of(*down.parent, r, 4), vk::rows_of(*down.offset, r, 4), vk::rows_of(*m.table, r, m.K * 4u)},
                        Push{uint32_t(r.count), m.K}, r.count * m.K, "kernel map inverse " + down.stride.str());

@@ -57,7 +57,7 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const core::Voxe
     float min_voxel[4];
     uint32_t first, n, n_sites;
   };
-  vk::Kernel& k = ctx.kernel("point_head", with_grid({keep ? 1u : 0u}, v.grid));
+  vk::Kernel& k = ctx.kernel(shaders::point_head, with_grid({keep ? 1u : 0u}, v.grid));
   vk::Buffer& unused = seq.scratch(4);  // bound in place of the rows KEEP = 0 does not write
   const std::vector<vk::ElementRange> ranges = keep ? vk::row_ranges(ctx, n, {12, 4, 64, 128}) : vk::row_ranges(ctx, n, {12, 4});
   for (const vk::ElementRange& r : ranges) {

@@ -44,7 +44,7 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const core::G
   d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(out_bound) * 4);
   struct MarkPush { uint32_t level; };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel("kmap_down_mark", parent_spec(in_grid, d)), {in_keys, *bitmap.bits, *d.parent, *d.offset, counts},
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_mark, parent_spec(in_grid, d)), {in_keys, *bitmap.bits, *d.parent, *d.offset, counts},
                      MarkPush{level}, bound, name);
   record_bitmap_rows(seq, bitmap, vk::BufferRange(counts, 4ull * (level + 1), 4), *d.out_keys, name);
   struct RankPush { uint32_t level, out_limit; };
@@ -52,13 +52,13 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const core::G
   if (out_limit != UINT32_MAX && uint64_t(out_limit) * K * 4 <= ctx.limits().max_storage_buffer_range) {
     d.map = make_map(ctx, out_limit, K);
     seq.fill(*d.map.table, 0xFFFFFFFFu);
-    seq.dispatch_items(ctx.kernel("kmap_down_rank", {K}), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.offset, *d.map.table},
+    seq.dispatch_items(ctx.kernel(shaders::kmap_down_rank, {K}), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.offset, *d.map.table},
                        RankPush{level, out_limit}, bound, name);
     return;
   }
   // The table comes later (record_table). The parents, which this pass writes anyway, stand in for the
   // unused bindings, so no other buffer is marked written.
-  seq.dispatch_items(ctx.kernel("kmap_down_rank"), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.parent, *d.parent},
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_rank), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.parent, *d.parent},
                      RankPush{level, out_limit}, bound, name);
 }
 
@@ -131,10 +131,10 @@ void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const core::Grid& grid,
   seq.fill(count, 0);
   struct InsertPush { uint32_t n, mask; };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel("kmap_down_insert", parent_spec(grid, d)), {keys, table_keys, *d.parent, *d.offset},
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_insert, parent_spec(grid, d)), {keys, table_keys, *d.parent, *d.offset},
                      InsertPush{d.n_in, capacity - 1}, d.n_in, name);
   constexpr uint32_t kCompactRun = 32;  // slots per invocation (RUN in the shader)
-  seq.dispatch_items(ctx.kernel("kmap_down_compact"), {table_keys, *pairs, count}, capacity,
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_compact), {table_keys, *pairs, count}, capacity,
                      (capacity + kCompactRun - 1) / kCompactRun, name);
   seq.run();  // the output site count sizes the sort and the map
   count.download(&d.n_out, 4);
@@ -143,8 +143,8 @@ void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const core::Grid& grid,
   sort_pairs(seq, sorted, d.n_out, 0, grid_key_bits(d.out_grid.volume()));
   d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(d.n_out) * 4);
   vk::Buffer& slot_row = seq.scratch(uint64_t(capacity) * 4);
-  seq.dispatch_items(ctx.kernel("kmap_down_rows"), {sorted, *d.out_keys, slot_row}, d.n_out, d.n_out, name);
-  seq.dispatch_items(ctx.kernel("kmap_down_parent"), {*d.parent, slot_row}, d.n_in, d.n_in, name);
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_rows), {sorted, *d.out_keys, slot_row}, d.n_out, d.n_out, name);
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_parent), {*d.parent, slot_row}, d.n_in, d.n_in, name);
 }
 
 // The map out -> in of a pooling whose rows are known (kmap_down_table.comp).
@@ -153,7 +153,7 @@ void record_table(vk::Sequence& seq, DeviceDownsample& d) {
   d.map = make_map(ctx, d.n_out, uint32_t(d.stride.volume()));
   seq.fill(*d.map.table, 0xFFFFFFFFu);
   struct TablePush { uint32_t n, K, out_first, out_count; };
-  vk::Kernel& table = ctx.kernel("kmap_down_table");
+  vk::Kernel& table = ctx.kernel(shaders::kmap_down_table);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, d.n_out, {d.map.K * 4u}))  // a scatter: one pass per window
     seq.dispatch_items(table, {*d.parent, *d.offset, vk::rows_of(*d.map.table, r, d.map.K * 4u)},
                        TablePush{d.n_in, d.map.K, uint32_t(r.first), uint32_t(r.count)}, d.n_in, op_name(d));

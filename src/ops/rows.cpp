@@ -24,7 +24,7 @@ void linear_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t n, uint32_t cin, vk:
     seq.fill(*bias, 0);
   }
   struct Push { uint32_t n; };
-  vk::Kernel& k = seq.context().kernel("rows_linear", {cin, cout, code, vk::spec_float(epilogue.slope)});
+  vk::Kernel& k = seq.context().kernel(shaders::rows_linear, {cin, cout, code, vk::spec_float(epilogue.slope)});
   for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {cin * 4u, cout * 4u}))
     seq.dispatch_items(k, {vk::rows_of(x, r, cin * 4u), w, *bias, vk::rows_of(y, r, cout * 4u)},
                        Push{uint32_t(r.count)}, r.count * cout, "linear");
@@ -34,7 +34,7 @@ void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer
   if (index.size() < uint64_t(n) * 4 || y.size() < uint64_t(n) * channels * 4) throw Error("gather_rows: buffer too small");
   struct Push { uint32_t n, channels, in_first, in_count, first_pass; };
   vk::Context& ctx = seq.context();
-  vk::Kernel& k = ctx.kernel("rows_gather");
+  vk::Kernel& k = ctx.kernel(shaders::rows_gather);
   const uint64_t row_bytes = uint64_t(channels) * 4;
   const std::vector<vk::ElementRange> windows = vk::read_windows(ctx, x, row_bytes);  // of x, usually one
   for (size_t w = 0; w < windows.size(); ++w) {
@@ -51,7 +51,7 @@ void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, u
   if (a.size() < uint64_t(n) * ca * 4 || b.size() < uint64_t(n) * cb * 4 || y.size() < uint64_t(n) * (ca + cb) * 4)
     throw Error("concat_rows: buffer too small");
   struct Push { uint32_t n, ca, cb; };
-  vk::Kernel& k = seq.context().kernel("rows_concat");
+  vk::Kernel& k = seq.context().kernel(shaders::rows_concat);
   for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {ca * 4u, cb * 4u, (ca + cb) * 4u}))
     seq.dispatch_items(k, {vk::rows_of(a, r, ca * 4u), vk::rows_of(b, r, cb * 4u), vk::rows_of(y, r, (ca + cb) * 4u)},
                        Push{uint32_t(r.count), ca, cb}, r.count * (ca + cb), "concat");

@@ -20,7 +20,7 @@ void exclusive_scan(vk::Sequence& seq, vk::BufferRange in, vk::BufferRange out, 
     seq.fill(*total.buffer, 0, 4, total.offset);
     return;
   }
-  vk::Kernel& scan_blocks = ctx.kernel("scan_blocks");
+  vk::Kernel& scan_blocks = ctx.kernel(shaders::scan_blocks);
   const uint32_t block = kScanItems * scan_blocks.local_size_x();  // values per workgroup
   const uint32_t blocks = uint32_t((uint64_t(n) + block - 1) / block);
   struct BlocksPush { uint32_t n, blocks, one_block, total_at; };
@@ -32,7 +32,7 @@ void exclusive_scan(vk::Sequence& seq, vk::BufferRange in, vk::BufferRange out, 
   vk::Buffer& sums = seq.scratch(uint64_t(blocks) * 4);
   vk::Buffer& offsets = seq.scratch(uint64_t(blocks) * 4);
   struct ReducePush { uint32_t n, blocks; };
-  seq.dispatch_groups(ctx.kernel("scan_reduce"), {in, sums}, ReducePush{n, blocks}, blocks, "scan");
+  seq.dispatch_groups(ctx.kernel(shaders::scan_reduce), {in, sums}, ReducePush{n, blocks}, blocks, "scan");
   exclusive_scan(seq, sums, offsets, blocks, total);
   // The total came from the recursion: `sums` stands in for the total binding, which this pass does not
   // write (binding the caller's buffer would order later work on it after this pass for nothing).

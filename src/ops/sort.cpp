@@ -40,8 +40,8 @@ void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_i
   vk::Buffer& offsets = seq.scratch(uint64_t(kRadix) * tiles * 4);
   vk::Buffer& total = seq.scratch(4);
   vk::Buffer& invocation_counts = seq.scratch(uint64_t(tiles) * wg * 16);
-  vk::Kernel& count = ctx.kernel("radix_count", {wg});
-  vk::Kernel& scatter = ctx.kernel("radix_scatter", {wg});
+  vk::Kernel& count = ctx.kernel(shaders::radix_count, {wg});
+  vk::Kernel& scatter = ctx.kernel(shaders::radix_scatter, {wg});
   struct Push { uint32_t n, shift, tiles; };
   vk::Buffer* from = &pairs;
   vk::Buffer* to = &other;

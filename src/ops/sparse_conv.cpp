@@ -135,7 +135,7 @@ vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, f
                                 pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, l.rows,
                                 t.x_half ? 1u : 0u, to.y_half ? 1u : 0u, l.cols / 4,  // 11, 12: float16 shader only
                                 l.row_lanes ? 1u : 0u, pass.order && spreads_row_groups(ctx) ? 1u : 0u};
-  return ctx.kernel(to.storage->half ? "sparse_conv_f16" : "sparse_conv", spec);
+  return ctx.kernel(to.storage->half ? shaders::sparse_conv_f16 : shaders::sparse_conv, spec);
 }
 
 void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32_t cout, vk::Buffer* bias, float slope,
@@ -243,7 +243,7 @@ void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint
   uint32_t cin[4] = {0, 0, 0, 0}, widest = 0;
   for (size_t t = 0; t < terms.size(); ++t) widest = std::max(widest, cin[t] = terms[t].cin);
   const uint32_t code = epilogue_code(epilogue, bias != nullptr);
-  vk::Kernel& k = ctx.kernel("sparse_conv_terms", {l.wg_x, l.wg_y, uint32_t(terms.size()), cout, cin[0], cin[1], cin[2], cin[3],
+  vk::Kernel& k = ctx.kernel(shaders::sparse_conv_terms, {l.wg_x, l.wg_y, uint32_t(terms.size()), cout, cin[0], cin[1], cin[2], cin[3],
                                                    code, vk::spec_float(epilogue.slope), l.rows, 0u, 0u, l.cols / 4,
                                                    l.row_lanes ? 1u : 0u});
   const uint64_t most_rows = l.most_rows(ctx);

@@ -13,7 +13,7 @@ void record(vk::Sequence& seq, vk::Buffer& counts, uint32_t count_index, vk::Buf
   if (target.size() < uint64_t(size) * 4) throw Error("fill_tail: the buffer is smaller than its size");
   if (size == 0) return;
   struct Push { uint32_t size, count_index, value; };
-  seq.dispatch_items(seq.context().kernel("fill_tail", {repeat ? 1u : 0u}), {counts, target}, Push{size, count_index, value},
+  seq.dispatch_items(seq.context().kernel(shaders::fill_tail, {repeat ? 1u : 0u}), {counts, target}, Push{size, count_index, value},
                      size, "fill tail");
 }
 }  // namespace

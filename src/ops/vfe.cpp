@@ -28,7 +28,7 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::
   if (cout == 0 || cout % channels != 0) throw Error("voxel_features: channels per invocation must divide cout");
   if (cout % 4 != 0) throw Error("voxel_features: cout must be a multiple of 4 (the weights are read as vec4s)");
   vk::Context& ctx = seq.context();
-  vk::Kernel& k = ctx.kernel("vfe_voxel", with_grid({cout, channels}, v.grid));
+  vk::Kernel& k = ctx.kernel(shaders::vfe_voxel, with_grid({cout, channels}, v.grid));
   const uint32_t groups = cout / channels;
   // Everything indexed by point is read whole (12 bytes a point); only the site rows are bound in ranges.
   for (const vk::ElementRange& r : vk::row_ranges(ctx, v.n_sites, {cout * 4u}))
@@ -44,7 +44,7 @@ void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::
   if (n == 0) return;
   vk::Context& ctx = seq.context();
   vk::Buffer& features = seq.scratch(uint64_t(n) * 9 * 4);
-  vk::Kernel& k = ctx.kernel("vfe_features", with_grid({}, v.grid));
+  vk::Kernel& k = ctx.kernel(shaders::vfe_features, with_grid({}, v.grid));
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n, {9 * 4}))
     seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, vk::rows_of(features, r, 9 * 4)},
                        vfe_push(spec, first + r.first, r.count), r.count, "vfe");

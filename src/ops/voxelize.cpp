@@ -65,10 +65,10 @@ void record_bitmap_sites(vk::Sequence& seq, DeviceVoxelization& v, vk::Buffer& k
   vk::Buffer& sizes = seq.scratch(uint64_t(std::max(n, 1u)) * 4);
   seq.fill(sizes, 0);
   struct Push { uint32_t n; };
-  seq.dispatch_items(ctx.kernel("voxel_point_sites"), {keyed, *bitmap.bits, *bitmap.first_row, *v.point_site, sizes},
+  seq.dispatch_items(ctx.kernel(shaders::voxel_point_sites), {keyed, *bitmap.bits, *bitmap.first_row, *v.point_site, sizes},
                      Push{n}, n, name);
   exclusive_scan(seq, sizes, *v.site_start, n, vk::BufferRange(*v.site_start, uint64_t(n) * 4, 4));
-  seq.dispatch_items(ctx.kernel("voxel_scatter", {reversed ? 1u : 0u}), {keyed, *v.point_site, *v.site_start, sizes, *v.pairs}, Push{n}, n, name);
+  seq.dispatch_items(ctx.kernel(shaders::voxel_scatter, {reversed ? 1u : 0u}), {keyed, *v.point_site, *v.site_start, sizes, *v.pairs}, Push{n}, n, name);
 }
 
 // segment_mean, first putting each site's run in point order where `order_runs` (the bitmap path's runs).
@@ -78,7 +78,7 @@ void record_site_means(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffe
   if (means.size() < uint64_t(v.n_sites ? v.n_sites : 0) * channels * 4) throw Error("segment_mean: output too small");
   if (channels == 0 || channels > 64) throw Error("segment_mean: 1 to 64 channels");
   // Sized by the point count: the site count may not be known on the host yet (it is read on the device).
-  seq.dispatch_items(seq.context().kernel("segment_mean", {channels, order_runs ? 1u : 0u}),
+  seq.dispatch_items(seq.context().kernel(shaders::segment_mean, {channels, order_runs ? 1u : 0u}),
                      {*v.pairs, *v.site_start, rows, means, *v.count}, v.n_points, "segment mean");
 }
 
@@ -146,7 +146,7 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::Fram
     uint32_t base, n, t, pose;
   };
   if (quotient_error_ulps > 3) throw Error("voxelize: a quotient error of more than 3 ulps is not a device's");
-  vk::Kernel& warp_keys = ctx.kernel("warp_voxel_keys", {quotient_error_ulps, bitmap ? 1u : 0u});
+  vk::Kernel& warp_keys = ctx.kernel(shaders::warp_voxel_keys, {quotient_error_ulps, bitmap ? 1u : 0u});
   uint32_t base = 0;
   for (uint32_t i = 0; i < frames.size(); ++i) {
     const uint32_t count = v.inputs.capacity[i];

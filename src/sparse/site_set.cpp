@@ -32,7 +32,7 @@ std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const
   status.upload(status_init, 8);
   seq.fill(pairs, 0xFFFFFFFFu);
   struct Push { uint32_t grid[4]; uint32_t n; };
-  seq.dispatch_items(ctx.kernel("coords_to_keys"), {coord_buf, pairs, status}, Push{{grid.x, grid.y, grid.z, grid.t}, n},
+  seq.dispatch_items(ctx.kernel(shaders::coords_to_keys), {coord_buf, pairs, status}, Push{{grid.x, grid.y, grid.z, grid.t}, n},
                      n, "site keys");
   ops::sort_pairs(seq, pairs, n, 0, ops::grid_key_bits(grid.volume()));
   ops::unique_runs(seq, pairs, n, {keys.get(), &starts, &rows, count});

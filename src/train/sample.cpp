@@ -74,10 +74,8 @@ TrainSample make_sample(const LogFrames& log, size_t target, const model::ModelC
   std::vector<io::FrameData> frames;
   for (size_t w = 0; w < indices.size(); ++w)
     frames.push_back(augment_frame(a.reverse && w + 2 == indices.size() ? backward_truth(log, target + 1) : log.frames[indices[w]], a));
-  std::vector<model::LogFrame> window;
-  for (const io::FrameData& f : frames) window.push_back({f.lidar, f.ground_mask, f.pose});
   TrainSample s;
-  s.input = model::prepare_input(window, config);
+  s.input = model::prepare_input(io::model_frames(frames), config);
   const io::FrameData& pc0 = frames[frames.size() - 2];
   const size_t n = s.input.pc0_kept.size();
   s.gt_residual = core::RowMatrix::Zero(Eigen::Index(n), 3);

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "eval/evaluate_log.h"
+#include "formats/h5log.h"
 #include "flow4d/error.h"
 #include "cpu/network.h"
 #include "train/adam.h"
@@ -69,19 +70,19 @@ void copy_into(const rt::ParamSet<float>& s, rt::ParamMap<float>& m) {
   }
 }
 
-std::map<std::string, std::string> run_description(const TrainOptions& o) {
+std::map<std::string, std::string> run_description(const TrainRun& o) {
   std::string logs;
   for (const std::string& l : o.train_logs) {
     if (!logs.empty()) logs += ';';
     logs += std::filesystem::path(l).filename().string();
   }
   std::map<std::string, std::string> d = {
-      {"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", !o.augment ? "0" : o.augment_rotation ? "1" : "mirror"},
+      {"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", !o.mirror ? "0" : o.rotate ? "1" : "mirror"},
       {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()},
       {"lr", std::to_string(o.lr)}, {"clip", std::to_string(o.clip)}, {"warmup", std::to_string(o.warmup)},
       {"schedule", o.cosine ? "cosine" : "constant"}, {"block", o.config.block}, {"batch", std::to_string(o.batch)}};
   // Only a run that changed it records the loss, so checkpoints written before the choice existed resume.
-  if (o.loss == rt::DeflowWeighting::relative) d["loss"] = "deflow-relative";
+  if (o.weighting == rt::DeflowWeighting::relative) d["loss"] = "deflow-relative";
   if (o.reverse_time) d["reverse_time"] = "1";
   if (o.cosine) {  // the cosine's shape depends on where it ends; a constant rate lets a run be extended
     d["steps"] = std::to_string(o.steps);
@@ -104,7 +105,7 @@ void refuse_logs_without_instances(const std::vector<LogFrames>& logs) {
 
 class Trainer {
  public:
-  Trainer(const TrainOptions& o, core::TensorMap weights)
+  Trainer(const TrainRun& o, core::TensorMap weights)
       : o_(o), net_(o.config, weights), adam_(rt::AdamOptions{.lr = o.lr}) {
     for (const std::string& p : o.train_logs) train_.push_back(load_log(p));
     if (o.reverse_time) refuse_logs_without_instances(train_);
@@ -148,7 +149,7 @@ class Trainer {
     const auto t0 = Clock::now();
     const auto [log, target] = order_.at(q);
     std::mt19937_64 rng(uint64_t(o_.seed) * 0xD1B54A32D192ED03ull + uint64_t(q));
-    Augmentation a = o_.augment ? Augmentation::draw(rng, o_.augment_rotation) : Augmentation::none();
+    Augmentation a = o_.mirror ? Augmentation::draw(rng, o_.rotate) : Augmentation::none();
     // Drawn last, so runs without it keep their draws; a log's last pair has no ids and stays forward.
     a.reverse = o_.reverse_time && (rng() & 1) != 0 && can_reverse(train_[log], target);
     const TrainSample sample = make_sample(train_[log], target, o_.config, a);
@@ -156,7 +157,7 @@ class Trainer {
     const rt::Rows<float> residual = net_.forward(sample.input, cache, rt::Mode::Train);
     std::vector<uint8_t> valid = sample.valid;
     for (size_t i = 0; i < valid.size(); ++i) valid[i] = valid[i] && cache.geometry.pc0_site[i] >= 0;  // out of range: no prediction
-    const rt::DeflowLoss<float> loss = rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid, o_.loss);
+    const rt::DeflowLoss<float> loss = rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid, o_.weighting);
     const auto t1 = Clock::now();
     SampleGrad g{loss.loss, loss.group_count[0] + loss.group_count[1] + loss.group_count[2], loss.group_mean,
                  as_param_set(net_.backward(cache, loss.dpred))};
@@ -219,7 +220,7 @@ class Trainer {
   bool has_validation() const { return !val_.empty(); }
 
  private:
-  const TrainOptions& o_;
+  const TrainRun& o_;
   rt::TrainableFlow4D<float> net_;
   rt::Adam<float> adam_;
   rt::LrSchedule schedule_;
@@ -229,7 +230,7 @@ class Trainer {
 
 // --voxel-size: another voxel edge over the same range. No weight's shape changes with it, so weights
 // trained on one grid can seed a run on another; they then see every body at another scale, which is said.
-void apply_voxel_size(TrainOptions& o) {
+void apply_voxel_size(TrainRun& o) {
   if (o.voxel_size == 0) return;
   if (!o.init.empty() && float(o.voxel_size) != o.config.voxels.voxel)
     std::fprintf(stderr, "flow4d train: --init '%s' was trained on %g m voxels; training it on %g m voxels\n",
@@ -246,7 +247,7 @@ void apply_voxel_size(TrainOptions& o) {
 
 // The weights a run starts from; sets o.config.block from --block, or the block and the grid from --init's
 // metadata, then the voxel size from --voxel-size.
-core::TensorMap initial_weights(TrainOptions& o) {
+core::TensorMap initial_weights(TrainRun& o) {
   if (o.init.empty()) {
     o.config.block = o.block.empty() ? "STDB-P" : o.block;
     apply_voxel_size(o);
@@ -272,7 +273,7 @@ core::TensorMap initial_weights(TrainOptions& o) {
   return f.tensors;
 }
 
-void check_options(const TrainOptions& o) {
+void check_options(const TrainRun& o) {
   if (o.train_logs.empty()) throw Error("train: no training logs (--train)");
   if (o.steps < 1) throw Error("train: --steps must be at least 1");
   if (o.batch < 1 || o.batch > 1024) throw Error("train: --batch must be 1 .. 1024");
@@ -318,15 +319,32 @@ eval::Report score_weights(const model::ModelConfig& config, const core::TensorM
   return report;
 }
 
-TrainSummary run_training(const TrainOptions& options, const Progress& progress) {
-  TrainOptions o = options;
+TrainRun plan_run(const flow4d::TrainOptions& p) {
+  if (p.frames < 2 || p.frames > 5) throw Error("train: frames must be 2 .. 5, not " + std::to_string(p.frames));
+  if (p.augment != "full" && p.augment != "mirror" && p.augment != "none")
+    throw Error("train: augment must be full, mirror or none, not '" + p.augment + "'");
+  if (p.loss != "deflow" && p.loss != "deflow-relative")
+    throw Error("train: loss must be deflow or deflow-relative, not '" + p.loss + "'");
+  TrainRun o;
+  static_cast<flow4d::TrainOptions&>(o) = p;
+  o.train_logs = io::expand_log_paths(p.train_logs, "train: training log");
+  o.val_logs = io::expand_log_paths(p.val_logs, "train: validation log");
+  o.config.voxels.frames = p.frames;
+  o.mirror = p.augment != "none";
+  o.rotate = p.augment == "full";
+  o.weighting = p.loss == "deflow-relative" ? train::DeflowWeighting::relative : train::DeflowWeighting::metres;
+  return o;
+}
+
+TrainSummary run_training(const TrainRun& options, const Progress& progress) {
+  TrainRun o = options;
   if (o.checkpoint.empty()) o.checkpoint = o.out + ".ckpt";
   if (o.csv.empty()) o.csv = o.out + ".csv";
   check_options(o);
   const core::TensorMap initial = initial_weights(o);  // settles the block type first
   Trainer trainer(o, initial);
   TrainSummary sum;
-  RunLog csv(o.csv, o.out + ".png", o.loss == train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
+  RunLog csv(o.csv, o.out + ".png", o.weighting == train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
     if (c.run != run_description(o) || c.config.voxels != o.config.voxels)  // the grid and frame count

@@ -17,34 +17,18 @@
 
 namespace flow4d::train {
 
-struct TrainOptions {
-  std::vector<std::string> train_logs, val_logs;  // .h5 logs with ground-truth flow
-  model::ModelConfig config;                      // frames and range of the model trained
-  std::string block;                              // block type; empty: --init's, or STDB-P for random weights
-  std::string init;                               // weights to start from (safetensors); empty: seeded random
-  double voxel_size = 0;                          // voxel edge (m) over the same range; 0: --init's, or 0.2 m
-  int64_t steps = 1000;                           // optimizer steps
-  int64_t batch = 1;                              // samples per step (their gradients averaged)
-  double lr = 1e-3, lr_min = 0;                   // Adam's rate; the cosine schedule's end
-  bool cosine = false;
-  int64_t warmup = 0;
-  double clip = 10.0;                             // global gradient norm (0: none)
-  bool augment = true;                            // random rotation about z and mirror
-  bool augment_rotation = true;                   // with augment: false keeps the mirror alone (yaw 0)
-  bool reverse_time = false;                      // half the samples read backwards in time (needs instance ids)
-  train::DeflowWeighting loss = train::DeflowWeighting::metres;  // deflow, or deflow-relative
-  uint32_t seed = 1;
-  int64_t val_every = 0;                          // steps between validations (0: only at the end)
-  int64_t checkpoint_every = 50;                  // steps between checkpoints
-  // Steps between rewrites of the CSV and the PNG (0: with the checkpoints only), so that a run can be
-  // watched between checkpoints; rows past the checkpoint are dropped when the run is resumed.
-  int64_t log_every = 50;
-  std::string out;                                // the trained weights (safetensors)
-  std::string checkpoint;                         // default: out + ".ckpt"; resumed from when it exists
-  std::string csv;                                // default: out + ".csv"
-  bool force = false;                             // replace out (a checkpoint is always resumed, never replaced)
-  bool half = false;                              // write out as float16 (the checkpoint stays float32)
+// A run: the public options (flow4d/train.h, the one list of them) and what the trainer derives from
+// them once (plan_run): the log lists with directories expanded, the model's frames, the augmentation
+// and the loss's weighting. The block, grid and voxel size are settled from --init when the run starts.
+struct TrainRun : flow4d::TrainOptions {
+  model::ModelConfig config;      // frames and range of the model trained
+  bool mirror = true;             // augment: mirror (and, with rotate, turn about z)
+  bool rotate = true;
+  train::DeflowWeighting weighting = train::DeflowWeighting::metres;
 };
+
+// Checks the options' names and ranges (naming the bad one) and derives the run from them.
+TrainRun plan_run(const flow4d::TrainOptions& options);
 
 // One line of the run's record, as the CSV holds it (the public TrainStep).
 using StepRecord = flow4d::TrainStep;
@@ -63,7 +47,7 @@ using Progress = TrainProgressFn;  // called after every step with the run's tot
 // a run's validation reports. Throws when no frame has flow labels and categories.
 eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights, const std::vector<LogFrames>& logs);
 
-TrainSummary run_training(const TrainOptions& options, const Progress& progress = {});
+TrainSummary run_training(const TrainRun& run, const Progress& progress = {});
 
 // The weights of a run's checkpoint as `out` (what the run would write at that step): for a run stopped
 // early, or a look at one still going. Refuses to replace `out` unless `force`, and never the checkpoint.

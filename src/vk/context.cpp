@@ -167,10 +167,10 @@ void Context::note_recorded(VkBuffer b, int delta) {
   if (n <= 0) recorded_.erase(b);
 }
 
-Kernel& Context::kernel(const std::string& shader, const std::vector<uint32_t>& spec) {
-  auto key = std::make_pair(shader, spec);
+Kernel& Context::kernel(shaders::ShaderId shader, const std::vector<uint32_t>& spec) {
+  auto key = std::make_pair(std::string(shader.name), spec);
   auto it = kernels_.find(key);
-  if (it == kernels_.end()) it = kernels_.emplace(key, std::make_unique<Kernel>(*this, shader, spec)).first;
+  if (it == kernels_.end()) it = kernels_.emplace(key, std::make_unique<Kernel>(*this, shader.name, spec)).first;
   return *it->second;
 }
 

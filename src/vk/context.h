@@ -14,6 +14,7 @@
 
 #include "core/runtime_options.h"
 #include "flow4d/device.h"
+#include "shaders/kernel_ids.h"
 #include "vk/buffer_pool.h"
 
 namespace flow4d::vk {
@@ -78,7 +79,7 @@ class Context {
 
   // A compute pipeline for an embedded shader, built once per (shader, specialization constants).
   // Specialization constant i gets spec[i] (raw 32-bit pattern; use spec_float() for floats).
-  Kernel& kernel(const std::string& shader, const std::vector<uint32_t>& spec = {});
+  Kernel& kernel(shaders::ShaderId shader, const std::vector<uint32_t>& spec = {});
   // Pipelines built so far: a device that compiles at the first dispatch (lavapipe) pays for each.
   size_t kernels_built() const { return kernels_.size(); }
   PipelineCache& pipeline_cache() { return *pipeline_cache_; }

@@ -7,6 +7,11 @@
 
 namespace flow4d::shaders {
 
+// A shader by name, as the generated shaders/kernel_ids.h spells each one (shaders::axpy, ...).
+struct ShaderId {
+  const char* name;
+};
+
 struct EmbeddedShader {
   const char* name;  // file name without .comp
   const uint32_t* words;
