@@ -17,6 +17,7 @@ pybind11_add_module(flow4d_python
   bind_engine.cpp
   bind_tools.cpp
   bind_train.cpp
+  bind_commands.cpp
 )
 set_target_properties(flow4d_python PROPERTIES OUTPUT_NAME flow4d LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python
   INSTALL_RPATH "$ORIGIN/../..")

@@ -225,6 +225,22 @@ void bind_tools(py::module_& m) {
   }, py::arg("prediction"), py::arg("ground_truth"),
   "A split: lists of flow files and their logs, paired in order, scored as one (frame means over all frames).");
 
+  m.def("evaluate_split", [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths,
+                             const std::string& result, const std::string& json, bool force) {
+    MetricsReport r;
+    {
+      py::gil_scoped_release release;
+      r = evaluate_split({predictions, ground_truths, result, json, force});
+    }
+    py::dict d = metrics_dict(r);
+    d["logs"] = r.logs;
+    d["directions"] = r.directions;
+    return d;
+  }, py::arg("predictions"), py::arg("ground_truths"), py::kw_only(), py::arg("result") = "", py::arg("json") = "",
+  py::arg("force") = false,
+  "A split scored as one, as `flow4d eval` does: one prediction per log, or the --out-dir of infer --dataset and "
+  "the directory of logs it read; json: also write the metrics there.");
+
   m.def("evaluate_frames", [](const py::list& frames) {
     std::vector<EvalArrays> arrays;
     for (size_t i = 0; i < frames.size(); ++i) arrays.push_back(eval_arrays(frames[i], i));

@@ -9,6 +9,7 @@ namespace py = pybind11;
 void bind_engine(py::module_& m);
 void bind_tools(py::module_& m);
 void bind_train(py::module_& m);
+void bind_commands(py::module_& m);
 }  // namespace flow4d::python
 
 PYBIND11_MODULE(flow4d, m) {
@@ -20,4 +21,5 @@ PYBIND11_MODULE(flow4d, m) {
   flow4d::python::bind_engine(m);
   flow4d::python::bind_tools(m);
   flow4d::python::bind_train(m);
+  flow4d::python::bind_commands(m);
 }

@@ -38,6 +38,9 @@ LAYERS = [
     ("cli", "src/cli"),
     ("python", "python"),
 ]
+# The command and the Python module are thin shells over the public API: they include public headers and
+# their own, nothing of the implementation (CMake links them to the public libraries only).
+PUBLIC_ONLY = {"src/cli", "python"}
 SOURCE_SUFFIXES = {".h", ".cpp", ".in"}
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.MULTILINE)
 
@@ -113,6 +116,8 @@ def main() -> int:
                     problems.append(f"{where} names a header in no layer")
                 elif rank[target] > rank[folder]:
                     problems.append(f"{where} reaches up from {folder} to {target}")
+                elif folder in PUBLIC_ONLY and target not in (folder, "include/flow4d"):
+                    problems.append(f"{where}: {folder} uses the public API only, not {target}")
     for p in problems:
         print(p, file=sys.stderr)
     if problems:

@@ -56,4 +56,6 @@ set_target_properties(flow4d_tools PROPERTIES EXPORT_NAME tools VERSION ${PROJEC
 file(GLOB FLOW4D_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(flow4d_cli ${FLOW4D_CLI_SOURCES})
 set_target_properties(flow4d_cli PROPERTIES OUTPUT_NAME flow4d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
-target_link_libraries(flow4d_cli PRIVATE flow4d_tools flow4d_internal CLI11::CLI11)
+# The command links only the two public libraries, so it can use nothing but their public headers: CMake
+# enforces the boundary (its own headers are found beside its sources).
+target_link_libraries(flow4d_cli PRIVATE flow4d::flow4d flow4d::tools CLI11::CLI11)

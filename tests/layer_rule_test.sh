@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The layer rule holds on the sources, and it is a rule that can fail: on a copy of the tree, an include
 # planted from a lower layer into a higher one, a header in no layer, and a layers table in
-# docs/architecture.md that disagrees with the script are each refused, naming the offence.
+# docs/architecture.md that disagrees with the script, and the command reaching past the public API are each
+# refused, naming the offence.
 set -euo pipefail
 src=$1
 check="/usr/bin/python3 $src/scripts/check_layers.py"
@@ -28,11 +29,14 @@ fresh_copy
 echo '#include "tests/gpu_test.h"' >> "$work/tree/src/model/graph.cpp"
 expect_refusal "a header in no layer" "names a header in no layer"
 fresh_copy
-sed -i 's/| 4 | `vk` | `src\/vk` |/| 4 | `vulkan` | `src\/vk` |/' "$work/tree/docs/architecture.md"
+sed -i 's/| `vk` | `src\/vk` |/| `vulkan` | `src\/vk` |/' "$work/tree/docs/architecture.md"
 expect_refusal "a renamed layer in the docs" "its layers table is"
 fresh_copy
-sed -i 's/| 10 | `formats` | `src\/formats` | libflow4d_tools |/| 10 | `formats` | `src\/formats` | libflow4d |/' "$work/tree/docs/architecture.md"
+sed -i 's/| `formats` | `src\/formats` | libflow4d_tools |/| `formats` | `src\/formats` | libflow4d |/' "$work/tree/docs/architecture.md"
 expect_refusal "a folder in the wrong library" "puts .* in libflow4d"
 fresh_copy
 touch "$work/tree/include/flow4d/stream.h"
 expect_refusal "an unlisted public header" "public-headers list"
+fresh_copy
+echo '#include "eval/render.h"' >> "$work/tree/src/cli/render_command.cpp"
+expect_refusal "the command including an internal header" "src/cli uses the public API only, not src/eval"

@@ -11,6 +11,8 @@
 
 #include "eval/evaluate_log.h"
 #include "flow4d/error.h"
+#include "flow4d/synth.h"
+#include "flow4d/train.h"
 #include "io/safetensors.h"
 #include "model/weights.h"
 #include "tests/scratch_dir.h"
@@ -29,7 +31,9 @@ Scores score_held_out(const io::SafetensorsFile& weights, const std::string& pat
   std::vector<train::LogFrames> logs;
   for (uint32_t seed : {1000200u, 1000201u, 1000202u}) {  // not the demo's, not a training seed
     const std::string log_path = dir / ("scene" + std::to_string(seed) + ".h5");
-    synth::write_log(log_path, synth::make_scene(train::shipped_scene(seed, 6)), true);
+    SynthOptions scene = shipped_scene(seed, 6);
+    scene.force = true;
+    synthesize_log(log_path, scene);
     logs.push_back(train::load_log(log_path));
   }
   Scores s;

@@ -44,4 +44,7 @@ std::vector<DeviceInfo> list_devices();
 // ranked match). Throws flow4d::Error naming the devices that exist when nothing fits.
 const DeviceInfo& select_device(const std::vector<DeviceInfo>& devices, const std::string& selector);
 
+// The selector a caller that was given none should use: FLOW4D_DEVICE, or empty (the best device).
+std::string device_selector_from_environment();
+
 }  // namespace flow4d

@@ -18,6 +18,7 @@ struct ThreeWayEpe {
 
 struct MetricsReport {
   size_t frames = 0;
+  size_t logs = 0;             // the logs scored (evaluate_split)
   ThreeWayEpe frame_mean;      // per-frame values averaged over frames (an empty subset counts 0), as OpenSceneFlow does
   ThreeWayEpe count_weighted;  // pooled over all points
   // Bucketed Normalized EPE per meta-class (background, car, other vehicles, pedestrian, wheeled VRU): the
@@ -27,6 +28,7 @@ struct MetricsReport {
   double mean_static = 0, mean_dynamic = 0;
   std::string table;  // the text `flow4d eval` prints
   std::string json;   // what `flow4d eval --json` writes
+  std::string directions;  // per class, the predicted motion's length and direction against the true one's
 };
 
 // One frame's arrays, N points (3 floats per point where a vector), as the caller holds them.
@@ -52,5 +54,16 @@ MetricsReport evaluate_flow_file(const std::string& prediction, const std::strin
 // frame of every log, points and buckets pooled). Throws when the lists are empty or differ in length, or
 // when any pair has no frame to score.
 MetricsReport evaluate_flow_files(const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths);
+
+// A split scored as one (`flow4d eval`): frame means over every frame of every log.
+struct SplitEvalOptions {
+  // One prediction per ground-truth log, paired in order; or one directory each: the --out-dir infer
+  // --dataset wrote, and the directory of logs it read (every .h5 log in it, by name).
+  std::vector<std::string> predictions, ground_truths;
+  std::string result;  // the predictions are logs with in-log results: this dataset name
+  std::string json;    // also write the metrics (and every bucket) here as JSON
+  bool force = false;  // replace an existing json file (never one of the inputs)
+};
+MetricsReport evaluate_split(const SplitEvalOptions& options);
 
 }  // namespace flow4d

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "flow4d/engine.h"
+#include "flow4d/ground.h"
 #include "flow4d/log.h"
 
 namespace flow4d {
@@ -76,5 +78,18 @@ struct FlowFrame {
 // With `result`, `path` is a log holding in-log results and the flow is dataset `result` of the frame
 // (is_dynamic is then empty: OpenSceneFlow stores none).
 FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp, const std::string& result = {});
+
+// Any frame source (a directory of sweeps, another log) written as an OpenSceneFlow log, whole or not at
+// all (`flow4d convert`): points, poses and a ground mask per frame.
+struct LogWriteOptions {
+  GroundMode ground = GroundMode::Given;  // the frames' own masks; Auto: segmented (ground_params); None: no ground
+  GroundParams ground_params;
+  bool force = false;                      // replace an existing file
+  std::vector<std::string> protect;        // inputs that are never written over, force or not
+};
+struct LogWriteSummary {
+  size_t frames = 0, points = 0, ground_points = 0;
+};
+LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& out, const LogWriteOptions& options = {});
 
 }  // namespace flow4d

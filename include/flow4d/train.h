@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "flow4d/synth.h"
+
 namespace flow4d {
 
 struct TrainOptions {
@@ -60,5 +62,15 @@ TrainResult train_model(const TrainOptions& options, const TrainProgressFn& prog
 
 // The weights of a run's checkpoint written as `out`, as the run would write them at that step.
 void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half = false, bool force = false);
+
+// The weights that ship with flow4d, trained by this command on generated scenes (docs/training.md): for
+// 2 frames (what the demo runs) or 5 (the paper's count). The file (in FLOW4D_WEIGHTS_DIR when that is set,
+// an error if it is not there; else where flow4d is installed, else the source tree's tools/weights), and
+// one line on what they were trained on. Throws flow4d::Error for another frame count or a missing file.
+std::string shipped_weights_path(uint32_t frames = 2);
+std::string shipped_weights_provenance(uint32_t frames = 2);
+// A scene drawn like the shipped weights' training scenes (their sensor, a varied scene), for a seed:
+// seeds from 1000000 were held out of their training.
+SynthOptions shipped_scene(uint32_t seed, int frames);
 
 }  // namespace flow4d

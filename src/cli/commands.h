@@ -31,6 +31,7 @@ Action add_submit_command(CLI::App& app, const GlobalOptions& global);
 Action add_train_command(CLI::App& app, const GlobalOptions& global);
 Action add_tune_command(CLI::App& app, const GlobalOptions& global);
 Action add_transform_command(CLI::App& app, const GlobalOptions& global);
+// Each in its own file: <name>_command.cpp.
 
 // Where frames come from: an .h5 log, or a directory of sweeps with a trajectory (flow4d/sweeps.h).
 struct InputOptions {

@@ -3,12 +3,12 @@
 // and every OpenSceneFlow tool read converted data.
 #include <cstdio>
 
-#include "cli/commands.h"
-#include "cli/input_options.h"
+#include "commands.h"
+#include "input_options.h"
 #include "flow4d/error.h"
 #include "flow4d/ground.h"
-#include "io/output_path.h"
-#include "synth/lidar_scene.h"
+#include "flow4d/opensceneflow.h"
+#include "flow4d/output.h"
 
 namespace flow4d::cli {
 
@@ -21,27 +21,13 @@ struct ConvertOptions : InputOptions {
 
 int run_convert(const ConvertOptions& o) {
   if (o.input.empty() || o.output.empty()) throw Error("convert needs --input and --output");
-  io::check_output_path(o.output, o.force, {o.input});
+  check_output_path(o.output, o.force, {o.input});  // before reading any sweep
   const std::unique_ptr<FrameSource> source = open_frames(o);
-  GroundParams gp;
-  if (o.ground_z) gp.ground_z = float(*o.ground_z);
-  std::vector<io::FrameData> frames;
-  size_t ground = 0, points = 0;
-  for (size_t i = 0; i < source->size(); ++i) {
-    Frame f = source->read(i);
-    io::FrameData d;
-    d.timestamp = f.timestamp;
-    d.pose = f.pose;
-    d.ground_mask = ground_mode(o) == GroundMode::Auto ? segment_ground(f.points, gp) : f.ground;
-    d.ground_mask.resize(f.size(), 0);  // --ground none, or an input without a mask: no ground points
-    d.lidar = std::move(f.points);
-    for (uint8_t g : d.ground_mask) ground += g != 0;
-    points += d.points();
-    frames.push_back(std::move(d));
-  }
-  synth::write_log(o.output, frames, o.force);  // whole or not at all
-  std::printf("convert: %zu frame(s), %zu points (%.1f%% ground, %s) -> %s\n", frames.size(), points,
-              points ? 100.0 * double(ground) / double(points) : 0.0, o.ground.c_str(), o.output.c_str());
+  LogWriteOptions w{.ground = ground_mode(o), .force = o.force, .protect = {o.input}};
+  if (o.ground_z) w.ground_params.ground_z = float(*o.ground_z);
+  const LogWriteSummary s = write_opensceneflow_log(*source, o.output, w);
+  std::printf("convert: %zu frame(s), %zu points (%.1f%% ground, %s) -> %s\n", s.frames, s.points,
+              s.points ? 100.0 * double(s.ground_points) / double(s.points) : 0.0, o.ground.c_str(), o.output.c_str());
   return 0;
 }
 

@@ -3,15 +3,14 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "cli/commands.h"
-#include "train/shipped_weights.h"
+#include "commands.h"
 #include "flow4d/error.h"
-#include "eval/evaluate_log.h"
-#include "eval/render.h"
-#include "io/output_path.h"
-#include "formats/h5log.h"
-#include "synth/lidar_scene.h"
-#include "api/runtime_environment.h"
+#include "flow4d/metrics.h"
+#include "flow4d/opensceneflow.h"
+#include "flow4d/output.h"
+#include "flow4d/render.h"
+#include "flow4d/synth.h"
+#include "flow4d/train.h"
 
 namespace flow4d::cli {
 
@@ -39,11 +38,13 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     fs::create_directories(out_dir);
     const std::string scene = (fs::path(out_dir) / "scene.h5").string();
     const std::string png = (fs::path(out_dir) / "flow.png").string();
-    io::check_output_path(png, force);  // before any work (the other outputs are checked where they are made)
-    const std::string model_weights = weights.empty() && !untrained ? train::shipped_weights_path(model_frames, api::runtime_options_from_environment().weights_dir) : weights;
-    const auto frames = synth::make_scene(train::shipped_scene(seed, 6));  // five frames of history for the last target
-    synth::write_log(scene, frames, force);
-    std::printf("demo: generated %zu frames (%zu points in the first) -> %s\n", frames.size(), frames[0].points(), scene.c_str());
+    check_output_path(png, force);  // before any work (the other outputs are checked where they are made)
+    const std::string model_weights = weights.empty() && !untrained ? shipped_weights_path(model_frames) : weights;
+    SynthOptions drawn = shipped_scene(seed, 6);  // five frames of history for the last target
+    drawn.force = force;
+    const SynthSummary generated = synthesize_log(scene, drawn);
+    OpenSceneFlowLog log(scene);
+    std::printf("demo: generated %zu frames (%zu points in the first) -> %s\n", generated.frames, log.read(0).size(), scene.c_str());
     InferOptions io;
     io.input = scene;
     io.output = (fs::path(out_dir) / "flow.h5").string();
@@ -60,26 +61,22 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
       std::printf("demo: --untrained: running pseudo-random weights, so the flow shows the engine working, not "
                   "Flow4D's accuracy\n");
     else if (weights.empty())
-      std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(), train::shipped_weights(model_frames).trained_on);
+      std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(), shipped_weights_provenance(model_frames).c_str());
     const int rc = run_infer(io, global);
     if (rc != 0) return rc;
 
     // Score it against the generated ground truth, next to the ego-motion-only baseline.
-    const eval::Report model = eval::evaluate(io.output, scene);
-    std::printf("\nmetrics of this run (%s weights):\n%s", io.untrained ? "untrained" : weights.empty() ? "shipped" : "given", model.table().c_str());
-    const io::LogReader log(scene);
-    const io::FrameData f = log.read(4, true), next = log.read(5);
-    const std::vector<float> pf = eval::pose_flow(f, next);
-    const io::FlowFrame pred = io::read_flow(io.output, f.timestamp);
-    std::vector<uint8_t> mask(f.points());
-    for (size_t i = 0; i < mask.size(); ++i) mask[i] = !f.ground_mask[i];
-    eval::Report baseline;
-    const eval::FrameInput pose_only{f.lidar, pf, f.flow, pf, f.flow_is_valid, f.flow_category_indices, mask};
-    baseline.add(eval::three_way_frame(pose_only), eval::bucketed_frame(pose_only));
-    baseline.finish();
+    const MetricsReport model = evaluate_flow_file(io.output, scene);
+    std::printf("\nmetrics of this run (%s weights):\n%s", io.untrained ? "untrained" : weights.empty() ? "shipped" : "given", model.table.c_str());
+    const Frame f = log.read(4), next = log.read(5);
+    const GroundTruth truth = log.read_truth(4);
+    const std::vector<float> pf = pose_flow(f.points, f.pose, next.pose);
+    std::vector<uint8_t> mask(f.size());
+    for (size_t i = 0; i < mask.size(); ++i) mask[i] = !f.ground[i];
+    const EvalFrame pose_only{f.points, pf, truth.flow, pf, truth.flow_is_valid, truth.flow_category_indices, mask};
     std::printf("\nthe pose-flow baseline on the same frame (ego motion only, what any model must beat):\n%s",
-                baseline.table().c_str());
-    io::write_png(png, eval::render_bev(f.lidar, pred.flow, f.flow, pf, mask, {}));
+                evaluate_frames({&pose_only, 1}).table.c_str());
+    render_frame(scene, png, {.prediction = io.output, .frame = "4", .force = true});  // png was checked above
     std::printf("\ndemo: flow in %s, picture (ground truth | prediction | error) in %s, trace in %s\n", io.output.c_str(),
                 png.c_str(), io.trace.c_str());
     return 0;

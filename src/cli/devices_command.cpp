@@ -3,10 +3,9 @@
 #include <cstdlib>
 #include <string>
 
-#include "cli/commands.h"
+#include "commands.h"
 #include "flow4d/device.h"
 #include "flow4d/error.h"
-#include "api/runtime_environment.h"
 
 namespace flow4d::cli {
 
@@ -51,7 +50,7 @@ Action add_devices_command(CLI::App& app, const GlobalOptions& global) {
   (void)sub;
   return [&global] {
     const auto devices = list_devices();
-    const std::string selector = global.device.empty() ? api::runtime_options_from_environment().device : global.device;
+    const std::string selector = global.device.empty() ? device_selector_from_environment() : global.device;
     const DeviceInfo* chosen = nullptr;
     std::string why_none;
     try {

@@ -4,15 +4,15 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "cli/commands.h"
+#include "commands.h"
 #include "flow4d/error.h"
 #include "flow4d/dataset.h"
 #include "flow4d/engine.h"
 #include "flow4d/log.h"
 #include "flow4d/opensceneflow.h"
 #include "flow4d/sweeps.h"
-#include "cli/input_options.h"
-#include "io/output_path.h"
+#include "input_options.h"
+#include "flow4d/output.h"
 
 namespace flow4d::cli {
 
@@ -157,7 +157,7 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   std::string out_path;
   const std::unique_ptr<FlowSink> flow_sink = open_sink(o, out_path);
   FlowSink& sink = *flow_sink;
-  if (!o.trace.empty()) io::check_output_path(o.trace, o.force, {o.input, out_path});
+  if (!o.trace.empty()) check_output_path(o.trace, o.force, {o.input, out_path});
 
   const bool baseline = o.baseline == "pose";
   if (o.check && o.backend == Backend::Cpu)

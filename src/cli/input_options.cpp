@@ -1,5 +1,5 @@
 // Where frames come from, for `infer` and `convert`.
-#include "cli/input_options.h"
+#include "input_options.h"
 
 #include <filesystem>
 #include <sstream>

@@ -2,7 +2,7 @@
 // The options that say where frames come from, shared by `infer` and `convert`.
 #include <memory>
 
-#include "cli/commands.h"
+#include "commands.h"
 #include "flow4d/log.h"
 
 namespace flow4d::cli {

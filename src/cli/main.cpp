@@ -2,7 +2,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "cli/commands.h"
+#include "commands.h"
 #include "flow4d/error.h"
 
 int main(int argc, char** argv) {

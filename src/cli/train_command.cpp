@@ -5,7 +5,7 @@
 #include <array>
 #include <cstdio>
 
-#include "cli/commands.h"
+#include "commands.h"
 #include "flow4d/error.h"
 #include "flow4d/train.h"
 

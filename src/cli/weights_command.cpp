@@ -1,7 +1,7 @@
 // `flow4d weights`: what a converted checkpoint holds, checked the way infer would load it.
 #include <cstdio>
 
-#include "cli/commands.h"
+#include "commands.h"
 #include "flow4d/model.h"
 
 namespace flow4d::cli {

@@ -12,24 +12,14 @@
 #include <string>
 #include <vector>
 
+#include "flow4d/submission.h"
+
 namespace flow4d::eval {
 
-struct SubmissionOptions {
-  std::vector<std::string> logs;  // the split's .h5 logs (eval_mask on the evaluated sweeps)
-  // A prediction file (one log), or a directory holding <log id>_flow4d.h5 or <log id>.h5 per log.
-  std::string predictions;
-  std::string result;             // read in-log results: the flow is dataset `result` in each frame
-  int version = 2;
-  std::string out;                // the .zip
-  bool force = false;             // replace an existing `out`
-  std::string arrow_dir;          // where write_feather.mjs and its node_modules are (empty: default_arrow_dir())
-  std::string node;               // the Node.js program (empty: node, found on PATH)
-};
-
-struct SubmissionSummary {
-  size_t logs = 0, sweeps = 0;
-  uint64_t rows = 0, bytes = 0;
-};
+// The public options and summary (flow4d/submission.h); the directories among `logs` expanded already, and
+// empty arrow_dir / node meaning the installed Arrow tools and node on PATH.
+using flow4d::SubmissionOptions;
+using flow4d::SubmissionSummary;
 
 // Throws flow4d::Error, leaving no archive behind, on a missing or mismatched prediction, non-finite flow,
 // a log without eval_mask, an existing `out` without `force`, or a missing Node.js / Arrow library.

@@ -12,6 +12,10 @@
 namespace flow4d::io {
 
 void check_output_path(const std::string& path, bool force, std::initializer_list<std::string> inputs) {
+  check_output_path(path, force, std::span<const std::string>(inputs.begin(), inputs.size()));
+}
+
+void check_output_path(const std::string& path, bool force, std::span<const std::string> inputs) {
   namespace fs = std::filesystem;
   if (path.empty()) throw Error("empty output path");
   std::error_code ec;

@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <initializer_list>
+#include <span>
 #include <string>
 
 namespace flow4d::io {
@@ -11,6 +12,7 @@ namespace flow4d::io {
 // Throws a flow4d::Error naming the path when `path` exists and `force` is false, or when it is the same
 // file as one of `inputs` (empty strings are ignored). Call it before any work, so nothing is lost to a refusal.
 void check_output_path(const std::string& path, bool force, std::initializer_list<std::string> inputs = {});
+void check_output_path(const std::string& path, bool force, std::span<const std::string> inputs);
 
 // Writes `bytes` to a temporary name beside `path` (unique to this process), checks every write and the
 // close, and renames it to `path`. On any failure (a full disk, a missing directory) the temporary file is

@@ -1,8 +1,12 @@
 // flow4d::evaluate_flow_file: the eval module's report in the public vocabulary.
 #include "flow4d/metrics.h"
 
+#include <filesystem>
+
 #include "eval/evaluate_log.h"
+#include "flow4d/dataset.h"
 #include "flow4d/error.h"
+#include "io/output_path.h"
 
 namespace flow4d {
 
@@ -24,10 +28,54 @@ MetricsReport public_report(const eval::Report& r) {
   m.mean_dynamic = r.bucketed_summary.mean_dynamic;
   m.table = r.table();
   m.json = r.json();
+  m.directions = r.directions_table();
   return m;
 }
 
+// A directory of ground-truth logs, each with the prediction `flow4d infer --dataset DIR --out-dir PRED`
+// wrote for it; otherwise the two lists, paired in order.
+void pair_logs(std::vector<std::string>& preds, std::vector<std::string>& gts) {
+  namespace fs = std::filesystem;
+  if (gts.size() != 1 || !fs::is_directory(gts[0])) {
+    if (preds.size() != gts.size())
+      throw Error("eval: " + std::to_string(preds.size()) + " --pred file(s) for " + std::to_string(gts.size()) +
+                  " --gt log(s): give one prediction per log, or --gt DIR --pred OUT_DIR");
+    return;
+  }
+  if (preds.size() != 1 || !fs::is_directory(preds[0]))
+    throw Error("eval: --gt is a directory, so --pred must be the --out-dir that infer --dataset wrote");
+  const DatasetOptions d{gts[0], preds[0]};
+  gts.clear();
+  preds.clear();
+  std::vector<std::string> names;
+  try {
+    names = shard_logs(d);  // names within the directory
+  } catch (const Error&) {  // its message speaks of --dataset
+    throw Error("eval: --gt '" + d.dir + "' holds no .h5 log");
+  }
+  for (const std::string& name : names) {
+    const std::string log = (fs::path(d.dir) / name).string();
+    gts.push_back(log);
+    preds.push_back(dataset_output(d, log));
+    if (!fs::exists(preds.back())) throw Error("eval: no prediction for " + log + " (expected " + preds.back() + ")");
+  }
+}
+
 }  // namespace
+
+MetricsReport evaluate_split(const SplitEvalOptions& o) {
+  std::vector<std::string> preds = o.predictions, gts = o.ground_truths;
+  pair_logs(preds, gts);
+  if (!o.json.empty()) {
+    io::check_output_path(o.json, o.force);
+    for (const auto* list : {&preds, &gts})  // never written over, --force or not
+      for (const std::string& in : *list) io::check_output_path(o.json, true, {in});
+  }
+  MetricsReport r = public_report(eval::evaluate_logs(preds, gts, o.result));
+  r.logs = gts.size();
+  if (!o.json.empty()) io::write_file_atomically(o.json, r.json + "\n");
+  return r;
+}
 
 MetricsReport evaluate_flow_file(const std::string& prediction, const std::string& ground_truth) {
   return public_report(eval::evaluate(prediction, ground_truth));

@@ -3,6 +3,8 @@
 
 #include "formats/h5log.h"
 #include "formats/log_results.h"
+#include "io/output_path.h"
+#include "synth/lidar_scene.h"
 
 namespace flow4d {
 
@@ -50,6 +52,28 @@ void LogResultSink::commit() { impl_->writer.commit(); }
 FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp, const std::string& result) {
   io::FlowFrame f = io::read_flow(path, timestamp, result);
   return {std::move(f.flow), std::move(f.is_dynamic)};
+}
+
+LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& out, const LogWriteOptions& o) {
+  io::check_output_path(out, o.force, std::span<const std::string>(o.protect));
+  std::vector<io::FrameData> frames;
+  LogWriteSummary summary;
+  for (size_t i = 0; i < source.size(); ++i) {
+    Frame f = source.read(i);
+    io::FrameData d;
+    d.timestamp = f.timestamp;
+    d.pose = f.pose;
+    d.ground_mask = o.ground == GroundMode::Auto ? segment_ground(f.points, o.ground_params)
+                    : o.ground == GroundMode::None ? std::vector<uint8_t>() : f.ground;
+    d.ground_mask.resize(f.size(), 0);  // no ground, or an input without a mask: no ground points
+    d.lidar = std::move(f.points);
+    for (uint8_t g : d.ground_mask) summary.ground_points += g != 0;
+    summary.points += d.points();
+    frames.push_back(std::move(d));
+  }
+  synth::write_log(out, frames, o.force);  // whole or not at all
+  summary.frames = frames.size();
+  return summary;
 }
 
 }  // namespace flow4d

@@ -3,6 +3,7 @@
 
 #include "api/runtime_environment.h"
 #include "flow4d/error.h"
+#include "train/shipped_weights.h"
 #include "train/trainer.h"
 
 namespace flow4d {
@@ -15,6 +16,22 @@ TrainResult train_model(const TrainOptions& options, const TrainProgressFn& prog
 
 void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half, bool force) {
   train::export_checkpoint(checkpoint, out, half, force);
+}
+
+std::string shipped_weights_path(uint32_t frames) {
+  return train::shipped_weights_path(frames, api::runtime_options_from_environment().weights_dir);
+}
+
+std::string shipped_weights_provenance(uint32_t frames) { return train::shipped_weights(frames).trained_on; }
+
+SynthOptions shipped_scene(uint32_t seed, int frames) {
+  SynthOptions o;  // tiny's scene, the shipped weights' sensor
+  o.beams = train::shipped_weights().beams;
+  o.azimuth_steps = train::shipped_weights().azimuth_steps;
+  o.variety = true;
+  o.seed = seed;
+  o.frames = frames;
+  return o;
 }
 
 }  // namespace flow4d

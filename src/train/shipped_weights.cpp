@@ -46,14 +46,4 @@ std::string shipped_weights_path(uint32_t frames, const std::string& weights_dir
               " (set FLOW4D_WEIGHTS_DIR, or pass --weights FILE or --untrained)");
 }
 
-synth::SceneOptions shipped_scene(uint32_t seed, int frames) {
-  synth::SceneOptions o = synth::SceneOptions::tiny();
-  o.beams = shipped_weights().beams;
-  o.azimuth_steps = shipped_weights().azimuth_steps;
-  o.variety = true;
-  o.seed = seed;
-  o.frames = frames;
-  return o;
-}
-
 }  // namespace flow4d::train

@@ -17,11 +17,10 @@ struct ShippedWeights {
 // frame count, trained from the 2-frame weights); any other count is an error naming these.
 const ShippedWeights& shipped_weights(uint32_t frames = 2);
 
-// The shipped file for `frames`: in $FLOW4D_WEIGHTS_DIR when that is set (an error if it is not there), else in share/flow4d/weights of the prefix the running executable
-// is installed in, else the source tree's tools/weights, else the configured install prefix's. Throws naming the places looked in and the way out (--weights, --untrained).
+// The shipped file for `frames`: in `weights_dir` when given (FLOW4D_WEIGHTS_DIR, read at the API edge; an
+// error if it is not there), else in share/flow4d/weights of the prefix the running executable is installed
+// in, else the source tree's tools/weights, else the configured install prefix's. Throws naming the places
+// looked in and the way out (--weights, --untrained).
 std::string shipped_weights_path(uint32_t frames = 2, const std::string& weights_dir = "");
-
-// A held-out generated scene of the training distribution (--variety, the training sensor).
-synth::SceneOptions shipped_scene(uint32_t seed, int frames);
 
 }  // namespace flow4d::train
