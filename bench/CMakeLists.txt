@@ -12,5 +12,5 @@ add_executable(flow4d_bench
 )
 target_include_directories(flow4d_bench PRIVATE ${PROJECT_SOURCE_DIR})
 # OpenMP: Eigen's dense GEMM here uses both cores, as the CPU executor's (host_ref) does, so the two compare.
-target_link_libraries(flow4d_bench PRIVATE flow4d_tools flow4d_internal benchmark::benchmark OpenMP::OpenMP_CXX)
+target_link_libraries(flow4d_bench PRIVATE flow4d_tools_static flow4d_internal benchmark::benchmark OpenMP::OpenMP_CXX)
 target_compile_definitions(flow4d_bench PRIVATE FLOW4D_SHARED_DIR="${FLOW4D_SHARED_DIR}")

@@ -41,7 +41,7 @@ add_executable(flow4d_tests
   shipped_weights_test.cpp
 )
 target_include_directories(flow4d_tests PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(flow4d_tests PRIVATE flow4d_tools flow4d_internal HDF5::HDF5 GTest::gtest GTest::gtest_main OpenMP::OpenMP_CXX)
+target_link_libraries(flow4d_tests PRIVATE flow4d_tools_static flow4d_internal HDF5::HDF5 GTest::gtest GTest::gtest_main OpenMP::OpenMP_CXX)
 target_compile_definitions(flow4d_tests PRIVATE
   FLOW4D_CLI_PATH="$<TARGET_FILE:flow4d_cli>"
   FLOW4D_SHARED_DIR="${FLOW4D_SHARED_DIR}")

@@ -11,19 +11,20 @@
 #include <vector>
 
 #include "flow4d/engine.h"
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct DatasetOptions {
+struct FLOW4D_API DatasetOptions {
   std::string dir;          // holds the .h5 logs
   std::string out_dir;      // created if missing; never one of the inputs
   uint32_t shard = 0, shards = 1;
   bool force = false;       // recompute outputs that exist
 };
 // "i/n" with 0 <= i < n; throws flow4d::Error otherwise.
-void parse_shard(const std::string& text, uint32_t& shard, uint32_t& shards);
+FLOW4D_API void parse_shard(const std::string& text, uint32_t& shard, uint32_t& shards);
 
-struct DatasetSummary {
+struct FLOW4D_API DatasetSummary {
   size_t logs = 0;          // in the whole dataset
   size_t in_shard = 0, done = 0, skipped = 0;
   size_t frames = 0;        // predicted by this run
@@ -32,13 +33,13 @@ struct DatasetSummary {
 };
 
 // The logs of `dir` this shard owns, in order.
-std::vector<std::string> shard_logs(const DatasetOptions& options, size_t* total = nullptr);
-std::string dataset_output(const DatasetOptions& options, const std::string& log);
+FLOW4D_API std::vector<std::string> shard_logs(const DatasetOptions& options, size_t* total = nullptr);
+FLOW4D_API std::string dataset_output(const DatasetOptions& options, const std::string& log);
 
 // Told when a log starts ("run"), is skipped ("skip"), finishes ("done") or fails ("fail: message").
 using DatasetProgress = std::function<void(const std::string& log, const std::string& what)>;
 
 // A log that fails is reported and left without output; the others go on.
-DatasetSummary predict_dataset(Engine& engine, const DatasetOptions& options, const DatasetProgress& progress = {});
+FLOW4D_API DatasetSummary predict_dataset(Engine& engine, const DatasetOptions& options, const DatasetProgress& progress = {});
 
 }  // namespace flow4d

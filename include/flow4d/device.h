@@ -3,10 +3,11 @@
 #include <cstdint>
 #include <string>
 #include <vector>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct DeviceInfo {
+struct FLOW4D_API DeviceInfo {
   uint32_t index = 0;                 // position in the loader's enumeration, as --device N takes it
   std::string name;
   std::string type;                   // "discrete GPU", "integrated GPU", "virtual GPU", "CPU", "other"
@@ -37,14 +38,14 @@ struct DeviceInfo {
 
 // Every physical device the Vulkan loader reports. Throws flow4d::Error when there is no loader or no
 // driver at all, with the packages and variables that fix it.
-std::vector<DeviceInfo> list_devices();
+FLOW4D_API std::vector<DeviceInfo> list_devices();
 
 // Picks a device: `selector` empty -> the best usable one by type (discrete > integrated > virtual > CPU,
 // lowest index on ties); all digits -> that index; otherwise a case-insensitive name substring (the best
 // ranked match). Throws flow4d::Error naming the devices that exist when nothing fits.
-const DeviceInfo& select_device(const std::vector<DeviceInfo>& devices, const std::string& selector);
+FLOW4D_API const DeviceInfo& select_device(const std::vector<DeviceInfo>& devices, const std::string& selector);
 
 // The selector a caller that was given none should use: FLOW4D_DEVICE, or empty (the best device).
-std::string device_selector_from_environment();
+FLOW4D_API std::string device_selector_from_environment();
 
 }  // namespace flow4d

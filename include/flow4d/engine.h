@@ -13,6 +13,7 @@
 #include "flow4d/frame.h"
 #include "flow4d/ground.h"
 #include "flow4d/model.h"
+#include "flow4d/export.h"
 
 namespace flow4d {
 
@@ -22,18 +23,18 @@ enum class Backend {
   PoseFlow,  // no network: every point gets the ego-motion flow, the baseline any model must beat
 };
 // "vulkan", "cpu", "pose"; from_string throws flow4d::Error on anything else.
-const char* to_string(Backend backend);
-Backend backend_from_string(const std::string& name);
+FLOW4D_API const char* to_string(Backend backend);
+FLOW4D_API Backend backend_from_string(const std::string& name);
 // The backends this build offers, by name, in the order they are offered (for a command's --backend).
-std::vector<std::string> backend_names();
+FLOW4D_API std::vector<std::string> backend_names();
 
 // How the Vulkan backend stores the 4D network's weights and tensors. Sums are float32 either way; FP16
 // halves the bytes every conv reads (the device needs 16-bit storage: `flow4d devices` says), and moves
 // the flow by about a millimetre (docs/api.md gives the measured bound). The CPU backend is FP32 only.
 enum class Precision { FP32, FP16 };
 // "fp32", "fp16"; from_string throws flow4d::Error on anything else.
-const char* to_string(Precision precision);
-Precision precision_from_string(const std::string& name);
+FLOW4D_API const char* to_string(Precision precision);
+FLOW4D_API Precision precision_from_string(const std::string& name);
 
 // Which points are ground (ground points get the ego-motion flow and do not enter the network).
 enum class GroundMode {
@@ -42,7 +43,7 @@ enum class GroundMode {
   None,   // no ground: every point enters the network
 };
 
-struct EngineOptions {
+struct FLOW4D_API EngineOptions {
   Backend backend = Backend::Vulkan;
   std::string device;             // Vulkan device index or name substring; empty: FLOW4D_DEVICE, else the best
   bool check = false;             // also run the CPU reference and compare, layer by layer (Vulkan only)
@@ -57,25 +58,25 @@ struct EngineOptions {
   Precision precision = Precision::FP32;
 };
 
-struct StageTime {
+struct FLOW4D_API StageTime {
   std::string stage;  // "ground", "warp" (with the voxel keys, on a device), "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
   double ms = 0;
 };
 
-struct LayerDiff {
+struct FLOW4D_API LayerDiff {
   std::string layer;
   size_t values = 0;
   double max_abs = 0, max_rel = 0;  // rel: max |diff| / max |reference| over the layer
 };
 
-struct CheckReport {
+struct FLOW4D_API CheckReport {
   std::vector<LayerDiff> layers;  // every layer, in the network's order
   double flow_max_abs = 0;        // largest final flow difference, m
   bool passed = false;            // flow_max_abs <= EngineOptions::check_tolerance
 };
 
 // Scene flow for the target frame pc0 (the window's second to last frame) towards pc1 (the last).
-struct Prediction {
+struct FLOW4D_API Prediction {
   std::string timestamp;            // pc0's
   std::vector<float> flow;          // N x 3, m, one row per pc0 point in its order (ground points included)
   std::vector<uint8_t> is_dynamic;  // N: the network's residual is at least 0.05 m
@@ -87,7 +88,7 @@ struct Prediction {
   size_t size() const { return is_dynamic.size(); }
 };
 
-class Engine {
+class FLOW4D_API Engine {
  public:
   // Opens the device (for the Vulkan backend) and uploads the weights. Throws flow4d::Error when no
   // usable device matches or the options contradict each other.

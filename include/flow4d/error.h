@@ -3,10 +3,11 @@
 // with their input or machine and, where there is one, what to do about it.
 #include <stdexcept>
 #include <string>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-class Error : public std::runtime_error {
+class FLOW4D_API Error : public std::runtime_error {
  public:
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };

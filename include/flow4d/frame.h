@@ -6,6 +6,7 @@
 #include <span>
 #include <string>
 #include <vector>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
@@ -13,7 +14,7 @@ namespace flow4d {
 inline constexpr std::array<float, 16> kIdentityPose = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
 
 // A frame borrowed from the caller: the engine reads these arrays and never writes to them.
-struct FrameView {
+struct FLOW4D_API FrameView {
   std::span<const float> points;        // N x 3 float32, row-major (x, y, z per point)
   std::array<float, 16> pose = kIdentityPose;  // ego vehicle -> world (city_SE3_egovehicle), row-major 4x4
   std::span<const uint8_t> ground;      // N entries, non-zero = ground point; empty when there is no mask
@@ -22,7 +23,7 @@ struct FrameView {
 };
 
 // A frame that owns its arrays, as a FrameSource yields it.
-struct Frame {
+struct FLOW4D_API Frame {
   std::string timestamp;
   std::vector<float> points;            // N x 3
   std::array<float, 16> pose = kIdentityPose;

@@ -8,10 +8,11 @@
 #include <cstdint>
 #include <span>
 #include <vector>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct GroundParams {
+struct FLOW4D_API GroundParams {
   uint32_t segments = 360;        // angular segments (1 degree each)
   float bin_size = 0.5f;          // m, range bins along each segment
   float max_range = 120.0f;       // m, points farther out are never ground
@@ -32,6 +33,6 @@ struct GroundParams {
 };
 
 // The ground mask of one sweep (N x 3 points), computed on the CPU: non-zero = ground.
-std::vector<uint8_t> segment_ground(std::span<const float> points, const GroundParams& params = {});
+FLOW4D_API std::vector<uint8_t> segment_ground(std::span<const float> points, const GroundParams& params = {});
 
 }  // namespace flow4d

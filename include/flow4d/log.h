@@ -11,10 +11,11 @@
 
 #include "flow4d/engine.h"
 #include "flow4d/frame.h"
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-class FrameSource {
+class FLOW4D_API FrameSource {
  public:
   virtual ~FrameSource() = default;
   virtual size_t size() const = 0;                       // frames, in time order
@@ -23,7 +24,7 @@ class FrameSource {
   virtual std::string name() const = 0;                  // for messages: a path, "memory", ...
 };
 
-class FlowSink {
+class FLOW4D_API FlowSink {
  public:
   virtual ~FlowSink() = default;
   virtual void write(const Prediction& prediction) = 0;
@@ -33,7 +34,7 @@ class FlowSink {
 };
 
 // Frames held in memory.
-class MemorySource final : public FrameSource {
+class FLOW4D_API MemorySource final : public FrameSource {
  public:
   explicit MemorySource(std::vector<Frame> frames, std::string name = "memory");
   size_t size() const override { return frames_.size(); }
@@ -47,7 +48,7 @@ class MemorySource final : public FrameSource {
 };
 
 // Keeps every prediction.
-class MemorySink final : public FlowSink {
+class FLOW4D_API MemorySink final : public FlowSink {
  public:
   void write(const Prediction& prediction) override { predictions.push_back(prediction); }
   void commit() override { committed = true; }
@@ -55,12 +56,12 @@ class MemorySink final : public FlowSink {
   bool committed = false;
 };
 
-struct LogOptions {
+struct FLOW4D_API LogOptions {
   size_t first = 0;            // target frames first .. last - 1 (each needs a next frame)
   size_t last = SIZE_MAX;      // clamped to size() - 1
 };
 
-struct LogSummary {
+struct FLOW4D_API LogSummary {
   size_t frames = 0;               // predictions written
   double worst_check_diff = 0;     // over every frame, with EngineOptions::check
   bool check_passed = true;
@@ -72,7 +73,7 @@ using ProgressFn = std::function<void(size_t done, size_t total, const Predictio
 
 // Throws flow4d::Error when the source has fewer than 2 frames or the range selects no target; the sink
 // is committed only when every target succeeded.
-LogSummary predict_log(Engine& engine, FrameSource& source, FlowSink& sink, const LogOptions& options = {},
+FLOW4D_API LogSummary predict_log(Engine& engine, FrameSource& source, FlowSink& sink, const LogOptions& options = {},
                        const ProgressFn& progress = {});
 
 }  // namespace flow4d

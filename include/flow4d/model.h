@@ -4,10 +4,11 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct ModelInfo {
+struct FLOW4D_API ModelInfo {
   uint32_t frames = 0;                  // frames per window: pc0 is the second to last, pc1 the last
   std::array<float, 3> range_min{}, range_max{};  // point cloud range, m, in the frame the points are given in
   float voxel_size = 0;                 // cubic voxel edge, m
@@ -21,7 +22,7 @@ struct ModelInfo {
 };
 
 // Immutable once loaded; copies share the same weights, and one Model may serve many Engines on many threads.
-class Model {
+class FLOW4D_API Model {
  public:
   // A .safetensors file written by tools/convert_checkpoint.py. Throws flow4d::Error naming the file and
   // what is wrong: missing, truncated or corrupt, not float32, a missing, extra or misshapen tensor, or

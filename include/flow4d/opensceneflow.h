@@ -10,11 +10,12 @@
 #include "flow4d/engine.h"
 #include "flow4d/ground.h"
 #include "flow4d/log.h"
+#include "flow4d/export.h"
 
 namespace flow4d {
 
 // Ground truth and evaluation fields of one frame; empty vectors where the log has none.
-struct GroundTruth {
+struct FLOW4D_API GroundTruth {
   std::vector<float> flow;                    // N x 3
   std::vector<uint8_t> flow_is_valid;         // N
   std::vector<uint8_t> flow_category_indices; // N: 0 background, 1..30 AV2 classes
@@ -22,7 +23,7 @@ struct GroundTruth {
   std::vector<int32_t> instance;              // N: 0 background, else one id per object
 };
 
-class OpenSceneFlowLog final : public FrameSource {
+class FLOW4D_API OpenSceneFlowLog final : public FrameSource {
  public:
   // Throws flow4d::Error when the file is missing or is not an OpenSceneFlow log.
   explicit OpenSceneFlowLog(const std::string& path);
@@ -41,7 +42,7 @@ class OpenSceneFlowLog final : public FrameSource {
 // A flow file: one group per predicted frame with `flow` float32 [N,3] and `is_dynamic` bool [N]. Written
 // to PATH.partial and moved to PATH by commit(), so a run that fails leaves no half-written output. An
 // existing PATH is replaced only with `force`; `protect` (the input log) is never written, even with it.
-class FlowFileSink final : public FlowSink {
+class FLOW4D_API FlowFileSink final : public FlowSink {
  public:
   FlowFileSink(const std::string& path, bool force = false, const std::string& protect = {});
   ~FlowFileSink() override;
@@ -57,7 +58,7 @@ class FlowFileSink final : public FlowSink {
 // `name` inside its frame's group of a copy of `log` written to `path` at commit(), or of `log` itself
 // with `in_place` (replaced atomically then, never half-written). `path` is replaced only with `force`;
 // a frame's existing result `name` too. `name` may not be one of the log's own datasets.
-class LogResultSink final : public FlowSink {
+class FLOW4D_API LogResultSink final : public FlowSink {
  public:
   LogResultSink(const std::string& log, const std::string& path, const std::string& name, bool in_place = false,
                 bool force = false);
@@ -71,25 +72,25 @@ class LogResultSink final : public FlowSink {
 };
 
 // One frame of a flow file, read back.
-struct FlowFrame {
+struct FLOW4D_API FlowFrame {
   std::vector<float> flow;
   std::vector<uint8_t> is_dynamic;
 };
 // With `result`, `path` is a log holding in-log results and the flow is dataset `result` of the frame
 // (is_dynamic is then empty: OpenSceneFlow stores none).
-FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp, const std::string& result = {});
+FLOW4D_API FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp, const std::string& result = {});
 
 // Any frame source (a directory of sweeps, another log) written as an OpenSceneFlow log, whole or not at
 // all (`flow4d convert`): points, poses and a ground mask per frame.
-struct LogWriteOptions {
+struct FLOW4D_API LogWriteOptions {
   GroundMode ground = GroundMode::Given;  // the frames' own masks; Auto: segmented (ground_params); None: no ground
   GroundParams ground_params;
   bool force = false;                      // replace an existing file
   std::vector<std::string> protect;        // inputs that are never written over, force or not
 };
-struct LogWriteSummary {
+struct FLOW4D_API LogWriteSummary {
   size_t frames = 0, points = 0, ground_points = 0;
 };
-LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& out, const LogWriteOptions& options = {});
+FLOW4D_API LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& out, const LogWriteOptions& options = {});
 
 }  // namespace flow4d

@@ -4,10 +4,11 @@
 // this call. Part of flow4d::tools.
 #include <cstddef>
 #include <string>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct RenderOptions {
+struct FLOW4D_API RenderOptions {
   std::string prediction;  // a flow file of flow4d infer (or a log with in-log results: result); empty: ground truth only
   std::string result;      // the prediction is a log: its flow is dataset `result` in each frame
   std::string frame;       // timestamp or index of the frame (empty: the first)
@@ -18,7 +19,7 @@ struct RenderOptions {
   bool force = false;      // replace an existing PNG or PLY
 };
 
-struct RenderSummary {
+struct FLOW4D_API RenderSummary {
   std::string timestamp;
   size_t points = 0;
   int width = 0, height = 0;
@@ -27,6 +28,6 @@ struct RenderSummary {
 
 // Throws flow4d::Error for a frame that is not in the log or has no successor, no flow to show, a
 // prediction that does not match the frame, or an output that exists without force or is an input.
-RenderSummary render_frame(const std::string& log, const std::string& png, const RenderOptions& options = {});
+FLOW4D_API RenderSummary render_frame(const std::string& log, const std::string& png, const RenderOptions& options = {});
 
 }  // namespace flow4d

@@ -5,17 +5,18 @@
 #include <cstdint>
 #include <string>
 #include <vector>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct SelftestOptions {
+struct FLOW4D_API SelftestOptions {
   std::string device;       // index or name substring; empty: FLOW4D_DEVICE, else the best device
   uint32_t seed = 1;        // of the generated scene and weights
   bool av2_scale = false;   // about 100 k points a frame instead of a few thousand
   bool validation = false;  // with the Khronos validation layer (also FLOW4D_VALIDATION=1); errors fail the run
 };
 
-struct SelftestCheck {
+struct FLOW4D_API SelftestCheck {
   std::string op;       // e.g. "kernel map (3,3,3,1)"
   std::string size;     // what it ran on, e.g. "14,210 sites"
   std::string measure;  // how close it came, e.g. "identical" or "max rel 3.1e-07"
@@ -23,7 +24,7 @@ struct SelftestCheck {
   double gpu_ms = 0;    // from timestamps (a kernel's first use may include its pipeline compilation)
 };
 
-struct SelftestReport {
+struct FLOW4D_API SelftestReport {
   std::string device, device_type;
   std::vector<SelftestCheck> checks;
   bool validation = false;                           // the layer was on
@@ -34,6 +35,6 @@ struct SelftestReport {
 
 // A mismatch is a failed check, not an exception; device errors (no device, out of memory, a lost
 // device) throw flow4d::Error.
-SelftestReport selftest(const SelftestOptions& options = {});
+FLOW4D_API SelftestReport selftest(const SelftestOptions& options = {});
 
 }  // namespace flow4d

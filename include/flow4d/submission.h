@@ -6,10 +6,11 @@
 #include <cstdint>
 #include <string>
 #include <vector>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct SubmissionOptions {
+struct FLOW4D_API SubmissionOptions {
   std::vector<std::string> logs;  // the split's .h5 logs, or directories of them (evaluated sweeps carry eval_mask)
   // A prediction file (one log), or a directory holding <log id>_flow4d.h5 or <log id>.h5 per log.
   std::string predictions;
@@ -21,13 +22,13 @@ struct SubmissionOptions {
   std::string node;               // the Node.js program; empty: FLOW4D_NODE, else node on PATH
 };
 
-struct SubmissionSummary {
+struct FLOW4D_API SubmissionSummary {
   size_t logs = 0, sweeps = 0;
   uint64_t rows = 0, bytes = 0;
 };
 
 // Throws flow4d::Error, leaving no archive behind, on a missing or mismatched prediction, non-finite flow,
 // a log without eval_mask, an existing `out` without `force`, or a missing Node.js / Arrow library.
-SubmissionSummary write_submission(const SubmissionOptions& options);
+FLOW4D_API SubmissionSummary write_submission(const SubmissionOptions& options);
 
 }  // namespace flow4d

@@ -8,6 +8,7 @@
 
 #include "flow4d/frame.h"
 #include "flow4d/log.h"
+#include "flow4d/export.h"
 
 namespace flow4d {
 
@@ -15,7 +16,7 @@ enum class PoseFormat {
   Kitti,  // KITTI odometry poses.txt: one 3x4 camera pose per line; with a calibration, taken to the LiDAR
   Tum,    // TUM: `timestamp tx ty tz qx qy qz qw` per line (the pose of the sensor in the world)
 };
-PoseFormat pose_format_from_string(const std::string& name);  // "kitti", "tum"
+FLOW4D_API PoseFormat pose_format_from_string(const std::string& name);  // "kitti", "tum"
 
 enum class PoseMatch {
   ByOrder,      // the i-th sweep (in file-name order) takes the i-th pose; the counts must be equal
@@ -27,7 +28,7 @@ enum class GroundSource {
   None,  // no ground mask: every point goes through the model
 };
 
-struct SweepOptions {
+struct FLOW4D_API SweepOptions {
   std::string poses;                         // the trajectory file (required)
   PoseFormat pose_format = PoseFormat::Kitti;
   std::string calib;                         // KITTI calib.txt with `Tr:` (LiDAR -> camera); empty: poses are the LiDAR's
@@ -41,7 +42,7 @@ struct SweepOptions {
   GroundSource ground = GroundSource::File;
 };
 
-class SweepDirectory final : public FrameSource {
+class FLOW4D_API SweepDirectory final : public FrameSource {
  public:
   // Lists the sweeps (every .bin, .pcd, .ply file, sorted by name, numerically where the names are numbers)
   // and reads and matches the poses. Throws flow4d::Error on an empty directory, mixed or unknown files,
@@ -63,7 +64,7 @@ class SweepDirectory final : public FrameSource {
 // <timestamp>_dynamic.npy (bool N), as numpy reads them. Written into a temporary directory beside `dir`
 // and moved to `dir` by commit(); an existing `dir` is replaced only with `force`, and `protect` (the
 // input directory) never.
-class NpyFlowSink final : public FlowSink {
+class FLOW4D_API NpyFlowSink final : public FlowSink {
  public:
   NpyFlowSink(const std::string& dir, bool force = false, const std::string& protect = {});
   ~NpyFlowSink() override;  // without commit(): removes the temporary directory
@@ -76,6 +77,6 @@ class NpyFlowSink final : public FlowSink {
 };
 
 // One sweep file (.bin, .pcd, .ply) as a frame at the identity pose, its ground field as the mask.
-Frame read_sweep_file(const std::string& path);
+FLOW4D_API Frame read_sweep_file(const std::string& path);
 
 }  // namespace flow4d

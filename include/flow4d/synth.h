@@ -5,10 +5,11 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct SynthOptions {
+struct FLOW4D_API SynthOptions {
   int frames = 5;                 // at 10 Hz, 1 .. 1000
   uint32_t seed = 1;
   std::string scale = "tiny";     // tiny (tests) or av2 (about 100 k points a frame)
@@ -25,12 +26,12 @@ struct SynthOptions {
   bool force = false;             // replace an existing file
 };
 
-struct SynthSummary {
+struct FLOW4D_API SynthSummary {
   size_t frames = 0, points = 0;
 };
 
 // Writes the log at `out`, whole or not at all. Throws flow4d::Error on options out of range or that need
 // `variety`, and on an existing `out` without `force`.
-SynthSummary synthesize_log(const std::string& out, const SynthOptions& options = {});
+FLOW4D_API SynthSummary synthesize_log(const std::string& out, const SynthOptions& options = {});
 
 }  // namespace flow4d

@@ -9,10 +9,11 @@
 #include <vector>
 
 #include "flow4d/synth.h"
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct TrainOptions {
+struct FLOW4D_API TrainOptions {
   // OpenSceneFlow .h5 logs with ground-truth flow, or directories standing for their .h5 files (name order).
   std::vector<std::string> train_logs, val_logs;
   std::string out;                 // the trained weights (safetensors, the layout Model::load reads)
@@ -39,7 +40,7 @@ struct TrainOptions {
 };
 
 // One optimizer step, as the CSV records it.
-struct TrainStep {
+struct FLOW4D_API TrainStep {
   int64_t step = 0;  // 0-based
   double loss = 0, lr = 0, grad_norm = 0, seconds = 0;
   int64_t points = 0;                 // points the loss saw
@@ -48,7 +49,7 @@ struct TrainStep {
   std::array<double, 3> group_mean{};
 };
 
-struct TrainResult {
+struct FLOW4D_API TrainResult {
   int64_t first_step = 0, steps = 0;  // where this call started (a resumed run: its checkpoint's step), the total
   double seconds = 0, forward_seconds = 0, backward_seconds = 0, optimizer_seconds = 0;  // this call's
 };
@@ -58,19 +59,19 @@ using TrainProgressFn = std::function<void(const TrainStep&, int64_t total_steps
 
 // Trains and writes out, its CSV, PNG and checkpoint. Throws flow4d::Error for a bad option, a missing or
 // unreadable log, an output that exists without force or is one of the logs, or a checkpoint of another run.
-TrainResult train_model(const TrainOptions& options, const TrainProgressFn& progress = {});
+FLOW4D_API TrainResult train_model(const TrainOptions& options, const TrainProgressFn& progress = {});
 
 // The weights of a run's checkpoint written as `out`, as the run would write them at that step.
-void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half = false, bool force = false);
+FLOW4D_API void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half = false, bool force = false);
 
 // The weights that ship with flow4d, trained by this command on generated scenes (docs/training.md): for
 // 2 frames (what the demo runs) or 5 (the paper's count). The file (in FLOW4D_WEIGHTS_DIR when that is set,
 // an error if it is not there; else where flow4d is installed, else the source tree's tools/weights), and
 // one line on what they were trained on. Throws flow4d::Error for another frame count or a missing file.
-std::string shipped_weights_path(uint32_t frames = 2);
-std::string shipped_weights_provenance(uint32_t frames = 2);
+FLOW4D_API std::string shipped_weights_path(uint32_t frames = 2);
+FLOW4D_API std::string shipped_weights_provenance(uint32_t frames = 2);
 // A scene drawn like the shipped weights' training scenes (their sensor, a varied scene), for a seed:
 // seeds from 1000000 were held out of their training.
-SynthOptions shipped_scene(uint32_t seed, int frames);
+FLOW4D_API SynthOptions shipped_scene(uint32_t seed, int frames);
 
 }  // namespace flow4d

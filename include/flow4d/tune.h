@@ -7,10 +7,11 @@
 #include <functional>
 #include <string>
 #include <vector>
+#include "flow4d/export.h"
 
 namespace flow4d {
 
-struct TuneOptions {
+struct FLOW4D_API TuneOptions {
   std::string device;                 // index or name substring; empty: FLOW4D_DEVICE, else the best device
   std::string input;                  // time on this OpenSceneFlow log (empty: a generated scene of `scale`)
   uint32_t target = 0;                // input: the target frame (pc0) of the window
@@ -23,13 +24,13 @@ struct TuneOptions {
   std::vector<std::string> variants;  // time only these (and the device's default); empty: every variant
 };
 
-struct TuneShape {
+struct FLOW4D_API TuneShape {
   std::string shape;         // the conv shape class
   std::string fastest;       // the variant fastest for it alone
   std::string kept;          // the one written: fastest where that holds end to end, else the default
 };
 
-struct TuneReport {
+struct FLOW4D_API TuneReport {
   std::string device, path;  // where the tuning was written
   std::string fallback;      // the device's default variant
   double default_ms = 0, per_shape_ms = 0, uniform_ms = 0;  // the 4D network, fastest of the repeats
@@ -46,7 +47,7 @@ using TuneProgressFn = std::function<void(const std::string& variant, double net
 // another device or build is started afresh; any other file at the path is not replaced (an error).
 // `note` hears what is about to be timed and such decisions. Throws flow4d::Error on a bad option
 // before any work.
-TuneReport tune(const TuneOptions& options, const TuneProgressFn& progress = {},
+FLOW4D_API TuneReport tune(const TuneOptions& options, const TuneProgressFn& progress = {},
                 const std::function<void(const std::string&)>& note = {});
 
 }  // namespace flow4d

@@ -10,6 +10,7 @@
 #include "flow4d/error.h"
 #include "model/layer_check.h"
 #include "model/profile.h"
+#include "core/hidden.h"
 
 namespace flow4d {
 
@@ -89,7 +90,7 @@ std::optional<std::string> range_warning(const FrameView& pc0, const ModelInfo& 
 
 }  // namespace
 
-struct Engine::Impl {
+struct FLOW4D_HIDDEN Engine::Impl {
   Model model;
   EngineOptions options;
   std::unique_ptr<backend::Backend> backend;
@@ -103,19 +104,23 @@ struct Engine::Impl {
     for (const FrameView& f : window) masks.push_back(backend->segment_ground(f.points, options.ground_params, profiling()));
     return masks;
   }
-  void check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0, Prediction& p);
 };
 
-void Engine::Impl::check(const model::ModelInput& in, const model::ModelOutput& out, std::span<const float> pc0,
-                         Prediction& p) {
-  const model::ModelOutput ref_out = backend::reference_run(graph(), in);
+namespace {
+
+// EngineOptions::check: the CPU executor's run of the same window, compared layer by layer and in the flow.
+CheckReport check_against_cpu(const model::Flow4DGraph& graph, double tolerance, const model::ModelInput& in,
+                              const model::ModelOutput& out, std::span<const float> pc0, const std::vector<float>& flow) {
+  const model::ModelOutput ref_out = backend::reference_run(graph, in);
   const model::SceneFlow ref_flow = model::compose_flow(pc0, in, ref_out);
   CheckReport report;
-  report.flow_max_abs = model::max_abs_diff(p.flow, ref_flow.flow);
-  report.passed = report.flow_max_abs <= options.check_tolerance;
-  for (const auto& l : model::compare_layers(graph(), out, ref_out)) report.layers.push_back({l.name, l.values, l.max_abs, l.max_rel});
-  p.check = std::move(report);
+  report.flow_max_abs = model::max_abs_diff(flow, ref_flow.flow);
+  report.passed = report.flow_max_abs <= tolerance;
+  for (const auto& l : model::compare_layers(graph, out, ref_out)) report.layers.push_back({l.name, l.values, l.max_abs, l.max_rel});
+  return report;
 }
+
+}  // namespace
 
 Engine::Engine(const Model& model, const EngineOptions& options) : impl_(std::make_unique<Impl>(Impl{model, options, {}, {}})) {
   if (options.check_tolerance < 0 || std::isnan(options.check_tolerance)) throw Error("the check tolerance must be >= 0");
@@ -160,7 +165,8 @@ Prediction Engine::predict(std::span<const FrameView> window) {
   model::SceneFlow flow = model::compose_flow(pc0.points, in, out);
   p.flow = std::move(flow.flow);
   p.is_dynamic = std::move(flow.is_dynamic);
-  if (m.options.check && m.backend->checked_against_cpu()) m.check(in, out, pc0.points, p);
+  if (m.options.check && m.backend->checked_against_cpu())
+    p.check = check_against_cpu(m.graph(), m.options.check_tolerance, in, out, pc0.points, p.flow);
   if (m.options.ground == GroundMode::Auto) p.ground = std::move(masks[masks.size() - 2]);
   if (m.options.profile) p.stages = stages_since(m.profile, dispatches, host);
   return p;

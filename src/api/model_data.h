@@ -2,10 +2,11 @@
 // What a flow4d::Model holds: the graph every executor runs, and its description.
 #include "flow4d/model.h"
 #include "model/graph.h"
+#include "core/hidden.h"
 
 namespace flow4d {
 
-struct Model::Data {
+struct FLOW4D_HIDDEN Model::Data {
   model::Flow4DGraph graph;
   ModelInfo info;
 };

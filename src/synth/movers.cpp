@@ -183,7 +183,10 @@ Pose2 mover_pose(const Mover& m, double t) {
   return {m.ref.x + dx, m.ref.y + dy, h};
 }
 
-Pose2 EgoPath::at(double t) const {
+// Out of line on purpose: inlined into its callers (which GCC does once the symbol is hidden), the same
+// source gives poses that differ in the last bit, and every generated scene, the shipped weights' training
+// data and their held-out scores are defined by these bits.
+[[gnu::noinline]] Pose2 EgoPath::at(double t) const {
   const double w = 2 * M_PI / period, x = direction * speed * t, y = offset + sway * std::sin(w * t + phase);
   const double vy = sway * w * std::cos(w * t + phase);
   // Facing +x either way: a car reversing with velocity (-speed, vy) faces atan2(-vy, speed).

@@ -5,10 +5,11 @@
 #include "formats/log_results.h"
 #include "io/output_path.h"
 #include "synth/lidar_scene.h"
+#include "core/hidden.h"
 
 namespace flow4d {
 
-struct OpenSceneFlowLog::Impl {
+struct FLOW4D_HIDDEN OpenSceneFlowLog::Impl {
   io::LogReader reader;
 };
 
@@ -29,7 +30,7 @@ GroundTruth OpenSceneFlowLog::read_truth(size_t index) const {
           std::move(d.instance)};
 }
 
-struct FlowFileSink::Impl {
+struct FLOW4D_HIDDEN FlowFileSink::Impl {
   io::FlowWriter writer;
 };
 
@@ -39,7 +40,7 @@ FlowFileSink::~FlowFileSink() = default;
 void FlowFileSink::write(const Prediction& p) { impl_->writer.write(p.timestamp, p.flow, p.is_dynamic); }
 void FlowFileSink::commit() { impl_->writer.commit(); }
 
-struct LogResultSink::Impl {
+struct FLOW4D_HIDDEN LogResultSink::Impl {
   io::LogResultWriter writer;
 };
 

@@ -12,6 +12,7 @@
 #include "formats/point_cloud.h"
 #include "formats/poses.h"
 #include "core/rigid.h"
+#include "core/hidden.h"
 
 namespace flow4d {
 
@@ -64,7 +65,7 @@ std::vector<std::filesystem::path> list_sweeps(const std::string& dir) {
 
 }  // namespace
 
-struct SweepDirectory::Impl {
+struct FLOW4D_HIDDEN SweepDirectory::Impl {
   std::string dir;
   std::vector<std::string> files, stems;
   std::vector<io::Pose> poses;  // of the vehicle, per sweep
