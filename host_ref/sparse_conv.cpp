@@ -147,16 +147,10 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi) {
   const uint32_t cout = terms[0].w->cout;
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
   RowMatrix y = RowMatrix::Zero(n_out, cout);
-  // Output rows in blocks small enough that a block of y stays in cache while all offsets add into it;
-  // blocks are independent, so they run in parallel and the result does not depend on the thread count.
-  constexpr Eigen::Index kBlock = kConvBlockRows;
-  const Eigen::Index blocks = (n_out + kBlock - 1) / kBlock;
-#pragma omp parallel for schedule(dynamic)
-  for (Eigen::Index b = 0; b < blocks; ++b) {
-    const Eigen::Index first = b * kBlock, rows = std::min(kBlock, n_out - first);
+  for_each_row_block(n_out, [&](Eigen::Index first, Eigen::Index rows) {
     BlockScratch scratch;
     for (const ConvTerm& t : terms) add_term(t, first, rows, y, scratch);
-  }
+  });
   apply_epilogue(y, epi);
   return y;
 }

@@ -1,6 +1,7 @@
 #pragma once
 // Sparse convolution as gather -> GEMM -> scatter (docs/principles.md principle 5), and the row ops of the VFE and
 // point head. Weights are [K][Cin][Cout]: offset k's matrix maps an input row to an output row.
+#include <algorithm>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -31,6 +32,16 @@ struct ConvTerm {
 
 // Output rows per block of the conv: a block of outputs stays in cache while every offset adds into it.
 inline constexpr int64_t kConvBlockRows = 1024;
+
+// block(first, rows) for each block of kConvBlockRows output rows of n_out. Blocks are independent, so
+// they run in parallel and a conv's result does not depend on the thread count.
+template <class Block>
+void for_each_row_block(Eigen::Index n_out, Block&& block) {
+  constexpr Eigen::Index kBlock = kConvBlockRows;
+  const Eigen::Index blocks = (n_out + kBlock - 1) / kBlock;
+#pragma omp parallel for schedule(dynamic)
+  for (Eigen::Index b = 0; b < blocks; ++b) block(b * kBlock, std::min(kBlock, n_out - b * kBlock));
+}
 
 // Throws unless every entry of `m` is below `rows_in` (the rows of the input it gathers from).
 void check_map_rows(const KernelMap& m, Eigen::Index rows_in);

@@ -86,16 +86,12 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuK
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();
   RowMatrix y = RowMatrix::Zero(n_out, cout);
   // The definition's blocks of output rows, each finished (epilogue included) while it is in cache.
-  constexpr Eigen::Index kBlock = kConvBlockRows;
-  const Eigen::Index blocks = (n_out + kBlock - 1) / kBlock;
-#pragma omp parallel for schedule(dynamic)
-  for (Eigen::Index b = 0; b < blocks; ++b) {
-    const Eigen::Index first = b * kBlock, rows = std::min(kBlock, n_out - first);
+  for_each_row_block(n_out, [&](Eigen::Index first, Eigen::Index rows) {
     BlockScratch scratch;
     for (size_t j = 0; j < terms.size(); ++j)
       add_term_avx2(terms[j], pairs.empty() ? nullptr : pairs[j], first, rows, y, scratch);
     epilogue_block_avx2(y, first, rows, epi, scratch);
-  }
+  });
   return y;
 }
 
