@@ -18,7 +18,8 @@ namespace {
 
 vk::Context& context() {
   static std::unique_ptr<vk::Context> ctx = [] {
-    auto c = std::make_unique<vk::Context>(vk::ContextOptions{.validation = false, .runtime = api::runtime_options_from_environment()});
+    auto c = std::make_unique<vk::Context>(
+        vk::ContextOptions{.validation = false, .runtime = api::runtime_options_from_environment()});
     std::fprintf(stderr, "flow4d_bench: device %s [%s]\n", c->info().name.c_str(), c->info().type.c_str());
     return c;
   }();

@@ -19,8 +19,10 @@ struct HeadScene {
   std::vector<core::FramePoints> frames;
   core::VoxelSpec spec;
   uint32_t first = 0, n = 0;  // pc0: the fourth of five frames
-  core::RowMatrix vfe_w = core::RowMatrix::Random(9, 16), w1 = core::RowMatrix::Random(32, 32), w2 = core::RowMatrix::Random(32, 3);
-  std::vector<float> vfe_b = std::vector<float>(16, 0.1f), b1 = std::vector<float>(32, 0.1f), b2 = std::vector<float>(3, 0.0f);
+  core::RowMatrix vfe_w = core::RowMatrix::Random(9, 16), w1 = core::RowMatrix::Random(32, 32),
+                  w2 = core::RowMatrix::Random(32, 3);
+  std::vector<float> vfe_b = std::vector<float>(16, 0.1f), b1 = std::vector<float>(32, 0.1f),
+                     b2 = std::vector<float>(3, 0.0f);
   HeadScene() {
     spec.frames = 5;
     for (uint32_t t = 0; t < 5; ++t) frames.push_back({sweeps[t].lidar, core::Transform::identity(), t});
@@ -74,8 +76,11 @@ void BM_PointHeadVulkan(benchmark::State& state) {
   const bool fused = state.range(0) == 0;
   auto record = [&](vk::Sequence& seq) {
     seq.set_stage("head");
-    if (fused) ops::point_head(seq, v, s.spec, *packed, *voxel_features, s.first, s.n, {residual, site});
-    else ops::point_head_rows(seq, v, s.spec, {*vfe_w, vfe_b, *w1, b1, *w2, b2}, *voxel_features, s.first, s.n, {residual, site});
+    if (fused)
+      ops::point_head(seq, v, s.spec, *packed, *voxel_features, s.first, s.n, {residual, site});
+    else
+      ops::point_head_rows(seq, v, s.spec, {*vfe_w, vfe_b, *w1, b1, *w2, b2}, *voxel_features, s.first, s.n,
+                           {residual, site});
   };
   time_recorded(state, record, "head");
   state.SetLabel(std::string(fused ? "fused, " : "row ops, ") + std::to_string(s.n) + " points");
@@ -99,7 +104,15 @@ void BM_VoxelFeaturesVulkan(benchmark::State& state) {
   state.SetLabel(std::to_string(v.n_points) + " points, " + std::to_string(v.n_sites) + " sites, " +
                  std::to_string(state.range(0)) + " channels an invocation");
 }
-BENCHMARK(BM_VoxelFeaturesVulkan)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->Arg(16)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_VoxelFeaturesVulkan)
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(4)
+    ->Arg(8)
+    ->Arg(16)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 
 void BM_PointHeadCpu(benchmark::State& state) {
   const HeadScene& s = scene();
@@ -107,9 +120,11 @@ void BM_PointHeadCpu(benchmark::State& state) {
   const core::RowMatrix voxel_features = core::RowMatrix::Random(Eigen::Index(v.sites.size()), 16);
   const std::span<const int32_t> site(v.point_site.data() + s.first, s.n);
   // The CPU executor computes every point's VFE features once, for the voxel means; its head starts from them.
-  const core::RowMatrix features = ref::linear_rows(ref::vfe_features(v, s.spec), s.vfe_w, {s.vfe_b.data(), core::Activation::ReLU})
-                                      .middleRows(s.first, s.n);
-  for (auto _ : state) benchmark::DoNotOptimize(ref::point_head(features, site, voxel_features, s.head()).residual.data());
+  const core::RowMatrix features =
+      ref::linear_rows(ref::vfe_features(v, s.spec), s.vfe_w, {s.vfe_b.data(), core::Activation::ReLU})
+          .middleRows(s.first, s.n);
+  for (auto _ : state)
+    benchmark::DoNotOptimize(ref::point_head(features, site, voxel_features, s.head()).residual.data());
   state.SetLabel(std::to_string(s.n) + " points");
 }
 BENCHMARK(BM_PointHeadCpu)->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(3);

@@ -72,7 +72,8 @@ const Sample& large_sample() {
 // start of a log: frames 0, 0, 0, 0, 1.
 const Sample* av2_sample() {
   static const std::unique_ptr<Sample> s = []() -> std::unique_ptr<Sample> {
-    const std::string path = std::string(FLOW4D_SHARED_DIR) + "/data/av2_sample/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.h5";
+    const std::string path =
+        std::string(FLOW4D_SHARED_DIR) + "/data/av2_sample/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.h5";
     if (!std::filesystem::exists(path)) return nullptr;
     io::LogReader log(path);
     std::vector<io::FrameData> frames;
@@ -119,7 +120,8 @@ void run_vulkan(benchmark::State& state, const Sample& s) {
   state.counters["peak MiB"] = profile.peak_device_bytes / double(1 << 20);
   state.counters["recording ms"] = profile.samples ? profile.record_ms / profile.samples : 0;
   state.counters["replayed"] = profile.replays;  // samples that ran the kept command buffer (FLOW4D_REUSE_COMMANDS)
-  const double per = profile.samples ? 1.0 / profile.samples : 0;  // after a warm-up: 1 wait unless FLOW4D_GUESS_SIZES=0
+  const double per =
+      profile.samples ? 1.0 / profile.samples : 0;  // after a warm-up: 1 wait unless FLOW4D_GUESS_SIZES=0
   state.counters["host waits"] = double(work.host_waits) * per;
   state.counters["dispatches"] = double(work.dispatches) * per;
   state.counters["barriers"] = double(work.barriers) * per;
@@ -154,12 +156,18 @@ void run_cpu(benchmark::State& state, const Sample& s) {
 void BM_Flow4DVulkan(benchmark::State& state) { run_vulkan(state, sample()); }
 void BM_Flow4DCpu(benchmark::State& state) { run_cpu(state, sample()); }
 void BM_Flow4DVulkanAv2(benchmark::State& state) {
-  if (const Sample* s = av2_sample()) run_vulkan(state, *s);
-  else state.SkipWithError("optional data absent: the AV2 sample under FLOW4D_SHARED_DIR/data/av2_sample (docs/metrics.md)");
+  if (const Sample* s = av2_sample())
+    run_vulkan(state, *s);
+  else
+    state.SkipWithError(
+        "optional data absent: the AV2 sample under FLOW4D_SHARED_DIR/data/av2_sample (docs/metrics.md)");
 }
 void BM_Flow4DCpuAv2(benchmark::State& state) {
-  if (const Sample* s = av2_sample()) run_cpu(state, *s);
-  else state.SkipWithError("optional data absent: the AV2 sample under FLOW4D_SHARED_DIR/data/av2_sample (docs/metrics.md)");
+  if (const Sample* s = av2_sample())
+    run_cpu(state, *s);
+  else
+    state.SkipWithError(
+        "optional data absent: the AV2 sample under FLOW4D_SHARED_DIR/data/av2_sample (docs/metrics.md)");
 }
 void BM_Flow4DVulkanLargeFrames(benchmark::State& state) {
   run_vulkan(state, large_sample());
@@ -175,4 +183,3 @@ BENCHMARK(BM_Flow4DCpuLargeFrames)->UseRealTime()->Unit(benchmark::kMillisecond)
 
 }  // namespace
 }  // namespace flow4d::bench
-

@@ -30,7 +30,13 @@ void BM_ScanVulkan(benchmark::State& state) {
   for (auto _ : state) state.SetIterationTime(double(once()) * 1e-9);
   state.counters["values/s"] = benchmark::Counter(double(n) * state.iterations(), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_ScanVulkan)->Arg(8128)->Arg(74000)->Arg(520000)->Arg(1310720)->UseManualTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ScanVulkan)
+    ->Arg(8128)
+    ->Arg(74000)
+    ->Arg(520000)
+    ->Arg(1310720)
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond);
 
 // (key, index) pairs with random keys of the given bits, as voxelization sorts them.
 void BM_SortVulkan(benchmark::State& state) {

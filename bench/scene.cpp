@@ -16,7 +16,8 @@ std::vector<io::FrameData> lidar_frames(int frames, int beams, int azimuth_steps
   return synth::make_scene(o);
 }
 
-std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimuth_steps, std::initializer_list<unsigned> seeds) {
+std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimuth_steps,
+                                               std::initializer_list<unsigned> seeds) {
   std::vector<io::FrameData> out;
   for (unsigned seed : seeds) {
     std::vector<io::FrameData> f = lidar_frames(frames, beams, azimuth_steps, seed);
@@ -40,10 +41,12 @@ std::vector<core::SiteSet> scene_levels(const std::vector<io::FrameData>& frames
   core::VoxelSpec spec;
   spec.frames = uint32_t(frames.size());
   std::vector<core::FramePoints> input;
-  for (size_t t = 0; t < frames.size(); ++t) input.push_back({frames[t].lidar, core::Transform::identity(), uint32_t(t)});
+  for (size_t t = 0; t < frames.size(); ++t)
+    input.push_back({frames[t].lidar, core::Transform::identity(), uint32_t(t)});
   std::vector<core::SiteSet> levels = {ref::voxelize(input, spec).sites};
   for (int l = 0; l < 4; ++l)
-    levels.push_back(ref::downsample(levels.back(), l < 3 ? core::KernelShape{{2, 2, 2, 1}} : core::KernelShape{{2, 2, 1, 1}}).out);
+    levels.push_back(
+        ref::downsample(levels.back(), l < 3 ? core::KernelShape{{2, 2, 2, 1}} : core::KernelShape{{2, 2, 1, 1}}).out);
   return levels;
 }
 

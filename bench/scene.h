@@ -13,7 +13,8 @@ std::vector<io::FrameData> lidar_frames(int frames, int beams, int azimuth_steps
 
 // Several scenes (one per seed, same ego path) overlaid frame by frame: a denser street, still LiDAR-like.
 // Points only (labels dropped).
-std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimuth_steps, std::initializer_list<unsigned> seeds);
+std::vector<io::FrameData> merged_lidar_frames(int frames, int beams, int azimuth_steps,
+                                               std::initializer_list<unsigned> seeds);
 
 // The level-1 site set of the frames stacked along t (0.2 m voxels, OpenSceneFlow's range), and the
 // levels below it as Flow4D pools them: (2,2,2,1) three times, then (2,2,1,1).

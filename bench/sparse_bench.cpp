@@ -40,7 +40,8 @@ const std::vector<core::SiteSet>& levels() {
 
 std::vector<core::FramePoints> frame_inputs() {
   std::vector<core::FramePoints> f;
-  for (size_t t = 0; t < sweeps().size(); ++t) f.push_back({sweeps()[t].lidar, core::Transform::identity(), uint32_t(t)});
+  for (size_t t = 0; t < sweeps().size(); ++t)
+    f.push_back({sweeps()[t].lidar, core::Transform::identity(), uint32_t(t)});
   return f;
 }
 
@@ -129,7 +130,8 @@ BENCHMARK(BM_HashBuildCpu)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 // Map kinds: 0 submanifold (3,3,3,1), 1 submanifold (1,1,1,3), 2 submanifold (3,3,3,3), 3 pooling (2,2,2,1),
 // 4 pooling (2,2,1,1), 5 inverse (2,2,2,1). Level from the second argument.
-const core::KernelShape kKernels[] = {{{3, 3, 3, 1}}, {{1, 1, 1, 3}}, {{3, 3, 3, 3}}, {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
+const core::KernelShape kKernels[] = {{{3, 3, 3, 1}}, {{1, 1, 1, 3}}, {{3, 3, 3, 3}},
+                                      {{2, 2, 2, 1}}, {{2, 2, 1, 1}}, {{2, 2, 2, 1}}};
 
 // One map build of `kind` on `s`, recorded and run; the sequence holds only the map's own dispatches.
 void build_map(vk::Sequence& seq, const core::SiteSet& s, int kind) {
@@ -173,9 +175,12 @@ void BM_KernelMapCpu(benchmark::State& state) {
   const ref::Downsample d = ref::downsample(s, kKernels[kind]);
   cpu::keep_freed_memory_for_reuse();  // as the CPU executor does
   for (auto _ : state) {
-    if (kind <= 2) benchmark::DoNotOptimize(cpu::submanifold_map_fast(s, kKernels[kind]));  // the CPU executor's builder
-    else if (kind <= 4) benchmark::DoNotOptimize(cpu::downsample_fast(s, kKernels[kind]));  // the executor's too
-    else benchmark::DoNotOptimize(ref::inverse_map(d));
+    if (kind <= 2)
+      benchmark::DoNotOptimize(cpu::submanifold_map_fast(s, kKernels[kind]));  // the CPU executor's builder
+    else if (kind <= 4)
+      benchmark::DoNotOptimize(cpu::downsample_fast(s, kKernels[kind]));  // the executor's too
+    else
+      benchmark::DoNotOptimize(ref::inverse_map(d));
   }
   state.SetLabel(kKernels[kind].str() + (kind <= 2 ? " submanifold" : kind <= 4 ? " pooling" : " inverse"));
   state.counters["sites/s"] = benchmark::Counter(double(s.size()) * state.iterations(), benchmark::Counter::kIsRate);
@@ -197,9 +202,12 @@ struct ConvCase {
 };
 ConvCase conv_case(int level, int kind) {
   ConvCase c{&levels()[level], {}, kind == 6, uint32_t(levels()[level].size())};
-  if (kind <= 2) c.map = ref::submanifold_map(levels()[level], kKernels[kind]);
-  else if (kind <= 4) c.map = ref::downsample(levels()[level], kKernels[kind]).map;
-  else if (kind == 5) c.map = ref::inverse_map(ref::downsample(levels()[level], kKernels[kind]));
+  if (kind <= 2)
+    c.map = ref::submanifold_map(levels()[level], kKernels[kind]);
+  else if (kind <= 4)
+    c.map = ref::downsample(levels()[level], kKernels[kind]).map;
+  else if (kind == 5)
+    c.map = ref::inverse_map(ref::downsample(levels()[level], kKernels[kind]));
   if (!c.identity) c.n_out = c.map.n_out;
   return c;
 }
@@ -217,7 +225,8 @@ void BM_ConvVulkan(benchmark::State& state) {
   const uint32_t cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
   const ConvCase c = conv_case(level, kind);
   const uint32_t K = c.identity ? 1 : c.map.K;
-  const uint32_t n_in = kind == 5 ? uint32_t(levels()[level].size()) : uint32_t(c.sites->size());  // inverse reads the coarse level
+  const uint32_t n_in =
+      kind == 5 ? uint32_t(levels()[level].size()) : uint32_t(c.sites->size());  // inverse reads the coarse level
   const uint32_t rows_in = kind == 5 ? uint32_t(ref::downsample(levels()[level], kKernels[5]).out.size()) : n_in;
   const core::RowMatrix x = random_rows(rows_in, cin), w = random_rows(K * cin, cout);
   vk::Buffer xb(context(), x.size() * 4ull), wb(context(), w.size() * 4ull), y(context(), uint64_t(c.n_out) * cout * 4);
@@ -245,11 +254,13 @@ void BM_ConvVulkan(benchmark::State& state) {
     seq.clear_timings();
   }
   const uint64_t flops = case_flops(c, cin, cout);
-  state.counters["GFLOP/s"] = benchmark::Counter(double(flops) * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(double(flops) * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.counters["sites/s"] = benchmark::Counter(double(c.n_out) * state.iterations(), benchmark::Counter::kIsRate);
   state.counters["GFLOP"] = double(flops) * 1e-9;
   state.SetLabel("L" + std::to_string(level + 1) + " " + std::to_string(c.n_out) + " sites, " +
-                 (c.identity ? "1x1x1x1" : kKernels[kind].str()) + (sorted ? ", rows in mask order" : "") + ", " + variant.name());
+                 (c.identity ? "1x1x1x1" : kKernels[kind].str()) + (sorted ? ", rows in mask order" : "") + ", " +
+                 variant.name());
   if (!c.identity) {
     uint64_t issued = 0;
     for (const ref::OffsetGroup& g : ref::offset_groups(c.map.K))
@@ -263,23 +274,25 @@ void BM_ConvCpu(benchmark::State& state) {
   const int level = int(state.range(0)), kind = int(state.range(3));
   const uint32_t cin = uint32_t(state.range(1)), cout = uint32_t(state.range(2));
   const ConvCase c = conv_case(level, kind);
-  const uint32_t rows_in = kind == 5 ? uint32_t(ref::downsample(levels()[level], kKernels[5]).out.size()) : uint32_t(c.sites->size());
+  const uint32_t rows_in =
+      kind == 5 ? uint32_t(ref::downsample(levels()[level], kKernels[5]).out.size()) : uint32_t(c.sites->size());
   const core::RowMatrix x = random_rows(rows_in, cin);
   core::ConvWeights w(c.identity ? 1 : c.map.K, cin, cout);
   w.w = random_rows(w.K * cin, cout);
   const ref::ConvTerm term{&x, c.identity ? nullptr : &c.map, &w};
   for (auto _ : state) benchmark::DoNotOptimize(ref::sparse_conv({&term, 1}));
   const uint64_t flops = case_flops(c, cin, cout);
-  state.counters["GFLOP/s"] = benchmark::Counter(double(flops) * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(double(flops) * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.counters["sites/s"] = benchmark::Counter(double(c.n_out) * state.iterations(), benchmark::Counter::kIsRate);
   state.SetLabel("L" + std::to_string(level + 1) + " " + std::to_string(c.n_out) + " sites, " +
                  (c.identity ? "1x1x1x1" : kKernels[kind].str()));
 }
 
 // Flow4D's conv shapes at the level where each occurs, plus the 64 -> 64 stress case on level 1.
-constexpr int64_t kConvCases[][4] = {{0, 16, 16, 0},  {0, 16, 16, 1}, {0, 48, 16, 6}, {0, 32, 32, 3}, {1, 32, 32, 0},
-                                     {1, 96, 32, 6},  {2, 64, 64, 0}, {2, 64, 64, 1}, {2, 192, 64, 6}, {3, 64, 64, 0},
-                                     {3, 64, 64, 4},  {4, 64, 64, 0}, {0, 64, 32, 5}, {1, 128, 64, 0}, {0, 64, 64, 0}};
+constexpr int64_t kConvCases[][4] = {{0, 16, 16, 0}, {0, 16, 16, 1}, {0, 48, 16, 6}, {0, 32, 32, 3},  {1, 32, 32, 0},
+                                     {1, 96, 32, 6}, {2, 64, 64, 0}, {2, 64, 64, 1}, {2, 192, 64, 6}, {3, 64, 64, 0},
+                                     {3, 64, 64, 4}, {4, 64, 64, 0}, {0, 64, 32, 5}, {1, 128, 64, 0}, {0, 64, 64, 0}};
 void ConvArgs(benchmark::internal::Benchmark* b) {
   for (const auto& c : kConvCases) b->Args({c[0], c[1], c[2], c[3]});
 }
@@ -300,8 +313,8 @@ uint32_t gemm_rows(int64_t arg) { return arg >= 0 ? uint32_t(levels()[arg].size(
 // The shapes every dense GEMM baseline runs (rows as gemm_rows reads them, cin, cout): three levels'
 // sizes, then fixed row counts.
 void DenseGemmArgs(benchmark::internal::Benchmark* b) {
-  for (const auto& a : std::vector<std::vector<int64_t>>{{0, 16, 16}, {1, 32, 32}, {0, 64, 64}, {2, 64, 64},
-                                                        {-65536, 64, 64}, {-32768, 576, 64}, {-16384, 1728, 64}})
+  for (const auto& a : std::vector<std::vector<int64_t>>{
+           {0, 16, 16}, {1, 32, 32}, {0, 64, 64}, {2, 64, 64}, {-65536, 64, 64}, {-32768, 576, 64}, {-16384, 1728, 64}})
     b->Args(a);
 }
 
@@ -323,7 +336,8 @@ void BM_DenseGemmVulkan(benchmark::State& state) {
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
     seq.clear_timings();
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(n) + " rows, " + variant.name());
 }
 // The first rows repeat the sparse cases' shapes (level-1 16 -> 16, level-2 32 -> 32, 64 -> 64 on levels 1
@@ -357,11 +371,18 @@ void BM_FusionConvVulkan(benchmark::State& state) {
     state.SetIterationTime(gpu_ns(seq) * 1e-9);
     seq.clear_timings();
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(terms) + " x " + std::to_string(cin / terms) + " -> " + std::to_string(cout));
 }
-BENCHMARK(BM_FusionConvVulkan)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 64})->Args({103773, 1, 48, 16})
-    ->Args({103773, 3, 48, 16})->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_FusionConvVulkan)
+    ->Args({65536, 1, 192, 64})
+    ->Args({65536, 3, 192, 64})
+    ->Args({103773, 1, 48, 16})
+    ->Args({103773, 3, 48, 16})
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 
 // The same fusion convs on the CPU executor (its processor's kernels).
 void BM_FusionConvCpu(benchmark::State& state) {
@@ -377,12 +398,19 @@ void BM_FusionConvCpu(benchmark::State& state) {
   std::vector<ref::ConvTerm> list;
   for (uint32_t t = 0; t < terms; ++t) list.push_back({&xs[t], nullptr, &ws[t]});
   for (auto _ : state) benchmark::DoNotOptimize(ref::sparse_conv(list));
-  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(terms) + " x " + std::to_string(cin / terms) + " -> " + std::to_string(cout) + ", " +
                  cpu::cpu_kernels_name(cpu::cpu_kernels()));
 }
-BENCHMARK(BM_FusionConvCpu)->Args({65536, 1, 192, 64})->Args({65536, 3, 192, 64})->Args({103773, 1, 48, 16})
-    ->Args({103773, 3, 48, 16})->Args({103773, 3, 48, 32})->Args({43290, 3, 96, 64})->UseRealTime()
+BENCHMARK(BM_FusionConvCpu)
+    ->Args({65536, 1, 192, 64})
+    ->Args({65536, 3, 192, 64})
+    ->Args({103773, 1, 48, 16})
+    ->Args({103773, 3, 48, 16})
+    ->Args({103773, 3, 48, 32})
+    ->Args({43290, 3, 96, 64})
+    ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
 void BM_DenseGemmEigen(benchmark::State& state) {
@@ -393,7 +421,8 @@ void BM_DenseGemmEigen(benchmark::State& state) {
     y.noalias() = x * w;
     benchmark::DoNotOptimize(y.data());
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(n) + " rows");
 }
 BENCHMARK(BM_DenseGemmEigen)->Apply(DenseGemmArgs)->UseRealTime()->Unit(benchmark::kMillisecond);
@@ -422,7 +451,8 @@ void BM_DenseGemmRows(benchmark::State& state) {
     }
     benchmark::DoNotOptimize(y.data());
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * n * cin * cout * state.iterations() * 1e-9, benchmark::Counter::kIsRate);
   state.SetLabel(std::to_string(n) + " rows");
 }
 BENCHMARK(BM_DenseGemmRows)->Apply(DenseGemmArgs)->UseRealTime()->Unit(benchmark::kMillisecond);

@@ -19,7 +19,8 @@ std::vector<OffsetGroup> offset_groups(uint32_t K) {
 }
 
 uint32_t offset_mask(const KernelMap& m, uint32_t o, OffsetGroup g) {
-  if (g.count > 32 || g.first + g.count > m.K) throw Error("offset_mask: offset group outside the kernel or wider than 32");
+  if (g.count > 32 || g.first + g.count > m.K)
+    throw Error("offset_mask: offset group outside the kernel or wider than 32");
   uint32_t mask = 0;
   for (uint32_t j = 0; j < g.count; ++j)
     if (m.at(o, g.first + j) >= 0) mask |= 1u << j;

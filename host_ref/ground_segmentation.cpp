@@ -53,7 +53,8 @@ std::vector<GroundLine> segment_lines(std::span<const uint32_t> lowest, const Gr
     const double r0 = pts.front().first, start = f.m * r0 + f.b;
     const double expected = lines.empty() ? p.ground_z : lines.back().m * r0 + lines.back().b;
     const double tolerance = lines.empty() ? p.max_start_offset : p.max_step;
-    if (std::abs(f.m) <= p.max_slope && std::abs(start - expected) <= tolerance) lines.push_back({f.m, f.b, first, last});
+    if (std::abs(f.m) <= p.max_slope && std::abs(start - expected) <= tolerance)
+      lines.push_back({f.m, f.b, first, last});
     pts.clear();
   };
   for (int k = 0; k < int(lowest.size()); ++k) {
@@ -155,7 +156,9 @@ std::vector<float> ground_limits(std::span<const uint32_t> lowest, const GroundP
       const GroundLine* best = nullptr;
       double best_gap = p.max_gap;
       for (const GroundLine& l : lines) {
-        const double gap = k < l.first ? (l.first - k) * double(p.bin_size) : k > l.last ? (k - l.last) * double(p.bin_size) : 0.0;
+        const double gap = k < l.first  ? (l.first - k) * double(p.bin_size)
+                           : k > l.last ? (k - l.last) * double(p.bin_size)
+                                        : 0.0;
         if (gap <= best_gap) best = &l, best_gap = gap;
       }
       if (best) limits[size_t(s) * N + k] = float(best->m * ((k + 0.5) * double(p.bin_size)) + best->b + p.threshold);
@@ -164,7 +167,8 @@ std::vector<float> ground_limits(std::span<const uint32_t> lowest, const GroundP
   return limits;
 }
 
-std::vector<uint8_t> ground_labels(std::span<const float> xyz, std::span<const int32_t> bin_of_point, std::span<const float> limits) {
+std::vector<uint8_t> ground_labels(std::span<const float> xyz, std::span<const int32_t> bin_of_point,
+                                   std::span<const float> limits) {
   std::vector<uint8_t> ground(bin_of_point.size(), 0);
   for (size_t i = 0; i < ground.size(); ++i) {
     const int32_t b = bin_of_point[i];
@@ -213,8 +217,8 @@ std::vector<float> cell_bands(std::span<const uint32_t> lowest, const GroundPara
   return bands;
 }
 
-std::vector<uint8_t> refine_labels(std::span<const float> xyz, std::span<const uint8_t> labels, std::span<const float> bands,
-                                   const GroundParams& p) {
+std::vector<uint8_t> refine_labels(std::span<const float> xyz, std::span<const uint8_t> labels,
+                                   std::span<const float> bands, const GroundParams& p) {
   std::vector<uint8_t> out(labels.begin(), labels.end());
   for (size_t i = 0; i < out.size(); ++i) {
     const int32_t c = refine_cell_of(xyz[3 * i], xyz[3 * i + 1], p);

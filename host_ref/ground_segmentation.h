@@ -54,8 +54,8 @@ std::vector<uint8_t> ground_labels(std::span<const float> xyz, std::span<const i
 int32_t refine_cell_of(float x, float y, const GroundParams& p);
 std::vector<uint32_t> cell_lowest(std::span<const float> xyz, std::span<const uint8_t> labels, const GroundParams& p);
 std::vector<float> cell_bands(std::span<const uint32_t> lowest, const GroundParams& p);  // 2 per cell
-std::vector<uint8_t> refine_labels(std::span<const float> xyz, std::span<const uint8_t> labels, std::span<const float> bands,
-                                   const GroundParams& p);
+std::vector<uint8_t> refine_labels(std::span<const float> xyz, std::span<const uint8_t> labels,
+                                   std::span<const float> bands, const GroundParams& p);
 
 // All four steps.
 std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& p = {});

@@ -19,10 +19,10 @@ void check_submanifold_kernel(const KernelShape& kernel);
 // offset c mod s, so each input feeds exactly one output.
 struct Downsample {
   KernelShape stride;
-  SiteSet out;                     // canonical order, grid (in - s) / s + 1 per axis
-  KernelMap map;                   // out -> in, K = stride volume
-  std::vector<int32_t> parent;     // per input site: its output site (-1 if beyond the output grid)
-  std::vector<int32_t> offset;     // per input site: its offset index r
+  SiteSet out;                  // canonical order, grid (in - s) / s + 1 per axis
+  KernelMap map;                // out -> in, K = stride volume
+  std::vector<int32_t> parent;  // per input site: its output site (-1 if beyond the output grid)
+  std::vector<int32_t> offset;  // per input site: its offset index r
 };
 Grid downsampled_grid(const Grid& in, const KernelShape& stride);
 Downsample downsample(const SiteSet& sites, const KernelShape& stride);

@@ -19,8 +19,10 @@ void sort_pairs(std::vector<std::pair<uint32_t, uint32_t>>& pairs) {
 
 void fill_tail(std::span<uint32_t> v, uint32_t count, uint32_t size, uint32_t value, bool repeat_last) {
   for (uint32_t i = count; i < size && i < v.size(); ++i)
-    if (!repeat_last) v[i] = value;
-    else if (i > count) v[i] = v[count];
+    if (!repeat_last)
+      v[i] = value;
+    else if (i > count)
+      v[i] = v[count];
 }
 
 }  // namespace flow4d::ref

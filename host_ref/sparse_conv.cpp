@@ -89,10 +89,13 @@ void check_conv_terms(std::span<const ConvTerm> terms, const Epilogue& epi) {
   for (const ConvTerm& t : terms) {
     const ConvWeights& w = *t.w;
     if (w.cout != cout) throw Error("sparse_conv: inputs disagree on output channels");
-    if (uint32_t(t.x->cols()) != w.cin) throw Error("sparse_conv: input has " + std::to_string(t.x->cols()) +
-                                                    " channels, weights expect " + std::to_string(w.cin));
-    if (!t.map && (t.x->rows() != n_out || w.K != 1)) throw Error("sparse_conv: identity term with mismatched rows or K");
-    if (t.map && (t.map->n_out != n_out || t.map->K != w.K)) throw Error("sparse_conv: kernel map does not match weights or outputs");
+    if (uint32_t(t.x->cols()) != w.cin)
+      throw Error("sparse_conv: input has " + std::to_string(t.x->cols()) + " channels, weights expect " +
+                  std::to_string(w.cin));
+    if (!t.map && (t.x->rows() != n_out || w.K != 1))
+      throw Error("sparse_conv: identity term with mismatched rows or K");
+    if (t.map && (t.map->n_out != n_out || t.map->K != w.K))
+      throw Error("sparse_conv: kernel map does not match weights or outputs");
     if (t.map && !t.map_checked) check_map_rows(*t.map, t.x->rows());
   }
   check_residual(epi, n_out, Eigen::Index(cout));

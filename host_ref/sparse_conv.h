@@ -16,7 +16,7 @@ using namespace core;
 struct Epilogue {
   const float* bias = nullptr;  // Cout values, or none
   Activation act = Activation::None;
-  float slope = 0.01f;          // LeakyReLU negative slope
+  float slope = 0.01f;                  // LeakyReLU negative slope
   const RowMatrix* residual = nullptr;  // rows added before the bias (a residual shortcut), or none
 };
 

@@ -32,7 +32,7 @@ std::vector<float> warp_points(std::span<const float> xyz, const Transform& T) {
 
 int64_t voxel_cell(float p, float min, float voxel) {
   const float d = p - min;
-  const float q = d / voxel;  // IEEE float32 division: correctly rounded
+  const float q = d / voxel;    // IEEE float32 division: correctly rounded
   if (!(q >= 0.0f)) return -1;  // NaN or below the range
   if (q >= 4294967296.0f) return INT64_MAX;
   return int64_t(std::floor(q));
@@ -53,7 +53,8 @@ void check_frames(std::span<const FramePoints> frames, const Grid& grid) {
   }
 }
 
-std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec, std::vector<float>& warped) {
+std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec,
+                                 std::vector<float>& warped) {
   const Grid grid = spec.grid();
   check_frames(frames, grid);
   std::vector<uint32_t> key;

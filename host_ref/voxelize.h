@@ -37,7 +37,8 @@ Voxelization voxelize(std::span<const FramePoints> frames, const VoxelSpec& spec
 // Its parts. Every frame's points warped (appended to `warped`) and each point's cell key, kNoKey where
 // the point is dropped (NaN, out of range); the key of one warped point; the frames' own checks (whole
 // points, a time index inside the grid), which throw.
-std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec, std::vector<float>& warped);
+std::vector<uint32_t> point_keys(std::span<const FramePoints> frames, const VoxelSpec& spec,
+                                 std::vector<float>& warped);
 uint32_t point_key(const float warped[3], const VoxelSpec& spec, const Grid& grid, uint32_t t);
 void check_frames(std::span<const FramePoints> frames, const Grid& grid);
 // The float32 mean of each site's warped points, summed in `order` and divided by the count.

@@ -16,7 +16,8 @@ std::string shape_of(const py::array& a) {
 }
 
 py::array as_array(const py::handle& obj, const std::string& what) {
-  if (!py::isinstance<py::array>(obj)) throw py::type_error(what + " must be a numpy array, got " + std::string(py::str(obj.get_type())));
+  if (!py::isinstance<py::array>(obj))
+    throw py::type_error(what + " must be a numpy array, got " + std::string(py::str(obj.get_type())));
   return py::reinterpret_borrow<py::array>(obj);
 }
 
@@ -31,7 +32,8 @@ py::array_t<float> points_array(const py::handle& obj, const std::string& what, 
   const float* p = c.data();
   for (py::ssize_t i = 0; i < c.size() && !allow_nonfinite; ++i)
     if (!std::isfinite(p[i]))
-      throw py::value_error(what + " has a non-finite value at point " + std::to_string(i / 3) + " (NaN or Inf); drop or fix such points");
+      throw py::value_error(what + " has a non-finite value at point " + std::to_string(i / 3) +
+                            " (NaN or Inf); drop or fix such points");
   return c;
 }
 
@@ -39,7 +41,8 @@ std::array<float, 16> pose_array(const py::handle& obj, const std::string& what)
   const py::array a = as_array(obj, what);
   if (!a.dtype().is(py::dtype::of<float>()) && !a.dtype().is(py::dtype::of<double>()))
     throw py::type_error(what + " must be float32 or float64, got " + dtype_name(a));
-  if (a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4) throw py::value_error(what + " must have shape (4, 4), got " + shape_of(a));
+  if (a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4)
+    throw py::value_error(what + " must have shape (4, 4), got " + shape_of(a));
   const auto d = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
   std::array<float, 16> pose{};
   for (int i = 0; i < 16; ++i) {
@@ -98,8 +101,9 @@ py::dict prediction_dict(const Prediction& p) {
     c["flow_max_abs"] = p.check->flow_max_abs;
     c["passed"] = p.check->passed;
     py::list layers;
-    for (const auto& l : p.check->layers) layers.append(py::dict(py::arg("layer") = l.layer, py::arg("values") = l.values,
-                                                                 py::arg("max_abs") = l.max_abs, py::arg("max_rel") = l.max_rel));
+    for (const auto& l : p.check->layers)
+      layers.append(py::dict(py::arg("layer") = l.layer, py::arg("values") = l.values, py::arg("max_abs") = l.max_abs,
+                             py::arg("max_rel") = l.max_rel));
     c["layers"] = layers;
     d["check"] = c;
   } else {

@@ -23,9 +23,9 @@ std::array<float, 16> pose_array(const py::handle& obj, const std::string& what)
 // A bool or uint8 (N,) mask as uint8 (a copy: numpy's bool is one byte of 0/1, uint8 passes as is).
 py::array_t<uint8_t> mask_array(const py::handle& obj, size_t n, const std::string& what);
 
-py::array_t<float> flow_array(const std::vector<float>& flow);         // (N, 3) float32
-py::array_t<bool> bool_array(const std::vector<uint8_t>& v);           // (N,) bool
-py::array_t<uint8_t> uint8_array(const std::vector<uint8_t>& v);       // (N,) uint8
+py::array_t<float> flow_array(const std::vector<float>& flow);             // (N, 3) float32
+py::array_t<bool> bool_array(const std::vector<uint8_t>& v);               // (N,) bool
+py::array_t<uint8_t> uint8_array(const std::vector<uint8_t>& v);           // (N,) uint8
 py::array_t<float> float_array(const std::vector<float>& v, size_t cols);  // (N, cols) float32
 py::dict prediction_dict(const Prediction& p);
 

@@ -44,83 +44,105 @@ py::dict tune_dict(const TuneReport& r) {
 }
 
 void bind_device_commands(py::module_& m) {
-  m.def("selftest", [](const std::string& device, uint32_t seed, bool av2_scale, bool validation) {
-    SelftestReport r;
-    {
-      py::gil_scoped_release release;
-      r = selftest({device, seed, av2_scale, validation});
-    }
-    return selftest_dict(r);
-  }, py::kw_only(), py::arg("device") = "", py::arg("seed") = 1, py::arg("av2_scale") = false, py::arg("validation") = false,
-  "Every op family and the whole model on the device against the CPU reference (`flow4d selftest`): a dict with "
-  "one entry per check and 'passed'. A mismatch is a failed check; no device raises flow4d.Error.");
+  m.def(
+      "selftest",
+      [](const std::string& device, uint32_t seed, bool av2_scale, bool validation) {
+        SelftestReport r;
+        {
+          py::gil_scoped_release release;
+          r = selftest({device, seed, av2_scale, validation});
+        }
+        return selftest_dict(r);
+      },
+      py::kw_only(), py::arg("device") = "", py::arg("seed") = 1, py::arg("av2_scale") = false,
+      py::arg("validation") = false,
+      "Every op family and the whole model on the device against the CPU reference (`flow4d selftest`): a dict with "
+      "one entry per check and 'passed'. A mismatch is a failed check; no device raises flow4d.Error.");
 
-  m.def("tune", [](const std::string& device, const std::string& input, uint32_t target, const std::string& scale,
-                   const std::string& weights, uint32_t frames, const std::string& block, int repeats, const std::string& out,
-                   const std::vector<std::string>& variants) {
-    TuneReport r;
-    {
-      py::gil_scoped_release release;
-      r = tune({device, input, target, scale, weights, frames, block, repeats, out, variants});
-    }
-    return tune_dict(r);
-  }, py::kw_only(), py::arg("device") = "", py::arg("input") = "", py::arg("target") = 0, py::arg("scale") = "av2",
-  py::arg("weights") = "", py::arg("frames") = 5, py::arg("block") = "STDB-P", py::arg("repeats") = 2, py::arg("out") = "",
-  py::arg("variants") = std::vector<std::string>{},
-  "The conv variants timed on this device, the fastest per conv shape merged into its tuning file (`flow4d tune`).");
+  m.def(
+      "tune",
+      [](const std::string& device, const std::string& input, uint32_t target, const std::string& scale,
+         const std::string& weights, uint32_t frames, const std::string& block, int repeats, const std::string& out,
+         const std::vector<std::string>& variants) {
+        TuneReport r;
+        {
+          py::gil_scoped_release release;
+          r = tune({device, input, target, scale, weights, frames, block, repeats, out, variants});
+        }
+        return tune_dict(r);
+      },
+      py::kw_only(), py::arg("device") = "", py::arg("input") = "", py::arg("target") = 0, py::arg("scale") = "av2",
+      py::arg("weights") = "", py::arg("frames") = 5, py::arg("block") = "STDB-P", py::arg("repeats") = 2,
+      py::arg("out") = "", py::arg("variants") = std::vector<std::string>{},
+      "The conv variants timed on this device, the fastest per conv shape merged into its tuning file (`flow4d "
+      "tune`).");
 }
 
 void bind_log_commands(py::module_& m) {
-  m.def("synthesize_log", [](const Path& out, int frames, uint32_t seed, const std::string& scale, int beams,
-                             int azimuth_steps, int eval_every, float eval_radius, bool variety, double pedestrians,
-                             bool either_side, bool reversing_ego, bool force) {
-    const SynthOptions o{frames, seed, scale, beams, azimuth_steps, eval_every, eval_radius, variety, pedestrians,
-                         either_side, reversing_ego, force};
-    SynthSummary s;
-    {
-      py::gil_scoped_release release;
-      s = synthesize_log(out.string(), o);
-    }
-    return py::dict(py::arg("frames") = s.frames, py::arg("points") = s.points);
-  }, py::arg("out"), py::kw_only(), py::arg("frames") = 5, py::arg("seed") = 1, py::arg("scale") = "tiny",
-  py::arg("beams") = 0, py::arg("azimuth_steps") = 0, py::arg("eval_every") = 0, py::arg("eval_radius") = 50.0f,
-  py::arg("variety") = false, py::arg("pedestrians") = 1.0, py::arg("either_side") = false,
-  py::arg("reversing_ego") = false, py::arg("force") = false,
-  "A generated LiDAR log with ground-truth flow (`flow4d synth`).");
+  m.def(
+      "synthesize_log",
+      [](const Path& out, int frames, uint32_t seed, const std::string& scale, int beams, int azimuth_steps,
+         int eval_every, float eval_radius, bool variety, double pedestrians, bool either_side, bool reversing_ego,
+         bool force) {
+        const SynthOptions o{frames,      seed,    scale,       beams,       azimuth_steps, eval_every,
+                             eval_radius, variety, pedestrians, either_side, reversing_ego, force};
+        SynthSummary s;
+        {
+          py::gil_scoped_release release;
+          s = synthesize_log(out.string(), o);
+        }
+        return py::dict(py::arg("frames") = s.frames, py::arg("points") = s.points);
+      },
+      py::arg("out"), py::kw_only(), py::arg("frames") = 5, py::arg("seed") = 1, py::arg("scale") = "tiny",
+      py::arg("beams") = 0, py::arg("azimuth_steps") = 0, py::arg("eval_every") = 0, py::arg("eval_radius") = 50.0f,
+      py::arg("variety") = false, py::arg("pedestrians") = 1.0, py::arg("either_side") = false,
+      py::arg("reversing_ego") = false, py::arg("force") = false,
+      "A generated LiDAR log with ground-truth flow (`flow4d synth`).");
 
-  m.def("transform_log", [](const Path& input, const Path& out, double yaw_degrees, bool mirror, bool reverse, bool force) {
-    py::gil_scoped_release release;
-    return transform_log(input.string(), out.string(), {yaw_degrees, mirror, reverse, force});
-  }, py::arg("input"), py::arg("out"), py::kw_only(), py::arg("yaw_degrees") = 0.0, py::arg("mirror") = false,
-  py::arg("reverse") = false, py::arg("force") = false,
-  "A log turned about z, mirrored and/or reversed in time, its ground truth still valid (`flow4d transform`); "
-  "returns its frame count.");
+  m.def(
+      "transform_log",
+      [](const Path& input, const Path& out, double yaw_degrees, bool mirror, bool reverse, bool force) {
+        py::gil_scoped_release release;
+        return transform_log(input.string(), out.string(), {yaw_degrees, mirror, reverse, force});
+      },
+      py::arg("input"), py::arg("out"), py::kw_only(), py::arg("yaw_degrees") = 0.0, py::arg("mirror") = false,
+      py::arg("reverse") = false, py::arg("force") = false,
+      "A log turned about z, mirrored and/or reversed in time, its ground truth still valid (`flow4d transform`); "
+      "returns its frame count.");
 
-  m.def("render_frame", [](const Path& log, const Path& png, const std::string& prediction, const std::string& result,
-                           const std::string& frame, const std::string& ply, float range, int pixels, float max_flow, bool force) {
-    RenderSummary r;
-    {
-      py::gil_scoped_release release;
-      r = render_frame(log.string(), png.string(), {prediction, result, frame, ply, range, pixels, max_flow, force});
-    }
-    return py::dict(py::arg("timestamp") = r.timestamp, py::arg("points") = r.points, py::arg("width") = r.width,
-                    py::arg("height") = r.height, py::arg("compared") = r.compared);
-  }, py::arg("log"), py::arg("png"), py::kw_only(), py::arg("prediction") = "", py::arg("result") = "", py::arg("frame") = "",
-  py::arg("ply") = "", py::arg("range") = 40.0f, py::arg("pixels") = 640, py::arg("max_flow") = 1.0f, py::arg("force") = false,
-  "A bird's-eye PNG of one frame's flow, ground truth | prediction | error where both exist (`flow4d render`).");
+  m.def(
+      "render_frame",
+      [](const Path& log, const Path& png, const std::string& prediction, const std::string& result,
+         const std::string& frame, const std::string& ply, float range, int pixels, float max_flow, bool force) {
+        RenderSummary r;
+        {
+          py::gil_scoped_release release;
+          r = render_frame(log.string(), png.string(),
+                           {prediction, result, frame, ply, range, pixels, max_flow, force});
+        }
+        return py::dict(py::arg("timestamp") = r.timestamp, py::arg("points") = r.points, py::arg("width") = r.width,
+                        py::arg("height") = r.height, py::arg("compared") = r.compared);
+      },
+      py::arg("log"), py::arg("png"), py::kw_only(), py::arg("prediction") = "", py::arg("result") = "",
+      py::arg("frame") = "", py::arg("ply") = "", py::arg("range") = 40.0f, py::arg("pixels") = 640,
+      py::arg("max_flow") = 1.0f, py::arg("force") = false,
+      "A bird's-eye PNG of one frame's flow, ground truth | prediction | error where both exist (`flow4d render`).");
 
-  m.def("write_submission", [](const std::vector<std::string>& logs, const std::string& predictions, const Path& out,
-                               const std::string& result, int version, bool force, const std::string& arrow_dir,
-                               const std::string& node) {
-    SubmissionSummary s;
-    {
-      py::gil_scoped_release release;
-      s = write_submission({logs, predictions, result, version, out.string(), force, arrow_dir, node});
-    }
-    return py::dict(py::arg("logs") = s.logs, py::arg("sweeps") = s.sweeps, py::arg("rows") = s.rows, py::arg("bytes") = s.bytes);
-  }, py::arg("logs"), py::arg("predictions"), py::arg("out"), py::kw_only(), py::arg("result") = "", py::arg("version") = 2,
-  py::arg("force") = false, py::arg("arrow_dir") = "", py::arg("node") = "",
-  "An Argoverse 2 Scene Flow Challenge submission zip from predictions (`flow4d submit`).");
+  m.def(
+      "write_submission",
+      [](const std::vector<std::string>& logs, const std::string& predictions, const Path& out,
+         const std::string& result, int version, bool force, const std::string& arrow_dir, const std::string& node) {
+        SubmissionSummary s;
+        {
+          py::gil_scoped_release release;
+          s = write_submission({logs, predictions, result, version, out.string(), force, arrow_dir, node});
+        }
+        return py::dict(py::arg("logs") = s.logs, py::arg("sweeps") = s.sweeps, py::arg("rows") = s.rows,
+                        py::arg("bytes") = s.bytes);
+      },
+      py::arg("logs"), py::arg("predictions"), py::arg("out"), py::kw_only(), py::arg("result") = "",
+      py::arg("version") = 2, py::arg("force") = false, py::arg("arrow_dir") = "", py::arg("node") = "",
+      "An Argoverse 2 Scene Flow Challenge submission zip from predictions (`flow4d submit`).");
 }
 
 }  // namespace

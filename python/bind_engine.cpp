@@ -43,14 +43,19 @@ struct Window {
   std::vector<FrameView> views;
 };
 
-Window make_window(const py::object& points, const py::object& poses, const py::object& ground, const py::object& timestamps) {
+Window make_window(const py::object& points, const py::object& poses, const py::object& ground,
+                   const py::object& timestamps) {
   const auto p = sequence(points, "points"), q = sequence(poses, "poses");
-  if (p.size() != q.size()) throw py::value_error("points has " + std::to_string(p.size()) + " frames, poses " + std::to_string(q.size()));
+  if (p.size() != q.size())
+    throw py::value_error("points has " + std::to_string(p.size()) + " frames, poses " + std::to_string(q.size()));
   std::vector<py::handle> g, t;
   if (!ground.is_none()) g = sequence(ground, "ground");
   if (!timestamps.is_none()) t = sequence(timestamps, "timestamps");
-  if (!g.empty() && g.size() != p.size()) throw py::value_error("ground has " + std::to_string(g.size()) + " frames, points " + std::to_string(p.size()));
-  if (!t.empty() && t.size() != p.size()) throw py::value_error("timestamps has " + std::to_string(t.size()) + " entries, points " + std::to_string(p.size()));
+  if (!g.empty() && g.size() != p.size())
+    throw py::value_error("ground has " + std::to_string(g.size()) + " frames, points " + std::to_string(p.size()));
+  if (!t.empty() && t.size() != p.size())
+    throw py::value_error("timestamps has " + std::to_string(t.size()) + " entries, points " +
+                          std::to_string(p.size()));
   Window w;
   for (size_t f = 0; f < p.size(); ++f) {
     const std::string i = "[" + std::to_string(f) + "]";
@@ -68,11 +73,12 @@ Window make_window(const py::object& points, const py::object& poses, const py::
 }
 
 EngineOptions engine_options(const std::string& backend, const std::string& device, bool check, double tolerance,
-                             bool profile, bool validation, size_t max_points, const std::string& ground, const py::object& ground_z,
-                             const std::string& precision = "fp32") {
+                             bool profile, bool validation, size_t max_points, const std::string& ground,
+                             const py::object& ground_z, const std::string& precision = "fp32") {
   EngineOptions o{backend_from_string(backend), device, check, tolerance, profile, validation, max_points};
   o.precision = precision_from_string(precision);
-  if (ground != "given" && ground != "auto" && ground != "none") throw py::value_error("ground must be 'given', 'auto' or 'none'");
+  if (ground != "given" && ground != "auto" && ground != "none")
+    throw py::value_error("ground must be 'given', 'auto' or 'none'");
   o.ground = ground == "auto" ? GroundMode::Auto : ground == "none" ? GroundMode::None : GroundMode::Given;
   if (!ground_z.is_none()) o.ground_params.ground_z = ground_z.cast<float>();
   return o;
@@ -88,7 +94,8 @@ py::dict summary_dict(const LogSummary& s) {
 void bind_engine(py::module_& m) {
   py::class_<Model>(m, "Model", "Flow4D weights (a .safetensors file from tools/convert_checkpoint.py).")
       .def(py::init([](const std::string& path) { return Model::load(path); }), py::arg("path"))
-      .def_static("untrained", &Model::untrained, py::arg("frames") = 5, py::arg("seed") = 1, py::arg("block") = "STDB-P",
+      .def_static("untrained", &Model::untrained, py::arg("frames") = 5, py::arg("seed") = 1,
+                  py::arg("block") = "STDB-P",
                   "Deterministic pseudo-random weights of the official shapes (no meaningful flow).")
       .def_property_readonly("info", [](const Model& model) { return info_dict(model.info()); })
       .def("__repr__", [](const Model& model) {
@@ -99,8 +106,8 @@ void bind_engine(py::module_& m) {
       .def(py::init([](const Model& model, const std::string& backend, const std::string& device, bool check,
                        double tolerance, bool profile, bool validation, size_t max_points, const std::string& ground,
                        const py::object& ground_z, const std::string& precision) {
-             const EngineOptions o =
-                 engine_options(backend, device, check, tolerance, profile, validation, max_points, ground, ground_z, precision);
+             const EngineOptions o = engine_options(backend, device, check, tolerance, profile, validation, max_points,
+                                                    ground, ground_z, precision);
              py::gil_scoped_release release;
              return std::make_unique<Engine>(model, o);
            }),
@@ -110,7 +117,8 @@ void bind_engine(py::module_& m) {
            py::arg("ground_z") = py::none(), py::arg("precision") = "fp32")
       .def(
           "predict",
-          [](Engine& e, const py::object& points, const py::object& poses, const py::object& ground, const py::object& timestamps) {
+          [](Engine& e, const py::object& points, const py::object& poses, const py::object& ground,
+             const py::object& timestamps) {
             const Window w = make_window(points, poses, ground, timestamps);
             Prediction p;
             {

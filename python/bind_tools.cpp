@@ -48,7 +48,8 @@ py::dict metrics_dict(const MetricsReport& r) {
   d["frame_mean"] = three_way_dict(r.frame_mean);
   d["count_weighted"] = three_way_dict(r.count_weighted);
   for (size_t c = 0; c < r.classes.size(); ++c)
-    buckets[py::str(r.classes[c])] = py::dict(py::arg("static") = r.static_epe[c], py::arg("dynamic") = r.dynamic_epe[c]);
+    buckets[py::str(r.classes[c])] =
+        py::dict(py::arg("static") = r.static_epe[c], py::arg("dynamic") = r.dynamic_epe[c]);
   d["bucketed"] = buckets;
   d["bucketed_mean_static"] = r.mean_static;
   d["bucketed_mean_dynamic"] = r.mean_dynamic;
@@ -61,9 +62,9 @@ struct EvalArrays {
   py::array_t<float> points, flow, gt_flow, pose_flow;
   py::array_t<uint8_t> valid, category, mask;
   EvalFrame frame() const {
-    return {{points.data(), size_t(points.size())},     {flow.data(), size_t(flow.size())},
-            {gt_flow.data(), size_t(gt_flow.size())},   {pose_flow.data(), size_t(pose_flow.size())},
-            {valid.data(), size_t(valid.size())},       {category.data(), size_t(category.size())},
+    return {{points.data(), size_t(points.size())},   {flow.data(), size_t(flow.size())},
+            {gt_flow.data(), size_t(gt_flow.size())}, {pose_flow.data(), size_t(pose_flow.size())},
+            {valid.data(), size_t(valid.size())},     {category.data(), size_t(category.size())},
             {mask.data(), size_t(mask.size())}};
   }
 };
@@ -81,7 +82,9 @@ EvalArrays eval_arrays(const py::handle& obj, size_t index) {
   const size_t n = size_t(a.points.shape(0));
   auto rows = [&](const char* key, bool allow_nonfinite) {
     py::array_t<float> v = points_array(get(key), at + "['" + key + "']", allow_nonfinite);
-    if (size_t(v.shape(0)) != n) throw py::value_error(at + "['" + key + "'] has " + std::to_string(v.shape(0)) + " rows, points " + std::to_string(n));
+    if (size_t(v.shape(0)) != n)
+      throw py::value_error(at + "['" + key + "'] has " + std::to_string(v.shape(0)) + " rows, points " +
+                            std::to_string(n));
     return v;
   };
   a.flow = rows("flow", false);  // a NaN prediction is refused, not scored as perfect
@@ -89,8 +92,10 @@ EvalArrays eval_arrays(const py::handle& obj, size_t index) {
   a.pose_flow = rows("pose_flow", false);
   a.valid = mask_array(get("flow_is_valid"), n, at + "['flow_is_valid']");
   a.category = mask_array(get("flow_category_indices"), n, at + "['flow_category_indices']");
-  if (d.contains("mask") && !d["mask"].is_none()) a.mask = mask_array(d["mask"], n, at + "['mask']");
-  else a.mask = py::array_t<uint8_t>(0);
+  if (d.contains("mask") && !d["mask"].is_none())
+    a.mask = mask_array(d["mask"], n, at + "['mask']");
+  else
+    a.mask = py::array_t<uint8_t>(0);
   return a;
 }
 
@@ -113,26 +118,33 @@ void bind_tools(py::module_& m) {
   py::class_<OpenSceneFlowLog>(m, "OpenSceneFlowLog", "An OpenSceneFlow / DeFlow .h5 log, one frame per timestamp.")
       .def(py::init<const std::string&>(), py::arg("path"))
       .def("__len__", &OpenSceneFlowLog::size)
-      .def_property_readonly("timestamps", [](const OpenSceneFlowLog& log) {
-        std::vector<std::string> t;
-        for (size_t i = 0; i < log.size(); ++i) t.push_back(log.timestamp(i));
-        return t;
-      })
+      .def_property_readonly("timestamps",
+                             [](const OpenSceneFlowLog& log) {
+                               std::vector<std::string> t;
+                               for (size_t i = 0; i < log.size(); ++i) t.push_back(log.timestamp(i));
+                               return t;
+                             })
       .def("__getitem__", &frame_at<OpenSceneFlowLog>)
-      .def("truth", [](const OpenSceneFlowLog& log, size_t i) {
-        if (i >= log.size()) throw py::index_error("frame index out of range");
-        return truth_dict(log.read_truth(i));
-      }, py::arg("index"), "Ground truth of frame `index` (empty arrays where the log has none).");
+      .def(
+          "truth",
+          [](const OpenSceneFlowLog& log, size_t i) {
+            if (i >= log.size()) throw py::index_error("frame index out of range");
+            return truth_dict(log.read_truth(i));
+          },
+          py::arg("index"), "Ground truth of frame `index` (empty arrays where the log has none).");
 
-  py::class_<SweepDirectory>(m, "SweepDirectory",
-                             "A directory of .bin/.pcd/.ply sweeps with a KITTI or TUM trajectory, read like OpenSceneFlowLog.")
-      .def(py::init([](const std::string& dir, const std::string& poses, const std::string& pose_format, const std::string& calib,
-                       const std::string& match, double tolerance, const py::object& extrinsic, const std::string& ground) {
+  py::class_<SweepDirectory>(
+      m, "SweepDirectory",
+      "A directory of .bin/.pcd/.ply sweeps with a KITTI or TUM trajectory, read like OpenSceneFlowLog.")
+      .def(py::init([](const std::string& dir, const std::string& poses, const std::string& pose_format,
+                       const std::string& calib, const std::string& match, double tolerance,
+                       const py::object& extrinsic, const std::string& ground) {
              SweepOptions o;
              o.poses = poses;
              o.pose_format = pose_format_from_string(pose_format);
              o.calib = calib;
-             if (match != "order" && match != "timestamp") throw py::value_error("match must be 'order' or 'timestamp'");
+             if (match != "order" && match != "timestamp")
+               throw py::value_error("match must be 'order' or 'timestamp'");
              o.match = match == "timestamp" ? PoseMatch::ByTimestamp : PoseMatch::ByOrder;
              o.match_tolerance_s = tolerance;
              if (!extrinsic.is_none()) o.extrinsic = pose_array(extrinsic, "extrinsic");
@@ -144,123 +156,166 @@ void bind_tools(py::module_& m) {
            py::arg("match") = "order", py::arg("match_tolerance") = 0.02, py::arg("extrinsic") = py::none(),
            py::arg("ground") = "file")
       .def("__len__", &SweepDirectory::size)
-      .def_property_readonly("timestamps", [](const SweepDirectory& d) {
-        std::vector<std::string> t;
-        for (size_t i = 0; i < d.size(); ++i) t.push_back(d.timestamp(i));
-        return t;
-      })
+      .def_property_readonly("timestamps",
+                             [](const SweepDirectory& d) {
+                               std::vector<std::string> t;
+                               for (size_t i = 0; i < d.size(); ++i) t.push_back(d.timestamp(i));
+                               return t;
+                             })
       .def("file", &SweepDirectory::file, py::arg("index"))
       .def("__getitem__", &frame_at<SweepDirectory>);
 
-  m.def("segment_ground", [](const py::handle& points, const py::kwargs& kw) {
-    const py::array_t<float> p = points_array(points, "points");
-    GroundParams g;
-    for (const auto& [key, value] : kw) {
-      const std::string k = py::str(key);
-      if (k == "segments") g.segments = value.cast<uint32_t>();
-      else if (k == "bin_size") g.bin_size = value.cast<float>();
-      else if (k == "max_range") g.max_range = value.cast<float>();
-      else if (k == "ground_z") g.ground_z = value.cast<float>();
-      else if (k == "max_start_offset") g.max_start_offset = value.cast<float>();
-      else if (k == "max_slope") g.max_slope = value.cast<float>();
-      else if (k == "max_fit_error") g.max_fit_error = value.cast<float>();
-      else if (k == "max_step") g.max_step = value.cast<float>();
-      else if (k == "max_gap") g.max_gap = value.cast<float>();
-      else if (k == "threshold") g.threshold = value.cast<float>();
-      else if (k == "refine_cell") g.refine_cell = value.cast<float>();
-      else if (k == "refine_band") g.refine_band = value.cast<float>();
-      else throw py::type_error("segment_ground() got an unknown parameter '" + k + "'");
-    }
-    std::vector<uint8_t> mask;
-    {
-      py::gil_scoped_release release;
-      mask = segment_ground({p.data(), size_t(p.size())}, g);
-    }
-    return bool_array(mask);
-  }, py::arg("points"), "The ground mask of one sweep (line fits in polar bins); parameters as keywords (see flow4d/ground.h).");
+  m.def(
+      "segment_ground",
+      [](const py::handle& points, const py::kwargs& kw) {
+        const py::array_t<float> p = points_array(points, "points");
+        GroundParams g;
+        for (const auto& [key, value] : kw) {
+          const std::string k = py::str(key);
+          if (k == "segments")
+            g.segments = value.cast<uint32_t>();
+          else if (k == "bin_size")
+            g.bin_size = value.cast<float>();
+          else if (k == "max_range")
+            g.max_range = value.cast<float>();
+          else if (k == "ground_z")
+            g.ground_z = value.cast<float>();
+          else if (k == "max_start_offset")
+            g.max_start_offset = value.cast<float>();
+          else if (k == "max_slope")
+            g.max_slope = value.cast<float>();
+          else if (k == "max_fit_error")
+            g.max_fit_error = value.cast<float>();
+          else if (k == "max_step")
+            g.max_step = value.cast<float>();
+          else if (k == "max_gap")
+            g.max_gap = value.cast<float>();
+          else if (k == "threshold")
+            g.threshold = value.cast<float>();
+          else if (k == "refine_cell")
+            g.refine_cell = value.cast<float>();
+          else if (k == "refine_band")
+            g.refine_band = value.cast<float>();
+          else
+            throw py::type_error("segment_ground() got an unknown parameter '" + k + "'");
+        }
+        std::vector<uint8_t> mask;
+        {
+          py::gil_scoped_release release;
+          mask = segment_ground({p.data(), size_t(p.size())}, g);
+        }
+        return bool_array(mask);
+      },
+      py::arg("points"),
+      "The ground mask of one sweep (line fits in polar bins); parameters as keywords (see flow4d/ground.h).");
 
-  m.def("read_sweep", [](const std::string& path) { return frame_dict(read_sweep_file(path)); }, py::arg("path"),
-        "One .bin/.pcd/.ply sweep: points (N, 3) float32 and its ground field, if any.");
+  m.def(
+      "read_sweep", [](const std::string& path) { return frame_dict(read_sweep_file(path)); }, py::arg("path"),
+      "One .bin/.pcd/.ply sweep: points (N, 3) float32 and its ground field, if any.");
 
-  m.def("read_flow", [](const std::string& path, const std::string& timestamp, const std::string& result) {
-    const FlowFrame f = read_flow_frame(path, timestamp, result);
-    return py::make_tuple(float_array(f.flow, 3), bool_array(f.is_dynamic));
-  }, py::arg("path"), py::arg("timestamp"), py::arg("result") = "",
-     "(flow, is_dynamic) of one frame of a flow file; with `result`, the flow of a log's in-log result of that name "
-     "(is_dynamic then empty).");
+  m.def(
+      "read_flow",
+      [](const std::string& path, const std::string& timestamp, const std::string& result) {
+        const FlowFrame f = read_flow_frame(path, timestamp, result);
+        return py::make_tuple(float_array(f.flow, 3), bool_array(f.is_dynamic));
+      },
+      py::arg("path"), py::arg("timestamp"), py::arg("result") = "",
+      "(flow, is_dynamic) of one frame of a flow file; with `result`, the flow of a log's in-log result of that name "
+      "(is_dynamic then empty).");
 
-  m.def("write_flow_file", [](const std::string& path, const py::list& frames, bool force) {
-    FlowFileSink sink(path, force);
-    for (const py::handle& item : frames) {
-      const py::tuple t = py::reinterpret_borrow<py::tuple>(item);
-      if (t.size() != 3) throw py::type_error("write_flow_file: frames are (timestamp, flow (N, 3), is_dynamic (N,)) tuples");
-      Prediction p;
-      p.timestamp = t[0].cast<std::string>();
-      const py::array_t<float> flow = points_array(t[1], "flow", true);
-      p.flow.assign(flow.data(), flow.data() + flow.size());
-      const py::array_t<uint8_t, py::array::c_style | py::array::forcecast> dyn(t[2]);
-      if (size_t(dyn.size()) * 3 != p.flow.size()) throw py::value_error("write_flow_file: is_dynamic needs one value per flow row");
-      p.is_dynamic.assign(dyn.data(), dyn.data() + dyn.size());
-      sink.write(p);
-    }
-    sink.commit();
-  }, py::arg("path"), py::arg("frames"), py::arg("force") = false,
-     "A flow file (as `flow4d infer` writes) from (timestamp, flow, is_dynamic) tuples; an existing file only with force.");
+  m.def(
+      "write_flow_file",
+      [](const std::string& path, const py::list& frames, bool force) {
+        FlowFileSink sink(path, force);
+        for (const py::handle& item : frames) {
+          const py::tuple t = py::reinterpret_borrow<py::tuple>(item);
+          if (t.size() != 3)
+            throw py::type_error("write_flow_file: frames are (timestamp, flow (N, 3), is_dynamic (N,)) tuples");
+          Prediction p;
+          p.timestamp = t[0].cast<std::string>();
+          const py::array_t<float> flow = points_array(t[1], "flow", true);
+          p.flow.assign(flow.data(), flow.data() + flow.size());
+          const py::array_t<uint8_t, py::array::c_style | py::array::forcecast> dyn(t[2]);
+          if (size_t(dyn.size()) * 3 != p.flow.size())
+            throw py::value_error("write_flow_file: is_dynamic needs one value per flow row");
+          p.is_dynamic.assign(dyn.data(), dyn.data() + dyn.size());
+          sink.write(p);
+        }
+        sink.commit();
+      },
+      py::arg("path"), py::arg("frames"), py::arg("force") = false,
+      "A flow file (as `flow4d infer` writes) from (timestamp, flow, is_dynamic) tuples; an existing file only with "
+      "force.");
 
-  m.def("evaluate", [](const std::string& prediction, const std::string& ground_truth) {
-    MetricsReport r;
-    {
-      py::gil_scoped_release release;
-      r = evaluate_flow_file(prediction, ground_truth);
-    }
-    return metrics_dict(r);
-  }, py::arg("prediction"), py::arg("ground_truth"), "The AV2 metrics of a flow file against a log's ground truth.");
-  m.def("evaluate", [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths) {
-    MetricsReport r;
-    {
-      py::gil_scoped_release release;
-      r = evaluate_flow_files(predictions, ground_truths);
-    }
-    return metrics_dict(r);
-  }, py::arg("prediction"), py::arg("ground_truth"),
-  "A split: lists of flow files and their logs, paired in order, scored as one (frame means over all frames).");
+  m.def(
+      "evaluate",
+      [](const std::string& prediction, const std::string& ground_truth) {
+        MetricsReport r;
+        {
+          py::gil_scoped_release release;
+          r = evaluate_flow_file(prediction, ground_truth);
+        }
+        return metrics_dict(r);
+      },
+      py::arg("prediction"), py::arg("ground_truth"), "The AV2 metrics of a flow file against a log's ground truth.");
+  m.def(
+      "evaluate",
+      [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths) {
+        MetricsReport r;
+        {
+          py::gil_scoped_release release;
+          r = evaluate_flow_files(predictions, ground_truths);
+        }
+        return metrics_dict(r);
+      },
+      py::arg("prediction"), py::arg("ground_truth"),
+      "A split: lists of flow files and their logs, paired in order, scored as one (frame means over all frames).");
 
-  m.def("evaluate_split", [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths,
-                             const std::string& result, const std::string& json, bool force) {
-    MetricsReport r;
-    {
-      py::gil_scoped_release release;
-      r = evaluate_split({predictions, ground_truths, result, json, force});
-    }
-    py::dict d = metrics_dict(r);
-    d["logs"] = r.logs;
-    d["directions"] = r.directions;
-    return d;
-  }, py::arg("predictions"), py::arg("ground_truths"), py::kw_only(), py::arg("result") = "", py::arg("json") = "",
-  py::arg("force") = false,
-  "A split scored as one, as `flow4d eval` does: one prediction per log, or the --out-dir of infer --dataset and "
-  "the directory of logs it read; json: also write the metrics there.");
+  m.def(
+      "evaluate_split",
+      [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths,
+         const std::string& result, const std::string& json, bool force) {
+        MetricsReport r;
+        {
+          py::gil_scoped_release release;
+          r = evaluate_split({predictions, ground_truths, result, json, force});
+        }
+        py::dict d = metrics_dict(r);
+        d["logs"] = r.logs;
+        d["directions"] = r.directions;
+        return d;
+      },
+      py::arg("predictions"), py::arg("ground_truths"), py::kw_only(), py::arg("result") = "", py::arg("json") = "",
+      py::arg("force") = false,
+      "A split scored as one, as `flow4d eval` does: one prediction per log, or the --out-dir of infer --dataset and "
+      "the directory of logs it read; json: also write the metrics there.");
 
-  m.def("evaluate_frames", [](const py::list& frames) {
-    std::vector<EvalArrays> arrays;
-    for (size_t i = 0; i < frames.size(); ++i) arrays.push_back(eval_arrays(frames[i], i));
-    std::vector<EvalFrame> views;
-    for (const auto& a : arrays) views.push_back(a.frame());
-    MetricsReport r;
-    {
-      py::gil_scoped_release release;
-      r = evaluate_frames(views);
-    }
-    return metrics_dict(r);
-  }, py::arg("frames"),
-  "The AV2 metrics over frames in memory: each a dict of points, flow, gt_flow, pose_flow (N, 3) float32, "
-  "flow_is_valid, flow_category_indices (N,) and optionally mask (N,) of the points to score.");
+  m.def(
+      "evaluate_frames",
+      [](const py::list& frames) {
+        std::vector<EvalArrays> arrays;
+        for (size_t i = 0; i < frames.size(); ++i) arrays.push_back(eval_arrays(frames[i], i));
+        std::vector<EvalFrame> views;
+        for (const auto& a : arrays) views.push_back(a.frame());
+        MetricsReport r;
+        {
+          py::gil_scoped_release release;
+          r = evaluate_frames(views);
+        }
+        return metrics_dict(r);
+      },
+      py::arg("frames"),
+      "The AV2 metrics over frames in memory: each a dict of points, flow, gt_flow, pose_flow (N, 3) float32, "
+      "flow_is_valid, flow_category_indices (N,) and optionally mask (N,) of the points to score.");
 
-  m.def("pose_flow", [](const py::handle& points, const py::handle& pose, const py::handle& next_pose) {
-    const py::array_t<float> p = points_array(points, "points");
-    const auto a = pose_array(pose, "pose"), b = pose_array(next_pose, "next_pose");
-    return flow_array(flow4d::pose_flow({p.data(), size_t(p.size())}, a, b));
-  }, py::arg("points"), py::arg("pose"), py::arg("next_pose"), "Ego-motion flow T p - p of every point.");
+  m.def(
+      "pose_flow",
+      [](const py::handle& points, const py::handle& pose, const py::handle& next_pose) {
+        const py::array_t<float> p = points_array(points, "points");
+        const auto a = pose_array(pose, "pose"), b = pose_array(next_pose, "next_pose");
+        return flow_array(flow4d::pose_flow({p.data(), size_t(p.size())}, a, b));
+      },
+      py::arg("points"), py::arg("pose"), py::arg("next_pose"), "Ego-motion flow T p - p of every point.");
 }
 
 }  // namespace flow4d::python

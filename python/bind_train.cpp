@@ -24,7 +24,8 @@ Setter set(T TrainOptions::*field) {
 std::string path_of(const py::handle& v, const char* what) {
   if (py::isinstance<py::str>(v)) return v.cast<std::string>();
   if (py::hasattr(v, "__fspath__")) return path_of(v.attr("__fspath__")(), what);
-  throw Error(std::string("train: ") + what + " must be a path (str or os.PathLike), not " + std::string(py::str(py::type::of(v))));
+  throw Error(std::string("train: ") + what + " must be a path (str or os.PathLike), not " +
+              std::string(py::str(py::type::of(v))));
 }
 
 // One path or a list of them: logs, or directories standing for their .h5 logs; None for none.
@@ -32,7 +33,8 @@ std::vector<std::string> paths(const py::handle& v, const char* what) {
   if (v.is_none()) return {};
   if (py::isinstance<py::str>(v) || py::hasattr(v, "__fspath__")) return {path_of(v, what)};
   if (!py::isinstance<py::sequence>(v))
-    throw Error(std::string("train: ") + what + " must be a path or a list of paths, not " + std::string(py::str(py::type::of(v))));
+    throw Error(std::string("train: ") + what + " must be a path or a list of paths, not " +
+                std::string(py::str(py::type::of(v))));
   std::vector<std::string> out;
   for (const py::handle& item : v.cast<py::sequence>()) out.push_back(path_of(item, what));
   return out;
@@ -42,16 +44,28 @@ std::vector<std::string> paths(const py::handle& v, const char* what) {
 const std::map<std::string, Setter>& setters() {
   static const std::map<std::string, Setter> s = {
       {"val", [](TrainOptions& o, const py::handle& v) { o.val_logs = paths(v, "val"); }},
-      {"frames", set(&TrainOptions::frames)}, {"steps", set(&TrainOptions::steps)},
-      {"batch", set(&TrainOptions::batch)}, {"lr", set(&TrainOptions::lr)}, {"lr_min", set(&TrainOptions::lr_min)},
-      {"cosine", set(&TrainOptions::cosine)}, {"warmup", set(&TrainOptions::warmup)},
-      {"clip", set(&TrainOptions::clip)}, {"augment", set(&TrainOptions::augment)},
-      {"reverse_time", set(&TrainOptions::reverse_time)}, {"loss", set(&TrainOptions::loss)},
-      {"seed", set(&TrainOptions::seed)}, {"init", set(&TrainOptions::init)}, {"block", set(&TrainOptions::block)},
-      {"voxel_size", set(&TrainOptions::voxel_size)}, {"val_every", set(&TrainOptions::val_every)},
-      {"checkpoint_every", set(&TrainOptions::checkpoint_every)}, {"log_every", set(&TrainOptions::log_every)},
-      {"checkpoint", set(&TrainOptions::checkpoint)}, {"csv", set(&TrainOptions::csv)},
-      {"force", set(&TrainOptions::force)}, {"half", set(&TrainOptions::half)}};
+      {"frames", set(&TrainOptions::frames)},
+      {"steps", set(&TrainOptions::steps)},
+      {"batch", set(&TrainOptions::batch)},
+      {"lr", set(&TrainOptions::lr)},
+      {"lr_min", set(&TrainOptions::lr_min)},
+      {"cosine", set(&TrainOptions::cosine)},
+      {"warmup", set(&TrainOptions::warmup)},
+      {"clip", set(&TrainOptions::clip)},
+      {"augment", set(&TrainOptions::augment)},
+      {"reverse_time", set(&TrainOptions::reverse_time)},
+      {"loss", set(&TrainOptions::loss)},
+      {"seed", set(&TrainOptions::seed)},
+      {"init", set(&TrainOptions::init)},
+      {"block", set(&TrainOptions::block)},
+      {"voxel_size", set(&TrainOptions::voxel_size)},
+      {"val_every", set(&TrainOptions::val_every)},
+      {"checkpoint_every", set(&TrainOptions::checkpoint_every)},
+      {"log_every", set(&TrainOptions::log_every)},
+      {"checkpoint", set(&TrainOptions::checkpoint)},
+      {"csv", set(&TrainOptions::csv)},
+      {"force", set(&TrainOptions::force)},
+      {"half", set(&TrainOptions::half)}};
   return s;
 }
 
@@ -63,7 +77,8 @@ TrainOptions options_from(const py::handle& train, const py::handle& out, const 
     const std::string name = py::str(key);
     const auto it = setters().find(name);
     if (it == setters().end())
-      throw Error("train: no option '" + name + "' (the names are flow4d train's options, dashes as underscores: val, frames, steps, ...)");
+      throw Error("train: no option '" + name +
+                  "' (the names are flow4d train's options, dashes as underscores: val, frames, steps, ...)");
     try {
       it->second(o, value);
     } catch (const py::cast_error&) {

@@ -148,7 +148,10 @@ TEST(ApiTest, BadInputIsRefusedWithAMessage) {
   // projective bottom row, a huge rotation.
   for (const auto& [edit, want] : std::vector<std::pair<std::function<void(std::array<float, 16>&)>, std::string>>{
            {[](auto& p) { p.fill(0); }, "bottom row"},
-           {[](auto& p) { for (int i : {0, 1, 2, 4, 5, 6, 8, 9, 10}) p[i] *= 2; }, "not rigid"},
+           {[](auto& p) {
+              for (int i : {0, 1, 2, 4, 5, 6, 8, 9, 10}) p[i] *= 2;
+            },
+            "not rigid"},
            {[](auto& p) { p[12] = 1, p[13] = 2, p[14] = 3, p[15] = 0; }, "bottom row"},
            {[](auto& p) { p[0] = 1e30f; }, "not rigid"}}) {
     bad = frames;
@@ -175,7 +178,8 @@ TEST(ApiTest, TheLibraryListsItsBackends) {
   const std::vector<std::string> names = backend_names();
   EXPECT_EQ(names, (std::vector<std::string>{"vulkan", "cpu", "pose"}));
   for (const std::string& name : names) EXPECT_EQ(to_string(backend_from_string(name)), name);
-  EXPECT_NE(Engine(Model::untrained(2), {.backend = Backend::Cpu}).device_name().find("CPU executor"), std::string::npos);
+  EXPECT_NE(Engine(Model::untrained(2), {.backend = Backend::Cpu}).device_name().find("CPU executor"),
+            std::string::npos);
   EXPECT_EQ(Engine(Model::untrained(2), {.backend = Backend::PoseFlow}).device_name(), "pose flow (no network)");
   for (Backend b : {Backend::Cpu, Backend::PoseFlow}) {
     try {

@@ -32,7 +32,7 @@ namespace {
 using core::RowMatrix;
 
 constexpr uint64_t kSmallRange = 64 << 10;  // bytes per binding on the capped device
-constexpr double kConvTolerance = 1e-5;      // as in sparse_conv_test.cpp
+constexpr double kConvTolerance = 1e-5;     // as in sparse_conv_test.cpp
 
 class BindingLimitTest : public test::GpuTest {
  protected:
@@ -48,7 +48,8 @@ class BindingLimitTest : public test::GpuTest {
   }
 };
 
-RowMatrix linear_on(vk::Context& ctx, const RowMatrix& x, const RowMatrix& w, const RowMatrix& b, core::Activation act) {
+RowMatrix linear_on(vk::Context& ctx, const RowMatrix& x, const RowMatrix& w, const RowMatrix& b,
+                    core::Activation act) {
   auto xb = test::upload_rows(ctx, x), wb = test::upload_rows(ctx, w), bb = test::upload_rows(ctx, b);
   vk::Buffer y(ctx, std::max<uint64_t>(4, uint64_t(x.rows()) * w.cols() * 4));
   vk::Sequence seq(ctx);
@@ -85,7 +86,8 @@ TEST_F(BindingLimitTest, RunsCoverEveryRowAlignedAndWithinTheLimit) {
 
 TEST_F(BindingLimitTest, RowOpsInRangesEqualOneBinding) {
   for (uint32_t n : {0u, 1u, 3000u, 20000u}) {  // 20000 x 32 floats: 40 runs of 64 KiB
-    const RowMatrix x = test::random_rows(n, 32, n + 1), w = test::random_rows(32, 32, 2), b = test::random_rows(1, 32, 3);
+    const RowMatrix x = test::random_rows(n, 32, n + 1), w = test::random_rows(32, 32, 2),
+                    b = test::random_rows(1, 32, 3);
     const RowMatrix one = linear_on(ctx(), x, w, b, core::Activation::ReLU);
     EXPECT_TRUE(test::bitwise_equal(linear_on(capped(), x, w, b, core::Activation::ReLU), one)) << n << " rows";
     EXPECT_LE(test::relative_error(one, ref::linear_rows(x, w, {b.data(), core::Activation::ReLU})), kConvTolerance);
@@ -95,7 +97,8 @@ TEST_F(BindingLimitTest, RowOpsInRangesEqualOneBinding) {
     for (uint32_t i = 0; i < n; ++i) index[i] = (i % 5 == 2) ? -1 : int32_t((i * 7919u) % n);
     auto fb = test::upload_rows(capped(), feats), eb = test::upload_rows(capped(), extra);
     auto ib = test::upload_vector(capped(), index);
-    vk::Buffer g(capped(), std::max<uint64_t>(4, uint64_t(n) * 64)), c(capped(), std::max<uint64_t>(4, uint64_t(n) * 128));
+    vk::Buffer g(capped(), std::max<uint64_t>(4, uint64_t(n) * 64)),
+        c(capped(), std::max<uint64_t>(4, uint64_t(n) * 128));
     vk::Sequence seq(capped());
     ops::gather_rows(seq, *fb, 16, *ib, n, g);
     ops::concat_rows(seq, g, 16, *eb, 16, n, c);
@@ -126,7 +129,12 @@ TEST_F(BindingLimitTest, ConvsReadTheirInputInWindows) {
   ASSERT_EQ(gdown.n_out, down.out.size());
 
   const std::vector<float> bias(64, 0.05f);
-  struct Case { const core::KernelMap* map; const ops::DeviceKernelMap* gmap; uint32_t n_in, cin, cout; const char* what; };
+  struct Case {
+    const core::KernelMap* map;
+    const ops::DeviceKernelMap* gmap;
+    uint32_t n_in, cin, cout;
+    const char* what;
+  };
   const Case cases[] = {{&map, &gmap, n, 32, 32, "submanifold"},
                         {&down.map, &gdown.map, n, 32, 64, "pooling"},
                         {&inv, &ginv, gdown.n_out, 64, 32, "inverse"}};
@@ -149,14 +157,15 @@ TEST_F(BindingLimitTest, ConvsReadTheirInputInWindows) {
 }
 
 ref::Voxelization voxelize_points(vk::Context& ctx, const std::vector<std::vector<float>>& frames,
-                                  const core::VoxelSpec& spec, RowMatrix* voxel, RowMatrix* point,
-                                  const RowMatrix& w, const RowMatrix& b, uint32_t channels = 0) {
+                                  const core::VoxelSpec& spec, RowMatrix* voxel, RowMatrix* point, const RowMatrix& w,
+                                  const RowMatrix& b, uint32_t channels = 0) {
   std::vector<core::FramePoints> fp;
   for (uint32_t t = 0; t < frames.size(); ++t) fp.push_back({frames[t], core::Transform::identity(), t});
   vk::Sequence seq(ctx);
   ops::DeviceVoxelization v = ops::voxelize(seq, fp, spec);
   auto wb = test::upload_rows(ctx, w), bb = test::upload_rows(ctx, b);
-  vk::Buffer vb(ctx, std::max<uint64_t>(4, uint64_t(v.n_sites) * 64)), pb(ctx, std::max<uint64_t>(4, uint64_t(v.n_points) * 64));
+  vk::Buffer vb(ctx, std::max<uint64_t>(4, uint64_t(v.n_sites) * 64)),
+      pb(ctx, std::max<uint64_t>(4, uint64_t(v.n_points) * 64));
   ops::voxel_features(seq, v, spec, *wb, *bb, 16, vb, channels);
   ops::point_features(seq, v, spec, *wb, *bb, 16, 0, v.n_points, pb);
   seq.run();
@@ -184,7 +193,9 @@ TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
     voxelize_points(capped_vfe, frames, spec, &cvoxel, &cpoint, w, b);
     const RowMatrix want = ref::voxel_features(host, spec, w, b.data());
     EXPECT_LE(test::relative_error(voxel, want), 1e-5) << n << " points a frame";
-    EXPECT_LE(test::relative_error(point, ref::linear_rows(ref::vfe_features(host, spec), w, {b.data(), core::Activation::ReLU})), 1e-5);
+    EXPECT_LE(test::relative_error(
+                  point, ref::linear_rows(ref::vfe_features(host, spec), w, {b.data(), core::Activation::ReLU})),
+              1e-5);
     EXPECT_TRUE(test::bitwise_equal(cvoxel, voxel)) << n << " points a frame";
     EXPECT_TRUE(test::bitwise_equal(cpoint, point)) << n << " points a frame";
     if (n == 30000) {
@@ -192,7 +203,8 @@ TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
     }
     for (uint32_t channels : {1u, 2u, 4u, 8u, 16u}) {
       voxelize_points(ctx(), frames, spec, &cvoxel, &cpoint, w, b, channels);
-      EXPECT_TRUE(test::bitwise_equal(cvoxel, voxel)) << n << " points a frame, " << channels << " channels an invocation";
+      EXPECT_TRUE(test::bitwise_equal(cvoxel, voxel))
+          << n << " points a frame, " << channels << " channels an invocation";
     }
   }
   {
@@ -218,7 +230,8 @@ TEST_F(BindingLimitTest, WholeModelUnderASmallBindingLimitMatchesTheCpu) {
   range = (range + 255) / 256 * 256;
   vk::Context small({.validation = true, .max_storage_buffer_range = range});
   model::VulkanNetwork capped_net(small, g), full_net(ctx(), g);
-  const model::ModelOutput a = capped_net.run(in, true), full = full_net.run(in, true), cpu = cpu::run_flow4d_cpu(g, in, true);
+  const model::ModelOutput a = capped_net.run(in, true), full = full_net.run(in, true),
+                           cpu = cpu::run_flow4d_cpu(g, in, true);
   EXPECT_GT(a.layers.at("point features").size() * 4, int64_t(range)) << "the test no longer needs ranges";
   EXPECT_EQ(a.pc0_site, cpu.pc0_site);
   for (const auto& l : model::compare_layers(g, a, cpu)) EXPECT_LE(l.max_rel, 1e-4) << l.name;

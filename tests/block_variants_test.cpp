@@ -52,8 +52,8 @@ TEST(BlockVariantsTest, EachTypeHasItsOwnLayout) {
   // Everything around the blocks is the same in all four.
   for (const auto* s : {&b, &d, &c4})
     for (const std::string& key : {e + "STDB_1_1_2.pool.weight", e + "STDB_4_1_2.pool.weight", e + "up_subm_2.weight",
-                                  std::string("embedder_4D.feature_net.pfn_layers.0.0.weight"),
-                                  std::string("pointhead_3D.PPmodel_flow.3.bias")})
+                                   std::string("embedder_4D.feature_net.pfn_layers.0.0.weight"),
+                                   std::string("pointhead_3D.PPmodel_flow.3.bias")})
       EXPECT_EQ(s->at(key), p.at(key)) << key;
   // Each type's own random weights build its graph; another type's are refused, naming a tensor.
   for (const std::string& block : model::block_types()) {
@@ -99,8 +99,8 @@ TEST(BlockVariantsTest, CostOrdersAsInThePaper) {
     const model::Flow4DGraph g = model::untrained_graph(cfg, 2);
     gflop[block] = double(cpu::network_work(g, model::prepare_input(w.window, cfg)).real_flops) * 1e-9;
   }
-  std::printf("[ GFLOP ] STDB-B %.3f, STDB-D %.3f, STDB-P %.3f, Conv4D %.3f\n", gflop["STDB-B"], gflop["STDB-D"], gflop["STDB-P"],
-              gflop["Conv4D"]);
+  std::printf("[ GFLOP ] STDB-B %.3f, STDB-D %.3f, STDB-P %.3f, Conv4D %.3f\n", gflop["STDB-B"], gflop["STDB-D"],
+              gflop["STDB-P"], gflop["Conv4D"]);
   EXPECT_GT(gflop["STDB-B"], 0.01);
   EXPECT_LT(gflop["STDB-B"], gflop["STDB-D"]);
   EXPECT_LT(gflop["STDB-D"], gflop["STDB-P"]);

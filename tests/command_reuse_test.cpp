@@ -68,7 +68,8 @@ TEST_F(CommandReuseTest, ReplayedSamplesMatchRecordedOnesBitwise) {
       const model::ModelOutput r = reusing.run(stream[i]), e = recording.run(stream[i]);
       test::expect_same_output(r, e);
       if (i > 0) {
-        EXPECT_FALSE(test::bitwise_equal(r.residual, reusing.run(stream[i - 1]).residual)) << "the samples should differ";
+        EXPECT_FALSE(test::bitwise_equal(r.residual, reusing.run(stream[i - 1]).residual))
+            << "the samples should differ";
       }
     }
     // The first sample learns its sizes (two waits), the second is recorded at them and kept; the rest,
@@ -87,7 +88,8 @@ TEST_F(CommandReuseTest, ReplayedSamplesMatchRecordedOnesBitwise) {
 TEST_F(CommandReuseTest, SamplesThatDoNotFitAreRecorded) {
   const test::TinyModel tiny = test::tiny_two_frame_model();
   const model::ModelInput& a = tiny.input;
-  const model::ModelInput more = doubled(a), fewer = next_sweep(a, a.points[0].size() / 6, 0.0f), none = next_sweep(a, SIZE_MAX, 0.0f);
+  const model::ModelInput more = doubled(a), fewer = next_sweep(a, a.points[0].size() / 6, 0.0f),
+                          none = next_sweep(a, SIZE_MAX, 0.0f);
   model::VulkanNetwork reusing(ctx(), tiny.graph), recording(ctx(), tiny.graph);
   recording.set_reuse_commands(false);
   for (const model::ModelInput* in : {&a, &a, &a}) test::expect_same_output(reusing.run(*in), recording.run(*in));

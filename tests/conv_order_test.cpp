@@ -80,7 +80,8 @@ class ConvOrderTest : public test::GpuTest {
 
   // The GPU conv in mask order and in the natural order give the same bits and the CPU's result.
   void expect_order_changes_no_bit(vk::Context& c, const RowMatrix& x, const ops::DeviceKernelMap& ordered,
-                                   const core::KernelMap& cpu_map, const core::ConvWeights& w, const std::string& what) {
+                                   const core::KernelMap& cpu_map, const core::ConvWeights& w,
+                                   const std::string& what) {
     const std::vector<float> bias(w.cout, 0.25f);
     const ref::Epilogue epi{bias.data(), core::Activation::LeakyReLU, 0.1f};
     const ops::DeviceKernelMap natural = natural_copy(c, cpu_map);
@@ -176,7 +177,8 @@ TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
       auto x = test::upload_rows(ctx(), test::random_rows(rows, cin, 32));
       auto w = test::upload_rows(ctx(), test::random_weights(27, cin, cout, 33).w);
       const ops::ConvTerm term{x.get(), cin, &map, w.get()};
-      for (const ops::ConvVariant variant : {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r16w32o")}) {
+      for (const ops::ConvVariant variant :
+           {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r16w32o")}) {
         for (const bool with_live : {false, true}) {
           auto run = [&](const char* groups) {
             test::RuntimeSwitch chosen(ctx(), [&](core::RuntimeOptions& o) { o.conv_groups = groups; });
@@ -194,7 +196,8 @@ TEST_F(ConvOrderTest, SpreadGroupsChangeNoBit) {
           // With a live count the first counts[0] rows of the visiting order are computed (this map's orders
           // were built without one, so those are not rows 0 ..): every other row stays NaN.
           const size_t skipped = size_t(with_live ? rows - counts[0] : 0) * cout;
-          EXPECT_EQ(size_t(std::count_if(spread.begin(), spread.end(), [](float v) { return std::isnan(v); })), skipped);
+          EXPECT_EQ(size_t(std::count_if(spread.begin(), spread.end(), [](float v) { return std::isnan(v); })),
+                    skipped);
         }
       }
     }
@@ -260,7 +263,7 @@ TEST_F(ConvOrderTest, RowsPastTheLiveCountComeLastAndAreNotComputed) {
   const core::KernelMap cpu_map = ref::submanifold_map(cpu_sites, spatial);
   const RowMatrix x = test::random_rows(n, 16, 22);
   const core::ConvWeights w = test::random_weights(27, 16, 16, 23), w3 = test::random_weights(3, 16, 16, 24),
-                         w1 = test::random_weights(1, 16, 16, 25);
+                          w1 = test::random_weights(1, 16, 16, 25);
   const std::vector<float> bias(16, 0.5f);
   for (uint32_t live : {0u, n / 3, n, n + 7}) {
     SCOPED_TRACE("live " + std::to_string(live) + " of " + std::to_string(n));
@@ -285,8 +288,10 @@ TEST_F(ConvOrderTest, RowsPastTheLiveCountComeLastAndAreNotComputed) {
     vk::Buffer b(ctx(), 64);
     b.upload(bias);
     const std::vector<uint32_t> poison(size_t(n) * 16, 0x7FC0BEEFu);
-    const ops::ConvTerm terms[] = {{xb.get(), 16, &gs, wb.get()}, {xb.get(), 16, &gt, w3b.get()}, {xb.get(), 16, nullptr, w1b.get()}};
-    auto full = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64), part = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64);
+    const ops::ConvTerm terms[] = {
+        {xb.get(), 16, &gs, wb.get()}, {xb.get(), 16, &gt, w3b.get()}, {xb.get(), 16, nullptr, w1b.get()}};
+    auto full = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64),
+         part = std::make_unique<vk::Buffer>(ctx(), uint64_t(n) * 64);
     part->upload(poison);
     vk::Sequence conv(ctx());
     const ops::Epilogue epi{&b, core::Activation::ReLU, 0.01f};
@@ -295,7 +300,8 @@ TEST_F(ConvOrderTest, RowsPastTheLiveCountComeLastAndAreNotComputed) {
     conv.run();
     const auto a = full->download_as<uint32_t>(size_t(n) * 16), c = part->download_as<uint32_t>(size_t(n) * 16);
     EXPECT_TRUE(std::equal(a.begin(), a.begin() + size_t(real) * 16, c.begin())) << "a live row changed";
-    EXPECT_TRUE(std::equal(c.begin() + size_t(real) * 16, c.end(), poison.begin())) << "a row past the live count was written";
+    EXPECT_TRUE(std::equal(c.begin() + size_t(real) * 16, c.end(), poison.begin()))
+        << "a row past the live count was written";
   }
 }
 

@@ -43,8 +43,9 @@ class ConvVariantTest : public test::GpuTest {
     return test::download_rows(y, n_out, cout);
   }
   // Each variant against the default (bitwise) and the default against the CPU.
-  void expect_variants_agree(const std::vector<ops::ConvTerm>& terms, const std::vector<ref::ConvTerm>& cpu, uint32_t n_out,
-                             uint32_t cout, const std::string& what, std::span<const ops::ConvVariant> variants) {
+  void expect_variants_agree(const std::vector<ops::ConvTerm>& terms, const std::vector<ref::ConvTerm>& cpu,
+                             uint32_t n_out, uint32_t cout, const std::string& what,
+                             std::span<const ops::ConvVariant> variants) {
     const std::vector<float> bias(cout, 0.25f);
     auto b = std::make_unique<vk::Buffer>(ctx(), cout * 4);
     b->upload(bias.data(), cout * 4);
@@ -71,10 +72,11 @@ TEST_F(ConvVariantTest, EveryVariantGivesTheDefaultsBitsFromEmptyToLarge) {
     const core::SiteSet cpu_sites = core::site_set_from_coords(test::surface_coords(g, n, 5), g);
     sparse::SiteSet sites(g, uint32_t(cpu_sites.size()), test::upload_vector(ctx(), cpu_sites.keys));
     vk::Sequence seq(ctx());
-    const ops::DeviceKernelMap& spatial = sites.submanifold(seq, {{3, 3, 3, 1}});  // with row orders
+    const ops::DeviceKernelMap& spatial = sites.submanifold(seq, {{3, 3, 3, 1}});   // with row orders
     const ops::DeviceKernelMap& temporal = sites.submanifold(seq, {{1, 1, 1, 3}});  // natural only
     seq.run();
-    const core::KernelMap cs = ref::submanifold_map(cpu_sites, {{3, 3, 3, 1}}), ct = ref::submanifold_map(cpu_sites, {{1, 1, 1, 3}});
+    const core::KernelMap cs = ref::submanifold_map(cpu_sites, {{3, 3, 3, 1}}),
+                          ct = ref::submanifold_map(cpu_sites, {{1, 1, 1, 3}});
     const uint32_t rows = uint32_t(cpu_sites.size());
     const std::string at = " at " + std::to_string(rows) + " sites";
     const RowMatrix x16 = test::random_rows(rows, 16, 1), x64 = test::random_rows(rows, 64, 2);
@@ -84,9 +86,10 @@ TEST_F(ConvVariantTest, EveryVariantGivesTheDefaultsBitsFromEmptyToLarge) {
     auto bw27 = test::upload_rows(ctx(), w27.w), bw3 = test::upload_rows(ctx(), w3.w);
     auto bwa = test::upload_rows(ctx(), wa.w), bwb = test::upload_rows(ctx(), wb.w);
     const std::vector<ops::ConvVariant> some = representative_variants();
-    expect_variants_agree({{bx16.get(), 16, &spatial, bw27.get()}}, {{&x16, &cs, &w27}}, rows, 16, "(3,3,3,1) 16 -> 16" + at,
-                          ops::conv_variants());
-    expect_variants_agree({{bx64.get(), 64, &temporal, bw3.get()}}, {{&x64, &ct, &w3}}, rows, 64, "(1,1,1,3) 64 -> 64" + at, some);
+    expect_variants_agree({{bx16.get(), 16, &spatial, bw27.get()}}, {{&x16, &cs, &w27}}, rows, 16,
+                          "(3,3,3,1) 16 -> 16" + at, ops::conv_variants());
+    expect_variants_agree({{bx64.get(), 64, &temporal, bw3.get()}}, {{&x64, &ct, &w3}}, rows, 64,
+                          "(1,1,1,3) 64 -> 64" + at, some);
     expect_variants_agree({{bx16.get(), 16, nullptr, bwa.get()}, {bx64.get(), 64, nullptr, bwb.get()}},
                           {{&x16, nullptr, &wa}, {&x64, nullptr, &wb}}, rows, 32, "1x1 of [16, 64] -> 32" + at, some);
     // 6 input channels (not a multiple of 4: loaded one at a time) to 24 outputs (not a multiple of 16 or
@@ -95,7 +98,8 @@ TEST_F(ConvVariantTest, EveryVariantGivesTheDefaultsBitsFromEmptyToLarge) {
     const auto w6 = test::random_weights(27, 6, 24, 8);
     auto bx6 = test::upload_rows(ctx(), x6);
     auto bw6 = test::upload_rows(ctx(), w6.w);
-    expect_variants_agree({{bx6.get(), 6, &spatial, bw6.get()}}, {{&x6, &cs, &w6}}, rows, 24, "(3,3,3,1) 6 -> 24" + at, some);
+    expect_variants_agree({{bx6.get(), 6, &spatial, bw6.get()}}, {{&x6, &cs, &w6}}, rows, 24, "(3,3,3,1) 6 -> 24" + at,
+                          some);
   }
 }
 
@@ -111,10 +115,10 @@ TEST(ConvVariantNames, RoundTripAndRefuseUnknown) {
 // a classic one holds subgroup / (8-channel blocks along x) of them.
 TEST(ConvVariantNames, SkipTilesFollowTheLayout) {
   EXPECT_EQ(ops::conv_skip_rows(ops::conv_variant_from_name("r8c32w64o"), 64, 8), 64u);
-  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 8), 16u);   // 8 blocks along x fill the subgroup
-  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 16, 8), 64u);   // 2 blocks: 4 row groups per subgroup
+  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 8), 16u);  // 8 blocks along x fill the subgroup
+  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 16, 8), 64u);  // 2 blocks: 4 row groups per subgroup
   EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 32), 64u);
-  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 0), 16u);   // no subgroup size known: one invocation
+  EXPECT_EQ(ops::conv_skip_rows(ops::ConvVariant{}, 64, 0), 16u);  // no subgroup size known: one invocation
 }
 
 class DefaultVariantTest : public test::GpuTest {};
@@ -123,10 +127,13 @@ class DefaultVariantTest : public test::GpuTest {};
 // shape without a tuned choice runs.
 TEST_F(DefaultVariantTest, IsOfferedAndIsTheFallback) {
   const ops::ConvVariant d = ops::default_conv_variant(ctx());
-  EXPECT_NE(std::find(ops::conv_variants().begin(), ops::conv_variants().end(), d), ops::conv_variants().end()) << d.name();
+  EXPECT_NE(std::find(ops::conv_variants().begin(), ops::conv_variants().end(), d), ops::conv_variants().end())
+      << d.name();
   if (ctx().runtime().conv_variant.empty()) {
-    if (ctx().info().type == "CPU") EXPECT_EQ(d.name(), "r8c32w64o");
-    else EXPECT_EQ(d, ops::ConvVariant{});
+    if (ctx().info().type == "CPU")
+      EXPECT_EQ(d.name(), "r8c32w64o");
+    else
+      EXPECT_EQ(d, ops::ConvVariant{});
   }
   const model::ConvTuning untuned = model::load_default_tuning(ctx());
   EXPECT_EQ(untuned.fallback(), d);
@@ -164,15 +171,17 @@ TEST(ConvTuningFile, RoundTripsAndRefusesAnotherDevice) {
   EXPECT_EQ(back.variant(b).name(), "r32w64n");
   EXPECT_EQ(back.variant({27, 64, 64, 16}), ops::ConvVariant{}) << "an unmeasured shape runs the default";
   const ops::ConvVariant wide = ops::conv_variant_from_name("r16c16w32o");
-  EXPECT_EQ(model::ConvTuning::load(path, "device A", wide).variant({27, 64, 64, 16}), wide) << "... the device's default";
+  EXPECT_EQ(model::ConvTuning::load(path, "device A", wide).variant({27, 64, 64, 16}), wide)
+      << "... the device's default";
   try {
     model::ConvTuning::load(path, "device B");
     ADD_FAILURE() << "a file of another device was accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("device A"), std::string::npos) << e.what();
   }
-  for (const std::string text : {"not json", "{\"format\": \"something else\"}",
-                                 "{\"format\": \"flow4d-conv-tuning-1\", \"device\": \"device A\", \"choices\": {\"K1\": \"r9\"}}"}) {
+  for (const std::string text :
+       {"not json", "{\"format\": \"something else\"}",
+        "{\"format\": \"flow4d-conv-tuning-1\", \"device\": \"device A\", \"choices\": {\"K1\": \"r9\"}}"}) {
     std::ofstream(dir / "bad.json") << text;
     EXPECT_THROW(model::ConvTuning::load(dir / "bad.json", "device A"), Error) << text;
   }
@@ -202,14 +211,19 @@ TEST_F(ConvTuningTest, TheTunersChoiceRunsAndChangesNoBit) {
   const model::ModelInput in = small_input(cfg);
   // Two variants (every one was checked conv by conv above): a whole-network run per variant compiles its
   // pipelines for every conv shape, which on lavapipe is most of a test's time.
-  const std::vector<ops::ConvVariant> variants = {ops::default_conv_variant(ctx()), ops::conv_variant_from_name("r8w128n")};
+  const std::vector<ops::ConvVariant> variants = {ops::default_conv_variant(ctx()),
+                                                  ops::conv_variant_from_name("r8w128n")};
   int reported = 0;
-  const model::TuneResult r = model::tune_convs(ctx(), g, in, 1, [&](const ops::ConvVariant&, double ms) {
-    EXPECT_GT(ms, 0.0);
-    ++reported;
-  }, variants);
+  const model::TuneResult r = model::tune_convs(
+      ctx(), g, in, 1,
+      [&](const ops::ConvVariant&, double ms) {
+        EXPECT_GT(ms, 0.0);
+        ++reported;
+      },
+      variants);
   EXPECT_EQ(reported, 2);
-  for (const auto& [shape, v] : r.per_shape.choices()) EXPECT_NE(std::find(variants.begin(), variants.end(), v), variants.end());
+  for (const auto& [shape, v] : r.per_shape.choices())
+    EXPECT_NE(std::find(variants.begin(), variants.end(), v), variants.end());
   for (double ms : {r.default_ms, r.per_shape_ms, r.uniform_ms}) EXPECT_TRUE(std::isfinite(ms) && ms > 0) << ms;
   EXPECT_TRUE(r.chosen == "default" || r.chosen == "per shape" || r.chosen == "uniform") << r.chosen;
   EXPECT_EQ(r.chosen == "default", r.tuning.size() == 0);
@@ -271,7 +285,8 @@ TEST_F(ConvTuningTest, TuneReplacesNoFileOfTheUsers) {
   test::ScratchDir dir("tune_cli");
   const std::string mine = dir / "notes.json";
   std::ofstream(mine) << "{\"my\": \"data\"}\n";
-  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " tune --scale tiny --frames 2 --out " + mine + " > /dev/null 2>&1";
+  const std::string cmd =
+      std::string(FLOW4D_CLI_PATH) + " tune --scale tiny --frames 2 --out " + mine + " > /dev/null 2>&1";
   const int status = std::system(cmd.c_str());
   EXPECT_NE(status, 0);
   std::ifstream in(mine);

@@ -75,8 +75,8 @@ TEST_F(RealDeviceTest, ListedDevicesHaveRealLimits) {
     if (!d.usable) continue;
     EXPECT_FALSE(d.name.empty());
     EXPECT_GT(d.subgroup_size, 0u) << d.name;
-    EXPECT_GE(d.max_shared_memory, 16384u) << d.name;            // Vulkan's required minimum
-    EXPECT_GE(d.max_storage_buffer_range, 1u << 27) << d.name;   // 128 MiB: the 1.2 minimum
+    EXPECT_GE(d.max_shared_memory, 16384u) << d.name;           // Vulkan's required minimum
+    EXPECT_GE(d.max_storage_buffer_range, 1u << 27) << d.name;  // 128 MiB: the 1.2 minimum
     EXPECT_GE(d.max_workgroup_invocations, 128u) << d.name;
   }
   // The suite's Context is on one of them, with the same numbers.

@@ -25,7 +25,8 @@ const std::string kAv2 = std::string(FLOW4D_SHARED_DIR) + "/data/av2_sample/7fab
 struct Frame {
   std::vector<float> points, pred, gt, pose;
   std::vector<uint8_t> valid, category, mask;
-  void add(float x, float y, std::array<float, 3> p, std::array<float, 3> g, uint8_t cat, bool ok = true, bool in_mask = true) {
+  void add(float x, float y, std::array<float, 3> p, std::array<float, 3> g, uint8_t cat, bool ok = true,
+           bool in_mask = true) {
     points.insert(points.end(), {x, y, 0.5f});
     pred.insert(pred.end(), p.begin(), p.end());
     gt.insert(gt.end(), g.begin(), g.end());
@@ -39,14 +40,14 @@ struct Frame {
 
 TEST(MetricsTest, ThreeWayByHand) {
   Frame f;
-  f.add(1, 0, {1.1f, 0, 0}, {1, 0, 0}, 19);      // foreground dynamic, EPE 0.1, predicted dynamic (TP)
-  f.add(2, 0, {0.3f, 0, 0}, {0.6f, 0, 0}, 19);   // foreground dynamic, EPE 0.3, predicted dynamic (TP)
-  f.add(3, 0, {0.01f, 0, 0}, {0, 0, 0}, 0);      // background static, EPE 0.01
-  f.add(4, 0, {0.07f, 0, 0}, {0.04f, 0, 0}, 0);  // background static (0.04 < 0.05), EPE 0.03, predicted dynamic (FP)
-  f.add(5, 0, {0, 0, 0}, {0, 0.03f, 0}, 17);     // foreground static, EPE 0.03
-  f.add(6, 0, {0, 0, 0}, {0.2f, 0, 0}, 4);       // foreground dynamic, EPE 0.2, missed (FN)
-  f.add(40, 0, {NAN, 9, 9}, {0, 0, 0}, 0);       // beyond 35 m: excluded (its NaN prediction with it)
-  f.add(8, 0, {NAN, 5, 5}, {0, 0, 0}, 0, false); // invalid ground truth: excluded
+  f.add(1, 0, {1.1f, 0, 0}, {1, 0, 0}, 19);       // foreground dynamic, EPE 0.1, predicted dynamic (TP)
+  f.add(2, 0, {0.3f, 0, 0}, {0.6f, 0, 0}, 19);    // foreground dynamic, EPE 0.3, predicted dynamic (TP)
+  f.add(3, 0, {0.01f, 0, 0}, {0, 0, 0}, 0);       // background static, EPE 0.01
+  f.add(4, 0, {0.07f, 0, 0}, {0.04f, 0, 0}, 0);   // background static (0.04 < 0.05), EPE 0.03, predicted dynamic (FP)
+  f.add(5, 0, {0, 0, 0}, {0, 0.03f, 0}, 17);      // foreground static, EPE 0.03
+  f.add(6, 0, {0, 0, 0}, {0.2f, 0, 0}, 4);        // foreground dynamic, EPE 0.2, missed (FN)
+  f.add(40, 0, {NAN, 9, 9}, {0, 0, 0}, 0);        // beyond 35 m: excluded (its NaN prediction with it)
+  f.add(8, 0, {NAN, 5, 5}, {0, 0, 0}, 0, false);  // invalid ground truth: excluded
   f.add(9, 0, {5, 5, INFINITY}, {0, 0, 0}, 0, true, false);  // outside the mask (ground): excluded
   const eval::ThreeWay t = eval::three_way_frame(f.input());
   EXPECT_EQ(t.n_fd, 3u);
@@ -80,9 +81,9 @@ TEST(MetricsTest, NonFinitePredictionsAreRefused) {
 
 TEST(MetricsTest, EmptySubsetsAndFrameMeanVersusCountWeighted) {
   Frame a, b, c;
-  a.add(1, 0, {1, 0, 0}, {2, 0, 0}, 19);  // one FD point, EPE 1
+  a.add(1, 0, {1, 0, 0}, {2, 0, 0}, 19);                                     // one FD point, EPE 1
   for (int i = 0; i < 3; ++i) b.add(1.0f + i, 0, {1, 0, 0}, {1, 0, 0}, 19);  // three FD points, EPE 0
-  c.add(1, 0, {0, 0, 0}, {0, 0, 0}, 0);   // no foreground at all
+  c.add(1, 0, {0, 0, 0}, {0, 0, 0}, 0);                                      // no foreground at all
   const eval::ThreeWay tc = eval::three_way_frame(c.input());
   EXPECT_EQ(tc.fd, 0.0) << "an empty subset contributes 0.0";
   EXPECT_EQ(tc.n_fd, 0u);
@@ -107,19 +108,20 @@ TEST(MetricsTest, BucketEdgesAndMetaClasses) {
   EXPECT_EQ(eval::speed_bucket(30.0), 50);
   EXPECT_EQ(eval::meta_class_of(0), eval::kBackground);
   EXPECT_EQ(eval::meta_class_of(19), eval::kCar);
-  EXPECT_EQ(eval::meta_class_of(6), eval::kOtherVehicles);   // BOX_TRUCK
-  EXPECT_EQ(eval::meta_class_of(23), eval::kPedestrian);     // STROLLER
-  EXPECT_EQ(eval::meta_class_of(30), eval::kWheeledVru);     // WHEELED_RIDER
-  for (uint8_t not_scored : {1, 5, 8, 9, 10, 12, 13, 21, 22, 24}) EXPECT_EQ(eval::meta_class_of(not_scored), -1) << int(not_scored);
+  EXPECT_EQ(eval::meta_class_of(6), eval::kOtherVehicles);  // BOX_TRUCK
+  EXPECT_EQ(eval::meta_class_of(23), eval::kPedestrian);    // STROLLER
+  EXPECT_EQ(eval::meta_class_of(30), eval::kWheeledVru);    // WHEELED_RIDER
+  for (uint8_t not_scored : {1, 5, 8, 9, 10, 12, 13, 21, 22, 24})
+    EXPECT_EQ(eval::meta_class_of(not_scored), -1) << int(not_scored);
 }
 
 TEST(MetricsTest, BucketedNormalizedByHand) {
   Frame f;
-  f.add(1, 0, {0.6f, 0, 0}, {0.5f, 0, 0}, 19);   // CAR, speed 0.5 (bucket 12), EPE 0.1 -> normalized 0.2
+  f.add(1, 0, {0.6f, 0, 0}, {0.5f, 0, 0}, 19);     // CAR, speed 0.5 (bucket 12), EPE 0.1 -> normalized 0.2
   f.add(2, 0, {0.5f, 0.3f, 0}, {0.5f, 0, 0}, 19);  // same bucket, EPE 0.3: bucket mean EPE 0.2 / speed 0.5 = 0.4
-  f.add(3, 0, {0.02f, 0, 0}, {0, 0, 0}, 19);     // CAR static, EPE 0.02
-  f.add(4, 0, {0.1f, 0, 0}, {1.0f, 0, 0}, 0);    // BACKGROUND moving in truth: still the static bucket, EPE 0.9
-  f.add(5, 0, {0, 0, 0}, {1.0f, 0, 0}, 5);       // BOLLARD: not evaluated
+  f.add(3, 0, {0.02f, 0, 0}, {0, 0, 0}, 19);       // CAR static, EPE 0.02
+  f.add(4, 0, {0.1f, 0, 0}, {1.0f, 0, 0}, 0);      // BACKGROUND moving in truth: still the static bucket, EPE 0.9
+  f.add(5, 0, {0, 0, 0}, {1.0f, 0, 0}, 5);         // BOLLARD: not evaluated
   const eval::Bucketed b = eval::bucketed_frame(f.input());
   EXPECT_EQ(b.cells[eval::kCar][12].count, 2u);
   EXPECT_EQ(b.cells[eval::kBackground][0].count, 1u);
@@ -135,14 +137,14 @@ TEST(MetricsTest, BucketedNormalizedByHand) {
 
 TEST(MetricsTest, DirectionsByHand) {
   Frame f;
-  f.add(1, 0, {0.5f, 0, 0}, {1.0f, 0, 0}, 19);     // CAR: half the length, same way (ratio 0.5, cosine 1)
-  f.add(2, 0, {0, 0.4f, 0}, {0.2f, 0, 0}, 19);     // CAR: across (ratio 2, cosine 0)
-  f.add(3, 0, {-0.3f, 0, 0}, {0.3f, 0, 0}, 19);    // CAR: backwards (ratio 1, cosine -1)
-  f.add(4, 0, {0.9f, 0, 0}, {0.04f, 0, 0}, 19);    // CAR moving under 0.05 m: not counted
-  f.add(5, 0, {0, 0.005f, 0}, {0.1f, 0, 0}, 17);   // PEDESTRIAN: 5 mm across is not "across" (under 1 cm)
-  f.add(6, 0, {0, 0, 0}, {0.1f, 0, 0}, 17);        // PEDESTRIAN: nothing predicted (ratio 0, cosine 0)
-  f.add(7, 0, {0.2f, 0, 0}, {0.2f, 0, 0}, 0);      // BACKGROUND: never counted
-  f.add(8, 0, {0, 1, 0}, {1, 0, 0}, 19, false);    // invalid ground truth: not counted
+  f.add(1, 0, {0.5f, 0, 0}, {1.0f, 0, 0}, 19);         // CAR: half the length, same way (ratio 0.5, cosine 1)
+  f.add(2, 0, {0, 0.4f, 0}, {0.2f, 0, 0}, 19);         // CAR: across (ratio 2, cosine 0)
+  f.add(3, 0, {-0.3f, 0, 0}, {0.3f, 0, 0}, 19);        // CAR: backwards (ratio 1, cosine -1)
+  f.add(4, 0, {0.9f, 0, 0}, {0.04f, 0, 0}, 19);        // CAR moving under 0.05 m: not counted
+  f.add(5, 0, {0, 0.005f, 0}, {0.1f, 0, 0}, 17);       // PEDESTRIAN: 5 mm across is not "across" (under 1 cm)
+  f.add(6, 0, {0, 0, 0}, {0.1f, 0, 0}, 17);            // PEDESTRIAN: nothing predicted (ratio 0, cosine 0)
+  f.add(7, 0, {0.2f, 0, 0}, {0.2f, 0, 0}, 0);          // BACKGROUND: never counted
+  f.add(8, 0, {0, 1, 0}, {1, 0, 0}, 19, false);        // invalid ground truth: not counted
   f.add(9, 0, {0, 1, 0}, {1, 0, 0}, 19, true, false);  // outside the mask: not counted
   eval::Directions d = eval::directions_frame(f.input());
   const eval::DirectionCell& car = d.cells[eval::kCar];
@@ -343,8 +345,10 @@ TEST(RenderTest, PngAndPlyReadBack) {
   bool count = false;
   while (std::getline(f, line)) {
     if (line == "element vertex 3") count = true;
-    if (line == "end_header") header = 1;
-    else if (header) ++header, last = line;
+    if (line == "end_header")
+      header = 1;
+    else if (header)
+      ++header, last = line;
   }
   EXPECT_TRUE(count);
   EXPECT_EQ(header, 4) << "three vertex lines";
@@ -365,7 +369,10 @@ TEST(RenderTest, PanelsCarryTitlesLegendScaleAndEgo) {
   eval::BevOptions o;
   const io::Image img = eval::render_bev(pts, zero, zero, zero, {}, o);
   ASSERT_EQ(img.width, 3 * o.pixels + 4);
-  auto white = [&](int x, int y) { const uint8_t* p = img.at(x, y); return p[0] == 255 && p[1] == 255 && p[2] == 255; };
+  auto white = [&](int x, int y) {
+    const uint8_t* p = img.at(x, y);
+    return p[0] == 255 && p[1] == 255 && p[2] == 255;
+  };
   auto lit_in = [&](int x0, int y0, int x1, int y1) {
     int n = 0;
     for (int y = y0; y < y1; ++y)

@@ -25,7 +25,8 @@ vk::Context* shared_context(std::string* why) {
   if (!tried) {
     tried = true;
     try {
-      ctx = std::make_unique<vk::Context>(vk::ContextOptions{.validation = true, .poison_buffers = true, .runtime = runtime()});
+      ctx = std::make_unique<vk::Context>(
+          vk::ContextOptions{.validation = true, .poison_buffers = true, .runtime = runtime()});
     } catch (const Error& e) {
       failure = e.what();
     }
@@ -53,7 +54,8 @@ void GpuTest::SetUp() {
 void GpuTest::TearDown() {
   if (!ctx_) return;
   EXPECT_EQ(ctx_->validation_errors(), errors_before_) << "Vulkan validation errors during this test (see stderr)";
-  EXPECT_EQ(ctx_->validation_warnings(), warnings_before_) << "Vulkan validation warnings during this test (see stderr)";
+  EXPECT_EQ(ctx_->validation_warnings(), warnings_before_)
+      << "Vulkan validation warnings during this test (see stderr)";
 }
 
 }  // namespace flow4d::test

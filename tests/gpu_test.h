@@ -51,13 +51,13 @@ class GpuTest : public ::testing::Test {
 
 // Skips (or fails, where a device is required) when no Vulkan device exists; use in tests that make
 // their own Context.
-#define FLOW4D_REQUIRE_VULKAN()                                                   \
-  do {                                                                            \
-    std::string why_;                                                             \
-    if (!::flow4d::test::shared_context(&why_)) {                                 \
+#define FLOW4D_REQUIRE_VULKAN()                                                      \
+  do {                                                                               \
+    std::string why_;                                                                \
+    if (!::flow4d::test::shared_context(&why_)) {                                    \
       if (::flow4d::test::device_required()) FAIL() << "no Vulkan device: " << why_; \
-      GTEST_SKIP() << "no Vulkan device (hardware missing): " << why_;            \
-    }                                                                             \
+      GTEST_SKIP() << "no Vulkan device (hardware missing): " << why_;               \
+    }                                                                                \
   } while (0)
 
 }  // namespace flow4d::test

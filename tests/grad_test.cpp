@@ -143,10 +143,13 @@ TEST(GradConv, TrainingForwardEqualsInferenceConv) {
   const ref::Downsample d = ref::downsample(s, kPool);
   const core::KernelMap inv = ref::inverse_map(d);
   const Index n = Index(s.size()), n_c = Index(d.out.size());
-  struct Case { const core::KernelMap* map; Index rows_in, cin, cout; };
+  struct Case {
+    const core::KernelMap* map;
+    Index rows_in, cin, cout;
+  };
   const std::vector<std::vector<Case>> cases = {
-      {{&sub, n, 16, 16}}, {{&sub, n, 8, 12}}, {{&tmp, n, 32, 32}}, {{&d.map, n, 16, 32}},
-      {{&inv, n_c, 64, 32}}, {{nullptr, n, 24, 16}, {&sub, n, 16, 16}, {&inv, n_c, 64, 16}}};
+      {{&sub, n, 16, 16}},   {{&sub, n, 8, 12}},    {{&tmp, n, 32, 32}},
+      {{&d.map, n, 16, 32}}, {{&inv, n_c, 64, 32}}, {{nullptr, n, 24, 16}, {&sub, n, 16, 16}, {&inv, n_c, 64, 16}}};
   uint32_t seed = 24;
   for (const auto& c : cases) {
     std::vector<tr::Rows<float>> xs, ws;
@@ -187,10 +190,12 @@ TEST(GradActivation, ReluAndLeakyRelu) {
   // Kept at least 0.1 from the kink, where the finite difference would straddle it.
   Rd x = rnd(9, 4, 34).unaryExpr([](double v) { return v < 0 ? v - 0.1 : v + 0.1; });
   const Rd R = rnd(9, 4, 35);
-  expect_gradient(tr::relu_backward(x, R), x, [&] { return dot(R, tr::relu_forward(x)); }, "relu");
+  expect_gradient(
+      tr::relu_backward(x, R), x, [&] { return dot(R, tr::relu_forward(x)); }, "relu");
   for (double slope : {0.01, 0.2})
-    expect_gradient(tr::leaky_relu_backward(x, R, slope), x, [&] { return dot(R, tr::leaky_relu_forward(x, slope)); },
-                    "leaky relu");
+    expect_gradient(
+        tr::leaky_relu_backward(x, R, slope), x, [&] { return dot(R, tr::leaky_relu_forward(x, slope)); },
+        "leaky relu");
 }
 
 TEST(GradActivation, DerivativeAtZeroFollowsPyTorch) {
@@ -220,7 +225,8 @@ TEST(GradGather, ScatterAddIsTheBackward) {
   const Rd R = rnd(Index(index.size()), 3, 41);
   const Rd y = tr::gather(x, index);
   EXPECT_EQ(y.row(1), Rd::Zero(1, 3));
-  expect_gradient(tr::gather_backward(R, index, 5), x, [&] { return dot(R, tr::gather(x, index)); }, "gather dx");
+  expect_gradient(
+      tr::gather_backward(R, index, 5), x, [&] { return dot(R, tr::gather(x, index)); }, "gather dx");
   EXPECT_THROW(tr::gather(x, std::vector<int32_t>{5}), Error);
 }
 
@@ -231,7 +237,8 @@ TEST(GradScatterMean, FiniteDifferences) {
   const Rd y = tr::scatter_mean(x, site, 6);
   EXPECT_EQ(y.row(3), Rd::Zero(1, 3));
   EXPECT_LT((y.row(1) - (x.row(4) + x.row(10)) / 2).norm(), 1e-15);
-  expect_gradient(tr::scatter_mean_backward(R, site), x, [&] { return dot(R, tr::scatter_mean(x, site, 6)); }, "mean dx");
+  expect_gradient(
+      tr::scatter_mean_backward(R, site), x, [&] { return dot(R, tr::scatter_mean(x, site, 6)); }, "mean dx");
 }
 
 TEST(GradScatterMean, FloatEqualsSegmentMeanBitwise) {
@@ -308,7 +315,8 @@ TEST(GradBatchNorm, EvalModeAndFold) {
     EXPECT_NEAR(a.scale(c), bn.gamma(c) / std::sqrt(bn.running_var(c) + 1e-3), 1e-15);
     EXPECT_NEAR(a.shift(c), bn.beta(c) - bn.running_mean(c) * a.scale(c), 1e-15);
     for (Index i = 0; i < 8; ++i)
-      EXPECT_NEAR(y(i, c), (x(i, c) - bn.running_mean(c)) / std::sqrt(bn.running_var(c) + 1e-3) * bn.gamma(c) + bn.beta(c),
+      EXPECT_NEAR(y(i, c),
+                  (x(i, c) - bn.running_mean(c)) / std::sqrt(bn.running_var(c) + 1e-3) * bn.gamma(c) + bn.beta(c),
                   1e-14);
   }
 }
@@ -378,8 +386,8 @@ TEST(GradVfe, ChainIsDifferentiableInItsWeights) {
 TEST(GradHead, AllWeightsAndInputs) {
   Rd voxel = rnd(6, 16, 90), points = rnd(12, 16, 91);
   const std::vector<int32_t> site = {0, 0, 1, 3, 5, 2, 2, 2, -1, 4, 1, 3};
-  tr::HeadParams<double> p{rnd(32, 32, 92, 0.3), rnd_vec(32, 93, 0.1), random_bn(32, 1e-5, 94),
-                           rnd(32, 3, 98, 0.3), rnd_vec(3, 99, 0.1)};
+  tr::HeadParams<double> p{rnd(32, 32, 92, 0.3), rnd_vec(32, 93, 0.1), random_bn(32, 1e-5, 94), rnd(32, 3, 98, 0.3),
+                           rnd_vec(3, 99, 0.1)};
   const Rd R = rnd(12, 3, 100);
   const auto loss = [&] {
     tr::HeadCache<double> c;
@@ -465,7 +473,8 @@ TEST(GradEmpty, ZeroRowsDoNotCrash) {
   tr::VfeCache<double> vc;
   const tr::VfeOutput<double> vo = tr::vfe_forward(Rd(0, 9), {}, 0, vp, vc);
   EXPECT_EQ(tr::vfe_backward(vp, vc, vo.voxel_feats, &vo.point_feats).dw, Rd::Zero(9, 16));
-  tr::HeadParams<double> hp{rnd(32, 32, 125), Vd::Zero(32), tr::BatchNorm<double>::init(32), rnd(32, 3, 126), Vd::Zero(3)};
+  tr::HeadParams<double> hp{rnd(32, 32, 125), Vd::Zero(32), tr::BatchNorm<double>::init(32), rnd(32, 3, 126),
+                            Vd::Zero(3)};
   tr::HeadCache<double> hc;
   const Rd flow = tr::head_forward(Rd(0, 16), {}, Rd(0, 16), hp, hc);
   EXPECT_EQ(flow.rows(), 0);

@@ -103,14 +103,18 @@ TEST_F(GroundGpuTest, MatchesTheCpuBitwiseFromEmptyToLarge) {
       edges.insert(edges.end(), {b[2 * j] * r, b[2 * j + 1] * r, -1.7f + 0.01f * float(k % 5)});
     }
   for (int k = 40; k < 80; k += 3)  // on the refinement cells' edges, x = -120 + 2 k exactly
-    edges.insert(edges.end(), {-p.max_range + float(k) * p.refine_cell, float(k - 60) * p.refine_cell, -1.7f + 0.05f * float(k % 4)});
+    edges.insert(edges.end(), {-p.max_range + float(k) * p.refine_cell, float(k - 60) * p.refine_cell,
+                               -1.7f + 0.05f * float(k % 4)});
   edges.insert(edges.end(), {0, 0, -1.7f, NAN, 1, -1.7f, 1, 2, INFINITY, 500, 0, -1.7f});
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> u(-30, 30);
   std::vector<float> random;
   for (int i = 0; i < 3 * 1000; ++i) random.push_back(i % 3 == 2 ? -1.73f + 0.1f * u(rng) / 30 : u(rng));
-  const std::vector<std::pair<const char*, std::vector<float>>> cases = {
-      {"empty", {}}, {"one point", {3, 4, -1.7f}}, {"edges", edges}, {"random", random}, {"AV2-scale scene", big.lidar}};
+  const std::vector<std::pair<const char*, std::vector<float>>> cases = {{"empty", {}},
+                                                                         {"one point", {3, 4, -1.7f}},
+                                                                         {"edges", edges},
+                                                                         {"random", random},
+                                                                         {"AV2-scale scene", big.lidar}};
   for (const auto& [name, xyz] : cases) {
     ref::GroundParams q;
     if (xyz.size() == big.lidar.size()) q.ground_z = 0;

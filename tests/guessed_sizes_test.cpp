@@ -47,8 +47,9 @@ TEST_F(GuessedSizesTest, EverySampleMatchesItsExactRecordingBitwise) {
     const char* what;
     const model::ModelInput* in;
     bool keep_layers;
-  } steps[] = {{"first", &a, false},       {"the same again", &a, false}, {"another scene", &b, true},
-               {"half the points", &half, false}, {"an eighth", &eighth, false}, {"all again: outgrows", &a, true},
+  } steps[] = {{"first", &a, false},          {"the same again", &a, false},
+               {"another scene", &b, true},   {"half the points", &half, false},
+               {"an eighth", &eighth, false}, {"all again: outgrows", &a, true},
                {"the other again", &b, false}};
   for (bool half_storage : {false, true}) {
     if (half_storage && !ctx().info().storage_buffer_16bit) continue;

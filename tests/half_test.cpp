@@ -46,7 +46,8 @@ TEST(HalfTest, HalfSafetensorsLoadAsTheRoundedWeights) {
     for (size_t i = 0; i < t.data.size(); ++i)
       ASSERT_EQ(b.data[i], core::half_to_float(core::half_bits(t.data[i]))) << key << "[" << i << "]";
   }
-  EXPECT_LT(std::filesystem::file_size(dir / "w16.safetensors"), std::filesystem::file_size(dir / "w32.safetensors") * 6 / 10);
+  EXPECT_LT(std::filesystem::file_size(dir / "w16.safetensors"),
+            std::filesystem::file_size(dir / "w32.safetensors") * 6 / 10);
 }
 
 }  // namespace

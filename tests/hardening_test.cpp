@@ -19,7 +19,8 @@ namespace {
 
 using test::error_of;
 
-std::string weights_with(const test::ScratchDir& dir, const std::string& name, const std::function<void(core::TensorMap&)>& edit,
+std::string weights_with(const test::ScratchDir& dir, const std::string& name,
+                         const std::function<void(core::TensorMap&)>& edit,
                          const std::function<void(std::map<std::string, std::string>&)>& meta = {}) {
   core::TensorMap w = model::random_flow4d_weights(1);
   edit(w);
@@ -57,15 +58,20 @@ TEST(HardeningTest, ImpossibleWeightValuesAreRefused) {
 TEST(HardeningTest, WeightsMetadataIsParsedStrictly) {
   test::ScratchDir dir("weights_meta");
   const std::pair<std::pair<std::string, std::string>, std::string> cases[] = {
-      {{"num_frames", "4294967301"}, "num_frames"}, {{"num_frames", "5abc"}, "num_frames"}, {{"num_frames", "2.5"}, "num_frames"},
-      {{"num_frames", "1"}, "num_frames"},          {{"voxel_size", "true"}, "voxel_size"}, {{"voxel_size", "[0.2, \"a\", 0.2]"}, "voxel_size"},
-      {{"voxel_size", "-0.2"}, "voxel_size"},       {{"point_cloud_range", "[0, 0, 0, 1, 1, null]"}, "point_cloud_range"},
+      {{"num_frames", "4294967301"}, "num_frames"},
+      {{"num_frames", "5abc"}, "num_frames"},
+      {{"num_frames", "2.5"}, "num_frames"},
+      {{"num_frames", "1"}, "num_frames"},
+      {{"voxel_size", "true"}, "voxel_size"},
+      {{"voxel_size", "[0.2, \"a\", 0.2]"}, "voxel_size"},
+      {{"voxel_size", "-0.2"}, "voxel_size"},
+      {{"point_cloud_range", "[0, 0, 0, 1, 1, null]"}, "point_cloud_range"},
   };
   for (size_t i = 0; i < std::size(cases); ++i) {
     const auto& kv = cases[i].first;
     const std::string& want = cases[i].second;
-    const std::string path = weights_with(dir, "m" + std::to_string(i) + ".safetensors", [](auto&) {},
-                                          [&](auto& m) { m[kv.first] = kv.second; });
+    const std::string path = weights_with(
+        dir, "m" + std::to_string(i) + ".safetensors", [](auto&) {}, [&](auto& m) { m[kv.first] = kv.second; });
     const std::string e = error_of([&] { Model::load(path); });
     EXPECT_NE(e.find(want), std::string::npos) << kv.first << "=" << kv.second << ": " << e;
     EXPECT_NE(e.find(path), std::string::npos) << e;
@@ -75,7 +81,8 @@ TEST(HardeningTest, WeightsMetadataIsParsedStrictly) {
 TEST(HardeningTest, MalformedDataOffsetsNameTheFile) {
   test::ScratchDir dir("offsets");
   for (const char* offsets : {"null", "\"0\"", "[0, \"8\"]", "[-4, 8]"}) {
-    const std::string header = std::string("{\"a\":{\"dtype\":\"F32\",\"shape\":[2],\"data_offsets\":") + offsets + "}}";
+    const std::string header =
+        std::string("{\"a\":{\"dtype\":\"F32\",\"shape\":[2],\"data_offsets\":") + offsets + "}}";
     std::string bytes(8, '\0');
     for (int i = 0; i < 8; ++i) bytes[i] = char(uint64_t(header.size()) >> (8 * i));
     bytes += header + std::string(8, '\0');

@@ -62,7 +62,8 @@ TEST(KernelMapRefTest, SubmanifoldMatchesBruteForce) {
 // a site on the far side.
 TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
   const Grid g{128, 128, 16, 5};
-  std::vector<std::vector<Coord>> lists = {{}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6), test::surface_coords(g, 30000, 7)};
+  std::vector<std::vector<Coord>> lists = {
+      {}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6), test::surface_coords(g, 30000, 7)};
   lists.push_back({{0, 0, 0, 0}, {127, 127, 15, 4}, {127, 0, 15, 0}, {126, 127, 15, 4}, {127, 127, 14, 3}});
   for (size_t l = 0; l < lists.size(); ++l) {
     const auto sites = core::site_set_from_coords(lists[l], g);
@@ -85,9 +86,10 @@ TEST(KernelMapRefTest, FastSubmanifoldEqualsTheDefinition) {
 // x 2 one, and a grid large enough that the fast path falls back to the definition.
 TEST(KernelMapRefTest, FastDownsampleEqualsTheDefinition) {
   for (const Grid g : {Grid{128, 128, 16, 5}, Grid{9, 8, 5, 3}, Grid{4096, 4096, 64, 3}}) {
-    const std::vector<std::vector<Coord>> lists = {
-        {}, {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}}, test::random_coords(g, std::min<size_t>(20000, g.volume() / 2), 14),
-        test::surface_coords(g, 30000, 15)};
+    const std::vector<std::vector<Coord>> lists = {{},
+                                                   {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}},
+                                                   test::random_coords(g, std::min<size_t>(20000, g.volume() / 2), 14),
+                                                   test::surface_coords(g, 30000, 15)};
     for (size_t l = 0; l < lists.size(); ++l) {
       const auto sites = core::site_set_from_coords(lists[l], g);
       for (const KernelShape s : {KernelShape{{2, 2, 2, 1}}, KernelShape{{2, 2, 1, 1}}, KernelShape{{3, 1, 3, 2}}}) {
@@ -171,7 +173,8 @@ TEST_F(SparseGpuTest, HashTableMatchesAMap) {
     for (uint32_t i = 0; i < n; ++i)
       if (keys[i] != 0xFFFFFFFFu && !expect.count(keys[i])) expect[keys[i]] = int32_t(i);
     std::vector<uint32_t> queries;
-    for (uint32_t i = 0; i < 2 * n + 5; ++i) queries.push_back(i % 3 == 0 && n ? keys[rng() % n] : rng() % (8 * n + 20));
+    for (uint32_t i = 0; i < 2 * n + 5; ++i)
+      queries.push_back(i % 3 == 0 && n ? keys[rng() % n] : rng() % (8 * n + 20));
     queries.push_back(0xFFFFFFFFu);
     auto kb = test::upload_vector(ctx(), keys);
     auto qb = test::upload_vector(ctx(), queries);
@@ -194,7 +197,7 @@ TEST_F(SparseGpuTest, SiteSetFromCoordsIsCanonical) {
   const Grid g{64, 64, 8, 5};
   auto coords = test::random_coords(g, 5000, 5);
   coords.insert(coords.end(), coords.begin(), coords.begin() + 100);  // duplicates collapse
-  coords.push_back({63, 63, 7, 4});                                      // grid corners are inside
+  coords.push_back({63, 63, 7, 4});                                   // grid corners are inside
   coords.push_back({0, 0, 0, 0});
   vk::Sequence seq(ctx());
   const auto gpu = sparse::SiteSet::from_coords(seq, coords, g);
@@ -223,15 +226,15 @@ void expect_map_eq(const ops::DeviceKernelMap& gpu, const core::KernelMap& cpu, 
 
 TEST_F(SparseGpuTest, SubmanifoldMapsMatchTheReference) {
   const Grid g{128, 128, 16, 5};
-  std::vector<std::vector<Coord>> site_lists = {{}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6),
-                                                test::surface_coords(g, 20000, 7)};
+  std::vector<std::vector<Coord>> site_lists = {
+      {}, {{0, 0, 0, 0}}, test::random_coords(g, 20000, 6), test::surface_coords(g, 20000, 7)};
   site_lists.push_back({{0, 0, 0, 0}, {127, 127, 15, 4}, {127, 0, 15, 0}, {126, 127, 15, 4}, {127, 127, 14, 3}});
   for (size_t l = 0; l < site_lists.size(); ++l) {
     const auto cpu_sites = core::site_set_from_coords(site_lists[l], g);
     auto gpu_sites = upload_sites(cpu_sites);
     vk::Sequence seq(ctx());
-    for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}},
-                                KernelShape{{3, 3, 3, 3}}}) {
+    for (const KernelShape k :
+         {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{1, 1, 1, 1}}, KernelShape{{3, 3, 3, 3}}}) {
       const auto& gm = gpu_sites->submanifold(seq, k);
       seq.run();
       expect_map_eq(gm, ref::submanifold_map(cpu_sites, k), "list " + std::to_string(l) + " kernel " + k.str());
@@ -259,8 +262,8 @@ TEST_F(SparseGpuTest, SubmanifoldMapsInRangesEqualTheMirroredOnes) {
 
 TEST_F(SparseGpuTest, DownsampleAndInverseMatchTheReference) {
   const Grid g{128, 128, 16, 5};
-  const std::vector<std::vector<Coord>> site_lists = {{}, {{127, 127, 15, 4}}, test::random_coords(g, 20000, 8),
-                                                      test::surface_coords(g, 30000, 9)};
+  const std::vector<std::vector<Coord>> site_lists = {
+      {}, {{127, 127, 15, 4}}, test::random_coords(g, 20000, 8), test::surface_coords(g, 30000, 9)};
   for (size_t l = 0; l < site_lists.size(); ++l) {
     const auto cpu_sites = core::site_set_from_coords(site_lists[l], g);
     auto gpu_sites = upload_sites(cpu_sites);
@@ -287,9 +290,10 @@ TEST_F(SparseGpuTest, DownsampleAndInverseMatchTheReference) {
 // site to 30,000.
 TEST_F(SparseGpuTest, BothPoolingPathsGiveTheReference) {
   for (const Grid g : {Grid{128, 128, 16, 5}, Grid{2048, 2048, 64, 5}}) {
-    const std::vector<std::vector<Coord>> site_lists = {
-        {}, {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}}, test::random_coords(g, 20000, 11),
-        test::surface_coords(g, 30000, 12)};
+    const std::vector<std::vector<Coord>> site_lists = {{},
+                                                        {{int(g.x) - 1, int(g.y) - 1, int(g.z) - 1, int(g.t) - 1}},
+                                                        test::random_coords(g, 20000, 11),
+                                                        test::surface_coords(g, 30000, 12)};
     for (size_t l = 0; l < site_lists.size(); ++l) {
       const auto cpu_sites = core::site_set_from_coords(site_lists[l], g);
       const uint32_t n = uint32_t(cpu_sites.size());
@@ -387,8 +391,10 @@ TEST_F(SparseGpuTest, SizedChainMapsAreTheReferenceAtTheirSizes) {
     const auto t1 = m1.table->download_as<int32_t>(size_t(m1.n_out) * m1.K);
     const size_t live1 = std::min<size_t>(n1, m1.n_out) * m1.K;
     EXPECT_EQ(std::vector<int32_t>(t1.begin(), t1.begin() + live1),
-              std::vector<int32_t>(first.map.table.begin(), first.map.table.begin() + live1)) << what;
-    EXPECT_TRUE(std::all_of(t1.begin() + live1, t1.end(), [](int32_t v) { return v == -1; })) << what << ": padding rows";
+              std::vector<int32_t>(first.map.table.begin(), first.map.table.begin() + live1))
+        << what;
+    EXPECT_TRUE(std::all_of(t1.begin() + live1, t1.end(), [](int32_t v) { return v == -1; }))
+        << what << ": padding rows";
     if (!roomy) continue;  // past a level that dropped rows the chain is not valid
     const ops::DeviceKernelMap& m2 = chain.levels[1].map;
     const auto t2 = m2.table->download_as<int32_t>(size_t(m2.n_out) * m2.K);

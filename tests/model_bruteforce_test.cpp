@@ -17,7 +17,9 @@ struct Grid4 {
   int x, y, z, t;
   int cells() const { return x * y * z * t; }
   int at(int i, int j, int k, int l) const { return ((i * y + j) * z + k) * t + l; }
-  bool inside(int i, int j, int k, int l) const { return i >= 0 && j >= 0 && k >= 0 && l >= 0 && i < x && j < y && k < z && l < t; }
+  bool inside(int i, int j, int k, int l) const {
+    return i >= 0 && j >= 0 && k >= 0 && l >= 0 && i < x && j < y && k < z && l < t;
+  }
 };
 
 // A dense feature grid with an activity mask.
@@ -26,7 +28,8 @@ struct Dense {
   int c;
   std::vector<double> v;
   std::vector<char> active;
-  Dense(Grid4 grid, int channels) : g(grid), c(channels), v(size_t(grid.cells()) * channels, 0.0), active(grid.cells(), 0) {}
+  Dense(Grid4 grid, int channels)
+      : g(grid), c(channels), v(size_t(grid.cells()) * channels, 0.0), active(grid.cells(), 0) {}
   double* at(int cell) { return &v[size_t(cell) * c]; }
   const double* at(int cell) const { return &v[size_t(cell) * c]; }
 };
@@ -78,12 +81,14 @@ Dense subm(const Dense& x, const RawTensor& w, std::array<int, 4> k) {
             for (int b = 0; b < k[1]; ++b)
               for (int cc = 0; cc < k[2]; ++cc)
                 for (int d = 0; d < k[3]; ++d) {
-                  const int ni = i + a - k[0] / 2, nj = j + b - k[1] / 2, nk = kz + cc - k[2] / 2, nl = l + d - k[3] / 2;
+                  const int ni = i + a - k[0] / 2, nj = j + b - k[1] / 2, nk = kz + cc - k[2] / 2,
+                            nl = l + d - k[3] / 2;
                   if (!x.g.inside(ni, nj, nk, nl) || !x.active[x.g.at(ni, nj, nk, nl)]) continue;
                   const int r = ((a * k[1] + b) * k[2] + cc) * k[3] + d, K = k[0] * k[1] * k[2] * k[3];
                   const double* in = x.at(x.g.at(ni, nj, nk, nl));
                   for (int co = 0; co < cout; ++co)
-                    for (int ci = 0; ci < cin; ++ci) out.at(cell)[co] += w.data[(size_t(co) * K + r) * cin + ci] * in[ci];
+                    for (int ci = 0; ci < cin; ++ci)
+                      out.at(cell)[co] += w.data[(size_t(co) * K + r) * cin + ci] * in[ci];
                 }
         }
   return out;

@@ -59,7 +59,8 @@ TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
   const std::string p = "network_4D.STDB_1_1_1.";
   // Identity BatchNorm for fusion_conv_1, so the folded weight is the stored one.
   for (const char* leaf : {"weight", "bias", "running_mean", "running_var"})
-    for (auto& v : w[p + "bn_fusion_1." + leaf].data) v = leaf == std::string("weight") ? 1.0f : leaf == std::string("running_var") ? 1.0f - 1e-5f : 0.0f;
+    for (auto& v : w[p + "bn_fusion_1." + leaf].data)
+      v = leaf == std::string("weight") ? 1.0f : leaf == std::string("running_var") ? 1.0f - 1e-5f : 0.0f;
   auto& fused = w[p + "fusion_conv_1.weight"];  // stored [16, 1, 1, 1, 1, 48]
   for (size_t i = 0; i < fused.data.size(); ++i) fused.data[i] = float(i);
   const model::Flow4DGraph g = model::build_flow4d_graph(cfg, w);
@@ -71,7 +72,8 @@ TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
   for (uint32_t part = 0; part < 3; ++part)
     for (uint32_t ci = 0; ci < 16; ++ci)
       for (uint32_t co = 0; co < 16; ++co)
-        ASSERT_FLOAT_EQ(f1->weights[part].w(ci, co), float((part * 16 + ci) * 16 + co)) << "flat buffer read as [in][out]";
+        ASSERT_FLOAT_EQ(f1->weights[part].w(ci, co), float((part * 16 + ci) * 16 + co))
+            << "flat buffer read as [in][out]";
   // A spatial conv: W[k][ci][co] = stored[co][k][ci] * gamma / sqrt(var + eps); bias = beta - mean * scale.
   const model::ConvStep& s1 = g.steps[0];
   ASSERT_EQ(s1.name, p + "spatial_conv_1");
@@ -98,10 +100,12 @@ TEST(ModelLayoutTest, BadWeightsAreNamed) {
   core::TensorMap w = model::random_flow4d_weights(4);
   auto missing = w;
   missing.erase("network_4D.STDB_3_2_1.temporal_conv_2.weight");
-  EXPECT_NE(build_error(missing).find("missing tensor 'network_4D.STDB_3_2_1.temporal_conv_2.weight'"), std::string::npos);
+  EXPECT_NE(build_error(missing).find("missing tensor 'network_4D.STDB_3_2_1.temporal_conv_2.weight'"),
+            std::string::npos);
   auto shaped = w;
   shaped["network_4D.up_subm_3.weight"].shape = {64, 2, 2, 2, 1, 32};
-  EXPECT_NE(build_error(shaped).find("'network_4D.up_subm_3.weight' has shape [64, 2, 2, 2, 1, 32]"), std::string::npos);
+  EXPECT_NE(build_error(shaped).find("'network_4D.up_subm_3.weight' has shape [64, 2, 2, 2, 1, 32]"),
+            std::string::npos);
   auto extra = w;
   extra["network_4D.STDB_6_1_1.spatial_conv_1.weight"] = {{1}, {0.0f}};
   EXPECT_NE(build_error(extra).find("unexpected tensor 'network_4D.STDB_6_1_1"), std::string::npos);
@@ -161,7 +165,8 @@ TEST(ModelPipelineTest, WindowsClampHistoryAtTheStart) {
 class ModelGpuTest : public test::GpuTest {
  protected:
   // Both executors on one window; returns the largest final flow difference.
-  double compare(const model::Flow4DGraph& g, const std::vector<io::FrameData>& window, model::ModelOutput* gpu_out = nullptr) {
+  double compare(const model::Flow4DGraph& g, const std::vector<io::FrameData>& window,
+                 model::ModelOutput* gpu_out = nullptr) {
     std::vector<model::LogFrame> frames;
     for (const auto& f : window) frames.push_back({f.lidar, f.ground_mask, f.pose});
     const model::ModelInput in = model::prepare_input(frames, g.config);
@@ -235,7 +240,7 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   const model::Flow4DGraph g = model::untrained_graph(cfg, 4);
   auto window = [&](size_t i) {
     const std::vector<model::LogFrame> w = {{frames[i].lidar, frames[i].ground_mask, frames[i].pose},
-                                          {frames[i + 1].lidar, frames[i + 1].ground_mask, frames[i + 1].pose}};
+                                            {frames[i + 1].lidar, frames[i + 1].ground_mask, frames[i + 1].pose}};
     return model::prepare_input(w, cfg);
   };
   const model::ModelInput a = window(0), b = window(1);
@@ -283,7 +288,8 @@ TEST_F(ModelGpuTest, ProfileCountsCommandsBarriersAndHostWaits) {
   model::VulkanNetwork gpu(ctx(), tiny.graph), exact(ctx(), tiny.graph);
   exact.set_guess_sizes(false);
   model::Profile first, second, third, exact_first, exact_second;
-  for (auto [net, profile] : {std::pair{&gpu, &first}, {&gpu, &second}, {&gpu, &third}, {&exact, &exact_first}, {&exact, &exact_second}}) {
+  for (auto [net, profile] :
+       {std::pair{&gpu, &first}, {&gpu, &second}, {&gpu, &third}, {&exact, &exact_first}, {&exact, &exact_second}}) {
     net->set_profile(profile);
     net->run(tiny.input);
     EXPECT_EQ(profile->work.dispatches, profile->dispatches.size());
@@ -335,7 +341,9 @@ TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
     const char* what;
     const std::vector<float>* pc0;
     const std::vector<float>* pc1;
-  } cases[] = {{"every point out of range", &far, &far}, {"empty pc0", &none, &some}, {"empty pc1", &some, &none},
+  } cases[] = {{"every point out of range", &far, &far},
+               {"empty pc0", &none, &some},
+               {"empty pc1", &some, &none},
                {"a NaN point", &some, &some}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.what);
@@ -346,7 +354,8 @@ TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
     ASSERT_EQ(fa.flow.size(), c.pc0->size());
     EXPECT_LE(model::max_abs_diff(fa.flow, fb.flow), 1e-4);
     for (size_t i = 0; i < c.pc0->size() / 3; ++i) {
-      const bool finite = std::isfinite((*c.pc0)[3 * i]) && std::isfinite((*c.pc0)[3 * i + 1]) && std::isfinite((*c.pc0)[3 * i + 2]);
+      const bool finite =
+          std::isfinite((*c.pc0)[3 * i]) && std::isfinite((*c.pc0)[3 * i + 1]) && std::isfinite((*c.pc0)[3 * i + 2]);
       if (!finite) continue;
       EXPECT_TRUE(std::isfinite(fa.flow[3 * i])) << i;
       if (c.pc0 == &far) {
@@ -392,7 +401,8 @@ class InferCommandTest : public test::GpuTest {
 
 TEST_F(InferCommandTest, WritesFlowForEveryFrameWithASuccessor) {
   const std::string out = (dir_ / "out.h5").string(), trace = (dir_ / "trace.json").string();
-  const CommandResult r = flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out + " --profile --trace " + trace);
+  const CommandResult r =
+      flow4d("infer --untrained --num-frames 2 --input " + log_ + " --output " + out + " --profile --trace " + trace);
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("UNTRAINED"), std::string::npos) << "untrained weights must be announced";
   EXPECT_NE(r.out.find("4D network"), std::string::npos) << r.out;
@@ -410,8 +420,10 @@ TEST_F(InferCommandTest, WritesFlowForEveryFrameWithASuccessor) {
 
   // --trace alone times the run too: a trace of no events would read as a run that did nothing.
   const std::string alone = (dir_ / "alone.json").string();
-  ASSERT_EQ(flow4d("infer --untrained --num-frames 2 --frames 0:1 --input " + log_ + " --output " + (dir_ / "alone.h5").string() +
-                   " --trace " + alone).status, 0);
+  ASSERT_EQ(flow4d("infer --untrained --num-frames 2 --frames 0:1 --input " + log_ + " --output " +
+                   (dir_ / "alone.h5").string() + " --trace " + alone)
+                .status,
+            0);
   std::ifstream ta(alone);
   EXPECT_NE(std::string((std::istreambuf_iterator<char>(ta)), {}).find("\"ph\": \"X\""), std::string::npos);
 
@@ -422,7 +434,9 @@ TEST_F(InferCommandTest, WritesFlowForEveryFrameWithASuccessor) {
   for (size_t i = 0; i + 1 < in.frames().size(); ++i) {
     const std::string one = (dir_ / ("one" + std::to_string(i) + ".h5")).string();
     const std::string range = std::to_string(i) + ":" + std::to_string(i + 1);
-    ASSERT_EQ(flow4d("infer --untrained --backend cpu --frames " + range + " --input " + log_ + " --output " + one).status, 0);
+    ASSERT_EQ(
+        flow4d("infer --untrained --backend cpu --frames " + range + " --input " + log_ + " --output " + one).status,
+        0);
     EXPECT_EQ(io::read_flow(all, in.frames()[i]).flow, io::read_flow(one, in.frames()[i]).flow) << "frame " << i;
   }
 }
@@ -530,7 +544,8 @@ TEST_F(InferCommandTest, BadInputIsRefusedClearly) {
 
 TEST_F(InferCommandTest, CheckComparesBothExecutors) {
   const std::string out = (dir_ / "out.h5").string();
-  const CommandResult r = flow4d("infer --untrained --num-frames 2 --frames 0:1 --check --input " + log_ + " --output " + out);
+  const CommandResult r =
+      flow4d("infer --untrained --num-frames 2 --frames 0:1 --check --input " + log_ + " --output " + out);
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("network_4D.STDB_1_2_1"), std::string::npos) << "a row per layer";
   EXPECT_NE(r.out.find("check: PASS"), std::string::npos) << r.out;

@@ -80,8 +80,10 @@ TEST(PipelineCacheTest, OffWritesNothingAndTheDefaultPathIsFlow4dsOwn) {
   const std::string saved_env = old_env ? old_env : "";
   ::unsetenv("FLOW4D_PIPELINE_CACHE");
   const core::RuntimeOptions runtime = api::runtime_options_from_environment();
-  if (old_xdg) ::setenv("XDG_CACHE_HOME", saved_xdg.c_str(), 1);
-  else ::unsetenv("XDG_CACHE_HOME");
+  if (old_xdg)
+    ::setenv("XDG_CACHE_HOME", saved_xdg.c_str(), 1);
+  else
+    ::unsetenv("XDG_CACHE_HOME");
   if (old_env) ::setenv("FLOW4D_PIPELINE_CACHE", saved_env.c_str(), 1);
   EXPECT_EQ(runtime.cache_dir, (dir.path() / "flow4d").string());
   EXPECT_EQ(runtime.pipeline_cache, "");

@@ -37,7 +37,8 @@ TEST(LzfTest, RoundTripsAndRefusesCorruptStreams) {
   std::mt19937 rng(3);
   for (size_t n : {0, 1, 31, 32, 33, 1000, 70000}) {
     std::vector<uint8_t> data(n);
-    for (size_t i = 0; i < n; ++i) data[i] = i < n / 2 || i < 100 ? uint8_t(rng()) : data[i - 100 + (i % 7 == 0)];  // random, then repeats
+    for (size_t i = 0; i < n; ++i)
+      data[i] = i < n / 2 || i < 100 ? uint8_t(rng()) : data[i - 100 + (i % 7 == 0)];  // random, then repeats
     const std::vector<uint8_t> packed = io::lzf_compress(data);
     EXPECT_EQ(io::lzf_decompress(packed, n), data) << n << " bytes";
     if (n == 70000) {
@@ -56,7 +57,11 @@ TEST(LzfTest, RoundTripsAndRefusesCorruptStreams) {
 TEST(PointCloudTest, WritersRoundTripBitwise) {
   test::ScratchDir dir("clouds");
   const PointCloud c = random_cloud(1234, true, 1), plain = random_cloud(777, false, 2);
-  struct Case { std::string file; std::function<void(const std::string&, const PointCloud&)> write; bool keeps_ground; };
+  struct Case {
+    std::string file;
+    std::function<void(const std::string&, const PointCloud&)> write;
+    bool keeps_ground;
+  };
   const Case cases[] = {
       {"a.pcd", [](auto& p, auto& x) { io::write_pcd(p, x, io::PcdData::Ascii); }, true},
       {"b.pcd", [](auto& p, auto& x) { io::write_pcd(p, x, io::PcdData::Binary); }, true},
@@ -101,13 +106,15 @@ TEST(PointCloudTest, PcdFieldsInAnyOrderAndType) {
   ASSERT_EQ(c.points(), 2u);
   EXPECT_EQ(c.xyz, (std::vector<float>{float(1.0 / 3.0), -2.25f, 3.5f, float(1.0 / 3.0 + 1), -3.25f, 4.5f}));
   EXPECT_EQ(c.ground, (std::vector<uint8_t>{0, 1}));
-  write_text(dir / "a.pcd", "VERSION .7\nFIELDS y x z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 1\nDATA ascii\n1 2 3\n4 5 6\n");
+  write_text(dir / "a.pcd",
+             "VERSION .7\nFIELDS y x z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 1\nDATA ascii\n1 2 3\n4 5 6\n");
   EXPECT_EQ(io::read_pcd(dir / "a.pcd").xyz, (std::vector<float>{2, 1, 3, 5, 4, 6}));
 }
 
 TEST(PointCloudTest, MalformedFilesAreRefusedWithAMessage) {
   test::ScratchDir dir("bad");
-  const std::string ok_fields = "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\nPOINTS 3\n";
+  const std::string ok_fields =
+      "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\nPOINTS 3\n";
   const std::pair<std::string, std::string> cases[] = {
       {ok_fields, "no DATA line"},
       {"VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nWIDTH 1\nDATA ascii\n1 2 3\n", "unsupported type"},
@@ -129,7 +136,11 @@ TEST(PointCloudTest, MalformedFilesAreRefusedWithAMessage) {
   }
   std::string compressed_wrong_size = ok_fields + "DATA binary_compressed\n";
   const uint32_t sizes[2] = {4, 35};  // 3 points x 12 bytes = 36
-  compressed_wrong_size.append(reinterpret_cast<const char*>(sizes), 8).append("\x03" "abcd", 5);
+  compressed_wrong_size.append(reinterpret_cast<const char*>(sizes), 8)
+      .append(
+          "\x03"
+          "abcd",
+          5);
   write_text(dir / "cw.pcd", compressed_wrong_size);
   EXPECT_NE(error_of([&] { io::read_pcd(dir / "cw.pcd"); }).find("holds 35 bytes"), std::string::npos);
 
@@ -137,15 +148,23 @@ TEST(PointCloudTest, MalformedFilesAreRefusedWithAMessage) {
   EXPECT_NE(error_of([&] { io::read_kitti_bin(dir / "odd.bin"); }).find("not a multiple of 16"), std::string::npos);
   write_text(dir / "be.ply", "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nend_header\n");
   EXPECT_NE(error_of([&] { io::read_ply(dir / "be.ply"); }).find("big-endian"), std::string::npos);
-  write_text(dir / "nox.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float y\nproperty float z\nend_header\n1 2\n");
+  write_text(dir / "nox.ply",
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty float y\nproperty float z\nend_header\n1 2\n");
   EXPECT_NE(error_of([&] { io::read_ply(dir / "nox.ply"); }).find("no x, y and z"), std::string::npos);
-  write_text(dir / "short.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 9\nproperty float x\nproperty float y\n"
-                                "property float z\nend_header\n" + std::string(12, '\0'));
+  write_text(dir / "short.ply",
+             "ply\nformat binary_little_endian 1.0\nelement vertex 9\nproperty float x\nproperty float y\n"
+             "property float z\nend_header\n" +
+                 std::string(12, '\0'));
   EXPECT_NE(error_of([&] { io::read_ply(dir / "short.ply"); }).find("truncated"), std::string::npos);
-  write_text(dir / "skip.ply", "ply\nformat binary_little_endian 1.0\nelement meta 999999999999\nproperty int a\nelement vertex 1\n"
-                               "property float x\nproperty float y\nproperty float z\nend_header\n" + std::string(12, '\0'));
-  EXPECT_NE(error_of([&] { io::read_ply(dir / "skip.ply"); }).find("declares more data than the file holds"), std::string::npos);
-  write_text(dir / "wh.pcd", "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 999999999999\nHEIGHT 999999999999\nDATA binary\n");
+  write_text(dir / "skip.ply",
+             "ply\nformat binary_little_endian 1.0\nelement meta 999999999999\nproperty int a\nelement vertex 1\n"
+             "property float x\nproperty float y\nproperty float z\nend_header\n" +
+                 std::string(12, '\0'));
+  EXPECT_NE(error_of([&] { io::read_ply(dir / "skip.ply"); }).find("declares more data than the file holds"),
+            std::string::npos);
+  write_text(
+      dir / "wh.pcd",
+      "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 999999999999\nHEIGHT 999999999999\nDATA binary\n");
   EXPECT_NE(error_of([&] { io::read_pcd(dir / "wh.pcd"); }).find("implausibly large"), std::string::npos);
   write_text(dir / "x.txt", "");
   EXPECT_NE(error_of([&] { io::read_point_cloud(dir / "x.txt"); }).find("unknown sweep format"), std::string::npos);
@@ -154,12 +173,14 @@ TEST(PointCloudTest, MalformedFilesAreRefusedWithAMessage) {
 
 TEST(PointCloudTest, PlyWithOtherElementsAndTypes) {
   test::ScratchDir dir("ply");
-  write_text(dir / "a.ply", "ply\nformat ascii 1.0\ncomment x\nelement camera 1\nproperty float fov\nelement vertex 2\n"
-                            "property double x\nproperty double y\nproperty double z\nproperty uchar red\nelement face 1\n"
-                            "property list uchar int vertex_indices\nend_header\n60\n1.5 2.5 3.5 255\n-1 -2 -3 0\n3 0 1 0\n");
+  write_text(dir / "a.ply",
+             "ply\nformat ascii 1.0\ncomment x\nelement camera 1\nproperty float fov\nelement vertex 2\n"
+             "property double x\nproperty double y\nproperty double z\nproperty uchar red\nelement face 1\n"
+             "property list uchar int vertex_indices\nend_header\n60\n1.5 2.5 3.5 255\n-1 -2 -3 0\n3 0 1 0\n");
   EXPECT_EQ(io::read_ply(dir / "a.ply").xyz, (std::vector<float>{1.5f, 2.5f, 3.5f, -1, -2, -3}));
-  std::string bin = "ply\nformat binary_little_endian 1.0\nelement meta 2\nproperty short a\nelement vertex 1\n"
-                    "property uchar ground\nproperty double z\nproperty float y\nproperty float x\nend_header\n";
+  std::string bin =
+      "ply\nformat binary_little_endian 1.0\nelement meta 2\nproperty short a\nelement vertex 1\n"
+      "property uchar ground\nproperty double z\nproperty float y\nproperty float x\nend_header\n";
   bin.append(4, '\x7f');  // two shorts of the element before the vertices
   const uint8_t g = 1;
   const double z = 0.125;
@@ -201,10 +222,8 @@ TEST(PosesTest, TumAndKittiTrajectories) {
   EXPECT_EQ(io::read_kitti_poses(dir / "poses.txt", "").size(), 2u);
 
   const std::pair<std::string, std::string> bad[] = {
-      {"2 0 0 0 0 1 0 0 0 0 1 0\n", "not rigid"},
-      {"1 0 0 0 0 1 0 0 0 0 1 nan\n", "not finite"},
-      {"1 0 0 0 0 1 0 0 0 0 1\n", "has 11 numbers"},
-      {"1 0 0 0 0 1 0 0 0 0 1 zero\n", "is not a number"},
+      {"2 0 0 0 0 1 0 0 0 0 1 0\n", "not rigid"},    {"1 0 0 0 0 1 0 0 0 0 1 nan\n", "not finite"},
+      {"1 0 0 0 0 1 0 0 0 0 1\n", "has 11 numbers"}, {"1 0 0 0 0 1 0 0 0 0 1 zero\n", "is not a number"},
       {"-1 0 0 0 0 1 0 0 0 0 1 0\n", "not rigid"},  // a reflection
   };
   for (size_t i = 0; i < std::size(bad); ++i) {

@@ -25,22 +25,28 @@ using core::RowMatrix;
 constexpr double kTolerance = 1e-5;  // relative to max(1, max |cpu|), as the other row ops
 
 struct Weights {
-  RowMatrix vfe_w = test::random_rows(9, 16, 1), w1 = test::random_rows(32, 32, 2, 0.3f), w2 = test::random_rows(32, 3, 3, 0.3f);
-  std::vector<float> vfe_b = row(test::random_rows(1, 16, 4)), b1 = row(test::random_rows(1, 32, 5)), b2 = row(test::random_rows(1, 3, 6));
+  RowMatrix vfe_w = test::random_rows(9, 16, 1), w1 = test::random_rows(32, 32, 2, 0.3f),
+            w2 = test::random_rows(32, 3, 3, 0.3f);
+  std::vector<float> vfe_b = row(test::random_rows(1, 16, 4)), b1 = row(test::random_rows(1, 32, 5)),
+                     b2 = row(test::random_rows(1, 3, 6));
   static std::vector<float> row(const RowMatrix& m) { return {m.data(), m.data() + m.size()}; }
   ref::HeadWeights head() const { return {w1, b1, w2, b2}; }
 };
 
 // Frames of points spread over the range, a few per voxel, with some outside it and some NaN.
-std::vector<std::vector<float>> frames_of(size_t points, uint32_t frames, uint32_t seed, float half_xy = 12.0f, float half_z = 2.0f) {
+std::vector<std::vector<float>> frames_of(size_t points, uint32_t frames, uint32_t seed, float half_xy = 12.0f,
+                                          float half_z = 2.0f) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> xy(-half_xy, half_xy), z(-half_z, half_z);
   std::vector<std::vector<float>> out(frames);
   for (auto& f : out)
     for (size_t i = 0; i < points; ++i) {
-      if (i % 97 == 5) f.insert(f.end(), {80.0f, 0.0f, 0.0f});  // past the range
-      else if (i % 211 == 7) f.insert(f.end(), {std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f});
-      else f.insert(f.end(), {xy(rng), xy(rng), z(rng)});
+      if (i % 97 == 5)
+        f.insert(f.end(), {80.0f, 0.0f, 0.0f});  // past the range
+      else if (i % 211 == 7)
+        f.insert(f.end(), {std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f});
+      else
+        f.insert(f.end(), {xy(rng), xy(rng), z(rng)});
     }
   return out;
 }
@@ -70,8 +76,8 @@ Window window_of(const std::vector<std::vector<float>>& frames, uint32_t pc0) {
   return win;
 }
 
-HeadRun run_head(vk::Context& ctx, const std::vector<std::vector<float>>& frames, uint32_t pc0, const RowMatrix& voxel_features,
-                 const Weights& w, Path path, bool keep) {
+HeadRun run_head(vk::Context& ctx, const std::vector<std::vector<float>>& frames, uint32_t pc0,
+                 const RowMatrix& voxel_features, const Weights& w, Path path, bool keep) {
   const Window win = window_of(frames, pc0);
   const core::VoxelSpec& spec = win.spec;
   const uint32_t first = win.first, n = win.n;
@@ -80,12 +86,15 @@ HeadRun run_head(vk::Context& ctx, const std::vector<std::vector<float>>& frames
   auto vf = test::upload_rows(ctx, voxel_features);
   auto packed = ops::pack_head_weights(ctx, w.vfe_w, w.vfe_b, w.head());
   auto vfe_w = test::upload_rows(ctx, w.vfe_w), w1 = test::upload_rows(ctx, w.w1), w2 = test::upload_rows(ctx, w.w2);
-  auto vfe_b = test::upload_vector(ctx, w.vfe_b), b1 = test::upload_vector(ctx, w.b1), b2 = test::upload_vector(ctx, w.b2);
+  auto vfe_b = test::upload_vector(ctx, w.vfe_b), b1 = test::upload_vector(ctx, w.b1),
+       b2 = test::upload_vector(ctx, w.b2);
   const uint64_t rows = std::max(n, 1u);
   vk::Buffer residual(ctx, rows * 12), site(ctx, rows * 4), features(ctx, rows * 64), hidden(ctx, rows * 128);
   const ops::HeadOutputs out{residual, site, keep ? &features : nullptr, keep ? &hidden : nullptr};
-  if (path == Path::fused) ops::point_head(seq, v, spec, *packed, *vf, first, n, out);
-  else ops::point_head_rows(seq, v, spec, {*vfe_w, *vfe_b, *w1, *b1, *w2, *b2}, *vf, first, n, out);
+  if (path == Path::fused)
+    ops::point_head(seq, v, spec, *packed, *vf, first, n, out);
+  else
+    ops::point_head_rows(seq, v, spec, {*vfe_w, *vfe_b, *w1, *b1, *w2, *b2}, *vf, first, n, out);
   seq.run();
   HeadRun r{site.download_as<int32_t>(n), test::download_rows(residual, n, 3), {}, {}};
   if (keep) {
@@ -101,14 +110,16 @@ struct Reference {
   ref::HeadOutput head;
 };
 
-Reference cpu_head(const std::vector<std::vector<float>>& frames, uint32_t pc0, const RowMatrix& voxel_features, const Weights& w) {
+Reference cpu_head(const std::vector<std::vector<float>>& frames, uint32_t pc0, const RowMatrix& voxel_features,
+                   const Weights& w) {
   const Window win = window_of(frames, pc0);
   const core::VoxelSpec& spec = win.spec;
   const uint32_t first = win.first, n = win.n;
   const ref::Voxelization v = ref::voxelize(win.frames, spec);
   Reference r;
   r.site.assign(v.point_site.begin() + first, v.point_site.begin() + first + n);
-  r.point_features = ref::linear_rows(ref::vfe_features(v, spec), w.vfe_w, {w.vfe_b.data(), core::Activation::ReLU}).middleRows(first, n);
+  r.point_features = ref::linear_rows(ref::vfe_features(v, spec), w.vfe_w, {w.vfe_b.data(), core::Activation::ReLU})
+                         .middleRows(first, n);
   r.head = ref::point_head(r.point_features, r.site, voxel_features, w.head());
   return r;
 }
@@ -141,8 +152,10 @@ TEST(PointHeadRefTest, TheExecutorsHeadIsTheDefinitionWithinRounding) {
     const ref::HeadOutput want = ref::point_head(points, site, voxels, w.head());
     for (cpu::CpuKernels kernels : test::cpu_kernels_here()) {
       const ref::HeadOutput got = cpu::point_head_fast(points, site, voxels, w.head(), kernels);
-      EXPECT_LE(test::relative_error(got.hidden, want.hidden), kTolerance) << n << " points, " << cpu::cpu_kernels_name(kernels);
-      EXPECT_LE(test::relative_error(got.residual, want.residual), kTolerance) << n << " points, " << cpu::cpu_kernels_name(kernels);
+      EXPECT_LE(test::relative_error(got.hidden, want.hidden), kTolerance)
+          << n << " points, " << cpu::cpu_kernels_name(kernels);
+      EXPECT_LE(test::relative_error(got.residual, want.residual), kTolerance)
+          << n << " points, " << cpu::cpu_kernels_name(kernels);
     }
   }
   const RowMatrix points = test::random_rows(4, 16, 1), voxels = test::random_rows(3, 16, 2);
@@ -150,8 +163,10 @@ TEST(PointHeadRefTest, TheExecutorsHeadIsTheDefinitionWithinRounding) {
   EXPECT_THROW(ref::point_head(points, past, voxels, w.head()), Error) << "a site past the voxel features";
   EXPECT_THROW(ref::point_head(points, short_list, voxels, w.head()), Error) << "fewer sites than points";
   for (cpu::CpuKernels kernels : test::cpu_kernels_here()) {
-    EXPECT_THROW(cpu::point_head_fast(points, past, voxels, w.head(), kernels), Error) << "a site past the voxel features";
-    EXPECT_THROW(cpu::point_head_fast(points, short_list, voxels, w.head(), kernels), Error) << "fewer sites than points";
+    EXPECT_THROW(cpu::point_head_fast(points, past, voxels, w.head(), kernels), Error)
+        << "a site past the voxel features";
+    EXPECT_THROW(cpu::point_head_fast(points, short_list, voxels, w.head(), kernels), Error)
+        << "fewer sites than points";
   }
 }
 
@@ -194,7 +209,9 @@ TEST_F(PointHeadTest, UnderBindingLimitsBothHeadsMatchTheReference) {
   EXPECT_FALSE(ops::fused_head_fits(small, uint32_t(sites))) << sites << " sites";
   expect_matches(run_head(small, frames, 0, voxel_features, w, Path::rows, true), cpu, true, "512 KiB, row ops");
   EXPECT_THROW(run_head(small, frames, 0, voxel_features, w, Path::fused, false), Error);
-  EXPECT_EQ(mib.validation_errors() + mib.validation_warnings() + small.validation_errors() + small.validation_warnings(), 0u);
+  EXPECT_EQ(
+      mib.validation_errors() + mib.validation_warnings() + small.validation_errors() + small.validation_warnings(),
+      0u);
 }
 
 TEST_F(PointHeadTest, BadShapesAreRefused) {
@@ -213,10 +230,14 @@ TEST_F(PointHeadTest, BadShapesAreRefused) {
   auto vfb = test::upload_rows(ctx(), voxel_features);
   auto packed = ops::pack_head_weights(ctx(), w.vfe_w, w.vfe_b, w.head());
   vk::Buffer residual(ctx(), 1200), site(ctx(), 400);
-  EXPECT_THROW(ops::point_head(seq, v, spec, *packed, *vfb, 150, 100, {residual, site}), Error) << "points past the window";
-  auto vfe_w = test::upload_rows(ctx(), w.vfe_w), w1 = test::upload_rows(ctx(), w.w1), w2 = test::upload_rows(ctx(), w.w2);
-  auto vfe_b = test::upload_vector(ctx(), w.vfe_b), b1 = test::upload_vector(ctx(), w.b1), b2 = test::upload_vector(ctx(), w.b2);
-  EXPECT_THROW(ops::point_head_rows(seq, v, spec, {*vfe_w, *vfe_b, *w1, *b1, *w2, *b2}, *vfb, 150, 100, {residual, site}), Error)
+  EXPECT_THROW(ops::point_head(seq, v, spec, *packed, *vfb, 150, 100, {residual, site}), Error)
+      << "points past the window";
+  auto vfe_w = test::upload_rows(ctx(), w.vfe_w), w1 = test::upload_rows(ctx(), w.w1),
+       w2 = test::upload_rows(ctx(), w.w2);
+  auto vfe_b = test::upload_vector(ctx(), w.vfe_b), b1 = test::upload_vector(ctx(), w.b1),
+       b2 = test::upload_vector(ctx(), w.b2);
+  EXPECT_THROW(
+      ops::point_head_rows(seq, v, spec, {*vfe_w, *vfe_b, *w1, *b1, *w2, *b2}, *vfb, 150, 100, {residual, site}), Error)
       << "row ops: points past the window";
   vk::Buffer tiny(ctx(), 12);
   EXPECT_THROW(ops::point_head(seq, v, spec, *packed, *vfb, 0, 100, {tiny, site}), Error) << "residual too small";

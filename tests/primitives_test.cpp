@@ -40,7 +40,8 @@ TEST_F(PrimitivesTest, ExclusiveScanMatchesReference) {
   }
 }
 
-std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx, const std::vector<std::pair<uint32_t, uint32_t>>& in,
+std::vector<std::pair<uint32_t, uint32_t>> gpu_sort(vk::Context& ctx,
+                                                    const std::vector<std::pair<uint32_t, uint32_t>>& in,
                                                     uint32_t max_invocations = 0, uint32_t key_bits = 32) {
   const uint32_t cap = ops::sort_capacity(uint32_t(in.size()));
   std::vector<uint32_t> flat(size_t(cap) * 2, 0xFFFFFFFFu);
@@ -63,7 +64,8 @@ TEST_F(PrimitivesTest, TailFillMatchesReference) {
   for (uint32_t size : {0u, 1u, 257u, 200000u}) {
     for (uint32_t count : {0u, size / 3, size, size + 5}) {
       for (bool repeat : {false, true}) {
-        SCOPED_TRACE("size " + std::to_string(size) + ", count " + std::to_string(count) + (repeat ? ", repeat" : ", value"));
+        SCOPED_TRACE("size " + std::to_string(size) + ", count " + std::to_string(count) +
+                     (repeat ? ", repeat" : ", value"));
         std::vector<uint32_t> v(size + 1);  // one entry past the size, which must not change
         for (uint32_t& x : v) x = rng();
         auto buf = std::make_unique<vk::Buffer>(ctx(), v.size() * 4);
@@ -72,8 +74,10 @@ TEST_F(PrimitivesTest, TailFillMatchesReference) {
         vk::Buffer count_buf(ctx(), 8);
         count_buf.upload(counts, 8);
         vk::Sequence seq(ctx());
-        if (repeat) ops::repeat_tail(seq, count_buf, 1, *buf, size);
-        else ops::fill_tail(seq, count_buf, 1, *buf, size, 0xFFFFFFFFu);
+        if (repeat)
+          ops::repeat_tail(seq, count_buf, 1, *buf, size);
+        else
+          ops::fill_tail(seq, count_buf, 1, *buf, size, 0xFFFFFFFFu);
         seq.run();
         ref::fill_tail(std::span(v).first(size), count, size, 0xFFFFFFFFu, repeat);
         EXPECT_EQ(buf->download_as<uint32_t>(v.size()), v);
@@ -92,10 +96,10 @@ TEST_F(PrimitivesTest, SortPairsMatchesReference) {
     for (int pattern = 0; pattern < 4; ++pattern) {
       std::vector<std::pair<uint32_t, uint32_t>> v(n);
       for (uint32_t i = 0; i < n; ++i) {
-        const uint32_t key = pattern == 0 ? rng()                 // random
-                             : pattern == 1 ? rng() % 13          // many duplicates
-                             : pattern == 2 ? i                   // already sorted
-                                            : n - i;              // reversed
+        const uint32_t key = pattern == 0   ? rng()       // random
+                             : pattern == 1 ? rng() % 13  // many duplicates
+                             : pattern == 2 ? i           // already sorted
+                                            : n - i;      // reversed
         v[i] = {key, i};
       }
       if (n > 10) v[3].first = 0xFFFFFFFFu;  // a NO_KEY item, as dropped points have

@@ -65,7 +65,8 @@ TEST(RowGemmTest, Avx2SumsAreExactUpToRounding) {
               magnitude += std::abs(double(a_rows[r][i]) * w[size_t(i) * cout + j]);
             }
             const double bound = 2.0 * (cin + 1) * std::ldexp(1.0, -24) * magnitude;
-            ASSERT_LE(std::abs(c[at] - exact), bound) << "cin " << cin << " cout " << cout << " n " << n << " row " << r;
+            ASSERT_LE(std::abs(c[at] - exact), bound)
+                << "cin " << cin << " cout " << cout << " n " << n << " row " << r;
           }
         // Rows nobody names keep their values.
         std::vector<bool> named(n + 4, false);
@@ -144,7 +145,8 @@ TEST(RowGemmTest, Avx2EpilogueIsApplyEpilogueBitForBit) {
       for (Eigen::Index o = 0; o < n; ++o) rows.push_back(got.row(o).data()), res.push_back(residual.row(o).data());
       cpu::epilogue_rows_avx2(rows.data(), rows.size(), int(cols), epi.residual ? res.data() : nullptr, epi.bias,
                               int(act), epi.slope);
-      EXPECT_TRUE(test::bitwise_equal(got, want)) << "residual " << (use & 1) << " bias " << (use & 2) << " act " << int(act);
+      EXPECT_TRUE(test::bitwise_equal(got, want))
+          << "residual " << (use & 1) << " bias " << (use & 2) << " act " << int(act);
     }
 }
 
@@ -166,12 +168,14 @@ TEST(RowGemmTest, Avx2ConvsMatchTheEigenPath) {
     const core::KernelMap* map;
     uint32_t rows_in, cin, cout;
   };
-  const Case cases[] = {{&spatial, n, 16, 16},  {&spatial, n, 16, 32},   {&spatial, n, 32, 32}, {&spatial, n, 64, 64},
-                        {&temporal, n, 128, 64}, {&down.map, n, 16, 32},  {&down.map, n, 64, 64}, {&inverse, n_down, 32, 16},
-                        {nullptr, n, 96, 32},     {&spatial, n, 32, 12},   {&empty, 0, 32, 32}};
+  const Case cases[] = {{&spatial, n, 16, 16},  {&spatial, n, 16, 32},      {&spatial, n, 32, 32},
+                        {&spatial, n, 64, 64},  {&temporal, n, 128, 64},    {&down.map, n, 16, 32},
+                        {&down.map, n, 64, 64}, {&inverse, n_down, 32, 16}, {nullptr, n, 96, 32},
+                        {&spatial, n, 32, 12},  {&empty, 0, 32, 32}};
   for (const Case& c : cases) {
     const uint32_t K = c.map ? c.map->K : 1;
-    const core::RowMatrix x = test::random_rows(c.rows_in, c.cin, 7), x2 = test::random_rows(c.map ? c.map->n_out : n, 16, 8);
+    const core::RowMatrix x = test::random_rows(c.rows_in, c.cin, 7),
+                          x2 = test::random_rows(c.map ? c.map->n_out : n, 16, 8);
     const core::ConvWeights w = test::random_weights(K, c.cin, c.cout, 9), w2 = test::random_weights(1, 16, c.cout, 10);
     const std::vector<float> bias(c.cout, 0.25f);
     const core::RowMatrix residual = test::random_rows(c.map ? c.map->n_out : n, c.cout, 11);
@@ -198,8 +202,9 @@ TEST(RowGemmTest, Avx2ConvFromPairListsIsTheTableWalk) {
   const core::SiteSet sites = core::site_set_from_coords(test::surface_coords(g, 6000, 31), g);
   const ref::Downsample down = ref::downsample(sites, {{2, 2, 2, 1}});
   const core::SiteSet empty_sites = core::site_set_from_coords({}, g);
-  const core::KernelMap maps[] = {ref::submanifold_map(sites, {{3, 3, 3, 1}}), ref::submanifold_map(sites, {{1, 1, 1, 3}}),
-                                 down.map, ref::inverse_map(down), ref::submanifold_map(empty_sites, {{3, 3, 3, 1}})};
+  const core::KernelMap maps[] = {ref::submanifold_map(sites, {{3, 3, 3, 1}}),
+                                  ref::submanifold_map(sites, {{1, 1, 1, 3}}), down.map, ref::inverse_map(down),
+                                  ref::submanifold_map(empty_sites, {{3, 3, 3, 1}})};
   ASSERT_GT(maps[0].n_out, 2 * ref::kConvBlockRows) << "the test wants several blocks";
   for (const core::KernelMap& m : maps) {
     const cpu::MapPairs pairs = cpu::map_pairs(m);
@@ -286,7 +291,7 @@ TEST(RowGemmTest, Avx2TrainingConvsMatchDoublePrecision) {
     std::vector<Eigen::Index> widths;
     Eigen::Index cout;
   };
-  const Case cases[] = {{&spatial, n, {16, 32}, 16}, {&down.map, n, {32}, 64}, {&inverse, n_down, {64}, 32},
+  const Case cases[] = {{&spatial, n, {16, 32}, 16},    {&down.map, n, {32}, 64},    {&inverse, n_down, {64}, 32},
                         {nullptr, n, {16, 16, 32}, 16}, {&spatial, n, {16, 12}, 16}, {&spatial, n, {16}, 12}};
   for (const Case& c : cases) {
     std::vector<Rows<double>> xd;

@@ -19,7 +19,8 @@ inline void expect_same_output(const model::ModelOutput& a, const model::ModelOu
     ASSERT_TRUE(a.layers.count(name)) << name;
     const core::RowMatrix& r = a.layers.at(name);
     ASSERT_EQ(r.rows(), rows.rows()) << name << ": a layer should hold the real sites only";
-    EXPECT_TRUE(bitwise_equal(std::span(r.data(), size_t(r.size())), std::span(rows.data(), size_t(rows.size())))) << name;
+    EXPECT_TRUE(bitwise_equal(std::span(r.data(), size_t(r.size())), std::span(rows.data(), size_t(rows.size()))))
+        << name;
   }
 }
 

@@ -52,7 +52,8 @@ struct Margins {
 };
 
 void expect_beats_the_baseline(const Margins& want) {
-  const std::string path = train::shipped_weights_path(want.frames);  // a missing file fails here, naming where it looked
+  const std::string path =
+      train::shipped_weights_path(want.frames);  // a missing file fails here, naming where it looked
   const io::SafetensorsFile weights = io::read_safetensors(path);
   EXPECT_EQ(weights.metadata.count("train.train_logs"), 1u) << "the shipped weights say what they were trained on";
   EXPECT_EQ(model::config_from_metadata(weights.metadata, path).num_frames(), want.frames);
@@ -60,9 +61,10 @@ void expect_beats_the_baseline(const Margins& want) {
   const Scores s = score_held_out(weights, path, dir);
   ASSERT_EQ(s.model.frames, 15u);
   const eval::ThreeWay &m = s.model.frame_mean, &p = s.pose.frame_mean;
-  std::printf("shipped %u-frame weights, 15 held-out frames: EPE_FD %.4f (pose %.4f), EPE_BS %.4f, EPE_FS %.4f, "
-              "IoU %.3f, bucketed dynamic %.3f\n", want.frames, m.fd, p.fd, m.bs, m.fs, m.iou,
-              s.model.bucketed_summary.mean_dynamic);
+  std::printf(
+      "shipped %u-frame weights, 15 held-out frames: EPE_FD %.4f (pose %.4f), EPE_BS %.4f, EPE_FS %.4f, "
+      "IoU %.3f, bucketed dynamic %.3f\n",
+      want.frames, m.fd, p.fd, m.bs, m.fs, m.iou, s.model.bucketed_summary.mean_dynamic);
   EXPECT_LT(m.fd, want.fd_share * p.fd) << "dynamic foreground: model " << m.fd << " m, pose baseline " << p.fd << " m";
   EXPECT_GT(m.iou, want.iou);
   EXPECT_LT(m.bs, want.bs);
@@ -71,7 +73,9 @@ void expect_beats_the_baseline(const Margins& want) {
   EXPECT_LT(s.model.bucketed_summary.mean_dynamic, want.bucketed);
 }
 
-TEST(ShippedWeightsTest, BeatThePoseBaselineOnHeldOutScenes) { expect_beats_the_baseline({2, 0.3, 0.85, 0.01, 0.05, 0.7}); }
+TEST(ShippedWeightsTest, BeatThePoseBaselineOnHeldOutScenes) {
+  expect_beats_the_baseline({2, 0.3, 0.85, 0.01, 0.05, 0.7});
+}
 
 TEST(ShippedWeightsTest, TheFiveFrameWeightsBeatThePoseBaselineToo) {
   expect_beats_the_baseline({5, 0.25, 0.9, 0.006, 0.02, 0.62});

@@ -59,7 +59,8 @@ TEST(SlotPlanTest, SharedBuffersNeverHoldTwoLiveSlots) {
 TEST(SlotPlanTest, EmptyAndTinyLevels) {
   model::ModelConfig cfg;
   const model::Flow4DGraph g = model::untrained_graph(cfg, 3);
-  for (const std::vector<uint32_t>& sites : {std::vector<uint32_t>{0, 0, 0, 0, 0}, std::vector<uint32_t>{1, 1, 1, 1, 1}}) {
+  for (const std::vector<uint32_t>& sites :
+       {std::vector<uint32_t>{0, 0, 0, 0, 0}, std::vector<uint32_t>{1, 1, 1, 1, 1}}) {
     const model::SlotPlan p = model::plan_slots(g, sites, true);
     expect_valid(g, sites, p);
     EXPECT_LE(p.total_bytes(), p.unshared_bytes);

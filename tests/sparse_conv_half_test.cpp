@@ -58,7 +58,8 @@ class SparseConvHalfTest : public test::GpuTest {
  protected:
   void SetUp() override {
     test::GpuTest::SetUp();
-    if (!IsSkipped() && !ctx().info().storage_buffer_16bit) GTEST_SKIP() << ctx().info().name << " has no 16-bit storage";
+    if (!IsSkipped() && !ctx().info().storage_buffer_16bit)
+      GTEST_SKIP() << ctx().info().name << " has no 16-bit storage";
   }
 
   // The device's result and the twin's for one case, with a LeakyReLU epilogue and bias.
@@ -146,13 +147,15 @@ TEST_F(SparseConvHalfTest, SeveralTermsKeepFloat32PartialSums) {
     HalfCase c;
     c.xs = {test::random_rows(n, 16, 21), test::random_rows(n, 32, 22), test::random_rows(n, 16, 23)};
     c.x_half = {false, true, true};
-    c.ws = {test::random_weights(3, 16, 16, 24), test::random_weights(3, 32, 16, 25), test::random_weights(1, 16, 16, 26)};
+    c.ws = {test::random_weights(3, 16, 16, 24), test::random_weights(3, 32, 16, 25),
+            test::random_weights(1, 16, 16, 26)};
     c.maps = {&map, &map, nullptr};
     c.gmaps = {&gmap, &gmap, nullptr};
     c.y_half = y_half;
     c.n_out = n;
     const auto [got, twin] = both(c);
-    EXPECT_LE(test::relative_error(got, twin), y_half ? kFloat16Output : kFloat32Output) << (y_half ? "float16" : "float32");
+    EXPECT_LE(test::relative_error(got, twin), y_half ? kFloat16Output : kFloat32Output)
+        << (y_half ? "float16" : "float32");
     if (y_half) {
       EXPECT_LE(share_differing(got, twin), 0.01);
     }
@@ -164,9 +167,11 @@ TEST_F(SparseConvHalfTest, BadStorageIsRefused) {
   vk::Sequence seq(ctx());
   const ops::ConvTerm t{&x, 16, nullptr, &w, true};
   EXPECT_THROW(ops::sparse_conv(seq, {&t, 1}, 64, 16, {}, y), Error) << "a float16 input without half storage";
-  EXPECT_THROW(ops::sparse_conv(seq, {&t, 1}, 64, 16, {}, y, {}, {false, true, nullptr}), Error) << "float16 y, float32 weights";
+  EXPECT_THROW(ops::sparse_conv(seq, {&t, 1}, 64, 16, {}, y, {}, {false, true, nullptr}), Error)
+      << "float16 y, float32 weights";
   const ops::ConvTerm two[2] = {t, t};
-  EXPECT_THROW(ops::sparse_conv(seq, two, 64, 16, {}, y, {}, {true, true, nullptr}), Error) << "two passes need partial sums";
+  EXPECT_THROW(ops::sparse_conv(seq, two, 64, 16, {}, y, {}, {true, true, nullptr}), Error)
+      << "two passes need partial sums";
   vk::Buffer small(ctx(), 64 * 16 * 2 - 4);
   EXPECT_THROW(ops::sparse_conv(seq, {&t, 1}, 64, 16, {}, small, {}, {true, true, nullptr}), Error) << "y too small";
   seq.run();
@@ -188,7 +193,8 @@ TEST_F(SparseConvHalfTest, FiveFrameNetworkStaysNearTheFloat32Cpu) {
   const double flow = model::max_abs_diff(half.residual, cpu.residual);
   std::fprintf(stderr, "FLOAT16_NETWORK: worst layer %.3g of its scale, flow %.3g m\n", worst, flow);
   EXPECT_LE(flow, 1e-3);
-  EXPECT_EQ(gpu.run(in).residual, half.residual) << "repeatable bit for bit, with slots shared as a lean run shares them";
+  EXPECT_EQ(gpu.run(in).residual, half.residual)
+      << "repeatable bit for bit, with slots shared as a lean run shares them";
 }
 
 }  // namespace

@@ -65,7 +65,8 @@ struct Dense {
 };
 
 // y(o) = sum_r W[:, r, :] . x(o * stride - pad + r), at the given output sites.
-RowMatrix dense_conv(const Dense& x, const core::SiteSet& out, const StoredWeights& w, const Coord& stride, const Coord& pad) {
+RowMatrix dense_conv(const Dense& x, const core::SiteSet& out, const StoredWeights& w, const Coord& stride,
+                     const Coord& pad) {
   RowMatrix y = RowMatrix::Zero(out.size(), w.cout);
   for (size_t o = 0; o < out.size(); ++o) {
     const Coord oc = out.coord(o);
@@ -104,7 +105,8 @@ TEST(SparseConvRefTest, SubmanifoldConvIsCrossCorrelation) {
   const RowMatrix x = test::random_rows(sites.size(), 5, 2);
   for (const KernelShape k : {KernelShape{{3, 3, 3, 1}}, KernelShape{{1, 1, 1, 3}}, KernelShape{{3, 3, 3, 3}}}) {
     const StoredWeights w = stored_weights(k, 5, 4, 3);
-    const RowMatrix expect = dense_conv(Dense(sites, x), sites, w, {1, 1, 1, 1}, {k.k[0] / 2, k.k[1] / 2, k.k[2] / 2, k.k[3] / 2});
+    const RowMatrix expect =
+        dense_conv(Dense(sites, x), sites, w, {1, 1, 1, 1}, {k.k[0] / 2, k.k[1] / 2, k.k[2] / 2, k.k[3] / 2});
     const auto map = ref::submanifold_map(sites, k);
     const auto ew = w.engine();
     const ref::ConvTerm term{&x, &map, &ew};
@@ -169,9 +171,11 @@ class SparseConvTest : public test::GpuTest {
   }
 
   // Runs a (multi-term) conv on the GPU and on the CPU with the same maps, returns both.
-  std::pair<RowMatrix, RowMatrix> both(const std::vector<RowMatrix>& xs, const std::vector<const core::KernelMap*>& maps,
+  std::pair<RowMatrix, RowMatrix> both(const std::vector<RowMatrix>& xs,
+                                       const std::vector<const core::KernelMap*>& maps,
                                        const std::vector<const ops::DeviceKernelMap*>& gmaps,
-                                       const std::vector<core::ConvWeights>& ws, uint32_t n_out, const ref::Epilogue& epi) {
+                                       const std::vector<core::ConvWeights>& ws, uint32_t n_out,
+                                       const ref::Epilogue& epi) {
     std::vector<ref::ConvTerm> terms;
     for (size_t j = 0; j < xs.size(); ++j) terms.push_back({&xs[j], maps[j], &ws[j]});
     const RowMatrix cpu = ref::sparse_conv(terms, epi);
@@ -209,7 +213,7 @@ TEST_F(SparseConvTest, SubmanifoldConvAtFlow4DShapes) {
   const auto ms = ref::submanifold_map(cpu_sites, spatial), mt = ref::submanifold_map(cpu_sites, temporal);
   const uint32_t n = uint32_t(cpu_sites.size());
   const std::vector<float> bias(128, 0.1f);
-  const std::pair<uint32_t, uint32_t> shapes[] = {{16, 16}, {16, 32}, {32, 32}, {32, 64}, {64, 64}, {128, 128},
+  const std::pair<uint32_t, uint32_t> shapes[] = {{16, 16},  {16, 32}, {32, 32}, {32, 64},  {64, 64}, {128, 128},
                                                   {128, 64}, {48, 16}, {96, 32}, {192, 64}, {64, 16}};
   uint32_t seed = 100;
   for (auto [cin, cout] : shapes) {
@@ -226,14 +230,16 @@ TEST_F(SparseConvTest, SubmanifoldConvAtFlow4DShapes) {
 
 TEST_F(SparseConvTest, FusionConvOverThreeInputsWithEveryEpilogue) {
   const uint32_t n = 2000, m = 32, in = 16;
-  const std::vector<RowMatrix> xs = {test::random_rows(n, m, 1), test::random_rows(n, m, 2), test::random_rows(n, in, 3)};
+  const std::vector<RowMatrix> xs = {test::random_rows(n, m, 1), test::random_rows(n, m, 2),
+                                     test::random_rows(n, in, 3)};
   const std::vector<core::ConvWeights> ws = {test::random_weights(1, m, m, 4), test::random_weights(1, m, m, 5),
-                                            test::random_weights(1, in, m, 6)};
+                                             test::random_weights(1, in, m, 6)};
   const RowMatrix bias_row = test::random_rows(1, m, 7);
   const std::vector<float> bias(bias_row.data(), bias_row.data() + m);
-  for (const ref::Epilogue epi : {ref::Epilogue{}, ref::Epilogue{bias.data()}, ref::Epilogue{bias.data(), core::Activation::ReLU},
-                                  ref::Epilogue{bias.data(), core::Activation::LeakyReLU, 0.2f},
-                                  ref::Epilogue{nullptr, core::Activation::ReLU}}) {
+  for (const ref::Epilogue epi :
+       {ref::Epilogue{}, ref::Epilogue{bias.data()}, ref::Epilogue{bias.data(), core::Activation::ReLU},
+        ref::Epilogue{bias.data(), core::Activation::LeakyReLU, 0.2f},
+        ref::Epilogue{nullptr, core::Activation::ReLU}}) {
     auto [gpu, cpu] = both(xs, {nullptr, nullptr, nullptr}, {nullptr, nullptr, nullptr}, ws, n, epi);
     EXPECT_LE(test::relative_error(gpu, cpu), kTolerance) << "activation " << int(epi.act);
     if (epi.act == core::Activation::ReLU) {
@@ -251,7 +257,7 @@ TEST_F(SparseConvTest, FusedTermsAreThePassesBitForBit) {
     std::vector<uint32_t> cins;
     uint32_t cout;
   };
-  const std::vector<Case> cases = {{0, {16, 16}, 16},        {1, {32, 32, 16}, 32},     {777, {16, 16, 16}, 16},
+  const std::vector<Case> cases = {{0, {16, 16}, 16},        {1, {32, 32, 16}, 32},        {777, {16, 16, 16}, 16},
                                    {5000, {64, 64, 64}, 64}, {3000, {32, 32, 64, 64}, 32}, {40000, {64, 128}, 128}};
   const RowMatrix bias_row = test::random_rows(1, 128, 3);
   vk::Buffer bias(ctx(), 128 * 4);
@@ -295,7 +301,8 @@ TEST_F(SparseConvTest, FusedTermsAreThePassesBitForBit) {
   test::RuntimeSwitch sometimes(ctx(), [](core::RuntimeOptions& o) { o.conv_terms = "sometimes"; });
   vk::Buffer y(ctx(), 64 * 16 * 4);
   vk::Sequence seq(ctx());
-  auto x = test::upload_rows(ctx(), test::random_rows(64, 16, 1)), w = test::upload_rows(ctx(), test::random_rows(16, 16, 2));
+  auto x = test::upload_rows(ctx(), test::random_rows(64, 16, 1)),
+       w = test::upload_rows(ctx(), test::random_rows(16, 16, 2));
   const ops::ConvTerm two[2] = {{x.get(), 16, nullptr, w.get()}, {x.get(), 16, nullptr, w.get()}};
   EXPECT_THROW(ops::sparse_conv(seq, two, 64, 16, {}, y), Error);
 }
@@ -313,10 +320,11 @@ TEST_F(SparseConvTest, PoolingAndInverseConvThroughTheSameMachinery) {
     const auto inv = ref::inverse_map(d);
     const uint32_t K = uint32_t(s.volume());
     const std::vector<RowMatrix> x = {test::random_rows(cpu_sites.size(), 32, 21)};
-    auto [pooled_gpu, pooled_cpu] = both(x, {&d.map}, {&gd.map}, {test::random_weights(K, 32, 64, 22)}, d.out.size(), {});
+    auto [pooled_gpu, pooled_cpu] =
+        both(x, {&d.map}, {&gd.map}, {test::random_weights(K, 32, 64, 22)}, d.out.size(), {});
     EXPECT_LE(test::relative_error(pooled_gpu, pooled_cpu), kTolerance) << "pool " << s.str();
-    auto [up_gpu, up_cpu] = both({pooled_cpu}, {&inv}, {&ginv}, {test::random_weights(K, 64, 32, 23)},
-                                 uint32_t(cpu_sites.size()), {});
+    auto [up_gpu, up_cpu] =
+        both({pooled_cpu}, {&inv}, {&ginv}, {test::random_weights(K, 64, 32, 23)}, uint32_t(cpu_sites.size()), {});
     EXPECT_LE(test::relative_error(up_gpu, up_cpu), kTolerance) << "inverse " << s.str();
   }
 }
@@ -348,7 +356,8 @@ TEST_F(SparseConvTest, FourHundredThousandSites) {
   seq.run();
   const auto m = ref::submanifold_map(cpu_sites, {{1, 1, 1, 3}});
   EXPECT_EQ(gm.table->download_as<int32_t>(m.table.size()), m.table);
-  auto [gpu, cpu] = both({test::random_rows(400000, 64, 61)}, {&m}, {&gm}, {test::random_weights(3, 64, 64, 62)}, 400000, {});
+  auto [gpu, cpu] =
+      both({test::random_rows(400000, 64, 61)}, {&m}, {&gm}, {test::random_weights(3, 64, 64, 62)}, 400000, {});
   EXPECT_LE(test::relative_error(gpu, cpu), kTolerance);
 }
 

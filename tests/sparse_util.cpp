@@ -32,9 +32,11 @@ std::vector<core::Coord> surface_coords(const core::Grid& g, size_t approx_n, ui
       if (r < 0.6f) {  // ground: z = 1, dense near the sensor
         const float rad = u(frame_rng) * u(frame_rng) * float(g.x) / 2;
         const float ang = u(frame_rng) * 6.2831853f;
-        c = {int(g.x / 2 + rad * std::cos(ang)) + shift, int(g.y / 2 + rad * std::sin(ang)), int(std::min(1u, g.z - 1)), int(t)};
+        c = {int(g.x / 2 + rad * std::cos(ang)) + shift, int(g.y / 2 + rad * std::sin(ang)), int(std::min(1u, g.z - 1)),
+             int(t)};
       } else if (r < 0.85f) {  // walls along x
-        c = {int(u(frame_rng) * g.x) + shift, int(g.y / 4 + (u(frame_rng) < 0.5f ? 0 : g.y / 2)), int(u(frame_rng) * g.z), int(t)};
+        c = {int(u(frame_rng) * g.x) + shift, int(g.y / 4 + (u(frame_rng) < 0.5f ? 0 : g.y / 2)),
+             int(u(frame_rng) * g.z), int(t)};
       } else {  // boxes (cars)
         const int bx = int(u(frame_rng) * 8), by = int(u(frame_rng) * 8);
         c = {int(g.x / 8 * bx + u(frame_rng) * 4) + shift, int(g.y / 8 * by + u(frame_rng) * 2),

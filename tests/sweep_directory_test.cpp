@@ -66,7 +66,8 @@ TEST(SweepDirectoryTest, PcdSweepsWithTumPosesGiveTheLogsFlowBitwise) {
   const TwoForms t = write_scene(dir, 4);
   const auto listing = [&] {
     std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(t.sweeps)) names.push_back(e.path().filename().string() + ":" + std::to_string(e.file_size()));
+    for (const auto& e : fs::directory_iterator(t.sweeps))
+      names.push_back(e.path().filename().string() + ":" + std::to_string(e.file_size()));
     std::sort(names.begin(), names.end());
     return names;
   };
@@ -143,7 +144,8 @@ TEST(SweepDirectoryTest, GroundExtrinsicAndBadDirectories) {
   std::ofstream(dir / "kitti.txt") << "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 0 0 1 0 0 0 0 1 1\n";
   SweepOptions k;
   k.poses = dir / "kitti.txt";
-  EXPECT_NE(error_of([&] { SweepDirectory(dir / "bins", k).read(0); }).find("has no 'ground' field"), std::string::npos);
+  EXPECT_NE(error_of([&] { SweepDirectory(dir / "bins", k).read(0); }).find("has no 'ground' field"),
+            std::string::npos);
   k.ground = GroundSource::None;
   EXPECT_EQ(SweepDirectory(dir / "bins", k).read(1).pose[11], 1.0f);
   k.match = PoseMatch::ByTimestamp;  // "000001" is a time in seconds, 1 s apart from the poses' indices 0, 1
@@ -174,7 +176,8 @@ TEST(SweepDirectoryTest, MostPointsOutsideTheRangeWarn) {
   const Prediction p = engine.predict(w);
   ASSERT_FALSE(p.warnings.empty());
   EXPECT_NE(p.warnings.back().find("inside the model's range"), std::string::npos) << p.warnings.back();
-  const Frame c = SweepDirectory(t.sweeps, tum_options(t)).read(0), d = SweepDirectory(t.sweeps, tum_options(t)).read(1);
+  const Frame c = SweepDirectory(t.sweeps, tum_options(t)).read(0),
+              d = SweepDirectory(t.sweeps, tum_options(t)).read(1);
   const std::vector<FrameView> w2 = {c.view(), d.view()};
   EXPECT_TRUE(engine.predict(w2).warnings.empty());
 }
@@ -196,23 +199,27 @@ TEST(SweepDirectoryTest, InferOnADirectoryEqualsInferOnTheLog) {
   test::ScratchDir dir("sweeps_cli");
   const TwoForms t = write_scene(dir, 3);
   const std::string common = " --untrained --num-frames 3 --backend cpu --input ";
-  const CliRun a = flow4d_cli("infer" + common + t.sweeps + " --poses " + t.tum + " --pose-format tum --match timestamp --output " + (dir / "a.h5"));
+  const CliRun a = flow4d_cli("infer" + common + t.sweeps + " --poses " + t.tum +
+                              " --pose-format tum --match timestamp --output " + (dir / "a.h5"));
   ASSERT_EQ(a.status, 0) << a.out;
   const CliRun b = flow4d_cli("infer" + common + t.log + " --output " + (dir / "b.h5"));
   ASSERT_EQ(b.status, 0) << b.out;
   OpenSceneFlowLog log(t.log);
   for (size_t i = 0; i + 1 < log.size(); ++i) {
-    const FlowFrame x = read_flow_frame(dir / "a.h5", log.timestamp(i)), y = read_flow_frame(dir / "b.h5", log.timestamp(i));
+    const FlowFrame x = read_flow_frame(dir / "a.h5", log.timestamp(i)),
+                    y = read_flow_frame(dir / "b.h5", log.timestamp(i));
     EXPECT_EQ(x.flow, y.flow) << "frame " << i;
     EXPECT_EQ(x.is_dynamic, y.is_dynamic);
   }
   const CliRun no_poses = flow4d_cli("infer" + common + t.sweeps + " --output " + (dir / "c.h5"));
   EXPECT_EQ(no_poses.status, 1);
   EXPECT_NE(no_poses.out.find("need a trajectory (--poses FILE)"), std::string::npos) << no_poses.out;
-  const CliRun poses_for_log = flow4d_cli("infer" + common + t.log + " --poses " + t.tum + " --output " + (dir / "d.h5"));
+  const CliRun poses_for_log =
+      flow4d_cli("infer" + common + t.log + " --poses " + t.tum + " --output " + (dir / "d.h5"));
   EXPECT_EQ(poses_for_log.status, 1);
   EXPECT_NE(poses_for_log.out.find("--poses is for a directory"), std::string::npos) << poses_for_log.out;
-  const CliRun bad_extrinsic = flow4d_cli("infer" + common + t.sweeps + " --poses " + t.tum + " --pose-format tum --extrinsic '1 0 0' --output " + (dir / "e.h5"));
+  const CliRun bad_extrinsic = flow4d_cli("infer" + common + t.sweeps + " --poses " + t.tum +
+                                          " --pose-format tum --extrinsic '1 0 0' --output " + (dir / "e.h5"));
   EXPECT_EQ(bad_extrinsic.status, 1);
   EXPECT_NE(bad_extrinsic.out.find("--extrinsic needs 16 numbers"), std::string::npos) << bad_extrinsic.out;
   EXPECT_FALSE(fs::exists(dir / "e.h5"));

@@ -38,7 +38,8 @@ synth::Pose2 integrate(const synth::Mover& m, double t) {
 // p (ego frame of `pose`) into the world, and back.
 std::array<double, 3> to_world(const std::array<float, 16>& pose, const double p[3]) {
   std::array<double, 3> w{};
-  for (int r = 0; r < 3; ++r) w[r] = pose[r * 4] * p[0] + pose[r * 4 + 1] * p[1] + pose[r * 4 + 2] * p[2] + pose[r * 4 + 3];
+  for (int r = 0; r < 3; ++r)
+    w[r] = pose[r * 4] * p[0] + pose[r * 4 + 1] * p[1] + pose[r * 4 + 2] * p[2] + pose[r * 4 + 3];
   return w;
 }
 std::array<double, 3> to_ego(const std::array<float, 16>& pose, const std::array<double, 3>& w) {
@@ -62,7 +63,8 @@ struct Checked {
 
 // One frame: every point on a body against the body's rigid motion over 0.1 s, every other point against
 // the pose flow; the instance id names the body the point lies on.
-void check_frame(const synth::VarietyWorld& w, const io::FrameData& f, const io::FrameData& next, double t, Checked& n) {
+void check_frame(const synth::VarietyWorld& w, const io::FrameData& f, const io::FrameData& next, double t,
+                 Checked& n) {
   const std::vector<float> pf = eval::pose_flow(f, next);
   ASSERT_EQ(f.flow.size(), f.lidar.size());
   for (size_t i = 0; i < f.points(); ++i) {
@@ -92,7 +94,8 @@ void check_frame(const synth::VarietyWorld& w, const io::FrameData& f, const io:
     const std::array<double, 3> moved = {b.x + std::cos(b.heading) * u - std::sin(b.heading) * v,
                                          b.y + std::sin(b.heading) * u + std::cos(b.heading) * v, wp[2]};
     const std::array<double, 3> q = to_ego(next.pose, moved);
-    for (int k = 0; k < 3; ++k) ASSERT_NEAR(fl[k], q[k] - p[k], 1e-4) << "point " << i << " on body " << id << " at t " << t;
+    for (int k = 0; k < 3; ++k)
+      ASSERT_NEAR(fl[k], q[k] - p[k], 1e-4) << "point " << i << " on body " << id << " at t " << t;
     const bool still = m.speed0 == 0 && m.accel == 0 && m.yaw_rate == 0;
     if (still) {  // parked: the pose flow as well
       for (int k = 0; k < 3; ++k) ASSERT_NEAR(fl[k], pf[3 * i + k], 1e-4);
@@ -108,7 +111,8 @@ void check_frame(const synth::VarietyWorld& w, const io::FrameData& f, const io:
 void check_log(const synth::VarietyWorld& w, const std::vector<io::FrameData>& frames, uint32_t seed) {
   Checked n;
   for (size_t f = 0; f + 1 < frames.size(); ++f)
-    ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n)) << "seed " << seed << " frame " << f;
+    ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n))
+        << "seed " << seed << " frame " << f;
   EXPECT_GT(n.moving, 0u) << "seed " << seed;
 }
 
@@ -121,11 +125,12 @@ TEST(SynthVarietyTest, GroundTruthFlowIsExact) {
     ASSERT_EQ(frames.size(), 6u);
     EXPECT_TRUE(frames.back().flow.empty()) << "the last frame has no ground truth";
     for (size_t f = 0; f + 1 < frames.size(); ++f) {
-      ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n)) << "seed " << seed << " frame " << f;
+      ASSERT_NO_FATAL_FAILURE(check_frame(w, frames[f], frames[f + 1], double(f) * kDt, n))
+          << "seed " << seed << " frame " << f;
     }
   }
-  std::printf("checked %zu static points, %zu on parked cars, %zu on movers (%zu turning, %zu changing speed)\n", n.still,
-              n.parked, n.moving, n.turning, n.changing_speed);
+  std::printf("checked %zu static points, %zu on parked cars, %zu on movers (%zu turning, %zu changing speed)\n",
+              n.still, n.parked, n.moving, n.turning, n.changing_speed);
   EXPECT_GT(n.moving, 500u);
   EXPECT_GT(n.turning, 50u);
   EXPECT_GT(n.changing_speed, 50u);
@@ -172,17 +177,20 @@ TEST(SynthVarietyTest, SpeedsSpanWalkingToHighway) {
     ego_min = std::min(ego_min, ego), ego_max = std::max(ego_max, ego);
     const std::vector<float> pf = eval::pose_flow(f, frames[1]);
     for (size_t i = 0; i < f.points(); ++i) {
-      const double speed = std::hypot(f.flow[3 * i] - pf[3 * i], f.flow[3 * i + 1] - pf[3 * i + 1], f.flow[3 * i + 2] - pf[3 * i + 2]) / kDt;
+      const double speed =
+          std::hypot(f.flow[3 * i] - pf[3 * i], f.flow[3 * i + 1] - pf[3 * i + 1], f.flow[3 * i + 2] - pf[3 * i + 2]) /
+          kDt;
       fastest = std::max(fastest, speed);
       if (f.flow_category_indices[i] == 17) {
         EXPECT_LT(speed, 2.4) << "pedestrians walk (2 m/s, turning adds at most 0.3 m/s at the box's corners)";
         walking += speed > 0.4 && speed < 2.0;
       }
-      if (f.flow_category_indices[i] == 4) cyclist_min = std::min(cyclist_min, speed), cyclist_max = std::max(cyclist_max, speed);
+      if (f.flow_category_indices[i] == 4)
+        cyclist_min = std::min(cyclist_min, speed), cyclist_max = std::max(cyclist_max, speed);
     }
   }
-  std::printf("ego %.2f-%.2f m/s, fastest point %.1f m/s, cyclists %.1f-%.1f m/s, %zu walking points\n", ego_min, ego_max,
-              fastest, cyclist_min, cyclist_max, walking);
+  std::printf("ego %.2f-%.2f m/s, fastest point %.1f m/s, cyclists %.1f-%.1f m/s, %zu walking points\n", ego_min,
+              ego_max, fastest, cyclist_min, cyclist_max, walking);
   std::printf("movers: %zu turning, %zu braking, %zu accelerating, %zu crossing cars, %zu oncoming\n", turning, braking,
               accelerating, crossing, oncoming);
   EXPECT_LT(ego_min, 1e-3) << "some ego vehicles stand still";
@@ -292,7 +300,8 @@ TEST(SynthVarietyTest, ReversingEgoDrivesBackwardsHalfTheMovingEgos) {
       if (w.ego.speed > 0 && forwards++ < 2) {
         synth::SceneOptions off = o;
         off.reversing_ego = false;
-        EXPECT_EQ(synth::make_scene(o)[1].lidar, synth::make_scene(off)[1].lidar) << "seed " << seed << ": the same scene";
+        EXPECT_EQ(synth::make_scene(o)[1].lidar, synth::make_scene(off)[1].lidar)
+            << "seed " << seed << ": the same scene";
       }
       continue;
     }
@@ -343,7 +352,8 @@ TEST(SynthVarietyTest, SameSeedSameBytes) {
   synth::write_log((dir / "b.h5").string(), synth::make_scene(o), true);
   EXPECT_EQ(read_bytes(dir / "a.h5"), read_bytes(dir / "b.h5"));
   // The command line gives the same file.
-  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " synth --variety --seed 9 --frames 3 --out " + (dir / "c.h5").string() + " > /dev/null";
+  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " synth --variety --seed 9 --frames 3 --out " +
+                          (dir / "c.h5").string() + " > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   EXPECT_EQ(read_bytes(dir / "a.h5"), read_bytes(dir / "c.h5"));
   synth::SceneOptions other = o;

@@ -93,8 +93,8 @@ TEST(TrainNetworkParams, LayoutsFollowTheGraphBuilder) {
 
 // The conv over a concatenation, without forming it, equals grad_ops' definition on the concatenation: a
 // small case (one thread) and one above the work threshold where offsets or row blocks go to threads.
-void expect_conv_of_concatenation(const core::Grid& grid, int coords, const core::KernelShape& kernel, Index ca, Index cb,
-                                  Index cout, uint32_t seed) {
+void expect_conv_of_concatenation(const core::Grid& grid, int coords, const core::KernelShape& kernel, Index ca,
+                                  Index cb, Index cout, uint32_t seed) {
   std::mt19937 rng(seed);
   std::vector<core::Coord> c;
   for (int i = 0; i < coords; ++i)
@@ -224,10 +224,10 @@ const char* const kCheckedTensors[] = {
     "network_4D.STDB_5_1_2.spatial_conv_2.weight",    // coarsest level
     "network_4D.up_subm_5.weight",                    // inverse convs
     "network_4D.up_subm_2.weight",
-    "network_4D.STDB_1_2_1.spatial_conv_1.weight",    // decoder: reads [upsampled, skip]
-    "network_4D.STDB_2_2_1.bn_fusion_2.bias",         // a BatchNorm beta
-    "network_4D.STDB_1_2_1.fusion_conv_2.weight",     // the network's last conv
-    "pointhead_3D.PPmodel_flow.0.weight",             // head
+    "network_4D.STDB_1_2_1.spatial_conv_1.weight",  // decoder: reads [upsampled, skip]
+    "network_4D.STDB_2_2_1.bn_fusion_2.bias",       // a BatchNorm beta
+    "network_4D.STDB_1_2_1.fusion_conv_2.weight",   // the network's last conv
+    "pointhead_3D.PPmodel_flow.0.weight",           // head
     "pointhead_3D.PPmodel_flow.1.weight",
     "pointhead_3D.PPmodel_flow.3.weight",
     "pointhead_3D.PPmodel_flow.3.bias",
@@ -265,16 +265,17 @@ struct FiniteDifferences {
 
 // The analytic gradient of a small network of `block` against central differences, one entry of each of
 // `keys` (drawn at random within the tensor).
-void expect_gradients_match_finite_differences(const std::string& block, uint32_t seed, const std::vector<std::string>& keys) {
+void expect_gradients_match_finite_differences(const std::string& block, uint32_t seed,
+                                               const std::vector<std::string>& keys) {
   SmallCase c = small_case();
   c.config.block = block;
   tr::TrainableFlow4D<double> net(c.config, model::random_flow4d_weights(seed, block));
   const tr::SampleGeometry geometry = tr::prepare_sample(net.graph(), c.input);
   ASSERT_GT(geometry.head_rows.size(), 50u);
   for (uint32_t n : geometry.level_sites) ASSERT_GE(n, 2u) << "every level needs a batch for its BatchNorms";
-  std::printf("[ small case ] %zu points, level sites %u %u %u %u %u, %zu head points\n", geometry.voxels.point_site.size(),
-              geometry.level_sites[0], geometry.level_sites[1], geometry.level_sites[2], geometry.level_sites[3],
-              geometry.level_sites[4], geometry.head_rows.size());
+  std::printf("[ small case ] %zu points, level sites %u %u %u %u %u, %zu head points\n",
+              geometry.voxels.point_site.size(), geometry.level_sites[0], geometry.level_sites[1],
+              geometry.level_sites[2], geometry.level_sites[3], geometry.level_sites[4], geometry.head_rows.size());
   const Rd R = random_rows<double>(Index(geometry.pc0_count), 3, seed + 1);
   tr::Flow4DCache<double> cache;
   net.forward(geometry, cache, tr::Mode::Train);
@@ -284,7 +285,11 @@ void expect_gradients_match_finite_differences(const std::string& block, uint32_
 
   const FiniteDifferences fd{net, geometry, R, kink_signature(net, cache)};
   std::mt19937 rng(seed + 2);
-  struct Entry { std::string key; size_t index; double analytic, numeric, h; };
+  struct Entry {
+    std::string key;
+    size_t index;
+    double analytic, numeric, h;
+  };
   std::vector<Entry> entries;
   for (const std::string& key : keys) {
     const size_t index = rng() % grad.at(key).data.size();
@@ -296,8 +301,8 @@ void expect_gradients_match_finite_differences(const std::string& block, uint32_
   for (const Entry& e : entries) largest = std::max(largest, std::abs(e.numeric));
   for (const Entry& e : entries) {
     const double err = std::abs(e.analytic - e.numeric) / std::max(std::abs(e.numeric), 1e-3 * largest);
-    std::printf("  %-46s [%6zu] h %.1e analytic %+.9e numeric %+.9e rel %.1e\n", e.key.c_str(), e.index, e.h, e.analytic,
-                e.numeric, err);
+    std::printf("  %-46s [%6zu] h %.1e analytic %+.9e numeric %+.9e rel %.1e\n", e.key.c_str(), e.index, e.h,
+                e.analytic, e.numeric, err);
     EXPECT_LE(err, kFdTolerance) << e.key << "[" << e.index << "]";
   }
 }
@@ -310,16 +315,21 @@ TEST(TrainNetworkBackward, WholeNetworkMatchesFiniteDifferences) {
 // shortcut, identity or projected (Conv4D): the residual's gradient reaches the block input twice.
 TEST(TrainNetworkBackward, BlockVariantsMatchFiniteDifferences) {
   const std::string e = "network_4D.", d = "network_4D.STDB_1_2_1.";
-  expect_gradients_match_finite_differences("STDB-B", 21, {e + "STDB_1_1_1.spatial_conv_1.weight", e + "STDB_2_1_1.temporal_conv_1.weight",
-                                                           e + "STDB_1_1_2.temporal_conv_2.weight", d + "spatial_conv_1.weight",
-                                                           d + "bn_t_2.weight", "pointhead_3D.PPmodel_flow.0.weight"});
-  expect_gradients_match_finite_differences("STDB-D", 31, {e + "STDB_1_1_1.temporal_conv_2.weight", e + "STDB_1_1_1.spatial_conv_2.weight",
-                                                           e + "STDB_2_1_2.fusion_conv_1.weight", d + "temporal_conv_2.weight",
-                                                           d + "bn_fusion_1.bias", e + "STDB_1_1_2.pool.weight"});
-  expect_gradients_match_finite_differences("Conv4D", 41, {e + "STDB_1_1_1.conv4d_1.weight", e + "STDB_1_1_1.conv4d_2.weight",
-                                                           e + "STDB_1_1_2.shortcut.weight", e + "STDB_1_1_2.bn_shortcut.weight",
-                                                           e + "STDB_3_1_1.bn_4d_2.bias", d + "conv4d_1.weight", d + "shortcut.weight",
-                                                           "embedder_4D.feature_net.pfn_layers.0.0.weight"});
+  expect_gradients_match_finite_differences(
+      "STDB-B", 21,
+      {e + "STDB_1_1_1.spatial_conv_1.weight", e + "STDB_2_1_1.temporal_conv_1.weight",
+       e + "STDB_1_1_2.temporal_conv_2.weight", d + "spatial_conv_1.weight", d + "bn_t_2.weight",
+       "pointhead_3D.PPmodel_flow.0.weight"});
+  expect_gradients_match_finite_differences(
+      "STDB-D", 31,
+      {e + "STDB_1_1_1.temporal_conv_2.weight", e + "STDB_1_1_1.spatial_conv_2.weight",
+       e + "STDB_2_1_2.fusion_conv_1.weight", d + "temporal_conv_2.weight", d + "bn_fusion_1.bias",
+       e + "STDB_1_1_2.pool.weight"});
+  expect_gradients_match_finite_differences(
+      "Conv4D", 41,
+      {e + "STDB_1_1_1.conv4d_1.weight", e + "STDB_1_1_1.conv4d_2.weight", e + "STDB_1_1_2.shortcut.weight",
+       e + "STDB_1_1_2.bn_shortcut.weight", e + "STDB_3_1_1.bn_4d_2.bias", d + "conv4d_1.weight", d + "shortcut.weight",
+       "embedder_4D.feature_net.pfn_layers.0.0.weight"});
 }
 
 TEST(TrainNetworkParams, EveryBlockTypeExportsItsWeightsBitwise) {

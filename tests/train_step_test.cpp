@@ -70,7 +70,8 @@ TEST(TrainLoss, GradientMatchesFiniteDifferences) {
       pred.data()[i] = keep;
       numeric.data()[i] = (up - down) / (2 * kStep);
     }
-    const double error = (analytic.dpred - numeric).cwiseAbs().maxCoeff() / std::max(1.0, numeric.cwiseAbs().maxCoeff());
+    const double error =
+        (analytic.dpred - numeric).cwiseAbs().maxCoeff() / std::max(1.0, numeric.cwiseAbs().maxCoeff());
     EXPECT_LE(error, kGradTolerance);
     EXPECT_EQ(analytic.dpred.row(12).norm(), 0.0);
   }
@@ -252,8 +253,8 @@ void train(tr::Adam<float>& adam, tr::ParamSet<float>& params, const tr::LrSched
 // exactly as the uninterrupted run: bit for bit, the property a resumed training run relies on.
 TEST(TrainAdam, SavedStateResumesBitwise) {
   const tr::ParamSet<float> init{{"conv.weight", Rf::Constant(4, 3, 0.25f)}, {"bn.bias", Rf::Constant(1, 3, -0.5f)}};
-  const tr::LrSchedule lr{.kind = tr::LrSchedule::Kind::cosine, .lr = 1e-2, .lr_min = 1e-4, .total_steps = 12,
-                          .warmup_steps = 3};
+  const tr::LrSchedule lr{
+      .kind = tr::LrSchedule::Kind::cosine, .lr = 1e-2, .lr_min = 1e-4, .total_steps = 12, .warmup_steps = 3};
   const tr::AdamOptions options{.weight_decay = 1e-4};
 
   tr::ParamSet<float> straight = init;
@@ -311,8 +312,8 @@ TEST(TrainAdam, ClipScalesALargeGradientAndLeavesASmallOne) {
 }
 
 TEST(TrainAdam, CosineScheduleEndpointsAndMidpoint) {
-  const tr::LrSchedule s{.kind = tr::LrSchedule::Kind::cosine, .lr = 1e-3, .lr_min = 1e-5, .total_steps = 110,
-                         .warmup_steps = 10};
+  const tr::LrSchedule s{
+      .kind = tr::LrSchedule::Kind::cosine, .lr = 1e-3, .lr_min = 1e-5, .total_steps = 110, .warmup_steps = 10};
   EXPECT_NEAR(s.at(0), 1e-4, 1e-18);  // warm-up: lr * 1 / 10
   EXPECT_NEAR(s.at(9), 1e-3, 1e-18);
   EXPECT_NEAR(s.at(10), 1e-3, 1e-18);  // the cosine's first step

@@ -105,7 +105,8 @@ TEST(TrainTest, AResumedRunMatchesAnUninterruptedOneBitwise) {
   EXPECT_EQ(e.metadata, w.metadata);
   for (const auto& [key, t] : w.tensors) EXPECT_EQ(t.data, e.tensors.at(key).data) << key;
   EXPECT_THROW(train::export_checkpoint(whole.out + ".ckpt", exported, false, false), Error);
-  EXPECT_THROW(train::export_checkpoint(whole.out + ".ckpt", whole.out + ".ckpt", false, true), Error) << "the checkpoint itself";
+  EXPECT_THROW(train::export_checkpoint(whole.out + ".ckpt", whole.out + ".ckpt", false, true), Error)
+      << "the checkpoint itself";
 }
 
 // Rotating and mirroring the scene turns the target with it: the residual of each point is A times the
@@ -195,7 +196,8 @@ TEST(TrainTest, ATransformedLogKeepsItsGroundTruthConsistent) {
   for (size_t i = 0; i < once.size(); ++i) {
     const io::FrameData original = log.read(i, true);
     double worst = 0;
-    for (size_t v = 0; v < original.lidar.size(); ++v) worst = std::max(worst, std::abs(double(twice[i].lidar[v]) - original.lidar[v]));
+    for (size_t v = 0; v < original.lidar.size(); ++v)
+      worst = std::max(worst, std::abs(double(twice[i].lidar[v]) - original.lidar[v]));
     for (int v = 0; v < 16; ++v) worst = std::max(worst, std::abs(double(twice[i].pose[v]) - original.pose[v]));
     EXPECT_LT(worst, 1e-4) << "frame " << i;
   }
@@ -282,8 +284,8 @@ std::vector<int64_t> recorded_steps(const std::string& csv_path) {
 TEST(TrainTest, WithoutATerminalTheCommandWritesALineEveryLogEverySteps) {
   test::ScratchDir dir("train_cli_lines");
   const std::string log = tiny_log(dir, "a.h5", 10, 3), err = dir / "stderr.txt", out = dir / "w.safetensors";
-  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " train --train " + log + " --frames 2 --steps 5 --log-every 2 --out " +
-                          out + " > /dev/null 2> " + err;
+  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " train --train " + log +
+                          " --frames 2 --steps 5 --log-every 2 --out " + out + " > /dev/null 2> " + err;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   std::ifstream in(err);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -317,7 +319,8 @@ TEST(TrainTest, TheRecordIsRewrittenBetweenCheckpoints) {
                                      throw Killed{};
                                    }),
                Killed);
-  EXPECT_EQ(seen_at_step_4, (std::vector<int64_t>{0, 1, 2, 3})) << "rewritten after step 3 (0-based), past the checkpoint";
+  EXPECT_EQ(seen_at_step_4, (std::vector<int64_t>{0, 1, 2, 3}))
+      << "rewritten after step 3 (0-based), past the checkpoint";
   EXPECT_TRUE(std::filesystem::exists(o.out + ".png"));
   const train::TrainSummary resumed = train::run_training(o);
   EXPECT_EQ(resumed.first_step, 3);
@@ -334,7 +337,8 @@ TEST(TrainTest, RelativeLossWeighsOnlyTheFastTerm) {
   metres.out = dir / "metres.safetensors";
   relative.out = dir / "relative.safetensors";
   relative.weighting = train::DeflowWeighting::relative;
-  const train::StepRecord a = train::run_training(metres).records.at(0), b = train::run_training(relative).records.at(0);
+  const train::StepRecord a = train::run_training(metres).records.at(0),
+                          b = train::run_training(relative).records.at(0);
   EXPECT_EQ(a.group_mean[0], b.group_mean[0]);
   EXPECT_EQ(a.group_mean[1], b.group_mean[1]);
   ASSERT_GT(a.group_mean[2], 0.0) << "the tiny scene has points faster than 1 m/s";
@@ -369,7 +373,8 @@ TEST(TrainTest, OtherBlockTypesAndHalfWeights) {
   ASSERT_EQ(full.tensors.size(), half.tensors.size());
   for (const auto& [key, t] : full.tensors)
     for (size_t i = 0; i < t.data.size(); i += 97)
-      ASSERT_EQ(half.tensors.at(key).data[i], core::half_to_float(core::half_bits(t.data[i]))) << key << "[" << i << "]";
+      ASSERT_EQ(half.tensors.at(key).data[i], core::half_to_float(core::half_bits(t.data[i])))
+          << key << "[" << i << "]";
 
   train::TrainRun next = tiny_run(dir, log, 1);
   next.init = dir / "half.safetensors";

@@ -170,8 +170,8 @@ TEST(BufferStagingTest, SequenceUploadsTravelInTheSubmission) {
     vk::Sequence seq(ctx);
     const uint64_t waits = ctx.work().host_waits;
     seq.upload(dst, first.data(), 64);
-    seq.copy(dst, snapshot, 64);                   // reads the first upload
-    seq.upload(dst, second.data(), 16, 16);        // after that copy, so staged even where memory is mapped
+    seq.copy(dst, snapshot, 64);             // reads the first upload
+    seq.upload(dst, second.data(), 16, 16);  // after that copy, so staged even where memory is mapped
     EXPECT_EQ(ctx.work().host_waits, waits) << "recording waits for nothing";
     seq.run();
     EXPECT_EQ(ctx.work().host_waits, waits + 1) << (staging ? "staged" : "mapped");

@@ -92,7 +92,10 @@ TEST_F(KernelTest, SpecializationConstantsTakeEffect) {
   bx.upload(x);
   by.upload(y);
   vk::Sequence seq(ctx());
-  struct Push { uint32_t n; float a; };
+  struct Push {
+    uint32_t n;
+    float a;
+  };
   seq.dispatch_items(k32, {bx, by}, Push{uint32_t(x.size()), 2.0f}, x.size());
   seq.run();
   EXPECT_EQ(bitwise_mismatches(by.download_as<float>(y.size()), plain), 0u);
@@ -106,11 +109,11 @@ TEST_F(KernelTest, ReflectsBindingsAndLocalSize) {
   const vk::ShaderInterface iface = vk::reflect(axpy->words, axpy->word_count, "axpy");
   EXPECT_EQ(iface.bindings, 2u);
   EXPECT_EQ(iface.local_size_spec_id[0], 0);
-  EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));  // x is readonly, y is written
-  EXPECT_EQ(iface.push_bytes, 8u);                             // uint n; float a
-  EXPECT_EQ(ctx().kernel(shaders::warp_voxel_keys).push_bytes(), 48u);  // vec4 min_voxel; uvec4 grid; uint x 4
+  EXPECT_EQ(iface.writes, (std::vector<bool>{false, true}));               // x is readonly, y is written
+  EXPECT_EQ(iface.push_bytes, 8u);                                         // uint n; float a
+  EXPECT_EQ(ctx().kernel(shaders::warp_voxel_keys).push_bytes(), 48u);     // vec4 min_voxel; uvec4 grid; uint x 4
   EXPECT_EQ(ctx().kernel(shaders::vfe_voxel, {16, 8}).push_bytes(), 24u);  // vec4 min_voxel; uint first, n
-  EXPECT_EQ(ctx().kernel(shaders::kmap_down_mark).push_bytes(), 4u);        // uint level
+  EXPECT_EQ(ctx().kernel(shaders::kmap_down_mark).push_bytes(), 4u);       // uint level
   // Uniform blocks are told from storage buffers, and are never written.
   vk::Kernel& head = ctx().kernel(shaders::point_head, {0});
   for (uint32_t b = 0; b < head.binding_count(); ++b) {
@@ -142,7 +145,10 @@ TEST_F(KernelTest, RangedBindingsAboveTheBindingLimit) {
 
   vk::Buffer big(ctx(), n * 4), other(ctx(), n * 4);
   vk::Sequence seq(ctx());
-  struct Push { uint32_t n; float a; };
+  struct Push {
+    uint32_t n;
+    float a;
+  };
   try {
     seq.dispatch_items(ctx().kernel(shaders::axpy, {64, vk::spec_float(0)}), {big, other}, Push{1, 1.0f}, 1);
     ADD_FAILURE() << "binding more than maxStorageBufferRange was accepted";
@@ -308,13 +314,20 @@ TEST_F(KernelTest, BadDispatchesAreRefused) {
   vk::Buffer a(ctx(), 1024), b(ctx(), 1024);
   vk::Kernel& k = ctx().kernel(shaders::axpy, {64, vk::spec_float(0)});
   vk::Sequence seq(ctx());
-  struct Push { uint32_t n; float a; };
+  struct Push {
+    uint32_t n;
+    float a;
+  };
   EXPECT_THROW(seq.dispatch(k, {a}, Push{1, 1}, 1), Error) << "too few bindings";
   EXPECT_THROW(seq.dispatch(k, {a, {b, 4, 16}}, Push{1, 1}, 1), Error) << "misaligned offset";
   EXPECT_THROW(seq.dispatch(k, {a, {b, 1008, 32}}, Push{1, 1}, 1), Error) << "range past the end";
   EXPECT_THROW(seq.dispatch(k, {a, b}, Push{1, 1}, ctx().limits().max_workgroup_count[0] + 1ull), Error);
   EXPECT_THROW(ops::axpy(seq, a, b, 1000, 1.0f), Error) << "n larger than the buffers";
-  struct Longer { uint32_t n; float a; uint32_t extra; };
+  struct Longer {
+    uint32_t n;
+    float a;
+    uint32_t extra;
+  };
   EXPECT_THROW(seq.dispatch(k, {a, b}, Longer{1, 1, 0}, 1), Error) << "a push struct the shader does not declare";
   EXPECT_THROW(seq.dispatch(k, {a, b}, uint32_t(1), 1), Error) << "a push struct shorter than the shader's";
   seq.run();  // nothing was recorded; must be a no-op

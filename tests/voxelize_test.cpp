@@ -64,8 +64,10 @@ float first_in_cell(int64_t k, float min, float voxel) {
   int64_t lo = ordered(guess - 0.01f), hi = ordered(guess + 0.01f);
   while (lo < hi) {
     const int64_t mid = lo + (hi - lo) / 2;
-    if (ref::voxel_cell(from_ordered(mid), min, voxel) >= k) hi = mid;
-    else lo = mid + 1;
+    if (ref::voxel_cell(from_ordered(mid), min, voxel) >= k)
+      hi = mid;
+    else
+      lo = mid + 1;
   }
   return from_ordered(lo);
 }
@@ -107,7 +109,8 @@ TEST(VoxelRefTest, CellIsTheFloorOfTheCorrectlyRoundedQuotient) {
   size_t checked = 0;
   for (size_t i = 0; i < pts.size(); ++i) {
     const int a = int(i % 3);
-    ASSERT_EQ(ref::voxel_cell(pts[i], spec.min[a], spec.voxel), cell_by_definition(pts[i], spec.min[a], spec.voxel)) << pts[i];
+    ASSERT_EQ(ref::voxel_cell(pts[i], spec.min[a], spec.voxel), cell_by_definition(pts[i], spec.min[a], spec.voxel))
+        << pts[i];
     ++checked;
   }
   for (int i = 0; i < 200000; ++i) {
@@ -211,7 +214,8 @@ TEST(VoxelRefTest, FastVfeMatchesTheDefinition) {
     SCOPED_TRACE("case " + std::to_string(c));
     EXPECT_LE(test::relative_error(cpu::voxel_features_fast(v, spec, w, b.data()), voxels), 1e-6);
     const size_t n = cases[c].size() / 3;  // frame 1's points
-    EXPECT_LE(test::relative_error(cpu::point_features_fast(v, spec, w, b.data(), n, n), points.middleRows(n, n)), 1e-6);
+    EXPECT_LE(test::relative_error(cpu::point_features_fast(v, spec, w, b.data(), n, n), points.middleRows(n, n)),
+              1e-6);
     if (c == 2) {
       EXPECT_LT(v.sites.size(), 3 * n / 3) << "the test wants several points a voxel";
     }
@@ -226,7 +230,8 @@ class VoxelizeTest : public test::GpuTest {
  protected:
   // Every path (the sort, the bitmap, and the bitmap with its runs placed in reverse, so that each is
   // sorted), which must agree bit for bit; the sort path's result.
-  ref::Voxelization run_gpu(std::span<const FramePoints> frames, const VoxelSpec& spec, uint32_t quotient_error_ulps = 0) {
+  ref::Voxelization run_gpu(std::span<const FramePoints> frames, const VoxelSpec& spec,
+                            uint32_t quotient_error_ulps = 0) {
     ref::Voxelization sorted = run_path(frames, spec, quotient_error_ulps, ops::VoxelizePath::sort);
     for (auto path : {ops::VoxelizePath::bitmap, ops::VoxelizePath::bitmap_reversed})
       expect_identical(run_path(frames, spec, quotient_error_ulps, path), sorted);
@@ -259,7 +264,8 @@ class VoxelizeTest : public test::GpuTest {
     ASSERT_EQ(gpu.site_mean.size(), cpu.site_mean.size());
     double worst = 0;
     for (size_t i = 0; i < cpu.site_mean.size(); ++i)
-      worst = std::max(worst, double(std::abs(gpu.site_mean[i] - cpu.site_mean[i])) / std::max(1.0f, std::abs(cpu.site_mean[i])));
+      worst = std::max(
+          worst, double(std::abs(gpu.site_mean[i] - cpu.site_mean[i])) / std::max(1.0f, std::abs(cpu.site_mean[i])));
     EXPECT_LE(worst, 1e-6) << "site means";  // GPU division is within 2.5 ulp
   }
 };
@@ -314,9 +320,27 @@ TEST_F(VoxelizeTest, TinyAndHugeOffsets) {
   spec.max = {51.2f, 51.2f, 6.4f};
   const float tiny = std::numeric_limits<float>::denorm_min(), sub = 1e-39f, big = 4.0e5f;
   const std::vector<float> pts = {
-      tiny, sub, 0.0f,  -0.0f, -tiny, 1.0f,  1e-30f, 0.1f, -0.0f,  // subnormal and zero offsets: cell 0; -tiny is out
-      big, 1.0f, 1.0f,  1.0f, 1e30f, 1.0f,  1.0f, 1.0f, INFINITY,  // far past the range
-      std::nextafter(51.2f, 0.0f), 51.2f * 0.999999f, std::nextafter(6.4f, 0.0f),  // the last cell
+      tiny,
+      sub,
+      0.0f,
+      -0.0f,
+      -tiny,
+      1.0f,
+      1e-30f,
+      0.1f,
+      -0.0f,  // subnormal and zero offsets: cell 0; -tiny is out
+      big,
+      1.0f,
+      1.0f,
+      1.0f,
+      1e30f,
+      1.0f,
+      1.0f,
+      1.0f,
+      INFINITY,  // far past the range
+      std::nextafter(51.2f, 0.0f),
+      51.2f * 0.999999f,
+      std::nextafter(6.4f, 0.0f),  // the last cell
   };
   const FramePoints frame{pts, Transform::identity(), 0};
   const auto cpu = ref::voxelize({&frame, 1}, spec);
@@ -348,13 +372,13 @@ TEST_F(VoxelizeTest, EdgeCases) {
   spec.frames = 2;
   const float nan = std::numeric_limits<float>::quiet_NaN(), inf = INFINITY;
   const std::vector<std::vector<float>> cases = {
-      {},                                                   // empty
-      {1.0f, 2.0f, 0.5f},                                   // one point
+      {},                                                                                  // empty
+      {1.0f, 2.0f, 0.5f},                                                                  // one point
       {1.01f, 1.01f, 0.01f, 1.02f, 1.03f, 0.02f, 1.05f, 1.1f, 0.1f, 1.01f, 1.01f, 0.01f},  // one voxel, a duplicate
-      {nan, 0, 0, 0, nan, 0, 0, 0, nan, 1, 1, 1},           // NaN in each coordinate, then a good point
+      {nan, 0, 0, 0, nan, 0, 0, 0, nan, 1, 1, 1},               // NaN in each coordinate, then a good point
       {100, 0, 0, 0, -100, 0, 0, 0, 9, inf, 0, 0, -inf, 0, 0},  // all out of range
       {-51.2f, -51.2f, -3.2f, 51.2f, 0, 0, std::nextafter(51.2f, 0.0f), std::nextafter(51.2f, 0.0f),
-       std::nextafter(3.2f, 0.0f)},                         // the grid's borders
+       std::nextafter(3.2f, 0.0f)},  // the grid's borders
   };
   for (size_t c = 0; c < cases.size(); ++c) {
     const FramePoints f[2] = {{cases[c], Transform::identity(), 0}, {cases[c], Transform::identity(), 1}};

@@ -21,10 +21,16 @@ int main(int argc, char** argv) {
   std::string weights, backend = "vulkan", output;
   for (int i = 3; i + 1 < argc; i += 2) {
     const std::string flag = argv[i];
-    if (flag == "--weights") weights = argv[i + 1];
-    else if (flag == "--backend") backend = argv[i + 1];
-    else if (flag == "--output") output = argv[i + 1];
-    else { std::fprintf(stderr, "unknown option %s\n", flag.c_str()); return 2; }
+    if (flag == "--weights")
+      weights = argv[i + 1];
+    else if (flag == "--backend")
+      backend = argv[i + 1];
+    else if (flag == "--output")
+      output = argv[i + 1];
+    else {
+      std::fprintf(stderr, "unknown option %s\n", flag.c_str());
+      return 2;
+    }
   }
   try {
     const flow4d::Model model = weights.empty() ? flow4d::Model::untrained() : flow4d::Model::load(weights);
@@ -35,7 +41,8 @@ int main(int argc, char** argv) {
     const long target = std::atol(argv[2]);
     if (target < 0 || size_t(target) + 1 >= log.size()) throw flow4d::Error("TARGET needs a next frame in the log");
     std::vector<flow4d::Frame> frames;
-    for (long i = target - long(model.info().frames) + 2; i <= target + 1; ++i) frames.push_back(log.read(size_t(i < 0 ? 0 : i)));
+    for (long i = target - long(model.info().frames) + 2; i <= target + 1; ++i)
+      frames.push_back(log.read(size_t(i < 0 ? 0 : i)));
     std::vector<flow4d::FrameView> window;
     for (const auto& f : frames) window.push_back(f.view());
 

@@ -16,18 +16,18 @@
 namespace flow4d {
 
 struct FLOW4D_API DatasetOptions {
-  std::string dir;          // holds the .h5 logs
-  std::string out_dir;      // created if missing; never one of the inputs
+  std::string dir;      // holds the .h5 logs
+  std::string out_dir;  // created if missing; never one of the inputs
   uint32_t shard = 0, shards = 1;
-  bool force = false;       // recompute outputs that exist
+  bool force = false;  // recompute outputs that exist
 };
 // "i/n" with 0 <= i < n; throws flow4d::Error otherwise.
 FLOW4D_API void parse_shard(const std::string& text, uint32_t& shard, uint32_t& shards);
 
 struct FLOW4D_API DatasetSummary {
-  size_t logs = 0;          // in the whole dataset
+  size_t logs = 0;  // in the whole dataset
   size_t in_shard = 0, done = 0, skipped = 0;
-  size_t frames = 0;        // predicted by this run
+  size_t frames = 0;                  // predicted by this run
   std::vector<std::string> failures;  // "log: message"
   double seconds = 0;
 };
@@ -40,6 +40,7 @@ FLOW4D_API std::string dataset_output(const DatasetOptions& options, const std::
 using DatasetProgress = std::function<void(const std::string& log, const std::string& what)>;
 
 // A log that fails is reported and left without output; the others go on.
-FLOW4D_API DatasetSummary predict_dataset(Engine& engine, const DatasetOptions& options, const DatasetProgress& progress = {});
+FLOW4D_API DatasetSummary predict_dataset(Engine& engine, const DatasetOptions& options,
+                                          const DatasetProgress& progress = {});
 
 }  // namespace flow4d

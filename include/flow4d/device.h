@@ -8,31 +8,31 @@
 namespace flow4d {
 
 struct FLOW4D_API DeviceInfo {
-  uint32_t index = 0;                 // position in the loader's enumeration, as --device N takes it
+  uint32_t index = 0;  // position in the loader's enumeration, as --device N takes it
   std::string name;
-  std::string type;                   // "discrete GPU", "integrated GPU", "virtual GPU", "CPU", "other"
-  int type_rank = 0;                  // 4 discrete > 3 integrated > 2 virtual > 1 CPU > 0 other
+  std::string type;   // "discrete GPU", "integrated GPU", "virtual GPU", "CPU", "other"
+  int type_rank = 0;  // 4 discrete > 3 integrated > 2 virtual > 1 CPU > 0 other
   uint32_t vendor_id = 0, device_id = 0;
-  std::string api_version;            // "1.3.230"
-  std::string driver_version;         // decoded per vendor convention
+  std::string api_version;     // "1.3.230"
+  std::string driver_version;  // decoded per vendor convention
   std::string driver_name, driver_info;
 
   uint32_t subgroup_size = 0;
   bool subgroup_arithmetic = false, subgroup_ballot = false, subgroup_shuffle = false;
-  uint64_t max_shared_memory = 0;     // bytes per workgroup
+  uint64_t max_shared_memory = 0;  // bytes per workgroup
   uint64_t max_storage_buffer_range = 0;
   uint64_t min_storage_buffer_offset_alignment = 0;
   uint32_t max_workgroup_invocations = 0;
   uint32_t max_workgroup_count[3] = {0, 0, 0};
-  uint64_t device_local_bytes = 0;    // largest device-local heap
+  uint64_t device_local_bytes = 0;          // largest device-local heap
   bool host_visible_device_memory = false;  // device-local memory the host can map (UMA, lavapipe, iGPU)
 
-  bool timestamps = false;            // compute queue supports timestamp queries
+  bool timestamps = false;  // compute queue supports timestamp queries
   double timestamp_period_ns = 0;
   bool shader_int64 = false, shader_float16 = false, storage_buffer_16bit = false;
   bool buffer_int64_atomics = false;
 
-  bool usable = false;                // meets the engine's minimum: Vulkan 1.2 and a compute queue
+  bool usable = false;  // meets the engine's minimum: Vulkan 1.2 and a compute queue
   std::string unusable_reason;
 };
 

@@ -52,14 +52,15 @@ struct FLOW4D_API EngineOptions {
   bool validation = false;        // Khronos validation layer (also FLOW4D_VALIDATION=1)
   size_t max_points = 2000000;    // frames with more points are refused
   GroundMode ground = GroundMode::Given;
-  GroundParams ground_params;     // for GroundMode::Auto
-  bool tuned = true;              // run each conv in the variant `flow4d tune` measured fastest on this device
-                                  // (read from its tuning file, FLOW4D_TUNING or ~/.cache/flow4d); else defaults
+  GroundParams ground_params;  // for GroundMode::Auto
+  bool tuned = true;           // run each conv in the variant `flow4d tune` measured fastest on this device
+                               // (read from its tuning file, FLOW4D_TUNING or ~/.cache/flow4d); else defaults
   Precision precision = Precision::FP32;
 };
 
 struct FLOW4D_API StageTime {
-  std::string stage;  // "ground", "warp" (with the voxel keys, on a device), "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
+  std::string
+      stage;  // "ground", "warp" (with the voxel keys, on a device), "voxelize + VFE", "kernel maps", "4D network", "head", "upload/download"
   double ms = 0;
 };
 
@@ -77,14 +78,14 @@ struct FLOW4D_API CheckReport {
 
 // Scene flow for the target frame pc0 (the window's second to last frame) towards pc1 (the last).
 struct FLOW4D_API Prediction {
-  std::string timestamp;            // pc0's
-  std::vector<float> flow;          // N x 3, m, one row per pc0 point in its order (ground points included)
-  std::vector<uint8_t> is_dynamic;  // N: the network's residual is at least 0.05 m
-  uint32_t sites = 0;               // occupied 4D voxels of the window (0: nothing inside the range)
-  std::vector<StageTime> stages;    // when EngineOptions::profile
-  std::optional<CheckReport> check; // when EngineOptions::check
+  std::string timestamp;              // pc0's
+  std::vector<float> flow;            // N x 3, m, one row per pc0 point in its order (ground points included)
+  std::vector<uint8_t> is_dynamic;    // N: the network's residual is at least 0.05 m
+  uint32_t sites = 0;                 // occupied 4D voxels of the window (0: nothing inside the range)
+  std::vector<StageTime> stages;      // when EngineOptions::profile
+  std::optional<CheckReport> check;   // when EngineOptions::check
   std::vector<std::string> warnings;  // things the caller should know (non-finite points, empty range)
-  std::vector<uint8_t> ground;      // N: the ground mask pc0 was predicted with, when GroundMode::Auto
+  std::vector<uint8_t> ground;        // N: the ground mask pc0 was predicted with, when GroundMode::Auto
   size_t size() const { return is_dynamic.size(); }
 };
 

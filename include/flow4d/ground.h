@@ -26,8 +26,8 @@ struct FLOW4D_API GroundParams {
   // Refinement in square cells (0 turns it off): a cell's ground height is the median, over its 3 x 3
   // neighbourhood, of each cell's lowest point that the line fits call ground; a point in a cell with a
   // height is ground when it lies within refine_band of it, above or below.
-  float refine_cell = 2.0f;       // m
-  float refine_band = 0.3f;       // m
+  float refine_cell = 2.0f;                                                                                  // m
+  float refine_band = 0.3f;                                                                                  // m
   uint32_t cells() const { return refine_cell > 0 ? uint32_t(std::ceil(2 * max_range / refine_cell)) : 0; }  // per side
   uint32_t bins() const { return uint32_t(std::ceil(max_range / bin_size)); }
 };

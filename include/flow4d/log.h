@@ -18,10 +18,10 @@ namespace flow4d {
 class FLOW4D_API FrameSource {
  public:
   virtual ~FrameSource() = default;
-  virtual size_t size() const = 0;                       // frames, in time order
+  virtual size_t size() const = 0;  // frames, in time order
   virtual std::string timestamp(size_t index) const = 0;
-  virtual Frame read(size_t index) = 0;                  // throws flow4d::Error on unreadable data
-  virtual std::string name() const = 0;                  // for messages: a path, "memory", ...
+  virtual Frame read(size_t index) = 0;  // throws flow4d::Error on unreadable data
+  virtual std::string name() const = 0;  // for messages: a path, "memory", ...
 };
 
 class FLOW4D_API FlowSink {
@@ -57,13 +57,13 @@ class FLOW4D_API MemorySink final : public FlowSink {
 };
 
 struct FLOW4D_API LogOptions {
-  size_t first = 0;            // target frames first .. last - 1 (each needs a next frame)
-  size_t last = SIZE_MAX;      // clamped to size() - 1
+  size_t first = 0;        // target frames first .. last - 1 (each needs a next frame)
+  size_t last = SIZE_MAX;  // clamped to size() - 1
 };
 
 struct FLOW4D_API LogSummary {
-  size_t frames = 0;               // predictions written
-  double worst_check_diff = 0;     // over every frame, with EngineOptions::check
+  size_t frames = 0;            // predictions written
+  double worst_check_diff = 0;  // over every frame, with EngineOptions::check
   bool check_passed = true;
   double seconds = 0;
 };
@@ -74,6 +74,6 @@ using ProgressFn = std::function<void(size_t done, size_t total, const Predictio
 // Throws flow4d::Error when the source has fewer than 2 frames or the range selects no target; the sink
 // is committed only when every target succeeded.
 FLOW4D_API LogSummary predict_log(Engine& engine, FrameSource& source, FlowSink& sink, const LogOptions& options = {},
-                       const ProgressFn& progress = {});
+                                  const ProgressFn& progress = {});
 
 }  // namespace flow4d

@@ -13,31 +13,31 @@ namespace flow4d {
 
 struct FLOW4D_API ThreeWayEpe {
   double foreground_dynamic = 0, background_static = 0, foreground_static = 0;  // mean EPE, m
-  double three_way = 0;    // their mean
+  double three_way = 0;                                                         // their mean
   double dynamic_iou = 0;
 };
 
 struct FLOW4D_API MetricsReport {
   size_t frames = 0;
-  size_t logs = 0;             // the logs scored (evaluate_split)
-  ThreeWayEpe frame_mean;      // per-frame values averaged over frames (an empty subset counts 0), as OpenSceneFlow does
+  size_t logs = 0;         // the logs scored (evaluate_split)
+  ThreeWayEpe frame_mean;  // per-frame values averaged over frames (an empty subset counts 0), as OpenSceneFlow does
   ThreeWayEpe count_weighted;  // pooled over all points
   // Bucketed Normalized EPE per meta-class (background, car, other vehicles, pedestrian, wheeled VRU): the
   // static EPE and the normalized dynamic EPE; NaN where a class has no points.
   std::array<const char*, 5> classes{};
   std::array<double, 5> static_epe{}, dynamic_epe{};
   double mean_static = 0, mean_dynamic = 0;
-  std::string table;  // the text `flow4d eval` prints
-  std::string json;   // what `flow4d eval --json` writes
+  std::string table;       // the text `flow4d eval` prints
+  std::string json;        // what `flow4d eval --json` writes
   std::string directions;  // per class, the predicted motion's length and direction against the true one's
 };
 
 // One frame's arrays, N points (3 floats per point where a vector), as the caller holds them.
 struct FLOW4D_API EvalFrame {
   std::span<const float> points, flow, gt_flow, pose_flow;  // predicted flow, ground-truth flow, ego-motion flow
-  std::span<const uint8_t> flow_is_valid;                  // N
-  std::span<const uint8_t> flow_category_indices;          // N: 0 background, 1..30 AV2 classes
-  std::span<const uint8_t> mask;                           // N points to score (non-ground, eval_mask); empty: all
+  std::span<const uint8_t> flow_is_valid;                   // N
+  std::span<const uint8_t> flow_category_indices;           // N: 0 background, 1..30 AV2 classes
+  std::span<const uint8_t> mask;                            // N points to score (non-ground, eval_mask); empty: all
 };
 // The same metrics over frames in memory. Throws flow4d::Error when a frame's arrays disagree on N.
 FLOW4D_API MetricsReport evaluate_frames(std::span<const EvalFrame> frames);
@@ -45,7 +45,7 @@ FLOW4D_API MetricsReport evaluate_frames(std::span<const EvalFrame> frames);
 // T p - p for every point: the flow of a static world seen from a vehicle moving from `pose` to
 // `next_pose` (ego -> world, row-major 4x4), as the engine computes it for ground and out-of-range points.
 FLOW4D_API std::vector<float> pose_flow(std::span<const float> points, const std::array<float, 16>& pose,
-                             const std::array<float, 16>& next_pose);
+                                        const std::array<float, 16>& next_pose);
 
 // Every frame of the flow file `prediction` that the log `ground_truth` has ground truth for. Throws
 // flow4d::Error when none match or a file cannot be read.
@@ -54,7 +54,8 @@ FLOW4D_API MetricsReport evaluate_flow_file(const std::string& prediction, const
 // A split: predictions[i] scored against ground_truths[i], all frames in one report (frame means over every
 // frame of every log, points and buckets pooled). Throws when the lists are empty or differ in length, or
 // when any pair has no frame to score.
-FLOW4D_API MetricsReport evaluate_flow_files(const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths);
+FLOW4D_API MetricsReport evaluate_flow_files(const std::vector<std::string>& predictions,
+                                             const std::vector<std::string>& ground_truths);
 
 // A split scored as one (`flow4d eval`): frame means over every frame of every log.
 struct FLOW4D_API SplitEvalOptions {

@@ -9,15 +9,15 @@
 namespace flow4d {
 
 struct FLOW4D_API ModelInfo {
-  uint32_t frames = 0;                  // frames per window: pc0 is the second to last, pc1 the last
+  uint32_t frames = 0;                            // frames per window: pc0 is the second to last, pc1 the last
   std::array<float, 3> range_min{}, range_max{};  // point cloud range, m, in the frame the points are given in
-  float voxel_size = 0;                 // cubic voxel edge, m
-  std::array<uint32_t, 4> grid{};       // voxels along x, y, z, and t (= frames)
-  std::string block;                    // "STDB-P" (the released model), "STDB-B", "STDB-D" or "Conv4D"
-  uint64_t parameters = 0;              // learnable parameters of the checkpoint (BatchNorm statistics excluded)
-  uint64_t folded_values = 0;           // values the engine runs after folding BatchNorm into the convs
-  size_t convs = 0;                     // sparse convs in the 4D network
-  std::string source;                   // the file the weights came from, or "untrained (seed N)"
+  float voxel_size = 0;                           // cubic voxel edge, m
+  std::array<uint32_t, 4> grid{};                 // voxels along x, y, z, and t (= frames)
+  std::string block;                              // "STDB-P" (the released model), "STDB-B", "STDB-D" or "Conv4D"
+  uint64_t parameters = 0;     // learnable parameters of the checkpoint (BatchNorm statistics excluded)
+  uint64_t folded_values = 0;  // values the engine runs after folding BatchNorm into the convs
+  size_t convs = 0;            // sparse convs in the 4D network
+  std::string source;          // the file the weights came from, or "untrained (seed N)"
   bool untrained = false;
 };
 

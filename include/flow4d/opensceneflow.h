@@ -16,11 +16,11 @@ namespace flow4d {
 
 // Ground truth and evaluation fields of one frame; empty vectors where the log has none.
 struct FLOW4D_API GroundTruth {
-  std::vector<float> flow;                    // N x 3
-  std::vector<uint8_t> flow_is_valid;         // N
-  std::vector<uint8_t> flow_category_indices; // N: 0 background, 1..30 AV2 classes
-  std::vector<uint8_t> eval_mask;             // N
-  std::vector<int32_t> instance;              // N: 0 background, else one id per object
+  std::vector<float> flow;                     // N x 3
+  std::vector<uint8_t> flow_is_valid;          // N
+  std::vector<uint8_t> flow_category_indices;  // N: 0 background, 1..30 AV2 classes
+  std::vector<uint8_t> eval_mask;              // N
+  std::vector<int32_t> instance;               // N: 0 background, else one id per object
 };
 
 class FLOW4D_API OpenSceneFlowLog final : public FrameSource {
@@ -78,19 +78,21 @@ struct FLOW4D_API FlowFrame {
 };
 // With `result`, `path` is a log holding in-log results and the flow is dataset `result` of the frame
 // (is_dynamic is then empty: OpenSceneFlow stores none).
-FLOW4D_API FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp, const std::string& result = {});
+FLOW4D_API FlowFrame read_flow_frame(const std::string& path, const std::string& timestamp,
+                                     const std::string& result = {});
 
 // Any frame source (a directory of sweeps, another log) written as an OpenSceneFlow log, whole or not at
 // all (`flow4d convert`): points, poses and a ground mask per frame.
 struct FLOW4D_API LogWriteOptions {
   GroundMode ground = GroundMode::Given;  // the frames' own masks; Auto: segmented (ground_params); None: no ground
   GroundParams ground_params;
-  bool force = false;                      // replace an existing file
-  std::vector<std::string> protect;        // inputs that are never written over, force or not
+  bool force = false;                // replace an existing file
+  std::vector<std::string> protect;  // inputs that are never written over, force or not
 };
 struct FLOW4D_API LogWriteSummary {
   size_t frames = 0, points = 0, ground_points = 0;
 };
-FLOW4D_API LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& out, const LogWriteOptions& options = {});
+FLOW4D_API LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& out,
+                                                   const LogWriteOptions& options = {});
 
 }  // namespace flow4d

@@ -9,14 +9,15 @@
 namespace flow4d {
 
 struct FLOW4D_API RenderOptions {
-  std::string prediction;  // a flow file of flow4d infer (or a log with in-log results: result); empty: ground truth only
-  std::string result;      // the prediction is a log: its flow is dataset `result` in each frame
-  std::string frame;       // timestamp or index of the frame (empty: the first)
-  std::string ply;         // also write a coloured PLY point cloud here
-  float range = 40.0f;     // metres shown around the ego vehicle, each way
-  int pixels = 640;        // panel width and height
-  float max_flow = 1.0f;   // m per frame at full colour
-  bool force = false;      // replace an existing PNG or PLY
+  std::string
+      prediction;       // a flow file of flow4d infer (or a log with in-log results: result); empty: ground truth only
+  std::string result;   // the prediction is a log: its flow is dataset `result` in each frame
+  std::string frame;    // timestamp or index of the frame (empty: the first)
+  std::string ply;      // also write a coloured PLY point cloud here
+  float range = 40.0f;  // metres shown around the ego vehicle, each way
+  int pixels = 640;     // panel width and height
+  float max_flow = 1.0f;  // m per frame at full colour
+  bool force = false;     // replace an existing PNG or PLY
 };
 
 struct FLOW4D_API RenderSummary {
@@ -28,6 +29,7 @@ struct FLOW4D_API RenderSummary {
 
 // Throws flow4d::Error for a frame that is not in the log or has no successor, no flow to show, a
 // prediction that does not match the frame, or an output that exists without force or is an input.
-FLOW4D_API RenderSummary render_frame(const std::string& log, const std::string& png, const RenderOptions& options = {});
+FLOW4D_API RenderSummary render_frame(const std::string& log, const std::string& png,
+                                      const RenderOptions& options = {});
 
 }  // namespace flow4d

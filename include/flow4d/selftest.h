@@ -21,15 +21,15 @@ struct FLOW4D_API SelftestCheck {
   std::string size;     // what it ran on, e.g. "14,210 sites"
   std::string measure;  // how close it came, e.g. "identical" or "max rel 3.1e-07"
   bool pass = false;
-  double gpu_ms = 0;    // from timestamps (a kernel's first use may include its pipeline compilation)
+  double gpu_ms = 0;  // from timestamps (a kernel's first use may include its pipeline compilation)
 };
 
 struct FLOW4D_API SelftestReport {
   std::string device, device_type;
   std::vector<SelftestCheck> checks;
-  bool validation = false;                           // the layer was on
+  bool validation = false;  // the layer was on
   uint64_t validation_errors = 0, validation_warnings = 0;
-  size_t failed = 0;                                 // checks failed, plus 1 for any validation error
+  size_t failed = 0;  // checks failed, plus 1 for any validation error
   bool passed() const { return failed == 0; }
 };
 

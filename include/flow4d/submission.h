@@ -14,12 +14,12 @@ struct FLOW4D_API SubmissionOptions {
   std::vector<std::string> logs;  // the split's .h5 logs, or directories of them (evaluated sweeps carry eval_mask)
   // A prediction file (one log), or a directory holding <log id>_flow4d.h5 or <log id>.h5 per log.
   std::string predictions;
-  std::string result;             // the predictions are logs with in-log results: this dataset name
-  int version = 2;                // leaderboard version: 1 (2023, Three-way EPE) or 2 (2024, bucketed)
-  std::string out;                // the .zip
-  bool force = false;             // replace an existing `out`
-  std::string arrow_dir;          // the Arrow tools (write_feather.mjs); empty: FLOW4D_ARROW_DIR, else the installed ones
-  std::string node;               // the Node.js program; empty: FLOW4D_NODE, else node on PATH
+  std::string result;     // the predictions are logs with in-log results: this dataset name
+  int version = 2;        // leaderboard version: 1 (2023, Three-way EPE) or 2 (2024, bucketed)
+  std::string out;        // the .zip
+  bool force = false;     // replace an existing `out`
+  std::string arrow_dir;  // the Arrow tools (write_feather.mjs); empty: FLOW4D_ARROW_DIR, else the installed ones
+  std::string node;       // the Node.js program; empty: FLOW4D_NODE, else node on PATH
 };
 
 struct FLOW4D_API SubmissionSummary {

@@ -29,9 +29,9 @@ enum class GroundSource {
 };
 
 struct FLOW4D_API SweepOptions {
-  std::string poses;                         // the trajectory file (required)
+  std::string poses;  // the trajectory file (required)
   PoseFormat pose_format = PoseFormat::Kitti;
-  std::string calib;                         // KITTI calib.txt with `Tr:` (LiDAR -> camera); empty: poses are the LiDAR's
+  std::string calib;  // KITTI calib.txt with `Tr:` (LiDAR -> camera); empty: poses are the LiDAR's
   PoseMatch match = PoseMatch::ByOrder;
   // By timestamp: a sweep's timestamp is its file name's stem, in seconds ("1634567890.123456"), or in
   // nanoseconds when the stem is an integer of 16 or more digits.

@@ -10,20 +10,20 @@
 namespace flow4d {
 
 struct FLOW4D_API SynthOptions {
-  int frames = 5;                 // at 10 Hz, 1 .. 1000
+  int frames = 5;  // at 10 Hz, 1 .. 1000
   uint32_t seed = 1;
-  std::string scale = "tiny";     // tiny (tests) or av2 (about 100 k points a frame)
-  int beams = 0;                  // laser beams (0: the scale's)
-  int azimuth_steps = 0;          // rays per beam and sweep (0: the scale's)
-  int eval_every = 0;             // mark every k-th frame with a successor as evaluated (eval_mask); 0: none
-  float eval_radius = 50.0f;      // eval_every: m from the sensor in x-y
+  std::string scale = "tiny";  // tiny (tests) or av2 (about 100 k points a frame)
+  int beams = 0;               // laser beams (0: the scale's)
+  int azimuth_steps = 0;       // rays per beam and sweep (0: the scale's)
+  int eval_every = 0;          // mark every k-th frame with a successor as evaluated (eval_mask); 0: none
+  float eval_radius = 50.0f;   // eval_every: m from the sensor in x-y
   // A varied training scene drawn from the seed (ego and traffic speeds, classes, noise; docs/own-data.md),
   // and, with it only: more pedestrians, traffic on either side, reversing egos.
   bool variety = false;
   double pedestrians = 1.0;
   bool either_side = false;
   bool reversing_ego = false;
-  bool force = false;             // replace an existing file
+  bool force = false;  // replace an existing file
 };
 
 struct FLOW4D_API SynthSummary {

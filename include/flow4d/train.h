@@ -16,34 +16,34 @@ namespace flow4d {
 struct FLOW4D_API TrainOptions {
   // OpenSceneFlow .h5 logs with ground-truth flow, or directories standing for their .h5 files (name order).
   std::vector<std::string> train_logs, val_logs;
-  std::string out;                 // the trained weights (safetensors, the layout Model::load reads)
-  uint32_t frames = 2;             // frames the model reads, 2 .. 5
-  int64_t steps = 1000;            // optimizer steps
-  int64_t batch = 1;               // samples per step, their gradients averaged
-  double lr = 1e-3, lr_min = 0;    // Adam's rate; with cosine, the schedule's end
+  std::string out;               // the trained weights (safetensors, the layout Model::load reads)
+  uint32_t frames = 2;           // frames the model reads, 2 .. 5
+  int64_t steps = 1000;          // optimizer steps
+  int64_t batch = 1;             // samples per step, their gradients averaged
+  double lr = 1e-3, lr_min = 0;  // Adam's rate; with cosine, the schedule's end
   bool cosine = false;
-  int64_t warmup = 0;              // linear warm-up steps
-  double clip = 10.0;              // the gradients' global norm is clipped to this (0: none)
-  std::string augment = "full";    // full (rotation about z and mirror), mirror, none
-  bool reverse_time = false;       // half the samples read backwards in time (logs with instance ids)
-  std::string loss = "deflow";     // deflow, or deflow-relative (errors of movers over 1 m/s divided by speed)
-  uint32_t seed = 1;               // initial weights, data order and augmentation
-  std::string init;                // weights to start from; empty: seeded random ones
-  std::string block;               // STDB-P, STDB-B, STDB-D, Conv4D; empty: init's, or STDB-P
-  double voxel_size = 0;           // metres; 0: init's, or 0.2
-  int64_t val_every = 0;           // steps between validations on val_logs (0: at the end only)
-  int64_t checkpoint_every = 50;   // steps between checkpoints (0: at the end only)
-  int64_t log_every = 50;          // steps between rewrites of the CSV and the PNG (0: with the checkpoints)
-  std::string checkpoint, csv;     // default: out + ".ckpt", out + ".csv"; an existing checkpoint is resumed
-  bool force = false;              // replace an existing out (a checkpoint is resumed, never replaced)
-  bool half = false;               // write out as float16
+  int64_t warmup = 0;             // linear warm-up steps
+  double clip = 10.0;             // the gradients' global norm is clipped to this (0: none)
+  std::string augment = "full";   // full (rotation about z and mirror), mirror, none
+  bool reverse_time = false;      // half the samples read backwards in time (logs with instance ids)
+  std::string loss = "deflow";    // deflow, or deflow-relative (errors of movers over 1 m/s divided by speed)
+  uint32_t seed = 1;              // initial weights, data order and augmentation
+  std::string init;               // weights to start from; empty: seeded random ones
+  std::string block;              // STDB-P, STDB-B, STDB-D, Conv4D; empty: init's, or STDB-P
+  double voxel_size = 0;          // metres; 0: init's, or 0.2
+  int64_t val_every = 0;          // steps between validations on val_logs (0: at the end only)
+  int64_t checkpoint_every = 50;  // steps between checkpoints (0: at the end only)
+  int64_t log_every = 50;         // steps between rewrites of the CSV and the PNG (0: with the checkpoints)
+  std::string checkpoint, csv;    // default: out + ".ckpt", out + ".csv"; an existing checkpoint is resumed
+  bool force = false;             // replace an existing out (a checkpoint is resumed, never replaced)
+  bool half = false;              // write out as float16
 };
 
 // One optimizer step, as the CSV records it.
 struct FLOW4D_API TrainStep {
   int64_t step = 0;  // 0-based
   double loss = 0, lr = 0, grad_norm = 0, seconds = 0;
-  int64_t points = 0;                 // points the loss saw
+  int64_t points = 0;  // points the loss saw
   // The loss's three terms: the mean end-point error of the slow (< 0.4 m/s), mid and fast (> 1 m/s) points,
   // 0 where a group is empty, averaged over the step's samples. Whether movers are learned shows here first.
   std::array<double, 3> group_mean{};
@@ -62,7 +62,8 @@ using TrainProgressFn = std::function<void(const TrainStep&, int64_t total_steps
 FLOW4D_API TrainResult train_model(const TrainOptions& options, const TrainProgressFn& progress = {});
 
 // The weights of a run's checkpoint written as `out`, as the run would write them at that step.
-FLOW4D_API void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half = false, bool force = false);
+FLOW4D_API void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half = false,
+                                  bool force = false);
 
 // The weights that ship with flow4d, trained by this command on generated scenes (docs/training.md): for
 // 2 frames (what the demo runs) or 5 (the paper's count). The file (in FLOW4D_WEIGHTS_DIR when that is set,

@@ -11,8 +11,8 @@ namespace flow4d {
 struct FLOW4D_API TransformOptions {
   double yaw_degrees = 0;  // turn every frame's points and flow about z
   bool mirror = false;     // then y -> -y: traffic drives on the other side of the road
-  bool reverse = false;    // frames in reverse order, each flow exact from each body's rigid motion (needs instance ids)
-  bool force = false;      // replace an existing `out`
+  bool reverse = false;  // frames in reverse order, each flow exact from each body's rigid motion (needs instance ids)
+  bool force = false;    // replace an existing `out`
 };
 
 // Writes the transformed copy of `input` at `out` and returns its frame count. Throws flow4d::Error when

@@ -16,9 +16,12 @@ namespace flow4d {
 
 const char* to_string(Backend b) {
   switch (b) {
-    case Backend::Vulkan: return "vulkan";
-    case Backend::Cpu: return "cpu";
-    case Backend::PoseFlow: return "pose";
+    case Backend::Vulkan:
+      return "vulkan";
+    case Backend::Cpu:
+      return "cpu";
+    case Backend::PoseFlow:
+      return "pose";
   }
   return "?";
 }
@@ -54,15 +57,17 @@ std::vector<StageTime> stages_since(const model::Profile& p, size_t dispatches, 
 
 std::vector<model::LogFrame> model_frames(std::span<const FrameView> window, const EngineOptions& o, uint32_t frames) {
   if (window.size() != frames)
-    throw Error("the model takes windows of " + std::to_string(frames) + " frames, got " + std::to_string(window.size()));
+    throw Error("the model takes windows of " + std::to_string(frames) + " frames, got " +
+                std::to_string(window.size()));
   std::vector<model::LogFrame> out;
   for (size_t f = 0; f < window.size(); ++f) {
     const FrameView& v = window[f];
     const std::string which = "frame " + std::to_string(f) + (v.timestamp.empty() ? "" : " (" + v.timestamp + ")");
-    if (v.points.size() % 3) throw Error(which + ": points must be N x 3 floats, got " + std::to_string(v.points.size()) + " values");
+    if (v.points.size() % 3)
+      throw Error(which + ": points must be N x 3 floats, got " + std::to_string(v.points.size()) + " values");
     if (v.size() > o.max_points)
-      throw Error(which + " has " + std::to_string(v.size()) + " points, more than max_points = " + std::to_string(o.max_points) +
-                  " (flow4d infer --max-points)");
+      throw Error(which + " has " + std::to_string(v.size()) +
+                  " points, more than max_points = " + std::to_string(o.max_points) + " (flow4d infer --max-points)");
     out.push_back({v.points, v.ground, v.pose});
   }
   return out;
@@ -76,15 +81,17 @@ std::optional<std::string> range_warning(const FrameView& pc0, const ModelInfo& 
     if (!pc0.ground.empty() && pc0.ground[i]) continue;
     ++considered;
     bool in = true;
-    for (int a = 0; a < 3; ++a) in = in && pc0.points[3 * i + a] >= m.range_min[a] && pc0.points[3 * i + a] < m.range_max[a];
+    for (int a = 0; a < 3; ++a)
+      in = in && pc0.points[3 * i + a] >= m.range_min[a] && pc0.points[3 * i + a] < m.range_max[a];
     inside += in;
   }
   if (considered == 0 || 2 * inside >= considered) return std::nullopt;
   char text[400];
-  std::snprintf(text, sizeof text,
-                "only %.1f%% of frame %s's non-ground points lie inside the model's range (z %.1f .. %.1f m): are the points "
-                "in the frame the weights expect (sensor or vehicle; see --extrinsic / --z-offset)?",
-                100.0 * double(inside) / double(considered), pc0.timestamp.c_str(), m.range_min[2], m.range_max[2]);
+  std::snprintf(
+      text, sizeof text,
+      "only %.1f%% of frame %s's non-ground points lie inside the model's range (z %.1f .. %.1f m): are the points "
+      "in the frame the weights expect (sensor or vehicle; see --extrinsic / --z-offset)?",
+      100.0 * double(inside) / double(considered), pc0.timestamp.c_str(), m.range_min[2], m.range_max[2]);
   return std::string(text);
 }
 
@@ -101,7 +108,8 @@ struct FLOW4D_HIDDEN Engine::Impl {
   // GroundMode::Auto: every frame's mask, on the backend's processor, timed as the "ground" stage.
   std::vector<std::vector<uint8_t>> segment_ground(std::span<const FrameView> window) {
     std::vector<std::vector<uint8_t>> masks;
-    for (const FrameView& f : window) masks.push_back(backend->segment_ground(f.points, options.ground_params, profiling()));
+    for (const FrameView& f : window)
+      masks.push_back(backend->segment_ground(f.points, options.ground_params, profiling()));
     return masks;
   }
 };
@@ -110,22 +118,28 @@ namespace {
 
 // EngineOptions::check: the CPU executor's run of the same window, compared layer by layer and in the flow.
 CheckReport check_against_cpu(const model::Flow4DGraph& graph, double tolerance, const model::ModelInput& in,
-                              const model::ModelOutput& out, std::span<const float> pc0, const std::vector<float>& flow) {
+                              const model::ModelOutput& out, std::span<const float> pc0,
+                              const std::vector<float>& flow) {
   const model::ModelOutput ref_out = backend::reference_run(graph, in);
   const model::SceneFlow ref_flow = model::compose_flow(pc0, in, ref_out);
   CheckReport report;
   report.flow_max_abs = model::max_abs_diff(flow, ref_flow.flow);
   report.passed = report.flow_max_abs <= tolerance;
-  for (const auto& l : model::compare_layers(graph, out, ref_out)) report.layers.push_back({l.name, l.values, l.max_abs, l.max_rel});
+  for (const auto& l : model::compare_layers(graph, out, ref_out))
+    report.layers.push_back({l.name, l.values, l.max_abs, l.max_rel});
   return report;
 }
 
 }  // namespace
 
-Engine::Engine(const Model& model, const EngineOptions& options) : impl_(std::make_unique<Impl>(Impl{model, options, {}, {}})) {
-  if (options.check_tolerance < 0 || std::isnan(options.check_tolerance)) throw Error("the check tolerance must be >= 0");
-  const backend::BackendOptions bo{.device = options.device, .validation = options.validation,
-                                   .fp16 = options.precision == Precision::FP16, .tuned = options.tuned,
+Engine::Engine(const Model& model, const EngineOptions& options)
+    : impl_(std::make_unique<Impl>(Impl{model, options, {}, {}})) {
+  if (options.check_tolerance < 0 || std::isnan(options.check_tolerance))
+    throw Error("the check tolerance must be >= 0");
+  const backend::BackendOptions bo{.device = options.device,
+                                   .validation = options.validation,
+                                   .fp16 = options.precision == Precision::FP16,
+                                   .tuned = options.tuned,
                                    .runtime = api::runtime_options_from_environment()};
   impl_->backend = backend::make_backend(to_string(options.backend), impl_->graph(), bo);
   impl_->profile.tuning = impl_->backend->tuning();
@@ -144,7 +158,8 @@ Prediction Engine::predict(std::span<const FrameView> window) {
   p.timestamp = pc0.timestamp;
   size_t not_finite = 0;
   for (size_t i = 0; i < pc0.size(); ++i)
-    not_finite += !(std::isfinite(pc0.points[3 * i]) && std::isfinite(pc0.points[3 * i + 1]) && std::isfinite(pc0.points[3 * i + 2]));
+    not_finite += !(std::isfinite(pc0.points[3 * i]) && std::isfinite(pc0.points[3 * i + 1]) &&
+                    std::isfinite(pc0.points[3 * i + 2]));
   if (not_finite)
     p.warnings.push_back("frame " + pc0.timestamp + " has " + std::to_string(not_finite) +
                          " point(s) with non-finite coordinates: they stay out of the network and get NaN flow");
@@ -153,15 +168,18 @@ Prediction Engine::predict(std::span<const FrameView> window) {
   std::vector<std::vector<uint8_t>> masks;
   if (m.options.ground == GroundMode::Auto) masks = m.segment_ground(window);
   for (size_t f = 0; f < frames.size(); ++f)
-    frames[f].ground = m.options.ground == GroundMode::Auto ? std::span<const uint8_t>(masks[f])
-                       : m.options.ground == GroundMode::None ? std::span<const uint8_t>() : frames[f].ground;
+    frames[f].ground = m.options.ground == GroundMode::Auto   ? std::span<const uint8_t>(masks[f])
+                       : m.options.ground == GroundMode::None ? std::span<const uint8_t>()
+                                                              : frames[f].ground;
   const model::ModelInput in = model::prepare_input(frames, m.graph().config);
   const model::ModelOutput out = m.backend->run(in, m.options.check && m.backend->checked_against_cpu(), m.profiling());
   p.sites = out.sites;
   if (m.backend->runs_network() && out.sites == 0)
-    p.warnings.push_back("no point of frame " + pc0.timestamp + "'s window is inside the model's range; flow is ego motion only");
+    p.warnings.push_back("no point of frame " + pc0.timestamp +
+                         "'s window is inside the model's range; flow is ego motion only");
   else if (m.backend->runs_network())
-    if (auto w = range_warning({pc0.points, pc0.pose, frames[frames.size() - 2].ground, pc0.timestamp}, m.model.info())) p.warnings.push_back(*w);
+    if (auto w = range_warning({pc0.points, pc0.pose, frames[frames.size() - 2].ground, pc0.timestamp}, m.model.info()))
+      p.warnings.push_back(*w);
   model::SceneFlow flow = model::compose_flow(pc0.points, in, out);
   p.flow = std::move(flow.flow);
   p.is_dynamic = std::move(flow.is_dynamic);
@@ -180,7 +198,8 @@ std::string Engine::device_name() const { return impl_->backend->device_name(); 
 std::string Engine::profile_table(size_t top_layers) const { return impl_->profile.table(top_layers); }
 void Engine::write_trace(const std::string& path) const {
   // Without profiling no dispatch was timed: an empty trace would look like a run that did nothing.
-  if (!impl_->options.profile) throw Error("write_trace: the engine was made without EngineOptions::profile, so nothing was timed");
+  if (!impl_->options.profile)
+    throw Error("write_trace: the engine was made without EngineOptions::profile, so nothing was timed");
   impl_->profile.write_trace(path);
 }
 void Engine::add_io_time(const std::string& what, double ms) {

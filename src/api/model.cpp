@@ -43,7 +43,8 @@ std::shared_ptr<Model::Data> describe(model::Flow4DGraph graph, std::string sour
 Model Model::load(const std::string& path) { return Model(describe(model::load_graph(path), path, false)); }
 
 Model Model::untrained(uint32_t frames, uint32_t seed, const std::string& block) {
-  if (frames < 2) throw Error("a Flow4D model needs at least 2 frames (pc0 and pc1), asked for " + std::to_string(frames));
+  if (frames < 2)
+    throw Error("a Flow4D model needs at least 2 frames (pc0 and pc1), asked for " + std::to_string(frames));
   model::ModelConfig cfg;
   cfg.voxels.frames = frames;
   cfg.block = block;

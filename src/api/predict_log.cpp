@@ -8,7 +8,8 @@
 
 namespace flow4d {
 
-MemorySource::MemorySource(std::vector<Frame> frames, std::string name) : frames_(std::move(frames)), name_(std::move(name)) {}
+MemorySource::MemorySource(std::vector<Frame> frames, std::string name)
+    : frames_(std::move(frames)), name_(std::move(name)) {}
 
 std::string MemorySource::timestamp(size_t index) const { return frames_.at(index).timestamp; }
 
@@ -29,7 +30,8 @@ class FrameCache {
  public:
   explicit FrameCache(FrameSource& source) : source_(source) {}
   std::vector<FrameView> window(const std::vector<size_t>& indices) {
-    for (auto it = frames_.begin(); it != frames_.end();) it = it->first < indices.front() ? frames_.erase(it) : std::next(it);
+    for (auto it = frames_.begin(); it != frames_.end();)
+      it = it->first < indices.front() ? frames_.erase(it) : std::next(it);
     std::vector<FrameView> views;
     for (size_t i : indices) {
       auto it = frames_.find(i);
@@ -60,7 +62,8 @@ LogSummary predict_log(Engine& engine, FrameSource& source, FlowSink& sink, cons
   FrameCache cache(source);
   for (size_t target = first; target < last; ++target) {
     auto t0 = std::chrono::steady_clock::now();
-    const std::vector<FrameView> window = cache.window(model::window_indices(target, engine.model_info().frames, total));
+    const std::vector<FrameView> window =
+        cache.window(model::window_indices(target, engine.model_info().frames, total));
     engine.add_io_time("read input", ms_since(t0));
     const Prediction p = engine.predict(window);
     if (p.check) {

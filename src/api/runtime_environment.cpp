@@ -23,9 +23,12 @@ bool flag(const char* name) {
 
 std::string cache_dir() {
   std::filesystem::path dir;
-  if (const std::string x = variable("XDG_CACHE_HOME"); !x.empty()) dir = x;
-  else if (const std::string h = variable("HOME"); !h.empty()) dir = std::filesystem::path(h) / ".cache";
-  else dir = std::filesystem::temp_directory_path();
+  if (const std::string x = variable("XDG_CACHE_HOME"); !x.empty())
+    dir = x;
+  else if (const std::string h = variable("HOME"); !h.empty())
+    dir = std::filesystem::path(h) / ".cache";
+  else
+    dir = std::filesystem::temp_directory_path();
   return (dir / "flow4d").string();
 }
 

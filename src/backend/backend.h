@@ -18,10 +18,10 @@
 namespace flow4d::backend {
 
 struct BackendOptions {
-  std::string device;       // device selector (Vulkan)
-  bool validation = false;  // the Khronos validation layer (Vulkan)
-  bool fp16 = false;        // float16 storage of the 4D network (Vulkan)
-  bool tuned = true;        // read this device's conv tuning (Vulkan)
+  std::string device;            // device selector (Vulkan)
+  bool validation = false;       // the Khronos validation layer (Vulkan)
+  bool fp16 = false;             // float16 storage of the 4D network (Vulkan)
+  bool tuned = true;             // read this device's conv tuning (Vulkan)
   core::RuntimeOptions runtime;  // the environment's switches, read at the API edge
 };
 
@@ -49,7 +49,8 @@ class Backend {
 std::vector<std::string> backend_names();
 // A backend of that name for `graph` (which must outlive it). Throws flow4d::Error naming the choices for
 // an unknown name, and whatever the backend throws when it cannot start (no usable device).
-std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph, const BackendOptions& options);
+std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph,
+                                      const BackendOptions& options);
 // What a backend of that name cannot do with these options, or nothing (fp16 off Vulkan).
 std::optional<std::string> unsupported(const std::string& name, const BackendOptions& options);
 

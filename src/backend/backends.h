@@ -11,6 +11,7 @@ std::unique_ptr<Backend> make_cpu_backend(const model::Flow4DGraph& graph, const
 std::unique_ptr<Backend> make_pose_backend(const model::Flow4DGraph& graph, const BackendOptions& options);
 
 // Ground segmentation by its CPU definition, timed into `profile` if given (the CPU and pose backends').
-std::vector<uint8_t> segment_ground_on_cpu(std::span<const float> xyz, const GroundParams& params, model::Profile* profile);
+std::vector<uint8_t> segment_ground_on_cpu(std::span<const float> xyz, const GroundParams& params,
+                                           model::Profile* profile);
 
 }  // namespace flow4d::backend

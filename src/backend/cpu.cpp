@@ -39,7 +39,8 @@ class CpuBackend final : public Backend {
     return out;
   }
 
-  std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& params, model::Profile* profile) override {
+  std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& params,
+                                      model::Profile* profile) override {
     return segment_ground_on_cpu(xyz, params, profile);
   }
 
@@ -55,7 +56,8 @@ class CpuBackend final : public Backend {
 
 }  // namespace
 
-std::vector<uint8_t> segment_ground_on_cpu(std::span<const float> xyz, const GroundParams& params, model::Profile* profile) {
+std::vector<uint8_t> segment_ground_on_cpu(std::span<const float> xyz, const GroundParams& params,
+                                           model::Profile* profile) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<uint8_t> mask = ref::segment_ground(xyz, params);
   if (profile) profile->add_host(model::kStageGround, "ground segmentation", ms_since(t0));

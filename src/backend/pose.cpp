@@ -15,7 +15,8 @@ class PoseBackend final : public Backend {
     return out;
   }
 
-  std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& params, model::Profile* profile) override {
+  std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& params,
+                                      model::Profile* profile) override {
     return segment_ground_on_cpu(xyz, params, profile);
   }
 

@@ -43,7 +43,8 @@ std::optional<std::string> unsupported(const std::string& name, const BackendOpt
   return std::nullopt;
 }
 
-std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph, const BackendOptions& options) {
+std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph,
+                                      const BackendOptions& options) {
   const Entry& e = entry(name);
   if (auto why = unsupported(name, options)) throw Error(*why);
   return e.make(graph, options);

@@ -17,14 +17,16 @@ class VulkanBackend final : public Backend {
  public:
   VulkanBackend(const model::Flow4DGraph& graph, const BackendOptions& o)
       : graph_(graph),
-        ctx_(std::make_unique<vk::Context>(vk::ContextOptions{.device = o.device, .validation = o.validation, .runtime = o.runtime})),
+        ctx_(std::make_unique<vk::Context>(
+            vk::ContextOptions{.device = o.device, .validation = o.validation, .runtime = o.runtime})),
         network_(std::make_unique<model::VulkanNetwork>(*ctx_, graph, o.fp16)),
         tuning_(o.tuned ? model::load_default_tuning(*ctx_) : model::ConvTuning(ops::default_conv_variant(*ctx_))) {
     network_->set_tuning(&tuning_);
     const std::string path = model::default_tuning_path(*ctx_), fallback = tuning_.fallback().name();
     if (tuning_.size())
       tuning_text_ = "tuned: " + std::to_string(tuning_.non_default()) + " of " + std::to_string(tuning_.size()) +
-                     " measured shape classes run a variant other than this device's default " + fallback + " (" + path + ")";
+                     " measured shape classes run a variant other than this device's default " + fallback + " (" +
+                     path + ")";
     else if (o.tuned)
       tuning_text_ = "this device's default " + fallback + " (no tuning at " + path + "; `flow4d tune` measures them)";
     else
@@ -38,7 +40,8 @@ class VulkanBackend final : public Backend {
     return out;
   }
 
-  std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& params, model::Profile* profile) override {
+  std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& params,
+                                      model::Profile* profile) override {
     ops::GroundTimes t;
     std::vector<uint8_t> mask = ops::segment_ground(*ctx_, xyz, params, &t);
     if (profile) profile->add_host(model::kStageGround, "ground segmentation", t.gpu_ms + t.fit_ms);

@@ -31,8 +31,8 @@ namespace flow4d::check {
 
 namespace {
 
-constexpr double kFloatTolerance = 1e-5;  // max |gpu - cpu| / max(1, max |cpu|)
-constexpr double kFlowTolerance = 1e-4;   // metres
+constexpr double kFloatTolerance = 1e-5;     // max |gpu - cpu| / max(1, max |cpu|)
+constexpr double kFlowTolerance = 1e-4;      // metres
 constexpr double kHalfFlowTolerance = 1e-3;  // metres, float16 storage (docs/api.md, Precision)
 
 double gpu_ms(const vk::Sequence& seq) {
@@ -88,7 +88,8 @@ CheckResult check_row_orders(const std::string& op, const ops::DeviceKernelMap& 
   for (const ops::RowOrder& order : gpu.orders) {
     const std::vector<uint32_t> pairs = order.pairs->download_as<uint32_t>(size_t(cpu.n_out) * 2);
     got.insert(got.end(), pairs.begin(), pairs.end());
-    for (uint32_t o : ref::conv_row_order(cpu, order.group)) want.insert(want.end(), {ref::offset_mask(cpu, o, order.group), o});
+    for (uint32_t o : ref::conv_row_order(cpu, order.group))
+      want.insert(want.end(), {ref::offset_mask(cpu, o, order.group), o});
   }
   bool pass = false;
   const std::string measure = gpu.orders.empty() ? "natural order (no orders built)" : compare_ints(got, want, pass);
@@ -97,8 +98,9 @@ CheckResult check_row_orders(const std::string& op, const ops::DeviceKernelMap& 
 }
 
 // One conv through a map (nullptr: identity) on the device and on the CPU, with bias and LeakyReLU.
-CheckResult check_conv(vk::Context& ctx, const std::string& op, const core::KernelMap* cpu_map, const ops::DeviceKernelMap* gpu_map,
-                       uint32_t n_in, uint32_t n_out, uint32_t cin, uint32_t cout, std::mt19937& rng) {
+CheckResult check_conv(vk::Context& ctx, const std::string& op, const core::KernelMap* cpu_map,
+                       const ops::DeviceKernelMap* gpu_map, uint32_t n_in, uint32_t n_out, uint32_t cin, uint32_t cout,
+                       std::mt19937& rng) {
   const uint32_t K = cpu_map ? cpu_map->K : 1;
   const core::RowMatrix x = random_rows(n_in, cin, rng);
   core::ConvWeights w(K, cin, cout);
@@ -129,8 +131,9 @@ CheckResult check_conv(vk::Context& ctx, const std::string& op, const core::Kern
 }
 
 // A whole network on the device (in the given tuning's variants) against the CPU executor, by final flow.
-CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const model::ModelInput& in, const std::vector<float>& pc0,
-                          const model::ConvTuning& tuning, const std::string& name, bool half = false) {
+CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const model::ModelInput& in,
+                          const std::vector<float>& pc0, const model::ConvTuning& tuning, const std::string& name,
+                          bool half = false) {
   model::VulkanNetwork gpu(ctx, g, half);
   model::Profile profile;
   gpu.set_profile(&profile);
@@ -139,7 +142,8 @@ CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const m
   const double diff = model::max_abs_diff(model::compose_flow(pc0, in, a).flow, model::compose_flow(pc0, in, b).flow);
   double ms = 0;
   for (const auto& d : profile.dispatches) ms += d.ns() * 1e-6;
-  return {name, count(a.sites, "sites"), sci("max |flow diff| m", diff), diff <= (half ? kHalfFlowTolerance : kFlowTolerance), ms};
+  return {name, count(a.sites, "sites"), sci("max |flow diff| m", diff),
+          diff <= (half ? kHalfFlowTolerance : kFlowTolerance), ms};
 }
 
 // A kept command buffer run again on the next window (one point fewer per frame, the ego 0.1 m on)
@@ -162,7 +166,8 @@ CheckResult check_replay(vk::Context& ctx, const model::Flow4DGraph& g, const mo
   if (reusing.replays() != 1) return {name, count(a.sites, "sites"), "recorded, not replayed", false, ms};
   const bool same = a.pc0_site == b.pc0_site && a.residual.size() == b.residual.size() &&
                     std::memcmp(a.residual.data(), b.residual.data(), a.residual.size() * 4) == 0;
-  return {name, count(a.sites, "sites"), same ? "identical to a fresh recording" : "differs from a fresh recording", same, ms};
+  return {name, count(a.sites, "sites"), same ? "identical to a fresh recording" : "differs from a fresh recording",
+          same, ms};
 }
 
 // The fused point head on pc0 (frame F - 2) of the window, with random weights and voxel features.
@@ -182,7 +187,8 @@ CheckResult check_point_head(vk::Context& ctx, std::span<const core::FramePoints
 
   vk::Sequence seq(ctx);
   const ops::DeviceVoxelization dv = ops::voxelize(seq, points, spec);
-  if (!ops::fused_head_fits(ctx, dv.n_sites)) return {"point head (fused)", "", "not run: the sites exceed one binding", true, 0};
+  if (!ops::fused_head_fits(ctx, dv.n_sites))
+    return {"point head (fused)", "", "not run: the sites exceed one binding", true, 0};
   auto packed = ops::pack_head_weights(ctx, vfe_w, vfe_b, {w1, b1, w2, b2});
   auto vf = ops::upload_rows(ctx, voxel_features);
   vk::Buffer residual(ctx, std::max(n, 1u) * 12ull), sites(ctx, std::max(n, 1u) * 4ull);
@@ -190,7 +196,8 @@ CheckResult check_point_head(vk::Context& ctx, std::span<const core::FramePoints
   ops::point_head(seq, dv, spec, *packed, *vf, first, n, {residual, sites});
   seq.run();
   bool pass = false;
-  std::string measure = "sites: " + compare_ints(sites.download_as<int32_t>(n), std::vector<int32_t>(site.begin(), site.end()), pass);
+  std::string measure =
+      "sites: " + compare_ints(sites.download_as<int32_t>(n), std::vector<int32_t>(site.begin(), site.end()), pass);
   const double err = ref::relative_error(ops::download_rows(residual, n, 3), want.residual);
   if (pass) {
     pass = err <= kFloatTolerance;
@@ -230,7 +237,8 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
       pass = bitwise(gv.warped, cv.warped) && bitwise(gv.site_mean, cv.site_mean);
       measure = pass ? "identical (warp and means bitwise)" : "warped points or voxel means differ in some bit";
     }
-    results.push_back({"warp + voxelize", count(n_points, "points") + " -> " + count(cv.sites.size(), "sites"), measure, pass, gpu_ms(seq)});
+    results.push_back({"warp + voxelize", count(n_points, "points") + " -> " + count(cv.sites.size(), "sites"), measure,
+                       pass, gpu_ms(seq)});
   }
 
   {  // Ground segmentation of pc0 (generated logs are in the ego frame: the ground is z = 0).
@@ -240,7 +248,8 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     ops::GroundTimes t;
     const std::vector<uint8_t> gpu = ops::segment_ground(ctx, pc0, gp, &t), cpu = ref::segment_ground(pc0, gp);
     const bool pass = gpu == cpu;
-    results.push_back({"ground segmentation", count(pc0.size() / 3, "points"), pass ? "identical labels" : "labels differ", pass, t.gpu_ms});
+    results.push_back({"ground segmentation", count(pc0.size() / 3, "points"),
+                       pass ? "identical labels" : "labels differ", pass, t.gpu_ms});
   }
 
   // The site set on the device, from the CPU's keys, so each later check depends on its op alone.
@@ -265,12 +274,14 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     seq.run();
     bool pass = false;
     const std::string measure = compare_ints(rows.download_as<int32_t>(queries.size()), want, pass);
-    results.push_back({"hash build + query", count(n, "keys") + ", " + count(queries.size() - n, "absent"), measure, pass, gpu_ms(seq)});
+    results.push_back({"hash build + query", count(n, "keys") + ", " + count(queries.size() - n, "absent"), measure,
+                       pass, gpu_ms(seq)});
   }
 
   // Kernel maps: identical tables.
   const core::KernelShape pool{{2, 2, 2, 1}};
-  for (const core::KernelShape k : {core::KernelShape{{3, 3, 3, 1}}, core::KernelShape{{1, 1, 1, 3}}, core::KernelShape{{3, 3, 3, 3}}}) {
+  for (const core::KernelShape k :
+       {core::KernelShape{{3, 3, 3, 1}}, core::KernelShape{{1, 1, 1, 3}}, core::KernelShape{{3, 3, 3, 3}}}) {
     vk::Sequence seq(ctx);
     const ops::DeviceKernelMap& m = level0.submanifold(seq, k);
     seq.run();
@@ -286,9 +297,10 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     seq.run();
     bool pass = false;
     std::string measure = compare_ints(d.out_keys->download_as<uint32_t>(d.n_out), cd.out.keys, pass);
-    if (pass) measure = compare_ints(d.map.table->download_as<int32_t>(size_t(d.map.n_out) * d.map.K), cd.map.table, pass);
-    results.push_back({"pooling map " + pool.str(), count(n, "sites") + " -> " + count(cd.out.size(), "sites"), measure, pass,
-                       gpu_ms(seq)});
+    if (pass)
+      measure = compare_ints(d.map.table->download_as<int32_t>(size_t(d.map.n_out) * d.map.K), cd.map.table, pass);
+    results.push_back({"pooling map " + pool.str(), count(n, "sites") + " -> " + count(cd.out.size(), "sites"), measure,
+                       pass, gpu_ms(seq)});
   }
   const core::KernelMap c_inverse = ref::inverse_map(cd);
   {
@@ -296,9 +308,10 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     const ops::DeviceKernelMap& m = level0.inverse(seq, pool);
     seq.run();
     bool pass = false;
-    const std::string measure = compare_ints(m.table->download_as<int32_t>(size_t(m.n_out) * m.K), c_inverse.table, pass);
-    results.push_back({"inverse map " + pool.str(), count(cd.out.size(), "sites") + " -> " + count(n, "sites"), measure, pass,
-                       gpu_ms(seq)});
+    const std::string measure =
+        compare_ints(m.table->download_as<int32_t>(size_t(m.n_out) * m.K), c_inverse.table, pass);
+    results.push_back({"inverse map " + pool.str(), count(cd.out.size(), "sites") + " -> " + count(n, "sites"), measure,
+                       pass, gpu_ms(seq)});
   }
 
   // Convolutions through those maps (the device's own maps, checked identical above).
@@ -314,8 +327,10 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     results.push_back(check_row_orders("conv row order inverse " + pool.str(), inv, c_inverse));
     results.push_back(check_conv(ctx, "sparse conv (3,3,3,1)", &cm, &m, n, n, 16, 16, rng));
     results.push_back(check_conv(ctx, "sparse conv (3,3,3,1)", &cm, &m, n, n, 32, 64, rng));
-    results.push_back(check_conv(ctx, "pooling conv " + pool.str(), &cd.map, &d.map, n, uint32_t(cd.out.size()), 16, 32, rng));
-    results.push_back(check_conv(ctx, "inverse conv " + pool.str(), &c_inverse, &inv, uint32_t(cd.out.size()), n, 32, 16, rng));
+    results.push_back(
+        check_conv(ctx, "pooling conv " + pool.str(), &cd.map, &d.map, n, uint32_t(cd.out.size()), 16, 32, rng));
+    results.push_back(
+        check_conv(ctx, "inverse conv " + pool.str(), &c_inverse, &inv, uint32_t(cd.out.size()), n, 32, 16, rng));
     results.push_back(check_conv(ctx, "conv 1x1x1x1", nullptr, nullptr, n, n, 48, 16, rng));
   }
 
@@ -330,7 +345,8 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
     ops::linear_rows(seq, *xb, uint32_t(n_points), 9, *wb, 16, {&bb, core::Activation::ReLU}, y);
     seq.run();
     results.push_back(float_result("linear rows + ReLU", count(n_points, "rows") + ", 9 -> 16",
-                                   ref::relative_error(ops::download_rows(y, uint32_t(n_points), 16), want), gpu_ms(seq)));
+                                   ref::relative_error(ops::download_rows(y, uint32_t(n_points), 16), want),
+                                   gpu_ms(seq)));
   }
 
   results.push_back(check_point_head(ctx, points, cfg.voxels, cv, rng));
@@ -338,17 +354,18 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   // The whole network with deterministic pseudo-random weights of the official shapes, in the conv variants
   // this device was tuned for (`flow4d tune`), if it was; and the residual block type on a 2-frame window.
   const model::ConvTuning tuning = model::load_default_tuning(ctx);
-  const std::string variants = tuning.size() ? "tuned (" + std::to_string(tuning.size()) + " shapes)" : "default variants";
+  const std::string variants =
+      tuning.size() ? "tuned (" + std::to_string(tuning.size()) + " shapes)" : "default variants";
   const auto& pc0 = frames[frames.size() - 2].lidar;
-  results.push_back(check_network(ctx, model::untrained_graph(cfg, o.seed), in, pc0, tuning,
-                                  "Flow4D, 5 frames, " + variants));
+  results.push_back(
+      check_network(ctx, model::untrained_graph(cfg, o.seed), in, pc0, tuning, "Flow4D, 5 frames, " + variants));
   results.push_back(check_replay(ctx, model::untrained_graph(cfg, o.seed), in));
   model::ModelConfig conv4d;
   conv4d.block = "Conv4D";
   conv4d.voxels.frames = 2;
   const model::ModelInput in2 = model::prepare_input(std::span(window).last(2), conv4d);
-  results.push_back(check_network(ctx, model::untrained_graph(conv4d, o.seed), in2, pc0, tuning,
-                                  "Flow4D, Conv4D blocks, 2 frames"));
+  results.push_back(
+      check_network(ctx, model::untrained_graph(conv4d, o.seed), in2, pc0, tuning, "Flow4D, Conv4D blocks, 2 frames"));
   if (ctx.info().storage_buffer_16bit)
     results.push_back(check_network(ctx, model::untrained_graph(cfg, o.seed), in, pc0, tuning,
                                     "Flow4D, 5 frames, float16 storage", true));

@@ -15,7 +15,7 @@ struct CheckResult {
   std::string size;     // what it ran on, e.g. "14,210 sites"
   std::string measure;  // what was compared and how close it came, e.g. "identical" or "max rel 3.1e-07"
   bool pass = false;
-  double gpu_ms = 0;    // from timestamps
+  double gpu_ms = 0;  // from timestamps
 };
 
 struct CheckOptions {

@@ -22,8 +22,10 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
   static bool force = false, check = false, untrained = false;
   sub->add_option("--out-dir", out_dir, "where the scene, the flow and the trace are written")->capture_default_str();
   sub->add_option("--weights", weights, "weights to run (default: the shipped ones, trained on generated scenes)");
-  sub->add_flag("--untrained", untrained, "run untrained pseudo-random weights instead of the shipped ones")->excludes("--weights");
-  sub->add_option("--frames", model_frames, "which shipped weights: the 2-frame model, or the 5-frame one (the paper's)")
+  sub->add_flag("--untrained", untrained, "run untrained pseudo-random weights instead of the shipped ones")
+      ->excludes("--weights");
+  sub->add_option("--frames", model_frames,
+                  "which shipped weights: the 2-frame model, or the 5-frame one (the paper's)")
       ->check(CLI::IsMember({2u, 5u}))
       ->excludes("--weights")
       ->capture_default_str();
@@ -44,7 +46,8 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     drawn.force = force;
     const SynthSummary generated = synthesize_log(scene, drawn);
     OpenSceneFlowLog log(scene);
-    std::printf("demo: generated %zu frames (%zu points in the first) -> %s\n", generated.frames, log.read(0).size(), scene.c_str());
+    std::printf("demo: generated %zu frames (%zu points in the first) -> %s\n", generated.frames, log.read(0).size(),
+                scene.c_str());
     InferOptions io;
     io.input = scene;
     io.output = (fs::path(out_dir) / "flow.h5").string();
@@ -58,16 +61,22 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     io.force = force;
     io.backend = backend_from_string(backend);
     if (io.untrained)
-      std::printf("demo: --untrained: running pseudo-random weights, so the flow shows the engine working, not "
-                  "Flow4D's accuracy\n");
+      std::printf(
+          "demo: --untrained: running pseudo-random weights, so the flow shows the engine working, not "
+          "Flow4D's accuracy\n");
     else if (weights.empty())
-      std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(), shipped_weights_provenance(model_frames).c_str());
+      std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(),
+                  shipped_weights_provenance(model_frames).c_str());
     const int rc = run_infer(io, global);
     if (rc != 0) return rc;
 
     // Score it against the generated ground truth, next to the ego-motion-only baseline.
     const MetricsReport model = evaluate_flow_file(io.output, scene);
-    std::printf("\nmetrics of this run (%s weights):\n%s", io.untrained ? "untrained" : weights.empty() ? "shipped" : "given", model.table.c_str());
+    std::printf("\nmetrics of this run (%s weights):\n%s",
+                io.untrained      ? "untrained"
+                : weights.empty() ? "shipped"
+                                  : "given",
+                model.table.c_str());
     const Frame f = log.read(4), next = log.read(5);
     const GroundTruth truth = log.read_truth(4);
     const std::vector<float> pf = pose_flow(f.points, f.pose, next.pose);
@@ -77,8 +86,8 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     std::printf("\nthe pose-flow baseline on the same frame (ego motion only, what any model must beat):\n%s",
                 evaluate_frames({&pose_only, 1}).table.c_str());
     render_frame(scene, png, {.prediction = io.output, .frame = "4", .force = true});  // png was checked above
-    std::printf("\ndemo: flow in %s, picture (ground truth | prediction | error) in %s, trace in %s\n", io.output.c_str(),
-                png.c_str(), io.trace.c_str());
+    std::printf("\ndemo: flow in %s, picture (ground truth | prediction | error) in %s, trace in %s\n",
+                io.output.c_str(), png.c_str(), io.trace.c_str());
     return 0;
   };
 }

@@ -13,10 +13,14 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
   static bool force = false, directions = false;
   sub->add_option("--pred", preds,
                   "flow file(s) written by flow4d infer (or logs holding in-log results: --result), one per --gt log; "
-                  "with --gt DIR, the --out-dir of infer --dataset")->required();
-  sub->add_option("--result", result, "--pred is a log: the flow is its dataset of this name in each frame (infer --into-log)");
-  sub->add_option("--gt", gts, "OpenSceneFlow log(s) with ground truth, or a directory of them; several are scored as "
-                               "one split (frame means over all their frames)")->required();
+                  "with --gt DIR, the --out-dir of infer --dataset")
+      ->required();
+  sub->add_option("--result", result,
+                  "--pred is a log: the flow is its dataset of this name in each frame (infer --into-log)");
+  sub->add_option("--gt", gts,
+                  "OpenSceneFlow log(s) with ground truth, or a directory of them; several are scored as "
+                  "one split (frame means over all their frames)")
+      ->required();
   sub->add_option("--json", json, "also write the metrics (and every bucket) as JSON");
   sub->add_flag("--force", force, "replace an existing --json file");
   sub->add_flag("--directions", directions,
@@ -31,4 +35,3 @@ Action add_eval_command(CLI::App& app, const GlobalOptions&) {
 }
 
 }  // namespace flow4d::cli
-

@@ -8,17 +8,19 @@
 namespace flow4d::cli {
 
 Action add_selftest_command(CLI::App& app, const GlobalOptions& global) {
-  auto* sub = app.add_subcommand("selftest", "Run every op family and the whole model on the device against the CPU reference");
+  auto* sub =
+      app.add_subcommand("selftest", "Run every op family and the whole model on the device against the CPU reference");
   static SelftestOptions o;
   sub->add_option("--seed", o.seed, "seed of the generated scene and weights")->capture_default_str();
   sub->add_flag("--av2-scale", o.av2_scale, "about 100 k points per frame instead of a few thousand");
   sub->add_flag("--validation", o.validation, "with the Vulkan validation layer (as FLOW4D_VALIDATION=1)");
   return [&global] {
     o.device = global.device;
-    std::printf("selftest: a generated %s 5-frame window; integers must be identical, floats within 1e-5 relative, "
-                "flow within 1e-4 m\n(GPU times from timestamps; a kernel's first use may include its pipeline "
-                "compilation)\n",
-                o.av2_scale ? "AV2-scale" : "small");
+    std::printf(
+        "selftest: a generated %s 5-frame window; integers must be identical, floats within 1e-5 relative, "
+        "flow within 1e-4 m\n(GPU times from timestamps; a kernel's first use may include its pipeline "
+        "compilation)\n",
+        o.av2_scale ? "AV2-scale" : "small");
     const SelftestReport report = selftest(o);
     std::printf("device: %s [%s]\n", report.device.c_str(), report.device_type.c_str());
     for (const SelftestCheck& r : report.checks)

@@ -14,14 +14,17 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--frames", o.frames, "frames at 10 Hz")->capture_default_str()->check(CLI::Range(1, 1000));
   sub->add_option("--seed", o.seed, "scene seed")->capture_default_str();
   sub->add_option("--scale", o.scale, "tiny (tests) or av2 (about 100 k points per frame)")
-      ->check(CLI::IsMember({"tiny", "av2"}))->capture_default_str();
+      ->check(CLI::IsMember({"tiny", "av2"}))
+      ->capture_default_str();
   sub->add_option("--beams", o.beams, "laser beams (default: the scale's)")->check(CLI::Range(1, 1024));
   sub->add_option("--azimuth-steps", o.azimuth_steps, "rays per beam and sweep (default: the scale's)")
       ->check(CLI::Range(1, 100000));
   sub->add_option("--eval-every", o.eval_every,
                   "mark every k-th frame (with a successor) as evaluated, as a test split does: an eval_mask of "
-                  "its points within --eval-radius")->check(CLI::Range(1, 1000));
-  sub->add_option("--eval-radius", o.eval_radius, "--eval-every: m from the sensor in x-y")->capture_default_str()
+                  "its points within --eval-radius")
+      ->check(CLI::Range(1, 1000));
+  sub->add_option("--eval-radius", o.eval_radius, "--eval-every: m from the sensor in x-y")
+      ->capture_default_str()
       ->check(CLI::Range(0.0f, 1000.0f));
   sub->add_flag("--variety", o.variety,
                 "a varied scene for training, drawn from --seed: ego 0-20 m/s (standing still too) with a gentle "
@@ -31,7 +34,9 @@ Action add_synth_command(CLI::App& app, const GlobalOptions&) {
                 "seeds from 1000000 (docs/own-data.md)");
   sub->add_option("--pedestrians", o.pedestrians,
                   "--variety: this many times the pedestrians (training data with more slow movers; 1 draws the "
-                  "scene the seed always drew)")->capture_default_str()->check(CLI::Range(0.0, 20.0));
+                  "scene the seed always drew)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 20.0));
   sub->add_flag("--either-side", o.either_side,
                 "--variety: traffic keeps to the right or to the left (drawn from the seed) and the road's layout "
                 "does not say which, so the side of the road gives no direction of motion away");

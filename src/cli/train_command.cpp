@@ -43,9 +43,12 @@ class TrainProgress {
   }
   void write_line(const TrainStep& r, int64_t total) {
     const double n = double(averaged_);
-    std::fprintf(stderr, "step %lld/%lld  loss %.4f (slow %.4f, mid %.4f, fast %.4f; mean over steps %lld-%lld)  %.2f steps/s  %.0f s left\n",
+    std::fprintf(stderr,
+                 "step %lld/%lld  loss %.4f (slow %.4f, mid %.4f, fast %.4f; mean over steps %lld-%lld)  %.2f steps/s  "
+                 "%.0f s left\n",
                  (long long)(r.step + 1), (long long)total, loss_sum_ / n, group_sum_[0] / n, group_sum_[1] / n,
-                 group_sum_[2] / n, (long long)(r.step + 2 - averaged_), (long long)(r.step + 1), rate(), seconds_left(r, total));
+                 group_sum_[2] / n, (long long)(r.step + 2 - averaged_), (long long)(r.step + 1), rate(),
+                 seconds_left(r, total));
     std::fflush(stderr);
     averaged_ = 0;
     loss_sum_ = 0;
@@ -65,11 +68,15 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   auto* sub = app.add_subcommand("train", "Train Flow4D on the CPU (DeFlow loss, Adam) on logs with ground-truth flow");
   static TrainOptions o;
   static bool no_augment = false;
-  sub->add_option("--train", o.train_logs, "training logs (.h5 with flow), or directories of them (required unless --export)");
+  sub->add_option("--train", o.train_logs,
+                  "training logs (.h5 with flow), or directories of them (required unless --export)");
   sub->add_option("--val", o.val_logs, "validation logs or directories: AV2 metrics in the CSV");
-  sub->add_option("--frames", o.frames, "frames the model reads (2 .. 5)")->check(CLI::Range(2, 5))->capture_default_str();
+  sub->add_option("--frames", o.frames, "frames the model reads (2 .. 5)")
+      ->check(CLI::Range(2, 5))
+      ->capture_default_str();
   sub->add_option("--steps", o.steps, "optimizer steps")->capture_default_str();
-  sub->add_option("--batch", o.batch, "samples per step: their gradients are averaged (each sample's BatchNorms use its own statistics)")
+  sub->add_option("--batch", o.batch,
+                  "samples per step: their gradients are averaged (each sample's BatchNorms use its own statistics)")
       ->capture_default_str();
   sub->add_option("--lr", o.lr, "Adam learning rate")->capture_default_str();
   sub->add_flag("--cosine", o.cosine, "cosine learning-rate schedule down to --lr-min");
@@ -91,12 +98,15 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
                   "counts its error times 1 m/s / its speed, as the bucketed metric normalizes by speed")
       ->check(CLI::IsMember({"deflow", "deflow-relative"}))
       ->capture_default_str();
-  sub->add_option("--seed", o.seed, "seed of the initial weights, the data order and the augmentation")->capture_default_str();
+  sub->add_option("--seed", o.seed, "seed of the initial weights, the data order and the augmentation")
+      ->capture_default_str();
   sub->add_option("--init", o.init, "start from these weights (safetensors) instead of seeded random ones");
   sub->add_option("--val-every", o.val_every, "steps between validations (0: at the end)")->capture_default_str();
   sub->add_option("--checkpoint-every", o.checkpoint_every, "steps between checkpoints")->capture_default_str();
-  sub->add_option("--log-every", o.log_every, "steps between rewrites of the CSV and the PNG of the learning curves, and between progress lines where "
-                  "stderr is not a terminal (0: at checkpoints, and one line at the end)")
+  sub->add_option(
+         "--log-every", o.log_every,
+         "steps between rewrites of the CSV and the PNG of the learning curves, and between progress lines where "
+         "stderr is not a terminal (0: at checkpoints, and one line at the end)")
       ->capture_default_str();
   sub->add_option("--out", o.out, "the trained weights (safetensors; infer --weights takes them)")->required();
   sub->add_option("--checkpoint", o.checkpoint, "the run's checkpoint (default: OUT.ckpt); an existing one is resumed");
@@ -123,9 +133,11 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
     if (no_augment) o.augment = "none";
     const TrainResult s = train_model(o, TrainProgress(o.log_every));
     const int64_t done = s.steps - s.first_step;
-    std::printf("train: %lld step(s) in %.1f s (%.2f steps/s; forward %.0f%%, backward %.0f%%, optimizer %.0f%%) -> %s\n",
-                (long long)done, s.seconds, done > 0 ? done / s.seconds : 0.0, 100 * s.forward_seconds / std::max(1e-9, s.seconds),
-                100 * s.backward_seconds / std::max(1e-9, s.seconds), 100 * s.optimizer_seconds / std::max(1e-9, s.seconds), o.out.c_str());
+    std::printf(
+        "train: %lld step(s) in %.1f s (%.2f steps/s; forward %.0f%%, backward %.0f%%, optimizer %.0f%%) -> %s\n",
+        (long long)done, s.seconds, done > 0 ? done / s.seconds : 0.0,
+        100 * s.forward_seconds / std::max(1e-9, s.seconds), 100 * s.backward_seconds / std::max(1e-9, s.seconds),
+        100 * s.optimizer_seconds / std::max(1e-9, s.seconds), o.out.c_str());
     return 0;
   };
 }

@@ -13,7 +13,7 @@ inline uint16_t half_bits(float value) {
   const uint16_t sign = uint16_t((f >> 16) & 0x8000u);
   const uint32_t exponent = (f >> 23) & 0xffu, mantissa = f & 0x7fffffu;
   if (exponent == 0xff) return uint16_t(sign | 0x7c00u | (mantissa ? 0x200u : 0u));  // inf, NaN
-  const int e = int(exponent) - 127 + 15;  // the half's biased exponent
+  const int e = int(exponent) - 127 + 15;                                            // the half's biased exponent
   if (e >= 31) return uint16_t(sign | 0x7c00u);
   if (e <= 0) {  // a half subnormal (or zero): shift the full significand into place, then round
     if (e < -10) return sign;

@@ -19,10 +19,11 @@ void check_rigid(const std::array<double, 16>& p, const std::string& where, doub
       for (int k = 0; k < 3; ++k) d += p[k * 4 + i] * p[k * 4 + j];
       worst = std::max(worst, std::abs(d - (i == j)));
     }
-  const double det = p[0] * (p[5] * p[10] - p[6] * p[9]) - p[1] * (p[4] * p[10] - p[6] * p[8]) + p[2] * (p[4] * p[9] - p[5] * p[8]);
+  const double det =
+      p[0] * (p[5] * p[10] - p[6] * p[9]) - p[1] * (p[4] * p[10] - p[6] * p[8]) + p[2] * (p[4] * p[9] - p[5] * p[8]);
   if (worst > tolerance || std::abs(det - 1) > tolerance)
-    throw Error(where + ": pose is not rigid (|R^T R - I| up to " + std::to_string(worst) + ", det " + std::to_string(det) +
-                "; tolerance " + std::to_string(tolerance) + ")");
+    throw Error(where + ": pose is not rigid (|R^T R - I| up to " + std::to_string(worst) + ", det " +
+                std::to_string(det) + "; tolerance " + std::to_string(tolerance) + ")");
 }
 
 void check_rigid(const std::array<float, 16>& pose, const std::string& where, double tolerance) {

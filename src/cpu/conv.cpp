@@ -9,7 +9,8 @@ namespace flow4d::cpu {
 namespace {
 
 // epilogue_rows_avx2 takes the activation as these codes.
-static_assert(uint32_t(Activation::None) == 0 && uint32_t(Activation::ReLU) == 1 && uint32_t(Activation::LeakyReLU) == 2);
+static_assert(uint32_t(Activation::None) == 0 && uint32_t(Activation::ReLU) == 1 &&
+              uint32_t(Activation::LeakyReLU) == 2);
 
 // Per-block scratch, sized once per block rather than per offset (resizing would allocate every time).
 struct BlockScratch {
@@ -65,8 +66,8 @@ void epilogue_block_avx2(RowMatrix& y, Eigen::Index first, Eigen::Index rows, co
     s.c_rows.push_back(y.row(o).data());
     if (epi.residual) s.a_rows.push_back(epi.residual->row(o).data());
   }
-  epilogue_rows_avx2(s.c_rows.data(), s.c_rows.size(), int(y.cols()), epi.residual ? s.a_rows.data() : nullptr, epi.bias,
-                     int(epi.act), epi.slope);
+  epilogue_rows_avx2(s.c_rows.data(), s.c_rows.size(), int(y.cols()), epi.residual ? s.a_rows.data() : nullptr,
+                     epi.bias, int(epi.act), epi.slope);
 }
 
 }  // namespace
@@ -80,7 +81,8 @@ RowMatrix sparse_conv(std::span<const ConvTerm> terms, const Epilogue& epi, CpuK
     if (pairs[j] && (!m || pairs[j]->n_out != m->n_out || pairs[j]->K != m->K))
       throw Error("sparse_conv: the pair lists are not the kernel map's");
   }
-  if (kernels == CpuKernels::avx2 && !avx2_fma_available()) throw Error("sparse_conv: this processor has no AVX2 with FMA");
+  if (kernels == CpuKernels::avx2 && !avx2_fma_available())
+    throw Error("sparse_conv: this processor has no AVX2 with FMA");
   const uint32_t cout = terms[0].w->cout;
   if (kernels != CpuKernels::avx2 || cout % 8 != 0) return ref::sparse_conv(terms, epi);
   const Eigen::Index n_out = terms[0].map ? terms[0].map->n_out : terms[0].x->rows();

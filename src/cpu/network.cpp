@@ -24,7 +24,8 @@ CpuNetwork::CpuNetwork(const model::Flow4DGraph& graph, StageTimer timer, CpuKer
 
 void CpuNetwork::lap() {
   const auto now = std::chrono::steady_clock::now();
-  if (timer_ && !stage_.empty()) timer_(stage_, layer_, std::chrono::duration<double, std::milli>(now - stage_start_).count());
+  if (timer_ && !stage_.empty())
+    timer_(stage_, layer_, std::chrono::duration<double, std::milli>(now - stage_start_).count());
   stage_start_ = now;
 }
 
@@ -108,18 +109,20 @@ void CpuNetwork::conv(size_t step, MapId map) {
     const RowMatrix& x = slots_[s.inputs[j]];
     const bool identity = map == kIdentityMap;
     pairs.push_back(identity || map_pairs_.at(map).blocks.empty() ? nullptr : &map_pairs_.at(map));
-    terms.push_back({&x, identity ? nullptr : maps_.at(map), &s.weights[j], !identity && x.rows() == map_inputs_.at(map)});
+    terms.push_back(
+        {&x, identity ? nullptr : maps_.at(map), &s.weights[j], !identity && x.rows() == map_inputs_.at(map)});
   }
   const RowMatrix* residual = s.residual >= 0 ? &slots_[s.residual] : nullptr;
-  slots_[s.output] = sparse_conv(terms, {s.bias.empty() ? nullptr : s.bias.data(), s.act, 0.01f, residual}, kernels_, pairs);
+  slots_[s.output] =
+      sparse_conv(terms, {s.bias.empty() ? nullptr : s.bias.data(), s.act, 0.01f, residual}, kernels_, pairs);
 }
 
 void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot, bool /*keep_layers*/) {
   const model::Flow4DGraph& g = graph_;
   out_.pc0_site.assign(voxels_.point_site.begin() + first, voxels_.point_site.begin() + first + count);
   point_feats_ = point_features_fast(voxels_, graph_.config.voxels, graph_.vfe_w, graph_.vfe_b.data(), first, count);
-  HeadOutput head =
-      point_head_fast(point_feats_, out_.pc0_site, slots_[slot], {g.head_w1, g.head_b1, g.head_w2, g.head_b2}, kernels_);
+  HeadOutput head = point_head_fast(point_feats_, out_.pc0_site, slots_[slot],
+                                    {g.head_w1, g.head_b1, g.head_w2, g.head_b2}, kernels_);
   hidden_ = std::move(head.hidden);
   out_.residual.assign(head.residual.data(), head.residual.data() + head.residual.size());
 }

@@ -59,9 +59,9 @@ class CpuNetwork final : public model::NetworkExecutor {
   Voxelization voxels_;
   RowMatrix point_feats_;
   std::vector<SiteSet> levels_;
-  std::deque<Downsample> pools_;  // level l -> l + 1 (a deque: maps_ points into it)
-  std::deque<KernelMap> owned_;   // submanifold and inverse maps
-  std::vector<const KernelMap*> maps_;  // MapId -> map
+  std::deque<Downsample> pools_;          // level l -> l + 1 (a deque: maps_ points into it)
+  std::deque<KernelMap> owned_;           // submanifold and inverse maps
+  std::vector<const KernelMap*> maps_;    // MapId -> map
   std::vector<Eigen::Index> map_inputs_;  // MapId -> the input rows its entries were checked against
   std::vector<MapPairs> map_pairs_;       // MapId -> its pairs for the AVX2 convs (empty with Eigen's kernels)
   MapId add_map(const KernelMap& map, Eigen::Index input_rows);

@@ -32,8 +32,8 @@ NetworkWork network_work(const model::Flow4DGraph& g, const model::ModelInput& i
   cpu.voxelize(in);
   model::add_levels(cpu);
   const auto maps = model::step_maps(g, cpu);
-  std::map<CpuNetwork::MapId, uint64_t> real;                                      // per map
-  std::map<std::tuple<CpuNetwork::MapId, uint32_t, bool>, uint64_t> issued;         // per map and walk
+  std::map<CpuNetwork::MapId, uint64_t> real;                                // per map
+  std::map<std::tuple<CpuNetwork::MapId, uint32_t, bool>, uint64_t> issued;  // per map and walk
   NetworkWork work;
   work.step_real_flops.assign(g.steps.size(), 0);
   if (!walks.empty()) work.step_issued_flops.assign(g.steps.size(), 0);

@@ -24,6 +24,7 @@ struct NetworkWork {
   uint64_t real_flops = 0, issued_flops = 0;
   std::vector<uint64_t> step_real_flops, step_issued_flops;  // per graph step (issued: empty without walks)
 };
-NetworkWork network_work(const model::Flow4DGraph& graph, const model::ModelInput& input, std::span<const ConvWalk> walks = {});
+NetworkWork network_work(const model::Flow4DGraph& graph, const model::ModelInput& input,
+                         std::span<const ConvWalk> walks = {});
 
 }  // namespace flow4d::cpu

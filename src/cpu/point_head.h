@@ -12,7 +12,7 @@ namespace flow4d::cpu {
 // The executor computes the definitions' results, in their vocabulary.
 using namespace ref;
 
-HeadOutput point_head_fast(const RowMatrix& point_features, std::span<const int32_t> site, const RowMatrix& voxel_features,
-                           const HeadWeights& w, CpuKernels kernels);
+HeadOutput point_head_fast(const RowMatrix& point_features, std::span<const int32_t> site,
+                           const RowMatrix& voxel_features, const HeadWeights& w, CpuKernels kernels);
 
 }  // namespace flow4d::cpu

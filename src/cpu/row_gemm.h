@@ -42,7 +42,7 @@ void outer_sum_avx2(const float* const* a_rows, const float* const* b_rows, size
 // For r < n, in place: rows[r] = act((rows[r] + residual[r]) + bias) over cols values (residual and bias
 // optional, nullptr), act 0 none, 1 ReLU, 2 LeakyReLU with `slope`: the same operations in the same order
 // as ref::apply_epilogue, so the same bits. Needs avx2_fma_available() and cols % 8 == 0.
-void epilogue_rows_avx2(float* const* rows, size_t n, int cols, const float* const* residual, const float* bias, int act,
-                        float slope);
+void epilogue_rows_avx2(float* const* rows, size_t n, int cols, const float* const* residual, const float* bias,
+                        int act, float slope);
 
 }  // namespace flow4d::cpu

@@ -66,12 +66,23 @@ __attribute__((target("avx2,fma"))) void row_gemm_avx2(const float* const* a_row
     return;
   }
   switch (n - r) {
-    case 5: row_block<5>(a_rows + r, c_rows + r, w, cin, cout); break;
-    case 4: row_block<4>(a_rows + r, c_rows + r, w, cin, cout); break;
-    case 3: row_block<3>(a_rows + r, c_rows + r, w, cin, cout); break;
-    case 2: row_block<2>(a_rows + r, c_rows + r, w, cin, cout); break;
-    case 1: row_block<1>(a_rows + r, c_rows + r, w, cin, cout); break;
-    default: break;
+    case 5:
+      row_block<5>(a_rows + r, c_rows + r, w, cin, cout);
+      break;
+    case 4:
+      row_block<4>(a_rows + r, c_rows + r, w, cin, cout);
+      break;
+    case 3:
+      row_block<3>(a_rows + r, c_rows + r, w, cin, cout);
+      break;
+    case 2:
+      row_block<2>(a_rows + r, c_rows + r, w, cin, cout);
+      break;
+    case 1:
+      row_block<1>(a_rows + r, c_rows + r, w, cin, cout);
+      break;
+    default:
+      break;
   }
 }
 
@@ -81,7 +92,8 @@ namespace {
 // one chunk in order: per row NV loads of b and MR broadcasts of a for MR * NV FMAs.
 template <int MR, int NV>
 __attribute__((target("avx2,fma"), always_inline)) inline void outer_tile(const float* const* a, const float* const* b,
-                                                                          size_t n, float* dw, int cout, int i, int col) {
+                                                                          size_t n, float* dw, int cout, int i,
+                                                                          int col) {
   __m256 acc[MR][NV];
   for (int m = 0; m < MR; ++m)
     for (int v = 0; v < NV; ++v) acc[m][v] = _mm256_loadu_ps(dw + size_t(i + m) * size_t(cout) + size_t(col + 8 * v));
@@ -107,8 +119,8 @@ __attribute__((target("avx2,fma"))) void outer_rows(const float* const* a, const
 
 }  // namespace
 
-__attribute__((target("avx2,fma"))) void outer_sum_avx2(const float* const* a_rows, const float* const* b_rows, size_t n,
-                                                        float* dw, int cin, int cout) {
+__attribute__((target("avx2,fma"))) void outer_sum_avx2(const float* const* a_rows, const float* const* b_rows,
+                                                        size_t n, float* dw, int cin, int cout) {
   // Chunks of rows small enough that their a and b rows stay in cache while every tile of dw passes
   // over them; the chunks add in order, so every dw entry sums its rows in order r = 0 .. n - 1.
   constexpr size_t kChunk = 128;
@@ -119,18 +131,30 @@ __attribute__((target("avx2,fma"))) void outer_sum_avx2(const float* const* a_ro
     int i = 0;
     for (; i + 6 <= cin; i += 6) outer_rows<6>(a, b, rows, dw, cout, i);
     switch (cin - i) {
-      case 5: outer_rows<5>(a, b, rows, dw, cout, i); break;
-      case 4: outer_rows<4>(a, b, rows, dw, cout, i); break;
-      case 3: outer_rows<3>(a, b, rows, dw, cout, i); break;
-      case 2: outer_rows<2>(a, b, rows, dw, cout, i); break;
-      case 1: outer_rows<1>(a, b, rows, dw, cout, i); break;
-      default: break;
+      case 5:
+        outer_rows<5>(a, b, rows, dw, cout, i);
+        break;
+      case 4:
+        outer_rows<4>(a, b, rows, dw, cout, i);
+        break;
+      case 3:
+        outer_rows<3>(a, b, rows, dw, cout, i);
+        break;
+      case 2:
+        outer_rows<2>(a, b, rows, dw, cout, i);
+        break;
+      case 1:
+        outer_rows<1>(a, b, rows, dw, cout, i);
+        break;
+      default:
+        break;
     }
   }
 }
 
-__attribute__((target("avx2,fma"))) void epilogue_rows_avx2(float* const* rows, size_t n, int cols, const float* const* residual,
-                                                            const float* bias, int act, float slope) {
+__attribute__((target("avx2,fma"))) void epilogue_rows_avx2(float* const* rows, size_t n, int cols,
+                                                            const float* const* residual, const float* bias, int act,
+                                                            float slope) {
   const __m256 zero = _mm256_setzero_ps(), s = _mm256_set1_ps(slope);
   for (size_t r = 0; r < n; ++r) {
     float* y = rows[r];

@@ -20,7 +20,8 @@ struct Layer {
 };
 
 Layer layer_of(const RowMatrix& w, const float* bias) {
-  if (w.rows() != 9 || w.cols() != kOut || !bias) throw Error("vfe: the fast VFE takes a 9 x 16 linear layer with a bias");
+  if (w.rows() != 9 || w.cols() != kOut || !bias)
+    throw Error("vfe: the fast VFE takes a 9 x 16 linear layer with a bias");
   Layer l;
   for (int k = 0; k < 9; ++k)
     for (int c = 0; c < kOut; ++c) l.w[k][c] = w(k, c);

@@ -73,7 +73,8 @@ void draw_text(io::Image& img, int x, int y, const std::string& text, int scale)
         const size_t at = size_t(row * 5 + col);
         if (at >= std::char_traits<char>::length(it->second) || it->second[at] != '#') continue;
         for (int sy = 0; sy < scale; ++sy)
-          for (int sx = 0; sx < scale; ++sx) set(img, x + int(k) * 6 * scale + col * scale + sx, y + row * scale + sy, {255, 255, 255});
+          for (int sx = 0; sx < scale; ++sx)
+            set(img, x + int(k) * 6 * scale + col * scale + sx, y + row * scale + sy, {255, 255, 255});
       }
   }
 }
@@ -101,9 +102,10 @@ void annotate_panel(io::Image& img, int x0, const std::string& title, PanelKind 
     draw_text(img, cx - int(std::strlen(label)) * 3 * s, cy + r + 4 * s, label, s);
     return;
   }
-  const int ex = cx - 8 * s;  // the label is wider than the wheel
+  const int ex = cx - 8 * s;        // the label is wider than the wheel
   for (int k = 0; k <= 2 * r; ++k)  // the error colours, black to yellow
-    rect(img, ex - r + k, cy - s * 2, ex - r + k, cy + s * 2, error_color(double(k) / (2 * r) * o.max_error, o.max_error), true);
+    rect(img, ex - r + k, cy - s * 2, ex - r + k, cy + s * 2,
+         error_color(double(k) / (2 * r) * o.max_error, o.max_error), true);
   std::snprintf(label, sizeof label, "0 - %g M", double(o.max_error));
   draw_text(img, ex - int(std::strlen(label)) * 3 * s, cy + 5 * s, label, s);
 }

@@ -8,7 +8,8 @@
 
 namespace flow4d::eval {
 
-std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose, const std::array<float, 16>& next_pose) {
+std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose,
+                             const std::array<float, 16>& next_pose) {
   if (xyz.size() % 3) throw Error("pose flow: points must be N x 3 floats");
   const core::Transform T = model::relative_transform(pose, next_pose);
   std::vector<float> out(xyz.size());
@@ -44,17 +45,17 @@ void score_log(const std::string& pred_path, const std::string& gt_path, const s
   size_t missing_truth = 0;
   const std::set<std::string> predicted(pred_file.frames().begin(), pred_file.frames().end());
   for (size_t i = 0; i + 1 < gt.frames().size(); ++i) {
-    if (!predicted.count(gt.frames()[i])) continue;  // not predicted: not scored
+    if (!predicted.count(gt.frames()[i])) continue;                                        // not predicted: not scored
     if (!result.empty() && !io::has_dataset(pred_path, gt.frames()[i], result)) continue;  // a frame without a result
-    const io::FlowFrame pred = io::read_flow(pred_path, gt.frames()[i], result);  // a broken frame is an error
+    const io::FlowFrame pred = io::read_flow(pred_path, gt.frames()[i], result);           // a broken frame is an error
     const io::FrameData f = gt.read(i, true), next = gt.read(i + 1);
     if (f.flow.empty() || f.flow_is_valid.empty() || f.flow_category_indices.empty()) {
       ++missing_truth;
       continue;
     }
     if (pred.flow.size() != f.lidar.size())
-      throw Error("prediction for frame " + f.timestamp + " has " + std::to_string(pred.flow.size() / 3) + " rows, the log " +
-                  std::to_string(f.points()));
+      throw Error("prediction for frame " + f.timestamp + " has " + std::to_string(pred.flow.size() / 3) +
+                  " rows, the log " + std::to_string(f.points()));
     try {
       score_frame(f, next, pred.flow, report);
     } catch (const Error& e) {
@@ -75,8 +76,8 @@ Report evaluate(const std::string& pred_path, const std::string& gt_path, const 
 Report evaluate_logs(const std::vector<std::string>& pred_paths, const std::vector<std::string>& gt_paths,
                      const std::string& result) {
   if (pred_paths.empty() || pred_paths.size() != gt_paths.size())
-    throw Error("evaluate: " + std::to_string(pred_paths.size()) + " prediction(s) for " + std::to_string(gt_paths.size()) +
-                " log(s); give one prediction per log");
+    throw Error("evaluate: " + std::to_string(pred_paths.size()) + " prediction(s) for " +
+                std::to_string(gt_paths.size()) + " log(s); give one prediction per log");
   Report report;
   for (size_t i = 0; i < pred_paths.size(); ++i) score_log(pred_paths[i], gt_paths[i], result, report);
   report.finish();

@@ -11,7 +11,8 @@
 namespace flow4d::eval {
 
 // Pose flow T p - p of a frame's points towards the next frame (the same transform the model warps with).
-std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose, const std::array<float, 16>& next_pose);
+std::vector<float> pose_flow(std::span<const float> xyz, const std::array<float, 16>& pose,
+                             const std::array<float, 16>& next_pose);
 std::vector<float> pose_flow(const io::FrameData& frame, const io::FrameData& next);
 
 // Adds one frame to `report`: `pred` (3 per point of f) against f's ground truth (f read with truth),

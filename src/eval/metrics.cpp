@@ -71,20 +71,40 @@ const char* meta_class_name(int c) {
 
 int meta_class_of(uint8_t cat) {
   switch (cat) {
-    case 0: return kBackground;
-    case 19: return kCar;  // REGULAR_VEHICLE
-    case 6: case 11: case 18: case 25: case 26: case 27: case 2: case 7: case 20:
+    case 0:
+      return kBackground;
+    case 19:
+      return kCar;  // REGULAR_VEHICLE
+    case 6:
+    case 11:
+    case 18:
+    case 25:
+    case 26:
+    case 27:
+    case 2:
+    case 7:
+    case 20:
       return kOtherVehicles;  // BOX_TRUCK, LARGE_VEHICLE, RAILED_VEHICLE, TRUCK, TRUCK_CAB, VEHICULAR_TRAILER, ARTICULATED_BUS, BUS, SCHOOL_BUS
-    case 17: case 23: case 28: case 16: return kPedestrian;  // PEDESTRIAN, STROLLER, WHEELCHAIR, OFFICIAL_SIGNALER
-    case 3: case 4: case 14: case 15: case 29: case 30:
+    case 17:
+    case 23:
+    case 28:
+    case 16:
+      return kPedestrian;  // PEDESTRIAN, STROLLER, WHEELCHAIR, OFFICIAL_SIGNALER
+    case 3:
+    case 4:
+    case 14:
+    case 15:
+    case 29:
+    case 30:
       return kWheeledVru;  // BICYCLE, BICYCLIST, MOTORCYCLE, MOTORCYCLIST, WHEELED_DEVICE, WHEELED_RIDER
-    default: return -1;  // signs, barrels, cones, animals, ... are not evaluated
+    default:
+      return -1;  // signs, barrels, cones, animals, ... are not evaluated
   }
 }
 
 int speed_bucket(double speed) {
   if (speed >= 2.0) return kBuckets - 1;
-  for (int b = 1; b < kBuckets; ++b)  // edges linspace(0, 2, 51): bucket b is [edge_b-1, edge_b)
+  for (int b = 1; b < kBuckets; ++b)           // edges linspace(0, 2, 51): bucket b is [edge_b-1, edge_b)
     if (speed < b * (2.0 / 50)) return b - 1;  // numpy.linspace(0, 2, 51) edges: i * step
   return kBuckets - 2;
 }
@@ -212,10 +232,14 @@ void Report::finish() {
 std::string Report::table() const {
   std::string out;
   char line[256];
-  std::snprintf(line, sizeof line, "Three-way EPE over %zu frame(s) (m)          EPE_FD    EPE_BS    EPE_FS  Three-way  Dyn.IoU\n", frames);
+  std::snprintf(line, sizeof line,
+                "Three-way EPE over %zu frame(s) (m)          EPE_FD    EPE_BS    EPE_FS  Three-way  Dyn.IoU\n",
+                frames);
   out += line;
-  for (const auto& [name, t] : {std::pair{"mean over frames (OpenSceneFlow)", &frame_mean}, std::pair{"count-weighted over points", &count_weighted}}) {
-    std::snprintf(line, sizeof line, "  %-40s %8.4f  %8.4f  %8.4f  %9.4f  %7.4f\n", name, t->fd, t->bs, t->fs, t->three_way(), t->iou);
+  for (const auto& [name, t] : {std::pair{"mean over frames (OpenSceneFlow)", &frame_mean},
+                                std::pair{"count-weighted over points", &count_weighted}}) {
+    std::snprintf(line, sizeof line, "  %-40s %8.4f  %8.4f  %8.4f  %9.4f  %7.4f\n", name, t->fd, t->bs, t->fs,
+                  t->three_way(), t->iou);
     out += line;
   }
   std::snprintf(line, sizeof line, "  points: %zu foreground dynamic, %zu background static, %zu foreground static\n",
@@ -223,10 +247,12 @@ std::string Report::table() const {
   out += line;
   out += "Bucketed Normalized EPE                      static   dynamic (normalized)\n";
   for (int c = 0; c < kMetaClasses; ++c) {
-    std::snprintf(line, sizeof line, "  %-40s %8.4f  %8.4f\n", meta_class_name(c), bucketed_summary.static_epe[c], bucketed_summary.dynamic_epe[c]);
+    std::snprintf(line, sizeof line, "  %-40s %8.4f  %8.4f\n", meta_class_name(c), bucketed_summary.static_epe[c],
+                  bucketed_summary.dynamic_epe[c]);
     out += line;
   }
-  std::snprintf(line, sizeof line, "  %-40s %8.4f  %8.4f\n", "mean", bucketed_summary.mean_static, bucketed_summary.mean_dynamic);
+  std::snprintf(line, sizeof line, "  %-40s %8.4f  %8.4f\n", "mean", bucketed_summary.mean_static,
+                bucketed_summary.mean_dynamic);
   out += line;
   return out;
 }
@@ -238,7 +264,8 @@ std::string Report::directions_table() const {
     const DirectionCell& d = directions.cells[c];
     const double n = double(d.count);
     std::snprintf(line, sizeof line, "  %-52s %9zu  %7.3f  %7.3f  %7.3f\n", meta_class_name(c), d.count,
-                  d.count ? d.length_ratio_sum / n : NAN, d.count ? d.cosine_sum / n : NAN, d.count ? d.across / n : NAN);
+                  d.count ? d.length_ratio_sum / n : NAN, d.count ? d.cosine_sum / n : NAN,
+                  d.count ? d.across / n : NAN);
     out += line;
   }
   return out;
@@ -248,27 +275,36 @@ std::string Report::json() const {
   using nlohmann::json;
   auto num = [](double v) { return std::isnan(v) ? json(nullptr) : json(v); };
   auto tw = [&](const ThreeWay& t) {
-    return json{{"EPE_FD", t.fd}, {"EPE_BS", t.bs}, {"EPE_FS", t.fs}, {"three_way", t.three_way()}, {"dynamic_iou", t.iou},
-                {"points_FD", t.n_fd}, {"points_BS", t.n_bs}, {"points_FS", t.n_fs}};
+    return json{{"EPE_FD", t.fd},       {"EPE_BS", t.bs},      {"EPE_FS", t.fs},      {"three_way", t.three_way()},
+                {"dynamic_iou", t.iou}, {"points_FD", t.n_fd}, {"points_BS", t.n_bs}, {"points_FS", t.n_fs}};
   };
   json classes = json::object();
   for (int c = 0; c < kMetaClasses; ++c) {
     json buckets = json::array();
     for (int b = 0; b < kBuckets; ++b) {
       const BucketCell& cell = bucketed.cells[c][b];
-      buckets.push_back(cell.count ? json{{"count", cell.count}, {"mean_epe", cell.epe_sum / cell.count}, {"mean_speed", cell.speed_sum / cell.count}} : json(nullptr));
+      buckets.push_back(cell.count ? json{{"count", cell.count},
+                                          {"mean_epe", cell.epe_sum / cell.count},
+                                          {"mean_speed", cell.speed_sum / cell.count}}
+                                   : json(nullptr));
     }
-    classes[meta_class_name(c)] = {{"static", num(bucketed_summary.static_epe[c])}, {"dynamic", num(bucketed_summary.dynamic_epe[c])}, {"buckets", buckets}};
+    classes[meta_class_name(c)] = {{"static", num(bucketed_summary.static_epe[c])},
+                                   {"dynamic", num(bucketed_summary.dynamic_epe[c])},
+                                   {"buckets", buckets}};
     const DirectionCell& d = directions.cells[c];
     if (c != kBackground)
-      classes[meta_class_name(c)]["direction"] = {{"points", d.count},
-                                                 {"length_ratio", num(d.count ? d.length_ratio_sum / double(d.count) : NAN)},
-                                                 {"cosine", num(d.count ? d.cosine_sum / double(d.count) : NAN)},
-                                                 {"across", num(d.count ? double(d.across) / double(d.count) : NAN)}};
+      classes[meta_class_name(c)]["direction"] = {
+          {"points", d.count},
+          {"length_ratio", num(d.count ? d.length_ratio_sum / double(d.count) : NAN)},
+          {"cosine", num(d.count ? d.cosine_sum / double(d.count) : NAN)},
+          {"across", num(d.count ? double(d.across) / double(d.count) : NAN)}};
   }
   return json{{"frames", frames},
               {"three_way", {{"frame_mean", tw(frame_mean)}, {"count_weighted", tw(count_weighted)}}},
-              {"bucketed", {{"mean_static", num(bucketed_summary.mean_static)}, {"mean_dynamic", num(bucketed_summary.mean_dynamic)}, {"classes", classes}}}}
+              {"bucketed",
+               {{"mean_static", num(bucketed_summary.mean_static)},
+                {"mean_dynamic", num(bucketed_summary.mean_dynamic)},
+                {"classes", classes}}}}
       .dump(2);
 }
 

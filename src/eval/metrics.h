@@ -20,9 +20,9 @@ struct FrameInput {
 inline constexpr double kRadius = 35.0, kDynamic = 0.05;
 
 struct ThreeWay {
-  double fd = 0, bs = 0, fs = 0;       // mean EPE: foreground dynamic, background static, foreground static
-  double iou = 0;                      // dynamic IoU
-  size_t n_fd = 0, n_bs = 0, n_fs = 0; // points in each subset
+  double fd = 0, bs = 0, fs = 0;        // mean EPE: foreground dynamic, background static, foreground static
+  double iou = 0;                       // dynamic IoU
+  size_t n_fd = 0, n_bs = 0, n_fs = 0;  // points in each subset
   double sum_fd = 0, sum_bs = 0, sum_fs = 0;
   size_t tp = 0, fp = 0, fn = 0;
   double three_way() const { return (fd + bs + fs) / 3; }
@@ -48,7 +48,7 @@ Bucketed bucketed_frame(const FrameInput& f);
 
 struct BucketedSummary {
   std::array<double, kMetaClasses> static_epe, dynamic_epe;  // NaN where the class has no value
-  double mean_static = 0, mean_dynamic = 0;                   // over classes with a value
+  double mean_static = 0, mean_dynamic = 0;                  // over classes with a value
 };
 BucketedSummary summarize(const Bucketed& b);
 

@@ -63,9 +63,11 @@ std::array<int, 2> bev_pixel(float x, float y, const BevOptions& o) {
 io::Image render_bev(std::span<const float> points, std::span<const float> pred, std::span<const float> gt,
                      std::span<const float> pose_flow, std::span<const uint8_t> mask, const BevOptions& o) {
   const size_t n = points.size() / 3;
-  if (pred.size() != 3 * n || pose_flow.size() != 3 * n || (!gt.empty() && gt.size() != 3 * n) || (!mask.empty() && mask.size() != n))
+  if (pred.size() != 3 * n || pose_flow.size() != 3 * n || (!gt.empty() && gt.size() != 3 * n) ||
+      (!mask.empty() && mask.size() != n))
     throw Error("render: points, flows and mask disagree on the number of points");
-  if (!(o.range > 0) || o.pixels < 16 || o.pixels > 8192 || !(o.max_flow > 0)) throw Error("render: bad picture options");
+  if (!(o.range > 0) || o.pixels < 16 || o.pixels > 8192 || !(o.max_flow > 0))
+    throw Error("render: bad picture options");
   const bool truth = !gt.empty();
   const int panels = truth ? 3 : 1;
   io::Image img(o.pixels * panels + 2 * (panels - 1), o.pixels, 40, 40, 40);  // dark separators
@@ -116,8 +118,8 @@ void write_ply(const std::string& path, std::span<const float> points, std::span
     << "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
   for (size_t i = 0; i < n; ++i) {
     const auto c = flow_color(flow[3 * i] - pose_flow[3 * i], flow[3 * i + 1] - pose_flow[3 * i + 1], max_flow);
-    f << points[3 * i] << ' ' << points[3 * i + 1] << ' ' << points[3 * i + 2] << ' ' << int(c[0]) << ' ' << int(c[1]) << ' '
-      << int(c[2]) << '\n';
+    f << points[3 * i] << ' ' << points[3 * i + 1] << ' ' << points[3 * i + 2] << ' ' << int(c[0]) << ' ' << int(c[1])
+      << ' ' << int(c[2]) << '\n';
   }
   io::write_file_atomically(path, f.str());
 }

@@ -17,10 +17,10 @@ std::array<uint8_t, 3> flow_color(double u, double v, double max_magnitude);
 std::array<uint8_t, 3> error_color(double e, double max_error);
 
 struct BevOptions {
-  float range = 40.0f;        // metres around the ego vehicle, each way
-  int pixels = 640;           // panel width and height
-  float max_flow = 1.0f;      // m per frame at full saturation (10 m/s)
-  float max_error = 0.5f;     // m, for the error panel
+  float range = 40.0f;     // metres around the ego vehicle, each way
+  int pixels = 640;        // panel width and height
+  float max_flow = 1.0f;   // m per frame at full saturation (10 m/s)
+  float max_error = 0.5f;  // m, for the error panel
 };
 
 // Panels left to right: ground truth (if given), prediction, error (if ground truth given). Motion is shown

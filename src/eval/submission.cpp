@@ -41,8 +41,9 @@ struct Staging {
 
 std::string prediction_for(const std::string& log, const SubmissionOptions& o) {
   if (!fs::is_directory(o.predictions)) {
-    if (o.logs.size() != 1) throw Error("--predictions '" + o.predictions + "' is one file, but " +
-                                        std::to_string(o.logs.size()) + " logs were given: give a directory");
+    if (o.logs.size() != 1)
+      throw Error("--predictions '" + o.predictions + "' is one file, but " + std::to_string(o.logs.size()) +
+                  " logs were given: give a directory");
     return o.predictions;
   }
   const std::string id = fs::path(log).stem().string();
@@ -60,7 +61,8 @@ std::string sweep_columns(const io::FrameData& frame, const io::FrameData& next,
                           const std::string& where, uint64_t* rows) {
   const size_t n = frame.points();
   if (pred.flow.size() != 3 * n)
-    throw Error(where + ": the prediction has " + std::to_string(pred.flow.size() / 3) + " rows, the sweep " + std::to_string(n));
+    throw Error(where + ": the prediction has " + std::to_string(pred.flow.size() / 3) + " rows, the sweep " +
+                std::to_string(n));
   if (frame.eval_mask.size() != n) throw Error(where + ": eval_mask has the wrong length");
   std::vector<float> flow;
   std::vector<uint8_t> dynamic;
@@ -90,7 +92,8 @@ std::string sweep_columns(const io::FrameData& frame, const io::FrameData& next,
     bytes[2 * k + 1] = char(h >> 8);
   }
   if (bad)
-    throw Error(where + ": " + std::to_string(bad) + " flow value(s) non-finite or beyond float16's range; the server "
+    throw Error(where + ": " + std::to_string(bad) +
+                " flow value(s) non-finite or beyond float16's range; the server "
                 "would score them, so nothing is written");
   bytes.append(dynamic.begin(), dynamic.end());
   *rows = flow.size() / 3;
@@ -107,8 +110,7 @@ void run_node(const std::string& node_program, const std::string& script, const 
     ::_exit(127);
   }
   int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
     throw Error("writing the feather files with Node.js failed (" + std::string(node) + " " + script + "); see above");
 }
@@ -129,7 +131,8 @@ std::string default_arrow_dir() {
 }
 
 SubmissionSummary write_submission(const SubmissionOptions& o) {
-  if (o.version != 1 && o.version != 2) throw Error("leaderboard version must be 1 or 2, not " + std::to_string(o.version));
+  if (o.version != 1 && o.version != 2)
+    throw Error("leaderboard version must be 1 or 2, not " + std::to_string(o.version));
   if (o.logs.empty()) throw Error("no logs given");
   io::check_output_path(o.out, o.force, {o.predictions});
   const std::string arrow = o.arrow_dir.empty() ? default_arrow_dir() : o.arrow_dir;
@@ -156,11 +159,13 @@ SubmissionSummary write_submission(const SubmissionOptions& o) {
       if (i + 1 >= log.frames().size()) throw Error(where + ": an evaluated sweep without a successor");
       if (!predicted.count(frame.timestamp)) throw Error(where + ": missing from the prediction '" + pred_path + "'");
       uint64_t rows = 0;
-      const std::string bytes = sweep_columns(frame, log.read(i + 1), io::read_flow(pred_path, frame.timestamp, o.result),
-                                              o.version, where, &rows);
-      const fs::path raw = staging.dir / id / (frame.timestamp + ".bin"), feather = staging.dir / id / (frame.timestamp + ".feather");
+      const std::string bytes = sweep_columns(
+          frame, log.read(i + 1), io::read_flow(pred_path, frame.timestamp, o.result), o.version, where, &rows);
+      const fs::path raw = staging.dir / id / (frame.timestamp + ".bin"),
+                     feather = staging.dir / id / (frame.timestamp + ".feather");
       io::write_file_atomically(raw.string(), bytes);
-      manifest["files"].push_back({{"out", feather.string()}, {"rows", rows}, {"version", o.version}, {"data", raw.string()}});
+      manifest["files"].push_back(
+          {{"out", feather.string()}, {"rows", rows}, {"version", o.version}, {"data", raw.string()}});
       entries.push_back({id + "/" + frame.timestamp + ".feather", feather.string()});
       summary.rows += rows;
       ++log_sweeps;

@@ -96,15 +96,16 @@ bool read_dataset(hid_t group, const char* name, hid_t mem_type, std::vector<T>&
   }
   hsize_t count = 1;
   for (hsize_t d : dims) {
-    if (d && count > (hsize_t(1) << 40) / d) throw Error(where + ": dataset '" + name + "' declares an impossible size");
+    if (d && count > (hsize_t(1) << 40) / d)
+      throw Error(where + ": dataset '" + name + "' declares an impossible size");
     count *= d;
   }
   // What a dataset declares is checked before it is allocated: even compressed, a dataset does not hold
   // more than 64 times the whole file (a corrupt or hostile header would otherwise take gigabytes).
   const uint64_t bytes = uint64_t(count) * sizeof(T);
   if (bytes > file_limit(group)) {
-    throw Error(where + ": dataset '" + name + "' declares " + std::to_string(count) + " values (" + std::to_string(bytes >> 20) +
-                " MiB), more than the file could hold; it is corrupt or truncated");
+    throw Error(where + ": dataset '" + name + "' declares " + std::to_string(count) + " values (" +
+                std::to_string(bytes >> 20) + " MiB), more than the file could hold; it is corrupt or truncated");
   }
   out.resize(count);
   if (count && H5Dread(ds.id, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
@@ -158,7 +159,8 @@ LogReader::LogReader(const std::string& path) : path_(path) {
   std::sort(frames_.begin(), frames_.end(), numeric_less);
   for (size_t i = 1; i < frames_.size(); ++i)
     if (!numeric_less(frames_[i - 1], frames_[i]))
-      throw Error("input log '" + path + "' has two frames with the same timestamp: '" + frames_[i - 1] + "' and '" + frames_[i] + "'");
+      throw Error("input log '" + path + "' has two frames with the same timestamp: '" + frames_[i - 1] + "' and '" +
+                  frames_[i] + "'");
   if (frames_.empty()) throw Error("input log '" + path + "' has no frame groups (groups named by timestamp)");
 }
 
@@ -236,7 +238,8 @@ static hid_t untimed(hid_t property_class) {
   return p;
 }
 
-void FlowWriter::write(const std::string& timestamp, const std::vector<float>& flow, const std::vector<uint8_t>& is_dynamic) {
+void FlowWriter::write(const std::string& timestamp, const std::vector<float>& flow,
+                       const std::vector<uint8_t>& is_dynamic) {
   Handle gcpl(untimed(H5P_GROUP_CREATE), H5Pclose), dcpl(untimed(H5P_DATASET_CREATE), H5Pclose);
   Handle g(H5Gcreate2(file_, timestamp.c_str(), H5P_DEFAULT, gcpl.id, H5P_DEFAULT), H5Gclose);
   if (g.id < 0) throw Error("cannot create group " + timestamp + " in '" + path_ + "'");
@@ -270,7 +273,8 @@ FlowFrame read_flow(const std::string& path, const std::string& timestamp, const
   if (H5Lexists(g.id, "lidar", H5P_DEFAULT) > 0 && H5Lexists(g.id, "is_dynamic", H5P_DEFAULT) <= 0)
     throw Error(where + ": this is a log, not a flow file; name its result dataset (--result NAME)");
   read_dataset(g.id, "flow", H5T_NATIVE_FLOAT, f.flow, {0, 3}, true, where);
-  if (!read_mask(g.id, "is_dynamic", f.is_dynamic, f.flow.size() / 3, where)) throw Error(where + ": dataset 'is_dynamic' is missing");
+  if (!read_mask(g.id, "is_dynamic", f.is_dynamic, f.flow.size() / 3, where))
+    throw Error(where + ": dataset 'is_dynamic' is missing");
   return f;
 }
 

@@ -20,15 +20,15 @@ std::vector<std::string> expand_log_paths(const std::vector<std::string>& args, 
 
 struct FrameData {
   std::string timestamp;
-  std::vector<float> lidar;                 // 3 per point
-  std::vector<uint8_t> ground_mask;         // empty when the file has none
-  std::array<float, 16> pose{};             // city_SE3_egovehicle
+  std::vector<float> lidar;          // 3 per point
+  std::vector<uint8_t> ground_mask;  // empty when the file has none
+  std::array<float, 16> pose{};      // city_SE3_egovehicle
   // Ground truth and evaluation fields, where present (empty otherwise).
   std::vector<float> flow;
   std::vector<uint8_t> flow_is_valid;
   std::vector<uint8_t> flow_category_indices;
   std::vector<uint8_t> eval_mask;
-  std::vector<int32_t> instance;            // flow_instance_id: 0 background, else one id per object
+  std::vector<int32_t> instance;  // flow_instance_id: 0 background, else one id per object
   size_t points() const { return lidar.size() / 3; }
 };
 

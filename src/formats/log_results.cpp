@@ -15,8 +15,9 @@ namespace flow4d::io {
 namespace {
 
 bool is_valid_name(const std::string& name) {
-  static const char* const reserved[] = {"lidar", "ground_mask", "pose", "flow", "flow_is_valid", "flow_category_indices",
-                                         "ego_motion", "flow_instance_id", "lidar_id", "lidar_dt", "eval_mask"};
+  static const char* const reserved[] = {
+      "lidar",      "ground_mask",      "pose",     "flow",     "flow_is_valid", "flow_category_indices",
+      "ego_motion", "flow_instance_id", "lidar_id", "lidar_dt", "eval_mask"};
   if (name.empty() || name.find('/') != std::string::npos || name == "." || name == "..") return false;
   for (const char* r : reserved)
     if (name == r) return false;
@@ -41,7 +42,8 @@ LogResultWriter::LogResultWriter(const std::string& log, const std::string& out,
                                  bool force)
     : log_(log), out_(in_place ? log : out), name_(name), force_(force) {
   if (!is_valid_name(name))
-    throw Error("'" + name + "' cannot name an in-log result: it is empty, has a '/', or is one of the log's own datasets");
+    throw Error("'" + name +
+                "' cannot name an in-log result: it is empty, has a '/', or is one of the log's own datasets");
   if (!std::filesystem::exists(log)) throw Error("log '" + log + "' does not exist");
   if (!in_place) check_output_path(out_, force, {log});
   LogReader check(log);  // an OpenSceneFlow log, or a clear error
@@ -81,7 +83,8 @@ void LogResultWriter::write(const std::string& timestamp, const std::vector<floa
   const hsize_t dims[2] = {hsize_t(points), 3};
   const hid_t space = H5Screate_simple(2, dims, nullptr);
   const hid_t ds = H5Dcreate2(g, name_.c_str(), H5T_IEEE_F32LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-  const bool ok = ds >= 0 && (points == 0 || H5Dwrite(ds, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, flow.data()) >= 0);
+  const bool ok =
+      ds >= 0 && (points == 0 || H5Dwrite(ds, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, flow.data()) >= 0);
   if (ds >= 0) H5Dclose(ds);
   H5Sclose(space);
   if (!ok) fail("cannot write the result '" + name_ + "'");

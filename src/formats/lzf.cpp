@@ -11,7 +11,9 @@ std::vector<uint8_t> lzf_decompress(std::span<const uint8_t> in, size_t size) {
   std::vector<uint8_t> out;
   out.reserve(size);
   size_t i = 0;
-  auto fail = [&](const char* why) { throw Error(std::string("corrupt LZF data: ") + why + " at byte " + std::to_string(i)); };
+  auto fail = [&](const char* why) {
+    throw Error(std::string("corrupt LZF data: ") + why + " at byte " + std::to_string(i));
+  };
   while (i < in.size()) {
     const uint32_t ctrl = in[i++];
     if (ctrl < 32) {  // a literal run of ctrl + 1 bytes
@@ -35,7 +37,8 @@ std::vector<uint8_t> lzf_decompress(std::span<const uint8_t> in, size_t size) {
     const size_t from = out.size() - back;
     for (size_t k = 0; k < len; ++k) out.push_back(out[from + k]);  // may overlap what it writes
   }
-  if (out.size() != size) throw Error("corrupt LZF data: " + std::to_string(out.size()) + " bytes, declared " + std::to_string(size));
+  if (out.size() != size)
+    throw Error("corrupt LZF data: " + std::to_string(out.size()) + " bytes, declared " + std::to_string(size));
   return out;
 }
 

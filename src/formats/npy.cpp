@@ -22,8 +22,8 @@ std::string npy(const std::string& descr, const std::string& shape, const char* 
 }  // namespace
 
 std::string npy_float32(const std::vector<float>& data, size_t rows, size_t cols) {
-  return npy("<f4", "(" + std::to_string(rows) + ", " + std::to_string(cols) + ")", reinterpret_cast<const char*>(data.data()),
-             data.size() * 4);
+  return npy("<f4", "(" + std::to_string(rows) + ", " + std::to_string(cols) + ")",
+             reinterpret_cast<const char*>(data.data()), data.size() * 4);
 }
 
 std::string npy_bool(const std::vector<uint8_t>& data) {

@@ -24,7 +24,7 @@ struct PcdHeader {
   std::vector<PcdField> fields;
   size_t points = 0, record = 0;  // record: bytes per point
   std::string data;
-  size_t body = 0;                // where the data starts in the file
+  size_t body = 0;  // where the data starts in the file
   int x = -1, y = -1, z = -1, ground = -1;
 };
 
@@ -41,14 +41,16 @@ uint64_t number(const std::string& s, const std::string& what, const std::string
   return std::stoull(s);
 }
 
-void describe_fields(PcdHeader& h, const std::map<std::string, std::vector<std::string>>& keys, const std::string& path) {
+void describe_fields(PcdHeader& h, const std::map<std::string, std::vector<std::string>>& keys,
+                     const std::string& path) {
   auto need = [&](const char* k) -> const std::vector<std::string>& {
     auto it = keys.find(k);
     if (it == keys.end()) throw Error("'" + path + "': PCD header has no " + k + " line");
     return it->second;
   };
   const auto &names = need("FIELDS"), &sizes = need("SIZE"), &types = need("TYPE");
-  const std::vector<std::string> counts = keys.count("COUNT") ? keys.at("COUNT") : std::vector<std::string>(names.size(), "1");
+  const std::vector<std::string> counts =
+      keys.count("COUNT") ? keys.at("COUNT") : std::vector<std::string>(names.size(), "1");
   if (sizes.size() != names.size() || types.size() != names.size() || counts.size() != names.size())
     throw Error("'" + path + "': PCD header FIELDS, SIZE, TYPE and COUNT list different numbers of fields");
   for (size_t i = 0; i < names.size(); ++i) {
@@ -57,9 +59,14 @@ void describe_fields(PcdHeader& h, const std::map<std::string, std::vector<std::
     const bool ok = (f.type == 'F' && (f.size == 4 || f.size == 8)) ||
                     ((f.type == 'I' || f.type == 'U') && (f.size == 1 || f.size == 2 || f.size == 4 || f.size == 8));
     if (!ok || f.count == 0 || f.count > 4096)
-      throw Error("'" + path + "': PCD field '" + f.name + "' has an unsupported type " + types[i] + sizes[i] + " x " + counts[i]);
+      throw Error("'" + path + "': PCD field '" + f.name + "' has an unsupported type " + types[i] + sizes[i] + " x " +
+                  counts[i]);
     h.record += size_t(f.size) * f.count;
-    int* slot = f.name == "x" ? &h.x : f.name == "y" ? &h.y : f.name == "z" ? &h.z : f.name == "ground" ? &h.ground : nullptr;
+    int* slot = f.name == "x"        ? &h.x
+                : f.name == "y"      ? &h.y
+                : f.name == "z"      ? &h.z
+                : f.name == "ground" ? &h.ground
+                                     : nullptr;
     if (slot) *slot = int(h.fields.size());
     h.fields.push_back(f);
   }
@@ -86,24 +93,36 @@ PcdHeader parse_header(const std::string& bytes, const std::string& path) {
     if (w.empty() || w[0][0] == '#') continue;
     const std::string key = w[0];
     w.erase(w.begin());
-    if (key == "DATA") h.data = w.empty() ? "?" : w[0];
-    else keys[key] = w;
+    if (key == "DATA")
+      h.data = w.empty() ? "?" : w[0];
+    else
+      keys[key] = w;
   }
   h.body = pos;
   describe_fields(h, keys, path);
   const uint64_t width = keys.count("WIDTH") && !keys["WIDTH"].empty() ? number(keys["WIDTH"][0], "WIDTH", path) : 0;
-  const uint64_t height = keys.count("HEIGHT") && !keys["HEIGHT"].empty() ? number(keys["HEIGHT"][0], "HEIGHT", path) : 1;
-  if (width && height > (uint64_t(1) << 40) / width) throw Error("'" + path + "': PCD WIDTH x HEIGHT is implausibly large");
-  h.points = keys.count("POINTS") && !keys["POINTS"].empty() ? number(keys["POINTS"][0], "POINTS", path) : width * height;
+  const uint64_t height =
+      keys.count("HEIGHT") && !keys["HEIGHT"].empty() ? number(keys["HEIGHT"][0], "HEIGHT", path) : 1;
+  if (width && height > (uint64_t(1) << 40) / width)
+    throw Error("'" + path + "': PCD WIDTH x HEIGHT is implausibly large");
+  h.points =
+      keys.count("POINTS") && !keys["POINTS"].empty() ? number(keys["POINTS"][0], "POINTS", path) : width * height;
   if (h.data != "ascii" && h.data != "binary" && h.data != "binary_compressed")
     throw Error("'" + path + "': PCD DATA '" + h.data + "' is not ascii, binary or binary_compressed");
   return h;
 }
 
 double value_at(const char* p, const PcdField& f) {
-  auto get = [p](auto v) { std::memcpy(&v, p, sizeof v); return double(v); };
+  auto get = [p](auto v) {
+    std::memcpy(&v, p, sizeof v);
+    return double(v);
+  };
   if (f.type == 'F') return f.size == 4 ? get(float()) : get(double());
-  if (f.type == 'U') return f.size == 1 ? get(uint8_t()) : f.size == 2 ? get(uint16_t()) : f.size == 4 ? get(uint32_t()) : get(uint64_t());
+  if (f.type == 'U')
+    return f.size == 1   ? get(uint8_t())
+           : f.size == 2 ? get(uint16_t())
+           : f.size == 4 ? get(uint32_t())
+                         : get(uint64_t());
   return f.size == 1 ? get(int8_t()) : f.size == 2 ? get(int16_t()) : f.size == 4 ? get(int32_t()) : get(int64_t());
 }
 
@@ -143,10 +162,13 @@ PointCloud from_ascii(const PcdHeader& h, const std::string& bytes, const std::s
   std::string line;
   std::vector<double> v(tokens_per_point);
   for (size_t i = 0; i < h.points; ++i) {
-    if (!std::getline(in, line)) throw Error("'" + path + "': PCD has " + std::to_string(i) + " point lines, declares " + std::to_string(h.points));
+    if (!std::getline(in, line))
+      throw Error("'" + path + "': PCD has " + std::to_string(i) + " point lines, declares " +
+                  std::to_string(h.points));
     std::istringstream s(line);
     for (double& t : v)
-      if (!(s >> t)) throw Error("'" + path + "': PCD point " + std::to_string(i) + " has fewer values than its fields");
+      if (!(s >> t))
+        throw Error("'" + path + "': PCD point " + std::to_string(i) + " has fewer values than its fields");
     c.xyz.insert(c.xyz.end(), {float(v[x]), float(v[y]), float(v[z])});
     if (h.ground >= 0) c.ground.push_back(v[g] != 0);
   }
@@ -162,20 +184,24 @@ PointCloud read_pcd(const std::string& path) {
   const size_t available = bytes.size() - h.body;
   if (h.data == "binary") {
     if (h.record && h.points > available / h.record)
-      throw Error("'" + path + "': PCD declares " + std::to_string(h.points) + " points of " + std::to_string(h.record) +
-                  " bytes, the file holds " + std::to_string(available) + " bytes of data (truncated?)");
+      throw Error("'" + path + "': PCD declares " + std::to_string(h.points) + " points of " +
+                  std::to_string(h.record) + " bytes, the file holds " + std::to_string(available) +
+                  " bytes of data (truncated?)");
     return from_arrays(h, bytes.data() + h.body, false);
   }
   uint32_t packed = 0, unpacked = 0;
   if (available < 8) throw Error("'" + path + "': PCD binary_compressed data is truncated");
   std::memcpy(&packed, bytes.data() + h.body, 4);
   std::memcpy(&unpacked, bytes.data() + h.body + 4, 4);
-  if (packed > available - 8) throw Error("'" + path + "': PCD compressed size " + std::to_string(packed) + " exceeds the file");
+  if (packed > available - 8)
+    throw Error("'" + path + "': PCD compressed size " + std::to_string(packed) + " exceeds the file");
   if (h.record == 0 || unpacked % h.record != 0 || h.points != unpacked / h.record)
     throw Error("'" + path + "': PCD declares " + std::to_string(h.points) + " points of " + std::to_string(h.record) +
                 " bytes, its compressed data holds " + std::to_string(unpacked) + " bytes");
-  if (uint64_t(unpacked) > uint64_t(packed) * 90 + 64) throw Error("'" + path + "': PCD uncompressed size is implausible for its compressed size");
-  const std::vector<uint8_t> raw = lzf_decompress({reinterpret_cast<const uint8_t*>(bytes.data()) + h.body + 8, packed}, unpacked);
+  if (uint64_t(unpacked) > uint64_t(packed) * 90 + 64)
+    throw Error("'" + path + "': PCD uncompressed size is implausible for its compressed size");
+  const std::vector<uint8_t> raw =
+      lzf_decompress({reinterpret_cast<const uint8_t*>(bytes.data()) + h.body + 8, packed}, unpacked);
   try {
     return from_arrays(h, reinterpret_cast<const char*>(raw.data()), true);
   } catch (const Error& e) {
@@ -188,15 +214,20 @@ void write_pcd(const std::string& path, const PointCloud& c, PcdData data) {
   const bool g = !c.ground.empty();
   std::ostringstream h;
   h << "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z intensity" << (g ? " ground" : "")
-    << "\nSIZE 4 4 4 4" << (g ? " 1" : "") << "\nTYPE F F F F" << (g ? " U" : "") << "\nCOUNT 1 1 1 1" << (g ? " 1" : "")
-    << "\nWIDTH " << n << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << n << "\nDATA "
-    << (data == PcdData::Ascii ? "ascii" : data == PcdData::Binary ? "binary" : "binary_compressed") << "\n";
+    << "\nSIZE 4 4 4 4" << (g ? " 1" : "") << "\nTYPE F F F F" << (g ? " U" : "") << "\nCOUNT 1 1 1 1"
+    << (g ? " 1" : "") << "\nWIDTH " << n << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << n << "\nDATA "
+    << (data == PcdData::Ascii    ? "ascii"
+        : data == PcdData::Binary ? "binary"
+                                  : "binary_compressed")
+    << "\n";
   std::string out = h.str();
   const float zero = 0;
   if (data == PcdData::Ascii) {
     std::ostringstream s;
     s.precision(9);
-    for (size_t i = 0; i < n; ++i) s << c.xyz[3 * i] << ' ' << c.xyz[3 * i + 1] << ' ' << c.xyz[3 * i + 2] << " 0" << (g ? " " + std::to_string(int(c.ground[i])) : "") << '\n';
+    for (size_t i = 0; i < n; ++i)
+      s << c.xyz[3 * i] << ' ' << c.xyz[3 * i + 1] << ' ' << c.xyz[3 * i + 2] << " 0"
+        << (g ? " " + std::to_string(int(c.ground[i])) : "") << '\n';
     out += s.str();
   } else if (data == PcdData::Binary) {
     for (size_t i = 0; i < n; ++i) {

@@ -14,7 +14,7 @@ namespace {
 
 struct PlyProperty {
   std::string name;
-  char kind = 'f';    // f float, i signed, u unsigned
+  char kind = 'f';  // f float, i signed, u unsigned
   uint32_t size = 4;
   bool list = false;
 };
@@ -31,9 +31,14 @@ struct PlyElement {
 };
 
 bool scalar_type(const std::string& t, PlyProperty& p) {
-  static const struct { const char* a; const char* b; char kind; uint32_t size; } kTypes[] = {
-      {"char", "int8", 'i', 1},   {"uchar", "uint8", 'u', 1},   {"short", "int16", 'i', 2}, {"ushort", "uint16", 'u', 2},
-      {"int", "int32", 'i', 4},   {"uint", "uint32", 'u', 4},   {"float", "float32", 'f', 4}, {"double", "float64", 'f', 8}};
+  static const struct {
+    const char* a;
+    const char* b;
+    char kind;
+    uint32_t size;
+  } kTypes[] = {{"char", "int8", 'i', 1},     {"uchar", "uint8", 'u', 1},   {"short", "int16", 'i', 2},
+                {"ushort", "uint16", 'u', 2}, {"int", "int32", 'i', 4},     {"uint", "uint32", 'u', 4},
+                {"float", "float32", 'f', 4}, {"double", "float64", 'f', 8}};
   for (const auto& k : kTypes)
     if (t == k.a || t == k.b) {
       p.kind = k.kind;
@@ -102,7 +107,10 @@ PlyHeader parse_header(const std::string& bytes, const std::string& path) {
 }
 
 double scalar(const char* p, const PlyProperty& q) {
-  auto get = [p](auto v) { std::memcpy(&v, p, sizeof v); return double(v); };
+  auto get = [p](auto v) {
+    std::memcpy(&v, p, sizeof v);
+    return double(v);
+  };
   if (q.kind == 'f') return q.size == 4 ? get(float()) : get(double());
   if (q.kind == 'u') return q.size == 1 ? get(uint8_t()) : q.size == 2 ? get(uint16_t()) : get(uint32_t());
   return q.size == 1 ? get(int8_t()) : q.size == 2 ? get(int16_t()) : get(int32_t());
@@ -140,7 +148,9 @@ PointCloud read_ply(const std::string& path) {
     size_t offset = h.body;
     for (size_t i = 0; i < vertex; ++i)  // elements before the vertices must be skippable
       for (const auto& p : h.elements[i].props)
-        if (p.list) throw Error("'" + path + "': PLY element '" + h.elements[i].name + "' before the vertices has a list property");
+        if (p.list)
+          throw Error("'" + path + "': PLY element '" + h.elements[i].name +
+                      "' before the vertices has a list property");
     for (size_t i = 0; i < vertex; ++i) {
       const size_t rec = std::max<size_t>(h.elements[i].record(), 1);
       if (h.elements[i].count > (bytes.size() - std::min(offset, bytes.size())) / rec)
@@ -149,7 +159,8 @@ PointCloud read_ply(const std::string& path) {
     }
     const size_t rec = v.record();
     if (offset > bytes.size() || v.count > (bytes.size() - offset) / std::max<size_t>(rec, 1))
-      throw Error("'" + path + "': PLY declares " + std::to_string(v.count) + " vertices, more than the file holds (truncated?)");
+      throw Error("'" + path + "': PLY declares " + std::to_string(v.count) +
+                  " vertices, more than the file holds (truncated?)");
     std::vector<size_t> at(v.props.size());
     for (size_t i = 1; i < at.size(); ++i) at[i] = at[i - 1] + v.props[i - 1].size;
     c.xyz.resize(3 * v.count);
@@ -164,16 +175,21 @@ PointCloud read_ply(const std::string& path) {
   std::istringstream in(bytes.substr(h.body));
   std::string line;
   for (size_t e = 0; e < vertex; ++e) {
-    if (h.elements[e].count > bytes.size()) throw Error("'" + path + "': PLY element '" + h.elements[e].name + "' declares more lines than the file holds");
+    if (h.elements[e].count > bytes.size())
+      throw Error("'" + path + "': PLY element '" + h.elements[e].name + "' declares more lines than the file holds");
     for (uint64_t i = 0; i < h.elements[e].count; ++i) std::getline(in, line);
   }
-  if (v.count > bytes.size() / 6 + 1) throw Error("'" + path + "': PLY declares " + std::to_string(v.count) + " vertices, more than the file can hold");
+  if (v.count > bytes.size() / 6 + 1)
+    throw Error("'" + path + "': PLY declares " + std::to_string(v.count) + " vertices, more than the file can hold");
   std::vector<double> vals(v.props.size());
   for (uint64_t i = 0; i < v.count; ++i) {
-    if (!std::getline(in, line)) throw Error("'" + path + "': PLY has " + std::to_string(i) + " vertex lines, declares " + std::to_string(v.count));
+    if (!std::getline(in, line))
+      throw Error("'" + path + "': PLY has " + std::to_string(i) + " vertex lines, declares " +
+                  std::to_string(v.count));
     std::istringstream s(line);
     for (double& t : vals)
-      if (!(s >> t)) throw Error("'" + path + "': PLY vertex " + std::to_string(i) + " has fewer values than its properties");
+      if (!(s >> t))
+        throw Error("'" + path + "': PLY vertex " + std::to_string(i) + " has fewer values than its properties");
     c.xyz.insert(c.xyz.end(), {float(vals[col[0]]), float(vals[col[1]]), float(vals[col[2]])});
     if (col[3] >= 0) c.ground.push_back(vals[col[3]] != 0);
   }
@@ -184,7 +200,8 @@ void write_ply(const std::string& path, const PointCloud& c, bool binary) {
   const bool g = !c.ground.empty();
   std::ostringstream s;
   s << "ply\nformat " << (binary ? "binary_little_endian" : "ascii") << " 1.0\ncomment flow4d-vk\nelement vertex "
-    << c.points() << "\nproperty float x\nproperty float y\nproperty float z\n" << (g ? "property uchar ground\n" : "") << "end_header\n";
+    << c.points() << "\nproperty float x\nproperty float y\nproperty float z\n"
+    << (g ? "property uchar ground\n" : "") << "end_header\n";
   s.precision(9);
   for (size_t i = 0; i < c.points(); ++i) {
     if (binary) {

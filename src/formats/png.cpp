@@ -24,12 +24,13 @@ void write_png(const std::string& path, const Image& img) {
     throw Error("writing '" + path + "' failed");
   }
   png_set_write_fn(
-      png, &bytes, [](png_structp p, png_bytep data, png_size_t n) {
+      png, &bytes,
+      [](png_structp p, png_bytep data, png_size_t n) {
         static_cast<std::string*>(png_get_io_ptr(p))->append(reinterpret_cast<const char*>(data), n);
       },
       [](png_structp) {});
-  png_set_IHDR(png, info, img.width, img.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
-               PNG_FILTER_TYPE_DEFAULT);
+  png_set_IHDR(png, info, img.width, img.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   png_write_info(png, info);
   for (int y = 0; y < img.height; ++y) png_write_row(png, img.rgb.data() + size_t(y) * img.width * 3);
   png_write_end(png, nullptr);

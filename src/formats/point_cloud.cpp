@@ -24,7 +24,9 @@ std::string read_file(const std::string& path, uint64_t limit) {
   std::error_code ec;
   const auto size = std::filesystem::file_size(path, ec);
   if (ec) throw Error("cannot read '" + path + "': " + ec.message());
-  if (size > limit) throw Error("'" + path + "' is " + std::to_string(size) + " bytes, more than the " + std::to_string(limit) + " this reader accepts");
+  if (size > limit)
+    throw Error("'" + path + "' is " + std::to_string(size) + " bytes, more than the " + std::to_string(limit) +
+                " this reader accepts");
   std::ifstream in(path, std::ios::binary);
   std::string bytes(size, '\0');
   if (!in.read(bytes.data(), std::streamsize(size))) throw Error("cannot read '" + path + "'");
@@ -52,7 +54,8 @@ PointCloud read_point_cloud(const std::string& path) {
 PointCloud read_kitti_bin(const std::string& path) {
   const std::string bytes = read_file(path);
   if (bytes.size() % 16)
-    throw Error("'" + path + "' is " + std::to_string(bytes.size()) + " bytes, not a multiple of 16 (float32 x, y, z, intensity per point)");
+    throw Error("'" + path + "' is " + std::to_string(bytes.size()) +
+                " bytes, not a multiple of 16 (float32 x, y, z, intensity per point)");
   PointCloud c;
   const size_t n = bytes.size() / 16;
   c.xyz.resize(3 * n);

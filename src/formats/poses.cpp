@@ -27,7 +27,8 @@ std::vector<std::vector<double>> numeric_lines(const std::string& path, size_t l
     for (std::string tok; s >> tok;) {
       char* end = nullptr;
       const double d = std::strtod(tok.c_str(), &end);
-      if (end == tok.c_str() || *end) throw Error("'" + path + "' line " + std::to_string(n) + ": '" + tok + "' is not a number");
+      if (end == tok.c_str() || *end)
+        throw Error("'" + path + "' line " + std::to_string(n) + ": '" + tok + "' is not a number");
       v.push_back(d);
     }
     out.push_back(std::move(v));
@@ -84,7 +85,8 @@ std::vector<TimedPose> read_kitti_poses(const std::string& path, const std::stri
   std::vector<TimedPose> out;
   for (const auto& v : numeric_lines(path)) {
     const std::string where = "'" + path + "' pose " + std::to_string(out.size());
-    if (v.size() != 12) throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a KITTI pose has 12 (a 3x4 matrix)");
+    if (v.size() != 12)
+      throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a KITTI pose has 12 (a 3x4 matrix)");
     const Pose cam = from_3x4(v.data());
     core::check_rigid(cam, where);
     out.push_back({double(out.size()), multiply(tr_inv, multiply(cam, tr))});
@@ -96,14 +98,28 @@ std::vector<TimedPose> read_tum_trajectory(const std::string& path) {
   std::vector<TimedPose> out;
   for (const auto& v : numeric_lines(path)) {
     const std::string where = "'" + path + "' pose " + std::to_string(out.size());
-    if (v.size() != 8) throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a TUM pose has 8 (t tx ty tz qx qy qz qw)");
+    if (v.size() != 8)
+      throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a TUM pose has 8 (t tx ty tz qx qy qz qw)");
     const double x = v[4], y = v[5], z = v[6], w = v[7], n = std::sqrt(x * x + y * y + z * z + w * w);
-    if (!(std::abs(n - 1) <= core::kRigidTolerance)) throw Error(where + ": quaternion has norm " + std::to_string(n) + ", not 1");
+    if (!(std::abs(n - 1) <= core::kRigidTolerance))
+      throw Error(where + ": quaternion has norm " + std::to_string(n) + ", not 1");
     const double a = x / n, b = y / n, c = z / n, d = w / n;
-    const Pose p = {1 - 2 * (b * b + c * c), 2 * (a * b - c * d),     2 * (a * c + b * d),     v[1],
-                    2 * (a * b + c * d),     1 - 2 * (a * a + c * c), 2 * (b * c - a * d),     v[2],
-                    2 * (a * c - b * d),     2 * (b * c + a * d),     1 - 2 * (a * a + b * b), v[3],
-                    0,                       0,                       0,                       1};
+    const Pose p = {1 - 2 * (b * b + c * c),
+                    2 * (a * b - c * d),
+                    2 * (a * c + b * d),
+                    v[1],
+                    2 * (a * b + c * d),
+                    1 - 2 * (a * a + c * c),
+                    2 * (b * c - a * d),
+                    v[2],
+                    2 * (a * c - b * d),
+                    2 * (b * c + a * d),
+                    1 - 2 * (a * a + b * b),
+                    v[3],
+                    0,
+                    0,
+                    0,
+                    1};
     core::check_rigid(p, where);
     if (!out.empty() && !(v[0] > out.back().time)) throw Error(where + ": timestamps must increase");
     out.push_back({v[0], p});
@@ -132,7 +148,8 @@ void write_tum_trajectory(const std::string& path, const std::vector<TimedPose>&
       const double s4 = std::sqrt(1 + p[10] - p[0] - p[5]) * 2;
       q[3] = (p[4] - p[1]) / s4, q[0] = (p[2] + p[8]) / s4, q[1] = (p[6] + p[9]) / s4, q[2] = s4 / 4;
     }
-    s << t << ' ' << p[3] << ' ' << p[7] << ' ' << p[11] << ' ' << q[0] << ' ' << q[1] << ' ' << q[2] << ' ' << q[3] << '\n';
+    s << t << ' ' << p[3] << ' ' << p[7] << ' ' << p[11] << ' ' << q[0] << ' ' << q[1] << ' ' << q[2] << ' ' << q[3]
+      << '\n';
   }
   write_new_file(path, s.str());
 }

@@ -66,7 +66,8 @@ uint32_t crc32(const void* data, size_t bytes, uint32_t crc) {
 }
 
 uint64_t write_zip(const std::string& path, const std::vector<ZipEntry>& entries) {
-  if (entries.size() >= 0xffff) throw Error("zip: " + std::to_string(entries.size()) + " entries need zip64, which is not written");
+  if (entries.size() >= 0xffff)
+    throw Error("zip: " + std::to_string(entries.size()) + " entries need zip64, which is not written");
   AtomicFile out(path);
   std::vector<Written> done;
   for (const ZipEntry& e : entries) {
@@ -87,7 +88,8 @@ uint64_t write_zip(const std::string& path, const std::vector<ZipEntry>& entries
     central.u32(0x02014b50).u16(20);
     common_fields(central, w).u16(0).u16(0).u16(0).u16(0).u32(0).u32(w.offset).str(w.name);
   }
-  if (directory + central.s.size() >= kZip32Limit) throw Error("zip: '" + path + "' would reach 4 GiB (zip64 is not written)");
+  if (directory + central.s.size() >= kZip32Limit)
+    throw Error("zip: '" + path + "' would reach 4 GiB (zip64 is not written)");
   const uint32_t directory_size = uint32_t(central.s.size());
   central.u32(0x06054b50).u16(0).u16(0).u16(uint32_t(done.size())).u16(uint32_t(done.size()));
   central.u32(directory_size).u32(uint32_t(directory)).u16(0);

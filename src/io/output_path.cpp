@@ -24,7 +24,8 @@ void check_output_path(const std::string& path, bool force, std::span<const std:
     throw Error("cannot write '" + path + "': the directory '" + parent.string() + "' does not exist");
   if (!fs::exists(path, ec)) return;
   for (const std::string& in : inputs)
-    if (!in.empty() && fs::equivalent(path, in, ec)) throw Error("output '" + path + "' is the input '" + in + "'; refusing to write into it");
+    if (!in.empty() && fs::equivalent(path, in, ec))
+      throw Error("output '" + path + "' is the input '" + in + "'; refusing to write into it");
   if (fs::is_directory(path, ec)) throw Error("output '" + path + "' is a directory");
   if (!force) throw Error("output '" + path + "' exists; pass --force to replace it");
 }
@@ -35,7 +36,8 @@ void write_file_atomically(const std::string& path, const std::string& bytes) {
   f.commit();
 }
 
-AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), partial_(path_ + ".partial." + std::to_string(::getpid())) {
+AtomicFile::AtomicFile(std::string path)
+    : path_(std::move(path)), partial_(path_ + ".partial." + std::to_string(::getpid())) {
   fd_ = ::open(partial_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd_ < 0) fail("cannot create a temporary file beside it", errno);
 }

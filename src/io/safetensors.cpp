@@ -19,14 +19,17 @@ SafetensorsFile read_safetensors(const std::string& path) {
   f.seekg(0, std::ios::end);
   const uint64_t file_size = uint64_t(f.tellg());
   f.seekg(0);
-  auto bad = [&](const std::string& why) { return Error("weights file '" + path + "' is not valid safetensors: " + why); };
+  auto bad = [&](const std::string& why) {
+    return Error("weights file '" + path + "' is not valid safetensors: " + why);
+  };
   if (file_size < 8) throw bad("shorter than its 8-byte header length");
   uint8_t len_bytes[8];
   f.read(reinterpret_cast<char*>(len_bytes), 8);
   uint64_t header_len = 0;
   for (int i = 7; i >= 0; --i) header_len = (header_len << 8) | len_bytes[i];
   if (header_len == 0 || header_len > (100u << 20) || header_len > file_size - 8)
-    throw bad("header length " + std::to_string(header_len) + " does not fit the file (" + std::to_string(file_size) + " bytes)");
+    throw bad("header length " + std::to_string(header_len) + " does not fit the file (" + std::to_string(file_size) +
+              " bytes)");
   std::string header(header_len, '\0');
   f.read(header.data(), std::streamsize(header_len));
   json h;
@@ -49,7 +52,8 @@ SafetensorsFile read_safetensors(const std::string& path) {
     }
     const json& t = *it;
     if (!t.is_object() || !t.contains("dtype") || !t.contains("shape") || !t.contains("data_offsets") ||
-        !t["dtype"].is_string() || !t["shape"].is_array() || !t["data_offsets"].is_array() || t["data_offsets"].size() != 2)
+        !t["dtype"].is_string() || !t["shape"].is_array() || !t["data_offsets"].is_array() ||
+        t["data_offsets"].size() != 2)
       throw bad("entry '" + it.key() + "' lacks dtype, shape or data_offsets");
     core::RawTensor r;
     uint64_t count = 1;
@@ -72,7 +76,8 @@ SafetensorsFile read_safetensors(const std::string& path) {
     }
     const uint64_t width = dtype == "F32" ? 4 : 2;
     if (end - begin != count * width)
-      throw bad("entry '" + it.key() + "' has " + std::to_string(end - begin) + " bytes for " + std::to_string(count) + " " + dtype + " values");
+      throw bad("entry '" + it.key() + "' has " + std::to_string(end - begin) + " bytes for " + std::to_string(count) +
+                " " + dtype + " values");
     r.data.resize(count);
     f.seekg(std::streamoff(data_start + begin));
     if (width == 4) {
@@ -96,7 +101,9 @@ void write_safetensors(const std::string& path, const core::TensorMap& tensors,
   uint64_t offset = 0;
   const uint64_t width = half ? 2 : 4;
   for (const auto& [name, t] : tensors) {
-    h[name] = {{"dtype", half ? "F16" : "F32"}, {"shape", t.shape}, {"data_offsets", {offset, offset + t.data.size() * width}}};
+    h[name] = {{"dtype", half ? "F16" : "F32"},
+               {"shape", t.shape},
+               {"data_offsets", {offset, offset + t.data.size() * width}}};
     offset += t.data.size() * width;
   }
   std::string header = h.dump();

@@ -11,7 +11,7 @@
 namespace flow4d::io {
 
 struct SafetensorsFile {
-  core::TensorMap tensors;                       // float32 tensors (float16 ones widened)
+  core::TensorMap tensors;                      // float32 tensors (float16 ones widened)
   std::map<std::string, std::string> metadata;  // "__metadata__"
   std::map<std::string, std::string> skipped;   // name -> dtype of tensors that are not float32
 };

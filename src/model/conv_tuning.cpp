@@ -40,7 +40,8 @@ uint64_t conv_shader_hash() {
 }  // namespace
 
 std::string ConvShape::key() const {
-  return "K" + std::to_string(K) + " c" + std::to_string(cin) + " o" + std::to_string(cout) + " n2^" + std::to_string(rows_log2);
+  return "K" + std::to_string(K) + " c" + std::to_string(cin) + " o" + std::to_string(cout) + " n2^" +
+         std::to_string(rows_log2);
 }
 
 ConvShape conv_shape(const Flow4DGraph& g, const ConvStep& s, uint32_t n_out) {
@@ -58,15 +59,16 @@ ops::ConvVariant ConvTuning::variant(const ConvShape& shape) const {
 }
 
 size_t ConvTuning::non_default() const {
-  return size_t(std::count_if(choice_.begin(), choice_.end(), [this](const auto& c) { return !(c.second == fallback_); }));
+  return size_t(
+      std::count_if(choice_.begin(), choice_.end(), [this](const auto& c) { return !(c.second == fallback_); }));
 }
 
 std::string device_key(const vk::Context& ctx) {
   const DeviceInfo& d = ctx.info();
   char hash[17];
   std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(conv_shader_hash()));
-  return d.name + " | " + std::to_string(d.vendor_id) + ":" + std::to_string(d.device_id) + " | " + d.driver_name + " " +
-         d.driver_version + " | flow4d " + FLOW4D_VERSION_STRING + " conv " + hash;
+  return d.name + " | " + std::to_string(d.vendor_id) + ":" + std::to_string(d.device_id) + " | " + d.driver_name +
+         " " + d.driver_version + " | flow4d " + FLOW4D_VERSION_STRING + " conv " + hash;
 }
 
 ConvTuning ConvTuning::load(const std::string& path, const std::string& device, const ops::ConvVariant& fallback) {
@@ -77,8 +79,10 @@ ConvTuning ConvTuning::load(const std::string& path, const std::string& device, 
     const json j = json::parse(in);
     if (j.value("format", "") != kFormat) throw Error("it is not a flow4d conv tuning file");
     if (j.at("device").get<std::string>() != device)
-      throw Error("it was measured on '" + j.at("device").get<std::string>() + "', not on this device and build ('" + device + "')");
-    for (const auto& [shape, name] : j.at("choices").items()) t.choice_[shape] = ops::conv_variant_from_name(name.get<std::string>());
+      throw Error("it was measured on '" + j.at("device").get<std::string>() + "', not on this device and build ('" +
+                  device + "')");
+    for (const auto& [shape, name] : j.at("choices").items())
+      t.choice_[shape] = ops::conv_variant_from_name(name.get<std::string>());
   } catch (const json::exception& e) {
     throw Error("tuning file '" + path + "' is unreadable: " + e.what());
   } catch (const Error& e) {
@@ -186,7 +190,8 @@ VariantTimes time_variants(vk::Context& ctx, const Flow4DGraph& graph, const Mod
   return best;
 }
 
-ConvTuning fastest_per_shape(const VariantTimes& best, const std::vector<std::string>& shapes, const ops::ConvVariant& fallback) {
+ConvTuning fastest_per_shape(const VariantTimes& best, const std::vector<std::string>& shapes,
+                             const ops::ConvVariant& fallback) {
   std::map<std::string, std::map<std::string, double>> total;  // shape -> variant -> ms over its convs
   for (const auto& [name, ms] : best)
     for (size_t i = 0; i < ms.size(); ++i) total[shapes.at(i)][name] += ms[i];
@@ -202,7 +207,8 @@ ConvTuning fastest_per_shape(const VariantTimes& best, const std::vector<std::st
   return t;
 }
 
-ConvTuning uniform_tuning(const ops::ConvVariant& v, const std::vector<std::string>& shapes, const ops::ConvVariant& fallback) {
+ConvTuning uniform_tuning(const ops::ConvVariant& v, const std::vector<std::string>& shapes,
+                          const ops::ConvVariant& fallback) {
   ConvTuning t(fallback);
   for (const std::string& s : shapes) t.choose_key(s, v);
   return t;
@@ -210,8 +216,8 @@ ConvTuning uniform_tuning(const ops::ConvVariant& v, const std::vector<std::stri
 
 }  // namespace
 
-TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input, int repeats, const TuneReport& report,
-                      std::span<const ops::ConvVariant> variants) {
+TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input, int repeats,
+                      const TuneReport& report, std::span<const ops::ConvVariant> variants) {
   if (repeats < 1) throw Error("tune: repeats must be at least 1");
   if (variants.empty()) variants = ops::conv_variants();
   const ops::ConvVariant fallback = ops::default_conv_variant(ctx);
@@ -237,8 +243,10 @@ TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInp
     for (int c = 0; c < 3; ++c)
       *results[c] = std::min(*results[c], total_ms(warm_step_times(ctx, graph, input, nullptr, candidates[c], shapes)));
   r.chosen = "default";
-  if (r.per_shape_ms < r.default_ms && r.per_shape_ms <= r.uniform_ms) r.chosen = "per shape", r.tuning = r.per_shape;
-  else if (r.uniform_ms < r.default_ms) r.chosen = "uniform", r.tuning = uniform;
+  if (r.per_shape_ms < r.default_ms && r.per_shape_ms <= r.uniform_ms)
+    r.chosen = "per shape", r.tuning = r.per_shape;
+  else if (r.uniform_ms < r.default_ms)
+    r.chosen = "uniform", r.tuning = uniform;
   return r;
 }
 

@@ -64,11 +64,11 @@ ConvTuning load_default_tuning(const vk::Context& ctx);
 
 // What tuning measured and chose.
 struct TuneResult {
-  ConvTuning tuning;                 // the choice (empty: the default everywhere was fastest)
-  ConvTuning per_shape;              // the fastest variant of each shape class, measured conv by conv
-  ops::ConvVariant uniform;          // the fastest single variant for the whole network
+  ConvTuning tuning;         // the choice (empty: the default everywhere was fastest)
+  ConvTuning per_shape;      // the fastest variant of each shape class, measured conv by conv
+  ops::ConvVariant uniform;  // the fastest single variant for the whole network
   double default_ms = 0, per_shape_ms = 0, uniform_ms = 0;  // 4D network GPU time, verified end to end
-  std::string chosen;                // "per shape", "uniform" or "default"
+  std::string chosen;                                       // "per shape", "uniform" or "default"
 };
 // Times every variant on `input` (`repeats` rounds over all variants, each conv keeping its fastest time;
 // rounds interleave the variants, so a machine's drift touches them alike). Two candidates come of it: per

@@ -20,7 +20,7 @@ struct BlockSpec {
 
 // docs/model.md §3, encoder then decoder. Levels: 0 = 512^2 x 32, 4 = 32^2 x 4.
 const BlockSpec kEncoder[] = {
-    {"STDB_1_1_1", {16, 16, 16}, false}, {"STDB_1_1_2", {16, 16, 32}, true}, {"STDB_2_1_1", {32, 32, 32}, false},
+    {"STDB_1_1_1", {16, 16, 16}, false}, {"STDB_1_1_2", {16, 16, 32}, true},  {"STDB_2_1_1", {32, 32, 32}, false},
     {"STDB_2_1_2", {32, 32, 64}, true},  {"STDB_3_1_1", {64, 64, 64}, false}, {"STDB_3_1_2", {64, 64, 64}, true},
     {"STDB_4_1_1", {64, 64, 64}, false}, {"STDB_4_1_2", {64, 64, 64}, true},  {"STDB_5_1_1", {64, 64, 64}, false},
     {"STDB_5_1_2", {64, 64, 64}, false},
@@ -61,13 +61,22 @@ int add_unet(GraphBuilder& b, int input) {
     x = add_block(b, block, name, s.ch, level, {x});
     if (!s.pools) continue;
     skips[size_t(level)] = x;
-    x = b.conv({name + ".pool", ConvStep::Map::Pool, Flow4DGraph::pool_stride(level), level + 1, {x}, s.ch.out, "", name + ".pool"});
+    x = b.conv({name + ".pool",
+                ConvStep::Map::Pool,
+                Flow4DGraph::pool_stride(level),
+                level + 1,
+                {x},
+                s.ch.out,
+                "",
+                name + ".pool"});
     ++level;
   }
   for (const DecoderSpec& d : kDecoder) {
     const std::string name = std::string("network_4D.") + d.up;
-    const int up = b.conv({name, ConvStep::Map::Inverse, Flow4DGraph::pool_stride(d.level), d.level, {x}, d.up_out, "", name});
-    x = add_block(b, block, std::string("network_4D.") + d.block.name, d.block.ch, d.level, {up, skips[size_t(d.level)]});
+    const int up =
+        b.conv({name, ConvStep::Map::Inverse, Flow4DGraph::pool_stride(d.level), d.level, {x}, d.up_out, "", name});
+    x = add_block(b, block, std::string("network_4D.") + d.block.name, d.block.ch, d.level,
+                  {up, skips[size_t(d.level)]});
   }
   return x;
 }

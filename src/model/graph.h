@@ -19,15 +19,15 @@ using core::Activation;
 using core::ConvWeights;
 using core::Grid;
 using core::KernelShape;
-using core::RowMatrix;
 using core::RawTensor;
+using core::RowMatrix;
 using core::TensorMap;
 using core::VoxelSpec;
 
 struct ModelConfig {
   ModelConfig() { voxels.frames = 5; }  // the released model: 5 frames, OpenSceneFlow's range
-  VoxelSpec voxels;              // range, voxel size, frames (num_frames)
-  std::string block = "STDB-P";  // one of block_types(); the released weights are STDB-P
+  VoxelSpec voxels;                     // range, voxel size, frames (num_frames)
+  std::string block = "STDB-P";         // one of block_types(); the released weights are STDB-P
   uint32_t num_frames() const { return voxels.frames; }
 };
 
@@ -45,12 +45,12 @@ TensorMap random_flow4d_weights(uint32_t seed, const std::string& block = "STDB-
 
 struct ConvStep {
   enum class Map { Submanifold, Pool, Inverse, Identity };
-  std::string name;                  // checkpoint module, e.g. "network_4D.STDB_1_1_1.spatial_conv_1"
-  std::string bn;                    // its BatchNorm module (e.g. "...bn_s_1"), empty when it has none
+  std::string name;  // checkpoint module, e.g. "network_4D.STDB_1_1_1.spatial_conv_1"
+  std::string bn;    // its BatchNorm module (e.g. "...bn_s_1"), empty when it has none
   Map map = Map::Identity;
-  KernelShape kernel;                // submanifold kernel, or the pooling stride (Pool, Inverse)
-  int level = 0;                     // output site level (0 = finest); Pool reads level-1, Inverse level+1
-  std::vector<int> inputs;           // tensor slots, in concatenation order
+  KernelShape kernel;       // submanifold kernel, or the pooling stride (Pool, Inverse)
+  int level = 0;            // output site level (0 = finest); Pool reads level-1, Inverse level+1
+  std::vector<int> inputs;  // tensor slots, in concatenation order
   int output = -1;
   uint32_t cout = 0;
   std::vector<ConvWeights> weights;  // one per input: that input's rows of W, BN folded in
@@ -67,14 +67,14 @@ struct ConvStep {
 
 struct Flow4DGraph {
   ModelConfig config;
-  RowMatrix vfe_w;                   // 9 x 16, BN folded
-  std::vector<float> vfe_b;          // 16
-  std::vector<ConvStep> steps;       // execution order
+  RowMatrix vfe_w;              // 9 x 16, BN folded
+  std::vector<float> vfe_b;     // 16
+  std::vector<ConvStep> steps;  // execution order
   std::vector<std::string> slot_names;
   std::vector<uint32_t> slot_channels;
   std::vector<int> slot_levels;
   int input_slot = 0, output_slot = -1;
-  RowMatrix head_w1, head_w2;        // 32 x 32 (BN folded), 32 x 3
+  RowMatrix head_w1, head_w2;  // 32 x 32 (BN folded), 32 x 3
   std::vector<float> head_b1, head_b2;
   static constexpr int kLevels = 5;
   // Pooling stride from level l to l + 1.

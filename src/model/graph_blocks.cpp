@@ -18,10 +18,11 @@ struct BlockContext {
   std::string prefix;  // "network_4D.<BLOCK>"
   int level;
 
-  int conv(const std::string& name, Map map, const KernelShape& k, std::vector<int> in, uint32_t cout, const std::string& bn,
-           const std::string& out, Activation act = Activation::LeakyReLU, int residual = -1) {
+  int conv(const std::string& name, Map map, const KernelShape& k, std::vector<int> in, uint32_t cout,
+           const std::string& bn, const std::string& out, Activation act = Activation::LeakyReLU, int residual = -1) {
     const std::string p = prefix + ".";
-    return b.conv({p + name, map, k, level, std::move(in), cout, p + bn, out.empty() ? prefix : p + out, act, residual});
+    return b.conv(
+        {p + name, map, k, level, std::move(in), cout, p + bn, out.empty() ? prefix : p + out, act, residual});
   }
 };
 
@@ -65,8 +66,8 @@ int stdb_dual(BlockContext c, const BlockChannels& ch, const std::vector<int>& x
 int conv4d_residual(BlockContext c, const BlockChannels& ch, const std::vector<int>& x) {
   const int h = c.conv("conv4d_1", Map::Submanifold, kFull4D, x, ch.mid, "bn_4d_1", "C1");
   const bool identity = x.size() == 1 && c.b.channels(x) == ch.out;
-  const int shortcut = identity ? x[0]
-                                : c.conv("shortcut", Map::Identity, {}, x, ch.out, "bn_shortcut", "shortcut", Activation::None);
+  const int shortcut =
+      identity ? x[0] : c.conv("shortcut", Map::Identity, {}, x, ch.out, "bn_shortcut", "shortcut", Activation::None);
   return c.conv("conv4d_2", Map::Submanifold, kFull4D, {h}, ch.out, "bn_4d_2", "", Activation::LeakyReLU, shortcut);
 }
 

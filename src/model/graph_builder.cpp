@@ -42,7 +42,8 @@ const RawTensor* GraphBuilder::tensor(const std::string& key, const std::vector<
   int64_t n = 1;
   for (int64_t d : shape) n *= d;
   if (size_t(n) != t.data.size())
-    throw Error("weights: '" + key + "' holds " + std::to_string(t.data.size()) + " values for shape " + shape_str(shape));
+    throw Error("weights: '" + key + "' holds " + std::to_string(t.data.size()) + " values for shape " +
+                shape_str(shape));
   used_.insert(key);
   return &t;
 }

@@ -27,21 +27,22 @@ class GraphBuilder {
   // A checkpoint tensor of the shape the layout expects: nullptr when only declaring.
   const RawTensor* tensor(const std::string& key, const std::vector<int64_t>& shape);
   // A BatchNorm of n channels in eval mode as y = x * scale + shift (1 and 0 when declaring).
-  void batch_norm(const std::string& prefix, size_t n, double eps, std::vector<float>& scale, std::vector<float>& shift);
+  void batch_norm(const std::string& prefix, size_t n, double eps, std::vector<float>& scale,
+                  std::vector<float>& shift);
   // A Linear's [out, in] weight and [out] bias as an in x out matrix and a vector.
   void linear(const std::string& key, int64_t out, int64_t in, RowMatrix& w, std::vector<float>& b);
 
   struct Conv {
-    std::string name;    // checkpoint module; its weight is [cout, kernel..., channels(inputs)]
+    std::string name;  // checkpoint module; its weight is [cout, kernel..., channels(inputs)]
     ConvStep::Map map = ConvStep::Map::Identity;
     KernelShape kernel;  // ignored for Identity
     int level = 0;
     std::vector<int> inputs;
     uint32_t cout = 0;
-    std::string bn;      // BatchNorm module, or none
-    std::string out;     // the output slot's name
+    std::string bn;                          // BatchNorm module, or none
+    std::string out;                         // the output slot's name
     Activation act = Activation::LeakyReLU;  // after the BatchNorm (a conv without one has none)
-    int residual = -1;   // a slot added before the activation
+    int residual = -1;                       // a slot added before the activation
   };
   // Adds the step and its output slot; returns the slot.
   int conv(const Conv& c);

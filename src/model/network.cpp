@@ -16,10 +16,18 @@ std::vector<NetworkExecutor::MapId> step_maps(const Flow4DGraph& graph, NetworkE
   std::vector<NetworkExecutor::MapId> maps;
   for (const ConvStep& s : graph.steps) {
     switch (s.map) {
-      case ConvStep::Map::Submanifold: maps.push_back(ex.submanifold_map(s.level, s.kernel)); break;
-      case ConvStep::Map::Pool: maps.push_back(ex.pooling_map(s.level - 1, s.kernel)); break;
-      case ConvStep::Map::Inverse: maps.push_back(ex.inverse_map(s.level, s.kernel)); break;
-      case ConvStep::Map::Identity: maps.push_back(NetworkExecutor::kIdentityMap); break;
+      case ConvStep::Map::Submanifold:
+        maps.push_back(ex.submanifold_map(s.level, s.kernel));
+        break;
+      case ConvStep::Map::Pool:
+        maps.push_back(ex.pooling_map(s.level - 1, s.kernel));
+        break;
+      case ConvStep::Map::Inverse:
+        maps.push_back(ex.inverse_map(s.level, s.kernel));
+        break;
+      case ConvStep::Map::Identity:
+        maps.push_back(NetworkExecutor::kIdentityMap);
+        break;
     }
   }
   return maps;
@@ -82,8 +90,9 @@ ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkE
 
   // A point outside the range has no site and so no residual: its flow is the ego motion alone.
   const size_t n0 = out.pc0_site.size();
-  if (out.residual.size() != 3 * n0) throw Error("executor returned " + std::to_string(out.residual.size()) +
-                                                 " residual values for " + std::to_string(n0) + " points");
+  if (out.residual.size() != 3 * n0)
+    throw Error("executor returned " + std::to_string(out.residual.size()) + " residual values for " +
+                std::to_string(n0) + " points");
   for (size_t j = 0; j < n0; ++j)
     if (out.pc0_site[j] < 0) out.residual[3 * j] = out.residual[3 * j + 1] = out.residual[3 * j + 2] = 0.0f;
   if (keep_layers) {

@@ -22,7 +22,8 @@ void Profile::add(const vk::Sequence& seq, double host_start_ms) {
 }
 
 std::vector<std::pair<std::string, double>> stage_times(const Profile& p) {
-  const char* order[] = {kStageGround, kStageWarp, kStageVoxelize, kStageMaps, kStageNetwork, kStageHead, kStageTransfer};
+  const char* order[] = {kStageGround,  kStageWarp, kStageVoxelize, kStageMaps,
+                         kStageNetwork, kStageHead, kStageTransfer};
   std::map<std::string, double> ms;
   for (const auto& d : p.dispatches) ms[d.stage] += d.ns() * 1e-6;
   for (const auto& h : p.host) ms[h.stage] += h.ms;
@@ -57,8 +58,9 @@ std::string Profile::table(size_t top_layers) const {
   std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, all stages and waits)\n", "wall", wall_ms * per);
   out += line;
   if (record_ms > 0) {
-    std::snprintf(line, sizeof line, "  %-16s %10.2f ms  (host clock, first command to submit; pipelines built then included)\n", "recording",
-                  record_ms * per);
+    std::snprintf(line, sizeof line,
+                  "  %-16s %10.2f ms  (host clock, first command to submit; pipelines built then included)\n",
+                  "recording", record_ms * per);
     out += line;
   }
   if (!dispatches.empty()) {
@@ -71,16 +73,20 @@ std::string Profile::table(size_t top_layers) const {
     }
     std::snprintf(line, sizeof line, "\n");
     out += line;
-    std::snprintf(line, sizeof line, "  per sample: %.0f dispatches, %.0f barriers, %.0f fills/copies, %.1f host waits\n",
+    std::snprintf(line, sizeof line,
+                  "  per sample: %.0f dispatches, %.0f barriers, %.0f fills/copies, %.1f host waits\n",
                   double(work.dispatches) * per, double(work.barriers) * per, double(work.transfers) * per,
                   double(work.host_waits) * per);
     out += line;
     if (replays > 0) {
-      std::snprintf(line, sizeof line, "  %d of %d sample(s) ran a kept command buffer (nothing recorded for them)\n", replays, samples);
+      std::snprintf(line, sizeof line, "  %d of %d sample(s) ran a kept command buffer (nothing recorded for them)\n",
+                    replays, samples);
       out += line;
     }
     if (size_misses > 0) {
-      std::snprintf(line, sizeof line, "  %d sample(s) recorded twice: a level outgrew the size guessed from the sample before\n", size_misses);
+      std::snprintf(line, sizeof line,
+                    "  %d sample(s) recorded twice: a level outgrew the size guessed from the sample before\n",
+                    size_misses);
       out += line;
     }
   }
@@ -156,7 +162,13 @@ void Profile::write_trace(const std::string& path) const {
                       {"args", {{"stage", d.stage}, {"op", d.name}}}});
   }
   for (const auto& h : host)
-    events.push_back({{"name", h.name}, {"cat", h.stage}, {"ph", "X"}, {"pid", 1}, {"tid", 2}, {"ts", h.start_ms * 1000}, {"dur", h.ms * 1000}});
+    events.push_back({{"name", h.name},
+                      {"cat", h.stage},
+                      {"ph", "X"},
+                      {"pid", 1},
+                      {"tid", 2},
+                      {"ts", h.start_ms * 1000},
+                      {"dur", h.ms * 1000}});
   io::write_file_atomically(path, json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump(1));
 }
 

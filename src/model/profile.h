@@ -16,7 +16,7 @@ namespace flow4d::model {
 
 struct HostSpan {
   std::string stage, name;
-  std::string layer;    // for per-layer tables (the CPU executor's convs)
+  std::string layer;  // for per-layer tables (the CPU executor's convs)
   double ms = 0;
   double start_ms = 0;  // host clock, from the Profile's creation
 };
@@ -28,7 +28,7 @@ struct Profile {
   double record_ms = 0;                        // host time recording commands (vk::Sequence::recording_ms)
   uint64_t peak_device_bytes = 0;
   uint64_t first_allocations = 0, later_allocations = 0;  // device allocations: the first sample, the rest
-  vk::Context::WorkCounts work;                // commands and host waits, summed over samples
+  vk::Context::WorkCounts work;                           // commands and host waits, summed over samples
   // The 4D network's floating-point work, summed over samples: over real (input, output) pairs, and as
   // the Vulkan conv issues it (tiles of rows, host_ref/conv_tiles.h; 0 for the CPU executor).
   uint64_t real_flops = 0, issued_flops = 0;

@@ -6,13 +6,17 @@
 
 namespace flow4d::model {
 
-uint64_t SlotPlan::total_bytes() const { return std::accumulate(buffer_bytes.begin(), buffer_bytes.end(), uint64_t(0)); }
+uint64_t SlotPlan::total_bytes() const {
+  return std::accumulate(buffer_bytes.begin(), buffer_bytes.end(), uint64_t(0));
+}
 
 SlotPlan plan_slots(const model::Flow4DGraph& g, const std::vector<uint32_t>& level_sites, bool share,
                     const std::vector<uint32_t>& value_bytes) {
   const size_t n_slots = g.slot_names.size();
-  if (level_sites.size() < size_t(model::Flow4DGraph::kLevels)) throw Error("plan_slots: site counts for every level needed");
-  if (!value_bytes.empty() && value_bytes.size() != g.slot_names.size()) throw Error("plan_slots: value sizes for every slot needed");
+  if (level_sites.size() < size_t(model::Flow4DGraph::kLevels))
+    throw Error("plan_slots: site counts for every level needed");
+  if (!value_bytes.empty() && value_bytes.size() != g.slot_names.size())
+    throw Error("plan_slots: value sizes for every slot needed");
   auto bytes_of = [&](int slot) {
     const uint64_t value = value_bytes.empty() ? 4 : value_bytes[slot];
     return uint64_t(level_sites[g.slot_levels[slot]]) * g.slot_channels[slot] * value;
@@ -33,7 +37,10 @@ SlotPlan plan_slots(const model::Flow4DGraph& g, const std::vector<uint32_t>& le
     for (size_t b = 0; b < occupant.size(); ++b) {
       if (occupant[b] >= 0) continue;
       const uint64_t have = plan.buffer_bytes[b];
-      if (best < 0) { best = int(b); continue; }
+      if (best < 0) {
+        best = int(b);
+        continue;
+      }
       const uint64_t cur = plan.buffer_bytes[best];
       const bool fits = have >= need, cur_fits = cur >= need;
       if ((fits && (!cur_fits || have < cur)) || (!fits && !cur_fits && have > cur)) best = int(b);

@@ -14,7 +14,7 @@ struct SlotPlan {
   std::vector<int> buffer_of_slot;  // slot -> buffer index
   std::vector<uint64_t> buffer_bytes;
   uint64_t total_bytes() const;
-  uint64_t unshared_bytes = 0;      // what one buffer per slot would take
+  uint64_t unshared_bytes = 0;  // what one buffer per slot would take
 };
 
 // `level_sites[l]`: sites at level l. With `share` false every slot gets its own buffer (the executor

@@ -20,12 +20,13 @@ std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const float* data, size_t n
   return b;
 }
 std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const RowMatrix& m) { return ops::upload_rows(ctx, m); }
-std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const std::vector<float>& v) { return upload(ctx, v.data(), v.size()); }
+std::unique_ptr<vk::Buffer> upload(vk::Context& ctx, const std::vector<float>& v) {
+  return upload(ctx, v.data(), v.size());
+}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
-
 
 // A 0/1 switch of the runtime options: unset keeps `otherwise`.
 bool switch_value(const std::string& v, const char* name, bool otherwise) {
@@ -58,7 +59,8 @@ VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool ha
   head_b1_ = upload(ctx, graph.head_b1);
   head_w2_ = upload(ctx, graph.head_w2);
   head_b2_ = upload(ctx, graph.head_b2);
-  head_packed_ = ops::pack_head_weights(ctx, graph.vfe_w, graph.vfe_b, {graph.head_w1, graph.head_b1, graph.head_w2, graph.head_b2});
+  head_packed_ = ops::pack_head_weights(ctx, graph.vfe_w, graph.vfe_b,
+                                        {graph.head_w1, graph.head_b1, graph.head_w2, graph.head_b2});
 }
 
 VulkanNetwork::~VulkanNetwork() { release_sample(); }
@@ -105,7 +107,7 @@ std::vector<core::FramePoints> frames_of(const ModelInput& in) {
 }  // namespace
 
 void VulkanNetwork::voxelize(const ModelInput& in) {
-  release_sample();  // a kept recording this sample did not fit, or one left over from a failed sample
+  release_sample();         // a kept recording this sample did not fit, or one left over from a failed sample
   ctx_.trim_buffer_pool();  // the previous sample's buffers stay for this one; older unused ones go
   start_sample();
   seq_ = std::make_unique<vk::Sequence>(ctx_);
@@ -151,7 +153,8 @@ void VulkanNetwork::plan_levels(const std::vector<KernelShape>& strides) {
 bool VulkanNetwork::plan_guessed_levels(const std::vector<KernelShape>& strides) {
   const std::vector<uint32_t>* guesses = sizes_.guesses(strides.size() + 1);
   if (!guesses) return false;
-  ops::SizedChain chain = ops::downsample_chain_sized(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count, *guesses);
+  ops::SizedChain chain =
+      ops::downsample_chain_sized(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count, *guesses);
   if (chain.levels.empty()) return false;
   ops::size_voxelization(*seq_, vox_, chain.sizes[0]);
   guessed_sizes_ = chain.sizes;
@@ -165,10 +168,12 @@ bool VulkanNetwork::plan_guessed_levels(const std::vector<KernelShape>& strides)
 // again at them (the voxelization stands) as every later sample's is, so all samples share one
 // recording path and one set of buffer sizes.
 bool VulkanNetwork::learn_sizes(const std::vector<KernelShape>& strides) {
-  const std::vector<uint32_t> counts = ops::pooled_site_counts(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count);
+  const std::vector<uint32_t> counts =
+      ops::pooled_site_counts(*seq_, *vox_.site_keys, vox_.n_points, vox_.grid, strides, *vox_.count);
   if (counts.empty()) return false;  // a level takes the hashed path: nothing was recorded
   sizes_.learn(counts);
-  if (!plan_guessed_levels(strides)) throw Error("VulkanNetwork: a pooling chain that took the bitmap path at its counts refused their sizes");
+  if (!plan_guessed_levels(strides))
+    throw Error("VulkanNetwork: a pooling chain that took the bitmap path at its counts refused their sizes");
   return true;
 }
 
@@ -205,7 +210,8 @@ void VulkanNetwork::allocate_slots(const SlotPlan& plan) {
   while (workspace_.erase("slots " + std::to_string(unused)) > 0) ++unused;
   if (half_) {  // sized now, before any conv records it: a buffer may not be replaced while recorded
     uint64_t most = 4;
-    for (const ConvStep& st : graph_.steps) most = std::max<uint64_t>(most, uint64_t(levels_.at(st.level)->size()) * st.cout * 4);
+    for (const ConvStep& st : graph_.steps)
+      most = std::max<uint64_t>(most, uint64_t(levels_.at(st.level)->size()) * st.cout * 4);
     partial_ = &workspace("conv partial sums", most);
   }
 }
@@ -221,7 +227,8 @@ void VulkanNetwork::conv(size_t step, MapId map) {
   const ops::DeviceKernelMap* m = map == kIdentityMap ? nullptr : maps_.at(map);
   std::vector<ops::ConvTerm> terms;
   for (size_t j = 0; j < s.inputs.size(); ++j)
-    terms.push_back({slots_[s.inputs[j]], graph_.slot_channels[s.inputs[j]], m, steps_[step].w[j].get(), slot_half(s.inputs[j])});
+    terms.push_back(
+        {slots_[s.inputs[j]], graph_.slot_channels[s.inputs[j]], m, steps_[step].w[j].get(), slot_half(s.inputs[j])});
   // The shortcut joins as one more term, through the identity map with W = I: exact (x * 1 and + 0 round
   // nothing, in float16 too), added before the bias and activation like the CPU's epilogue, with no shader of its own.
   if (s.residual >= 0)
@@ -254,13 +261,14 @@ void VulkanNetwork::point_head(uint32_t /*first, unpadded*/, uint32_t count, int
   const ops::HeadOutputs out{*residual_, *pc0_site_, point_feats_, hidden_};
   if (ops::fused_head_fits(ctx_, vox_.n_sites))  // one pass, no per-point rows unless they are kept
     return ops::point_head(*seq_, vox_, graph_.config.voxels, *head_packed_, *slots_[slot], first, n0, out);
-  ops::point_head_rows(*seq_, vox_, graph_.config.voxels, {*vfe_w_, *vfe_b_, *head_w1_, *head_b1_, *head_w2_, *head_b2_},
-                       *slots_[slot], first, n0, out);
+  ops::point_head_rows(*seq_, vox_, graph_.config.voxels,
+                       {*vfe_w_, *vfe_b_, *head_w1_, *head_b1_, *head_w2_, *head_b2_}, *slots_[slot], first, n0, out);
 }
 
 bool VulkanNetwork::read_real_sites() {
   std::vector<uint32_t> real;
-  if (level_counts_) real = level_counts_->download_as<uint32_t>(guessed_sizes_.size());
+  if (level_counts_)
+    real = level_counts_->download_as<uint32_t>(guessed_sizes_.size());
   else
     for (const sparse::SiteSet* l : levels_) real.push_back(l->size());
   return sizes_.observe(real, guessed_sizes_);
@@ -312,9 +320,10 @@ std::optional<ModelOutput> VulkanNetwork::collect(bool keep_layers) {
   if (keep_layers) {
     out.layers["point features"] = ops::download_rows(*point_feats_, pc0_count_, 16);
     for (size_t i = 0; i < slots_.size(); ++i)
-      out.layers[graph_.slot_names[i]] = slot_half(int(i))
-                                             ? ops::download_rows_half(*slots_[i], real_sites.at(graph_.slot_levels[i]), graph_.slot_channels[i])
-                                             : ops::download_rows(*slots_[i], real_sites.at(graph_.slot_levels[i]), graph_.slot_channels[i]);
+      out.layers[graph_.slot_names[i]] =
+          slot_half(int(i))
+              ? ops::download_rows_half(*slots_[i], real_sites.at(graph_.slot_levels[i]), graph_.slot_channels[i])
+              : ops::download_rows(*slots_[i], real_sites.at(graph_.slot_levels[i]), graph_.slot_channels[i]);
     out.layers["head hidden"] = ops::download_rows(*hidden_, pc0_count_, 32);
   }
   if (profile_) {
@@ -333,7 +342,8 @@ void VulkanNetwork::record_profile(bool finished) {
   for (size_t i = first; i < p.dispatches.size(); ++i)
     if (p.dispatches[i].name == ops::kWarpDispatch) p.dispatches[i].stage = kStageWarp;
   p.wall_ms += ms_since(start_);
-  p.record_ms += seq_->recording_ms() - recording_ms_before_;  // every submission of the sample, not the waits between them
+  p.record_ms +=
+      seq_->recording_ms() - recording_ms_before_;  // every submission of the sample, not the waits between them
   p.peak_device_bytes = std::max(p.peak_device_bytes, ctx_.memory_peak());
   (p.samples == 0 ? p.first_allocations : p.later_allocations) += ctx_.allocations() - allocations_before_;
   const vk::Context::WorkCounts& now = ctx_.work();

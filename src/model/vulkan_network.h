@@ -63,7 +63,9 @@ class VulkanNetwork final : public NetworkExecutor {
   const std::vector<std::string>& step_shapes() const { return step_shapes_; }
   const std::vector<ops::ConvVariant>& step_variants() const { return step_variants_; }
   // The whole network on this executor (run_network with it).
-  ModelOutput run(const ModelInput& in, bool keep_layers = false) { return run_network(graph_, in, *this, keep_layers); }
+  ModelOutput run(const ModelInput& in, bool keep_layers = false) {
+    return run_network(graph_, in, *this, keep_layers);
+  }
 
   void begin_stage(const char* stage, const std::string& layer) override;
   void voxelize(const ModelInput& in) override;
@@ -134,8 +136,8 @@ class VulkanNetwork final : public NetworkExecutor {
   std::unique_ptr<vk::Sequence> seq_;
   ops::DeviceVoxelization vox_;
   std::unique_ptr<sparse::SiteSet> level0_;
-  std::vector<sparse::SiteSet*> levels_;  // level0_ and the coarser sets it owns
-  std::vector<uint32_t> guessed_sizes_;   // each level's size when this sample was recorded at guesses
+  std::vector<sparse::SiteSet*> levels_;      // level0_ and the coarser sets it owns
+  std::vector<uint32_t> guessed_sizes_;       // each level's size when this sample was recorded at guesses
   std::shared_ptr<vk::Buffer> level_counts_;  // and their real counts, on the device
   std::vector<const ops::DeviceKernelMap*> maps_;
   std::vector<vk::Buffer*> slots_;

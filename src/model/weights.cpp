@@ -14,7 +14,8 @@ model::ModelConfig config_from_metadata(const std::map<std::string, std::string>
   auto need = [&](const char* key) -> const std::string& {
     auto it = m.find(key);
     if (it == m.end())
-      throw Error("weights file '" + path + "' has no '" + key + "' in its metadata: convert the checkpoint with "
+      throw Error("weights file '" + path + "' has no '" + key +
+                  "' in its metadata: convert the checkpoint with "
                   "tools/convert_checkpoint.py");
     return it->second;
   };
@@ -23,13 +24,15 @@ model::ModelConfig config_from_metadata(const std::map<std::string, std::string>
   model::ModelConfig c;
   try {
     const std::string& frames = need("num_frames");
-    if (frames.empty() || frames.size() > 2 || frames.find_first_not_of("0123456789") != std::string::npos || std::stoul(frames) < 2)
+    if (frames.empty() || frames.size() > 2 || frames.find_first_not_of("0123456789") != std::string::npos ||
+        std::stoul(frames) < 2)
       throw Error("num_frames '" + frames + "' is not a whole number of frames from 2 to 99");
     c.voxels.frames = uint32_t(std::stoul(frames));
     const json voxel = json::parse(need("voxel_size"));
     const json range = json::parse(need("point_cloud_range"));
     auto number = [](const json& v, const char* what) {
-      if (!v.is_number() || !std::isfinite(v.get<double>())) throw Error(std::string(what) + " must hold finite numbers, got " + v.dump());
+      if (!v.is_number() || !std::isfinite(v.get<double>()))
+        throw Error(std::string(what) + " must hold finite numbers, got " + v.dump());
       return v.get<float>();
     };
     if (!range.is_array() || range.size() != 6) throw Error("point_cloud_range must have 6 numbers");
@@ -60,8 +63,9 @@ model::ModelConfig config_from_metadata(const std::map<std::string, std::string>
 std::map<std::string, std::string> metadata_for(const model::ModelConfig& c, const std::string& source) {
   json range = {c.voxels.min[0], c.voxels.min[1], c.voxels.min[2], c.voxels.max[0], c.voxels.max[1], c.voxels.max[2]};
   json voxel = {c.voxels.voxel, c.voxels.voxel, c.voxels.voxel};
-  return {{"format", kFormat}, {"num_frames", std::to_string(c.num_frames())}, {"voxel_size", voxel.dump()},
-          {"point_cloud_range", range.dump()}, {"block", c.block}, {"source", source}};
+  return {{"format", kFormat},          {"num_frames", std::to_string(c.num_frames())},
+          {"voxel_size", voxel.dump()}, {"point_cloud_range", range.dump()},
+          {"block", c.block},           {"source", source}};
 }
 
 namespace {
@@ -73,10 +77,13 @@ void check_values(const TensorMap& tensors, const std::string& path) {
     const bool variance = name.find("running_var") != std::string::npos;
     for (size_t i = 0; i < t.data.size(); ++i) {
       const float v = t.data[i];
-      const char* why = !std::isfinite(v) ? "is not finite" : variance && v < 0 ? "is a negative variance"
-                        : std::abs(v) > 1e6f ? "is implausibly large (above 1e6)" : nullptr;
+      const char* why = !std::isfinite(v)    ? "is not finite"
+                        : variance && v < 0  ? "is a negative variance"
+                        : std::abs(v) > 1e6f ? "is implausibly large (above 1e6)"
+                                             : nullptr;
       if (why)
-        throw Error("weights file '" + path + "': tensor '" + name + "' value " + std::to_string(i) + " (" + std::to_string(v) + ") " + why);
+        throw Error("weights file '" + path + "': tensor '" + name + "' value " + std::to_string(i) + " (" +
+                    std::to_string(v) + ") " + why);
     }
   }
 }

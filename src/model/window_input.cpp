@@ -11,9 +11,11 @@
 namespace flow4d::model {
 
 std::vector<size_t> window_indices(size_t target, uint32_t num_frames, size_t total) {
-  if (target + 1 >= total) throw Error("frame " + std::to_string(target) + " has no next frame to predict flow towards");
+  if (target + 1 >= total)
+    throw Error("frame " + std::to_string(target) + " has no next frame to predict flow towards");
   std::vector<size_t> w;
-  for (int64_t i = int64_t(target) - int64_t(num_frames) + 2; i <= int64_t(target) + 1; ++i) w.push_back(size_t(std::max<int64_t>(0, i)));
+  for (int64_t i = int64_t(target) - int64_t(num_frames) + 2; i <= int64_t(target) + 1; ++i)
+    w.push_back(size_t(std::max<int64_t>(0, i)));
   return w;
 }
 
@@ -36,7 +38,8 @@ uint32_t ModelInput::pc0_offset() const {
 
 ModelInput prepare_input(std::span<const LogFrame> window, const ModelConfig& config) {
   if (window.size() != config.num_frames())
-    throw Error("the model needs " + std::to_string(config.num_frames()) + " frames, got " + std::to_string(window.size()));
+    throw Error("the model needs " + std::to_string(config.num_frames()) + " frames, got " +
+                std::to_string(window.size()));
   ModelInput in;
   const LogFrame& pc1 = window.back();
   for (size_t f = 0; f < window.size(); ++f) {

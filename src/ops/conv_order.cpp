@@ -37,9 +37,12 @@ bool spreads_row_groups(const vk::Context& ctx) {
 void order_rows(vk::Sequence& seq, DeviceKernelMap& map) {
   vk::Context& ctx = seq.context();
   map.orders.clear();
-  const bool fits = fits_one_binding(ctx, uint64_t(map.n_out) * map.K * 4) && fits_one_binding(ctx, uint64_t(map.n_out) * 8);
+  const bool fits =
+      fits_one_binding(ctx, uint64_t(map.n_out) * map.K * 4) && fits_one_binding(ctx, uint64_t(map.n_out) * 8);
   if (!conv_row_orders_enabled(ctx) || !ref::walks_in_mask_order(map.K) || map.n_out == 0 || !fits) return;
-  struct Push { uint32_t n, K, first, count, live_index; };
+  struct Push {
+    uint32_t n, K, first, count, live_index;
+  };
   vk::Kernel& masks = ctx.kernel(shaders::kmap_masks);
   const uint32_t live_index = map.live ? map.live.index : UINT32_MAX;
   for (const ref::OffsetGroup& g : ref::offset_groups(map.K)) {

@@ -18,10 +18,16 @@ double gpu_ms(const vk::Sequence& seq) {
 }
 
 // Step 4: the lowest ground point per cell on the device, the bands on the host, the labels on the device.
-double refine(vk::Context& ctx, vk::Buffer& points, vk::Buffer& labels, uint32_t n, const ref::GroundParams& p, double& fit_ms) {
+double refine(vk::Context& ctx, vk::Buffer& points, vk::Buffer& labels, uint32_t n, const ref::GroundParams& p,
+              double& fit_ms) {
   const uint64_t cells = uint64_t(p.cells()) * p.cells();
-  if (cells * 8 > ctx.limits().max_storage_buffer_range) throw Error("ground segmentation: too many refinement cells for this device");
-  struct Push { uint32_t n; int32_t cells; float range, cell; };
+  if (cells * 8 > ctx.limits().max_storage_buffer_range)
+    throw Error("ground segmentation: too many refinement cells for this device");
+  struct Push {
+    uint32_t n;
+    int32_t cells;
+    float range, cell;
+  };
   const Push push{n, int32_t(p.cells()), p.max_range, p.refine_cell};
   vk::Buffer lowest(ctx, cells * 4), bands(ctx, cells * 8);
   vk::Sequence first(ctx);
@@ -41,7 +47,8 @@ double refine(vk::Context& ctx, vk::Buffer& points, vk::Buffer& labels, uint32_t
 
 }  // namespace
 
-std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz, const ref::GroundParams& p, GroundTimes* times) {
+std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz, const ref::GroundParams& p,
+                                    GroundTimes* times) {
   const uint64_t n = xyz.size() / 3, cells = uint64_t(p.segments) * p.bins();
   if (xyz.size() % 3) throw Error("ground segmentation: points must be N x 3 floats");
   if (n * 12 > ctx.limits().max_storage_buffer_range || cells * 4 > ctx.limits().max_storage_buffer_range)
@@ -52,7 +59,10 @@ std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz
   vk::Buffer points(ctx, n * 12), bounds(ctx, boundaries.size() * 4), bin_of_point(ctx, n * 4), lowest(ctx, cells * 4);
   points.upload(xyz.data(), n * 12);
   bounds.upload(boundaries);
-  struct BinPush { uint32_t n, segments, bins; float bin_size; };
+  struct BinPush {
+    uint32_t n, segments, bins;
+    float bin_size;
+  };
   vk::Sequence bin(ctx);
   bin.set_stage("ground");
   bin.fill(lowest, ref::kEmptyBin);
@@ -68,8 +78,11 @@ std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz
   limit.upload(limits);
   vk::Sequence label(ctx);
   label.set_stage("ground");
-  struct LabelPush { uint32_t n; };
-  label.dispatch_items(ctx.kernel(shaders::ground_label), {points, bin_of_point, limit, ground}, LabelPush{uint32_t(n)}, uint32_t(n), "ground labels");
+  struct LabelPush {
+    uint32_t n;
+  };
+  label.dispatch_items(ctx.kernel(shaders::ground_label), {points, bin_of_point, limit, ground}, LabelPush{uint32_t(n)},
+                       uint32_t(n), "ground labels");
   label.run();
   double refine_ms = 0;
   if (p.cells() > 0) refine_ms = refine(ctx, points, ground, uint32_t(n), p, fit_ms);

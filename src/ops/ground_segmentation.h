@@ -13,8 +13,8 @@
 namespace flow4d::ops {
 
 struct GroundTimes {
-  double gpu_ms = 0;   // both submissions' dispatches
-  double fit_ms = 0;   // the line fits on the host
+  double gpu_ms = 0;  // both submissions' dispatches
+  double fit_ms = 0;  // the line fits on the host
 };
 
 std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz, const ref::GroundParams& params,

@@ -23,13 +23,17 @@ HashTable build_hash(vk::Sequence& seq, vk::Buffer& keys, uint32_t n) {
   t.rows = std::make_unique<vk::Buffer>(ctx, uint64_t(t.capacity) * 4);
   seq.fill(*t.keys, 0xFFFFFFFFu);
   seq.fill(*t.rows, 0xFFFFFFFFu);
-  struct Push { uint32_t n, mask; };
+  struct Push {
+    uint32_t n, mask;
+  };
   seq.dispatch_items(ctx.kernel(shaders::hash_insert), {keys, *t.keys, *t.rows}, Push{n, t.mask()}, n, "hash build");
   return t;
 }
 
 void query_hash(vk::Sequence& seq, const HashTable& table, vk::Buffer& queries, uint32_t n, vk::Buffer& rows) {
-  struct Push { uint32_t n, mask; };
+  struct Push {
+    uint32_t n, mask;
+  };
   seq.dispatch_items(seq.context().kernel(shaders::hash_query), {queries, *table.keys, *table.rows, rows},
                      Push{n, table.mask()}, n, "hash query");
 }

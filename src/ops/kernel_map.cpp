@@ -20,7 +20,9 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
   ref::check_submanifold_kernel(kernel);
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, n, uint32_t(kernel.volume()));
-  struct Push { uint32_t n, mask; };
+  struct Push {
+    uint32_t n, mask;
+  };
   const Push whole{n, hash.mask()};
   // The kernel and the grid are the shaders' specialization constants (common/submanifold_offset.glsl).
   const std::vector<uint32_t> spec =
@@ -30,8 +32,8 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
     // Half the queries, each answer written twice (kmap_submanifold_mirror.comp); the mirrored writes go
     // anywhere in the table, so it is bound whole.
     seq.fill(*m.table, 0xFFFFFFFFu);
-    seq.dispatch_items(ctx.kernel(shaders::kmap_submanifold_mirror, spec), {keys, *hash.keys, *hash.rows, *m.table}, whole,
-                       uint64_t(n) * ((m.K - 1) / 2 + 1), name);
+    seq.dispatch_items(ctx.kernel(shaders::kmap_submanifold_mirror, spec), {keys, *hash.keys, *hash.rows, *m.table},
+                       whole, uint64_t(n) * ((m.K - 1) / 2 + 1), name);
     return m;
   }
   vk::Kernel& k = ctx.kernel(shaders::kmap_submanifold, spec);
@@ -47,11 +49,14 @@ DeviceKernelMap submanifold_map(vk::Sequence& seq, vk::Buffer& keys, uint32_t n,
 DeviceKernelMap inverse_map(vk::Sequence& seq, const DeviceDownsample& down) {
   vk::Context& ctx = seq.context();
   DeviceKernelMap m = make_map(ctx, down.n_in, down.map.K);
-  struct Push { uint32_t n, K; };
+  struct Push {
+    uint32_t n, K;
+  };
   vk::Kernel& k = ctx.kernel(shaders::kmap_inverse);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, down.n_in, {4u, m.K * 4u}))
-    seq.dispatch_items(k, {vk::rows_of(*down.parent, r, 4), vk::rows_of(*down.offset, r, 4), vk::rows_of(*m.table, r, m.K * 4u)},
-                       Push{uint32_t(r.count), m.K}, r.count * m.K, "kernel map inverse " + down.stride.str());
+    seq.dispatch_items(
+        k, {vk::rows_of(*down.parent, r, 4), vk::rows_of(*down.offset, r, 4), vk::rows_of(*m.table, r, m.K * 4u)},
+        Push{uint32_t(r.count), m.K}, r.count * m.K, "kernel map inverse " + down.stride.str());
   return m;
 }
 

@@ -89,8 +89,8 @@ std::vector<uint32_t> pooled_site_counts(vk::Sequence& seq, vk::Buffer& keys, ui
 // Empty when some level would not take the bitmap path.
 struct SizedChain {
   std::vector<DeviceDownsample> levels;
-  std::vector<uint32_t> sizes;          // the clamped sizes, one per level
-  std::shared_ptr<vk::Buffer> counts;   // sizes.size() uint32 on the device
+  std::vector<uint32_t> sizes;         // the clamped sizes, one per level
+  std::shared_ptr<vk::Buffer> counts;  // sizes.size() uint32 on the device
 };
 SizedChain downsample_chain_sized(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
                                   const std::vector<core::KernelShape>& strides, vk::Buffer& device_count,

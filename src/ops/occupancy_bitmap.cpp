@@ -29,7 +29,8 @@ void record_bitmap_rows(vk::Sequence& seq, const DeviceBitmap& bitmap, vk::Buffe
                         const std::string& name) {
   vk::Context& ctx = seq.context();
   vk::Buffer& group_counts = seq.scratch(uint64_t(bitmap.groups) * 4);
-  seq.dispatch_items(ctx.kernel(shaders::kmap_down_bits), {*bitmap.bits, group_counts}, bitmap.groups, bitmap.groups, name);
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_bits), {*bitmap.bits, group_counts}, bitmap.groups, bitmap.groups,
+                     name);
   exclusive_scan(seq, group_counts, *bitmap.first_row, bitmap.groups, total);
   seq.dispatch_items(ctx.kernel(shaders::kmap_down_bitmap_keys), {*bitmap.bits, *bitmap.first_row, keys}, bitmap.groups,
                      bitmap.groups, name);

@@ -12,12 +12,12 @@
 namespace flow4d::ops {
 
 namespace {
-constexpr uint32_t kWeightCount = 1315;  // WEIGHTS in shaders/point_head.comp
+constexpr uint32_t kWeightCount = 1315;                         // WEIGHTS in shaders/point_head.comp
 constexpr uint32_t kPackedFloats = (kWeightCount + 3) / 4 * 4;  // whole vec4s (WEIGHT_VEC4S)
 }  // namespace
 
-std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const core::RowMatrix& vfe_w, std::span<const float> vfe_b,
-                                              const ref::HeadWeights& head) {
+std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const core::RowMatrix& vfe_w,
+                                              std::span<const float> vfe_b, const ref::HeadWeights& head) {
   if (vfe_w.rows() != 9 || vfe_w.cols() != 16 || vfe_b.size() != 16 || head.w1.rows() != 32 || head.w1.cols() != 32 ||
       head.b1.size() != 32 || head.w2.rows() != 32 || head.w2.cols() != 3 || head.b2.size() != 3)
     throw Error("point head: the fused head takes a 9 -> 16 VFE and 32 -> 32 -> 3 head");
@@ -59,14 +59,16 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const core::Voxe
   };
   vk::Kernel& k = ctx.kernel(shaders::point_head, with_grid({keep ? 1u : 0u}, v.grid));
   vk::Buffer& unused = seq.scratch(4);  // bound in place of the rows KEEP = 0 does not write
-  const std::vector<vk::ElementRange> ranges = keep ? vk::row_ranges(ctx, n, {12, 4, 64, 128}) : vk::row_ranges(ctx, n, {12, 4});
+  const std::vector<vk::ElementRange> ranges =
+      keep ? vk::row_ranges(ctx, n, {12, 4, 64, 128}) : vk::row_ranges(ctx, n, {12, 4});
   for (const vk::ElementRange& r : ranges) {
     const vk::BufferRange features = keep ? vk::rows_of(*out.point_features, r, 64) : vk::BufferRange(unused);
     const vk::BufferRange hidden = keep ? vk::rows_of(*out.hidden, r, 128) : vk::BufferRange(unused);
-    const Push push{{spec.min[0], spec.min[1], spec.min[2], spec.voxel}, uint32_t(first + r.first), uint32_t(r.count),
-                    v.n_sites};
-    seq.dispatch_items(k, {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, voxel_features, weights,
-                           vk::rows_of(out.residual, r, 12), vk::rows_of(out.site, r, 4), features, hidden},
+    const Push push{
+        {spec.min[0], spec.min[1], spec.min[2], spec.voxel}, uint32_t(first + r.first), uint32_t(r.count), v.n_sites};
+    seq.dispatch_items(k,
+                       {*v.warped, *v.point_site, *v.site_keys, *v.site_mean, voxel_features, weights,
+                        vk::rows_of(out.residual, r, 12), vk::rows_of(out.site, r, 4), features, hidden},
                        push, r.count, "point head");
   }
 }
@@ -74,9 +76,11 @@ void point_head(vk::Sequence& seq, const DeviceVoxelization& v, const core::Voxe
 void point_head_rows(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec,
                      const HeadWeightBuffers& w, vk::Buffer& voxel_features, uint32_t first, uint32_t n,
                      const HeadOutputs& out) {
-  if ((out.point_features != nullptr) != (out.hidden != nullptr)) throw Error("point_head: point features and hidden rows go together");
+  if ((out.point_features != nullptr) != (out.hidden != nullptr))
+    throw Error("point_head: point features and hidden rows go together");
   if (uint64_t(first) + n > v.n_points) throw Error("point_head: points beyond the voxelization");
-  if (out.residual.size() < uint64_t(n) * 12 || out.site.size() < uint64_t(n) * 4) throw Error("point_head: an output is smaller than n rows");
+  if (out.residual.size() < uint64_t(n) * 12 || out.site.size() < uint64_t(n) * 4)
+    throw Error("point_head: an output is smaller than n rows");
   if (n == 0) return;
   vk::Buffer& features = out.point_features ? *out.point_features : seq.scratch(uint64_t(n) * 16 * 4);
   vk::Buffer& hidden = out.hidden ? *out.hidden : seq.scratch(uint64_t(n) * 32 * 4);

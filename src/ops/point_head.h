@@ -11,14 +11,14 @@ namespace flow4d::ops {
 
 // The VFE's linear layer (9 -> 16) and the head's two (32 -> 32, 32 -> 3) with their biases, packed in the
 // order the shader reads them.
-std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const core::RowMatrix& vfe_w, std::span<const float> vfe_b,
-                                              const ref::HeadWeights& head);
+std::unique_ptr<vk::Buffer> pack_head_weights(vk::Context& ctx, const core::RowMatrix& vfe_w,
+                                              std::span<const float> vfe_b, const ref::HeadWeights& head);
 
 struct HeadOutputs {
-  vk::Buffer& residual;                   // n x 3
-  vk::Buffer& site;                       // n ints: each point's level-0 site, -1 where dropped
-  vk::Buffer* point_features = nullptr;   // n x 16, written when given (with hidden)
-  vk::Buffer* hidden = nullptr;           // n x 32
+  vk::Buffer& residual;                  // n x 3
+  vk::Buffer& site;                      // n ints: each point's level-0 site, -1 where dropped
+  vk::Buffer* point_features = nullptr;  // n x 16, written when given (with hidden)
+  vk::Buffer* hidden = nullptr;          // n x 32
 };
 
 // Whether the fused head can read `voxel_features` (sites x 16 floats) through one binding; where it

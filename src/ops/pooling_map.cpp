@@ -42,23 +42,29 @@ void record_bitmap_pooling(vk::Sequence& seq, vk::Buffer& in_keys, const core::G
   d.offset = std::make_unique<vk::Buffer>(ctx, uint64_t(bound) * 4);
   const uint32_t out_bound = uint32_t(std::min<uint64_t>(bound, d.out_grid.volume()));
   d.out_keys = std::make_shared<vk::Buffer>(ctx, uint64_t(out_bound) * 4);
-  struct MarkPush { uint32_t level; };
+  struct MarkPush {
+    uint32_t level;
+  };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel(shaders::kmap_down_mark, parent_spec(in_grid, d)), {in_keys, *bitmap.bits, *d.parent, *d.offset, counts},
-                     MarkPush{level}, bound, name);
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_mark, parent_spec(in_grid, d)),
+                     {in_keys, *bitmap.bits, *d.parent, *d.offset, counts}, MarkPush{level}, bound, name);
   record_bitmap_rows(seq, bitmap, vk::BufferRange(counts, 4ull * (level + 1), 4), *d.out_keys, name);
-  struct RankPush { uint32_t level, out_limit; };
+  struct RankPush {
+    uint32_t level, out_limit;
+  };
   const uint32_t K = uint32_t(d.stride.volume());
   if (out_limit != UINT32_MAX && uint64_t(out_limit) * K * 4 <= ctx.limits().max_storage_buffer_range) {
     d.map = make_map(ctx, out_limit, K);
     seq.fill(*d.map.table, 0xFFFFFFFFu);
-    seq.dispatch_items(ctx.kernel(shaders::kmap_down_rank, {K}), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.offset, *d.map.table},
+    seq.dispatch_items(ctx.kernel(shaders::kmap_down_rank, {K}),
+                       {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.offset, *d.map.table},
                        RankPush{level, out_limit}, bound, name);
     return;
   }
   // The table comes later (record_table). The parents, which this pass writes anyway, stand in for the
   // unused bindings, so no other buffer is marked written.
-  seq.dispatch_items(ctx.kernel(shaders::kmap_down_rank), {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.parent, *d.parent},
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_rank),
+                     {*d.parent, *bitmap.bits, *bitmap.first_row, counts, *d.parent, *d.parent},
                      RankPush{level, out_limit}, bound, name);
 }
 
@@ -77,8 +83,10 @@ RecordedChain record_bitmap_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t 
   vk::Context& ctx = seq.context();
   RecordedChain c;
   c.counts = std::make_shared<vk::Buffer>(ctx, 4ull * (strides.size() + 1));
-  if (device_count) seq.copy(*device_count, *c.counts, 4);
-  else seq.fill(*c.counts, n, 4, 0);
+  if (device_count)
+    seq.copy(*device_count, *c.counts, 4);
+  else
+    seq.fill(*c.counts, n, 4, 0);
   c.levels.resize(strides.size());
   vk::Buffer* in_keys = &keys;
   core::Grid in_grid = grid;
@@ -129,10 +137,12 @@ void hashed_parents(vk::Sequence& seq, vk::Buffer& keys, const core::Grid& grid,
   vk::Buffer count(ctx, 4);
   seq.fill(table_keys, 0xFFFFFFFFu);
   seq.fill(count, 0);
-  struct InsertPush { uint32_t n, mask; };
+  struct InsertPush {
+    uint32_t n, mask;
+  };
   const std::string name = op_name(d);
-  seq.dispatch_items(ctx.kernel(shaders::kmap_down_insert, parent_spec(grid, d)), {keys, table_keys, *d.parent, *d.offset},
-                     InsertPush{d.n_in, capacity - 1}, d.n_in, name);
+  seq.dispatch_items(ctx.kernel(shaders::kmap_down_insert, parent_spec(grid, d)),
+                     {keys, table_keys, *d.parent, *d.offset}, InsertPush{d.n_in, capacity - 1}, d.n_in, name);
   constexpr uint32_t kCompactRun = 32;  // slots per invocation (RUN in the shader)
   seq.dispatch_items(ctx.kernel(shaders::kmap_down_compact), {table_keys, *pairs, count}, capacity,
                      (capacity + kCompactRun - 1) / kCompactRun, name);
@@ -152,7 +162,9 @@ void record_table(vk::Sequence& seq, DeviceDownsample& d) {
   vk::Context& ctx = seq.context();
   d.map = make_map(ctx, d.n_out, uint32_t(d.stride.volume()));
   seq.fill(*d.map.table, 0xFFFFFFFFu);
-  struct TablePush { uint32_t n, K, out_first, out_count; };
+  struct TablePush {
+    uint32_t n, K, out_first, out_count;
+  };
   vk::Kernel& table = ctx.kernel(shaders::kmap_down_table);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, d.n_out, {d.map.K * 4u}))  // a scatter: one pass per window
     seq.dispatch_items(table, {*d.parent, *d.offset, vk::rows_of(*d.map.table, r, d.map.K * 4u)},
@@ -188,7 +200,7 @@ DeviceDownsample downsample(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, con
 namespace {
 // The leading strides whose levels take the bitmap path at their site counts' upper bounds.
 std::vector<core::KernelShape> bitmap_strides(vk::Context& ctx, uint32_t n, const core::Grid& grid,
-                                             const std::vector<core::KernelShape>& strides) {
+                                              const std::vector<core::KernelShape>& strides) {
   std::vector<core::KernelShape> leading;
   core::Grid g = grid;
   uint64_t bound = n;
@@ -204,7 +216,8 @@ std::vector<core::KernelShape> bitmap_strides(vk::Context& ctx, uint32_t n, cons
 }  // namespace
 
 std::vector<DeviceDownsample> downsample_chain(vk::Sequence& seq, vk::Buffer& keys, uint32_t n, const core::Grid& grid,
-                                               const std::vector<core::KernelShape>& strides, vk::Buffer* device_count) {
+                                               const std::vector<core::KernelShape>& strides,
+                                               vk::Buffer* device_count) {
   const std::vector<core::KernelShape> leading = bitmap_strides(seq.context(), n, grid, strides);
   if (leading.empty()) return {};
   std::vector<DeviceDownsample> chain = bitmap_chain(seq, keys, n, grid, leading, device_count);

@@ -16,14 +16,16 @@ void linear_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t n, uint32_t cin, vk:
     throw Error("linear_rows: a buffer is smaller than its shape");
   const uint32_t code = epilogue.act == core::Activation::ReLU        ? 2
                         : epilogue.act == core::Activation::LeakyReLU ? 3
-                        : epilogue.bias                              ? 1
-                                                                     : 0;
+                        : epilogue.bias                               ? 1
+                                                                      : 0;
   vk::Buffer* bias = epilogue.bias;
   if (!bias) {
     bias = &seq.scratch(cout * 4);
     seq.fill(*bias, 0);
   }
-  struct Push { uint32_t n; };
+  struct Push {
+    uint32_t n;
+  };
   vk::Kernel& k = seq.context().kernel(shaders::rows_linear, {cin, cout, code, vk::spec_float(epilogue.slope)});
   for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {cin * 4u, cout * 4u}))
     seq.dispatch_items(k, {vk::rows_of(x, r, cin * 4u), w, *bias, vk::rows_of(y, r, cout * 4u)},
@@ -31,8 +33,11 @@ void linear_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t n, uint32_t cin, vk:
 }
 
 void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer& index, uint32_t n, vk::Buffer& y) {
-  if (index.size() < uint64_t(n) * 4 || y.size() < uint64_t(n) * channels * 4) throw Error("gather_rows: buffer too small");
-  struct Push { uint32_t n, channels, in_first, in_count, first_pass; };
+  if (index.size() < uint64_t(n) * 4 || y.size() < uint64_t(n) * channels * 4)
+    throw Error("gather_rows: buffer too small");
+  struct Push {
+    uint32_t n, channels, in_first, in_count, first_pass;
+  };
   vk::Context& ctx = seq.context();
   vk::Kernel& k = ctx.kernel(shaders::rows_gather);
   const uint64_t row_bytes = uint64_t(channels) * 4;
@@ -50,7 +55,9 @@ void gather_rows(vk::Sequence& seq, vk::Buffer& x, uint32_t channels, vk::Buffer
 void concat_rows(vk::Sequence& seq, vk::Buffer& a, uint32_t ca, vk::Buffer& b, uint32_t cb, uint32_t n, vk::Buffer& y) {
   if (a.size() < uint64_t(n) * ca * 4 || b.size() < uint64_t(n) * cb * 4 || y.size() < uint64_t(n) * (ca + cb) * 4)
     throw Error("concat_rows: buffer too small");
-  struct Push { uint32_t n, ca, cb; };
+  struct Push {
+    uint32_t n, ca, cb;
+  };
   vk::Kernel& k = seq.context().kernel(shaders::rows_concat);
   for (const vk::ElementRange& r : vk::row_ranges(seq.context(), n, {ca * 4u, cb * 4u, (ca + cb) * 4u}))
     seq.dispatch_items(k, {vk::rows_of(a, r, ca * 4u), vk::rows_of(b, r, cb * 4u), vk::rows_of(y, r, (ca + cb) * 4u)},

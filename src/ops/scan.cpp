@@ -23,7 +23,9 @@ void exclusive_scan(vk::Sequence& seq, vk::BufferRange in, vk::BufferRange out, 
   vk::Kernel& scan_blocks = ctx.kernel(shaders::scan_blocks);
   const uint32_t block = kScanItems * scan_blocks.local_size_x();  // values per workgroup
   const uint32_t blocks = uint32_t((uint64_t(n) + block - 1) / block);
-  struct BlocksPush { uint32_t n, blocks, one_block, total_at; };
+  struct BlocksPush {
+    uint32_t n, blocks, one_block, total_at;
+  };
   const uint32_t total_at = uint32_t(total.offset / 4);
   if (blocks == 1) {  // `in` stands in for the offsets binding, which a single block does not read
     seq.dispatch_groups(scan_blocks, {in, out, in, *total.buffer}, BlocksPush{n, 1, 1, total_at}, 1, "scan");
@@ -31,7 +33,9 @@ void exclusive_scan(vk::Sequence& seq, vk::BufferRange in, vk::BufferRange out, 
   }
   vk::Buffer& sums = seq.scratch(uint64_t(blocks) * 4);
   vk::Buffer& offsets = seq.scratch(uint64_t(blocks) * 4);
-  struct ReducePush { uint32_t n, blocks; };
+  struct ReducePush {
+    uint32_t n, blocks;
+  };
   seq.dispatch_groups(ctx.kernel(shaders::scan_reduce), {in, sums}, ReducePush{n, blocks}, blocks, "scan");
   exclusive_scan(seq, sums, offsets, blocks, total);
   // The total came from the recursion: `sums` stands in for the total binding, which this pass does not

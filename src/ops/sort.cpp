@@ -11,9 +11,9 @@
 namespace flow4d::ops {
 
 namespace {
-constexpr uint32_t kItems = 16;         // ITEMS in common/radix.glsl
-constexpr uint32_t kRadix = 16;         // 4-bit digits
-constexpr uint32_t kInvocations = 64;   // per workgroup, fewer on a device that has fewer
+constexpr uint32_t kItems = 16;        // ITEMS in common/radix.glsl
+constexpr uint32_t kRadix = 16;        // 4-bit digits
+constexpr uint32_t kInvocations = 64;  // per workgroup, fewer on a device that has fewer
 }  // namespace
 
 uint32_t sort_capacity(uint32_t n) {
@@ -22,7 +22,8 @@ uint32_t sort_capacity(uint32_t n) {
 }
 
 uint32_t grid_key_bits(uint64_t volume) {
-  if (volume >= 0xFFFFFFFFull) throw Error("sort: a grid of " + std::to_string(volume) + " cells has more keys than 32 bits hold");
+  if (volume >= 0xFFFFFFFFull)
+    throw Error("sort: a grid of " + std::to_string(volume) + " cells has more keys than 32 bits hold");
   return std::max(1u, uint32_t(std::bit_width(volume)));
 }
 
@@ -42,7 +43,9 @@ void sort_pairs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n, uint32_t max_i
   vk::Buffer& invocation_counts = seq.scratch(uint64_t(tiles) * wg * 16);
   vk::Kernel& count = ctx.kernel(shaders::radix_count, {wg});
   vk::Kernel& scatter = ctx.kernel(shaders::radix_scatter, {wg});
-  struct Push { uint32_t n, shift, tiles; };
+  struct Push {
+    uint32_t n, shift, tiles;
+  };
   vk::Buffer* from = &pairs;
   vk::Buffer* to = &other;
   const uint32_t passes = (key_bits + 3) / 4;

@@ -39,7 +39,8 @@ ConvVariant default_conv_variant(const vk::Context& ctx) {
     try {
       return conv_variant_from_name(name);
     } catch (const Error&) {
-      throw Error("FLOW4D_CONV_VARIANT='" + name + "' is not a conv variant (`flow4d tune` lists them; e.g. r16w32o, r8c32w64o)");
+      throw Error("FLOW4D_CONV_VARIANT='" + name +
+                  "' is not a conv variant (`flow4d tune` lists them; e.g. r16w32o, r8c32w64o)");
     }
   }
   if (ctx.info().type == "CPU") return {8, 64, true, 32};
@@ -66,9 +67,12 @@ namespace {
 
 uint32_t epilogue_code(const Epilogue& e, bool has_bias) {
   switch (e.act) {
-    case core::Activation::ReLU: return 2;
-    case core::Activation::LeakyReLU: return 3;
-    default: return has_bias ? 1 : 0;
+    case core::Activation::ReLU:
+      return 2;
+    case core::Activation::LeakyReLU:
+      return 3;
+    default:
+      return has_bias ? 1 : 0;
   }
 }
 }  // namespace
@@ -107,12 +111,12 @@ ConvLayout layout_of(const ConvVariant& variant, uint32_t cout) {
 // (and, for an identity conv, x rows) fit the device limits; 256-row steps keep offsets aligned.
 struct ConvPass {
   const ConvTerm* term;
-  vk::ElementRange input;  // rows of term->x bound in this pass (unused by identity convs)
-  bool whole_input;        // one window: bind x whole
+  vk::ElementRange input;    // rows of term->x bound in this pass (unused by identity convs)
+  bool whole_input;          // one window: bind x whole
   vk::ElementRange offsets;  // kernel offsets whose weights are bound in this pass
   bool whole_weights;
-  vk::Buffer* order;         // the rows' visiting order (ops/conv_order.h), or null: natural
-  uint32_t group_first;      // first offset of the order's group: bit 0 of its masks
+  vk::Buffer* order;     // the rows' visiting order (ops/conv_order.h), or null: natural
+  uint32_t group_first;  // first offset of the order's group: bit 0 of its masks
   ConvLayout layout;
   bool accumulate;
   uint32_t epilogue;
@@ -121,7 +125,7 @@ struct ConvPass {
 // Where one pass reads its running sums from and writes to, and in which storage (ConvStorage).
 struct PassTarget {
   const ConvStorage* storage;
-  vk::Buffer* y;        // written
+  vk::Buffer* y;  // written
   bool y_half;
   vk::Buffer* partial;  // read when accumulating (half only; float32)
 };
@@ -131,10 +135,22 @@ uint32_t bytes_of(bool half) { return half ? 2 : 4; }
 vk::Kernel& pass_kernel(vk::Context& ctx, const ConvPass& pass, uint32_t cout, float slope, const PassTarget& to) {
   const ConvTerm& t = *pass.term;
   const ConvLayout& l = pass.layout;
-  std::vector<uint32_t> spec = {l.wg_x, l.wg_y, t.cin, cout, t.map ? t.map->K : 1u, t.map ? 0u : 1u,
-                                pass.accumulate ? 1u : 0u, pass.epilogue, vk::spec_float(slope), pass.order ? 1u : 0u, l.rows,
-                                t.x_half ? 1u : 0u, to.y_half ? 1u : 0u, l.cols / 4,  // 11, 12: float16 shader only
-                                l.row_lanes ? 1u : 0u, pass.order && spreads_row_groups(ctx) ? 1u : 0u};
+  std::vector<uint32_t> spec = {l.wg_x,
+                                l.wg_y,
+                                t.cin,
+                                cout,
+                                t.map ? t.map->K : 1u,
+                                t.map ? 0u : 1u,
+                                pass.accumulate ? 1u : 0u,
+                                pass.epilogue,
+                                vk::spec_float(slope),
+                                pass.order ? 1u : 0u,
+                                l.rows,
+                                t.x_half ? 1u : 0u,
+                                to.y_half ? 1u : 0u,
+                                l.cols / 4,  // 11, 12: float16 shader only
+                                l.row_lanes ? 1u : 0u,
+                                pass.order && spreads_row_groups(ctx) ? 1u : 0u};
   return ctx.kernel(to.storage->half ? shaders::sparse_conv_f16 : shaders::sparse_conv, spec);
 }
 
@@ -153,7 +169,9 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   for (const vk::ElementRange& r : t.map ? vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(K) * 4})
                                          : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(t.cin) * x_bytes}))
     for (uint64_t f = 0; f < r.count; f += most_rows) runs.push_back({r.first + f, std::min(most_rows, r.count - f)});
-  struct Push { uint32_t n_out, in_first, in_count, k_first, k_count, w_first, group_first, row_base, live_index; };
+  struct Push {
+    uint32_t n_out, in_first, in_count, k_first, k_count, w_first, group_first, row_base, live_index;
+  };
   const uint32_t live_index = live ? live.index : UINT32_MAX;
   const uint64_t k_bytes = uint64_t(t.cin) * cout * w_bytes;
   const vk::BufferRange w = pass.whole_weights ? vk::BufferRange(*t.w) : vk::rows_of(*t.w, pass.offsets, k_bytes);
@@ -161,23 +179,32 @@ void record_pass(vk::Sequence& seq, const ConvPass& pass, uint32_t n_out, uint32
   if (pass.order) runs = {{0, n_out}};  // uses_row_orders: one binding, one dispatch
   for (const vk::ElementRange& run : runs) {
     const uint32_t count = uint32_t(run.count);
-    const vk::BufferRange x = !t.map            ? vk::rows_of(*t.x, run, t.cin * x_bytes)
+    const vk::BufferRange x = !t.map             ? vk::rows_of(*t.x, run, t.cin * x_bytes)
                               : pass.whole_input ? vk::BufferRange(*t.x)
                                                  : vk::rows_of(*t.x, pass.input, t.cin * x_bytes);
     const uint32_t w_first = pass.whole_weights ? 0 : k_first;
     const uint32_t row_base = uint32_t(run.first);
-    const Push push = t.map ? Push{count, uint32_t(pass.input.first), uint32_t(pass.input.count), k_first, k_count, w_first,
-                                   pass.group_first, row_base, live_index}
+    const Push push = t.map ? Push{count,
+                                   uint32_t(pass.input.first),
+                                   uint32_t(pass.input.count),
+                                   k_first,
+                                   k_count,
+                                   w_first,
+                                   pass.group_first,
+                                   row_base,
+                                   live_index}
                             : Push{count, 0, count, k_first, k_count, w_first, 0, row_base, live_index};
     const vk::BufferRange table = t.map ? vk::rows_of(*t.map->table, run, K * 4) : w;  // identity: unused binding
-    const vk::BufferRange order = pass.order ? vk::BufferRange(*pass.order) : w;  // natural: unused binding
+    const vk::BufferRange order = pass.order ? vk::BufferRange(*pass.order) : w;       // natural: unused binding
     const vk::BufferRange b = bias ? vk::BufferRange(*bias) : w, y = vk::rows_of(*to.y, run, cout * y_bytes);
     uint32_t gx, gy;
     pass.layout.groups(count, cout, gx, gy);
     const vk::BufferRange partial = pass.accumulate ? vk::rows_of(*to.partial, run, cout * 4) : w;  // else unused
     const vk::BufferRange counts = live ? vk::BufferRange(*live.counts) : w;  // no live count: unused
-    if (half) seq.dispatch(k, {x, table, w, b, y, order, partial, counts}, push, gx, gy, 1, "sparse conv");
-    else seq.dispatch(k, {x, table, w, b, y, order, counts}, push, gx, gy, 1, "sparse conv");
+    if (half)
+      seq.dispatch(k, {x, table, w, b, y, order, partial, counts}, push, gx, gy, 1, "sparse conv");
+    else
+      seq.dispatch(k, {x, table, w, b, y, order, counts}, push, gx, gy, 1, "sparse conv");
   }
 }
 
@@ -191,8 +218,8 @@ struct OffsetPass {
 // The runs of offsets a term is computed in, in ascending order: per offset group when the map's rows are
 // walked in group orders, and within that, runs whose weights fit one binding (only on a device capped for
 // tests: Flow4D's largest is 1.8 MiB). Continuing the sums offset by offset keeps every bit.
-std::vector<OffsetPass> offset_passes(vk::Context& ctx, const ConvTerm& t, uint32_t cout, bool ordered, uint32_t rows_per_group,
-                                      uint32_t w_bytes) {
+std::vector<OffsetPass> offset_passes(vk::Context& ctx, const ConvTerm& t, uint32_t cout, bool ordered,
+                                      uint32_t rows_per_group, uint32_t w_bytes) {
   const uint32_t K = t.map ? t.map->K : 1;
   const std::vector<vk::ElementRange> weight_runs = vk::row_ranges(ctx, K, {uint64_t(t.cin) * cout * w_bytes});
   const bool whole_weights = weight_runs.size() == 1;
@@ -232,22 +259,26 @@ bool fused_terms_enabled(const vk::Context& ctx) {
 bool fusable(vk::Context& ctx, std::span<const ConvTerm> terms, uint32_t cout, const ConvStorage& st) {
   if (terms.size() < 2 || terms.size() > 4 || st.half || !fused_terms_enabled(ctx)) return false;
   for (const ConvTerm& t : terms)
-    if (t.map || t.x_half || t.cin % 4 || uint64_t(t.cin) * cout * 4 > ctx.limits().max_storage_buffer_range) return false;
+    if (t.map || t.x_half || t.cin % 4 || uint64_t(t.cin) * cout * 4 > ctx.limits().max_storage_buffer_range)
+      return false;
   return true;
 }
 
 // The fused terms (sparse_conv_terms.comp) in output runs whose y and x bindings fit the device limits.
-void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout, vk::Buffer* bias,
-                        const Epilogue& epilogue, vk::Buffer& y, const ConvLayout& l, const LiveRows& live) {
+void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
+                        vk::Buffer* bias, const Epilogue& epilogue, vk::Buffer& y, const ConvLayout& l,
+                        const LiveRows& live) {
   vk::Context& ctx = seq.context();
   uint32_t cin[4] = {0, 0, 0, 0}, widest = 0;
   for (size_t t = 0; t < terms.size(); ++t) widest = std::max(widest, cin[t] = terms[t].cin);
   const uint32_t code = epilogue_code(epilogue, bias != nullptr);
-  vk::Kernel& k = ctx.kernel(shaders::sparse_conv_terms, {l.wg_x, l.wg_y, uint32_t(terms.size()), cout, cin[0], cin[1], cin[2], cin[3],
-                                                   code, vk::spec_float(epilogue.slope), l.rows, 0u, 0u, l.cols / 4,
-                                                   l.row_lanes ? 1u : 0u});
+  vk::Kernel& k = ctx.kernel(shaders::sparse_conv_terms,
+                             {l.wg_x, l.wg_y, uint32_t(terms.size()), cout, cin[0], cin[1], cin[2], cin[3], code,
+                              vk::spec_float(epilogue.slope), l.rows, 0u, 0u, l.cols / 4, l.row_lanes ? 1u : 0u});
   const uint64_t most_rows = l.most_rows(ctx);
-  struct Push { uint32_t n_out, row_base, live_index; };
+  struct Push {
+    uint32_t n_out, row_base, live_index;
+  };
   const vk::BufferRange unused(*terms[0].w);
   for (const vk::ElementRange& r : vk::row_ranges(ctx, n_out, {uint64_t(cout) * 4, uint64_t(widest) * 4}))
     for (uint64_t f = 0; f < r.count; f += most_rows) {
@@ -257,28 +288,33 @@ void record_fused_terms(vk::Sequence& seq, std::span<const ConvTerm> terms, uint
       auto w = [&](size_t t) { return t < terms.size() ? vk::BufferRange(*terms[t].w) : unused; };
       uint32_t gx, gy;
       l.groups(count, cout, gx, gy);
-      seq.dispatch(k, {x(0), x(1), x(2), x(3), w(0), w(1), w(2), w(3), bias ? vk::BufferRange(*bias) : unused,
-                       vk::rows_of(y, run, cout * 4), live ? vk::BufferRange(*live.counts) : unused},
+      seq.dispatch(k,
+                   {x(0), x(1), x(2), x(3), w(0), w(1), w(2), w(3), bias ? vk::BufferRange(*bias) : unused,
+                    vk::rows_of(y, run, cout * 4), live ? vk::BufferRange(*live.counts) : unused},
                    Push{count, uint32_t(run.first), live ? live.index : UINT32_MAX}, gx, gy, 1, "sparse conv");
     }
 }
 
 void check_term(const ConvTerm& t, uint32_t n_out, uint32_t cout, bool half) {
   const uint32_t K = t.map ? t.map->K : 1;
-  if (t.map && t.map->n_out != n_out) throw Error("sparse_conv: kernel map has " + std::to_string(t.map->n_out) +
-                                                  " output rows, expected " + std::to_string(n_out));
+  if (t.map && t.map->n_out != n_out)
+    throw Error("sparse_conv: kernel map has " + std::to_string(t.map->n_out) + " output rows, expected " +
+                std::to_string(n_out));
   if (t.x_half && !half) throw Error("sparse_conv: a float16 input needs ConvStorage::half");
-  if (t.w->size() < uint64_t(K) * t.cin * cout * bytes_of(half)) throw Error("sparse_conv: weight buffer smaller than K x Cin x Cout");
+  if (t.w->size() < uint64_t(K) * t.cin * cout * bytes_of(half))
+    throw Error("sparse_conv: weight buffer smaller than K x Cin x Cout");
   if (!t.map && t.x->size() < uint64_t(n_out) * t.cin * bytes_of(t.x_half))
     throw Error("sparse_conv: identity conv input smaller than its output rows");
 }
 
 void check_storage(vk::Context& ctx, const ConvStorage& st, uint32_t n_out, uint32_t cout, const vk::Buffer& y) {
   if (st.half && !ctx.info().storage_buffer_16bit)
-    throw Error("sparse_conv: float16 storage needs storageBuffer16BitAccess, which " + ctx.info().name + " does not have");
+    throw Error("sparse_conv: float16 storage needs storageBuffer16BitAccess, which " + ctx.info().name +
+                " does not have");
   if (st.y_half && !st.half) throw Error("sparse_conv: a float16 output needs ConvStorage::half");
   if (y.size() < uint64_t(n_out) * cout * bytes_of(st.y_half)) throw Error("sparse_conv: output buffer too small");
-  if (st.partial && st.partial->size() < uint64_t(n_out) * cout * 4) throw Error("sparse_conv: partial-sum buffer too small");
+  if (st.partial && st.partial->size() < uint64_t(n_out) * cout * 4)
+    throw Error("sparse_conv: partial-sum buffer too small");
 }
 }  // namespace
 
@@ -287,9 +323,11 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
                  const LiveRows& live) {
   vk::Context& ctx = seq.context();
   if (terms.empty()) throw Error("sparse_conv needs at least one input");
-  if (cout == 0 || cout % 8) throw Error("sparse_conv: output channels must be a multiple of 8, got " + std::to_string(cout));
+  if (cout == 0 || cout % 8)
+    throw Error("sparse_conv: output channels must be a multiple of 8, got " + std::to_string(cout));
   check_storage(ctx, storage, n_out, cout, y);
-  if (epilogue.bias && epilogue.bias->size() < cout * 4u) throw Error("sparse_conv: bias shorter than the output channels");
+  if (epilogue.bias && epilogue.bias->size() < cout * 4u)
+    throw Error("sparse_conv: bias shorter than the output channels");
   for (const ConvTerm& t : terms) check_term(t, n_out, cout, storage.half);
   if (n_out == 0) return;
 
@@ -311,15 +349,24 @@ void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_
     // the usual case there is one window and the summation order is that of the CPU reference.
     // (An identity conv binds x with each output run instead, so it has one window.)
     const std::vector<vk::ElementRange> windows =
-        t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * bytes_of(t.x_half)) : std::vector<vk::ElementRange>{{0, n_out}};
+        t.map ? vk::read_windows(ctx, *t.x, uint64_t(t.cin) * bytes_of(t.x_half))
+              : std::vector<vk::ElementRange>{{0, n_out}};
     const std::vector<OffsetPass> offsets =
         offset_passes(ctx, t, cout, variant.ordered, layout.rows_per_group(), bytes_of(storage.half));
     for (size_t w = 0; w < windows.size(); ++w) {
       for (size_t o = 0; o < offsets.size(); ++o) {
         const bool first = j == 0 && w == 0 && o == 0;
         const bool last = j + 1 == terms.size() && w + 1 == windows.size() && o + 1 == offsets.size();
-        const ConvPass pass{&t, windows[w], windows.size() == 1, offsets[o].offsets, offsets[o].whole_weights,
-                            offsets[o].order, offsets[o].group_first, layout, !first, last ? epilogue_code(epilogue, bias != nullptr) : 0};
+        const ConvPass pass{&t,
+                            windows[w],
+                            windows.size() == 1,
+                            offsets[o].offsets,
+                            offsets[o].whole_weights,
+                            offsets[o].order,
+                            offsets[o].group_first,
+                            layout,
+                            !first,
+                            last ? epilogue_code(epilogue, bias != nullptr) : 0};
         record_pass(seq, pass, n_out, cout, bias, epilogue.slope, pass_target(storage, y, first, last), live);
       }
     }

@@ -19,7 +19,7 @@ namespace flow4d::ops {
 inline constexpr uint32_t kConvRowsPerTile = 16;
 
 struct ConvTerm {
-  vk::Buffer* x = nullptr;               // n_in rows x cin floats
+  vk::Buffer* x = nullptr;  // n_in rows x cin floats
   uint32_t cin = 0;
   const DeviceKernelMap* map = nullptr;  // nullptr: identity (1x1x1x1), row o reads row o
   vk::Buffer* w = nullptr;               // [K][cin][cout] floats (float16 with ConvStorage::half)
@@ -55,7 +55,7 @@ struct ConvVariant {
   // the largest power of two >= 8 dividing it), x taking the row groups and the workgroup's y its
   // channel block, so a workgroup reads one W address at a time and fills the SIMD lanes whatever cout.
   uint32_t cols = 0;
-  std::string name() const;          // e.g. "r16w32o", "r8c32w64o" (o: ordered, n: natural)
+  std::string name() const;  // e.g. "r16w32o", "r8c32w64o" (o: ordered, n: natural)
   bool operator==(const ConvVariant&) const = default;
 };
 // Every variant the tuner may choose, the default first.
@@ -79,8 +79,8 @@ ConvVariant conv_variant_from_name(const std::string& name);
 // `live`, only the output rows before its count on the device are computed (the rest of a site set held
 // at a guessed size: the maps' row orders must put them last, as order_rows does for a map with `live`).
 void sparse_conv(vk::Sequence& seq, std::span<const ConvTerm> terms, uint32_t n_out, uint32_t cout,
-                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant = {}, const ConvStorage& storage = {},
-                 const LiveRows& live = {});
+                 const Epilogue& epilogue, vk::Buffer& y, const ConvVariant& variant = {},
+                 const ConvStorage& storage = {}, const LiveRows& live = {});
 
 // Floating-point operations of a conv over real (input, output) pairs: 2 * pairs * cin * cout.
 uint64_t conv_flops(const core::KernelMap& map, uint32_t cin, uint32_t cout);

@@ -10,7 +10,8 @@
 namespace flow4d::ops {
 
 // target[i] = value for counts[count_index] <= i < size (uint32 entries). Records into `seq`.
-void fill_tail(vk::Sequence& seq, vk::Buffer& counts, uint32_t count_index, vk::Buffer& target, uint32_t size, uint32_t value);
+void fill_tail(vk::Sequence& seq, vk::Buffer& counts, uint32_t count_index, vk::Buffer& target, uint32_t size,
+               uint32_t value);
 // target[i] = target[counts[count_index]] for counts[count_index] < i < size: a start-offset array whose
 // rows past the count become empty runs.
 void repeat_tail(vk::Sequence& seq, vk::Buffer& counts, uint32_t count_index, vk::Buffer& target, uint32_t size);

@@ -19,7 +19,9 @@ void unique_runs(vk::Sequence& seq, vk::Buffer& pairs, uint32_t n_items, const U
   vk::Buffer& prefix = seq.scratch(uint64_t(n_items) * 4);
   seq.fill(*out.item_run, 0xFFFFFFFFu, uint64_t(n_items) * 4);
   seq.fill(*out.starts, 0, 4);  // an empty set still has starts[0] = 0
-  struct Push { uint32_t n; };
+  struct Push {
+    uint32_t n;
+  };
   seq.dispatch_items(ctx.kernel(shaders::unique_heads), {pairs, heads}, Push{n_items}, n_items, "unique");
   exclusive_scan(seq, heads, prefix, n_items, out.count);
   seq.dispatch_items(ctx.kernel(shaders::unique_scatter), {pairs, heads, prefix, *out.keys, *out.starts, *out.item_run},

@@ -23,7 +23,8 @@ VfePush vfe_push(const core::VoxelSpec& spec, uint64_t first, uint64_t n) {
 void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& w,
                     vk::Buffer& bias, uint32_t cout, vk::Buffer& out, uint32_t channels) {
   if (out.size() < uint64_t(v.n_sites) * cout * 4) throw Error("voxel_features: output smaller than sites x channels");
-  if (w.size() < 9ull * cout * 4 || bias.size() < cout * 4ull) throw Error("voxel_features: weights smaller than 9 x cout");
+  if (w.size() < 9ull * cout * 4 || bias.size() < cout * 4ull)
+    throw Error("voxel_features: weights smaller than 9 x cout");
   if (channels == 0) channels = std::gcd(cout, kVfeChannelsPerInvocation);
   if (cout == 0 || cout % channels != 0) throw Error("voxel_features: channels per invocation must divide cout");
   if (cout % 4 != 0) throw Error("voxel_features: cout must be a multiple of 4 (the weights are read as vec4s)");
@@ -32,9 +33,9 @@ void voxel_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::
   const uint32_t groups = cout / channels;
   // Everything indexed by point is read whole (12 bytes a point); only the site rows are bound in ranges.
   for (const vk::ElementRange& r : vk::row_ranges(ctx, v.n_sites, {cout * 4u}))
-    seq.dispatch_items(k, {*v.warped, *v.pairs, *v.site_start, *v.site_keys, *v.site_mean, w, bias,
-                           vk::rows_of(out, r, cout * 4u)},
-                       vfe_push(spec, r.first, r.count), r.count * groups, "vfe");
+    seq.dispatch_items(
+        k, {*v.warped, *v.pairs, *v.site_start, *v.site_keys, *v.site_mean, w, bias, vk::rows_of(out, r, cout * 4u)},
+        vfe_push(spec, r.first, r.count), r.count * groups, "vfe");
 }
 
 void point_features(vk::Sequence& seq, const DeviceVoxelization& v, const core::VoxelSpec& spec, vk::Buffer& w,

@@ -64,11 +64,14 @@ void record_bitmap_sites(vk::Sequence& seq, DeviceVoxelization& v, vk::Buffer& k
   record_bitmap_rows(seq, bitmap, vk::BufferRange(*v.count, 0, 4), *v.site_keys, name);
   vk::Buffer& sizes = seq.scratch(uint64_t(std::max(n, 1u)) * 4);
   seq.fill(sizes, 0);
-  struct Push { uint32_t n; };
-  seq.dispatch_items(ctx.kernel(shaders::voxel_point_sites), {keyed, *bitmap.bits, *bitmap.first_row, *v.point_site, sizes},
-                     Push{n}, n, name);
+  struct Push {
+    uint32_t n;
+  };
+  seq.dispatch_items(ctx.kernel(shaders::voxel_point_sites),
+                     {keyed, *bitmap.bits, *bitmap.first_row, *v.point_site, sizes}, Push{n}, n, name);
   exclusive_scan(seq, sizes, *v.site_start, n, vk::BufferRange(*v.site_start, uint64_t(n) * 4, 4));
-  seq.dispatch_items(ctx.kernel(shaders::voxel_scatter, {reversed ? 1u : 0u}), {keyed, *v.point_site, *v.site_start, sizes, *v.pairs}, Push{n}, n, name);
+  seq.dispatch_items(ctx.kernel(shaders::voxel_scatter, {reversed ? 1u : 0u}),
+                     {keyed, *v.point_site, *v.site_start, sizes, *v.pairs}, Push{n}, n, name);
 }
 
 // segment_mean, first putting each site's run in point order where `order_runs` (the bitmap path's runs).
@@ -84,8 +87,9 @@ void record_site_means(vk::Sequence& seq, const DeviceVoxelization& v, vk::Buffe
 
 }  // namespace
 
-DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames, const core::VoxelSpec& spec,
-                                   uint32_t quotient_error_ulps, VoxelizePath path, std::span<const uint32_t> padded) {
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames,
+                                   const core::VoxelSpec& spec, uint32_t quotient_error_ulps, VoxelizePath path,
+                                   std::span<const uint32_t> padded) {
   vk::Context& ctx = seq.context();
   DeviceVoxelization v;
   v.grid = spec.grid();
@@ -138,8 +142,10 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::Fram
   // The warp's (key, point) pairs: sorted in place, or read by the bitmap path's passes into v.pairs.
   vk::Buffer& keyed = bitmap ? seq.scratch(uint64_t(std::max(n, 1u)) * 8) : *v.pairs;
   DeviceBitmap cells;
-  if (bitmap) cells = record_bitmap(seq, v.grid);
-  else seq.fill(*v.pairs, 0xFFFFFFFFu);  // padding sorts last
+  if (bitmap)
+    cells = record_bitmap(seq, v.grid);
+  else
+    seq.fill(*v.pairs, 0xFFFFFFFFu);  // padding sorts last
   struct WarpKeysPush {
     float min_voxel[4];
     uint32_t grid[4];
@@ -158,11 +164,15 @@ DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::Fram
     push.n = count;
     push.t = v.inputs.t[i];
     push.pose = i;
-    seq.dispatch_items(warp_keys, {*v.points, *v.warped, keyed, bitmap ? *cells.bits : keyed, *v.poses, *v.frame_counts}, push, count, kWarpDispatch);
+    seq.dispatch_items(warp_keys,
+                       {*v.points, *v.warped, keyed, bitmap ? *cells.bits : keyed, *v.poses, *v.frame_counts}, push,
+                       count, kWarpDispatch);
     base += count;
   }
-  if (bitmap) record_bitmap_sites(seq, v, keyed, cells, path == VoxelizePath::bitmap_reversed);
-  else record_sorted_sites(seq, v);
+  if (bitmap)
+    record_bitmap_sites(seq, v, keyed, cells, path == VoxelizePath::bitmap_reversed);
+  else
+    record_sorted_sites(seq, v);
   record_site_means(seq, v, *v.warped, 3, *v.site_mean, bitmap);
   return v;
 }
@@ -174,7 +184,8 @@ void rewrite_inputs(const DeviceVoxelization& v, std::span<const core::FramePoin
                 std::to_string(in.capacity.size()));
   for (size_t i = 0; i < frames.size(); ++i) {
     if (frames[i].xyz.size() % 3) throw Error("a frame's points are not a multiple of 3 floats");
-    if (frames[i].xyz.size() / 3 > in.capacity[i]) throw Error("voxelize: a frame has more points than its recording holds");
+    if (frames[i].xyz.size() / 3 > in.capacity[i])
+      throw Error("voxelize: a frame has more points than its recording holds");
     if (frames[i].t != in.t[i]) throw Error("voxelize: a replay's frame time indices differ from its recording's");
   }
   write_inputs(in, frames);

@@ -31,17 +31,17 @@ struct VoxelizeInputs {
 struct DeviceVoxelization {
   core::Grid grid;
   uint32_t n_points = 0, n_sites = 0;
-  uint32_t capacity = 0;                      // pair slots (the sort's: a power of two)
-  std::unique_ptr<vk::Buffer> points;         // 3 floats per point, frames concatenated (as given)
-  std::unique_ptr<vk::Buffer> warped;         // 3 floats per point
-  std::unique_ptr<vk::Buffer> pairs;          // uvec2 (key, point) in site order: .y is `order`
-  std::shared_ptr<vk::Buffer> site_keys;      // n_sites keys, ascending
-  std::unique_ptr<vk::Buffer> site_start;     // n_sites + 1
-  std::unique_ptr<vk::Buffer> point_site;     // int per point, -1 when dropped
-  std::unique_ptr<vk::Buffer> site_mean;      // 3 floats per site
-  std::unique_ptr<vk::Buffer> count;          // the number of sites, on the device
-  std::unique_ptr<vk::Buffer> poses;          // each frame's to_reference, 3 rows of 4 floats
-  std::unique_ptr<vk::Buffer> frame_counts;   // each frame's real points (uint)
+  uint32_t capacity = 0;                     // pair slots (the sort's: a power of two)
+  std::unique_ptr<vk::Buffer> points;        // 3 floats per point, frames concatenated (as given)
+  std::unique_ptr<vk::Buffer> warped;        // 3 floats per point
+  std::unique_ptr<vk::Buffer> pairs;         // uvec2 (key, point) in site order: .y is `order`
+  std::shared_ptr<vk::Buffer> site_keys;     // n_sites keys, ascending
+  std::unique_ptr<vk::Buffer> site_start;    // n_sites + 1
+  std::unique_ptr<vk::Buffer> point_site;    // int per point, -1 when dropped
+  std::unique_ptr<vk::Buffer> site_mean;     // 3 floats per site
+  std::unique_ptr<vk::Buffer> count;         // the number of sites, on the device
+  std::unique_ptr<vk::Buffer> poses;         // each frame's to_reference, 3 rows of 4 floats
+  std::unique_ptr<vk::Buffer> frame_counts;  // each frame's real points (uint)
   VoxelizeInputs inputs;
 };
 
@@ -64,9 +64,9 @@ DeviceVoxelization voxelize(vk::Sequence& seq, std::span<const core::FramePoints
 // caller can record more work sized by the worst case (one site per point) before its next host wait.
 // `padded`: each frame's points padded to this many (at least its own) with points that join no site, so
 // that the recording fits any sample whose frames have at most as many points (rewrite_inputs).
-DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames, const core::VoxelSpec& spec,
-                                   uint32_t quotient_error_ulps = 0, VoxelizePath path = VoxelizePath::automatic,
-                                   std::span<const uint32_t> padded = {});
+DeviceVoxelization record_voxelize(vk::Sequence& seq, std::span<const core::FramePoints> frames,
+                                   const core::VoxelSpec& spec, uint32_t quotient_error_ulps = 0,
+                                   VoxelizePath path = VoxelizePath::automatic, std::span<const uint32_t> padded = {});
 // Writes another sample's frames into a voxelization recorded with record_voxelize and kept (Sequence::run
 // with keep): each frame at most as many points as the recording's padded count and the same time index.
 // The Sequence's replay() then voxelizes them. Throws where the frames do not fit.

@@ -15,7 +15,8 @@ SiteSet::SiteSet(core::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> ke
   if (keys_->size() < uint64_t(count_) * 4) throw Error("SiteSet: key buffer smaller than the site count");
 }
 
-std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const core::Coord> coords, const core::Grid& grid) {
+std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const core::Coord> coords,
+                                              const core::Grid& grid) {
   core::check_grid(grid);
   vk::Context& ctx = seq.context();
   if (coords.size() >= (1u << 31)) throw Error("SiteSet: more than 2^31 coordinates");
@@ -31,9 +32,12 @@ std::unique_ptr<SiteSet> SiteSet::from_coords(vk::Sequence& seq, std::span<const
   const uint32_t status_init[2] = {0, 0xFFFFFFFFu};
   status.upload(status_init, 8);
   seq.fill(pairs, 0xFFFFFFFFu);
-  struct Push { uint32_t grid[4]; uint32_t n; };
-  seq.dispatch_items(ctx.kernel(shaders::coords_to_keys), {coord_buf, pairs, status}, Push{{grid.x, grid.y, grid.z, grid.t}, n},
-                     n, "site keys");
+  struct Push {
+    uint32_t grid[4];
+    uint32_t n;
+  };
+  seq.dispatch_items(ctx.kernel(shaders::coords_to_keys), {coord_buf, pairs, status},
+                     Push{{grid.x, grid.y, grid.z, grid.t}, n}, n, "site keys");
   ops::sort_pairs(seq, pairs, n, 0, ops::grid_key_bits(grid.volume()));
   ops::unique_runs(seq, pairs, n, {keys.get(), &starts, &rows, count});
   seq.run();
@@ -94,7 +98,8 @@ void SiteSet::pool_chain(vk::Sequence& seq, const std::vector<core::KernelShape>
   add_chain(seq, ops::downsample_chain(seq, *keys_, count_, grid_, strides));
 }
 
-void SiteSet::add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain, std::shared_ptr<vk::Buffer> live_counts) {
+void SiteSet::add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain,
+                        std::shared_ptr<vk::Buffer> live_counts) {
   if (!chain.empty() && chain.front().n_in != count_) throw Error("SiteSet: a pooling chain of another site set");
   if (live_counts) live_ = {live_counts, 0};
   SiteSet* level = this;

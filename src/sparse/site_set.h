@@ -20,7 +20,8 @@ class SiteSet {
   SiteSet(core::Grid grid, uint32_t count, std::shared_ptr<vk::Buffer> keys);
   // Sorts and de-duplicates coordinates on the device; a coordinate outside the grid is an error that
   // names it. Runs `seq`.
-  static std::unique_ptr<SiteSet> from_coords(vk::Sequence& seq, std::span<const core::Coord> coords, const core::Grid& grid);
+  static std::unique_ptr<SiteSet> from_coords(vk::Sequence& seq, std::span<const core::Coord> coords,
+                                              const core::Grid& grid);
 
   const core::Grid& grid() const { return grid_; }
   uint32_t size() const { return count_; }
@@ -43,7 +44,8 @@ class SiteSet {
   // Takes poolings built elsewhere (ops::downsample_chain of this set's keys) as this set's, its coarser
   // set's, and so on. With `live_counts` (ops::SizedChain::counts) the sets are at guessed sizes: this one
   // lives to live_counts[0], its coarser set to [1], ...
-  void add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain, std::shared_ptr<vk::Buffer> live_counts = nullptr);
+  void add_chain(vk::Sequence& seq, std::vector<ops::DeviceDownsample> chain,
+                 std::shared_ptr<vk::Buffer> live_counts = nullptr);
   const ops::DeviceKernelMap& inverse(vk::Sequence& seq, const core::KernelShape& stride);
 
   // How many maps were built (not served from the cache): for tests and the profile.

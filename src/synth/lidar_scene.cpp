@@ -129,11 +129,12 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
   for (int i = 0; i < opt.moving_cars; ++i) {  // traffic in both lanes, 5 to 15 m/s; every third a box truck
     const bool same = i % 2 == 0, truck = i % 3 == 2;
     const float speed = 5 + 10 * u(rng);
-    w.cars.push_back({-40 + u(rng) * 80, same ? -3.5f : 1.7f, truck ? 7.5f : 4.5f, truck ? 2.4f : 1.8f, truck ? 3.0f : 1.5f,
-                      same ? speed : -speed, 0, truck ? kBoxTruck : kRegularVehicle});
+    w.cars.push_back({-40 + u(rng) * 80, same ? -3.5f : 1.7f, truck ? 7.5f : 4.5f, truck ? 2.4f : 1.8f,
+                      truck ? 3.0f : 1.5f, same ? speed : -speed, 0, truck ? kBoxTruck : kRegularVehicle});
   }
   for (int i = 0; i < 3; ++i)  // cyclists in the bike lanes, 4 to 7 m/s
-    w.cars.push_back({-30 + u(rng) * 60, i % 2 ? 5.6f : -6.2f, 1.8f, 0.6f, 1.7f, (i % 2 ? -1.0f : 1.0f) * (4 + 3 * u(rng)), 0, kBicyclist});
+    w.cars.push_back({-30 + u(rng) * 60, i % 2 ? 5.6f : -6.2f, 1.8f, 0.6f, 1.7f,
+                      (i % 2 ? -1.0f : 1.0f) * (4 + 3 * u(rng)), 0, kBicyclist});
   for (int i = 0; i < 5; ++i)  // pedestrians on the pavements and crossing, 1 to 1.6 m/s
     w.cars.push_back({-25 + u(rng) * 50, -12 + u(rng) * 24, 0.5f, 0.5f, 1.75f, 0.3f * (u(rng) - 0.5f),
                       (u(rng) < 0.5f ? 1.0f : -1.0f) * (1.0f + 0.6f * u(rng)), kPedestrian});
@@ -184,7 +185,8 @@ std::vector<io::FrameData> make_scene(const SceneOptions& opt) {
 
 namespace {
 // No modification times in the file (H5Pset_obj_track_times): the same seed must give the same bytes.
-void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, const void* data, hsize_t rows, hsize_t cols) {
+void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, const void* data, hsize_t rows,
+                   hsize_t cols) {
   const hsize_t dims[2] = {rows, cols};
   const hid_t space = H5Screate_simple(cols ? 2 : 1, dims, nullptr);
   const hid_t dcpl = H5Pcreate(H5P_DATASET_CREATE);
@@ -200,8 +202,8 @@ void write_dataset(hid_t g, const char* name, hid_t file_type, hid_t mem_type, c
 // A per-point field, where the frame has it (a log read back may lack some: the real sample has no
 // instance ids); a field of another length than the points is refused, never read past its end.
 template <class T>
-void write_field(hid_t g, const io::FrameData& f, const char* name, hid_t file_type, hid_t mem_type, const std::vector<T>& v,
-                 hsize_t cols) {
+void write_field(hid_t g, const io::FrameData& f, const char* name, hid_t file_type, hid_t mem_type,
+                 const std::vector<T>& v, hsize_t cols) {
   if (v.empty()) return;
   const hsize_t n = f.points();
   if (v.size() != n * std::max<hsize_t>(cols, 1))
@@ -215,8 +217,7 @@ void add_eval_masks(std::vector<io::FrameData>& frames, int every, float radius)
   for (size_t i = size_t(every) - 1; i + 1 < frames.size(); i += size_t(every)) {
     io::FrameData& f = frames[i];
     f.eval_mask.assign(f.points(), 0);
-    for (size_t k = 0; k < f.points(); ++k)
-      f.eval_mask[k] = std::hypot(f.lidar[3 * k], f.lidar[3 * k + 1]) <= radius;
+    for (size_t k = 0; k < f.points(); ++k) f.eval_mask[k] = std::hypot(f.lidar[3 * k], f.lidar[3 * k + 1]) <= radius;
   }
 }
 

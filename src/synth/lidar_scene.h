@@ -17,9 +17,9 @@ struct SceneOptions {
   int frames = 5;
   int beams = 32;
   double elevation_min = -25.0, elevation_max = 15.0;  // vertical field of view, degrees
-  int azimuth_steps = 1800;       // per beam and sweep
+  int azimuth_steps = 1800;                            // per beam and sweep
   float max_range = 60.0f;
-  float ego_speed = 8.0f;         // m/s along x
+  float ego_speed = 8.0f;  // m/s along x
   int moving_cars = 6;
   uint32_t seed = 1;
   // A varied scene (synth/movers.h): ego speed and sway, traffic of every class (braking, accelerating,
@@ -39,8 +39,8 @@ struct SceneOptions {
   // motion can tell a forward window from a reversed one (docs/training.md, "Reading the order of the
   // sweeps"); off draws the old scene.
   bool reversing_ego = false;
-  static SceneOptions tiny();     // a few thousand points per frame, for tests
-  static SceneOptions av2();      // about 100 k points per frame within 51.2 m
+  static SceneOptions tiny();  // a few thousand points per frame, for tests
+  static SceneOptions av2();   // about 100 k points per frame within 51.2 m
 };
 
 // Frames at 10 Hz; timestamps in ns from 315966265259836000 (an AV2-like epoch).

@@ -35,10 +35,10 @@ struct Kind {  // AV2 category and size ranges (m) of a class of bodies
   uint8_t category;
   double len[2], wid[2], hgt[2];
 };
-constexpr Kind kCar{19, {4.2, 5.0}, {1.75, 2.0}, {1.4, 1.8}};       // REGULAR_VEHICLE
-constexpr Kind kTruck{6, {6.5, 9.0}, {2.3, 2.6}, {2.8, 3.6}};       // BOX_TRUCK
-constexpr Kind kCyclist{4, {1.6, 1.9}, {0.5, 0.7}, {1.6, 1.85}};    // BICYCLIST
-constexpr Kind kWalker{17, {0.4, 0.7}, {0.4, 0.7}, {1.5, 1.9}};     // PEDESTRIAN
+constexpr Kind kCar{19, {4.2, 5.0}, {1.75, 2.0}, {1.4, 1.8}};     // REGULAR_VEHICLE
+constexpr Kind kTruck{6, {6.5, 9.0}, {2.3, 2.6}, {2.8, 3.6}};     // BOX_TRUCK
+constexpr Kind kCyclist{4, {1.6, 1.9}, {0.5, 0.7}, {1.6, 1.85}};  // BICYCLIST
+constexpr Kind kWalker{17, {0.4, 0.7}, {0.4, 0.7}, {1.5, 1.9}};   // PEDESTRIAN
 
 Mover body(Rng& r, const Kind& k) {
   Mover m;
@@ -54,8 +54,10 @@ Mover body(Rng& r, const Kind& k) {
 void draw_speed(Rng& r, Mover& m, double lo, double hi, double amax, double T) {
   const double s0 = r.in(lo, hi), kind = r.u();
   double s1 = s0;
-  if (kind < 0.2) s1 = r.in(lo, s0);
-  else if (kind < 0.4) s1 = r.in(s0, hi);
+  if (kind < 0.2)
+    s1 = r.in(lo, s0);
+  else if (kind < 0.4)
+    s1 = r.in(s0, hi);
   m.speed0 = s0;
   m.accel = T > 0 ? std::clamp((s1 - s0) / T, -amax, amax) : 0.0;
 }
@@ -139,7 +141,8 @@ bool in_street(const VarietyWorld& w, double x, double half) {
 // Parked cars and vans along both kerbs, poles, trees (a trunk and a crown) on the pavements.
 void add_static(Rng& r, VarietyWorld& w, double x0, double x1) {
   const double hundreds = (x1 - x0) / 100;
-  const int parked = int(hundreds * r.in(2, 12)), poles = int(hundreds * r.in(3, 12)), trees = int(hundreds * r.in(5, 25));
+  const int parked = int(hundreds * r.in(2, 12)), poles = int(hundreds * r.in(3, 12)),
+            trees = int(hundreds * r.in(5, 25));
   for (int i = 0; i < parked; ++i) {
     Mover m = body(r, r.chance(0.15) ? kTruck : kCar);
     const double x = r.in(x0, x1), side = r.sign(), y = side * 8.6 + r.in(-0.15, 0.15);
@@ -245,7 +248,8 @@ Snapshot snapshot(const VarietyWorld& w, double t, const Pose2& ego, double reac
     const Mover& m = w.bodies[i];
     const Pose2 p = mover_pose(m, t);
     const double radius = 0.5 * std::hypot(m.len, m.wid);
-    if (std::hypot(p.x - ego.x, p.y - ego.y) <= reach + radius) s.bodies.push_back({int(i), p, mover_pose(m, t + kDt), radius});
+    if (std::hypot(p.x - ego.x, p.y - ego.y) <= reach + radius)
+      s.bodies.push_back({int(i), p, mover_pose(m, t + kDt), radius});
   }
   for (const Crown& c : w.crowns)
     if (std::hypot(c.x - ego.x, c.y - ego.y) <= reach + c.r) s.crowns.push_back(c);
@@ -338,7 +342,8 @@ void sweep(const SceneOptions& opt, const VarietyWorld& w, const Snapshot& sn, c
         category = w.bodies[pl.index].category;
         instance = category ? pl.index + 1 : 0;
         const double bc = std::cos(pl.now.heading), bs = std::sin(pl.now.heading);
-        const double u = bc * (wp[0] - pl.now.x) + bs * (wp[1] - pl.now.y), v = -bs * (wp[0] - pl.now.x) + bc * (wp[1] - pl.now.y);
+        const double u = bc * (wp[0] - pl.now.x) + bs * (wp[1] - pl.now.y),
+                     v = -bs * (wp[0] - pl.now.x) + bc * (wp[1] - pl.now.y);
         const double nc = std::cos(pl.next.heading), ns = std::sin(pl.next.heading);
         nx = pl.next.x + nc * u - ns * v;
         ny = pl.next.y + ns * u + nc * v;

@@ -42,7 +42,7 @@ struct Crown {  // a tree's crown: a static sphere
 struct EgoPath {
   double speed = 0, sway = 0, period = 1, phase = 0;
   double direction = 1;
-  double offset = 0.3;  // y of the path's centre
+  double offset = 0.3;       // y of the path's centre
   Pose2 at(double t) const;  // the translation rounded to float, as the log's pose stores it
 };
 
@@ -52,9 +52,9 @@ struct VarietyWorld {
   std::vector<Crown> crowns;
   double wall_y = 14;  // building facades at y = +-wall_y, open where a side street meets the road
   std::vector<std::array<double, 2>> streets;  // side streets: x from [0] to [1], walled beyond the facades
-  double range_sigma = 0.02;  // m, Gaussian noise on every return's range
-  double dropout = 0.01;      // fraction of returns lost
-  bool keeps_left = false;    // traffic keeps to the left: the lane towards +x is at +y, cyclists ride on the left
+  double range_sigma = 0.02;                   // m, Gaussian noise on every return's range
+  double dropout = 0.01;                       // fraction of returns lost
+  bool keeps_left = false;  // traffic keeps to the left: the lane towards +x is at +y, cyclists ride on the left
   double ahead_lane_y = -3.2, oncoming_lane_y = 3.5;  // the lanes' centres (before each mover's jitter)
 };
 

@@ -31,7 +31,8 @@ void parse_shard(const std::string& text, uint32_t& shard, uint32_t& shards) {
 std::vector<std::string> shard_logs(const DatasetOptions& o, size_t* total) {
   std::error_code ec;
   if (!fs::is_directory(o.dir, ec)) throw Error("--dataset '" + o.dir + "' is not a directory");
-  if (o.shards == 0 || o.shard >= o.shards) throw Error("shard " + std::to_string(o.shard) + " of " + std::to_string(o.shards) + " does not exist");
+  if (o.shards == 0 || o.shard >= o.shards)
+    throw Error("shard " + std::to_string(o.shard) + " of " + std::to_string(o.shards) + " does not exist");
   std::vector<std::string> logs;
   for (const std::string& path : io::logs_in_directory(o.dir)) logs.push_back(fs::path(path).filename().string());
   if (logs.empty()) throw Error("--dataset '" + o.dir + "' holds no .h5 log");
@@ -64,7 +65,8 @@ DatasetSummary predict_dataset(Engine& engine, const DatasetOptions& o, const Da
   const std::vector<std::string> logs = shard_logs(o, &s.logs);
   s.in_shard = logs.size();
   std::error_code ec;
-  if (fs::exists(o.out_dir, ec) && fs::equivalent(o.out_dir, o.dir, ec)) throw Error("--out-dir must not be the dataset directory");
+  if (fs::exists(o.out_dir, ec) && fs::equivalent(o.out_dir, o.dir, ec))
+    throw Error("--out-dir must not be the dataset directory");
   fs::create_directories(o.out_dir, ec);
   if (ec) throw Error("cannot create --out-dir '" + o.out_dir + "': " + ec.message());
   auto tell = [&](const std::string& log, const std::string& what) {

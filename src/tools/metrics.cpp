@@ -81,7 +81,8 @@ MetricsReport evaluate_flow_file(const std::string& prediction, const std::strin
   return public_report(eval::evaluate(prediction, ground_truth));
 }
 
-MetricsReport evaluate_flow_files(const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths) {
+MetricsReport evaluate_flow_files(const std::vector<std::string>& predictions,
+                                  const std::vector<std::string>& ground_truths) {
   return public_report(eval::evaluate_logs(predictions, ground_truths));
 }
 
@@ -89,7 +90,8 @@ MetricsReport evaluate_frames(std::span<const EvalFrame> frames) {
   if (frames.empty()) throw Error("evaluate_frames: no frame to evaluate");
   eval::Report r;
   for (const EvalFrame& f : frames) {
-    const eval::FrameInput in{f.points, f.flow, f.gt_flow, f.pose_flow, f.flow_is_valid, f.flow_category_indices, f.mask};
+    const eval::FrameInput in{f.points, f.flow, f.gt_flow, f.pose_flow, f.flow_is_valid, f.flow_category_indices,
+                              f.mask};
     r.add(eval::three_way_frame(in), eval::bucketed_frame(in));
   }
   r.finish();

@@ -44,7 +44,8 @@ struct FLOW4D_HIDDEN LogResultSink::Impl {
   io::LogResultWriter writer;
 };
 
-LogResultSink::LogResultSink(const std::string& log, const std::string& path, const std::string& name, bool in_place, bool force)
+LogResultSink::LogResultSink(const std::string& log, const std::string& path, const std::string& name, bool in_place,
+                             bool force)
     : impl_(new Impl{io::LogResultWriter(log, path, name, in_place, force)}) {}
 LogResultSink::~LogResultSink() = default;
 void LogResultSink::write(const Prediction& p) { impl_->writer.write(p.timestamp, p.flow); }
@@ -64,8 +65,9 @@ LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& 
     io::FrameData d;
     d.timestamp = f.timestamp;
     d.pose = f.pose;
-    d.ground_mask = o.ground == GroundMode::Auto ? segment_ground(f.points, o.ground_params)
-                    : o.ground == GroundMode::None ? std::vector<uint8_t>() : f.ground;
+    d.ground_mask = o.ground == GroundMode::Auto   ? segment_ground(f.points, o.ground_params)
+                    : o.ground == GroundMode::None ? std::vector<uint8_t>()
+                                                   : f.ground;
     d.ground_mask.resize(f.size(), 0);  // no ground, or an input without a mask: no ground points
     d.lidar = std::move(f.points);
     for (uint8_t g : d.ground_mask) summary.ground_points += g != 0;

@@ -19,7 +19,8 @@ size_t frame_index(const io::LogReader& reader, const std::string& frame, const 
   if (frame.empty()) return 0;
   const auto& fs = reader.frames();
   if (auto it = std::find(fs.begin(), fs.end(), frame); it != fs.end()) return size_t(it - fs.begin());
-  if (frame.size() <= 15 && frame.find_first_not_of("0123456789") == std::string::npos && std::stoull(frame) < fs.size())
+  if (frame.size() <= 15 && frame.find_first_not_of("0123456789") == std::string::npos &&
+      std::stoull(frame) < fs.size())
     return std::stoull(frame);
   throw Error("frame '" + frame + "' is neither a timestamp nor an index of " + log);
 }
@@ -31,7 +32,8 @@ RenderSummary render_frame(const std::string& log, const std::string& png, const
   if (!o.ply.empty()) io::check_output_path(o.ply, o.force, {log, o.prediction, png});
   const io::LogReader reader(log);
   const size_t index = frame_index(reader, o.frame, log);
-  if (index + 1 >= reader.frames().size()) throw Error("frame " + std::to_string(index) + " has no next frame, so no flow");
+  if (index + 1 >= reader.frames().size())
+    throw Error("frame " + std::to_string(index) + " has no next frame, so no flow");
   const io::FrameData f = reader.read(index, true), next = reader.read(index + 1);
   const std::vector<float> pf = eval::pose_flow(f, next);
   std::vector<float> flow = f.flow;
@@ -45,7 +47,8 @@ RenderSummary render_frame(const std::string& log, const std::string& png, const
   bev.range = o.range;
   bev.pixels = o.pixels;
   bev.max_flow = o.max_flow;
-  const io::Image img = eval::render_bev(f.lidar, flow, both ? std::span<const float>(f.flow) : std::span<const float>(), pf, mask, bev);
+  const io::Image img =
+      eval::render_bev(f.lidar, flow, both ? std::span<const float>(f.flow) : std::span<const float>(), pf, mask, bev);
   io::write_png(png, img);
   if (!o.ply.empty()) eval::write_ply(o.ply, f.lidar, flow, pf, o.max_flow);
   return {f.timestamp, f.points(), img.width, img.height, both};

@@ -40,7 +40,8 @@ double stem_seconds(const std::string& stem, const std::string& file) {
   char* end = nullptr;
   const double t = std::strtod(stem.c_str(), &end);
   if (stem.empty() || *end || !std::isfinite(t))
-    throw Error("sweep '" + file + "': matching poses by timestamp needs file names that are times (seconds, or nanoseconds)");
+    throw Error("sweep '" + file +
+                "': matching poses by timestamp needs file names that are times (seconds, or nanoseconds)");
   return t;
 }
 
@@ -54,7 +55,8 @@ std::vector<std::filesystem::path> list_sweeps(const std::string& dir) {
     if (!e.is_regular_file() || !io::is_point_cloud_file(e.path().string())) continue;
     std::string x = e.path().extension().string();
     std::transform(x.begin(), x.end(), x.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    if (!ext.empty() && x != ext) throw Error("'" + dir + "' mixes " + ext + " and " + x + " sweeps; keep one format per directory");
+    if (!ext.empty() && x != ext)
+      throw Error("'" + dir + "' mixes " + ext + " and " + x + " sweeps; keep one format per directory");
     ext = x;
     files.push_back(e.path());
   }
@@ -70,7 +72,7 @@ struct FLOW4D_HIDDEN SweepDirectory::Impl {
   std::vector<std::string> files, stems;
   std::vector<io::Pose> poses;  // of the vehicle, per sweep
   SweepOptions options;
-  bool moved = false;           // a non-identity extrinsic
+  bool moved = false;  // a non-identity extrinsic
   io::Pose extrinsic{};
 
   void match(const std::vector<io::TimedPose>& trajectory);
@@ -79,14 +81,16 @@ struct FLOW4D_HIDDEN SweepDirectory::Impl {
 void SweepDirectory::Impl::match(const std::vector<io::TimedPose>& trajectory) {
   if (options.match == PoseMatch::ByOrder) {
     if (trajectory.size() != files.size())
-      throw Error("'" + options.poses + "' has " + std::to_string(trajectory.size()) + " poses for " + std::to_string(files.size()) +
-                  " sweeps in '" + dir + "' (matched by order, the counts must be equal)");
+      throw Error("'" + options.poses + "' has " + std::to_string(trajectory.size()) + " poses for " +
+                  std::to_string(files.size()) + " sweeps in '" + dir +
+                  "' (matched by order, the counts must be equal)");
     for (const auto& t : trajectory) poses.push_back(t.pose);
     return;
   }
   for (size_t i = 0; i < files.size(); ++i) {
     const double t = stem_seconds(stems[i], files[i]);
-    const auto it = std::lower_bound(trajectory.begin(), trajectory.end(), t, [](const io::TimedPose& p, double v) { return p.time < v; });
+    const auto it = std::lower_bound(trajectory.begin(), trajectory.end(), t,
+                                     [](const io::TimedPose& p, double v) { return p.time < v; });
     const io::TimedPose* best = nullptr;
     for (auto c : {it, it == trajectory.begin() ? it : std::prev(it)})
       if (c != trajectory.end() && (!best || std::abs(c->time - t) < std::abs(best->time - t))) best = &*c;
@@ -106,7 +110,8 @@ SweepDirectory::SweepDirectory(const std::string& dir, const SweepOptions& o) : 
     m.stems.push_back(f.stem().string());
   }
   if (o.poses.empty()) throw Error("sweeps in '" + dir + "' need a trajectory (--poses FILE)");
-  const auto trajectory = o.pose_format == PoseFormat::Kitti ? io::read_kitti_poses(o.poses, o.calib) : io::read_tum_trajectory(o.poses);
+  const auto trajectory =
+      o.pose_format == PoseFormat::Kitti ? io::read_kitti_poses(o.poses, o.calib) : io::read_tum_trajectory(o.poses);
   for (int i = 0; i < 16; ++i) m.extrinsic[i] = double(o.extrinsic[i]);
   core::check_rigid(m.extrinsic, "the extrinsic (sensor -> vehicle)");
   m.moved = o.extrinsic != kIdentityPose;
@@ -126,14 +131,17 @@ Frame SweepDirectory::read(size_t index) {
   Frame f = read_sweep_file(m.files.at(index));
   f.timestamp = m.stems[index];
   for (int i = 0; i < 16; ++i) f.pose[i] = float(m.poses[index][i]);
-  if (m.options.ground == GroundSource::None) f.ground.clear();
+  if (m.options.ground == GroundSource::None)
+    f.ground.clear();
   else if (f.ground.empty())
-    throw Error("sweep '" + m.files[index] + "' has no 'ground' field; give --ground none to run every point through the model");
+    throw Error("sweep '" + m.files[index] +
+                "' has no 'ground' field; give --ground none to run every point through the model");
   if (m.moved) {
     const auto& e = m.extrinsic;
     for (size_t i = 0; i < f.size(); ++i) {
       const double x = f.points[3 * i], y = f.points[3 * i + 1], z = f.points[3 * i + 2];
-      for (int r = 0; r < 3; ++r) f.points[3 * i + r] = float(e[r * 4] * x + e[r * 4 + 1] * y + e[r * 4 + 2] * z + e[r * 4 + 3]);
+      for (int r = 0; r < 3; ++r)
+        f.points[3 * i + r] = float(e[r * 4] * x + e[r * 4 + 1] * y + e[r * 4 + 2] * z + e[r * 4 + 3]);
     }
   }
   return f;

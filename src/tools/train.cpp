@@ -9,7 +9,8 @@
 namespace flow4d {
 
 TrainResult train_model(const TrainOptions& options, const TrainProgressFn& progress) {
-  api::runtime_options_from_environment();  // the CPU executor's kernels (FLOW4D_CPU_KERNELS), which training's convs share
+  api::
+      runtime_options_from_environment();  // the CPU executor's kernels (FLOW4D_CPU_KERNELS), which training's convs share
   const train::TrainSummary s = train::run_training(train::plan_run(options), progress);
   return {s.first_step, s.steps, s.seconds, s.forward_s, s.backward_s, s.optimizer_s};
 }

@@ -36,7 +36,8 @@ std::vector<ops::ConvVariant> named_variants(const std::vector<std::string>& nam
 
 // What is timed: every variant when none is named, else the device's default (every choice is measured
 // against it) and the named ones.
-std::vector<ops::ConvVariant> variants_to_time(const std::vector<ops::ConvVariant>& named, const ops::ConvVariant& fallback) {
+std::vector<ops::ConvVariant> variants_to_time(const std::vector<ops::ConvVariant>& named,
+                                               const ops::ConvVariant& fallback) {
   if (named.empty()) return ops::conv_variants();
   std::vector<ops::ConvVariant> out = {fallback};
   for (const ops::ConvVariant& v : named)
@@ -58,7 +59,8 @@ std::vector<io::FrameData> tuning_frames(const TuneOptions& o, uint32_t num_fram
   }
   const size_t target = o.input.empty() ? num_frames - 1 : o.target;
   if (target + 1 >= log.size())
-    throw Error("tune: --target " + std::to_string(target) + " needs a successor; the log has " + std::to_string(log.size()) + " frames");
+    throw Error("tune: --target " + std::to_string(target) + " needs a successor; the log has " +
+                std::to_string(log.size()) + " frames");
   std::vector<io::FrameData> window;
   for (size_t i : model::window_indices(target, num_frames, log.size())) window.push_back(log[i]);
   return window;
@@ -70,7 +72,8 @@ model::ConvTuning existing_tuning(const std::string& path, const std::string& de
                                   const std::function<void(const std::string&)>& note) {
   model::ConvTuning tuning(fallback);
   if (!std::filesystem::exists(path)) return tuning;
-  if (!model::ConvTuning::is_tuning_file(path)) throw Error("tune: '" + path + "' exists and is not a flow4d tuning file; not replacing it");
+  if (!model::ConvTuning::is_tuning_file(path))
+    throw Error("tune: '" + path + "' exists and is not a flow4d tuning file; not replacing it");
   try {
     tuning = model::ConvTuning::load(path, device, fallback);
   } catch (const Error& e) {
@@ -81,7 +84,8 @@ model::ConvTuning existing_tuning(const std::string& path, const std::string& de
 
 }  // namespace
 
-TuneReport tune(const TuneOptions& o, const TuneProgressFn& progress, const std::function<void(const std::string&)>& note) {
+TuneReport tune(const TuneOptions& o, const TuneProgressFn& progress,
+                const std::function<void(const std::string&)>& note) {
   if (o.repeats < 1) throw Error("tune: --repeats must be at least 1");
   if (o.frames < 2 || o.frames > 10) throw Error("tune: frames must be 2 .. 10, not " + std::to_string(o.frames));
   if (o.scale != "av2" && o.scale != "tiny") throw Error("tune: scale must be av2 or tiny, not '" + o.scale + "'");

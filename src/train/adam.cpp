@@ -14,9 +14,7 @@ namespace {
 
 using Index = Eigen::Index;
 
-std::string shape_of(Index rows, Index cols) {
-  return std::to_string(rows) + " x " + std::to_string(cols);
-}
+std::string shape_of(Index rows, Index cols) { return std::to_string(rows) + " x " + std::to_string(cols); }
 
 template <class T>
 void check_same_shape(const std::string& what, const std::string& key, const Rows<T>& a, const Rows<T>& b) {
@@ -29,12 +27,13 @@ void check_same_shape(const std::string& what, const std::string& key, const Row
 // leave a parameter silently frozen while its step count advanced.
 template <class T, class Other>
 void check_same_keys(const std::string& what, const ParamSet<T>& params, const std::map<std::string, Other>& other) {
-  if (params.size() != other.size()) throw Error("adam: " + what + " names " + std::to_string(other.size()) +
-                                                 " tensors, the parameters " + std::to_string(params.size()));
+  if (params.size() != other.size())
+    throw Error("adam: " + what + " names " + std::to_string(other.size()) + " tensors, the parameters " +
+                std::to_string(params.size()));
   auto o = other.begin();
   for (auto p = params.begin(); p != params.end(); ++p, ++o)
-    if (p->first != o->first) throw Error("adam: " + what + " has '" + o->first + "' where the parameters have '" +
-                                          p->first + "'");
+    if (p->first != o->first)
+      throw Error("adam: " + what + " has '" + o->first + "' where the parameters have '" + p->first + "'");
 }
 
 // at::lerp's formula (both branches), which is how torch.optim.Adam updates m: rounding differs from

@@ -85,9 +85,9 @@ struct LrSchedule {
   enum class Kind { constant, cosine };
   Kind kind = Kind::constant;
   double lr = 1e-3;
-  double lr_min = 0.0;        // cosine only
-  int64_t total_steps = 0;    // cosine only: warm-up included; must exceed warmup_steps
-  int64_t warmup_steps = 0;   // W; 0 = none
+  double lr_min = 0.0;       // cosine only
+  int64_t total_steps = 0;   // cosine only: warm-up included; must exceed warmup_steps
+  int64_t warmup_steps = 0;  // W; 0 = none
 
   double at(int64_t step) const;
 };

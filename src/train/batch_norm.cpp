@@ -116,12 +116,12 @@ Rows<T> batch_norm_eval(const Rows<T>& x, const BatchNorm<T>& bn) {
   return ((x.array().rowwise() * a.scale.array()).rowwise() + a.shift.array()).matrix();
 }
 
-#define FLOW4D_TRAIN_BATCH_NORM(T)                                                                         \
-  template struct BatchNorm<T>;                                                                            \
-  template Rows<T> batch_norm_train(const Rows<T>&, const BatchNorm<T>&, BatchNormCache<T>&);              \
-  template void update_running_stats(BatchNorm<T>&, const BatchNormCache<T>&);                             \
+#define FLOW4D_TRAIN_BATCH_NORM(T)                                                                              \
+  template struct BatchNorm<T>;                                                                                 \
+  template Rows<T> batch_norm_train(const Rows<T>&, const BatchNorm<T>&, BatchNormCache<T>&);                   \
+  template void update_running_stats(BatchNorm<T>&, const BatchNormCache<T>&);                                  \
   template BatchNormGrad<T> batch_norm_backward(const BatchNorm<T>&, const BatchNormCache<T>&, const Rows<T>&); \
-  template BnAffine<T> batch_norm_fold(const BatchNorm<T>&);                                               \
+  template BnAffine<T> batch_norm_fold(const BatchNorm<T>&);                                                    \
   template Rows<T> batch_norm_eval(const Rows<T>&, const BatchNorm<T>&);
 FLOW4D_TRAIN_BATCH_NORM(float)
 FLOW4D_TRAIN_BATCH_NORM(double)

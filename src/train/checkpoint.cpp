@@ -7,7 +7,7 @@
 namespace flow4d::train {
 
 namespace {
-constexpr const char* kWeight = "weights/", *kFirst = "adam_m/", *kSecond = "adam_v/";
+constexpr const char *kWeight = "weights/", *kFirst = "adam_m/", *kSecond = "adam_v/";
 constexpr const char* kFormat = "flow4d-train-checkpoint-1";
 
 core::RawTensor as_tensor(const train::Rows<float>& r) {
@@ -46,7 +46,8 @@ Checkpoint load_checkpoint(const std::string& path) {
     if (it == f.metadata.end()) throw Error("'" + path + "' is not a flow4d training checkpoint (no '" + key + "')");
     return it->second;
   };
-  if (meta("checkpoint") != kFormat) throw Error("'" + path + "': unknown checkpoint format '" + meta("checkpoint") + "'");
+  if (meta("checkpoint") != kFormat)
+    throw Error("'" + path + "': unknown checkpoint format '" + meta("checkpoint") + "'");
   Checkpoint c;
   c.config = model::config_from_metadata(f.metadata, path);
   try {
@@ -58,13 +59,18 @@ Checkpoint load_checkpoint(const std::string& path) {
   for (const auto& [k, v] : f.metadata)
     if (starts(k, "run.")) c.run[k.substr(4)] = v;
   for (const auto& [key, t] : f.tensors) {
-    if (starts(key, kWeight)) c.weights[key.substr(std::string(kWeight).size())] = t;
-    else if (starts(key, kFirst)) c.adam.moments[key.substr(std::string(kFirst).size())].m = as_row(t);
-    else if (starts(key, kSecond)) c.adam.moments[key.substr(std::string(kSecond).size())].v = as_row(t);
-    else throw Error("'" + path + "': unexpected tensor '" + key + "' in a training checkpoint");
+    if (starts(key, kWeight))
+      c.weights[key.substr(std::string(kWeight).size())] = t;
+    else if (starts(key, kFirst))
+      c.adam.moments[key.substr(std::string(kFirst).size())].m = as_row(t);
+    else if (starts(key, kSecond))
+      c.adam.moments[key.substr(std::string(kSecond).size())].v = as_row(t);
+    else
+      throw Error("'" + path + "': unexpected tensor '" + key + "' in a training checkpoint");
   }
   for (const auto& [key, m] : c.adam.moments)
-    if (m.m.size() == 0 || m.m.size() != m.v.size()) throw Error("'" + path + "': Adam moments of '" + key + "' are incomplete");
+    if (m.m.size() == 0 || m.m.size() != m.v.size())
+      throw Error("'" + path + "': Adam moments of '" + key + "' are incomplete");
   return c;
 }
 

@@ -14,10 +14,10 @@
 namespace flow4d::train {
 
 struct Checkpoint {
-  core::TensorMap weights;                        // the official checkpoint tensors
-  train::AdamState<float> adam;               // moments keyed like the weights, each 1 x size
-  int64_t step = 0;                                // steps done; the next step is this one
-  std::map<std::string, std::string> run;          // what the run was started with (must match to resume)
+  core::TensorMap weights;                 // the official checkpoint tensors
+  train::AdamState<float> adam;            // moments keyed like the weights, each 1 x size
+  int64_t step = 0;                        // steps done; the next step is this one
+  std::map<std::string, std::string> run;  // what the run was started with (must match to resume)
   model::ModelConfig config;
 };
 

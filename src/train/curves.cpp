@@ -45,8 +45,10 @@ void draw_panel(io::Image& img, int x0, int width, const Panel& p) {
     for (size_t i = 0; i < c.points.size(); ++i) {
       const CurvePoint& q = c.points[i];
       if (!std::isfinite(q.value)) continue;
-      if (i > 0 && std::isfinite(c.points[i - 1].value)) line(img, px(c.points[i - 1].step), py(c.points[i - 1].value), px(q.step), py(q.value), c);
-      if (c.points.size() < 64) line(img, px(q.step) - 2, py(q.value), px(q.step) + 2, py(q.value), c);  // sparse: mark each
+      if (i > 0 && std::isfinite(c.points[i - 1].value))
+        line(img, px(c.points[i - 1].step), py(c.points[i - 1].value), px(q.step), py(q.value), c);
+      if (c.points.size() < 64)
+        line(img, px(q.step) - 2, py(q.value), px(q.step) + 2, py(q.value), c);  // sparse: mark each
     }
   }
   eval::draw_text(img, x0 + 6, 6, p.title, 2);

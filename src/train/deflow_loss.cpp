@@ -45,7 +45,8 @@ double deflow_weight(DeflowWeighting w, T gx, T gy, T gz) {
 }
 
 template <class T>
-DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<const uint8_t> valid, DeflowWeighting weighting) {
+DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<const uint8_t> valid,
+                          DeflowWeighting weighting) {
   check_inputs(pred, gt, valid);
   const Index n = pred.rows();
   DeflowLoss<T> out;
@@ -85,8 +86,8 @@ DeflowLoss<T> deflow_loss(const Rows<T>& pred, const Rows<T>& gt, std::span<cons
 }
 
 // float for training, double for the finite-difference tests.
-#define FLOW4D_TRAIN_DEFLOW_LOSS(T)              \
-  template DeflowGroup deflow_group(T, T, T);    \
+#define FLOW4D_TRAIN_DEFLOW_LOSS(T)                        \
+  template DeflowGroup deflow_group(T, T, T);              \
   template double deflow_weight(DeflowWeighting, T, T, T); \
   template DeflowLoss<T> deflow_loss(const Rows<T>&, const Rows<T>&, std::span<const uint8_t>, DeflowWeighting);
 FLOW4D_TRAIN_DEFLOW_LOSS(float)

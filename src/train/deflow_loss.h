@@ -40,10 +40,10 @@ DeflowGroup deflow_group(T gx, T gy, T gz);
 
 template <class T>
 struct DeflowLoss {
-  double loss = 0;                      // sum of the three group means; an empty group adds 0
-  std::array<double, 3> group_mean{};   // per DeflowGroup, for logging; 0 where the group is empty
-  std::array<int64_t, 3> group_count{}; // points that entered each group
-  Rows<T> dpred;                        // dL/dpred, N x 3; zero rows for every ignored point
+  double loss = 0;                       // sum of the three group means; an empty group adds 0
+  std::array<double, 3> group_mean{};    // per DeflowGroup, for logging; 0 where the group is empty
+  std::array<int64_t, 3> group_count{};  // points that entered each group
+  Rows<T> dpred;                         // dL/dpred, N x 3; zero rows for every ignored point
 };
 
 // pred and gt_residual are N x 3. valid has N entries (nonzero = use the point: non-ground, in range,

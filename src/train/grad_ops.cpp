@@ -17,8 +17,8 @@ template <class T>
 void check_conv(const Rows<T>& x, const KernelMap* map, const Rows<T>& w) {
   const Index K = map ? Index(map->K) : 1;
   if (w.rows() != K * x.cols())
-    throw Error("train conv: weight has " + std::to_string(w.rows()) + " rows, expected K * Cin = " +
-                std::to_string(K * x.cols()));
+    throw Error("train conv: weight has " + std::to_string(w.rows()) +
+                " rows, expected K * Cin = " + std::to_string(K * x.cols()));
   if (!map) return;
   if (map->table.size() != size_t(map->n_out) * map->K) throw Error("train conv: kernel map table has the wrong size");
   for (int32_t i : map->table)
@@ -145,7 +145,8 @@ Rows<T> leaky_relu_forward(const Rows<T>& x, double slope) {
 
 template <class T>
 Rows<T> leaky_relu_backward(const Rows<T>& x, const Rows<T>& dy, double slope) {
-  if (x.rows() != dy.rows() || x.cols() != dy.cols()) throw Error("train leaky relu backward: x and dy differ in shape");
+  if (x.rows() != dy.rows() || x.cols() != dy.cols())
+    throw Error("train leaky relu backward: x and dy differ in shape");
   return x.binaryExpr(dy, [s = T(slope)](T v, T d) { return v > T(0) ? d : d * s; });
 }
 
@@ -243,22 +244,22 @@ Rows<T> scatter_mean_backward(const Rows<T>& dy, std::span<const int32_t> site) 
 }
 
 // float for training, double for the finite-difference tests.
-#define FLOW4D_TRAIN_GRAD_OPS(T)                                                                              \
-  template Rows<T> conv_forward(const Rows<T>&, const KernelMap*, const Rows<T>&);                            \
-  template ConvGrad<T> conv_backward(const Rows<T>&, const KernelMap*, const Rows<T>&, const Rows<T>&);       \
-  template Rows<T> conv_forward(const std::vector<ConvTerm<T>>&);                                             \
-  template std::vector<ConvGrad<T>> conv_backward(const std::vector<ConvTerm<T>>&, const Rows<T>&);           \
-  template Rows<T> linear_forward(const Rows<T>&, const Rows<T>&, const RowVec<T>*);                          \
-  template LinearGrad<T> linear_backward(const Rows<T>&, const Rows<T>&, const Rows<T>&);                     \
-  template Rows<T> relu_forward(const Rows<T>&);                                                              \
-  template Rows<T> relu_backward(const Rows<T>&, const Rows<T>&);                                             \
-  template Rows<T> leaky_relu_forward(const Rows<T>&, double);                                                \
-  template Rows<T> leaky_relu_backward(const Rows<T>&, const Rows<T>&, double);                               \
-  template Rows<T> concat_cols(const std::vector<const Rows<T>*>&);                                           \
-  template std::vector<Rows<T>> split_cols(const Rows<T>&, const std::vector<Eigen::Index>&);                 \
-  template Rows<T> gather(const Rows<T>&, std::span<const int32_t>);                                          \
-  template Rows<T> gather_backward(const Rows<T>&, std::span<const int32_t>, Eigen::Index);                   \
-  template Rows<T> scatter_mean(const Rows<T>&, std::span<const int32_t>, Eigen::Index);                      \
+#define FLOW4D_TRAIN_GRAD_OPS(T)                                                                        \
+  template Rows<T> conv_forward(const Rows<T>&, const KernelMap*, const Rows<T>&);                      \
+  template ConvGrad<T> conv_backward(const Rows<T>&, const KernelMap*, const Rows<T>&, const Rows<T>&); \
+  template Rows<T> conv_forward(const std::vector<ConvTerm<T>>&);                                       \
+  template std::vector<ConvGrad<T>> conv_backward(const std::vector<ConvTerm<T>>&, const Rows<T>&);     \
+  template Rows<T> linear_forward(const Rows<T>&, const Rows<T>&, const RowVec<T>*);                    \
+  template LinearGrad<T> linear_backward(const Rows<T>&, const Rows<T>&, const Rows<T>&);               \
+  template Rows<T> relu_forward(const Rows<T>&);                                                        \
+  template Rows<T> relu_backward(const Rows<T>&, const Rows<T>&);                                       \
+  template Rows<T> leaky_relu_forward(const Rows<T>&, double);                                          \
+  template Rows<T> leaky_relu_backward(const Rows<T>&, const Rows<T>&, double);                         \
+  template Rows<T> concat_cols(const std::vector<const Rows<T>*>&);                                     \
+  template std::vector<Rows<T>> split_cols(const Rows<T>&, const std::vector<Eigen::Index>&);           \
+  template Rows<T> gather(const Rows<T>&, std::span<const int32_t>);                                    \
+  template Rows<T> gather_backward(const Rows<T>&, std::span<const int32_t>, Eigen::Index);             \
+  template Rows<T> scatter_mean(const Rows<T>&, std::span<const int32_t>, Eigen::Index);                \
   template Rows<T> scatter_mean_backward(const Rows<T>&, std::span<const int32_t>);
 FLOW4D_TRAIN_GRAD_OPS(float)
 FLOW4D_TRAIN_GRAD_OPS(double)

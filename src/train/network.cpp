@@ -31,7 +31,9 @@ void build_step_maps(const model::Flow4DGraph& g, const std::vector<SiteSet>& le
     if (st.map == model::ConvStep::Map::Submanifold) {
       const auto key = std::make_pair(st.level, st.kernel.k);
       auto it = submanifold.find(key);
-      id = it != submanifold.end() ? it->second : submanifold[key] = add(cpu::submanifold_map_fast(levels.at(size_t(st.level)), st.kernel));
+      id = it != submanifold.end()
+               ? it->second
+               : submanifold[key] = add(cpu::submanifold_map_fast(levels.at(size_t(st.level)), st.kernel));
     } else if (st.map == model::ConvStep::Map::Pool) {
       auto it = pooling.find(st.level);
       id = it != pooling.end() ? it->second : pooling[st.level] = add(pools.at(size_t(st.level - 1)).map);
@@ -103,7 +105,8 @@ Rows<T> vfe_eval(const Rows<T>& features, const SampleGeometry& s, const VfePara
 }
 
 template <class T>
-Rows<T> head_eval(const Rows<T>& voxel_feats, const SampleGeometry& s, const Rows<T>& point_feats, const HeadParams<T>& p) {
+Rows<T> head_eval(const Rows<T>& voxel_feats, const SampleGeometry& s, const Rows<T>& point_feats,
+                  const HeadParams<T>& p) {
   const Rows<T> gathered = gather(voxel_feats, s.head_sites), own = gather(point_feats, s.head_points);
   const Rows<T> input = concat_cols<T>({&gathered, &own});
   const Rows<T> hidden = relu_forward(batch_norm_eval(linear_forward(input, p.w1, &p.b1), p.bn));
@@ -146,8 +149,9 @@ Rows<T> TrainableFlow4D<T>::forward(SampleGeometry geometry, Flow4DCache<T>& cac
     cache.slots[size_t(st.output)] = std::move(z);
   }
   const Rows<T>& out = cache.slots[size_t(g.output_slot)];
-  const Rows<T> r = train ? head_forward(out, s.head_sites, gather(cache.point_feats, s.head_points), params_.head, cache.head)
-                          : head_eval(out, s, cache.point_feats, params_.head);
+  const Rows<T> r =
+      train ? head_forward(out, s.head_sites, gather(cache.point_feats, s.head_points), params_.head, cache.head)
+            : head_eval(out, s, cache.point_feats, params_.head);
   // One row per pc0 model point; those without a site keep a zero residual (model/network.cpp).
   return gather_backward(r, s.head_rows, Index(s.pc0_count));
 }
@@ -179,8 +183,10 @@ Flow4DParams<T> zero_like(const Flow4DParams<T>& p) {
 
 template <class T>
 void add_into(Rows<T>& acc, Rows<T>&& d) {
-  if (acc.size() == 0) acc = std::move(d);
-  else acc += d;
+  if (acc.size() == 0)
+    acc = std::move(d);
+  else
+    acc += d;
 }
 
 }  // namespace
@@ -241,10 +247,10 @@ void TrainableFlow4D<T>::update_running_stats(const Flow4DCache<T>& cache) {
   train::update_running_stats(params_.head.bn, cache.head.bn);
 }
 
-#define FLOW4D_TRAIN_NETWORK(T)                                                                                 \
-  template Rows<T> TrainableFlow4D<T>::forward(const model::ModelInput&, Flow4DCache<T>&, Mode) const;          \
-  template Rows<T> TrainableFlow4D<T>::forward(SampleGeometry, Flow4DCache<T>&, Mode) const;                    \
-  template Flow4DParams<T> TrainableFlow4D<T>::gradients(const Flow4DCache<T>&, const Rows<T>&) const;         \
+#define FLOW4D_TRAIN_NETWORK(T)                                                                        \
+  template Rows<T> TrainableFlow4D<T>::forward(const model::ModelInput&, Flow4DCache<T>&, Mode) const; \
+  template Rows<T> TrainableFlow4D<T>::forward(SampleGeometry, Flow4DCache<T>&, Mode) const;           \
+  template Flow4DParams<T> TrainableFlow4D<T>::gradients(const Flow4DCache<T>&, const Rows<T>&) const; \
   template void TrainableFlow4D<T>::update_running_stats(const Flow4DCache<T>&);
 FLOW4D_TRAIN_NETWORK(float)
 FLOW4D_TRAIN_NETWORK(double)

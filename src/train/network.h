@@ -53,15 +53,15 @@ struct Flow4DParams {
 // every step. Built once per sample; a forward may be repeated on it (finite differences, several epochs).
 struct SampleGeometry {
   Voxelization voxels;
-  RowMatrix features;                  // the 9 VFE features of every point, all frames (zeros if dropped)
-  std::vector<uint32_t> level_sites;   // sites per level
-  std::vector<KernelMap> maps;         // distinct maps
-  std::vector<int> step_map;           // per graph step: its index in maps, -1 for the identity (1x1x1x1)
+  RowMatrix features;                     // the 9 VFE features of every point, all frames (zeros if dropped)
+  std::vector<uint32_t> level_sites;      // sites per level
+  std::vector<KernelMap> maps;            // distinct maps
+  std::vector<int> step_map;              // per graph step: its index in maps, -1 for the identity (1x1x1x1)
   uint32_t pc0_first = 0, pc0_count = 0;  // pc0's points among all voxelized points
-  std::vector<int32_t> pc0_site;       // per pc0 model point: its level-0 site or -1 (dropped)
-  std::vector<int32_t> head_rows;      // the pc0 model points with a site, ascending: the head's batch
-  std::vector<int32_t> head_points;    // the same points as indices among all points
-  std::vector<int32_t> head_sites;     // their sites
+  std::vector<int32_t> pc0_site;          // per pc0 model point: its level-0 site or -1 (dropped)
+  std::vector<int32_t> head_rows;         // the pc0 model points with a site, ascending: the head's batch
+  std::vector<int32_t> head_points;       // the same points as indices among all points
+  std::vector<int32_t> head_sites;        // their sites
 };
 SampleGeometry prepare_sample(const model::Flow4DGraph& graph, const model::ModelInput& input);
 
@@ -72,11 +72,11 @@ template <class T>
 struct Flow4DCache {
   Mode mode = Mode::Train;
   SampleGeometry geometry;
-  VfeCache<T> vfe;                   // training mode only
-  Rows<T> point_feats;               // VFE output per point (all frames)
-  std::vector<Rows<T>> slots;        // every graph slot, post-activation
-  std::vector<BatchNormCache<T>> bn; // per step (training mode, steps with a BatchNorm)
-  HeadCache<T> head;                 // training mode only
+  VfeCache<T> vfe;                    // training mode only
+  Rows<T> point_feats;                // VFE output per point (all frames)
+  std::vector<Rows<T>> slots;         // every graph slot, post-activation
+  std::vector<BatchNormCache<T>> bn;  // per step (training mode, steps with a BatchNorm)
+  HeadCache<T> head;                  // training mode only
 };
 
 template <class T>

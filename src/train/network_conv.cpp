@@ -26,9 +26,11 @@ Index check_conv(const std::vector<const Rows<T>*>& xs, const KernelMap* map, co
   }
   const Index K = map ? Index(map->K) : 1;
   if (w.rows() != K * cin)
-    throw Error("train conv: weight has " + std::to_string(w.rows()) + " rows, expected K * Cin = " + std::to_string(K * cin));
+    throw Error("train conv: weight has " + std::to_string(w.rows()) +
+                " rows, expected K * Cin = " + std::to_string(K * cin));
   if (map) {
-    if (map->table.size() != size_t(map->n_out) * map->K) throw Error("train conv: kernel map table has the wrong size");
+    if (map->table.size() != size_t(map->n_out) * map->K)
+      throw Error("train conv: kernel map table has the wrong size");
     for (int32_t i : map->table)
       if (i >= xs[0]->rows()) throw Error("train conv: kernel map points past the input rows");
   }
@@ -83,8 +85,10 @@ Index row_blocks(Index rows) { return (rows + kRowBlock - 1) / kRowBlock; }
 // Whether this conv runs through the AVX2 kernels (network_conv_avx2.h): float convs only.
 template <class T>
 bool takes_avx2(const std::vector<const Rows<T>*>& xs, Index cout) {
-  if constexpr (std::is_same_v<T, float>) return conv_takes_avx2(xs, cout);
-  else return false;
+  if constexpr (std::is_same_v<T, float>)
+    return conv_takes_avx2(xs, cout);
+  else
+    return false;
 }
 
 std::vector<Index> row_range(Index first, Index count) {
@@ -235,10 +239,10 @@ ConvMultiGrad<T> conv_multi_backward(const std::vector<const Rows<T>*>& xs, cons
   return g;
 }
 
-#define FLOW4D_TRAIN_NETWORK_CONV(T)                                                                          \
-  template Rows<T> conv_multi_forward(const std::vector<const Rows<T>*>&, const KernelMap*, const Rows<T>&); \
-  template ConvMultiGrad<T> conv_multi_backward(const std::vector<const Rows<T>*>&, const KernelMap*,         \
-                                                const Rows<T>&, const Rows<T>&);
+#define FLOW4D_TRAIN_NETWORK_CONV(T)                                                                                  \
+  template Rows<T> conv_multi_forward(const std::vector<const Rows<T>*>&, const KernelMap*, const Rows<T>&);          \
+  template ConvMultiGrad<T> conv_multi_backward(const std::vector<const Rows<T>*>&, const KernelMap*, const Rows<T>&, \
+                                                const Rows<T>&);
 FLOW4D_TRAIN_NETWORK_CONV(float)
 FLOW4D_TRAIN_NETWORK_CONV(double)
 #undef FLOW4D_TRAIN_NETWORK_CONV

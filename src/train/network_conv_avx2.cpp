@@ -26,8 +26,8 @@ std::vector<float*> row_pointers(Rows<float>& m, const std::vector<Index>& rows)
 }
 }  // namespace
 
-void add_gathered_products(const std::vector<const Rows<float>*>& xs, const std::vector<Index>& in, const Rows<float>& w,
-                           Index w_row, const std::vector<Index>& out, Rows<float>& y) {
+void add_gathered_products(const std::vector<const Rows<float>*>& xs, const std::vector<Index>& in,
+                           const Rows<float>& w, Index w_row, const std::vector<Index>& out, Rows<float>& y) {
   if (in.empty()) return;
   const std::vector<float*> c = row_pointers(y, out);
   Index at = 0;
@@ -38,9 +38,9 @@ void add_gathered_products(const std::vector<const Rows<float>*>& xs, const std:
   }
 }
 
-void add_gathered_gradients(const std::vector<const Rows<float>*>& xs, const std::vector<Index>& in, const Rows<float>& w,
-                            Index w_row, const Rows<float>& dy, const std::vector<Index>& out, std::vector<Rows<float>>& dx,
-                            Rows<float>& dw) {
+void add_gathered_gradients(const std::vector<const Rows<float>*>& xs, const std::vector<Index>& in,
+                            const Rows<float>& w, Index w_row, const Rows<float>& dy, const std::vector<Index>& out,
+                            std::vector<Rows<float>>& dx, Rows<float>& dw) {
   if (in.empty()) return;
   const Index cout = w.cols();
   const std::vector<const float*> b = row_pointers(dy, out);

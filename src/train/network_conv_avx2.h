@@ -14,7 +14,8 @@ bool conv_takes_avx2(const std::vector<const Rows<float>*>& xs, Eigen::Index cou
 
 // y[out[q]] += concat_cols(xs)[in[q]] w.middleRows(w_row, Cin), for every q.
 void add_gathered_products(const std::vector<const Rows<float>*>& xs, const std::vector<Eigen::Index>& in,
-                           const Rows<float>& w, Eigen::Index w_row, const std::vector<Eigen::Index>& out, Rows<float>& y);
+                           const Rows<float>& w, Eigen::Index w_row, const std::vector<Eigen::Index>& out,
+                           Rows<float>& y);
 
 // The same pairs backwards: dx[j][in[q]] += dy[out[q]] W_j^T (W_j: input j's rows of w.middleRows(w_row,
 // Cin)) and dw.middleRows(w_row, Cin) += concat_cols(xs)[in]^T dy[out].

@@ -27,7 +27,7 @@ struct TensorRef {
   std::vector<int64_t> shape;  // the checkpoint's
   bool learnable = true;
   Layout layout = Layout::Flat;
-  T* data = nullptr;           // the internal row-major storage
+  T* data = nullptr;  // the internal row-major storage
   size_t K = 1, cin = 1, cout = 1;
 
   size_t size() const {
@@ -38,8 +38,10 @@ struct TensorRef {
   // Where checkpoint element i lives in the internal buffer.
   size_t at(size_t i) const {
     switch (layout) {
-      case Layout::Flat: return i;
-      case Layout::Linear: return (i % cin) * cout + i / cin;
+      case Layout::Flat:
+        return i;
+      case Layout::Linear:
+        return (i % cin) * cout + i / cin;
       case Layout::Conv: {
         const size_t ci = i % cin, k = (i / cin) % K, co = i / (cin * K);
         return (k * cin + ci) * cout + co;
@@ -77,7 +79,13 @@ void add_bn(std::vector<TensorRef<T>>& refs, const std::string& prefix, BatchNor
 
 template <class T>
 void add_linear(std::vector<TensorRef<T>>& refs, const std::string& key, Rows<T>& w) {
-  refs.push_back({key, {int64_t(w.cols()), int64_t(w.rows())}, true, Layout::Linear, w.data(), 1, size_t(w.rows()),
+  refs.push_back({key,
+                  {int64_t(w.cols()), int64_t(w.rows())},
+                  true,
+                  Layout::Linear,
+                  w.data(),
+                  1,
+                  size_t(w.rows()),
                   size_t(w.cols())});
 }
 
@@ -99,11 +107,12 @@ std::vector<TensorRef<T>> tensor_refs(const model::Flow4DGraph& g, Flow4DParams<
   for (size_t i = 0; i < g.steps.size(); ++i) {
     const model::ConvStep& s = g.steps[i];
     const size_t K = size_t(s.kernel.volume()), cin = step_cin(g, s);
-    const std::vector<int64_t> shape = {s.cout, s.kernel.k[0], s.kernel.k[1], s.kernel.k[2], s.kernel.k[3], int64_t(cin)};
+    const std::vector<int64_t> shape = {s.cout,        s.kernel.k[0], s.kernel.k[1],
+                                        s.kernel.k[2], s.kernel.k[3], int64_t(cin)};
     // spconv reads a volume-1 kernel's [out,1,1,1,1,in] buffer as row-major [in][out] (docs/model.md §4),
     // which is the internal in x out matrix element for element.
-    refs.push_back({s.name + ".weight", shape, true, K == 1 ? Layout::Flat : Layout::Conv, p.convs[i].w.data(), K, cin,
-                    s.cout});
+    refs.push_back(
+        {s.name + ".weight", shape, true, K == 1 ? Layout::Flat : Layout::Conv, p.convs[i].w.data(), K, cin, s.cout});
     if (p.convs[i].has_bn) add_bn(refs, s.bn, p.convs[i].bn);
   }
   add_linear(refs, std::string(kHead) + ".0.weight", p.head.w1);
@@ -204,8 +213,10 @@ void TrainableFlow4D<T>::set_parameters(const ParamMap<T>& values) {
   for (const auto& [key, t] : values) {
     const TensorRef<T>& r = find_ref(refs, key);
     if (!r.learnable) throw Error("trainable Flow4D: '" + key + "' is a running statistic, not a parameter");
-    if (t.shape != r.shape || t.data.size() != r.size()) throw Error("trainable Flow4D: '" + key + "' has the wrong shape");
-    const std::vector<T>& from = t.data;  // a lambda may not capture a structured binding before C++20's P1091 (clang 15)
+    if (t.shape != r.shape || t.data.size() != r.size())
+      throw Error("trainable Flow4D: '" + key + "' has the wrong shape");
+    const std::vector<T>& from =
+        t.data;  // a lambda may not capture a structured binding before C++20's P1091 (clang 15)
     r.for_each_element([&](size_t i, size_t j) { r.data[j] = from[i]; });
   }
 }
@@ -214,7 +225,8 @@ template <class T>
 T& TrainableFlow4D<T>::parameter(const std::string& key, size_t index) {
   const std::vector<TensorRef<T>> refs = tensor_refs(graph_, params_);
   const TensorRef<T>& r = find_ref(refs, key);
-  if (index >= r.size()) throw Error("trainable Flow4D: index " + std::to_string(index) + " past the end of '" + key + "'");
+  if (index >= r.size())
+    throw Error("trainable Flow4D: index " + std::to_string(index) + " past the end of '" + key + "'");
   return r.data[r.at(index)];
 }
 
@@ -223,13 +235,13 @@ ParamMap<T> TrainableFlow4D<T>::backward(const Flow4DCache<T>& cache, const Rows
   return to_checkpoint(graph_, gradients(cache, d_residual));
 }
 
-#define FLOW4D_TRAIN_NETWORK_PARAMS(T)                                                          \
-  template ParamMap<T> to_checkpoint(const model::Flow4DGraph&, const Flow4DParams<T>&);        \
+#define FLOW4D_TRAIN_NETWORK_PARAMS(T)                                                             \
+  template ParamMap<T> to_checkpoint(const model::Flow4DGraph&, const Flow4DParams<T>&);           \
   template TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig&, const core::TensorMap&); \
-  template core::TensorMap TrainableFlow4D<T>::export_weights() const;                         \
-  template ParamMap<T> TrainableFlow4D<T>::parameters() const;                                  \
-  template void TrainableFlow4D<T>::set_parameters(const ParamMap<T>&);                         \
-  template T& TrainableFlow4D<T>::parameter(const std::string&, size_t);                        \
+  template core::TensorMap TrainableFlow4D<T>::export_weights() const;                             \
+  template ParamMap<T> TrainableFlow4D<T>::parameters() const;                                     \
+  template void TrainableFlow4D<T>::set_parameters(const ParamMap<T>&);                            \
+  template T& TrainableFlow4D<T>::parameter(const std::string&, size_t);                           \
   template ParamMap<T> TrainableFlow4D<T>::backward(const Flow4DCache<T>&, const Rows<T>&) const;
 FLOW4D_TRAIN_NETWORK_PARAMS(float)
 FLOW4D_TRAIN_NETWORK_PARAMS(double)

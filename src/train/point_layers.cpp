@@ -46,7 +46,8 @@ VfeGrad<T> vfe_backward(const VfeParams<T>& p, const VfeCache<T>& cache, const R
 template <class T>
 Rows<T> head_forward(const Rows<T>& voxel_feats, std::span<const int32_t> point_site, const Rows<T>& point_feats,
                      const HeadParams<T>& p, HeadCache<T>& cache) {
-  if (point_feats.rows() != Eigen::Index(point_site.size())) throw Error("train head: one site index per point expected");
+  if (point_feats.rows() != Eigen::Index(point_site.size()))
+    throw Error("train head: one site index per point expected");
   cache = {};
   cache.site.assign(point_site.begin(), point_site.end());
   cache.n_voxels = voxel_feats.rows();
@@ -80,12 +81,12 @@ HeadGrad<T> head_backward(const HeadParams<T>& p, const HeadCache<T>& cache, con
   return g;
 }
 
-#define FLOW4D_TRAIN_POINT_LAYERS(T)                                                                           \
+#define FLOW4D_TRAIN_POINT_LAYERS(T)                                                                             \
   template VfeOutput<T> vfe_forward(const Rows<T>&, std::span<const int32_t>, Eigen::Index, const VfeParams<T>&, \
-                                    VfeCache<T>&);                                                             \
-  template VfeGrad<T> vfe_backward(const VfeParams<T>&, const VfeCache<T>&, const Rows<T>&, const Rows<T>*);   \
-  template Rows<T> head_forward(const Rows<T>&, std::span<const int32_t>, const Rows<T>&, const HeadParams<T>&, \
-                                HeadCache<T>&);                                                                \
+                                    VfeCache<T>&);                                                               \
+  template VfeGrad<T> vfe_backward(const VfeParams<T>&, const VfeCache<T>&, const Rows<T>&, const Rows<T>*);     \
+  template Rows<T> head_forward(const Rows<T>&, std::span<const int32_t>, const Rows<T>&, const HeadParams<T>&,  \
+                                HeadCache<T>&);                                                                  \
   template HeadGrad<T> head_backward(const HeadParams<T>&, const HeadCache<T>&, const Rows<T>&);
 FLOW4D_TRAIN_POINT_LAYERS(float)
 FLOW4D_TRAIN_POINT_LAYERS(double)

@@ -41,8 +41,7 @@ void RunLog::resume(int64_t step) {
         StepRecord r{int64_t(v[0]), v[1], v[2], v[3], v[4], int64_t(v[5])};
         for (size_t k = 0; k < 3 && 12 + k < v.size(); ++k) r.group_mean[k] = v[12 + k];  // absent in older records
         steps_.push_back(r);
-      }
-      else if (line.rfind("val,", 0) == 0 && v.size() >= 12 && v[0] <= double(step))
+      } else if (line.rfind("val,", 0) == 0 && v.size() >= 12 && v[0] <= double(step))
         vals_.push_back({int64_t(v[0]), v[6], v[7], v[8], v[9], v[10], v[11]});
     } catch (const std::logic_error&) {  // the header, or a row cut short by a kill: not part of the record
     }
@@ -59,8 +58,8 @@ void RunLog::write() const {
   s.precision(9);
   s << kHeader << '\n';
   for (const StepRecord& r : steps_)
-    s << "train," << r.step << ',' << r.loss << ',' << r.lr << ',' << r.grad_norm << ',' << r.seconds << ',' << r.points << ",,,,,,," << r.group_mean[0] << ','
-      << r.group_mean[1] << ',' << r.group_mean[2] << '\n';
+    s << "train," << r.step << ',' << r.loss << ',' << r.lr << ',' << r.grad_norm << ',' << r.seconds << ',' << r.points
+      << ",,,,,,," << r.group_mean[0] << ',' << r.group_mean[1] << ',' << r.group_mean[2] << '\n';
   for (const ValidationRecord& v : vals_)
     s << "val," << v.step << ",,,,,," << v.three_way << ',' << v.fd << ',' << v.bs << ',' << v.fs << ',' << v.iou << ','
       << v.bucketed_dynamic << ",,,\n";

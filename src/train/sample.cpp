@@ -15,7 +15,8 @@ LogFrames load_log(const std::string& path) {
   LogFrames log{path, {}};
   for (size_t i = 0; i < reader.frames().size(); ++i) {
     log.frames.push_back(reader.read(i, true));
-    if (log.frames.back().flow.empty() && !log.frames.back().lidar.empty() && i + 1 < reader.frames().size())  // the last frame has nowhere to flow
+    if (log.frames.back().flow.empty() && !log.frames.back().lidar.empty() &&
+        i + 1 < reader.frames().size())  // the last frame has nowhere to flow
       throw Error("training data '" + path + "' frame " + reader.frames()[i] + " has no ground-truth flow");
   }
   if (log.frames.size() < 2) throw Error("training data '" + path + "' has fewer than 2 frames");
@@ -67,13 +68,15 @@ io::FrameData augment_frame(const io::FrameData& f, const Augmentation& a) {
 }
 
 TrainSample make_sample(const LogFrames& log, size_t target, const model::ModelConfig& config, const Augmentation& a) {
-  if (target + 1 >= log.frames.size()) throw Error("training sample: frame " + std::to_string(target) + " has no successor");
+  if (target + 1 >= log.frames.size())
+    throw Error("training sample: frame " + std::to_string(target) + " has no successor");
   const size_t total = log.frames.size();
   const std::vector<size_t> indices = a.reverse ? reversed_window_indices(target + 1, config.num_frames(), total)
                                                 : model::window_indices(target, config.num_frames(), total);
   std::vector<io::FrameData> frames;
   for (size_t w = 0; w < indices.size(); ++w)
-    frames.push_back(augment_frame(a.reverse && w + 2 == indices.size() ? backward_truth(log, target + 1) : log.frames[indices[w]], a));
+    frames.push_back(augment_frame(
+        a.reverse && w + 2 == indices.size() ? backward_truth(log, target + 1) : log.frames[indices[w]], a));
   TrainSample s;
   s.input = model::prepare_input(io::model_frames(frames), config);
   const io::FrameData& pc0 = frames[frames.size() - 2];

@@ -41,7 +41,7 @@ io::FrameData augment_frame(const io::FrameData& f, const Augmentation& a);
 struct TrainSample {
   model::ModelInput input;
   core::RowMatrix gt_residual;  // per pc0 model point (input.pc0_kept order): ground-truth flow - pose flow
-  std::vector<uint8_t> valid;  // per pc0 model point: flow_is_valid and a finite target
+  std::vector<uint8_t> valid;   // per pc0 model point: flow_is_valid and a finite target
 };
 
 // The sample whose pc0 is frame `target` of the log (target + 1 < frames), augmented; reversed, the same

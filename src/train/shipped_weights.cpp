@@ -9,15 +9,17 @@
 namespace flow4d::train {
 
 const ShippedWeights& shipped_weights(uint32_t frames) {
-  static const ShippedWeights two{"flow4d-2f-synth.safetensors",
-                                  "trained by flow4d train on 1,500 generated --variety logs (seeds 1-1500, 32 beams x 720 "
-                                  "steps), 2 frames: 7,000 steps on seeds 1-500, then 6,000 on all (docs/training.md)",
-                                  32, 720};
-  static const ShippedWeights five{"flow4d-5f-synth.safetensors",
-                                   "trained by flow4d train from the 2-frame weights on 2,100 generated --variety logs "
-                                   "(seeds 1-2100, 32 beams x 720 steps), 5 frames: 6,000 steps of the DeFlow loss, then "
-                                   "3,000 with errors relative to speed (docs/training.md)",
-                                   32, 720};
+  static const ShippedWeights two{
+      "flow4d-2f-synth.safetensors",
+      "trained by flow4d train on 1,500 generated --variety logs (seeds 1-1500, 32 beams x 720 "
+      "steps), 2 frames: 7,000 steps on seeds 1-500, then 6,000 on all (docs/training.md)",
+      32, 720};
+  static const ShippedWeights five{
+      "flow4d-5f-synth.safetensors",
+      "trained by flow4d train from the 2-frame weights on 2,100 generated --variety logs "
+      "(seeds 1-2100, 32 beams x 720 steps), 5 frames: 6,000 steps of the DeFlow loss, then "
+      "3,000 with errors relative to speed (docs/training.md)",
+      32, 720};
   if (frames == 2) return two;
   if (frames == 5) return five;
   throw Error("there are shipped weights for 2 and 5 frames, not " + std::to_string(frames) +

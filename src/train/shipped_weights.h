@@ -9,9 +9,9 @@
 namespace flow4d::train {
 
 struct ShippedWeights {
-  const char* file;         // in tools/weights/
-  const char* trained_on;   // one line for the demo to print
-  int beams, azimuth_steps; // the sensor of the training scenes, so the demo scene is drawn like them
+  const char* file;          // in tools/weights/
+  const char* trained_on;    // one line for the demo to print
+  int beams, azimuth_steps;  // the sensor of the training scenes, so the demo scene is drawn like them
 };
 // The shipped weights of a model of `frames` frames: 2 (what the demo runs by default) or 5 (the paper's
 // frame count, trained from the 2-frame weights); any other count is an error naming these.

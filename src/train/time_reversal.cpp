@@ -107,9 +107,11 @@ void check_ids(const LogFrames& log, const io::FrameData& f) {
 }  // namespace
 
 std::vector<size_t> reversed_window_indices(size_t k, uint32_t num_frames, size_t total) {
-  if (k == 0 || k >= total) throw Error("time reversal: frame " + std::to_string(k) + " has no previous frame to flow back to");
+  if (k == 0 || k >= total)
+    throw Error("time reversal: frame " + std::to_string(k) + " has no previous frame to flow back to");
   std::vector<size_t> w;
-  for (int64_t i = int64_t(k) + int64_t(num_frames) - 2; i >= int64_t(k) - 1; --i) w.push_back(std::min<size_t>(size_t(i), total - 1));
+  for (int64_t i = int64_t(k) + int64_t(num_frames) - 2; i >= int64_t(k) - 1; --i)
+    w.push_back(std::min<size_t>(size_t(i), total - 1));
   return w;
 }
 
@@ -122,7 +124,8 @@ bool can_reverse(const LogFrames& log, size_t target) {
 
 io::FrameData backward_truth(const LogFrames& log, size_t k) {
   if (k == 0 || k >= log.frames.size())
-    throw Error("time reversal: frame " + std::to_string(k) + " of '" + log.name + "' has no previous frame to flow back to");
+    throw Error("time reversal: frame " + std::to_string(k) + " of '" + log.name +
+                "' has no previous frame to flow back to");
   const io::FrameData& before = log.frames[k - 1];
   io::FrameData now = log.frames[k];
   check_ids(log, before);
@@ -132,7 +135,8 @@ io::FrameData backward_truth(const LogFrames& log, size_t k) {
   std::map<int32_t, BodyMotion> motions = body_motions(before);
   std::map<int32_t, std::vector<Eigen::Vector3d>> bodies_now;
   for (size_t i = 0; i < now.points(); ++i)
-    if (now.instance[i] != 0 && point(now.lidar, i).allFinite()) bodies_now[now.instance[i]].push_back(point(now.lidar, i));
+    if (now.instance[i] != 0 && point(now.lidar, i).allFinite())
+      bodies_now[now.instance[i]].push_back(point(now.lidar, i));
   for (const auto& [id, points] : bodies_now)
     if (motions.count(id) && !lands_on_itself(motions.at(id), points)) motions.erase(id);
   // The ego's own motion from frame k to frame k - 1: a static point's whole flow.
@@ -143,7 +147,8 @@ io::FrameData backward_truth(const LogFrames& log, size_t k) {
   for (size_t i = 0; i < now.points(); ++i) {
     const Eigen::Vector3d x = point(now.lidar, i);
     const auto body = motions.find(now.instance[i]);
-    if (!x.allFinite() || (!forward_valid.empty() && !forward_valid[i]) || (now.instance[i] != 0 && body == motions.end()))
+    if (!x.allFinite() || (!forward_valid.empty() && !forward_valid[i]) ||
+        (now.instance[i] != 0 && body == motions.end()))
       continue;
     const Eigen::Matrix4d& back = now.instance[i] == 0 ? still : body->second.back;
     const Eigen::Vector3d moved = back.topLeftCorner<3, 3>() * x + back.topRightCorner<3, 1>();
@@ -174,8 +179,10 @@ std::vector<io::FrameData> reversed_log(const LogFrames& log) {
     out.push_back(std::move(f));
   }
   if (labelled == 0 && n > 1)
-    throw Error("time reversal needs two consecutive frames that both carry per-point instance ids "
-                "(flow_instance_id) and the first ground-truth flow; '" + log.name + "' has no such pair");
+    throw Error(
+        "time reversal needs two consecutive frames that both carry per-point instance ids "
+        "(flow_instance_id) and the first ground-truth flow; '" +
+        log.name + "' has no such pair");
   return out;
 }
 

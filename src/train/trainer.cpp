@@ -77,10 +77,18 @@ std::map<std::string, std::string> run_description(const TrainRun& o) {
     logs += std::filesystem::path(l).filename().string();
   }
   std::map<std::string, std::string> d = {
-      {"train_logs", logs}, {"seed", std::to_string(o.seed)}, {"augment", !o.mirror ? "0" : o.rotate ? "1" : "mirror"},
+      {"train_logs", logs},
+      {"seed", std::to_string(o.seed)},
+      {"augment", !o.mirror  ? "0"
+                  : o.rotate ? "1"
+                             : "mirror"},
       {"init", o.init.empty() ? "random" : std::filesystem::path(o.init).filename().string()},
-      {"lr", std::to_string(o.lr)}, {"clip", std::to_string(o.clip)}, {"warmup", std::to_string(o.warmup)},
-      {"schedule", o.cosine ? "cosine" : "constant"}, {"block", o.config.block}, {"batch", std::to_string(o.batch)}};
+      {"lr", std::to_string(o.lr)},
+      {"clip", std::to_string(o.clip)},
+      {"warmup", std::to_string(o.warmup)},
+      {"schedule", o.cosine ? "cosine" : "constant"},
+      {"block", o.config.block},
+      {"batch", std::to_string(o.batch)}};
   // Only a run that changed it records the loss, so checkpoints written before the choice existed resume.
   if (o.weighting == rt::DeflowWeighting::relative) d["loss"] = "deflow-relative";
   if (o.reverse_time) d["reverse_time"] = "1";
@@ -98,8 +106,10 @@ void refuse_logs_without_instances(const std::vector<LogFrames>& logs) {
     bool any = false;
     for (size_t t = 0; t + 1 < log.frames.size() && !any; ++t) any = can_reverse(log, t);
     if (!any)
-      throw Error("train: --reverse-time needs two consecutive frames that both carry per-point instance ids "
-                  "(flow_instance_id), the first with ground-truth flow; '" + log.name + "' has no such pair");
+      throw Error(
+          "train: --reverse-time needs two consecutive frames that both carry per-point instance ids "
+          "(flow_instance_id), the first with ground-truth flow; '" +
+          log.name + "' has no such pair");
   }
 }
 
@@ -114,7 +124,8 @@ class Trainer {
     for (size_t l = 0; l < train_.size(); ++l)
       for (size_t t = 0; t < targets_of(train_[l]); ++t) order_.pairs.push_back({l, t});
     if (order_.pairs.empty()) throw Error("train: the training logs hold no frame with a successor");
-    schedule_ = {o.cosine ? rt::LrSchedule::Kind::cosine : rt::LrSchedule::Kind::constant, o.lr, o.lr_min, o.steps, o.warmup};
+    schedule_ = {o.cosine ? rt::LrSchedule::Kind::cosine : rt::LrSchedule::Kind::constant, o.lr, o.lr_min, o.steps,
+                 o.warmup};
   }
 
   void restore(const Checkpoint& c) {
@@ -156,8 +167,10 @@ class Trainer {
     rt::Flow4DCache<float> cache;
     const rt::Rows<float> residual = net_.forward(sample.input, cache, rt::Mode::Train);
     std::vector<uint8_t> valid = sample.valid;
-    for (size_t i = 0; i < valid.size(); ++i) valid[i] = valid[i] && cache.geometry.pc0_site[i] >= 0;  // out of range: no prediction
-    const rt::DeflowLoss<float> loss = rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid, o_.weighting);
+    for (size_t i = 0; i < valid.size(); ++i)
+      valid[i] = valid[i] && cache.geometry.pc0_site[i] >= 0;  // out of range: no prediction
+    const rt::DeflowLoss<float> loss =
+        rt::deflow_loss<float>(residual, sample.gt_residual.cast<float>(), valid, o_.weighting);
     const auto t1 = Clock::now();
     SampleGrad g{loss.loss, loss.group_count[0] + loss.group_count[1] + loss.group_count[2], loss.group_mean,
                  as_param_set(net_.backward(cache, loss.dpred))};
@@ -283,12 +296,14 @@ void check_options(const TrainRun& o) {
   if (!(o.clip >= 0)) throw Error("train: --clip must be 0 (none) or positive");
   if (o.val_every < 0 || o.checkpoint_every < 0 || o.log_every < 0)
     throw Error("train: --val-every, --checkpoint-every and --log-every must be 0 or more steps");
-  if (!(o.voxel_size >= 0) || !std::isfinite(o.voxel_size)) throw Error("train: --voxel-size must be a positive number of metres");
+  if (!(o.voxel_size >= 0) || !std::isfinite(o.voxel_size))
+    throw Error("train: --voxel-size must be a positive number of metres");
   if (o.out.empty()) throw Error("train: --out is required");
   io::check_output_path(o.out, o.force, {o.init});
   for (const std::vector<std::string>* logs : {&o.train_logs, &o.val_logs})  // never written over, --force or not
     for (const std::string& log : *logs)
-      for (const std::string& out : {o.out, o.csv, o.checkpoint, o.out + ".png"}) io::check_output_path(out, true, {log});
+      for (const std::string& out : {o.out, o.csv, o.checkpoint, o.out + ".png"})
+        io::check_output_path(out, true, {log});
 }
 
 // What a trained file says of itself: the model, and train.* = the run's description and the steps done.
@@ -302,7 +317,8 @@ std::map<std::string, std::string> trained_metadata(const model::ModelConfig& co
 
 }  // namespace
 
-eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights, const std::vector<LogFrames>& logs) {
+eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights,
+                           const std::vector<LogFrames>& logs) {
   const model::Flow4DGraph graph = model::build_flow4d_graph(config, weights);
   eval::Report report;
   for (const LogFrames& log : logs)
@@ -348,7 +364,8 @@ TrainSummary run_training(const TrainRun& options, const Progress& progress) {
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
     if (c.run != run_description(o) || c.config.voxels != o.config.voxels)  // the grid and frame count
-      throw Error("train: checkpoint '" + o.checkpoint + "' belongs to a run with other data, seed or model; remove it to start over");
+      throw Error("train: checkpoint '" + o.checkpoint +
+                  "' belongs to a run with other data, seed or model; remove it to start over");
     if (c.step > o.steps)
       throw Error("train: checkpoint '" + o.checkpoint + "' is at step " + std::to_string(c.step) + ", past --steps " +
                   std::to_string(o.steps));
@@ -363,7 +380,8 @@ TrainSummary run_training(const TrainRun& options, const Progress& progress) {
     csv.add(r);
     if (progress) progress(r, o.steps);
     const bool last = s + 1 == o.steps;
-    if (trainer.has_validation() && ((o.val_every > 0 && (s + 1) % o.val_every == 0) || last)) csv.add(s + 1, trainer.validate());
+    if (trainer.has_validation() && ((o.val_every > 0 && (s + 1) % o.val_every == 0) || last))
+      csv.add(s + 1, trainer.validate());
     const bool checkpoint = last || (o.checkpoint_every > 0 && (s + 1) % o.checkpoint_every == 0);
     // The record first: a kill between the two leaves one that reaches past the checkpoint, never short of it.
     if (checkpoint || (o.log_every > 0 && (s + 1) % o.log_every == 0)) csv.write();
@@ -371,7 +389,8 @@ TrainSummary run_training(const TrainRun& options, const Progress& progress) {
   }
   sum.steps = o.steps;
   sum.seconds = seconds_since(t0);
-  io::write_safetensors(o.out, trainer.weights(), trained_metadata(o.config, run_description(o), o.steps), true, o.half);
+  io::write_safetensors(o.out, trainer.weights(), trained_metadata(o.config, run_description(o), o.steps), true,
+                        o.half);
   return sum;
 }
 

@@ -21,8 +21,8 @@ namespace flow4d::train {
 // them once (plan_run): the log lists with directories expanded, the model's frames, the augmentation
 // and the loss's weighting. The block, grid and voxel size are settled from --init when the run starts.
 struct TrainRun : flow4d::TrainOptions {
-  model::ModelConfig config;      // frames and range of the model trained
-  bool mirror = true;             // augment: mirror (and, with rotate, turn about z)
+  model::ModelConfig config;  // frames and range of the model trained
+  bool mirror = true;         // augment: mirror (and, with rotate, turn about z)
   bool rotate = true;
   train::DeflowWeighting weighting = train::DeflowWeighting::metres;
 };
@@ -37,7 +37,7 @@ struct TrainSummary {
   int64_t first_step = 0, steps = 0;  // where this process started, and the total done
   double seconds = 0;                 // this process
   double forward_s = 0, backward_s = 0, optimizer_s = 0;
-  std::vector<StepRecord> records;    // this process's steps
+  std::vector<StepRecord> records;  // this process's steps
 };
 
 using Progress = TrainProgressFn;  // called after every step with the run's total
@@ -45,7 +45,8 @@ using Progress = TrainProgressFn;  // called after every step with the run's tot
 // The AV2 metrics of `weights` on every scorable target frame of `logs`, through the inference path itself
 // (folded into a graph, run by the CPU executor, composed with the pose flow) and eval's own scoring: what
 // a run's validation reports. Throws when no frame has flow labels and categories.
-eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights, const std::vector<LogFrames>& logs);
+eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights,
+                           const std::vector<LogFrames>& logs);
 
 TrainSummary run_training(const TrainRun& run, const Progress& progress = {});
 

@@ -37,8 +37,8 @@ DeviceBlock Buffer::allocate(Context& ctx, uint64_t size_class, bool host_visibl
   VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
   info.size = size_class;
   // Any buffer may be bound as a uniform block too (small weights every invocation reads).
-  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
-               VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT |
+               VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
   info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
   VkResult r = vkCreateBuffer(ctx.device(), &info, nullptr, &b.buffer);
   if (r != VK_SUCCESS)
@@ -65,7 +65,8 @@ DeviceBlock Buffer::allocate(Context& ctx, uint64_t size_class, bool host_visibl
     b.counted = req.size;
     ctx.note_allocation(int64_t(b.counted));
   }
-  if (host_visible || ctx.maps_device_memory()) FLOW4D_VK(vkMapMemory(ctx.device(), b.memory, 0, VK_WHOLE_SIZE, 0, &b.mapped));
+  if (host_visible || ctx.maps_device_memory())
+    FLOW4D_VK(vkMapMemory(ctx.device(), b.memory, 0, VK_WHOLE_SIZE, 0, &b.mapped));
   return b;
 }
 
@@ -129,11 +130,15 @@ std::vector<ElementRange> row_ranges(const Context& ctx, uint64_t rows, std::ini
     step = std::lcm(step, align / std::gcd(align, b));
   }
   uint64_t per_run = std::min<uint64_t>(ctx.limits().max_storage_buffer_range / widest, 1ull << 30);
-  if (per_run >= step) per_run -= per_run % step;
-  else if (rows > per_run) per_run = 0;  // a second run would start misaligned
+  if (per_run >= step)
+    per_run -= per_run % step;
+  else if (rows > per_run)
+    per_run = 0;  // a second run would start misaligned
   if (per_run == 0)
-    throw Error("a row of " + std::to_string(widest) + " bytes cannot be bound in aligned runs within this device's "
-                "maxStorageBufferRange (" + std::to_string(ctx.limits().max_storage_buffer_range) + " bytes)");
+    throw Error("a row of " + std::to_string(widest) +
+                " bytes cannot be bound in aligned runs within this device's "
+                "maxStorageBufferRange (" +
+                std::to_string(ctx.limits().max_storage_buffer_range) + " bytes)");
   std::vector<ElementRange> out;
   for (uint64_t first = 0; first < rows; first += per_run) out.push_back({first, std::min(per_run, rows - first)});
   return out;
@@ -145,8 +150,6 @@ std::vector<ElementRange> read_windows(const Context& ctx, const Buffer& buffer,
   return row_ranges(ctx, rows, {row_bytes});
 }
 
-uint64_t BufferRange::size() const {
-  return bytes == VK_WHOLE_SIZE ? buffer->size() - offset : bytes;
-}
+uint64_t BufferRange::size() const { return bytes == VK_WHOLE_SIZE ? buffer->size() - offset : bytes; }
 
 }  // namespace flow4d::vk

@@ -36,9 +36,13 @@ class Buffer {
   void download(void* dst, uint64_t bytes, uint64_t offset = 0) const;
 
   template <class T>
-  void upload(std::span<const T> src, uint64_t offset = 0) { upload(src.data(), src.size_bytes(), offset); }
+  void upload(std::span<const T> src, uint64_t offset = 0) {
+    upload(src.data(), src.size_bytes(), offset);
+  }
   template <class T>
-  void upload(const std::vector<T>& src, uint64_t offset = 0) { upload(src.data(), src.size() * sizeof(T), offset); }
+  void upload(const std::vector<T>& src, uint64_t offset = 0) {
+    upload(src.data(), src.size() * sizeof(T), offset);
+  }
   template <class T>
   std::vector<T> download_as(size_t count, uint64_t offset = 0) const {
     std::vector<T> out(count);
@@ -51,15 +55,15 @@ class Buffer {
   static DeviceBlock allocate(Context& ctx, uint64_t size_class, bool host_visible, uint64_t asked);
 
   Context& ctx_;
-  uint64_t size_ = 0;      // what was asked for; the block behind it may be a little larger
-  DeviceBlock block_;      // from the Context's pool or newly allocated; given back to the pool at the end
+  uint64_t size_ = 0;  // what was asked for; the block behind it may be a little larger
+  DeviceBlock block_;  // from the Context's pool or newly allocated; given back to the pool at the end
 };
 
 // A sub-range of a buffer bound to one shader binding. A whole-buffer range is implicit from a Buffer&.
 struct BufferRange {
   Buffer* buffer = nullptr;
   uint64_t offset = 0;
-  uint64_t bytes = VK_WHOLE_SIZE;  // to the end of the buffer
+  uint64_t bytes = VK_WHOLE_SIZE;         // to the end of the buffer
   BufferRange(Buffer& b) : buffer(&b) {}  // NOLINT: implicit on purpose, bindings read as {a, b, c}
   BufferRange(Buffer& b, uint64_t off, uint64_t n) : buffer(&b), offset(off), bytes(n) {}
   uint64_t size() const;

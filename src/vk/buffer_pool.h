@@ -17,10 +17,10 @@ struct DeviceBlock {
   VkBuffer buffer = VK_NULL_HANDLE;
   VkDeviceMemory memory = VK_NULL_HANDLE;
   void* mapped = nullptr;
-  uint64_t size_class = 0;   // the buffer's size, as created
-  uint64_t counted = 0;      // device-memory bytes it holds (0 for host-visible staging)
+  uint64_t size_class = 0;  // the buffer's size, as created
+  uint64_t counted = 0;     // device-memory bytes it holds (0 for host-visible staging)
   bool host_visible = false;
-  uint64_t generation = 0;   // the trim generation in which it was given back
+  uint64_t generation = 0;  // the trim generation in which it was given back
 };
 
 // Unmaps and frees a block's buffer and memory.

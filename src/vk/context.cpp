@@ -78,7 +78,8 @@ Context::Context(const ContextOptions& options) {
     limits_.uniform_offset_alignment = std::max<uint64_t>(props.limits.minUniformBufferOffsetAlignment, 4);
     limits_.max_workgroup_invocations = info_.max_workgroup_invocations;
     if (options.max_workgroup_invocations)
-      limits_.max_workgroup_invocations = std::min(limits_.max_workgroup_invocations, options.max_workgroup_invocations);
+      limits_.max_workgroup_invocations =
+          std::min(limits_.max_workgroup_invocations, options.max_workgroup_invocations);
     for (int i = 0; i < 3; ++i) limits_.max_workgroup_count[i] = info_.max_workgroup_count[i];
     limits_.timestamps = info_.timestamps;
     limits_.timestamp_valid_bits = families[queue_family_].timestampValidBits;
@@ -122,8 +123,10 @@ Context::Context(const ContextOptions& options) {
     FLOW4D_VK(vkCreateCommandPool(device_, &pool_info, nullptr, &command_pool_));
     VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
     FLOW4D_VK(vkCreateFence(device_, &fence_info, nullptr, &fence_));
-    pipeline_cache_ = std::make_unique<PipelineCache>(device_, props, pipeline_cache_path(options.pipeline_cache.empty() ? runtime_.pipeline_cache : options.pipeline_cache, props,
-                                                                                     runtime_));
+    pipeline_cache_ = std::make_unique<PipelineCache>(
+        device_, props,
+        pipeline_cache_path(options.pipeline_cache.empty() ? runtime_.pipeline_cache : options.pipeline_cache, props,
+                            runtime_));
   } catch (...) {
     if (fence_) vkDestroyFence(device_, fence_, nullptr);
     if (command_pool_) vkDestroyCommandPool(device_, command_pool_, nullptr);
@@ -215,11 +218,12 @@ void Context::end_one_time(VkCommandBuffer cb) {
   // Make the transfer visible to later submissions and to the host.
   VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   barrier.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-  barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_UNIFORM_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
-                          VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_READ_BIT;
-  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT,
-                       VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
-                       0, 1, &barrier, 0, nullptr, 0, nullptr);
+  barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_UNIFORM_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT |
+                          VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_READ_BIT;
+  vkCmdPipelineBarrier(
+      cb, VK_PIPELINE_STAGE_TRANSFER_BIT,
+      VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT, 0, 1,
+      &barrier, 0, nullptr, 0, nullptr);
   FLOW4D_VK(vkEndCommandBuffer(cb));
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   submit.commandBufferCount = 1;

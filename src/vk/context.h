@@ -24,8 +24,8 @@ class Kernel;
 class PipelineCache;
 
 struct ContextOptions {
-  std::string device;       // selector as in select_device(); empty -> FLOW4D_DEVICE, then the best device
-  bool validation = false;  // Khronos validation layer + messenger; also turned on by FLOW4D_VALIDATION=1
+  std::string device;          // selector as in select_device(); empty -> FLOW4D_DEVICE, then the best device
+  bool validation = false;     // Khronos validation layer + messenger; also turned on by FLOW4D_VALIDATION=1
   bool force_staging = false;  // transfer through staging copies even where device memory is mappable
   uint32_t max_workgroup_invocations = 0;  // cap the device's limit (0: none), to test small devices' paths
   // Cap maxStorageBufferRange (0: none; also FLOW4D_MAX_STORAGE_RANGE=bytes), so the ops' ranged bindings,
@@ -111,7 +111,9 @@ class Context {
   void trim_buffer_pool() { note_allocation(-int64_t(pool_->trim())); }
   void free_buffer_pool() { note_allocation(-int64_t(pool_->free_all())); }
   uint64_t pooled_bytes() const { return pool_->held_bytes(); }
-  DeviceBlock take_block(uint64_t size_class, bool host_visible, bool& found) { return pool_->take(size_class, host_visible, found); }
+  DeviceBlock take_block(uint64_t size_class, bool host_visible, bool& found) {
+    return pool_->take(size_class, host_visible, found);
+  }
   // A Buffer's end. Freeing a buffer that a Sequence recorded and has not run yet is a bug the pool would
   // otherwise hide (the memory could go to a new buffer before the commands run): it counts as a validation
   // error, and that block is kept aside until the Context ends.
@@ -164,7 +166,7 @@ class Context {
   std::unique_ptr<PipelineCache> pipeline_cache_;  // outlives the kernels; saved when the Context ends
   std::map<std::pair<std::string, std::vector<uint32_t>>, std::unique_ptr<Kernel>> kernels_;
   std::unique_ptr<Buffer> staging_;
-  std::unique_ptr<BufferPool> pool_;  // made with the device; emptied after every Buffer the Context owns
+  std::unique_ptr<BufferPool> pool_;            // made with the device; emptied after every Buffer the Context owns
   std::unordered_map<VkBuffer, int> recorded_;  // buffers in Sequences not yet run, with their counts
   std::vector<DeviceBlock> freed_while_recorded_;
 };

@@ -30,19 +30,29 @@ std::string version_string(uint32_t v) {
 // Vendors pack driverVersion differently; these are the conventions vulkan.gpuinfo.org decodes.
 std::string driver_version_string(uint32_t vendor, uint32_t v) {
   if (vendor == 0x10DE) {  // NVIDIA: 10.8.8.6
-    return std::to_string(v >> 22) + "." + std::to_string((v >> 14) & 0xff) + "." +
-           std::to_string((v >> 6) & 0xff) + "." + std::to_string(v & 0x3f);
+    return std::to_string(v >> 22) + "." + std::to_string((v >> 14) & 0xff) + "." + std::to_string((v >> 6) & 0xff) +
+           "." + std::to_string(v & 0x3f);
   }
   return version_string(v);
 }
 
 const char* type_name(VkPhysicalDeviceType t, int* rank) {
   switch (t) {
-    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: *rank = 4; return "discrete GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: *rank = 3; return "integrated GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: *rank = 2; return "virtual GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_CPU: *rank = 1; return "CPU";
-    default: *rank = 0; return "other";
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU:
+      *rank = 4;
+      return "discrete GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU:
+      *rank = 3;
+      return "integrated GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU:
+      *rank = 2;
+      return "virtual GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_CPU:
+      *rank = 1;
+      return "CPU";
+    default:
+      *rank = 0;
+      return "other";
   }
 }
 
@@ -108,19 +118,20 @@ Instance create_instance(const InstanceRequest& request) {
   }
   VkDebugUtilsMessengerCreateInfoEXT messenger_info{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
   VkValidationFeaturesEXT features{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
-  static const VkValidationFeatureEnableEXT kSyncValidation = VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT;
+  static const VkValidationFeatureEnableEXT kSyncValidation =
+      VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT;
   if (request.validation) {
     if (!has_layer(kValidationLayer)) {
-      throw Error(std::string("validation was asked for (FLOW4D_VALIDATION=1 or a test run) but ") +
-                  kValidationLayer + " is not installed (Debian: apt-get install vulkan-validationlayers)");
+      throw Error(std::string("validation was asked for (FLOW4D_VALIDATION=1 or a test run) but ") + kValidationLayer +
+                  " is not installed (Debian: apt-get install vulkan-validationlayers)");
     }
     if (!has_instance_extension(VK_EXT_DEBUG_UTILS_EXTENSION_NAME)) {
       throw Error("validation needs VK_EXT_debug_utils, which this Vulkan loader does not offer");
     }
     layers.push_back(kValidationLayer);
     extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
-    messenger_info.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
-                                     VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+    messenger_info.messageSeverity =
+        VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
     messenger_info.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
                                  VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
                                  VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
@@ -198,7 +209,8 @@ uint32_t compute_queue_family(VkPhysicalDevice device) {
   int best_score = -1;
   for (uint32_t i = 0; i < n; ++i) {
     if (!(families[i].queueFlags & VK_QUEUE_COMPUTE_BIT)) continue;
-    int score = (families[i].timestampValidBits > 0 ? 2 : 0) + ((families[i].queueFlags & VK_QUEUE_GRAPHICS_BIT) ? 1 : 0);
+    int score =
+        (families[i].timestampValidBits > 0 ? 2 : 0) + ((families[i].queueFlags & VK_QUEUE_GRAPHICS_BIT) ? 1 : 0);
     if (score > best_score) best = i, best_score = score;
   }
   return best;
@@ -314,7 +326,8 @@ const DeviceInfo& select_device(const std::vector<DeviceInfo>& devices, const st
   auto listing = [&] {
     std::string s;
     for (const auto& d : devices)
-      s += "\n  " + std::to_string(d.index) + ": " + d.name + " (" + d.type + (d.usable ? "" : ", unusable: " + d.unusable_reason) + ")";
+      s += "\n  " + std::to_string(d.index) + ": " + d.name + " (" + d.type +
+           (d.usable ? "" : ", unusable: " + d.unusable_reason) + ")";
     return s;
   };
   auto better = [](const DeviceInfo* a, const DeviceInfo& b) { return !a || b.type_rank > a->type_rank; };
@@ -327,8 +340,7 @@ const DeviceInfo& select_device(const std::vector<DeviceInfo>& devices, const st
   }
   if (std::all_of(selector.begin(), selector.end(), [](unsigned char c) { return std::isdigit(c); })) {
     const unsigned long index = selector.size() > 9 ? ~0ul : std::stoul(selector);
-    if (index >= devices.size())
-      throw Error("device index " + selector + " is out of range; devices:" + listing());
+    if (index >= devices.size()) throw Error("device index " + selector + " is out of range; devices:" + listing());
     pick = &devices[index];
   } else {
     auto lower = [](std::string s) {
@@ -341,7 +353,8 @@ const DeviceInfo& select_device(const std::vector<DeviceInfo>& devices, const st
     if (!pick) throw Error("no Vulkan device name contains '" + selector + "'; devices:" + listing());
   }
   if (!pick->usable)
-    throw Error("device " + std::to_string(pick->index) + " (" + pick->name + ") cannot run flow4d-vk: " + pick->unusable_reason);
+    throw Error("device " + std::to_string(pick->index) + " (" + pick->name +
+                ") cannot run flow4d-vk: " + pick->unusable_reason);
   return *pick;
 }
 

@@ -24,24 +24,41 @@ const shaders::EmbeddedShader& find_shader(const std::string& name) {
 
 // SPIR-V opcodes and decorations read by reflect().
 enum : uint32_t {
-  OpExecutionMode = 16, OpTypeInt = 21, OpTypeFloat = 22, OpTypeVector = 23, OpTypeArray = 28, OpTypeStruct = 30,
-  OpTypePointer = 32, OpConstant = 43, OpConstantComposite = 44, OpSpecConstant = 50, OpSpecConstantComposite = 51,
-  OpVariable = 59, OpDecorate = 71, OpMemberDecorate = 72,
+  OpExecutionMode = 16,
+  OpTypeInt = 21,
+  OpTypeFloat = 22,
+  OpTypeVector = 23,
+  OpTypeArray = 28,
+  OpTypeStruct = 30,
+  OpTypePointer = 32,
+  OpConstant = 43,
+  OpConstantComposite = 44,
+  OpSpecConstant = 50,
+  OpSpecConstantComposite = 51,
+  OpVariable = 59,
+  OpDecorate = 71,
+  OpMemberDecorate = 72,
   ModeLocalSize = 17,
-  DecSpecId = 1, DecArrayStride = 6, DecBuiltIn = 11, DecNonWritable = 24, DecBinding = 33, DecDescriptorSet = 34,
+  DecSpecId = 1,
+  DecArrayStride = 6,
+  DecBuiltIn = 11,
+  DecNonWritable = 24,
+  DecBinding = 33,
+  DecDescriptorSet = 34,
   DecOffset = 35,
   BuiltInWorkgroupSize = 25,
-  StorageClassUniform = 2, StorageClassPushConstant = 9,
+  StorageClassUniform = 2,
+  StorageClassPushConstant = 9,
 };
 
 // The bytes of the push-constant block: the end of its last member (its Offset plus its size), for the
 // scalar, vector and array members push blocks here use; 0 (unknown) for anything else.
 struct PushReader {
-  std::map<uint32_t, uint32_t> scalar_bytes, array_stride;                   // type -> bytes; array type -> stride
-  std::map<uint32_t, std::pair<uint32_t, uint32_t>> vector_of, array_of;     // -> (component type, count / length id)
-  std::map<uint32_t, std::vector<uint32_t>> members_of;                      // struct -> member types
-  std::map<std::pair<uint32_t, uint32_t>, uint32_t> offset_of;               // (struct, member) -> Offset
-  std::map<uint32_t, uint32_t> pushed_type;                                  // PushConstant pointer -> pointee
+  std::map<uint32_t, uint32_t> scalar_bytes, array_stride;                // type -> bytes; array type -> stride
+  std::map<uint32_t, std::pair<uint32_t, uint32_t>> vector_of, array_of;  // -> (component type, count / length id)
+  std::map<uint32_t, std::vector<uint32_t>> members_of;                   // struct -> member types
+  std::map<std::pair<uint32_t, uint32_t>, uint32_t> offset_of;            // (struct, member) -> Offset
+  std::map<uint32_t, uint32_t> pushed_type;                               // PushConstant pointer -> pointee
   uint32_t block = 0;
 
   void read(uint32_t op, const uint32_t* w, uint32_t n) {
@@ -52,11 +69,13 @@ struct PushReader {
     if (op == OpDecorate && n >= 4 && w[2] == DecArrayStride) array_stride[w[1]] = w[3];
     if (op == OpMemberDecorate && n >= 5 && w[3] == DecOffset) offset_of[{w[1], w[2]}] = w[4];
     if (op == OpTypePointer && n >= 4 && w[2] == StorageClassPushConstant) pushed_type[w[1]] = w[3];
-    if (op == OpVariable && n >= 4 && w[3] == StorageClassPushConstant && pushed_type.count(w[1])) block = pushed_type[w[1]];
+    if (op == OpVariable && n >= 4 && w[3] == StorageClassPushConstant && pushed_type.count(w[1]))
+      block = pushed_type[w[1]];
   }
   uint32_t bytes_of(uint32_t type, const std::map<uint32_t, uint32_t>& constants) const {
     if (auto s = scalar_bytes.find(type); s != scalar_bytes.end()) return s->second;
-    if (auto v = vector_of.find(type); v != vector_of.end()) return bytes_of(v->second.first, constants) * v->second.second;
+    if (auto v = vector_of.find(type); v != vector_of.end())
+      return bytes_of(v->second.first, constants) * v->second.second;
     auto a = array_of.find(type);
     auto stride = array_stride.find(type);
     auto length = a == array_of.end() ? constants.end() : constants.find(a->second.second);
@@ -79,11 +98,12 @@ struct PushReader {
 // Which variables (by binding) the shader may write: a binding is read-only when its variable, or every
 // member of the block it points to, is decorated NonWritable (glslang's `readonly` does the latter).
 struct WritesReader {
-  std::map<uint32_t, uint32_t> binding_of, pointee_of, type_of;  // variable -> binding; pointer -> type; variable -> pointer
-  std::map<uint32_t, uint32_t> members_of;                       // struct -> member count
-  std::map<uint32_t, std::set<uint32_t>> nonwritable_members;    // struct -> members decorated NonWritable
-  std::set<uint32_t> nonwritable;                                // variables decorated NonWritable
-  std::set<uint32_t> uniform;                                    // variables in the Uniform storage class
+  std::map<uint32_t, uint32_t> binding_of, pointee_of,
+      type_of;                              // variable -> binding; pointer -> type; variable -> pointer
+  std::map<uint32_t, uint32_t> members_of;  // struct -> member count
+  std::map<uint32_t, std::set<uint32_t>> nonwritable_members;  // struct -> members decorated NonWritable
+  std::set<uint32_t> nonwritable;                              // variables decorated NonWritable
+  std::set<uint32_t> uniform;                                  // variables in the Uniform storage class
 
   void read(uint32_t op, const uint32_t* w, uint32_t n) {
     if (op == OpDecorate && n >= 4 && w[2] == DecBinding) binding_of[w[1]] = w[3];

@@ -60,9 +60,9 @@ struct ShaderInterface {
   uint32_t bindings = 0;               // storage buffers at set 0, bindings 0..n-1
   uint32_t local_size[3] = {1, 1, 1};  // literal local size, or the default of a local_size_*_id constant
   int local_size_spec_id[3] = {-1, -1, -1};
-  std::vector<bool> writes;            // per binding: false where the buffer is declared readonly or uniform
-  std::vector<bool> uniform;           // per binding: a uniform block (else a storage buffer)
-  uint32_t push_bytes = 0;             // the push-constant block's size, 0 when none or not sized
+  std::vector<bool> writes;   // per binding: false where the buffer is declared readonly or uniform
+  std::vector<bool> uniform;  // per binding: a uniform block (else a storage buffer)
+  uint32_t push_bytes = 0;    // the push-constant block's size, 0 when none or not sized
 };
 ShaderInterface reflect(const uint32_t* words, size_t count, const std::string& name);
 

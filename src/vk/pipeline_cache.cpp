@@ -20,7 +20,8 @@ namespace {
 constexpr size_t kHeaderBytes = 16 + VK_UUID_SIZE;
 
 std::string header_of(const VkPhysicalDeviceProperties& props) {
-  const uint32_t words[4] = {uint32_t(kHeaderBytes), VK_PIPELINE_CACHE_HEADER_VERSION_ONE, props.vendorID, props.deviceID};
+  const uint32_t words[4] = {uint32_t(kHeaderBytes), VK_PIPELINE_CACHE_HEADER_VERSION_ONE, props.vendorID,
+                             props.deviceID};
   std::string h(reinterpret_cast<const char*>(words), sizeof words);
   h.append(reinterpret_cast<const char*>(props.pipelineCacheUUID), VK_UUID_SIZE);
   return h;
@@ -61,7 +62,8 @@ void PipelineCache::load(bool chosen) {
     bytes = read_all(path_);
     if (!accepts(bytes)) {
       if (chosen)
-        std::fprintf(stderr, "flow4d: '%s' is not a pipeline cache of this device and driver; not reading or replacing it\n",
+        std::fprintf(stderr,
+                     "flow4d: '%s' is not a pipeline cache of this device and driver; not reading or replacing it\n",
                      path_.c_str());
       bytes.clear();
       may_write_ = !chosen;

@@ -32,7 +32,7 @@ class PipelineCache {
   PipelineCache& operator=(const PipelineCache&) = delete;
 
   VkPipelineCache handle() const { return cache_; }
-  const std::string& path() const { return path_; }  // empty: in memory only
+  const std::string& path() const { return path_; }      // empty: in memory only
   size_t loaded_bytes() const { return loaded_bytes_; }  // of the file, 0 when none was usable
   // Whether `bytes` start with a pipeline cache header (version one) of this device and driver build.
   bool accepts(const std::string& bytes) const;

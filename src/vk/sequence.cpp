@@ -10,7 +10,8 @@
 namespace flow4d::vk {
 
 namespace {
-constexpr uint32_t kSetsPerPool = 128, kDescriptorsPerPool = kSetsPerPool * 8, kUniformDescriptorsPerPool = kSetsPerPool * 2;
+constexpr uint32_t kSetsPerPool = 128, kDescriptorsPerPool = kSetsPerPool * 8,
+                   kUniformDescriptorsPerPool = kSetsPerPool * 2;
 constexpr uint32_t kQueriesPerPool = 512;
 
 // How long run() waits before calling the device hung. FLOW4D_GPU_TIMEOUT_S overrides (seconds).
@@ -60,8 +61,8 @@ void Sequence::track(const std::vector<Access>& accesses) {
     // execution order, which the same barrier gives.
     VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
     barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-    barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_UNIFORM_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_READ_BIT |
-                            VK_ACCESS_TRANSFER_WRITE_BIT;
+    barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_UNIFORM_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT |
+                            VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
     const VkPipelineStageFlags stages = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT;
     vkCmdPipelineBarrier(cb_, stages, stages, 0, 1, &barrier, 0, nullptr, 0, nullptr);
     ++ctx_.count_work().barriers;
@@ -143,7 +144,8 @@ void Sequence::fold_groups(const Kernel& k, uint64_t groups, uint32_t* gx, uint3
 
 namespace {
 // The descriptor of binding `slot`, after checking it against the limits of its kind (storage or uniform).
-VkDescriptorBufferInfo checked_binding(const Kernel& kernel, uint32_t slot, const BufferRange& b, const DeviceLimits& lim) {
+VkDescriptorBufferInfo checked_binding(const Kernel& kernel, uint32_t slot, const BufferRange& b,
+                                       const DeviceLimits& lim) {
   const uint64_t bytes = b.size();
   const bool uniform = kernel.uniform(slot);
   const uint64_t alignment = uniform ? lim.uniform_offset_alignment : lim.storage_offset_alignment;
@@ -156,7 +158,8 @@ VkDescriptorBufferInfo checked_binding(const Kernel& kernel, uint32_t slot, cons
   if (bytes > range)
     throw Error(where + std::to_string(bytes) + " bytes exceed the device's max" + kind + "BufferRange (" +
                 std::to_string(range) + "); bind it in ranges");
-  if (b.offset > b.buffer->size() || bytes > b.buffer->size() - b.offset) throw Error(where + "range past the end of its buffer");
+  if (b.offset > b.buffer->size() || bytes > b.buffer->size() - b.offset)
+    throw Error(where + "range past the end of its buffer");
   // An empty range binds the buffer's first bytes (always allocated) so the descriptor stays valid.
   if (bytes == 0) return {b.buffer->handle(), 0, 16};
   return {b.buffer->handle(), b.offset, bytes};
@@ -212,20 +215,23 @@ void Sequence::dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindi
   }
   if (lim.timestamps) {
     const uint32_t q = next_query();
-    vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool], q % kQueriesPerPool);
+    vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool],
+                        q % kQueriesPerPool);
   }
   vkCmdDispatch(cb_, gx, gy, gz);
   ++ctx_.count_work().dispatches;
   ++dispatches_;
   if (lim.timestamps) {
     const uint32_t q = next_query();
-    vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool], q % kQueriesPerPool);
+    vkCmdWriteTimestamp(cb_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, query_pools_[q / kQueriesPerPool],
+                        q % kQueriesPerPool);
   }
   names_.push_back({name.empty() ? kernel.name() : std::move(name), stage_, layer_});
 }
 
 void Sequence::copy(Buffer& src, Buffer& dst, uint64_t bytes, uint64_t src_offset, uint64_t dst_offset) {
-  if (src_offset > src.size() || bytes > src.size() - src_offset || dst_offset > dst.size() || bytes > dst.size() - dst_offset)
+  if (src_offset > src.size() || bytes > src.size() - src_offset || dst_offset > dst.size() ||
+      bytes > dst.size() - dst_offset)
     throw Error("copy of " + std::to_string(bytes) + " bytes runs past the end of a buffer");
   if (bytes == 0) return;
   begin_if_needed();
@@ -285,16 +291,20 @@ void Sequence::run(bool keep) {
   VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};  // results readable through mapped memory
   barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
   barrier.dstAccessMask = VK_ACCESS_HOST_READ_BIT | VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT;
-  vkCmdPipelineBarrier(cb_, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
-                       VK_PIPELINE_STAGE_HOST_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
-                       0, 1, &barrier, 0, nullptr, 0, nullptr);
+  vkCmdPipelineBarrier(
+      cb_, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+      VK_PIPELINE_STAGE_HOST_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1,
+      &barrier, 0, nullptr, 0, nullptr);
   recording_ = false;
   FLOW4D_VK(vkEndCommandBuffer(cb_));
-  recording_ms_ += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - recording_since_).count();
+  recording_ms_ +=
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - recording_since_).count();
   submit_and_wait();
   read_timings();
-  if (keep) kept_ = true;
-  else reset_recording();
+  if (keep)
+    kept_ = true;
+  else
+    reset_recording();
 }
 
 void Sequence::replay() {

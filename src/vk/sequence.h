@@ -36,8 +36,8 @@ class Sequence {
   Sequence& operator=(const Sequence&) = delete;
 
   // groups = workgroup counts. `push` is copied into push constants (at most kMaxPushBytes).
-  void dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
-                uint32_t push_bytes, uint32_t gx, uint32_t gy = 1, uint32_t gz = 1, std::string name = {});
+  void dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push, uint32_t push_bytes,
+                uint32_t gx, uint32_t gy = 1, uint32_t gz = 1, std::string name = {});
   template <class P>
   void dispatch(Kernel& kernel, std::initializer_list<BufferRange> bindings, const P& push, uint32_t gx,
                 uint32_t gy = 1, uint32_t gz = 1, std::string name = {}) {
@@ -46,14 +46,15 @@ class Sequence {
   // One invocation per item over `items` (kernel's local_size_x per workgroup), folding workgroups that
   // exceed maxComputeWorkGroupCount[0] into y; shaders use flat_index() from common/index.glsl.
   template <class P>
-  void dispatch_items(Kernel& kernel, std::initializer_list<BufferRange> bindings, const P& push,
-                      uint64_t items, std::string name = {}) {
+  void dispatch_items(Kernel& kernel, std::initializer_list<BufferRange> bindings, const P& push, uint64_t items,
+                      std::string name = {}) {
     uint32_t gx, gy;
     grid_for(kernel, items, &gx, &gy);
     if (gx) dispatch(kernel, bindings, &push, sizeof(P), gx, gy, 1, std::move(name));
   }
   // The same for a kernel without push constants.
-  void dispatch_items(Kernel& kernel, std::initializer_list<BufferRange> bindings, uint64_t items, std::string name = {}) {
+  void dispatch_items(Kernel& kernel, std::initializer_list<BufferRange> bindings, uint64_t items,
+                      std::string name = {}) {
     uint32_t gx, gy;
     grid_for(kernel, items, &gx, &gy);
     if (gx) dispatch(kernel, bindings, nullptr, 0, gx, gy, 1, std::move(name));
@@ -141,12 +142,12 @@ class Sequence {
   std::vector<VkQueryPool> query_pools_;
   uint32_t queries_used_ = 0;
   std::unordered_set<VkBuffer> read_, written_;  // buffers commands since the last barrier read / write
-  std::unordered_set<VkBuffer> recorded_;  // every buffer the commands not yet run use (Context is told)
+  std::unordered_set<VkBuffer> recorded_;        // every buffer the commands not yet run use (Context is told)
   void release_recorded();
   struct Label {
     std::string name, stage, layer;
   };
-  std::vector<Label> names_;              // dispatch labels in recording order
+  std::vector<Label> names_;  // dispatch labels in recording order
   std::string stage_, layer_;
   std::vector<DispatchTiming> timings_;
   std::vector<std::unique_ptr<Buffer>> scratch_;

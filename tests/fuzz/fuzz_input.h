@@ -15,15 +15,16 @@
 namespace flow4d::fuzz {
 
 inline const std::string& scratch(const char* suffix) {
-  static const std::string path = std::string(std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp") + "/flow4d_fuzz_" +
-                                  std::to_string(::getpid()) + suffix;
+  static const std::string path = std::string(std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp") +
+                                  "/flow4d_fuzz_" + std::to_string(::getpid()) + suffix;
   return path;
 }
 
 template <class F>
 int run(const uint8_t* data, size_t size, const char* suffix, F&& read) {
   const std::string& path = scratch(suffix);
-  std::ofstream(path, std::ios::binary | std::ios::trunc).write(reinterpret_cast<const char*>(data), std::streamsize(size));
+  std::ofstream(path, std::ios::binary | std::ios::trunc)
+      .write(reinterpret_cast<const char*>(data), std::streamsize(size));
   try {
     read(path);
   } catch (const flow4d::Error&) {

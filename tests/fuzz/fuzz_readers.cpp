@@ -24,12 +24,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   return fuzz::run(data, size, ".txt", [](const std::string& p) {
     try {
       io::read_tum_trajectory(p);
-    } catch (const Error&) {
-    }
+    } catch (const Error&) {}
     try {
       io::read_kitti_calibration(p);
-    } catch (const Error&) {
-    }
+    } catch (const Error&) {}
     io::read_kitti_poses(p, "");
   });
 #elif FLOW4D_FUZZ_TARGET == 6  // OpenSceneFlow logs and flow files (HDF5 itself is part of what runs)
@@ -39,8 +37,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       log.read(i, true);
       try {
         io::read_flow(p, log.frames()[i]);
-      } catch (const Error&) {
-      }
+      } catch (const Error&) {}
     }
   });
 #else

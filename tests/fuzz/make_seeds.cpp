@@ -27,7 +27,10 @@ int main(int argc, char** argv) {
     cloud.xyz.insert(cloud.xyz.end(), {float(i), float(-i) * 0.5f, -1.7f + 0.01f * float(i)});
     cloud.ground.push_back(uint8_t(i % 2));
   }
-  auto fresh = [](const fs::path& p) { fs::remove(p); return p.string(); };
+  auto fresh = [](const fs::path& p) {
+    fs::remove(p);
+    return p.string();
+  };
   io::write_pcd(fresh(dir / "pcd/a.pcd"), cloud, io::PcdData::Ascii);
   io::write_pcd(fresh(dir / "pcd/b.pcd"), cloud, io::PcdData::Binary);
   io::write_pcd(fresh(dir / "pcd/c.pcd"), cloud, io::PcdData::BinaryCompressed);
@@ -41,7 +44,8 @@ int main(int argc, char** argv) {
   std::ofstream(dir / "trajectory/calib.txt") << "P0: 1 0 0 0 0 1 0 0 0 0 1 0\nTr: 0 -1 0 0 0 0 -1 0 1 0 0 0\n";
   core::TensorMap small;
   small["embedder_4D.feature_net.pfn_layers.0.0.weight"] = {{2, 3}, {1, 2, 3, 4, 5, 6}};
-  io::write_safetensors(fresh(dir / "safetensors/small.safetensors"), small, model::metadata_for(model::ModelConfig{}, "seed"), true);
+  io::write_safetensors(fresh(dir / "safetensors/small.safetensors"), small,
+                        model::metadata_for(model::ModelConfig{}, "seed"), true);
   std::vector<io::FrameData> frames(2);
   for (int f = 0; f < 2; ++f) {
     frames[f].timestamp = std::to_string(1000 + f);
