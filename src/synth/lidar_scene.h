@@ -32,12 +32,12 @@ struct SceneOptions {
   // With variety: traffic keeps to the right or to the left, a coin per scene, and the road's layout does
   // not say which (the ego's lateral offset drawn on either side, both lanes as far from the centre
   // line). Off, traffic always keeps to the right with the ego 0.3 m left of the centre, a cue a network
-  // can take the direction of motion from (docs/training.md, the twelfth run); off draws the old scene.
+  // can take the direction of motion from (docs/training.md, "Not done yet"); off draws the old scene.
   bool either_side = false;
   // With variety: half the moving egos drive backwards along the road (reverse gear, still facing +x), as
   // the ego of a log read backwards in time does. Otherwise every moving ego drives forward, and its own
-  // motion can tell a forward window from a reversed one (docs/training.md, "Reading the order of the
-  // sweeps"); off draws the old scene.
+  // motion can tell a forward window from a reversed one (docs/training.md, "Not done yet"); off draws
+  // the old scene.
   bool reversing_ego = false;
   static SceneOptions tiny();  // a few thousand points per frame, for tests
   static SceneOptions av2();   // about 100 k points per frame within 51.2 m
