@@ -1,10 +1,8 @@
 #include "api/runtime_environment.h"
 
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
 
-#include "cpu/heap_reuse.h"
 #include "cpu/row_gemm.h"
 
 namespace flow4d::api {
@@ -32,28 +30,38 @@ std::string cache_dir() {
   return (dir / "flow4d").string();
 }
 
+// The variables taken as they are written, each into its field (checked where it is used).
+struct Verbatim {
+  const char* name;
+  std::string core::RuntimeOptions::*field;
+};
+using R = core::RuntimeOptions;
+const Verbatim kVerbatim[] = {
+    {"FLOW4D_DEVICE", &R::device},
+    {"FLOW4D_MAX_STORAGE_RANGE", &R::max_storage_range},
+    {"FLOW4D_GPU_TIMEOUT_S", &R::gpu_timeout_s},
+    {"FLOW4D_PIPELINE_CACHE", &R::pipeline_cache},
+    {"FLOW4D_TUNING", &R::tuning},
+    {"FLOW4D_CONV_VARIANT", &R::conv_variant},
+    {"FLOW4D_CONV_TERMS", &R::conv_terms},
+    {"FLOW4D_CONV_ORDER", &R::conv_order},
+    {"FLOW4D_CONV_GROUPS", &R::conv_groups},
+    {"FLOW4D_GUESS_SIZES", &R::guess_sizes},
+    {"FLOW4D_REUSE_COMMANDS", &R::reuse_commands},
+    {"FLOW4D_CPU_KERNELS", &R::cpu_kernels},
+    {"FLOW4D_WEIGHTS_DIR", &R::weights_dir},
+    {"FLOW4D_NODE", &R::node},
+    {"FLOW4D_ARROW_DIR", &R::arrow_dir},
+};
+
 }  // namespace
 
 core::RuntimeOptions runtime_options_from_environment() {
   core::RuntimeOptions o;
-  o.device = variable("FLOW4D_DEVICE");
+  for (const Verbatim& v : kVerbatim) o.*v.field = variable(v.name);
   o.validation = flag("FLOW4D_VALIDATION");
   o.poison_buffers = flag("FLOW4D_POISON_BUFFERS");
-  o.max_storage_range = variable("FLOW4D_MAX_STORAGE_RANGE");
-  o.gpu_timeout_s = variable("FLOW4D_GPU_TIMEOUT_S");
-  o.pipeline_cache = variable("FLOW4D_PIPELINE_CACHE");
   o.cache_dir = cache_dir();
-  o.tuning = variable("FLOW4D_TUNING");
-  o.conv_variant = variable("FLOW4D_CONV_VARIANT");
-  o.conv_terms = variable("FLOW4D_CONV_TERMS");
-  o.conv_order = variable("FLOW4D_CONV_ORDER");
-  o.conv_groups = variable("FLOW4D_CONV_GROUPS");
-  o.guess_sizes = variable("FLOW4D_GUESS_SIZES");
-  o.reuse_commands = variable("FLOW4D_REUSE_COMMANDS");
-  o.cpu_kernels = variable("FLOW4D_CPU_KERNELS");
-  o.weights_dir = variable("FLOW4D_WEIGHTS_DIR");
-  o.node = variable("FLOW4D_NODE");
-  o.arrow_dir = variable("FLOW4D_ARROW_DIR");
   o.malloc_tuned_by_user = variable("GLIBC_TUNABLES").find("glibc.malloc.") != std::string::npos;
   cpu::configure({cpu::kernels_from_name(o.cpu_kernels), !o.malloc_tuned_by_user});
   return o;

@@ -4,7 +4,6 @@
 // which it is; registry.cpp is the only place that names each backend.
 #include <cstdint>
 #include <memory>
-#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -51,8 +50,6 @@ std::vector<std::string> backend_names();
 // an unknown name, and whatever the backend throws when it cannot start (no usable device).
 std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph,
                                       const BackendOptions& options);
-// What a backend of that name cannot do with these options, or nothing (fp16 off Vulkan).
-std::optional<std::string> unsupported(const std::string& name, const BackendOptions& options);
 
 // The CPU executor's run of the whole network, every layer kept: what a check compares against.
 model::ModelOutput reference_run(const model::Flow4DGraph& graph, const model::ModelInput& in);

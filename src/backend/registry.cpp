@@ -1,7 +1,5 @@
 // The one list of backends. A new backend is a class implementing backend::Backend in this folder and
 // one row here.
-#include <algorithm>
-
 #include "backend/backend.h"
 #include "backend/backends.h"
 #include "flow4d/error.h"
@@ -38,15 +36,10 @@ std::vector<std::string> backend_names() {
   return names;
 }
 
-std::optional<std::string> unsupported(const std::string& name, const BackendOptions& options) {
-  if (options.fp16 && !entry(name).fp16) return "precision fp16 is a Vulkan path; the " + name + " backend runs fp32";
-  return std::nullopt;
-}
-
 std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph,
                                       const BackendOptions& options) {
   const Entry& e = entry(name);
-  if (auto why = unsupported(name, options)) throw Error(*why);
+  if (options.fp16 && !e.fp16) throw Error("precision fp16 is a Vulkan path; the " + name + " backend runs fp32");
   return e.make(graph, options);
 }
 

@@ -2,6 +2,7 @@
 #include "flow4d/synth.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "flow4d/error.h"
 #include "synth/lidar_scene.h"
@@ -11,8 +12,10 @@ namespace flow4d {
 namespace {
 
 void check_range(const char* what, double v, double lo, double hi) {
-  if (!(v >= lo && v <= hi))
-    throw Error(std::string("synth: ") + what + " must be in " + std::to_string(lo) + " .. " + std::to_string(hi));
+  if (v >= lo && v <= hi) return;
+  char text[160];
+  std::snprintf(text, sizeof text, "synth: %s must be in %g .. %g, not %g", what, lo, hi, v);
+  throw Error(text);
 }
 
 }  // namespace

@@ -67,8 +67,10 @@ def test_evaluate_split_equals_evaluate_and_writes_json(cli, scene, tmp_path):
     one = flow4d.evaluate(pred, scene)
     assert split["logs"] == 1 and split["frames"] == one["frames"] and split["table"] == one["table"]
     assert len(split["directions"]) > 0
-    written = json.loads((tmp_path / "m.json").read_text())
-    assert written and json.dumps(written)  # the metrics as JSON, as `flow4d eval --json` writes them
+    subprocess.run([cli, "eval", "--pred", pred, "--gt", scene, "--json", str(tmp_path / "cli.json")], check=True,
+                   capture_output=True)
+    assert (tmp_path / "m.json").read_text() == (tmp_path / "cli.json").read_text()  # what `eval --json` writes
+    assert json.loads((tmp_path / "m.json").read_text())
     with pytest.raises(flow4d.Error, match="exists"):
         flow4d.evaluate_split([pred], [scene], json=str(tmp_path / "m.json"))
     with pytest.raises(flow4d.Error, match="one prediction per log"):
