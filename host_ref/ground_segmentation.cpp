@@ -1,7 +1,9 @@
 #include "host_ref/ground_segmentation.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
+#include <string>
 #include <numbers>
 
 #include "flow4d/error.h"
@@ -80,10 +82,85 @@ std::vector<GroundLine> segment_lines(std::span<const uint32_t> lowest, const Gr
   return lines;
 }
 
+// The limits of check_params. The grids are dense and every call walks all of them whatever the number of
+// points: a range bin costs 8 bytes on the host (its lowest point, its limit) and as many on a GPU, a
+// refinement cell 12 (its lowest point, its band) and a 3 x 3 median. At the limits that is 32 MiB of bins
+// and 48 MiB of cells, about 0.2 s on one core; the defaults use 86,400 bins (48 times fewer), 240 per
+// segment (34 times fewer) and 14,400 cells (291 times fewer).
+constexpr double kMaxLength = 1e4;         // m, any length: no LiDAR sees 10 km
+constexpr double kMaxBins = 8192;          // range bins per segment: the fits walk them once per line
+constexpr double kMaxPolarBins = 1 << 22;  // segments x range bins
+constexpr double kMaxCells = 1 << 22;      // refinement cells, cells() x cells() (2048 per side)
+
+std::string num(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
+
+std::string count(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, v < 1e15 ? "%.0f" : "%g", v);
+  return text;
+}
+
+[[noreturn]] void refuse(const std::string& why) { throw Error("ground segmentation: " + why); }
+
+// A length in metres: finite, at most kMaxLength, and > 0 where it is a size (0 would make no grid).
+void check_length(const char* name, float v, bool size, const char* meaning) {
+  if (std::isfinite(v) && v <= kMaxLength && (size ? v > 0 : v >= 0)) return;
+  refuse(std::string(name) + " " + num(v) + " m must be " + (size ? "> 0" : ">= 0") + " and at most " +
+         num(kMaxLength) + " m (" + meaning + ")");
+}
+
+// The grids the sizes imply, counted as GroundParams::bins() and cells() count them (float32) but before
+// they convert to uint32, which is undefined out of range.
+void check_grids(const GroundParams& p) {
+  const std::string range = " over max_range " + num(p.max_range) + " m";
+  const double bins = std::ceil(p.max_range / p.bin_size);
+  if (bins > kMaxBins)
+    refuse("bin_size " + num(p.bin_size) + " m" + range + " makes " + count(bins) + " range bins per segment (limit " +
+           count(kMaxBins) + "): raise bin_size or lower max_range");
+  if (bins * p.segments > kMaxPolarBins)
+    refuse("segments " + std::to_string(p.segments) + " x " + count(bins) + " range bins (bin_size " + num(p.bin_size) +
+           " m" + range + ") make " + count(bins * p.segments) + " bins (limit " + count(kMaxPolarBins) +
+           "): lower segments, raise bin_size or lower max_range");
+  if (p.refine_cell == 0) return;
+  const double cells = std::ceil(2 * p.max_range / p.refine_cell);
+  if (cells * cells > kMaxCells)
+    refuse("refine_cell " + num(p.refine_cell) + " m" + range + " makes " + count(cells) + " x " + count(cells) +
+           " cells (limit " + count(kMaxCells) +
+           ", 2048 x 2048): raise refine_cell, lower max_range, or set refine_cell = 0 to turn the refinement off");
+}
+
 }  // namespace
 
+void check_params(const GroundParams& p) {
+  if (p.segments < 3 || p.segments > 4096)
+    refuse("segments " + std::to_string(p.segments) + " must be 3 .. 4096 (angular segments; default 360)");
+  check_length("max_range", p.max_range, true, "points farther out are never ground; default 120");
+  check_length("bin_size", p.bin_size, true, "the width of a range bin; default 0.5");
+  if (p.bin_size > p.max_range)
+    refuse("bin_size " + num(p.bin_size) + " m is wider than max_range " + num(p.max_range) +
+           " m: lower bin_size (default 0.5)");
+  if (!std::isfinite(p.ground_z) || std::abs(p.ground_z) > kMaxLength)
+    refuse("ground_z " + num(p.ground_z) + " m must be finite and within +-" + num(kMaxLength) +
+           " m (the ground's height at the origin: -1.73 for a roof sensor's frame, 0 for a vehicle frame)");
+  check_length("max_start_offset", p.max_start_offset, false, "default 0.8");
+  if (!std::isfinite(p.max_slope) || p.max_slope < 0)
+    refuse("max_slope " + num(p.max_slope) + " must be a finite |dz/dr| >= 0 (default 0.1)");
+  check_length("max_fit_error", p.max_fit_error, false, "default 0.1");
+  check_length("max_step", p.max_step, false, "default 0.3");
+  check_length("max_gap", p.max_gap, false, "default 3");
+  check_length("threshold", p.threshold, false, "the height above the ground line still ground; default 0.2");
+  if (p.refine_cell != 0)
+    check_length("refine_cell", p.refine_cell, true, "the refinement's cell; 0 turns it off; default 2");
+  check_length("refine_band", p.refine_band, false, "default 0.3");
+  check_grids(p);
+}
+
 std::vector<float> segment_boundaries(const GroundParams& p) {
-  if (p.segments < 3 || p.segments > 4096) throw Error("ground segmentation: segments must be 3 .. 4096");
+  check_params(p);
   std::vector<float> b;
   for (uint32_t j = 0; j < p.segments; ++j) {
     const double a = -std::numbers::pi + 2 * std::numbers::pi * j / p.segments;
@@ -230,6 +307,7 @@ std::vector<uint8_t> refine_labels(std::span<const float> xyz, std::span<const u
 }
 
 std::vector<uint8_t> segment_ground(std::span<const float> xyz, const GroundParams& p) {
+  check_params(p);
   const GroundBins g = ground_bins(xyz, p);
   const std::vector<uint8_t> labels = ground_labels(xyz, g.bin_of_point, ground_limits(g.lowest, p));
   if (p.cells() == 0) return labels;

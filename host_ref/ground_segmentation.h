@@ -23,6 +23,12 @@ namespace flow4d::ref {
 
 using flow4d::GroundParams;
 
+// The one check of GroundParams (flow4d::check_ground_params is its public name): throws flow4d::Error,
+// naming the field, its value, the limit and what to change, unless every field is finite and in its range
+// and the grids the sizes imply stay small (range bins per segment, segments x bins, refinement cells).
+// segment_boundaries runs it, so both the CPU and the GPU path check before they allocate a grid.
+void check_params(const GroundParams& p);
+
 // The unit vectors (cos, sin) of the segment boundaries at -pi + 2 pi j / M, as float32 pairs.
 std::vector<float> segment_boundaries(const GroundParams& p);
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Fuzzes the readers with libFuzzer under AddressSanitizer (leaks included) and UBSan:
-#   scripts/fuzz.sh SECONDS [HARNESS...]    (harnesses: safetensors pcd ply bin trajectory h5; default all)
+#   scripts/fuzz.sh SECONDS [HARNESS...]    (harnesses: safetensors pcd ply bin trajectory h5 params zip;
+#   default all; params: ground segmentation and pose_flow parameters; zip: archive entry names)
 # Builds an instrumented tree in build-fuzz/ with clang, writes the seed corpus with the project's own
 # writers, runs each harness for SECONDS with a 2 GiB memory and a 512 MiB single-allocation cap, prints
 # the executions per harness, and fails on any crash, leak, sanitizer report or allocation above the cap.
@@ -10,7 +11,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:?usage: scripts/fuzz.sh SECONDS [HARNESS...]}
 shift
 harnesses=("$@")
-[ ${#harnesses[@]} -eq 0 ] && harnesses=(safetensors pcd ply bin trajectory h5)
+[ ${#harnesses[@]} -eq 0 ] && harnesses=(safetensors pcd ply bin trajectory h5 params zip)
 flags="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1"
 cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
   -DCMAKE_C_FLAGS="$flags" -DCMAKE_CXX_FLAGS="$flags" -DFLOW4D_FUZZ=ON -DFLOW4D_BUILD_TESTS=OFF \

@@ -3,7 +3,8 @@
 // 2010; host_ref/ground_segmentation.h has the method). The parameters, with defaults for a roof-mounted
 // sensor whose points are in the sensor's own frame (the ground about 1.73 m below the origin); for points
 // in a vehicle frame whose origin is on the ground (Argoverse 2 sweeps, generated logs) set ground_z = 0.
-// The defaults were chosen by measurement on an Argoverse 2 sample and generated logs (docs/ground.md).
+// The defaults were chosen by measurement on an Argoverse 2 sample and generated logs (docs/own-data.md,
+// "Ground").
 #include <cmath>
 #include <cstdint>
 #include <span>
@@ -32,7 +33,15 @@ struct FLOW4D_API GroundParams {
   uint32_t bins() const { return uint32_t(std::ceil(max_range / bin_size)); }
 };
 
-// The ground mask of one sweep (N x 3 points), computed on the CPU: non-zero = ground.
+// Throws flow4d::Error, naming the field, its value, the limit and what to change, unless every field is
+// finite and in its range (segments 3 .. 4096; sizes > 0, tolerances >= 0, lengths at most 10 km; refine_cell
+// 0 or > 0) and the grids stay small: at most 8192 range bins per segment, 4,194,304 bins in all (segments x
+// bins) and 4,194,304 refinement cells (cells() squared, 2048 x 2048), about 80 MiB and 0.2 s at most.
+// segment_ground and the Engine (EngineOptions::ground_params, at construction) run it.
+FLOW4D_API void check_ground_params(const GroundParams& params);
+
+// The ground mask of one sweep (N x 3 points), computed on the CPU: non-zero = ground. Throws flow4d::Error
+// for parameters check_ground_params refuses.
 FLOW4D_API std::vector<uint8_t> segment_ground(std::span<const float> points, const GroundParams& params = {});
 
 }  // namespace flow4d

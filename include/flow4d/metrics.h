@@ -44,6 +44,7 @@ FLOW4D_API MetricsReport evaluate_frames(std::span<const EvalFrame> frames);
 
 // T p - p for every point: the flow of a static world seen from a vehicle moving from `pose` to
 // `next_pose` (ego -> world, row-major 4x4), as the engine computes it for ground and out-of-range points.
+// Throws flow4d::Error when a pose is not rigid (the check and the words of Engine::predict).
 FLOW4D_API std::vector<float> pose_flow(std::span<const float> points, const std::array<float, 16>& pose,
                                         const std::array<float, 16>& next_pose);
 

@@ -49,6 +49,7 @@ double refine(vk::Context& ctx, vk::Buffer& points, vk::Buffer& labels, uint32_t
 
 std::vector<uint8_t> segment_ground(vk::Context& ctx, std::span<const float> xyz, const ref::GroundParams& p,
                                     GroundTimes* times) {
+  ref::check_params(p);  // before bins(), whose conversion is undefined for the values it refuses
   const uint64_t n = xyz.size() / 3, cells = uint64_t(p.segments) * p.bins();
   if (xyz.size() % 3) throw Error("ground segmentation: points must be N x 3 floats");
   if (n * 12 > ctx.limits().max_storage_buffer_range || cells * 4 > ctx.limits().max_storage_buffer_range)

@@ -1,9 +1,10 @@
-# libFuzzer harnesses for every reader (FLOW4D_FUZZ=ON, clang only). Build the whole tree with
-# -fsanitize=fuzzer-no-link,address,undefined so the readers are instrumented; scripts/fuzz.sh does it.
+# libFuzzer harnesses for every reader and for the ground segmentation / pose_flow parameters (params)
+# (FLOW4D_FUZZ=ON, clang only). Build the whole tree with -fsanitize=fuzzer-no-link,address,undefined so the
+# library is instrumented; scripts/fuzz.sh does it.
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "FLOW4D_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
 endif()
-set(targets safetensors pcd ply bin trajectory h5)
+set(targets safetensors pcd ply bin trajectory h5 params zip)
 set(index 1)
 foreach(t IN LISTS targets)
   add_executable(fuzz_${t} fuzz_readers.cpp)
