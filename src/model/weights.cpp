@@ -1,6 +1,7 @@
 #include "model/weights.h"
 
 #include <cmath>
+#include <cstdio>
 #include <nlohmann/json.hpp>
 
 #include "flow4d/error.h"
@@ -68,11 +69,8 @@ std::map<std::string, std::string> metadata_for(const model::ModelConfig& c, con
           {"block", c.block},           {"source", source}};
 }
 
-namespace {
-
-// Values no trained Flow4D has: NaN or Inf anywhere, a negative BatchNorm variance, a magnitude above
-// 1e6. The converter refuses them; a file that did not come through it is held to the same rule here.
-void check_values(const TensorMap& tensors, const std::string& path) {
+// The converter refuses these values; a file that did not come through it is held to the same rule here.
+std::string implausible_value(const TensorMap& tensors) {
   for (const auto& [name, t] : tensors) {
     const bool variance = name.find("running_var") != std::string::npos;
     for (size_t i = 0; i < t.data.size(); ++i) {
@@ -81,14 +79,14 @@ void check_values(const TensorMap& tensors, const std::string& path) {
                         : variance && v < 0  ? "is a negative variance"
                         : std::abs(v) > 1e6f ? "is implausibly large (above 1e6)"
                                              : nullptr;
-      if (why)
-        throw Error("weights file '" + path + "': tensor '" + name + "' value " + std::to_string(i) + " (" +
-                    std::to_string(v) + ") " + why);
+      if (!why) continue;
+      char value[32];  // %g: 2.3e+06 reads at a glance, where to_string's 2300000.000000 does not
+      std::snprintf(value, sizeof value, "%g", double(v));
+      return "tensor '" + name + "' value " + std::to_string(i) + " (" + value + ") " + why;
     }
   }
+  return "";
 }
-
-}  // namespace
 
 model::Flow4DGraph load_graph(const std::string& path) {
   io::SafetensorsFile f = io::read_safetensors(path);
@@ -96,7 +94,8 @@ model::Flow4DGraph load_graph(const std::string& path) {
   for (const auto& [name, dtype] : f.skipped)
     if (name.find("num_batches_tracked") == std::string::npos)
       throw Error("weights file '" + path + "': tensor '" + name + "' is " + dtype + ", expected F32");
-  check_values(f.tensors, path);
+  if (const std::string bad = implausible_value(f.tensors); !bad.empty())
+    throw Error("weights file '" + path + "': " + bad);
   try {
     return model::build_flow4d_graph(config, f.tensors);
   } catch (const Error& e) {

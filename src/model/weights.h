@@ -13,6 +13,11 @@ inline constexpr const char* kFormat = "flow4d-vk/1";
 model::ModelConfig config_from_metadata(const std::map<std::string, std::string>& metadata, const std::string& path);
 std::map<std::string, std::string> metadata_for(const model::ModelConfig& config, const std::string& source);
 
+// The first value of `tensors` that no trained Flow4D has (NaN or Inf anywhere, a negative BatchNorm
+// variance, a magnitude above 1e6), as "tensor 'NAME' value I (V) is ...", or "" when there is none. What
+// load_graph refuses; the trainer holds every step's weights to it, so it never writes a file it would refuse.
+std::string implausible_value(const TensorMap& tensors);
+
 model::Flow4DGraph load_graph(const std::string& path);
 // The untrained stand-in: deterministic pseudo-random weights of the official shapes.
 model::Flow4DGraph untrained_graph(const model::ModelConfig& config, uint32_t seed = 1);

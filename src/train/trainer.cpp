@@ -8,6 +8,7 @@
 #include <numeric>
 #include <random>
 
+#include "core/half.h"
 #include "eval/evaluate_log.h"
 #include "formats/h5log.h"
 #include "flow4d/error.h"
@@ -30,6 +31,11 @@ namespace {
 namespace rt = train;
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+std::string number(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
 
 // Every (log, target) pair, in a seeded shuffle that changes each epoch (shuffled once per epoch, not
 // once per step).
@@ -139,6 +145,7 @@ class Trainer {
   // A sample the network cannot take (a batch of one row for a BatchNorm) is recorded as a skipped step
   // (loss NaN) rather than ending the run: the data order is fixed, so a resumed run would meet it again.
   StepRecord step(int64_t s, TrainSummary& sum) {
+    diverged_.clear();
     try {
       return attempt(s, sum);
     } catch (const Error& e) {
@@ -154,6 +161,7 @@ class Trainer {
     int64_t points = 0;
     std::array<double, 3> group_mean{};
     rt::ParamSet<float> grads;
+    std::string diverged;  // a loss or gradient that is not finite on a sample with points: the run must stop
     bool usable() const { return std::isfinite(loss) && points > 0; }
   };
   SampleGrad sample_gradient(int64_t q, TrainSummary& sum) {
@@ -176,6 +184,11 @@ class Trainer {
                  as_param_set(net_.backward(cache, loss.dpred))};
     double squares = 0;
     for (const auto& [key, r] : g.grads) squares += double(r.squaredNorm());
+    // Finite weights and labels give a finite loss and gradient: anything else is an overflow of the weights.
+    if (g.points > 0 && !std::isfinite(g.loss))
+      g.diverged = "the loss is " + number(g.loss);
+    else if (g.points > 0 && !std::isfinite(squares))
+      g.diverged = "the loss is finite but its gradient is not";
     if (!std::isfinite(squares)) g.loss = std::nan("");
     if (g.usable()) net_.update_running_stats(cache);
     sum.forward_s += std::chrono::duration<double>(t1 - t0).count();
@@ -200,6 +213,8 @@ class Trainer {
         if (o_.batch == 1) throw;
         std::fprintf(stderr, "\ntrain: sample %lld of step %lld left out: %s\n", (long long)j, (long long)s, e.what());
       }
+      if (!g.diverged.empty() && diverged_.empty())
+        diverged_ = o_.batch == 1 ? g.diverged : g.diverged + " (sample " + std::to_string(j) + " of the step)";
       if (!g.usable()) continue;
       ++used;
       loss += g.loss;
@@ -212,9 +227,13 @@ class Trainer {
     }
     const auto t1 = Clock::now();
     const double lr = schedule_.at(s);
-    if (used == 0) return {s, std::nan(""), lr, std::nan(""), seconds_since(t0), points};
+    if (used == 0 || !diverged_.empty()) return {s, std::nan(""), lr, std::nan(""), seconds_since(t0), points};
     for (auto& [key, r] : grads) r /= float(used);
     const double norm = rt::clip_grad_norm(grads, o_.clip > 0 ? o_.clip : INFINITY);  // an infinite bound never scales
+    if (!std::isfinite(norm)) {
+      diverged_ = "the gradient's norm is " + number(norm);
+      return {s, std::nan(""), lr, norm, seconds_since(t0), points};
+    }
     rt::ParamMap<float> params = net_.parameters();
     rt::ParamSet<float> set = as_param_set(params);
     adam_.step(set, grads, lr);
@@ -232,6 +251,15 @@ class Trainer {
   core::TensorMap weights() const { return net_.export_weights(); }
   bool has_validation() const { return !val_.empty(); }
 
+  // Why the run cannot go on after the last step, or "": a sample's loss or gradient, or the step's gradient
+  // norm, not finite; or a tensor (a weight, a BatchNorm statistic) the weights loader would refuse, found by
+  // the loader's own check, so that no checkpoint and no output holds one.
+  std::string divergence() const {
+    if (!diverged_.empty()) return diverged_;
+    const std::string bad = model::implausible_value(net_.export_weights());
+    return bad.empty() ? "" : bad + ", which the weights loader refuses";
+  }
+
  private:
   const TrainRun& o_;
   rt::TrainableFlow4D<float> net_;
@@ -239,6 +267,7 @@ class Trainer {
   rt::LrSchedule schedule_;
   std::vector<LogFrames> train_, val_;
   SampleOrder order_;
+  std::string diverged_;  // what the last step found not finite
 };
 
 // --voxel-size: another voxel edge over the same range. No weight's shape changes with it, so weights
@@ -268,6 +297,8 @@ core::TensorMap initial_weights(TrainRun& o) {
   }
   const io::SafetensorsFile f = io::read_safetensors(o.init);
   const model::ModelConfig c = model::config_from_metadata(f.metadata, o.init);
+  if (const std::string bad = model::implausible_value(f.tensors); !bad.empty())
+    throw Error("train: --init '" + o.init + "': " + bad + ", which the weights loader refuses");
   // No weight's shape involves the time axis's length, so a model trained on fewer frames seeds a run on more:
   // the convs' time taps already see a neighbouring frame, they now see history too.
   if (c.num_frames() != o.config.num_frames())
@@ -286,24 +317,73 @@ core::TensorMap initial_weights(TrainRun& o) {
   return f.tensors;
 }
 
+// Adam moves every weight by about the learning rate each step, whatever the gradient's scale, and Flow4D's
+// weights are of order 0.1: a rate above 1 can only blow the weights up, so it is refused before any work
+// rather than found out steps later.
+constexpr double kLargestLr = 1;
+const double kDefaultLr = flow4d::TrainOptions().lr;
+
+void check_rates(const TrainRun& o) {
+  if (!std::isfinite(o.lr) || !(o.lr > 0) || o.lr > kLargestLr)
+    throw Error("train: --lr " + number(o.lr) + " is not a usable learning rate: it must be above 0 and at most " +
+                number(kLargestLr) + " (the default is " + number(kDefaultLr) + ")");
+  if (!(o.lr_min >= 0) || o.lr_min > o.lr)
+    throw Error("train: --lr-min " + number(o.lr_min) + " must be 0 .. --lr (" + number(o.lr) + ")");
+  if (!(o.clip >= 0) || !std::isfinite(o.clip))
+    throw Error("train: --clip " + number(o.clip) + " must be 0 (no clipping) or a positive, finite norm");
+}
+
 void check_options(const TrainRun& o) {
   if (o.train_logs.empty()) throw Error("train: no training logs (--train)");
   if (o.steps < 1) throw Error("train: --steps must be at least 1");
   if (o.batch < 1 || o.batch > 1024) throw Error("train: --batch must be 1 .. 1024");
-  if (!(o.lr > 0) || !std::isfinite(o.lr)) throw Error("train: --lr must be a positive number");
+  check_rates(o);
   if (o.warmup < 0 || (o.warmup > 0 && o.warmup >= o.steps)) throw Error("train: --warmup must be 0 .. --steps - 1");
-  if (!(o.lr_min >= 0) || o.lr_min > o.lr) throw Error("train: --lr-min must be 0 .. --lr");
-  if (!(o.clip >= 0)) throw Error("train: --clip must be 0 (none) or positive");
   if (o.val_every < 0 || o.checkpoint_every < 0 || o.log_every < 0)
     throw Error("train: --val-every, --checkpoint-every and --log-every must be 0 or more steps");
   if (!(o.voxel_size >= 0) || !std::isfinite(o.voxel_size))
     throw Error("train: --voxel-size must be a positive number of metres");
   if (o.out.empty()) throw Error("train: --out is required");
-  io::check_output_path(o.out, o.force, {o.init});
-  for (const std::vector<std::string>* logs : {&o.train_logs, &o.val_logs})  // never written over, --force or not
-    for (const std::string& log : *logs)
-      for (const std::string& out : {o.out, o.csv, o.checkpoint, o.out + ".png"})
-        io::check_output_path(out, true, {log});
+  // What the run reads is never written over, --force or not; no two outputs are one file.
+  io::Inputs inputs(o.train_logs);
+  inputs.add(o.val_logs);
+  inputs.add(o.init);
+  // A resumed run goes on with its own record: the CSV and PNG beside its checkpoint are its own.
+  const bool own_record = o.force || std::filesystem::exists(o.checkpoint);
+  io::check_output_path(o.out, o.force, inputs);
+  io::check_output_path(o.csv, own_record, inputs);
+  io::check_output_path(o.out + ".png", own_record, inputs);
+  io::check_output_path(o.checkpoint, true, inputs);  // an existing checkpoint is resumed
+  io::check_distinct_outputs({o.out, o.csv, o.out + ".png", o.checkpoint});
+}
+
+// The error that ends a diverged run at step s (0-based; said 1-based, as the progress lines count), with
+// `saved` the step of the checkpoint on disk (0: none). Nothing more is written: the loader would refuse the
+// weights, and the checkpoint is the last state that was still good.
+Error diverged(const TrainRun& o, int64_t s, const std::string& why, int64_t saved) {
+  std::string m = "train: the run diverged at step " + std::to_string(s + 1) + "/" + std::to_string(o.steps) + ": " +
+                  why + ". Lower --lr (" + number(o.lr) + " here; the default is " + number(kDefaultLr) +
+                  ") and run again. '" + o.out + "' was not written";
+  if (saved == 0) return Error(m + ", nor a checkpoint");
+  return Error(m + "; the checkpoint '" + o.checkpoint + "' of step " + std::to_string(saved) +
+               " is kept as it was. A checkpoint resumes only with the options it was written with: to go on from "
+               "its weights at another --lr, write them with `flow4d train --export " +
+               o.checkpoint + " --out W` and start from --init W");
+}
+
+// What the weights loader would refuse in weights about to be written, as the file will hold them, or "".
+// --half rounds to float16, whose largest value is 65504: a weight the float32 check passes may be infinite there.
+std::string unloadable(const core::TensorMap& weights, bool half) {
+  if (const std::string bad = model::implausible_value(weights); !bad.empty())
+    return bad + ", which the weights loader refuses";
+  if (!half) return "";
+  core::TensorMap rounded = weights;
+  for (auto& [key, t] : rounded)
+    for (float& v : t.data) v = core::half_to_float(core::half_bits(v));
+  const std::string bad = model::implausible_value(rounded);
+  return bad.empty() ? ""
+                     : "rounded to float16 (--half, largest 65504), " + bad +
+                           ", which the weights loader refuses: write them without --half";
 }
 
 // What a trained file says of itself: the model, and train.* = the run's description and the steps done.
@@ -369,15 +449,22 @@ TrainSummary run_training(const TrainRun& options, const Progress& progress) {
     if (c.step > o.steps)
       throw Error("train: checkpoint '" + o.checkpoint + "' is at step " + std::to_string(c.step) + ", past --steps " +
                   std::to_string(o.steps));
+    if (const std::string bad = unloadable(c.weights, false); !bad.empty())
+      throw Error("train: checkpoint '" + o.checkpoint + "': " + bad + ": remove it to start over");
     trainer.restore(c);
     sum.first_step = c.step;
     csv.resume(c.step);
   }
   const auto t0 = Clock::now();
+  int64_t saved = sum.first_step;  // the step of the checkpoint on disk
   for (int64_t s = sum.first_step; s < o.steps; ++s) {
     const StepRecord r = trainer.step(s, sum);
     sum.records.push_back(r);
     csv.add(r);
+    if (const std::string why = trainer.divergence(); !why.empty()) {
+      csv.write();  // the record up to the step that diverged, to see it coming
+      throw diverged(o, s, why, saved);
+    }
     if (progress) progress(r, o.steps);
     const bool last = s + 1 == o.steps;
     if (trainer.has_validation() && ((o.val_every > 0 && (s + 1) % o.val_every == 0) || last))
@@ -385,19 +472,26 @@ TrainSummary run_training(const TrainRun& options, const Progress& progress) {
     const bool checkpoint = last || (o.checkpoint_every > 0 && (s + 1) % o.checkpoint_every == 0);
     // The record first: a kill between the two leaves one that reaches past the checkpoint, never short of it.
     if (checkpoint || (o.log_every > 0 && (s + 1) % o.log_every == 0)) csv.write();
-    if (checkpoint) save_checkpoint(o.checkpoint, trainer.snapshot(s + 1));
+    if (checkpoint) {
+      save_checkpoint(o.checkpoint, trainer.snapshot(s + 1));
+      saved = s + 1;
+    }
   }
   sum.steps = o.steps;
   sum.seconds = seconds_since(t0);
-  io::write_safetensors(o.out, trainer.weights(), trained_metadata(o.config, run_description(o), o.steps), true,
-                        o.half);
+  if (const std::string bad = unloadable(trainer.weights(), o.half); !bad.empty())
+    throw Error("train: the trained weights: " + bad + "; '" + o.out + "' was not written");
+  io::write_safetensors(o.out, trainer.weights(), trained_metadata(o.config, run_description(o), o.steps), o.force,
+                        o.half);  // without --force, a file that appeared meanwhile is not replaced
   return sum;
 }
 
 void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half, bool force) {
   io::check_output_path(out, force, {checkpoint});
   const Checkpoint c = load_checkpoint(checkpoint);
-  io::write_safetensors(out, c.weights, trained_metadata(c.config, c.run, c.step), true, half);
+  if (const std::string bad = unloadable(c.weights, half); !bad.empty())
+    throw Error("train: checkpoint '" + checkpoint + "': " + bad + "; '" + out + "' was not written");
+  io::write_safetensors(out, c.weights, trained_metadata(c.config, c.run, c.step), force, half);
 }
 
 }  // namespace flow4d::train
