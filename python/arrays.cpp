@@ -21,7 +21,37 @@ py::array as_array(const py::handle& obj, const std::string& what) {
   return py::reinterpret_borrow<py::array>(obj);
 }
 
+std::string type_name(const py::handle& obj) { return py::str(py::type::of(obj).attr("__name__")); }
+
 }  // namespace
+
+bool is_path(const py::handle& obj) {
+  return py::isinstance<py::str>(obj) || (!py::isinstance<py::bytes>(obj) && py::hasattr(obj, "__fspath__"));
+}
+
+std::string path_arg(const py::handle& obj, const std::string& what) {
+  py::object p = py::reinterpret_borrow<py::object>(obj);
+  if (!py::isinstance<py::str>(p) && py::hasattr(p, "__fspath__")) p = p.attr("__fspath__")();
+  if (py::isinstance<py::str>(p)) return p.cast<std::string>();
+  if (py::isinstance<py::bytes>(p) || py::isinstance<py::bytearray>(p))
+    throw py::type_error(what + " must be a path as str or os.PathLike (pathlib.Path), got " + type_name(p) + " " +
+                         std::string(py::repr(p)) + ": decode it first (os.fsdecode(b))");
+  throw py::type_error(what + " must be a path (str or os.PathLike such as pathlib.Path), got " + type_name(obj));
+}
+
+std::string optional_path_arg(const py::handle& obj, const std::string& what) {
+  return obj.is_none() ? std::string() : path_arg(obj, what);
+}
+
+std::vector<std::string> path_list_arg(const py::handle& obj, const std::string& what) {
+  if (is_path(obj) || py::isinstance<py::bytes>(obj)) return {path_arg(obj, what)};
+  if (!py::isinstance<py::sequence>(obj))
+    throw py::type_error(what + " must be a path (str or os.PathLike) or a list of them, got " + type_name(obj));
+  std::vector<std::string> out;
+  size_t i = 0;
+  for (const py::handle item : obj) out.push_back(path_arg(item, what + "[" + std::to_string(i++) + "]"));
+  return out;
+}
 
 py::array_t<float> points_array(const py::handle& obj, const std::string& what, bool allow_nonfinite) {
   const py::array a = as_array(obj, what);

@@ -29,4 +29,15 @@ py::array_t<uint8_t> uint8_array(const std::vector<uint8_t>& v);           // (N
 py::array_t<float> float_array(const std::vector<float>& v, size_t cols);  // (N, cols) float32
 py::dict prediction_dict(const Prediction& p);
 
+// Paths, as every binding takes them: a str or an os.PathLike (pathlib.Path), as os.fspath gives it. Anything
+// else raises TypeError naming `what`, the type given and what to pass; bytes too (the library's paths are
+// text: decode them first), though os.fspath would pass them.
+std::string path_arg(const py::handle& obj, const std::string& what);
+// The same where a path is optional: None or "" give "".
+std::string optional_path_arg(const py::handle& obj, const std::string& what);
+// One path, or a sequence of them (a list, a tuple; `what[i]` in messages).
+std::vector<std::string> path_list_arg(const py::handle& obj, const std::string& what);
+// Whether `obj` is something path_arg takes (a str or an os.PathLike that is not bytes-like).
+bool is_path(const py::handle& obj);
+
 }  // namespace flow4d::python

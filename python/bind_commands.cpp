@@ -3,10 +3,8 @@
 // (evaluate_split is with the other metrics, in bind_tools.cpp). Each releases the GIL while it works.
 #include <pybind11/functional.h>
 #include <pybind11/stl.h>
-#include <pybind11/stl/filesystem.h>
 
-#include <filesystem>
-
+#include "arrays.h"
 #include "flow4d/render.h"
 #include "flow4d/selftest.h"
 #include "flow4d/submission.h"
@@ -17,7 +15,6 @@
 namespace flow4d::python {
 
 namespace py = pybind11;
-using Path = std::filesystem::path;
 
 namespace {
 
@@ -61,13 +58,23 @@ void bind_device_commands(py::module_& m) {
 
   m.def(
       "tune",
-      [](const std::string& device, const std::string& input, uint32_t target, const std::string& scale,
-         const std::string& weights, uint32_t frames, const std::string& block, int repeats, const std::string& out,
+      [](const std::string& device, const py::handle& input, uint32_t target, const std::string& scale,
+         const py::handle& weights, uint32_t frames, const std::string& block, int repeats, const py::handle& out,
          const std::vector<std::string>& variants) {
+        const TuneOptions o{device,
+                            optional_path_arg(input, "input"),
+                            target,
+                            scale,
+                            optional_path_arg(weights, "weights"),
+                            frames,
+                            block,
+                            repeats,
+                            optional_path_arg(out, "out"),
+                            variants};
         TuneReport r;
         {
           py::gil_scoped_release release;
-          r = tune({device, input, target, scale, weights, frames, block, repeats, out, variants});
+          r = tune(o);
         }
         return tune_dict(r);
       },
@@ -81,15 +88,16 @@ void bind_device_commands(py::module_& m) {
 void bind_log_commands(py::module_& m) {
   m.def(
       "synthesize_log",
-      [](const Path& out, int frames, uint32_t seed, const std::string& scale, int beams, int azimuth_steps,
+      [](const py::handle& out, int frames, uint32_t seed, const std::string& scale, int beams, int azimuth_steps,
          int eval_every, float eval_radius, bool variety, double pedestrians, bool either_side, bool reversing_ego,
          bool force) {
         const SynthOptions o{frames,      seed,    scale,       beams,       azimuth_steps, eval_every,
                              eval_radius, variety, pedestrians, either_side, reversing_ego, force};
+        const std::string path = path_arg(out, "out");
         SynthSummary s;
         {
           py::gil_scoped_release release;
-          s = synthesize_log(out.string(), o);
+          s = synthesize_log(path, o);
         }
         return py::dict(py::arg("frames") = s.frames, py::arg("points") = s.points);
       },
@@ -101,9 +109,10 @@ void bind_log_commands(py::module_& m) {
 
   m.def(
       "transform_log",
-      [](const Path& input, const Path& out, double yaw_degrees, bool mirror, bool reverse, bool force) {
+      [](const py::handle& input, const py::handle& out, double yaw_degrees, bool mirror, bool reverse, bool force) {
+        const std::string from = path_arg(input, "input"), to = path_arg(out, "out");
         py::gil_scoped_release release;
-        return transform_log(input.string(), out.string(), {yaw_degrees, mirror, reverse, force});
+        return transform_log(from, to, {yaw_degrees, mirror, reverse, force});
       },
       py::arg("input"), py::arg("out"), py::kw_only(), py::arg("yaw_degrees") = 0.0, py::arg("mirror") = false,
       py::arg("reverse") = false, py::arg("force") = false,
@@ -112,13 +121,21 @@ void bind_log_commands(py::module_& m) {
 
   m.def(
       "render_frame",
-      [](const Path& log, const Path& png, const std::string& prediction, const std::string& result,
-         const std::string& frame, const std::string& ply, float range, int pixels, float max_flow, bool force) {
+      [](const py::handle& log, const py::handle& png, const py::handle& prediction, const std::string& result,
+         const std::string& frame, const py::handle& ply, float range, int pixels, float max_flow, bool force) {
+        const std::string log_path = path_arg(log, "log"), png_path = path_arg(png, "png");
+        const RenderOptions o{optional_path_arg(prediction, "prediction"),
+                              result,
+                              frame,
+                              optional_path_arg(ply, "ply"),
+                              range,
+                              pixels,
+                              max_flow,
+                              force};
         RenderSummary r;
         {
           py::gil_scoped_release release;
-          r = render_frame(log.string(), png.string(),
-                           {prediction, result, frame, ply, range, pixels, max_flow, force});
+          r = render_frame(log_path, png_path, o);
         }
         return py::dict(py::arg("timestamp") = r.timestamp, py::arg("points") = r.points, py::arg("width") = r.width,
                         py::arg("height") = r.height, py::arg("compared") = r.compared);
@@ -130,12 +147,20 @@ void bind_log_commands(py::module_& m) {
 
   m.def(
       "write_submission",
-      [](const std::vector<std::string>& logs, const std::string& predictions, const Path& out,
-         const std::string& result, int version, bool force, const std::string& arrow_dir, const std::string& node) {
+      [](const py::handle& logs, const py::handle& predictions, const py::handle& out, const std::string& result,
+         int version, bool force, const py::handle& arrow_dir, const py::handle& node) {
+        const SubmissionOptions o{path_list_arg(logs, "logs"),
+                                  path_arg(predictions, "predictions"),
+                                  result,
+                                  version,
+                                  path_arg(out, "out"),
+                                  force,
+                                  optional_path_arg(arrow_dir, "arrow_dir"),
+                                  optional_path_arg(node, "node")};
         SubmissionSummary s;
         {
           py::gil_scoped_release release;
-          s = write_submission({logs, predictions, result, version, out.string(), force, arrow_dir, node});
+          s = write_submission(o);
         }
         return py::dict(py::arg("logs") = s.logs, py::arg("sweeps") = s.sweeps, py::arg("rows") = s.rows,
                         py::arg("bytes") = s.bytes);

@@ -4,6 +4,7 @@
 #include <functional>
 #include <map>
 
+#include "arrays.h"
 #include "flow4d/error.h"
 #include "flow4d/train.h"
 
@@ -20,24 +21,34 @@ Setter set(T TrainOptions::*field) {
   return [field](TrainOptions& o, const py::handle& v) { o.*field = v.cast<T>(); };
 }
 
-// A str or an os.PathLike (pathlib.Path).
-std::string path_of(const py::handle& v, const char* what) {
-  if (py::isinstance<py::str>(v)) return v.cast<std::string>();
-  if (py::hasattr(v, "__fspath__")) return path_of(v.attr("__fspath__")(), what);
-  throw Error(std::string("train: ") + what + " must be a path (str or os.PathLike), not " +
-              std::string(py::str(py::type::of(v))));
+// The module's path rules (python/arrays.h: str or os.PathLike, bytes refused), as train's flow4d.Error.
+template <class F>
+auto train_path(F&& read) {
+  try {
+    return read();
+  } catch (const py::type_error& e) {
+    throw Error(std::string("train: ") + e.what());
+  }
 }
 
-// One path or a list of them: logs, or directories standing for their .h5 logs; None for none.
+std::string path_of(const py::handle& v, const char* what) {
+  return train_path([&] { return path_arg(v, what); });
+}
+
+// One path or a list of them: logs, or directories standing for their .h5 logs; None for none. Bytes are a
+// sequence too, but a path given as bytes, not a list of numbers: path_arg says so.
 std::vector<std::string> paths(const py::handle& v, const char* what) {
   if (v.is_none()) return {};
-  if (py::isinstance<py::str>(v) || py::hasattr(v, "__fspath__")) return {path_of(v, what)};
+  if (is_path(v) || py::isinstance<py::bytes>(v)) return {path_of(v, what)};
   if (!py::isinstance<py::sequence>(v))
-    throw Error(std::string("train: ") + what + " must be a path or a list of paths, not " +
-                std::string(py::str(py::type::of(v))));
-  std::vector<std::string> out;
-  for (const py::handle& item : v.cast<py::sequence>()) out.push_back(path_of(item, what));
-  return out;
+    throw Error(std::string("train: ") + what + " must be a path or a list of paths (str or os.PathLike), got " +
+                std::string(py::str(py::type::of(v).attr("__name__"))));
+  return train_path([&] { return path_list_arg(v, what); });
+}
+
+// An option that names a file (init, checkpoint, csv): a path, as the positional ones.
+Setter set_path(std::string TrainOptions::*field, const char* name) {
+  return [field, name](TrainOptions& o, const py::handle& v) { o.*field = path_of(v, name); };
 }
 
 // Every option by the name of the CLI option, dashes as underscores (its TrainOptions field, val for val_logs).
@@ -56,14 +67,14 @@ const std::map<std::string, Setter>& setters() {
       {"reverse_time", set(&TrainOptions::reverse_time)},
       {"loss", set(&TrainOptions::loss)},
       {"seed", set(&TrainOptions::seed)},
-      {"init", set(&TrainOptions::init)},
+      {"init", set_path(&TrainOptions::init, "init")},
       {"block", set(&TrainOptions::block)},
       {"voxel_size", set(&TrainOptions::voxel_size)},
       {"val_every", set(&TrainOptions::val_every)},
       {"checkpoint_every", set(&TrainOptions::checkpoint_every)},
       {"log_every", set(&TrainOptions::log_every)},
-      {"checkpoint", set(&TrainOptions::checkpoint)},
-      {"csv", set(&TrainOptions::csv)},
+      {"checkpoint", set_path(&TrainOptions::checkpoint, "checkpoint")},
+      {"csv", set_path(&TrainOptions::csv, "csv")},
       {"force", set(&TrainOptions::force)},
       {"half", set(&TrainOptions::half)}};
   return s;
@@ -122,8 +133,13 @@ void bind_train(py::module_& m) {
         "train: a log, a directory of logs or a list of them. Options by keyword, as `flow4d train`'s with dashes as\n"
         "underscores (val, frames, steps, lr, cosine, augment, seed, init, ...). progress(step: dict, total: int) is\n"
         "called after every step. An existing checkpoint (out + '.ckpt') of the same run is resumed.");
-  m.def("export_checkpoint", &export_checkpoint, py::arg("checkpoint"), py::arg("out"), py::arg("half") = false,
-        py::arg("force") = false, "A run's checkpoint written as weights (what the run writes at that step).");
+  m.def(
+      "export_checkpoint",
+      [](const py::handle& checkpoint, const py::handle& out, bool half, bool force) {
+        export_checkpoint(path_arg(checkpoint, "checkpoint"), path_arg(out, "out"), half, force);
+      },
+      py::arg("checkpoint"), py::arg("out"), py::arg("half") = false, py::arg("force") = false,
+      "A run's checkpoint written as weights (what the run writes at that step).");
 }
 
 }  // namespace flow4d::python

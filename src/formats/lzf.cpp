@@ -1,6 +1,10 @@
 #include "formats/lzf.h"
 
+#include <hdf5.h>
+
+#include <algorithm>
 #include <array>
+#include <cstring>
 #include <string>
 
 #include "flow4d/error.h"
@@ -85,6 +89,69 @@ std::vector<uint8_t> lzf_compress(std::span<const uint8_t> in) {
   }
   flush();
   return out;
+}
+
+namespace {
+
+// HDF5's filter callback. Reading (H5Z_FLAG_REVERSE): *buf holds `nbytes` of one compressed chunk and is
+// replaced by the chunk uncompressed. Writing: replaced by the LZF stream, unless that would not be
+// smaller (h5py's rule: 0, and HDF5 stores that chunk as it is, the filter being optional). Returns the new
+// size, 0 for failure (a failed read names the filter in the reader's message). No exception may cross
+// into HDF5's C code.
+size_t lzf_hdf5_filter(unsigned flags, size_t cd_nelmts, const unsigned cd_values[], size_t nbytes, size_t* buf_size,
+                       void** buf) {
+  try {
+    const std::span<const uint8_t> in(static_cast<const uint8_t*>(*buf), nbytes);
+    std::vector<uint8_t> out;
+    if (flags & H5Z_FLAG_REVERSE) {
+      // h5py's set_local stores the chunk's size: the stream itself does not say how long its output is.
+      const size_t size = cd_nelmts >= 3 ? cd_values[2] : 0;
+      if (size == 0) return 0;
+      out = lzf_decompress(in, size);
+    } else {
+      out = lzf_compress(in);
+      if (out.size() >= nbytes) return 0;
+    }
+    void* chunk = H5allocate_memory(out.size(), false);
+    if (!chunk) return 0;
+    std::memcpy(chunk, out.data(), out.size());
+    H5free_memory(*buf);
+    *buf = chunk;
+    *buf_size = out.size();
+    return out.size();
+  } catch (...) {
+    return 0;
+  }
+}
+
+// At dataset creation, as h5py's filter does: cd_values = {filter version 4, h5py's version 261, the
+// chunk's bytes}, the last what a reader needs to decompress.
+herr_t lzf_hdf5_set_local(hid_t dcpl, hid_t type, hid_t) {
+  unsigned flags = 0, values[8] = {};
+  size_t count = std::size(values);
+  if (H5Pget_filter_by_id2(dcpl, H5Z_filter_t(kLzfHdf5Filter), &flags, &count, values, 0, nullptr, nullptr) < 0)
+    return -1;
+  hsize_t dims[32];
+  const int rank = H5Pget_chunk(dcpl, 32, dims);
+  size_t bytes = H5Tget_size(type);
+  if (rank <= 0 || bytes == 0) return -1;
+  for (int i = 0; i < rank; ++i) bytes *= size_t(dims[i]);
+  if (bytes > UINT32_MAX) return -1;
+  values[0] = 4, values[1] = 261, values[2] = unsigned(bytes);
+  return H5Pmodify_filter(dcpl, H5Z_filter_t(kLzfHdf5Filter), flags, std::max<size_t>(count, 3), values);
+}
+
+}  // namespace
+
+void register_lzf_hdf5_filter() {
+  static const bool registered = [] {
+    // One already there (h5py's, in a Python process sharing this HDF5, or a plugin) is kept.
+    if (H5Zfilter_avail(H5Z_filter_t(kLzfHdf5Filter)) > 0) return true;
+    const H5Z_class2_t lzf = {H5Z_CLASS_T_VERS, H5Z_filter_t(kLzfHdf5Filter), 1, 1, "lzf", nullptr, lzf_hdf5_set_local,
+                              lzf_hdf5_filter};
+    return H5Zregister(&lzf) >= 0;
+  }();
+  (void)registered;  // a failure shows where it matters: the read of an LZF dataset names the filter
 }
 
 }  // namespace flow4d::io

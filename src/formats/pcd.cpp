@@ -1,5 +1,10 @@
 // PCL's PCD format: a text header (FIELDS, SIZE, TYPE, COUNT, WIDTH, HEIGHT, POINTS, DATA), then the
-// points as text lines, packed records, or LZF-compressed field-major arrays.
+// points as text lines, packed records, or LZF-compressed field-major arrays. A row whose x, y and z are all
+// NaN (how PCL writes the invalid points of a non-dense cloud) is dropped; any other non-finite coordinate
+// is refused, naming the row.
+#include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <cstring>
 #include <map>
 #include <sstream>
@@ -126,22 +131,49 @@ double value_at(const char* p, const PcdField& f) {
   return f.size == 1 ? get(int8_t()) : f.size == 2 ? get(int16_t()) : f.size == 4 ? get(int32_t()) : get(int64_t());
 }
 
+// PCL writes an invalid point of a non-dense cloud as x, y and z all NaN: such a row is no point and is
+// dropped (with its other fields, so a ground field stays aligned). A row with only some coordinates NaN,
+// or an infinite one, is damage rather than that convention, and is refused. Returns whether to keep it.
+// "point 3", with its line in the file for ascii data (line 0: binary, no lines).
+std::string row_name(size_t i, size_t line) {
+  return "point " + std::to_string(i) + (line ? " (line " + std::to_string(line) + ")" : "");
+}
+
+bool keep_point(double x, double y, double z, size_t i, size_t line, const std::string& path) {
+  if (std::isnan(x) && std::isnan(y) && std::isnan(z)) return false;
+  if (std::isfinite(x) && std::isfinite(y) && std::isfinite(z)) return true;
+  std::ostringstream xyz;
+  xyz << x << ' ' << y << ' ' << z;
+  throw Error("'" + path + "': PCD " + row_name(i, line) + " has a non-finite coordinate (x y z = " + xyz.str() +
+              "); only a row with x, y and z all NaN (PCL's invalid point) is read, as no point: fix or drop the row");
+}
+
 // Packed records (binary) or field-major arrays (binary_compressed, after decompression) into the cloud.
-PointCloud from_arrays(const PcdHeader& h, const char* data, bool field_major) {
+PointCloud from_arrays(const PcdHeader& h, const char* data, bool field_major, const std::string& path) {
   PointCloud c;
-  c.xyz.resize(3 * h.points);
-  if (h.ground >= 0) c.ground.resize(h.points);
+  c.xyz.reserve(3 * h.points);
+  if (h.ground >= 0) c.ground.reserve(h.points);
   auto at = [&](int field, size_t i) {
     const PcdField& f = h.fields[field];
     return data + (field_major ? f.offset * h.points + i * f.size : i * h.record + f.offset);
   };
   for (size_t i = 0; i < h.points; ++i) {
-    c.xyz[3 * i] = float(value_at(at(h.x, i), h.fields[h.x]));
-    c.xyz[3 * i + 1] = float(value_at(at(h.y, i), h.fields[h.y]));
-    c.xyz[3 * i + 2] = float(value_at(at(h.z, i), h.fields[h.z]));
-    if (h.ground >= 0) c.ground[i] = value_at(at(h.ground, i), h.fields[h.ground]) != 0;
+    const double x = value_at(at(h.x, i), h.fields[h.x]), y = value_at(at(h.y, i), h.fields[h.y]),
+                 z = value_at(at(h.z, i), h.fields[h.z]);
+    if (!keep_point(x, y, z, i, 0, path)) continue;
+    c.xyz.insert(c.xyz.end(), {float(x), float(y), float(z)});
+    if (h.ground >= 0) c.ground.push_back(value_at(at(h.ground, i), h.fields[h.ground]) != 0);
   }
   return c;
+}
+
+// One value of an ascii row, as PCL writes it: a decimal number, "nan" or "inf" (std::from_chars reads all
+// of them, and without the locale a stream would use).
+bool parse_value(const std::string& token, double& v) {
+  const char* first = token.data() + (token.size() > 1 && token[0] == '+');
+  const char* last = token.data() + token.size();
+  const auto [end, ec] = std::from_chars(first, last, v);
+  return ec == std::errc() && end == last;
 }
 
 PointCloud from_ascii(const PcdHeader& h, const std::string& bytes, const std::string& path) {
@@ -161,14 +193,21 @@ PointCloud from_ascii(const PcdHeader& h, const std::string& bytes, const std::s
   std::istringstream in(bytes.substr(h.body));
   std::string line;
   std::vector<double> v(tokens_per_point);
+  const size_t first_line = size_t(std::count(bytes.begin(), bytes.begin() + ptrdiff_t(h.body), '\n')) + 1;
   for (size_t i = 0; i < h.points; ++i) {
     if (!std::getline(in, line))
       throw Error("'" + path + "': PCD has " + std::to_string(i) + " point lines, declares " +
                   std::to_string(h.points));
     std::istringstream s(line);
-    for (double& t : v)
-      if (!(s >> t))
-        throw Error("'" + path + "': PCD point " + std::to_string(i) + " has fewer values than its fields");
+    const size_t line_number = first_line + i;
+    std::string token;
+    for (double& t : v) {
+      if (!(s >> token))
+        throw Error("'" + path + "': PCD " + row_name(i, line_number) + " has fewer values than its fields");
+      if (!parse_value(token, t))
+        throw Error("'" + path + "': PCD " + row_name(i, line_number) + ": '" + token + "' is not a number");
+    }
+    if (!keep_point(v[x], v[y], v[z], i, line_number, path)) continue;
     c.xyz.insert(c.xyz.end(), {float(v[x]), float(v[y]), float(v[z])});
     if (h.ground >= 0) c.ground.push_back(v[g] != 0);
   }
@@ -187,7 +226,7 @@ PointCloud read_pcd(const std::string& path) {
       throw Error("'" + path + "': PCD declares " + std::to_string(h.points) + " points of " +
                   std::to_string(h.record) + " bytes, the file holds " + std::to_string(available) +
                   " bytes of data (truncated?)");
-    return from_arrays(h, bytes.data() + h.body, false);
+    return from_arrays(h, bytes.data() + h.body, false, path);
   }
   uint32_t packed = 0, unpacked = 0;
   if (available < 8) throw Error("'" + path + "': PCD binary_compressed data is truncated");
@@ -200,13 +239,13 @@ PointCloud read_pcd(const std::string& path) {
                 " bytes, its compressed data holds " + std::to_string(unpacked) + " bytes");
   if (uint64_t(unpacked) > uint64_t(packed) * 90 + 64)
     throw Error("'" + path + "': PCD uncompressed size is implausible for its compressed size");
-  const std::vector<uint8_t> raw =
-      lzf_decompress({reinterpret_cast<const uint8_t*>(bytes.data()) + h.body + 8, packed}, unpacked);
+  std::vector<uint8_t> raw;
   try {
-    return from_arrays(h, reinterpret_cast<const char*>(raw.data()), true);
+    raw = lzf_decompress({reinterpret_cast<const uint8_t*>(bytes.data()) + h.body + 8, packed}, unpacked);
   } catch (const Error& e) {
-    throw Error("'" + path + "': " + e.what());
+    throw Error("'" + path + "': " + e.what());  // the decompressor does not know the file
   }
+  return from_arrays(h, reinterpret_cast<const char*>(raw.data()), true, path);
 }
 
 void write_pcd(const std::string& path, const PointCloud& c, PcdData data) {

@@ -2,7 +2,9 @@
 // LiDAR sweeps as files: KITTI .bin (float32 x, y, z, intensity), PCD (PCL's format: ascii, binary and
 // binary_compressed; fields in any order; x/y/z as F4 or F8) and PLY (ascii and binary little-endian,
 // vertex x/y/z). A field or vertex property named `ground` (integer, non-zero = ground) is read as the
-// sweep's ground mask. Every size is checked against the file before anything is allocated.
+// sweep's ground mask. Every size is checked against the file before anything is allocated. A PCD row
+// (ascii or binary) whose x, y and z are all NaN, PCL's invalid point in a non-dense cloud, is no point: it
+// is dropped with its other fields; a row with only some coordinates NaN, or an infinite one, is refused.
 #include <cstdint>
 #include <string>
 #include <vector>

@@ -13,10 +13,15 @@ namespace {
 
 const Pose kIdentity = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
 
-// The numbers of each non-empty, non-comment line.
-std::vector<std::vector<double>> numeric_lines(const std::string& path, size_t limit = uint64_t(1) << 30) {
+// The numbers of each non-empty, non-comment line, with the line's number (from 1) for messages.
+struct NumericLine {
+  size_t line = 0;
+  std::vector<double> v;
+};
+
+std::vector<NumericLine> numeric_lines(const std::string& path, size_t limit = uint64_t(1) << 30) {
   const std::string text = read_file(path, limit);
-  std::vector<std::vector<double>> out;
+  std::vector<NumericLine> out;
   std::istringstream in(text);
   std::string line;
   for (size_t n = 1; std::getline(in, line); ++n) {
@@ -31,9 +36,14 @@ std::vector<std::vector<double>> numeric_lines(const std::string& path, size_t l
         throw Error("'" + path + "' line " + std::to_string(n) + ": '" + tok + "' is not a number");
       v.push_back(d);
     }
-    out.push_back(std::move(v));
+    out.push_back({n, std::move(v)});
   }
   return out;
+}
+
+// "'poses.txt' line 3 (pose 0)": the line to look at, and the pose's index among the file's poses.
+std::string pose_at(const std::string& path, size_t line, size_t pose) {
+  return "'" + path + "' line " + std::to_string(line) + " (pose " + std::to_string(pose) + ")";
 }
 
 Pose from_3x4(const double* v) {
@@ -83,8 +93,8 @@ std::vector<TimedPose> read_kitti_poses(const std::string& path, const std::stri
   const Pose tr = calib_path.empty() ? kIdentity : read_kitti_calibration(calib_path);
   const Pose tr_inv = rigid_inverse(tr);
   std::vector<TimedPose> out;
-  for (const auto& v : numeric_lines(path)) {
-    const std::string where = "'" + path + "' pose " + std::to_string(out.size());
+  for (const auto& [line, v] : numeric_lines(path)) {
+    const std::string where = pose_at(path, line, out.size());
     if (v.size() != 12)
       throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a KITTI pose has 12 (a 3x4 matrix)");
     const Pose cam = from_3x4(v.data());
@@ -96,10 +106,12 @@ std::vector<TimedPose> read_kitti_poses(const std::string& path, const std::stri
 
 std::vector<TimedPose> read_tum_trajectory(const std::string& path) {
   std::vector<TimedPose> out;
-  for (const auto& v : numeric_lines(path)) {
-    const std::string where = "'" + path + "' pose " + std::to_string(out.size());
+  for (const auto& [line, v] : numeric_lines(path)) {
+    const std::string where = pose_at(path, line, out.size());
     if (v.size() != 8)
       throw Error(where + ": has " + std::to_string(v.size()) + " numbers, a TUM pose has 8 (t tx ty tz qx qy qz qw)");
+    // Checked here, on its own line: a NaN time fails every comparison, so the next pose would take the blame.
+    if (!std::isfinite(v[0])) throw Error(where + ": the timestamp is NaN or infinite, not a time in seconds");
     const double x = v[4], y = v[5], z = v[6], w = v[7], n = std::sqrt(x * x + y * y + z * z + w * w);
     if (!(std::abs(n - 1) <= core::kRigidTolerance))
       throw Error(where + ": quaternion has norm " + std::to_string(n) + ", not 1");
@@ -121,7 +133,12 @@ std::vector<TimedPose> read_tum_trajectory(const std::string& path) {
                     0,
                     1};
     core::check_rigid(p, where);
-    if (!out.empty() && !(v[0] > out.back().time)) throw Error(where + ": timestamps must increase");
+    if (!out.empty() && !(v[0] > out.back().time)) {
+      std::ostringstream times;
+      times.precision(16);  // microseconds of a Unix time in seconds
+      times << v[0] << " after " << out.back().time;
+      throw Error(where + ": timestamps must increase (" + times.str() + ")");
+    }
     out.push_back({v[0], p});
   }
   return out;
