@@ -77,6 +77,7 @@ void check_map_rows(const KernelMap& m, Eigen::Index rows_in) {
   const int32_t* table = m.table.data();
   const int64_t entries = int64_t(m.table.size());
   int64_t bad = 0;
+  // Nothing in this loop allocates or throws, so it needs no core::ParallelErrors.
 #pragma omp parallel for reduction(+ : bad)
   for (int64_t e = 0; e < entries; ++e) bad += table[e] >= rows_in;
   if (bad) throw Error("sparse_conv: kernel map points past the input rows");

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/conv_types.h"
+#include "core/parallel.h"
 #include "core/sparse.h"
 
 namespace flow4d::ref {
@@ -34,13 +35,17 @@ struct ConvTerm {
 inline constexpr int64_t kConvBlockRows = 1024;
 
 // block(first, rows) for each block of kConvBlockRows output rows of n_out. Blocks are independent, so
-// they run in parallel and a conv's result does not depend on the thread count.
+// they run in parallel and a conv's result does not depend on the thread count. What a block throws (its
+// gathers allocate) is rethrown here, after the parallel loop.
 template <class Block>
 void for_each_row_block(Eigen::Index n_out, Block&& block) {
   constexpr Eigen::Index kBlock = kConvBlockRows;
   const Eigen::Index blocks = (n_out + kBlock - 1) / kBlock;
+  ParallelErrors errors;
 #pragma omp parallel for schedule(dynamic)
-  for (Eigen::Index b = 0; b < blocks; ++b) block(b * kBlock, std::min(kBlock, n_out - b * kBlock));
+  for (Eigen::Index b = 0; b < blocks; ++b)
+    errors.run([&] { block(b * kBlock, std::min(kBlock, n_out - b * kBlock)); });
+  errors.rethrow();
 }
 
 // Throws unless every entry of `m` is below `rows_in` (the rows of the input it gathers from).

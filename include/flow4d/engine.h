@@ -1,8 +1,10 @@
 #pragma once
 // Running Flow4D: an Engine holds a model on one device and predicts scene flow for windows of frames.
 //
-// Thread safety: an Engine is used by one thread at a time (give each thread its own Engine; Engines on
-// the same Model share its weights on the host). Models are immutable and may be shared freely.
+// Thread safety: calls on one Engine from several threads are serialised (every call that reaches the
+// device or the profile takes the Engine's lock), so they are safe but take turns; for parallelism give each
+// thread its own Engine (Engines on the same Model share its weights on the host). Models are immutable
+// and may be shared freely.
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -38,7 +40,9 @@ FLOW4D_API Precision precision_from_string(const std::string& name);
 
 // Which points are ground (ground points get the ego-motion flow and do not enter the network).
 enum class GroundMode {
-  Given,  // the frames' own masks (FrameView::ground; a frame without one has no ground points)
+  Given,  // the frames' own masks (FrameView::ground). A window without any has no ground points; a window
+          // where only some frames have one is refused, and predict_log() refuses any frame without one
+          // (a log frame without ground_mask: use Auto or None for inputs that have no masks)
   Auto,   // computed from each frame's points (flow4d/ground.h), on the engine's device; given masks are ignored
   None,   // no ground: every point enters the network
 };
@@ -100,7 +104,8 @@ class FLOW4D_API Engine {
 
   // `window` holds info().frames frames, oldest first. Points outside the model's range and ground points
   // get the ego-motion flow only. Throws flow4d::Error on a wrong frame count, a points array that is not
-  // N x 3, a ground mask of another length, a non-finite pose or more than max_points points.
+  // N x 3, a ground mask of another length, a mask on only some frames (GroundMode::Given), a non-finite
+  // pose or more than max_points points.
   Prediction predict(std::span<const FrameView> window);
 
   const ModelInfo& model_info() const;
@@ -111,7 +116,7 @@ class FLOW4D_API Engine {
   // memory, as text (the `top_layers` slowest; a conv's with its real GFLOP, their rate and the issued / real
   // ratio); or as a Chrome trace file (chrome://tracing, ui.perfetto.dev).
   std::string profile_table(size_t top_layers = 12) const;
-  void write_trace(const std::string& path) const;
+  void write_trace(const std::string& path, bool force = false) const;  // an existing file only with force
   // Time the caller spent reading or writing frames, listed under "upload/download" in the profile.
   void add_io_time(const std::string& what, double ms);
   // Validation-layer errors so far (0 without EngineOptions::validation).

@@ -3,11 +3,13 @@
 
 #include <cmath>
 #include <cstdio>
+#include <mutex>
 
 #include "api/model_data.h"
 #include "api/runtime_environment.h"
 #include "backend/backend.h"
 #include "flow4d/error.h"
+#include "io/output_path.h"
 #include "model/layer_check.h"
 #include "model/profile.h"
 #include "core/hidden.h"
@@ -55,6 +57,23 @@ std::vector<StageTime> stages_since(const model::Profile& p, size_t dispatches, 
   return out;
 }
 
+std::string frame_name(std::span<const FrameView> window, size_t f) {
+  return "frame " + std::to_string(f) + (window[f].timestamp.empty() ? "" : " (" + window[f].timestamp + ")");
+}
+
+// GroundMode::Given takes a window without masks as having no ground points. A window where some frames
+// have one and others not holds a frame that lost its mask (an .h5 frame without ground_mask): its ground
+// would enter the network and move the flow by metres, so it is refused.
+void check_given_masks(std::span<const FrameView> window) {
+  size_t with = window.size(), without = window.size();
+  for (size_t f = 0; f < window.size(); ++f)
+    if (window[f].size() > 0) (window[f].ground.empty() ? without : with) = f;
+  if (with < window.size() && without < window.size())
+    throw Error(frame_name(window, without) + " has no ground mask but " + frame_name(window, with) +
+                " has one: give every frame its mask, or pass ground 'auto' to segment them (GroundMode::Auto; "
+                "--ground auto; Python: ground='auto'), or 'none'");
+}
+
 std::vector<model::LogFrame> model_frames(std::span<const FrameView> window, const EngineOptions& o, uint32_t frames) {
   if (window.size() != frames)
     throw Error("the model takes windows of " + std::to_string(frames) + " frames, got " +
@@ -62,7 +81,7 @@ std::vector<model::LogFrame> model_frames(std::span<const FrameView> window, con
   std::vector<model::LogFrame> out;
   for (size_t f = 0; f < window.size(); ++f) {
     const FrameView& v = window[f];
-    const std::string which = "frame " + std::to_string(f) + (v.timestamp.empty() ? "" : " (" + v.timestamp + ")");
+    const std::string which = frame_name(window, f);
     if (v.points.size() % 3)
       throw Error(which + ": points must be N x 3 floats, got " + std::to_string(v.points.size()) + " values");
     if (v.size() > o.max_points)
@@ -70,6 +89,7 @@ std::vector<model::LogFrame> model_frames(std::span<const FrameView> window, con
                   " points, more than max_points = " + std::to_string(o.max_points) + " (flow4d infer --max-points)");
     out.push_back({v.points, v.ground, v.pose});
   }
+  if (o.ground == GroundMode::Given) check_given_masks(window);
   return out;
 }
 
@@ -102,6 +122,10 @@ struct FLOW4D_HIDDEN Engine::Impl {
   EngineOptions options;
   std::unique_ptr<backend::Backend> backend;
   model::Profile profile;
+  // Taken by every public call that reaches the backend or the profile: the executors and the profile
+  // keep state across runs (two threads' predicts crashed lavapipe), so calls on one Engine take turns.
+  // It cannot move, so Impl is built in place.
+  std::mutex mutex;
 
   const model::Flow4DGraph& graph() const { return model.data().graph; }
   model::Profile* profiling() { return options.profile ? &profile : nullptr; }
@@ -132,10 +156,10 @@ CheckReport check_against_cpu(const model::Flow4DGraph& graph, double tolerance,
 
 }  // namespace
 
-Engine::Engine(const Model& model, const EngineOptions& options)
-    : impl_(std::make_unique<Impl>(Impl{model, options, {}, {}})) {
+Engine::Engine(const Model& model, const EngineOptions& options) : impl_(new Impl{model, options, {}, {}, {}}) {
   if (options.check_tolerance < 0 || std::isnan(options.check_tolerance))
     throw Error("the check tolerance must be >= 0");
+  check_ground_params(options.ground_params);
   const backend::BackendOptions bo{.device = options.device,
                                    .validation = options.validation,
                                    .fp16 = options.precision == Precision::FP16,
@@ -152,6 +176,7 @@ Engine& Engine::operator=(Engine&&) noexcept = default;
 
 Prediction Engine::predict(std::span<const FrameView> window) {
   Impl& m = *impl_;
+  const std::lock_guard<std::mutex> lock(m.mutex);
   std::vector<model::LogFrame> frames = model_frames(window, m.options, m.graph().config.num_frames());
   const FrameView& pc0 = window[window.size() - 2];
   Prediction p;
@@ -193,18 +218,30 @@ Prediction Engine::predict(std::span<const FrameView> window) {
 const ModelInfo& Engine::model_info() const { return impl_->model.info(); }
 const EngineOptions& Engine::options() const { return impl_->options; }
 
-std::string Engine::device_name() const { return impl_->backend->device_name(); }
+std::string Engine::device_name() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->backend->device_name();
+}
 
-std::string Engine::profile_table(size_t top_layers) const { return impl_->profile.table(top_layers); }
-void Engine::write_trace(const std::string& path) const {
+std::string Engine::profile_table(size_t top_layers) const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->profile.table(top_layers);
+}
+void Engine::write_trace(const std::string& path, bool force) const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
   // Without profiling no dispatch was timed: an empty trace would look like a run that did nothing.
   if (!impl_->options.profile)
     throw Error("write_trace: the engine was made without EngineOptions::profile, so nothing was timed");
-  impl_->profile.write_trace(path);
+  io::check_output_path(path, force);
+  impl_->profile.write_trace(path, io::existing_for(force));
 }
 void Engine::add_io_time(const std::string& what, double ms) {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
   if (impl_->options.profile) impl_->profile.add_host(model::kStageTransfer, what, ms);
 }
-uint64_t Engine::validation_errors() const { return impl_->backend->validation_errors(); }
+uint64_t Engine::validation_errors() const {
+  const std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->backend->validation_errors();
+}
 
 }  // namespace flow4d

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 
+#include "core/parallel.h"
 #include "host_ref/occupancy_bitmap.h"
 
 namespace flow4d::cpu {
@@ -32,28 +33,31 @@ KernelMap submanifold_map_fast(const SiteSet& sites, const KernelShape& kernel) 
   const uint32_t* keys = sites.keys.data();
   int32_t* table = m.table.data();
   constexpr int64_t kBlock = 2048;
+  core::ParallelErrors errors;  // each block's cursors are allocated: a bad_alloc must reach the caller
 #pragma omp parallel for schedule(static)
-  for (int64_t b = 0; b < (n + kBlock - 1) / kBlock; ++b) {
-    const int64_t first = b * kBlock, last = std::min(n, first + kBlock);
-    // Per offset, the first site whose key is not below the block's first target; as the sites' keys
-    // ascend so do the targets, so each cursor only moves forward.
-    std::vector<int64_t> at(m.K);
-    for (int64_t k = 0; k < K; ++k)
-      at[size_t(k)] = std::lower_bound(keys, keys + n, std::max<int64_t>(0, keys[first] + delta[size_t(k)])) - keys;
-    for (int64_t o = first; o < last; ++o) {
-      const Coord c = sites.coord(size_t(o));
-      for (int64_t k = 0; k < K; ++k) {
-        int32_t& entry = table[o * K + k];
-        entry = -1;
-        const Coord& r = step[size_t(k)];
-        if (!g.contains({c.x + r.x, c.y + r.y, c.z + r.z, c.t + r.t})) continue;
-        const int64_t target = int64_t(keys[o]) + delta[size_t(k)];
-        int64_t& p = at[size_t(k)];
-        while (p < n && keys[p] < target) ++p;
-        if (p < n && keys[p] == target) entry = int32_t(p);
+  for (int64_t b = 0; b < (n + kBlock - 1) / kBlock; ++b)
+    errors.run([&] {
+      const int64_t first = b * kBlock, last = std::min(n, first + kBlock);
+      // Per offset, the first site whose key is not below the block's first target; as the sites' keys
+      // ascend so do the targets, so each cursor only moves forward.
+      std::vector<int64_t> at(m.K);
+      for (int64_t k = 0; k < K; ++k)
+        at[size_t(k)] = std::lower_bound(keys, keys + n, std::max<int64_t>(0, keys[first] + delta[size_t(k)])) - keys;
+      for (int64_t o = first; o < last; ++o) {
+        const Coord c = sites.coord(size_t(o));
+        for (int64_t k = 0; k < K; ++k) {
+          int32_t& entry = table[o * K + k];
+          entry = -1;
+          const Coord& r = step[size_t(k)];
+          if (!g.contains({c.x + r.x, c.y + r.y, c.z + r.z, c.t + r.t})) continue;
+          const int64_t target = int64_t(keys[o]) + delta[size_t(k)];
+          int64_t& p = at[size_t(k)];
+          while (p < n && keys[p] < target) ++p;
+          if (p < n && keys[p] == target) entry = int32_t(p);
+        }
       }
-    }
-  }
+    });
+  errors.rethrow();
   return m;
 }
 

@@ -58,6 +58,7 @@ RowMatrix voxel_features_fast(const Voxelization& v, const VoxelSpec& spec, cons
   const Layer l = layer_of(w, bias);
   const int64_t m = int64_t(v.sites.size());
   RowMatrix out(m, kOut);
+  // Nothing in this loop allocates or throws, so it needs no core::ParallelErrors.
 #pragma omp parallel for schedule(static, 1024)
   for (int64_t s = 0; s < m; ++s) {
     float sum[kOut] = {}, f[9], row[kOut];
@@ -77,6 +78,7 @@ RowMatrix point_features_fast(const Voxelization& v, const VoxelSpec& spec, cons
   if (first + count > v.point_site.size()) throw Error("vfe: points beyond the voxelization");
   const Layer l = layer_of(w, bias);
   RowMatrix out(Eigen::Index(count), kOut);
+  // Nothing in this loop allocates or throws, so it needs no core::ParallelErrors.
 #pragma omp parallel for schedule(static, 4096)
   for (int64_t r = 0; r < int64_t(count); ++r) {
     float f[9];

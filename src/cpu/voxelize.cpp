@@ -22,6 +22,7 @@ Voxelization voxelize_fast(std::span<const FramePoints> frames, const VoxelSpec&
   size_t base = 0;
   for (const FramePoints& f : frames) {  // every point on its own: split over threads, same result
     const int64_t count = int64_t(f.xyz.size() / 3);
+    // Nothing in this loop allocates or throws, so it needs no core::ParallelErrors.
 #pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < count; ++i) {
       const auto w = warp_point(f.to_reference, f.xyz[3 * i], f.xyz[3 * i + 1], f.xyz[3 * i + 2]);

@@ -7,6 +7,7 @@
 #include <string>
 #include <type_traits>
 
+#include "core/parallel.h"
 #include "flow4d/error.h"
 #include "train/network_conv_avx2.h"
 
@@ -102,21 +103,24 @@ Rows<T> identity_forward(const std::vector<const Rows<T>*>& xs, const Rows<T>& w
   const Index n = xs[0]->rows();
   Rows<T> y = Rows<T>::Zero(n, w.cols());
   const bool avx2 = takes_avx2(xs, w.cols());
+  core::ParallelErrors errors;
 #pragma omp parallel for schedule(static) if (conv_work(n, 1, w.rows(), w.cols()) > kParallelWork)
-  for (Index b = 0; b < row_blocks(n); ++b) {
-    const Index r0 = b * kRowBlock, m = std::min(kRowBlock, n - r0);
-    if constexpr (std::is_same_v<T, float>)
-      if (avx2) {
-        const std::vector<Index> rows = row_range(r0, m);
-        add_gathered_products(xs, rows, w, 0, rows, y);
-        continue;
+  for (Index b = 0; b < row_blocks(n); ++b)
+    errors.run([&] {
+      const Index r0 = b * kRowBlock, m = std::min(kRowBlock, n - r0);
+      if constexpr (std::is_same_v<T, float>)
+        if (avx2) {
+          const std::vector<Index> rows = row_range(r0, m);
+          add_gathered_products(xs, rows, w, 0, rows, y);
+          return;
+        }
+      Index at = 0;
+      for (const Rows<T>* x : xs) {
+        y.middleRows(r0, m).noalias() += x->middleRows(r0, m) * w.middleRows(at, x->cols());
+        at += x->cols();
       }
-    Index at = 0;
-    for (const Rows<T>* x : xs) {
-      y.middleRows(r0, m).noalias() += x->middleRows(r0, m) * w.middleRows(at, x->cols());
-      at += x->cols();
-    }
-  }
+    });
+  errors.rethrow();
   return y;
 }
 
@@ -132,23 +136,26 @@ Rows<T> conv_multi_forward(const std::vector<const Rows<T>*>& xs, const KernelMa
   Rows<T> y = Rows<T>::Zero(Index(map->n_out), w.cols());
   std::vector<Rows<T>> parts(static_cast<size_t>(omp_get_max_threads()));
   const bool avx2 = takes_avx2(xs, w.cols());
+  core::ParallelErrors errors;  // the parts, pairs and products allocate: a bad_alloc must reach the caller
 #pragma omp parallel if (conv_work(Index(map->n_out), Index(map->K), cin, w.cols()) > kParallelWork)
   {
     Rows<T>& part = parts[size_t(omp_get_thread_num())];
-    part = Rows<T>::Zero(y.rows(), y.cols());
+    errors.run([&] { part = Rows<T>::Zero(y.rows(), y.cols()); });
 #pragma omp for schedule(static, 1)
-    for (int k = 0; k < int(map->K); ++k) {
-      const Pairs p = pairs_of_offset(*map, uint32_t(k));
-      if (p.out.empty()) continue;
-      if constexpr (std::is_same_v<T, float>)
-        if (avx2) {
-          add_gathered_products(xs, p.in, w, Index(k) * cin, p.out, part);
-          continue;
-        }
-      const Rows<T> product = gather_concat(xs, p.in, cin) * w.middleRows(Index(k) * cin, cin);
-      for (size_t q = 0; q < p.out.size(); ++q) part.row(p.out[q]) += product.row(Index(q));
-    }
+    for (int k = 0; k < int(map->K); ++k)
+      errors.run([&] {
+        const Pairs p = pairs_of_offset(*map, uint32_t(k));
+        if (p.out.empty()) return;
+        if constexpr (std::is_same_v<T, float>)
+          if (avx2) {
+            add_gathered_products(xs, p.in, w, Index(k) * cin, p.out, part);
+            return;
+          }
+        const Rows<T> product = gather_concat(xs, p.in, cin) * w.middleRows(Index(k) * cin, cin);
+        for (size_t q = 0; q < p.out.size(); ++q) part.row(p.out[q]) += product.row(Index(q));
+      });
   }
+  errors.rethrow();
   sum_parts(parts, y);
   return y;
 }
@@ -178,26 +185,29 @@ ConvMultiGrad<T> identity_backward(const std::vector<const Rows<T>*>& xs, const 
   ConvMultiGrad<T> g{zeros_like(xs), Rows<T>::Zero(w.rows(), w.cols())};
   std::vector<Rows<T>> dw_parts(static_cast<size_t>(blocks));  // per block, summed in block order
   const bool avx2 = takes_avx2(xs, w.cols());
+  core::ParallelErrors errors;
 #pragma omp parallel for schedule(static) if (conv_work(n, 1, w.rows(), w.cols()) > kParallelWork)
-  for (Index b = 0; b < blocks; ++b) {
-    const Index r0 = b * kRowBlock, m = std::min(kRowBlock, n - r0);
-    Rows<T>& dw = dw_parts[size_t(b)];
-    if constexpr (std::is_same_v<T, float>)
-      if (avx2) {
-        dw.setZero(w.rows(), w.cols());
-        const std::vector<Index> rows = row_range(r0, m);
-        add_gathered_gradients(xs, rows, w, 0, dy, rows, g.dx, dw);
-        continue;
+  for (Index b = 0; b < blocks; ++b)
+    errors.run([&] {
+      const Index r0 = b * kRowBlock, m = std::min(kRowBlock, n - r0);
+      Rows<T>& dw = dw_parts[size_t(b)];
+      if constexpr (std::is_same_v<T, float>)
+        if (avx2) {
+          dw.setZero(w.rows(), w.cols());
+          const std::vector<Index> rows = row_range(r0, m);
+          add_gathered_gradients(xs, rows, w, 0, dy, rows, g.dx, dw);
+          return;
+        }
+      dw.resize(w.rows(), w.cols());
+      Index at = 0;
+      for (size_t j = 0; j < xs.size(); ++j) {
+        const Index c = xs[j]->cols();
+        g.dx[j].middleRows(r0, m).noalias() = dy.middleRows(r0, m) * w.middleRows(at, c).transpose();
+        dw.middleRows(at, c).noalias() = xs[j]->middleRows(r0, m).transpose() * dy.middleRows(r0, m);
+        at += c;
       }
-    dw.resize(w.rows(), w.cols());
-    Index at = 0;
-    for (size_t j = 0; j < xs.size(); ++j) {
-      const Index c = xs[j]->cols();
-      g.dx[j].middleRows(r0, m).noalias() = dy.middleRows(r0, m) * w.middleRows(at, c).transpose();
-      dw.middleRows(at, c).noalias() = xs[j]->middleRows(r0, m).transpose() * dy.middleRows(r0, m);
-      at += c;
-    }
-  }
+    });
+  errors.rethrow();
   for (const Rows<T>& dw : dw_parts) g.dw += dw;
   return g;
 }
@@ -214,26 +224,29 @@ ConvMultiGrad<T> conv_multi_backward(const std::vector<const Rows<T>*>& xs, cons
   ConvMultiGrad<T> g{zeros_like(xs), Rows<T>::Zero(w.rows(), w.cols())};
   std::vector<std::vector<Rows<T>>> parts(static_cast<size_t>(omp_get_max_threads()));
   const bool avx2 = takes_avx2(xs, w.cols());
+  core::ParallelErrors errors;
 #pragma omp parallel if (conv_work(Index(map->n_out), Index(map->K), cin, w.cols()) > kParallelWork)
   {
     std::vector<Rows<T>>& part = parts[size_t(omp_get_thread_num())];
-    part = zeros_like(xs);
+    errors.run([&] { part = zeros_like(xs); });
 #pragma omp for schedule(static, 1)
-    for (int k = 0; k < int(map->K); ++k) {
-      const Pairs p = pairs_of_offset(*map, uint32_t(k));
-      if (p.out.empty()) continue;  // dW[k] stays zero
-      if constexpr (std::is_same_v<T, float>)
-        if (avx2) {  // offsets own disjoint rows of dW
-          add_gathered_gradients(xs, p.in, w, Index(k) * cin, dy, p.out, part, g.dw);
-          continue;
-        }
-      const Rows<T> xg = gather_concat(xs, p.in, cin);
-      Rows<T> dyg(Index(p.out.size()), dy.cols());
-      for (size_t q = 0; q < p.out.size(); ++q) dyg.row(Index(q)) = dy.row(p.out[q]);
-      g.dw.middleRows(Index(k) * cin, cin).noalias() = xg.transpose() * dyg;  // offsets own disjoint rows
-      scatter_concat(Rows<T>(dyg * w.middleRows(Index(k) * cin, cin).transpose()), p.in, part);
-    }
+    for (int k = 0; k < int(map->K); ++k)
+      errors.run([&] {
+        const Pairs p = pairs_of_offset(*map, uint32_t(k));
+        if (p.out.empty()) return;  // dW[k] stays zero
+        if constexpr (std::is_same_v<T, float>)
+          if (avx2) {  // offsets own disjoint rows of dW
+            add_gathered_gradients(xs, p.in, w, Index(k) * cin, dy, p.out, part, g.dw);
+            return;
+          }
+        const Rows<T> xg = gather_concat(xs, p.in, cin);
+        Rows<T> dyg(Index(p.out.size()), dy.cols());
+        for (size_t q = 0; q < p.out.size(); ++q) dyg.row(Index(q)) = dy.row(p.out[q]);
+        g.dw.middleRows(Index(k) * cin, cin).noalias() = xg.transpose() * dyg;  // offsets own disjoint rows
+        scatter_concat(Rows<T>(dyg * w.middleRows(Index(k) * cin, cin).transpose()), p.in, part);
+      });
   }
+  errors.rethrow();
   for (std::vector<Rows<T>>& part : parts)
     for (size_t j = 0; j < part.size(); ++j) g.dx[j] += part[j];
   return g;

@@ -18,6 +18,12 @@ LogFrames load_log(const std::string& path) {
     if (log.frames.back().flow.empty() && !log.frames.back().lidar.empty() &&
         i + 1 < reader.frames().size())  // the last frame has nowhere to flow
       throw Error("training data '" + path + "' frame " + reader.frames()[i] + " has no ground-truth flow");
+    // Training keeps ground points out of the network and the loss by each frame's mask, as infer's
+    // default --ground file does; without one, the frame's ground would be trained on as if it moved.
+    if (log.frames.back().ground_mask.empty() && !log.frames.back().lidar.empty())
+      throw Error("training data '" + path + "' frame " + reader.frames()[i] +
+                  " has no ground_mask: training takes every frame's ground mask (as infer --ground file "
+                  "does); leave the log out, or add its frames' masks");
   }
   if (log.frames.size() < 2) throw Error("training data '" + path + "' has fewer than 2 frames");
   return log;

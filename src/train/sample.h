@@ -19,7 +19,8 @@ struct LogFrames {
   std::string name;
   std::vector<io::FrameData> frames;
 };
-// Reads every frame; a log without flow labels is refused (it cannot train or validate).
+// Reads every frame; a log without flow labels, or with a frame without a ground mask, is refused (it
+// cannot train or validate).
 LogFrames load_log(const std::string& path);
 
 // A rotation about z by `yaw` (radians), then, when `mirror`, y -> -y; with `reverse`, the window is

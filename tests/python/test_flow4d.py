@@ -219,6 +219,9 @@ def test_sweep_directory_reads_like_the_log(tmp_path, scene):
         assert d[i]["ground"] is None
     assert np.array_equal(flow4d.read_sweep(d.file(1))["points"], log[1]["points"])
     engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu")
+    with pytest.raises(flow4d.Error, match="has no ground mask"):  # the engine's default takes the input's masks
+        engine.predict_log(d, str(tmp_path / "d.h5"))
+    engine = flow4d.Engine(flow4d.Model.untrained(frames=FRAMES), backend="cpu", ground="none")
     assert engine.predict_log(d, str(tmp_path / "d.h5"))["frames"] == len(log) - 1
     with pytest.raises(TypeError, match="input must be"):
         engine.predict_log(3, str(tmp_path / "e.h5"))
