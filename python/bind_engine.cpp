@@ -1,6 +1,8 @@
 // flow4d.Model, flow4d.Engine and flow4d.list_devices.
 #include <pybind11/stl.h>
 
+#include <filesystem>
+
 #include "arrays.h"
 #include "flow4d/device.h"
 #include "flow4d/error.h"
@@ -84,6 +86,16 @@ EngineOptions engine_options(const std::string& backend, const std::string& devi
   return o;
 }
 
+// Model(path)'s file. A directory opens as a stream whose size reads as 2^63 - 1, which the weights
+// reader then reports as the file's size: say what it is instead.
+std::string weights_path(const py::handle& obj) {
+  const std::string path = path_arg(obj, "path");
+  if (std::filesystem::is_directory(path))
+    throw Error("weights '" + path + "' is a directory, not a weights file: pass the .safetensors file itself " +
+                "(tools/convert_checkpoint.py writes one)");
+  return path;
+}
+
 py::dict summary_dict(const LogSummary& s) {
   return py::dict(py::arg("frames") = s.frames, py::arg("check_passed") = s.check_passed,
                   py::arg("worst_check_diff") = s.worst_check_diff, py::arg("seconds") = s.seconds);
@@ -93,7 +105,7 @@ py::dict summary_dict(const LogSummary& s) {
 
 void bind_engine(py::module_& m) {
   py::class_<Model>(m, "Model", "Flow4D weights (a .safetensors file from tools/convert_checkpoint.py).")
-      .def(py::init([](const std::string& path) { return Model::load(path); }), py::arg("path"))
+      .def(py::init([](const py::handle& path) { return Model::load(weights_path(path)); }), py::arg("path"))
       .def_static("untrained", &Model::untrained, py::arg("frames") = 5, py::arg("seed") = 1,
                   py::arg("block") = "STDB-P",
                   "Deterministic pseudo-random weights of the official shapes (no meaningful flow).")
@@ -102,7 +114,9 @@ void bind_engine(py::module_& m) {
         return "<flow4d.Model " + model.info().source + ", " + std::to_string(model.info().frames) + " frames>";
       });
 
-  py::class_<Engine>(m, "Engine", "A model on one device. Use one Engine per thread.")
+  py::class_<Engine>(m, "Engine",
+                     "A model on one device. Calls from several threads take turns; one Engine per thread runs "
+                     "them in parallel.")
       .def(py::init([](const Model& model, const std::string& backend, const std::string& device, bool check,
                        double tolerance, bool profile, bool validation, size_t max_points, const std::string& ground,
                        const py::object& ground_z, const std::string& precision) {
@@ -122,6 +136,8 @@ void bind_engine(py::module_& m) {
             const Window w = make_window(points, poses, ground, timestamps);
             Prediction p;
             {
+              // Engine::predict takes the engine's lock only now, without the GIL: a thread waiting for the
+              // engine holds no GIL, so threads sharing one Engine take turns instead of deadlocking.
               py::gil_scoped_release release;
               p = e.predict(w.views);
             }
@@ -131,14 +147,14 @@ void bind_engine(py::module_& m) {
           "Scene flow of the window's second to last frame: dict with flow (N, 3) float32, is_dynamic (N,) bool, ...")
       .def(
           "predict_log",
-          [](Engine& e, const py::object& input, const std::string& output, bool force, size_t first, size_t last,
+          [](Engine& e, const py::object& input, const py::handle& output, bool force, size_t first, size_t last,
              const py::object& progress) {
             // A path names an .h5 log; a flow4d.OpenSceneFlowLog or flow4d.SweepDirectory is used as it is.
             std::unique_ptr<OpenSceneFlowLog> opened;
             FrameSource* source = nullptr;
             std::string protect;
-            if (py::isinstance<py::str>(input)) {
-              protect = input.cast<std::string>();
+            if (is_path(input) || py::isinstance<py::bytes>(input)) {
+              protect = path_arg(input, "input");
               opened = std::make_unique<OpenSceneFlowLog>(protect);
               source = opened.get();
             } else if (py::isinstance<OpenSceneFlowLog>(input)) {
@@ -147,15 +163,22 @@ void bind_engine(py::module_& m) {
             } else if (py::isinstance<SweepDirectory>(input)) {
               source = &input.cast<SweepDirectory&>();
             } else {
-              throw py::type_error("input must be a path, a flow4d.OpenSceneFlowLog or a flow4d.SweepDirectory");
+              throw py::type_error(
+                  "input must be a path (str or os.PathLike), a flow4d.OpenSceneFlowLog or a "
+                  "flow4d.SweepDirectory, got " +
+                  std::string(py::str(py::type::of(input).attr("__name__"))));
             }
-            FlowFileSink sink(output, force, protect);
-            ProgressFn report;
-            if (!progress.is_none())
-              report = [&progress](size_t done, size_t total, const Prediction& p) {
-                py::gil_scoped_acquire acquire;  // an exception it raises ends the run, uncommitted
-                progress(done, total, p.timestamp);
-              };
+            std::vector<std::string> inputs = source->files();  // never written over, force or not
+            inputs.push_back(protect);
+            if (!e.model_info().untrained) inputs.push_back(e.model_info().source);
+            FlowFileSink sink(path_arg(output, "output"), force, inputs);
+            // After every frame: Ctrl-C (a pending KeyboardInterrupt) or an exception `progress` raises ends
+            // the run there, the output uncommitted and removed.
+            const ProgressFn report = [&progress](size_t done, size_t total, const Prediction& p) {
+              py::gil_scoped_acquire acquire;
+              if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+              if (!progress.is_none()) progress(done, total, p.timestamp);
+            };
             LogSummary summary;
             {
               py::gil_scoped_release release;
@@ -167,10 +190,18 @@ void bind_engine(py::module_& m) {
           py::arg("last") = SIZE_MAX, py::arg("progress") = py::none(),
           "Every frame of a log (a path, an OpenSceneFlowLog or a SweepDirectory) into an .h5 flow file, as "
           "`flow4d infer` writes it; progress(done, total, timestamp) is called after each frame.")
-      .def_property_readonly("device", &Engine::device_name)
+      .def_property_readonly("device",
+                             [](const Engine& e) {
+                               py::gil_scoped_release release;  // waits for the engine's lock without the GIL
+                               return e.device_name();
+                             })
       .def_property_readonly("model_info", [](const Engine& e) { return info_dict(e.model_info()); })
-      .def("profile_table", &Engine::profile_table, py::arg("top_layers") = 12)
-      .def("write_trace", &Engine::write_trace, py::arg("path"));
+      .def("profile_table", &Engine::profile_table, py::arg("top_layers") = 12,
+           py::call_guard<py::gil_scoped_release>())  // waits for the engine's lock without the GIL
+      .def(
+          "write_trace",
+          [](const Engine& e, const py::handle& path, bool force) { e.write_trace(path_arg(path, "path"), force); },
+          py::arg("path"), py::kw_only(), py::arg("force") = false);
 
   m.def("list_devices", [] {
     py::list out;

@@ -1,9 +1,11 @@
 // flow4d.OpenSceneFlowLog, flow4d.read_flow and flow4d.evaluate (the file formats and metrics of flow4d::tools).
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "arrays.h"
+#include "flow4d/error.h"
 #include "flow4d/ground.h"
 #include "flow4d/metrics.h"
 #include "flow4d/opensceneflow.h"
@@ -99,6 +101,45 @@ EvalArrays eval_arrays(const py::handle& obj, size_t index) {
   return a;
 }
 
+// segment_ground's keywords as GroundParams. Only the types are checked here; the values are the
+// library's to judge (flow4d::check_ground_params), so Python and C++ callers get the same message.
+GroundParams ground_params(const py::kwargs& kw) {
+  static const std::pair<const char*, float GroundParams::*> lengths[] = {
+      {"bin_size", &GroundParams::bin_size},      {"max_range", &GroundParams::max_range},
+      {"ground_z", &GroundParams::ground_z},      {"max_start_offset", &GroundParams::max_start_offset},
+      {"max_slope", &GroundParams::max_slope},    {"max_fit_error", &GroundParams::max_fit_error},
+      {"max_step", &GroundParams::max_step},      {"max_gap", &GroundParams::max_gap},
+      {"threshold", &GroundParams::threshold},    {"refine_cell", &GroundParams::refine_cell},
+      {"refine_band", &GroundParams::refine_band}};
+  GroundParams g;
+  for (const auto& [key, value] : kw) {
+    const std::string k = py::str(key);
+    if (k == "segments") {
+      int64_t n = 0;
+      try {
+        n = value.cast<int64_t>();
+      } catch (const py::cast_error&) {
+        throw py::type_error("segment_ground(): segments must be an integer, got " + std::string(py::repr(value)));
+      }
+      // Out of uint32 it cannot reach the library's check: the same words for it.
+      if (n < 0 || n > int64_t(UINT32_MAX))
+        throw Error("ground segmentation: segments " + std::to_string(n) +
+                    " must be 3 .. 4096 (angular segments; default 360)");
+      g.segments = uint32_t(n);
+      continue;
+    }
+    const auto* field =
+        std::find_if(std::begin(lengths), std::end(lengths), [&](const auto& f) { return k == f.first; });
+    if (field == std::end(lengths)) throw py::type_error("segment_ground() got an unknown parameter '" + k + "'");
+    try {
+      g.*(field->second) = value.cast<float>();
+    } catch (const py::cast_error&) {
+      throw py::type_error("segment_ground(): " + k + " must be a number, got " + std::string(py::repr(value)));
+    }
+  }
+  return g;
+}
+
 // source[i] for any FrameSource, negative indices from the end, read without the GIL.
 template <class Source>
 py::dict frame_at(Source& source, py::ssize_t i) {
@@ -116,7 +157,8 @@ py::dict frame_at(Source& source, py::ssize_t i) {
 
 void bind_tools(py::module_& m) {
   py::class_<OpenSceneFlowLog>(m, "OpenSceneFlowLog", "An OpenSceneFlow / DeFlow .h5 log, one frame per timestamp.")
-      .def(py::init<const std::string&>(), py::arg("path"))
+      .def(py::init([](const py::handle& path) { return std::make_unique<OpenSceneFlowLog>(path_arg(path, "path")); }),
+           py::arg("path"))
       .def("__len__", &OpenSceneFlowLog::size)
       .def_property_readonly("timestamps",
                              [](const OpenSceneFlowLog& log) {
@@ -136,13 +178,13 @@ void bind_tools(py::module_& m) {
   py::class_<SweepDirectory>(
       m, "SweepDirectory",
       "A directory of .bin/.pcd/.ply sweeps with a KITTI or TUM trajectory, read like OpenSceneFlowLog.")
-      .def(py::init([](const std::string& dir, const std::string& poses, const std::string& pose_format,
-                       const std::string& calib, const std::string& match, double tolerance,
-                       const py::object& extrinsic, const std::string& ground) {
+      .def(py::init([](const py::handle& dir, const py::handle& poses, const std::string& pose_format,
+                       const py::handle& calib, const std::string& match, double tolerance, const py::object& extrinsic,
+                       const std::string& ground) {
              SweepOptions o;
-             o.poses = poses;
+             o.poses = path_arg(poses, "poses");
              o.pose_format = pose_format_from_string(pose_format);
-             o.calib = calib;
+             o.calib = optional_path_arg(calib, "calib");
              if (match != "order" && match != "timestamp")
                throw py::value_error("match must be 'order' or 'timestamp'");
              o.match = match == "timestamp" ? PoseMatch::ByTimestamp : PoseMatch::ByOrder;
@@ -150,7 +192,7 @@ void bind_tools(py::module_& m) {
              if (!extrinsic.is_none()) o.extrinsic = pose_array(extrinsic, "extrinsic");
              if (ground != "file" && ground != "none") throw py::value_error("ground must be 'file' or 'none'");
              o.ground = ground == "none" ? GroundSource::None : GroundSource::File;
-             return std::make_unique<SweepDirectory>(dir, o);
+             return std::make_unique<SweepDirectory>(path_arg(dir, "dir"), o);
            }),
            py::arg("dir"), py::kw_only(), py::arg("poses"), py::arg("pose_format") = "kitti", py::arg("calib") = "",
            py::arg("match") = "order", py::arg("match_tolerance") = 0.02, py::arg("extrinsic") = py::none(),
@@ -169,40 +211,11 @@ void bind_tools(py::module_& m) {
       "segment_ground",
       [](const py::handle& points, const py::kwargs& kw) {
         const py::array_t<float> p = points_array(points, "points");
-        GroundParams g;
-        for (const auto& [key, value] : kw) {
-          const std::string k = py::str(key);
-          if (k == "segments")
-            g.segments = value.cast<uint32_t>();
-          else if (k == "bin_size")
-            g.bin_size = value.cast<float>();
-          else if (k == "max_range")
-            g.max_range = value.cast<float>();
-          else if (k == "ground_z")
-            g.ground_z = value.cast<float>();
-          else if (k == "max_start_offset")
-            g.max_start_offset = value.cast<float>();
-          else if (k == "max_slope")
-            g.max_slope = value.cast<float>();
-          else if (k == "max_fit_error")
-            g.max_fit_error = value.cast<float>();
-          else if (k == "max_step")
-            g.max_step = value.cast<float>();
-          else if (k == "max_gap")
-            g.max_gap = value.cast<float>();
-          else if (k == "threshold")
-            g.threshold = value.cast<float>();
-          else if (k == "refine_cell")
-            g.refine_cell = value.cast<float>();
-          else if (k == "refine_band")
-            g.refine_band = value.cast<float>();
-          else
-            throw py::type_error("segment_ground() got an unknown parameter '" + k + "'");
-        }
+        const GroundParams g = ground_params(kw);
         std::vector<uint8_t> mask;
         {
           py::gil_scoped_release release;
-          mask = segment_ground({p.data(), size_t(p.size())}, g);
+          mask = segment_ground({p.data(), size_t(p.size())}, g);  // the library checks g (flow4d.Error)
         }
         return bool_array(mask);
       },
@@ -210,13 +223,13 @@ void bind_tools(py::module_& m) {
       "The ground mask of one sweep (line fits in polar bins); parameters as keywords (see flow4d/ground.h).");
 
   m.def(
-      "read_sweep", [](const std::string& path) { return frame_dict(read_sweep_file(path)); }, py::arg("path"),
-      "One .bin/.pcd/.ply sweep: points (N, 3) float32 and its ground field, if any.");
+      "read_sweep", [](const py::handle& path) { return frame_dict(read_sweep_file(path_arg(path, "path"))); },
+      py::arg("path"), "One .bin/.pcd/.ply sweep: points (N, 3) float32 and its ground field, if any.");
 
   m.def(
       "read_flow",
-      [](const std::string& path, const std::string& timestamp, const std::string& result) {
-        const FlowFrame f = read_flow_frame(path, timestamp, result);
+      [](const py::handle& path, const std::string& timestamp, const std::string& result) {
+        const FlowFrame f = read_flow_frame(path_arg(path, "path"), timestamp, result);
         return py::make_tuple(float_array(f.flow, 3), bool_array(f.is_dynamic));
       },
       py::arg("path"), py::arg("timestamp"), py::arg("result") = "",
@@ -225,8 +238,8 @@ void bind_tools(py::module_& m) {
 
   m.def(
       "write_flow_file",
-      [](const std::string& path, const py::list& frames, bool force) {
-        FlowFileSink sink(path, force);
+      [](const py::handle& path, const py::list& frames, bool force) {
+        FlowFileSink sink(path_arg(path, "path"), force);
         for (const py::handle& item : frames) {
           const py::tuple t = py::reinterpret_borrow<py::tuple>(item);
           if (t.size() != 3)
@@ -249,36 +262,39 @@ void bind_tools(py::module_& m) {
 
   m.def(
       "evaluate",
-      [](const std::string& prediction, const std::string& ground_truth) {
+      [](const py::handle& prediction, const py::handle& ground_truth) {
+        // One binding, not an overload per form: an overload set would refuse a pathlib.Path with pybind11's
+        // list of signatures instead of path_arg's message.
         MetricsReport r;
-        {
+        if (is_path(prediction) || py::isinstance<py::bytes>(prediction)) {
+          const std::string p = path_arg(prediction, "prediction"), g = path_arg(ground_truth, "ground_truth");
           py::gil_scoped_release release;
-          r = evaluate_flow_file(prediction, ground_truth);
-        }
-        return metrics_dict(r);
-      },
-      py::arg("prediction"), py::arg("ground_truth"), "The AV2 metrics of a flow file against a log's ground truth.");
-  m.def(
-      "evaluate",
-      [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths) {
-        MetricsReport r;
-        {
+          r = evaluate_flow_file(p, g);
+        } else {
+          const auto p = path_list_arg(prediction, "prediction"), g = path_list_arg(ground_truth, "ground_truth");
           py::gil_scoped_release release;
-          r = evaluate_flow_files(predictions, ground_truths);
+          r = evaluate_flow_files(p, g);
         }
         return metrics_dict(r);
       },
       py::arg("prediction"), py::arg("ground_truth"),
-      "A split: lists of flow files and their logs, paired in order, scored as one (frame means over all frames).");
+      "The AV2 metrics of a flow file against a log's ground truth (paths: str or os.PathLike); given lists of flow "
+      "files and their logs, a split: paired in order, scored as one (frame means over all frames).");
 
   m.def(
       "evaluate_split",
-      [](const std::vector<std::string>& predictions, const std::vector<std::string>& ground_truths,
-         const std::string& result, const std::string& json, bool force) {
+      [](const py::handle& predictions, const py::handle& ground_truths, const std::string& result,
+         const py::handle& json, bool force) {
+        SplitEvalOptions o;
+        o.predictions = path_list_arg(predictions, "predictions");
+        o.ground_truths = path_list_arg(ground_truths, "ground_truths");
+        o.result = result;
+        o.json = optional_path_arg(json, "json");
+        o.force = force;
         MetricsReport r;
         {
           py::gil_scoped_release release;
-          r = evaluate_split({predictions, ground_truths, result, json, force});
+          r = evaluate_split(o);
         }
         py::dict d = metrics_dict(r);
         d["logs"] = r.logs;

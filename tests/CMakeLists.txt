@@ -26,6 +26,9 @@ add_executable(flow4d_tests
   sweep_directory_test.cpp
   ground_segmentation_test.cpp
   hardening_test.cpp
+  input_checks_test.cpp
+  outputs_test.cpp
+  engine_safety_test.cpp
   slot_plan_test.cpp
   device_check_test.cpp
   eval_test.cpp

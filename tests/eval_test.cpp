@@ -217,7 +217,7 @@ TEST(MetricsTest, LogsScoredAsOneSplit) {
     logs.push_back((dir / ("log" + std::to_string(k) + ".h5")).string());
     synth::write_log(logs.back(), frames, true);
     preds.push_back((dir / ("pred" + std::to_string(k) + ".h5")).string());
-    io::FlowWriter w(preds.back(), true, logs.back());
+    io::FlowWriter w(preds.back(), true, io::Inputs{logs.back()});
     for (size_t i = 0; i + 1 < frames.size(); ++i)  // the truth, except zero flow in log 1: differs from log 0
       w.write(frames[i].timestamp, k == 0 ? frames[i].flow : std::vector<float>(frames[i].flow.size(), 0.0f),
               std::vector<uint8_t>(frames[i].points(), 0));
@@ -314,7 +314,7 @@ TEST(RenderTest, PngAndPlyReadBack) {
   o.pixels = 200;
   o.range = 20;
   const std::string png = (dir / "bev.png").string();
-  io::write_png(png, eval::render_bev(points, pred, gt, pose, mask, o));
+  io::write_png(png, eval::render_bev(points, pred, gt, pose, mask, o), io::Existing::replace);
   const io::Image img = io::read_png(png);
   EXPECT_EQ(img.width, 3 * 200 + 4);
   EXPECT_EQ(img.height, 200);
@@ -338,7 +338,7 @@ TEST(RenderTest, PngAndPlyReadBack) {
   EXPECT_GT(int(half[0]) + half[1] + half[2], int(full[0]) + full[1] + full[2]);
 
   const std::string ply = (dir / "cloud.ply").string();
-  eval::write_ply(ply, points, pred, pose, 1.0f);
+  eval::write_ply(ply, points, pred, pose, 1.0f, io::Existing::replace);
   std::ifstream f(ply);
   std::string line, last;
   int header = 0;

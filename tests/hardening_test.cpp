@@ -88,7 +88,7 @@ TEST(HardeningTest, MalformedDataOffsetsNameTheFile) {
     bytes += header + std::string(8, '\0');
     const std::string path = dir / "o.safetensors";
     std::filesystem::remove(path);
-    io::write_file_atomically(path, bytes);
+    io::write_file_atomically(path, bytes, io::Existing::refuse);
     const std::string e = error_of([&] { io::read_safetensors(path); });
     EXPECT_NE(e.find(path), std::string::npos) << offsets << ": " << e;
     EXPECT_NE(e.find("entry 'a'"), std::string::npos) << offsets << ": " << e;

@@ -22,6 +22,9 @@ class FLOW4D_API FrameSource {
   virtual std::string timestamp(size_t index) const = 0;
   virtual Frame read(size_t index) = 0;  // throws flow4d::Error on unreadable data
   virtual std::string name() const = 0;  // for messages: a path, "memory", ...
+  // Every file it reads (a log; a directory, its sweeps, trajectory and calibration): outputs are
+  // checked against them, so that no command writes over its own input (flow4d/output.h).
+  virtual std::vector<std::string> files() const { return {}; }
 };
 
 class FLOW4D_API FlowSink {

@@ -32,6 +32,7 @@ class FLOW4D_API OpenSceneFlowLog final : public FrameSource {
   std::string timestamp(size_t index) const override;  // sorted numerically
   Frame read(size_t index) override;
   std::string name() const override;
+  std::vector<std::string> files() const override { return {name()}; }
   GroundTruth read_truth(size_t index) const;
 
  private:
@@ -41,10 +42,11 @@ class FLOW4D_API OpenSceneFlowLog final : public FrameSource {
 
 // A flow file: one group per predicted frame with `flow` float32 [N,3] and `is_dynamic` bool [N]. Written
 // to PATH.partial and moved to PATH by commit(), so a run that fails leaves no half-written output. An
-// existing PATH is replaced only with `force`; `protect` (the input log) is never written, even with it.
+// existing PATH is replaced only with `force`; `inputs` (the files the run reads: FrameSource::files(),
+// the weights) are never written, even with it.
 class FLOW4D_API FlowFileSink final : public FlowSink {
  public:
-  FlowFileSink(const std::string& path, bool force = false, const std::string& protect = {});
+  FlowFileSink(const std::string& path, bool force = false, const std::vector<std::string>& inputs = {});
   ~FlowFileSink() override;
   void write(const Prediction& prediction) override;
   void commit() override;
@@ -57,11 +59,14 @@ class FLOW4D_API FlowFileSink final : public FlowSink {
 // OpenSceneFlow's in-log results: each prediction's flow (float32 [N,3], ego motion included) as dataset
 // `name` inside its frame's group of a copy of `log` written to `path` at commit(), or of `log` itself
 // with `in_place` (replaced atomically then, never half-written). `path` is replaced only with `force`;
-// a frame's existing result `name` too. `name` may not be one of the log's own datasets.
+// a frame's existing result `name` too. `name` may not be one of the log's own datasets. `path` is never
+// `log` (unless in_place) nor one of `inputs`. In place, a symlinked log has the file it names replaced,
+// its permission bits are kept, and a log with several hard links is refused (replacing one name would
+// split them).
 class FLOW4D_API LogResultSink final : public FlowSink {
  public:
   LogResultSink(const std::string& log, const std::string& path, const std::string& name, bool in_place = false,
-                bool force = false);
+                bool force = false, const std::vector<std::string>& inputs = {});
   ~LogResultSink() override;
   void write(const Prediction& prediction) override;
   void commit() override;
@@ -87,10 +92,13 @@ struct FLOW4D_API LogWriteOptions {
   GroundMode ground = GroundMode::Given;  // the frames' own masks; Auto: segmented (ground_params); None: no ground
   GroundParams ground_params;
   bool force = false;                // replace an existing file
-  std::vector<std::string> protect;  // inputs that are never written over, force or not
+  std::vector<std::string> protect;  // inputs besides the source's files(), never written over, force or not
 };
 struct FLOW4D_API LogWriteSummary {
   size_t frames = 0, points = 0, ground_points = 0;
+  // How the frames' groups were named (readers take digits only): "as given", "nanoseconds from the
+  // names' seconds" (sweeps named 1634567890.100000.bin), or "frame indices (...)" (scan_000000.bin).
+  std::string frame_names;
 };
 FLOW4D_API LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& out,
                                                    const LogWriteOptions& options = {});

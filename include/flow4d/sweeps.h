@@ -53,6 +53,7 @@ class FLOW4D_API SweepDirectory final : public FrameSource {
   std::string timestamp(size_t index) const override;  // the file's stem
   Frame read(size_t index) override;
   std::string name() const override;
+  std::vector<std::string> files() const override;  // the directory, its sweeps, the poses and calibration
   const std::string& file(size_t index) const;
 
  private:
@@ -62,18 +63,18 @@ class FLOW4D_API SweepDirectory final : public FrameSource {
 
 // One flow file per prediction in a directory: <timestamp>_flow.npy (float32 N x 3) and
 // <timestamp>_dynamic.npy (bool N), as numpy reads them. Written into a temporary directory beside `dir`
-// and moved to `dir` by commit(); an existing `dir` is replaced only with `force`, and `protect` (the
-// input directory) never.
+// and moved to `dir` by commit(); an existing `dir` is replaced only with `force`, and one of `inputs`
+// (the input directory, FrameSource::files()) never. A timestamp that is not a plain file name is refused.
 class FLOW4D_API NpyFlowSink final : public FlowSink {
  public:
-  NpyFlowSink(const std::string& dir, bool force = false, const std::string& protect = {});
+  NpyFlowSink(const std::string& dir, bool force = false, const std::vector<std::string>& inputs = {});
   ~NpyFlowSink() override;  // without commit(): removes the temporary directory
   void write(const Prediction& prediction) override;
   void commit() override;
 
  private:
-  std::string dir_, partial_;
-  bool force_ = false, committed_ = false;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 // One sweep file (.bin, .pcd, .ply) as a frame at the identity pose, its ground field as the mask.

@@ -3,6 +3,7 @@
 #include <map>
 
 #include "flow4d/error.h"
+#include "flow4d/interrupt.h"
 #include "flow4d/log.h"
 #include "model/window_input.h"
 
@@ -24,18 +25,31 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// GroundMode::Given (--ground file) predicts with each frame's own mask. A frame of a log without one
+// would send its ground into the network and move the flow by metres, with no word: refused instead.
+void check_has_mask(const FrameSource& source, const Frame& f) {
+  if (f.size() == 0 || !f.ground.empty()) return;
+  throw Error("'" + source.name() + "' frame " + f.timestamp +
+              " has no ground mask, and --ground file (the default) predicts with the input's own: pass --ground "
+              "auto to segment it, or --ground none (Python: Engine(..., ground='auto' or 'none'); C++: "
+              "EngineOptions::ground)");
+}
+
 // Consecutive windows share all frames but one: each frame is read once and dropped when no later
-// window needs it.
+// window needs it. With `masks_required`, every frame read must carry a ground mask.
 class FrameCache {
  public:
-  explicit FrameCache(FrameSource& source) : source_(source) {}
+  FrameCache(FrameSource& source, bool masks_required) : source_(source), masks_required_(masks_required) {}
   std::vector<FrameView> window(const std::vector<size_t>& indices) {
     for (auto it = frames_.begin(); it != frames_.end();)
       it = it->first < indices.front() ? frames_.erase(it) : std::next(it);
     std::vector<FrameView> views;
     for (size_t i : indices) {
       auto it = frames_.find(i);
-      if (it == frames_.end()) it = frames_.emplace(i, source_.read(i)).first;
+      if (it == frames_.end()) {
+        it = frames_.emplace(i, source_.read(i)).first;
+        if (masks_required_) check_has_mask(source_, it->second);
+      }
       views.push_back(it->second.view());
     }
     return views;
@@ -43,6 +57,7 @@ class FrameCache {
 
  private:
   FrameSource& source_;
+  bool masks_required_;
   std::map<size_t, Frame> frames_;
 };
 
@@ -59,8 +74,9 @@ LogSummary predict_log(Engine& engine, FrameSource& source, FlowSink& sink, cons
     throw Error("frames " + std::to_string(first) + ".." + std::to_string(options.last) + " of '" + source.name() +
                 "' select no frame with a successor (targets 0.." + std::to_string(total - 1) + ")");
   LogSummary summary;
-  FrameCache cache(source);
+  FrameCache cache(source, engine.options().ground == GroundMode::Given);
   for (size_t target = first; target < last; ++target) {
+    throw_if_stop_requested();  // between frames: the sink, uncommitted, leaves nothing
     auto t0 = std::chrono::steady_clock::now();
     const std::vector<FrameView> window =
         cache.window(model::window_indices(target, engine.model_info().frames, total));

@@ -21,13 +21,14 @@ struct ConvertOptions : InputOptions {
 
 int run_convert(const ConvertOptions& o) {
   if (o.input.empty() || o.output.empty()) throw Error("convert needs --input and --output");
-  check_output_path(o.output, o.force, {o.input});  // before reading any sweep
+  check_output_path(o.output, o.force, input_files(o));  // before reading any sweep
   const std::unique_ptr<FrameSource> source = open_frames(o);
-  LogWriteOptions w{.ground = ground_mode(o), .force = o.force, .protect = {o.input}};
+  LogWriteOptions w{.ground = ground_mode(o), .force = o.force, .protect = input_files(o)};
   if (o.ground_z) w.ground_params.ground_z = float(*o.ground_z);
   const LogWriteSummary s = write_opensceneflow_log(*source, o.output, w);
   std::printf("convert: %zu frame(s), %zu points (%.1f%% ground, %s) -> %s\n", s.frames, s.points,
               s.points ? 100.0 * double(s.ground_points) / double(s.points) : 0.0, o.ground.c_str(), o.output.c_str());
+  if (s.frame_names != "as given") std::printf("convert: frames named by %s\n", s.frame_names.c_str());
   return 0;
 }
 

@@ -98,7 +98,8 @@ EngineOptions engine_options(const InferOptions& o, const GlobalOptions& global)
 
 // An .h5 log gives an .h5 flow file (default <log>_flow4d.h5 here); a directory of sweeps gives a
 // directory of .npy files beside it (default <dir>_flow4d), or an .h5 file when --output names one.
-std::unique_ptr<FlowSink> open_sink(const InferOptions& o, std::string& out_path) {
+std::unique_ptr<FlowSink> open_sink(const InferOptions& o, const std::vector<std::string>& inputs,
+                                    std::string& out_path) {
   namespace fs = std::filesystem;
   std::error_code ec;
   const bool sweeps = fs::is_directory(o.input, ec);
@@ -111,15 +112,15 @@ std::unique_ptr<FlowSink> open_sink(const InferOptions& o, std::string& out_path
     if (o.in_place && !o.output.empty()) throw Error("--in-place writes into the input log; drop --output");
     if (out_path.empty() && !o.in_place) out_path = name + ".h5";
     if (o.in_place) out_path = o.input;
-    return std::make_unique<LogResultSink>(o.input, out_path, o.into_log, o.in_place, o.force);
+    return std::make_unique<LogResultSink>(o.input, out_path, o.into_log, o.in_place, o.force, inputs);
   }
   if (o.in_place) throw Error("--in-place applies only to --into-log");
   if (!sweeps || fs::path(o.output).extension() == ".h5") {
     if (out_path.empty()) out_path = name + ".h5";
-    return std::make_unique<FlowFileSink>(out_path, o.force, o.input);
+    return std::make_unique<FlowFileSink>(out_path, o.force, inputs);
   }
   if (out_path.empty()) out_path = ((in.has_filename() ? in : in.parent_path()).parent_path() / name).string();
-  return std::make_unique<NpyFlowSink>(out_path, o.force, o.input);
+  return std::make_unique<NpyFlowSink>(out_path, o.force, inputs);
 }
 
 void print_check(const Prediction& p, bool first) {
@@ -168,10 +169,15 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   const std::unique_ptr<FrameSource> source = open_frames(o);
   FrameSource& log = *source;
   const auto [first, last] = parse_range(o.frames, log.size() < 2 ? 1 : log.size() - 1);
+  // Every file this run reads; no output may be one of them, --force or not.
+  std::vector<std::string> inputs = input_files(o), files = log.files();
+  inputs.insert(inputs.end(), files.begin(), files.end());
+  if (!model.info().untrained) inputs.push_back(model.info().source);
   std::string out_path;
-  const std::unique_ptr<FlowSink> flow_sink = open_sink(o, out_path);
+  if (!o.trace.empty()) check_output_path(o.trace, o.force, inputs);
+  const std::unique_ptr<FlowSink> flow_sink = open_sink(o, inputs, out_path);
   FlowSink& sink = *flow_sink;
-  if (!o.trace.empty()) check_output_path(o.trace, o.force, {o.input, out_path});
+  if (!o.trace.empty() && o.trace == out_path) throw Error("--trace and the output are the same file");
 
   const bool baseline = o.baseline == "pose";
   if (o.check && o.backend == Backend::Cpu)
@@ -202,7 +208,7 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   else if (o.profile)
     std::printf("%s", engine.profile_table(o.profile_layers).c_str());
   if (!o.trace.empty()) {
-    engine.write_trace(o.trace);
+    engine.write_trace(o.trace, o.force);
     std::fprintf(stderr, "flow4d: trace written to %s (open in chrome://tracing or ui.perfetto.dev)\n",
                  o.trace.c_str());
   }

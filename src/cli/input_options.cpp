@@ -39,6 +39,8 @@ GroundMode ground_mode(const InputOptions& o) {
   return o.ground == "auto" ? GroundMode::Auto : o.ground == "none" ? GroundMode::None : GroundMode::Given;
 }
 
+std::vector<std::string> input_files(const InputOptions& o) { return {o.input, o.poses, o.calib}; }
+
 std::unique_ptr<FrameSource> open_frames(const InputOptions& o) {
   std::error_code ec;
   if (!std::filesystem::is_directory(o.input, ec)) {

@@ -1,9 +1,38 @@
 // The `flow4d` command: one subcommand per job, each in its own *_command.cpp.
+#include <signal.h>
+#include <unistd.h>
+
 #include <cstdio>
 #include <vector>
 
 #include "commands.h"
 #include "flow4d/error.h"
+#include "flow4d/interrupt.h"
+
+namespace {
+
+// The first Ctrl-C (or SIGTERM) asks the running command to stop at its next frame, sweep or step, where
+// it removes what it had begun; a second one ends the process at once (the next writer into that
+// directory removes the temporaries it left).
+void on_signal(int sig) {
+  if (flow4d::stop_requested()) {
+    ::signal(sig, SIG_DFL);
+    ::raise(sig);
+    return;
+  }
+  flow4d::request_stop();
+  static const char note[] = "\nflow4d: stopping after the current step (press Ctrl-C again to quit at once)\n";
+  (void)!::write(2, note, sizeof note - 1);
+}
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  for (int sig : {SIGINT, SIGTERM}) ::sigaction(sig, &sa, nullptr);
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace flow4d::cli;
@@ -40,9 +69,13 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
+  install_signal_handlers();
   try {
     for (auto& [sub, action] : commands)
       if (sub->parsed()) return action();
+  } catch (const flow4d::Interrupted& e) {
+    std::fprintf(stderr, "flow4d: %s\n", e.what());
+    return 130;  // as a shell reports a command ended by SIGINT
   } catch (const flow4d::Error& e) {
     std::fprintf(stderr, "flow4d: error: %s\n", e.what());
     return 1;

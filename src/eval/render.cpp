@@ -109,7 +109,7 @@ io::Image render_bev(std::span<const float> points, std::span<const float> pred,
 }
 
 void write_ply(const std::string& path, std::span<const float> points, std::span<const float> flow,
-               std::span<const float> pose_flow, float max_flow) {
+               std::span<const float> pose_flow, float max_flow, io::Existing existing) {
   const size_t n = points.size() / 3;
   if (flow.size() != 3 * n || pose_flow.size() != 3 * n) throw Error("ply: points and flow disagree");
   std::ostringstream f;
@@ -121,7 +121,7 @@ void write_ply(const std::string& path, std::span<const float> points, std::span
     f << points[3 * i] << ' ' << points[3 * i + 1] << ' ' << points[3 * i + 2] << ' ' << int(c[0]) << ' ' << int(c[1])
       << ' ' << int(c[2]) << '\n';
   }
-  io::write_file_atomically(path, f.str());
+  io::write_file_atomically(path, f.str(), existing);
 }
 
 }  // namespace flow4d::eval

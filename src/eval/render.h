@@ -32,6 +32,6 @@ io::Image render_bev(std::span<const float> points, std::span<const float> pred,
 std::array<int, 2> bev_pixel(float x, float y, const BevOptions& o);
 
 void write_ply(const std::string& path, std::span<const float> points, std::span<const float> flow,
-               std::span<const float> pose_flow, float max_flow);
+               std::span<const float> pose_flow, float max_flow, io::Existing existing);
 
 }  // namespace flow4d::eval

@@ -15,6 +15,7 @@
 
 #include "eval/evaluate_log.h"
 #include "flow4d/error.h"
+#include "flow4d/interrupt.h"
 #include "formats/h5log.h"
 #include "core/half.h"
 #include "io/output_path.h"
@@ -26,18 +27,21 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A directory beside the archive for the raw columns and the feather files; removed however we leave.
-struct Staging {
-  fs::path dir;
-  explicit Staging(const std::string& out) : dir(out + ".staging." + std::to_string(::getpid())) {
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  ~Staging() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
+// A log's id (its file name without .h5) names a folder of the archive: it must stay one plain name.
+std::string log_id(const std::string& log_path) {
+  const std::string id = fs::path(log_path).stem().string();
+  io::check_path_component(id, "log '" + log_path + "': its id");
+  if (id[0] == '.') throw Error("log '" + log_path + "': its id '" + id + "' starts with a '.' (a hidden folder)");
+  return id;
+}
+
+// Every file the submission reads: the logs, the prediction file or directory, the feather script.
+io::Inputs inputs_of(const SubmissionOptions& o, const std::string& arrow) {
+  io::Inputs inputs(o.logs);
+  inputs.add(o.predictions);
+  inputs.add(arrow);
+  return inputs;
+}
 
 std::string prediction_for(const std::string& log, const SubmissionOptions& o) {
   if (!fs::is_directory(o.predictions)) {
@@ -134,21 +138,23 @@ SubmissionSummary write_submission(const SubmissionOptions& o) {
   if (o.version != 1 && o.version != 2)
     throw Error("leaderboard version must be 1 or 2, not " + std::to_string(o.version));
   if (o.logs.empty()) throw Error("no logs given");
-  io::check_output_path(o.out, o.force, {o.predictions});
   const std::string arrow = o.arrow_dir.empty() ? default_arrow_dir() : o.arrow_dir;
+  io::check_output_path(o.out, o.force, inputs_of(o, arrow));
+  std::set<std::string> ids;
+  for (const std::string& log_path : o.logs)  // every name checked before any work
+    if (!ids.insert(log_id(log_path)).second) throw Error("two logs have the id '" + log_id(log_path) + "'");
   check_arrow(arrow);
-  Staging staging(o.out);
+  const io::TempDir staging(o.out);  // the raw columns and feather files; removed however we leave
+  const fs::path staging_dir = staging.path();
   nlohmann::json manifest = {{"files", nlohmann::json::array()}};
   std::vector<io::ZipEntry> entries;
   SubmissionSummary summary;
-  std::set<std::string> ids;
   for (const std::string& log_path : o.logs) {
-    const std::string id = fs::path(log_path).stem().string();
-    if (!ids.insert(id).second) throw Error("two logs have the id '" + id + "'");
+    const std::string id = log_id(log_path);
     const std::string pred_path = prediction_for(log_path, o);
     io::LogReader log(log_path), pred(pred_path);
     const std::set<std::string> predicted(pred.frames().begin(), pred.frames().end());
-    fs::create_directories(staging.dir / id);
+    fs::create_directories(staging_dir / id);
     size_t log_sweeps = 0;
     for (size_t i = 0; i < log.frames().size(); ++i) {
       // Most sweeps of a test log are not evaluated: look for the mask before reading the frame.
@@ -156,14 +162,16 @@ SubmissionSummary write_submission(const SubmissionOptions& o) {
       const io::FrameData frame = log.read(i, true);
       if (frame.eval_mask.empty()) continue;
       const std::string where = "log " + id + " sweep " + frame.timestamp;
+      throw_if_stop_requested();
+      io::check_path_component(frame.timestamp, where + ": the frame name");
       if (i + 1 >= log.frames().size()) throw Error(where + ": an evaluated sweep without a successor");
       if (!predicted.count(frame.timestamp)) throw Error(where + ": missing from the prediction '" + pred_path + "'");
       uint64_t rows = 0;
       const std::string bytes = sweep_columns(
           frame, log.read(i + 1), io::read_flow(pred_path, frame.timestamp, o.result), o.version, where, &rows);
-      const fs::path raw = staging.dir / id / (frame.timestamp + ".bin"),
-                     feather = staging.dir / id / (frame.timestamp + ".feather");
-      io::write_file_atomically(raw.string(), bytes);
+      const fs::path raw = staging_dir / id / (frame.timestamp + ".bin"),
+                     feather = staging_dir / id / (frame.timestamp + ".feather");
+      io::write_file_atomically(raw.string(), bytes, io::Existing::refuse);
       manifest["files"].push_back(
           {{"out", feather.string()}, {"rows", rows}, {"version", o.version}, {"data", raw.string()}});
       entries.push_back({id + "/" + frame.timestamp + ".feather", feather.string()});
@@ -174,10 +182,10 @@ SubmissionSummary write_submission(const SubmissionOptions& o) {
     summary.sweeps += log_sweeps;
     ++summary.logs;
   }
-  const fs::path manifest_path = staging.dir / "manifest.json";
-  io::write_file_atomically(manifest_path.string(), manifest.dump());
+  const fs::path manifest_path = staging_dir / "manifest.json";
+  io::write_file_atomically(manifest_path.string(), manifest.dump(), io::Existing::refuse);
   run_node(o.node, (fs::path(arrow) / "write_feather.mjs").string(), manifest_path.string());
-  summary.bytes = io::write_zip(o.out, entries);
+  summary.bytes = io::write_zip(o.out, entries, io::existing_for(o.force));
   return summary;
 }
 

@@ -7,8 +7,10 @@
 #include <algorithm>
 #include <filesystem>
 #include <string_view>
+#include <type_traits>
 
 #include "flow4d/error.h"
+#include "formats/lzf.h"
 
 namespace flow4d::io {
 
@@ -37,11 +39,15 @@ std::vector<std::string> expand_log_paths(const std::vector<std::string>& args, 
 
 namespace {
 
-// HDF5 prints its own error stack by default; the engine reports errors itself.
-struct QuietHdf5 {
-  QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
-};
-const QuietHdf5 quiet;
+// Called before a thread's first HDF5 call here. HDF5 prints its error stack (HDF5-DIAG) on stderr by
+// default, and every HDF5 failure already becomes a flow4d::Error with a message, so printing is turned
+// off. The library keeps that setting per thread (a thread-safe build: a Python thread pool, a caller's
+// worker), hence thread_local, not once per process. Also makes h5py's LZF filter readable.
+void use_hdf5() {
+  thread_local const bool quiet = H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr) >= 0;
+  (void)quiet;
+  register_lzf_hdf5_filter();
+}
 
 struct Handle {  // closes any HDF5 id with the matching function
   hid_t id = -1;
@@ -71,6 +77,35 @@ uint64_t file_limit(hid_t object) {
   hsize_t size = 0;
   if (file.id < 0 || H5Fget_filesize(file.id, &size) < 0) return uint64_t(1) << 32;
   return std::min<uint64_t>(uint64_t(size) * 64 + (1 << 20), uint64_t(1) << 34);
+}
+
+// Why H5Dread failed, as far as the file tells: a compression filter this HDF5 cannot apply (blosc, say,
+// or LZF where registering failed), one that failed on the data, or else the type (`expected`, in words).
+std::string why_unreadable(hid_t ds, const std::string& expected) {
+  Handle dcpl(H5Dget_create_plist(ds), H5Pclose);
+  const int filters = dcpl.id >= 0 ? H5Pget_nfilters(dcpl.id) : 0;
+  std::string used;
+  for (int i = 0; i < filters; ++i) {
+    unsigned flags = 0, config = 0;
+    size_t values = 0;
+    char name[64] = "";
+    const H5Z_filter_t id = H5Pget_filter2(dcpl.id, unsigned(i), &flags, &values, nullptr, sizeof name, name, &config);
+    if (id == H5Z_FILTER_SHUFFLE || id == H5Z_FILTER_FLETCHER32) continue;  // reorders or checks, never the cause
+    const std::string filter = "HDF5 filter " + std::to_string(id) + (*name ? std::string(" (") + name + ")" : "");
+    if (H5Zfilter_avail(id) <= 0)
+      return "it is compressed with " + filter + ", which this build cannot decompress; rewrite the log without " +
+             "compression (h5repack -f NONE in.h5 out.h5) or with gzip (h5repack -f GZIP=4 in.h5 out.h5)";
+    used += (used.empty() ? "" : ", ") + filter;
+  }
+  if (!used.empty()) return "its compressed data (" + used + ") does not decompress: the file is corrupt or truncated";
+  static const char* const classes[] = {
+      "integers",    "floats",    "times",      "strings",     "bit fields",
+      "opaque data", "compounds", "references", "enum values", "variable-length sequences",
+      "arrays"};
+  Handle type(H5Dget_type(ds), H5Tclose);
+  const H5T_class_t c = type.id >= 0 ? H5Tget_class(type.id) : H5T_NO_CLASS;
+  const std::string held = c >= 0 && size_t(c) < std::size(classes) ? classes[c] : "values";
+  return "it holds " + held + " that do not convert to " + expected;
 }
 
 // Reads a whole dataset as `mem_type`, checking its shape against `dims` (0 = any).
@@ -109,7 +144,9 @@ bool read_dataset(hid_t group, const char* name, hid_t mem_type, std::vector<T>&
   }
   out.resize(count);
   if (count && H5Dread(ds.id, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
-    throw Error(where + ": cannot read dataset '" + name + "' as the expected type");
+    throw Error(where + ": cannot read dataset '" + name + "': " +
+                why_unreadable(
+                    ds.id, std::is_floating_point_v<T> ? "floats" : std::to_string(8 * sizeof(T)) + "-bit integers"));
   return true;
 }
 
@@ -143,6 +180,7 @@ bool read_mask(hid_t group, const char* name, std::vector<uint8_t>& out, hsize_t
 }  // namespace
 
 LogReader::LogReader(const std::string& path) : path_(path) {
+  use_hdf5();
   if (!std::filesystem::exists(path)) throw Error("input log '" + path + "' does not exist");
   if (H5Fis_hdf5(path.c_str()) <= 0) throw Error("input log '" + path + "' is not an HDF5 file");
   file_ = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
@@ -169,6 +207,7 @@ LogReader::~LogReader() {
 }
 
 FrameData LogReader::read(size_t index, bool with_truth) const {
+  use_hdf5();  // this thread may not be the one that opened the log
   if (index >= frames_.size()) throw Error("frame index " + std::to_string(index) + " is past the end of the log");
   FrameData f;
   f.timestamp = frames_[index];
@@ -192,6 +231,7 @@ FrameData LogReader::read(size_t index, bool with_truth) const {
 }
 
 int64_t create_memory_file(const std::string& name) {
+  use_hdf5();
   // HDF5's core driver without a backing store: the file lives in memory until save_memory_file() writes
   // its image with checked I/O. HDF5 itself never writes to disk, so a full disk is an error we see and
   // report, not a flush that fails inside HDF5 (and crashes it at exit).
@@ -202,7 +242,7 @@ int64_t create_memory_file(const std::string& name) {
   return file;
 }
 
-void save_memory_file(int64_t file, const std::string& path) {
+void save_memory_file(int64_t file, const std::string& path, Existing existing) {
   std::string image;
   const bool ok = H5Fflush(file, H5F_SCOPE_GLOBAL) >= 0 && [&] {
     const ssize_t size = H5Fget_file_image(file, nullptr, 0);
@@ -212,11 +252,11 @@ void save_memory_file(int64_t file, const std::string& path) {
   }();
   H5Fclose(file);
   if (!ok) throw Error("cannot serialise the HDF5 file for '" + path + "'");
-  write_file_atomically(path, image);
+  write_file_atomically(path, image, existing);
 }
 
-FlowWriter::FlowWriter(const std::string& path, bool force, const std::string& protect) : path_(path) {
-  check_output_path(path, force, {protect});
+FlowWriter::FlowWriter(const std::string& path, bool force, const Inputs& inputs) : path_(path), force_(force) {
+  check_output_path(path, force, inputs);
   file_ = create_memory_file(path);
 }
 
@@ -228,7 +268,7 @@ void FlowWriter::commit() {
   if (file_ < 0) return;
   const hid_t file = file_;
   file_ = -1;
-  save_memory_file(file, path_);
+  save_memory_file(file, path_, existing_for(force_));
 }
 
 // Creation properties without modification times, so the same flow gives the same file, byte for byte.
@@ -259,6 +299,7 @@ void FlowWriter::write(const std::string& timestamp, const std::vector<float>& f
 }
 
 FlowFrame read_flow(const std::string& path, const std::string& timestamp, const std::string& result) {
+  use_hdf5();
   Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (file.id < 0) throw Error("cannot open '" + path + "'");
   const std::string where = path + " frame " + timestamp;
@@ -279,6 +320,7 @@ FlowFrame read_flow(const std::string& path, const std::string& timestamp, const
 }
 
 bool has_dataset(const std::string& path, const std::string& timestamp, const std::string& name) {
+  use_hdf5();
   Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (file.id < 0) throw Error("cannot open '" + path + "'");
   if (H5Lexists(file.id, timestamp.c_str(), H5P_DEFAULT) <= 0) return false;

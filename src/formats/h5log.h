@@ -8,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "io/output_path.h"
 #include "model/window_input.h"
 
 namespace flow4d::io {
@@ -58,10 +59,10 @@ class LogReader {
 // Builds one group per frame in memory and writes the file at commit(), under a temporary name renamed to
 // `path`, so a run that fails leaves no half-written output and an existing file (replaced only with
 // `force`) survives until then.
-// Never writes over `protect` (the input log), whatever `force` says.
+// Never writes over one of `inputs`, whatever `force` says.
 class FlowWriter {
  public:
-  FlowWriter(const std::string& path, bool force, const std::string& protect);
+  FlowWriter(const std::string& path, bool force, const Inputs& inputs);
   ~FlowWriter();  // without commit(): removes the partial file
   FlowWriter(const FlowWriter&) = delete;
   FlowWriter& operator=(const FlowWriter&) = delete;
@@ -70,13 +71,14 @@ class FlowWriter {
 
  private:
   std::string path_;
+  bool force_;
   int64_t file_ = -1;
 };
 
 // An HDF5 file built in memory, and written to `path` in one checked, atomic step (a temporary name in
 // the same directory, then a rename); on failure (a full disk) nothing is left and the error names `path`.
 int64_t create_memory_file(const std::string& name);
-void save_memory_file(int64_t file, const std::string& path);
+void save_memory_file(int64_t file, const std::string& path, Existing existing);
 
 // A frame written by FlowWriter, read back (for evaluation and tests).
 struct FlowFrame {

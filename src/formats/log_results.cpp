@@ -1,6 +1,7 @@
 #include "formats/log_results.h"
 
 #include <hdf5.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <fstream>
@@ -38,14 +39,34 @@ int64_t rows_of(hid_t g, const char* name) {
 
 }  // namespace
 
+namespace {
+
+// In place, the log is replaced whole (a new inode): refuse what that would break.
+void check_in_place(const std::string& log) {
+  struct stat st {};
+  if (::stat(log.c_str(), &st) != 0) throw Error("log '" + log + "' does not exist");
+  if (st.st_nlink > 1)
+    throw Error("log '" + log + "' has " + std::to_string(st.st_nlink) +
+                " hard links; --in-place would replace this name only and the others would keep the old log: "
+                "write a copy with --output instead");
+  check_writable_beside(std::filesystem::canonical(log).string());
+}
+
+}  // namespace
+
 LogResultWriter::LogResultWriter(const std::string& log, const std::string& out, const std::string& name, bool in_place,
-                                 bool force)
-    : log_(log), out_(in_place ? log : out), name_(name), force_(force) {
+                                 bool force, Inputs inputs)
+    : log_(log), out_(in_place ? log : out), name_(name), force_(force), in_place_(in_place) {
   if (!is_valid_name(name))
     throw Error("'" + name +
                 "' cannot name an in-log result: it is empty, has a '/', or is one of the log's own datasets");
   if (!std::filesystem::exists(log)) throw Error("log '" + log + "' does not exist");
-  if (!in_place) check_output_path(out_, force, {log});
+  if (in_place) {
+    check_in_place(log);  // the log is this run's input by design
+  } else {
+    inputs.add(log);
+    check_output_path(out_, force, inputs);
+  }
   LogReader check(log);  // an OpenSceneFlow log, or a clear error
   // The file's bytes as an in-memory image (the core driver, no backing store): HDF5 never writes to the
   // log, and the image opens read-write even while the log is open for reading elsewhere (the frames being
@@ -95,7 +116,8 @@ void LogResultWriter::commit() {
   if (file_ < 0) return;
   const int64_t file = file_;
   file_ = -1;
-  save_memory_file(file, out_);
+  // In place replaces the log (through a symlink, the file it names); a copy replaces only with --force.
+  save_memory_file(file, out_, in_place_ || force_ ? Existing::replace : Existing::refuse);
 }
 
 }  // namespace flow4d::io

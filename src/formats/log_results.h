@@ -8,13 +8,18 @@
 #include <string>
 #include <vector>
 
+#include "io/output_path.h"
+
 namespace flow4d::io {
 
 class LogResultWriter {
  public:
   // `out` must not exist unless `force` (and must not be `log` unless `in_place`); a frame that already
   // holds a dataset `name` has it replaced only with `force`.
-  LogResultWriter(const std::string& log, const std::string& out, const std::string& name, bool in_place, bool force);
+  // `inputs`: what else the run reads (the weights), never written over. In place, a symlinked log has
+  // the file it names replaced (its mode kept); a log with several hard links is refused.
+  LogResultWriter(const std::string& log, const std::string& out, const std::string& name, bool in_place, bool force,
+                  Inputs inputs = {});
   ~LogResultWriter();
   LogResultWriter(const LogResultWriter&) = delete;
   LogResultWriter& operator=(const LogResultWriter&) = delete;
@@ -24,7 +29,7 @@ class LogResultWriter {
 
  private:
   std::string log_, out_, name_;
-  bool force_;
+  bool force_, in_place_;
   int64_t file_ = -1;
 };
 

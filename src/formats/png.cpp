@@ -14,7 +14,7 @@ Image::Image(int w, int h, uint8_t r, uint8_t g, uint8_t b) : width(w), height(h
   for (size_t i = 0; i < rgb.size(); i += 3) rgb[i] = r, rgb[i + 1] = g, rgb[i + 2] = b;
 }
 
-void write_png(const std::string& path, const Image& img) {
+void write_png(const std::string& path, const Image& img, Existing existing) {
   std::string bytes;  // encoded in memory, written with checked I/O
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
   png_infop info = png ? png_create_info_struct(png) : nullptr;
@@ -35,7 +35,7 @@ void write_png(const std::string& path, const Image& img) {
   for (int y = 0; y < img.height; ++y) png_write_row(png, img.rgb.data() + size_t(y) * img.width * 3);
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
-  write_file_atomically(path, bytes);
+  write_file_atomically(path, bytes, existing);
 }
 
 Image read_png(const std::string& path) {

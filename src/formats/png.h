@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include "io/output_path.h"
+
 namespace flow4d::io {
 
 struct Image {
@@ -15,7 +17,7 @@ struct Image {
   const uint8_t* at(int x, int y) const { return &rgb[(size_t(y) * width + x) * 3]; }
 };
 
-void write_png(const std::string& path, const Image& image);
+void write_png(const std::string& path, const Image& image, Existing existing);
 Image read_png(const std::string& path);
 
 }  // namespace flow4d::io

@@ -35,7 +35,7 @@ std::string read_file(const std::string& path, uint64_t limit) {
 
 void write_new_file(const std::string& path, const std::string& bytes) {
   check_output_path(path, false);
-  write_file_atomically(path, bytes);
+  write_file_atomically(path, bytes, Existing::refuse);
 }
 
 bool is_point_cloud_file(const std::string& path) {

@@ -1,5 +1,6 @@
 #include "formats/zip.h"
 
+#include <algorithm>
 #include <array>
 #include <fstream>
 #include <iterator>
@@ -43,10 +44,32 @@ struct Written {
   uint32_t crc, size, offset;
 };
 
-// The header fields shared by the local header and the central directory: version 2.0, no flags, stored,
-// time and date 1980-01-01 00:00 (reproducible archives), crc, sizes, name length.
+// The header fields shared by the local header and the central directory: version 2.0, flags (bit 11: the
+// name is UTF-8, set for names beyond ASCII so unzip tools decode them right), stored, time and date
+// 1980-01-01 00:00 (reproducible archives), crc, sizes, name length.
 Bytes& common_fields(Bytes& b, const Written& w) {
-  return b.u16(20).u16(0).u16(0).u16(0).u16(0x21).u32(w.crc).u32(w.size).u32(w.size).u16(uint32_t(w.name.size()));
+  const bool ascii = std::all_of(w.name.begin(), w.name.end(), [](char c) { return (unsigned char)c < 0x80; });
+  return b.u16(20)
+      .u16(ascii ? 0 : 0x0800)
+      .u16(0)
+      .u16(0)
+      .u16(0x21)
+      .u32(w.crc)
+      .u32(w.size)
+      .u32(w.size)
+      .u16(uint32_t(w.name.size()));
+}
+
+// An entry name stays inside the folder it is extracted into: relative, '/'-separated, every part a plain
+// name (no "." or "..", no backslash, no control character), UTF-8.
+void check_entry_name(const std::string& name) {
+  if (name.size() > 0xffff) throw Error("zip: an entry name of " + std::to_string(name.size()) + " bytes");
+  size_t start = 0;
+  for (size_t slash = name.find('/');; slash = name.find('/', start)) {
+    check_path_component(name.substr(start, slash - start), "zip entry '" + name + "': the part");
+    if (slash == std::string::npos) break;
+    start = slash + 1;
+  }
 }
 
 std::string read_whole(const std::string& path) {
@@ -65,11 +88,12 @@ uint32_t crc32(const void* data, size_t bytes, uint32_t crc) {
   return ~crc;
 }
 
-uint64_t write_zip(const std::string& path, const std::vector<ZipEntry>& entries) {
+uint64_t write_zip(const std::string& path, const std::vector<ZipEntry>& entries, Existing existing) {
   if (entries.size() >= 0xffff)
     throw Error("zip: " + std::to_string(entries.size()) + " entries need zip64, which is not written");
-  AtomicFile out(path);
+  AtomicFile out(path, existing);
   std::vector<Written> done;
+  for (const ZipEntry& e : entries) check_entry_name(e.name);
   for (const ZipEntry& e : entries) {
     const std::string data = read_whole(e.source);
     if (data.size() >= kZip32Limit || out.written() + data.size() >= kZip32Limit)

@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include "io/output_path.h"
+
 namespace flow4d::io {
 
 struct ZipEntry {
@@ -13,7 +15,7 @@ struct ZipEntry {
 
 // Refuses archives that would need zip64 (an entry or the whole archive of 4 GiB or more, or 65535
 // entries or more), naming the limit. Returns the archive's size in bytes.
-uint64_t write_zip(const std::string& path, const std::vector<ZipEntry>& entries);
+uint64_t write_zip(const std::string& path, const std::vector<ZipEntry>& entries, Existing existing);
 
 // CRC-32 (the zip / PNG polynomial), exposed for tests.
 uint32_t crc32(const void* data, size_t bytes, uint32_t crc = 0);

@@ -14,6 +14,9 @@ namespace flow4d::io {
 using nlohmann::json;
 
 SafetensorsFile read_safetensors(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))  // an ifstream opens one, and its size reads as 2^63 - 1
+    throw Error("weights '" + path + "' is a directory, not a weights file (.safetensors)");
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error("cannot open weights file '" + path + "'");
   f.seekg(0, std::ios::end);
@@ -95,7 +98,8 @@ SafetensorsFile read_safetensors(const std::string& path) {
 
 void write_safetensors(const std::string& path, const core::TensorMap& tensors,
                        const std::map<std::string, std::string>& metadata, bool overwrite, bool half) {
-  if (!overwrite && std::filesystem::exists(path)) throw Error("'" + path + "' exists; not replacing it");
+  if (!overwrite && std::filesystem::exists(std::filesystem::symlink_status(path)))
+    throw Error("'" + path + "' exists; not replacing it");
   json h;
   h["__metadata__"] = metadata;
   uint64_t offset = 0;
@@ -121,7 +125,7 @@ void write_safetensors(const std::string& path, const core::TensorMap& tensors,
       bytes.append(reinterpret_cast<const char*>(&b), 2);
     }
   }
-  write_file_atomically(path, bytes);
+  write_file_atomically(path, bytes, existing_for(overwrite));
 }
 
 }  // namespace flow4d::io

@@ -14,6 +14,7 @@
 #include "flow4d/error.h"
 #include "flow4d/version.h"
 #include "io/cache_dir.h"
+#include "io/output_path.h"
 #include "model/profile.h"
 #include "model/vulkan_network.h"
 #include "vk/shader_registry.h"
@@ -102,13 +103,7 @@ void ConvTuning::save(const std::string& path, const std::string& device) const 
   for (const auto& [shape, v] : choice_) j["choices"][shape] = v.name();
   const std::filesystem::path p(path);
   if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path());
-  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp);
-    out << j.dump(2) << "\n";
-    if (!out) throw Error("cannot write tuning file '" + tmp + "'");
-  }
-  std::filesystem::rename(tmp, path);
+  io::write_file_atomically(path, j.dump(2) + "\n", io::Existing::replace);  // a cache: `tune` merges into it
 }
 
 std::string default_tuning_path(const vk::Context& ctx) {

@@ -144,7 +144,7 @@ std::string Profile::layers_table(size_t top_layers) const {
   return out;
 }
 
-void Profile::write_trace(const std::string& path) const {
+void Profile::write_trace(const std::string& path, io::Existing existing) const {
   using nlohmann::json;
   json events = json::array();
   events.push_back({{"name", "process_name"}, {"ph", "M"}, {"pid", 1}, {"args", {{"name", "flow4d " + device}}}});
@@ -169,7 +169,7 @@ void Profile::write_trace(const std::string& path) const {
                       {"tid", 2},
                       {"ts", h.start_ms * 1000},
                       {"dur", h.ms * 1000}});
-  io::write_file_atomically(path, json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump(1));
+  io::write_file_atomically(path, json{{"traceEvents", events}, {"displayTimeUnit", "ms"}}.dump(1), existing);
 }
 
 }  // namespace flow4d::model

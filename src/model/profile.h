@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "io/output_path.h"
 #include "model/network.h"  // the stage names
 #include "vk/context.h"
 #include "vk/sequence.h"
@@ -59,7 +60,7 @@ struct Profile {
   std::string table(size_t top_layers = 12) const;
   std::string layers_table(size_t top_layers) const;  // its slowest layers
   // Chrome trace-event JSON.
-  void write_trace(const std::string& path) const;
+  void write_trace(const std::string& path, io::Existing existing) const;
 };
 
 // Per-stage GPU + host time in ms, per sample, in the order of kStage*.

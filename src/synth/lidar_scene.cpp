@@ -272,7 +272,7 @@ void write_log(const std::string& path, const std::vector<io::FrameData>& frames
     throw;
   }
   H5Tclose(boolean);
-  io::save_memory_file(file, path);
+  io::save_memory_file(file, path, io::existing_for(force));
 }
 
 }  // namespace flow4d::synth

@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "flow4d/error.h"
+#include "flow4d/interrupt.h"
 #include "flow4d/log.h"
 #include "flow4d/opensceneflow.h"
 #include "formats/h5log.h"
@@ -83,10 +84,14 @@ DatasetSummary predict_dataset(Engine& engine, const DatasetOptions& o, const Da
     remove_stale_partials(output);
     try {
       OpenSceneFlowLog source(input);
-      FlowFileSink sink(output, o.force, input);
+      std::vector<std::string> inputs{input};
+      if (!engine.model_info().untrained) inputs.push_back(engine.model_info().source);
+      FlowFileSink sink(output, o.force, inputs);
       s.frames += predict_log(engine, source, sink).frames;
       ++s.done;
       tell(log, "done");
+    } catch (const Interrupted&) {
+      throw;  // the whole run stops; the finished logs stay, this one leaves nothing
     } catch (const Error& e) {
       s.failures.push_back(log + ": " + e.what());
       tell(log, std::string("fail: ") + e.what());

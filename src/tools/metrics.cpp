@@ -3,6 +3,7 @@
 
 #include <filesystem>
 
+#include "core/rigid.h"
 #include "eval/evaluate_log.h"
 #include "flow4d/dataset.h"
 #include "flow4d/error.h"
@@ -67,13 +68,13 @@ MetricsReport evaluate_split(const SplitEvalOptions& o) {
   std::vector<std::string> preds = o.predictions, gts = o.ground_truths;
   pair_logs(preds, gts);
   if (!o.json.empty()) {
-    io::check_output_path(o.json, o.force);
-    for (const auto* list : {&preds, &gts})  // never written over, --force or not
-      for (const std::string& in : *list) io::check_output_path(o.json, true, {in});
+    io::Inputs inputs(preds);  // never written over, --force or not
+    inputs.add(gts);
+    io::check_output_path(o.json, o.force, inputs);
   }
   MetricsReport r = public_report(eval::evaluate_logs(preds, gts, o.result));
   r.logs = gts.size();
-  if (!o.json.empty()) io::write_file_atomically(o.json, r.json + "\n");
+  if (!o.json.empty()) io::write_file_atomically(o.json, r.json + "\n", io::existing_for(o.force));
   return r;
 }
 
@@ -100,6 +101,10 @@ MetricsReport evaluate_frames(std::span<const EvalFrame> frames) {
 
 std::vector<float> pose_flow(std::span<const float> points, const std::array<float, 16>& pose,
                              const std::array<float, 16>& next_pose) {
+  // predict's rule for poses (core/rigid.h): a pose that is not rigid is no vehicle's motion, and its flow
+  // would be finite nonsense (a scaling, a shear), or NaN for a singular pose.
+  core::check_rigid(pose, "pose_flow: pose");
+  core::check_rigid(next_pose, "pose_flow: next_pose");
   return eval::pose_flow(points, pose, next_pose);
 }
 

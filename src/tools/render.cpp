@@ -28,8 +28,10 @@ size_t frame_index(const io::LogReader& reader, const std::string& frame, const 
 }  // namespace
 
 RenderSummary render_frame(const std::string& log, const std::string& png, const RenderOptions& o) {
-  io::check_output_path(png, o.force, {log, o.prediction});
-  if (!o.ply.empty()) io::check_output_path(o.ply, o.force, {log, o.prediction, png});
+  const io::Inputs inputs{log, o.prediction};
+  io::check_output_path(png, o.force, inputs);
+  if (!o.ply.empty()) io::check_output_path(o.ply, o.force, inputs);
+  io::check_distinct_outputs({png, o.ply});
   const io::LogReader reader(log);
   const size_t index = frame_index(reader, o.frame, log);
   if (index + 1 >= reader.frames().size())
@@ -49,8 +51,8 @@ RenderSummary render_frame(const std::string& log, const std::string& png, const
   bev.max_flow = o.max_flow;
   const io::Image img =
       eval::render_bev(f.lidar, flow, both ? std::span<const float>(f.flow) : std::span<const float>(), pf, mask, bev);
-  io::write_png(png, img);
-  if (!o.ply.empty()) eval::write_ply(o.ply, f.lidar, flow, pf, o.max_flow);
+  io::write_png(png, img, io::existing_for(o.force));
+  if (!o.ply.empty()) eval::write_ply(o.ply, f.lidar, flow, pf, o.max_flow, io::existing_for(o.force));
   return {f.timestamp, f.points(), img.width, img.height, both};
 }
 

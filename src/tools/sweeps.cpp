@@ -5,12 +5,11 @@
 #include <cmath>
 #include <filesystem>
 
-#include <unistd.h>
-
 #include "flow4d/error.h"
 #include "formats/npy.h"
 #include "formats/point_cloud.h"
 #include "formats/poses.h"
+#include "io/output_path.h"
 #include "core/rigid.h"
 #include "core/hidden.h"
 
@@ -105,6 +104,8 @@ SweepDirectory::SweepDirectory(const std::string& dir, const SweepOptions& o) : 
   Impl& m = *impl_;
   m.dir = dir;
   m.options = o;
+  if (!(o.match_tolerance_s >= 0) || !std::isfinite(o.match_tolerance_s))
+    throw Error("--match-tolerance " + std::to_string(o.match_tolerance_s) + " is not a time: give seconds >= 0");
   for (const auto& f : list_sweeps(dir)) {
     m.files.push_back(f.string());
     m.stems.push_back(f.stem().string());
@@ -125,6 +126,12 @@ size_t SweepDirectory::size() const { return impl_->files.size(); }
 std::string SweepDirectory::timestamp(size_t index) const { return impl_->stems.at(index); }
 std::string SweepDirectory::name() const { return impl_->dir; }
 const std::string& SweepDirectory::file(size_t index) const { return impl_->files.at(index); }
+
+std::vector<std::string> SweepDirectory::files() const {
+  std::vector<std::string> all{impl_->dir, impl_->options.poses, impl_->options.calib};
+  all.insert(all.end(), impl_->files.begin(), impl_->files.end());
+  return all;
+}
 
 Frame SweepDirectory::read(size_t index) {
   const Impl& m = *impl_;
@@ -147,39 +154,32 @@ Frame SweepDirectory::read(size_t index) {
   return f;
 }
 
-NpyFlowSink::NpyFlowSink(const std::string& dir, bool force, const std::string& protect) : dir_(dir), force_(force) {
+struct FLOW4D_HIDDEN NpyFlowSink::Impl {
+  std::string dir;
+  bool force;
+  io::TempDir partial;  // beside `dir`, published whole by commit()
+};
+
+NpyFlowSink::NpyFlowSink(const std::string& dir, bool force, const std::vector<std::string>& inputs) {
+  if (const std::string* in = io::Inputs(inputs).find(dir))
+    throw Error("output directory '" + dir + "' is the input '" + *in + "'; choose another");
   std::error_code ec;
-  if (!protect.empty() && fs::exists(dir, ec) && fs::equivalent(dir, protect, ec))
-    throw Error("output directory '" + dir + "' is the input; choose another");
-  if (fs::exists(dir, ec) && !force) throw Error("output directory '" + dir + "' exists; give --force to replace it");
-  partial_ = dir + ".partial." + std::to_string(::getpid());
-  fs::remove_all(partial_, ec);
-  if (!fs::create_directories(partial_, ec)) throw Error("cannot create '" + partial_ + "': " + ec.message());
+  if (fs::exists(fs::symlink_status(dir, ec)) && !force)
+    throw Error("output directory '" + dir + "' exists; give --force to replace it");
+  io::check_writable_beside(dir);
+  impl_.reset(new Impl{dir, force, io::TempDir(dir)});
 }
 
-NpyFlowSink::~NpyFlowSink() {
-  std::error_code ec;
-  if (!committed_) fs::remove_all(partial_, ec);
-}
+NpyFlowSink::~NpyFlowSink() = default;  // without commit(), the TempDir removes what was written
 
 void NpyFlowSink::write(const Prediction& p) {
-  io::write_new_file(partial_ + "/" + p.timestamp + "_flow.npy", io::npy_float32(p.flow, p.size(), 3));
-  io::write_new_file(partial_ + "/" + p.timestamp + "_dynamic.npy", io::npy_bool(p.is_dynamic));
+  io::check_path_component(p.timestamp, "frame name");
+  const std::string base = impl_->partial.path() + "/" + p.timestamp;
+  io::write_file_atomically(base + "_flow.npy", io::npy_float32(p.flow, p.size(), 3), io::Existing::refuse);
+  io::write_file_atomically(base + "_dynamic.npy", io::npy_bool(p.is_dynamic), io::Existing::refuse);
 }
 
-void NpyFlowSink::commit() {
-  std::error_code ec;
-  const std::string old = dir_ + ".old." + std::to_string(::getpid());
-  if (fs::exists(dir_, ec)) {
-    if (!force_) throw Error("output directory '" + dir_ + "' appeared while running; not replacing it");
-    fs::rename(dir_, old, ec);
-    if (ec) throw Error("cannot move the old '" + dir_ + "' aside: " + ec.message());
-  }
-  fs::rename(partial_, dir_, ec);
-  if (ec) throw Error("cannot move '" + partial_ + "' to '" + dir_ + "': " + ec.message());
-  committed_ = true;
-  fs::remove_all(old, ec);
-}
+void NpyFlowSink::commit() { impl_->partial.publish(io::existing_for(impl_->force)); }
 
 Frame read_sweep_file(const std::string& path) {
   io::PointCloud c = io::read_point_cloud(path);

@@ -3,6 +3,7 @@
 
 #include "api/runtime_environment.h"
 #include "flow4d/error.h"
+#include "flow4d/interrupt.h"
 #include "train/shipped_weights.h"
 #include "train/trainer.h"
 
@@ -11,7 +12,12 @@ namespace flow4d {
 TrainResult train_model(const TrainOptions& options, const TrainProgressFn& progress) {
   api::
       runtime_options_from_environment();  // the CPU executor's kernels (FLOW4D_CPU_KERNELS), which training's convs share
-  const train::TrainSummary s = train::run_training(train::plan_run(options), progress);
+  // After every step: a stop request ends the run there; its last checkpoint resumes it.
+  const TrainProgressFn each_step = [&progress](const TrainStep& step, int64_t total) {
+    throw_if_stop_requested();
+    if (progress) progress(step, total);
+  };
+  const train::TrainSummary s = train::run_training(train::plan_run(options), each_step);
   return {s.first_step, s.steps, s.seconds, s.forward_s, s.backward_s, s.optimizer_s};
 }
 

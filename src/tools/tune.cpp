@@ -7,6 +7,7 @@
 
 #include "api/runtime_environment.h"
 #include "flow4d/error.h"
+#include "io/output_path.h"
 #include "formats/h5log.h"
 #include "model/conv_tuning.h"
 #include "model/weights.h"
@@ -90,6 +91,8 @@ TuneReport tune(const TuneOptions& o, const TuneProgressFn& progress,
   if (o.frames < 2 || o.frames > 10) throw Error("tune: frames must be 2 .. 10, not " + std::to_string(o.frames));
   if (o.scale != "av2" && o.scale != "tiny") throw Error("tune: scale must be av2 or tiny, not '" + o.scale + "'");
   const std::vector<ops::ConvVariant> named = named_variants(o.variants);  // refused before any work
+  // The tuning file is merged into and replaced (it is a cache), but never one of the inputs.
+  if (!o.out.empty()) io::check_output_path(o.out, true, {o.input, o.weights});
   model::ModelConfig cfg;
   cfg.voxels.frames = o.frames;
   cfg.block = o.block;

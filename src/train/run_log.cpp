@@ -63,7 +63,8 @@ void RunLog::write() const {
   for (const ValidationRecord& v : vals_)
     s << "val," << v.step << ",,,,,," << v.three_way << ',' << v.fd << ',' << v.bs << ',' << v.fs << ',' << v.iou << ','
       << v.bucketed_dynamic << ",,,\n";
-  io::write_file_atomically(csv_, s.str());
+  // The run's own record, rewritten whole (the run's start refused a CSV or PNG that is not its own).
+  io::write_file_atomically(csv_, s.str(), io::Existing::replace);
 
   Curve raw{"LOSS", {}, 90, 130, 200};
   for (const StepRecord& r : steps_) raw.points.push_back({double(r.step + 1), r.loss});
@@ -80,8 +81,7 @@ void RunLog::write() const {
     panels.push_back({"VALIDATION", {epe, fd, iou, bucketed}});
   }
   const io::Image img = plot_curves(panels);
-  io::write_png(png_ + ".partial", img);
-  std::rename((png_ + ".partial").c_str(), png_.c_str());
+  io::write_png(png_, img, io::Existing::replace);
 }
 
 }  // namespace flow4d::train

@@ -89,7 +89,7 @@ void PipelineCache::save() {
     if (bytes.size() == loaded_bytes_ && io::fnv1a(bytes) == loaded_hash_) return;  // e.g. a driver that keeps nothing
     const std::filesystem::path p(path_);
     if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path());
-    io::write_file_atomically(path_, bytes);
+    io::write_file_atomically(path_, bytes, io::Existing::replace);  // our cache
     loaded_bytes_ = bytes.size();
     loaded_hash_ = io::fnv1a(bytes);
   } catch (const std::exception& e) {
