@@ -35,6 +35,7 @@ add_executable(flow4d_tests
   grad_test.cpp
   synth_variety_test.cpp
   train_test.cpp
+  train_divergence_test.cpp
   time_reversal_test.cpp
   half_test.cpp
   train_network_test.cpp

@@ -55,8 +55,9 @@ TEST(OutputsTest, AnExistingOutputNeedsForceAndTwoOutputsMayNotBeOneFile) {
   write_text(dir / "out.csv", "old");
   EXPECT_NE(error_of([&] { io::check_output_path(dir / "out.csv", false); }).find("pass --force"), std::string::npos);
   EXPECT_NO_THROW(io::check_output_path(dir / "out.csv", true));
-  EXPECT_NE(error_of([&] { io::check_distinct_outputs({dir / "a.h5", dir / "b.csv", dir / "./a.h5"}); })
-                .find("same file"),
+  EXPECT_NE(error_of([&] {
+              io::check_distinct_outputs({dir / "a.h5", dir / "b.csv", dir / "./a.h5"});
+            }).find("same file"),
             std::string::npos);
   EXPECT_NO_THROW(io::check_distinct_outputs({dir / "a.h5", "", dir / "b.csv"}));
 }
@@ -100,7 +101,7 @@ TEST(OutputsTest, ReplacingKeepsThePermissionsAndWritesThroughASymlink) {
   io::write_file_atomically(link, "new", io::Existing::replace);
   EXPECT_TRUE(fs::is_symlink(link)) << "the link stays a link";
   EXPECT_EQ(read_text(real), "new") << "the file it names gets the content";
-  struct stat st{};
+  struct stat st {};
   ASSERT_EQ(::stat(real.c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 07777, 0400u);
 }
@@ -110,7 +111,7 @@ TEST(OutputsTest, TemporariesOfDeadProcessesAreRemovedAndThoseOfLiveOnesKept) {
   const std::string out = dir / "flow.h5";
   const pid_t child = ::fork();
   if (child == 0) ::_exit(0);
-  ::waitpid(child, nullptr, 0);  // a pid that is gone now
+  ::waitpid(child, nullptr, 0);                      // a pid that is gone now
   const std::string live = io::temporary_name(out);  // <out>.partial.<pid>.<8 hex>.<host>
   const std::string host = live.substr((out + ".partial." + std::to_string(::getpid()) + ".").size() + 9);
   const std::string dead = out + ".partial." + std::to_string(child) + ".0000abcd." + host;
@@ -156,7 +157,8 @@ TEST(OutputsTest, NamesFromDataStayOnePathComponent) {
     const std::string e = error_of([&] { io::check_path_component(bad, "log id"); });
     EXPECT_NE(e.find("log id"), std::string::npos) << "'" << bad << "': " << e;
   }
-  for (const std::string good : std::vector<std::string>{"0b1e0f33-2a4f-3a4e-9f4b-a6b0e0c5f2a1", "315969629019741000", "...h5x", "Ünïcode"})
+  for (const std::string good :
+       std::vector<std::string>{"0b1e0f33-2a4f-3a4e-9f4b-a6b0e0c5f2a1", "315969629019741000", "...h5x", "Ünïcode"})
     EXPECT_NO_THROW(io::check_path_component(good, "log id")) << good;
 }
 

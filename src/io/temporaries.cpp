@@ -114,7 +114,7 @@ std::string publish_target(const std::string& path, Existing existing) {
 }
 
 void keep_permissions_of(const std::string& path, int fd) {
-  struct stat st{};
+  struct stat st {};
   if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return;
   if (::geteuid() == 0 && ::fchown(fd, st.st_uid, st.st_gid) != 0) {}  // best effort: the mode matters more
   ::fchmod(fd, st.st_mode & 07777);
