@@ -121,7 +121,11 @@ LogWriteSummary write_opensceneflow_log(FrameSource& source, const std::string& 
     d.ground_mask = o.ground == GroundMode::Auto   ? segment_ground(f.points, o.ground_params)
                     : o.ground == GroundMode::None ? std::vector<uint8_t>()
                                                    : f.ground;
-    d.ground_mask.resize(f.size(), 0);  // no ground, or an input without a mask: no ground points
+    if (o.ground == GroundMode::Given && f.size() > 0 && f.ground.empty())  // would be written as "no ground"
+      throw Error("'" + source.name() + "' frame " + f.timestamp +
+                  " has no ground mask, and --ground file (the default) copies the input's own: pass --ground auto "
+                  "to segment it, or --ground none");
+    d.ground_mask.resize(f.size(), 0);  // --ground none: no ground points
     d.lidar = std::move(f.points);
     for (uint8_t g : d.ground_mask) summary.ground_points += g != 0;
     summary.points += d.points();

@@ -116,6 +116,19 @@ def test_ground_file_refuses_a_log_frame_without_a_mask(cli, scene, tmp_path):
         assert got.tobytes() == want.tobytes()
 
 
+def test_convert_refuses_a_log_frame_without_a_mask_under_ground_file(cli, scene, tmp_path):
+    """convert used to write such a frame with an all-zero mask: a log the check above then accepted."""
+    ts = flow4d.OpenSceneFlowLog(scene).timestamps
+    one = without_masks(scene, tmp_path / "one.h5", [ts[1]])
+    out = tmp_path / "converted.h5"
+    r = subprocess.run([cli, "convert", "--input", one, "--output", out], capture_output=True, text=True)
+    assert r.returncode != 0 and f"frame {ts[1]} has no ground mask" in r.stderr, r.stderr
+    assert not out.exists()
+    r = subprocess.run([cli, "convert", "--input", one, "--output", out, "--ground", "auto", "--ground-z", "0"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
 def test_engine_predict_refuses_log_frames_where_one_lost_its_mask(scene, tmp_path):
     ts = flow4d.OpenSceneFlowLog(scene).timestamps
     frames = window(flow4d.OpenSceneFlowLog(without_masks(scene, tmp_path / "one.h5", [ts[1]])), 1)
