@@ -150,7 +150,8 @@ TEST(EngineSafetyTest, AGivenGroundModeRefusesALogFrameWithoutAMask) {
   synth::write_log(intact, tiny_scene(3, 23), true);
   const std::string one = without_masks(intact, dir / "one.h5", {1}), none = without_masks(intact, dir / "none.h5", {});
   const std::string frame1 = OpenSceneFlowLog(intact).timestamp(1), frame0 = OpenSceneFlowLog(intact).timestamp(0);
-  for (const auto& [log, frame] : {std::pair{one, frame1}, std::pair{none, frame0}}) {
+  for (const auto& [log_name, frame] : {std::pair{one, frame1}, std::pair{none, frame0}}) {
+    const std::string& log = log_name;  // a lambda may not capture a structured binding (clang before 16)
     MemorySink sink;
     const std::string e = error_of([&] { predict_whole(log, GroundMode::Given, sink); });
     EXPECT_NE(e.find("'" + log + "' frame " + frame + " has no ground mask"), std::string::npos) << e;
