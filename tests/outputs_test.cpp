@@ -39,8 +39,8 @@ TEST(OutputsTest, AnInputIsRefusedThroughEverySpellingAndLinkEvenWithForce) {
   fs::create_directory(dir / "sweeps");
   write_text(dir / "sweeps/000.bin", "sweep");
   const io::Inputs inputs{in, dir / "sweeps"};
-  for (const std::string out : {in, dir / "link.safetensors", dir / "hard.safetensors",
-                                (dir.path() / "." / "w.safetensors").string(), dir / "sweeps/000.bin"}) {
+  for (const std::string& out : {in, dir / "link.safetensors", dir / "hard.safetensors",
+                                 (dir.path() / "." / "w.safetensors").string(), dir / "sweeps/000.bin"}) {
     const std::string e = error_of([&] { io::check_output_path(out, true, inputs); });
     EXPECT_NE(e.find("is the input"), std::string::npos) << out << ": " << e;
   }
@@ -153,11 +153,11 @@ TEST(OutputsTest, ATempDirIsPublishedWholeOrRemoved) {
 }
 
 TEST(OutputsTest, NamesFromDataStayOnePathComponent) {
-  for (const std::string bad : std::vector<std::string>{"", ".", "..", "a/b", "..\\x", "a\nb", "\xff\xfe", "/abs"}) {
+  for (const std::string& bad : std::vector<std::string>{"", ".", "..", "a/b", "..\\x", "a\nb", "\xff\xfe", "/abs"}) {
     const std::string e = error_of([&] { io::check_path_component(bad, "log id"); });
     EXPECT_NE(e.find("log id"), std::string::npos) << "'" << bad << "': " << e;
   }
-  for (const std::string good :
+  for (const std::string& good :
        std::vector<std::string>{"0b1e0f33-2a4f-3a4e-9f4b-a6b0e0c5f2a1", "315969629019741000", "...h5x", "Ünïcode"})
     EXPECT_NO_THROW(io::check_path_component(good, "log id")) << good;
 }
