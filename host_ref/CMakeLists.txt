@@ -13,6 +13,7 @@ add_library(flow4d_host_ref OBJECT
   point_features.cpp
   point_head.cpp
   ground_segmentation.cpp
+  time_delta.cpp
 )
 target_include_directories(flow4d_host_ref PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(flow4d_host_ref PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)

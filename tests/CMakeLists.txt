@@ -12,6 +12,7 @@ add_executable(flow4d_tests
   guessed_sizes_test.cpp
   command_reuse_test.cpp
   voxelize_test.cpp
+  time_delta_test.cpp
   point_head_test.cpp
   binding_limit_test.cpp
   kernel_map_test.cpp
