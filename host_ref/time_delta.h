@@ -24,8 +24,8 @@ using namespace core;
 std::vector<float> delta_coefficients(uint32_t frames, double decay);
 
 struct TimeDelta {
-  SiteSet sites;         // the union, on the grid with t = 1, canonical order
-  RowMatrix features;    // one row per site
+  SiteSet sites;       // the union, on the grid with t = 1, canonical order
+  RowMatrix features;  // one row per site
 };
 
 // `features` has one row per site of `sites` (whose grid's t is the frame count).

@@ -36,7 +36,7 @@ TEST(TimeDeltaTest, TheDefinitionIsTheFormula) {
   EXPECT_EQ(d.sites.grid, (Grid{4, 4, 2, 1}));
   // In canonical order: (0,0,0) the oldest frame only, (1,2,0) pc1 and pc0, (3,0,1) pc1 only.
   EXPECT_EQ(d.sites.coord(0), (Coord{0, 0, 0, 0}));
-  EXPECT_EQ(d.features(0, 0), -(0.016f * 8.0f));                             // -c_3 f_oldest
+  EXPECT_EQ(d.features(0, 0), -(0.016f * 8.0f));                                               // -c_3 f_oldest
   EXPECT_EQ(d.features(1, 0), ((0.25f * 1.5f + 0.1f * 2.0f) + 0.04f * 2.0f) + 0.016f * 2.0f);  // pc0 differs
   EXPECT_EQ(d.features(2, 0), ((0.25f * 1.0f + 0.1f * 1.0f) + 0.04f * 1.0f) + 0.016f * 1.0f);  // pc1 alone
   EXPECT_NE(test::error_of([&] { ref::time_delta(s, f, ref::delta_coefficients(3, 0.4)); }).find("coefficients"),

@@ -10,8 +10,8 @@
 
 namespace flow4d::ops {
 
-void time_delta(vk::Sequence& seq, vk::Buffer& keys, vk::Buffer& rows, uint32_t n, uint32_t channels,
-                uint32_t frames, vk::Buffer& coefficients, const TimeDeltaOutput& out) {
+void time_delta(vk::Sequence& seq, vk::Buffer& keys, vk::Buffer& rows, uint32_t n, uint32_t channels, uint32_t frames,
+                vk::Buffer& coefficients, const TimeDeltaOutput& out) {
   vk::Context& ctx = seq.context();
   if (frames < 2 || frames > 16) throw Error("time_delta: " + std::to_string(frames) + " frames (2 .. 16)");
   if (keys.size() < uint64_t(n) * 4 || rows.size() < uint64_t(n) * channels * 4 ||

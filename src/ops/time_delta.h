@@ -17,7 +17,7 @@ struct TimeDeltaOutput {
 
 // `keys` (n 4D site keys in canonical order on a grid whose t is `frames`), `rows` (n x channels) and
 // `coefficients` (frames - 1 floats, ref::delta_coefficients) -> the delta, recorded into `seq`.
-void time_delta(vk::Sequence& seq, vk::Buffer& keys, vk::Buffer& rows, uint32_t n, uint32_t channels,
-                uint32_t frames, vk::Buffer& coefficients, const TimeDeltaOutput& out);
+void time_delta(vk::Sequence& seq, vk::Buffer& keys, vk::Buffer& rows, uint32_t n, uint32_t channels, uint32_t frames,
+                vk::Buffer& coefficients, const TimeDeltaOutput& out);
 
 }  // namespace flow4d::ops
