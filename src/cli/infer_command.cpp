@@ -177,7 +177,8 @@ int run_infer(const InferOptions& o, const GlobalOptions& global) {
   if (!o.trace.empty()) check_output_path(o.trace, o.force, inputs);
   const std::unique_ptr<FlowSink> flow_sink = open_sink(o, inputs, out_path);
   FlowSink& sink = *flow_sink;
-  if (!o.trace.empty() && o.trace == out_path) throw Error("--trace and the output are the same file");
+  if (!o.trace.empty() && std::filesystem::weakly_canonical(o.trace) == std::filesystem::weakly_canonical(out_path))
+    throw Error("--trace and the output are the same file, '" + o.trace + "'");
 
   const bool baseline = o.baseline == "pose";
   if (o.check && o.backend == Backend::Cpu)

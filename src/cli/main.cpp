@@ -69,10 +69,15 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
-  install_signal_handlers();
   try {
-    for (auto& [sub, action] : commands)
-      if (sub->parsed()) return action();
+    for (auto& [sub, action] : commands) {
+      if (!sub->parsed()) continue;
+      // Only the commands whose calls look at the stop flag (flow4d/interrupt.h) take Ctrl-C over; the others
+      // keep the default, so one Ctrl-C still ends them at once.
+      for (const char* stops : {"infer", "convert", "submit", "train", "demo"})
+        if (sub->get_name() == stops) install_signal_handlers();
+      return action();
+    }
   } catch (const flow4d::Interrupted& e) {
     std::fprintf(stderr, "flow4d: %s\n", e.what());
     return 130;  // as a shell reports a command ended by SIGINT

@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -140,17 +141,19 @@ SubmissionSummary write_submission(const SubmissionOptions& o) {
   if (o.logs.empty()) throw Error("no logs given");
   const std::string arrow = o.arrow_dir.empty() ? default_arrow_dir() : o.arrow_dir;
   io::check_output_path(o.out, o.force, inputs_of(o, arrow));
-  std::set<std::string> ids;
-  for (const std::string& log_path : o.logs)  // every name checked before any work
-    if (!ids.insert(log_id(log_path)).second) throw Error("two logs have the id '" + log_id(log_path) + "'");
+  std::vector<std::string> ids;  // every name checked before any work
+  for (const std::string& log_path : o.logs) {
+    ids.push_back(log_id(log_path));
+    if (std::count(ids.begin(), ids.end(), ids.back()) > 1) throw Error("two logs have the id '" + ids.back() + "'");
+  }
   check_arrow(arrow);
   const io::TempDir staging(o.out);  // the raw columns and feather files; removed however we leave
   const fs::path staging_dir = staging.path();
   nlohmann::json manifest = {{"files", nlohmann::json::array()}};
   std::vector<io::ZipEntry> entries;
   SubmissionSummary summary;
-  for (const std::string& log_path : o.logs) {
-    const std::string id = log_id(log_path);
+  for (size_t l = 0; l < o.logs.size(); ++l) {
+    const std::string &log_path = o.logs[l], &id = ids[l];
     const std::string pred_path = prediction_for(log_path, o);
     io::LogReader log(log_path), pred(pred_path);
     const std::set<std::string> predicted(pred.frames().begin(), pred.frames().end());

@@ -9,7 +9,9 @@
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
+#include <mutex>
 #include <random>
+#include <set>
 
 namespace flow4d::io {
 
@@ -39,11 +41,11 @@ uint32_t random_word() {
   return uint32_t(x);
 }
 
-// The pid in `name` if it is a temporary of `base` made on this host, else 0.
-pid_t temporary_pid(const std::string& name, const std::string& base) {
-  const std::string prefix = base + ".partial.";
-  if (name.compare(0, prefix.size(), prefix) != 0) return 0;
-  size_t i = prefix.size(), digits = 0;
+// The pid in `name` if it is a temporary (of any output) made on this host, else 0.
+pid_t temporary_pid(const std::string& name) {
+  const size_t mark = name.rfind(".partial.");
+  if (mark == std::string::npos) return 0;
+  size_t i = mark + 9, digits = 0;
   long pid = 0;
   for (; i < name.size() && name[i] >= '0' && name[i] <= '9' && digits < 9; ++i, ++digits)
     pid = pid * 10 + (name[i] - '0');
@@ -81,11 +83,17 @@ bool create_exclusive_directory(const std::string& path, std::string* name) {
 
 void reap_stale_temporaries(const std::string& path) {
   const fs::path p(path);
-  const std::string base = p.filename().string();
   const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+  {  // once per directory and process: writing many files into one (a TempDir of .npy files) scans it once
+    static std::mutex mutex;
+    static std::set<std::string> scanned;
+    std::error_code ec;
+    const std::lock_guard<std::mutex> lock(mutex);
+    if (!scanned.insert(fs::weakly_canonical(dir, ec).string()).second) return;
+  }
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
-    const pid_t pid = temporary_pid(it->path().filename().string(), base);
+    const pid_t pid = temporary_pid(it->path().filename().string());
     if (pid <= 0 || pid == ::getpid() || ::kill(pid, 0) == 0 || errno != ESRCH) continue;
     std::error_code rm;
     fs::remove_all(it->path(), rm);  // a symlink planted under such a name goes, not what it points to

@@ -16,7 +16,8 @@ std::string temporary_name(const std::string& path);  // a fresh name (not creat
 int create_exclusive(const std::string& path, std::string* name);
 bool create_exclusive_directory(const std::string& path, std::string* name);  // false with errno set
 
-// Removes the temporaries of `path` whose process is gone (same host only: a pid means nothing elsewhere).
+// Removes the temporaries in `path`'s directory (of any output) whose process is gone, on the first call for
+// that directory in this process (same host only: a pid means nothing elsewhere).
 void reap_stale_temporaries(const std::string& path);
 
 // rename(from, to) that fails with EEXIST instead of replacing `to`: 0 or an errno.
