@@ -24,7 +24,7 @@ namespace {
 
 struct Sample {
   std::vector<io::FrameData> frames;
-  model::Flow4DGraph graph;
+  model::ModelGraph graph;
   model::ModelInput input;
   uint64_t flops = 0;
   cpu::NetworkWork natural, sorted;  // issued by the default conv's tiles, rows in natural and in mask order

@@ -29,7 +29,7 @@ void run_step(benchmark::State& state, const model::ModelInput& input) {
   model::ModelConfig cfg;
   cfg.voxels.frames = 2;
   tr::TrainableFlow4D<float> net(cfg, model::random_flow4d_weights(6));
-  const model::Flow4DGraph inference = model::build_flow4d_graph(cfg, net.export_weights());
+  const model::ModelGraph inference = model::build_flow4d_graph(cfg, net.export_weights());
   using clock = std::chrono::steady_clock;
   double geometry = 0, forward = 0, backward = 0, keys = 0, infer = 0;
   auto s = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };

@@ -13,6 +13,7 @@ add_executable(flow4d_tests
   command_reuse_test.cpp
   voxelize_test.cpp
   time_delta_test.cpp
+  deltaflow_test.cpp
   point_head_test.cpp
   binding_limit_test.cpp
   kernel_map_test.cpp

@@ -221,7 +221,7 @@ TEST_F(BindingLimitTest, FusedVoxelFeaturesMatchTheirDefinition) {
 // The whole network with every binding wider than 8-byte sort slots and 12-byte points in ranges.
 TEST_F(BindingLimitTest, WholeModelUnderASmallBindingLimitMatchesTheCpu) {
   const test::TinyModel tiny = test::tiny_two_frame_model();
-  const model::Flow4DGraph& g = tiny.graph;
+  const model::ModelGraph& g = tiny.graph;
   const model::ModelInput& in = tiny.input;
   uint64_t points = 0;
   for (const auto& f : in.points) points += f.size() / 3;

@@ -96,7 +96,7 @@ TEST(BlockVariantsTest, CostOrdersAsInThePaper) {
   std::map<std::string, double> gflop;
   for (const std::string& block : model::block_types()) {
     const model::ModelConfig cfg = config_of(block, 5);
-    const model::Flow4DGraph g = model::untrained_graph(cfg, 2);
+    const model::ModelGraph g = model::untrained_graph(cfg, 2);
     gflop[block] = double(cpu::network_work(g, model::prepare_input(w.window, cfg)).real_flops) * 1e-9;
   }
   std::printf("[ GFLOP ] STDB-B %.3f, STDB-D %.3f, STDB-P %.3f, Conv4D %.3f\n", gflop["STDB-B"], gflop["STDB-D"],
@@ -115,7 +115,7 @@ TEST_F(BlockVariantsGpuTest, EachTypeMatchesTheCpuExecutor) {
   const test::TinyModel tiny = test::tiny_two_frame_model();
   for (const std::string& block : model::block_types()) {
     SCOPED_TRACE(block);
-    const model::Flow4DGraph g = model::untrained_graph(config_of(block, 2), 3);
+    const model::ModelGraph g = model::untrained_graph(config_of(block, 2), 3);
     model::VulkanNetwork gpu(ctx(), g);
     const model::ModelOutput got = gpu.run(tiny.input);
     const model::ModelOutput want = cpu::run_flow4d_cpu(g, tiny.input);

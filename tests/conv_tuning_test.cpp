@@ -207,7 +207,7 @@ TEST_F(ConvTuningTest, TheTunersChoiceRunsAndChangesNoBit) {
   cfg.voxels.frames = 2;
   cfg.voxels.min = {-6.4f, -6.4f, -3.2f};
   cfg.voxels.max = {6.4f, 6.4f, 3.2f};
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 4);
+  const model::ModelGraph g = model::untrained_graph(cfg, 4);
   const model::ModelInput in = small_input(cfg);
   // Two variants (every one was checked conv by conv above): a whole-network run per variant compiles its
   // pipelines for every conv shape, which on lavapipe is most of a test's time.

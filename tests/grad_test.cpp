@@ -338,7 +338,7 @@ tr::BatchNorm<float> checkpoint_bn(const core::TensorMap& w, const std::string& 
 // The fold the trained weights will go through and the one the engine loads them with are one definition.
 TEST(GradBatchNorm, FoldEqualsGraphBuilderBitwise) {
   const core::TensorMap w = model::random_flow4d_weights(7);
-  const model::Flow4DGraph g = model::build_flow4d_graph(model::ModelConfig{}, w);
+  const model::ModelGraph g = model::build_flow4d_graph(model::ModelConfig{}, w);
   const tr::BnAffine<float> vfe = tr::batch_norm_fold(checkpoint_bn(w, "embedder_4D.feature_net.pfn_layers.0.1", 1e-3));
   const std::vector<float>& pfn = w.at("embedder_4D.feature_net.pfn_layers.0.0.weight").data;
   for (int o = 0; o < 16; ++o) {

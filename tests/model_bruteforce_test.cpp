@@ -170,7 +170,7 @@ TEST(ModelBruteForceTest, TinyConfigurationMatchesTheCpuExecutor) {
   cfg.voxels.voxel = 0.2f;
   cfg.voxels.frames = 3;
   const core::TensorMap w = model::random_flow4d_weights(11);
-  const model::Flow4DGraph graph = model::build_flow4d_graph(cfg, w);
+  const model::ModelGraph graph = model::build_flow4d_graph(cfg, w);
 
   // Three frames of points in (and a little outside) the box; identity poses.
   std::mt19937 rng(5);

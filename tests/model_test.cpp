@@ -63,7 +63,7 @@ TEST(ModelLayoutTest, FoldingAndTheOneByOneQuirk) {
       v = leaf == std::string("weight") ? 1.0f : leaf == std::string("running_var") ? 1.0f - 1e-5f : 0.0f;
   auto& fused = w[p + "fusion_conv_1.weight"];  // stored [16, 1, 1, 1, 1, 48]
   for (size_t i = 0; i < fused.data.size(); ++i) fused.data[i] = float(i);
-  const model::Flow4DGraph g = model::build_flow4d_graph(cfg, w);
+  const model::ModelGraph g = model::build_flow4d_graph(cfg, w);
   const model::ConvStep* f1 = nullptr;
   for (const auto& s : g.steps)
     if (s.name == p + "fusion_conv_1") f1 = &s;
@@ -122,7 +122,7 @@ TEST(ModelLayoutTest, SafetensorsRoundTripAndCorruptFiles) {
   const core::TensorMap w = model::random_flow4d_weights(5);
   io::write_safetensors(path, w, model::metadata_for(cfg, "test"), true);
   EXPECT_THROW(io::write_safetensors(path, w, {}, false), Error) << "existing files are kept";
-  const model::Flow4DGraph g = model::load_graph(path);
+  const model::ModelGraph g = model::load_graph(path);
   EXPECT_EQ(g.config.num_frames(), 3u);
   EXPECT_EQ(g.config.voxels.grid(), (core::Grid{512, 512, 32, 3}));
 
@@ -165,7 +165,7 @@ TEST(ModelPipelineTest, WindowsClampHistoryAtTheStart) {
 class ModelGpuTest : public test::GpuTest {
  protected:
   // Both executors on one window; returns the largest final flow difference.
-  double compare(const model::Flow4DGraph& g, const std::vector<io::FrameData>& window,
+  double compare(const model::ModelGraph& g, const std::vector<io::FrameData>& window,
                  model::ModelOutput* gpu_out = nullptr) {
     std::vector<model::LogFrame> frames;
     for (const auto& f : window) frames.push_back({f.lidar, f.ground_mask, f.pose});
@@ -195,7 +195,7 @@ TEST_F(ModelGpuTest, Av2SampleTwoFrameModelMatchesTheCpu) {
   EXPECT_EQ(window[0].points(), 99229u);
   model::ModelConfig cfg;
   cfg.voxels.frames = 2;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 7);
+  const model::ModelGraph g = model::untrained_graph(cfg, 7);
   model::ModelOutput out;
   const double diff = compare(g, window, &out);
   EXPECT_LE(diff, 1e-4) << "max |flow difference| in metres";
@@ -210,7 +210,7 @@ TEST_F(ModelGpuTest, FiveFrameGeneratedLogMatchesTheCpu) {
   std::vector<io::FrameData> window;
   for (size_t i : model::window_indices(1, 5, frames.size())) window.push_back(frames[i]);  // clamped history
   model::ModelConfig cfg;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 9);
+  const model::ModelGraph g = model::untrained_graph(cfg, 9);
   const double diff = compare(g, window);
   EXPECT_LE(diff, 1e-4);
 
@@ -237,7 +237,7 @@ TEST_F(ModelGpuTest, LaterSamplesReuseBuffersAndRepeatsBitwise) {
   const auto frames = synth::make_scene(o);
   model::ModelConfig cfg;
   cfg.voxels.frames = 2;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 4);
+  const model::ModelGraph g = model::untrained_graph(cfg, 4);
   auto window = [&](size_t i) {
     const std::vector<model::LogFrame> w = {{frames[i].lidar, frames[i].ground_mask, frames[i].pose},
                                             {frames[i + 1].lidar, frames[i + 1].ground_mask, frames[i + 1].pose}};
@@ -329,7 +329,7 @@ TEST_F(ModelGpuTest, StagedFrameUploadsGiveTheSameFlow) {
 TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
   model::ModelConfig cfg;
   cfg.voxels.frames = 2;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 2);
+  const model::ModelGraph g = model::untrained_graph(cfg, 2);
   model::VulkanNetwork gpu(ctx(), g);
   const std::array<float, 16> I = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   std::array<float, 16> moved = I;
@@ -564,7 +564,7 @@ TEST(SmallDeviceTest, WholeModelWith128InvocationWorkgroups) {
   vk::Context small({.validation = true, .max_workgroup_invocations = 128});
   ASSERT_EQ(small.limits().max_workgroup_invocations, 128u);
   const test::TinyModel tiny = test::tiny_two_frame_model();
-  const model::Flow4DGraph& g = tiny.graph;
+  const model::ModelGraph& g = tiny.graph;
   const model::ModelInput& in = tiny.input;
   model::VulkanNetwork gpu(small, g);
   const model::ModelOutput a = gpu.run(in, true), b = cpu::run_flow4d_cpu(g, in, true);

@@ -8,8 +8,8 @@
 namespace flow4d {
 namespace {
 
-// [first step that writes, last step that reads] per slot, independently of Flow4DGraph::slot_last_use.
-std::vector<std::pair<int, int>> lifetimes(const model::Flow4DGraph& g) {
+// [first step that writes, last step that reads] per slot, independently of ModelGraph::slot_last_use.
+std::vector<std::pair<int, int>> lifetimes(const model::ModelGraph& g) {
   std::vector<std::pair<int, int>> life(g.slot_names.size(), {INT32_MAX, INT32_MIN});
   life[g.input_slot] = {-1, -1};
   for (int i = 0; i < int(g.steps.size()); ++i) {
@@ -21,7 +21,7 @@ std::vector<std::pair<int, int>> lifetimes(const model::Flow4DGraph& g) {
   return life;
 }
 
-void expect_valid(const model::Flow4DGraph& g, const std::vector<uint32_t>& sites, const model::SlotPlan& p) {
+void expect_valid(const model::ModelGraph& g, const std::vector<uint32_t>& sites, const model::SlotPlan& p) {
   const auto life = lifetimes(g);
   ASSERT_EQ(p.buffer_of_slot.size(), g.slot_names.size());
   for (size_t a = 0; a < life.size(); ++a) {
@@ -41,7 +41,7 @@ TEST(SlotPlanTest, SharedBuffersNeverHoldTwoLiveSlots) {
   for (uint32_t frames : {2u, 5u, 10u}) {
     model::ModelConfig cfg;
     cfg.voxels.frames = frames;
-    const model::Flow4DGraph g = model::untrained_graph(cfg, 3);
+    const model::ModelGraph g = model::untrained_graph(cfg, 3);
     const std::vector<uint32_t> sites = {103773, 43290, 15832, 5352, 2652};  // the AV2 sample, 5 frames
     const model::SlotPlan shared = model::plan_slots(g, sites, true);
     SCOPED_TRACE(frames);
@@ -58,7 +58,7 @@ TEST(SlotPlanTest, SharedBuffersNeverHoldTwoLiveSlots) {
 
 TEST(SlotPlanTest, EmptyAndTinyLevels) {
   model::ModelConfig cfg;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 3);
+  const model::ModelGraph g = model::untrained_graph(cfg, 3);
   for (const std::vector<uint32_t>& sites :
        {std::vector<uint32_t>{0, 0, 0, 0, 0}, std::vector<uint32_t>{1, 1, 1, 1, 1}}) {
     const model::SlotPlan p = model::plan_slots(g, sites, true);

@@ -180,7 +180,7 @@ TEST_F(SparseConvHalfTest, BadStorageIsRefused) {
 TEST_F(SparseConvHalfTest, FiveFrameNetworkStaysNearTheFloat32Cpu) {
   const test::TinyWindow w = test::tiny_five_frame_window(1);
   model::ModelConfig cfg;
-  const model::Flow4DGraph g = model::untrained_graph(cfg, 9);
+  const model::ModelGraph g = model::untrained_graph(cfg, 9);
   const model::ModelInput in = model::prepare_input(w.window, cfg);
   model::VulkanNetwork gpu(ctx(), g, true);
   const model::ModelOutput half = gpu.run(in, true), cpu = cpu::run_flow4d_cpu(g, in, true);

@@ -9,7 +9,7 @@
 namespace flow4d::test {
 
 struct TinyModel {
-  model::Flow4DGraph graph;
+  model::ModelGraph graph;
   model::ModelInput input;
 };
 

@@ -65,7 +65,7 @@ TEST(TrainNetworkParams, LayoutsFollowTheGraphBuilder) {
   const core::TensorMap w = model::random_flow4d_weights(4);
   const model::ModelConfig cfg;
   tr::TrainableFlow4D<float> net(cfg, w);
-  const model::Flow4DGraph& g = net.graph();
+  const model::ModelGraph& g = net.graph();
   // The 1x1x1x1 quirk: the stored [out,1,1,1,1,in] buffer is read as row-major [in][out].
   const std::string f1 = "network_4D.STDB_1_1_1.fusion_conv_1";
   size_t step = 0;

@@ -127,7 +127,7 @@ struct FLOW4D_HIDDEN Engine::Impl {
   // It cannot move, so Impl is built in place.
   std::mutex mutex;
 
-  const model::Flow4DGraph& graph() const { return model.data().graph; }
+  const model::ModelGraph& graph() const { return model.data().graph; }
   model::Profile* profiling() { return options.profile ? &profile : nullptr; }
   // GroundMode::Auto: every frame's mask, on the backend's processor, timed as the "ground" stage.
   std::vector<std::vector<uint8_t>> segment_ground(std::span<const FrameView> window) {
@@ -141,7 +141,7 @@ struct FLOW4D_HIDDEN Engine::Impl {
 namespace {
 
 // EngineOptions::check: the CPU executor's run of the same window, compared layer by layer and in the flow.
-CheckReport check_against_cpu(const model::Flow4DGraph& graph, double tolerance, const model::ModelInput& in,
+CheckReport check_against_cpu(const model::ModelGraph& graph, double tolerance, const model::ModelInput& in,
                               const model::ModelOutput& out, std::span<const float> pc0,
                               const std::vector<float>& flow) {
   const model::ModelOutput ref_out = backend::reference_run(graph, in);

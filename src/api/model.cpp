@@ -18,7 +18,7 @@ uint64_t learnable_parameters(const std::string& block) {
   return n;
 }
 
-std::shared_ptr<Model::Data> describe(model::Flow4DGraph graph, std::string source, bool untrained) {
+std::shared_ptr<Model::Data> describe(model::ModelGraph graph, std::string source, bool untrained) {
   auto d = std::make_shared<Model::Data>();
   const auto& v = graph.config.voxels;
   const core::Grid g = v.grid();

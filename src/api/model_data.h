@@ -7,7 +7,7 @@
 namespace flow4d {
 
 struct FLOW4D_HIDDEN Model::Data {
-  model::Flow4DGraph graph;
+  model::ModelGraph graph;
   ModelInfo info;
 };
 

@@ -48,10 +48,10 @@ class Backend {
 std::vector<std::string> backend_names();
 // A backend of that name for `graph` (which must outlive it). Throws flow4d::Error naming the choices for
 // an unknown name, and whatever the backend throws when it cannot start (no usable device).
-std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph,
+std::unique_ptr<Backend> make_backend(const std::string& name, const model::ModelGraph& graph,
                                       const BackendOptions& options);
 
 // The CPU executor's run of the whole network, every layer kept: what a check compares against.
-model::ModelOutput reference_run(const model::Flow4DGraph& graph, const model::ModelInput& in);
+model::ModelOutput reference_run(const model::ModelGraph& graph, const model::ModelInput& in);
 
 }  // namespace flow4d::backend

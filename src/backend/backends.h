@@ -6,9 +6,9 @@
 
 namespace flow4d::backend {
 
-std::unique_ptr<Backend> make_vulkan_backend(const model::Flow4DGraph& graph, const BackendOptions& options);
-std::unique_ptr<Backend> make_cpu_backend(const model::Flow4DGraph& graph, const BackendOptions& options);
-std::unique_ptr<Backend> make_pose_backend(const model::Flow4DGraph& graph, const BackendOptions& options);
+std::unique_ptr<Backend> make_vulkan_backend(const model::ModelGraph& graph, const BackendOptions& options);
+std::unique_ptr<Backend> make_cpu_backend(const model::ModelGraph& graph, const BackendOptions& options);
+std::unique_ptr<Backend> make_pose_backend(const model::ModelGraph& graph, const BackendOptions& options);
 
 // Ground segmentation by its CPU definition, timed into `profile` if given (the CPU and pose backends').
 std::vector<uint8_t> segment_ground_on_cpu(std::span<const float> xyz, const GroundParams& params,

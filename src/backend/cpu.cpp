@@ -18,7 +18,7 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
 
 class CpuBackend final : public Backend {
  public:
-  CpuBackend(const model::Flow4DGraph& graph, cpu::CpuKernels kernels) : graph_(graph), kernels_(kernels) {}
+  CpuBackend(const model::ModelGraph& graph, cpu::CpuKernels kernels) : graph_(graph), kernels_(kernels) {}
 
   model::ModelOutput run(const model::ModelInput& in, bool keep_layers, model::Profile* profile) override {
     const auto t0 = std::chrono::steady_clock::now();
@@ -50,7 +50,7 @@ class CpuBackend final : public Backend {
   }
 
  private:
-  const model::Flow4DGraph& graph_;
+  const model::ModelGraph& graph_;
   cpu::CpuKernels kernels_;
 };
 
@@ -64,11 +64,11 @@ std::vector<uint8_t> segment_ground_on_cpu(std::span<const float> xyz, const Gro
   return mask;
 }
 
-std::unique_ptr<Backend> make_cpu_backend(const model::Flow4DGraph& graph, const BackendOptions& options) {
+std::unique_ptr<Backend> make_cpu_backend(const model::ModelGraph& graph, const BackendOptions& options) {
   return std::make_unique<CpuBackend>(graph, cpu::kernels_from_name(options.runtime.cpu_kernels));
 }
 
-model::ModelOutput reference_run(const model::Flow4DGraph& graph, const model::ModelInput& in) {
+model::ModelOutput reference_run(const model::ModelGraph& graph, const model::ModelInput& in) {
   return cpu::run_flow4d_cpu(graph, in, true);
 }
 

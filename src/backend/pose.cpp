@@ -26,7 +26,7 @@ class PoseBackend final : public Backend {
 
 }  // namespace
 
-std::unique_ptr<Backend> make_pose_backend(const model::Flow4DGraph&, const BackendOptions&) {
+std::unique_ptr<Backend> make_pose_backend(const model::ModelGraph&, const BackendOptions&) {
   return std::make_unique<PoseBackend>();
 }
 

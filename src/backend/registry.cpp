@@ -11,7 +11,7 @@ namespace {
 struct Entry {
   const char* name;
   bool fp16;  // can store the network in float16
-  std::unique_ptr<Backend> (*make)(const model::Flow4DGraph&, const BackendOptions&);
+  std::unique_ptr<Backend> (*make)(const model::ModelGraph&, const BackendOptions&);
 };
 
 constexpr Entry kBackends[] = {
@@ -36,7 +36,7 @@ std::vector<std::string> backend_names() {
   return names;
 }
 
-std::unique_ptr<Backend> make_backend(const std::string& name, const model::Flow4DGraph& graph,
+std::unique_ptr<Backend> make_backend(const std::string& name, const model::ModelGraph& graph,
                                       const BackendOptions& options) {
   const Entry& e = entry(name);
   if (options.fp16 && !e.fp16) throw Error("precision fp16 is a Vulkan path; the " + name + " backend runs fp32");

@@ -15,7 +15,7 @@ namespace {
 
 class VulkanBackend final : public Backend {
  public:
-  VulkanBackend(const model::Flow4DGraph& graph, const BackendOptions& o)
+  VulkanBackend(const model::ModelGraph& graph, const BackendOptions& o)
       : graph_(graph),
         ctx_(std::make_unique<vk::Context>(
             vk::ContextOptions{.device = o.device, .validation = o.validation, .runtime = o.runtime})),
@@ -65,7 +65,7 @@ class VulkanBackend final : public Backend {
     return w;
   }
 
-  const model::Flow4DGraph& graph_;
+  const model::ModelGraph& graph_;
   std::unique_ptr<vk::Context> ctx_;
   std::unique_ptr<model::VulkanNetwork> network_;
   model::ConvTuning tuning_;
@@ -74,7 +74,7 @@ class VulkanBackend final : public Backend {
 
 }  // namespace
 
-std::unique_ptr<Backend> make_vulkan_backend(const model::Flow4DGraph& graph, const BackendOptions& options) {
+std::unique_ptr<Backend> make_vulkan_backend(const model::ModelGraph& graph, const BackendOptions& options) {
   return std::make_unique<VulkanBackend>(graph, options);
 }
 

@@ -2,7 +2,7 @@
 
 namespace flow4d::backend {
 
-void add_network_work(model::Profile& profile, const model::Flow4DGraph& graph, const model::ModelInput& in,
+void add_network_work(model::Profile& profile, const model::ModelGraph& graph, const model::ModelInput& in,
                       std::span<const cpu::ConvWalk> walks) {
   const cpu::NetworkWork w = cpu::network_work(graph, in, walks);
   profile.real_flops += w.real_flops;

@@ -8,7 +8,7 @@
 
 namespace flow4d::backend {
 
-void add_network_work(model::Profile& profile, const model::Flow4DGraph& graph, const model::ModelInput& in,
+void add_network_work(model::Profile& profile, const model::ModelGraph& graph, const model::ModelInput& in,
                       std::span<const cpu::ConvWalk> walks = {});
 
 }  // namespace flow4d::backend

@@ -133,7 +133,7 @@ CheckResult check_conv(vk::Context& ctx, const std::string& op, const core::Kern
 }
 
 // A whole network on the device (in the given tuning's variants) against the CPU executor, by final flow.
-CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const model::ModelInput& in,
+CheckResult check_network(vk::Context& ctx, const model::ModelGraph& g, const model::ModelInput& in,
                           const std::vector<float>& pc0, const model::ConvTuning& tuning, const std::string& name,
                           bool half = false) {
   model::VulkanNetwork gpu(ctx, g, half);
@@ -150,7 +150,7 @@ CheckResult check_network(vk::Context& ctx, const model::Flow4DGraph& g, const m
 
 // A kept command buffer run again on the next window (one point fewer per frame, the ego 0.1 m on)
 // against that window recorded afresh by an executor that never reuses: a replay must give its bits.
-CheckResult check_replay(vk::Context& ctx, const model::Flow4DGraph& g, const model::ModelInput& in) {
+CheckResult check_replay(vk::Context& ctx, const model::ModelGraph& g, const model::ModelInput& in) {
   const std::string name = "Flow4D, 5 frames, replayed";
   model::ModelInput next = in;
   for (auto& frame : next.points) frame.resize(frame.size() >= 3 ? frame.size() - 3 : 0);

@@ -17,7 +17,7 @@
 
 namespace flow4d::cpu {
 
-CpuNetwork::CpuNetwork(const model::Flow4DGraph& graph, StageTimer timer, CpuKernels kernels)
+CpuNetwork::CpuNetwork(const model::ModelGraph& graph, StageTimer timer, CpuKernels kernels)
     : graph_(graph), timer_(std::move(timer)), kernels_(kernels), stage_start_(std::chrono::steady_clock::now()) {
   keep_freed_memory_for_reuse();
 }
@@ -118,7 +118,7 @@ void CpuNetwork::conv(size_t step, MapId map) {
 }
 
 void CpuNetwork::point_head(uint32_t first, uint32_t count, int slot, bool /*keep_layers*/) {
-  const model::Flow4DGraph& g = graph_;
+  const model::ModelGraph& g = graph_;
   out_.pc0_site.assign(voxels_.point_site.begin() + first, voxels_.point_site.begin() + first + count);
   point_feats_ = point_features_fast(voxels_, graph_.config.voxels, graph_.vfe_w, graph_.vfe_b.data(), first, count);
   HeadOutput head = point_head_fast(point_feats_, out_.pc0_site, slots_[slot],
@@ -139,7 +139,7 @@ std::optional<model::ModelOutput> CpuNetwork::finish(bool keep_layers) {
   return std::move(out_);
 }
 
-model::ModelOutput run_flow4d_cpu(const model::Flow4DGraph& graph, const model::ModelInput& input, bool keep_layers,
+model::ModelOutput run_flow4d_cpu(const model::ModelGraph& graph, const model::ModelInput& input, bool keep_layers,
                                   const StageTimer& timer) {
   CpuNetwork cpu(graph, timer);
   return model::run_network(graph, input, cpu, keep_layers);

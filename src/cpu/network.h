@@ -28,7 +28,7 @@ using StageTimer = std::function<void(const std::string& stage, const std::strin
 class CpuNetwork final : public model::NetworkExecutor {
  public:
   // The convs run on `kernels` (cpu/row_gemm.h).
-  explicit CpuNetwork(const model::Flow4DGraph& graph, StageTimer timer = {}, CpuKernels kernels = cpu_kernels());
+  explicit CpuNetwork(const model::ModelGraph& graph, StageTimer timer = {}, CpuKernels kernels = cpu_kernels());
 
   void begin_stage(const char* stage, const std::string& layer) override;
   void voxelize(const model::ModelInput& in) override;
@@ -50,7 +50,7 @@ class CpuNetwork final : public model::NetworkExecutor {
  private:
   void lap();
 
-  const model::Flow4DGraph& graph_;
+  const model::ModelGraph& graph_;
   StageTimer timer_;
   CpuKernels kernels_;
   std::string stage_, layer_;
@@ -73,7 +73,7 @@ class CpuNetwork final : public model::NetworkExecutor {
 };
 
 // The whole network on the CPU (the walk with a CpuNetwork).
-model::ModelOutput run_flow4d_cpu(const model::Flow4DGraph& graph, const model::ModelInput& input,
+model::ModelOutput run_flow4d_cpu(const model::ModelGraph& graph, const model::ModelInput& input,
                                   bool keep_layers = false, const StageTimer& timer = {});
 
 }  // namespace flow4d::cpu

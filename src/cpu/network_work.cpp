@@ -9,7 +9,7 @@
 
 namespace flow4d::cpu {
 
-std::vector<ConvWalk> uniform_walks(const model::Flow4DGraph& graph, ConvWalk walk) {
+std::vector<ConvWalk> uniform_walks(const model::ModelGraph& graph, ConvWalk walk) {
   return std::vector<ConvWalk>(graph.steps.size(), walk);
 }
 
@@ -26,11 +26,11 @@ uint64_t walk_pairs(const KernelMap& m, const ConvWalk& w) {
 
 }  // namespace
 
-NetworkWork network_work(const model::Flow4DGraph& g, const model::ModelInput& in, std::span<const ConvWalk> walks) {
+NetworkWork network_work(const model::ModelGraph& g, const model::ModelInput& in, std::span<const ConvWalk> walks) {
   if (!walks.empty() && walks.size() != g.steps.size()) throw Error("network_work: one walk per step, or none");
   CpuNetwork cpu(g);
   cpu.voxelize(in);
-  model::add_levels(cpu);
+  model::add_levels(g, cpu);
   const auto maps = model::step_maps(g, cpu);
   std::map<CpuNetwork::MapId, uint64_t> real;                                // per map
   std::map<std::tuple<CpuNetwork::MapId, uint32_t, bool>, uint64_t> issued;  // per map and walk

@@ -16,7 +16,7 @@ struct ConvWalk {
   bool mask_order = false;
 };
 // The same walk for every step of the graph.
-std::vector<ConvWalk> uniform_walks(const model::Flow4DGraph& graph, ConvWalk walk);
+std::vector<ConvWalk> uniform_walks(const model::ModelGraph& graph, ConvWalk walk);
 
 // Floating-point operations of the 4D network on this input: over real (input, output) pairs, and those
 // issued when step i walks as walks[i] (no walks: issued is not counted).
@@ -24,7 +24,7 @@ struct NetworkWork {
   uint64_t real_flops = 0, issued_flops = 0;
   std::vector<uint64_t> step_real_flops, step_issued_flops;  // per graph step (issued: empty without walks)
 };
-NetworkWork network_work(const model::Flow4DGraph& graph, const model::ModelInput& input,
+NetworkWork network_work(const model::ModelGraph& graph, const model::ModelInput& input,
                          std::span<const ConvWalk> walks = {});
 
 }  // namespace flow4d::cpu

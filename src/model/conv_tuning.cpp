@@ -45,7 +45,7 @@ std::string ConvShape::key() const {
          std::to_string(rows_log2);
 }
 
-ConvShape conv_shape(const Flow4DGraph& g, const ConvStep& s, uint32_t n_out) {
+ConvShape conv_shape(const ModelGraph& g, const ConvStep& s, uint32_t n_out) {
   ConvShape c;
   c.K = uint32_t(s.kernel.volume());
   for (int i : s.inputs) c.cin += g.slot_channels[size_t(i)];
@@ -130,7 +130,7 @@ namespace {
 
 // GPU ms of every conv step (by name) of one run with every conv forced to `forced`, or with `tuning`;
 // `shapes` gets each step's shape class.
-std::map<std::string, double> step_times(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input,
+std::map<std::string, double> step_times(vk::Context& ctx, const ModelGraph& graph, const ModelInput& input,
                                          const ops::ConvVariant* forced, const ConvTuning* tuning,
                                          std::vector<std::string>& shapes) {
   Profile p;
@@ -151,7 +151,7 @@ std::map<std::string, double> step_times(vk::Context& ctx, const Flow4DGraph& gr
 // enough: llvmpipe drops its least recently used compiled shaders once a context holds too many
 // instructions (LP_MAX_SHADER_INSTRUCTIONS), so after five variants had been warmed in turn the first
 // timed round on the AV2 sample took 55-237 s for four of them, whose warm runs take 2.9-4 s.
-std::map<std::string, double> warm_step_times(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input,
+std::map<std::string, double> warm_step_times(vk::Context& ctx, const ModelGraph& graph, const ModelInput& input,
                                               const ops::ConvVariant* forced, const ConvTuning* tuning,
                                               std::vector<std::string>& shapes) {
   step_times(ctx, graph, input, forced, tuning, shapes);
@@ -167,7 +167,7 @@ double total_ms(const std::map<std::string, double>& ms) {
 // Per variant name, per step: the fastest time over the rounds.
 using VariantTimes = std::map<std::string, std::vector<double>>;
 
-VariantTimes time_variants(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input, int repeats,
+VariantTimes time_variants(vk::Context& ctx, const ModelGraph& graph, const ModelInput& input, int repeats,
                            std::span<const ops::ConvVariant> variants, std::vector<std::string>& shapes,
                            const TuneReport& report) {
   VariantTimes best;
@@ -211,7 +211,7 @@ ConvTuning uniform_tuning(const ops::ConvVariant& v, const std::vector<std::stri
 
 }  // namespace
 
-TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input, int repeats,
+TuneResult tune_convs(vk::Context& ctx, const ModelGraph& graph, const ModelInput& input, int repeats,
                       const TuneReport& report, std::span<const ops::ConvVariant> variants) {
   if (repeats < 1) throw Error("tune: repeats must be at least 1");
   if (variants.empty()) variants = ops::conv_variants();

@@ -22,7 +22,7 @@ struct ConvShape {
   uint32_t K = 1, cin = 0, cout = 0, rows_log2 = 0;
   std::string key() const;  // e.g. "K27 c64 o64 n2^17"
 };
-ConvShape conv_shape(const Flow4DGraph& g, const ConvStep& s, uint32_t n_out);
+ConvShape conv_shape(const ModelGraph& g, const ConvStep& s, uint32_t n_out);
 
 class ConvTuning {
  public:
@@ -80,7 +80,7 @@ struct TuneResult {
 // variant's 4D-network time in the first round.
 using TuneReport = std::function<void(const ops::ConvVariant&, double network_ms)>;
 // `variants` (the default among them) limits the search; empty: every variant.
-TuneResult tune_convs(vk::Context& ctx, const Flow4DGraph& graph, const ModelInput& input, int repeats = 2,
+TuneResult tune_convs(vk::Context& ctx, const ModelGraph& graph, const ModelInput& input, int repeats = 2,
                       const TuneReport& report = {}, std::span<const ops::ConvVariant> variants = {});
 
 }  // namespace flow4d::model

@@ -38,10 +38,52 @@ const DecoderSpec kDecoder[] = {
     {"up_subm_2", 64, 32, 0, {"STDB_1_2_1", {64, 32, 16}, false}},
 };
 
-// Point stage: Linear(9, 16, no bias) -> BN(eps 1e-3) -> ReLU.
-void add_vfe(GraphBuilder& b) {
-  Flow4DGraph& g = b.graph();
-  const std::string key = "embedder_4D.feature_net.pfn_layers.0";
+// Flow4D's pooling strides: x, y and z halved three times, then x and y once more (docs/model.md §3).
+std::vector<KernelShape> flow4d_strides() {
+  const KernelShape xyz{{2, 2, 2, 1}}, xy{{2, 2, 1, 1}};
+  return {xyz, xyz, xyz, xy};
+}
+
+// The U-Net of blocks: the encoder pools after every block marked so, the decoder upsamples with an inverse
+// conv and joins the skip of its level.
+int add_unet(GraphBuilder& b, int input) {
+  const std::string block = b.config().block;
+  const std::vector<KernelShape>& strides = b.graph().level_strides;
+  std::vector<int> skips(strides.size() + 1, -1);
+  int x = input, level = 0;
+  for (const BlockSpec& s : kEncoder) {
+    const std::string name = std::string("network_4D.") + s.name;
+    x = add_block(b, block, name, s.ch, level, {x});
+    if (!s.pools) continue;
+    skips[size_t(level)] = x;
+    x = b.conv(
+        {name + ".pool", ConvStep::Map::Pool, strides[size_t(level)], level + 1, {x}, s.ch.out, "", name + ".pool"});
+    ++level;
+  }
+  for (const DecoderSpec& d : kDecoder) {
+    const std::string name = std::string("network_4D.") + d.up;
+    const int up = b.conv({name, ConvStep::Map::Inverse, strides[size_t(d.level)], d.level, {x}, d.up_out, "", name});
+    x = add_block(b, block, std::string("network_4D.") + d.block.name, d.block.ch, d.level,
+                  {up, skips[size_t(d.level)]});
+  }
+  return x;
+}
+
+}  // namespace
+
+void walk_flow4d(GraphBuilder& b) {
+  ModelGraph& g = b.graph();
+  check_block_type(g.config.block);
+  add_vfe(b, "embedder_4D.feature_net");
+  g.level_strides = flow4d_strides();
+  g.input_slot = b.slot("voxel features", 16, 0);
+  g.output_slot = add_unet(b, g.input_slot);
+  add_head(b, "pointhead_3D");
+}
+
+void add_vfe(GraphBuilder& b, const std::string& prefix) {
+  ModelGraph& g = b.graph();
+  const std::string key = prefix + ".pfn_layers.0";
   const RawTensor* pfn = b.tensor(key + ".0.weight", {16, 9});
   std::vector<float> scale;
   b.batch_norm(key + ".1", 16, 1e-3, scale, g.vfe_b);
@@ -50,41 +92,9 @@ void add_vfe(GraphBuilder& b) {
     for (int o = 0; o < 16; ++o) g.vfe_w(i, o) = pfn->data[size_t(o * 9 + i)] * scale[size_t(o)];
 }
 
-// The U-Net of blocks: the encoder pools after every block marked so, the decoder upsamples with an inverse
-// conv and joins the skip of its level.
-int add_unet(GraphBuilder& b, int input) {
-  const std::string block = b.config().block;
-  std::vector<int> skips(Flow4DGraph::kLevels, -1);
-  int x = input, level = 0;
-  for (const BlockSpec& s : kEncoder) {
-    const std::string name = std::string("network_4D.") + s.name;
-    x = add_block(b, block, name, s.ch, level, {x});
-    if (!s.pools) continue;
-    skips[size_t(level)] = x;
-    x = b.conv({name + ".pool",
-                ConvStep::Map::Pool,
-                Flow4DGraph::pool_stride(level),
-                level + 1,
-                {x},
-                s.ch.out,
-                "",
-                name + ".pool"});
-    ++level;
-  }
-  for (const DecoderSpec& d : kDecoder) {
-    const std::string name = std::string("network_4D.") + d.up;
-    const int up =
-        b.conv({name, ConvStep::Map::Inverse, Flow4DGraph::pool_stride(d.level), d.level, {x}, d.up_out, "", name});
-    x = add_block(b, block, std::string("network_4D.") + d.block.name, d.block.ch, d.level,
-                  {up, skips[size_t(d.level)]});
-  }
-  return x;
-}
-
-// Point head: Linear(32, 32) -> BN -> ReLU -> Linear(32, 3).
-void add_head(GraphBuilder& b) {
-  Flow4DGraph& g = b.graph();
-  const std::string h = "pointhead_3D.PPmodel_flow.";
+void add_head(GraphBuilder& b, const std::string& prefix) {
+  ModelGraph& g = b.graph();
+  const std::string h = prefix + ".PPmodel_flow.";
   b.linear(h + "0", 32, 32, g.head_w1, g.head_b1);
   std::vector<float> scale, shift;
   b.batch_norm(h + "1", 32, 1e-5, scale, shift);
@@ -95,33 +105,40 @@ void add_head(GraphBuilder& b) {
   b.linear(h + "3", 3, 32, g.head_w2, g.head_b2);
 }
 
+const std::vector<std::string>& model_names() {
+  static const std::vector<std::string> names = {kFlow4D, kDeltaFlow};
+  return names;
+}
+
+std::string model_description(const ModelConfig& c) {
+  if (!c.is_deltaflow()) return "Flow4D " + c.block + " model";
+  std::string layers;
+  for (uint32_t n : c.deltaflow.num_layer) layers += (layers.empty() ? "" : ",") + std::to_string(n);
+  return "DeltaFlow model (num_layer [" + layers + "])";
+}
+
+namespace {
+
 void walk_layout(GraphBuilder& b) {
   const ModelConfig& c = b.config();
-  check_block_type(c.block);
   if (c.num_frames() < 2 || c.num_frames() > 10)
     throw Error("num_frames must be 2 to 10, the weights say " + std::to_string(c.num_frames()));
   c.voxels.grid();  // validates range and voxel size
-  add_vfe(b);
-  Flow4DGraph& g = b.graph();
-  g.input_slot = b.slot("voxel features", 16, 0);
-  g.output_slot = add_unet(b, g.input_slot);
-  add_head(b);
+  if (c.model == kFlow4D) return walk_flow4d(b);
+  if (c.model == kDeltaFlow) return walk_deltaflow(b);
+  throw Error("model '" + c.model + "' is not known (known: flow4d, deltaflow)");
 }
 
 }  // namespace
 
-Flow4DGraph build_flow4d_graph(const ModelConfig& config, const TensorMap& weights) {
+ModelGraph build_graph(const ModelConfig& config, const TensorMap& weights) {
   GraphBuilder b(config, &weights);
   walk_layout(b);
   b.check_all_used();
   return std::move(b.graph());
 }
 
-KernelShape Flow4DGraph::pool_stride(int level) {
-  return level < 3 ? KernelShape{{2, 2, 2, 1}} : KernelShape{{2, 2, 1, 1}};
-}
-
-uint64_t Flow4DGraph::parameter_count() const {
+uint64_t ModelGraph::parameter_count() const {
   uint64_t n = uint64_t(vfe_w.size()) + vfe_b.size() + uint64_t(head_w1.size()) + head_b1.size() +
                uint64_t(head_w2.size()) + head_b2.size();
   for (const auto& s : steps) {
@@ -131,7 +148,7 @@ uint64_t Flow4DGraph::parameter_count() const {
   return n;
 }
 
-std::vector<int> Flow4DGraph::slot_last_use() const {
+std::vector<int> ModelGraph::slot_last_use() const {
   std::vector<int> last(slot_names.size(), -1);
   for (size_t i = 0; i < steps.size(); ++i) {
     last[size_t(steps[i].output)] = std::max(last[size_t(steps[i].output)], int(i));
@@ -141,25 +158,36 @@ std::vector<int> Flow4DGraph::slot_last_use() const {
   return last;
 }
 
-std::map<std::string, std::vector<int64_t>> flow4d_tensor_shapes(const std::string& block) {
-  ModelConfig c;
-  c.block = block;
-  GraphBuilder b(c, nullptr);
+std::map<std::string, std::vector<int64_t>> model_tensor_shapes(const ModelConfig& config) {
+  GraphBuilder b(config, nullptr);
   walk_layout(b);
   return b.shapes();
 }
 
+std::map<std::string, std::vector<int64_t>> flow4d_tensor_shapes(const std::string& block) {
+  ModelConfig c;
+  c.block = block;
+  return model_tensor_shapes(c);
+}
+
 TensorMap random_flow4d_weights(uint32_t seed, const std::string& block) {
+  ModelConfig c;
+  c.block = block;
+  return random_weights(seed, c);
+}
+
+TensorMap random_weights(uint32_t seed, const ModelConfig& config) {
+  GraphBuilder b(config, nullptr);
+  walk_layout(b);
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   TensorMap out;
-  for (const auto& [key, shape] : flow4d_tensor_shapes(block)) {
+  for (const auto& [key, shape] : b.shapes()) {
     RawTensor t{shape, {}};
     int64_t n = 1;
     for (int64_t d : shape) n *= d;
     t.data.resize(size_t(n));
-    const bool is_bn = key.find("bn_") != std::string::npos || key.find("pfn_layers.0.1") != std::string::npos ||
-                       key.find("PPmodel_flow.1") != std::string::npos;
+    const bool is_bn = b.batch_norms().count(key.substr(0, key.rfind('.'))) > 0;
     const std::string leaf = key.substr(key.rfind('.') + 1);
     if (is_bn && leaf == "running_var") {
       for (auto& v : t.data) v = 0.5f + 0.5f * (u(rng) + 1.0f);

@@ -6,7 +6,11 @@
 
 namespace flow4d::model {
 
-std::vector<int64_t> conv_shape(uint32_t out, const KernelShape& k, uint32_t in) {
+std::vector<int64_t> conv_shape(uint32_t out, const KernelShape& k, uint32_t in, bool three_d) {
+  if (three_d) {
+    if (k.k[3] != 1) throw Error("model layout: a 3D model's kernel has a time extent");
+    return {out, k.k[0], k.k[1], k.k[2], in};
+  }
   return {out, k.k[0], k.k[1], k.k[2], k.k[3], in};
 }
 
@@ -50,6 +54,7 @@ const RawTensor* GraphBuilder::tensor(const std::string& key, const std::vector<
 
 void GraphBuilder::batch_norm(const std::string& prefix, size_t n, double eps, std::vector<float>& scale,
                               std::vector<float>& shift) {
+  batch_norms_.insert(prefix);
   const std::vector<int64_t> shape = {int64_t(n)};
   const RawTensor* gamma = tensor(prefix + ".weight", shape);
   const RawTensor* beta = tensor(prefix + ".bias", shape);
@@ -76,7 +81,7 @@ void GraphBuilder::linear(const std::string& key, int64_t out, int64_t in, RowMa
   b = bt->data;
 }
 
-int GraphBuilder::conv(const Conv& c) {
+ConvStep GraphBuilder::start_step(const Conv& c) const {
   ConvStep s;
   s.name = c.name;
   s.bn = c.bn;
@@ -86,27 +91,55 @@ int GraphBuilder::conv(const Conv& c) {
   s.inputs = c.inputs;
   s.cout = c.cout;
   s.residual = c.residual;
-  const uint32_t cin = channels(c.inputs);
   if (c.residual >= 0 && g_.slot_channels[size_t(c.residual)] != c.cout)
     throw Error("model layout: '" + c.name + "' adds a slot of another width");
-  const RawTensor* raw = tensor(c.name + ".weight", conv_shape(c.cout, s.kernel, cin));
+  return s;
+}
+
+int GraphBuilder::conv(const Conv& c) {
+  ConvStep s = start_step(c);
+  const uint32_t cin = channels(c.inputs);
+  const RawTensor* raw = tensor(c.name + ".weight", conv_shape(c.cout, s.kernel, cin, g_.config.is_deltaflow()));
+  const RawTensor* bias = c.bias ? tensor(c.name + ".bias", {int64_t(c.cout)}) : nullptr;
   const uint32_t K = uint32_t(s.kernel.volume());
   ConvWeights full(K, cin, c.cout);
   for (uint32_t k = 0; raw && k < K; ++k)
     for (uint32_t ci = 0; ci < cin; ++ci)
       for (uint32_t co = 0; co < c.cout; ++co) {
         // spconv computes a kernel of volume 1 as features @ weight.view(in, out): the stored
-        // [out,1,1,1,1,in] buffer is read as a row-major [in][out] matrix (docs/model.md §4).
+        // [out,1,1,1,(1,)in] buffer is read as a row-major [in][out] matrix (docs/model.md §4).
         const size_t at = K == 1 ? size_t(ci) * c.cout + co : (size_t(co) * K + k) * cin + ci;
         full.w(k * cin + ci, co) = raw->data[at];
       }
+  if (c.bias) s.bias.assign(c.cout, 0.0f);
+  if (bias) s.bias = bias->data;
   if (!c.bn.empty()) {
-    std::vector<float> scale;
-    batch_norm(c.bn, c.cout, 1e-5, scale, s.bias);
+    // BN(W x + b) = (W x) * scale + (b * scale + shift): the scale goes into W, the rest is the step's bias.
+    std::vector<float> scale, shift;
+    batch_norm(c.bn, c.cout, 1e-5, scale, shift);
     for (Eigen::Index r = 0; r < full.w.rows(); ++r)
       for (uint32_t co = 0; co < c.cout; ++co) full.w(r, co) *= scale[co];
+    if (!s.bias.empty())
+      for (uint32_t co = 0; co < c.cout; ++co) shift[co] = float(double(s.bias[co]) * scale[co] + shift[co]);
+    s.bias = std::move(shift);
     s.act = c.act;
   }
+  return finish_step(std::move(s), c, full);
+}
+
+int GraphBuilder::fixed_conv(const Conv& c, const ConvWeights& weights) {
+  ConvStep s = start_step(c);
+  if (!c.bn.empty() || c.bias) throw Error("model layout: fixed step '" + c.name + "' with a BatchNorm or a bias");
+  if (weights.K != uint32_t(s.kernel.volume()) || weights.cin != channels(c.inputs) || weights.cout != c.cout)
+    throw Error("model layout: fixed step '" + c.name + "' has weights of another shape");
+  s.fixed = true;
+  s.act = c.act;
+  return finish_step(std::move(s), c, weights);
+}
+
+// Splits W's rows by input slot (each input's rows of every kernel offset) and adds the step and its output.
+int GraphBuilder::finish_step(ConvStep s, const Conv& c, const ConvWeights& full) {
+  const uint32_t K = full.K, cin = full.cin;
   uint32_t row = 0;
   for (int i : c.inputs) {
     const uint32_t ch = g_.slot_channels[size_t(i)];
@@ -124,7 +157,7 @@ void GraphBuilder::check_all_used() const {
   if (!w_) return;
   for (const auto& [key, t] : *w_)
     if (!used_.count(key))
-      throw Error("weights: unexpected tensor '" + key + "' (not part of a Flow4D " + g_.config.block + " model)");
+      throw Error("weights: unexpected tensor '" + key + "' (not part of a " + model_description(g_.config) + ")");
 }
 
 }  // namespace flow4d::model

@@ -12,7 +12,9 @@
 
 namespace flow4d::model {
 
-std::vector<int64_t> conv_shape(uint32_t out, const KernelShape& k, uint32_t in);
+// A conv weight's stored shape: [out, k0, k1, k2, k3, in] in Flow4D's 4D checkpoints, [out, k0, k1, k2, in]
+// in a 3D model's (DeltaFlow), whose kernels have k3 = 1.
+std::vector<int64_t> conv_shape(uint32_t out, const KernelShape& k, uint32_t in, bool three_d = false);
 std::string shape_str(const std::vector<int64_t>& s);
 
 class GraphBuilder {
@@ -43,20 +45,28 @@ class GraphBuilder {
     std::string out;                         // the output slot's name
     Activation act = Activation::LeakyReLU;  // after the BatchNorm (a conv without one has none)
     int residual = -1;                       // a slot added before the activation
+    bool bias = false;                       // the conv has its own bias (`name.bias`), added before the BatchNorm
   };
   // Adds the step and its output slot; returns the slot.
   int conv(const Conv& c);
+  // A step whose weights the model defines (ConvStep::fixed): `weights` is (K * Cin) x Cout, no BatchNorm.
+  int fixed_conv(const Conv& c, const ConvWeights& weights);
 
-  Flow4DGraph& graph() { return g_; }
+  ModelGraph& graph() { return g_; }
   // Throws on a loaded tensor the layout did not ask for.
   void check_all_used() const;
   const std::map<std::string, std::vector<int64_t>>& shapes() const { return shapes_; }
+  // The BatchNorm modules declared (for drawing plausible random statistics).
+  const std::set<std::string>& batch_norms() const { return batch_norms_; }
 
  private:
   const TensorMap* w_;
   std::set<std::string> used_;
   std::map<std::string, std::vector<int64_t>> shapes_;
-  Flow4DGraph g_;
+  std::set<std::string> batch_norms_;
+  ModelGraph g_;
+  ConvStep start_step(const Conv& c) const;
+  int finish_step(ConvStep s, const Conv& c, const ConvWeights& full);
 };
 
 // Channel widths of one block: its input (all its input slots together), middle and output.
@@ -71,5 +81,14 @@ void check_block_type(const std::string& block);
 // sites of `level` reading the slots x (concatenated); returns its output slot. graph_blocks.cpp.
 int add_block(GraphBuilder& b, const std::string& block, const std::string& prefix, const BlockChannels& ch, int level,
               const std::vector<int>& x);
+
+// The walks of each model over a builder (graph.cpp: Flow4D; graph_deltaflow.cpp: DeltaFlow).
+void walk_flow4d(GraphBuilder& b);
+void walk_deltaflow(GraphBuilder& b);
+// The point stage, Linear(9, 16, no bias) -> BN(eps 1e-3) -> ReLU, under `prefix` (the module holding
+// pfn_layers), and the point head, Linear(32, 32) -> BN -> ReLU -> Linear(32, 3), under `prefix` (the
+// module holding PPmodel_flow): the same in both models.
+void add_vfe(GraphBuilder& b, const std::string& prefix);
+void add_head(GraphBuilder& b, const std::string& prefix);
 
 }  // namespace flow4d::model

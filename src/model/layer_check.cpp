@@ -4,7 +4,7 @@
 
 namespace flow4d::model {
 
-std::vector<LayerDiff> compare_layers(const Flow4DGraph& graph, const ModelOutput& a, const ModelOutput& b) {
+std::vector<LayerDiff> compare_layers(const ModelGraph& graph, const ModelOutput& a, const ModelOutput& b) {
   std::vector<std::string> order = {"point features"};
   order.insert(order.end(), graph.slot_names.begin(), graph.slot_names.end());
   order.push_back("head hidden");

@@ -13,7 +13,7 @@ struct LayerDiff {
   double max_abs = 0, max_rel = 0;  // rel: max |a - b| / max(1e-6, max |b|) over the layer
 };
 // `a` against the reference `b`, every layer both have, in the graph's order.
-std::vector<LayerDiff> compare_layers(const Flow4DGraph& graph, const ModelOutput& a, const ModelOutput& b);
+std::vector<LayerDiff> compare_layers(const ModelGraph& graph, const ModelOutput& a, const ModelOutput& b);
 // Largest |a - b|; infinite when the sizes differ or only one side is NaN.
 double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b);
 

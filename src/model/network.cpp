@@ -4,15 +4,13 @@
 
 namespace flow4d::model {
 
-void add_levels(NetworkExecutor& ex) {
-  std::vector<KernelShape> strides;
-  for (int l = 0; l + 1 < Flow4DGraph::kLevels; ++l) strides.push_back(Flow4DGraph::pool_stride(l));
-  ex.plan_levels(strides);
-  for (int l = 0; l + 1 < Flow4DGraph::kLevels; ++l) ex.add_level(l, strides[l]);
+void add_levels(const ModelGraph& graph, NetworkExecutor& ex) {
+  ex.plan_levels(graph.level_strides);
+  for (int l = 0; l + 1 < graph.levels(); ++l) ex.add_level(l, graph.level_strides[size_t(l)]);
 }
 
 // Each map is built once by the executor, which may hand the same one to several steps.
-std::vector<NetworkExecutor::MapId> step_maps(const Flow4DGraph& graph, NetworkExecutor& ex) {
+std::vector<NetworkExecutor::MapId> step_maps(const ModelGraph& graph, NetworkExecutor& ex) {
   std::vector<NetworkExecutor::MapId> maps;
   for (const ConvStep& s : graph.steps) {
     switch (s.map) {
@@ -36,18 +34,18 @@ std::vector<NetworkExecutor::MapId> step_maps(const Flow4DGraph& graph, NetworkE
 namespace {
 
 // Everything up to finish().
-void record_sample(const Flow4DGraph& graph, const ModelInput& in, NetworkExecutor& ex, bool keep_layers) {
+void record_sample(const ModelGraph& graph, const ModelInput& in, NetworkExecutor& ex, bool keep_layers) {
   ex.begin_stage(kStageVoxelize);
   ex.voxelize(in);
 
   // Every level and every map before the network, so they are built (and timed) as one stage.
   ex.begin_stage(kStageMaps);
-  add_levels(ex);
+  add_levels(graph, ex);
   const std::vector<NetworkExecutor::MapId> maps = step_maps(graph, ex);
 
   // Every level's size is known now, so slots with disjoint lifetimes can share memory.
   std::vector<uint32_t> level_sites;
-  for (int l = 0; l < Flow4DGraph::kLevels; ++l) level_sites.push_back(ex.sites(l));
+  for (int l = 0; l < graph.levels(); ++l) level_sites.push_back(ex.sites(l));
   std::vector<uint32_t> value_bytes;
   for (size_t s = 0; s < graph.slot_names.size(); ++s) value_bytes.push_back(ex.slot_value_bytes(int(s)));
   ex.allocate_slots(plan_slots(graph, level_sites, !keep_layers, value_bytes));
@@ -72,7 +70,7 @@ void record_sample(const Flow4DGraph& graph, const ModelInput& in, NetworkExecut
 
 }  // namespace
 
-ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& in, NetworkExecutor& ex, bool keep_layers) {
+ModelOutput run_network(const ModelGraph& graph, const ModelInput& in, NetworkExecutor& ex, bool keep_layers) {
   if (in.points.size() != graph.config.num_frames())
     throw Error("the model needs " + std::to_string(graph.config.num_frames()) + " frames, the input has " +
                 std::to_string(in.points.size()));

@@ -70,12 +70,12 @@ class NetworkExecutor {
 
 // The walk's first parts on their own (after executor.voxelize()): every coarser level, then the map each
 // step of `graph` reads, in step order.
-void add_levels(NetworkExecutor& executor);
-std::vector<NetworkExecutor::MapId> step_maps(const Flow4DGraph& graph, NetworkExecutor& executor);
+void add_levels(const ModelGraph& graph, NetworkExecutor& executor);
+std::vector<NetworkExecutor::MapId> step_maps(const ModelGraph& graph, NetworkExecutor& executor);
 
 // Runs `graph` on `input` with `executor`. With `keep_layers` every slot keeps its own storage and the
 // output holds every layer (for comparing executors), else slots with disjoint lifetimes share memory.
-ModelOutput run_network(const Flow4DGraph& graph, const ModelInput& input, NetworkExecutor& executor,
+ModelOutput run_network(const ModelGraph& graph, const ModelInput& input, NetworkExecutor& executor,
                         bool keep_layers = false);
 
 }  // namespace flow4d::model

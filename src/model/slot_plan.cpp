@@ -10,11 +10,10 @@ uint64_t SlotPlan::total_bytes() const {
   return std::accumulate(buffer_bytes.begin(), buffer_bytes.end(), uint64_t(0));
 }
 
-SlotPlan plan_slots(const model::Flow4DGraph& g, const std::vector<uint32_t>& level_sites, bool share,
+SlotPlan plan_slots(const model::ModelGraph& g, const std::vector<uint32_t>& level_sites, bool share,
                     const std::vector<uint32_t>& value_bytes) {
   const size_t n_slots = g.slot_names.size();
-  if (level_sites.size() < size_t(model::Flow4DGraph::kLevels))
-    throw Error("plan_slots: site counts for every level needed");
+  if (level_sites.size() < size_t(g.levels())) throw Error("plan_slots: site counts for every level needed");
   if (!value_bytes.empty() && value_bytes.size() != g.slot_names.size())
     throw Error("plan_slots: value sizes for every slot needed");
   auto bytes_of = [&](int slot) {

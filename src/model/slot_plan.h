@@ -21,7 +21,7 @@ struct SlotPlan {
 // keeps every layer for --check). A slot is never placed in a buffer that a slot live at the same step
 // uses: a step's inputs stay live while it writes its output. `value_bytes[s]`: bytes per value of slot s
 // (empty: 4 everywhere).
-SlotPlan plan_slots(const model::Flow4DGraph& graph, const std::vector<uint32_t>& level_sites, bool share,
+SlotPlan plan_slots(const model::ModelGraph& graph, const std::vector<uint32_t>& level_sites, bool share,
                     const std::vector<uint32_t>& value_bytes = {});
 
 }  // namespace flow4d::model

@@ -37,7 +37,7 @@ bool switch_value(const std::string& v, const char* name, bool otherwise) {
 
 }  // namespace
 
-VulkanNetwork::VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage)
+VulkanNetwork::VulkanNetwork(vk::Context& ctx, const ModelGraph& graph, bool half_storage)
     : ctx_(ctx), graph_(graph), half_(half_storage), default_variant_(ops::default_conv_variant(ctx)) {
   // FLOW4D_GUESS_SIZES=0 waits for every sample's site counts, for measuring what the guesses buy.
   sizes_.guess = switch_value(ctx.runtime().guess_sizes, "FLOW4D_GUESS_SIZES", sizes_.guess);

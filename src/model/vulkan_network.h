@@ -23,7 +23,7 @@ class VulkanNetwork final : public NetworkExecutor {
  public:
   // `half_storage`: conv weights and the 4D network's tensors in float16, sums in float32
   // (ops::ConvStorage; the device needs 16-bit storage). The VFE's output and the head's input stay float32.
-  VulkanNetwork(vk::Context& ctx, const Flow4DGraph& graph, bool half_storage = false);
+  VulkanNetwork(vk::Context& ctx, const ModelGraph& graph, bool half_storage = false);
   ~VulkanNetwork() override;
   // Where the next samples' GPU times, transfers and memory are added (nullptr: nowhere).
   void set_profile(Profile* profile) { profile_ = profile; }
@@ -110,7 +110,7 @@ class VulkanNetwork final : public NetworkExecutor {
   void ensure_level0();
 
   vk::Context& ctx_;
-  const Flow4DGraph& graph_;
+  const ModelGraph& graph_;
   bool half_ = false;
   vk::Buffer* partial_ = nullptr;  // half storage: float32 running sums of multi-pass convs (sized per sample)
   Profile* profile_ = nullptr;

@@ -11,6 +11,43 @@ namespace flow4d::model {
 
 using nlohmann::json;
 
+namespace {
+
+// A JSON list of whole numbers, as the converter writes planes and num_layer.
+std::vector<uint32_t> whole_numbers(const std::string& text, const char* what) {
+  const json v = json::parse(text);
+  if (!v.is_array()) throw Error(std::string(what) + " must be a list of whole numbers, got " + text);
+  std::vector<uint32_t> out;
+  for (const json& n : v) {
+    if (!n.is_number_integer() || n.get<int64_t>() < 0 || n.get<int64_t>() > 100000)
+      throw Error(std::string(what) + " must be a list of whole numbers, got " + text);
+    out.push_back(n.get<uint32_t>());
+  }
+  return out;
+}
+
+void read_deltaflow_options(const std::map<std::string, std::string>& m, const std::string& path, DeltaFlowOptions& o) {
+  auto need = [&](const char* key) -> const std::string& {
+    auto it = m.find(key);
+    if (it == m.end())
+      throw Error("weights file '" + path + "': a DeltaFlow model without '" + key + "' in its metadata");
+    return it->second;
+  };
+  try {
+    o.planes = whole_numbers(need("planes"), "planes");
+    o.num_layer = whole_numbers(need("num_layer"), "num_layer");
+    const json decay = json::parse(need("decay_factor"));
+    if (!decay.is_number() || !std::isfinite(decay.get<double>()))
+      throw Error("decay_factor must be a finite number, got " + need("decay_factor"));
+    o.decay_factor = decay.get<double>();
+    o.decoder = need("decoder_option");
+  } catch (const json::exception& e) {
+    throw Error("weights file '" + path + "': unreadable DeltaFlow metadata (" + e.what() + ")");
+  }
+}
+
+}  // namespace
+
 model::ModelConfig config_from_metadata(const std::map<std::string, std::string>& m, const std::string& path) {
   auto need = [&](const char* key) -> const std::string& {
     auto it = m.find(key);
@@ -57,6 +94,8 @@ model::ModelConfig config_from_metadata(const std::map<std::string, std::string>
     throw Error("weights file '" + path + "': unreadable model metadata (" + e.what() + ")");
   }
   if (m.count("block")) c.block = m.at("block");
+  if (m.count("model")) c.model = m.at("model");
+  if (c.is_deltaflow()) read_deltaflow_options(m, path, c.deltaflow);
   c.voxels.grid();  // throws a clear message on a degenerate range
   return c;
 }
@@ -64,9 +103,18 @@ model::ModelConfig config_from_metadata(const std::map<std::string, std::string>
 std::map<std::string, std::string> metadata_for(const model::ModelConfig& c, const std::string& source) {
   json range = {c.voxels.min[0], c.voxels.min[1], c.voxels.min[2], c.voxels.max[0], c.voxels.max[1], c.voxels.max[2]};
   json voxel = {c.voxels.voxel, c.voxels.voxel, c.voxels.voxel};
-  return {{"format", kFormat},          {"num_frames", std::to_string(c.num_frames())},
-          {"voxel_size", voxel.dump()}, {"point_cloud_range", range.dump()},
-          {"block", c.block},           {"source", source}};
+  std::map<std::string, std::string> m = {{"format", kFormat},          {"num_frames", std::to_string(c.num_frames())},
+                                          {"voxel_size", voxel.dump()}, {"point_cloud_range", range.dump()},
+                                          {"source", source},           {"model", c.model}};
+  if (!c.is_deltaflow()) {
+    m["block"] = c.block;
+    return m;
+  }
+  m["planes"] = json(c.deltaflow.planes).dump();
+  m["num_layer"] = json(c.deltaflow.num_layer).dump();
+  m["decay_factor"] = json(c.deltaflow.decay_factor).dump();
+  m["decoder_option"] = c.deltaflow.decoder;
+  return m;
 }
 
 // The converter refuses these values; a file that did not come through it is held to the same rule here.
@@ -88,7 +136,7 @@ std::string implausible_value(const TensorMap& tensors) {
   return "";
 }
 
-model::Flow4DGraph load_graph(const std::string& path) {
+model::ModelGraph load_graph(const std::string& path) {
   io::SafetensorsFile f = io::read_safetensors(path);
   const model::ModelConfig config = config_from_metadata(f.metadata, path);
   for (const auto& [name, dtype] : f.skipped)
@@ -103,8 +151,8 @@ model::Flow4DGraph load_graph(const std::string& path) {
   }
 }
 
-model::Flow4DGraph untrained_graph(const model::ModelConfig& config, uint32_t seed) {
-  return model::build_flow4d_graph(config, model::random_flow4d_weights(seed, config.block));
+model::ModelGraph untrained_graph(const model::ModelConfig& config, uint32_t seed) {
+  return model::build_graph(config, model::random_weights(seed, config));
 }
 
 }  // namespace flow4d::model

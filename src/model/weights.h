@@ -18,8 +18,8 @@ std::map<std::string, std::string> metadata_for(const model::ModelConfig& config
 // load_graph refuses; the trainer holds every step's weights to it, so it never writes a file it would refuse.
 std::string implausible_value(const TensorMap& tensors);
 
-model::Flow4DGraph load_graph(const std::string& path);
+model::ModelGraph load_graph(const std::string& path);
 // The untrained stand-in: deterministic pseudo-random weights of the official shapes.
-model::Flow4DGraph untrained_graph(const model::ModelConfig& config, uint32_t seed = 1);
+model::ModelGraph untrained_graph(const model::ModelConfig& config, uint32_t seed = 1);
 
 }  // namespace flow4d::model

@@ -96,7 +96,7 @@ TuneReport tune(const TuneOptions& o, const TuneProgressFn& progress,
   model::ModelConfig cfg;
   cfg.voxels.frames = o.frames;
   cfg.block = o.block;
-  const model::Flow4DGraph graph = o.weights.empty() ? model::untrained_graph(cfg, 1) : model::load_graph(o.weights);
+  const model::ModelGraph graph = o.weights.empty() ? model::untrained_graph(cfg, 1) : model::load_graph(o.weights);
   const std::vector<io::FrameData> window = tuning_frames(o, graph.config.num_frames());
   const model::ModelInput input = model::prepare_input(io::model_frames(window), graph.config);
 

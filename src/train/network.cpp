@@ -18,7 +18,7 @@ using Index = Eigen::Index;
 constexpr double kSlope = 0.01;  // LeakyReLU of the 4D network (docs/model.md §3)
 
 // The kernel map of every step, built once per distinct map, as model::step_maps asks an executor for them.
-void build_step_maps(const model::Flow4DGraph& g, const std::vector<SiteSet>& levels,
+void build_step_maps(const model::ModelGraph& g, const std::vector<SiteSet>& levels,
                      const std::vector<Downsample>& pools, SampleGeometry& s) {
   std::map<std::pair<int, std::array<int32_t, 4>>, int> submanifold;
   std::map<int, int> pooling, inverse;
@@ -58,7 +58,7 @@ void select_head_points(SampleGeometry& s) {
 
 }  // namespace
 
-SampleGeometry prepare_sample(const model::Flow4DGraph& g, const model::ModelInput& in) {
+SampleGeometry prepare_sample(const model::ModelGraph& g, const model::ModelInput& in) {
   if (in.points.size() != g.config.num_frames())
     throw Error("the model needs " + std::to_string(g.config.num_frames()) + " frames, the input has " +
                 std::to_string(in.points.size()));
@@ -69,8 +69,8 @@ SampleGeometry prepare_sample(const model::Flow4DGraph& g, const model::ModelInp
   s.features = vfe_features(s.voxels, g.config.voxels);
   std::vector<SiteSet> levels = {s.voxels.sites};
   std::vector<Downsample> pools;
-  for (int l = 0; l + 1 < model::Flow4DGraph::kLevels; ++l) {
-    pools.push_back(cpu::downsample_fast(levels.back(), model::Flow4DGraph::pool_stride(l)));
+  for (const KernelShape& stride : g.level_strides) {
+    pools.push_back(cpu::downsample_fast(levels.back(), stride));
     levels.push_back(pools.back().out);
   }
   for (const SiteSet& l : levels) s.level_sites.push_back(uint32_t(l.size()));
@@ -123,7 +123,7 @@ Rows<T> TrainableFlow4D<T>::forward(const model::ModelInput& input, Flow4DCache<
 template <class T>
 Rows<T> TrainableFlow4D<T>::forward(SampleGeometry geometry, Flow4DCache<T>& cache, Mode mode) const {
   const EigenSingleThread single;
-  const model::Flow4DGraph& g = graph_;
+  const model::ModelGraph& g = graph_;
   cache = {};
   cache.mode = mode;
   cache.geometry = std::move(geometry);
@@ -195,7 +195,7 @@ template <class T>
 Flow4DParams<T> TrainableFlow4D<T>::gradients(const Flow4DCache<T>& cache, const Rows<T>& d_residual) const {
   if (cache.mode != Mode::Train) throw Error("trainable Flow4D: backward needs a training-mode forward");
   const EigenSingleThread single;
-  const model::Flow4DGraph& g = graph_;
+  const model::ModelGraph& g = graph_;
   const SampleGeometry& s = cache.geometry;
   if (d_residual.rows() != Index(s.pc0_count) || d_residual.cols() != 3)
     throw Error("trainable Flow4D: d_residual must be N0 x 3");

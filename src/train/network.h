@@ -63,7 +63,7 @@ struct SampleGeometry {
   std::vector<int32_t> head_points;       // the same points as indices among all points
   std::vector<int32_t> head_sites;        // their sites
 };
-SampleGeometry prepare_sample(const model::Flow4DGraph& graph, const model::ModelInput& input);
+SampleGeometry prepare_sample(const model::ModelGraph& graph, const model::ModelInput& input);
 
 enum class Mode { Train, Eval };
 
@@ -87,7 +87,7 @@ class TrainableFlow4D {
   TrainableFlow4D(const model::ModelConfig& config, const core::TensorMap& weights);
 
   // The graph's structure (steps, slots, levels). Its folded weights are dropped: they would go stale.
-  const model::Flow4DGraph& graph() const { return graph_; }
+  const model::ModelGraph& graph() const { return graph_; }
   const Flow4DParams<T>& params() const { return params_; }
   Flow4DParams<T>& params() { return params_; }
 
@@ -118,13 +118,13 @@ class TrainableFlow4D {
   T& parameter(const std::string& key, size_t index);
 
  private:
-  model::Flow4DGraph graph_;
+  model::ModelGraph graph_;
   Flow4DParams<T> params_;
 };
 
 // The learnable tensors of `p` (a model's parameters or a gradient of them) keyed by checkpoint key, in the
 // checkpoint layout; `graph` gives the step names.
 template <class T>
-ParamMap<T> to_checkpoint(const model::Flow4DGraph& graph, const Flow4DParams<T>& p);
+ParamMap<T> to_checkpoint(const model::ModelGraph& graph, const Flow4DParams<T>& p);
 
 }  // namespace flow4d::train

@@ -89,7 +89,7 @@ void add_linear(std::vector<TensorRef<T>>& refs, const std::string& key, Rows<T>
                   size_t(w.cols())});
 }
 
-uint32_t step_cin(const model::Flow4DGraph& g, const model::ConvStep& s) {
+uint32_t step_cin(const model::ModelGraph& g, const model::ConvStep& s) {
   uint32_t cin = 0;
   for (int i : s.inputs) cin += g.slot_channels[size_t(i)];
   return cin;
@@ -100,7 +100,7 @@ const char* const kHead = "pointhead_3D.PPmodel_flow";
 
 // Every checkpoint tensor and where it lives in p (which must be sized by size_params).
 template <class T>
-std::vector<TensorRef<T>> tensor_refs(const model::Flow4DGraph& g, Flow4DParams<T>& p) {
+std::vector<TensorRef<T>> tensor_refs(const model::ModelGraph& g, Flow4DParams<T>& p) {
   std::vector<TensorRef<T>> refs;
   add_linear(refs, std::string(kVfe) + ".0.weight", p.vfe.w);
   add_bn(refs, std::string(kVfe) + ".1", p.vfe.bn);
@@ -125,12 +125,12 @@ std::vector<TensorRef<T>> tensor_refs(const model::Flow4DGraph& g, Flow4DParams<
 
 // The read-only uses (export, gradients by key) share the table; they never write through it.
 template <class T>
-std::vector<TensorRef<T>> tensor_refs(const model::Flow4DGraph& g, const Flow4DParams<T>& p) {
+std::vector<TensorRef<T>> tensor_refs(const model::ModelGraph& g, const Flow4DParams<T>& p) {
   return tensor_refs(g, const_cast<Flow4DParams<T>&>(p));
 }
 
 template <class T>
-Flow4DParams<T> size_params(const model::Flow4DGraph& g) {
+Flow4DParams<T> size_params(const model::ModelGraph& g) {
   Flow4DParams<T> p;
   p.vfe.w = Rows<T>::Zero(9, 16);
   p.vfe.bn = BatchNorm<T>::init(16, 1e-3);
@@ -191,7 +191,7 @@ core::TensorMap TrainableFlow4D<T>::export_weights() const {
 }
 
 template <class T>
-ParamMap<T> to_checkpoint(const model::Flow4DGraph& graph, const Flow4DParams<T>& p) {
+ParamMap<T> to_checkpoint(const model::ModelGraph& graph, const Flow4DParams<T>& p) {
   ParamMap<T> out;
   for (const TensorRef<T>& r : tensor_refs(graph, p)) {
     if (!r.learnable) continue;
@@ -236,7 +236,7 @@ ParamMap<T> TrainableFlow4D<T>::backward(const Flow4DCache<T>& cache, const Rows
 }
 
 #define FLOW4D_TRAIN_NETWORK_PARAMS(T)                                                             \
-  template ParamMap<T> to_checkpoint(const model::Flow4DGraph&, const Flow4DParams<T>&);           \
+  template ParamMap<T> to_checkpoint(const model::ModelGraph&, const Flow4DParams<T>&);            \
   template TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig&, const core::TensorMap&); \
   template core::TensorMap TrainableFlow4D<T>::export_weights() const;                             \
   template ParamMap<T> TrainableFlow4D<T>::parameters() const;                                     \

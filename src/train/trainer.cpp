@@ -399,7 +399,7 @@ std::map<std::string, std::string> trained_metadata(const model::ModelConfig& co
 
 eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights,
                            const std::vector<LogFrames>& logs) {
-  const model::Flow4DGraph graph = model::build_flow4d_graph(config, weights);
+  const model::ModelGraph graph = model::build_flow4d_graph(config, weights);
   eval::Report report;
   for (const LogFrames& log : logs)
     for (size_t t = 0; t < targets_of(log); ++t) {
