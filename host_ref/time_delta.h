@@ -8,9 +8,10 @@
 // k is DeltaFlow's time index (0 = pc0, 1 = the frame before it, ...), so pc1's features are compared with
 // each earlier frame's, recent frames weighted more; a frame without a site at v contributes a zero row,
 // and a site of pc1 alone keeps sum(c_k) f_{T-1}. The division by T - 1 (the frames other than pc1) is
-// folded into the coefficients. Terms are added in k order, every operation rounded to float32, none fused:
-// the GPU twin (ops/time_delta.h) gives the same bits. (The authors add the products f1 * w_k and
-// -f_k * w_k as separate sparse entries and divide at the end; the two agree to a few float32 ulps.)
+// folded into the coefficients. Terms are added in k order, every operation rounded to float32, none fused.
+// The executors compute D as a pooling over t with weights sum(c_k) I for pc1 and -c_k I for frame
+// T - 2 - k (src/model/graph_deltaflow.cpp), a few float32 roundings from this; so do the authors, who add
+// the products f1 * w_k and -f_k * w_k as separate sparse entries and divide at the end.
 #include <cstdint>
 #include <vector>
 

@@ -11,7 +11,6 @@
 #include "host_ref/kernel_map.h"
 #include "host_ref/point_features.h"
 #include "host_ref/conv_tiles.h"
-#include "host_ref/time_delta.h"
 #include "host_ref/sparse_conv.h"
 #include "model/layer_check.h"
 #include "model/vulkan_network.h"
@@ -22,7 +21,6 @@
 #include "ops/rows.h"
 #include "ops/conv_order.h"
 #include "ops/sparse_conv.h"
-#include "ops/time_delta.h"
 #include "ops/voxelize.h"
 #include "sparse/site_set.h"
 #include "synth/lidar_scene.h"
@@ -172,35 +170,6 @@ CheckResult check_replay(vk::Context& ctx, const model::ModelGraph& g, const mod
           same, ms};
 }
 
-// DeltaFlow's delta over the window's voxel sites, with random 16-channel features: the union's keys
-// identical, the delta bitwise (every operation exactly rounded, none fused, on both sides).
-CheckResult check_time_delta(vk::Context& ctx, const core::SiteSet& sites, std::mt19937& rng) {
-  const uint32_t n = uint32_t(sites.size()), channels = 16, frames = sites.grid.t;
-  const core::RowMatrix f = random_rows(std::max(n, 1u), channels, rng);
-  const std::vector<float> c = ref::delta_coefficients(frames, 0.4);
-  const ref::TimeDelta want = ref::time_delta(sites, f.topRows(n), c);
-  vk::Buffer keys(ctx, uint64_t(std::max(n, 1u)) * 4), coefficients(ctx, c.size() * 4);
-  vk::Buffer out_keys(ctx, uint64_t(std::max(n, 1u)) * 4), out_rows(ctx, uint64_t(std::max(n, 1u)) * channels * 4),
-      count_buffer(ctx, 4);
-  if (n) keys.upload(sites.keys);
-  coefficients.upload(c);
-  const auto rows = ops::upload_rows(ctx, f);
-  vk::Sequence seq(ctx);
-  ops::time_delta(seq, keys, *rows, n, channels, frames, coefficients,
-                  {&out_keys, &out_rows, vk::BufferRange(count_buffer, 0, 4)});
-  seq.run();
-  const uint32_t m = count_buffer.download_as<uint32_t>(1)[0];
-  bool pass = m == want.sites.size();
-  std::string measure = pass ? "" : "site count differs";
-  if (pass && m) measure = "union keys: " + compare_ints(out_keys.download_as<uint32_t>(m), want.sites.keys, pass);
-  if (pass) {
-    const core::RowMatrix got = ops::download_rows(out_rows, m, channels);
-    pass = std::memcmp(got.data(), want.features.data(), size_t(m) * channels * 4) == 0;
-    measure = pass ? "identical (bitwise)" : "the delta differs in some bit";
-  }
-  return {"DeltaFlow delta", count(n, "sites") + " -> " + count(m, "sites"), measure, pass, gpu_ms(seq)};
-}
-
 // The fused point head on pc0 (frame F - 2) of the window, with random weights and voxel features.
 CheckResult check_point_head(vk::Context& ctx, std::span<const core::FramePoints> points, const core::VoxelSpec& spec,
                              const ref::Voxelization& cv, std::mt19937& rng) {
@@ -347,7 +316,6 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
 
   // Convolutions through those maps (the device's own maps, checked identical above).
   std::mt19937 rng(o.seed);
-  results.push_back(check_time_delta(ctx, sites, rng));
   {
     vk::Sequence seq(ctx);
     const ops::DeviceKernelMap& m = level0.submanifold(seq, {{3, 3, 3, 1}});
@@ -398,6 +366,12 @@ std::vector<CheckResult> run_device_checks(vk::Context& ctx, const CheckOptions&
   const model::ModelInput in2 = model::prepare_input(std::span(window).last(2), conv4d);
   results.push_back(
       check_network(ctx, model::untrained_graph(conv4d, o.seed), in2, pc0, tuning, "Flow4D, Conv4D blocks, 2 frames"));
+  // DeltaFlow (OpenSceneFlow's default configuration) on the same 5-frame window: its delta, 3D MinkUNet
+  // and Flow4D's head through the same walk.
+  model::ModelConfig deltaflow = cfg;
+  deltaflow.model = model::kDeltaFlow;
+  results.push_back(check_network(ctx, model::untrained_graph(deltaflow, o.seed), in, pc0, tuning,
+                                  "DeltaFlow, 5 frames, " + variants));
   if (ctx.info().storage_buffer_16bit)
     results.push_back(check_network(ctx, model::untrained_graph(cfg, o.seed), in, pc0, tuning,
                                     "Flow4D, 5 frames, float16 storage", true));
