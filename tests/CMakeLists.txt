@@ -22,6 +22,7 @@ add_executable(flow4d_tests
   row_gemm_test.cpp
   conv_order_test.cpp
   model_bruteforce_test.cpp
+  deltaflow_bruteforce_test.cpp
   model_test.cpp
   api_test.cpp
   point_cloud_files_test.cpp
@@ -63,7 +64,7 @@ gtest_discover_tests(flow4d_tests
 # tests take the AVX2 kernels wherever the machine has them, so these keep the portable path covered end to
 # end (the GPU against it, brute force against it, and a training run that lowers its loss and resumes bitwise).
 add_test(NAME cpu_executor_eigen_kernels
-  COMMAND flow4d_tests "--gtest_filter=ModelGpuTest.FiveFrameGeneratedLogMatchesTheCpu:ModelGpuTest.Av2SampleTwoFrameModelMatchesTheCpu:ModelBruteForceTest.*:ApiTest.VulkanMatchesCpuAndReportsCheckAndStages:TrainTest.ATinyModelLowersItsLoss:TrainTest.AResumedRunMatchesAnUninterruptedOneBitwise:RowGemmTest.*")
+  COMMAND flow4d_tests "--gtest_filter=ModelGpuTest.FiveFrameGeneratedLogMatchesTheCpu:ModelGpuTest.Av2SampleTwoFrameModelMatchesTheCpu:ModelBruteForceTest.*:DeltaFlowBruteForceTest.*:ApiTest.VulkanMatchesCpuAndReportsCheckAndStages:TrainTest.ATinyModelLowersItsLoss:TrainTest.AResumedRunMatchesAnUninterruptedOneBitwise:RowGemmTest.*")
 set_tests_properties(cpu_executor_eigen_kernels PROPERTIES TIMEOUT 600
   ENVIRONMENT "FLOW4D_VALIDATION=1;FLOW4D_CPU_KERNELS=eigen")
 

@@ -30,8 +30,8 @@ model::ModelConfig deltaflow_config(std::vector<uint32_t> num_layer = {2, 2, 2, 
 }
 
 struct LayoutCount {
-  size_t entries = 0;      // state_dict entries, num_batches_tracked included
-  uint64_t learned = 0;    // weights, biases, BatchNorm gamma and beta
+  size_t entries = 0;    // state_dict entries, num_batches_tracked included
+  uint64_t learned = 0;  // weights, biases, BatchNorm gamma and beta
 };
 
 LayoutCount count_layout(const model::ModelConfig& c) {
@@ -73,9 +73,7 @@ TEST(DeltaFlowLayoutTest, TheVariantsHaveOpenSceneFlowsTensors) {
 }
 
 TEST(DeltaFlowLayoutTest, OptionsTheEngineDoesNotImplementAreRefusedByName) {
-  const auto refused = [](model::ModelConfig c) {
-    return test::error_of([&] { model::model_tensor_shapes(c); });
-  };
+  const auto refused = [](model::ModelConfig c) { return test::error_of([&] { model::model_tensor_shapes(c); }); };
   model::ModelConfig c = deltaflow_config();
   c.deltaflow.decoder = "deflow";
   EXPECT_NE(refused(c).find("decoder_option 'deflow' is not implemented"), std::string::npos) << refused(c);

@@ -119,9 +119,9 @@ void walk_deltaflow(GraphBuilder& b) {
                                  frame_diagonal(T, C, per_frame));
 
   const int features = add_minkunet(b, delta);
-  g.output_slot = b.fixed_conv({"to frame voxels", Map::Inverse, over_frames, 0, {features}, C, "", "voxel features",
-                                Activation::None},
-                               frame_diagonal(T, C, std::vector<float>(T, 1.0f)));
+  g.output_slot = b.fixed_conv(
+      {"to frame voxels", Map::Inverse, over_frames, 0, {features}, C, "", "voxel features", Activation::None},
+      frame_diagonal(T, C, std::vector<float>(T, 1.0f)));
   add_head(b, "flowdecoder");
 }
 
