@@ -1,17 +1,25 @@
 #!/usr/bin/python3
-"""Convert a Flow4D PyTorch Lightning checkpoint (.ckpt) into the .safetensors file flow4d-vk loads.
+"""Convert a Flow4D or DeltaFlow PyTorch Lightning checkpoint (.ckpt) into the .safetensors file flow4d-vk loads.
 
 Needs only the Python standard library and numpy: torch, Lightning and omegaconf are not imported. The
 checkpoint's pickle is read by a restricted unpickler that rebuilds tensors from the zip's raw storages
 and OmegaConf configs as plain data, and refuses every pickled global that is not on its allow-list, so
-a checkpoint cannot run code. The model's hyper-parameters (num_frames, voxel_size, point_cloud_range,
-block type) go into the safetensors metadata; every tensor is checked against the official layout.
+a checkpoint cannot run code.
+
+The model is OpenSceneFlow's cfg.model.target._target_ (or cfg.model.name): Flow4D (STDB-P blocks) or
+DeltaFlow (its MinkUNet with the 'default' decoder); other models are refused by name. The hyper-parameters
+(model, num_frames, voxel_size, point_cloud_range; Flow4D's block type; DeltaFlow's planes, num_layer,
+decay_factor, decoder_option) go into the safetensors metadata, DeltaFlow's only where the engine
+implements them and its grid is the one the engine voxelizes; every tensor is checked against the model's
+layout and written as float32, the BatchNorm counters dropped.
 
     tools/convert_checkpoint.py flow4d_best.ckpt flow4d.safetensors
+    tools/convert_checkpoint.py deltaflow_best.ckpt deltaflow.safetensors
 """
 import _compat_pickle
 import argparse
 import json
+import math
 import os
 import pickle
 import struct
@@ -40,14 +48,27 @@ DECODER = [("up_subm_5", 64, 64, (2, 2, 1, 1), ("STDB_4_2_1", 128, 128, 64)),
            ("up_subm_2", 64, 32, (2, 2, 2, 1), ("STDB_1_2_1", 64, 32, 16))]
 
 
-def official_shapes():
-    """name -> shape of every tensor, num_batches_tracked counters included (shape ())."""
-    s = {}
+def add_bn(s, prefix, n):
+    """A BatchNorm's four [n] tensors and its num_batches_tracked counter (shape ())."""
+    for leaf in ("weight", "bias", "running_mean", "running_var"):
+        s[f"{prefix}.{leaf}"] = (n,)
+    s[f"{prefix}.num_batches_tracked"] = ()
 
-    def bn(prefix, n):
-        for leaf in ("weight", "bias", "running_mean", "running_var"):
-            s[f"{prefix}.{leaf}"] = (n,)
-        s[f"{prefix}.num_batches_tracked"] = ()
+
+def add_vfe_and_head(s, vfe, head):
+    """The voxel feature net and the point head, which Flow4D and DeltaFlow share under their own names."""
+    s[f"{vfe}.pfn_layers.0.0.weight"] = (16, 9)
+    add_bn(s, f"{vfe}.pfn_layers.0.1", 16)
+    s[f"{head}.PPmodel_flow.0.weight"] = (32, 32)
+    s[f"{head}.PPmodel_flow.0.bias"] = (32,)
+    add_bn(s, f"{head}.PPmodel_flow.1", 32)
+    s[f"{head}.PPmodel_flow.3.weight"] = (3, 32)
+    s[f"{head}.PPmodel_flow.3.bias"] = (3,)
+
+
+def official_shapes():
+    """name -> shape of every tensor of Flow4D STDB-P, num_batches_tracked counters included (shape ())."""
+    s = {}
 
     def block(name, i, m, o, pool):
         p = f"network_4D.{name}."
@@ -58,8 +79,8 @@ def official_shapes():
         s[p + "temporal_conv_2.weight"] = (m, 1, 1, 1, 3, m)
         s[p + "fusion_conv_2.weight"] = (o, 1, 1, 1, 1, 3 * m)
         for b in ("bn_s_1", "bn_t_1", "bn_fusion_1", "bn_s_2", "bn_t_2"):
-            bn(p + b, m)
-        bn(p + "bn_fusion_2", o)
+            add_bn(s, p + b, m)
+        add_bn(s, p + "bn_fusion_2", o)
         if pool:
             s[p + "pool.weight"] = (o,) + pool + (o,)
 
@@ -68,13 +89,43 @@ def official_shapes():
     for up, cin, cout, stride, (name, i, m, o) in DECODER:
         s[f"network_4D.{up}.weight"] = (cout,) + stride + (cin,)
         block(name, i, m, o, None)
-    s["embedder_4D.feature_net.pfn_layers.0.0.weight"] = (16, 9)
-    bn("embedder_4D.feature_net.pfn_layers.0.1", 16)
-    s["pointhead_3D.PPmodel_flow.0.weight"] = (32, 32)
-    s["pointhead_3D.PPmodel_flow.0.bias"] = (32,)
-    bn("pointhead_3D.PPmodel_flow.1", 32)
-    s["pointhead_3D.PPmodel_flow.3.weight"] = (3, 32)
-    s["pointhead_3D.PPmodel_flow.3.bias"] = (3,)
+    add_vfe_and_head(s, "embedder_4D.feature_net", "pointhead_3D")
+    return s
+
+
+def deltaflow_shapes(planes, num_layer):
+    """name -> shape of every tensor of DeltaFlow's MinkUNet with these widths (10) and blocks per stage (9),
+    counters included: the layout src/model/graph_deltaflow.cpp walks (tests/deltaflow_test.cpp counts it).
+    Sparse 3D conv weights are [out, k, k, k, in]."""
+    P, s = planes, {}
+
+    def conv_bn(p, k, i, o):
+        s[f"{p}.net.0.weight"] = (o, k, k, k, i)
+        add_bn(s, f"{p}.net.1", o)
+
+    def residual(p, i, o):  # two 3x3x3 convs; a 1x1 conv with bias and BN on the shortcut when widths differ
+        conv_bn(p, 3, i, o)
+        s[f"{p}.net.3.weight"] = (o, 3, 3, 3, o)
+        add_bn(s, f"{p}.net.4", o)
+        if i != o:
+            s[f"{p}.downsample.0.weight"] = (o, 1, 1, 1, i)
+            s[f"{p}.downsample.0.bias"] = (o,)
+            add_bn(s, f"{p}.downsample.1", o)
+
+    s["backbone.conv_input.0.weight"] = (P[1], 3, 3, 3, P[0])
+    add_bn(s, "backbone.conv_input.1", P[1])
+    s["backbone.conv_input.3.weight"] = (P[1], 3, 3, 3, P[1])
+    add_bn(s, "backbone.conv_input.4", P[1])
+    for st in range(1, 5):  # a 2x2x2 stride-2 conv keeping the width, then the stage's residual blocks
+        conv_bn(f"backbone.stage{st}.0", 2, P[st], P[st])
+        for j in range(1, num_layer[st - 1] + 1):
+            residual(f"backbone.stage{st}.{j}", P[st] if j == 1 else P[st + 1], P[st + 1])
+    for u in range(1, 5):  # an inverse conv, then blocks on it joined with stage 4 - u's output (0: conv_input)
+        w, skip = P[u + 5], P[5 - u]
+        conv_bn(f"backbone.up{u}.0", 2, P[u + 4], w)  # P[5] out of stage 4, then the previous up's width
+        for j in range(num_layer[u + 3]):
+            residual(f"backbone.up{u}.1.{j}", w + skip if j == 0 else w, w)
+    add_vfe_and_head(s, "pc2voxel.feature_net", "flowdecoder")
     return s
 
 
@@ -278,10 +329,120 @@ def plain(obj):
     return obj
 
 
+# ---------------------------------------------------------------------------------------------------------
+# Which model a checkpoint holds, and its options.
+# OpenSceneFlow's class (the last part of cfg.model.target._target_) and its cfg.model.name -> the engine's
+# model name (src/model/graph.h), the one the metadata's `model` carries.
+MODELS = {"Flow4D": "flow4d", "DeltaFlow": "deltaflow"}
+SUPPORTED = ("Flow4D (_target_ 'src.models.Flow4D', name 'flow4d') and DeltaFlow (_target_ "
+             "'src.models.DeltaFlow', name 'deltaflow')")
+# What OpenSceneFlow's DeltaFlow class takes where its config lacks the key. Its shipped config sets
+# decay_factor 0.4; a config without the key ran with the class's 1.0, so its weights were trained with 1.0.
+DELTAFLOW_DEFAULTS = {"planes": [16, 32, 64, 128, 256, 256, 128, 64, 32, 16], "num_layer": [2] * 9,
+                      "decay_factor": 1.0, "decoder_option": "default"}
+
+
+def which_model(model):
+    """The engine's name for the model of cfg.model: its _target_ decides, cfg.model.name where there is
+    none; a config that names no model is read as Flow4D, as the converter always did."""
+    target = model.get("target") if isinstance(model.get("target"), dict) else {}
+    cls, name = target.get("_target_"), model.get("name")
+    by_name = str(name).lower() if str(name).lower() in MODELS.values() else None
+    if cls is not None:
+        by_class = MODELS.get(str(cls).rsplit(".", 1)[-1])
+        if by_class is None:
+            raise ConvertError(f"the checkpoint holds OpenSceneFlow's '{cls}' model (cfg.model.target._target_), "
+                               f"which the engine does not run; this converter supports {SUPPORTED}")
+        if name is not None and by_name not in (None, by_class):
+            raise ConvertError(f"cfg.model.target._target_ '{cls}' and cfg.model.name '{name}' name different "
+                               "models; refusing to guess which the weights are")
+        return by_class
+    if name is None:
+        return "flow4d"
+    if by_name is None:
+        raise ConvertError(f"the checkpoint holds a model named '{name}' (cfg.model.name), which the engine does "
+                           f"not run; this converter supports {SUPPORTED}")
+    return by_name
+
+
+def whole_numbers(value, key, count):
+    if not (isinstance(value, list) and len(value) == count
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+        raise ConvertError(f"{key} must be a list of {count} whole numbers, the checkpoint has {value!r}")
+    return value
+
+
+def deltaflow_options(target):
+    """planes, num_layer, decay_factor and decoder_option from cfg.model.target, held to what the engine
+    implements (src/model/graph_deltaflow.cpp checks the same when it loads the file)."""
+    o = {k: target.get(k, v) for k, v in DELTAFLOW_DEFAULTS.items()}
+    planes = whole_numbers(o["planes"], "planes", 10)
+    num_layer = whole_numbers(o["num_layer"], "num_layer", 9)
+    if planes[0] != 16 or planes[-1] != 16:  # the voxel feature net and the point head are 16 wide
+        raise ConvertError(f"planes {planes} must start and end with 16 (the engine's voxel feature net and point "
+                           "head are 16 wide)")
+    if any(not 1 <= p <= 1024 for p in planes):
+        raise ConvertError(f"planes {planes} has a width outside 1..1024 (the engine's range)")
+    # The ninth entry is never read by the network; it is still held to a small whole number.
+    for i, n in enumerate(num_layer):
+        if not (1 if i < 8 else 0) <= n <= 16:
+            raise ConvertError(f"num_layer {num_layer}: entry {i} is {n}, outside {1 if i < 8 else 0}..16 "
+                               "(blocks per stage the engine runs)")
+    decay = o["decay_factor"]
+    if isinstance(decay, bool) or not isinstance(decay, (int, float)) or not math.isfinite(decay) \
+            or not 0 <= decay <= 16:
+        raise ConvertError(f"decay_factor {decay!r} is not a finite number in 0..16 (the engine's range)")
+    if o["decoder_option"] != "default":
+        raise ConvertError(f"decoder_option '{o['decoder_option']}' is not implemented (the engine runs 'default')")
+    return {"planes": planes, "num_layer": num_layer, "decay_factor": float(decay), "decoder_option": "default"}
+
+
+def rounded_cells(lo, hi, voxel):
+    """Cells on one axis as the engine's voxelizer counts them (src/core/voxel_spec.cpp): the metadata's
+    numbers as float32, their difference over the voxel in double, rounded half away from zero."""
+    with np.errstate(over="ignore"):
+        lo, hi, voxel = (float(np.float32(x)) for x in (lo, hi, voxel))
+    if not all(math.isfinite(x) for x in (lo, hi, voxel)) or not (hi > lo and voxel > 0):
+        return 0
+    q = (hi - lo) / voxel
+    return int(q) + (q - int(q) >= 0.5)
+
+
+def deltaflow_grid(voxel, rng, stored):
+    """The grid DeltaFlow's voxels lie on. OpenSceneFlow sizes it abs(int((min - max) / voxel)) in doubles,
+    which truncates; the engine rounds. Where the two differ the model's voxels would not be the engine's,
+    so the checkpoint is refused rather than run on a shifted grid."""
+    if len(set(voxel)) != 1:
+        raise ConvertError(f"voxel_size {voxel} is not cubic (the engine's voxels are)")
+    if not all(math.isfinite(x) for x in voxel + rng) or not voxel[0] > 0:
+        raise ConvertError(f"voxel_size {voxel} / point_cloud_range {rng} must be finite, the voxel positive")
+    for a, axis in enumerate("xyz"):
+        if not rng[a] < rng[a + 3]:
+            raise ConvertError(f"point_cloud_range {rng} does not have min < max on the {axis} axis")
+    truncated = [abs(int((rng[a] - rng[a + 3]) / voxel[a])) for a in range(3)]
+    rounded = [rounded_cells(rng[a], rng[a + 3], voxel[a]) for a in range(3)]
+    for a, axis in enumerate("xyz"):
+        if not (1 <= truncated[a] <= 65536 and 1 <= rounded[a] <= 65536):
+            raise ConvertError(f"point_cloud_range {rng} / voxel_size {voxel[0]} gives {truncated[a]} cells on the "
+                               f"{axis} axis (1 to 65536 needed)")
+        if truncated[a] != rounded[a]:
+            raise ConvertError(f"point_cloud_range {rng} / voxel_size {voxel[0]} gives a grid of {truncated} cells "
+                               f"as OpenSceneFlow truncates it but {rounded} as the engine rounds it ({axis} axis "
+                               "differs): the voxels would not line up; refusing the checkpoint")
+    if truncated[2] < 16:  # four stride-2 stages must leave the z axis at least one cell
+        raise ConvertError(f"the grid {truncated} has {truncated[2]} cells in z; DeltaFlow's four halvings need 16")
+    if stored is not None and whole_numbers(stored, "grid_feature_size", 3) != truncated:
+        raise ConvertError(f"grid_feature_size {stored} in the checkpoint, but point_cloud_range {rng} / "
+                           f"voxel_size {voxel[0]} give {truncated}")
+    return truncated
+
+
 def model_config(ckpt):
     hp = plain(ckpt.get("hyper_parameters", {}))
     cfg = hp.get("cfg", hp)
-    target = (cfg.get("model") or {}).get("target") or {}
+    model = cfg.get("model") if isinstance(cfg.get("model"), dict) else {}
+    target = model.get("target") if isinstance(model.get("target"), dict) else {}
+    name = which_model(model)
 
     def find(key):
         for where in (target, cfg, hp):
@@ -297,10 +458,34 @@ def model_config(ckpt):
     frames = int(find("num_frames"))
     if not 2 <= frames <= 10:
         raise ConvertError(f"num_frames {frames} is outside 2..10")
-    return {"num_frames": frames, "voxel_size": voxel, "point_cloud_range": rng}
+    out = {"model": name, "num_frames": frames, "voxel_size": voxel, "point_cloud_range": rng}
+    if name == "deltaflow":
+        out.update(deltaflow_options(target))
+        out["grid"] = deltaflow_grid(voxel, rng, target.get("grid_feature_size"))
+    return out
 
 
-def extract_weights(ckpt):
+def compact(numbers):
+    """[2,2,2]: a JSON list without spaces, as the metadata and messages write planes and num_layer."""
+    return json.dumps(numbers, separators=(",", ":"))
+
+
+def layout(cfg):
+    """The tensors the model of cfg has, and the layout's name for messages."""
+    if cfg["model"] == "deltaflow":
+        return (deltaflow_shapes(cfg["planes"], cfg["num_layer"]),
+                f"DeltaFlow layout (planes {compact(cfg['planes'])}, num_layer {compact(cfg['num_layer'])})")
+    return official_shapes(), "Flow4D STDB-P layout"
+
+
+def describe(cfg):
+    """The model as the summary line names it."""
+    if cfg["model"] == "deltaflow":
+        return f"DeltaFlow (num_layer {compact(cfg['num_layer'])}, decay {cfg['decay_factor']:g})"
+    return "Flow4D STDB-P"
+
+
+def extract_weights(ckpt, cfg):
     sd = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
     if not isinstance(sd, dict):
         raise ConvertError("the checkpoint has no state_dict (not a Lightning checkpoint?)")
@@ -309,14 +494,14 @@ def extract_weights(ckpt):
         if not isinstance(v, np.ndarray):
             raise ConvertError(f"state_dict entry '{k}' is not a tensor")
         weights[k[len("model."):] if k.startswith("model.") else k] = v
-    shapes = official_shapes()
+    shapes, name = layout(cfg)
     missing = sorted(set(shapes) - set(weights))
     extra = sorted(set(weights) - set(shapes))
     if missing:
         raise ConvertError(f"{len(missing)} tensor(s) missing from the checkpoint, e.g. '{missing[0]}'"
                            + (f" (all: {', '.join(missing)})" if len(missing) <= 8 else ""))
     if extra:
-        raise ConvertError(f"{len(extra)} tensor(s) the Flow4D STDB-P layout does not have, e.g. '{extra[0]}'"
+        raise ConvertError(f"{len(extra)} tensor(s) the {name} does not have, e.g. '{extra[0]}'"
                            + (f" (all: {', '.join(extra)})" if len(extra) <= 8 else ""))
     for k, shape in shapes.items():
         if tuple(weights[k].shape) != shape:
@@ -342,6 +527,19 @@ def write_safetensors(path, tensors, metadata):
     os.replace(tmp, path)
 
 
+def metadata_for(cfg, source):
+    """What src/model/weights.cpp reads: the geometry and `model` always, Flow4D's block, DeltaFlow's options."""
+    m = {"format": FORMAT, "num_frames": str(cfg["num_frames"]), "voxel_size": json.dumps(cfg["voxel_size"]),
+         "point_cloud_range": json.dumps(cfg["point_cloud_range"])}
+    if cfg["model"] == "deltaflow":
+        m.update({"source": source, "model": "deltaflow", "planes": compact(cfg["planes"]),
+                  "num_layer": compact(cfg["num_layer"]), "decay_factor": json.dumps(cfg["decay_factor"]),
+                  "decoder_option": cfg["decoder_option"]})
+    else:
+        m.update({"block": "STDB-P", "source": source, "model": "flow4d"})
+    return m
+
+
 def convert(src, dst, force=False):
     if os.path.exists(dst) and not force:
         raise ConvertError(f"'{dst}' exists; pass --force to replace it")
@@ -351,17 +549,14 @@ def convert(src, dst, force=False):
     if not isinstance(ckpt, dict):
         raise ConvertError("the checkpoint is not a dict (not a Lightning checkpoint?)")
     cfg = model_config(ckpt)
-    weights = extract_weights(ckpt)
+    weights = extract_weights(ckpt, cfg)
     learned = {k: v for k, v in weights.items() if not k.endswith("num_batches_tracked")}
     for k, v in learned.items():
         if not np.issubdtype(v.dtype, np.floating):
             raise ConvertError(f"tensor '{k}' is {v.dtype}, expected floating point")
         if not np.all(np.isfinite(v)):
             raise ConvertError(f"tensor '{k}' has non-finite values")
-    metadata = {"format": FORMAT, "num_frames": str(cfg["num_frames"]), "voxel_size": json.dumps(cfg["voxel_size"]),
-                "point_cloud_range": json.dumps(cfg["point_cloud_range"]), "block": "STDB-P",
-                "source": os.path.basename(src)}
-    write_safetensors(dst, learned, metadata)
+    write_safetensors(dst, learned, metadata_for(cfg, os.path.basename(src)))
     params = sum(int(np.prod(v.shape)) for k, v in learned.items() if "running_" not in k)
     return cfg, len(weights), len(learned), params
 
@@ -377,8 +572,9 @@ def main(argv=None):
     except ConvertError as e:
         print(f"convert_checkpoint: error: {e}", file=sys.stderr)
         return 1
-    print(f"{a.output}: {written} tensors ({entries} checkpoint entries, counters dropped), {params:,} learnable "
-          f"parameters; num_frames {cfg['num_frames']}, voxel {cfg['voxel_size']}, range {cfg['point_cloud_range']}")
+    print(f"{a.output}: {describe(cfg)}, {written} tensors ({entries} checkpoint entries, counters dropped), "
+          f"{params:,} learnable parameters; num_frames {cfg['num_frames']}, voxel {cfg['voxel_size']}, "
+          f"range {cfg['point_cloud_range']}")
     return 0
 
 
