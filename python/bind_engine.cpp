@@ -22,6 +22,8 @@ py::dict info_dict(const ModelInfo& i) {
   d["range_max"] = i.range_max;
   d["voxel_size"] = i.voxel_size;
   d["grid"] = i.grid;
+  d["model"] = i.model;
+  d["description"] = i.description;
   d["block"] = i.block;
   d["parameters"] = i.parameters;
   d["convs"] = i.convs;
@@ -104,11 +106,13 @@ py::dict summary_dict(const LogSummary& s) {
 }  // namespace
 
 void bind_engine(py::module_& m) {
-  py::class_<Model>(m, "Model", "Flow4D weights (a .safetensors file from tools/convert_checkpoint.py).")
+  py::class_<Model>(m, "Model", "Flow4D or DeltaFlow weights (a .safetensors file from tools/convert_checkpoint.py).")
       .def(py::init([](const py::handle& path) { return Model::load(weights_path(path)); }), py::arg("path"))
       .def_static("untrained", &Model::untrained, py::arg("frames") = 5, py::arg("seed") = 1,
                   py::arg("block") = "STDB-P",
                   "Deterministic pseudo-random weights of the official shapes (no meaningful flow).")
+      .def_static("untrained_deltaflow", &Model::untrained_deltaflow, py::arg("frames") = 5, py::arg("seed") = 1,
+                  "The same for DeltaFlow (OpenSceneFlow's default configuration).")
       .def_property_readonly("info", [](const Model& model) { return info_dict(model.info()); })
       .def("__repr__", [](const Model& model) {
         return "<flow4d.Model " + model.info().source + ", " + std::to_string(model.info().frames) + " frames>";

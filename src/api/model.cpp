@@ -1,4 +1,6 @@
 // flow4d::Model: weights from a converted checkpoint, or the untrained stand-in.
+#include <cstdio>
+
 #include "api/model_data.h"
 #include "flow4d/error.h"
 #include "model/weights.h"
@@ -7,15 +9,24 @@ namespace flow4d {
 
 namespace {
 
-uint64_t learnable_parameters(const std::string& block) {
+uint64_t learnable_parameters(const model::ModelConfig& config) {
   uint64_t n = 0;
-  for (const auto& [key, shape] : model::flow4d_tensor_shapes(block)) {
+  for (const auto& [key, shape] : model::model_tensor_shapes(config)) {
     if (key.find("running_") != std::string::npos) continue;
     uint64_t v = 1;
     for (int64_t d : shape) v *= uint64_t(d);
     n += v;
   }
   return n;
+}
+
+std::string describe_config(const model::ModelConfig& c) {
+  if (!c.is_deltaflow()) return "Flow4D " + c.block;
+  std::string layers;
+  for (uint32_t n : c.deltaflow.num_layer) layers += (layers.empty() ? "" : ",") + std::to_string(n);
+  char decay[32];
+  std::snprintf(decay, sizeof decay, "%g", c.deltaflow.decay_factor);
+  return "DeltaFlow, num_layer [" + layers + "], decay " + decay + ", " + c.deltaflow.decoder + " head";
 }
 
 std::shared_ptr<Model::Data> describe(model::ModelGraph graph, std::string source, bool untrained) {
@@ -28,8 +39,10 @@ std::shared_ptr<Model::Data> describe(model::ModelGraph graph, std::string sourc
   i.range_max = v.max;
   i.voxel_size = v.voxel;
   i.grid = {g.x, g.y, g.z, g.t};
-  i.block = graph.config.block;
-  i.parameters = learnable_parameters(graph.config.block);
+  i.model = graph.config.model;
+  i.block = graph.config.is_deltaflow() ? "" : graph.config.block;
+  i.description = describe_config(graph.config);
+  i.parameters = learnable_parameters(graph.config);
   i.folded_values = graph.parameter_count();
   i.convs = graph.steps.size();
   i.source = std::move(source);
@@ -48,6 +61,15 @@ Model Model::untrained(uint32_t frames, uint32_t seed, const std::string& block)
   model::ModelConfig cfg;
   cfg.voxels.frames = frames;
   cfg.block = block;
+  return Model(describe(model::untrained_graph(cfg, seed), "untrained (seed " + std::to_string(seed) + ")", true));
+}
+
+Model Model::untrained_deltaflow(uint32_t frames, uint32_t seed) {
+  if (frames < 2)
+    throw Error("a DeltaFlow model needs at least 2 frames (pc0 and pc1), asked for " + std::to_string(frames));
+  model::ModelConfig cfg;
+  cfg.model = model::kDeltaFlow;
+  cfg.voxels.frames = frames;
   return Model(describe(model::untrained_graph(cfg, seed), "untrained (seed " + std::to_string(seed) + ")", true));
 }
 

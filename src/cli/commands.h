@@ -48,7 +48,8 @@ struct InferOptions : InputOptions {
   std::string baseline;  // "pose": ego-motion flow only, no model
   uint32_t seed = 1, num_frames = 0;
   size_t profile_layers = 12;
-  std::string block;  // --untrained: the block type (empty: STDB-P)
+  std::string block;             // --untrained: the block type (empty: STDB-P)
+  std::string model = "flow4d";  // --untrained: the model (flow4d, deltaflow)
   Backend backend = Backend::Vulkan;
   Precision precision = Precision::FP32;
   double check_tolerance = 1e-4;

@@ -69,8 +69,16 @@ Model model_for(const InferOptions& o) {
   if (o.untrained) {
     std::fprintf(stderr, "flow4d: using UNTRAINED pseudo-random weights (seed %u): the flow is not meaningful\n",
                  o.seed);
-    return Model::untrained(o.num_frames ? o.num_frames : 5, o.seed, o.block.empty() ? "STDB-P" : o.block);
+    const uint32_t frames = o.num_frames ? o.num_frames : 5;
+    if (o.model == "deltaflow") {
+      if (!o.block.empty()) throw Error("--block chooses a Flow4D block type; DeltaFlow has none");
+      return Model::untrained_deltaflow(frames, o.seed);
+    }
+    if (o.model != "flow4d") throw Error("--model '" + o.model + "' is unknown (flow4d, deltaflow)");
+    return Model::untrained(frames, o.seed, o.block.empty() ? "STDB-P" : o.block);
   }
+  if (o.model != "flow4d")
+    throw Error("--model chooses the model of --untrained weights; a weights file names its own");
   if (!o.block.empty())
     throw Error("--block chooses the block type of --untrained weights; a weights file names its own");
   if (o.weights.empty())
@@ -228,6 +236,7 @@ Action add_infer_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--baseline", o.baseline, "'pose': write ego-motion flow only (no weights, no model)");
   sub->add_flag("--untrained", o.untrained, "use deterministic pseudo-random weights instead (no meaningful flow)");
   sub->add_option("--seed", o.seed, "seed of --untrained weights")->capture_default_str();
+  sub->add_option("--model", o.model, "model of --untrained weights: flow4d or deltaflow")->capture_default_str();
   sub->add_option("--block", o.block,
                   "block type of --untrained weights: STDB-P (the released model), STDB-B, STDB-D or Conv4D (the "
                   "paper's ablation); default STDB-P");

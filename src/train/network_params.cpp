@@ -158,9 +158,21 @@ const TensorRef<T>& find_ref(const std::vector<TensorRef<T>>& refs, const std::s
 
 }  // namespace
 
+namespace {
+
+const model::ModelConfig& trainable(const model::ModelConfig& config) {
+  if (config.is_deltaflow())
+    throw Error(
+        "training: the CPU trainer trains Flow4D models; DeltaFlow runs (infer, eval, submit) but does not "
+        "train here yet");
+  return config;
+}
+
+}  // namespace
+
 template <class T>
 TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const core::TensorMap& weights)
-    : graph_(model::build_flow4d_graph(config, weights)) {  // checks every key and shape
+    : graph_(model::build_flow4d_graph(trainable(config), weights)) {  // checks every key and shape
   cpu::keep_freed_memory_for_reuse();
   for (model::ConvStep& s : graph_.steps) {
     s.weights.clear();

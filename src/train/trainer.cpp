@@ -297,6 +297,8 @@ core::TensorMap initial_weights(TrainRun& o) {
   }
   const io::SafetensorsFile f = io::read_safetensors(o.init);
   const model::ModelConfig c = model::config_from_metadata(f.metadata, o.init);
+  if (c.is_deltaflow())
+    throw Error("train: --init '" + o.init + "' is a DeltaFlow model; the CPU trainer trains Flow4D models only");
   if (const std::string bad = model::implausible_value(f.tensors); !bad.empty())
     throw Error("train: --init '" + o.init + "': " + bad + ", which the weights loader refuses");
   // No weight's shape involves the time axis's length, so a model trained on fewer frames seeds a run on more:
