@@ -3,6 +3,8 @@
 // (host_ref/time_delta.h), and the Vulkan executor against the CPU one on a generated log and the AV2 sample.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
 #include <cstdio>
 #include <filesystem>
 
@@ -15,7 +17,9 @@
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
 #include "tests/error_of.h"
+#include "io/safetensors.h"
 #include "tests/gpu_test.h"
+#include "tests/scratch_dir.h"
 
 namespace flow4d {
 namespace {
@@ -200,6 +204,56 @@ TEST_F(DeltaFlowGpuTest, Av2SampleInThePublishedGeometryMatchesTheCpu) {
   const double diff = compare(g, in);
   EXPECT_LE(diff, 1e-4);
   std::printf("DeltaFlow on the AV2 sample (0.15 m, z 40): max |residual difference| Vulkan vs CPU %.3g m\n", diff);
+}
+
+struct CommandResult {
+  int status;
+  std::string out;
+};
+CommandResult flow4d_command(const std::string& args) {
+  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[512];
+  while (p && fgets(buf, sizeof buf, p)) out += buf;
+  const int st = p ? pclose(p) : -1;
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+// A DeltaFlow weights file through the commands a user runs: weights, infer with --check on Vulkan, the CPU
+// backend, and eval of what infer wrote; the trainer refuses it by name.
+TEST_F(DeltaFlowGpuTest, TheCommandsRunADeltaFlowWeightsFile) {
+  test::ScratchDir dir("deltaflow_cli");
+  model::ModelConfig c = deltaflow_config({1, 1, 1, 1, 1, 1, 1, 1, 1});
+  c.deltaflow.planes = {16, 16, 16, 16, 16, 16, 16, 16, 16, 16};
+  c.voxels.frames = 2;
+  const std::string weights = dir / "deltaflow.safetensors", log = dir / "scene.h5";
+  io::write_safetensors(weights, model::random_weights(3, c), model::metadata_for(c, "test"));
+  synth::SceneOptions o = synth::SceneOptions::tiny();
+  o.frames = 3;
+  o.azimuth_steps = 120;
+  synth::write_log(log, synth::make_scene(o), true);
+
+  const CommandResult info = flow4d_command("weights " + weights);
+  ASSERT_EQ(info.status, 0) << info.out;
+  EXPECT_NE(info.out.find("DeltaFlow, num_layer [1,1,1,1,1,1,1,1,1], decay 0.4, default head, 2 frames"),
+            std::string::npos)
+      << info.out;
+  const CommandResult run =
+      flow4d_command("infer --weights " + weights + " --input " + log + " --check --output " + (dir / "flow.h5"));
+  ASSERT_EQ(run.status, 0) << run.out;
+  EXPECT_NE(run.out.find("check: PASS"), std::string::npos) << run.out;
+  const CommandResult cpu = flow4d_command("infer --backend cpu --weights " + weights + " --input " + log +
+                                           " --output " + (dir / "flow_cpu.h5"));
+  ASSERT_EQ(cpu.status, 0) << cpu.out;
+  const CommandResult scored = flow4d_command("eval --pred " + (dir / "flow.h5") + " --gt " + log);
+  ASSERT_EQ(scored.status, 0) << scored.out;
+  EXPECT_NE(scored.out.find("EPE"), std::string::npos) << scored.out;
+  const CommandResult train = flow4d_command("train --init " + weights + " --train " + log +
+                                             " --frames 2 --steps 1 --out " + (dir / "trained.safetensors"));
+  EXPECT_NE(train.status, 0);
+  EXPECT_NE(train.out.find("is a DeltaFlow model"), std::string::npos) << train.out;
+  EXPECT_FALSE(fs::exists(dir / "trained.safetensors"));
 }
 
 }  // namespace
