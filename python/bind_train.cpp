@@ -68,7 +68,10 @@ const std::map<std::string, Setter>& setters() {
       {"loss", set(&TrainOptions::loss)},
       {"seed", set(&TrainOptions::seed)},
       {"init", set_path(&TrainOptions::init, "init")},
+      {"model", set(&TrainOptions::model)},
       {"block", set(&TrainOptions::block)},
+      {"planes", set(&TrainOptions::planes)},
+      {"num_layer", set(&TrainOptions::num_layer)},
       {"voxel_size", set(&TrainOptions::voxel_size)},
       {"val_every", set(&TrainOptions::val_every)},
       {"checkpoint_every", set(&TrainOptions::checkpoint_every)},
@@ -128,11 +131,13 @@ py::dict train(const py::handle& train_logs, const py::handle& out, const py::ob
 }  // namespace
 
 void bind_train(py::module_& m) {
-  m.def("train", &train, py::arg("train"), py::arg("out"), py::kw_only(), py::arg("progress") = py::none(),
-        "Train Flow4D on the CPU (DeFlow loss, Adam) on logs with ground-truth flow and write the weights to `out`.\n"
-        "train: a log, a directory of logs or a list of them. Options by keyword, as `flow4d train`'s with dashes as\n"
-        "underscores (val, frames, steps, lr, cosine, augment, seed, init, ...). progress(step: dict, total: int) is\n"
-        "called after every step. An existing checkpoint (out + '.ckpt') of the same run is resumed.");
+  m.def(
+      "train", &train, py::arg("train"), py::arg("out"), py::kw_only(), py::arg("progress") = py::none(),
+      "Train Flow4D or DeltaFlow on the CPU (DeFlow loss, Adam) on logs with ground-truth flow and write the weights\n"
+      "to `out`.\n"
+      "train: a log, a directory of logs or a list of them. Options by keyword, as `flow4d train`'s with dashes as\n"
+      "underscores (val, frames, steps, lr, cosine, augment, seed, init, model, ...). progress(step: dict, total:\n"
+      "int) is called after every step. An existing checkpoint (out + '.ckpt') of the same run is resumed.");
   m.def(
       "export_checkpoint",
       [](const py::handle& checkpoint, const py::handle& out, bool half, bool force) {

@@ -42,6 +42,7 @@ add_executable(flow4d_tests
   time_reversal_test.cpp
   half_test.cpp
   train_network_test.cpp
+  deltaflow_train_test.cpp
   block_variants_test.cpp
   conv_tuning_test.cpp
   train_step_test.cpp

@@ -221,7 +221,7 @@ CommandResult flow4d_command(const std::string& args) {
 }
 
 // A DeltaFlow weights file through the commands a user runs: weights, infer with --check on Vulkan, the CPU
-// backend, and eval of what infer wrote; the trainer refuses it by name.
+// backend, eval of what infer wrote, and a training step from it, whose weights are DeltaFlow's again.
 TEST_F(DeltaFlowGpuTest, TheCommandsRunADeltaFlowWeightsFile) {
   test::ScratchDir dir("deltaflow_cli");
   model::ModelConfig c = deltaflow_config({1, 1, 1, 1, 1, 1, 1, 1, 1});
@@ -251,9 +251,12 @@ TEST_F(DeltaFlowGpuTest, TheCommandsRunADeltaFlowWeightsFile) {
   EXPECT_NE(scored.out.find("EPE"), std::string::npos) << scored.out;
   const CommandResult train = flow4d_command("train --init " + weights + " --train " + log +
                                              " --frames 2 --steps 1 --out " + (dir / "trained.safetensors"));
-  EXPECT_NE(train.status, 0);
-  EXPECT_NE(train.out.find("is a DeltaFlow model"), std::string::npos) << train.out;
-  EXPECT_FALSE(fs::exists(dir / "trained.safetensors"));
+  ASSERT_EQ(train.status, 0) << train.out;
+  const CommandResult trained = flow4d_command("weights " + (dir / "trained.safetensors"));
+  ASSERT_EQ(trained.status, 0) << trained.out;
+  EXPECT_NE(trained.out.find("DeltaFlow, num_layer [1,1,1,1,1,1,1,1,1], decay 0.4, default head, 2 frames"),
+            std::string::npos)
+      << trained.out;
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include "host_ref/kernel_map.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
+#include "tests/network_gradient_check.h"
 #include "tests/tiny_model.h"
 
 namespace flow4d {
@@ -182,35 +183,6 @@ SmallCase small_case() {
   return c;
 }
 
-double dot(const Rd& a, const Rd& b) { return (a.array() * b.array()).sum(); }
-
-// Central differences on L = sum(R .* residual) in double. The network is piecewise smooth: every ReLU and
-// LeakyReLU has a kink at 0, and a parameter of the first levels moves ~1e5 activations (by up to ~50 h), so
-// at h = 1e-5 some of them cross their kink between the two evaluations and the difference quotient is off
-// by ~1e-3 (observed; it then moves erratically, not smoothly, as h shrinks). So the step is made kink-free
-// instead: h starts at 1e-5 and is quartered until no activation input of the network (VFE, every
-// BatchNorm'd conv, head) has a different sign at p - h or p + h than at p. Then L is smooth on
-// [p - h, p + h] and the central difference is exact up to ~h^2 |L'''| + 1e-16 |L| / h. Entries are
-// compared as |analytic - numeric| <= 1e-5 * max(|numeric|, 1e-3 * the largest |numeric| checked): the
-// worst seen is 1.4e-6 (the VFE's gamma, which needs h ~ 2e-9, where rounding is ~1e-6 of it); a wrong or
-// missing term is >= 1e-3.
-constexpr double kFdStartStep = 1e-5, kFdMinStep = 1e-9;
-constexpr double kFdTolerance = 1e-5;
-
-// The sign of every activation's input: where L has its kinks.
-std::vector<bool> kink_signature(const tr::TrainableFlow4D<double>& net, const tr::Flow4DCache<double>& c) {
-  std::vector<bool> s;
-  const auto add = [&](const Rd& m) {
-    for (Index i = 0; i < m.size(); ++i) s.push_back(m.data()[i] > 0);
-  };
-  add(c.vfe.a);
-  for (size_t i = 0; i < net.graph().steps.size(); ++i)
-    if (net.graph().steps[i].act == core::Activation::LeakyReLU)
-      add(c.slots[size_t(net.graph().steps[i].output)]);  // LeakyReLU keeps the sign
-  add(c.head.a);
-  return s;
-}
-
 // One entry or two from each kind of parameter; indices are drawn at random within the tensor.
 const char* const kCheckedTensors[] = {
     "embedder_4D.feature_net.pfn_layers.0.0.weight",  // VFE linear
@@ -233,36 +205,6 @@ const char* const kCheckedTensors[] = {
     "pointhead_3D.PPmodel_flow.3.bias",
 };
 
-// L = sum(R .* residual) of a training forward on a fixed geometry, and central differences of it.
-struct FiniteDifferences {
-  tr::TrainableFlow4D<double>& net;
-  const tr::SampleGeometry& geometry;
-  const Rd& R;
-  std::vector<bool> base;  // the kink signature at the unperturbed parameters
-
-  double loss(std::vector<bool>& signature) const {
-    tr::Flow4DCache<double> cache;
-    const double l = dot(R, net.forward(geometry, cache, tr::Mode::Train));
-    signature = kink_signature(net, cache);
-    return l;
-  }
-  // dL/d(key[index]) with the largest step (from kFdStartStep, quartered) that crosses no kink; h = 0 if none.
-  std::pair<double, double> derivative(const std::string& key, size_t index) const {
-    double& p = net.parameter(key, index);
-    const double keep = p;
-    for (double h = kFdStartStep; h >= kFdMinStep; h /= 4) {
-      std::vector<bool> s_up, s_down;
-      p = keep + h;
-      const double up = loss(s_up);
-      p = keep - h;
-      const double down = loss(s_down);
-      p = keep;
-      if (s_up == base && s_down == base) return {(up - down) / (2 * h), h};
-    }
-    return {0.0, 0.0};
-  }
-};
-
 // The analytic gradient of a small network of `block` against central differences, one entry of each of
 // `keys` (drawn at random within the tensor).
 void expect_gradients_match_finite_differences(const std::string& block, uint32_t seed,
@@ -276,35 +218,7 @@ void expect_gradients_match_finite_differences(const std::string& block, uint32_
   std::printf("[ small case ] %zu points, level sites %u %u %u %u %u, %zu head points\n",
               geometry.voxels.point_site.size(), geometry.level_sites[0], geometry.level_sites[1],
               geometry.level_sites[2], geometry.level_sites[3], geometry.level_sites[4], geometry.head_rows.size());
-  const Rd R = random_rows<double>(Index(geometry.pc0_count), 3, seed + 1);
-  tr::Flow4DCache<double> cache;
-  net.forward(geometry, cache, tr::Mode::Train);
-  const tr::ParamMap<double> grad = net.backward(cache, R);
-  EXPECT_EQ(grad.count("pointhead_3D.PPmodel_flow.1.running_mean"), 0u);  // statistics are not learned
-  EXPECT_EQ(grad.size(), net.parameters().size());
-
-  const FiniteDifferences fd{net, geometry, R, kink_signature(net, cache)};
-  std::mt19937 rng(seed + 2);
-  struct Entry {
-    std::string key;
-    size_t index;
-    double analytic, numeric, h;
-  };
-  std::vector<Entry> entries;
-  for (const std::string& key : keys) {
-    const size_t index = rng() % grad.at(key).data.size();
-    const auto [numeric, h] = fd.derivative(key, index);
-    ASSERT_GT(h, 0.0) << key << "[" << index << "]: activations cross a kink at every step tried";
-    entries.push_back({key, index, grad.at(key).data[index], numeric, h});
-  }
-  double largest = 0;
-  for (const Entry& e : entries) largest = std::max(largest, std::abs(e.numeric));
-  for (const Entry& e : entries) {
-    const double err = std::abs(e.analytic - e.numeric) / std::max(std::abs(e.numeric), 1e-3 * largest);
-    std::printf("  %-46s [%6zu] h %.1e analytic %+.9e numeric %+.9e rel %.1e\n", e.key.c_str(), e.index, e.h,
-                e.analytic, e.numeric, err);
-    EXPECT_LE(err, kFdTolerance) << e.key << "[" << e.index << "]";
-  }
+  test::expect_network_gradients(net, geometry, seed, keys);
 }
 
 TEST(TrainNetworkBackward, WholeNetworkMatchesFiniteDifferences) {

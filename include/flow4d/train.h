@@ -1,7 +1,7 @@
 #pragma once
-// Training Flow4D on the CPU, without PyTorch or CUDA (docs/training.md): the DeFlow loss, Adam, a CSV and
-// a PNG of the run, and a checkpoint that the same call resumes bit for bit. `flow4d train` is this call
-// with its options from the command line. Part of flow4d::tools.
+// Training Flow4D or DeltaFlow on the CPU, without PyTorch or CUDA (docs/training.md): the DeFlow loss, Adam,
+// a CSV and a PNG of the run, and a checkpoint that the same call resumes bit for bit. `flow4d train` is this
+// call with its options from the command line. Part of flow4d::tools.
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -22,14 +22,18 @@ struct FLOW4D_API TrainOptions {
   int64_t batch = 1;             // samples per step, their gradients averaged
   double lr = 1e-3, lr_min = 0;  // Adam's rate; with cosine, the schedule's end
   bool cosine = false;
-  int64_t warmup = 0;             // linear warm-up steps
-  double clip = 10.0;             // the gradients' global norm is clipped to this (0: none)
-  std::string augment = "full";   // full (rotation about z and mirror), mirror, none
-  bool reverse_time = false;      // half the samples read backwards in time (logs with instance ids)
-  std::string loss = "deflow";    // deflow, or deflow-relative (errors of movers over 1 m/s divided by speed)
-  uint32_t seed = 1;              // initial weights, data order and augmentation
-  std::string init;               // weights to start from; empty: seeded random ones
-  std::string block;              // STDB-P, STDB-B, STDB-D, Conv4D; empty: init's, or STDB-P
+  int64_t warmup = 0;            // linear warm-up steps
+  double clip = 10.0;            // the gradients' global norm is clipped to this (0: none)
+  std::string augment = "full";  // full (rotation about z and mirror), mirror, none
+  bool reverse_time = false;     // half the samples read backwards in time (logs with instance ids)
+  std::string loss = "deflow";   // deflow, or deflow-relative (errors of movers over 1 m/s divided by speed)
+  uint32_t seed = 1;             // initial weights, data order and augmentation
+  std::string init;              // weights to start from; empty: seeded random ones
+  std::string model;             // flow4d or deltaflow; empty: init's, or flow4d
+  std::string block;             // Flow4D: STDB-P, STDB-B, STDB-D, Conv4D; empty: init's, or STDB-P
+  // DeltaFlow: the widths (10, the first and last 16) and the residual blocks per stage (9; the ninth is never
+  // read); empty: init's, or MinkUNet18's (16, 32, 64, 128, 256, 256, 128, 64, 32, 16 and 2 each)
+  std::vector<uint32_t> planes, num_layer;
   double voxel_size = 0;          // metres; 0: init's, or 0.2
   int64_t val_every = 0;          // steps between validations on val_logs (0: at the end only)
   int64_t checkpoint_every = 50;  // steps between checkpoints (0: at the end only)

@@ -1,4 +1,5 @@
-// `flow4d train`: Flow4D trained on the CPU on logs with ground-truth flow, through flow4d::train_model.
+// `flow4d train`: Flow4D or DeltaFlow trained on the CPU on logs with ground-truth flow, through
+// flow4d::train_model.
 #include <unistd.h>
 
 #include <algorithm>
@@ -65,7 +66,8 @@ class TrainProgress {
 }  // namespace
 
 Action add_train_command(CLI::App& app, const GlobalOptions&) {
-  auto* sub = app.add_subcommand("train", "Train Flow4D on the CPU (DeFlow loss, Adam) on logs with ground-truth flow");
+  auto* sub = app.add_subcommand(
+      "train", "Train Flow4D or DeltaFlow on the CPU (DeFlow loss, Adam) on logs with ground-truth flow");
   static TrainOptions o;
   static bool no_augment = false;
   sub->add_option("--train", o.train_logs,
@@ -112,9 +114,20 @@ Action add_train_command(CLI::App& app, const GlobalOptions&) {
   sub->add_option("--checkpoint", o.checkpoint, "the run's checkpoint (default: OUT.ckpt); an existing one is resumed");
   sub->add_option("--csv", o.csv, "per-step loss and validation metrics (default: OUT.csv)");
   sub->add_flag("--force", o.force, "replace an existing --out file");
+  sub->add_option("--model", o.model,
+                  "model of a fresh run: flow4d (default) or deltaflow; with --init, the weights' own")
+      ->check(CLI::IsMember({"flow4d", "deltaflow"}));
   sub->add_option("--block", o.block,
-                  "block type: STDB-P (the released model; default), STDB-B, STDB-D or Conv4D (the paper's ablation); "
-                  "with --init, the weights' own");
+                  "Flow4D's block type: STDB-P (the released model; default), STDB-B, STDB-D or Conv4D (the paper's "
+                  "ablation); with --init, the weights' own");
+  sub->add_option("--planes", o.planes,
+                  "DeltaFlow's 10 widths, the first and last 16 (default 16,32,64,128,256,256,128,64,32,16); with "
+                  "--init, the weights' own")
+      ->delimiter(',');
+  sub->add_option("--num-layer", o.num_layer,
+                  "DeltaFlow's residual blocks per stage, 9 numbers (default 2 each, MinkUNet18; 1 each is the "
+                  "smallest); with --init, the weights' own")
+      ->delimiter(',');
   sub->add_option("--voxel-size", o.voxel_size,
                   "voxel edge in metres over the same range (default: --init's, or the released model's 0.2); "
                   "weights trained on another one are trained on this one");

@@ -1,5 +1,6 @@
 // TrainableFlow4D's forward, backward and running statistics: model/network.cpp's walk (voxelize, levels,
-// one map per step, the steps in order, the head on pc0) in training mode, and that walk reversed.
+// one map per step, the steps in order, the head on pc0) in training mode, and that walk reversed. Each step
+// is conv -> (its own bias) -> (BatchNorm) -> (+ residual) -> activation, as the graph says.
 #include "train/network.h"
 
 #include <utility>
@@ -15,7 +16,23 @@ namespace flow4d::train {
 namespace {
 
 using Index = Eigen::Index;
-constexpr double kSlope = 0.01;  // LeakyReLU of the 4D network (docs/model.md §3)
+constexpr double kSlope = 0.01;  // LeakyReLU of Flow4D's network (docs/model.md §3)
+
+template <class T>
+Rows<T> activate(Rows<T> z, Activation act) {
+  if (act == Activation::LeakyReLU) return leaky_relu_forward(z, kSlope);
+  if (act == Activation::ReLU) return relu_forward(z);
+  return z;
+}
+
+// y = act(a) has a's sign where a > 0 and is 0 or negative elsewhere (ReLU, LeakyReLU with slope > 0), and
+// both backwards test only `> 0`, so y stands in for a.
+template <class T>
+Rows<T> activate_backward(const Rows<T>& y, Rows<T> dy, Activation act) {
+  if (act == Activation::LeakyReLU) return leaky_relu_backward(y, dy, kSlope);
+  if (act == Activation::ReLU) return relu_backward(y, dy);
+  return dy;
+}
 
 // The kernel map of every step, built once per distinct map, as model::step_maps asks an executor for them.
 void build_step_maps(const model::ModelGraph& g, const std::vector<SiteSet>& levels,
@@ -143,10 +160,10 @@ Rows<T> TrainableFlow4D<T>::forward(SampleGeometry geometry, Flow4DCache<T>& cac
     const model::ConvStep& st = g.steps[i];
     const ConvLayer<T>& c = params_.convs[i];
     Rows<T> z = conv_multi_forward(step_inputs(st, cache.slots), map_of(s, i), c.w);
+    if (c.has_bias && z.rows() > 0) z.rowwise() += c.bias;  // before the batch statistics, as PyTorch adds it
     if (c.has_bn) z = train ? batch_norm_train(z, c.bn, cache.bn[i]) : batch_norm_eval(z, c.bn);
     if (st.residual >= 0) z += cache.slots[size_t(st.residual)];
-    if (st.act == Activation::LeakyReLU) z = leaky_relu_forward(z, kSlope);
-    cache.slots[size_t(st.output)] = std::move(z);
+    cache.slots[size_t(st.output)] = activate(std::move(z), st.act);
   }
   const Rows<T>& out = cache.slots[size_t(g.output_slot)];
   const Rows<T> r =
@@ -172,6 +189,7 @@ Flow4DParams<T> zero_like(const Flow4DParams<T>& p) {
   for (ConvLayer<T>& c : g.convs) {
     c.w.setZero();
     if (c.has_bn) zero_bn(c.bn);
+    if (c.has_bias) c.bias.setZero();
   }
   g.head.w1.setZero();
   g.head.b1.setZero();
@@ -193,12 +211,12 @@ void add_into(Rows<T>& acc, Rows<T>&& d) {
 
 template <class T>
 Flow4DParams<T> TrainableFlow4D<T>::gradients(const Flow4DCache<T>& cache, const Rows<T>& d_residual) const {
-  if (cache.mode != Mode::Train) throw Error("trainable Flow4D: backward needs a training-mode forward");
+  if (cache.mode != Mode::Train) throw Error("trainable network: backward needs a training-mode forward");
   const EigenSingleThread single;
   const model::ModelGraph& g = graph_;
   const SampleGeometry& s = cache.geometry;
   if (d_residual.rows() != Index(s.pc0_count) || d_residual.cols() != 3)
-    throw Error("trainable Flow4D: d_residual must be N0 x 3");
+    throw Error("trainable network: d_residual must be N0 x 3");
   Flow4DParams<T> grad = zero_like(params_);
 
   const HeadGrad<T> hg = head_backward(params_.head, cache.head, gather(d_residual, s.head_rows));
@@ -214,8 +232,7 @@ Flow4DParams<T> TrainableFlow4D<T>::gradients(const Flow4DCache<T>& cache, const
     const Rows<T>& y = cache.slots[size_t(st.output)];
     Rows<T> dz = std::move(d_slots[size_t(st.output)]);
     if (dz.rows() != y.rows() || dz.cols() != y.cols()) dz = Rows<T>::Zero(y.rows(), y.cols());  // nothing read it
-    // y = LeakyReLU(a) has a's sign (slope > 0), so y stands in for a in the activation's backward.
-    if (st.act == Activation::LeakyReLU) dz = leaky_relu_backward(y, dz, kSlope);
+    dz = activate_backward(y, std::move(dz), st.act);
     if (st.residual >= 0) add_into(d_slots[size_t(st.residual)], Rows<T>(dz));
     if (c.has_bn) {
       BatchNormGrad<T> b = batch_norm_backward(c.bn, cache.bn[i], dz);
@@ -223,8 +240,11 @@ Flow4DParams<T> TrainableFlow4D<T>::gradients(const Flow4DCache<T>& cache, const
       grad.convs[i].bn.beta = b.dbeta;
       dz = std::move(b.dx);
     }
+    // Under a training-mode BatchNorm this is ~0 (the batch mean takes the bias out), but up to rounding only:
+    // it is computed as autograd computes it, not set to 0, so Adam sees what PyTorch's Adam sees.
+    if (c.has_bias) grad.convs[i].bias = column_sums(dz);
     ConvMultiGrad<T> cg = conv_multi_backward(step_inputs(st, cache.slots), map_of(s, i), c.w, dz);
-    grad.convs[i].w = std::move(cg.dw);
+    if (!c.fixed) grad.convs[i].w = std::move(cg.dw);  // the model's weights: no gradient, only dx
     for (size_t j = 0; j < st.inputs.size(); ++j) add_into(d_slots[size_t(st.inputs[j])], std::move(cg.dx[j]));
   }
 
@@ -240,7 +260,7 @@ Flow4DParams<T> TrainableFlow4D<T>::gradients(const Flow4DCache<T>& cache, const
 
 template <class T>
 void TrainableFlow4D<T>::update_running_stats(const Flow4DCache<T>& cache) {
-  if (cache.mode != Mode::Train) throw Error("trainable Flow4D: running statistics need a training-mode forward");
+  if (cache.mode != Mode::Train) throw Error("trainable network: running statistics need a training-mode forward");
   train::update_running_stats(params_.vfe.bn, cache.vfe.bn);
   for (size_t i = 0; i < params_.convs.size(); ++i)
     if (params_.convs[i].has_bn) train::update_running_stats(params_.convs[i].bn, cache.bn[i]);

@@ -1,13 +1,17 @@
 #pragma once
-// Flow4D in training mode on the CPU (docs/model.md §2-5): the VFE, the 4D network and the point head with
-// UNFOLDED parameters (each conv's raw weight, each BatchNorm's gamma, beta and running statistics), a
-// forward with batch statistics (or the running ones, eval mode), its backward to every learnable tensor of
-// the official checkpoint, PyTorch's running-statistics update, and export back to the checkpoint layout.
+// Flow4D or DeltaFlow in training mode on the CPU (docs/model.md §2-5, §8): the VFE, the network and the
+// point head with UNFOLDED parameters (each conv's raw weight and bias, each BatchNorm's gamma, beta and
+// running statistics), a forward with batch statistics (or the running ones, eval mode), its backward to
+// every learnable tensor of the official checkpoint, PyTorch's running-statistics update, and export back to
+// the checkpoint layout.
 //
-// The network is not described a second time: the step order, the slots, which kernel map each step reads
-// and its inputs all come from model::build_flow4d_graph (the ONE graph description), and each step's raw
-// weight from the checkpoint tensor `step.name + ".weight"`, its BatchNorm from `step.bn`. Kernel maps and
-// the VFE's point features are data (SampleGeometry), built with the CPU reference and never differentiated.
+// The network is not described a second time: the step order, the slots, which kernel map each step reads,
+// its inputs and its activation all come from model::build_graph (the ONE graph description), and each
+// step's raw weight from the checkpoint tensor `step.name + ".weight"` (its bias from `step.name + ".bias"`
+// where model::model_tensor_shapes has one), its BatchNorm from `step.bn`. A fixed step (ConvStep::fixed:
+// DeltaFlow's delta and its broadcast back to the frames) keeps the weights the model gives it and is no
+// parameter. Kernel maps and the VFE's point features are data (SampleGeometry), built with the CPU
+// reference and never differentiated.
 #include <cstdint>
 #include <map>
 #include <string>
@@ -32,18 +36,27 @@ template <class T>
 using ParamMap = std::map<std::string, ParamTensor<T>>;
 
 // One graph step's parameters. w is (K * Cin) x Cout (core::ConvWeights' layout), Cin running over the step's
-// inputs in concatenation order; bn is used only where has_bn (the pooling and inverse convs have none).
+// inputs in concatenation order; bn is used only where has_bn (Flow4D's pooling and inverse convs have none),
+// bias only where has_bias (DeltaFlow's residual shortcuts: added before the BatchNorm, as the conv's own).
 template <class T>
 struct ConvLayer {
   Rows<T> w;
   bool has_bn = false;
   BatchNorm<T> bn;
+  bool has_bias = false;
+  RowVec<T> bias;
+  // The model's own weights (ConvStep::fixed), in w: used by forward and backward, never a parameter.
+  bool fixed = false;
+  std::vector<int64_t> shape;  // the checkpoint's shape of `name.weight` (model::model_tensor_shapes)
 };
 
 // Every parameter of the model, in the engine's layout. A gradient has the same type: w, gamma and beta
 // hold dL/d(them), running statistics are left zero.
 template <class T>
 struct Flow4DParams {
+  // The checkpoint modules of the VFE's layers and of the head, which each model names its own way
+  // (model::model_tensor_shapes): "embedder_4D.feature_net.pfn_layers.0", "pointhead_3D.PPmodel_flow", ...
+  std::string vfe_key, head_key;
   VfeParams<T> vfe;
   std::vector<ConvLayer<T>> convs;  // one per graph step, in step order
   HeadParams<T> head;
@@ -82,11 +95,12 @@ struct Flow4DCache {
 template <class T>
 class TrainableFlow4D {
  public:
-  // `weights` must hold exactly the official tensors (model::flow4d_tensor_shapes()); the graph builder
-  // checks them. BatchNorm eps: 1e-3 for the VFE, 1e-5 for the 4D network and the head.
+  // `weights` must hold exactly the official tensors (model::model_tensor_shapes(config)); the graph builder
+  // checks them. BatchNorm eps: 1e-3 for the VFE, 1e-5 for the network and the head.
   TrainableFlow4D(const model::ModelConfig& config, const core::TensorMap& weights);
 
-  // The graph's structure (steps, slots, levels). Its folded weights are dropped: they would go stale.
+  // The graph's structure (steps, slots, levels). Its folded weights are dropped (they would go stale), but
+  // for the fixed steps', which the model defines.
   const model::ModelGraph& graph() const { return graph_; }
   const Flow4DParams<T>& params() const { return params_; }
   Flow4DParams<T>& params() { return params_; }
@@ -106,7 +120,7 @@ class TrainableFlow4D {
   // PyTorch's running-statistics update (momentum 0.1) of every BatchNorm, from a training forward.
   void update_running_stats(const Flow4DCache<T>& cache);
 
-  // Every tensor (running statistics included) in the official layout and shapes; build_flow4d_graph loads
+  // Every tensor (running statistics included) in the official layout and shapes; model::build_graph loads
   // it, and export_weights() of a model loaded from W is W bit for bit.
   core::TensorMap export_weights() const;
   // The learnable tensors only, in the checkpoint layout and T; set_parameters writes the tensors it is

@@ -1,7 +1,9 @@
 // TrainableFlow4D's parameters and the checkpoint layout: loading, export, keyed access. One table
 // (tensor_refs) says where each checkpoint tensor lives in Flow4DParams and how its elements are laid out,
 // and every direction (load, export, gradients by key, single-element access) goes through it, so the
-// layouts cannot disagree between them.
+// layouts cannot disagree between them; the table is checked against model::model_tensor_shapes, the
+// model's own list, when a network is built.
+#include <map>
 #include <string>
 #include <utility>
 
@@ -18,7 +20,7 @@ using Index = Eigen::Index;
 enum class Layout {
   Flat,    // the internal row-major buffer is the checkpoint's: vectors, and 1x1x1x1 convs (the quirk)
   Linear,  // checkpoint [out, in], internal in x out
-  Conv,    // checkpoint [out, k0, k1, k2, k3, in], internal (K * in) x out
+  Conv,    // checkpoint [out, k0, k1, k2, (k3,) in] (Flow4D 4D, DeltaFlow 3D), internal (K * in) x out
 };
 
 template <class T>
@@ -95,31 +97,29 @@ uint32_t step_cin(const model::ModelGraph& g, const model::ConvStep& s) {
   return cin;
 }
 
-const char* const kVfe = "embedder_4D.feature_net.pfn_layers.0";
-const char* const kHead = "pointhead_3D.PPmodel_flow";
-
-// Every checkpoint tensor and where it lives in p (which must be sized by size_params).
+// Every checkpoint tensor and where it lives in p (which must be sized by size_params). A fixed step has none.
 template <class T>
 std::vector<TensorRef<T>> tensor_refs(const model::ModelGraph& g, Flow4DParams<T>& p) {
   std::vector<TensorRef<T>> refs;
-  add_linear(refs, std::string(kVfe) + ".0.weight", p.vfe.w);
-  add_bn(refs, std::string(kVfe) + ".1", p.vfe.bn);
+  add_linear(refs, p.vfe_key + ".0.weight", p.vfe.w);
+  add_bn(refs, p.vfe_key + ".1", p.vfe.bn);
   for (size_t i = 0; i < g.steps.size(); ++i) {
     const model::ConvStep& s = g.steps[i];
+    ConvLayer<T>& c = p.convs[i];
+    if (c.fixed) continue;
     const size_t K = size_t(s.kernel.volume()), cin = step_cin(g, s);
-    const std::vector<int64_t> shape = {s.cout,        s.kernel.k[0], s.kernel.k[1],
-                                        s.kernel.k[2], s.kernel.k[3], int64_t(cin)};
-    // spconv reads a volume-1 kernel's [out,1,1,1,1,in] buffer as row-major [in][out] (docs/model.md §4),
+    // spconv reads a volume-1 kernel's [out,1,1,1,(1,)in] buffer as row-major [in][out] (docs/model.md §4),
     // which is the internal in x out matrix element for element.
     refs.push_back(
-        {s.name + ".weight", shape, true, K == 1 ? Layout::Flat : Layout::Conv, p.convs[i].w.data(), K, cin, s.cout});
-    if (p.convs[i].has_bn) add_bn(refs, s.bn, p.convs[i].bn);
+        {s.name + ".weight", c.shape, true, K == 1 ? Layout::Flat : Layout::Conv, c.w.data(), K, cin, s.cout});
+    if (c.has_bias) add_vector(refs, s.name + ".bias", c.bias, true);
+    if (c.has_bn) add_bn(refs, s.bn, c.bn);
   }
-  add_linear(refs, std::string(kHead) + ".0.weight", p.head.w1);
-  add_vector(refs, std::string(kHead) + ".0.bias", p.head.b1, true);
-  add_bn(refs, std::string(kHead) + ".1", p.head.bn);
-  add_linear(refs, std::string(kHead) + ".3.weight", p.head.w2);
-  add_vector(refs, std::string(kHead) + ".3.bias", p.head.b2, true);
+  add_linear(refs, p.head_key + ".0.weight", p.head.w1);
+  add_vector(refs, p.head_key + ".0.bias", p.head.b1, true);
+  add_bn(refs, p.head_key + ".1", p.head.bn);
+  add_linear(refs, p.head_key + ".3.weight", p.head.w2);
+  add_vector(refs, p.head_key + ".3.bias", p.head.b2, true);
   return refs;
 }
 
@@ -129,16 +129,55 @@ std::vector<TensorRef<T>> tensor_refs(const model::ModelGraph& g, const Flow4DPa
   return tensor_refs(g, const_cast<Flow4DParams<T>&>(p));
 }
 
+using Shapes = std::map<std::string, std::vector<int64_t>>;
+
+// The module whose tensors end in `suffix` (".pfn_layers.0.0.weight" -> "<vfe>.pfn_layers.0"): the model
+// names its VFE and head (model/graph.cpp's add_vfe, add_head) and the layout lists them.
+std::string module_ending(const Shapes& shapes, const std::string& suffix, const std::string& strip) {
+  std::string found;
+  for (const auto& [key, shape] : shapes)
+    if (key.size() > suffix.size() && key.compare(key.size() - suffix.size(), suffix.size(), suffix) == 0) {
+      if (!found.empty()) throw Error("trainable network: two modules end in '" + suffix + "'");
+      found = key.substr(0, key.size() - strip.size());
+    }
+  if (found.empty()) throw Error("trainable network: the model has no tensor ending in '" + suffix + "'");
+  return found;
+}
+
+// A fixed step's weights, the graph's per-input parts joined back into one (K * Cin) x Cout matrix.
 template <class T>
-Flow4DParams<T> size_params(const model::ModelGraph& g) {
+Rows<T> joined_weights(const model::ConvStep& s, uint32_t cin) {
+  const Index K = Index(s.kernel.volume());
+  Rows<T> w = Rows<T>::Zero(K * cin, s.cout);
+  Index row = 0;
+  for (const core::ConvWeights& part : s.weights) {
+    for (Index k = 0; k < K; ++k)
+      w.middleRows(k * cin + row, part.cin) = part.w.middleRows(k * part.cin, part.cin).cast<T>();
+    row += part.cin;
+  }
+  return w;
+}
+
+// Parameters of the graph's shapes (zero, BatchNorms in PyTorch's initial state), with the layout facts
+// the checkpoint's tensor list gives: which convs have a bias, their weights' stored shapes, the VFE's and
+// head's modules. A fixed step's w is already its weights.
+template <class T>
+Flow4DParams<T> size_params(const model::ModelGraph& g, const Shapes& shapes) {
   Flow4DParams<T> p;
+  p.vfe_key = module_ending(shapes, ".pfn_layers.0.0.weight", ".0.weight");
+  p.head_key = module_ending(shapes, ".PPmodel_flow.0.weight", ".0.weight");
   p.vfe.w = Rows<T>::Zero(9, 16);
   p.vfe.bn = BatchNorm<T>::init(16, 1e-3);
   for (const model::ConvStep& s : g.steps) {
     ConvLayer<T> c;
-    c.w = Rows<T>::Zero(Index(s.kernel.volume()) * step_cin(g, s), s.cout);
+    const uint32_t cin = step_cin(g, s);
+    c.fixed = s.fixed;
+    c.w = c.fixed ? joined_weights<T>(s, cin) : Rows<T>::Zero(Index(s.kernel.volume()) * cin, s.cout);
+    if (!c.fixed) c.shape = shapes.at(s.name + ".weight");
     c.has_bn = !s.bn.empty();
     if (c.has_bn) c.bn = BatchNorm<T>::init(s.cout, 1e-5);
+    c.has_bias = !c.fixed && shapes.count(s.name + ".bias") > 0;
+    if (c.has_bias) c.bias = RowVec<T>::Zero(s.cout);
     p.convs.push_back(std::move(c));
   }
   p.head.w1 = Rows<T>::Zero(32, 32);
@@ -149,32 +188,36 @@ Flow4DParams<T> size_params(const model::ModelGraph& g) {
   return p;
 }
 
+// The table must be the model's layout exactly, key for key and shape for shape: a tensor the trainer did
+// not place would be neither trained nor exported.
+template <class T>
+void check_layout(const std::vector<TensorRef<T>>& refs, const Shapes& shapes) {
+  Shapes placed;
+  for (const TensorRef<T>& r : refs) placed[r.key] = r.shape;
+  for (const auto& [key, shape] : shapes)
+    if (!placed.count(key) || placed.at(key) != shape)
+      throw Error("trainable network: the model's tensor '" + key + "' has no place of its shape in the trainer");
+  for (const auto& [key, shape] : placed)
+    if (!shapes.count(key)) throw Error("trainable network: a tensor '" + key + "' the model does not have");
+}
+
 template <class T>
 const TensorRef<T>& find_ref(const std::vector<TensorRef<T>>& refs, const std::string& key) {
   for (const TensorRef<T>& r : refs)
     if (r.key == key) return r;
-  throw Error("trainable Flow4D: no checkpoint tensor '" + key + "'");
-}
-
-}  // namespace
-
-namespace {
-
-const model::ModelConfig& trainable(const model::ModelConfig& config) {
-  if (config.is_deltaflow())
-    throw Error(
-        "training: the CPU trainer trains Flow4D models; DeltaFlow runs (infer, eval, submit) but does not "
-        "train here yet");
-  return config;
+  throw Error("trainable network: no checkpoint tensor '" + key + "'");
 }
 
 }  // namespace
 
 template <class T>
 TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const core::TensorMap& weights)
-    : graph_(model::build_flow4d_graph(trainable(config), weights)) {  // checks every key and shape
+    : graph_(model::build_graph(config, weights)) {  // checks every key and shape
   cpu::keep_freed_memory_for_reuse();
+  const Shapes shapes = model::model_tensor_shapes(config);
+  params_ = size_params<T>(graph_, shapes);
   for (model::ConvStep& s : graph_.steps) {
+    if (s.fixed) continue;  // the model's own weights, also in params_
     s.weights.clear();
     s.bias.clear();
   }
@@ -184,8 +227,9 @@ TrainableFlow4D<T>::TrainableFlow4D(const model::ModelConfig& config, const core
   graph_.vfe_b.clear();
   graph_.head_b1.clear();
   graph_.head_b2.clear();
-  params_ = size_params<T>(graph_);
-  for (const TensorRef<T>& r : tensor_refs(graph_, params_)) {
+  const std::vector<TensorRef<T>> refs = tensor_refs(graph_, params_);
+  check_layout(refs, shapes);
+  for (const TensorRef<T>& r : refs) {
     const std::vector<float>& raw = weights.at(r.key).data;
     r.for_each_element([&](size_t i, size_t j) { r.data[j] = T(raw[i]); });
   }
@@ -224,9 +268,9 @@ void TrainableFlow4D<T>::set_parameters(const ParamMap<T>& values) {
   const std::vector<TensorRef<T>> refs = tensor_refs(graph_, params_);
   for (const auto& [key, t] : values) {
     const TensorRef<T>& r = find_ref(refs, key);
-    if (!r.learnable) throw Error("trainable Flow4D: '" + key + "' is a running statistic, not a parameter");
+    if (!r.learnable) throw Error("trainable network: '" + key + "' is a running statistic, not a parameter");
     if (t.shape != r.shape || t.data.size() != r.size())
-      throw Error("trainable Flow4D: '" + key + "' has the wrong shape");
+      throw Error("trainable network: '" + key + "' has the wrong shape");
     const std::vector<T>& from =
         t.data;  // a lambda may not capture a structured binding before C++20's P1091 (clang 15)
     r.for_each_element([&](size_t i, size_t j) { r.data[j] = from[i]; });
@@ -238,7 +282,7 @@ T& TrainableFlow4D<T>::parameter(const std::string& key, size_t index) {
   const std::vector<TensorRef<T>> refs = tensor_refs(graph_, params_);
   const TensorRef<T>& r = find_ref(refs, key);
   if (index >= r.size())
-    throw Error("trainable Flow4D: index " + std::to_string(index) + " past the end of '" + key + "'");
+    throw Error("trainable network: index " + std::to_string(index) + " past the end of '" + key + "'");
   return r.data[r.at(index)];
 }
 

@@ -21,6 +21,7 @@
 #include "model/weights.h"
 #include "train/checkpoint.h"
 #include "train/run_log.h"
+#include "train/run_model.h"
 #include "train/sample.h"
 #include "train/time_reversal.h"
 
@@ -93,8 +94,8 @@ std::map<std::string, std::string> run_description(const TrainRun& o) {
       {"clip", std::to_string(o.clip)},
       {"warmup", std::to_string(o.warmup)},
       {"schedule", o.cosine ? "cosine" : "constant"},
-      {"block", o.config.block},
       {"batch", std::to_string(o.batch)}};
+  describe_model(o.config, d);
   // Only a run that changed it records the loss, so checkpoints written before the choice existed resume.
   if (o.weighting == rt::DeflowWeighting::relative) d["loss"] = "deflow-relative";
   if (o.reverse_time) d["reverse_time"] = "1";
@@ -270,55 +271,6 @@ class Trainer {
   std::string diverged_;  // what the last step found not finite
 };
 
-// --voxel-size: another voxel edge over the same range. No weight's shape changes with it, so weights
-// trained on one grid can seed a run on another; they then see every body at another scale, which is said.
-void apply_voxel_size(TrainRun& o) {
-  if (o.voxel_size == 0) return;
-  if (!o.init.empty() && float(o.voxel_size) != o.config.voxels.voxel)
-    std::fprintf(stderr, "flow4d train: --init '%s' was trained on %g m voxels; training it on %g m voxels\n",
-                 o.init.c_str(), double(o.config.voxels.voxel), o.voxel_size);
-  o.config.voxels.voxel = float(o.voxel_size);
-  try {
-    o.config.voxels.grid();
-  } catch (const Error& e) {
-    char size[32];
-    std::snprintf(size, sizeof size, "%g", o.voxel_size);
-    throw Error(std::string("train: --voxel-size ") + size + ": " + e.what());
-  }
-}
-
-// The weights a run starts from; sets o.config.block from --block, or the block and the grid from --init's
-// metadata, then the voxel size from --voxel-size.
-core::TensorMap initial_weights(TrainRun& o) {
-  if (o.init.empty()) {
-    o.config.block = o.block.empty() ? "STDB-P" : o.block;
-    apply_voxel_size(o);
-    return model::random_flow4d_weights(o.seed, o.config.block);
-  }
-  const io::SafetensorsFile f = io::read_safetensors(o.init);
-  const model::ModelConfig c = model::config_from_metadata(f.metadata, o.init);
-  if (c.is_deltaflow())
-    throw Error("train: --init '" + o.init + "' is a DeltaFlow model; the CPU trainer trains Flow4D models only");
-  if (const std::string bad = model::implausible_value(f.tensors); !bad.empty())
-    throw Error("train: --init '" + o.init + "': " + bad + ", which the weights loader refuses");
-  // No weight's shape involves the time axis's length, so a model trained on fewer frames seeds a run on more:
-  // the convs' time taps already see a neighbouring frame, they now see history too.
-  if (c.num_frames() != o.config.num_frames())
-    std::fprintf(stderr, "flow4d train: --init '%s' is a %u-frame model; training it as a %u-frame model\n",
-                 o.init.c_str(), c.num_frames(), o.config.num_frames());
-  if (!o.block.empty() && o.block != c.block)
-    throw Error("train: --init '" + o.init + "' is a " + c.block + " model, --block asks for " + o.block);
-  o.config.block = c.block;
-  // Nor does any shape involve the grid, so weights of another voxel size or range would load into the
-  // default grid without complaint and be trained to read geometry at a scale they were not made for:
-  // the run keeps the grid the weights were trained on.
-  const uint32_t frames = o.config.voxels.frames;
-  o.config.voxels = c.voxels;
-  o.config.voxels.frames = frames;
-  apply_voxel_size(o);
-  return f.tensors;
-}
-
 // Adam moves every weight by about the learning rate each step, whatever the gradient's scale, and Flow4D's
 // weights are of order 0.1: a rate above 1 can only blow the weights up, so it is refused before any work
 // rather than found out steps later.
@@ -401,7 +353,7 @@ std::map<std::string, std::string> trained_metadata(const model::ModelConfig& co
 
 eval::Report score_weights(const model::ModelConfig& config, const core::TensorMap& weights,
                            const std::vector<LogFrames>& logs) {
-  const model::ModelGraph graph = model::build_flow4d_graph(config, weights);
+  const model::ModelGraph graph = model::build_graph(config, weights);
   eval::Report report;
   for (const LogFrames& log : logs)
     for (size_t t = 0; t < targets_of(log); ++t) {
@@ -423,6 +375,7 @@ TrainRun plan_run(const flow4d::TrainOptions& p) {
     throw Error("train: augment must be full, mirror or none, not '" + p.augment + "'");
   if (p.loss != "deflow" && p.loss != "deflow-relative")
     throw Error("train: loss must be deflow or deflow-relative, not '" + p.loss + "'");
+  check_model_name(p.model);
   TrainRun o;
   static_cast<flow4d::TrainOptions&>(o) = p;
   o.train_logs = io::expand_log_paths(p.train_logs, "train: training log");
@@ -439,13 +392,14 @@ TrainSummary run_training(const TrainRun& options, const Progress& progress) {
   if (o.checkpoint.empty()) o.checkpoint = o.out + ".ckpt";
   if (o.csv.empty()) o.csv = o.out + ".csv";
   check_options(o);
-  const core::TensorMap initial = initial_weights(o);  // settles the block type first
+  const core::TensorMap initial = initial_weights(o);  // settles the model first
   Trainer trainer(o, initial);
   TrainSummary sum;
   RunLog csv(o.csv, o.out + ".png", o.weighting == train::DeflowWeighting::relative ? "DEFLOW-RELATIVE" : "DEFLOW");
   if (std::filesystem::exists(o.checkpoint)) {
     const Checkpoint c = load_checkpoint(o.checkpoint);
-    if (c.run != run_description(o) || c.config.voxels != o.config.voxels)  // the grid and frame count
+    if (c.run != run_description(o) || c.config.voxels != o.config.voxels ||  // the grid and frame count
+        !same_model(c.config, o.config))
       throw Error("train: checkpoint '" + o.checkpoint +
                   "' belongs to a run with other data, seed or model; remove it to start over");
     if (c.step > o.steps)

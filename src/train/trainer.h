@@ -1,5 +1,5 @@
 #pragma once
-// `flow4d train`: Flow4D trained on the CPU with the reference's gradients (train/), the DeFlow
+// `flow4d train`: Flow4D or DeltaFlow trained on the CPU with the reference's gradients (train/), the DeFlow
 // loss and Adam, on logs with ground-truth flow. Deterministic for a seed: step s reads the sample at
 // position s of a seeded shuffle of every (log, target frame) pair (a new shuffle each epoch) with an
 // augmentation drawn from a generator seeded by (seed, s), so a resumed run repeats the uninterrupted one.
@@ -19,7 +19,7 @@ namespace flow4d::train {
 
 // A run: the public options (flow4d/train.h, the one list of them) and what the trainer derives from
 // them once (plan_run): the log lists with directories expanded, the model's frames, the augmentation
-// and the loss's weighting. The block, grid and voxel size are settled from --init when the run starts.
+// and the loss's weighting. The model (train/run_model.h), grid and voxel size are settled when the run starts.
 struct TrainRun : flow4d::TrainOptions {
   model::ModelConfig config;  // frames and range of the model trained
   bool mirror = true;         // augment: mirror (and, with rotate, turn about z)

@@ -57,6 +57,16 @@ def test_options_reach_the_run(scene, tmp_path):
     assert lrs[0] > lrs[1] > lrs[2], "a cosine schedule"
 
 
+def test_deltaflow_trains_with_its_own_options(scene, tmp_path):
+    out = tmp_path / "deltaflow.safetensors"
+    flow4d.train(scene, out, frames=2, steps=2, augment="none", model="deltaflow", planes=[16] * 10,
+                 num_layer=[1] * 9)
+    info = flow4d.Model(str(out)).info
+    assert info["model"] == "deltaflow" and info["block"] == ""
+    with pytest.raises(flow4d.Error, match="--block STDB-B is a Flow4D block type"):
+        flow4d.train(scene, tmp_path / "other.safetensors", model="deltaflow", block="STDB-B")
+
+
 def test_bad_options_are_refused_by_name(scene, tmp_path):
     out = str(tmp_path / "w.safetensors")
     with pytest.raises(flow4d.Error, match="no option 'stepz'"):
