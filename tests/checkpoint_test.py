@@ -166,6 +166,23 @@ class ConverterTest(unittest.TestCase):
         r = subprocess.run([FLOW4D, "weights", self.out], capture_output=True, text=True)
         self.assertIn("2 frames", r.stdout)
 
+    def test_values_the_loader_refuses_are_refused_here(self):
+        for key, value, message in (("embedder_4D.feature_net.pfn_layers.0.1.running_var", -1.0, "negative variance"),
+                                    ("pointhead_3D.PPmodel_flow.3.bias", 3e6, "above 1e6")):
+            ck = lightning_checkpoint()
+            ck["state_dict"]["model." + key][0] = value
+            torch.save(ck, self.ckpt)
+            r = self.convert()
+            self.assertNotEqual(r.returncode, 0)
+            self.assertIn(message, r.stderr)
+            self.assertIn(key, r.stderr)
+            self.assertFalse(os.path.exists(self.out))
+        torch.save(lightning_checkpoint(frames="five"), self.ckpt)
+        r = self.convert()
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("num_frames 'five' is not a whole number", r.stderr)
+        self.assertNotIn("Traceback", r.stderr)
+
     def test_flow4d_named_by_its_class_converts(self):
         torch.save(lightning_checkpoint(target_class="src.models.Flow4D"), self.ckpt)
         r = self.convert()

@@ -455,7 +455,10 @@ def model_config(ckpt):
     rng = [float(v) for v in find("point_cloud_range")]
     if len(rng) != 6 or len(voxel) != 3:
         raise ConvertError(f"point_cloud_range {rng} / voxel_size {voxel} have the wrong length")
-    frames = int(find("num_frames"))
+    try:
+        frames = int(find("num_frames"))
+    except (TypeError, ValueError):
+        raise ConvertError(f"num_frames {find('num_frames')!r} is not a whole number") from None
     if not 2 <= frames <= 10:
         raise ConvertError(f"num_frames {frames} is outside 2..10")
     out = {"model": name, "num_frames": frames, "voxel_size": voxel, "point_cloud_range": rng}
@@ -556,6 +559,12 @@ def convert(src, dst, force=False):
             raise ConvertError(f"tensor '{k}' is {v.dtype}, expected floating point")
         if not np.all(np.isfinite(v)):
             raise ConvertError(f"tensor '{k}' has non-finite values")
+        # What the engine's loader refuses as well (src/model/weights.cpp, implausible_value): no trained
+        # model has them, and a file the engine would not load is better not written.
+        if k.endswith("running_var") and np.any(v < 0):
+            raise ConvertError(f"tensor '{k}' has a negative variance")
+        if np.any(np.abs(v) > 1e6):
+            raise ConvertError(f"tensor '{k}' has a value above 1e6 in magnitude")
     write_safetensors(dst, learned, metadata_for(cfg, os.path.basename(src)))
     params = sum(int(np.prod(v.shape)) for k, v in learned.items() if "running_" not in k)
     return cfg, len(weights), len(learned), params
