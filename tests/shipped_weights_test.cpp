@@ -3,7 +3,8 @@
 // when they were shipped (docs/training.md), through the CPU executor. Measured at shipping, 2 frames:
 // EPE_FD 0.226 m against the baseline's 1.423, EPE_BS 0.0030, EPE_FS 0.0120, IoU 0.945, bucketed dynamic
 // 0.565 (the weights before them: 0.334, 0.0052, -, 0.935, 0.654); 5 frames: EPE_FD 0.245, EPE_BS 0.0035,
-// EPE_FS 0.0058, IoU 0.931, bucketed dynamic 0.559.
+// EPE_FS 0.0058, IoU 0.931, bucketed dynamic 0.559; DeltaFlow, 2 frames: EPE_FD 0.345, EPE_BS 0.0184, EPE_FS
+// 0.0219, IoU 0.876, bucketed dynamic 0.664.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -49,22 +50,24 @@ Scores score_held_out(const io::SafetensorsFile& weights, const std::string& pat
 struct Margins {
   uint32_t frames;
   double fd_share, iou, bs, fs, bucketed;
+  std::string model = "flow4d";
 };
 
 void expect_beats_the_baseline(const Margins& want) {
   const std::string path =
-      train::shipped_weights_path(want.frames);  // a missing file fails here, naming where it looked
+      train::shipped_weights_path(want.frames, "", want.model);  // a missing file fails here, naming where it looked
   const io::SafetensorsFile weights = io::read_safetensors(path);
   EXPECT_EQ(weights.metadata.count("train.train_logs"), 1u) << "the shipped weights say what they were trained on";
   EXPECT_EQ(model::config_from_metadata(weights.metadata, path).num_frames(), want.frames);
-  test::ScratchDir dir("shipped_weights_" + std::to_string(want.frames));
+  EXPECT_EQ(model::config_from_metadata(weights.metadata, path).model, want.model);
+  test::ScratchDir dir("shipped_weights_" + want.model + std::to_string(want.frames));
   const Scores s = score_held_out(weights, path, dir);
   ASSERT_EQ(s.model.frames, 15u);
   const eval::ThreeWay &m = s.model.frame_mean, &p = s.pose.frame_mean;
   std::printf(
-      "shipped %u-frame weights, 15 held-out frames: EPE_FD %.4f (pose %.4f), EPE_BS %.4f, EPE_FS %.4f, "
+      "shipped %s %u-frame weights, 15 held-out frames: EPE_FD %.4f (pose %.4f), EPE_BS %.4f, EPE_FS %.4f, "
       "IoU %.3f, bucketed dynamic %.3f\n",
-      want.frames, m.fd, p.fd, m.bs, m.fs, m.iou, s.model.bucketed_summary.mean_dynamic);
+      want.model.c_str(), want.frames, m.fd, p.fd, m.bs, m.fs, m.iou, s.model.bucketed_summary.mean_dynamic);
   EXPECT_LT(m.fd, want.fd_share * p.fd) << "dynamic foreground: model " << m.fd << " m, pose baseline " << p.fd << " m";
   EXPECT_GT(m.iou, want.iou);
   EXPECT_LT(m.bs, want.bs);
@@ -81,10 +84,17 @@ TEST(ShippedWeightsTest, TheFiveFrameWeightsBeatThePoseBaselineToo) {
   expect_beats_the_baseline({5, 0.25, 0.9, 0.006, 0.02, 0.62});
 }
 
+TEST(ShippedWeightsTest, TheDeltaFlowWeightsBeatThePoseBaseline) {
+  expect_beats_the_baseline({2, 0.3, 0.85, 0.025, 0.03, 0.72, "deltaflow"});
+}
+
 TEST(ShippedWeightsTest, OnlyTwoAndFiveFramesAreShipped) {
   EXPECT_THROW(train::shipped_weights(3), Error);
   EXPECT_THROW(train::shipped_weights_path(4), Error);
   EXPECT_STRNE(train::shipped_weights(2).file, train::shipped_weights(5).file);
+  EXPECT_STRNE(train::shipped_weights(2).file, train::shipped_weights(2, "deltaflow").file);
+  EXPECT_THROW(train::shipped_weights(5, "deltaflow"), Error);
+  EXPECT_THROW(train::shipped_weights(2, "pointpillars"), Error);
 }
 
 TEST(ShippedWeightsTest, AnOverrideDirectoryWithoutThemIsRefused) {

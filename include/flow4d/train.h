@@ -69,12 +69,13 @@ FLOW4D_API TrainResult train_model(const TrainOptions& options, const TrainProgr
 FLOW4D_API void export_checkpoint(const std::string& checkpoint, const std::string& out, bool half = false,
                                   bool force = false);
 
-// The weights that ship with flow4d, trained by this command on generated scenes (docs/training.md): for
-// 2 frames (what the demo runs) or 5 (the paper's count). The file (in FLOW4D_WEIGHTS_DIR when that is set,
-// an error if it is not there; else where flow4d is installed, else the source tree's tools/weights), and
-// one line on what they were trained on. Throws flow4d::Error for another frame count or a missing file.
-FLOW4D_API std::string shipped_weights_path(uint32_t frames = 2);
-FLOW4D_API std::string shipped_weights_provenance(uint32_t frames = 2);
+// The weights that ship with flow4d, trained by this command on generated scenes (docs/training.md):
+// Flow4D for 2 frames (what the demo runs) or 5 (the paper's count), DeltaFlow (`model` "deltaflow") for 2.
+// The file (in FLOW4D_WEIGHTS_DIR when that is set, an error if it is not there; else where flow4d is
+// installed, else the source tree's tools/weights), and one line on what they were trained on. Throws
+// flow4d::Error for another model or frame count, or a missing file.
+FLOW4D_API std::string shipped_weights_path(uint32_t frames = 2, const std::string& model = "flow4d");
+FLOW4D_API std::string shipped_weights_provenance(uint32_t frames = 2, const std::string& model = "flow4d");
 // A scene drawn like the shipped weights' training scenes (their sensor, a varied scene), for a seed:
 // seeds from 1000000 were held out of their training.
 FLOW4D_API SynthOptions shipped_scene(uint32_t seed, int frames);

@@ -16,7 +16,7 @@ namespace flow4d::cli {
 
 Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
   auto* sub = app.add_subcommand("demo", "Generate a LiDAR scene, run Flow4D on it and show where the time goes");
-  static std::string out_dir = "flow4d_demo", weights, backend = "vulkan";
+  static std::string out_dir = "flow4d_demo", weights, backend = "vulkan", model = "flow4d";
   static uint32_t seed = 1000100;  // validation and test seeds start at 1000000; the shipped weights trained on 1-2100
   static uint32_t model_frames = 2;
   static bool force = false, check = false, untrained = false;
@@ -27,6 +27,10 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
   sub->add_option("--frames", model_frames,
                   "which shipped weights: the 2-frame model, or the 5-frame one (the paper's)")
       ->check(CLI::IsMember({2u, 5u}))
+      ->excludes("--weights")
+      ->capture_default_str();
+  sub->add_option("--model", model, "which shipped weights: Flow4D's, or DeltaFlow's (2 frames)")
+      ->check(CLI::IsMember({std::string("flow4d"), std::string("deltaflow")}))
       ->excludes("--weights")
       ->capture_default_str();
   sub->add_option("--seed", seed, "scene seed (a held-out seed by default)")->capture_default_str();
@@ -41,7 +45,7 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     const std::string scene = (fs::path(out_dir) / "scene.h5").string();
     const std::string png = (fs::path(out_dir) / "flow.png").string();
     check_output_path(png, force, {weights});  // before any work (the other outputs are checked where they are made)
-    const std::string model_weights = weights.empty() && !untrained ? shipped_weights_path(model_frames) : weights;
+    const std::string model_weights = weights.empty() && !untrained ? shipped_weights_path(model_frames, model) : weights;
     SynthOptions drawn = shipped_scene(seed, 6);  // five frames of history for the last target
     drawn.force = force;
     const SynthSummary generated = synthesize_log(scene, drawn);
@@ -54,6 +58,7 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     io.trace = (fs::path(out_dir) / "trace.json").string();
     io.weights = model_weights;
     io.untrained = untrained;
+    if (untrained) io.model = model;  // the shapes of --untrained weights (a file names its own model)
     io.seed = 1;
     io.frames = "4:5";  // the first frame with a full five-frame window
     io.profile = true;
@@ -66,7 +71,7 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
           "Flow4D's accuracy\n");
     else if (weights.empty())
       std::printf("demo: the shipped weights %s, %s\n", model_weights.c_str(),
-                  shipped_weights_provenance(model_frames).c_str());
+                  shipped_weights_provenance(model_frames, model).c_str());
     const int rc = run_infer(io, global);
     if (rc != 0) return rc;
 

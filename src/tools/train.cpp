@@ -25,11 +25,13 @@ void export_checkpoint(const std::string& checkpoint, const std::string& out, bo
   train::export_checkpoint(checkpoint, out, half, force);
 }
 
-std::string shipped_weights_path(uint32_t frames) {
-  return train::shipped_weights_path(frames, api::runtime_options_from_environment().weights_dir);
+std::string shipped_weights_path(uint32_t frames, const std::string& model) {
+  return train::shipped_weights_path(frames, api::runtime_options_from_environment().weights_dir, model);
 }
 
-std::string shipped_weights_provenance(uint32_t frames) { return train::shipped_weights(frames).trained_on; }
+std::string shipped_weights_provenance(uint32_t frames, const std::string& model) {
+  return train::shipped_weights(frames, model).trained_on;
+}
 
 SynthOptions shipped_scene(uint32_t seed, int frames) {
   SynthOptions o;  // tiny's scene, the shipped weights' sensor
