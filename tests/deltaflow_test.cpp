@@ -18,6 +18,7 @@
 #include "synth/lidar_scene.h"
 #include "tests/error_of.h"
 #include "io/safetensors.h"
+#include "tests/cli_run.h"
 #include "tests/gpu_test.h"
 #include "tests/scratch_dir.h"
 
@@ -206,19 +207,8 @@ TEST_F(DeltaFlowGpuTest, Av2SampleInThePublishedGeometryMatchesTheCpu) {
   std::printf("DeltaFlow on the AV2 sample (0.15 m, z 40): max |residual difference| Vulkan vs CPU %.3g m\n", diff);
 }
 
-struct CommandResult {
-  int status;
-  std::string out;
-};
-CommandResult flow4d_command(const std::string& args) {
-  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[512];
-  while (p && fgets(buf, sizeof buf, p)) out += buf;
-  const int st = p ? pclose(p) : -1;
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using CommandResult = test::CliRun;
+CommandResult flow4d_command(const std::string& args) { return test::run_cli(args); }
 
 // A DeltaFlow weights file through the commands a user runs: weights, infer with --check on Vulkan, the CPU
 // backend, eval of what infer wrote, and a training step from it, whose weights are DeltaFlow's again.
@@ -257,6 +247,19 @@ TEST_F(DeltaFlowGpuTest, TheCommandsRunADeltaFlowWeightsFile) {
   EXPECT_NE(trained.out.find("DeltaFlow, num_layer [1,1,1,1,1,1,1,1,1], decay 0.4, default head, 2 frames"),
             std::string::npos)
       << trained.out;
+}
+
+// The README's demo with the shipped DeltaFlow weights: it runs them (and says so) and scores them against
+// the pose baseline; DeltaFlow ships for 2 frames only, and asking for 5 is refused by name.
+TEST_F(DeltaFlowGpuTest, TheDemoRunsTheShippedDeltaFlowWeights) {
+  test::ScratchDir dir("deltaflow_demo");
+  const CommandResult demo = flow4d_command("demo --model deltaflow --out-dir " + dir.path().string());
+  ASSERT_EQ(demo.status, 0) << demo.out;
+  EXPECT_NE(demo.out.find("deltaflow-2f-synth.safetensors"), std::string::npos) << demo.out;
+  EXPECT_NE(demo.out.find("the pose-flow baseline"), std::string::npos) << demo.out;
+  const CommandResult five = flow4d_command("demo --model deltaflow --frames 5 --out-dir " + (dir / "five"));
+  EXPECT_NE(five.status, 0);
+  EXPECT_NE(five.out.find("shipped DeltaFlow weights for 2 frames"), std::string::npos) << five.out;
 }
 
 }  // namespace

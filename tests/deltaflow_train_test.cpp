@@ -17,6 +17,7 @@
 #include "io/safetensors.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
+#include "tests/bitwise.h"
 #include "tests/error_of.h"
 #include "tests/network_gradient_check.h"
 #include "tests/scratch_dir.h"
@@ -69,15 +70,7 @@ core::RowMatrix as_rows(const std::vector<float>& v, Index cols) {
   return Eigen::Map<const core::RowMatrix>(v.data(), Index(v.size()) / cols, cols);
 }
 
-bool bitwise_equal(const core::TensorMap& a, const core::TensorMap& b) {
-  if (a.size() != b.size()) return false;
-  for (const auto& [key, t] : a) {
-    auto it = b.find(key);
-    if (it == b.end() || it->second.shape != t.shape || it->second.data.size() != t.data.size()) return false;
-    if (std::memcmp(t.data.data(), it->second.data.data(), t.data.size() * sizeof(float)) != 0) return false;
-  }
-  return true;
-}
+using test::bitwise_equal;
 
 size_t step_named(const model::ModelGraph& g, const std::string& name) {
   for (size_t i = 0; i < g.steps.size(); ++i)

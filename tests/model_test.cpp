@@ -20,6 +20,7 @@
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
 #include "tests/bitwise.h"
+#include "tests/cli_run.h"
 #include "tests/gpu_test.h"
 #include "tests/tiny_model.h"
 #include "vk/kernel.h"
@@ -366,19 +367,8 @@ TEST_F(ModelGpuTest, DegenerateInputsGiveDefinedOutput) {
 }
 
 // The command, as a user runs it: bad input must give a clear message and a non-zero exit.
-struct CommandResult {
-  int status;
-  std::string out;
-};
-CommandResult flow4d(const std::string& args) {
-  const std::string cmd = std::string(FLOW4D_CLI_PATH) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[512];
-  while (p && fgets(buf, sizeof buf, p)) out += buf;
-  const int st = p ? pclose(p) : -1;
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using CommandResult = test::CliRun;
+test::CliRun flow4d(const std::string& args) { return test::run_cli(args); }
 
 class InferCommandTest : public test::GpuTest {
  protected:

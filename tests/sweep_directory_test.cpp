@@ -15,6 +15,7 @@
 #include "formats/point_cloud.h"
 #include "formats/poses.h"
 #include "synth/lidar_scene.h"
+#include "tests/cli_run.h"
 #include "tests/error_of.h"
 #include "tests/scratch_dir.h"
 
@@ -182,18 +183,8 @@ TEST(SweepDirectoryTest, MostPointsOutsideTheRangeWarn) {
   EXPECT_TRUE(engine.predict(w2).warnings.empty());
 }
 
-struct CliRun {
-  int status;
-  std::string out;
-};
-CliRun flow4d_cli(const std::string& args) {
-  FILE* p = popen((std::string(FLOW4D_CLI_PATH) + " " + args + " 2>&1").c_str(), "r");
-  std::string out;
-  char buf[512];
-  while (p && fgets(buf, sizeof buf, p)) out += buf;
-  const int st = p ? pclose(p) : -1;
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using test::CliRun;
+CliRun flow4d_cli(const std::string& args) { return test::run_cli(args); }
 
 TEST(SweepDirectoryTest, InferOnADirectoryEqualsInferOnTheLog) {
   test::ScratchDir dir("sweeps_cli");

@@ -18,6 +18,7 @@
 #include "host_ref/kernel_map.h"
 #include "model/weights.h"
 #include "synth/lidar_scene.h"
+#include "tests/bitwise.h"
 #include "tests/network_gradient_check.h"
 #include "tests/tiny_model.h"
 
@@ -44,15 +45,7 @@ core::RowMatrix as_rows(const std::vector<float>& v, Index cols) {
   return Eigen::Map<const core::RowMatrix>(v.data(), Index(v.size()) / cols, cols);
 }
 
-bool bitwise_equal(const core::TensorMap& a, const core::TensorMap& b) {
-  if (a.size() != b.size()) return false;
-  for (const auto& [key, t] : a) {
-    auto it = b.find(key);
-    if (it == b.end() || it->second.shape != t.shape || it->second.data.size() != t.data.size()) return false;
-    if (std::memcmp(t.data.data(), it->second.data.data(), t.data.size() * sizeof(float)) != 0) return false;
-  }
-  return true;
-}
+using test::bitwise_equal;
 
 TEST(TrainNetworkParams, ExportOfLoadIsBitwiseTheWeights) {
   const core::TensorMap w = model::random_flow4d_weights(3);

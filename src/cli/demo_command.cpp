@@ -45,7 +45,8 @@ Action add_demo_command(CLI::App& app, const GlobalOptions& global) {
     const std::string scene = (fs::path(out_dir) / "scene.h5").string();
     const std::string png = (fs::path(out_dir) / "flow.png").string();
     check_output_path(png, force, {weights});  // before any work (the other outputs are checked where they are made)
-    const std::string model_weights = weights.empty() && !untrained ? shipped_weights_path(model_frames, model) : weights;
+    const std::string model_weights =
+        weights.empty() && !untrained ? shipped_weights_path(model_frames, model) : weights;
     SynthOptions drawn = shipped_scene(seed, 6);  // five frames of history for the last target
     drawn.force = force;
     const SynthSummary generated = synthesize_log(scene, drawn);
