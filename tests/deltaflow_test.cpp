@@ -125,16 +125,21 @@ TEST(DeltaFlowLayoutTest, MetadataRoundTrips) {
             std::string::npos);
 }
 
-model::ModelInput generated_window(const model::ModelConfig& c, uint32_t seed) {
+// A tiny generated log and the model's window for its last target; `frames` owns what `input` views.
+struct GeneratedWindow {
+  std::vector<io::FrameData> frames;
+  model::ModelInput input;
+};
+GeneratedWindow generated_window(const model::ModelConfig& c, uint32_t seed) {
   synth::SceneOptions o = synth::SceneOptions::tiny();
   o.frames = c.num_frames() + 1;
   o.seed = seed;
-  static std::vector<io::FrameData> frames;  // the input's spans view them
-  frames = synth::make_scene(o);
+  GeneratedWindow w{synth::make_scene(o), {}};
   std::vector<model::LogFrame> window;
-  for (size_t i : model::window_indices(c.num_frames() - 1, c.num_frames(), frames.size()))
-    window.push_back({frames[i].lidar, frames[i].ground_mask, frames[i].pose});
-  return model::prepare_input(window, c);
+  for (size_t i : model::window_indices(c.num_frames() - 1, c.num_frames(), w.frames.size()))
+    window.push_back({w.frames[i].lidar, w.frames[i].ground_mask, w.frames[i].pose});
+  w.input = model::prepare_input(window, c);
+  return w;
 }
 
 // The graph's delta step (a pooling over the frames with the model's own weights) is the definition,
@@ -142,7 +147,8 @@ model::ModelInput generated_window(const model::ModelConfig& c, uint32_t seed) {
 TEST(DeltaFlowTest, TheDeltaStepIsTheDefinition) {
   model::ModelConfig c = deltaflow_config({1, 1, 1, 1, 1, 1, 1, 1, 1});
   const model::ModelGraph g = model::untrained_graph(c, 3);
-  const model::ModelInput in = generated_window(c, 2);
+  const GeneratedWindow w = generated_window(c, 2);
+  const model::ModelInput& in = w.input;
   const model::ModelOutput out = cpu::run_flow4d_cpu(g, in, true);
   const core::RowMatrix& frames = out.layers.at("frame voxel features");
   const core::RowMatrix& delta = out.layers.at("delta");
@@ -180,7 +186,7 @@ class DeltaFlowGpuTest : public test::GpuTest {
 TEST_F(DeltaFlowGpuTest, GeneratedFiveFrameWindowMatchesTheCpu) {
   const model::ModelConfig c = deltaflow_config();
   const model::ModelGraph g = model::untrained_graph(c, 4);
-  const double diff = compare(g, generated_window(c, 5));
+  const double diff = compare(g, generated_window(c, 5).input);
   EXPECT_LE(diff, 1e-4);
   std::printf("DeltaFlow MinkUNet18, generated window: max |residual difference| Vulkan vs CPU %.3g m\n", diff);
 }
@@ -226,7 +232,7 @@ TEST_F(DeltaFlowGpuTest, TheCommandsRunADeltaFlowWeightsFile) {
 
   const CommandResult info = flow4d_command("weights " + weights);
   ASSERT_EQ(info.status, 0) << info.out;
-  EXPECT_NE(info.out.find("DeltaFlow, num_layer [1,1,1,1,1,1,1,1,1], decay 0.4, default head, 2 frames"),
+  EXPECT_NE(info.out.find("DeltaFlow model (num_layer [1,1,1,1,1,1,1,1,1], decay 0.4, default head), 2 frames"),
             std::string::npos)
       << info.out;
   const CommandResult run =
@@ -244,7 +250,7 @@ TEST_F(DeltaFlowGpuTest, TheCommandsRunADeltaFlowWeightsFile) {
   ASSERT_EQ(train.status, 0) << train.out;
   const CommandResult trained = flow4d_command("weights " + (dir / "trained.safetensors"));
   ASSERT_EQ(trained.status, 0) << trained.out;
-  EXPECT_NE(trained.out.find("DeltaFlow, num_layer [1,1,1,1,1,1,1,1,1], decay 0.4, default head, 2 frames"),
+  EXPECT_NE(trained.out.find("DeltaFlow model (num_layer [1,1,1,1,1,1,1,1,1], decay 0.4, default head), 2 frames"),
             std::string::npos)
       << trained.out;
 }

@@ -14,7 +14,7 @@ struct FLOW4D_API ModelInfo {
   float voxel_size = 0;                           // cubic voxel edge, m
   std::array<uint32_t, 4> grid{};                 // voxels along x, y, z, and t (= frames)
   std::string model;           // "flow4d" or "deltaflow" (OpenSceneFlow's DeltaFlow, docs/model.md §8)
-  std::string description;     // one line: "Flow4D STDB-P", "DeltaFlow, num_layer [2,2,...], decay 0.4"
+  std::string description;     // one line: "Flow4D STDB-P model", "DeltaFlow model (num_layer [2,...], decay 0.4, ...)"
   std::string block;           // Flow4D: "STDB-P" (the released model), "STDB-B", "STDB-D" or "Conv4D"; DeltaFlow: ""
   uint64_t parameters = 0;     // learnable parameters of the checkpoint (BatchNorm statistics excluded)
   uint64_t folded_values = 0;  // values the engine runs after folding BatchNorm into the convs

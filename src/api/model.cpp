@@ -1,6 +1,4 @@
 // flow4d::Model: weights from a converted checkpoint, or the untrained stand-in.
-#include <cstdio>
-
 #include "api/model_data.h"
 #include "flow4d/error.h"
 #include "model/weights.h"
@@ -20,15 +18,6 @@ uint64_t learnable_parameters(const model::ModelConfig& config) {
   return n;
 }
 
-std::string describe_config(const model::ModelConfig& c) {
-  if (!c.is_deltaflow()) return "Flow4D " + c.block;
-  std::string layers;
-  for (uint32_t n : c.deltaflow.num_layer) layers += (layers.empty() ? "" : ",") + std::to_string(n);
-  char decay[32];
-  std::snprintf(decay, sizeof decay, "%g", c.deltaflow.decay_factor);
-  return "DeltaFlow, num_layer [" + layers + "], decay " + decay + ", " + c.deltaflow.decoder + " head";
-}
-
 std::shared_ptr<Model::Data> describe(model::ModelGraph graph, std::string source, bool untrained) {
   auto d = std::make_shared<Model::Data>();
   const auto& v = graph.config.voxels;
@@ -41,7 +30,7 @@ std::shared_ptr<Model::Data> describe(model::ModelGraph graph, std::string sourc
   i.grid = {g.x, g.y, g.z, g.t};
   i.model = graph.config.model;
   i.block = graph.config.is_deltaflow() ? "" : graph.config.block;
-  i.description = describe_config(graph.config);
+  i.description = model::model_description(graph.config);
   i.parameters = learnable_parameters(graph.config);
   i.folded_values = graph.parameter_count();
   i.convs = graph.steps.size();

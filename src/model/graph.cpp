@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <set>
 
@@ -114,7 +115,9 @@ std::string model_description(const ModelConfig& c) {
   if (!c.is_deltaflow()) return "Flow4D " + c.block + " model";
   std::string layers;
   for (uint32_t n : c.deltaflow.num_layer) layers += (layers.empty() ? "" : ",") + std::to_string(n);
-  return "DeltaFlow model (num_layer [" + layers + "])";
+  char decay[32];
+  std::snprintf(decay, sizeof decay, "%g", c.deltaflow.decay_factor);
+  return "DeltaFlow model (num_layer [" + layers + "], decay " + decay + ", " + c.deltaflow.decoder + " head)";
 }
 
 namespace {

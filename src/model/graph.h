@@ -32,7 +32,8 @@ inline constexpr const char* kFlow4D = "flow4d";
 inline constexpr const char* kDeltaFlow = "deltaflow";
 const std::vector<std::string>& model_names();
 struct ModelConfig;
-// "Flow4D STDB-P model", "DeltaFlow model (num_layer [2,2,...])": for messages.
+// "Flow4D STDB-P model", "DeltaFlow model (num_layer [2,2,...], decay 0.4, default head)": for messages and
+// ModelInfo::description.
 std::string model_description(const ModelConfig& config);
 
 // DeltaFlow's options as OpenSceneFlow's config names them (conf/model/deltaflow.yaml's defaults).

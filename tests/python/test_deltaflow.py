@@ -12,7 +12,7 @@ FRAMES = 3
 def test_untrained_deltaflow_describes_itself():
     info = flow4d.Model.untrained_deltaflow(frames=FRAMES, seed=2).info
     assert info["model"] == "deltaflow"
-    assert info["description"].startswith("DeltaFlow, num_layer [2,2,2,2,2,2,2,2,2], decay 0.4")
+    assert info["description"].startswith("DeltaFlow model (num_layer [2,2,2,2,2,2,2,2,2], decay 0.4")
     assert info["parameters"] == 19938339
     assert info["block"] == ""
     assert flow4d.Model.untrained(frames=FRAMES).info["model"] == "flow4d"
